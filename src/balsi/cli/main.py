@@ -1,0 +1,50 @@
+"""The ``balsi`` command line: one sub-command per module of this package."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from ..core.errors import BalsiError
+
+__all__ = ["main", "build_parser"]
+
+#: Modules of ``balsi.cli`` that each register one sub-command with ``register(subparsers)``.
+COMMAND_MODULES = ("paper",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="balsi",
+        description="Regulation-triggered adaptive control with a Batch Least-Squares Identifier.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{name}").register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status.
+
+    Errors balsi raises on purpose are printed as one line (exit status 2); Ctrl-C
+    exits with status 130 and leaves no half-written output.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except BalsiError as exc:
+        print(f"balsi {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"balsi {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""The trigger's Lyapunov function V(θ̂, e) and margin a(e) (eq. (11)).
+
+The error vector is e = [e1, e2] with e1 = q − q_des and e2 = q̇ − q̇_des. Any callable
+``V(theta_hat, e) -> float`` and ``a(e) -> float`` can replace these objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.checks import as_gain_matrix, as_positive_scalar
+
+__all__ = ["TrackingLyapunov", "BacksteppingLyapunov", "QuadraticMargin"]
+
+
+def _halves(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = e.shape[0] // 2
+    return e[:n], e[n:]
+
+
+@dataclass(frozen=True)
+class TrackingLyapunov:
+    """V(θ̂, e) = ½ (w_p |e1|² + w_v |e2|²); the paper's trigger uses w_p = 1, w_v = 2.5.
+
+    Parameters
+    ----------
+    position_weight, velocity_weight : float
+        Positive weights w_p and w_v.
+
+    Examples
+    --------
+    >>> V = TrackingLyapunov()
+    >>> V(None, np.array([1.0, 0.0, 0.0, 2.0]))
+    5.5
+    """
+
+    position_weight: float = 1.0
+    velocity_weight: float = 2.5
+
+    def __post_init__(self) -> None:
+        as_positive_scalar(self.position_weight, "position_weight")
+        as_positive_scalar(self.velocity_weight, "velocity_weight")
+
+    def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
+        e1, e2 = _halves(e)
+        return 0.5 * (self.position_weight * float(e1 @ e1) + self.velocity_weight * float(e2 @ e2))
+
+
+@dataclass(frozen=True)
+class BacksteppingLyapunov:
+    """The backstepping function (37): V = ½|e1|² + ½|z|², z = e2 + α e1.
+
+    Parameters
+    ----------
+    alpha : array_like
+        The controller's α (scalar, diagonal or matrix).
+    n_dof : int
+        Number of joints.
+
+    Examples
+    --------
+    >>> V = BacksteppingLyapunov(alpha=1.0, n_dof=1)
+    >>> V(None, np.array([1.0, -1.0]))
+    0.5
+    """
+
+    alpha: Any = 1.0
+    n_dof: int = 2
+    _alpha: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_alpha", as_gain_matrix(self.alpha, "alpha", self.n_dof))
+
+    def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
+        e1, e2 = _halves(e)
+        z = e2 + self._alpha @ e1
+        return 0.5 * (float(e1 @ e1) + float(z @ z))
+
+
+@dataclass(frozen=True)
+class QuadraticMargin:
+    """a(e) = c |e|²; the paper uses c = 0.8.
+
+    Parameters
+    ----------
+    gain : float
+        Positive c.
+
+    Examples
+    --------
+    >>> QuadraticMargin()(np.array([1.0, 1.0]))
+    1.6
+    """
+
+    gain: float = 0.8
+
+    def __post_init__(self) -> None:
+        as_positive_scalar(self.gain, "gain")
+
+    def __call__(self, e: np.ndarray) -> float:
+        return self.gain * float(e @ e)

@@ -1,0 +1,35 @@
+"""Foundation shared by every layer: errors, argument checks, events and the block base."""
+
+from .blocks import HybridIOSystem
+from .errors import (
+    AlgebraicLoopError,
+    BalsiError,
+    DataError,
+    FMUError,
+    InfeasibleUpdateError,
+    InvalidArgumentError,
+    ParameterSetError,
+    SimulationError,
+    ZenoError,
+)
+from .events import StateEvent, TimedEvent, periodic_event
+from .files import atomic_write, atomic_write_bytes, atomic_write_text
+
+__all__ = [
+    "HybridIOSystem",
+    "StateEvent",
+    "TimedEvent",
+    "periodic_event",
+    "BalsiError",
+    "InvalidArgumentError",
+    "ParameterSetError",
+    "DataError",
+    "InfeasibleUpdateError",
+    "AlgebraicLoopError",
+    "SimulationError",
+    "ZenoError",
+    "FMUError",
+    "atomic_write",
+    "atomic_write_text",
+    "atomic_write_bytes",
+]

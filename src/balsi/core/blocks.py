@@ -1,0 +1,107 @@
+"""The block base class: a python-control system that can declare events and held states."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from .errors import InvalidArgumentError
+from .events import StateEvent, TimedEvent
+
+__all__ = ["HybridIOSystem"]
+
+Initializer = Callable[[float, np.ndarray, np.ndarray, Mapping[str, Any]], np.ndarray]
+
+
+class HybridIOSystem(ct.NonlinearIOSystem):
+    """A :class:`control.NonlinearIOSystem` that also carries hybrid information.
+
+    It behaves exactly like a ``NonlinearIOSystem`` inside ``control.interconnect``
+    and ``control.input_output_response``. The extra attributes are read by
+    :func:`balsi.simulate` (and by the analysis tools):
+
+    Parameters
+    ----------
+    updfcn, outfcn : callable or None
+        As for ``control.NonlinearIOSystem``.
+    events : sequence of StateEvent or TimedEvent, optional
+        Events in terms of this block's own state and input vectors.
+    held_states : sequence of str, optional
+        Names of states that change only at events (their derivative is zero).
+    feedthrough : bool, optional
+        Whether the outputs depend directly on the inputs. None lets the simulator
+        find out by probing the output function.
+    initializer : callable, optional
+        ``initializer(t0, x, u, params) -> x`` applied once before integration, after
+        the diagram's inputs are known (as in an FMU's initialisation mode).
+    default_state : array_like, optional
+        The block's initial state used when the caller does not give one.
+    **kwargs
+        Passed to ``control.NonlinearIOSystem`` (inputs, outputs, states, name, ...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> blk = HybridIOSystem(lambda t, x, u, p: -x + u, None, inputs=["u"], states=["x"],
+    ...                      outputs=["x"], feedthrough=False, name="lag")
+    >>> blk.nstates, blk.feedthrough
+    (1, False)
+    """
+
+    def __init__(
+        self,
+        updfcn: Any,
+        outfcn: Any = None,
+        *,
+        events: Sequence[StateEvent | TimedEvent] = (),
+        held_states: Sequence[str] = (),
+        feedthrough: bool | None = None,
+        initializer: Initializer | None = None,
+        default_state: Any = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(updfcn, outfcn, **kwargs)
+        events = tuple(events)
+        for ev in events:
+            if not isinstance(ev, (StateEvent, TimedEvent)):
+                raise InvalidArgumentError(
+                    f"{self.name}: events must be StateEvent or TimedEvent, got {type(ev).__name__}"
+                )
+        names = [ev.name for ev in events]
+        if len(set(names)) != len(names):
+            raise InvalidArgumentError(f"{self.name}: event names must be unique, got {names}")
+        unknown = [s for s in held_states if s not in self.state_index]
+        if unknown:
+            raise InvalidArgumentError(f"{self.name}: held_states {unknown} are not states of the block")
+        self.events = events
+        self.held_states = tuple(held_states)
+        self.feedthrough = feedthrough
+        self.initializer = initializer
+        if default_state is None:
+            self.default_state = np.zeros(self.nstates)
+        else:
+            x = np.asarray(default_state, dtype=float).reshape(-1)
+            if x.size != self.nstates:
+                raise InvalidArgumentError(
+                    f"{self.name}: default_state has length {x.size}, expected {self.nstates}"
+                )
+            self.default_state = x
+
+    def __deepcopy__(self, memo: dict) -> "HybridIOSystem":
+        # python-control deep-copies duplicated blocks; share the (possibly heavy)
+        # callables and solver objects, copy only the bookkeeping that names change.
+        new = copy.copy(self)
+        for attr in ("input_index", "output_index", "state_index", "params", "_current_params"):
+            if hasattr(self, attr):
+                setattr(new, attr, copy.deepcopy(getattr(self, attr), memo))
+        new.default_state = self.default_state.copy()
+        return new
+
+    @property
+    def held_state_indices(self) -> tuple[int, ...]:
+        """Indices of the held states in this block's state vector."""
+        return tuple(self.state_index[s] for s in self.held_states)

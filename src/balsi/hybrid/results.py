@@ -1,0 +1,128 @@
+"""Simulation results: a python-control TimeResponseData plus the event log."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import control as ct
+import numpy as np
+
+__all__ = ["EventRecord", "EventLog", "HybridResponse"]
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """One event as it happened.
+
+    Attributes
+    ----------
+    t : float
+        Event time.
+    name : str
+        Event name.
+    block : str or None
+        Path of the block that declared it (None for diagram-level events).
+    kind : str
+        The event's kind label ("trigger", "period", "state", "timed", ...).
+    x_before, x_after : ndarray
+        Diagram state just before and just after the reset.
+    info : dict
+        What the reset reported (the identifier: rank, theta_before, theta_after, V, threshold).
+    """
+
+    t: float
+    name: str
+    block: str | None
+    kind: str
+    x_before: np.ndarray
+    x_after: np.ndarray
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+class EventLog:
+    """The ordered list of events of a simulation.
+
+    Examples
+    --------
+    >>> log = EventLog([EventRecord(1.0, "trigger", "identifier", "trigger", np.zeros(1), np.ones(1))])
+    >>> log.times, len(log.filter(kind="period"))
+    (array([1.]), 0)
+    """
+
+    def __init__(self, records: list[EventRecord] | None = None) -> None:
+        self._records = list(records or [])
+
+    def __iter__(self) -> Iterator[EventRecord]:
+        return iter(self._records)
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    def __getitem__(self, k: int) -> EventRecord:
+        return self._records[k]
+
+    def __repr__(self) -> str:
+        return f"EventLog({len(self)} events)"
+
+    def append(self, record: EventRecord) -> None:
+        """Add a record (used by the simulator)."""
+        self._records.append(record)
+
+    @property
+    def times(self) -> np.ndarray:
+        """Event times."""
+        return np.array([r.t for r in self._records], dtype=float)
+
+    def filter(self, *, block: str | None = None, kind: str | None = None, name: str | None = None) -> "EventLog":
+        """The records matching every given field."""
+        return EventLog(
+            [
+                r for r in self._records
+                if (block is None or r.block == block)
+                and (kind is None or r.kind == kind)
+                and (name is None or r.name == name)
+            ]
+        )
+
+    def to_pandas(self) -> Any:
+        """A data frame with one row per event: t, name, block, kind and the info fields."""
+        import pandas as pd
+
+        rows = []
+        for r in self._records:
+            row = {"t": r.t, "name": r.name, "block": r.block, "kind": r.kind}
+            for key, val in r.info.items():
+                if key != "kind":
+                    row[key] = val.tolist() if isinstance(val, np.ndarray) else val
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+
+class HybridResponse(ct.TimeResponseData):
+    """A :class:`control.TimeResponseData` with the hybrid simulation's extras.
+
+    At an event time the response holds two samples with the same time stamp: the
+    state just before and just after the reset.
+
+    Attributes
+    ----------
+    events : EventLog
+        Every event, in order.
+    stats : dict
+        Solver statistics: ``n_steps``, ``n_rhs`` (right-hand-side evaluations), ``n_segments``.
+    """
+
+    def __init__(self, *args: Any, events: EventLog, stats: dict[str, int], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.events = events
+        self.stats = stats
+
+    def state(self, name: str) -> np.ndarray:
+        """The trajectory of the state with the given label."""
+        return self.x[self.state_labels.index(name)]
+
+    def output(self, name: str) -> np.ndarray:
+        """The trajectory of the output with the given label."""
+        return self.y[self.output_labels.index(name)]

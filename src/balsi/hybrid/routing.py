@@ -1,0 +1,319 @@
+"""Compile a python-control diagram into a flat, precomputed evaluation order.
+
+python-control's ``InterconnectedSystem`` recomputes every block output several
+times per right-hand side (it iterates until the inputs settle). Here the diagram is
+flattened once: every leaf block's input is a fixed linear map (usually a plain
+gather) of the vector V = [all leaf outputs, external inputs]; blocks without direct
+feedthrough are evaluated first, then the feedthrough blocks in dependency order, so
+each output function runs once per evaluation. Feedthrough cycles are evaluated by
+fixed-point iteration (as python-control does) and raise
+:class:`~balsi.AlgebraicLoopError` if they do not settle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..core.blocks import HybridIOSystem
+from ..core.checks import as_vector
+from ..core.errors import AlgebraicLoopError, InvalidArgumentError
+
+__all__ = ["CompiledDiagram", "Leaf", "initial_state"]
+
+
+class Leaf:
+    """One leaf block of a compiled diagram (internal record, public for introspection)."""
+
+    __slots__ = (
+        "sys", "path", "x0", "x1", "y0", "y1", "nu", "idx", "W", "u", "u_zero",
+        "upd", "out", "params", "feedthrough", "direct",
+    )
+
+    def __init__(self, sys: ct.InputOutputSystem, path: str) -> None:
+        self.sys, self.path = sys, path
+        self.nu = sys.ninputs
+        self.u_zero = np.zeros(self.nu)
+        self.u = self.u_zero
+        self.idx: np.ndarray | None = None
+        self.W: np.ndarray | None = None
+        self.feedthrough = True
+        # balsi blocks return 1-D float arrays: call their functions directly.
+        self.direct = isinstance(sys, HybridIOSystem)
+
+    def bind(self) -> None:
+        sys = self.sys
+        self.params = getattr(sys, "_current_params", {})
+        if self.direct:
+            self.upd = sys.updfcn
+            if sys.outfcn is None:
+                self.out = lambda t, x, u, p: x
+            else:
+                self.out = sys.outfcn
+        else:
+            self.upd = lambda t, x, u, p, _s=sys: _s._rhs(t, x, u)
+            self.out = lambda t, x, u, p, _s=sys: _s._out(t, x, u)
+
+    def gather(self, V: np.ndarray) -> np.ndarray:
+        return V[self.idx] if self.W is None else self.W @ V
+
+
+def _leaves_and_maps(sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf]) -> tuple[list, np.ndarray, np.ndarray]:
+    """Return ([(leaf, L, M)], P, Q) for ``sys``.
+
+    Leaf inputs are L @ Y + M @ u_sys and the outputs of ``sys`` are P @ Y + Q @ u_sys,
+    where Y is the (global, growing) vector of all leaf outputs. Columns of L and P are
+    padded later to the final size of Y.
+    """
+    if isinstance(sys, ct.InterconnectedSystem):
+        subs = []
+        for k, sub in enumerate(sys.syslist):
+            nested = isinstance(sub, ct.InterconnectedSystem)
+            sub_prefix = prefix + (sub.name or f"sys{k}") + "." if nested else prefix
+            subs.append(_leaves_and_maps(sub, sub_prefix, leaves))
+        ny = sum(lf.sys.noutputs for lf in leaves)
+        pad = lambda A: np.pad(A, ((0, 0), (0, ny - A.shape[1])))  # noqa: E731
+        P_all = np.vstack([pad(s[1]) for s in subs]) if subs else np.zeros((0, ny))
+        nin = [s[2].shape[1] for s in subs]
+        n_sub_in = sum(nin)
+        Q_all = np.zeros((P_all.shape[0], n_sub_in))
+        r = c = 0
+        for s, k in zip(subs, nin):
+            Q_all[r : r + s[2].shape[0], c : c + k] = s[2]
+            r, c = r + s[2].shape[0], c + k
+        C, Imap = sys.connect_map, sys.input_map
+        # u_subs = C (P_all Y + Q_all u_subs) + Imap u_sys
+        A = np.eye(n_sub_in) - C @ Q_all
+        try:
+            Ainv = np.linalg.inv(A) if n_sub_in else A
+        except np.linalg.LinAlgError as exc:
+            raise AlgebraicLoopError(f"{sys.name}: a static loop of gains has no solution") from exc
+        Uy, Uu = Ainv @ C @ P_all, Ainv @ Imap
+        out_leaves = []
+        c = 0
+        for s, k in zip(subs, nin):
+            Ly, Lu = Uy[c : c + k], Uu[c : c + k]
+            for leaf, L, M in s[0]:
+                out_leaves.append((leaf, pad(L) + M @ Ly, M @ Lu))
+            c += k
+        Ysub_y = P_all + Q_all @ Uy
+        Ysub_u = Q_all @ Uu
+        n_sub_out = P_all.shape[0]
+        Om_y, Om_u = sys.output_map[:, :n_sub_out], sys.output_map[:, n_sub_out:]
+        P = Om_y @ Ysub_y + Om_u @ Uy
+        Q = Om_y @ Ysub_u + Om_u @ Uu
+        return out_leaves, P, Q
+    if not isinstance(sys, ct.InputOutputSystem) or sys.ninputs is None or sys.noutputs is None:
+        raise InvalidArgumentError(f"cannot simulate {sys!r}: not a python-control I/O system with known sizes")
+    if sys.isdtime(strict=True):
+        raise InvalidArgumentError(f"{sys.name}: discrete-time blocks are not supported; use events instead")
+    offset = sum(lf.sys.noutputs for lf in leaves)
+    leaf = Leaf(sys, prefix + (sys.name or "sys"))
+    leaves.append(leaf)
+    P = np.zeros((sys.noutputs, offset + sys.noutputs))
+    P[:, offset:] = np.eye(sys.noutputs)
+    return [(leaf, np.zeros((sys.ninputs, offset + sys.noutputs)), np.eye(sys.ninputs))], P, np.zeros((sys.noutputs, sys.ninputs))
+
+
+def _probe_feedthrough(leaf: Leaf, t0: float) -> bool:
+    sys = leaf.sys
+    if leaf.nu == 0:
+        return False
+    if isinstance(sys, HybridIOSystem) and sys.feedthrough is not None:
+        return bool(sys.feedthrough)
+    if isinstance(sys, ct.StateSpace):
+        return bool(np.any(sys.D != 0))
+    if isinstance(sys, ct.NonlinearIOSystem) and sys.outfcn is None:
+        return False
+    rng = np.random.default_rng(1234)
+    x = np.asarray(getattr(sys, "default_state", np.zeros(sys.nstates)), dtype=float)
+    try:
+        y0 = leaf.out(t0, x, np.zeros(leaf.nu), leaf.params)
+        for _ in range(2):
+            y1 = leaf.out(t0, x, rng.standard_normal(leaf.nu), leaf.params)
+            if not np.array_equal(np.asarray(y0), np.asarray(y1)):
+                return True
+    except Exception:  # noqa: BLE001 - an output that fails on a probe is treated as feedthrough
+        return True
+    return False
+
+
+class CompiledDiagram:
+    """A python-control system flattened for fast evaluation.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
+        A ``NonlinearIOSystem``, ``StateSpace`` or (nested) ``InterconnectedSystem``.
+    params : dict, optional
+        Parameters passed to the blocks, as in ``control.input_output_response``.
+    t0 : float
+        Time used to probe blocks whose feedthrough is unknown.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> lag = ct.nlsys(lambda t, x, u, p: -x + u, None, inputs=["u"], states=["x"], outputs=["x"], name="lag")
+    >>> gain = ct.nlsys(None, lambda t, x, u, p: -2 * u, inputs=["x"], outputs=["u"], name="k")
+    >>> d = CompiledDiagram(ct.interconnect([lag, gain], inputs=[], outputs=["x"]))
+    >>> d.derivative(0.0, np.array([1.0]), np.zeros(0))
+    array([-3.])
+    """
+
+    def __init__(self, system: ct.InputOutputSystem, params: Mapping[str, Any] | None = None, t0: float = 0.0) -> None:
+        if not isinstance(system, ct.InputOutputSystem):
+            raise InvalidArgumentError(f"system must be a python-control I/O system, got {type(system).__name__}")
+        self.system = system
+        system._update_params(dict(params) if params else {})
+        leaves: list[Leaf] = []
+        entries, P, Q = _leaves_and_maps(system, "", leaves)
+        self.leaves = leaves
+        self.ny = ny = sum(lf.sys.noutputs for lf in leaves)
+        self.nu = nu = system.ninputs
+        self.nx = 0
+        y = 0
+        for leaf, L, M in entries:
+            leaf.bind()
+            leaf.x0, leaf.x1 = self.nx, self.nx + leaf.sys.nstates
+            leaf.y0, leaf.y1 = y, y + leaf.sys.noutputs
+            self.nx, y = leaf.x1, leaf.y1
+            W = np.hstack([np.pad(L, ((0, 0), (0, ny - L.shape[1]))), M])
+            rows_unit = np.all((W == 0) | (W == 1), axis=1) & (np.sum(W != 0, axis=1) == 1)
+            if W.shape[0] == 0 or np.all(rows_unit):
+                leaf.idx = np.argmax(W, axis=1) if W.shape[0] else np.zeros(0, dtype=int)
+            else:
+                leaf.W = W
+        if self.nx != system.nstates:
+            raise InvalidArgumentError(
+                f"internal: flattened {self.nx} states but the system has {system.nstates}"
+            )
+        self.out_map = np.hstack([np.pad(P, ((0, 0), (0, ny - P.shape[1]))), Q])
+        self.V = np.zeros(ny + nu)
+        for leaf in leaves:
+            leaf.feedthrough = _probe_feedthrough(leaf, t0)
+        self._order(entries)
+        self.stateful = [lf for lf in leaves if lf.sys.nstates > 0]
+        self.state_labels = list(system.state_labels)
+        self.output_labels = list(system.output_labels)
+        self.input_labels = list(system.input_labels)
+        self.by_path = {lf.path: lf for lf in leaves}
+
+    def _order(self, entries: list) -> None:
+        ny = self.ny
+        ft = [lf for lf in self.leaves if lf.feedthrough]
+        self.static_first = [lf for lf in self.leaves if not lf.feedthrough]
+        deps: dict[int, set[int]] = {}
+        for lf in ft:
+            cols = np.flatnonzero(np.any((lf.W if lf.W is not None else np.eye(ny + self.nu)[lf.idx]) != 0, axis=0))
+            deps[id(lf)] = {id(o) for o in ft if o is not lf and np.any((cols >= o.y0) & (cols < o.y1))}
+            if np.any((cols >= lf.y0) & (cols < lf.y1)):
+                deps[id(lf)].add(id(lf))
+        order: list[Leaf] = []
+        remaining = list(ft)
+        done: set[int] = set()
+        progress = True
+        while remaining and progress:
+            progress = False
+            for lf in list(remaining):
+                if deps[id(lf)] <= done:
+                    order.append(lf)
+                    done.add(id(lf))
+                    remaining.remove(lf)
+                    progress = True
+        self.ordered = order
+        self.loop = remaining  # feedthrough blocks in (or behind) a cycle
+
+    # -- evaluation -------------------------------------------------------------------
+
+    def evaluate(self, t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Compute every leaf output (into V) and every leaf's current input; return V."""
+        V = self.V
+        ny = self.ny
+        if self.nu:
+            V[ny:] = U
+        for lf in self.static_first:
+            V[lf.y0 : lf.y1] = lf.out(t, X[lf.x0 : lf.x1], lf.u_zero, lf.params)
+        for lf in self.ordered:
+            u = V[lf.idx] if lf.W is None else lf.W @ V
+            lf.u = u
+            V[lf.y0 : lf.y1] = lf.out(t, X[lf.x0 : lf.x1], u, lf.params)
+        if self.loop:
+            self._settle_loop(t, X)
+        for lf in self.static_first:
+            lf.u = V[lf.idx] if lf.W is None else lf.W @ V
+        return V
+
+    def _settle_loop(self, t: float, X: np.ndarray) -> None:
+        V = self.V
+        for _ in range(len(self.loop) + 2):
+            for lf in self.loop:
+                lf.u = lf.gather(V)
+                V[lf.y0 : lf.y1] = lf.out(t, X[lf.x0 : lf.x1], lf.u, lf.params)
+            if all(np.array_equal(lf.gather(V), lf.u) for lf in self.loop):
+                return
+        names = [lf.path for lf in self.loop]
+        raise AlgebraicLoopError(f"algebraic loop through blocks {names} does not settle")
+
+    def derivative(self, t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """dX/dt of the whole diagram."""
+        self.evaluate(t, X, U)
+        dX = np.empty(self.nx)
+        for lf in self.stateful:
+            dX[lf.x0 : lf.x1] = lf.upd(t, X[lf.x0 : lf.x1], lf.u, lf.params)
+        return dX
+
+    def outputs(self, t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The diagram's outputs."""
+        return self.out_map @ self.evaluate(t, X, U)
+
+    def leaf(self, path: str) -> Leaf:
+        """The leaf with the given path (block name, ``sub.block`` when nested)."""
+        try:
+            return self.by_path[path]
+        except KeyError:
+            raise InvalidArgumentError(f"no block {path!r}; blocks are {list(self.by_path)}") from None
+
+
+def initial_state(system: ct.InputOutputSystem, overrides: Mapping[str, Any] | None = None) -> np.ndarray:
+    """The diagram's initial state from the blocks' defaults and per-block overrides.
+
+    Blocks that define ``default_state`` (the identifier holds θ̂0 there) contribute it;
+    other blocks start at zero. ``overrides`` maps block paths (names; ``sub.block``
+    when nested) to state vectors.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
+        The diagram.
+    overrides : mapping, optional
+        ``{block_name: state}``.
+
+    Returns
+    -------
+    ndarray
+        The full initial state.
+
+    Examples
+    --------
+    >>> from balsi.models import TwoLinkArm
+    >>> initial_state(TwoLinkArm().plant(), {"arm": [0, 1, 0, 0]})
+    array([0., 1., 0., 0.])
+    """
+    leaves: list[Leaf] = []
+    _leaves_and_maps(system, "", leaves)
+    parts = []
+    overrides = dict(overrides or {})
+    for lf in leaves:
+        n = lf.sys.nstates
+        if lf.path in overrides:
+            parts.append(as_vector(overrides.pop(lf.path), f"initial state of {lf.path}", n))
+        else:
+            parts.append(np.asarray(getattr(lf.sys, "default_state", np.zeros(n)), dtype=float).reshape(n))
+    if overrides:
+        raise InvalidArgumentError(
+            f"initial state given for unknown blocks {sorted(overrides)}; blocks are {[lf.path for lf in leaves]}"
+        )
+    return np.concatenate(parts) if parts else np.zeros(0)

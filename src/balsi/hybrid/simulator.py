@@ -1,0 +1,549 @@
+"""The hybrid simulator: integrate a diagram between events, apply resets at events."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol, runtime_checkable
+
+import control as ct
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
+
+from ..core.blocks import HybridIOSystem
+from ..core.checks import as_vector, reject_unknown
+from ..core.errors import InvalidArgumentError, SimulationError, ZenoError
+from ..core.events import StateEvent, TimedEvent
+from .results import EventLog, EventRecord, HybridResponse
+from .routing import CompiledDiagram, Leaf, initial_state
+
+__all__ = ["simulate", "SimulationCase", "DEFAULT_SOLVER"]
+
+_METHODS: dict[str, type[OdeSolver]] = {
+    "RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF, "LSODA": LSODA,
+}
+#: Solver settings used when none are given.
+DEFAULT_SOLVER: dict[str, Any] = {"method": "DOP853", "rtol": 1e-9, "atol": 1e-11}
+_EPS = np.finfo(float).eps
+
+
+@runtime_checkable
+class SimulationCase(Protocol):
+    """What :func:`simulate` reads from a case object (see :mod:`balsi.cases`)."""
+
+    system: ct.InputOutputSystem
+    x0: np.ndarray
+    horizon: float
+    solver: Mapping[str, Any]
+    events: Sequence[StateEvent | TimedEvent]
+    t_eval: np.ndarray | None
+
+
+class _Event:
+    """A declared event bound to its place in the diagram."""
+
+    __slots__ = ("decl", "leaf", "order", "params", "name", "block", "sign")
+
+    def __init__(self, decl: StateEvent | TimedEvent, leaf: Leaf | None, order: int, params: Mapping[str, Any]) -> None:
+        self.decl, self.leaf, self.order = decl, leaf, order
+        self.params = leaf.params if leaf is not None else params
+        self.name = decl.name
+        self.block = leaf.path if leaf is not None else None
+        self.sign = 1.0  # orientation: h = sign * guard crosses from < 0 to >= 0
+
+    def _args(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lf = self.leaf
+        if lf is None:
+            return X, U
+        return X[lf.x0 : lf.x1], lf.u
+
+    def guard(self, t: float, X: np.ndarray, U: np.ndarray) -> float:
+        x, u = self._args(X, U)
+        return float(self.decl.guard(t, x, u, self.params))
+
+    def next_time(self, t: float, X: np.ndarray, U: np.ndarray) -> float:
+        x, u = self._args(X, U)
+        return float(self.decl.time(t, x, u, self.params))
+
+    def reset(self, t: float, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, dict]:
+        if self.decl.reset is None:
+            return X.copy(), {}
+        x, u = self._args(X, U)
+        out = self.decl.reset(t, x.copy(), u, self.params)
+        info: Mapping[str, Any] = {}
+        if isinstance(out, tuple):
+            out, info = out
+        n = x.size
+        new_local = np.asarray(out, dtype=float).reshape(-1)
+        if new_local.size != n:
+            raise SimulationError(f"reset of event {self.name!r} returned {new_local.size} states, expected {n}")
+        if not np.all(np.isfinite(new_local)):
+            raise SimulationError(f"reset of event {self.name!r} at t={t:.12g} returned non-finite states")
+        Xn = X.copy()
+        if self.leaf is None:
+            Xn[:] = new_local
+        else:
+            Xn[self.leaf.x0 : self.leaf.x1] = new_local
+        return Xn, dict(info)
+
+
+def _orientation(direction: int, g: float) -> float:
+    """Sign s such that the event is armed when s*g < 0 (0.0: not armed)."""
+    if direction == 1:
+        return 1.0 if g < 0.0 else 0.0
+    if direction == -1:
+        return -1.0 if g > 0.0 else 0.0
+    return -math.copysign(1.0, g) if g != 0.0 else 0.0
+
+
+def _locate(h: Callable[[float], float], lo: float, hi: float, flo: float, fhi: float, xtol: float) -> float:
+    """Smallest-bracket root of h with h(lo) < 0 <= h(hi); returns the right end (h >= 0).
+
+    Illinois regula falsi, clamped away from the bracket ends so the bracket shrinks.
+    """
+    side = 0
+    for _ in range(200):
+        if hi - lo <= xtol:
+            return hi
+        m = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
+        m = min(max(m, lo + 0.25 * xtol), hi - 0.25 * xtol)
+        fm = h(m)
+        if fm >= 0.0:
+            hi, fhi = m, fm
+            if side == 1:
+                flo *= 0.5
+            side = 1
+        else:
+            lo, flo = m, fm
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+    return hi
+
+
+def _input_function(inputs: Any, nu: int) -> Callable[[float], np.ndarray]:
+    if inputs is None:
+        zero = np.zeros(nu)
+        return lambda t: zero
+    if callable(inputs):
+        probe = np.asarray(inputs(0.0), dtype=float).reshape(-1)
+        if probe.size != nu:
+            raise InvalidArgumentError(f"inputs(t) must return {nu} values, got {probe.size}")
+        return lambda t: np.asarray(inputs(t), dtype=float).reshape(-1)
+    const = as_vector(inputs, "inputs", nu)
+    return lambda t: const
+
+
+def simulate(
+    system: Any,
+    x0: Any = None,
+    horizon: float | None = None,
+    *,
+    t0: float = 0.0,
+    t_eval: Any = None,
+    events: Sequence[StateEvent | TimedEvent] = (),
+    inputs: Any = None,
+    params: Mapping[str, Any] | None = None,
+    method: str | type[OdeSolver] | None = None,
+    rtol: float | None = None,
+    atol: Any = None,
+    max_step: float = math.inf,
+    max_events_per_instant: int = 100,
+    **kwargs: Any,
+) -> HybridResponse:
+    """Simulate a python-control system or diagram with events.
+
+    The diagram is integrated segment by segment with a scipy ODE solver; events are
+    located on the solver's dense output and their resets (jump maps) applied between
+    segments. Blocks declare events on their own state and input vectors
+    (:class:`~balsi.core.HybridIOSystem`); the simulator maps them onto the diagram's
+    state by the block's name. ``events`` adds diagram-level events whose callbacks see
+    the full state and the external input vector.
+
+    Semantics (as in Drake's witness functions and FMI's event mode)::
+
+        x = x0;  apply every block initializer at t0 (diagram order)
+        record (t0, x)
+        while t < t_end:
+            for each state event k:  s_k = orientation at (t, x)   # armed iff s_k*g_k(t, x) < 0
+            t_next = min over timed events of time_k(t, x)  (only times > t count)
+            integrate from t towards min(t_end, t_next), step by step:
+                after each step (ta, tb]:
+                    armed k with s_k*g_k(tb) >= 0  ->  crossing in (ta, tb]
+                    unarmed k with g_k(tb) on its arming side -> armed from now on
+                crossings: locate each on the dense output (bracket shrunk to ~4 eps |t|,
+                    right end taken, so s_k*g_k >= 0 there); t_e = earliest;
+                    events within 1e-12 |t_e| of t_e are simultaneous
+            if nothing happened before t_end: stop
+            record (t_e, x-)
+            pending = simultaneous events (+ timed events due at t_e), sorted by
+                      (priority, declaration order: block order in the diagram, then `events`)
+            while pending:                        # the event iteration of one instant
+                e = pending.pop(0)
+                if e no longer holds (s_e*g_e(t_e, x) < 0, or its time moved): skip it
+                x = reset_e(t_e, x, u, params); log (t_e, e, x_before, x_after, info)
+                add every state event that this reset made cross (armed before, not after)
+                more than `max_events_per_instant` events at one instant -> ZenoError
+            record (t_e, x+);  t = t_e;  stop if a fired event is terminal
+
+    Consequences: a guard that is zero at a segment's start (t0, or just after a reset)
+    does not fire; a timed event at t0 does not fire; the guard must leave its arming
+    side within a step to be seen (a double crossing inside one step is missed; lower
+    ``max_step`` if that matters).
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem or case
+        A ``NonlinearIOSystem``, ``StateSpace`` or (nested) ``InterconnectedSystem``;
+        or an object with ``system``, ``x0``, ``horizon``, ``solver``, ``events`` and
+        ``t_eval`` attributes (:class:`SimulationCase`), whose values are defaults.
+    x0 : array_like or dict, optional
+        Initial state, or ``{block_name: state}`` overriding the blocks' defaults.
+    horizon : float
+        Length of the simulation; it ends at ``t0 + horizon``.
+    t0 : float
+        Start time.
+    t_eval : array_like, optional
+        Times to record (within [t0, t0 + horizon]); default every solver step.
+        Event instants are always recorded, twice.
+    events : sequence of StateEvent or TimedEvent
+        Diagram-level events, callbacks ``(t, x, u, params)`` on the full state.
+    inputs : callable, array_like or None
+        External inputs: ``u(t)``, a constant vector, or zero.
+    params : dict, optional
+        Block parameters, as for ``control.input_output_response``.
+    method : str or OdeSolver subclass
+        "DOP853" (default), "RK45", "RK23", "Radau", "BDF" or "LSODA".
+    rtol, atol : float
+        Solver tolerances (default 1e-9, 1e-11).
+    max_step : float
+        Largest step.
+    max_events_per_instant : int
+        Zeno guard.
+
+    Returns
+    -------
+    HybridResponse
+        A ``control.TimeResponseData`` with ``.events`` and ``.stats``.
+
+    Raises
+    ------
+    ZenoError
+        Too many events at one instant.
+    SimulationError
+        The solver failed or the state became non-finite.
+
+    Examples
+    --------
+    A ball dropped from 1 m bounces with restitution 0.5:
+
+    >>> import control as ct
+    >>> from balsi.core import StateEvent
+    >>> ball = ct.nlsys(lambda t, x, u, p: [x[1], -9.81], None, states=["h", "v"],
+    ...                 outputs=["h", "v"], inputs=0, name="ball")
+    >>> bounce = StateEvent("impact", lambda t, x, u, p: -x[0],
+    ...                     lambda t, x, u, p: [x[0], -0.5 * x[1]], direction=1)
+    >>> res = simulate(ball, [1.0, 0.0], 1.0, events=[bounce])
+    >>> round(res.events[0].t, 9) == round((2 / 9.81) ** 0.5, 9)
+    True
+    """
+    reject_unknown(kwargs, "simulate")
+    if not isinstance(system, ct.InputOutputSystem) and isinstance(system, SimulationCase):
+        case = system
+        system = case.system
+        x0 = case.x0 if x0 is None else x0
+        horizon = case.horizon if horizon is None else horizon
+        t_eval = case.t_eval if t_eval is None else t_eval
+        events = tuple(case.events) + tuple(events)
+        solver_defaults = dict(case.solver)
+        params = getattr(case, "params", None) if params is None else params
+    else:
+        solver_defaults = dict(DEFAULT_SOLVER)
+    method = solver_defaults.get("method", "DOP853") if method is None else method
+    rtol = solver_defaults.get("rtol", 1e-9) if rtol is None else rtol
+    atol = solver_defaults.get("atol", 1e-11) if atol is None else atol
+
+    if not isinstance(system, ct.InputOutputSystem):
+        raise InvalidArgumentError(f"system must be a python-control I/O system or a case, got {type(system).__name__}")
+    if horizon is None:
+        raise InvalidArgumentError("horizon is required (the length of the simulation)")
+    horizon = float(horizon)
+    t0 = float(t0)
+    if not (horizon > 0.0 and math.isfinite(horizon)) or not math.isfinite(t0):
+        raise InvalidArgumentError(f"horizon must be positive and finite and t0 finite, got {horizon!r}, {t0!r}")
+    t_end = t0 + horizon
+    if isinstance(method, str):
+        if method not in _METHODS:
+            raise InvalidArgumentError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
+        solver_cls = _METHODS[method]
+    elif isinstance(method, type) and issubclass(method, OdeSolver):
+        solver_cls = method
+    else:
+        raise InvalidArgumentError(f"method must be a name or an OdeSolver subclass, got {method!r}")
+    if not isinstance(max_events_per_instant, int) or max_events_per_instant < 1:
+        raise InvalidArgumentError(f"max_events_per_instant must be a positive int, got {max_events_per_instant!r}")
+
+    diagram = CompiledDiagram(system, params, t0)
+    if x0 is None or isinstance(x0, Mapping):
+        X = initial_state(system, x0)
+    else:
+        X = as_vector(x0, "x0", diagram.nx).copy()
+    if t_eval is not None:
+        t_eval = as_vector(t_eval, "t_eval")
+        if np.any(np.diff(t_eval) < 0) or t_eval[0] < t0 or t_eval[-1] > t_end:
+            raise InvalidArgumentError(f"t_eval must be increasing and within [{t0}, {t_end}]")
+    for ev in events:
+        if not isinstance(ev, (StateEvent, TimedEvent)):
+            raise InvalidArgumentError(f"events must be StateEvent or TimedEvent, got {type(ev).__name__}")
+    run = _Run(
+        diagram, _input_function(inputs, diagram.nu), events, dict(params or {}), t_eval,
+        lambda f, t, x, tb: solver_cls(f, t, x, tb, rtol=rtol, atol=atol, max_step=max_step),
+        max_events_per_instant,
+    )
+    run.execute(t0, X, t_end)
+    return run.response(params)
+
+
+def _time_tol(t: float) -> float:
+    """Two events closer than this are simultaneous."""
+    return 1e-12 * max(1.0, abs(t))
+
+
+class _Run:
+    """One simulation: the segment loop, event location and the event iteration."""
+
+    def __init__(
+        self,
+        diagram: CompiledDiagram,
+        ufun: Callable[[float], np.ndarray],
+        events: Sequence[StateEvent | TimedEvent],
+        params: dict[str, Any],
+        t_eval: np.ndarray | None,
+        make_solver: Callable[..., OdeSolver],
+        max_events_per_instant: int,
+    ) -> None:
+        self.diagram, self.ufun, self.t_eval = diagram, ufun, t_eval
+        self.make_solver, self.max_per_instant = make_solver, max_events_per_instant
+        bound: list[_Event] = []
+        for lf in diagram.leaves:  # blocks first, in diagram order, then diagram-level events
+            for ev in getattr(lf.sys, "events", ()):
+                bound.append(_Event(ev, lf, len(bound), params))
+        for ev in events:
+            bound.append(_Event(ev, None, len(bound), params))
+        self.state_events = [e for e in bound if isinstance(e.decl, StateEvent)]
+        self.timed_events = [e for e in bound if isinstance(e.decl, TimedEvent)]
+        self.log = EventLog()
+        self.stats = {"n_steps": 0, "n_rhs": 0, "n_segments": 0}
+        self.rec_t: list[float] = []
+        self.rec_x: list[np.ndarray] = []
+        self.rec_y: list[np.ndarray] = []
+        self.rec_u: list[np.ndarray] = []
+        self.k_eval = 0
+        self.instant_t, self.instant_count = -math.inf, 0
+
+    # -- recording --------------------------------------------------------------------
+
+    def record(self, t: float, x: np.ndarray) -> None:
+        u = self.ufun(t)
+        self.rec_y.append(self.diagram.outputs(t, x, u).copy())
+        self.rec_t.append(t)
+        self.rec_x.append(np.array(x, dtype=float))
+        self.rec_u.append(np.array(u, dtype=float))
+
+    def record_grid(self, sol: Callable[[np.ndarray], np.ndarray], t_hi: float, inclusive: bool) -> None:
+        """Record the t_eval points up to t_hi (the solver's dense output gives the states)."""
+        te = self.t_eval
+        if te is None:
+            return
+        j = self.k_eval
+        while j < te.size and (te[j] < t_hi or (inclusive and te[j] == t_hi)):
+            j += 1
+        if j > self.k_eval:
+            pts = te[self.k_eval : j]
+            xs = sol(pts)
+            for i, tp in enumerate(pts):
+                self.record(float(tp), xs[:, i])
+        self.k_eval = j
+
+    # -- the run ----------------------------------------------------------------------
+
+    def execute(self, t0: float, X: np.ndarray, t_end: float) -> None:
+        diagram, ufun = self.diagram, self.ufun
+        for lf in diagram.leaves:  # initialisation, as in an FMU's initialisation mode
+            init = getattr(lf.sys, "initializer", None)
+            if isinstance(lf.sys, HybridIOSystem) and init is not None:
+                diagram.evaluate(t0, X, ufun(t0))
+                X[lf.x0 : lf.x1] = np.asarray(init(t0, X[lf.x0 : lf.x1].copy(), lf.u, lf.params), dtype=float)
+        if self.t_eval is None or (self.t_eval.size and self.t_eval[0] == t0):
+            self.record(t0, X)
+            self.k_eval = 0 if self.t_eval is None else 1
+        t = t0
+        while t < t_end:
+            hit = self.segment(t, X, t_end)
+            if hit is None:
+                return
+            t, X, pending = hit
+            X, stop = self.instant(t, X, pending)
+            if stop:
+                return
+
+    def segment(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, list[_Event]] | None:
+        """Integrate from (t, X) to the first event or t_end; return (t_e, x-, events) or None."""
+        diagram, ufun = self.diagram, self.ufun
+        U = ufun(t)
+        diagram.evaluate(t, X, U)
+        self.t_seg = t
+        self.signs = {id(e): _orientation(e.decl.direction, e.guard(t, X, U)) for e in self.state_events}
+        timed = [(e.next_time(t, X, U), e) for e in self.timed_events]
+        timed = [(tn, e) for tn, e in timed if tn > t + _time_tol(t)]
+        t_timed = min((tn for tn, _ in timed), default=math.inf)
+        due = [e for tn, e in timed if abs(tn - t_timed) <= _time_tol(t_timed)]
+        t_bound = min(t_end, t_timed)
+
+        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
+            return diagram.derivative(tt, xx, ufun(tt))
+
+        try:
+            solver = self.make_solver(fun, t, X, t_bound)
+        except ValueError as exc:
+            raise InvalidArgumentError(f"solver settings rejected: {exc}") from exc
+        self.stats["n_segments"] += 1
+        try:
+            while solver.status == "running":
+                message = solver.step()
+                if solver.status == "failed":
+                    raise SimulationError(f"the ODE solver failed at t={solver.t:.12g}: {message}")
+                self.stats["n_steps"] += 1
+                ta, tb, Xb = solver.t_old, solver.t, solver.y
+                if not np.all(np.isfinite(Xb)):
+                    bad = [diagram.state_labels[i] for i in np.flatnonzero(~np.isfinite(Xb))[:5]]
+                    raise SimulationError(f"the state became non-finite near t={tb:.12g} (states {bad})")
+                hits = self.crossings(tb, Xb)
+                if hits:
+                    sol = solver.dense_output()
+                    t_e, events = self.locate(hits, ta, tb, sol)
+                    self.record_grid(sol, t_e, inclusive=False)
+                    if abs(t_e - t_timed) <= _time_tol(t_e):
+                        events += due
+                    return t_e, sol(t_e), events
+                if self.t_eval is None:
+                    self.record(tb, Xb)
+                elif self.k_eval < self.t_eval.size and self.t_eval[self.k_eval] <= tb:
+                    self.record_grid(solver.dense_output(), tb, inclusive=True)
+        finally:
+            self.stats["n_rhs"] += solver.nfev
+        if t_bound == t_timed:
+            return t_bound, solver.y.copy(), due
+        return None
+
+    def crossings(self, t: float, X: np.ndarray) -> list[_Event]:
+        """Armed state events whose guard reached its crossing side at (t, X); arm the others."""
+        if not self.state_events:
+            return []
+        U = self.ufun(t)
+        self.diagram.evaluate(t, X, U)
+        hits = []
+        signs = self.signs
+        for e in self.state_events:
+            g = e.guard(t, X, U)
+            s = signs[id(e)]
+            if s != 0.0:
+                if s * g >= 0.0:
+                    hits.append(e)
+            else:
+                signs[id(e)] = _orientation(e.decl.direction, g)
+        return hits
+
+    def locate(self, hits: list[_Event], ta: float, tb: float, sol: Any) -> tuple[float, list[_Event]]:
+        """Locate each crossing in (ta, tb]; return the earliest time and its simultaneous events."""
+        diagram, ufun = self.diagram, self.ufun
+        xtol = 4.0 * _EPS * max(1.0, abs(tb))
+        found = []
+        for e in hits:
+            s = self.signs[id(e)]
+
+            def h(tt: float, e: _Event = e, s: float = s) -> float:
+                xx, uu = sol(tt), ufun(tt)
+                diagram.evaluate(tt, xx, uu)
+                return s * e.guard(tt, xx, uu)
+
+            found.append((_locate(h, ta, tb, h(ta), h(tb), xtol), e))
+        t_e = min(tc for tc, _ in found)
+        return t_e, [e for tc, e in found if tc <= t_e + _time_tol(t_e)]
+
+    def instant(self, t_e: float, X: np.ndarray, pending: list[_Event]) -> tuple[np.ndarray, bool]:
+        """Apply the resets of one instant in order (the event iteration); return (x+, stop)."""
+        diagram, ufun = self.diagram, self.ufun
+        if self.rec_t and self.rec_t[-1] == t_e:  # a step ended exactly here: keep one x- sample
+            for buf in (self.rec_t, self.rec_x, self.rec_y, self.rec_u):
+                buf.pop()
+        if self.t_eval is not None:
+            while self.k_eval < self.t_eval.size and self.t_eval[self.k_eval] <= t_e:
+                self.k_eval += 1
+        self.record(t_e, X)
+        if t_e > self.instant_t + _time_tol(t_e):
+            self.instant_t, self.instant_count = t_e, 0
+        order = lambda e: (e.decl.priority, e.order)  # noqa: E731
+        pending = sorted(pending, key=order)
+        U = ufun(t_e)
+        stop = False
+        fired: list[str] = []
+        while pending:
+            e = pending.pop(0)
+            if not self.still_due(e, t_e, X, U):
+                continue
+            self.instant_count += 1
+            if self.instant_count > self.max_per_instant:
+                raise ZenoError(
+                    f"more than {self.max_per_instant} events at t={t_e:.12g} (last: {fired[-5:]}); "
+                    "the resets keep re-triggering guards"
+                )
+            diagram.evaluate(t_e, X, U)
+            armed = [(o, _orientation(o.decl.direction, o.guard(t_e, X, U)))
+                     for o in self.state_events if o is not e and o not in pending]
+            X_new, info = e.reset(t_e, X, U)
+            self.log.append(EventRecord(t_e, e.name, e.block, e.decl.kind, X.copy(), X_new.copy(), info))
+            fired.append(e.name)
+            X = X_new
+            diagram.evaluate(t_e, X, U)
+            for o, s in armed:  # crossings caused by this reset fire at the same instant
+                if s != 0.0 and s * o.guard(t_e, X, U) >= 0.0:
+                    self.signs[id(o)] = s
+                    pending.append(o)
+            pending.sort(key=order)
+            stop = stop or e.decl.terminal
+        self.record(t_e, X)
+        return X, stop
+
+    def still_due(self, e: _Event, t_e: float, X: np.ndarray, U: np.ndarray) -> bool:
+        """Whether a pending event still holds after the resets before it."""
+        if isinstance(e.decl, StateEvent):
+            s = self.signs.get(id(e), 0.0)
+            self.diagram.evaluate(t_e, X, U)
+            return s != 0.0 and s * e.guard(t_e, X, U) >= 0.0
+        u_seg = self.ufun(self.t_seg)
+        self.diagram.evaluate(self.t_seg, X, u_seg)
+        return abs(e.next_time(self.t_seg, X, u_seg) - t_e) <= _time_tol(t_e)
+
+    def response(self, params: Mapping[str, Any] | None) -> HybridResponse:
+        diagram = self.diagram
+        n = len(self.rec_t)
+        T = np.asarray(self.rec_t, dtype=float)
+        X = np.array(self.rec_x, dtype=float).T.reshape(diagram.nx, n)
+        Y = np.array(self.rec_y, dtype=float).T.reshape(len(diagram.output_labels), n)
+        U = np.array(self.rec_u, dtype=float).T.reshape(diagram.nu, n) if diagram.nu else None
+        return HybridResponse(
+            T,
+            Y,
+            X,
+            U,
+            output_labels=diagram.output_labels,
+            state_labels=diagram.state_labels,
+            input_labels=diagram.input_labels if diagram.nu else None,
+            sysname=diagram.system.name,
+            params=params,
+            plot_inputs=diagram.nu > 0,
+            issiso=diagram.nu == 1 and len(diagram.output_labels) == 1,
+            events=self.log,
+            stats=self.stats,
+        )

@@ -1,0 +1,27 @@
+"""Identify: regression forms, running moments, update laws, parameter sets and the identifier."""
+
+from .fixed import FixedEstimate
+from .identifier import BaLSIIdentifier
+from .moments import RunningMoments
+from .parameter_sets import Box, ParameterSet, Polytope, TwoLinkConsistentSet, WholeSpace
+from .regression import MomentumRegression, RegressionModel, StateSpaceRegression
+from .update import ExactUpdate, RelaxedUpdate, UpdateResult, UpdateSolver, numerical_rank
+
+__all__ = [
+    "BaLSIIdentifier",
+    "FixedEstimate",
+    "RegressionModel",
+    "MomentumRegression",
+    "StateSpaceRegression",
+    "RunningMoments",
+    "ParameterSet",
+    "WholeSpace",
+    "Box",
+    "Polytope",
+    "TwoLinkConsistentSet",
+    "ExactUpdate",
+    "RelaxedUpdate",
+    "UpdateResult",
+    "UpdateSolver",
+    "numerical_rank",
+]

@@ -1,0 +1,269 @@
+"""The BaLSI identifier as a block: running moments, a held estimate and its events."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any, Literal
+
+import numpy as np
+
+from ..control.certainty_equivalence import estimate_names
+from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
+from ..core.blocks import HybridIOSystem
+from ..core.checks import as_vector, indices_of, reject_unknown
+from ..core.errors import InvalidArgumentError, ParameterSetError
+from ..core.events import StateEvent, TimedEvent
+from .moments import RunningMoments
+from .parameter_sets import ParameterSet, WholeSpace
+from .regression import RegressionModel
+from .update import ExactUpdate, RelaxedUpdate, UpdateSolver
+
+__all__ = ["BaLSIIdentifier"]
+
+
+class BaLSIIdentifier(HybridIOSystem):
+    """Batch least-squares identifier with regulation-triggered updates.
+
+    Continuous states are the running moments of Φ and P (:class:`RunningMoments`),
+    integrated with the plant. Held states are the estimate θ̂ (all parameters; the
+    known ones never change), the trigger threshold V(θ̂(τ_i), e(τ_i)) + a(e(τ_i)), the
+    last event time τ_i, the start time t0 and the moments' centre. Events:
+
+    - ``trigger`` (kind "trigger"): V(θ̂(τ_i), e(t)) rises through the threshold, eq. (11);
+    - ``period`` (kind "period"): t = τ_i + T, eq. (9).
+
+    Both apply the same reset: compute G and Z over [t0, t], update θ̂ with the law over
+    Θ, set the new threshold and τ_i = t, and recentre the moments. The event log gets
+    the rank of G, θ̂ before and after, V and the threshold. At the start of a
+    simulation the initializer zeroes the moments, sets t0 = τ_0 and the first threshold
+    from the error at t0, and checks θ̂(t0) ∈ Θ.
+
+    Inputs: the regression's measured signals, then the trigger's error signals (for
+    :class:`MomentumRegression`: ``q, qd, tau`` and ``e_q, e_qd``). Outputs: ``{p}_hat``.
+
+    Parameters
+    ----------
+    regression : RegressionModel
+        The identification equation.
+    theta0 : array_like
+        Initial estimate of the full parameter vector; known entries are the true values.
+    unknown : sequence of str or int, optional
+        Which parameters to estimate (default all).
+    parameter_set : ParameterSet, optional
+        Θ (default the whole space).
+    update : ExactUpdate or RelaxedUpdate, optional
+        The update law (default exact).
+    lyapunov : callable, optional
+        V(θ̂, e) (default :class:`TrackingLyapunov`, the paper's).
+    margin : callable, optional
+        a(e) (default :class:`QuadraticMargin`, the paper's).
+    period : float or None
+        T; None disables the periodic update.
+    trigger : bool
+        Whether the regulation trigger is active.
+    trigger_signals : sequence of str, optional
+        Names of the error signals (default: the regression's).
+    method : {"auto", "closed-form", "cvxpy"}
+        How the update is solved (see :class:`UpdateSolver`).
+    name : str
+        Block name.
+
+    Examples
+    --------
+    >>> from balsi.models import TwoLinkArm
+    >>> from balsi.identify import MomentumRegression
+    >>> arm = TwoLinkArm()
+    >>> ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), unknown=["a1", "a2"])
+    >>> ident.output_labels[:2], [ev.kind for ev in ident.events]
+    (['a1_hat', 'a2_hat'], ['trigger', 'period'])
+    """
+
+    def __init__(
+        self,
+        regression: RegressionModel,
+        theta0: Any,
+        *,
+        unknown: Sequence[str | int] | None = None,
+        parameter_set: ParameterSet | None = None,
+        update: ExactUpdate | RelaxedUpdate | None = None,
+        lyapunov: Callable[[np.ndarray, np.ndarray], float] | None = None,
+        margin: Callable[[np.ndarray], float] | None = None,
+        period: float | None = 5.0,
+        trigger: bool = True,
+        trigger_signals: Sequence[str] | None = None,
+        method: Literal["auto", "closed-form", "cvxpy"] = "auto",
+        name: str = "identifier",
+        **kwargs: Any,
+    ) -> None:
+        reject_unknown(kwargs, "BaLSIIdentifier")
+        if not isinstance(regression, RegressionModel):
+            raise TypeError(f"regression must be a RegressionModel, got {type(regression).__name__}")
+        names = tuple(regression.parameter_names)
+        p = len(names)
+        theta0 = as_vector(theta0, "theta0", p)
+        unk = indices_of(names if unknown is None else unknown, names, "unknown")
+        if not unk:
+            raise InvalidArgumentError("unknown must name at least one parameter")
+        parameter_set = WholeSpace() if parameter_set is None else parameter_set
+        if not isinstance(parameter_set, ParameterSet):
+            raise InvalidArgumentError(f"parameter_set must be a ParameterSet, got {type(parameter_set).__name__}")
+        parameter_set.check_dimension(p)
+        if not parameter_set.contains(theta0):
+            raise ParameterSetError(f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}")
+        update = ExactUpdate() if update is None else update
+        solver = UpdateSolver(update, parameter_set, p, unk, method)
+        lyapunov = TrackingLyapunov() if lyapunov is None else lyapunov
+        margin = QuadraticMargin() if margin is None else margin
+        if not callable(lyapunov) or not callable(margin):
+            raise InvalidArgumentError("lyapunov and margin must be callables V(theta_hat, e) and a(e)")
+        if period is not None:
+            period = float(period)
+            if not period > 0.0 or math.isnan(period):
+                raise InvalidArgumentError(f"period must be positive (or None), got {period!r}")
+            if math.isinf(period):
+                period = None
+        trig = tuple(regression.trigger_signals if trigger_signals is None else trigger_signals)
+        if trigger and not trig:
+            raise InvalidArgumentError("the regulation trigger needs trigger_signals (the error signals it reads)")
+
+        sig = tuple(regression.signal_names)
+        inputs = list(sig) + [s for s in trig if s not in sig]
+        trig_idx = np.array([inputs.index(s) for s in trig], dtype=int)
+        ns = len(sig)
+        known = np.array([i for i in range(p) if i not in unk], dtype=int)
+        unk_arr = np.array(unk, dtype=int)
+        moments = RunningMoments(regression.n_equations, unk_arr.size)
+        cont_names, held_names = moments.state_names()
+        nc, nh = moments.size, moments.held_size
+        theta_sl = slice(nc + nh, nc + nh + p)
+        i_thr, i_tau, i_t0 = nc + nh + p, nc + nh + p + 1, nc + nh + p + 2
+        held_sl = slice(nc, nc + nh)
+        nx = i_t0 + 1
+        state_names = cont_names + held_names + [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"]
+
+        self.regression, self.parameter_set, self.update_law = regression, parameter_set, update
+        self.solver, self.moments = solver, moments
+        self.lyapunov, self.margin, self.period = lyapunov, margin, period
+        self.theta0 = theta0
+        self.parameter_names = names
+        self.unknown = tuple(names[i] for i in unk)
+        self.trigger_signals = trig
+        self._theta_slice, self._i_threshold, self._i_tau, self._i_t0 = theta_sl, i_thr, i_tau, i_t0
+        self._n_moments = nc
+
+        terms = regression.terms
+        deriv = moments.derivative
+        has_known = known.size > 0
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            phi_a, phi_i, p_a, p_i = terms(t, u[:ns])
+            if has_known:
+                th_k = x[theta_sl][known]
+                p_a = p_a - phi_a[:, known] @ th_k
+                p_i = p_i - phi_i[:, known] @ th_k
+                phi_a, phi_i = phi_a[:, unk_arr], phi_i[:, unk_arr]
+            dx = np.zeros(nx)
+            deriv(dx, x, x[held_sl], phi_a, phi_i, p_a, p_i)
+            return dx
+
+        def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
+            return x[theta_sl]
+
+        def guard(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
+            return lyapunov(x[theta_sl], u[trig_idx]) - x[i_thr]
+
+        def next_update(t: float, x: np.ndarray, u: Any, params: Any) -> float:
+            return x[i_tau] + period
+
+        def make_reset(kind: str) -> Callable[..., tuple[np.ndarray, dict]]:
+            def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
+                x = np.array(x, dtype=float)
+                length = t - x[i_t0]
+                G, Z = moments.gram(x[:nc], length)
+                before = x[theta_sl].copy()
+                result = solver.solve(G, Z, before)
+                e = u[trig_idx]
+                info = {
+                    "kind": kind,
+                    "rank": result.rank,
+                    "changed": result.changed,
+                    "theta_before": before,
+                    "theta_after": result.theta.copy(),
+                    "V": float(lyapunov(before, e)),
+                    "threshold": float(x[i_thr]),
+                }
+                x[theta_sl] = result.theta
+                x[i_thr] = lyapunov(result.theta, e) + margin(e)
+                x[i_tau] = t
+                moments.recentre(x[:nc], x[held_sl], length)
+                return x, info
+
+            return reset
+
+        def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            x = np.array(x, dtype=float)
+            theta = x[theta_sl]
+            if not np.all(np.isfinite(theta)):
+                raise InvalidArgumentError(f"{self.name}: the initial estimate is not finite: {theta.tolist()}")
+            if not parameter_set.contains(theta):
+                raise ParameterSetError(
+                    f"{self.name}: the initial estimate {theta.tolist()} lies outside the parameter set"
+                )
+            x[: nc + nh] = 0.0
+            e = u[trig_idx]
+            x[i_thr] = lyapunov(theta, e) + margin(e)
+            x[i_tau] = t0
+            x[i_t0] = t0
+            return x
+
+        events: list[StateEvent | TimedEvent] = []
+        if trigger:
+            events.append(StateEvent("trigger", guard, make_reset("trigger"), direction=1, priority=0, kind="trigger"))
+        if period is not None:
+            events.append(TimedEvent("period", next_update, make_reset("period"), priority=1, kind="period"))
+
+        x0 = np.zeros(nx)
+        x0[theta_sl] = theta0
+        super().__init__(
+            updfcn,
+            outfcn,
+            inputs=inputs,
+            outputs=estimate_names(names),
+            states=state_names,
+            name=name,
+            events=events,
+            held_states=held_names + [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"],
+            feedthrough=False,
+            initializer=initializer,
+            default_state=x0,
+        )
+
+    # -- reading a block state -------------------------------------------------------
+
+    def _block_state(self, x: Any) -> np.ndarray:
+        return as_vector(x, "x", self.nstates, finite=False)
+
+    def estimate(self, x: Any) -> np.ndarray:
+        """θ̂ from a state vector of this block."""
+        return self._block_state(x)[self._theta_slice].copy()
+
+    def gram(self, x: Any, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """G and Z (for the unknowns) over [t0, t] from a state vector of this block.
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> from balsi.identify import MomentumRegression
+        >>> arm = TwoLinkArm()
+        >>> ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters())
+        >>> G, Z = ident.gram(ident.default_state, 0.0)
+        >>> G.shape, float(abs(G).max())
+        ((7, 7), 0.0)
+        """
+        x = self._block_state(x)
+        return self.moments.gram(x[: self._n_moments], float(t) - x[self._i_t0])
+
+    def threshold(self, x: Any) -> float:
+        """The active trigger threshold from a state vector of this block."""
+        return float(self._block_state(x)[self._i_threshold])

@@ -1,0 +1,6 @@
+"""Models: Euler–Lagrange plants and their momentum-form regressors."""
+
+from .euler_lagrange import EulerLagrangeModel, signal_names
+from .two_link import TwoLinkArm
+
+__all__ = ["EulerLagrangeModel", "TwoLinkArm", "signal_names"]

@@ -1,0 +1,228 @@
+"""The Euler–Lagrange model interface: M(q, θ) q̈ + C(q, q̇, θ) q̇ + G(q, θ) = τ.
+
+M, C and G are linear in the base parameter vector θ, and C is chosen so that
+Ṁ = C + Cᵀ. Then (DESIGN.md §3) the momentum M q̇ and the term Cᵀq̇ − G are linear in θ
+too, with regressors Y_M and Y_CG:
+
+    M(q) q̇ = Y_M(q, q̇) θ,        Cᵀ(q, q̇) q̇ − G(q) = Y_CG(q, q̇) θ,
+
+which is what the identifier uses: d/dt(M q̇) = τ + Cᵀq̇ − G needs no acceleration.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from ..core.blocks import HybridIOSystem
+from ..core.checks import as_vector
+
+__all__ = ["EulerLagrangeModel", "signal_names"]
+
+
+def signal_names(n_dof: int) -> dict[str, list[str]]:
+    """The standard signal names of an ``n_dof`` manipulator.
+
+    Parameters
+    ----------
+    n_dof : int
+        Number of joints.
+
+    Returns
+    -------
+    dict
+        ``q``, ``qd``, ``tau`` (joint angles, rates, torques), ``q_des``, ``qd_des``,
+        ``qdd_des`` (reference) and ``e_q``, ``e_qd`` (tracking errors).
+
+    Examples
+    --------
+    >>> signal_names(2)["qd"]
+    ['qd1', 'qd2']
+    """
+    idx = range(1, n_dof + 1)
+    return {
+        "q": [f"q{i}" for i in idx],
+        "qd": [f"qd{i}" for i in idx],
+        "tau": [f"tau{i}" for i in idx],
+        "q_des": [f"q{i}_des" for i in idx],
+        "qd_des": [f"qd{i}_des" for i in idx],
+        "qdd_des": [f"qdd{i}_des" for i in idx],
+        "e_q": [f"e_q{i}" for i in idx],
+        "e_qd": [f"e_qd{i}" for i in idx],
+    }
+
+
+class EulerLagrangeModel(ABC):
+    """Base class of manipulator models linear in their base parameters.
+
+    To define a model, subclass, set :attr:`n_dof` and :attr:`parameter_names`, and
+    implement :meth:`base_parameters` and the five kernels ``_mass_matrix(q, theta)``,
+    ``_coriolis_matrix(q, qd, theta)``, ``_gravity(q, theta)``,
+    ``_momentum_regressor(q, qd)`` and ``_momentum_rate_regressor(q, qd)``. The kernels
+    receive validated float arrays; the public methods validate, fill in the true θ
+    when none is given and call them. Override ``_bias(q, qd, theta)`` (C q̇ + G) or
+    ``_forward_dynamics`` only for speed. ``_potential_energy`` is optional.
+
+    Examples
+    --------
+    A pendulum with θ = [inertia about the pivot, m·g·l]:
+
+    >>> import numpy as np
+    >>> class Pendulum(EulerLagrangeModel):
+    ...     n_dof, parameter_names = 1, ("J", "mgl")
+    ...     def base_parameters(self): return np.array([0.5, 2.0])
+    ...     def _mass_matrix(self, q, th): return np.array([[th[0]]])
+    ...     def _coriolis_matrix(self, q, qd, th): return np.zeros((1, 1))
+    ...     def _gravity(self, q, th): return np.array([th[1] * np.sin(q[0])])
+    ...     def _momentum_regressor(self, q, qd): return np.array([[qd[0], 0.0]])
+    ...     def _momentum_rate_regressor(self, q, qd): return np.array([[0.0, -np.sin(q[0])]])
+    >>> Pendulum().mass_matrix([0.3])
+    array([[0.5]])
+    """
+
+    #: Names of the entries of θ.
+    parameter_names: tuple[str, ...] = ()
+    #: Number of joints (the size of q).
+    n_dof: int = 0
+
+    @abstractmethod
+    def base_parameters(self) -> np.ndarray:
+        """The true base parameter vector θ."""
+
+    @abstractmethod
+    def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _momentum_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _momentum_rate_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
+
+    # -- sizes and names ---------------------------------------------------------------
+
+    @property
+    def n_params(self) -> int:
+        """Length of θ."""
+        return len(self.parameter_names)
+
+    @property
+    def signals(self) -> dict[str, list[str]]:
+        """Signal names used by the blocks built from this model (see :func:`signal_names`)."""
+        return signal_names(self.n_dof)
+
+    # -- validated public API ----------------------------------------------------------
+
+    def _q(self, q: Any, name: str = "q") -> np.ndarray:
+        return as_vector(q, name, self.n_dof)
+
+    def _theta(self, theta: Any) -> np.ndarray:
+        if theta is None:
+            return np.asarray(self.base_parameters(), dtype=float)
+        return as_vector(theta, "theta", self.n_params)
+
+    def mass_matrix(self, q: Any, theta: Any = None) -> np.ndarray:
+        """The mass matrix M(q, θ) (θ defaults to the true parameters)."""
+        return np.asarray(self._mass_matrix(self._q(q), self._theta(theta)), dtype=float)
+
+    def coriolis_matrix(self, q: Any, qd: Any, theta: Any = None) -> np.ndarray:
+        """The Coriolis matrix C(q, q̇, θ), with Ṁ = C + Cᵀ."""
+        return np.asarray(
+            self._coriolis_matrix(self._q(q), self._q(qd, "qd"), self._theta(theta)), dtype=float
+        )
+
+    def gravity(self, q: Any, theta: Any = None) -> np.ndarray:
+        """The gravity vector G(q, θ)."""
+        return np.asarray(self._gravity(self._q(q), self._theta(theta)), dtype=float)
+
+    def momentum_regressor(self, q: Any, qd: Any) -> np.ndarray:
+        """Y_M(q, q̇), with M(q) q̇ = Y_M θ (shape n_dof x n_params)."""
+        return np.asarray(self._momentum_regressor(self._q(q), self._q(qd, "qd")), dtype=float)
+
+    def momentum_rate_regressor(self, q: Any, qd: Any) -> np.ndarray:
+        """Y_CG(q, q̇), with Cᵀ(q, q̇) q̇ − G(q) = Y_CG θ (shape n_dof x n_params)."""
+        return np.asarray(self._momentum_rate_regressor(self._q(q), self._q(qd, "qd")), dtype=float)
+
+    def forward_dynamics(self, q: Any, qd: Any, tau: Any, theta: Any = None) -> np.ndarray:
+        """The joint accelerations q̈ = M⁻¹(τ − C q̇ − G)."""
+        return self._forward_dynamics(
+            self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), self._theta(theta)
+        )
+
+    def inverse_dynamics(self, q: Any, qd: Any, qdd: Any, theta: Any = None) -> np.ndarray:
+        """The torques τ = M q̈ + C q̇ + G."""
+        q, qd, th = self._q(q), self._q(qd, "qd"), self._theta(theta)
+        m, bias = self._mass_and_bias(q, qd, th)
+        return m @ self._q(qdd, "qdd") + bias
+
+    def energy(self, q: Any, qd: Any, theta: Any = None) -> float:
+        """Total energy ½ q̇ᵀ M q̇ + U(q) (needs ``_potential_energy``)."""
+        q, qd, th = self._q(q), self._q(qd, "qd"), self._theta(theta)
+        return float(0.5 * qd @ self._mass_matrix(q, th) @ qd + self._potential_energy(q, th))
+
+    def _potential_energy(self, q: np.ndarray, theta: np.ndarray) -> float:
+        raise NotImplementedError(f"{type(self).__name__} does not define a potential energy")
+
+    # -- hot-path kernels (unchecked) --------------------------------------------------
+
+    def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M(q) and the bias C(q, q̇) q̇ + G(q); override for speed."""
+        m = np.asarray(self._mass_matrix(q, theta), dtype=float)
+        bias = np.asarray(self._coriolis_matrix(q, qd, theta), dtype=float) @ qd
+        return m, bias + np.asarray(self._gravity(q, theta), dtype=float)
+
+    def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        m, bias = self._mass_and_bias(q, qd, theta)
+        return np.linalg.solve(m, tau - bias)
+
+    # -- blocks ------------------------------------------------------------------------
+
+    def plant(self, name: str = "arm", theta: Any = None) -> HybridIOSystem:
+        """The model as a python-control block.
+
+        Parameters
+        ----------
+        name : str
+            Block name.
+        theta : array_like, optional
+            The plant's parameters (default: the true ones).
+
+        Returns
+        -------
+        HybridIOSystem
+            States and outputs ``q1..qn, qd1..qdn``; inputs ``tau1..taun``.
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> TwoLinkArm().plant().state_labels
+        ['q1', 'q2', 'qd1', 'qd2']
+        """
+        th = self._theta(theta)
+        n = self.n_dof
+        fdyn = self._forward_dynamics
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            out = np.empty(2 * n)
+            out[:n] = x[n:]
+            out[n:] = fdyn(x[:n], x[n:], u, th)
+            return out
+
+        sig = self.signals
+        states = sig["q"] + sig["qd"]
+        return HybridIOSystem(
+            updfcn,
+            None,
+            inputs=sig["tau"],
+            outputs=states,
+            states=states,
+            name=name,
+            feedthrough=False,
+        )

@@ -1,0 +1,165 @@
+"""The paper's Figs. 2–8 from two simulated cases (with and without the identifier)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..cases.case import Case  # noqa: E402
+from ..cases.report import error_signals, lyapunov_trace, threshold_trace  # noqa: E402
+from ..hybrid.results import HybridResponse  # noqa: E402
+from ..models.two_link import TwoLinkArm  # noqa: E402
+
+__all__ = ["paper_figures", "mark_events"]
+
+_WITH = {"color": "tab:blue", "lw": 1.6, "label": "with identifier"}
+_WITHOUT = {"color": "tab:red", "lw": 1.3, "ls": "--", "label": "without identifier"}
+_EVENT_STYLE = {"trigger": {"color": "tab:orange", "ls": "-"}, "period": {"color": "tab:gray", "ls": ":"}}
+
+
+def mark_events(ax: Any, res: HybridResponse, block: str = "identifier", label: bool = True) -> None:
+    """Vertical lines at the identifier's events (solid: trigger, dotted: period)."""
+    seen: set[str] = set()
+    for ev in res.events.filter(block=block):
+        style = _EVENT_STYLE.get(ev.kind, {"color": "k", "ls": "-."})
+        lab = f"{ev.kind} event" if label and ev.kind not in seen else None
+        seen.add(ev.kind)
+        ax.axvline(ev.t, lw=1.0, alpha=0.8, label=lab, **style)
+
+
+def _fig(title: str, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (8.0, 4.5)) -> tuple[Figure, Any]:
+    fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, constrained_layout=True)
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _estimates_figure(case: Case, res: HybridResponse) -> Figure:
+    names = case.meta["theta_names"]
+    true = case.meta["theta_true"]
+    th = np.array([res.output(f"{p}_hat") for p in names])
+    seed = np.array([TwoLinkArm.seed_theta(th[:, k]) for k in range(th.shape[1])]).T
+    seed_true = TwoLinkArm.seed_theta(true)
+    panels = [
+        (th[i], true[i], f"${n[0]}_{n[1:]}$", f"$\\hat a_{n[1:]}$") for i, n in enumerate(names[:4])
+    ] + [
+        (seed[2], seed_true[2], r"$a_3^2 - a_4^2$", "seed θ₃"),
+        (seed[3], seed_true[3], r"$a_3 a_4$", "seed θ₄"),
+    ]
+    fig, axes = _fig("Fig. 2 — parameter estimates (base parameters and the paper's θ₃, θ₄)", 2, 3, (11.0, 5.5))
+    for ax, (traj, val, ylabel, lab) in zip(axes.flat, panels):
+        ax.plot(res.t, traj, color="tab:blue", lw=1.6, label=f"estimate {lab}")
+        ax.axhline(val, color="k", lw=1.0, ls="--", label="true value")
+        mark_events(ax, res)
+        ax.set_ylabel(f"{ylabel} [kg·m²]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    return fig
+
+
+def _angles_figure(case: Case, res: HybridResponse) -> Figure:
+    fig, axes = _fig("Fig. 3 — joint angles with parameter estimation")
+    ax = axes[0, 0]
+    for i, color in ((1, "tab:blue"), (2, "tab:green")):
+        ax.plot(res.t, res.output(f"q{i}"), color=color, lw=1.6, label=f"$q_{i}$")
+        ax.axhline(case.meta["q_des"][i - 1], color=color, lw=1.0, ls="--", label=f"$q_{{{i},des}}$")
+    mark_events(ax, res)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint angle [rad]")
+    ax.legend(fontsize=8, ncol=2)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _torque_figure(res: HybridResponse) -> Figure:
+    fig, axes = _fig("Fig. 4 — control torques with parameter estimation")
+    ax = axes[0, 0]
+    ax.plot(res.t, res.output("tau1"), color="tab:blue", lw=1.6, label=r"$\tau_1$")
+    ax.plot(res.t, res.output("tau2"), color="tab:green", lw=1.6, label=r"$\tau_2$")
+    mark_events(ax, res)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("torque [N·m]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, number: int) -> Figure:
+    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}: $e_{{1,{joint}}}$ vs $\\dot e_{{1,{joint}}}$", size=(6.5, 5.5))
+    ax = axes[0, 0]
+    for r, style in ((res_fixed, _WITHOUT), (res, _WITH)):
+        ax.plot(r.output(f"e_q{joint}"), r.output(f"e_qd{joint}"), **style)
+    ax.plot(res.output(f"e_q{joint}")[0], res.output(f"e_qd{joint}")[0], "ko", ms=5, label="start")
+    ax.plot(0.0, 0.0, "k+", ms=12, mew=2, label="origin")
+    ax.set_xlabel(f"$e_{{1,{joint}}} = q_{joint} - q_{{{joint},des}}$ [rad]")
+    ax.set_ylabel(f"$\\dot e_{{1,{joint}}}$ [rad/s]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixed: HybridResponse) -> Figure:
+    fig, axes = _fig("Fig. 7 — Lyapunov function V and the regulation trigger's threshold")
+    ax = axes[0, 0]
+    floor = 1e-16
+    ax.semilogy(res_fixed.t, np.maximum(lyapunov_trace(case_fixed, res_fixed), floor), **_WITHOUT)
+    ax.semilogy(res.t, np.maximum(lyapunov_trace(case, res), floor), **_WITH)
+    thr = threshold_trace(case, res)
+    if thr is not None:
+        ax.semilogy(res.t, np.maximum(thr, floor), color="tab:orange", lw=1.2, drawstyle="steps-post",
+                    label="trigger threshold $V(\\tau_i) + a(e(\\tau_i))$")
+    mark_events(ax, res)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$V = \frac{1}{2}(|e_1|^2 + 2.5|e_2|^2)$")
+    ax.set_ylim(bottom=1e-14)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def _errors_figure(case: Case, res: HybridResponse) -> Figure:
+    e = error_signals(case, res)
+    fig, axes = _fig("Fig. 8 — (a) tracking errors and (b) their time derivatives, with estimation", 2, 1, (8.0, 6.0))
+    for k, color in ((0, "tab:blue"), (1, "tab:green")):
+        axes[0, 0].plot(res.t, e[k], color=color, lw=1.6, label=f"$e_{{1,{k + 1}}}$")
+        axes[1, 0].plot(res.t, e[2 + k], color=color, lw=1.6, label=f"$\\dot e_{{1,{k + 1}}}$")
+    for ax, unit in ((axes[0, 0], "rad"), (axes[1, 0], "rad/s")):
+        mark_events(ax, res, label=ax is axes[0, 0])
+        ax.set_ylabel(f"error [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[1, 0].set_xlabel("time [s]")
+    return fig
+
+
+def paper_figures(
+    case: Case, res: HybridResponse, case_fixed: Case, res_fixed: HybridResponse
+) -> dict[str, Figure]:
+    """The paper's Figs. 2–8, keyed by file stem.
+
+    Parameters
+    ----------
+    case, res : Case, HybridResponse
+        The run with the identifier.
+    case_fixed, res_fixed : Case, HybridResponse
+        The run with θ̂ = θ̂0 throughout.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+    """
+    return {
+        "fig2_estimates": _estimates_figure(case, res),
+        "fig3_joint_angles": _angles_figure(case, res),
+        "fig4_torques": _torque_figure(res),
+        "fig5_phase_joint1": _phase_figure(1, res, res_fixed, 5),
+        "fig6_phase_joint2": _phase_figure(2, res, res_fixed, 6),
+        "fig7_lyapunov": _lyapunov_figure(case, res, case_fixed, res_fixed),
+        "fig8_errors": _errors_figure(case, res),
+    }
