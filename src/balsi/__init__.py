@@ -1,5 +1,15 @@
-"""balsi: regulation-triggered adaptive control with a Batch Least-Squares Identifier."""
+"""balsi: regulation-triggered adaptive control with a Batch Least-Squares Identifier.
 
+The layers are subpackages: :mod:`balsi.models`, :mod:`balsi.control`,
+:mod:`balsi.identify`, :mod:`balsi.hybrid`, :mod:`balsi.cases`, and (imported on first
+use, since they load heavier libraries) :mod:`balsi.fmi`, :mod:`balsi.analysis` and
+:mod:`balsi.plotting`.
+"""
+
+import importlib
+from typing import Any
+
+from . import cases, control, core, hybrid, identify, models
 from .core import (
     AlgebraicLoopError,
     BalsiError,
@@ -11,10 +21,13 @@ from .core import (
     SimulationError,
     ZenoError,
 )
+from .hybrid import initial_state, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "simulate",
+    "initial_state",
     "BalsiError",
     "InvalidArgumentError",
     "ParameterSetError",
@@ -25,3 +38,11 @@ __all__ = [
     "ZenoError",
     "FMUError",
 ]
+
+_LAZY = ("fmi", "analysis", "plotting")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'balsi' has no attribute {name!r}")

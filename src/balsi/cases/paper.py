@@ -13,6 +13,7 @@ from ..control.certainty_equivalence import CertaintyEquivalenceController, esti
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..control.references import ConstantReference
 from ..core.checks import as_positive_scalar, as_vector, indices_of, reject_unknown
+from ..core.errors import InvalidArgumentError
 from ..hybrid.routing import initial_state
 from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
@@ -59,6 +60,7 @@ def paper(
     update: ExactUpdate | RelaxedUpdate | None = None,
     parameter_set: ParameterSet | None = None,
     model: TwoLinkArm | None = None,
+    plant: Any = None,
     method: str = "DOP853",
     rtol: float = 1e-9,
     atol: float = 1e-11,
@@ -94,7 +96,12 @@ def paper(
     parameter_set : ParameterSet, optional
         Θ (default the whole space; the paper's θ̂0 is not physically consistent).
     model : TwoLinkArm, optional
-        The plant (default the paper's parameters).
+        The arm (default the paper's parameters); the controller and identifier use it.
+    plant : control.InputOutputSystem, optional
+        A block to use as the plant instead of ``model.plant()`` (for example an FMU
+        loaded with :func:`balsi.fmi.load`); it must take ``tau1, tau2`` and give
+        ``q1, q2, qd1, qd2``, and its state starts as given by its own default state
+        unless it is named ``arm`` with four states.
     method, rtol, atol : str, float, float
         Solver settings stored in ``case.solver``.
     output_step : float
@@ -127,7 +134,13 @@ def paper(
     lyapunov = TrackingLyapunov() if lyapunov is None else lyapunov
     margin = QuadraticMargin() if margin is None else margin
 
-    plant = model.plant(name="arm")
+    if plant is None:
+        plant = model.plant(name="arm")
+    else:
+        missing = [n for n in model.signals["q"] + model.signals["qd"] if n not in plant.output_labels]
+        missing += [n for n in model.signals["tau"] if n not in plant.input_labels]
+        if missing:
+            raise InvalidArgumentError(f"plant lacks the arm's signals {missing}")
     reference = ConstantReference(as_vector(q_des, "q_des", 2), name="reference")
     controller = CertaintyEquivalenceController(model, alpha, beta, name="controller")
     if identify:
@@ -154,7 +167,10 @@ def paper(
         check_unused=False,
     )
     x_arm = np.concatenate([as_vector(q0, "q0", 2), as_vector(qd0, "qd0", 2)])
-    x0 = initial_state(system, {"arm": x_arm})
+    plant_x0 = {plant.name: x_arm} if plant.nstates == 4 else {}
+    if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
+        plant.set_initial_state(dict(zip(model.signals["q"] + model.signals["qd"], x_arm)))
+    x0 = initial_state(system, plant_x0)
     n_out = int(round(horizon / output_step))
     return Case(
         name="paper",

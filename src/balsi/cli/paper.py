@@ -43,9 +43,16 @@ def register(sub: Any) -> None:
     p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
     p.add_argument("--horizon", type=float, default=20.0, help="simulated time [s]")
     p.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
-    p.add_argument("--alpha", type=_floats, default=None, help="controller gain α: a scalar or a diagonal 'a1,a2' (default identity)")
-    p.add_argument("--beta", type=_floats, default=None, help="controller gain β: a scalar or a diagonal 'b1,b2' (default identity)")
-    p.add_argument("--unknown", type=_names, default=["a1", "a2", "a3", "a4"], help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    p.add_argument("--alpha", type=_floats, default=None, help="controller gain α: a scalar or a diagonal 'a1,a2'; None is the identity")
+    p.add_argument("--beta", type=_floats, default=None, help="controller gain β: a scalar or a diagonal 'b1,b2'; None is the identity")
+    p.add_argument("--unknown", type=_names, default="a1,a2,a3,a4", help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    p.add_argument(
+        "--plant",
+        default="python",
+        help="the plant: 'python' (balsi.models.TwoLinkArm) or 'fmu:PATH' (a two-link arm FMU, e.g. from 'balsi fmu build')",
+    )
+    p.add_argument("--fmu-interface", choices=["me", "cs"], default="me", help="FMU interface: model exchange or co-simulation")
+    p.add_argument("--fmu-step", type=float, default=1e-3, help="co-simulation communication step [s]")
     p.add_argument("--method", default="DOP853", help="scipy ODE method (DOP853, RK45, Radau, ...)")
     p.add_argument("--rtol", type=float, default=1e-9, help="solver relative tolerance")
     p.add_argument("--atol", type=float, default=1e-11, help="solver absolute tolerance")
@@ -66,6 +73,19 @@ def _gain(values: list[float] | None, name: str) -> Any:
     raise InvalidArgumentError(f"--{name} takes one value or two (a diagonal), got {len(values)}")
 
 
+def _plant(args: argparse.Namespace) -> Any:
+    """A fresh plant block for one run (None: the Python model)."""
+    spec = args.plant
+    if spec == "python":
+        return None
+    if not spec.startswith("fmu:") or len(spec) <= 4:
+        raise InvalidArgumentError(f"--plant must be 'python' or 'fmu:PATH', got {spec!r}")
+    from ..fmi import load
+
+    kwargs = {"step": args.fmu_step} if args.fmu_interface == "cs" else {}
+    return load(spec[4:], interface=args.fmu_interface, name="arm", **kwargs)
+
+
 def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run both cases; return (summary without figures, artefacts for writing)."""
     from ..cases.paper import paper
@@ -82,8 +102,8 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
         atol=args.atol,
         output_step=args.output_step,
     )
-    case = paper(identify=True, period=args.period if args.period > 0 else None, **common)
-    case_fixed = paper(identify=False, **common)
+    case = paper(identify=True, period=args.period if args.period > 0 else None, plant=_plant(args), **common)
+    case_fixed = paper(identify=False, plant=_plant(args), **common)
     res = simulate(case)
     res_fixed = simulate(case_fixed)
     summary = paper_summary(case, res, case_fixed, res_fixed, [])
