@@ -87,11 +87,11 @@ class ConstantReference(Reference):
     def __init__(self, q_des: Any, name: str = "reference") -> None:
         q = as_vector(q_des, "q_des")
         self.q_des = q
-        self._out = np.concatenate([q, np.zeros(2 * q.size)])
+        self._value = np.concatenate([q, np.zeros(2 * q.size)])
         super().__init__(q.size, name)
 
     def _evaluate(self, t: float) -> np.ndarray:
-        return self._out
+        return self._value
 
 
 class SinusoidalReference(Reference):

@@ -12,6 +12,7 @@ fixed-point iteration (as python-control does) and raise
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -61,7 +62,9 @@ class Leaf:
         return V[self.idx] if self.W is None else self.W @ V
 
 
-def _leaves_and_maps(sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf]) -> tuple[list, np.ndarray, np.ndarray]:
+def _leaves_and_maps(
+    sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf], name: str | None = None
+) -> tuple[list, np.ndarray, np.ndarray]:
     """Return ([(leaf, L, M)], P, Q) for ``sys``.
 
     Leaf inputs are L @ Y + M @ u_sys and the outputs of ``sys`` are P @ Y + Q @ u_sys,
@@ -70,10 +73,15 @@ def _leaves_and_maps(sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf])
     """
     if isinstance(sys, ct.InterconnectedSystem):
         subs = []
+        # python-control renames duplicated blocks in syslist_index only (the same object
+        # may sit in syslist twice): take the names from there.
+        names = {k: name for name, k in sys.syslist_index.items()}
         for k, sub in enumerate(sys.syslist):
-            nested = isinstance(sub, ct.InterconnectedSystem)
-            sub_prefix = prefix + (sub.name or f"sys{k}") + "." if nested else prefix
-            subs.append(_leaves_and_maps(sub, sub_prefix, leaves))
+            name = names.get(k, sub.name or f"sys{k}")
+            if isinstance(sub, ct.InterconnectedSystem):
+                subs.append(_leaves_and_maps(sub, prefix + name + ".", leaves))
+            else:
+                subs.append(_leaves_and_maps(sub, prefix, leaves, name))
         ny = sum(lf.sys.noutputs for lf in leaves)
         pad = lambda A: np.pad(A, ((0, 0), (0, ny - A.shape[1])))  # noqa: E731
         P_all = np.vstack([pad(s[1]) for s in subs]) if subs else np.zeros((0, ny))
@@ -111,7 +119,7 @@ def _leaves_and_maps(sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf])
     if sys.isdtime(strict=True):
         raise InvalidArgumentError(f"{sys.name}: discrete-time blocks are not supported; use events instead")
     offset = sum(lf.sys.noutputs for lf in leaves)
-    leaf = Leaf(sys, prefix + (sys.name or "sys"))
+    leaf = Leaf(sys, prefix + (name or sys.name or "sys"))
     leaves.append(leaf)
     P = np.zeros((sys.noutputs, offset + sys.noutputs))
     P[:, offset:] = np.eye(sys.noutputs)
@@ -131,11 +139,14 @@ def _probe_feedthrough(leaf: Leaf, t0: float) -> bool:
     rng = np.random.default_rng(1234)
     x = np.asarray(getattr(sys, "default_state", np.zeros(sys.nstates)), dtype=float)
     try:
-        y0 = leaf.out(t0, x, np.zeros(leaf.nu), leaf.params)
-        for _ in range(2):
-            y1 = leaf.out(t0, x, rng.standard_normal(leaf.nu), leaf.params)
-            if not np.array_equal(np.asarray(y0), np.asarray(y1)):
-                return True
+        # Probe inputs are arbitrary: silence what they may provoke (a division by zero, ...).
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            y0 = np.array(leaf.out(t0, x, np.zeros(leaf.nu), leaf.params), dtype=float)
+            for _ in range(2):
+                y1 = np.array(leaf.out(t0, x, rng.standard_normal(leaf.nu), leaf.params), dtype=float)
+                if not np.array_equal(y0, y1, equal_nan=True):
+                    return True
     except Exception:  # noqa: BLE001 - an output that fails on a probe is treated as feedthrough
         return True
     return False

@@ -280,6 +280,10 @@ def simulate(
         solver_cls = method
     else:
         raise InvalidArgumentError(f"method must be a name or an OdeSolver subclass, got {method!r}")
+    for tol, nm in ((rtol, "rtol"), (atol, "atol")):
+        arr = np.asarray(tol, dtype=float)
+        if not (np.all(arr > 0) and np.all(np.isfinite(arr))):
+            raise InvalidArgumentError(f"{nm} must be positive and finite, got {tol!r}")
     if not isinstance(max_events_per_instant, int) or max_events_per_instant < 1:
         raise InvalidArgumentError(f"max_events_per_instant must be a positive int, got {max_events_per_instant!r}")
 
@@ -340,6 +344,7 @@ class _Run:
         self.rec_u: list[np.ndarray] = []
         self.k_eval = 0
         self.instant_t, self.instant_count = -math.inf, 0
+        self.touched: set[int] = set()  # guards the last instant's resets moved
 
     # -- recording --------------------------------------------------------------------
 
@@ -412,7 +417,9 @@ class _Run:
             while solver.status == "running":
                 message = solver.step()
                 if solver.status == "failed":
-                    raise SimulationError(f"the ODE solver failed at t={solver.t:.12g}: {message}")
+                    raise SimulationError(
+                        f"the ODE solver failed at t={solver.t:.12g}: {message}{self.diagnose(solver)}"
+                    )
                 self.stats["n_steps"] += 1
                 ta, tb, Xb = solver.t_old, solver.t, solver.y
                 if not np.all(np.isfinite(Xb)):
@@ -421,11 +428,18 @@ class _Run:
                 hits = self.crossings(tb, Xb)
                 if hits:
                     sol = solver.dense_output()
-                    t_e, events = self.locate(hits, ta, tb, sol)
-                    self.record_grid(sol, t_e, inclusive=False)
-                    if abs(t_e - t_timed) <= _time_tol(t_e):
-                        events += due
-                    return t_e, sol(t_e), events
+                    found = self.locate(hits, ta, tb, sol)
+                    if found:
+                        t_first = min(tc for tc, _ in found)
+                        batch = [(tc, e) for tc, e in found if tc <= t_first + _time_tol(t_first)]
+                        # The instant is the latest crossing of the batch, so every guard in
+                        # it is on its crossing side in x-.
+                        t_e = max(tc for tc, _ in batch)
+                        events = [e for _, e in batch]
+                        self.record_grid(sol, t_e, inclusive=False)
+                        if abs(t_e - t_timed) <= _time_tol(t_e):
+                            events += due
+                        return t_e, sol(t_e), events
                 if self.t_eval is None:
                     self.record(tb, Xb)
                 elif self.k_eval < self.t_eval.size and self.t_eval[self.k_eval] <= tb:
@@ -435,6 +449,37 @@ class _Run:
         if t_bound == t_timed:
             return t_bound, solver.y.copy(), due
         return None
+
+    def diagnose(self, solver: OdeSolver) -> str:
+        """Name the non-finite signals or derivatives near a solver failure (for its message).
+
+        The failed trial point is not exposed by scipy, so probe the last state at the last
+        time and just after it (within the last attempted step).
+        """
+        t, X = solver.t, solver.y
+        h = float(getattr(solver, "h_abs", 0.0) or 0.0)
+        for tt in (t, t + h, t + 1e-9 * max(1.0, abs(t)), t + 1e-6 * max(1.0, abs(t))):
+            text = self._non_finite_report(tt, X)
+            if text:
+                return text
+        return ""
+
+    def _non_finite_report(self, t: float, X: np.ndarray) -> str:
+        diagram = self.diagram
+        try:
+            dX = diagram.derivative(t, X, self.ufun(t))
+        except Exception as exc:  # noqa: BLE001 - reported, not hidden
+            return f"; evaluating the diagram at t={t:.12g} raised {type(exc).__name__}: {exc}"
+        parts = []
+        for lf in diagram.leaves:
+            y = diagram.V[lf.y0 : lf.y1]
+            bad = [lf.sys.output_labels[i] for i in np.flatnonzero(~np.isfinite(y))]
+            if bad:
+                parts.append(f"block {lf.path!r} outputs non-finite {bad[:5]}")
+        bad_x = [diagram.state_labels[i] for i in np.flatnonzero(~np.isfinite(dX))]
+        if bad_x:
+            parts.append(f"non-finite derivatives of {bad_x[:5]}")
+        return f"; at t={t:.12g}: " + "; ".join(parts) if parts else ""
 
     def crossings(self, t: float, X: np.ndarray) -> list[_Event]:
         """Armed state events whose guard reached its crossing side at (t, X); arm the others."""
@@ -454,8 +499,14 @@ class _Run:
                 signs[id(e)] = _orientation(e.decl.direction, g)
         return hits
 
-    def locate(self, hits: list[_Event], ta: float, tb: float, sol: Any) -> tuple[float, list[_Event]]:
-        """Locate each crossing in (ta, tb]; return the earliest time and its simultaneous events."""
+    def locate(self, hits: list[_Event], ta: float, tb: float, sol: Any) -> list[tuple[float, _Event]]:
+        """Locate each crossing in (ta, tb]; return [(time, event)].
+
+        A guard that the previous instant's resets moved, and that crosses within the
+        simultaneity tolerance of the segment's start, sat at zero up to rounding there (a
+        reset left it at −2e-16, say): it does not fire, and is re-armed only when it leaves
+        its crossing side. A guard no reset touched fires as usual.
+        """
         diagram, ufun = self.diagram, self.ufun
         xtol = 4.0 * _EPS * max(1.0, abs(tb))
         found = []
@@ -468,8 +519,11 @@ class _Run:
                 return s * e.guard(tt, xx, uu)
 
             found.append((_locate(h, ta, tb, h(ta), h(tb), xtol), e))
-        t_e = min(tc for tc, _ in found)
-        return t_e, [e for tc, e in found if tc <= t_e + _time_tol(t_e)]
+        at_start = self.t_seg + _time_tol(self.t_seg)
+        masked = [(tc, e) for tc, e in found if tc <= at_start and id(e) in self.touched]
+        for _, e in masked:
+            self.signs[id(e)] = 0.0
+        return [item for item in found if item not in masked]
 
     def instant(self, t_e: float, X: np.ndarray, pending: list[_Event]) -> tuple[np.ndarray, bool]:
         """Apply the resets of one instant in order (the event iteration); return (x+, stop)."""
@@ -486,6 +540,8 @@ class _Run:
         order = lambda e: (e.decl.priority, e.order)  # noqa: E731
         pending = sorted(pending, key=order)
         U = ufun(t_e)
+        diagram.evaluate(t_e, X, U)
+        guards_before = [e.guard(t_e, X, U) for e in self.state_events]
         stop = False
         fired: list[str] = []
         while pending:
@@ -502,7 +558,7 @@ class _Run:
             armed = [(o, _orientation(o.decl.direction, o.guard(t_e, X, U)))
                      for o in self.state_events if o is not e and o not in pending]
             X_new, info = e.reset(t_e, X, U)
-            self.log.append(EventRecord(t_e, e.name, e.block, e.decl.kind, X.copy(), X_new.copy(), info))
+            self.log.append(EventRecord(float(t_e), e.name, e.block, e.decl.kind, X.copy(), X_new.copy(), info))
             fired.append(e.name)
             X = X_new
             diagram.evaluate(t_e, X, U)
@@ -512,6 +568,10 @@ class _Run:
                     pending.append(o)
             pending.sort(key=order)
             stop = stop or e.decl.terminal
+        diagram.evaluate(t_e, X, U)
+        self.touched = {
+            id(e) for e, g in zip(self.state_events, guards_before) if e.guard(t_e, X, U) != g
+        }
         self.record(t_e, X)
         return X, stop
 
