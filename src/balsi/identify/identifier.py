@@ -36,8 +36,8 @@ class BaLSIIdentifier(HybridIOSystem):
     Both apply the same reset: compute G and Z over [t0, t], update θ̂ with the law over
     Θ, set the new threshold and τ_i = t, and recentre the moments. The event log gets
     the rank of G, θ̂ before and after, V and the threshold. At the start of a
-    simulation the initializer zeroes the moments, sets t0 = τ_0 and the first threshold
-    from the error at t0, and checks θ̂(t0) ∈ Θ.
+    simulation the initializer zeroes the moments, centres them at Φ(t0) and P(t0), sets
+    t0 = τ_0 and the first threshold from the error at t0, and checks θ̂(t0) ∈ Θ.
 
     Inputs: the regression's measured signals, then the trigger's error signals (for
     :class:`MomentumRegression`: ``q, qd, tau`` and ``e_q, e_qd``). Outputs: ``{p}_hat``.
@@ -156,15 +156,19 @@ class BaLSIIdentifier(HybridIOSystem):
         deriv = moments.derivative
         has_known = known.size > 0
 
-        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+        def reduced_terms(t: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+            # The known parameters' contribution moves to the right-hand side.
             phi_a, phi_i, p_a, p_i = terms(t, u[:ns])
             if has_known:
                 th_k = x[theta_sl][known]
                 p_a = p_a - phi_a[:, known] @ th_k
                 p_i = p_i - phi_i[:, known] @ th_k
                 phi_a, phi_i = phi_a[:, unk_arr], phi_i[:, unk_arr]
+            return phi_a, phi_i, p_a, p_i
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             dx = np.zeros(nx)
-            deriv(dx, x, x[held_sl], phi_a, phi_i, p_a, p_i)
+            deriv(dx, x, x[held_sl], *reduced_terms(t, x, u))
             return dx
 
         def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
@@ -211,6 +215,11 @@ class BaLSIIdentifier(HybridIOSystem):
                     f"{self.name}: the initial estimate {theta.tolist()} lies outside the parameter set"
                 )
             x[: nc + nh] = 0.0
+            # Centre the moments at Φ(t0), P(t0): offsets never enter the integrands.
+            phi_a, _, p_a, _ = reduced_terms(t0, x, u)
+            held = x[held_sl]
+            held[moments.c] = phi_a.ravel()
+            held[moments.d] = p_a
             e = u[trig_idx]
             x[i_thr] = lyapunov(theta, e) + margin(e)
             x[i_tau] = t0

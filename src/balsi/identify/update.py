@@ -13,6 +13,7 @@ with new (G, Z, θ̂) at every event.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Union
@@ -26,7 +27,7 @@ from .parameter_sets import ParameterSet
 
 __all__ = ["ExactUpdate", "RelaxedUpdate", "UpdateResult", "UpdateSolver", "numerical_rank"]
 
-_CLARABEL_OPTS = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11, "max_iter": 400}
+_CLARABEL_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
 
 
 @dataclass(frozen=True)
@@ -201,7 +202,10 @@ class UpdateSolver:
         self._fixed.value = fixed
         self._theta_hat.value = theta_u
         try:
-            self._problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+            with warnings.catch_warnings():
+                # An "inaccurate" solution is checked against Θ below instead of warned about.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                self._problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
         except cp.SolverError as exc:
             raise SimulationError(f"the update's optimisation failed: {exc}") from exc
         status = self._problem.status
@@ -212,7 +216,13 @@ class UpdateSolver:
             )
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self._var.value is None:
             raise SimulationError(f"the update's optimisation did not converge (status {status})")
-        return np.asarray(self._var.value, dtype=float)
+        value = np.asarray(self._var.value, dtype=float)
+        if status == cp.OPTIMAL_INACCURATE:
+            full = theta_full.copy()
+            full[self.unknown] = value
+            if not self.parameter_set.contains(full, tol=1e-6):
+                raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
+        return value
 
     # -- public ---------------------------------------------------------------------
 
