@@ -1,0 +1,185 @@
+"""The BaLSI identifier block: generic models, unknown subsets, Θ, and its error paths."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+import balsi
+from balsi.control import CertaintyEquivalenceController, ConstantReference, SinusoidalReference
+from balsi.identify import (
+    BaLSIIdentifier,
+    MomentumRegression,
+    RelaxedUpdate,
+    StateSpaceRegression,
+    TwoLinkConsistentSet,
+    WholeSpace,
+)
+from balsi.models import EulerLagrangeModel, TwoLinkArm
+
+
+class Pendulum(EulerLagrangeModel):
+    """A pendulum, angle from the downward vertical: θ = [J, m g l]."""
+
+    n_dof, parameter_names = 1, ("J", "mgl")
+
+    def base_parameters(self):
+        return np.array([0.5, 2.0])
+
+    def _mass_matrix(self, q, th):
+        return np.array([[th[0]]])
+
+    def _coriolis_matrix(self, q, qd, th):
+        return np.zeros((1, 1))
+
+    def _gravity(self, q, th):
+        return np.array([th[1] * math.sin(q[0])])
+
+    def _momentum_regressor(self, q, qd):
+        return np.array([[qd[0], 0.0]])
+
+    def _momentum_rate_regressor(self, q, qd):
+        return np.array([[0.0, -math.sin(q[0])]])
+
+    def _potential_energy(self, q, th):
+        return -th[1] * math.cos(q[0])
+
+
+def adaptive_loop(model, reference, theta0, **ident_kwargs):
+    ident = BaLSIIdentifier(MomentumRegression(model), theta0, **ident_kwargs)
+    blocks = [model.plant(name="plant"), reference, CertaintyEquivalenceController(model), ident]
+    sig = model.signals
+    outputs = sig["q"] + sig["e_q"] + sig["e_qd"] + [f"{p}_hat" for p in model.parameter_names]
+    return ct.interconnect(blocks, inputs=[], outputs=outputs, check_unused=False), ident
+
+
+def test_one_link_pendulum_is_identified_exactly_in_closed_loop():
+    model = Pendulum()
+    loop, ident = adaptive_loop(model, ConstantReference([math.pi / 2]), [0.3, 1.0], period=2.0)
+    res = balsi.simulate(loop, {"plant": [0.2, 0.0]}, 15.0)
+    updates = res.events.filter(block="identifier")
+    assert updates[0].info["rank"] == 2
+    np.testing.assert_allclose(updates[0].info["theta_after"], model.base_parameters(), rtol=1e-6)
+    np.testing.assert_allclose(res.output("J_hat")[-1], 0.5, rtol=1e-6)
+    assert abs(res.output("e_q1")[-1]) < 1e-5
+
+
+def test_pendulum_energy_balance_through_the_public_interface():
+    model = Pendulum()
+    tau = lambda t: np.array([0.3 * math.sin(2 * t)])  # noqa: E731
+    res = balsi.simulate(model.plant(), [1.0, 0.0], 4.0, inputs=tau, t_eval=np.linspace(0, 4, 401), rtol=1e-11, atol=1e-12)
+    E = np.array([model.energy(res.x[:1, k], res.x[1:, k]) for k in range(res.t.size)])
+    power = res.x[1] * np.array([tau(t)[0] for t in res.t])
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(res.t))])
+    np.testing.assert_allclose(E - E[0], work, atol=1e-4)  # trapezoid on 0.01 s
+
+
+def test_unknown_subset_moves_the_known_part_to_the_right_hand_side():
+    arm = TwoLinkArm(delta_e=0.3)
+    true = arm.base_parameters()
+    theta0 = true.copy()
+    theta0[[1, 3, 4]] *= [0.5, 0.0, 1.3]  # a2, a4, b1 wrong; the rest known and exact
+    theta0[3] = 0.1
+    ref = SinusoidalReference([0.3, 0.4], [1.0, 1.5], offset=[-1.0, 0.5])
+    loop, _ = adaptive_loop(arm, ref, theta0, unknown=["a2", "a4", "b1"], period=3.0)
+    res = balsi.simulate(loop, {"plant": [0.0, 0.5, 0.0, 0.0]}, 8.0)
+    updates = res.events.filter(block="identifier")
+    assert [ev.info["rank"] for ev in updates] == [3] * len(updates)
+    # The first update (a trigger at t ≈ 0.07 s, a short data window) is already within
+    # 1e-5; the next one, with more data, settles at the solver's accuracy.
+    np.testing.assert_allclose(updates[0].info["theta_after"], true, rtol=1e-5)
+    np.testing.assert_allclose(updates[-1].info["theta_after"], true, rtol=1e-8)
+    # known entries never move
+    for p in ("a1", "a3", "b2c", "b2s"):
+        assert np.all(res.output(f"{p}_hat") == true[arm.parameter_names.index(p)])
+
+
+def test_estimates_stay_in_the_physically_consistent_set():
+    arm = TwoLinkArm()
+    theta0 = arm.base_parameters() * np.r_[0.7, 0.7, 0.6, 1, 1, 1, 1]
+    theta0[3] = 0.05
+    assert TwoLinkConsistentSet(margin=1e-3).contains(theta0)
+    loop, _ = adaptive_loop(arm, ConstantReference([-math.pi / 2, 0.0]), theta0, unknown=["a1", "a2", "a3", "a4"],
+                            parameter_set=TwoLinkConsistentSet(margin=1e-3), update=RelaxedUpdate(gamma=1e3))
+    res = balsi.simulate(loop, {"plant": [0.0, math.pi / 6, -0.4, -0.1]}, 10.0)
+    events = res.events.filter(block="identifier")
+    assert len(events) >= 2
+    for ev in events:
+        assert TwoLinkConsistentSet(margin=1e-3).contains(ev.info["theta_after"], tol=1e-6)
+    np.testing.assert_allclose(events[-1].info["theta_after"][:4], arm.base_parameters()[:4], rtol=1e-3, atol=1e-3)
+
+
+def test_state_space_regression_closed_loop():
+    """ẋ = a x + b u under u = −(â + 2) x / b̂ + r: the identifier finds a and b."""
+    a_true, b_true = 1.5, 0.8
+    reg = StateSpaceRegression(lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[x[0], u[0]]]), ["x"], ["u"], ["a", "b"],
+                               trigger_signals=["x"])
+    plant = ct.nlsys(lambda t, x, u, p: [a_true * x[0] + b_true * u[0]], None, inputs=["u"], states=["x"], outputs=["x"], name="plant")
+    ctrl = ct.nlsys(None, lambda t, x, u, p: [-(u[1] + 2.0) * u[0] / u[2] + 0.5 * math.sin(t)],
+                    inputs=["x", "a_hat", "b_hat"], outputs=["u"], name="ctrl")
+    ident = BaLSIIdentifier(reg, [0.5, 1.5], period=1.0, lyapunov=lambda th, e: 0.5 * e @ e, margin=lambda e: 0.5 * e @ e)
+    loop = ct.interconnect([plant, ctrl, ident], inputs=[], outputs=["x", "a_hat", "b_hat"])
+    res = balsi.simulate(loop, {"plant": [1.0]}, 6.0)
+    np.testing.assert_allclose([res.output("a_hat")[-1], res.output("b_hat")[-1]], [a_true, b_true], rtol=1e-6)
+
+
+def test_identifier_error_paths():
+    arm = TwoLinkArm()
+    reg = MomentumRegression(arm)
+    th = arm.base_parameters()
+    with pytest.raises(balsi.ParameterSetError, match="theta0 .* lies outside the parameter set TwoLinkConsistentSet"):
+        BaLSIIdentifier(reg, balsi.cases.paper_theta_hat0(), parameter_set=TwoLinkConsistentSet())
+    with pytest.raises(balsi.InvalidArgumentError, match="theta0 must have length 7"):
+        BaLSIIdentifier(reg, th[:4])
+    with pytest.raises(balsi.InvalidArgumentError, match="unknown: unknown name 'a9'"):
+        BaLSIIdentifier(reg, th, unknown=["a1", "a9"])
+    with pytest.raises(balsi.InvalidArgumentError, match="unknown must name at least one"):
+        BaLSIIdentifier(reg, th, unknown=[])
+    with pytest.raises(balsi.InvalidArgumentError, match="period must be positive"):
+        BaLSIIdentifier(reg, th, period=-1.0)
+    with pytest.raises(balsi.InvalidArgumentError, match="lyapunov and margin must be callables"):
+        BaLSIIdentifier(reg, th, lyapunov=3.0)
+    with pytest.raises(balsi.InvalidArgumentError, match="needs trigger_signals"):
+        BaLSIIdentifier(reg, th, trigger_signals=[])
+    with pytest.raises(balsi.ParameterSetError, match="R\\^3, but theta has length 7"):
+        BaLSIIdentifier(reg, th, parameter_set=balsi.identify.Box([0] * 3, [1] * 3))
+    with pytest.raises(TypeError, match="unexpected keyword argument.*gain"):
+        BaLSIIdentifier(reg, th, gain=2.0)
+    with pytest.raises(TypeError, match="RegressionModel"):
+        BaLSIIdentifier(arm, th)
+
+
+def test_initial_estimate_outside_the_set_is_rejected_at_simulation_start():
+    arm = TwoLinkArm()
+    loop, ident = adaptive_loop(arm, ConstantReference([0.0, 0.0]), arm.base_parameters(), parameter_set=TwoLinkConsistentSet())
+    x_ident = ident.default_state.copy()
+    x_ident[ident._theta_slice] = balsi.cases.paper_theta_hat0()
+    with pytest.raises(balsi.ParameterSetError, match="initial estimate .* lies outside the parameter set"):
+        balsi.simulate(loop, {"plant": [0, 0, 0, 0], "identifier": x_ident}, 1.0)
+
+
+def test_non_finite_measurements_are_reported():
+    arm = TwoLinkArm()
+    ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), trigger=False, period=0.5)
+    sig = arm.signals
+    bad = balsi.core.HybridIOSystem(
+        None, lambda t, x, u, p: np.full(10, np.nan if t > 0.2 else 0.1), inputs=[],
+        outputs=sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"], name="sensor", feedthrough=False,
+    )
+    loop = ct.interconnect([bad, ident], inputs=[], outputs=["a1_hat"], check_unused=False)
+    with pytest.raises(balsi.SimulationError, match="block .sensor. outputs non-finite .*non-finite derivatives of .*identifier_"):
+        balsi.simulate(loop, None, 1.0)
+    state = ident.default_state.copy()
+    state[0] = np.nan
+    with pytest.raises(balsi.DataError, match="moments are not finite"):
+        ident.gram(state, 1.0)
+
+
+def test_identifier_declares_its_events_and_held_states():
+    arm = TwoLinkArm()
+    ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), period=None)
+    assert [e.kind for e in ident.events] == ["trigger"]
+    assert "threshold" in ident.held_states and "theta[a1]" in ident.held_states
+    assert not ident.feedthrough
+    assert isinstance(ident.parameter_set, WholeSpace)

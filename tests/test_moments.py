@@ -1,0 +1,167 @@
+"""Z and G from the running moments against brute-force double quadrature of (17)–(18)."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import balsi
+from balsi.core import HybridIOSystem
+from balsi.identify import BaLSIIdentifier, MomentumRegression, RunningMoments, StateSpaceRegression
+
+from support.quadrature import cumulative, double_integrals, gauss_grid
+from support.trajectories import StoredTrajectory
+
+
+def relative_error(a, b):
+    return np.linalg.norm(a - b) / np.linalg.norm(b)
+
+
+def moments_by_identifier(replay, regression, theta, unknown, horizon):
+    """Run the identifier (periodic events only, so the moments recentre every T) on a replay."""
+    ident = BaLSIIdentifier(regression, theta, unknown=unknown, trigger=False, period=5.0)
+    loop = ct.interconnect([replay, ident], inputs=[], outputs=[ident.output_labels[0]], check_unused=False)
+    res = balsi.simulate(loop, None, horizon, t_eval=[0.0, horizon])
+    return ident.gram(res.x[:, -1], horizon)
+
+
+@pytest.fixture(scope="module")
+def arm_500s():
+    return StoredTrajectory(500.0, "setpoint")
+
+
+@pytest.mark.parametrize("unknown", [["a1", "a2", "a3", "a4"], ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]])
+def test_arm_moments_equal_double_quadrature_over_500s(arm_500s, unknown):
+    tr, arm = arm_500s, arm_500s.arm
+    names = arm.parameter_names
+    unk = [names.index(n) for n in unknown]
+    known = [i for i in range(7) if i not in unk]
+    theta = arm.base_parameters()
+    G, Z = moments_by_identifier(tr.replay_block(), MomentumRegression(arm), theta, unknown, tr.horizon)
+
+    # Brute force: Φ = Y_M − ∫Y_CG and P = ∫(τ + Y_CG,known θ_known) on a fine grid, then
+    # the double integrals summed over every pair of nodes.
+    edges = np.unique(np.r_[np.arange(0.0, 40.0, 0.5), np.linspace(40.0, tr.horizon, 48)])
+    nodes, weights = gauss_grid(edges, 10)
+
+    def ycg(t):
+        s = tr.signals(t)
+        return arm.momentum_rate_regressor(s[:2], s[2:4])
+
+    def torque_rhs(t):
+        s = tr.signals(t)
+        return s[4:6] + ycg(t)[:, known] @ theta[known]
+
+    int_ycg = cumulative(lambda t: ycg(t)[:, unk], edges, nodes, 10)
+    P = cumulative(torque_rhs, edges, nodes, 10)
+    YM = np.array([arm.momentum_regressor(*np.split(tr.signals(t)[:4], 2))[:, unk] for t in nodes])
+    G_ref, Z_ref = double_integrals(YM - int_ycg, P, weights)
+    assert relative_error(G, G_ref) <= 1e-6
+    assert relative_error(Z, Z_ref) <= 1e-6
+    # G has full rank here, and the data determine θ: Z = G θ.
+    np.testing.assert_allclose(np.linalg.solve(G_ref, Z_ref), theta[unk], rtol=1e-6, atol=1e-8)
+
+
+def test_arm_moments_under_persistent_motion():
+    tr = StoredTrajectory(100.0, "sine")
+    arm = tr.arm
+    theta = arm.base_parameters()
+    G, Z = moments_by_identifier(tr.replay_block(), MomentumRegression(arm), theta, None, tr.horizon)
+    edges = np.arange(0.0, tr.horizon + 1e-9, 0.5)
+    nodes, weights = gauss_grid(edges, 10)
+
+    def ycg(t):
+        s = tr.signals(t)
+        return arm.momentum_rate_regressor(s[:2], s[2:4])
+
+    Phi = np.array([arm.momentum_regressor(*np.split(tr.signals(t)[:4], 2)) for t in nodes]) - cumulative(ycg, edges, nodes, 10)
+    P = cumulative(lambda t: tr.signals(t)[4:6], edges, nodes, 10)
+    G_ref, Z_ref = double_integrals(Phi, P, weights)
+    assert relative_error(G, G_ref) <= 1e-6
+    assert relative_error(Z, Z_ref) <= 1e-6
+
+
+class Thermal:
+    """ẋ = −a (x − 300) + b u with u = 1 + ½ sin(ωt), x(0) = 300: a state far from zero."""
+
+    a, b, ambient, w = 0.5, 0.02, 300.0, 0.3
+
+    def __init__(self):
+        a, w = self.a, self.w
+        self.gain, self.den = self.b / a, a * a + w * w
+        self.c = -(self.gain - 0.5 * self.b * w / self.den)
+
+    def x(self, t):
+        a, w, b = self.a, self.w, self.b
+        return self.ambient + self.gain + 0.5 * b * (a * np.sin(w * t) - w * np.cos(w * t)) / self.den + self.c * np.exp(-a * t)
+
+    def u(self, t):
+        return 1.0 + 0.5 * np.sin(self.w * t)
+
+    def int_deviation(self, t):  # ∫_0^t (x − 300), analytically
+        a, w, b = self.a, self.w, self.b
+        return self.gain * t + 0.5 * b * (a * (1 - np.cos(w * t)) / w - np.sin(w * t)) / self.den + self.c * (1 - np.exp(-a * t)) / a
+
+    def int_u(self, t):
+        return t + 0.5 * (1 - np.cos(self.w * t)) / self.w
+
+
+def test_offset_state_moments_over_500s_where_the_naive_formula_loses_digits():
+    """A state near 300 (a temperature in K): P(t) = x(t) barely moves around a large value."""
+    sysm, H = Thermal(), 500.0
+    reg = StateSpaceRegression(
+        lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[-(x[0] - sysm.ambient), u[0]]]), ["x"], ["u"], ["a", "b"]
+    )
+    replay = HybridIOSystem(None, lambda t, x, u, p: np.array([sysm.x(t), sysm.u(t)]), inputs=[], outputs=["x", "u"],
+                            name="replay", feedthrough=False)
+    G, Z = moments_by_identifier(replay, reg, [1.0, 1.0], None, H)
+    nodes, weights = gauss_grid(np.arange(0.0, H + 1e-9, 2.0), 16)
+    Phi = np.stack([-sysm.int_deviation(nodes), sysm.int_u(nodes)], axis=1)[:, None, :]
+    G_ref, Z_ref = double_integrals(Phi, sysm.x(nodes)[:, None], weights)
+    err_centred = max(relative_error(G, G_ref), relative_error(Z, Z_ref))
+    assert err_centred <= 1e-6
+    np.testing.assert_allclose(np.linalg.solve(G, Z), [sysm.a, sysm.b], rtol=1e-6)
+
+    # The naive formula 2L∫ΦᵀP − 2(∫Φ)ᵀ(∫P) on moments integrated from zero with the same
+    # solver and tolerances loses digits: P ≈ 300 makes both terms large.
+    def naive_rhs(t, z):
+        phi = np.array([-sysm.int_deviation(t), sysm.int_u(t)])
+        p = sysm.x(t)
+        return np.r_[phi, p, phi * p]
+
+    sol = solve_ivp(naive_rhs, (0, H), np.zeros(5), method="DOP853", rtol=1e-9, atol=1e-11)
+    s_phi, s_p, s_phip = sol.y[:2, -1], sol.y[2, -1], sol.y[3:, -1]
+    Z_naive = 2 * (H * s_phip - s_phi * s_p)
+    err_naive = relative_error(Z_naive, Z_ref)
+    assert err_naive > 20 * err_centred
+
+
+def test_recentring_leaves_G_and_Z_unchanged():
+    rng = np.random.default_rng(7)
+    mom = RunningMoments(3, 4)
+    state, held = rng.normal(size=mom.size), rng.normal(size=mom.held_size)
+    state[mom.s2] = np.abs(state[mom.s2]) + 5.0
+    G0, Z0 = mom.gram(state, 2.5)
+    mom.recentre(state, held, 2.5)
+    G1, Z1 = mom.gram(state, 2.5)
+    np.testing.assert_allclose(G1, G0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(Z1, Z0, rtol=1e-12, atol=1e-12)
+    assert np.all(state[mom.s1] == 0.0) and np.all(state[mom.r1] == 0.0)
+
+
+def test_moment_state_count_does_not_depend_on_the_horizon():
+    arm = balsi.models.TwoLinkArm()
+    ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), unknown=["a1", "a2", "a3", "a4"])
+    # m = 2 equations, p = 4 unknowns: I_phi 8, I_p 2, S1 8, S2 10 (symmetric, stored once), R1 2, R2 4.
+    assert ident.moments.size == 34
+    assert ident.nstates == 34 + ident.moments.held_size + 7 + 3
+
+
+def test_non_finite_moments_raise_data_error():
+    mom = RunningMoments(1, 2)
+    state = np.zeros(mom.size)
+    state[mom.s2] = np.nan
+    with pytest.raises(balsi.DataError, match="not finite"):
+        mom.gram(state, 1.0)

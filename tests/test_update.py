@@ -1,0 +1,183 @@
+"""Property tests of the update laws (21) and (23) and of the parameter sets Θ."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import balsi
+from balsi.identify import (
+    Box,
+    ExactUpdate,
+    Polytope,
+    RelaxedUpdate,
+    TwoLinkConsistentSet,
+    UpdateSolver,
+    WholeSpace,
+    numerical_rank,
+)
+
+finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def data(draw, p=None, rank=None):
+    """G = AᵀA from a random data matrix A (rank r), a true θ and a current estimate."""
+    p = draw(st.integers(1, 6)) if p is None else p
+    r = draw(st.integers(1, p)) if rank is None else rank
+    basis = draw(arrays(float, (r, p), elements=finite))
+    mix = draw(arrays(float, (p + 3, r), elements=finite))
+    A = mix @ basis
+    G = A.T @ A
+    assume(numerical_rank(G, 1e-9)[0] == min(r, p) and np.linalg.norm(G) > 1e-3)
+    theta = draw(arrays(float, p, elements=finite))
+    theta_hat = draw(arrays(float, p, elements=finite))
+    return G, theta, theta_hat
+
+
+@given(data(rank=None).filter(lambda d: np.linalg.matrix_rank(d[0]) == d[0].shape[0]))
+def test_exact_update_recovers_theta_when_G_has_full_rank(d):
+    G, theta, theta_hat = d
+    p = G.shape[0]
+    assume(np.linalg.cond(G) < 1e8)
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), p, range(p)).solve(G, G @ theta, theta_hat)
+    assert res.rank == p
+    np.testing.assert_allclose(res.theta, theta, atol=1e-6 * (1 + np.abs(theta).max()))
+
+
+@given(data())
+def test_exact_update_does_not_move_a_consistent_estimate(d):
+    G, _, theta_hat = d
+    p = G.shape[0]
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), p, range(p)).solve(G, G @ theta_hat, theta_hat)
+    assert not res.changed
+    np.testing.assert_array_equal(res.theta, theta_hat)
+
+
+@given(data(p=5, rank=2))
+def test_rank_deficient_update_moves_only_within_the_range_of_G(d):
+    G, theta, theta_hat = d
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), 5, range(5)).solve(G, G @ theta, theta_hat)
+    assert res.rank == 2
+    step = res.theta - theta_hat
+    _, vecs = np.linalg.eigh(G)
+    null = vecs[:, :3]  # eigenvalues ascending: the first three span the null space
+    np.testing.assert_allclose(null.T @ step, 0.0, atol=1e-7 * (1 + np.linalg.norm(step)))
+    # ... and the updated estimate explains the data.
+    np.testing.assert_allclose(G @ res.theta, G @ theta, atol=1e-6 * (1 + np.linalg.norm(G @ theta)))
+
+
+@given(data(p=3, rank=3), st.sampled_from(["exact", "relaxed"]))
+def test_closed_form_and_cvxpy_agree_on_the_whole_space(d, law_name):
+    G, theta, theta_hat = d
+    assume(np.linalg.cond(G) < 1e6)
+    G = G / np.linalg.norm(G)  # keep the conic solver's problem well scaled
+    Z = G @ theta
+    law = ExactUpdate() if law_name == "exact" else RelaxedUpdate(gamma=3.0)
+    closed = UpdateSolver(law, WholeSpace(), 3, range(3), method="closed-form").solve(G, Z, theta_hat)
+    conic = UpdateSolver(law, WholeSpace(), 3, range(3), method="cvxpy").solve(G, Z, theta_hat)
+    np.testing.assert_allclose(conic.theta, closed.theta, atol=1e-5 * (1 + np.abs(closed.theta).max()))
+
+
+@given(data(p=4, rank=4), st.sampled_from(["box", "polytope", "arm"]))
+def test_relaxed_results_lie_in_the_parameter_set(d, set_name):
+    G, theta, _ = d
+    sets = {
+        "box": Box([-1.0, 0.0, -2.0, 0.5], [1.0, 3.0, 2.0, 0.6]),
+        "polytope": Polytope([[1.0, 1.0, 1.0, 1.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0]], [2.0, 1.0, 1.0]),
+        "arm": TwoLinkConsistentSet(margin=0.01),
+    }
+    theta_set = sets[set_name]
+    start = {"box": [0.0, 1.0, 0.0, 0.55], "polytope": [0.0, 0.0, 0.0, 0.0], "arm": [3.0, 1.0, 0.5, 0.0]}[set_name]
+    G = G / np.linalg.norm(G)
+    res = UpdateSolver(RelaxedUpdate(gamma=10.0), theta_set, 4, range(4)).solve(G, G @ theta, start)
+    assert theta_set.contains(res.theta, tol=1e-6)
+
+
+def test_relaxed_update_matches_its_optimality_condition():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 4))
+    G, Z, th0, gamma = A.T @ A, rng.normal(size=4), rng.normal(size=4), 2.5
+    res = UpdateSolver(RelaxedUpdate(gamma), WholeSpace(), 4, range(4)).solve(G, Z, th0)
+    # ∇(|ϑ − θ̂|² + γ|Z − Gϑ|²) = 0  ⇔  (I + γG²) ϑ = θ̂ + γ G Z
+    np.testing.assert_allclose((np.eye(4) + gamma * G @ G) @ res.theta, th0 + gamma * G @ Z, atol=1e-10)
+
+
+def test_constrained_exact_update_projects_onto_the_feasible_affine_set():
+    # Θ = box; G = diag(1, 0): the data fix θ1 = 2; θ2 is free within Θ and closest to θ̂.
+    G = np.diag([1.0, 0.0])
+    res = UpdateSolver(ExactUpdate(), Box([-5, 0.0], [5, 1.0]), 2, [0, 1]).solve(G, [2.0, 0.0], [0.0, 3.0])
+    np.testing.assert_allclose(res.theta, [2.0, 1.0], atol=1e-6)
+    assert res.rank == 1
+
+
+def test_exact_update_outside_the_set_is_infeasible():
+    G = np.eye(2)
+    solver = UpdateSolver(ExactUpdate(), Box([0, 0], [1, 1]), 2, [0, 1])
+    with pytest.raises(balsi.InfeasibleUpdateError, match="use RelaxedUpdate"):
+        solver.solve(G, [5.0, 5.0], [0.5, 0.5])
+
+
+def test_known_parameters_stay_fixed():
+    G = np.array([[2.0]])
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), 3, [1]).solve(G, [6.0], [7.0, 0.0, -1.0])
+    np.testing.assert_allclose(res.theta, [7.0, 3.0, -1.0])
+
+
+def test_update_error_paths():
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
+    with pytest.raises(balsi.DataError, match="G is not finite"):
+        solver.solve(np.array([[np.nan, 0], [0, 1]]), [0, 0], [0, 0])
+    with pytest.raises(balsi.DataError, match="Z is not finite"):
+        solver.solve(np.eye(2), [np.inf, 0], [0, 0])
+    with pytest.raises(balsi.InvalidArgumentError, match=r"expected G \(2, 2\)"):
+        solver.solve(np.eye(3), [0, 0, 0], [0, 0])
+    with pytest.raises(balsi.InvalidArgumentError, match="closed form applies only"):
+        UpdateSolver(ExactUpdate(), Box([0], [1]), 1, [0], method="closed-form")
+    with pytest.raises(balsi.InvalidArgumentError, match="method must be"):
+        UpdateSolver(ExactUpdate(), WholeSpace(), 1, [0], method="newton")
+    with pytest.raises(balsi.InvalidArgumentError, match="update must be ExactUpdate or RelaxedUpdate"):
+        UpdateSolver("exact", WholeSpace(), 1, [0])
+    with pytest.raises(balsi.InvalidArgumentError, match="gamma must be a positive"):
+        RelaxedUpdate(gamma=0.0)
+    with pytest.raises(balsi.InvalidArgumentError, match="rank_tol must be a positive"):
+        ExactUpdate(rank_tol=-1.0)
+    with pytest.raises(balsi.ParameterSetError, match="R\\^4, but theta has length 2"):
+        UpdateSolver(ExactUpdate(), Box([0] * 4, [1] * 4), 2, [0, 1])
+
+
+# -- parameter sets -----------------------------------------------------------------
+
+
+def test_arm_consistent_set_is_exactly_positive_definite_mass_matrices():
+    arm = balsi.models.TwoLinkArm()
+    theta_set = TwoLinkConsistentSet()
+    rng = np.random.default_rng(11)
+    q2 = np.linspace(-np.pi, np.pi, 721)
+    for _ in range(400):
+        th = np.r_[rng.uniform(0, 5), rng.uniform(0, 2), rng.uniform(-2, 2, 2), arm.base_parameters()[4:]]
+        smallest = min(np.linalg.eigvalsh(arm.mass_matrix([0.0, a], th))[0] for a in q2)
+        if abs(smallest) < 1e-3:
+            continue  # too close to the boundary for the sampled q2 grid to decide
+        assert theta_set.contains(th) == (smallest > 0)
+
+
+def test_parameter_set_errors():
+    with pytest.raises(balsi.ParameterSetError, match="Box is empty: lower > upper at indices \\[1\\]"):
+        Box([0, 2], [1, 1])
+    with pytest.raises(balsi.ParameterSetError, match="Polytope is empty"):
+        Polytope([[1.0], [-1.0]], [0.0, -1.0])  # θ ≤ 0 and θ ≥ 1
+    with pytest.raises(balsi.InvalidArgumentError, match="b must have length 2"):
+        Polytope([[1.0], [-1.0]], [0.0])
+    with pytest.raises(balsi.InvalidArgumentError, match="margin must be finite and >= 0"):
+        TwoLinkConsistentSet(margin=-1.0)
+    with pytest.raises(balsi.InvalidArgumentError, match="unknown parameter 'a9'"):
+        Box.from_bounds({"a9": (0, 1)}, ["a1"])
+
+
+def test_paper_initial_guess_is_not_physically_consistent():
+    # Why the paper case uses Θ = R^p (DESIGN.md §5): θ̂0 violates a2 (a1 − a2) ≥ a3² + a4².
+    theta0 = balsi.cases.paper_theta_hat0()
+    assert not TwoLinkConsistentSet().contains(theta0)
+    assert TwoLinkConsistentSet().contains(balsi.models.TwoLinkArm().base_parameters())
