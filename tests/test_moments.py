@@ -138,30 +138,52 @@ def test_offset_state_moments_over_500s_where_the_naive_formula_loses_digits():
     assert err_naive > 20 * err_centred
 
 
-def test_recentring_leaves_G_and_Z_unchanged():
+def test_recentring_leaves_G_Z_and_the_residual_unchanged():
     rng = np.random.default_rng(7)
     mom = RunningMoments(3, 4)
-    state, held = rng.normal(size=mom.size), rng.normal(size=mom.held_size)
-    state[mom.s2] = np.abs(state[mom.s2]) + 5.0
+    state = rng.normal(size=mom.size)
+    state[mom.i_gram] = np.abs(state[mom.i_gram]) + 5.0
+    theta = rng.normal(size=4)
     G0, Z0 = mom.gram(state, 2.5)
-    mom.recentre(state, held, 2.5)
+    h0 = mom.residual(state, 2.5, theta)
+    mom.recentre(state, 2.5)
     G1, Z1 = mom.gram(state, 2.5)
     np.testing.assert_allclose(G1, G0, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(Z1, Z0, rtol=1e-12, atol=1e-12)
-    assert np.all(state[mom.s1] == 0.0) and np.all(state[mom.r1] == 0.0)
+    assert mom.residual(state, 2.5, theta) == pytest.approx(h0, rel=1e-12)
+    assert np.all(state[mom.i_sum] == 0.0)
+
+
+def test_residual_is_the_least_squares_cost():
+    # h(ϑ) = ∫∫|p − qϑ|² equals ϑᵀGϑ − 2ϑᵀZ + H; at the true θ of noise-free data it vanishes.
+    tr = StoredTrajectory(20.0, "setpoint")
+    arm = tr.arm
+    theta = arm.base_parameters()
+    ident = BaLSIIdentifier(MomentumRegression(arm), theta, unknown=["a1", "a2", "a3", "a4"], trigger=False, period=5.0)
+    loop = ct.interconnect([tr.replay_block(), ident], inputs=[], outputs=["a1_hat"], check_unused=False)
+    res = balsi.simulate(loop, None, 20.0, t_eval=[0.0, 20.0])
+    x = res.x[:, -1]
+    G, Z = ident.gram(x, 20.0)
+    h_true = ident.moments.residual(x, 20.0, theta[:4])
+    h_off = ident.moments.residual(x, 20.0, theta[:4] + 0.01)
+    assert abs(h_true) <= 1e-9 * h_off
+    assert h_off == pytest.approx(h_true + 0.01**2 * np.sum(G) - 0.02 * np.sum(Z - G @ theta[:4]), rel=1e-6)
+    assert all(ev.info["residual"] <= 1e-9 * np.trace(G) for ev in res.events)
 
 
 def test_moment_state_count_does_not_depend_on_the_horizon():
     arm = balsi.models.TwoLinkArm()
     ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), unknown=["a1", "a2", "a3", "a4"])
-    # m = 2 equations, p = 4 unknowns: I_phi 8, I_p 2, S1 8, S2 10 (symmetric, stored once), R1 2, R2 4.
-    assert ident.moments.size == 34
-    assert ident.nstates == 34 + ident.moments.held_size + 7 + 3
+    # m = 2 equations, p = 4 unknowns, Ψ = [Φ | P] is 2 x 5: J = ∫Ψ_int − C 10,
+    # ∫(Ψ − C) 10 and ∫(Ψ − C)ᵀ(Ψ − C) 15 (symmetric, stored once); held: θ̂ (7),
+    # threshold, τ_i, t0.
+    assert ident.moments.size == 35
+    assert ident.nstates == 35 + 7 + 3
 
 
 def test_non_finite_moments_raise_data_error():
     mom = RunningMoments(1, 2)
     state = np.zeros(mom.size)
-    state[mom.s2] = np.nan
+    state[mom.i_gram] = np.nan
     with pytest.raises(balsi.DataError, match="not finite"):
         mom.gram(state, 1.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import numpy as np
@@ -72,19 +73,15 @@ class CertaintyEquivalenceController(HybridIOSystem):
         self.beta = as_gain_matrix(beta, "beta", n)
         self.position_gain = np.eye(n) + self.beta @ self.alpha
         self.velocity_gain = self.alpha + self.beta
-        k1, k2 = self.position_gain, self.velocity_gain
-        terms = model._mass_and_bias
+        gain_rows = np.hstack((self.position_gain, self.velocity_gain)).tolist()
+        torque = model._computed_torque
 
+        # Plain Python floats: for a few joints they are several times faster than numpy.
         def outfcn(t: float, x: Any, u: np.ndarray, params: Any) -> np.ndarray:
-            q, qd = u[:n], u[n : 2 * n]
-            e1 = q - u[2 * n : 3 * n]
-            e2 = qd - u[3 * n : 4 * n]
-            m, bias = terms(q, qd, u[5 * n :])
-            out = np.empty(3 * n)
-            out[:n] = m @ (u[4 * n : 5 * n] - k1 @ e1 - k2 @ e2) + bias
-            out[n : 2 * n] = e1
-            out[2 * n :] = e2
-            return out
+            s = u.tolist()
+            e = list(map(operator.sub, s[: 2 * n], s[2 * n : 4 * n]))  # [e1, e2]
+            v = [d - sum(map(operator.mul, row, e)) for d, row in zip(s[4 * n : 5 * n], gain_rows)]
+            return np.array([*torque(s[:n], s[n : 2 * n], v, s[5 * n :]), *e])
 
         sig = model.signals
         super().__init__(

@@ -9,7 +9,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
-__all__ = ["EventRecord", "EventLog", "HybridResponse"]
+__all__ = ["EventRecord", "EventLog", "HybridResponse", "Recorder"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,46 @@ class EventLog:
         return pd.DataFrame(rows)
 
 
+class Recorder:
+    """Growable row buffers for the samples of a simulation (internal).
+
+    Rows are written in place and handed to :class:`HybridResponse` as views, so a
+    simulation holds its samples once: memory beyond the stored output stays constant.
+    """
+
+    def __init__(self, nx: int, ny: int, nu: int, capacity: int) -> None:
+        self.n = 0
+        self._cap = max(int(capacity), 8)
+        self.t = np.empty(self._cap)
+        self.x = np.empty((self._cap, nx))
+        self.y = np.empty((self._cap, ny))
+        self.u = np.empty((self._cap, nu))
+
+    def rows(self, times: np.ndarray) -> slice:
+        """Reserve rows for the given times; return their slice."""
+        k = len(times)
+        if self.n + k > self._cap:
+            self._cap = int((self.n + k) * 1.5) + 8
+            for name in ("t", "x", "y", "u"):
+                old = getattr(self, name)
+                new = np.empty((self._cap,) + old.shape[1:])
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+        sl = slice(self.n, self.n + k)
+        self.t[sl] = times
+        self.n += k
+        return sl
+
+    def drop_last(self) -> None:
+        """Forget the last row."""
+        self.n -= 1
+
+    @property
+    def last_time(self) -> float | None:
+        """Time of the last row, or None."""
+        return float(self.t[self.n - 1]) if self.n else None
+
+
 class HybridResponse(ct.TimeResponseData):
     """A :class:`control.TimeResponseData` with the hybrid simulation's extras.
 
@@ -118,6 +158,25 @@ class HybridResponse(ct.TimeResponseData):
         super().__init__(*args, **kwargs)
         self.events = events
         self.stats = stats
+
+    @classmethod
+    def from_recorder(cls, rec: Recorder, **kwargs: Any) -> "HybridResponse":
+        """Build a response whose arrays are views of the recorder's buffers.
+
+        ``TimeResponseData.__init__`` copies its arrays; initialising it with the first
+        sample and then attaching the full views avoids holding every sample twice.
+        """
+        n = rec.n
+        has_u = kwargs.get("input_labels") is not None
+        out = cls(
+            rec.t[:1].copy(), rec.y[:1].T.copy(), rec.x[:1].T.copy(), rec.u[:1].T.copy() if has_u else None, **kwargs
+        )
+        out.t = rec.t[:n]
+        out.y = rec.y[:n].T
+        out.x = rec.x[:n].T
+        if has_u:
+            out.u = rec.u[:n].T
+        return out
 
     def state(self, name: str) -> np.ndarray:
         """The trajectory of the state with the given label."""

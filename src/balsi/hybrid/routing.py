@@ -211,6 +211,44 @@ class CompiledDiagram:
         self.output_labels = list(system.output_labels)
         self.input_labels = list(system.input_labels)
         self.by_path = {lf.path: lf for lf in leaves}
+        if not self.loop:
+            self.derivative, self.outputs = self._generate()
+
+    def _generate(self) -> tuple[Any, Any]:
+        """Straight-line Python for :meth:`derivative` and :meth:`outputs`.
+
+        Every slice, block function and parameter dict is bound as a constant, so an
+        evaluation is a fixed sequence of calls with no loops or attribute lookups.
+        Diagrams with a feedthrough loop keep the generic methods.
+        """
+        env: dict[str, Any] = {"V": self.V, "out_map": self.out_map, "dot": np.dot, "empty": np.empty}
+        index = {id(lf): k for k, lf in enumerate(self.leaves)}
+        for k, lf in enumerate(self.leaves):
+            env[f"o{k}"], env[f"f{k}"], env[f"p{k}"], env[f"z{k}"] = lf.out, lf.upd, lf.params, lf.u_zero
+            env[f"g{k}"] = lf.idx if lf.W is None else lf.W
+        gather = lambda lf: f"V[g{index[id(lf)]}]" if lf.W is None else f"g{index[id(lf)]} @ V"  # noqa: E731
+        body = [f"V[{self.ny}:] = U"] if self.nu else []
+        for lf in self.static_first:
+            k = index[id(lf)]
+            body.append(f"V[{lf.y0}:{lf.y1}] = o{k}(t, X[{lf.x0}:{lf.x1}], z{k}, p{k})")
+        for lf in self.ordered:
+            k = index[id(lf)]
+            body.append(f"u{k} = {gather(lf)}")
+            body.append(f"V[{lf.y0}:{lf.y1}] = o{k}(t, X[{lf.x0}:{lf.x1}], u{k}, p{k})")
+        deriv = list(body) + [f"dX = empty({self.nx})"]
+        for lf in self.stateful:
+            k = index[id(lf)]
+            u = f"u{k}" if lf.feedthrough else gather(lf)
+            deriv.append(f"dX[{lf.x0}:{lf.x1}] = f{k}(t, X[{lf.x0}:{lf.x1}], {u}, p{k})")
+        deriv.append("return dX")
+        outs = body + ["return dot(out_map, V, out=out)"]
+        src = (
+            "def derivative(t, X, U):\n    " + "\n    ".join(deriv) + "\n"
+            "def outputs(t, X, U, out=None):\n    " + "\n    ".join(outs) + "\n"
+        )
+        exec(compile(src, f"<balsi routing of {self.system.name}>", "exec"), env)  # noqa: S102 - generated above
+        self.source = src
+        return env["derivative"], env["outputs"]
 
     def _order(self, entries: list) -> None:
         ny = self.ny
@@ -239,8 +277,9 @@ class CompiledDiagram:
 
     # -- evaluation -------------------------------------------------------------------
 
-    def evaluate(self, t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Compute every leaf output (into V) and every leaf's current input; return V."""
+    def evaluate(self, t: float, X: np.ndarray, U: np.ndarray, inputs: bool = True) -> np.ndarray:
+        """Compute every leaf output (into V) and, unless ``inputs`` is False, every
+        leaf's current input (which the derivatives and guards read); return V."""
         V = self.V
         ny = self.ny
         if self.nu:
@@ -253,8 +292,9 @@ class CompiledDiagram:
             V[lf.y0 : lf.y1] = lf.out(t, X[lf.x0 : lf.x1], u, lf.params)
         if self.loop:
             self._settle_loop(t, X)
-        for lf in self.static_first:
-            lf.u = V[lf.idx] if lf.W is None else lf.W @ V
+        if inputs:
+            for lf in self.static_first:
+                lf.u = V[lf.idx] if lf.W is None else lf.W @ V
         return V
 
     def _settle_loop(self, t: float, X: np.ndarray) -> None:
@@ -276,9 +316,9 @@ class CompiledDiagram:
             dX[lf.x0 : lf.x1] = lf.upd(t, X[lf.x0 : lf.x1], lf.u, lf.params)
         return dX
 
-    def outputs(self, t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """The diagram's outputs."""
-        return self.out_map @ self.evaluate(t, X, U)
+    def outputs(self, t: float, X: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The diagram's outputs (written into ``out`` when given)."""
+        return np.dot(self.out_map, self.evaluate(t, X, U, inputs=False), out=out)
 
     def leaf(self, path: str) -> Leaf:
         """The leaf with the given path (block name, ``sub.block`` when nested)."""

@@ -14,7 +14,7 @@ from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector, reject_unknown
 from ..core.errors import InvalidArgumentError, SimulationError, ZenoError
 from ..core.events import StateEvent, TimedEvent
-from .results import EventLog, EventRecord, HybridResponse
+from .results import EventLog, EventRecord, HybridResponse, Recorder
 from .routing import CompiledDiagram, Leaf, initial_state
 
 __all__ = ["simulate", "SimulationCase", "DEFAULT_SOLVER"]
@@ -338,10 +338,8 @@ class _Run:
         self.timed_events = [e for e in bound if isinstance(e.decl, TimedEvent)]
         self.log = EventLog()
         self.stats = {"n_steps": 0, "n_rhs": 0, "n_segments": 0}
-        self.rec_t: list[float] = []
-        self.rec_x: list[np.ndarray] = []
-        self.rec_y: list[np.ndarray] = []
-        self.rec_u: list[np.ndarray] = []
+        capacity = 256 if t_eval is None else t_eval.size + 256  # slack for event samples
+        self.rec = Recorder(diagram.nx, len(diagram.output_labels), diagram.nu, capacity)
         self.k_eval = 0
         self.instant_t, self.instant_count = -math.inf, 0
         self.touched: set[int] = set()  # guards the last instant's resets moved
@@ -349,11 +347,20 @@ class _Run:
     # -- recording --------------------------------------------------------------------
 
     def record(self, t: float, x: np.ndarray) -> None:
-        u = self.ufun(t)
-        self.rec_y.append(self.diagram.outputs(t, x, u).copy())
-        self.rec_t.append(t)
-        self.rec_x.append(np.array(x, dtype=float))
-        self.rec_u.append(np.array(u, dtype=float))
+        self.record_many(np.array([t]), np.reshape(x, (-1, 1)))
+
+    def record_many(self, times: np.ndarray, xs: np.ndarray) -> None:
+        """Record samples at ``times`` with states ``xs`` (one column each)."""
+        rec, ufun, outputs = self.rec, self.ufun, self.diagram.outputs
+        sl = rec.rows(times)
+        rec.x[sl] = xs.T
+        y, u = rec.y, rec.u
+        k = sl.start
+        for i, t in enumerate(times.tolist()):
+            uk = ufun(t)
+            if self.diagram.nu:
+                u[k + i] = uk
+            outputs(t, xs[:, i], uk, out=y[k + i])
 
     def record_grid(self, sol: Callable[[np.ndarray], np.ndarray], t_hi: float, inclusive: bool) -> None:
         """Record the t_eval points up to t_hi (the solver's dense output gives the states)."""
@@ -365,9 +372,7 @@ class _Run:
             j += 1
         if j > self.k_eval:
             pts = te[self.k_eval : j]
-            xs = sol(pts)
-            for i, tp in enumerate(pts):
-                self.record(float(tp), xs[:, i])
+            self.record_many(pts, sol(pts))
         self.k_eval = j
 
     # -- the run ----------------------------------------------------------------------
@@ -528,9 +533,8 @@ class _Run:
     def instant(self, t_e: float, X: np.ndarray, pending: list[_Event]) -> tuple[np.ndarray, bool]:
         """Apply the resets of one instant in order (the event iteration); return (x+, stop)."""
         diagram, ufun = self.diagram, self.ufun
-        if self.rec_t and self.rec_t[-1] == t_e:  # a step ended exactly here: keep one x- sample
-            for buf in (self.rec_t, self.rec_x, self.rec_y, self.rec_u):
-                buf.pop()
+        if self.rec.last_time == t_e:  # a step ended exactly here: keep one x- sample
+            self.rec.drop_last()
         if self.t_eval is not None:
             while self.k_eval < self.t_eval.size and self.t_eval[self.k_eval] <= t_e:
                 self.k_eval += 1
@@ -587,16 +591,8 @@ class _Run:
 
     def response(self, params: Mapping[str, Any] | None) -> HybridResponse:
         diagram = self.diagram
-        n = len(self.rec_t)
-        T = np.asarray(self.rec_t, dtype=float)
-        X = np.array(self.rec_x, dtype=float).T.reshape(diagram.nx, n)
-        Y = np.array(self.rec_y, dtype=float).T.reshape(len(diagram.output_labels), n)
-        U = np.array(self.rec_u, dtype=float).T.reshape(diagram.nu, n) if diagram.nu else None
-        return HybridResponse(
-            T,
-            Y,
-            X,
-            U,
+        return HybridResponse.from_recorder(
+            self.rec,
             output_labels=diagram.output_labels,
             state_labels=diagram.state_labels,
             input_labels=diagram.input_labels if diagram.nu else None,

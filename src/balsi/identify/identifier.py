@@ -28,14 +28,15 @@ class BaLSIIdentifier(HybridIOSystem):
     Continuous states are the running moments of Φ and P (:class:`RunningMoments`),
     integrated with the plant. Held states are the estimate θ̂ (all parameters; the
     known ones never change), the trigger threshold V(θ̂(τ_i), e(τ_i)) + a(e(τ_i)), the
-    last event time τ_i, the start time t0 and the moments' centre. Events:
+    last event time τ_i and the start time t0. Events:
 
     - ``trigger`` (kind "trigger"): V(θ̂(τ_i), e(t)) rises through the threshold, eq. (11);
     - ``period`` (kind "period"): t = τ_i + T, eq. (9).
 
     Both apply the same reset: compute G and Z over [t0, t], update θ̂ with the law over
     Θ, set the new threshold and τ_i = t, and recentre the moments. The event log gets
-    the rank of G, θ̂ before and after, V and the threshold. At the start of a
+    the rank of G, θ̂ before and after, V, the threshold and the fit residual
+    h(θ̂⁺) = ∫∫|p − qθ̂⁺|² (zero for noise-free data and the true θ). At the start of a
     simulation the initializer zeroes the moments, centres them at Φ(t0) and P(t0), sets
     t0 = τ_0 and the first threshold from the error at t0, and checks θ̂(t0) ∈ Θ.
 
@@ -133,14 +134,14 @@ class BaLSIIdentifier(HybridIOSystem):
         ns = len(sig)
         known = np.array([i for i in range(p) if i not in unk], dtype=int)
         unk_arr = np.array(unk, dtype=int)
-        moments = RunningMoments(regression.n_equations, unk_arr.size)
-        cont_names, held_names = moments.state_names()
-        nc, nh = moments.size, moments.held_size
-        theta_sl = slice(nc + nh, nc + nh + p)
-        i_thr, i_tau, i_t0 = nc + nh + p, nc + nh + p + 1, nc + nh + p + 2
-        held_sl = slice(nc, nc + nh)
+        m, pu = regression.n_equations, unk_arr.size
+        moments = RunningMoments(m, pu)
+        nc = moments.size
+        theta_sl = slice(nc, nc + p)
+        i_thr, i_tau, i_t0 = nc + p, nc + p + 1, nc + p + 2
         nx = i_t0 + 1
-        state_names = cont_names + held_names + [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"]
+        held_names = [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"]
+        state_names = moments.state_names() + held_names
 
         self.regression, self.parameter_set, self.update_law = regression, parameter_set, update
         self.solver, self.moments = solver, moments
@@ -152,23 +153,31 @@ class BaLSIIdentifier(HybridIOSystem):
         self._theta_slice, self._i_threshold, self._i_tau, self._i_t0 = theta_sl, i_thr, i_tau, i_t0
         self._n_moments = nc
 
-        terms = regression.terms
-        deriv = moments.derivative
-        has_known = known.size > 0
+        augmented = regression.augmented_terms
+        # [[Φ, P]] reduced to the unknowns is one product with B = [[S_u, −S_k θ_k], [0, 1]]:
+        # the known parameters move to the right-hand side. B is rebuilt when θ̂ changes.
+        B = np.zeros((p + 1, pu + 1))
+        B[unk_arr, np.arange(pu)] = 1.0
+        B[p, pu] = 1.0
+        cache: list[Any] = [None]
 
-        def reduced_terms(t: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-            # The known parameters' contribution moves to the right-hand side.
-            phi_a, phi_i, p_a, p_i = terms(t, u[:ns])
-            if has_known:
-                th_k = x[theta_sl][known]
-                p_a = p_a - phi_a[:, known] @ th_k
-                p_i = p_i - phi_i[:, known] @ th_k
-                phi_a, phi_i = phi_a[:, unk_arr], phi_i[:, unk_arr]
-            return phi_a, phi_i, p_a, p_i
+        def reduced_terms(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+            key = x[theta_sl].tobytes()
+            if key != cache[0]:
+                B[known, pu] = -x[theta_sl][known]
+                cache[0] = key
+            return augmented(t, u[:ns]).dot(B)  # .dot: cheaper than @ for tiny matrices
+
+        # RunningMoments.derivative, inlined: this is the hot path of every simulation.
+        i_int, i_gram, iu_flat, n_sj, q = moments.i_int, moments.i_gram, moments._iu_flat, moments.i_int.stop, pu + 1
 
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            W = reduced_terms(t, x, u)
+            W[:m] += x[i_int].reshape(m, q)  # the deviation Ψ − C
+            dev = W[:m]
             dx = np.zeros(nx)
-            deriv(dx, x, x[held_sl], *reduced_terms(t, x, u))
+            dx[:n_sj] = W.ravel()
+            dx[i_gram] = dev.T.dot(dev).take(iu_flat)
             return dx
 
         def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
@@ -184,7 +193,7 @@ class BaLSIIdentifier(HybridIOSystem):
             def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
                 x = np.array(x, dtype=float)
                 length = t - x[i_t0]
-                G, Z = moments.gram(x[:nc], length)
+                G, Z = moments.gram(x, length)
                 before = x[theta_sl].copy()
                 result = solver.solve(G, Z, before)
                 e = u[trig_idx]
@@ -196,11 +205,12 @@ class BaLSIIdentifier(HybridIOSystem):
                     "theta_after": result.theta.copy(),
                     "V": float(lyapunov(before, e)),
                     "threshold": float(x[i_thr]),
+                    "residual": moments.residual(x, length, result.theta[unk_arr]),
                 }
                 x[theta_sl] = result.theta
                 x[i_thr] = lyapunov(result.theta, e) + margin(e)
                 x[i_tau] = t
-                moments.recentre(x[:nc], x[held_sl], length)
+                moments.recentre(x, length)
                 return x, info
 
             return reset
@@ -214,12 +224,8 @@ class BaLSIIdentifier(HybridIOSystem):
                 raise ParameterSetError(
                     f"{self.name}: the initial estimate {theta.tolist()} lies outside the parameter set"
                 )
-            x[: nc + nh] = 0.0
-            # Centre the moments at Φ(t0), P(t0): offsets never enter the integrands.
-            phi_a, _, p_a, _ = reduced_terms(t0, x, u)
-            held = x[held_sl]
-            held[moments.c] = phi_a.ravel()
-            held[moments.d] = p_a
+            # Centre the moments at Ψ(t0) = [Φ | P](t0): offsets never enter the integrands.
+            moments.start(x, reduced_terms(t0, x, u)[:m])
             e = u[trig_idx]
             x[i_thr] = lyapunov(theta, e) + margin(e)
             x[i_tau] = t0
@@ -242,7 +248,7 @@ class BaLSIIdentifier(HybridIOSystem):
             states=state_names,
             name=name,
             events=events,
-            held_states=held_names + [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"],
+            held_states=held_names,
             feedthrough=False,
             initializer=initializer,
             default_state=x0,
@@ -271,7 +277,7 @@ class BaLSIIdentifier(HybridIOSystem):
         ((7, 7), 0.0)
         """
         x = self._block_state(x)
-        return self.moments.gram(x[: self._n_moments], float(t) - x[self._i_t0])
+        return self.moments.gram(x, float(t) - x[self._i_t0])
 
     def threshold(self, x: Any) -> float:
         """The active trigger threshold from a state vector of this block."""

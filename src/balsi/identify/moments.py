@@ -4,19 +4,23 @@ With L = t − t0 and all integrals over [t0, t] (DESIGN.md §4),
 
     G = 2L ∫ΦᵀΦ − 2 (∫Φ)ᵀ(∫Φ),      Z = 2L ∫ΦᵀP − 2 (∫Φ)ᵀ(∫P).
 
-Both are invariant under Φ → Φ − c and P → P − d for constants c, d, so the moments
-are kept about a held centre (c, d) that is moved to the running mean at every event
-(:meth:`RunningMoments.recentre`). The integrands are then deviations from the mean,
-which keeps the subtraction above accurate on long horizons where Φ settles at a
-large constant value (the naive formula loses digits there).
+Φ (m × p) and P (m) are kept side by side as one matrix Ψ = [Φ | P] (m × (p+1)), so a
+single product ΨᵀΨ gives ΦᵀΦ, ΦᵀP and PᵀP (the last yields the fit residual h(ϑ)).
+With Ψ = Ψ_alg + ∫Ψ_int, both formulas are invariant under Ψ → Ψ − C for a constant C,
+so the moments are kept about a centre C that starts at Ψ(t0) and moves to the running
+mean at every event (:meth:`RunningMoments.recentre`). The integrands are then
+deviations from the mean, which keeps the subtraction accurate where a signal sits at a
+large value (the naive formula loses digits there). Only J = ∫Ψ_int − C is stored, so
+the deviation is Ψ_alg + J and the centre itself never enters the right-hand side.
 
-State layout (continuous, integrated by the ODE solver)::
+State layout (continuous, integrated by the ODE solver; q = p + 1)::
 
-    I_phi (m·p)  ∫Φ_int          I_p (m)  ∫P_int
-    S1    (m·p)  ∫(Φ − c)        S2 (p(p+1)/2)  ∫(Φ − c)ᵀ(Φ − c), upper triangle
-    R1    (m)    ∫(P − d)        R2 (p)  ∫(Φ − c)ᵀ(P − d)
+    S  (m·q)          ∫(Ψ − C)
+    J  (m·q)          ∫Ψ_int − C  (J' = Ψ_int; recentring shifts it)
+    Q  (q(q+1)/2)     ∫(Ψ − C)ᵀ(Ψ − C), upper triangle
 
-Held (changed only by :meth:`recentre`): c (m·p), d (m).
+so the derivative of [S, J] is the array [[Ψ_alg + J], [Ψ_int]] raveled and that of Q
+is (Ψ_alg + J)ᵀ(Ψ_alg + J) (the identifier evaluates this on its hot path).
 """
 
 from __future__ import annotations
@@ -40,63 +44,47 @@ class RunningMoments:
 
     Examples
     --------
-    >>> mom = RunningMoments(2, 3)
-    >>> mom.size, mom.held_size
-    (27, 8)
+    >>> RunningMoments(2, 4).size
+    35
     """
 
     def __init__(self, n_equations: int, n_unknown: int) -> None:
         m, p = int(n_equations), int(n_unknown)
+        q = p + 1
         self.m, self.p = m, p
-        mp, tri = m * p, p * (p + 1) // 2
-        bounds = np.cumsum([0, mp, m, mp, tri, m, p])
-        self.i_phi, self.i_p, self.s1, self.s2, self.r1, self.r2 = (
-            slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])
-        )
-        self.size = int(bounds[-1])
-        self.c = slice(0, mp)
-        self.d = slice(mp, mp + m)
-        self.held_size = mp + m
-        self._iu = np.triu_indices(p)
+        mq, tri = m * q, q * (q + 1) // 2
+        self.i_sum = slice(0, mq)
+        self.i_int = slice(mq, 2 * mq)
+        self.i_gram = slice(2 * mq, 2 * mq + tri)
+        self.size = 2 * mq + tri
+        self._iu = np.triu_indices(q)
+        self._iu_flat = self._iu[0] * q + self._iu[1]
+        self._full = np.zeros((q, q))
 
-    def state_names(self) -> tuple[list[str], list[str]]:
-        """Names of the continuous and the held moment states."""
-        m, p = self.m, self.p
-        mat = lambda tag: [f"{tag}[{i},{j}]" for i in range(m) for j in range(p)]  # noqa: E731
-        vec = lambda tag, k: [f"{tag}[{i}]" for i in range(k)]  # noqa: E731
-        cont = (
-            mat("I_phi") + vec("I_p", m) + mat("S1")
-            + [f"S2[{i},{j}]" for i, j in zip(*self._iu)] + vec("R1", m) + vec("R2", p)
-        )
-        return cont, mat("c") + vec("d", m)
+    def state_names(self) -> list[str]:
+        """Names of the moment states."""
+        m, q = self.m, self.p + 1
+        mat = lambda tag: [f"{tag}[{i},{j}]" for i in range(m) for j in range(q)]  # noqa: E731
+        return mat("S") + mat("J") + [f"Q[{i},{j}]" for i, j in zip(*self._iu)]
 
-    def derivative(
-        self,
-        out: np.ndarray,
-        state: np.ndarray,
-        held: np.ndarray,
-        phi_alg: np.ndarray,
-        phi_int: np.ndarray,
-        p_alg: np.ndarray,
-        p_int: np.ndarray,
-    ) -> None:
-        """Write the time derivative of the continuous moment states into ``out``.
+    def start(self, state: np.ndarray, alg: np.ndarray) -> None:
+        """Zero the moments at t0 with the centre C = Ψ(t0) = Ψ_alg(t0), in place."""
+        state[: self.size] = 0.0
+        state[self.i_int] = -alg.ravel()
 
-        ``phi_*`` are (m, p) and ``p_*`` are (m,), already reduced to the unknowns.
-        """
-        m, p = self.m, self.p
-        phi_c = phi_alg + state[self.i_phi].reshape(m, p) - held[self.c].reshape(m, p)
-        p_c = p_alg + state[self.i_p] - held[self.d]
-        out[self.i_phi] = phi_int.ravel()
-        out[self.i_p] = p_int
-        out[self.s1] = phi_c.ravel()
-        out[self.s2] = (phi_c.T @ phi_c)[self._iu]
-        out[self.r1] = p_c
-        out[self.r2] = phi_c.T @ p_c
+    def _unpack(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not np.all(np.isfinite(state[: self.size])):
+            raise DataError("the identifier's moments are not finite: the measured signals contain NaN or inf")
+        s = state[self.i_sum].reshape(self.m, self.p + 1)
+        full = np.zeros_like(self._full)
+        full[self._iu] = state[self.i_gram]
+        return s, full + np.triu(full, 1).T
 
-    def phi_and_p(self, state: np.ndarray, phi_alg: np.ndarray, p_alg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Φ(t) and P(t) from the integral states and the algebraic parts."""
-        return phi_alg + state[self.i_phi].reshape(self.m, self.p), p_alg + state[self.i_p]
+    def window_gram(self, state: np.ndarray, length: float) -> np.ndarray:
+        """2(L ∫ΨᵀΨ − (∫Ψ)ᵀ(∫Ψ)), shape (p+1, p+1): [[G, Z], [Zᵀ, H]]."""
+        s, full = self._unpack(state)
+        out = 2.0 * (length * full - s.T @ s)
+        return 0.5 * (out + out.T)
 
     def gram(self, state: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
         """G and Z over a window of the given length (eqs. (17)–(18)).
@@ -106,32 +94,26 @@ class RunningMoments:
         DataError
             If the moments are not finite (the measured signals were not).
         """
-        if not np.all(np.isfinite(state)):
-            raise DataError("the identifier's moments are not finite: the measured signals contain NaN or inf")
+        big = self.window_gram(state, length)
         p = self.p
-        s1 = state[self.s1].reshape(self.m, p)
-        s2 = np.zeros((p, p))
-        s2[self._iu] = state[self.s2]
-        s2 = s2 + np.triu(s2, 1).T
-        g = 2.0 * (length * s2 - s1.T @ s1)
-        z = 2.0 * (length * state[self.r2] - s1.T @ state[self.r1])
-        return 0.5 * (g + g.T), z
+        return big[:p, :p], big[:p, p].copy()
 
-    def recentre(self, state: np.ndarray, held: np.ndarray, length: float) -> None:
-        """Move the centre (c, d) to the running mean, in place; G and Z are unchanged."""
+    def residual(self, state: np.ndarray, length: float, theta: np.ndarray) -> float:
+        """h(ϑ) = ∫∫ |p(t, s) − q(t, s) ϑ|² over the window, for the unknowns ϑ."""
+        big = self.window_gram(state, length)
+        p = self.p
+        th = np.asarray(theta, dtype=float)
+        return float(th @ big[:p, :p] @ th - 2.0 * th @ big[:p, p] + big[p, p])
+
+    def recentre(self, state: np.ndarray, length: float) -> None:
+        """Move the centre C to the running mean, in place; G, Z and h are unchanged."""
         if length <= 0.0:
             return
-        m, p = self.m, self.p
-        s1 = state[self.s1].reshape(m, p)
-        r1 = state[self.r1]
-        mean_phi, mean_p = s1 / length, r1 / length
-        s2 = np.zeros((p, p))
-        s2[self._iu] = state[self.s2]
-        s2 = s2 + np.triu(s2, 1).T
-        s2 -= s1.T @ mean_phi
-        state[self.s2] = s2[self._iu]
-        state[self.r2] = state[self.r2] - s1.T @ mean_p
-        state[self.s1] = 0.0
-        state[self.r1] = 0.0
-        held[self.c] = held[self.c] + mean_phi.ravel()
-        held[self.d] = held[self.d] + mean_p
+        s = state[self.i_sum].reshape(self.m, self.p + 1)
+        mean = s / length
+        full = np.zeros_like(self._full)
+        full[self._iu] = state[self.i_gram]
+        full = full + np.triu(full, 1).T - s.T @ mean
+        state[self.i_gram] = full[self._iu]
+        state[self.i_int] -= mean.ravel()
+        state[self.i_sum] = 0.0

@@ -54,6 +54,15 @@ class RegressionModel(ABC):
         signals in the order of :attr:`signal_names`.
         """
 
+    def augmented_terms(self, t: float, signals: np.ndarray) -> np.ndarray:
+        """The same as :meth:`terms` in one array: [[Φ_alg, P_alg], [Φ_int, P_int]], (2m, p+1).
+
+        The identifier calls this on its hot path; override it when that array is cheaper
+        to build directly.
+        """
+        phi_a, phi_i, p_a, p_i = self.terms(t, signals)
+        return np.block([[phi_a, np.reshape(p_a, (-1, 1))], [phi_i, np.reshape(p_i, (-1, 1))]])
+
     @property
     def n_params(self) -> int:
         """Length of θ."""
@@ -136,6 +145,10 @@ class MomentumRegression(RegressionModel):
             self._zero,
             signals[2 * n : 3 * n],
         )
+
+    def augmented_terms(self, t: float, signals: np.ndarray) -> np.ndarray:
+        n = self._n
+        return self.model._momentum_equation(signals[:n], signals[n : 2 * n], signals[2 * n : 3 * n])
 
 
 class StateSpaceRegression(RegressionModel):

@@ -182,6 +182,25 @@ class EulerLagrangeModel(ABC):
         m, bias = self._mass_and_bias(q, qd, theta)
         return np.linalg.solve(m, tau - bias)
 
+    def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """d/dt [q, q̇] = [q̇, q̈] (the plant block's hot path); override for speed."""
+        n = self.n_dof
+        return np.concatenate((x[n:], self._forward_dynamics(x[:n], x[n:], tau, theta)))
+
+    def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> Any:
+        """M(q, θ) v + C(q, q̇, θ) q̇ + G(q, θ) from sequences of floats (the controller's
+        hot path); returns a sequence. Override for speed."""
+        m, bias = self._mass_and_bias(np.asarray(q, float), np.asarray(qd, float), np.asarray(theta, float))
+        return m @ np.asarray(v, float) + bias
+
+    def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """[[Y_M, 0], [−Y_CG, τ]], shape (2 n_dof, n_params + 1): the momentum-form
+        identification equation in one array (the identifier's hot path); override for speed."""
+        n = self.n_dof
+        top = np.hstack((self._momentum_regressor(q, qd), np.zeros((n, 1))))
+        bottom = np.hstack((-np.asarray(self._momentum_rate_regressor(q, qd)), np.reshape(tau, (n, 1))))
+        return np.vstack((top, bottom))
+
     # -- blocks ------------------------------------------------------------------------
 
     def plant(self, name: str = "arm", theta: Any = None) -> HybridIOSystem:
@@ -206,14 +225,10 @@ class EulerLagrangeModel(ABC):
         ['q1', 'q2', 'qd1', 'qd2']
         """
         th = self._theta(theta)
-        n = self.n_dof
-        fdyn = self._forward_dynamics
+        deriv = self._state_derivative
 
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
-            out = np.empty(2 * n)
-            out[:n] = x[n:]
-            out[n:] = fdyn(x[:n], x[n:], u, th)
-            return out
+            return deriv(x, u, th)
 
         sig = self.signals
         states = sig["q"] + sig["qd"]

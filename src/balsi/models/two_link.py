@@ -188,22 +188,52 @@ class TwoLinkArm(EulerLagrangeModel):
         return self.gravity_sign * (b1 * math.sin(q[0]) + b2c * math.sin(q12) - b2s * math.cos(q12))
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m11, m12, m22, bias1, bias2 = self._scalars(*np.r_[q, qd].tolist(), np.asarray(theta, float).tolist())
+        return np.array([[m11, m12], [m12, m22]]), np.array([bias1, bias2])
+
+    def _scalars(self, q1: float, q2: float, w1: float, w2: float, theta: list[float]) -> tuple[float, ...]:
+        """M11, M12, M22 and the bias C q̇ + G from floats (the blocks' hot path)."""
         a1, a2, a3, a4, b1, b2c, b2s = theta
-        q1, q2 = q[0], q[1]
-        w1, w2 = qd[0], qd[1]
         c2, s2 = math.cos(q2), math.sin(q2)
         q12 = q1 + q2
         g2 = b2c * math.cos(q12) + b2s * math.sin(q12)
         sg = self.gravity_sign
         k = a3 * c2 + a4 * s2
         h = a3 * s2 - a4 * c2
-        m = np.array([[a1 + 2.0 * k, a2 + k], [a2 + k, a2]])
-        bias = np.array([-h * w2 * (2.0 * w1 + w2) + sg * (b1 * math.cos(q1) + g2), h * w1 * w1 + sg * g2])
-        return m, bias
+        bias1 = -h * w2 * (2.0 * w1 + w2) + sg * (b1 * math.cos(q1) + g2)
+        return a1 + 2.0 * k, a2 + k, a2, bias1, h * w1 * w1 + sg * g2
 
     def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        m, bias = self._mass_and_bias(q, qd, theta)
-        r1, r2 = tau[0] - bias[0], tau[1] - bias[1]
-        m11, m12, m22 = m[0, 0], m[0, 1], m[1, 1]
+        return self._state_derivative(np.concatenate((q, qd)), tau, theta)[2:]
+
+    def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        q1, q2, w1, w2 = x.tolist()
+        m11, m12, m22, bias1, bias2 = self._scalars(q1, q2, w1, w2, theta.tolist())
+        t1, t2 = tau.tolist()
+        r1, r2 = t1 - bias1, t2 - bias2
         det = m11 * m22 - m12 * m12
-        return np.array([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
+        return np.array((w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det))
+
+    def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> tuple[float, float]:
+        m11, m12, m22, bias1, bias2 = self._scalars(q[0], q[1], qd[0], qd[1], theta)
+        v1, v2 = v
+        return m11 * v1 + m12 * v2 + bias1, m12 * v1 + m22 * v2 + bias2
+
+    def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        q1, q2 = q.tolist()
+        w1, w2 = qd.tolist()
+        t1, t2 = tau.tolist()
+        c2, s2 = math.cos(q2), math.sin(q2)
+        c12, s12 = math.cos(q1 + q2), math.sin(q1 + q2)
+        r, w = 2.0 * w1 + w2, w1 * (w1 + w2)
+        sg = self.gravity_sign  # −Y_CG carries +σ on the gravity columns
+        g1, g12c, g12s = sg * math.cos(q1), sg * c12, sg * s12
+        # A flat tuple builds the array faster than nested lists.
+        return np.array(
+            (
+                w1, w2, c2 * r, s2 * r, 0.0, 0.0, 0.0, 0.0,
+                0.0, w1 + w2, c2 * w1, s2 * w1, 0.0, 0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, g1, g12c, g12s, t1,
+                0.0, 0.0, s2 * w, -c2 * w, 0.0, g12c, g12s, t2,
+            )
+        ).reshape(4, 8)
