@@ -91,14 +91,19 @@ def _torque_figure(res: HybridResponse) -> Figure:
 
 
 def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, number: int) -> Figure:
-    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}: $e_{{1,{joint}}}$ vs $\\dot e_{{1,{joint}}}$", size=(6.5, 5.5))
+    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}, with and without the identifier", size=(6.8, 5.6))
     ax = axes[0, 0]
     for r, style in ((res_fixed, _WITHOUT), (res, _WITH)):
         ax.plot(r.output(f"e_q{joint}"), r.output(f"e_qd{joint}"), **style)
     ax.plot(res.output(f"e_q{joint}")[0], res.output(f"e_qd{joint}")[0], "ko", ms=5, label="start")
+    updates = res.events.filter(block="identifier")
+    if len(updates):
+        k = int(np.flatnonzero(res.t == updates[0].t)[0])
+        ax.plot(res.output(f"e_q{joint}")[k], res.output(f"e_qd{joint}")[k], "D", color="tab:orange", ms=6,
+                label=f"first update, t = {updates[0].t:.2f} s (the runs coincide until then)")
     ax.plot(0.0, 0.0, "k+", ms=12, mew=2, label="origin")
-    ax.set_xlabel(f"$e_{{1,{joint}}} = q_{joint} - q_{{{joint},des}}$ [rad]")
-    ax.set_ylabel(f"$\\dot e_{{1,{joint}}}$ [rad/s]")
+    ax.set_xlabel(f"$q_{joint} - q_{{{joint},des}}$ [rad]")
+    ax.set_ylabel(f"$\\dot q_{joint} - \\dot q_{{{joint},des}}$ [rad/s]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -112,7 +117,7 @@ def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixe
     ax.semilogy(res.t, np.maximum(lyapunov_trace(case, res), floor), **_WITH)
     thr = threshold_trace(case, res)
     if thr is not None:
-        ax.semilogy(res.t, np.maximum(thr, floor), color="tab:orange", lw=1.2, drawstyle="steps-post",
+        ax.semilogy(res.t, np.maximum(thr, floor), color="tab:purple", lw=1.2, drawstyle="steps-post",
                     label="trigger threshold $V(\\tau_i) + a(e(\\tau_i))$")
     mark_events(ax, res)
     ax.set_xlabel("time [s]")
@@ -125,12 +130,13 @@ def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixe
 
 def _errors_figure(case: Case, res: HybridResponse) -> Figure:
     e = error_signals(case, res)
-    fig, axes = _fig("Fig. 8 — (a) tracking errors and (b) their time derivatives, with estimation", 2, 1, (8.0, 6.0))
-    for k, color in ((0, "tab:blue"), (1, "tab:green")):
-        axes[0, 0].plot(res.t, e[k], color=color, lw=1.6, label=f"$e_{{1,{k + 1}}}$")
-        axes[1, 0].plot(res.t, e[2 + k], color=color, lw=1.6, label=f"$\\dot e_{{1,{k + 1}}}$")
-    for ax, unit in ((axes[0, 0], "rad"), (axes[1, 0], "rad/s")):
+    fig, axes = _fig("Fig. 8 — tracking errors and their time derivatives, with parameter estimation", 2, 1, (8.0, 6.2))
+    for k, color in ((1, "tab:blue"), (2, "tab:green")):
+        axes[0, 0].plot(res.t, e[k - 1], color=color, lw=1.6, label=f"$q_{k} - q_{{{k},des}}$")
+        axes[1, 0].plot(res.t, e[1 + k], color=color, lw=1.6, label=f"$\\dot q_{k} - \\dot q_{{{k},des}}$")
+    for ax, unit, title in ((axes[0, 0], "rad", "(a) tracking errors $e_1$"), (axes[1, 0], "rad/s", "(b) their derivatives $e_2$")):
         mark_events(ax, res, label=ax is axes[0, 0])
+        ax.set_title(title, fontsize=10)
         ax.set_ylabel(f"error [{unit}]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
