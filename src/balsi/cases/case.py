@@ -17,6 +17,11 @@ __all__ = ["Case"]
 class Case:
     """A ready-to-run scenario; :func:`balsi.simulate` accepts it directly.
 
+    Parameters
+    ----------
+    name, system, x0, horizon, solver, events, t_eval, params, blocks, meta
+        As the attributes below.
+
     Attributes
     ----------
     name : str
@@ -40,6 +45,15 @@ class Case:
         ``identifier`` or ``estimate``).
     meta : dict
         Scenario facts used in reports (true θ, initial estimate, unknown names, ...).
+
+    Examples
+    --------
+    >>> import balsi
+    >>> case = balsi.cases.paper(horizon=3.0)
+    >>> isinstance(case, Case), case.x0.shape
+    (True, (49,))
+    >>> len(balsi.simulate(case).events)
+    1
     """
 
     name: str

@@ -32,6 +32,11 @@ PAPER_SEED_THETA_HAT0 = (2.338, 0.291, 0.72, 0.2)
 def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
     """The paper's initial estimate as base parameters; gravity entries are the true ones.
 
+    Parameters
+    ----------
+    model : TwoLinkArm, optional
+        The arm whose true gravity parameters fill entries b1, b2c, b2s.
+
     Examples
     --------
     >>> np.round(paper_theta_hat0()[:4], 4)

@@ -16,7 +16,13 @@ COMMAND_MODULES = ("paper",)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every sub-command."""
+    """The argument parser with every sub-command.
+
+    Examples
+    --------
+    >>> build_parser().prog
+    'balsi'
+    """
     parser = argparse.ArgumentParser(
         prog="balsi",
         description="Regulation-triggered adaptive control with a Batch Least-Squares Identifier.",
@@ -33,6 +39,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Errors balsi raises on purpose are printed as one line (exit status 2); Ctrl-C
     exits with status 130 and leaves no half-written output.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> main(["paper", "--out", tempfile.mkdtemp(), "--horizon", "2", "--no-figures", "--quiet"])
+    0
     """
     parser = build_parser()
     args = parser.parse_args(argv)

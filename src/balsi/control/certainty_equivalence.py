@@ -17,6 +17,11 @@ __all__ = ["CertaintyEquivalenceController", "estimate_names"]
 def estimate_names(parameter_names: tuple[str, ...]) -> list[str]:
     """Signal names of the estimate θ̂: ``{name}_hat`` for each parameter.
 
+    Parameters
+    ----------
+    parameter_names : tuple of str
+        Names of θ.
+
     Examples
     --------
     >>> estimate_names(("a1", "a2"))

@@ -27,7 +27,7 @@ class Reference(HybridIOSystem):
     """Base class of reference blocks: no state, no input, outputs
     ``q{i}_des, qd{i}_des, qdd{i}_des``.
 
-    Subclasses implement :meth:`evaluate`.
+    Subclasses implement ``_evaluate(t)`` returning the stacked [q_des, qd_des, qdd_des].
 
     Parameters
     ----------
@@ -35,6 +35,14 @@ class Reference(HybridIOSystem):
         Number of joints.
     name : str
         Block name.
+
+    Examples
+    --------
+    >>> class Ramp(Reference):
+    ...     def _evaluate(self, t):
+    ...         return np.array([0.1 * t, 0.1, 0.0])
+    >>> Ramp(1).evaluate(2.0)[0]
+    array([0.2])
     """
 
     def __init__(self, n_dof: int, name: str = "reference") -> None:

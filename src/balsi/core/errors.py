@@ -21,36 +21,98 @@ __all__ = [
 
 
 class BalsiError(Exception):
-    """Base class of every error raised by balsi."""
+    """Base class of every error raised by balsi.
+
+    Examples
+    --------
+    >>> issubclass(ZenoError, BalsiError) and issubclass(ParameterSetError, BalsiError)
+    True
+    """
 
 
 class InvalidArgumentError(BalsiError, ValueError):
-    """An argument has the wrong shape, type or value; the message names it."""
+    """An argument has the wrong shape, type or value; the message names it.
+
+    Examples
+    --------
+    >>> from balsi.models import TwoLinkArm
+    >>> try:
+    ...     TwoLinkArm(gravity_sign=0)
+    ... except InvalidArgumentError as exc:
+    ...     print(exc)
+    TwoLinkArm.gravity_sign must be -1 or 1, got 0
+    """
 
 
 class ParameterSetError(BalsiError, ValueError):
-    """A parameter set Θ is empty, or an estimate lies outside it."""
+    """A parameter set Θ is empty, or an estimate lies outside it.
+
+    Examples
+    --------
+    >>> from balsi.identify import Box
+    >>> try:
+    ...     Box([0.0], [-1.0])
+    ... except ParameterSetError as exc:
+    ...     print(exc)
+    Box is empty: lower > upper at indices [0]
+    """
 
 
 class DataError(BalsiError, ValueError):
-    """Measured data (or quantities computed from it) are not finite."""
+    """Measured data (or quantities computed from it) are not finite.
+
+    Examples
+    --------
+    >>> issubclass(DataError, ValueError)
+    True
+    """
 
 
 class InfeasibleUpdateError(BalsiError, RuntimeError):
-    """The exact update (21) has no solution in Θ; use the relaxed update (23)."""
+    """The exact update (21) has no solution in Θ; use the relaxed update (23).
+
+    Examples
+    --------
+    >>> issubclass(InfeasibleUpdateError, RuntimeError)
+    True
+    """
 
 
 class AlgebraicLoopError(BalsiError, ValueError):
-    """A block diagram has a feedthrough loop that does not settle."""
+    """A block diagram has a feedthrough loop that does not settle.
+
+    Examples
+    --------
+    >>> issubclass(AlgebraicLoopError, ValueError)
+    True
+    """
 
 
 class SimulationError(BalsiError, RuntimeError):
-    """The ODE solver failed or produced non-finite states."""
+    """The ODE solver failed or produced non-finite states.
+
+    Examples
+    --------
+    >>> issubclass(SimulationError, RuntimeError)
+    True
+    """
 
 
 class ZenoError(SimulationError):
-    """More events happened at one instant than the simulator allows."""
+    """More events happened at one instant than the simulator allows.
+
+    Examples
+    --------
+    >>> issubclass(ZenoError, SimulationError)
+    True
+    """
 
 
 class FMUError(BalsiError, ValueError):
-    """An FMU cannot be built, loaded or used; the message says why."""
+    """An FMU cannot be built, loaded or used; the message says why.
+
+    Examples
+    --------
+    >>> issubclass(FMUError, ValueError)
+    True
+    """

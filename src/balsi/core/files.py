@@ -58,12 +58,46 @@ def _umask() -> int:
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> None:
-    """Write ``text`` to ``path`` atomically."""
+    """Write ``text`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination.
+    text : str
+        Content.
+    encoding : str
+        Text encoding.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> target = pathlib.Path(tempfile.mkdtemp()) / "note.txt"
+    >>> atomic_write_text(target, "hello")
+    >>> target.read_text()
+    'hello'
+    """
     with atomic_write(path, "w", encoding=encoding) as fh:
         fh.write(text)
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically."""
+    """Write ``data`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination.
+    data : bytes
+        Content.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> target = pathlib.Path(tempfile.mkdtemp()) / "blob.bin"
+    >>> atomic_write_bytes(target, b"BaLSI")
+    >>> target.read_bytes()
+    b'BaLSI'
+    """
     with atomic_write(path, "wb") as fh:
         fh.write(data)

@@ -30,6 +30,16 @@ class EventRecord:
         Diagram state just before and just after the reset.
     info : dict
         What the reset reported (the identifier: rank, theta_before, theta_after, V, threshold).
+
+    Parameters
+    ----------
+    t, name, block, kind, x_before, x_after, info
+        As the attributes.
+
+    Examples
+    --------
+    >>> EventRecord(1.0, "impact", "ball", "state", np.zeros(2), np.ones(2)).kind
+    'state'
     """
 
     t: float
@@ -43,6 +53,11 @@ class EventRecord:
 
 class EventLog:
     """The ordered list of events of a simulation.
+
+    Parameters
+    ----------
+    records : list of EventRecord, optional
+        Initial records.
 
     Examples
     --------
@@ -152,6 +167,22 @@ class HybridResponse(ct.TimeResponseData):
         Every event, in order.
     stats : dict
         Solver statistics: ``n_steps``, ``n_rhs`` (right-hand-side evaluations), ``n_segments``.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        As for ``control.TimeResponseData``.
+    events : EventLog
+        The event log.
+    stats : dict
+        Solver statistics.
+
+    Examples
+    --------
+    >>> import balsi
+    >>> res = balsi.simulate(balsi.cases.paper(horizon=3.0))
+    >>> res.events[0].kind, res.output("q1").shape == res.t.shape
+    ('trigger', True)
     """
 
     def __init__(self, *args: Any, events: EventLog, stats: dict[str, int], **kwargs: Any) -> None:

@@ -29,7 +29,14 @@ _EPS = np.finfo(float).eps
 
 @runtime_checkable
 class SimulationCase(Protocol):
-    """What :func:`simulate` reads from a case object (see :mod:`balsi.cases`)."""
+    """What :func:`simulate` reads from a case object (see :mod:`balsi.cases`).
+
+    Examples
+    --------
+    >>> import balsi
+    >>> isinstance(balsi.cases.paper(), SimulationCase)
+    True
+    """
 
     system: ct.InputOutputSystem
     x0: np.ndarray

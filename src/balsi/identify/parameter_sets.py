@@ -25,6 +25,16 @@ class ParameterSet(ABC):
 
     Subclasses implement :meth:`constraints` and :meth:`contains`; ``dimension`` is the
     required length of θ, or None for any length.
+
+    Examples
+    --------
+    >>> class Ball(ParameterSet):
+    ...     def constraints(self, theta):
+    ...         return [cp.norm(theta) <= 1.0]
+    ...     def contains(self, theta, tol=1e-9):
+    ...         return bool(np.linalg.norm(theta) <= 1.0 + tol)
+    >>> Ball().contains([0.6, 0.6])
+    True
     """
 
     dimension: int | None = None

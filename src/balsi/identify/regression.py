@@ -39,6 +39,18 @@ class RegressionModel(ABC):
         Number of rows m of Φ and P.
     trigger_signals : tuple of str
         Default names of the error signals the regulation trigger reads.
+
+    Examples
+    --------
+    A scalar plant ẋ = −a x + u, θ = [a], in the state form Φ = ∫(−x), P = x − ∫u:
+
+    >>> class Decay(RegressionModel):
+    ...     parameter_names, signal_names, n_equations = ("a",), ("x", "u"), 1
+    ...     def terms(self, t, s):
+    ...         return np.zeros((1, 1)), np.array([[-s[0]]]), s[:1], -s[1:]
+    >>> Decay().augmented_terms(0.0, np.array([2.0, 1.0]))
+    array([[ 0.,  2.],
+           [-2., -1.]])
     """
 
     parameter_names: tuple[str, ...] = ()

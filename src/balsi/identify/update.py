@@ -97,6 +97,16 @@ class UpdateResult:
         Numerical rank of G.
     changed : bool
         Whether θ̂ moved.
+
+    Parameters
+    ----------
+    theta, rank, changed
+        As the attributes.
+
+    Examples
+    --------
+    >>> UpdateResult(np.zeros(2), 2, False).rank
+    2
     """
 
     theta: np.ndarray
@@ -106,6 +116,13 @@ class UpdateResult:
 
 def numerical_rank(G: np.ndarray, rank_tol: float) -> tuple[int, np.ndarray, np.ndarray]:
     """Rank of a symmetric PSD matrix by a relative eigenvalue threshold.
+
+    Parameters
+    ----------
+    G : ndarray
+        Symmetric positive semidefinite matrix.
+    rank_tol : float
+        Eigenvalues below ``rank_tol`` times the largest count as zero.
 
     Returns
     -------

@@ -52,7 +52,7 @@ class TwoLinkArm(EulerLagrangeModel):
     Examples
     --------
     >>> arm = TwoLinkArm()
-    >>> [round(v, 3) for v in arm.base_parameters()[:4]]
+    >>> arm.base_parameters()[:4].round(3).tolist()
     [3.34, 0.97, 1.2, 0.0]
     >>> arm.mass_matrix([0.0, 0.0])
     array([[5.74, 2.17],

@@ -24,7 +24,28 @@ _EVENT_STYLE = {"trigger": {"color": "tab:orange", "ls": "-"}, "period": {"color
 
 
 def mark_events(ax: Any, res: HybridResponse, block: str = "identifier", label: bool = True) -> None:
-    """Vertical lines at the identifier's events (solid: trigger, dotted: period)."""
+    """Vertical lines at the identifier's events (solid: trigger, dotted: period).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    res : HybridResponse
+        The simulation.
+    block : str
+        The identifier's block name.
+    label : bool
+        Add legend entries (once per kind).
+
+    Examples
+    --------
+    >>> import balsi
+    >>> res = balsi.simulate(balsi.cases.paper(horizon=3.0))
+    >>> fig, ax = plt.subplots()
+    >>> mark_events(ax, res)
+    >>> len(ax.lines)
+    1
+    """
     seen: set[str] = set()
     for ev in res.events.filter(block=block):
         style = _EVENT_STYLE.get(ev.kind, {"color": "k", "ls": "-."})
@@ -159,6 +180,16 @@ def paper_figures(
     Returns
     -------
     dict of str to matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import balsi
+    >>> from balsi.cases import paper
+    >>> a, b = paper(horizon=3.0), paper(identify=False, horizon=3.0)
+    >>> figs = paper_figures(a, balsi.simulate(a), b, balsi.simulate(b))
+    >>> sorted(figs)[:2]
+    ['fig2_estimates', 'fig3_joint_angles']
+    >>> plt.close("all")
     """
     return {
         "fig2_estimates": _estimates_figure(case, res),
