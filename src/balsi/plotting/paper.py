@@ -4,17 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from ..cases.case import Case  # noqa: E402
-from ..cases.report import error_signals, lyapunov_trace, threshold_trace  # noqa: E402
-from ..hybrid.results import HybridResponse  # noqa: E402
-from ..models.two_link import TwoLinkArm  # noqa: E402
+from ..cases.case import Case
+from ..cases.report import error_signals, lyapunov_trace, threshold_trace
+from ..hybrid.results import HybridResponse
+from ..models.two_link import TwoLinkArm
 
 __all__ = ["paper_figures", "mark_events"]
 
