@@ -1,0 +1,11 @@
+#ifndef BALSI_LINALG_H
+#define BALSI_LINALG_H
+
+#define LINALG_MAX 7
+
+/* Eigenvalues (decreasing) and eigenvectors (columns of v) of the symmetric n x n
+ * matrix a; a is overwritten. */
+void symmetric_eigen(int n, double a[LINALG_MAX][LINALG_MAX], double lambda[LINALG_MAX],
+                     double v[LINALG_MAX][LINALG_MAX]);
+
+#endif

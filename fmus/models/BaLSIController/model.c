@@ -1,0 +1,374 @@
+/*
+ * The BaLSI adaptive controller for the two-link arm as a co-simulation FMU.
+ *
+ * Output (any time, from the current inputs and estimate):
+ *   tau = M(q, th) (qdd_des - K1 e1 - K2 e2) + C(q, qd, th) qd + G(q, th),
+ *   K1 = I + beta alpha, K2 = alpha + beta, e1 = q - q_des, e2 = qd - qd_des,
+ * as balsi.control.CertaintyEquivalenceController.
+ *
+ * Identifier (balsi.identify.BaLSIIdentifier with the momentum regression of
+ * DESIGN.md section 3), sampled at the communication points t_k, where the
+ * master has set the inputs before calling doStep(t_k, h):
+ *   Phi = Y_M(q, qd) - int Y_CG, P = int tau;  G, Z from the moments of eqs. (17)-(18).
+ * - int tau uses the torque this FMU gave for the inputs at t_(k-1), held over
+ *   [t_(k-1), t_k]: exact for a master that holds the torque it read after setting
+ *   the inputs (Gauss-Seidel), as a zero-order hold does;
+ * - int Y_CG and the moments use the trapezoidal rule on the samples (error O(h^2));
+ * - events are checked at the samples: the regulation trigger (11) when
+ *   V(e(t_k)) >= threshold after having been below it, the period (9) at the first
+ *   sample with t_k >= tau_i + T. Both apply the exact update (21) over R^p,
+ *   th += G^+ (Z - G th), with the rank by rank_tol and the data test by data_tol.
+ * An event at t_k changes the estimate from the output of doStep(t_k, h) on, i.e. the
+ * torque applied over [t_k, t_k + h] still uses the estimate before the event.
+ */
+#include "linalg.h"
+#include "model.h"
+
+#include <math.h>
+#include <string.h>
+
+#define NT N_THETA
+#define ND N_DOF
+
+static void theta_hat(ModelInstance *m, double th[NT]) {
+    th[0] = R(a1_hat);
+    th[1] = R(a2_hat);
+    th[2] = R(a3_hat);
+    th[3] = R(a4_hat);
+    th[4] = R(b1_hat);
+    th[5] = R(b2c_hat);
+    th[6] = R(b2s_hat);
+}
+
+static void set_theta_hat(ModelInstance *m, const double th[NT]) {
+    R(a1_hat) = th[0];
+    R(a2_hat) = th[1];
+    R(a3_hat) = th[2];
+    R(a4_hat) = th[3];
+    R(b1_hat) = th[4];
+    R(b2c_hat) = th[5];
+    R(b2s_hat) = th[6];
+}
+
+static void theta_hat0(ModelInstance *m, double th[NT]) {
+    th[0] = R(a1_hat0);
+    th[1] = R(a2_hat0);
+    th[2] = R(a3_hat0);
+    th[3] = R(a4_hat0);
+    th[4] = R(b1_hat0);
+    th[5] = R(b2c_hat0);
+    th[6] = R(b2s_hat0);
+}
+
+static void gains(ModelInstance *m, double K1[2][2], double K2[2][2]) {
+    double a[2][2] = {{R(alpha_11), R(alpha_12)}, {R(alpha_21), R(alpha_22)}};
+    double b[2][2] = {{R(beta_11), R(beta_12)}, {R(beta_21), R(beta_22)}};
+    int i, j;
+    for (i = 0; i < 2; i++)
+        for (j = 0; j < 2; j++) {
+            K1[i][j] = (i == j ? 1.0 : 0.0) + b[i][0] * a[0][j] + b[i][1] * a[1][j];
+            K2[i][j] = a[i][j] + b[i][j];
+        }
+}
+
+static bool positive_definite(double a11, double a12, double a21, double a22) {
+    double s12 = 0.5 * (a12 + a21);
+    return a11 > 0.0 && a11 * a22 - s12 * s12 > 0.0;
+}
+
+static void errors(ModelInstance *m, double e[4]) {
+    e[0] = R(q1) - R(q1_des);
+    e[1] = R(q2) - R(q2_des);
+    e[2] = R(qd1) - R(qd1_des);
+    e[3] = R(qd2) - R(qd2_des);
+}
+
+static double lyapunov(ModelInstance *m, const double e[4]) {
+    return 0.5 * (R(position_weight) * (e[0] * e[0] + e[1] * e[1]) + R(velocity_weight) * (e[2] * e[2] + e[3] * e[3]));
+}
+
+static double margin(ModelInstance *m, const double e[4]) {
+    return R(margin_gain) * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+}
+
+Status model_check(ModelInstance *m) {
+    int k;
+    double th0[NT];
+    theta_hat0(m, th0);
+    if (!positive_definite(R(alpha_11), R(alpha_12), R(alpha_21), R(alpha_22)) ||
+        !positive_definite(R(beta_11), R(beta_12), R(beta_21), R(beta_22))) {
+        mi_log(m, StatusError, "logStatusError", "the symmetric parts of alpha and beta must be positive definite");
+        return StatusError;
+    }
+    if (B(period_enabled) && !(R(T) > 0.0 && isfinite(R(T)))) {
+        mi_log(m, StatusError, "logStatusError", "T must be positive and finite, got %g", R(T));
+        return StatusError;
+    }
+    if (!(R(position_weight) > 0.0) || !(R(velocity_weight) > 0.0) || !(R(margin_gain) > 0.0)) {
+        mi_log(m, StatusError, "logStatusError", "position_weight, velocity_weight and margin_gain must be positive");
+        return StatusError;
+    }
+    if (!(R(rank_tol) > 0.0) || !(R(data_tol) >= 0.0 && R(data_tol) < 1.0)) {
+        mi_log(m, StatusError, "logStatusError", "need rank_tol > 0 and 0 <= data_tol < 1");
+        return StatusError;
+    }
+    if (I(gravity_sign) != -1 && I(gravity_sign) != 1) {
+        mi_log(m, StatusError, "logStatusError", "gravity_sign must be -1 or 1, got %d", (int)I(gravity_sign));
+        return StatusError;
+    }
+    for (k = 0; k < NT; k++)
+        if (!isfinite(th0[k])) {
+            mi_log(m, StatusError, "logStatusError", "the initial estimate must be finite");
+            return StatusError;
+        }
+    if (!(B(estimate_a1) || B(estimate_a2) || B(estimate_a3) || B(estimate_a4) || B(estimate_b1) || B(estimate_b2c) ||
+          B(estimate_b2s))) {
+        mi_log(m, StatusError, "logStatusError", "at least one estimate_* parameter must be true");
+        return StatusError;
+    }
+    return StatusOK;
+}
+
+void model_initialize(ModelInstance *m) {
+    double th0[NT];
+    const bool estimate[NT] = {B(estimate_a1), B(estimate_a2), B(estimate_a3), B(estimate_a4),
+                               B(estimate_b1), B(estimate_b2c), B(estimate_b2s)};
+    int k;
+    memset(&m->v.data, 0, sizeof(m->v.data));
+    theta_hat0(m, th0);
+    set_theta_hat(m, th0);
+    for (k = 0; k < NT; k++)
+        if (estimate[k]) m->v.data.unknown[m->v.data.n_unknown++] = k;
+    R(threshold) = 0.0;
+    I(n_updates) = 0;
+    R(last_update_time) = m->v.time;
+    I(last_rank) = 0;
+    I(last_kind) = 0;
+}
+
+/* M(q, th) and the bias C(q, qd, th) qd + G(q, th) of the arm. */
+static void mass_and_bias(ModelInstance *m, const double th[NT], double M[2][2], double bias[2]) {
+    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
+    double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2;
+    double k = th[2] * c2 + th[3] * s2, h = th[2] * s2 - th[3] * c2;
+    double g2 = th[5] * cos(q12) + th[6] * sin(q12);
+    double sg = (double)I(gravity_sign);
+    M[0][0] = th[0] + 2.0 * k;
+    M[0][1] = M[1][0] = th[1] + k;
+    M[1][1] = th[1];
+    bias[0] = -h * w2 * (2.0 * w1 + w2) + sg * (th[4] * cos(q1) + g2);
+    bias[1] = h * w1 * w1 + sg * g2;
+}
+
+void model_evaluate(ModelInstance *m) {
+    double th[NT], M[2][2], bias[2], K1[2][2], K2[2][2], e[4], v[2];
+    int i;
+    theta_hat(m, th);
+    mass_and_bias(m, th, M, bias);
+    gains(m, K1, K2);
+    errors(m, e);
+    for (i = 0; i < 2; i++) {
+        double qdd_des = i == 0 ? R(qdd1_des) : R(qdd2_des);
+        v[i] = qdd_des - K1[i][0] * e[0] - K1[i][1] * e[1] - K2[i][0] * e[2] - K2[i][1] * e[3];
+    }
+    R(tau1) = M[0][0] * v[0] + M[0][1] * v[1] + bias[0];
+    R(tau2) = M[1][0] * v[0] + M[1][1] * v[1] + bias[1];
+    R(V) = lyapunov(m, e);
+}
+
+void model_event_update(ModelInstance *m) { m->v.nextEventTimeDefined = false; }
+
+/* Y_M and Y_CG of DESIGN.md section 3 at the current inputs. */
+static void regressors(ModelInstance *m, double ym[ND][NT], double ycg[ND][NT]) {
+    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
+    double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2, c12 = cos(q12), s12 = sin(q12);
+    double r = 2.0 * w1 + w2, w = w1 * (w1 + w2), sg = -(double)I(gravity_sign);
+    memset(ym, 0, sizeof(double) * ND * NT);
+    memset(ycg, 0, sizeof(double) * ND * NT);
+    ym[0][0] = w1;
+    ym[0][1] = w2;
+    ym[0][2] = c2 * r;
+    ym[0][3] = s2 * r;
+    ym[1][1] = w1 + w2;
+    ym[1][2] = c2 * w1;
+    ym[1][3] = s2 * w1;
+    ycg[0][4] = sg * cos(q1);
+    ycg[0][5] = sg * c12;
+    ycg[0][6] = sg * s12;
+    ycg[1][2] = -s2 * w;
+    ycg[1][3] = c2 * w;
+    ycg[1][5] = sg * c12;
+    ycg[1][6] = sg * s12;
+}
+
+/* Phi and P at the current sample, reduced to the unknowns (the known part moves to P). */
+static void reduced_sample(ModelInstance *m, double ym[ND][NT], double phi_u[ND][NT], double p_u[ND]) {
+    ModelData *d = &m->v.data;
+    double th[NT], phi[ND][NT];
+    bool known[NT];
+    int i, j;
+    theta_hat(m, th);
+    for (j = 0; j < NT; j++) known[j] = true;
+    for (j = 0; j < d->n_unknown; j++) known[d->unknown[j]] = false;
+    for (i = 0; i < ND; i++) {
+        p_u[i] = d->P[i];
+        for (j = 0; j < NT; j++) {
+            phi[i][j] = ym[i][j] - d->Icg[i][j];
+            if (known[j]) p_u[i] -= phi[i][j] * th[j];
+        }
+        for (j = 0; j < d->n_unknown; j++) phi_u[i][j] = phi[i][d->unknown[j]];
+    }
+}
+
+/* Add the trapezoidal integral over an interval of length dt of the centred moments. */
+static void accumulate(ModelData *d, double dt, const double phi_a[ND][NT], const double p_a[ND],
+                       const double phi_b[ND][NT], const double p_b[ND]) {
+    int n = d->n_unknown, i, j, l, s;
+    for (s = 0; s < 2; s++) {
+        const double(*phi)[NT] = s == 0 ? phi_a : phi_b;
+        const double *p = s == 0 ? p_a : p_b;
+        double w = 0.5 * dt, pc[ND], fc[ND][NT];
+        for (i = 0; i < ND; i++) {
+            pc[i] = p[i] - d->d[i];
+            d->R1[i] += w * pc[i];
+            for (j = 0; j < n; j++) {
+                fc[i][j] = phi[i][j] - d->c[i][j];
+                d->S1[i][j] += w * fc[i][j];
+            }
+        }
+        for (j = 0; j < n; j++) {
+            for (l = 0; l < n; l++) d->S2[j][l] += w * (fc[0][j] * fc[0][l] + fc[1][j] * fc[1][l]);
+            d->R2[j] += w * (fc[0][j] * pc[0] + fc[1][j] * pc[1]);
+        }
+    }
+}
+
+/* Move the centre to the running mean; G and Z are unchanged (balsi RunningMoments.recentre). */
+static void recentre(ModelData *d, double length) {
+    int n = d->n_unknown, i, j, l;
+    double mean_phi[ND][NT], mean_p[ND];
+    if (!(length > 0.0)) return;
+    for (i = 0; i < ND; i++) {
+        mean_p[i] = d->R1[i] / length;
+        for (j = 0; j < n; j++) mean_phi[i][j] = d->S1[i][j] / length;
+    }
+    for (j = 0; j < n; j++) {
+        for (l = 0; l < n; l++) d->S2[j][l] -= d->S1[0][j] * mean_phi[0][l] + d->S1[1][j] * mean_phi[1][l];
+        d->R2[j] -= d->S1[0][j] * mean_p[0] + d->S1[1][j] * mean_p[1];
+    }
+    for (i = 0; i < ND; i++) {
+        d->d[i] += mean_p[i];
+        d->R1[i] = 0.0;
+        for (j = 0; j < n; j++) {
+            d->c[i][j] += mean_phi[i][j];
+            d->S1[i][j] = 0.0;
+        }
+    }
+}
+
+/* The exact update (21) over R^p; returns the rank of G. */
+static int update(ModelInstance *m, double t) {
+    ModelData *d = &m->v.data;
+    int n = d->n_unknown, i, j, l, rank = 0;
+    double L = t - d->t0, G[LINALG_MAX][LINALG_MAX], A[LINALG_MAX][LINALG_MAX], V[LINALG_MAX][LINALG_MAX];
+    double lam[LINALG_MAX], Z[LINALG_MAX], th[NT], thu[LINALG_MAX], misfit[LINALG_MAX];
+    double norm_mis = 0.0, norm_th = 0.0, norm_z = 0.0;
+    theta_hat(m, th);
+    for (j = 0; j < n; j++) {
+        thu[j] = th[d->unknown[j]];
+        Z[j] = 2.0 * (L * d->R2[j] - (d->S1[0][j] * d->R1[0] + d->S1[1][j] * d->R1[1]));
+        for (l = 0; l < n; l++)
+            G[j][l] = 2.0 * (L * d->S2[j][l] - (d->S1[0][j] * d->S1[0][l] + d->S1[1][j] * d->S1[1][l]));
+    }
+    for (j = 0; j < n; j++)
+        for (l = 0; l < j; l++) G[j][l] = G[l][j] = 0.5 * (G[j][l] + G[l][j]);
+    for (j = 0; j < n; j++) {
+        misfit[j] = Z[j];
+        for (l = 0; l < n; l++) {
+            misfit[j] -= G[j][l] * thu[l];
+            A[j][l] = G[j][l];
+        }
+        norm_mis += misfit[j] * misfit[j];
+        norm_th += thu[j] * thu[j];
+        norm_z += Z[j] * Z[j];
+    }
+    symmetric_eigen(n, A, lam, V);
+    if (n > 0 && lam[0] > 0.0)
+        for (j = 0; j < n; j++)
+            if (lam[j] > R(rank_tol) * lam[0]) rank++;
+    if (rank == 0 || sqrt(norm_mis) <= R(data_tol) * (lam[0] * sqrt(norm_th) + sqrt(norm_z))) return rank;
+    for (j = 0; j < rank; j++) {
+        double proj = 0.0;
+        for (i = 0; i < n; i++) proj += V[i][j] * misfit[i];
+        proj /= lam[j];
+        for (i = 0; i < n; i++) thu[i] += V[i][j] * proj;
+    }
+    for (j = 0; j < n; j++) th[d->unknown[j]] = thu[j];
+    set_theta_hat(m, th);
+    return rank;
+}
+
+/* Apply one identifier event at t (kind 1: trigger, 2: period). */
+static void identifier_event(ModelInstance *m, double t, int kind, const double e[4]) {
+    ModelData *d = &m->v.data;
+    int rank = update(m, t);
+    R(threshold) = lyapunov(m, e) + margin(m, e);
+    R(last_update_time) = t;
+    I(last_rank) = rank;
+    I(last_kind) = kind;
+    I(n_updates) += 1;
+    recentre(d, t - d->t0);
+    d->armed = lyapunov(m, e) - R(threshold) < 0.0;
+    mi_log(m, StatusOK, "logEvents", "%s update at t = %.17g, rank %d", kind == 1 ? "trigger" : "period", t, rank);
+}
+
+Status model_do_step(ModelInstance *m, double h) {
+    ModelData *d = &m->v.data;
+    double t = m->v.time, ym[ND][NT], ycg[ND][NT], phi_u[ND][NT], p_u[ND], e[4], tau_now[ND];
+    int i, j;
+    mi_evaluate(m);
+    if (!isfinite(R(tau1)) || !isfinite(R(tau2)) || !isfinite(R(V))) {
+        mi_log(m, StatusError, "logStatusError", "doStep at t = %.17g: the inputs are not finite", t);
+        return StatusError;
+    }
+    /* the torque the master read for these inputs, before any event at t */
+    tau_now[0] = R(tau1);
+    tau_now[1] = R(tau2);
+    regressors(m, ym, ycg);
+    errors(m, e);
+    if (!d->started) {
+        d->started = true;
+        d->t0 = t;
+        R(threshold) = lyapunov(m, e) + margin(m, e);
+        R(last_update_time) = t;
+        d->armed = lyapunov(m, e) - R(threshold) < 0.0;
+        reduced_sample(m, ym, phi_u, p_u);
+    } else {
+        double dt = t - d->t_prev, V, guard;
+        bool trigger = false, period = false;
+        for (i = 0; i < ND; i++) {
+            d->P[i] += dt * d->tau_held[i];
+            for (j = 0; j < NT; j++) d->Icg[i][j] += 0.5 * dt * (d->ycg_prev[i][j] + ycg[i][j]);
+        }
+        reduced_sample(m, ym, phi_u, p_u);
+        accumulate(d, dt, (const double(*)[NT])d->phi_prev, d->p_prev, (const double(*)[NT])phi_u, p_u);
+        V = lyapunov(m, e);
+        guard = V - R(threshold);
+        if (B(trigger_enabled)) {
+            if (d->armed && guard >= 0.0) trigger = true;
+            else if (!d->armed && guard < 0.0) d->armed = true;
+        }
+        if (B(period_enabled) && t + 1e-6 * h >= R(last_update_time) + R(T)) period = true;
+        if (trigger || period) {
+            identifier_event(m, t, trigger ? 1 : 2, e);
+        }
+    }
+    memcpy(d->phi_prev, phi_u, sizeof(phi_u));
+    memcpy(d->p_prev, p_u, sizeof(p_u));
+    memcpy(d->ycg_prev, ycg, sizeof(ycg));
+    d->tau_held[0] = tau_now[0];
+    d->tau_held[1] = tau_now[1];
+    d->t_prev = t;
+    m->v.dirty = true;
+    return StatusOK;
+}
