@@ -1,0 +1,249 @@
+"""``balsi fmu``: build the plant FMUs, export the adaptive controller, check an FMU."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import InvalidArgumentError
+
+__all__ = ["register", "run_build", "run_export", "run_check"]
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.replace(",", " ").split()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from exc
+
+
+def _names(text: str) -> list[str]:
+    return [v.strip() for v in text.split(",") if v.strip()]
+
+
+def _versions(text: str) -> list[str]:
+    out = []
+    for v in _names(text):
+        key = {"2": "2.0", "2.0": "2.0", "3": "3.0", "3.0": "3.0"}.get(v)
+        if key is None:
+            raise argparse.ArgumentTypeError(f"FMI versions are 2 and/or 3, got {v!r}")
+        out.append(key)
+    if not out:
+        raise argparse.ArgumentTypeError("give at least one FMI version")
+    return out
+
+
+def _add_build_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--fmi-version", type=_versions, default=["2.0", "3.0"], metavar="2,3",
+                   help="FMI versions to build, comma-separated")
+    p.add_argument("--sources", type=Path, default=None,
+                   help="the fmus/ source folder (default: $BALSI_FMU_SOURCES or the repository's fmus/)")
+    p.add_argument("--backend", choices=["gcc", "fmpy"], default="gcc",
+                   help="compile with the C compiler directly, or with fmpy.build's CMake project")
+    p.add_argument("--cc", default=None, help="C compiler of the gcc back end (default $CC or gcc)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def register(sub: Any) -> None:
+    """Add the ``fmu`` sub-command with ``build``, ``export-controller`` and ``check``.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser(prog="balsi")
+    >>> register(parser.add_subparsers(dest="command"))
+    >>> parser.parse_args(["fmu", "build", "--out", "fmus-out"]).fmi_version
+    ['2.0', '3.0']
+    """
+    fmu = sub.add_parser(
+        "fmu",
+        help="build plant FMUs, export the adaptive controller as an FMU, check an FMU",
+        description="FMI 2.0/3.0 exchange: plant FMUs of the two-link arm, the BaLSI controller as a "
+        "co-simulation FMU, and a safety/validation check of any FMU.",
+    )
+    actions = fmu.add_subparsers(dest="fmu_command", metavar="ACTION")
+    actions.required = True
+
+    b = actions.add_parser(
+        "build",
+        help="build the two-link arm FMUs (FMI 2.0 and 3.0, Model Exchange + Co-Simulation)",
+        description="Compile the plant FMUs from the C sources in fmus/ on this machine and write "
+        "DIR/TwoLinkArm-fmi2.fmu and DIR/TwoLinkArm-fmi3.fmu (each with Model Exchange and Co-Simulation, "
+        "and its sources). Uses gcc (or fmpy.build) with fmpy's FMI headers; nothing is downloaded.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    _add_build_options(b)
+    b.add_argument("--model", type=_names, default=["TwoLinkArm"],
+                   help="models to build, comma-separated (from fmus/models and fmus/testing, e.g. "
+                   "TwoLinkArm,BouncingBall,LinearSystem)")
+    b.set_defaults(func=run_build)
+
+    e = actions.add_parser(
+        "export-controller",
+        help="write the adaptive controller (CE controller + BaLSI identifier + triggers) as a co-simulation FMU",
+        description="Write DIR/BaLSIController-fmi2.fmu (and -fmi3.fmu): compiled C, self-contained, "
+        "co-simulation. Inputs q1,q2,qd1,qd2 and the reference q{i}_des,qd{i}_des,qdd{i}_des (start: the "
+        "set-point); outputs tau1,tau2, the estimates {p}_hat, V, threshold, n_updates, last_update_time, "
+        "last_rank, last_kind. The options below become the FMU's start values; the defaults are the paper's scenario.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    _add_build_options(e)
+    e.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
+    e.add_argument("--no-trigger", action="store_true", help="disable the regulation trigger (updates only every T)")
+    e.add_argument("--alpha", type=_floats, default=None,
+                   help="gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; default the identity")
+    e.add_argument("--beta", type=_floats, default=None,
+                   help="gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; default the identity")
+    e.add_argument("--theta-hat0", type=_floats, default=None,
+                   help="initial estimate θ̂0 of a1,a2,a3,a4,b1,b2c,b2s (7 values, --theta-hat0=... if the first "
+                   "is negative); default the paper's guess; the parameters not in --unknown take the true values")
+    e.add_argument("--unknown", type=_names, default=["a1", "a2", "a3", "a4"],
+                   help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    e.add_argument("--q-des", type=_floats, default=[-math.pi / 2, 0.0],
+                   help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
+                   "negative values as --q-des=-1.57,0")
+    e.add_argument("--position-weight", type=float, default=1.0, help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
+    e.add_argument("--velocity-weight", type=float, default=2.5, help="w_v of the trigger's V")
+    e.add_argument("--margin", type=float, default=0.8, help="c of the trigger margin a(e) = c|e|²")
+    e.add_argument("--rank-tol", type=float, default=1e-10, help="relative eigenvalue threshold for the rank of G")
+    e.add_argument("--data-tol", type=float, default=1e-8, help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
+    e.add_argument("--gravity-sign", type=int, choices=[-1, 1], default=-1,
+                   help="σ of the arm model (-1: eq. (45) as printed)")
+    e.set_defaults(func=run_export)
+
+    c = actions.add_parser(
+        "check",
+        help="check an FMU: archive safety, FMI version, model description, binary; then load it",
+        description="Run balsi's import checks on an FMU (paths, FMI version, fmpy validation, binary for "
+        "this platform), load it as a block and print its signals. Exit status 2 on a problem.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    c.add_argument("path", type=Path, help="the .fmu file")
+    c.add_argument("--interface", choices=["me", "cs"], default=None,
+                   help="interface to check (default: every interface the FMU has)")
+    c.set_defaults(func=run_check)
+
+
+def _gain(values: list[float] | None, name: str) -> Any:
+    import numpy as np
+
+    if values is None:
+        return None
+    if len(values) == 1:
+        return values[0]
+    if len(values) == 2:
+        return np.array(values)
+    if len(values) == 4:
+        return np.array(values).reshape(2, 2)
+    raise InvalidArgumentError(f"--{name} takes 1, 2 or 4 values, got {len(values)}")
+
+
+def _report(results: list[Any], quiet: bool) -> None:
+    if quiet:
+        return
+    for r in results:
+        note = " (compiler warnings, see above)" if r.compiler_output else ""
+        print(f"wrote {r.path}{note}")
+
+
+def _build_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {"sources": args.sources, "compiler": args.cc, "backend": args.backend}
+
+
+def _show_warnings(caught: list[Any]) -> None:
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    """Execute ``balsi fmu build``.
+
+    Examples
+    --------
+    >>> from balsi.cli import main
+    >>> main(["fmu", "build", "--out", "build/fmus"])  # doctest: +SKIP
+    wrote build/fmus/TwoLinkArm-fmi2.fmu
+    wrote build/fmus/TwoLinkArm-fmi3.fmu
+    0
+    """
+    from ..fmi.build import build_fmus
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = build_fmus(args.out, models=args.model, fmi_versions=args.fmi_version, **_build_kwargs(args))
+    _show_warnings(caught)
+    _report(results, args.quiet)
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """Execute ``balsi fmu export-controller``.
+
+    Examples
+    --------
+    >>> from balsi.cli import main
+    >>> main(["fmu", "export-controller", "--out", "out", "--period", "2"])  # doctest: +SKIP
+    wrote out/BaLSIController-fmi2.fmu
+    wrote out/BaLSIController-fmi3.fmu
+    0
+    """
+    from ..fmi.export import export_controller
+    from ..models.two_link import TwoLinkArm
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = export_controller(
+            args.out,
+            fmi_versions=args.fmi_version,
+            period=args.period if args.period != 0 else None,
+            trigger=not args.no_trigger,
+            alpha=_gain(args.alpha, "alpha"),
+            beta=_gain(args.beta, "beta"),
+            theta_hat0=args.theta_hat0,
+            unknown=args.unknown,
+            q_des=args.q_des,
+            position_weight=args.position_weight,
+            velocity_weight=args.velocity_weight,
+            margin=args.margin,
+            rank_tol=args.rank_tol,
+            data_tol=args.data_tol,
+            model=TwoLinkArm(gravity_sign=args.gravity_sign),
+            **_build_kwargs(args),
+        )
+    _show_warnings(caught)
+    _report(results, args.quiet)
+    return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Execute ``balsi fmu check``.
+
+    Examples
+    --------
+    >>> from balsi.cli import main
+    >>> main(["fmu", "check", "TwoLinkArm-fmi2.fmu"])  # doctest: +SKIP
+    TwoLinkArm-fmi2.fmu: FMI 2.0 ME ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 4 states, 1 events
+    TwoLinkArm-fmi2.fmu: FMI 2.0 CS ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 6 states, 2 events
+    0
+    """
+    from ..fmi.blocks import load
+    from ..fmi.safety import extract_fmu
+
+    with extract_fmu(args.path, None) as probe:
+        md = probe.model_description
+    has = [k for k, v in (("me", md.modelExchange), ("cs", md.coSimulation)) if v is not None]
+    interfaces = [args.interface] if args.interface else has
+    if not interfaces:
+        raise InvalidArgumentError(f"{args.path} has neither a Model Exchange nor a Co-Simulation interface")
+    exp = md.defaultExperiment
+    for interface in interfaces:
+        kwargs = {"step": 1e-3} if interface == "cs" and (exp is None or exp.stepSize is None) else {}
+        with load(args.path, interface, **kwargs) as block:
+            print(f"{args.path}: FMI {block.fmi_version} {interface.upper()} ok: inputs {block.input_labels}, "
+                  f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")
+    return 0

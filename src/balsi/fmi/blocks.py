@@ -1,0 +1,736 @@
+"""FMUs as blocks of a balsi diagram: :func:`load` and the two block classes.
+
+:class:`ModelExchangeBlock`
+    A continuous :class:`~balsi.core.HybridIOSystem` whose states are the FMU's
+    continuous states. The update function sets time, states and inputs and returns
+    the derivatives; it is called by the ODE solver at trial points, also backwards
+    in time within a step. Each event indicator is a ``StateEvent`` (direction 0,
+    kind ``"fmu_state"``) and the FMU's next time event a ``TimedEvent`` (kind
+    ``"fmu_time"``); both resets run the FMU's event iteration (enterEventMode,
+    newDiscreteStates/updateDiscreteStates until done, enterContinuousTimeMode) and
+    return its re-initialised states. ``fmi2CompletedIntegratorStep`` /
+    ``fmi3CompletedIntegratorStep`` is called only at events, just before
+    enterEventMode (the simulator does not expose its accepted steps); FMUs that set
+    ``needsCompletedIntegratorStep`` (FMI 2.0: completedIntegratorStepNotNeeded =
+    false) for step events or delay buffers are loaded with a warning.
+
+:class:`CoSimulationBlock`
+    A sampled block: its outputs are held states, constant between communication
+    points t_k = t0 + k h. Two timed events at each t_k implement the master:
+
+    1. ``publish`` (priority ``priorities[0]``, default -1000, before any other
+       event at t_k): the held outputs become the FMU's outputs at t_k;
+    2. ``step`` (priority ``priorities[1]``, default +1000, after every other event):
+       the inputs are sampled from the diagram (the simulator recomputes them after
+       the earlier resets, so they see the new outputs and, e.g., a new estimate),
+       set into the FMU and held by it over [t_k, t_k + h] (zero-order hold), then
+       ``doStep(t_k, h)``. For an FMU whose outputs depend directly on its inputs
+       the held outputs are re-read after the inputs are set, so they are the
+       outputs at t_k for the inputs at t_k.
+
+    The first ``doStep(t0, h)`` is made by the initializer with the inputs at t0.
+    Extra held states ``comm_t0`` and ``comm_count`` give t_k without accumulating
+    rounding.
+
+Signals: the block's inputs are the FMU's scalar real inputs (other inputs keep their
+start values, with an :class:`FMUImportWarning`); its outputs are the scalar numeric
+outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
+FMU's variable names with ``.`` replaced by ``_`` (python-control forbids dots), or
+as given by ``rename``; ``block.signal_map`` maps them back.
+
+Each block owns one FMU instance: load the FMU twice for two instances. Close a
+block (``block.close()`` or ``with load(...) as block:``) to unload the library
+and remove its extraction folder; otherwise this happens when it is garbage
+collected or at exit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+import weakref
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..core.blocks import HybridIOSystem
+from ..core.checks import as_positive_scalar, reject_unknown
+from ..core.errors import BalsiError, FMUError, InvalidArgumentError, SimulationError
+from ..core.events import StateEvent, TimedEvent
+from .instance import FMUInstance, numeric_variables, real_variables
+from .safety import ExtractedFMU, extract_fmu
+
+__all__ = ["load", "FMUBlock", "ModelExchangeBlock", "CoSimulationBlock", "FMUImportWarning"]
+
+
+class FMUImportWarning(UserWarning):
+    """An FMU feature balsi does not drive (non-real inputs, step events, ...).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> warnings.simplefilter("error", FMUImportWarning)  # refuse such FMUs instead
+    >>> warnings.resetwarnings()
+    """
+
+
+def _release(instance: FMUInstance, fmu: ExtractedFMU) -> None:
+    try:
+        instance.free()
+    finally:
+        fmu.cleanup()
+
+
+class _Resource:
+    """The FMU instance and its extraction folder; released once, on close or collection."""
+
+    def __init__(self, fmu: ExtractedFMU, instance: FMUInstance) -> None:
+        self.fmu, self.instance = fmu, instance
+        self._finalizer = weakref.finalize(self, _release, instance, fmu)
+
+    def close(self) -> None:
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+
+def _identifier(text: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9_]", "_", text).strip("_")
+    return name if name and not name[0].isdigit() else f"fmu_{name}"
+
+
+def _signal_names(variables: Sequence[Any], rename: Mapping[str, str], where: str) -> list[str]:
+    """Block signal names for FMU variables: ``rename`` first, else '.' -> '_' (python-control
+    does not allow dots in signal names; Modelica variables have them)."""
+    names = [rename.get(v.name, v.name.replace(".", "_")) for v in variables]
+    for n in names:
+        if not isinstance(n, str) or not n or "." in n:
+            raise InvalidArgumentError(f"rename: signal names must be non-empty strings without '.', got {n!r}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InvalidArgumentError(f"{where}: signal names {dup} are not unique after renaming; pass rename=")
+    return names
+
+
+def _settable(v: Any) -> bool:
+    if v.causality in ("independent",) or v.variability == "constant":
+        return False
+    if v.causality == "input":
+        return True
+    return v.initial in ("exact", "approx")
+
+
+def _feedthrough(outputs: Sequence[Any], md: Any, inputs: Sequence[Any]) -> bool:
+    if not inputs:
+        return False
+    by_var = {u.variable.name: u for u in md.outputs}
+    names = {v.name for v in inputs}
+    for v in outputs:
+        unknown = by_var.get(v.name)
+        if unknown is None or unknown.dependencies is None:
+            return True  # no dependency information: assume it depends on every input
+        if any(d.name in names for d in unknown.dependencies):
+            return True
+    return False
+
+
+class FMUBlock(HybridIOSystem):
+    """Common part of the FMU blocks: the owned instance, start values, closing.
+
+    Made by :func:`load`; the constructor arguments are those of
+    :class:`~balsi.core.HybridIOSystem`.
+
+    Parameters
+    ----------
+    updfcn, outfcn : callable
+        As for :class:`~balsi.core.HybridIOSystem`.
+    **kwargs
+        As for :class:`~balsi.core.HybridIOSystem`.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The FMU file.
+    interface : str
+        ``"me"`` or ``"cs"``.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``.
+    model_description : fmpy.model_description.ModelDescription
+        The validated model description.
+    fmu_feedthrough : bool
+        Whether an FMU output depends directly on an input (from the model structure).
+
+    Examples
+    --------
+    >>> with load("LinearSystem-fmi3.fmu", "me") as block:  # doctest: +SKIP
+    ...     print(block.fmi_version, block.fmu_feedthrough, block.start_values)
+    3.0 True {}
+    """
+
+    def _setup_common(self, res: _Resource, start_values: Mapping[str, Any] | None) -> None:
+        self._res = res
+        self.path = res.fmu.path
+        self.interface = res.fmu.interface
+        self.fmi_version = res.fmu.fmi_version
+        self.model_description = res.fmu.model_description
+        self._start: dict[str, Any] = {}
+        if start_values:
+            self._start.update(self._check_start_values(start_values, "start_values"))
+
+    # -- start values -------------------------------------------------------------
+
+    def _check_start_values(self, values: Mapping[str, Any], what: str) -> dict[str, Any]:
+        if not isinstance(values, Mapping):
+            raise InvalidArgumentError(f"{what} must be a mapping of variable names to values, got {type(values).__name__}")
+        variables = self._res.instance.variables
+        signal_map = getattr(self, "signal_map", {})
+        out = {}
+        for name, value in values.items():
+            if name not in variables and name in signal_map:  # a block signal or state name
+                name = signal_map[name]
+            v = variables.get(name)
+            if v is None:
+                raise InvalidArgumentError(f"{what}: {self.path.name} has no variable {name!r}")
+            if not _settable(v):
+                raise InvalidArgumentError(
+                    f"{what}: variable {name!r} of {self.path.name} has causality={v.causality}, "
+                    f"variability={v.variability}, initial={v.initial} and cannot be given a start value"
+                )
+            if v.type in ("Real", "Float64", "Float32"):
+                try:
+                    value = float(value)
+                except (TypeError, ValueError):
+                    raise InvalidArgumentError(f"{what}: {name!r} needs a number, got {value!r}") from None
+                if not math.isfinite(value):
+                    raise InvalidArgumentError(f"{what}: {name!r} must be finite, got {value!r}")
+            elif v.type == "Boolean":
+                if not isinstance(value, (bool, np.bool_)):
+                    raise InvalidArgumentError(f"{what}: {name!r} is Boolean and needs True or False, got {value!r}")
+                value = bool(value)
+            elif v.type != "String":
+                whole = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+                whole = whole or (isinstance(value, (float, np.floating)) and float(value).is_integer())
+                if not whole:
+                    raise InvalidArgumentError(f"{what}: {name!r} is an {v.type} and needs an integer, got {value!r}")
+                value = int(value)
+            out[name] = value
+        return out
+
+    @property
+    def start_values(self) -> dict[str, Any]:
+        """The start values this block sets before initialising the FMU (a copy)."""
+        return dict(self._start)
+
+    def set_start_values(self, values: Mapping[str, Any]) -> None:
+        """Add or change start values (parameters, inputs, states) for later simulations.
+
+        Parameters
+        ----------
+        values : mapping
+            ``{variable name: value}``; only variables that may be set before initialisation.
+
+        Raises
+        ------
+        InvalidArgumentError
+            For an unknown or unsettable variable, or a bad value.
+        """
+        self._start.update(self._check_start_values(values, "set_start_values"))
+        self._probe()
+
+    def set_initial_state(self, values: Mapping[str, Any]) -> None:
+        """Set start values of state (or any settable) variables by name.
+
+        ``balsi.cases.paper`` calls this with ``{"q1": .., "q2": .., "qd1": .., "qd2": ..}``.
+
+        Examples
+        --------
+        >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3)  # doctest: +SKIP
+        >>> arm.set_initial_state({"q1": 0.0, "q2": 0.5, "qd1": 0.0, "qd2": 0.0})  # doctest: +SKIP
+        """
+        self._start.update(self._check_start_values(values, "set_initial_state"))
+        self._probe()
+
+    # -- resources --------------------------------------------------------------------
+
+    @property
+    def instance(self) -> FMUInstance:
+        """The FMU instance (raises FMUError once closed)."""
+        if self._res.closed:
+            raise FMUError(f"{self.path.name}: block {self.name!r} has been closed")
+        return self._res.instance
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._res.closed
+
+    @property
+    def extraction_folder(self) -> str:
+        """Where the FMU is unpacked (removed by :meth:`close`)."""
+        return str(self._res.fmu.directory)
+
+    def close(self) -> None:
+        """Free the instance, unload the library and remove the extraction folder."""
+        self._res.close()
+
+    def __enter__(self) -> "FMUBlock":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def _probe(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+class ModelExchangeBlock(FMUBlock):
+    """An FMU for Model Exchange as a continuous block (see the module docstring).
+
+    Build it with :func:`load` (``interface="me"``). States are named after the FMU's
+    state variables, inputs and outputs after its real inputs and outputs.
+
+    Parameters
+    ----------
+    res : object
+        The owned FMU instance and extraction folder (made by :func:`load`).
+    name : str
+        Block name.
+    start_values : mapping or None
+        Start values set before every initialisation.
+    tolerance : float or None
+        Tolerance passed at initialisation.
+    rename : mapping
+        FMU variable name to signal name.
+
+    Examples
+    --------
+    >>> arm = load("TwoLinkArm-fmi3.fmu", "me", name="arm")  # doctest: +SKIP
+    >>> arm.state_labels  # doctest: +SKIP
+    ['q1', 'q2', 'qd1', 'qd2']
+    """
+
+    def __init__(
+        self,
+        res: _Resource,
+        name: str,
+        start_values: Mapping[str, Any] | None,
+        tolerance: float | None,
+        rename: Mapping[str, str],
+    ) -> None:
+        inst = res.instance
+        md = res.fmu.model_description
+        inputs, other_in = real_variables(md, "input")
+        outputs, other_out = numeric_variables(md, "output")
+        _warn_unused(res.fmu, other_in, other_out)
+        if inst.needs_completed_step:
+            warnings.warn(
+                f"{res.fmu.path.name} needs completedIntegratorStep after every integrator step; balsi calls it "
+                "only at events, so step events and delay buffers inside the FMU are not served",
+                FMUImportWarning, stacklevel=3,
+            )
+        state_vars = [d.variable.derivative for d in md.derivatives]
+        state_names = [v.name for v in state_vars]
+        self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
+        in_ch = inst.channel([v.name for v in inputs])
+        out_ch = inst.outputs([v.name for v in outputs])
+        inst.set_tolerance(tolerance)
+        nx, nz = inst.nx, inst.nz
+        if nx != len(state_names):
+            raise FMUError(f"{res.fmu.path.name}: {nx} continuous states but {len(state_names)} derivatives listed")
+        self._inputs, self._outputs = in_ch, out_ch
+        self._next_time = math.inf
+        cache_t = [math.nan]
+        cache_x = np.full(max(nx, 1), np.nan)
+        cache_u = np.full(max(len(inputs), 1), np.nan)
+        nu = len(inputs)
+        feedthrough = self.fmu_feedthrough
+
+        def invalidate() -> None:
+            cache_t[0] = math.nan
+            cache_x[:] = np.nan
+            cache_u[:] = np.nan
+
+        def sync(t: float, x: np.ndarray, u: np.ndarray | None) -> None:
+            if t != cache_t[0]:
+                inst.set_time(t)
+                cache_t[0] = t
+            if nx and not np.array_equal(x, cache_x[:nx]):
+                inst.set_states(x)
+                cache_x[:nx] = x
+            if u is not None and nu and not np.array_equal(u, cache_u[:nu]):
+                in_ch.set(u)
+                cache_u[:nu] = u
+
+        self._invalidate = invalidate
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            sync(t, x, u)
+            return inst.get_derivatives()
+
+        def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            # Outputs without direct feedthrough do not depend on u: leave the inputs alone
+            # (the diagram evaluates such blocks with a placeholder input).
+            sync(t, x, u if feedthrough else None)
+            return out_ch.get()
+
+        def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
+            sync(t, x, u)
+            info = inst.handle_event()
+            invalidate()
+            if info.terminate:
+                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate the simulation at t={t:.12g}")
+            self._next_time = info.next_time
+            x_new = inst.get_states() if nx else np.zeros(0)
+            return x_new, {"next_event_time": info.next_time, "values_changed": info.values_changed}
+
+        def indicator_guard(k: int) -> Any:
+            def guard(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
+                sync(t, x, u)
+                return float(inst.get_event_indicators()[k])
+
+            return guard
+
+        def next_event(t: float, x: Any, u: Any, params: Any) -> float:
+            return self._next_time
+
+        def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            overrides = self._state_overrides(x)
+            info = inst.initialize(t0, {**self._start, **overrides}, in_ch, u)
+            invalidate()
+            if info.terminate:
+                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate during initialisation")
+            self._next_time = info.next_time
+            return inst.get_states() if nx else np.zeros(0)
+
+        ind_names = _indicator_names(md, nz)
+        events: list[StateEvent | TimedEvent] = [
+            StateEvent(ind_names[k], indicator_guard(k), reset, direction=0, kind="fmu_state") for k in range(nz)
+        ]
+        events.append(TimedEvent("time_event", next_event, reset, kind="fmu_time"))
+        self._state_names = state_names
+        where = res.fmu.path.name
+        self.signal_map = _map(inputs, outputs, state_vars, rename, where)
+        super().__init__(
+            updfcn if nx else None,
+            outfcn,
+            inputs=_signal_names(inputs, rename, where),
+            outputs=_signal_names(outputs, rename, where),
+            states=_signal_names(state_vars, rename, where) if nx else None,
+            name=name,
+            events=events,
+            feedthrough=feedthrough,
+            initializer=initializer,
+        )
+        self._setup_common(res, start_values)
+        exp = md.defaultExperiment
+        self._default_probe_time = float(exp.startTime) if exp is not None and exp.startTime is not None else 0.0
+        self._probe()
+
+    def _state_overrides(self, x: np.ndarray) -> dict[str, float]:
+        """Start values for the states where ``x`` differs from the FMU's own initial state."""
+        out = {}
+        for k, name in enumerate(self._state_names):
+            if x[k] != self.default_state[k]:
+                v = self.instance.variables[name]
+                if not _settable(v):
+                    raise FMUError(
+                        f"{self.path.name}: state {name} has initial={v.initial} and cannot be given the initial "
+                        f"value {x[k]!r}; the FMU computes it"
+                    )
+                out[name] = float(x[k])
+        return out
+
+    def _probe(self) -> None:
+        """Initialise once with the start values to learn the initial state (and fail early)."""
+        inst = self.instance
+        info = inst.initialize(self._default_probe_time, self._start, None, None)
+        self._invalidate()
+        self._next_time = info.next_time
+        self.default_state = inst.get_states() if inst.nx else np.zeros(0)
+
+
+class CoSimulationBlock(FMUBlock):
+    """An FMU for Co-Simulation as a sampled block (see the module docstring).
+
+    Build it with :func:`load` (``interface="cs"``, ``step=h``). States are the held
+    outputs (named after them), then ``comm_t0`` and ``comm_count``.
+
+    Parameters
+    ----------
+    res : object
+        The owned FMU instance and extraction folder (made by :func:`load`).
+    name : str
+        Block name.
+    start_values : mapping or None
+        Start values set before every initialisation.
+    tolerance : float or None
+        Tolerance passed at initialisation.
+    step : float
+        Communication step h.
+    priorities : (int, int)
+        Priorities of the ``publish`` and ``step`` events.
+    rename : mapping
+        FMU variable name to signal name.
+
+    Examples
+    --------
+    >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3, name="arm")  # doctest: +SKIP
+    >>> arm.state_labels[-2:]  # doctest: +SKIP
+    ['comm_t0', 'comm_count']
+    """
+
+    def __init__(
+        self,
+        res: _Resource,
+        name: str,
+        start_values: Mapping[str, Any] | None,
+        tolerance: float | None,
+        step: float,
+        priorities: tuple[int, int],
+        rename: Mapping[str, str],
+    ) -> None:
+        inst = res.instance
+        md = res.fmu.model_description
+        inputs, other_in = real_variables(md, "input")
+        outputs, other_out = numeric_variables(md, "output")
+        _warn_unused(res.fmu, other_in, other_out)
+        self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
+        in_ch = inst.channel([v.name for v in inputs])
+        out_ch = inst.outputs([v.name for v in outputs])
+        inst.set_tolerance(tolerance)
+        self._inputs, self._outputs = in_ch, out_ch
+        self.step = step
+        ny = len(outputs)
+        where = res.fmu.path.name
+        out_names = _signal_names(outputs, rename, where)
+        self.signal_map = _map(inputs, outputs, [], rename, where)
+        t_name, n_name = "comm_t0", "comm_count"
+        while t_name in out_names or n_name in out_names:
+            t_name, n_name = "_" + t_name, "_" + n_name
+        i_t0, i_n = ny, ny + 1
+        nxb = ny + 2
+        feedthrough = self.fmu_feedthrough
+
+        def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
+            return x[:ny]
+
+        def updfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
+            return np.zeros(nxb)
+
+        def next_point(t: float, x: np.ndarray, u: Any, params: Any) -> float:
+            return float(x[i_t0] + x[i_n] * step)
+
+        def publish(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            x = np.array(x, dtype=float)
+            x[:ny] = out_ch.get()
+            return x
+
+        def do_step(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            x = np.array(x, dtype=float)
+            in_ch.set(u)
+            if feedthrough:
+                x[:ny] = out_ch.get()
+            t_k = float(x[i_t0] + x[i_n] * step)
+            if inst.do_step(t_k, step):
+                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate the simulation at t={t_k:.12g}")
+            x[i_n] += 1.0
+            return x
+
+        def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            inst.initialize(t0, self._start, in_ch, u)
+            x = np.zeros(nxb)
+            x[:ny] = out_ch.get()
+            x[i_t0] = t0
+            if inst.do_step(t0, step):
+                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate at its first step")
+            x[i_n] = 1.0
+            return x
+
+        p_pub, p_step = priorities
+        events = [
+            TimedEvent("publish", next_point, publish, priority=p_pub, kind="communication"),
+            TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
+        ]
+        states = out_names + [t_name, n_name]
+        super().__init__(
+            updfcn,
+            outfcn,
+            inputs=_signal_names(inputs, rename, where),
+            outputs=out_names,
+            states=states,
+            name=name,
+            events=events,
+            held_states=states,
+            feedthrough=False,
+            initializer=initializer,
+        )
+        self._setup_common(res, start_values)
+        self._probe()
+
+    def _probe(self) -> None:
+        """Initialise once with the start values: the default state holds the initial outputs."""
+        inst = self.instance
+        inst.initialize(0.0, self._start, None, None)
+        x = np.zeros(self.nstates)
+        x[: self._outputs.n] = self._outputs.get()
+        self.default_state = x
+
+
+def _map(inputs: Sequence[Any], outputs: Sequence[Any], states: Sequence[Any], rename: Mapping[str, str],
+         where: str) -> dict[str, str]:
+    """``{block signal or state name: FMU variable name}``."""
+    out: dict[str, str] = {}
+    for group in (inputs, outputs, states):
+        out.update(zip(_signal_names(group, rename, where), (v.name for v in group)))
+    return out
+
+
+def _indicator_names(md: Any, nz: int) -> list[str]:
+    names = []
+    for k in range(nz):
+        var = md.eventIndicators[k].variable if k < len(getattr(md, "eventIndicators", [])) else None
+        names.append(f"z[{var.name}]" if var is not None else f"z[{k}]")
+    return names
+
+
+def _warn_unused(fmu: ExtractedFMU, other_in: list[Any], other_out: list[Any]) -> None:
+    if other_in:
+        warnings.warn(
+            f"{fmu.path.name}: inputs {[v.name for v in other_in]} are not scalar reals; they keep their start values",
+            FMUImportWarning, stacklevel=4,
+        )
+    if other_out:
+        warnings.warn(
+            f"{fmu.path.name}: outputs {[v.name for v in other_out]} are not numeric scalars and are not block outputs",
+            FMUImportWarning, stacklevel=4,
+        )
+
+
+def load(
+    path: str | os.PathLike[str],
+    interface: str = "me",
+    *,
+    name: str | None = None,
+    step: float | None = None,
+    start_values: Mapping[str, Any] | None = None,
+    tolerance: float | None = None,
+    priorities: tuple[int, int] = (-1000, 1000),
+    rename: Mapping[str, str] | None = None,
+    workdir: str | os.PathLike[str] | None = None,
+    validate: bool = True,
+    logging_on: bool = False,
+    **kwargs: Any,
+) -> ModelExchangeBlock | CoSimulationBlock:
+    """Load an FMI 2.0 or 3.0 FMU as a block of a balsi diagram.
+
+    The archive is checked before anything native is loaded (see
+    :mod:`balsi.fmi.safety`), then instantiated and initialised once with the start
+    values (to learn its initial state and fail early). Every :func:`balsi.simulate`
+    re-initialises it at the start time with the diagram's inputs.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.fmu`` file.
+    interface : {"me", "cs"}
+        Model Exchange (a continuous block) or Co-Simulation (a sampled block).
+    name : str, optional
+        Block name (default: the model name).
+    step : float
+        Communication step h for ``"cs"`` (default the model's ``DefaultExperiment``
+        step size); not allowed for ``"me"``.
+    start_values : mapping, optional
+        ``{variable name: value}`` set before every initialisation (parameters,
+        start values of states, inputs); block signal names are accepted too.
+    tolerance : float, optional
+        Tolerance passed to the FMU at initialisation.
+    priorities : (int, int)
+        Co-simulation: priorities of the ``publish`` and ``step`` events.
+    rename : mapping, optional
+        ``{FMU variable name: block signal name}`` for inputs, outputs and states (to
+        connect an FMU by name to other blocks). Other names are kept, with ``.``
+        replaced by ``_`` (python-control signal names cannot contain dots);
+        ``block.signal_map`` gives the correspondence.
+    workdir : path-like, optional
+        Where to unpack the FMU (default the system temporary folder).
+    validate : bool
+        Refuse FMUs whose model description does not validate (default True).
+    logging_on : bool
+        Ask the FMU for debug messages (to the ``balsi.fmi`` logger).
+
+    Returns
+    -------
+    ModelExchangeBlock or CoSimulationBlock
+
+    Raises
+    ------
+    FMUError
+        Unsafe or invalid archive, unsupported FMI version, missing interface or
+        binary, or a failing FMU; the extraction folder is removed.
+    InvalidArgumentError
+        Bad ``interface``, ``step``, ``start_values`` or ``priorities``.
+    TypeError
+        Unknown keyword arguments.
+
+    Examples
+    --------
+    >>> import tempfile, balsi
+    >>> from balsi.fmi import build_fmu
+    >>> path = build_fmu("BouncingBall", tempfile.mkdtemp(), "2.0").path
+    >>> with balsi.fmi.load(path, "me", name="ball") as ball:
+    ...     res = balsi.simulate(ball, None, 1.0)
+    >>> round(res.events[0].t, 6)  # the first impact, sqrt(2 h0 / g)
+    0.451524
+    """
+    reject_unknown(kwargs, "balsi.fmi.load")
+    if interface not in ("me", "cs"):
+        raise InvalidArgumentError(f"interface must be 'me' (Model Exchange) or 'cs' (Co-Simulation), got {interface!r}")
+    if interface == "me" and step is not None:
+        raise InvalidArgumentError("step is the co-simulation communication step; it applies to interface='cs' only")
+    if tolerance is not None:
+        tolerance = as_positive_scalar(tolerance, "tolerance")
+    if (not isinstance(priorities, tuple) or len(priorities) != 2
+            or not all(isinstance(p, int) and not isinstance(p, bool) for p in priorities)
+            or priorities[0] >= priorities[1]):
+        raise InvalidArgumentError(f"priorities must be two increasing ints (publish, step), got {priorities!r}")
+    if name is not None and (not isinstance(name, str) or not name):
+        raise InvalidArgumentError(f"name must be a non-empty string, got {name!r}")
+    rename = {} if rename is None else rename
+    if not isinstance(rename, Mapping):
+        raise InvalidArgumentError(f"rename must be a mapping of FMU variable names to signal names, got {rename!r}")
+    fmu = extract_fmu(path, interface, workdir=workdir, validate=validate)
+    try:
+        md = fmu.model_description
+        if interface == "cs":
+            if step is None:
+                exp = md.defaultExperiment
+                if exp is None or exp.stepSize is None:
+                    raise InvalidArgumentError(f"step is required: {fmu.path.name} has no default step size")
+                step = float(exp.stepSize)
+            step = as_positive_scalar(step, "step")
+        block_name = name or _identifier(md.modelName)
+        instance = FMUInstance(fmu, block_name, logging_on=logging_on)
+    except BaseException:
+        fmu.cleanup()
+        raise
+    res = _Resource(fmu, instance)
+    try:
+        unknown = sorted(set(rename) - set(instance.variables))
+        if unknown:
+            raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}")
+        if interface == "me":
+            return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename))
+        return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities, dict(rename))  # type: ignore[arg-type]
+    except BalsiError:
+        res.close()
+        raise
+    except BaseException as exc:
+        res.close()
+        if isinstance(exc, Exception):
+            raise FMUError(f"{fmu.path.name}: cannot load as a {interface.upper()} block: {exc}") from exc
+        raise
