@@ -9,6 +9,7 @@ from .references import (
     SinusoidalReference,
     TrajectoryReference,
 )
+from .slotine_li import SlotineLiController, inverse_dynamics_regressor
 
 __all__ = [
     "CertaintyEquivalenceController",
@@ -21,4 +22,6 @@ __all__ = [
     "SinusoidalReference",
     "MinimumJerkReference",
     "TrajectoryReference",
+    "SlotineLiController",
+    "inverse_dynamics_regressor",
 ]

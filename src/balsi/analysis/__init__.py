@@ -1,0 +1,115 @@
+"""Analysis: linearisation, stability maps, gain tuning, baselines and sweeps.
+
+- :mod:`~balsi.analysis.linearise` — the flow between events with held states as
+  parameters; python-control's ``find_operating_point`` and ``linearize`` on it;
+- :mod:`~balsi.analysis.stability` — where the non-adaptive loop is stable over
+  scalings of θ̂;
+- :mod:`~balsi.analysis.tuning` — maps over (α, β) and (T, c), Pareto front, a
+  recommended setting;
+- :mod:`~balsi.analysis.baselines` — BaLSI against Slotine–Li and fixed CE;
+- :mod:`~balsi.analysis.sweep` with :mod:`~balsi.analysis.design`,
+  :mod:`~balsi.analysis.study`, :mod:`~balsi.analysis.executors`,
+  :mod:`~balsi.analysis.table` — Monte Carlo and grid studies, local or on Dask,
+  resumable; :mod:`~balsi.analysis.noise` — smooth reproducible measurement noise.
+"""
+
+from .baselines import CONTROLLERS, Comparison, SlotineLiGains, compare, slotine_li_case
+from .design import GRID_FIELDS, SweepDesign
+from .executors import (
+    DaskExecutor,
+    Executor,
+    LocalExecutor,
+    SerialExecutor,
+    resolve_executor,
+)
+from .linearise import (
+    FrozenLoop,
+    Linearisation,
+    backstepping_error_matrix,
+    damping_ratio,
+    eigenvalue_distance,
+    freeze_held_states,
+    linearise,
+    linearise_loop,
+    set_estimate,
+    spectral_abscissa,
+)
+from .metrics import (
+    ResponseMetrics,
+    parameter_error_trace,
+    response_metrics,
+    settling_time,
+    true_errors,
+)
+from .noise import BandLimitedNoise, noisy_plant
+from .progress import Progress
+from .stability import StabilityMap, set_point_state, stability_map
+from .study import RunSpec, build_case, row_columns, run_paper
+from .sweep import SweepResult, evaluate, load_table, run_sweep, summarise
+from .table import RunTable
+from .tuning import (
+    Recommendation,
+    TuningResult,
+    gain_map,
+    linear_metrics,
+    pareto_mask,
+    recommend,
+    recommend_trigger,
+    trigger_map,
+    tune,
+)
+
+__all__ = [
+    "FrozenLoop",
+    "Linearisation",
+    "freeze_held_states",
+    "linearise",
+    "linearise_loop",
+    "set_estimate",
+    "spectral_abscissa",
+    "damping_ratio",
+    "eigenvalue_distance",
+    "backstepping_error_matrix",
+    "StabilityMap",
+    "stability_map",
+    "set_point_state",
+    "ResponseMetrics",
+    "response_metrics",
+    "true_errors",
+    "parameter_error_trace",
+    "settling_time",
+    "BandLimitedNoise",
+    "noisy_plant",
+    "RunSpec",
+    "build_case",
+    "run_paper",
+    "row_columns",
+    "SweepDesign",
+    "GRID_FIELDS",
+    "Executor",
+    "SerialExecutor",
+    "LocalExecutor",
+    "DaskExecutor",
+    "resolve_executor",
+    "Progress",
+    "RunTable",
+    "evaluate",
+    "run_sweep",
+    "summarise",
+    "load_table",
+    "SweepResult",
+    "linear_metrics",
+    "gain_map",
+    "trigger_map",
+    "pareto_mask",
+    "recommend",
+    "recommend_trigger",
+    "Recommendation",
+    "TuningResult",
+    "tune",
+    "SlotineLiGains",
+    "slotine_li_case",
+    "compare",
+    "Comparison",
+    "CONTROLLERS",
+]

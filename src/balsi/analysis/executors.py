@@ -1,0 +1,306 @@
+"""Where the runs of a study execute: in-process, local processes, or a Dask cluster.
+
+All executors share one small interface, :meth:`Executor.map_unordered`, which yields
+``(index, result, exception)`` as runs finish, keeping only a bounded number of runs
+in flight (so a 100 000-run sweep does not create 100 000 futures). A task function
+should catch its own errors and return them as data (the sweep does); an exception
+that still escapes (a crashed worker, an unpicklable result) is yielded, not raised,
+so one bad run does not stop a study.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import importlib
+import multiprocessing
+import os
+import sys
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from ..core.errors import InvalidArgumentError
+
+__all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor"]
+
+Outcome = tuple[int, Any, BaseException | None]
+
+
+def _warm(modules: Sequence[str], pause: float) -> int:
+    """Import ``modules`` in a worker (and wait a little so every worker gets one)."""
+    for name in modules:
+        importlib.import_module(name)
+    time.sleep(pause)
+    return os.getpid()
+
+
+class Executor(ABC):
+    """Interface of an executor.
+
+    Attributes
+    ----------
+    workers : int
+        How many runs execute at the same time.
+
+    Examples
+    --------
+    >>> class Inline(Executor):
+    ...     def map_unordered(self, fn, items):
+    ...         return ((i, fn(x), None) for i, x in enumerate(items))
+    >>> list(Inline().map_unordered(str, [1]))
+    [(0, '1', None)]
+    """
+
+    workers: int = 1
+
+    @abstractmethod
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+        """Apply ``fn`` to every item; yield ``(index, result, exception)`` in completion order."""
+
+    def warm_up(self, modules: Sequence[str] = ()) -> None:
+        """Start the workers and import ``modules`` in each (excluded from timings)."""
+
+    def close(self) -> None:
+        """Release the workers."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
+    """Run everything in this process, one run at a time (debugging, tiny studies).
+
+    Examples
+    --------
+    >>> list(SerialExecutor().map_unordered(abs, [-1, 2]))
+    [(0, 1, None), (1, 2, None)]
+    """
+
+    workers = 1
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+        for i, item in enumerate(items):
+            try:
+                yield i, fn(item), None
+            except Exception as exc:  # noqa: BLE001 - reported, not raised (module docstring)
+                yield i, None, exc
+
+
+class LocalExecutor(Executor):
+    """A pool of local worker processes (``concurrent.futures.ProcessPoolExecutor``).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Number of processes (default ``os.cpu_count()``).
+    start_method : {"spawn", "forkserver", "fork"}
+        How workers start. "spawn" (default) is safe in programs that hold threads
+        (a Dask client, a GUI); workers then import balsi once each.
+    in_flight : int, optional
+        Runs submitted ahead (default 4 per worker, so short runs keep the workers busy
+        even when this process is briefly descheduled on a loaded machine).
+
+    Examples
+    --------
+    >>> with LocalExecutor(2) as ex:
+    ...     sorted(r for _, r, _ in ex.map_unordered(abs, [-1, -2, 3]))
+    [1, 2, 3]
+    """
+
+    def __init__(self, workers: int | None = None, *, start_method: str = "spawn", in_flight: int | None = None) -> None:
+        workers = (os.cpu_count() or 1) if workers is None else workers
+        if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+            raise InvalidArgumentError(f"workers must be a positive int, got {workers!r}")
+        if start_method not in multiprocessing.get_all_start_methods():
+            raise InvalidArgumentError(
+                f"start_method must be one of {multiprocessing.get_all_start_methods()}, got {start_method!r}"
+            )
+        self.workers = workers
+        self.in_flight = 4 * workers if in_flight is None else int(in_flight)
+        if self.in_flight < 1:
+            raise InvalidArgumentError(f"in_flight must be positive, got {in_flight!r}")
+        self._ctx = multiprocessing.get_context(start_method)
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def _get_pool(self) -> cf.ProcessPoolExecutor:
+        if self._pool is None:
+            self._check_main()
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx)
+        return self._pool
+
+    def _check_main(self) -> None:
+        """Spawned workers re-import the main script; a script read from stdin cannot be."""
+        if self._ctx.get_start_method() == "fork":
+            return
+        main = sys.modules.get("__main__")
+        path = getattr(main, "__file__", None)
+        if path is not None and getattr(main, "__spec__", None) is None and not os.path.exists(path):
+            raise InvalidArgumentError(
+                f"local worker processes cannot start from a main script that is not a file ({path!r}); "
+                "run it from a file, a notebook or the balsi command, or use executor='serial' or a Dask client"
+            )
+
+    def warm_up(self, modules: Sequence[str] = ()) -> None:
+        pool = self._get_pool()
+        futures = [pool.submit(_warm, tuple(modules), 0.2) for _ in range(self.workers)]
+        cf.wait(futures)
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+        todo = iter(enumerate(items))
+        running: dict[cf.Future, int] = {}
+
+        def submit_next() -> None:
+            nxt = next(todo, None)
+            if nxt is None:
+                return
+            try:
+                fut = self._get_pool().submit(fn, nxt[1])
+            except BrokenProcessPool:
+                # A worker died (its runs are reported as failed); start a fresh pool.
+                if self._pool is not None:
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+                fut = self._get_pool().submit(fn, nxt[1])
+            running[fut] = nxt[0]
+
+        try:
+            for _ in range(self.in_flight):
+                submit_next()
+            while running:
+                done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    i = running.pop(fut)
+                    exc = fut.exception()
+                    yield i, (None if exc is not None else fut.result()), exc
+                    submit_next()
+        finally:
+            for fut in running:  # interrupted: drop what has not started
+                fut.cancel()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskExecutor(Executor):
+    """Runs on a Dask ``distributed`` cluster.
+
+    Parameters
+    ----------
+    client : distributed.Client or str
+        A client, or a scheduler address (``tcp://host:8786``) to connect to; a client
+        made here is closed by :meth:`close`, a given one is left open.
+    in_flight : int, optional
+        Runs submitted ahead (default 4 per worker thread).
+
+    Examples
+    --------
+    >>> from distributed import Client, LocalCluster
+    >>> with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+    ...                   dashboard_address=None) as cluster, Client(cluster) as client:
+    ...     sorted(r for _, r, _ in DaskExecutor(client).map_unordered(abs, [-1, 2]))
+    [1, 2]
+    """
+
+    def __init__(self, client: Any, *, in_flight: int | None = None) -> None:
+        try:
+            import distributed
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise InvalidArgumentError("a Dask executor needs the 'distributed' package (pip install 'balsi[dask]')") from exc
+        self._own = False
+        if isinstance(client, str):
+            try:
+                client = distributed.Client(client, timeout="20s")
+            except OSError as exc:
+                raise InvalidArgumentError(f"dask: cannot connect to the scheduler at {client!r}: {exc}") from exc
+            self._own = True
+        elif not isinstance(client, distributed.Client):
+            raise InvalidArgumentError(f"client must be a distributed.Client or an address, got {type(client).__name__}")
+        self.client = client
+        self._as_completed = distributed.as_completed
+        info = client.scheduler_info()
+        threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+        self.workers = max(1, threads)
+        self.in_flight = 4 * self.workers if in_flight is None else int(in_flight)
+        if self.in_flight < 1:
+            raise InvalidArgumentError(f"in_flight must be positive, got {in_flight!r}")
+
+    def warm_up(self, modules: Sequence[str] = ()) -> None:
+        self.client.wait_for_workers(1)
+        self.client.run(_warm, tuple(modules), 0.0)
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+        client = self.client
+        todo = iter(enumerate(items))
+        running: dict[Any, int] = {}
+        queue = self._as_completed()
+
+        def submit_next() -> None:
+            nxt = next(todo, None)
+            if nxt is not None:
+                fut = client.submit(fn, nxt[1], pure=False)
+                running[fut] = nxt[0]
+                queue.add(fut)
+
+        try:
+            for _ in range(self.in_flight):
+                submit_next()
+            for fut in queue:
+                i = running.pop(fut)
+                try:
+                    result, exc = fut.result(), None
+                except Exception as err:  # noqa: BLE001 - reported, not raised
+                    result, exc = None, err
+                fut.release()
+                yield i, result, exc
+                submit_next()
+        finally:
+            if running:
+                client.cancel(list(running))
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+            self._own = False
+
+
+def resolve_executor(executor: Any = None, *, workers: int | None = None) -> Executor:
+    """Turn an executor specification into an :class:`Executor`.
+
+    Parameters
+    ----------
+    executor : None, int, str, Executor or distributed.Client
+        None: local processes (``workers`` of them, default all cores); an int: that
+        many local processes (0 or ``"serial"``: in this process); a string other than
+        "serial" or "local": a Dask scheduler address; a ``distributed.Client``: that
+        cluster; an :class:`Executor`: itself.
+    workers : int, optional
+        Local processes when ``executor`` is None or "local".
+
+    Examples
+    --------
+    >>> type(resolve_executor(0)).__name__, type(resolve_executor("local", workers=2)).__name__
+    ('SerialExecutor', 'LocalExecutor')
+    """
+    if isinstance(executor, Executor):
+        return executor
+    if executor is None or executor == "local":
+        return LocalExecutor(workers)
+    if executor == "serial" or (isinstance(executor, int) and not isinstance(executor, bool) and executor == 0):
+        return SerialExecutor()
+    if isinstance(executor, int) and not isinstance(executor, bool):
+        return LocalExecutor(executor)
+    if isinstance(executor, str):
+        return DaskExecutor(executor)
+    if hasattr(executor, "submit") and hasattr(executor, "scheduler_info"):
+        return DaskExecutor(executor)
+    raise InvalidArgumentError(
+        f"executor must be None, a worker count, 'serial', 'local', a Dask address, a distributed.Client "
+        f"or an Executor, got {executor!r}"
+    )

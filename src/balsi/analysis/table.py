@@ -1,0 +1,175 @@
+"""An append-only CSV table of runs that survives being killed at any moment.
+
+Each finished run is one line, written with a single ``write`` on a file opened for
+appending, then flushed and fsync'ed: after a crash the file holds every finished row
+and at most one torn last line (no trailing newline), which :meth:`RunTable.open`
+cuts off before appending again. Floats are written with ``repr`` (shortest
+round-trip form), so a table re-read and re-written is byte-identical, and
+:meth:`RunTable.finalise` rewrites the file sorted by ``run_id`` (atomically), which
+makes the finished table independent of the order the runs completed in.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import InvalidArgumentError
+from ..core.files import atomic_write
+
+__all__ = ["RunTable", "format_value"]
+
+
+def format_value(value: Any) -> str:
+    """A cell's text: ``repr`` for floats (nan, inf as such), one line for strings.
+
+    Examples
+    --------
+    >>> format_value(0.1), format_value(float("nan")), format_value(None), format_value("a\\nb")
+    ('0.1', 'nan', '', 'a b')
+    """
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float) or hasattr(value, "dtype"):
+        f = float(value)
+        if math.isnan(f):
+            return "nan"
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        if hasattr(value, "dtype") and getattr(value.dtype, "kind", "f") in "iu":
+            return str(int(value))
+        return repr(f)
+    return " ".join(str(value).split())  # no newlines or tabs inside a cell
+
+
+def _line(values: Sequence[str]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(values)
+    return buf.getvalue()
+
+
+class RunTable:
+    """A CSV file with a fixed header and one row per run, keyed by ``run_id``.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+    columns : sequence of str
+        Column names; the first must be ``run_id``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "runs.csv"
+    >>> with RunTable(path, ["run_id", "x"]).open() as tab:
+    ...     tab.append({"run_id": 1, "x": 0.5})
+    ...     tab.append({"run_id": 0, "x": 0.25})
+    >>> RunTable(path, ["run_id", "x"]).finalise()
+    >>> path.read_text()
+    'run_id,x\\n0,0.25\\n1,0.5\\n'
+    """
+
+    def __init__(self, path: str | os.PathLike[str], columns: Sequence[str]) -> None:
+        self.path = Path(path)
+        self.columns = list(columns)
+        if not self.columns or self.columns[0] != "run_id":
+            raise InvalidArgumentError(f"columns must start with 'run_id', got {self.columns[:1]}")
+        if len(set(self.columns)) != len(self.columns):
+            raise InvalidArgumentError("columns must be unique")
+        self._fd: int | None = None
+
+    # -- reading ------------------------------------------------------------------
+
+    def _repair(self) -> None:
+        """Cut a torn last line (no trailing newline) off the file, in place."""
+        with open(self.path, "rb+") as fh:
+            data = fh.read()
+            if data and not data.endswith(b"\n"):
+                fh.truncate(data.rfind(b"\n") + 1)
+                fh.flush()
+                os.fsync(fh.fileno())
+
+    def rows(self) -> list[dict[str, str]]:
+        """The complete rows in the file (as text), in file order.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the header is not this table's.
+        """
+        if not self.path.exists():
+            return []
+        with open(self.path, newline="", encoding="utf-8") as fh:
+            text = fh.read()
+        if text and not text.endswith("\n"):
+            text = text[: text.rfind("\n") + 1]  # ignore a torn last line
+        reader = csv.reader(io.StringIO(text))
+        header = next(reader, None)
+        if header is None:
+            return []
+        if header != self.columns:
+            raise InvalidArgumentError(
+                f"{self.path}: its columns differ from this study's (was it written by other settings?)"
+            )
+        return [dict(zip(header, rec)) for rec in reader if len(rec) == len(header)]
+
+    def done(self) -> dict[int, str]:
+        """``run_id`` to ``status`` of the rows already in the file."""
+        return {int(r["run_id"]): r.get("status", "") for r in self.rows()}
+
+    # -- writing ------------------------------------------------------------------
+
+    def open(self) -> RunTable:
+        """Open for appending: create with the header, or repair a torn last line."""
+        if self.path.exists() and self.path.stat().st_size > 0:
+            self._repair()
+            self.rows()  # checks the header
+        else:
+            with atomic_write(self.path, newline="") as fh:
+                fh.write(_line(self.columns))
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        return self
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        """Write one row durably (one write, then fsync)."""
+        if self._fd is None:
+            raise InvalidArgumentError("the table is not open; call open() first")
+        unknown = set(row) - set(self.columns)
+        if unknown:
+            raise InvalidArgumentError(f"row has columns not in the table: {sorted(unknown)}")
+        data = _line([format_value(row.get(c)) for c in self.columns]).encode("utf-8")
+        written = os.write(self._fd, data)
+        if written != len(data):  # pragma: no cover - only on a full disk
+            raise OSError(f"short write to {self.path}: {written} of {len(data)} bytes")
+        os.fsync(self._fd)
+
+    def close(self) -> None:
+        """Close the file."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def finalise(self) -> None:
+        """Rewrite the file sorted by ``run_id`` (last row wins for a repeated id), atomically."""
+        self.close()
+        rows = {int(r["run_id"]): r for r in self.rows()}
+        with atomic_write(self.path, newline="", encoding="utf-8") as fh:
+            fh.write(_line(self.columns))
+            for k in sorted(rows):
+                fh.write(_line([rows[k][c] for c in self.columns]))
+
+    def __enter__(self) -> RunTable:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
