@@ -1,0 +1,51 @@
+"""Acceptance: a sweep killed midway and resumed gives the table of an uninterrupted run."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from balsi.cli.main import main
+
+ARGS = ["--n", "40", "--horizon", "6", "--seed", "11", "--q0-spread", "0.2", "--qd0-spread", "0.1",
+        "--no-figures", "--quiet", "--no-progress"]
+
+
+def _sweep(out, *extra):
+    """The sweep as a separate process with 2 local workers."""
+    return [sys.executable, "-m", "balsi", "sweep", "--out", str(out), *ARGS, "--workers", "2", *extra]
+
+
+def _in_process(out):
+    """The uninterrupted reference: same options, run serially in this process."""
+    assert main(["sweep", "--out", str(out), *ARGS, "--workers", "0"]) == 0
+
+
+def _rows(path):
+    return path.read_bytes().count(b"\n") - 1 if path.exists() else 0
+
+
+def test_killed_sweep_resumes_to_the_same_table(tmp_path):
+    full, part = tmp_path / "full", tmp_path / "part"
+    _in_process(full)  # serial, in this process: the table must not depend on the executor either
+
+    proc = subprocess.Popen(_sweep(part), start_new_session=True)
+    table = part / "runs.csv"
+    try:
+        deadline = time.monotonic() + 300
+        while _rows(table) < 8 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, mid-run
+        proc.wait(timeout=60)
+    done = _rows(table)
+    if proc.returncode == 0 or done >= 40:
+        pytest.fail(f"the sweep finished before it could be killed ({done} rows)")
+    assert done >= 8 and not (part / "summary.json").exists()
+
+    subprocess.run(_sweep(part, "--resume"), check=True, timeout=600)
+    assert table.read_bytes() == (full / "runs.csv").read_bytes()
+    assert (part / "sweep.json").read_bytes() == (full / "sweep.json").read_bytes()
