@@ -53,6 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")  # the commands write figure files; none needs a display
     try:
         return int(args.func(args) or 0)
     except BalsiError as exc:

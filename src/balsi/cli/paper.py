@@ -127,9 +127,6 @@ def run(args: argparse.Namespace) -> int:
     try:
         figures: list[str] = []
         if not args.no_figures:
-            import matplotlib
-
-            matplotlib.use("Agg")  # files only: no display needed on a server
             import matplotlib.pyplot as plt
 
             from ..plotting.paper import paper_figures

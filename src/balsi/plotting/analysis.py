@@ -5,14 +5,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg", force=False)
-import matplotlib.colors as mcolors  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker as mticker  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.colors as mcolors
+import matplotlib.pyplot as plt
+import matplotlib.ticker as mticker
+import numpy as np
+from matplotlib.figure import Figure
 
 __all__ = ["sweep_figures", "tuning_map_figure", "pareto_figure", "stability_figure", "comparison_figure"]
 
@@ -110,6 +107,7 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
         ax.xaxis.set_minor_formatter(mticker.NullFormatter())
         ax.set_xlabel(xlabel)
         ax.set_ylabel("number of runs")
+        ax.yaxis.set_major_locator(mticker.MaxNLocator(integer=True))
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0].axvline(tol, color="k", ls="--", lw=1.2, label=f"tolerance {tol:g}")
