@@ -126,7 +126,7 @@ def test_cli_options(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--alpha", "1,2,3"], "--alpha takes one value or two"),
+        (["--alpha", "1,2,3"], "--alpha takes 1, 2 or 4 values"),
         (["--unknown", "a1,x9"], "unknown name 'x9'"),
         (["--plant", "matlab"], "--plant must be 'python' or 'fmu:PATH'"),
         (["--beta", "-1"], "beta must be positive definite"),

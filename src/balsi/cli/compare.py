@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write, atomic_write_text
+from ..core.files import atomic_write, atomic_write_text, staged_output
 
 __all__ = ["register", "run", "format_table"]
 
@@ -101,19 +99,13 @@ def run(args: argparse.Namespace) -> int:
              f"β = {s['beta']:g}; Slotine–Li with Λ = {s['slotine_lambda']:g}, K_D = {s['slotine_kd']:g}, "
              f"Γ = {s['slotine_gamma']:g}")
     fig = comparison_figure(comp.traces, title)
-    out.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".balsi-compare-", dir=out))
-    try:
+    with staged_output(out) as staging:
         fig.savefig(staging / "compare.png", dpi=args.dpi)
         plt.close(fig)
         with atomic_write(staging / "compare.csv", newline="") as fh:
             comp.table.to_csv(fh, index=False, float_format="%.10g")
         atomic_write_text(staging / "compare.json", dumps({"settings": s, "table": comp.table.to_dict(orient="records"),
                                                            "figures": ["compare.png"]}))
-        for item in sorted(staging.iterdir()):
-            item.replace(out / item.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     if not args.quiet:
         print(format_table(comp.table))
         print(f"wrote compare.png, compare.csv and compare.json to {out}")

@@ -10,24 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
+from .options import floats, gain, names
 
 __all__ = ["register", "run_build", "run_export", "run_check"]
 
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.replace(",", " ").split()]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from exc
-
-
-def _names(text: str) -> list[str]:
-    return [v.strip() for v in text.split(",") if v.strip()]
-
-
 def _versions(text: str) -> list[str]:
     out = []
-    for v in _names(text):
+    for v in names(text):
         key = {"2": "2.0", "2.0": "2.0", "3": "3.0", "3.0": "3.0"}.get(v)
         if key is None:
             raise argparse.ArgumentTypeError(f"FMI versions are 2 and/or 3, got {v!r}")
@@ -78,7 +68,7 @@ def register(sub: Any) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     _add_build_options(b)
-    b.add_argument("--model", type=_names, default=["TwoLinkArm"],
+    b.add_argument("--model", type=names, default=["TwoLinkArm"],
                    help="models to build, comma-separated (from fmus/models and fmus/testing, e.g. "
                    "TwoLinkArm,BouncingBall,LinearSystem)")
     b.set_defaults(func=run_build)
@@ -95,16 +85,16 @@ def register(sub: Any) -> None:
     _add_build_options(e)
     e.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
     e.add_argument("--no-trigger", action="store_true", help="disable the regulation trigger (updates only every T)")
-    e.add_argument("--alpha", type=_floats, default=None,
+    e.add_argument("--alpha", type=floats, default=None,
                    help="gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; default the identity")
-    e.add_argument("--beta", type=_floats, default=None,
+    e.add_argument("--beta", type=floats, default=None,
                    help="gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; default the identity")
-    e.add_argument("--theta-hat0", type=_floats, default=None,
+    e.add_argument("--theta-hat0", type=floats, default=None,
                    help="initial estimate θ̂0 of a1,a2,a3,a4,b1,b2c,b2s (7 values, --theta-hat0=... if the first "
                    "is negative); default the paper's guess; the parameters not in --unknown take the true values")
-    e.add_argument("--unknown", type=_names, default=["a1", "a2", "a3", "a4"],
+    e.add_argument("--unknown", type=names, default=["a1", "a2", "a3", "a4"],
                    help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
-    e.add_argument("--q-des", type=_floats, default=[-math.pi / 2, 0.0],
+    e.add_argument("--q-des", type=floats, default=[-math.pi / 2, 0.0],
                    help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
                    "negative values as --q-des=-1.57,0")
     e.add_argument("--position-weight", type=float, default=1.0, help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
@@ -127,20 +117,6 @@ def register(sub: Any) -> None:
     c.add_argument("--interface", choices=["me", "cs"], default=None,
                    help="interface to check (default: every interface the FMU has)")
     c.set_defaults(func=run_check)
-
-
-def _gain(values: list[float] | None, name: str) -> Any:
-    import numpy as np
-
-    if values is None:
-        return None
-    if len(values) == 1:
-        return values[0]
-    if len(values) == 2:
-        return np.array(values)
-    if len(values) == 4:
-        return np.array(values).reshape(2, 2)
-    raise InvalidArgumentError(f"--{name} takes 1, 2 or 4 values, got {len(values)}")
 
 
 def _report(results: list[Any], quiet: bool) -> None:
@@ -202,8 +178,8 @@ def run_export(args: argparse.Namespace) -> int:
             fmi_versions=args.fmi_version,
             period=args.period if args.period != 0 else None,
             trigger=not args.no_trigger,
-            alpha=_gain(args.alpha, "alpha"),
-            beta=_gain(args.beta, "beta"),
+            alpha=gain(args.alpha, "alpha"),
+            beta=gain(args.beta, "beta"),
             theta_hat0=args.theta_hat0,
             unknown=args.unknown,
             q_des=args.q_des,

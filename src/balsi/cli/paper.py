@@ -4,28 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write, atomic_write_text
+from ..core.files import atomic_write, atomic_write_text, staged_output
+from .options import floats, gain, names
 
 __all__ = ["register", "run", "reproduce"]
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.replace(",", " ").split()]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from exc
-
-
-def _names(text: str) -> list[str]:
-    return [v.strip() for v in text.split(",") if v.strip()]
 
 
 def register(sub: Any) -> None:
@@ -43,9 +29,9 @@ def register(sub: Any) -> None:
     p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
     p.add_argument("--horizon", type=float, default=20.0, help="simulated time [s]")
     p.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
-    p.add_argument("--alpha", type=_floats, default=None, help="controller gain α: a scalar or a diagonal 'a1,a2'; None is the identity")
-    p.add_argument("--beta", type=_floats, default=None, help="controller gain β: a scalar or a diagonal 'b1,b2'; None is the identity")
-    p.add_argument("--unknown", type=_names, default="a1,a2,a3,a4", help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    p.add_argument("--alpha", type=floats, default=None, help="controller gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; None is the identity")
+    p.add_argument("--beta", type=floats, default=None, help="controller gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; None is the identity")
+    p.add_argument("--unknown", type=names, default="a1,a2,a3,a4", help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
     p.add_argument(
         "--plant",
         default="python",
@@ -61,16 +47,6 @@ def register(sub: Any) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
-
-
-def _gain(values: list[float] | None, name: str) -> Any:
-    if values is None:
-        return None
-    if len(values) == 1:
-        return values[0]
-    if len(values) == 2:
-        return np.array(values)
-    raise InvalidArgumentError(f"--{name} takes one value or two (a diagonal), got {len(values)}")
 
 
 def _plant(args: argparse.Namespace) -> Any:
@@ -94,8 +70,8 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
 
     common = dict(
         horizon=args.horizon,
-        alpha=_gain(args.alpha, "alpha"),
-        beta=_gain(args.beta, "beta"),
+        alpha=gain(args.alpha, "alpha"),
+        beta=gain(args.beta, "beta"),
         unknown=args.unknown,
         method=args.method,
         rtol=args.rtol,
@@ -116,15 +92,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
-    out: Path = args.out
-    if out.exists() and not out.is_dir():
-        raise InvalidArgumentError(f"--out {out} exists and is not a folder")
+    if args.out.exists() and not args.out.is_dir():
+        raise InvalidArgumentError(f"--out {args.out} exists and is not a folder")
     summary, art = reproduce(args)
-    out.mkdir(parents=True, exist_ok=True)
-    # Write everything into a staging folder next to --out, then move each file into
-    # place: an error or Ctrl-C leaves --out as it was, never with a half-written file.
-    staging = Path(tempfile.mkdtemp(prefix=".balsi-paper-", dir=out))
-    try:
+    # Staged: an error or Ctrl-C leaves --out as it was, never with a half-written file.
+    with staged_output(args.out) as staging:
         figures: list[str] = []
         if not args.no_figures:
             import matplotlib.pyplot as plt
@@ -141,10 +113,6 @@ def run(args: argparse.Namespace) -> int:
             with atomic_write(staging / f"{stem}.csv", newline="") as fh:
                 trajectory_table(art[case_key], art[key]).to_csv(fh, index=False, float_format="%.12g")
         atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
-        for item in sorted(staging.iterdir()):
-            item.replace(out / item.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     if not args.quiet:
         print("BaLSI on the paper's two-link arm: identifier events")
         print(event_table(summary))
@@ -157,5 +125,5 @@ def run(args: argparse.Namespace) -> int:
             f"               without identifier: |e| = {fixed['final_error_norm']:.3e}, "
             f"|τ| = {fixed['final_torque_norm']:.3e}"
         )
-        print(f"wrote {len(summary['figures'])} figures, trajectory CSVs and summary.json to {out}")
+        print(f"wrote {len(summary['figures'])} figures, trajectory CSVs and summary.json to {args.out}")
     return 0

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
+from .options import floats
 
 __all__ = [
     "register",
@@ -24,23 +25,6 @@ __all__ = [
     "executor_from_args",
     "progress_from_args",
 ]
-
-
-def floats(text: str) -> list[float]:
-    """argparse type: numbers separated by commas or spaces.
-
-    Examples
-    --------
-    >>> floats("0.5, 1,2")
-    [0.5, 1.0, 2.0]
-    """
-    try:
-        vals = [float(v) for v in text.replace(",", " ").split()]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from exc
-    if not vals:
-        raise argparse.ArgumentTypeError("expected at least one number")
-    return vals
 
 
 def _grid_item(text: str) -> tuple[str, list[float]]:

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write, atomic_write_text
-from .sweep import add_executor_options, executor_from_args, floats, progress_from_args
+from ..core.files import atomic_write, atomic_write_text, staged_output
+from .options import floats
+from .sweep import add_executor_options, executor_from_args, progress_from_args
 
 __all__ = ["register", "run"]
 
@@ -160,9 +159,7 @@ def run(args: argparse.Namespace) -> int:
         "stability": [{"x_group": list(m.x_group), "y_group": list(m.y_group), "points": m.records()} for m in maps],
         "figures": [f"{stem}.png" for stem in figures],
     }
-    out.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".balsi-tune-", dir=out))
-    try:
+    with staged_output(out) as staging:
         for stem, fig in figures.items():
             fig.savefig(staging / f"{stem}.png", dpi=args.dpi)
             plt.close(fig)
@@ -170,10 +167,6 @@ def run(args: argparse.Namespace) -> int:
         for name, frame in (("tune_gains.csv", gains), ("tune_trigger.csv", trigger)):
             with atomic_write(staging / name, newline="") as fh:
                 frame[[c for c in _COLUMNS if c in frame.columns]].to_csv(fh, index=False, float_format="%.10g")
-        for item in sorted(staging.iterdir()):
-            item.replace(out / item.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     if not args.quiet:
         print(f"recommended: α = {rec.alpha:g}, β = {rec.beta:g}, T = {rec.period:g} s, c = {rec.margin:g}")
         for reason in rec.reasons:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write", "atomic_write_text", "atomic_write_bytes", "staged_output"]
 
 
 @contextlib.contextmanager
@@ -101,3 +102,44 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """
     with atomic_write(path, "wb") as fh:
         fh.write(data)
+
+
+@contextlib.contextmanager
+def staged_output(out: str | os.PathLike[str]) -> Iterator[Path]:
+    """A staging folder inside ``out`` whose files move into ``out`` only if the block succeeds.
+
+    Each file moves with an atomic rename, so after an error or Ctrl-C ``out`` holds its
+    previous files, never a half-written one; the staging folder is always removed.
+
+    Parameters
+    ----------
+    out : path-like
+        The output folder (created if missing).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``out`` exists and is not a folder.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "results"
+    >>> with staged_output(out) as stage:
+    ...     atomic_write_text(stage / "a.txt", "1")
+    >>> sorted(p.name for p in out.iterdir())
+    ['a.txt']
+    """
+    from .errors import InvalidArgumentError
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"output folder {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".balsi-staging-", dir=out))
+    try:
+        yield stage
+        for item in sorted(stage.iterdir()):
+            item.replace(out / item.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
