@@ -66,6 +66,7 @@ numpydoc_xref_param_type = False
 
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints"]
 html_theme = "alabaster"
+html_theme_options = {"page_width": "1240px", "sidebar_width": "230px"}  # room for code cells
 html_title = "balsi"
 html_static_path = []
 suppress_warnings = ["mystnb.unknown_mime_type"]

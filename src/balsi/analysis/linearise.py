@@ -1,7 +1,7 @@
 """Linearise a balsi diagram between events, with the held states as parameters.
 
 Between two events a regulation-triggered loop is an ordinary ODE: the held states
-(θ̂, the trigger's threshold, τ_i, t0, the moments' centre) are constant there, so they
+(θ̂, the trigger's threshold, τ_i, t0) are constant there, so they
 are *parameters* of the flow, not states. :func:`freeze_held_states` builds that flow as
 a :class:`control.NonlinearIOSystem` over the remaining states, with the held values
 taken from a full diagram state; python-control's ``find_operating_point`` and
