@@ -136,9 +136,13 @@ def test_initializer_runs_at_each_simulation_start():
 
 
 def test_non_finite_state_is_reported():
+    # x' = x^2, x(0) = 1 blows up at t = 1; x = 1e10 is reached at t = 1 - 1e-10.
     blow = ct.nlsys(lambda t, x, u, p: [x[0] ** 2], None, states=["x"], outputs=["x"], inputs=0, name="blow")
-    with pytest.raises(balsi.SimulationError, match="t=0.9|non-finite|failed"):
+    with pytest.raises(balsi.core.DivergenceError, match=r"diverged at t=(0\.9999|1\.0000).*max_state=1e\+10 \(x = ") as info:
         balsi.simulate(blow, [1.0], 2.0)
+    assert info.value.partial.status == "stopped" and info.value.partial.t[-1] < 1.0
+    with pytest.raises(balsi.SimulationError, match="non-finite|failed"):
+        balsi.simulate(blow, [1.0], 2.0, max_state=math.inf)
 
 
 @pytest.mark.parametrize(

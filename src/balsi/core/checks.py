@@ -7,9 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, SizeLimitError
 
 __all__ = [
+    "check_output_size",
+    "check_figure_size",
+    "MAX_OUTPUT_BYTES",
+    "MAX_FIGURE_PIXELS",
     "as_vector",
     "as_matrix",
     "as_gain_matrix",
@@ -17,6 +21,124 @@ __all__ = [
     "reject_unknown",
     "indices_of",
 ]
+
+
+#: Largest recorded trajectory accepted up front (bytes of float64 samples): 4 GiB.
+MAX_OUTPUT_BYTES = 4 * 2**30
+#: Largest figure accepted up front (pixels): 100 megapixels, 10000 x 10000.
+MAX_FIGURE_PIXELS = 10**8
+
+
+def _format_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+def check_output_size(
+    horizon: Any, output_step: Any, n_signals: int, *, limit: float = MAX_OUTPUT_BYTES, what: str = "--output-step"
+) -> int:
+    """Refuse up front a recording grid that cannot fit; return the number of samples.
+
+    The recorded trajectory holds ``horizon / output_step + 1`` samples of ``n_signals``
+    float64 values (states, outputs and inputs) each.
+
+    Parameters
+    ----------
+    horizon, output_step : float
+        Simulated time and the spacing of the recorded samples (s), both positive.
+    n_signals : int
+        Values recorded per sample.
+    limit : float
+        Largest size accepted, in bytes (default :data:`MAX_OUTPUT_BYTES`).
+    what : str
+        How to name the spacing in messages.
+
+    Returns
+    -------
+    int
+        The number of samples.
+
+    Raises
+    ------
+    SizeLimitError
+        When the samples would need more than ``limit`` bytes; the message gives the size.
+
+    Examples
+    --------
+    >>> check_output_size(20.0, 0.01, 49)
+    2001
+    >>> try:
+    ...     check_output_size(1e6, 1e-6, 49)
+    ... except SizeLimitError as exc:
+    ...     print("1e+12 samples" in str(exc), "357 TiB" in str(exc))
+    True True
+    """
+    horizon = as_positive_scalar(horizon, "horizon")
+    output_step = as_positive_scalar(output_step, what)
+    if isinstance(n_signals, bool) or not isinstance(n_signals, (int, np.integer)) or n_signals < 1:
+        raise InvalidArgumentError(f"n_signals must be a positive int, got {n_signals!r}")
+    samples = horizon / output_step + 1.0
+    need = samples * int(n_signals) * 8.0
+    if need > limit:
+        raise SizeLimitError(
+            f"a horizon of {horizon:g} s recorded every {output_step:g} s is {samples:.3g} samples of "
+            f"{n_signals} values: {_format_bytes(need)} of memory, more than the limit of {_format_bytes(limit)}; "
+            f"use a coarser {what} (at least {horizon * n_signals * 8.0 / limit:.3g} s) or a shorter horizon"
+        )
+    return int(round(samples))
+
+
+def check_figure_size(
+    width: Any, height: Any, dpi: Any, *, limit: float = MAX_FIGURE_PIXELS, what: str = "--dpi"
+) -> tuple[int, int]:
+    """Refuse up front a figure whose pixels cannot fit; return (width, height) in pixels.
+
+    Parameters
+    ----------
+    width, height : float
+        Figure size in inches, positive.
+    dpi : float
+        Dots per inch, positive.
+    limit : float
+        Largest number of pixels accepted (default :data:`MAX_FIGURE_PIXELS`).
+    what : str
+        How to name the resolution in messages.
+
+    Returns
+    -------
+    tuple of int
+        The size in pixels.
+
+    Raises
+    ------
+    SizeLimitError
+        When the figure would have more than ``limit`` pixels; the message gives the size.
+
+    Examples
+    --------
+    >>> check_figure_size(8.0, 4.5, 150)
+    (1200, 675)
+    >>> try:
+    ...     check_figure_size(8.0, 4.5, 1e5)
+    ... except SizeLimitError as exc:
+    ...     print("800000 x 450000 pixels" in str(exc), "--dpi 1666 or less" in str(exc))
+    True True
+    """
+    width = as_positive_scalar(width, "figure width")
+    height = as_positive_scalar(height, "figure height")
+    dpi = as_positive_scalar(dpi, what)
+    px_w, px_h = width * dpi, height * dpi
+    if px_w * px_h > limit:
+        max_dpi = (limit / (width * height)) ** 0.5
+        raise SizeLimitError(
+            f"a {width:g} x {height:g} in figure at {dpi:g} dpi is {px_w:.0f} x {px_h:.0f} pixels "
+            f"({px_w * px_h * 4 / 2**30:.3g} GiB as RGBA), more than the limit of {limit:.3g} pixels; "
+            f"use {what} {int(max_dpi)} or less"
+        )
+    return int(round(px_w)), int(round(px_h))
 
 
 def as_vector(value: Any, name: str, size: int | None = None, *, finite: bool = True) -> np.ndarray:

@@ -7,6 +7,8 @@ the built-in class a caller would naturally catch (``ValueError`` for bad input,
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "BalsiError",
     "InvalidArgumentError",
@@ -17,6 +19,12 @@ __all__ = [
     "SimulationError",
     "ZenoError",
     "FMUError",
+    "DivergenceError",
+    "EventRateError",
+    "StiffnessError",
+    "BudgetExceededError",
+    "OutputError",
+    "SizeLimitError",
 ]
 
 
@@ -89,13 +97,25 @@ class AlgebraicLoopError(BalsiError, ValueError):
 
 
 class SimulationError(BalsiError, RuntimeError):
-    """The ODE solver failed or produced non-finite states.
+    """The ODE solver failed, produced non-finite states, or a run guard stopped the run.
+
+    When :func:`balsi.simulate` raises it, ``partial`` is the
+    :class:`~balsi.hybrid.HybridResponse` computed up to the stop (its ``status`` is
+    ``"stopped"`` and its ``stop_reason`` this message); it is None when the error came
+    before the first sample.
+
+    Attributes
+    ----------
+    partial : HybridResponse or None
+        What the run computed before it stopped.
 
     Examples
     --------
-    >>> issubclass(SimulationError, RuntimeError)
-    True
+    >>> issubclass(SimulationError, RuntimeError), SimulationError("x").partial is None
+    (True, True)
     """
+
+    partial: Any = None
 
 
 class ZenoError(SimulationError):
@@ -114,5 +134,65 @@ class FMUError(BalsiError, ValueError):
     Examples
     --------
     >>> issubclass(FMUError, ValueError)
+    True
+    """
+
+
+class DivergenceError(SimulationError):
+    """A state became non-finite or exceeded the divergence bound ``max_state``.
+
+    Examples
+    --------
+    >>> issubclass(DivergenceError, SimulationError)
+    True
+    """
+
+
+class EventRateError(ZenoError):
+    """Events came too fast across time: more than ``max_window_events`` within ``event_window``.
+
+    Examples
+    --------
+    >>> issubclass(EventRateError, ZenoError)
+    True
+    """
+
+
+class StiffnessError(SimulationError):
+    """The solver's step stayed below the step floor for many steps in a row (stiff, or near a singularity).
+
+    Examples
+    --------
+    >>> issubclass(StiffnessError, SimulationError)
+    True
+    """
+
+
+class BudgetExceededError(SimulationError):
+    """The run used up its wall-clock budget ``wall_time``.
+
+    Examples
+    --------
+    >>> issubclass(BudgetExceededError, SimulationError)
+    True
+    """
+
+
+class OutputError(BalsiError, ValueError):
+    """An output folder cannot be used: not writable, a foreign folder, or in use by another run.
+
+    Examples
+    --------
+    >>> issubclass(OutputError, ValueError)
+    True
+    """
+
+
+class SizeLimitError(InvalidArgumentError):
+    """A requested output (samples, figure pixels) would exceed a size limit; the message gives the size.
+
+    Examples
+    --------
+    >>> issubclass(SizeLimitError, InvalidArgumentError)
     True
     """

@@ -3,7 +3,7 @@
 from ..core.events import StateEvent, TimedEvent, periodic_event
 from .results import EventLog, EventRecord, HybridResponse
 from .routing import CompiledDiagram, initial_state
-from .simulator import DEFAULT_SOLVER, SimulationCase, simulate
+from .simulator import DEFAULT_GUARDS, DEFAULT_SOLVER, OPTION_NAMES, SimulationCase, simulate
 
 __all__ = [
     "simulate",
@@ -17,4 +17,6 @@ __all__ = [
     "HybridResponse",
     "SimulationCase",
     "DEFAULT_SOLVER",
+    "DEFAULT_GUARDS",
+    "OPTION_NAMES",
 ]

@@ -9,6 +9,8 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from ..core.errors import InvalidArgumentError
+
 __all__ = ["EventRecord", "EventLog", "HybridResponse", "Recorder"]
 
 
@@ -167,6 +169,14 @@ class HybridResponse(ct.TimeResponseData):
         Every event, in order.
     stats : dict
         Solver statistics: ``n_steps``, ``n_rhs`` (right-hand-side evaluations), ``n_segments``.
+    status : str
+        ``"complete"`` (the horizon was reached), ``"terminated"`` (a terminal event
+        ended it) or ``"stopped"`` (a run guard or a failure ended it: the response is
+        the ``partial`` of the error :func:`balsi.simulate` raised).
+    stop_reason : str or None
+        Why the run ended early (the error message), None when complete.
+    stop_time : float
+        The last recorded time.
 
     Parameters
     ----------
@@ -176,19 +186,43 @@ class HybridResponse(ct.TimeResponseData):
         The event log.
     stats : dict
         Solver statistics.
+    status : str
+        How the run ended.
+    stop_reason : str, optional
+        Why it ended early.
 
     Examples
     --------
     >>> import balsi
     >>> res = balsi.simulate(balsi.cases.paper(horizon=3.0))
-    >>> res.events[0].kind, res.output("q1").shape == res.t.shape
-    ('trigger', True)
+    >>> res.events[0].kind, res.output("q1").shape == res.t.shape, res.status
+    ('trigger', True, 'complete')
     """
 
-    def __init__(self, *args: Any, events: EventLog, stats: dict[str, int], **kwargs: Any) -> None:
+    #: The values ``status`` takes.
+    STATUSES = ("complete", "terminated", "stopped")
+
+    def __init__(
+        self, *args: Any, events: EventLog, stats: dict[str, int], status: str = "complete",
+        stop_reason: str | None = None, **kwargs: Any,
+    ) -> None:
         super().__init__(*args, **kwargs)
+        if status not in self.STATUSES:
+            raise InvalidArgumentError(f"status must be one of {self.STATUSES}, got {status!r}")
         self.events = events
         self.stats = stats
+        self.status = status
+        self.stop_reason = stop_reason
+
+    @property
+    def stop_time(self) -> float:
+        """The last recorded time."""
+        return float(self.t[-1])
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached its horizon or a terminal event (not stopped early)."""
+        return self.status != "stopped"
 
     @classmethod
     def from_recorder(cls, rec: Recorder, **kwargs: Any) -> "HybridResponse":

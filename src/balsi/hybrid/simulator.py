@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import math
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -12,18 +15,48 @@ from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector, reject_unknown
-from ..core.errors import InvalidArgumentError, SimulationError, ZenoError
+from ..core.errors import (
+    BudgetExceededError,
+    DivergenceError,
+    EventRateError,
+    InvalidArgumentError,
+    SimulationError,
+    StiffnessError,
+    ZenoError,
+)
 from ..core.events import StateEvent, TimedEvent
 from .results import EventLog, EventRecord, HybridResponse, Recorder
 from .routing import CompiledDiagram, Leaf, initial_state
 
-__all__ = ["simulate", "SimulationCase", "DEFAULT_SOLVER"]
+__all__ = ["simulate", "SimulationCase", "DEFAULT_SOLVER", "DEFAULT_GUARDS", "OPTION_NAMES"]
 
 _METHODS: dict[str, type[OdeSolver]] = {
     "RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF, "LSODA": LSODA,
 }
-#: Solver settings used when none are given.
-DEFAULT_SOLVER: dict[str, Any] = {"method": "DOP853", "rtol": 1e-9, "atol": 1e-11}
+#: Solver settings used when none are given (``first_step`` None: the solver's own choice).
+DEFAULT_SOLVER: dict[str, Any] = {
+    "method": "DOP853", "rtol": 1e-9, "atol": 1e-11, "max_step": math.inf, "first_step": None,
+}
+#: Run guards used when none are given; see :func:`simulate`. ``math.inf`` switches a bound off.
+DEFAULT_GUARDS: dict[str, Any] = {
+    "max_state": 1e10,              # |x_i| above this (or non-finite): DivergenceError
+    "max_events_per_instant": 100,  # events at one instant: ZenoError
+    "max_window_events": 1000,      # more events than this within event_window: EventRateError
+    "event_window": None,           # seconds of simulated time; None: horizon / 1000
+    "min_step_ratio": 1e-5,         # step floor relative to max(|t|, horizon) ...
+    "max_small_steps": 500,         # ... for this many accepted steps in a row: StiffnessError
+    "wall_time": math.inf,          # seconds of wall-clock time: BudgetExceededError
+    "progress": None,               # progress(t, t_end), called at most every PROGRESS_INTERVAL s
+}
+#: Every option a case's ``solver`` may set; each is also a keyword of :func:`simulate`.
+OPTION_NAMES: tuple[str, ...] = tuple(DEFAULT_SOLVER) + tuple(DEFAULT_GUARDS)
+#: Shortest wall-clock interval between two progress calls (s).
+PROGRESS_INTERVAL = 0.1
+_EXPLICIT = (RK23, RK45, DOP853)
+# A collapsed step while a state is this many times its initial size (at least 1), and
+# still grew by _STREAK_GROWTH over the small steps, is read as divergence, not stiffness.
+_GROWTH = 10.0
+_STREAK_GROWTH = 1.5
 _EPS = np.finfo(float).eps
 
 
@@ -154,8 +187,16 @@ def simulate(
     method: str | type[OdeSolver] | None = None,
     rtol: float | None = None,
     atol: Any = None,
-    max_step: float = math.inf,
-    max_events_per_instant: int = 100,
+    max_step: float | None = None,
+    first_step: float | None = None,
+    max_state: float | None = None,
+    max_events_per_instant: int | None = None,
+    max_window_events: float | None = None,
+    event_window: float | None = None,
+    min_step_ratio: float | None = None,
+    max_small_steps: float | None = None,
+    wall_time: float | None = None,
+    progress: Callable[[float, float], Any] | None = None,
     **kwargs: Any,
 ) -> HybridResponse:
     """Simulate a python-control system or diagram with events.
@@ -175,13 +216,14 @@ def simulate(
             for each state event k:  s_k = orientation at (t, x)   # armed iff s_k*g_k(t, x) < 0
             t_next = min over timed events of time_k(t, x)  (only times > t count)
             integrate from t towards min(t_end, t_next), step by step:
-                after each step (ta, tb]:
+                after each accepted step (ta, tb]:
+                    guards(tb, x(tb), tb - ta)              # see "Run guards" below
                     armed k with s_k*g_k(tb) >= 0  ->  crossing in (ta, tb]
                     unarmed k with g_k(tb) on its arming side -> armed from now on
                 crossings: locate each on the dense output (bracket shrunk to ~4 eps |t|,
                     right end taken, so s_k*g_k >= 0 there); t_e = earliest;
                     events within 1e-12 |t_e| of t_e are simultaneous
-            if nothing happened before t_end: stop
+            if nothing happened before t_end: stop                  # status "complete"
             record (t_e, x-)
             pending = simultaneous events (+ timed events due at t_e), sorted by
                       (priority, declaration order: block order in the diagram, then `events`)
@@ -191,12 +233,33 @@ def simulate(
                 x = reset_e(t_e, x, u, params); log (t_e, e, x_before, x_after, info)
                 add every state event that this reset made cross (armed before, not after)
                 more than `max_events_per_instant` events at one instant -> ZenoError
-            record (t_e, x+);  t = t_e;  stop if a fired event is terminal
+                more than `max_window_events` events within `event_window` -> EventRateError
+            record (t_e, x+);  t = t_e;  stop if a fired event is terminal  # status "terminated"
+
+        Run guards, after every accepted step (and the clock ones after every event):
+            any x_i non-finite or |x_i| > max_state              -> DivergenceError
+            tb - ta < min_step_ratio * max(|tb|, horizon), for max_small_steps steps
+                in a row (steps cut short by an event or t_end do not count) -> StiffnessError
+            wall-clock time since the start > wall_time         -> BudgetExceededError
+            progress(t, t_end) if PROGRESS_INTERVAL s of wall-clock time have passed
+                since its last call (also once at the start and once at the end)
+
+        A stopped run raises (a SimulationError subclass, with the message saying when,
+        which state or which events); nothing computed is lost:
+            exc.partial = the response up to the last accepted step or event,
+                          with partial.status = "stopped", partial.stop_reason = str(exc),
+                          partial.stop_time = its last time
+        A solver failure and a reset returning non-finite states raise the same way.
 
     Consequences: a guard that is zero at a segment's start (t0, or just after a reset)
     does not fire; a timed event at t0 does not fire; the guard must leave its arming
     side within a step to be seen (a double crossing inside one step is missed; lower
     ``max_step`` if that matters).
+
+    Every option from ``method`` on may also come from a case's ``solver`` (a mapping or
+    a dataclass instance); a keyword given here wins, then the case's value, then
+    :data:`DEFAULT_SOLVER` / :data:`DEFAULT_GUARDS`. A key of ``case.solver`` that is not
+    one of these options is an :class:`~balsi.core.InvalidArgumentError`.
 
     Parameters
     ----------
@@ -224,21 +287,44 @@ def simulate(
     rtol, atol : float
         Solver tolerances (default 1e-9, 1e-11).
     max_step : float
-        Largest step.
+        Largest step (default unbounded).
+    first_step : float, optional
+        First step of every segment (default: the solver's estimate).
+    max_state : float
+        Divergence bound on every |x_i| (default 1e10; ``math.inf``: non-finite only).
     max_events_per_instant : int
-        Zeno guard.
+        Zeno guard at one instant (default 100).
+    max_window_events : int
+        Event-rate guard: at most this many events within any ``event_window`` of
+        simulated time (default 1000; ``math.inf`` switches it off).
+    event_window : float, optional
+        Its window (s; default ``horizon / 1000``).
+    min_step_ratio : float
+        Step floor relative to ``max(|t|, horizon)`` (default 1e-9).
+    max_small_steps : int
+        Steps below the floor in a row that end the run (default 500; ``math.inf``: off).
+    wall_time : float
+        Wall-clock budget in seconds (default ``math.inf``: none).
+    progress : callable, optional
+        ``progress(t, t_end)``, called at the start, at most every 0.1 s of wall-clock
+        time while running, and at the end; it must be cheap.
 
     Returns
     -------
     HybridResponse
-        A ``control.TimeResponseData`` with ``.events`` and ``.stats``.
+        A ``control.TimeResponseData`` with ``.events``, ``.stats`` and ``.status``
+        ("complete", or "terminated" by a terminal event).
 
     Raises
     ------
+    InvalidArgumentError
+        A bad argument, or an unknown key in ``case.solver``.
+    DivergenceError, EventRateError, StiffnessError, BudgetExceededError
+        A run guard stopped the run; ``exc.partial`` holds what was computed.
     ZenoError
-        Too many events at one instant.
+        Too many events at one instant (``exc.partial`` as above).
     SimulationError
-        The solver failed or the state became non-finite.
+        The solver failed (``exc.partial`` as above).
 
     Examples
     --------
@@ -251,10 +337,29 @@ def simulate(
     >>> bounce = StateEvent("impact", lambda t, x, u, p: -x[0],
     ...                     lambda t, x, u, p: [x[0], -0.5 * x[1]], direction=1)
     >>> res = simulate(ball, [1.0, 0.0], 1.0, events=[bounce])
-    >>> round(res.events[0].t, 9) == round((2 / 9.81) ** 0.5, 9)
-    True
+    >>> round(res.events[0].t, 9) == round((2 / 9.81) ** 0.5, 9), res.status
+    (True, 'complete')
+
+    A guard stops a run that would not end; the error carries what was computed:
+
+    >>> from balsi.core import DivergenceError
+    >>> grow = ct.nlsys(lambda t, x, u, p: [x[0] ** 2], None, states=["x"], outputs=["x"],
+    ...                 inputs=0, name="blowup")
+    >>> try:
+    ...     simulate(grow, [1.0], 2.0, max_state=1e6)
+    ... except DivergenceError as exc:
+    ...     print(exc.partial.status, exc.partial.t[-1] < 1.0)
+    stopped True
     """
     reject_unknown(kwargs, "simulate")
+    given = {
+        "method": method, "rtol": rtol, "atol": atol, "max_step": max_step, "first_step": first_step,
+        "max_state": max_state, "max_events_per_instant": max_events_per_instant,
+        "max_window_events": max_window_events, "event_window": event_window,
+        "min_step_ratio": min_step_ratio, "max_small_steps": max_small_steps,
+        "wall_time": wall_time, "progress": progress,
+    }
+    case_opts: dict[str, Any] = {}
     if not isinstance(system, ct.InputOutputSystem) and isinstance(system, SimulationCase):
         case = system
         system = case.system
@@ -262,13 +367,10 @@ def simulate(
         horizon = case.horizon if horizon is None else horizon
         t_eval = case.t_eval if t_eval is None else t_eval
         events = tuple(case.events) + tuple(events)
-        solver_defaults = dict(case.solver)
+        case_opts = _case_options(case.solver)
         params = getattr(case, "params", None) if params is None else params
-    else:
-        solver_defaults = dict(DEFAULT_SOLVER)
-    method = solver_defaults.get("method", "DOP853") if method is None else method
-    rtol = solver_defaults.get("rtol", 1e-9) if rtol is None else rtol
-    atol = solver_defaults.get("atol", 1e-11) if atol is None else atol
+    defaults = {**DEFAULT_SOLVER, **DEFAULT_GUARDS}
+    opts = {k: (v if v is not None else case_opts.get(k, defaults[k])) for k, v in given.items()}
 
     if not isinstance(system, ct.InputOutputSystem):
         raise InvalidArgumentError(f"system must be a python-control I/O system or a case, got {type(system).__name__}")
@@ -279,6 +381,7 @@ def simulate(
     if not (horizon > 0.0 and math.isfinite(horizon)) or not math.isfinite(t0):
         raise InvalidArgumentError(f"horizon must be positive and finite and t0 finite, got {horizon!r}, {t0!r}")
     t_end = t0 + horizon
+    method = opts["method"]
     if isinstance(method, str):
         if method not in _METHODS:
             raise InvalidArgumentError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
@@ -287,12 +390,33 @@ def simulate(
         solver_cls = method
     else:
         raise InvalidArgumentError(f"method must be a name or an OdeSolver subclass, got {method!r}")
-    for tol, nm in ((rtol, "rtol"), (atol, "atol")):
-        arr = np.asarray(tol, dtype=float)
+    for nm in ("rtol", "atol"):
+        try:
+            arr = np.asarray(opts[nm], dtype=float)
+        except (TypeError, ValueError):
+            arr = np.array(np.nan)
         if not (np.all(arr > 0) and np.all(np.isfinite(arr))):
-            raise InvalidArgumentError(f"{nm} must be positive and finite, got {tol!r}")
-    if not isinstance(max_events_per_instant, int) or max_events_per_instant < 1:
-        raise InvalidArgumentError(f"max_events_per_instant must be a positive int, got {max_events_per_instant!r}")
+            raise InvalidArgumentError(f"{nm} must be positive and finite, got {opts[nm]!r}")
+    rtol_v, atol_v = opts["rtol"], opts["atol"]
+    max_step_v = _positive(opts["max_step"], "max_step", allow_inf=True)
+    first = None if opts["first_step"] is None else _positive(opts["first_step"], "first_step")
+    n_inst = opts["max_events_per_instant"]
+    if isinstance(n_inst, bool) or not isinstance(n_inst, (int, np.integer)) or n_inst < 1:
+        raise InvalidArgumentError(f"max_events_per_instant must be a positive int, got {n_inst!r}")
+    guards = _Guards(
+        max_state=_positive(opts["max_state"], "max_state", allow_inf=True),
+        max_window_events=_count(opts["max_window_events"], "max_window_events"),
+        event_window=horizon / 1000.0 if opts["event_window"] is None
+        else _positive(opts["event_window"], "event_window"),
+        min_step_ratio=_non_negative(opts["min_step_ratio"], "min_step_ratio"),
+        max_small_steps=_count(opts["max_small_steps"], "max_small_steps"),
+        wall_time=_positive(opts["wall_time"], "wall_time", allow_inf=True),
+        progress=opts["progress"],
+        horizon=horizon,
+        t_end=t_end,
+        explicit=issubclass(solver_cls, _EXPLICIT),
+        method=solver_cls.__name__,
+    )
 
     diagram = CompiledDiagram(system, params, t0)
     if x0 is None or isinstance(x0, Mapping):
@@ -306,13 +430,197 @@ def simulate(
     for ev in events:
         if not isinstance(ev, (StateEvent, TimedEvent)):
             raise InvalidArgumentError(f"events must be StateEvent or TimedEvent, got {type(ev).__name__}")
+
+    def make_solver(f: Callable, t: float, x: np.ndarray, tb: float) -> OdeSolver:
+        h0 = None if first is None else min(first, tb - t)
+        return solver_cls(f, t, x, tb, rtol=rtol_v, atol=atol_v, max_step=max_step_v, first_step=h0)
+
     run = _Run(
         diagram, _input_function(inputs, diagram.nu), events, dict(params or {}), t_eval,
-        lambda f, t, x, tb: solver_cls(f, t, x, tb, rtol=rtol, atol=atol, max_step=max_step),
-        max_events_per_instant,
+        make_solver, int(n_inst), guards,
     )
-    run.execute(t0, X, t_end)
-    return run.response(params)
+    try:
+        run.execute(t0, X, t_end)
+    except SimulationError as exc:
+        if exc.partial is None and run.rec.n:
+            exc.partial = run.response(params, status="stopped", stop_reason=str(exc))
+        raise
+    return run.response(params, status=run.status, stop_reason=run.stop_reason)
+
+
+def _case_options(solver: Any) -> dict[str, Any]:
+    """A case's ``solver`` as a dict of simulate options; unknown keys are refused by name."""
+    if dataclasses.is_dataclass(solver) and not isinstance(solver, type):
+        solver = dataclasses.asdict(solver)
+    if not isinstance(solver, Mapping):
+        raise InvalidArgumentError(
+            f"case.solver must be a mapping or a dataclass instance, got {type(solver).__name__}"
+        )
+    unknown = sorted(str(k) for k in solver if k not in OPTION_NAMES)
+    if unknown:
+        raise InvalidArgumentError(
+            f"case.solver has unknown option(s) {unknown}; simulate accepts {list(OPTION_NAMES)}"
+        )
+    return dict(solver)
+
+
+def _positive(value: Any, name: str, *, allow_inf: bool = False) -> float:
+    try:
+        val = float(value)
+    except (TypeError, ValueError):
+        val = math.nan
+    if not val > 0.0 or (math.isinf(val) and not allow_inf):
+        what = "a positive number" + (" (math.inf: no bound)" if allow_inf else ", finite")
+        raise InvalidArgumentError(f"{name} must be {what}, got {value!r}")
+    return val
+
+
+def _non_negative(value: Any, name: str) -> float:
+    try:
+        val = float(value)
+    except (TypeError, ValueError):
+        val = math.nan
+    if not (val >= 0.0 and math.isfinite(val)):
+        raise InvalidArgumentError(f"{name} must be a finite number >= 0, got {value!r}")
+    return val
+
+
+def _count(value: Any, name: str) -> float:
+    """A positive whole count, or math.inf (the guard switched off)."""
+    if isinstance(value, bool):
+        raise InvalidArgumentError(f"{name} must be a positive int or math.inf, got {value!r}")
+    val = _positive(value, name, allow_inf=True)
+    if math.isfinite(val) and val != int(val):
+        raise InvalidArgumentError(f"{name} must be a positive int or math.inf, got {value!r}")
+    return val
+
+
+class _Guards:
+    """The run guards (divergence, event rate, step collapse, wall clock) and progress calls."""
+
+    def __init__(
+        self, *, max_state: float, max_window_events: float, event_window: float, min_step_ratio: float,
+        max_small_steps: float, wall_time: float, progress: Callable[[float, float], Any] | None,
+        horizon: float, t_end: float, explicit: bool, method: str,
+    ) -> None:
+        if progress is not None and not callable(progress):
+            raise InvalidArgumentError(f"progress must be a callable progress(t, t_end), got {progress!r}")
+        self.max_state, self.window, self.max_window = max_state, event_window, max_window_events
+        self.ratio, self.max_small, self.wall_time = min_step_ratio, max_small_steps, wall_time
+        self.progress, self.horizon, self.t_end = progress, horizon, t_end
+        self.explicit, self.method = explicit, method
+        keep = int(max_window_events) + 1 if math.isfinite(max_window_events) else 1
+        self.recent: collections.deque[float] = collections.deque(maxlen=keep)
+        self.small = 0
+        self.labels: Sequence[str] = ()
+        self.start = self.last_call = time.monotonic()
+        self.next_check = self.start + PROGRESS_INTERVAL
+
+    def begin(self, t: float, X: np.ndarray, labels: Sequence[str]) -> None:
+        self.labels = labels
+        self.x0abs = np.abs(X)
+        self.scale0 = np.maximum(1.0, self.x0abs)
+        self.x_streak = X.copy()
+        self.start = self.last_call = time.monotonic()
+        self.next_check = self.start + PROGRESS_INTERVAL
+        if self.progress is not None:
+            self.progress(t, self.t_end)
+
+    def finish(self, t: float) -> None:
+        if self.progress is not None:
+            self.progress(t, self.t_end)
+
+    def first_exceedance(self, ta: float, tb: float, sol: Any) -> tuple[float, np.ndarray]:
+        """The first time in (ta, tb] at which the dense output ``sol`` exceeds max_state (bisection)."""
+        lo, hi = ta, tb
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if np.max(np.abs(sol(mid))) > self.max_state:
+                hi = mid
+            else:
+                lo = mid
+        return hi, sol(hi)
+
+    def state(self, t: float, X: np.ndarray) -> None:
+        """Divergence: non-finite or beyond max_state."""
+        top = float(np.max(np.abs(X))) if X.size else 0.0
+        if top <= self.max_state and math.isfinite(top):
+            return
+        labels = self.labels
+        bad = np.flatnonzero(~np.isfinite(X))
+        if bad.size:
+            names = [labels[i] for i in bad[:5]]
+            raise DivergenceError(f"the state became non-finite near t={t:.12g} (states {names})")
+        order = np.argsort(-np.abs(X))
+        over = [i for i in order if abs(X[i]) > self.max_state][:5]
+        listed = ", ".join(f"{labels[i]} = {X[i]:.4g}" for i in over)
+        raise DivergenceError(
+            f"the state diverged at t={t:.12g}: |x| exceeded max_state={self.max_state:g} ({listed}); "
+            "the loop is unstable for these settings (raise max_state if such values are legitimate)"
+        )
+
+    def step(self, ta: float, tb: float, X: np.ndarray, at_bound: bool) -> None:
+        """Step-size collapse over many accepted steps in a row: divergence if the state grew, else stiffness."""
+        floor = self.ratio * max(abs(tb), self.horizon)
+        if at_bound or tb - ta >= floor:
+            self.small = 0
+            return
+        if self.small == 0:
+            self.x_streak = X.copy()
+        self.small += 1
+        if self.small >= self.max_small:
+            remaining = f"the remaining {self.t_end - tb:.4g} s would need about {(self.t_end - tb) / (tb - ta):.3g} more steps"
+            ax = np.abs(X)
+            # Growing: well above its start value and still growing over the streak of small steps.
+            growing = (ax > _GROWTH * self.scale0) & (ax > _STREAK_GROWTH * np.abs(self.x_streak))
+            if growing.any():
+                top = int(np.argmax(np.where(growing, ax / self.scale0, 0.0)))
+                raise DivergenceError(
+                    f"the state is growing without bound near t={tb:.12g}: |{self.labels[top]}| = {ax[top]:.4g} "
+                    f"(|x0| = {self.x0abs[top]:.4g}, {abs(self.x_streak[top]):.4g} "
+                    f"{self.small} steps ago), and the solver's step has shrunk below {floor:.3g} s "
+                    f"({remaining}); the loop is unstable for these settings"
+                    + (f" (or stiff: try method='Radau' or method='BDF'; the {self.method} method is explicit)"
+                       if self.explicit else "")
+                )
+            hint = (
+                f"stiff? try method='Radau' or method='BDF' (the {self.method} method is explicit)"
+                if self.explicit else "the dynamics are very stiff or near a singularity; check the gains and the model"
+            )
+            raise StiffnessError(
+                f"the solver's step stayed below {floor:.3g} s for {self.small} steps in a row near t={tb:.12g} "
+                f"(last step {tb - ta:.3g} s; {remaining}): {hint}"
+            )
+
+    def event(self, t: float) -> None:
+        """Event rate across time."""
+        recent = self.recent
+        recent.append(t)
+        if len(recent) > self.max_window and t - recent[0] < self.window:
+            raise EventRateError(
+                f"{len(recent)} events within {t - recent[0]:.3g} s of simulated time (t = {recent[0]:.12g} "
+                f"to {t:.12g}), more than max_window_events={int(self.max_window)} within "
+                f"event_window={self.window:.3g} s; at this rate the remaining {self.t_end - t:.4g} s would "
+                f"hold about {(self.t_end - t) * len(recent) / max(t - recent[0], 1e-300):.3g} events "
+                "(is a period or a trigger margin far too small?)"
+            )
+
+    def clock(self, t: float) -> None:
+        """Wall-clock budget and throttled progress calls."""
+        now = time.monotonic()
+        if now < self.next_check:
+            return
+        self.next_check = now + PROGRESS_INTERVAL
+        if now - self.start > self.wall_time:
+            raise BudgetExceededError(
+                f"the wall-clock budget wall_time={self.wall_time:g} s ran out at t={t:.12g} "
+                f"({(t - (self.t_end - self.horizon)) / self.horizon:.1%} of the horizon)"
+            )
+        if self.progress is not None:
+            self.progress(t, self.t_end)
+            self.last_call = now
 
 
 def _time_tol(t: float) -> float:
@@ -332,9 +640,12 @@ class _Run:
         t_eval: np.ndarray | None,
         make_solver: Callable[..., OdeSolver],
         max_events_per_instant: int,
+        guards: _Guards,
     ) -> None:
         self.diagram, self.ufun, self.t_eval = diagram, ufun, t_eval
         self.make_solver, self.max_per_instant = make_solver, max_events_per_instant
+        self.guards = guards
+        self.status, self.stop_reason = "complete", None
         bound: list[_Event] = []
         for lf in diagram.leaves:  # blocks first, in diagram order, then diagram-level events
             for ev in getattr(lf.sys, "events", ()):
@@ -394,15 +705,22 @@ class _Run:
         if self.t_eval is None or (self.t_eval.size and self.t_eval[0] == t0):
             self.record(t0, X)
             self.k_eval = 0 if self.t_eval is None else 1
+        guards = self.guards
+        guards.begin(t0, X, diagram.state_labels)
+        guards.state(t0, X)
         t = t0
         while t < t_end:
             hit = self.segment(t, X, t_end)
             if hit is None:
-                return
+                t = t_end
+                break
             t, X, pending = hit
             X, stop = self.instant(t, X, pending)
             if stop:
-                return
+                self.status = "terminated"
+                self.stop_reason = f"terminal event at t={t:.12g}"
+                break
+        guards.finish(t)
 
     def segment(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, list[_Event]] | None:
         """Integrate from (t, X) to the first event or t_end; return (t_e, x-, events) or None."""
@@ -417,6 +735,8 @@ class _Run:
         due = [e for tn, e in timed if abs(tn - t_timed) <= _time_tol(t_timed)]
         t_bound = min(t_end, t_timed)
 
+        guards = self.guards
+
         def fun(tt: float, xx: np.ndarray) -> np.ndarray:
             return diagram.derivative(tt, xx, ufun(tt))
 
@@ -429,14 +749,22 @@ class _Run:
             while solver.status == "running":
                 message = solver.step()
                 if solver.status == "failed":
-                    raise SimulationError(
-                        f"the ODE solver failed at t={solver.t:.12g}: {message}{self.diagnose(solver)}"
-                    )
+                    hint = self.diagnose(solver)
+                    if not hint and guards.explicit:
+                        hint = f"; stiff? try method='Radau' or method='BDF' (the {guards.method} method is explicit)"
+                    raise SimulationError(f"the ODE solver failed at t={solver.t:.12g}: {message}{hint}")
                 self.stats["n_steps"] += 1
                 ta, tb, Xb = solver.t_old, solver.t, solver.y
-                if not np.all(np.isfinite(Xb)):
-                    bad = [diagram.state_labels[i] for i in np.flatnonzero(~np.isfinite(Xb))[:5]]
-                    raise SimulationError(f"the state became non-finite near t={tb:.12g} (states {bad})")
+                if not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
+                    # Diverged within this step: record up to the first exceedance, then stop.
+                    sol = solver.dense_output()
+                    t_d, X_d = guards.first_exceedance(ta, tb, sol)
+                    self.record_grid(sol, t_d, inclusive=False)
+                    self.record(t_d, X_d)
+                    guards.state(t_d, X_d)
+                guards.state(tb, Xb)
+                guards.step(ta, tb, Xb, tb >= t_bound)
+                guards.clock(tb)
                 hits = self.crossings(tb, Xb)
                 if hits:
                     sol = solver.dense_output()
@@ -572,6 +900,7 @@ class _Run:
             self.log.append(EventRecord(float(t_e), e.name, e.block, e.decl.kind, X.copy(), X_new.copy(), info))
             fired.append(e.name)
             X = X_new
+            self.guards.event(t_e)
             diagram.evaluate(t_e, X, U)
             for o, s in armed:  # crossings caused by this reset fire at the same instant
                 if s != 0.0 and s * o.guard(t_e, X, U) >= 0.0:
@@ -584,6 +913,8 @@ class _Run:
             id(e) for e, g in zip(self.state_events, guards_before) if e.guard(t_e, X, U) != g
         }
         self.record(t_e, X)
+        self.guards.state(t_e, X)
+        self.guards.clock(t_e)
         return X, stop
 
     def still_due(self, e: _Event, t_e: float, X: np.ndarray, U: np.ndarray) -> bool:
@@ -596,7 +927,9 @@ class _Run:
         self.diagram.evaluate(self.t_seg, X, u_seg)
         return abs(e.next_time(self.t_seg, X, u_seg) - t_e) <= _time_tol(t_e)
 
-    def response(self, params: Mapping[str, Any] | None) -> HybridResponse:
+    def response(
+        self, params: Mapping[str, Any] | None, status: str = "complete", stop_reason: str | None = None
+    ) -> HybridResponse:
         diagram = self.diagram
         return HybridResponse.from_recorder(
             self.rec,
@@ -608,5 +941,7 @@ class _Run:
             plot_inputs=diagram.nu > 0,
             issiso=diagram.nu == 1 and len(diagram.output_labels) == 1,
             events=self.log,
-            stats=self.stats,
+            stats=dict(self.stats),
+            status=status,
+            stop_reason=stop_reason,
         )
