@@ -51,7 +51,12 @@ def mark_events(ax: Any, res: HybridResponse, block: str = "identifier", label: 
         ax.axvline(ev.t, lw=1.0, alpha=0.8, label=lab, **style)
 
 
-def _fig(title: str, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (8.0, 4.5)) -> tuple[Figure, Any]:
+def _legend_outside(ax: Any) -> None:
+    """The axes' legend to the right of it, where it cannot cover data (constrained layout makes room)."""
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+def _fig(title: str, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (10.0, 4.5)) -> tuple[Figure, Any]:
     fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, constrained_layout=True)
     fig.suptitle(title)
     return fig, axes
@@ -69,15 +74,17 @@ def _estimates_figure(case: Case, res: HybridResponse) -> Figure:
         (seed[2], seed_true[2], r"$a_3^2 - a_4^2$", "seed θ₃"),
         (seed[3], seed_true[3], r"$a_3 a_4$", "seed θ₄"),
     ]
+    units = ["kg·m²"] * 4 + ["(kg·m²)²"] * 2  # θ₃, θ₄ are products of two inertias
     fig, axes = _fig("Fig. 2 — parameter estimates (base parameters and the paper's θ₃, θ₄)", 2, 3, (11.0, 5.5))
-    for ax, (traj, val, ylabel, lab) in zip(axes.flat, panels):
-        ax.plot(res.t, traj, color="tab:blue", lw=1.6, label=f"estimate {lab}")
+    for ax, (traj, val, ylabel, lab), unit in zip(axes.flat, panels, units):
+        ax.plot(res.t, traj, color="tab:blue", lw=1.6, label="estimate")
         ax.axhline(val, color="k", lw=1.0, ls="--", label="true value")
         mark_events(ax, res)
-        ax.set_ylabel(f"{ylabel} [kg·m²]")
+        ax.set_ylabel(f"{ylabel} [{unit}]")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, loc="best")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=9)
     return fig
 
 
@@ -90,7 +97,7 @@ def _angles_figure(case: Case, res: HybridResponse) -> Figure:
     mark_events(ax, res)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("joint angle [rad]")
-    ax.legend(fontsize=8, ncol=2)
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
     return fig
 
@@ -103,13 +110,13 @@ def _torque_figure(res: HybridResponse) -> Figure:
     mark_events(ax, res)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("torque [N·m]")
-    ax.legend(fontsize=8)
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
     return fig
 
 
 def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, number: int) -> Figure:
-    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}, with and without the identifier", size=(6.8, 5.6))
+    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}, with and without the identifier", size=(9.6, 5.6))
     ax = axes[0, 0]
     for r, style in ((res_fixed, _WITHOUT), (res, _WITH)):
         ax.plot(r.output(f"e_q{joint}"), r.output(f"e_qd{joint}"), **style)
@@ -118,11 +125,11 @@ def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, nu
     if len(updates):
         k = int(np.flatnonzero(res.t == updates[0].t)[0])
         ax.plot(res.output(f"e_q{joint}")[k], res.output(f"e_qd{joint}")[k], "D", color="tab:orange", ms=6,
-                label=f"first update, t = {updates[0].t:.2f} s (the runs coincide until then)")
+                label=f"first update, t = {updates[0].t:.2f} s\n(the runs coincide until then)")
     ax.plot(0.0, 0.0, "k+", ms=12, mew=2, label="origin")
     ax.set_xlabel(f"$q_{joint} - q_{{{joint},des}}$ [rad]")
     ax.set_ylabel(f"$\\dot q_{joint} - \\dot q_{{{joint},des}}$ [rad/s]")
-    ax.legend(fontsize=8)
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
     return fig
 
@@ -140,15 +147,14 @@ def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixe
     mark_events(ax, res)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"$V = \frac{1}{2}(|e_1|^2 + 2.5|e_2|^2)$")
-    ax.set_ylim(bottom=1e-14)
-    ax.legend(fontsize=8)
+    _legend_outside(ax)  # the axis limits are matplotlib's: they hold every plotted point
     ax.grid(alpha=0.3, which="both")
     return fig
 
 
 def _errors_figure(case: Case, res: HybridResponse) -> Figure:
     e = error_signals(case, res)
-    fig, axes = _fig("Fig. 8 — tracking errors and their time derivatives, with parameter estimation", 2, 1, (8.0, 6.2))
+    fig, axes = _fig("Fig. 8 — tracking errors and their time derivatives, with parameter estimation", 2, 1, (10.0, 6.2))
     for k, color in ((1, "tab:blue"), (2, "tab:green")):
         axes[0, 0].plot(res.t, e[k - 1], color=color, lw=1.6, label=f"$q_{k} - q_{{{k},des}}$")
         axes[1, 0].plot(res.t, e[1 + k], color=color, lw=1.6, label=f"$\\dot q_{k} - \\dot q_{{{k},des}}$")
@@ -157,7 +163,7 @@ def _errors_figure(case: Case, res: HybridResponse) -> Figure:
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(f"error [{unit}]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _legend_outside(ax)
     axes[1, 0].set_xlabel("time [s]")
     return fig
 
