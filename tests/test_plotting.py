@@ -126,5 +126,9 @@ def test_stability_colour_bar_has_readable_ticks():
     boxes = [t.get_window_extent() for t in ticks]
     for b1, b2 in zip(boxes[:-1], boxes[1:]):
         assert not b1.overlaps(b2), "colour-bar tick labels overlap"
-    assert any(t.get_text() in ("0", "0.0", "−0", "0.00") for t in ticks), "the stability boundary 0 is a tick"
+    values = [float(t.get_text().replace("\u2212", "-")) for t in ticks]
+    assert 0.0 in values, "the stability boundary 0 is a tick"
+    m = fig.axes[0].collections[0].norm
+    if m.vmin < 0 < m.vmax:  # both sides of the two-slope scale carry ticks
+        assert sum(v < 0 for v in values) >= 2 and sum(v > 0 for v in values) >= 2
     plt.close(fig)

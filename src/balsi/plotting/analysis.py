@@ -273,9 +273,9 @@ def pareto_figure(table: Any, front: Any, recommended: Mapping[str, float] | Non
     >>> t = pd.DataFrame({"alpha": [1.0, 2.0], "beta": [1.0, 1.0], "settling_time": [5.0, 3.0],
     ...                   "peak_torque": [45.0, 50.0], "lin_damping": [0.7, 0.8]})
     >>> pareto_figure(t, [True, True], t.iloc[1], t.iloc[0]).axes[0].get_xlabel()
-    'settling time of |e| to 2 % of |e(0)| [s]'
+    'settling time of |e| to 2 % of $|e(0)|$ [s]'
     """
-    fig, ax = plt.subplots(figsize=(8.5, 6.0), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(9.0, 7.0), constrained_layout=True)
     fig.suptitle("Speed against torque over the (α, β) grid: Pareto front and recommended gains")
     ts = table[speed].to_numpy(dtype=float)
     pk = table[effort].to_numpy(dtype=float)
@@ -286,31 +286,62 @@ def pareto_figure(table: Any, front: Any, recommended: Mapping[str, float] | Non
     fig.colorbar(sc, ax=ax).set_label("linearised damping ratio ζ (θ̂ = θ)")
     order = np.argsort(ts[front])
     ax.plot(ts[front][order], pk[front][order], "-", color="tab:red", lw=2.0, label="Pareto front", zorder=0)
-    # Label a few well-separated front points (scalar gains give (α, β) and (β, α) the same point).
-    span = np.array([np.nanmax(ts) - np.nanmin(ts), np.nanmax(pk) - np.nanmin(pk)])
-    span[span == 0] = 1.0
-    placed: list[np.ndarray] = []
-    for _, r in table[front].sort_values(speed).iterrows():
-        pos = np.array([r[speed], r[effort]]) / span
-        if any(np.hypot(*(pos - q)) < 0.08 for q in placed):
-            continue
-        placed.append(pos)
-        a, b = sorted((r["alpha"], r["beta"]))
-        up = len(placed) % 2 == 1  # alternate above/below so neighbouring labels do not collide
-        ax.annotate(f"{b:.3g}, {a:.3g}", (r[speed], r[effort]), fontsize=8,
-                    xytext=(5, 6 if up else -12), textcoords="offset points", color="tab:red")
     ax.plot([], [], " ", label="red labels: α, β on the front (either order:\nscalar gains enter as α + β and 1 + αβ)")
+    marks: list[tuple[float, float, float]] = []  # (x, y, marker radius in points) of the big markers
     if default is not None:
         ax.plot(default[speed], default[effort], "o", ms=14, mfc="none", mew=2.0, color="k",
                 label=f"default α = {default['alpha']:g}, β = {default['beta']:g}")
+        marks.append((float(default[speed]), float(default[effort]), 8.0))
     if recommended is not None:
         ax.plot(recommended[speed], recommended[effort], "*", ms=20, color="magenta", mec="k",
                 label=f"recommended α = {recommended['alpha']:g}, β = {recommended['beta']:g}")
-    ax.set_xlabel("settling time of |e| to 2 % of |e(0)| [s]")
-    ax.set_ylabel("peak torque max |τ_i| [N·m]")
+        marks.append((float(recommended[speed]), float(recommended[effort]), 11.0))
+    ax.set_xlabel("settling time of |e| to 2 % of $|e(0)|$ [s]")
+    ax.set_ylabel(r"peak torque $\max_i |\tau_i|$ [N·m]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)  # off the data
+    _label_front(fig, ax, table[front].sort_values(speed), speed, effort, np.column_stack([ts, pk]), marks)
     return fig
+
+
+def _label_front(fig: Figure, ax: Any, rows: Any, speed: str, effort: str, points: np.ndarray,
+                 marks: Sequence[tuple[float, float, float]]) -> None:
+    """Label front points with "α, β", each where its box clears every marker and earlier label.
+
+    Scalar gains give (α, β) and (β, α) the same point, so a point is labelled once. Candidate
+    offsets are tried in turn; a label that fits nowhere is left out (its point stays marked).
+    """
+    fig.canvas.draw()  # the layout is final: display positions of markers and label boxes hold
+    renderer = fig.canvas.get_renderer()
+    px = fig.dpi / 72.0
+    finite = np.all(np.isfinite(points), axis=1)
+    obstacles = [(c, 5.0 * px) for c in ax.transData.transform(points[finite])]  # s=40 scatter markers
+    obstacles += [(ax.transData.transform((x, y)), r * px) for x, y, r in marks]
+    boxes: list[Any] = []
+    offsets = ((9, 7), (9, -15), (-9, 7), (-9, -15), (14, -4), (-14, -4), (0, 14), (0, -20), (18, 16), (18, -24))
+    seen: set[tuple[float, float]] = set()
+    for _, r in rows.iterrows():
+        a, b = sorted((float(r["alpha"]), float(r["beta"])))
+        key = (round(float(r[speed]), 9), round(float(r[effort]), 9))
+        if key in seen or not np.isfinite(key).all():
+            continue
+        seen.add(key)
+        for dx, dy in offsets:
+            ann = ax.annotate(f"{b:.3g}, {a:.3g}", (r[speed], r[effort]), fontsize=8, xytext=(dx, dy),
+                              textcoords="offset points", color="tab:red",
+                              ha="left" if dx > 0 else ("right" if dx < 0 else "center"), va="center")
+            ann.set_in_layout(False)
+            box = ann.get_window_extent(renderer).expanded(1.05, 1.1)
+            clear = all(
+                not (box.x0 - rad < c[0] < box.x1 + rad and box.y0 - rad < c[1] < box.y1 + rad)
+                for c, rad in obstacles
+            ) and not any(box.overlaps(o) for o in boxes) and ax.get_window_extent().contains(box.x0, box.y0) \
+                and ax.get_window_extent().contains(box.x1, box.y1)
+            if clear:
+                boxes.append(box)
+                break
+            ann.remove()
 
 
 def stability_figure(maps: Sequence[Any], box: tuple[float, float] | None = (0.3, 1.0)) -> Figure:
@@ -341,7 +372,13 @@ def stability_figure(maps: Sequence[Any], box: tuple[float, float] | None = (0.3
         lo, hi = min(lo, -1e-3), max(hi, 1e-3)  # both colour ranges used fully, white at 0
         mesh = ax.pcolormesh(m.x_scales, m.y_scales, a, cmap="RdBu_r", shading="nearest",
                              norm=mcolors.TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi))
-        fig.colorbar(mesh, ax=ax).set_label("max Re λ [1/s]  (< 0: stable)")
+        cb = fig.colorbar(mesh, ax=ax)
+        cb.set_label("max Re λ [1/s]  (< 0: stable)")
+        # The two-slope norm stretches each side differently: nice ticks on each side of 0.
+        neg = [v for v in mticker.MaxNLocator(4).tick_values(lo, 0.0) if lo <= v < 0.0]
+        pos = [v for v in mticker.MaxNLocator(5).tick_values(0.0, hi) if 0.0 < v <= hi]
+        cb.set_ticks(neg + [0.0] + pos)
+        cb.ax.yaxis.set_major_formatter(mticker.FormatStrFormatter("%g"))
         if np.nanmin(m.abscissa) < 0 < np.nanmax(m.abscissa):
             ax.contour(m.x_scales, m.y_scales, m.abscissa, levels=[0.0], colors="k", linewidths=2.0)
         if np.isfinite(m.min_mass_eig).any() and np.nanmin(m.min_mass_eig) < 0 < np.nanmax(m.min_mass_eig):
