@@ -16,6 +16,8 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    # MathJax 3 bundled with the docs (no CDN): the mathematics renders offline.
+    "sphinx-mathjax-offline",
 ]
 
 # The notebooks live in ../notebooks (outputs cleared in git); they are copied here and
@@ -65,8 +67,13 @@ numpydoc_validation_checks = set()
 numpydoc_xref_param_type = False
 
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints"]
-html_theme = "alabaster"
-html_theme_options = {"page_width": "1240px", "sidebar_width": "230px"}  # room for code cells
+html_theme = "pydata_sphinx_theme"
+html_theme_options = {
+    "navigation_with_keys": False,
+    "show_toc_level": 2,
+    "secondary_sidebar_items": ["page-toc"],
+}
 html_title = "balsi"
-html_static_path = []
+html_static_path = ["_static"]
+html_css_files = ["wide.css"]  # room for the notebooks' code cells
 suppress_warnings = ["mystnb.unknown_mime_type"]

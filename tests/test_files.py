@@ -108,7 +108,8 @@ def test_two_runs_into_one_folder_are_refused(tmp_path):
         atomic_write_text(stage / "a.csv", "1")
         lock = json.loads((out / LOCK_NAME).read_text())
         assert lock["pid"] == os.getpid()
-        with pytest.raises(OutputError, match=rf"in use by another balsi run \(pid {os.getpid()} on .*choose another folder"):
+        pid = os.getpid()
+        with pytest.raises(OutputError, match=rf"in use by another balsi run \(pid {pid} on .*choose another folder"):
             check_output_dir(out)
         with pytest.raises(OutputError, match="in use by another balsi run"):
             with staged_output(out):

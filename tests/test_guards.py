@@ -54,7 +54,8 @@ def test_diverging_fixed_estimate_loop_ends_with_the_growing_state_named():
 
 def test_divergence_bound_names_the_state_and_the_time():
     # x' = x: |x| = e^t reaches 1e3 at t = ln 1000.
-    grow = ct.nlsys(lambda t, x, u, p: [x[0], 0.0], lambda t, x, u, p: x[:1], states=["fast", "still"], outputs=["fast"], inputs=0,
+    grow = ct.nlsys(lambda t, x, u, p: [x[0], 0.0], lambda t, x, u, p: x[:1], states=["fast", "still"],
+                    outputs=["fast"], inputs=0,
                     name="grow")
     with pytest.raises(DivergenceError, match=r"diverged at t=6\.90775527.*max_state=1000 \(fast = 1000\)") as info:
         balsi.simulate(grow, [1.0, 0.0], 100.0, max_state=1e3)

@@ -116,7 +116,8 @@ def test_a_pending_event_that_no_longer_holds_is_skipped():
     # "first" (priority 0) moves y below the guard of "second": "second" must not fire.
     evs = [
         StateEvent("first", lambda t, x, u, p: x[0] - 1.0, lambda t, x, u, p: [x[0], -5.0], direction=1, priority=0),
-        StateEvent("second", lambda t, x, u, p: x[1] + x[0] - 1.0, lambda t, x, u, p: [x[0], 99.0], direction=1, priority=1),
+        StateEvent("second", lambda t, x, u, p: x[1] + x[0] - 1.0, lambda t, x, u, p: [x[0], 99.0], direction=1,
+                   priority=1),
     ]
     blk = HybridIOSystem(lambda t, x, u, p: np.array([1.0, 0.0]), None, inputs=[], states=["x", "y"],
                          outputs=["x", "y"], name="blk", events=evs)
@@ -160,7 +161,8 @@ def test_terminal_event_stops_the_simulation():
 def test_block_events_are_mapped_onto_the_diagram_state_by_name():
     # Two balls in one diagram, dropped from different heights: each bounce resets its own ball.
     b1, b2 = ball(0.5, name="low"), ball(0.5, name="high")
-    sys = ct.interconnect([b1, b2], inputs=[], outlist=["low.h", "high.h"], outputs=["h_low", "h_high"], check_unused=False)
+    sys = ct.interconnect([b1, b2], inputs=[], outlist=["low.h", "high.h"], outputs=["h_low", "h_high"],
+                          check_unused=False)
     res = balsi.simulate(sys, {"low": [1.0, 0.0], "high": [4.0, 0.0]}, 1.0)
     first = res.events[0]
     assert first.block == "low" and first.t == pytest.approx(math.sqrt(2 / G), abs=1e-9)

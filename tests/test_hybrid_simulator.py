@@ -108,7 +108,8 @@ def test_result_is_a_time_response_with_pandas_and_plot():
     assert len(df) == res.t.size
     res.plot()
     ev = res.events.to_pandas()
-    assert list(ev["kind"]) == ["trigger"] and {"rank", "theta_before", "theta_after", "V", "threshold"} <= set(ev.columns)
+    assert list(ev["kind"]) == ["trigger"]
+    assert {"rank", "theta_before", "theta_after", "V", "threshold"} <= set(ev.columns)
     assert res.stats["n_rhs"] > res.stats["n_steps"] > 0
 
 
@@ -138,7 +139,8 @@ def test_initializer_runs_at_each_simulation_start():
 def test_non_finite_state_is_reported():
     # x' = x^2, x(0) = 1 blows up at t = 1; x = 1e10 is reached at t = 1 - 1e-10.
     blow = ct.nlsys(lambda t, x, u, p: [x[0] ** 2], None, states=["x"], outputs=["x"], inputs=0, name="blow")
-    with pytest.raises(balsi.core.DivergenceError, match=r"diverged at t=(0\.9999|1\.0000).*max_state=1e\+10 \(x = ") as info:
+    match = r"diverged at t=(0\.9999|1\.0000).*max_state=1e\+10 \(x = "
+    with pytest.raises(balsi.core.DivergenceError, match=match) as info:
         balsi.simulate(blow, [1.0], 2.0)
     assert info.value.partial.status == "stopped" and info.value.partial.t[-1] < 1.0
     with pytest.raises(balsi.SimulationError, match="non-finite|failed"):
@@ -183,7 +185,8 @@ def test_hybrid_block_rejects_bad_declarations():
 
 def test_duplicated_blocks_keep_their_events():
     ev = StateEvent("hit", lambda t, x, u, p: x[0] - 0.5, direction=1)
-    blk = HybridIOSystem(lambda t, x, u, p: np.ones(1), None, states=["x"], outputs=["x"], inputs=[], name="c", events=[ev])
+    blk = HybridIOSystem(lambda t, x, u, p: np.ones(1), None, states=["x"], outputs=["x"], inputs=[], name="c",
+                         events=[ev])
     sys = ct.interconnect([blk, blk], inputs=[], outputs=["x"], check_unused=False, warn_duplicate=False)
     res = balsi.simulate(sys, [0.0, 0.25], 1.0)
     assert sorted((e.block, round(e.t, 9)) for e in res.events) == [("c", 0.5), ("c$copy", 0.25)]

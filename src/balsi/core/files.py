@@ -321,7 +321,7 @@ def _write_manifest(out: Path, names: list[str]) -> None:
     doc = {
         "files": sorted(names),
         "writer": f"balsi {__version__}",
-        "written": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "written": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
     atomic_write_text(out / MANIFEST_NAME, json.dumps(doc, indent=1) + "\n")
 

@@ -92,7 +92,7 @@ class EventLog:
         """Event times."""
         return np.array([r.t for r in self._records], dtype=float)
 
-    def filter(self, *, block: str | None = None, kind: str | None = None, name: str | None = None) -> "EventLog":
+    def filter(self, *, block: str | None = None, kind: str | None = None, name: str | None = None) -> EventLog:
         """The records matching every given field."""
         return EventLog(
             [
@@ -225,7 +225,7 @@ class HybridResponse(ct.TimeResponseData):
         return self.status != "stopped"
 
     @classmethod
-    def from_recorder(cls, rec: Recorder, **kwargs: Any) -> "HybridResponse":
+    def from_recorder(cls, rec: Recorder, **kwargs: Any) -> HybridResponse:
         """Build a response whose arrays are views of the recorder's buffers.
 
         ``TimeResponseData.__init__`` copies its arrays; initialising it with the first

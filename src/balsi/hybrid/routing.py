@@ -13,7 +13,7 @@ fixed-point iteration (as python-control does) and raise
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import control as ct
@@ -33,6 +33,14 @@ class Leaf:
         "sys", "path", "x0", "x1", "y0", "y1", "nu", "idx", "W", "u", "u_zero",
         "upd", "out", "params", "feedthrough", "direct",
     )
+    # Set by CompiledDiagram when it lays out the state and signal vectors.
+    x0: int
+    x1: int
+    y0: int
+    y1: int
+    upd: Callable[..., Any]
+    out: Callable[..., Any]
+    params: dict[str, Any]
 
     def __init__(self, sys: ct.InputOutputSystem, path: str) -> None:
         self.sys, self.path = sys, path
@@ -123,7 +131,8 @@ def _leaves_and_maps(
     leaves.append(leaf)
     P = np.zeros((sys.noutputs, offset + sys.noutputs))
     P[:, offset:] = np.eye(sys.noutputs)
-    return [(leaf, np.zeros((sys.ninputs, offset + sys.noutputs)), np.eye(sys.ninputs))], P, np.zeros((sys.noutputs, sys.ninputs))
+    feed = np.zeros((sys.noutputs, sys.ninputs))
+    return [(leaf, np.zeros((sys.ninputs, offset + sys.noutputs)), np.eye(sys.ninputs))], P, feed
 
 
 def _probe_feedthrough(leaf: Leaf, t0: float) -> bool:
@@ -212,7 +221,7 @@ class CompiledDiagram:
         self.input_labels = list(system.input_labels)
         self.by_path = {lf.path: lf for lf in leaves}
         if not self.loop:
-            self.derivative, self.outputs = self._generate()
+            self.derivative, self.outputs = self._generate()  # type: ignore[method-assign]
 
     def _generate(self) -> tuple[Any, Any]:
         """Straight-line Python for :meth:`derivative` and :meth:`outputs`.

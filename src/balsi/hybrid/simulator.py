@@ -85,7 +85,8 @@ class _Event:
     __slots__ = ("decl", "leaf", "order", "params", "name", "block", "sign")
 
     def __init__(self, decl: StateEvent | TimedEvent, leaf: Leaf | None, order: int, params: Mapping[str, Any]) -> None:
-        self.decl, self.leaf, self.order = decl, leaf, order
+        self.decl: Any = decl  # a StateEvent or a TimedEvent; the callers know which
+        self.leaf, self.order = leaf, order
         self.params = leaf.params if leaf is not None else params
         self.name = decl.name
         self.block = leaf.path if leaf is not None else None
@@ -385,7 +386,7 @@ def simulate(
     if isinstance(method, str):
         if method not in _METHODS:
             raise InvalidArgumentError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
-        solver_cls = _METHODS[method]
+        solver_cls: Any = _METHODS[method]  # scipy-stubs type OdeSolver's base signature only
     elif isinstance(method, type) and issubclass(method, OdeSolver):
         solver_cls = method
     else:
@@ -571,7 +572,9 @@ class _Guards:
             self.x_streak = X.copy()
         self.small += 1
         if self.small >= self.max_small:
-            remaining = f"the remaining {self.t_end - tb:.4g} s would need about {(self.t_end - tb) / (tb - ta):.3g} more steps"
+            remaining = (
+                f"the remaining {self.t_end - tb:.4g} s would need about {(self.t_end - tb) / (tb - ta):.3g} more steps"
+            )
             ax = np.abs(X)
             # Growing: well above its start value and still growing over the streak of small steps.
             growing = (ax > _GROWTH * self.scale0) & (ax > _STREAK_GROWTH * np.abs(self.x_streak))
@@ -645,7 +648,8 @@ class _Run:
         self.diagram, self.ufun, self.t_eval = diagram, ufun, t_eval
         self.make_solver, self.max_per_instant = make_solver, max_events_per_instant
         self.guards = guards
-        self.status, self.stop_reason = "complete", None
+        self.status: str = "complete"
+        self.stop_reason: str | None = None
         bound: list[_Event] = []
         for lf in diagram.leaves:  # blocks first, in diagram order, then diagram-level events
             for ev in getattr(lf.sys, "events", ()):
@@ -701,7 +705,7 @@ class _Run:
             init = getattr(lf.sys, "initializer", None)
             if isinstance(lf.sys, HybridIOSystem) and init is not None:
                 diagram.evaluate(t0, X, ufun(t0))
-                X[lf.x0 : lf.x1] = np.asarray(init(t0, X[lf.x0 : lf.x1].copy(), lf.u, lf.params), dtype=float)
+                X[lf.x0 : lf.x1] = np.asarray(init(t0, X[lf.x0 : lf.x1].copy(), lf.u, lf.params), dtype=np.float64)
         if self.t_eval is None or (self.t_eval.size and self.t_eval[0] == t0):
             self.record(t0, X)
             self.k_eval = 0 if self.t_eval is None else 1

@@ -90,7 +90,9 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
     tol = float(summary.get("tolerance", 1e-6))
 
     fig, axes = plt.subplots(1, 3, figsize=(14.0, 4.6), constrained_layout=True)
-    fig.suptitle(f"Sweep of {overall['n_runs']} runs ({overall['n_failed']} failed): final errors and parameter updates")
+    fig.suptitle(
+        f"Sweep of {overall['n_runs']} runs ({overall['n_failed']} failed): final errors and parameter updates"
+    )
     perr = np.maximum(ok["final_param_error"].to_numpy(dtype=float), _FLOOR)
     ferr = np.maximum(ok["final_error"].to_numpy(dtype=float), _FLOOR)
     for ax, col, bins, xlabel, title in (
@@ -313,7 +315,6 @@ def _label_front(fig: Figure, ax: Any, rows: Any, speed: str, effort: str, point
     offsets are tried in turn; a label that fits nowhere is left out (its point stays marked).
     """
     fig.canvas.draw()  # the layout is final: display positions of markers and label boxes hold
-    renderer = fig.canvas.get_renderer()
     px = fig.dpi / 72.0
     finite = np.all(np.isfinite(points), axis=1)
     obstacles = [(c, 5.0 * px) for c in ax.transData.transform(points[finite])]  # s=40 scatter markers
@@ -332,7 +333,7 @@ def _label_front(fig: Figure, ax: Any, rows: Any, speed: str, effort: str, point
                               textcoords="offset points", color="tab:red",
                               ha="left" if dx > 0 else ("right" if dx < 0 else "center"), va="center")
             ann.set_in_layout(False)
-            box = ann.get_window_extent(renderer).expanded(1.05, 1.1)
+            box = ann.get_window_extent().expanded(1.05, 1.1)
             clear = all(
                 not (box.x0 - rad < c[0] < box.x1 + rad and box.y0 - rad < c[1] < box.y1 + rad)
                 for c, rad in obstacles
@@ -389,7 +390,8 @@ def stability_figure(maps: Sequence[Any], box: tuple[float, float] | None = (0.3
             ax.add_patch(plt.Rectangle((box[0], box[0]), box[1] - box[0], box[1] - box[0], fill=False, ec="k",
                                        ls=":", lw=1.5, label=f"under-estimation range [{box[0]:g}, {box[1]:g}]"))
         ax.plot([], [], "k-", lw=2, label="stability boundary (max Re λ = 0)")
-        ax.plot([], [], "--", color="yellow", lw=1.5, label=r"$\lambda_{min}(M(q_{des}, \hat\theta)) = 0$ (model-based)")
+        ax.plot([], [], "--", color="yellow", lw=1.5,
+                label=r"$\lambda_{min}(M(q_{des}, \hat\theta)) = 0$ (model-based)")
         stable = m.stable
         ax.set_title(f"stable at {stable.sum()} of {stable.size} grid points")
         ax.set_xlabel(f"scale of {', '.join(m.x_group)} (θ̂ = scale · θ)")
@@ -421,7 +423,8 @@ def comparison_figure(traces: Mapping[str, Mapping[str, Any]], title: str) -> Fi
     fig, axes = plt.subplots(2, 2, figsize=(13.0, 8.0), constrained_layout=True)
     fig.suptitle(title)
     panels = (
-        (axes[0, 0], "error", "log", r"tracking error $|e| = |(q - q_{des}, \dot q)|$ [rad, rad/s]", "(a) tracking error"),
+        (axes[0, 0], "error", "log", r"tracking error $|e| = |(q - q_{des}, \dot q)|$ [rad, rad/s]",
+         "(a) tracking error"),
         (axes[0, 1], "param_error", "log", r"$|\hat\theta_u - \theta_u| / |\theta_u|$", "(b) relative parameter error"),
         (axes[1, 0], "torque", "linear", r"torque $|\tau|$ [N·m]", "(c) torque"),
         (axes[1, 1], "effort", "linear", r"effort $\int_0^t |\tau|^2\,dt$ [N²·m²·s]", "(d) cumulative torque effort"),

@@ -76,7 +76,7 @@ def _estimates_figure(case: Case, res: HybridResponse) -> Figure:
     ]
     units = ["kg·m²"] * 4 + ["(kg·m²)²"] * 2  # θ₃, θ₄ are products of two inertias
     fig, axes = _fig("Fig. 2 — parameter estimates (base parameters and the paper's θ₃, θ₄)", 2, 3, (11.0, 5.5))
-    for ax, (traj, val, ylabel, lab), unit in zip(axes.flat, panels, units):
+    for ax, (traj, val, ylabel, _lab), unit in zip(axes.flat, panels, units):
         ax.plot(res.t, traj, color="tab:blue", lw=1.6, label="estimate")
         ax.axhline(val, color="k", lw=1.0, ls="--", label="true value")
         mark_events(ax, res)
@@ -116,7 +116,8 @@ def _torque_figure(res: HybridResponse) -> Figure:
 
 
 def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, number: int) -> Figure:
-    fig, axes = _fig(f"Fig. {number} — phase portrait of joint {joint}, with and without the identifier", size=(9.6, 5.6))
+    title = f"Fig. {number} — phase portrait of joint {joint}, with and without the identifier"
+    fig, axes = _fig(title, size=(9.6, 5.6))
     ax = axes[0, 0]
     for r, style in ((res_fixed, _WITHOUT), (res, _WITH)):
         ax.plot(r.output(f"e_q{joint}"), r.output(f"e_qd{joint}"), **style)
@@ -154,11 +155,13 @@ def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixe
 
 def _errors_figure(case: Case, res: HybridResponse) -> Figure:
     e = error_signals(case, res)
-    fig, axes = _fig("Fig. 8 — tracking errors and their time derivatives, with parameter estimation", 2, 1, (10.0, 6.2))
+    title = "Fig. 8 — tracking errors and their time derivatives, with parameter estimation"
+    fig, axes = _fig(title, 2, 1, (10.0, 6.2))
     for k, color in ((1, "tab:blue"), (2, "tab:green")):
         axes[0, 0].plot(res.t, e[k - 1], color=color, lw=1.6, label=f"$q_{k} - q_{{{k},des}}$")
         axes[1, 0].plot(res.t, e[1 + k], color=color, lw=1.6, label=f"$\\dot q_{k} - \\dot q_{{{k},des}}$")
-    for ax, unit, title in ((axes[0, 0], "rad", "(a) tracking errors $e_1$"), (axes[1, 0], "rad/s", "(b) their derivatives $e_2$")):
+    for ax, unit, title in ((axes[0, 0], "rad", "(a) tracking errors $e_1$"),
+                            (axes[1, 0], "rad/s", "(b) their derivatives $e_2$")):
         mark_events(ax, res, label=ax is axes[0, 0])
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(f"error [{unit}]")
