@@ -17,6 +17,7 @@ from .core import (
     FMUError,
     InfeasibleUpdateError,
     InvalidArgumentError,
+    MissingDependencyError,
     ParameterSetError,
     SimulationError,
     ZenoError,
@@ -37,6 +38,7 @@ __all__ = [
     "SimulationError",
     "ZenoError",
     "FMUError",
+    "MissingDependencyError",
 ]
 
 _LAZY = ("fmi", "analysis", "plotting")

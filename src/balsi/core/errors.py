@@ -17,6 +17,7 @@ __all__ = [
     "SimulationError",
     "ZenoError",
     "FMUError",
+    "MissingDependencyError",
 ]
 
 
@@ -114,5 +115,15 @@ class FMUError(BalsiError, ValueError):
     Examples
     --------
     >>> issubclass(FMUError, ValueError)
+    True
+    """
+
+
+class MissingDependencyError(BalsiError, ImportError):
+    """An optional dependency is not installed; the message names the extra to install.
+
+    Examples
+    --------
+    >>> issubclass(MissingDependencyError, ImportError)
     True
     """

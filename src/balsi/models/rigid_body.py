@@ -1,0 +1,729 @@
+"""Any fixed-base rigid-body robot (revolute and prismatic joints) from a URDF, via pinocchio.
+
+Standard parameters: ten per body, π_k = [m, m·c (3), Ī (6)] in pinocchio's order
+``[m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]``, with Ī the rotational inertia about
+the body frame's origin and c the centre of mass, both in the body (link) frame. The
+momentum-form quantities of :mod:`balsi.models.euler_lagrange` are linear in π, and
+pinocchio gives their regressors exactly (no finite differences):
+
+- M(q) v = Y_M(q, v) π, Y_M the joint-torque regressor at (q, q̇ = 0, q̈ = v) without gravity;
+- G(q) = Y_G(q) π, the joint-torque regressor at (q, 0, 0) with gravity;
+- ∂T/∂q: T = Σ_k ½ V_kᵀ I_k V_k with V_k body k's velocity in its own frame; since I_k is
+  symmetric, ∂T/∂q_i = Σ_k (∂V_k/∂q_i)ᵀ I_k V_k, so body k's block of the regressor is
+  (∂V_k/∂q)ᵀ B(V_k) with B(V) the body regressor of I V;
+- Cᵀ q̇ − G = ∂L/∂q, so Y_CG = (∂T/∂q regressor) − Y_G.
+
+The model's θ are the base parameters β = K π (:mod:`balsi.models.base_parameters`). Every
+θ-dependent quantity is computed from the base regressors, so it is exact and linear for
+any θ, physical or not: M's columns are Y_M(q, e_i) θ, the bias C q̇ + G is the torque
+regressor at (q, q̇, 0) times θ, and the Christoffel matrix C (Ṁ = C + Cᵀ) comes from
+polarising the quadratic form x ↦ C(q, x) x. Only the plant at the true θ uses pinocchio's
+articulated-body algorithm on the physical inertias.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..core.checks import as_matrix, as_vector
+from ..core.errors import InvalidArgumentError, MissingDependencyError
+from .base_parameters import BaseReduction, format_combination, reduce_columns
+from .euler_lagrange import EulerLagrangeModel
+
+__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "transform_standard_parameters"]
+
+#: Names of the ten standard parameters of a body, in pinocchio's order.
+STANDARD_SUFFIXES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+# Continuous (unbounded revolute) joints store (cos q, sin q) in pinocchio's configuration.
+_UNBOUNDED = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned"}
+
+
+def _pinocchio() -> Any:
+    try:
+        import pinocchio
+    except ImportError as exc:
+        raise MissingDependencyError(
+            "RigidBodyModel needs the rigid-body library pinocchio; install the robots extra: "
+            "pip install balsi[robots]"
+        ) from exc
+    return pinocchio
+
+
+def _symmetric(values: Sequence[float]) -> np.ndarray:
+    ixx, ixy, iyy, ixz, iyz, izz = values
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def _lower(mat: np.ndarray) -> np.ndarray:
+    return np.array([mat[0, 0], mat[0, 1], mat[1, 1], mat[0, 2], mat[1, 2], mat[2, 2]])
+
+
+def transform_standard_parameters(pi: Any, rotation: Any, translation: Any) -> np.ndarray:
+    """Express a body's ten standard parameters in another frame.
+
+    A frame F sits at ``translation`` p with orientation ``rotation`` R in frame B (a point
+    x_F of F is x_B = R x_F + p). Given π in F, return π in B: m' = m, h' = R h + m p and
+    Ī' = R Ī Rᵀ + m(|p|² 1 − p pᵀ) + 2 (p·Rh) 1 − (Rh) pᵀ − p (Rh)ᵀ. The map is linear in π
+    and divides by nothing, so it holds for any π (physical or not).
+
+    Parameters
+    ----------
+    pi : array_like, shape (10,)
+        Standard parameters in F.
+    rotation : array_like, shape (3, 3)
+        R, F's axes in B.
+    translation : array_like, shape (3,)
+        p, F's origin in B.
+
+    Returns
+    -------
+    ndarray, shape (10,)
+
+    Examples
+    --------
+    A 2 kg point mass at F's origin, F one metre along x:
+
+    >>> transform_standard_parameters([2, 0, 0, 0, 0, 0, 0, 0, 0, 0], np.eye(3), [1, 0, 0]).tolist()
+    [2.0, 2.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0]
+    """
+    pi = as_vector(pi, "pi", 10)
+    R = as_matrix(rotation, "rotation", (3, 3))
+    p = as_vector(translation, "translation", 3)
+    m, h, inertia = pi[0], pi[1:4], _symmetric(pi[4:])
+    rh = R @ h
+    out = R @ inertia @ R.T + m * (p @ p * np.eye(3) - np.outer(p, p))
+    out += 2.0 * (p @ rh) * np.eye(3) - np.outer(rh, p) - np.outer(p, rh)
+    return np.concatenate(([m], rh + m * p, _lower(out)))
+
+
+def _transform_matrix(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """The 10 x 10 matrix of :func:`transform_standard_parameters` (it is linear)."""
+    return np.column_stack([transform_standard_parameters(e, rotation, translation) for e in np.eye(10)])
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid payload fixed to a link.
+
+    Parameters
+    ----------
+    name : str
+        Name of its standard parameters (``"{name}.m"`` ...).
+    link : str
+        The link (or fixed frame) it is attached to.
+    mass : float
+        Mass (kg).
+    com : tuple of float
+        Centre of mass in the link's frame (m).
+    inertia : tuple of tuple of float
+        Rotational inertia about the centre of mass, in the link frame's axes (kg m²).
+
+    Examples
+    --------
+    >>> Payload("payload", "tool0", 1.0, (0.0, 0.0, 0.05), ((1e-3, 0, 0), (0, 1e-3, 0), (0, 0, 1e-3))).mass
+    1.0
+    """
+
+    name: str
+    link: str
+    mass: float
+    com: tuple[float, ...]
+    inertia: tuple[tuple[float, ...], ...]
+
+    def standard_parameters(self) -> np.ndarray:
+        """π of the payload in the link's frame (inertia about the link frame's origin)."""
+        c = np.asarray(self.com, dtype=float)
+        about_origin = np.asarray(self.inertia, dtype=float) + self.mass * (c @ c * np.eye(3) - np.outer(c, c))
+        return np.concatenate(([self.mass], self.mass * c, _lower(about_origin)))
+
+
+def _identifier(text: str) -> str:
+    """A signal-safe name: python-control reads '.' and a leading '-' in signal specs."""
+    out = re.sub(r"\W", "_", text)
+    return out if not out[:1].isdigit() else f"_{out}"
+
+
+class RigidBodyModel(EulerLagrangeModel):
+    """An Euler–Lagrange model of a fixed-base kinematic tree, identified in base parameters.
+
+    Build it with :meth:`from_urdf` or :meth:`from_pinocchio`. θ is the vector of base
+    parameters β = K π (:meth:`base_matrix`, :meth:`describe_base`); its names
+    (:attr:`parameter_names`) are those of each base parameter's leading standard parameter
+    with ``.`` replaced by ``_`` (``"wrist_3_link_m"`` stands for ``wrist_3_link.m`` plus
+    whatever is grouped onto it), so they are valid signal names. The standard parameters
+    are :attr:`standard_parameter_names` (``"wrist_3_link.m"``, ``"….mx"``, ``"….Ixx"``).
+
+    A payload (:meth:`with_payload`) adds ten standard parameters of its own. To estimate
+    only some standard parameters — a payload on a robot whose links are known —
+    :meth:`with_unknown` splits θ into the base parameters of the unknown standard
+    parameters followed by those of the known ones; pass :attr:`unknown_parameters` as
+    ``unknown=`` to :class:`~balsi.identify.BaLSIIdentifier`, which then moves the known
+    part of the dynamics to the right-hand side.
+
+    Joint coordinates: one per joint, the angle (rad) of a revolute or continuous joint, the
+    displacement (m) of a prismatic one, in pinocchio's joint order (:attr:`joint_names`).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        A fixed-base model with revolute, continuous or prismatic joints only; it is copied.
+    payloads : sequence of Payload
+        Payloads (see :meth:`with_payload`).
+    unknown : sequence of str, optional
+        Standard parameters estimated separately (see :meth:`with_unknown`).
+    link_names : sequence of str, optional
+        Name of each joint's child body (default: the first body frame on each joint, or the
+        joint's name when the model has no frames).
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a floating base or an unsupported joint type.
+
+    Examples
+    --------
+    >>> from balsi.models import robots
+    >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"), gravity=(0, 9.81, 0))
+    >>> arm.n_dof, arm.n_params, arm.standard_parameter_names[:2]
+    (2, 6, ('link1.m', 'link1.mx'))
+    >>> arm.describe_base()["link1_Izz"]
+    'link1.Izz + link2.m'
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        *,
+        payloads: Sequence[Payload] = (),
+        unknown: Sequence[str] | None = None,
+        link_names: Sequence[str] | None = None,
+    ) -> None:
+        pin = _pinocchio()
+        if not isinstance(model, pin.Model):
+            raise InvalidArgumentError(f"model must be a pinocchio.Model, got {type(model).__name__}")
+        self._pin = pin
+        _check_joints(model)
+        self.n_dof = int(model.nv)
+        self.joint_names = tuple(str(model.names[j]) for j in range(1, model.njoints))
+        bodies = tuple(link_names) if link_names is not None else _body_names(model)
+        if len(bodies) != model.njoints - 1 or len(set(bodies)) != len(bodies):
+            raise InvalidArgumentError(f"link_names must be {model.njoints - 1} distinct names, got {bodies!r}")
+        self.link_names = bodies
+        self._model = pin.Model(model)
+        self._data = self._model.createData()
+        self._model0 = pin.Model(model)
+        self._model0.gravity = pin.Motion.Zero()
+        self._data0 = self._model0.createData()
+        self.gravity_vector = np.array(self._model.gravity.linear, dtype=float)
+        self._unbounded = [
+            (model.joints[j].idx_q, model.joints[j].idx_v)
+            for j in range(1, model.njoints)
+            if model.joints[j].shortname() in _UNBOUNDED
+        ]
+        self._zero_v = np.zeros(self.n_dof)
+
+        # Standard parameters: the robot's bodies, then the payloads.
+        nb = model.njoints - 1
+        pis = [np.array(model.inertias[j].toDynamicParameters(), dtype=float) for j in range(1, model.njoints)]
+        names = [f"{b}.{s}" for b in bodies for s in STANDARD_SUFFIXES]
+        self.payloads = tuple(payloads)
+        self._payload_maps: list[tuple[int, np.ndarray]] = []  # (body block, 10x10 map to it)
+        physical = pin.Model(model)
+        taken = set(bodies)
+        for pl in self.payloads:
+            if pl.name in taken:
+                raise InvalidArgumentError(f"payload name {pl.name!r} is already used by a body or payload")
+            taken.add(pl.name)
+            joint, placement = _frame_on_joint(model, pl.link, bodies)
+            T = _transform_matrix(np.asarray(placement.rotation), np.asarray(placement.translation))
+            pi_pl = pl.standard_parameters()
+            self._payload_maps.append((joint - 1, T))
+            names += [f"{pl.name}.{s}" for s in STANDARD_SUFFIXES]
+            pis.append(pi_pl)
+            combined = np.asarray(physical.inertias[joint].toDynamicParameters()) + T @ pi_pl
+            physical.inertias[joint] = pin.Inertia.FromDynamicParameters(combined)
+        self._physical = physical
+        self._physical_data = physical.createData()
+        self.standard_parameter_names = tuple(names)
+        self.body_names = tuple(bodies) + tuple(pl.name for pl in self.payloads)
+        self._pi = np.concatenate(pis)
+        self._n_bodies = nb
+
+        # Base parameters, reduced group by group (unknown standard parameters first).
+        p_std = len(names)
+        if unknown is None:
+            groups = [list(range(p_std))]
+            self._unknown_standard: tuple[str, ...] = ()
+        else:
+            unk = _expand_standard(unknown, names, self.body_names)
+            groups = [unk, [i for i in range(p_std) if i not in unk]]
+            self._unknown_standard = tuple(names[i] for i in unk)
+        n_samples = max(12, math.ceil(3 * p_std / (2 * self.n_dof)))
+        rng = np.random.default_rng(0)
+        W = np.vstack([self._sample_rows(rng) for _ in range(n_samples)])
+        reduction = reduce_columns(W, [g for g in groups if g])
+        self._reduction: BaseReduction = reduction
+        self._cols = np.array(reduction.independent, dtype=int)
+        base_names = [_identifier(names[j]) for j in reduction.independent]
+        if len(set(base_names)) != len(base_names):  # link names that differ only in punctuation
+            base_names = [f"{n}_{i}" for i, n in enumerate(base_names)]
+        self.parameter_names = tuple(base_names)
+        n_unknown = sum(1 for j in reduction.independent if unknown is not None and j in groups[0])
+        self.unknown_parameters = self.parameter_names[:n_unknown] if unknown is not None else self.parameter_names
+        self._theta_true = reduction.matrix @ self._pi
+        self._true_key = self._theta_true.tobytes()
+
+    # -- construction -------------------------------------------------------------
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        locked_joints: Sequence[str] | Mapping[str, float] = (),
+    ) -> "RigidBodyModel":
+        """Load a fixed-base robot from a URDF file.
+
+        Parameters
+        ----------
+        path : path-like
+            The URDF file (meshes are not read).
+        gravity : sequence of 3 floats
+            Gravitational acceleration in the base frame (m/s²).
+        locked_joints : sequence of str or mapping of str to float
+            Joints to remove from the model, held at 0 or at the given position.
+
+        Returns
+        -------
+        RigidBodyModel
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the file is missing or malformed, the base floats, a joint type is
+            unsupported, or a locked joint does not exist.
+        MissingDependencyError
+            Without pinocchio (``pip install balsi[robots]``).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> ur = RigidBodyModel.from_urdf(robots.robot_path("ur5_like"), locked_joints={"wrist_3_joint": 0.0})
+        >>> ur.n_dof, ur.joint_names[-1]
+        (5, 'wrist_2_joint')
+        """
+        pin = _pinocchio()
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise InvalidArgumentError(f"path: no URDF file at {path!r}")
+        try:
+            model = pin.buildModelFromUrdf(path)
+        except (RuntimeError, ValueError) as exc:
+            raise InvalidArgumentError(f"path: {path!r} is not a valid URDF: {exc}") from exc
+        g = as_vector(gravity, "gravity", 3)
+        model.gravity = pin.Motion(g, np.zeros(3))
+        link_names = _body_names(model)
+        if locked_joints:
+            model, link_names = _lock(pin, model, locked_joints)
+        return cls(model, link_names=link_names)
+
+    @classmethod
+    def from_pinocchio(cls, model: Any) -> "RigidBodyModel":
+        """Wrap a pinocchio model (copied; its gravity is kept).
+
+        Parameters
+        ----------
+        model : pinocchio.Model
+            A fixed-base model with revolute, continuous or prismatic joints.
+
+        Returns
+        -------
+        RigidBodyModel
+
+        Examples
+        --------
+        >>> import pinocchio as pin
+        >>> RigidBodyModel.from_pinocchio(pin.buildSampleModelManipulator()).n_dof
+        6
+        """
+        return cls(model)
+
+    def with_payload(
+        self, link: str, mass: float, com: Sequence[float], inertia: Any, *, name: str = "payload"
+    ) -> "RigidBodyModel":
+        """The same robot carrying a rigid payload fixed to ``link``.
+
+        The payload gets ten standard parameters of its own (``"payload.m"`` ...), in
+        ``link``'s frame; the true dynamics include it.
+
+        Parameters
+        ----------
+        link : str
+            A link of the robot, or a frame fixed to one (e.g. ``"tool0"``).
+        mass : float
+            Mass (kg), > 0.
+        com : sequence of 3 floats
+            Centre of mass in ``link``'s frame (m).
+        inertia : array_like, shape (3, 3) or (3,)
+            Rotational inertia about the centre of mass in ``link``'s axes (kg m²); a
+            length-3 vector is the diagonal.
+        name : str
+            Name of the payload's parameters.
+
+        Returns
+        -------
+        RigidBodyModel
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``link`` does not exist, or the payload is not a physical rigid body.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> ur = RigidBodyModel.from_urdf(robots.robot_path("ur5_like"))
+        >>> loaded = ur.with_payload("tool0", 2.0, [0, 0, 0.05], [0.004, 0.004, 0.002])
+        >>> loaded.standard_parameter_names[-10], len(loaded.payloads)
+        ('payload.m', 1)
+        """
+        if not isinstance(name, str) or not name:
+            raise InvalidArgumentError(f"name must be a non-empty string, got {name!r}")
+        mass_v = float(as_vector(mass, "mass", 1)[0])
+        if not mass_v > 0.0:
+            raise InvalidArgumentError(f"mass must be positive, got {mass!r}")
+        c = as_vector(com, "com", 3)
+        arr = np.asarray(inertia, dtype=float)
+        I = np.diag(as_vector(arr, "inertia", 3)) if arr.ndim == 1 else as_matrix(arr, "inertia", (3, 3))
+        if not np.allclose(I, I.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(I).max()))):
+            raise InvalidArgumentError("inertia must be symmetric")
+        lam = np.linalg.eigvalsh(0.5 * (I + I.T))
+        if lam[0] < 0.0 or lam[2] > lam[0] + lam[1] + 1e-12 * lam[2]:
+            raise InvalidArgumentError(
+                f"inertia must be positive semidefinite with principal moments obeying the triangle inequality, "
+                f"got principal moments {lam.tolist()}"
+            )
+        if link not in self.link_names and not self._model.existFrame(link):
+            raise InvalidArgumentError(
+                f"link: the robot has no link or frame {link!r}; its links are {list(self.link_names)}"
+            )
+        pl = Payload(name, link, mass_v, tuple(c.tolist()), tuple(map(tuple, I.tolist())))
+        unknown = list(self._unknown_standard) if self._unknown_standard else None
+        return RigidBodyModel(self._model, payloads=self.payloads + (pl,), unknown=unknown, link_names=self.link_names)
+
+    def with_unknown(self, unknown: Sequence[str]) -> "RigidBodyModel":
+        """The same robot with θ split into unknown and known base parameters.
+
+        θ becomes [base parameters of the ``unknown`` standard parameters, base parameters
+        of the others], each group reduced on its own regressor columns; the dynamics are
+        unchanged. :attr:`unknown_parameters` names the first group: give it to
+        :class:`~balsi.identify.BaLSIIdentifier` as ``unknown=``, and the known group's
+        contribution moves to the right-hand side of the identification equation.
+
+        Parameters
+        ----------
+        unknown : sequence of str
+            Standard parameter names (``"payload.m"``) or body names (``"payload"``: all ten).
+
+        Returns
+        -------
+        RigidBodyModel
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> ur = RigidBodyModel.from_urdf(robots.robot_path("ur5_like"))
+        >>> split = ur.with_payload("tool0", 2.0, [0, 0, 0.05], [0.004, 0.004, 0.002]).with_unknown(["payload"])
+        >>> split.unknown_parameters[:3]
+        ('payload_m', 'payload_mx', 'payload_my')
+        """
+        return RigidBodyModel(self._model, payloads=self.payloads, unknown=list(unknown), link_names=self.link_names)
+
+    # -- parameters ----------------------------------------------------------------
+
+    def standard_parameters(self) -> np.ndarray:
+        """The true standard parameter vector π (ten per body, then per payload).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> RigidBodyModel.from_urdf(robots.robot_path("two_link_planar")).standard_parameters()[:2]
+        array([1. , 0.5])
+        """
+        return self._pi.copy()
+
+    def base_parameters(self) -> np.ndarray:
+        """The true base parameters θ = β = K π."""
+        return self._theta_true.copy()
+
+    def base_matrix(self) -> np.ndarray:
+        """K (n_params x n_standard), with β = K π.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> arm.base_matrix().shape
+        (6, 20)
+        """
+        return self._reduction.matrix.copy()
+
+    def describe_base(self) -> dict[str, str]:
+        """Each base parameter as a named linear combination of standard parameters.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> arm.describe_base()["link1_mx"]
+        'link1.mx + link2.m'
+        """
+        K, names = self._reduction.matrix, self.standard_parameter_names
+        return {n: format_combination(K[i], names) for i, n in enumerate(self.parameter_names)}
+
+    def standard_to_base(self, pi: Any) -> np.ndarray:
+        """β = K π for a standard parameter vector.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> bool(np.allclose(arm.standard_to_base(arm.standard_parameters()), arm.base_parameters()))
+        True
+        """
+        return self._reduction.matrix @ as_vector(pi, "pi", len(self.standard_parameter_names))
+
+    @property
+    def pinocchio_model(self) -> Any:
+        """A copy of the robot's pinocchio model (without payloads)."""
+        return self._pin.Model(self._model)
+
+    def physical_model(self) -> Any:
+        """A copy of the pinocchio model with the true inertias, payloads included."""
+        return self._pin.Model(self._physical)
+
+    def pinocchio_configuration(self, q: Any) -> np.ndarray:
+        """Pinocchio's configuration vector for joint coordinates q ((cos, sin) for continuous joints).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> arm.pinocchio_configuration([0.1, 0.2])
+        array([0.1, 0.2])
+        """
+        return self._qp(self._q(q))
+
+    # -- standard regressors (validated) ------------------------------------------------
+
+    def standard_momentum_regressor(self, q: Any, qd: Any) -> np.ndarray:
+        """Y_M(q, q̇) in standard parameters: M(q) q̇ = Y_M π."""
+        return self._std_torque(self._model0, self._data0, self._qp(self._q(q)), self._zero_v, self._q(qd, "qd"))
+
+    def standard_momentum_rate_regressor(self, q: Any, qd: Any) -> np.ndarray:
+        """Y_CG(q, q̇) in standard parameters: Cᵀ q̇ − G = Y_CG π."""
+        return self._std_rate(self._qp(self._q(q)), self._q(qd, "qd"))
+
+    # -- pinocchio plumbing -----------------------------------------------------------
+
+    def _qp(self, q: np.ndarray) -> np.ndarray:
+        if not self._unbounded:
+            return q
+        out = np.empty(self._model.nq)
+        iq = iv = 0
+        for jq, jv in self._unbounded:  # copy the bounded coordinates in between
+            n = jv - iv
+            out[iq : iq + n] = q[iv : iv + n]
+            iq, iv = iq + n, iv + n
+            out[iq], out[iq + 1] = math.cos(q[iv]), math.sin(q[iv])
+            iq, iv = iq + 2, iv + 1
+        out[iq:] = q[iv:]
+        return out
+
+    def _std_torque(self, model: Any, data: Any, qp: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a))
+        if not self._payload_maps:
+            return Y
+        extra = [Y[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps]
+        return np.hstack([Y] + extra)
+
+    def _std_kinetic_gradient(self, qp: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin, model, data = self._pin, self._model0, self._data0
+        pin.computeForwardKinematicsDerivatives(model, data, qp, v, self._zero_v)
+        out = np.zeros((self.n_dof, 10 * self._n_bodies))
+        zero = pin.Motion.Zero()
+        for j in range(1, model.njoints):
+            dv_dq = pin.getJointVelocityDerivatives(model, data, j, pin.LOCAL)[0]
+            out[:, 10 * (j - 1) : 10 * j] = dv_dq.T @ pin.bodyRegressor(zero, data.v[j])
+        if not self._payload_maps:
+            return out
+        return np.hstack([out] + [out[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
+
+    def _std_rate(self, qp: np.ndarray, v: np.ndarray) -> np.ndarray:
+        gravity = self._std_torque(self._model, self._data, qp, self._zero_v, self._zero_v)
+        return self._std_kinetic_gradient(qp, v) - gravity
+
+    def _sample_rows(self, rng: np.random.Generator) -> np.ndarray:
+        q = rng.uniform(-math.pi, math.pi, self.n_dof)
+        v = rng.standard_normal(self.n_dof)
+        qp = self._qp(q)
+        return np.vstack((self._std_torque(self._model0, self._data0, qp, self._zero_v, v), self._std_rate(qp, v)))
+
+    def _bias_base(self, qp: np.ndarray, v: np.ndarray, theta: np.ndarray, gravity: bool = True) -> np.ndarray:
+        model, data = (self._model, self._data) if gravity else (self._model0, self._data0)
+        return self._std_torque(model, data, qp, v, self._zero_v)[:, self._cols] @ theta
+
+    # -- kernels ----------------------------------------------------------------------
+
+    def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        qp, cols = self._qp(q), self._cols
+        eye = np.eye(self.n_dof)
+        return np.column_stack(
+            [self._std_torque(self._model0, self._data0, qp, self._zero_v, eye[i])[:, cols] @ theta for i in range(self.n_dof)]
+        )
+
+    def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        # h(x) = C(q, x) x is a quadratic form with symmetric Christoffel symbols, so
+        # C(q, q̇) e_j = ½ [h(q̇ + e_j) − h(q̇) − h(e_j)].
+        qp = self._qp(q)
+        eye = np.eye(self.n_dof)
+        h0 = self._bias_base(qp, qd, theta, gravity=False)
+        cols = [
+            0.5 * (self._bias_base(qp, qd + eye[j], theta, False) - h0 - self._bias_base(qp, eye[j], theta, False))
+            for j in range(self.n_dof)
+        ]
+        return np.column_stack(cols)
+
+    def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return self._bias_base(self._qp(q), self._zero_v, theta)
+
+    def _momentum_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self._std_torque(self._model0, self._data0, self._qp(q), self._zero_v, qd)[:, self._cols]
+
+    def _momentum_rate_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self._std_rate(self._qp(q), qd)[:, self._cols]
+
+    def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._mass_matrix(q, theta), self._bias_base(self._qp(q), qd, theta)
+
+    def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        if theta.tobytes() == self._true_key:  # the physical inertias: articulated-body algorithm
+            return np.array(self._pin.aba(self._physical, self._physical_data, self._qp(q), qd, tau))
+        m, bias = self._mass_and_bias(q, qd, theta)
+        return np.linalg.solve(m, tau - bias)
+
+    def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        n = self.n_dof
+        return np.concatenate((x[n:], self._forward_dynamics(x[:n], x[n:], tau, theta)))
+
+    def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> np.ndarray:
+        # M v + C q̇ + G in one regressor evaluation, exact for any θ.
+        qp = self._qp(np.asarray(q, dtype=float))
+        Y = self._std_torque(self._model, self._data, qp, np.asarray(qd, dtype=float), np.asarray(v, dtype=float))
+        return Y[:, self._cols] @ np.asarray(theta, dtype=float)
+
+    def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        n, cols = self.n_dof, self._cols
+        qp = self._qp(q)
+        out = np.empty((2 * n, cols.size + 1))
+        out[:n, :-1] = self._std_torque(self._model0, self._data0, qp, self._zero_v, qd)[:, cols]
+        out[:n, -1] = 0.0
+        out[n:, :-1] = -self._std_rate(qp, qd)[:, cols]
+        out[n:, -1] = tau
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"RigidBodyModel({self._model.name!r}, n_dof={self.n_dof}, n_params={self.n_params}, "
+            f"payloads={[p.name for p in self.payloads]})"
+        )
+
+
+# -- helpers ------------------------------------------------------------------------
+
+
+def _check_joints(model: Any) -> None:
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        name = model.names[j]
+        if kind in ("JointModelFreeFlyer", "JointModelPlanar") and model.parents[j] == 0:
+            raise InvalidArgumentError(
+                f"model: joint {name!r} is a floating base ({kind}); RigidBodyModel supports fixed-base robots only"
+            )
+        if kind not in _REVOLUTE | _PRISMATIC | _UNBOUNDED:
+            raise InvalidArgumentError(
+                f"model: joint {name!r} has the unsupported type {kind}; "
+                "supported are revolute, continuous and prismatic joints"
+            )
+    if model.njoints < 2:
+        raise InvalidArgumentError("model: the robot has no moving joint")
+
+
+def _body_names(model: Any) -> tuple[str, ...]:
+    """The child link of each joint: the first body frame on it (URDF link names)."""
+    pin = _pinocchio()
+    names = []
+    for j in range(1, model.njoints):
+        found = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j]
+        names.append(found[0] if found else str(model.names[j]))
+    return tuple(names)
+
+
+def _frame_on_joint(model: Any, link: str, bodies: Sequence[str]) -> tuple[int, Any]:
+    """The joint a link or frame moves with, and the frame's placement in the joint's frame."""
+    pin = _pinocchio()
+    if link in bodies and not model.existFrame(link):
+        return bodies.index(link) + 1, pin.SE3.Identity()
+    if not model.existFrame(link):
+        raise InvalidArgumentError(f"link: the robot has no link or frame {link!r}; its links are {list(bodies)}")
+    frame = model.frames[model.getFrameId(link)]
+    if frame.parentJoint == 0:
+        raise InvalidArgumentError(f"link: {link!r} is fixed to the base; a payload there does not move")
+    return int(frame.parentJoint), frame.placement
+
+
+def _expand_standard(unknown: Sequence[str], names: Sequence[str], bodies: Sequence[str]) -> list[int]:
+    if isinstance(unknown, str):
+        unknown = [unknown]
+    out: list[int] = []
+    for item in unknown:
+        if item in bodies:
+            out += [names.index(f"{item}.{s}") for s in STANDARD_SUFFIXES]
+        elif item in names:
+            out.append(list(names).index(item))
+        else:
+            raise InvalidArgumentError(
+                f"unknown: {item!r} is neither a standard parameter nor a body; bodies are {list(bodies)}"
+            )
+    if not out:
+        raise InvalidArgumentError("unknown must name at least one standard parameter")
+    return sorted(set(out))
+
+
+def _lock(pin: Any, model: Any, locked: Sequence[str] | Mapping[str, float]) -> tuple[Any, tuple[str, ...]]:
+    values = dict(locked) if isinstance(locked, Mapping) else {name: 0.0 for name in locked}
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in values.items():
+        if not model.existJointName(name):
+            raise InvalidArgumentError(f"locked_joints: no joint {name!r}; joints are {list(model.names)[1:]}")
+        jid = model.getJointId(name)
+        joint = model.joints[jid]
+        if joint.nq == 2:  # continuous
+            q_ref[joint.idx_q : joint.idx_q + 2] = (math.cos(value), math.sin(value))
+        else:
+            q_ref[joint.idx_q] = float(value)
+        ids.append(jid)
+    reduced = pin.buildReducedModel(model, ids, q_ref)
+    return reduced, _body_names(reduced)
