@@ -1,6 +1,7 @@
 """The trigger's Lyapunov function V(θ̂, e) and margin a(e) (eq. (11)).
 
-The error vector is e = [e1, e2] with e1 = q − q_des and e2 = q̇ − q̇_des. Any callable
+The error vector is e = [e1, e2] with e1 = q − q_des and e2 = q̇ − q̇_des, for any number
+of joints. Any callable
 ``V(theta_hat, e) -> float`` and ``a(e) -> float`` can replace these objects.
 """
 
@@ -12,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..core.checks import as_gain_matrix, as_positive_scalar
+from ..core.errors import InvalidArgumentError
 
 __all__ = ["TrackingLyapunov", "BacksteppingLyapunov", "QuadraticMargin"]
 
@@ -57,26 +59,45 @@ class BacksteppingLyapunov:
     ----------
     alpha : array_like
         The controller's α (scalar, diagonal or matrix).
-    n_dof : int
-        Number of joints.
+    n_dof : int, optional
+        Number of joints. By default it is the size of a diagonal or matrix ``alpha``; a
+        scalar ``alpha`` then applies to any number of joints (the size of e).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``alpha`` is not a positive definite gain, or (when called) e does not have
+        length 2·n_dof.
 
     Examples
     --------
-    >>> V = BacksteppingLyapunov(alpha=1.0, n_dof=1)
+    >>> V = BacksteppingLyapunov(alpha=1.0)
     >>> V(None, np.array([1.0, -1.0]))
     0.5
+    >>> BacksteppingLyapunov(alpha=[1.0, 2.0, 3.0]).n_dof
+    3
     """
 
     alpha: Any = 1.0
-    n_dof: int = 2
-    _alpha: np.ndarray = field(init=False, repr=False, compare=False)
+    n_dof: int | None = None
+    _alpha: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_alpha", as_gain_matrix(self.alpha, "alpha", self.n_dof))
+        arr = np.asarray(self.alpha, dtype=float) if not isinstance(self.alpha, str) else None
+        n = self.n_dof
+        if n is None and arr is not None and arr.ndim > 0:
+            n = int(arr.shape[0])
+            object.__setattr__(self, "n_dof", n)
+        if n is None:  # a scalar gain, for any number of joints
+            object.__setattr__(self, "_alpha", float(as_gain_matrix(self.alpha, "alpha", 1)[0, 0]))
+        else:
+            object.__setattr__(self, "_alpha", as_gain_matrix(self.alpha, "alpha", n))
 
     def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
+        if self.n_dof is not None and e.shape[0] != 2 * self.n_dof:
+            raise InvalidArgumentError(f"e must have length {2 * self.n_dof} (2 n_dof), got {e.shape[0]}")
         e1, e2 = _halves(e)
-        z = e2 + self._alpha @ e1
+        z = e2 + (self._alpha * e1 if self.n_dof is None else self._alpha @ e1)
         return 0.5 * (float(e1 @ e1) + float(z @ z))
 
 
