@@ -1,0 +1,207 @@
+"""The physically consistent parameter set of any rigid-body robot, as linear matrix inequalities.
+
+A body's ten standard parameters π_k = [m, h = m·c, Ī] (Ī about the body frame's origin)
+belong to a physical rigid body — a non-negative mass density — exactly when its 4 x 4
+pseudo-inertia
+
+    J_k(π_k) = [[½ tr(Ī) 1 − Ī, h], [hᵀ, m]]  =  ∫ [x; 1][x; 1]ᵀ dm
+
+is positive semidefinite (Wensing, Kim and Slotine, 2017). J_k ⪰ ε·1 with ε > 0 keeps every
+body a genuine three-dimensional body; then M(q) ≻ 0 for every q. On the model's base
+parameters β = K π the set is the projection
+
+    Θ = {β : there is a π with K π = β and J_k(π_k) ⪰ ε·1 for every body k},
+
+an SDP feasibility set in (β, π) that cvxpy handles with the Clarabel solver (installed with
+cvxpy). The update problems of :mod:`balsi.identify.update` take its constraints, with π as
+an auxiliary variable, and are still built once and re-solved at each event.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..core.checks import as_vector
+from ..core.errors import InvalidArgumentError, ParameterSetError
+from .parameter_sets import ParameterSet
+
+__all__ = ["PhysicallyConsistentSet", "pseudo_inertia"]
+
+#: Default ε (kg, kg m²): small enough for every robot shipped with balsi, positive so that
+#: M(q) ≻ 0 strictly.
+DEFAULT_MARGIN = 1e-8
+
+_CLARABEL_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
+
+
+def pseudo_inertia(pi: Any) -> np.ndarray:
+    """The 4 x 4 pseudo-inertia matrix J(π) of one body's ten standard parameters.
+
+    Parameters
+    ----------
+    pi : array_like, shape (10,)
+        ``[m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`` (inertia about the frame's origin).
+
+    Examples
+    --------
+    A 2 kg point mass at (1, 0, 0):
+
+    >>> pseudo_inertia([2, 2, 0, 0, 0, 0, 2, 0, 0, 2]).diagonal().tolist()
+    [2.0, 0.0, 0.0, 2.0]
+    """
+    p = as_vector(pi, "pi", 10)
+    inertia = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+    top = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    return np.block([[top, p[1:4, None]], [p[None, 1:4], p[:1, None]]])
+
+
+def _pseudo_inertia_expr(pi: cp.Expression) -> cp.Expression:
+    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (pi[i] for i in range(10))
+    half = 0.5 * (ixx + iyy + izz)
+    return cp.bmat(
+        [
+            [half - ixx, -ixy, -ixz, hx],
+            [-ixy, half - iyy, -iyz, hy],
+            [-ixz, -iyz, half - izz, hz],
+            [hx, hy, hz, m],
+        ]
+    )
+
+
+class PhysicallyConsistentSet(ParameterSet):
+    """Θ = {β : β = K π, J_k(π_k) ⪰ ε·1 for every body, bounds on π} of a rigid-body model.
+
+    Parameters
+    ----------
+    model : RigidBodyModel
+        The robot; Θ lives in its base-parameter space (its ``parameter_names``).
+    margin : float
+        ε ≥ 0 (kg and kg m²). Bodies whose nominal mass is zero (massless links) are held to
+        J_k ⪰ 0 only.
+    bounds : mapping of str to (float, float), optional
+        Bounds on standard parameters by name, e.g. ``{"payload.m": (0.0, 5.0)}``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a bad margin or an unknown name in ``bounds``.
+    ParameterSetError
+        If Θ is empty (inconsistent bounds).
+
+    Examples
+    --------
+    >>> from balsi.models import robots
+    >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+    >>> Theta = PhysicallyConsistentSet(arm)
+    >>> Theta.contains(arm.base_parameters()), Theta.contains(-arm.base_parameters())
+    (True, False)
+    """
+
+    def __init__(self, model: Any, margin: float = DEFAULT_MARGIN, bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
+        from ..models.rigid_body import RigidBodyModel
+
+        if not isinstance(model, RigidBodyModel):
+            raise InvalidArgumentError(f"model must be a RigidBodyModel, got {type(model).__name__}")
+        margin = float(margin)
+        if not (np.isfinite(margin) and margin >= 0.0):
+            raise InvalidArgumentError(f"margin must be finite and >= 0, got {margin!r}")
+        self.model, self.margin = model, margin
+        self.K = model.base_matrix()
+        self.dimension = self.K.shape[0]
+        names = model.standard_parameter_names
+        self._n_std = len(names)
+        lo, hi = np.full(self._n_std, -np.inf), np.full(self._n_std, np.inf)
+        for key, pair in dict(bounds or {}).items():
+            if key not in names:
+                raise InvalidArgumentError(f"bounds: unknown standard parameter {key!r}; expected names like {names[0]!r}")
+            a, b = (float(v) for v in pair)
+            if np.isnan(a) or np.isnan(b) or a > b:
+                raise ParameterSetError(f"bounds: {key!r} has an empty interval ({a}, {b})")
+            i = names.index(key)
+            lo[i], hi[i] = a, b
+        self.lower, self.upper = lo, hi
+        nominal = model.standard_parameters().reshape(-1, 10)[:, 0]
+        self.body_margins = np.where(nominal > 0.0, margin, 0.0)
+        # Membership: the largest t ≤ ε with J_k ⪰ t·1 for some π with K π = β.
+        self._beta = cp.Parameter(self.dimension)
+        self._slack = cp.Variable()
+        pi = cp.Variable(self._n_std)
+        cons = self._body_constraints(pi, self._slack) + [self.K @ pi == self._beta, self._slack <= margin]
+        self._membership = cp.Problem(cp.Maximize(self._slack), cons)
+        if not self._feasible_somewhere():
+            raise ParameterSetError("PhysicallyConsistentSet is empty: the bounds exclude every physical body")
+
+    def _body_constraints(self, pi: cp.Variable, floor: cp.Expression | None = None) -> list[cp.Constraint]:
+        """J_k(π_k) ⪰ ε·1 (or ⪰ floor·1 when given) for the bodies with a margin, ⪰ 0 for the others."""
+        cons: list[cp.Constraint] = []
+        for k, eps in enumerate(self.body_margins):
+            S = cp.Variable((4, 4), symmetric=True)
+            cons.append(S == _pseudo_inertia_expr(pi[10 * k : 10 * k + 10]))
+            if eps == 0.0:
+                cons.append(S >> 0)
+            else:
+                cons.append(S - (float(eps) if floor is None else floor) * np.eye(4) >> 0)
+        lo = np.flatnonzero(np.isfinite(self.lower))
+        hi = np.flatnonzero(np.isfinite(self.upper))
+        if lo.size:
+            cons.append(pi[lo] >= self.lower[lo])
+        if hi.size:
+            cons.append(pi[hi] <= self.upper[hi])
+        return cons
+
+    def _feasible_somewhere(self) -> bool:
+        pi = cp.Variable(self._n_std)
+        prob = cp.Problem(cp.Minimize(0), self._body_constraints(pi))
+        prob.solve(solver=cp.CLARABEL)
+        return prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+    def constraints(self, theta: cp.Expression) -> list[cp.Constraint]:
+        pi = cp.Variable(self._n_std)
+        return [self.K @ pi == theta] + self._body_constraints(pi)
+
+    def contains(self, theta: Any, tol: float = 1e-9) -> bool:
+        th = np.asarray(theta, dtype=float).reshape(-1)
+        if th.shape != (self.dimension,) or not np.all(np.isfinite(th)):
+            return False
+        self._beta.value = th
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            try:
+                self._membership.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+            except cp.SolverError:
+                return False
+        if self._membership.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self._slack.value is None:
+            return False
+        return float(self._slack.value) >= self.margin - tol
+
+    def representative(self, theta: Any) -> np.ndarray:
+        """A physical standard parameter vector π with K π = θ (the closest to the model's).
+
+        Raises
+        ------
+        ParameterSetError
+            If θ is outside Θ.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+        >>> pi = PhysicallyConsistentSet(arm).representative(arm.base_parameters())
+        >>> bool(np.allclose(arm.base_matrix() @ pi, arm.base_parameters()))
+        True
+        """
+        th = as_vector(theta, "theta", self.dimension)
+        pi = cp.Variable(self._n_std)
+        prob = cp.Problem(
+            cp.Minimize(cp.sum_squares(pi - self.model.standard_parameters())),
+            [self.K @ pi == th] + self._body_constraints(pi),
+        )
+        prob.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+        if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or pi.value is None:
+            raise ParameterSetError(f"theta lies outside the physically consistent set (cvxpy status {prob.status})")
+        return np.asarray(pi.value, dtype=float)
