@@ -1,5 +1,6 @@
 """Identify: regression forms, running moments, update laws, parameter sets and the identifier."""
 
+from .consistent_set import PhysicallyConsistentSet
 from .fixed import FixedEstimate
 from .identifier import BaLSIIdentifier
 from .moments import RunningMoments
@@ -19,6 +20,7 @@ __all__ = [
     "Box",
     "Polytope",
     "TwoLinkConsistentSet",
+    "PhysicallyConsistentSet",
     "ExactUpdate",
     "RelaxedUpdate",
     "UpdateResult",
