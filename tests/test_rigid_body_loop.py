@@ -1,0 +1,179 @@
+"""BaLSI in the loop on the six-joint UR5-like arm: wrong link masses and an unknown payload.
+
+Set-point regulation with the certainty-equivalence controller; the identifier estimates all
+36 base parameters over the physically consistent set. Checked after every update: the fit
+residual is at round-off and β̂ − β lies in the null space of G; at the end |e| < 1e-6 and
+M(q, β̂) ≻ 0. Without the identifier a steady-state error remains; with noisy measurements
+the relaxed update keeps the error in a band that the test reports.
+"""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+import balsi  # noqa: E402
+from balsi.control import BacksteppingLyapunov, CertaintyEquivalenceController, ConstantReference  # noqa: E402
+from balsi.hybrid.routing import initial_state  # noqa: E402
+from balsi.identify import (  # noqa: E402
+    BaLSIIdentifier,
+    ExactUpdate,
+    FixedEstimate,
+    MomentumRegression,
+    PhysicallyConsistentSet,
+    RelaxedUpdate,
+)
+from balsi.models import robots  # noqa: E402
+
+Q0 = np.array([0.0, -1.2, 1.0, -0.5, 0.8, 0.3])
+Q_DES = np.array([0.5, -0.8, 0.6, -1.0, 1.2, -0.4])
+HORIZON = 20.0
+GAIN = 2.0  # α = β = 2: error dynamics with eigenvalues −2 ± i per joint
+
+
+def closed_loop(model, theta0, *, identify=True, plant=None, **identifier_options):
+    """Plant, constant reference, CE controller and identifier (or a fixed estimate), wired by name."""
+    plant = model.plant(name="arm") if plant is None else plant
+    ctrl = CertaintyEquivalenceController(model, alpha=GAIN, beta=GAIN)
+    if identify:
+        est = BaLSIIdentifier(MomentumRegression(model), theta0, period=5.0, **identifier_options)
+    else:
+        est = FixedEstimate(theta0, model.parameter_names)
+    sig = model.signals
+    sys = ct.interconnect(
+        [plant, ConstantReference(Q_DES), ctrl, est], inputs=[], outputs=sig["e_q"] + sig["e_qd"], check_unused=False
+    )
+    x0 = initial_state(sys, {"arm": np.r_[Q0, np.zeros(model.n_dof)]})
+    return sys, est, x0
+
+
+def run(sys, x0, horizon=HORIZON):
+    return balsi.simulate(sys, x0, horizon, method="DOP853", rtol=1e-9, atol=1e-11)
+
+
+def final_error(res, model):
+    sig = model.signals
+    return np.linalg.norm([res.output(n)[-1] for n in sig["e_q"] + sig["e_qd"]])
+
+
+@pytest.fixture(scope="module")
+def setup():
+    true = robots.load_robot("ur5_like").with_payload("tool0", 2.0, [0.01, 0.0, 0.05], [4e-3, 5e-3, 2e-3])
+    rng = np.random.default_rng(3)
+    guess = true.standard_parameters().reshape(-1, 10).copy()
+    factors = rng.uniform(0.5, 1.5, 6)
+    guess[:6] *= factors[:, None]  # each link 0.5–1.5 times as dense: mass, first and second moments
+    guess[6] *= 0.125  # the payload guessed at 0.25 kg instead of 2 kg
+    theta0 = true.standard_to_base(guess.ravel())
+    return true, theta0, factors, PhysicallyConsistentSet(true)
+
+
+@pytest.fixture(scope="module")
+def identified(setup):
+    true, theta0, _, Theta = setup
+    sys, est, x0 = closed_loop(true, theta0, parameter_set=Theta)
+    return sys, est, run(sys, x0)
+
+
+def test_setup_is_the_acceptance_scenario(setup):
+    true, theta0, factors, Theta = setup
+    assert true.n_dof == 6 and true.n_params == 36
+    assert np.all((factors >= 0.5) & (factors <= 1.5)) and np.ptp(factors) > 0.5
+    assert Theta.contains(theta0)
+    assert np.linalg.norm(theta0 - true.base_parameters()) > 0.1 * np.linalg.norm(true.base_parameters())
+
+
+def test_every_update_fits_the_data_and_errs_only_in_the_null_space_of_G(setup, identified):
+    true, *_ = setup
+    sys, est, res = identified
+    beta = true.base_parameters()
+    block = [i for i, s in enumerate(sys.state_labels) if s.startswith(f"{est.name}_")]
+    updates = res.events.filter(block=est.name)
+    assert len(updates) >= 3
+    ranks = []
+    for ev in updates:
+        G, Z = est.gram(ev.x_before[block], ev.t)
+        theta = ev.info["theta_after"]
+        scale = float(theta @ G @ theta)  # ∫∫|p|² at the fit
+        assert abs(ev.info["residual"]) <= 1e-9 * scale
+        # β̂ − β is invisible to the data: G (β̂ − β) = 0 to the solver's accuracy.
+        assert np.linalg.norm(G @ (theta - beta)) <= 1e-8 * np.linalg.norm(G, 2) * np.linalg.norm(beta)
+        ranks.append(ev.info["rank"])
+    # The first trigger sees a few directions; within one period the data determine all 36.
+    assert ranks[0] < true.n_params and max(ranks) == true.n_params
+    print(f"ranks of G at the updates: {ranks} of {true.n_params} base parameters")
+
+
+def test_regulation_error_vanishes_and_the_estimate_stays_physical(setup, identified):
+    true, _, _, Theta = setup
+    sys, est, res = identified
+    assert final_error(res, true) < 1e-6
+    rng = np.random.default_rng(5)
+    for ev in res.events.filter(block=est.name):
+        theta = ev.info["theta_after"]
+        assert Theta.contains(theta, tol=1e-7)
+    theta = res.events[-1].info["theta_after"]
+    smallest = min(np.linalg.eigvalsh(true.mass_matrix(rng.uniform(-math.pi, math.pi, 6), theta))[0] for _ in range(1000))
+    assert smallest > 0.0
+
+
+def test_without_the_identifier_a_steady_state_error_remains(setup):
+    true, theta0, _, _ = setup
+    sys, _, x0 = closed_loop(true, theta0, identify=False)
+    res = run(sys, x0)
+    assert len(res.events) == 0
+    assert final_error(res, true) > 0.1
+
+
+def test_unknown_payload_on_a_known_robot(setup):
+    """θ = [payload's base parameters, the robot's]; only the payload is estimated, and the
+    trigger uses the backstepping V on six joints."""
+    true, *_ = setup
+    split = true.with_unknown(["payload"])
+    names = split.parameter_names
+    unknown = split.unknown_parameters
+    theta0 = split.base_parameters().copy()
+    payload_guess = np.zeros(split.standard_parameters().size)
+    payload_guess[-10:] = split.standard_parameters()[-10:] * 0.125
+    n_u = len(unknown)
+    theta0[:n_u] = split.standard_to_base(payload_guess)[:n_u]
+    sys, est, x0 = closed_loop(
+        split,
+        theta0,
+        unknown=unknown,
+        parameter_set=PhysicallyConsistentSet(split),
+        lyapunov=BacksteppingLyapunov(alpha=GAIN),
+        # The first trigger comes after 39 ms of data, whose G is ill-conditioned; a tighter
+        # data_tol than the default lets the next (periodic) update refine the estimate.
+        update=ExactUpdate(data_tol=1e-13),
+    )
+    res = run(sys, x0, 12.0)
+    first = res.events[0]
+    assert first.kind == "trigger" and first.info["rank"] == n_u == 10
+    np.testing.assert_allclose(first.info["theta_after"], split.base_parameters(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(res.events[-1].info["theta_after"], split.base_parameters(), rtol=1e-9, atol=1e-10)
+    known = [names.index(n) for n in names if n not in unknown]
+    for ev in res.events:  # the robot's parameters never move
+        np.testing.assert_array_equal(ev.info["theta_after"][known], theta0[known])
+    assert final_error(res, split) < 1e-6
+
+
+@pytest.mark.slow
+def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
+    from balsi.analysis.noise import noisy_plant
+
+    true, theta0, _, Theta = setup
+    plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz
+    sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate(gamma=1e3))
+    res = run(sys, x0)
+    late = res.t >= HORIZON - 5.0
+    band = max(np.abs(res.output(n)[late]).max() for n in true.signals["e_q"])
+    theta_err = np.linalg.norm(res.events[-1].info["theta_after"] - true.base_parameters())
+    print(f"noisy run: |e_q| band over the last 5 s = {band:.3g} rad, |β̂ − β| = {theta_err:.3g}, "
+          f"{len(res.events)} updates")
+    assert band < 1e-2
+    for ev in res.events.filter(block=est.name):
+        assert Theta.contains(ev.info["theta_after"], tol=1e-7)
