@@ -1,11 +1,11 @@
 """Models: Euler–Lagrange plants and their momentum-form regressors.
 
-:class:`RigidBodyModel` (any URDF robot) needs pinocchio: ``pip install balsi[robots]``.
+:class:`RigidBodyModel` (any URDF robot) needs pinocchio: ``pip install balsi[robots]``;
+:mod:`balsi.models.robots` finds the URDF files of ready-made robots.
 """
 
-from . import robots
 from .euler_lagrange import EulerLagrangeModel, signal_names
 from .rigid_body import Payload, RigidBodyModel
 from .two_link import TwoLinkArm
 
-__all__ = ["EulerLagrangeModel", "TwoLinkArm", "RigidBodyModel", "Payload", "robots", "signal_names"]
+__all__ = ["EulerLagrangeModel", "TwoLinkArm", "RigidBodyModel", "Payload", "signal_names"]
