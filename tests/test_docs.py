@@ -21,7 +21,8 @@ def test_docs_build_without_warnings_and_notebooks_run(tmp_path):
     )
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-8000:]
     for page in ("index", "method", "getting_started", "notebooks/01_block_diagram", "notebooks/02_fmu_exchange",
-                 "notebooks/03_linearisation_and_tuning", "notebooks/04_paper_reproduction", "api/identify"):
+                 "notebooks/03_linearisation_and_tuning", "notebooks/04_paper_reproduction", "notebooks/05_your_robot",
+                 "howto/your_robot", "api/identify"):
         assert (out / f"{page}.html").exists(), page
     # the executed notebooks carry their figures into the pages
     assert (out / "notebooks/04_paper_reproduction.html").read_text().count("<img") >= 7

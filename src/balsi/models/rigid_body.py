@@ -473,7 +473,7 @@ class RigidBodyModel(EulerLagrangeModel):
         Examples
         --------
         >>> from balsi.models import robots
-        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"), gravity=(0, 9.81, 0))
         >>> arm.base_matrix().shape
         (6, 20)
         """
@@ -485,7 +485,7 @@ class RigidBodyModel(EulerLagrangeModel):
         Examples
         --------
         >>> from balsi.models import robots
-        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"))
+        >>> arm = RigidBodyModel.from_urdf(robots.robot_path("two_link_planar"), gravity=(0, 9.81, 0))
         >>> arm.describe_base()["link1_mx"]
         'link1.mx + link2.m'
         """
