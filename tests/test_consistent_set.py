@@ -9,8 +9,8 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-import balsi  # noqa: E402
-from balsi.identify import (  # noqa: E402
+import balsi
+from balsi.identify import (
     BaLSIIdentifier,
     ExactUpdate,
     MomentumRegression,
@@ -19,9 +19,9 @@ from balsi.identify import (  # noqa: E402
     RelaxedUpdate,
     TwoLinkConsistentSet,
 )
-from balsi.identify.consistent_set import pseudo_inertia  # noqa: E402
-from balsi.identify.update import UpdateSolver  # noqa: E402
-from balsi.models import TwoLinkArm, robots  # noqa: E402
+from balsi.identify.consistent_set import pseudo_inertia
+from balsi.identify.update import UpdateSolver
+from balsi.models import TwoLinkArm, robots
 
 
 def random_body(rng):

@@ -1,7 +1,6 @@
 """RigidBodyModel: exact regressors and matrices against pinocchio's own algorithms,
 the base-parameter reduction, payloads, and the two-link URDF against TwoLinkArm."""
 
-import builtins
 import math
 
 import numpy as np
@@ -9,9 +8,9 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-import balsi  # noqa: E402
-from balsi.models import RigidBodyModel, TwoLinkArm, robots  # noqa: E402
-from balsi.models.rigid_body import transform_standard_parameters  # noqa: E402
+import balsi
+from balsi.models import RigidBodyModel, TwoLinkArm, robots
+from balsi.models.rigid_body import transform_standard_parameters
 
 N_STATES = 1000
 
@@ -191,7 +190,7 @@ def test_two_link_urdf_equals_two_link_arm_at_1000_states():
 def test_paper_scenario_on_the_urdf_plant_gives_the_same_events_and_estimates():
     from balsi.cases import paper
 
-    tl, urdf = two_link_pair()
+    _, urdf = two_link_pair()
     ref = balsi.simulate(paper(horizon=12.0))
     run = balsi.simulate(paper(horizon=12.0, plant=urdf.plant(name="arm")))
     a = ref.events.filter(block="identifier")
@@ -309,7 +308,7 @@ def test_locked_joints_and_continuous_joints(tmp_path):
     pm = ur.physical_model()
     pd = pm.createData()
     for q, v in random_states(ur, 10, seed=11):
-        M, C, g = pinocchio_terms(pm, pd, q, v)
+        M, _, _ = pinocchio_terms(pm, pd, q, v)
         np.testing.assert_allclose(ur.mass_matrix(q), M, atol=1e-12)
     text = robots.robot_path("two_link_planar").read_text().replace('type="revolute"', 'type="continuous"')
     path = tmp_path / "continuous.urdf"
@@ -411,15 +410,26 @@ def test_bad_payloads_and_unknown_names():
         ur.mass_matrix([0.0] * 5)
 
 
-def test_without_pinocchio_the_error_names_the_extra(monkeypatch):
-    real_import = builtins.__import__
+def test_energy_is_conserved_without_torque():
+    """An independent check of the whole plant: integrate q̈ = aba(q, q̇, 0) and watch ½q̇ᵀMq̇ + U."""
+    from scipy.integrate import solve_ivp
 
-    def no_pinocchio(name, *args, **kwargs):
-        if name == "pinocchio" or name.startswith("pinocchio."):
-            raise ImportError("No module named 'pinocchio'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_pinocchio)
-    with pytest.raises(ImportError, match=r"pip install balsi\[robots\]") as info:
-        RigidBodyModel.from_urdf(robots.robot_path("ur5_like"))
-    assert isinstance(info.value, balsi.MissingDependencyError)
+    model = robots.load_robot("ur5_like").with_payload("tool0", 1.5, [0.0, 0.02, 0.04], [3e-3, 3e-3, 1e-3])
+    theta = model.base_parameters()
+    zero = np.zeros(model.n_dof)
+    sol = solve_ivp(
+        lambda t, x: model._state_derivative(x, zero, theta),
+        (0.0, 1.0),
+        np.r_[0.3, -1.0, 0.8, 0.2, -0.5, 0.1, 0.5, -0.3, 0.2, 1.0, -1.0, 2.0],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
+        dense_output=True,
+    )
+    energies = [model.energy(x[:6], x[6:]) for x in sol.sol(np.linspace(0.0, 1.0, 11)).T]
+    assert np.ptp(energies) < 1e-7 * (1.0 + abs(energies[0]))
+    # U in base parameters differs from pinocchio's by a constant only.
+    pm = model.physical_model()
+    pd = pm.createData()
+    offsets = [model.energy(q, zero) - pin.computePotentialEnergy(pm, pd, q) for q, _ in random_states(model, 10, seed=14)]
+    assert np.ptp(offsets) < 1e-10

@@ -15,10 +15,14 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-import balsi  # noqa: E402
-from balsi.control import BacksteppingLyapunov, CertaintyEquivalenceController, ConstantReference  # noqa: E402
-from balsi.hybrid.routing import initial_state  # noqa: E402
-from balsi.identify import (  # noqa: E402
+import balsi
+from balsi.control import (
+    BacksteppingLyapunov,
+    CertaintyEquivalenceController,
+    ConstantReference,
+)
+from balsi.hybrid.routing import initial_state
+from balsi.identify import (
     BaLSIIdentifier,
     ExactUpdate,
     FixedEstimate,
@@ -26,7 +30,7 @@ from balsi.identify import (  # noqa: E402
     PhysicallyConsistentSet,
     RelaxedUpdate,
 )
-from balsi.models import robots  # noqa: E402
+from balsi.models import robots
 
 Q0 = np.array([0.0, -1.2, 1.0, -0.5, 0.8, 0.3])
 Q_DES = np.array([0.5, -0.8, 0.6, -1.0, 1.2, -0.4])
@@ -95,7 +99,7 @@ def test_every_update_fits_the_data_and_errs_only_in_the_null_space_of_G(setup, 
     assert len(updates) >= 3
     ranks = []
     for ev in updates:
-        G, Z = est.gram(ev.x_before[block], ev.t)
+        G, _ = est.gram(ev.x_before[block], ev.t)
         theta = ev.info["theta_after"]
         scale = float(theta @ G @ theta)  # ∫∫|p|² at the fit
         assert abs(ev.info["residual"]) <= 1e-9 * scale
@@ -109,7 +113,7 @@ def test_every_update_fits_the_data_and_errs_only_in_the_null_space_of_G(setup, 
 
 def test_regulation_error_vanishes_and_the_estimate_stays_physical(setup, identified):
     true, _, _, Theta = setup
-    sys, est, res = identified
+    _, est, res = identified
     assert final_error(res, true) < 1e-6
     rng = np.random.default_rng(5)
     for ev in res.events.filter(block=est.name):
@@ -140,7 +144,7 @@ def test_unknown_payload_on_a_known_robot(setup):
     payload_guess[-10:] = split.standard_parameters()[-10:] * 0.125
     n_u = len(unknown)
     theta0[:n_u] = split.standard_to_base(payload_guess)[:n_u]
-    sys, est, x0 = closed_loop(
+    sys, _, x0 = closed_loop(
         split,
         theta0,
         unknown=unknown,
@@ -177,3 +181,18 @@ def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
     assert band < 1e-2
     for ev in res.events.filter(block=est.name):
         assert Theta.contains(ev.info["theta_after"], tol=1e-7)
+
+
+def test_backstepping_lyapunov_on_any_number_of_joints():
+    rng = np.random.default_rng(6)
+    e = rng.standard_normal(12)
+    z = e[6:] + 2.0 * e[:6]
+    assert BacksteppingLyapunov(alpha=2.0)(None, e) == pytest.approx(0.5 * (e[:6] @ e[:6] + z @ z))
+    gains = np.arange(1.0, 7.0)
+    V = BacksteppingLyapunov(alpha=gains)
+    z = e[6:] + gains * e[:6]
+    assert V.n_dof == 6 and V(None, e) == pytest.approx(0.5 * (e[:6] @ e[:6] + z @ z))
+    with pytest.raises(balsi.InvalidArgumentError, match="e must have length 12"):
+        V(None, e[:4])
+    with pytest.raises(balsi.InvalidArgumentError, match="alpha must be positive definite"):
+        BacksteppingLyapunov(alpha=-np.ones(6))

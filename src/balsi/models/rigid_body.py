@@ -292,7 +292,7 @@ class RigidBodyModel(EulerLagrangeModel):
         *,
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
         locked_joints: Sequence[str] | Mapping[str, float] = (),
-    ) -> "RigidBodyModel":
+    ) -> RigidBodyModel:
         """Load a fixed-base robot from a URDF file.
 
         Parameters
@@ -339,7 +339,7 @@ class RigidBodyModel(EulerLagrangeModel):
         return cls(model, link_names=link_names)
 
     @classmethod
-    def from_pinocchio(cls, model: Any) -> "RigidBodyModel":
+    def from_pinocchio(cls, model: Any) -> RigidBodyModel:
         """Wrap a pinocchio model (copied; its gravity is kept).
 
         Parameters
@@ -361,7 +361,7 @@ class RigidBodyModel(EulerLagrangeModel):
 
     def with_payload(
         self, link: str, mass: float, com: Sequence[float], inertia: Any, *, name: str = "payload"
-    ) -> "RigidBodyModel":
+    ) -> RigidBodyModel:
         """The same robot carrying a rigid payload fixed to ``link``.
 
         The payload gets ten standard parameters of its own (``"payload.m"`` ...), in
@@ -422,7 +422,7 @@ class RigidBodyModel(EulerLagrangeModel):
         unknown = list(self._unknown_standard) if self._unknown_standard else None
         return RigidBodyModel(self._model, payloads=self.payloads + (pl,), unknown=unknown, link_names=self.link_names)
 
-    def with_unknown(self, unknown: Sequence[str]) -> "RigidBodyModel":
+    def with_unknown(self, unknown: Sequence[str]) -> RigidBodyModel:
         """The same robot with θ split into unknown and known base parameters.
 
         θ becomes [base parameters of the ``unknown`` standard parameters, base parameters
@@ -613,6 +613,14 @@ class RigidBodyModel(EulerLagrangeModel):
 
     def _momentum_rate_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return self._std_rate(self._qp(q), qd)[:, self._cols]
+
+    def _potential_energy(self, q: np.ndarray, theta: np.ndarray) -> float:
+        # U = Y_U π; the base reduction keeps ∂U/∂q = G exact, so in base parameters U is
+        # exact up to a constant that depends on θ only.
+        Y = np.array(self._pin.computePotentialEnergyRegressor(self._model, self._data, self._qp(q))).reshape(1, -1)
+        if self._payload_maps:
+            Y = np.hstack([Y] + [Y[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
+        return float(Y[0, self._cols] @ theta)
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self._mass_matrix(q, theta), self._bias_base(self._qp(q), qd, theta)
