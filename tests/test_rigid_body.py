@@ -406,6 +406,8 @@ def test_bad_payloads_and_unknown_names():
         loaded.with_payload("tool0", 1.0, [0, 0, 0], [1e-3] * 3)
     with pytest.raises(balsi.InvalidArgumentError, match="unknown: 'payload.q' is neither"):
         loaded.with_unknown(["payload.q"])
+    with pytest.raises(balsi.InvalidArgumentError, match="none of .'shoulder_link.m'. changes the dynamics"):
+        ur.with_unknown(["shoulder_link.m"])  # a mass on the first joint's axis
     with pytest.raises(balsi.InvalidArgumentError, match="q must have length 6"):
         ur.mass_matrix([0.0] * 5)
 

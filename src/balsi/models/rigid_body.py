@@ -279,6 +279,10 @@ class RigidBodyModel(EulerLagrangeModel):
             base_names = [f"{n}_{i}" for i, n in enumerate(base_names)]
         self.parameter_names = tuple(base_names)
         n_unknown = sum(1 for j in reduction.independent if unknown is not None and j in groups[0])
+        if unknown is not None and n_unknown == 0:
+            raise InvalidArgumentError(
+                f"unknown: none of {list(self._unknown_standard)} changes the dynamics, so none can be identified"
+            )
         self.unknown_parameters = self.parameter_names[:n_unknown] if unknown is not None else self.parameter_names
         self._theta_true = reduction.matrix @ self._pi
         self._true_key = self._theta_true.tobytes()
