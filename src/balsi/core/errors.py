@@ -25,6 +25,7 @@ __all__ = [
     "BudgetExceededError",
     "OutputError",
     "SizeLimitError",
+    "MissingDependencyError",
 ]
 
 
@@ -194,5 +195,15 @@ class SizeLimitError(InvalidArgumentError):
     Examples
     --------
     >>> issubclass(SizeLimitError, InvalidArgumentError)
+    True
+    """
+
+
+class MissingDependencyError(BalsiError, ImportError):
+    """An optional dependency is not installed; the message names the extra to install.
+
+    Examples
+    --------
+    >>> issubclass(MissingDependencyError, ImportError)
     True
     """
