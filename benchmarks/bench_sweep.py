@@ -1,8 +1,24 @@
-"""Benchmark of sweep throughput on local processes and a Dask LocalCluster; prints ratios.
+"""Benchmark of sweep throughput: the scenario path against the old one, and on executors; prints ratios.
 
-    python benchmarks/bench_sweep.py [--n 48] [--horizon 8] [--repeat 2]
+    python benchmarks/bench_sweep.py [--n 48] [--horizon 8] [--repeat 2] [--old-ref main] [--no-executors]
 
-Runs the same batch of paper-scenario runs (random under-estimation, noise-free) on
+Part 1, old against new. The same batch of paper-scenario runs (each unknown's initial
+guess the true value times a factor drawn from U[0.3, 1], noise-free) is run in this
+process's interpreter twice over, in separate child processes and back to back
+(alternating, best of --repeat):
+
+- *old*: the sweep task of the balsi at git ref --old-ref (before runs were scenarios:
+  ``RunSpec`` of the paper case and ``run_paper``), extracted with ``git archive`` into
+  a temporary folder and imported from there;
+- *new*: :class:`balsi.analysis.ScenarioTask` on the built-in ``paper`` scenario with
+  the same settings as overrides by dotted key (the task parses the scenario's TOML
+  once per process and builds each run's case from it).
+
+Each child runs one warm-up run, then the batch serially in-process, and reports the
+CPU time of the batch; the ratio new/old of runs per CPU second is printed (≥ 1: the
+new path is as fast or faster).
+
+Part 2 (skip with --no-executors): the new path's batch on
 
 1. 1 local worker process,
 2. 2 local worker processes,
@@ -29,17 +45,97 @@ import math
 import os
 import time
 
-from balsi.analysis import (
-    DaskExecutor,
-    LocalExecutor,
-    RunSpec,
-    SweepDesign,
-    evaluate,
-    run_paper,
-)
-from balsi.analysis.table import format_value
+import json
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
 
-WARM = ("balsi.analysis.study", "balsi.cases", "balsi.hybrid")
+from balsi.analysis import DaskExecutor, LocalExecutor, ScenarioTask, SweepDesign, evaluate
+from balsi.analysis.table import format_value
+from balsi.scenario import load_scenario
+
+WARM = ("balsi.analysis.study", "balsi.scenario", "balsi.hybrid")
+ROOT = Path(__file__).resolve().parents[1]
+UNKNOWN = ("a1", "a2", "a3", "a4")
+
+#: The old path's batch (the sweep task before scenarios), as it ran on the old tree.
+OLD_CHILD = """
+import json, sys, time
+from balsi.analysis import RunSpec, SweepDesign, evaluate
+n, horizon = int(sys.argv[1]), float(sys.argv[2])
+specs = SweepDesign(n=n, seed=1, scale_range=(0.3, 1.0), base=RunSpec(horizon=horizon)).runs()
+evaluate(specs[:1], executor="serial", progress=False)
+c0 = time.process_time()
+rows = evaluate(specs, executor="serial", progress=False)
+cpu = time.process_time() - c0
+print(json.dumps({"cpu": cpu, "ok": sum(r["status"] == "ok" for r in rows)}))
+"""
+
+#: The new path's batch: ScenarioTask on the paper scenario with the same settings.
+NEW_CHILD = """
+import json, sys, time
+sys.path.insert(0, sys.argv[3])
+import bench_sweep
+from balsi.analysis import evaluate
+n, horizon = int(sys.argv[1]), float(sys.argv[2])
+task, specs = bench_sweep.new_batch(n, horizon)
+evaluate(task, specs[:1], executor="serial", progress=False)
+c0 = time.process_time()
+rows = evaluate(task, specs, executor="serial", progress=False)
+cpu = time.process_time() - c0
+print(json.dumps({"cpu": cpu, "ok": sum(r["status"] == "ok" for r in rows)}))
+"""
+
+
+def new_batch(n, horizon):
+    """The scenario task and the specs of the benchmark's batch (new path)."""
+    base = load_scenario("paper")
+    truth = dict(zip(base.build().theta_names, base.build().theta_true))
+    base = base.replace({"simulation.horizon": horizon, "identifier.theta_hat0": {p: float(truth[p]) for p in UNKNOWN}})
+    design = SweepDesign.for_scenario(base, n, {"identifier.theta_hat0": "scale(uniform(0.3, 1.0))"}, seed=1)
+    return ScenarioTask.of(base, list(design.vary)), design.runs()
+
+
+def old_tree(ref):
+    """Extract ``src/`` of the git ref into a temporary folder; return its path."""
+    tmp = Path(tempfile.mkdtemp(prefix="balsi-old-"))
+    archive = tmp / "old.tar"
+    with open(archive, "wb") as fh:
+        subprocess.run(["git", "-C", str(ROOT), "archive", ref, "src"], check=True, stdout=fh)
+    with tarfile.open(archive) as tar:
+        tar.extractall(tmp, filter="data")
+    return tmp / "src"
+
+
+def child(code, pythonpath, n, horizon):
+    """Run a batch in a fresh interpreter with ``pythonpath`` first; its CPU time and ok count."""
+    env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    out = subprocess.run([sys.executable, "-c", code, str(n), str(horizon), str(Path(__file__).parent)],
+                         check=True, capture_output=True, text=True, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def old_against_new(n, horizon, repeat, ref):
+    """Runs per CPU second of the old and the new path (best of ``repeat``, alternating)."""
+    old_src = old_tree(ref)
+    new_src = ROOT / "src"
+    best = {"old": math.inf, "new": math.inf}
+    oks = {}
+    for _ in range(repeat):
+        for label, code, path in (("old", OLD_CHILD, old_src), ("new", NEW_CHILD, new_src)):
+            res = child(code, path, n, horizon)
+            best[label] = min(best[label], res["cpu"])
+            oks[label] = res["ok"]
+    print(f"old path (git {ref}) against the scenario path: {n} runs of the paper scenario, {horizon:g} s each, "
+          f"serial, CPU time, best of {repeat}")
+    for label in ("old", "new"):
+        print(f"  {label:<4} {best[label]:8.2f} s CPU  {n / best[label]:7.2f} runs/CPU-s  ({oks[label]}/{n} ok)")
+    ratio = best["old"] / best["new"]
+    print(f"  throughput ratio new/old = {ratio:.3f} ({'same or better' if ratio >= 0.97 else 'WORSE'}; "
+          "within 3 % counts as the same on a shared machine)")
+    return ratio
 
 
 def spin(n):
@@ -65,20 +161,25 @@ def yardstick(workers, n_tasks, loops, repeat):
     return best, cpu
 
 
-def cpu_timed_run(spec):
-    """run_paper, plus the CPU time it took in the worker (column ``cpu``)."""
-    c0 = time.process_time()
-    row = run_paper(spec)
-    row["cpu"] = time.process_time() - c0
-    return row
+class CpuTimed:
+    """A task plus the CPU time each run took in the worker (column ``cpu``); picklable."""
+
+    def __init__(self, task):
+        self.task = task
+
+    def __call__(self, spec):
+        c0 = time.process_time()
+        row = self.task(spec)
+        row["cpu"] = time.process_time() - c0
+        return row
 
 
-def timed(executor, specs, repeat, chunk=1):
+def timed(executor, task, specs, repeat, chunk=1):
     """Best wall time of evaluating ``specs`` on ``executor``, its rows and their CPU times."""
     best, rows, cpu = math.inf, None, math.nan
     for _ in range(repeat):
         t0 = time.perf_counter()
-        out = evaluate(specs, executor=executor, progress=False, task=cpu_timed_run, chunk=chunk)
+        out = evaluate(CpuTimed(task), specs, executor=executor, progress=False, chunk=chunk)
         elapsed = time.perf_counter() - t0
         if elapsed < best:
             best, cpu = elapsed, sum(r.pop("cpu") for r in out)
@@ -99,16 +200,21 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=48, help="runs per batch")
     parser.add_argument("--horizon", type=float, default=8.0, help="simulated time per run [s]")
     parser.add_argument("--repeat", type=int, default=2, help="batches per executor (best is kept)")
+    parser.add_argument("--old-ref", default="main", help="git ref of the old path (default main)")
+    parser.add_argument("--no-executors", action="store_true", help="only part 1 (old against new)")
     args = parser.parse_args()
-    specs = SweepDesign(n=args.n, seed=1, base=RunSpec(horizon=args.horizon)).runs()
-    print(f"{args.n} runs of the paper scenario, {args.horizon:g} s each; {os.cpu_count()} cores; "
-          f"best of {args.repeat}")
+    old_against_new(args.n, args.horizon, args.repeat, args.old_ref)
+    if args.no_executors:
+        return
+    task, specs = new_batch(args.n, args.horizon)
+    print(f"\nexecutors, scenario path: {args.n} runs of the paper scenario, {args.horizon:g} s each; "
+          f"{os.cpu_count()} cores; best of {args.repeat}")
 
     results = {}
     for label, workers in (("local, 1 worker", 1), ("local, 2 workers", 2)):
         with LocalExecutor(workers) as ex:
             ex.warm_up(WARM)
-            results[label] = (workers, *timed(ex, specs, args.repeat))
+            results[label] = (workers, *timed(ex, task, specs, args.repeat))
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -118,8 +224,8 @@ def main() -> None:
                 Client(cluster) as client:
             ex = DaskExecutor(client)
             ex.warm_up(WARM)
-            results["Dask LocalCluster, 2 workers"] = (2, *timed(ex, specs, args.repeat))
-            results["Dask, 2 workers, chunk 8"] = (2, *timed(ex, specs, args.repeat, chunk=8))
+            results["Dask LocalCluster, 2 workers"] = (2, *timed(ex, task, specs, args.repeat))
+            results["Dask, 2 workers, chunk 8"] = (2, *timed(ex, task, specs, args.repeat, chunk=8))
 
     # The yardstick: busy loops as long as a run, on 1 and 2 local processes.
     _, t1, _, cpu1 = results["local, 1 worker"]

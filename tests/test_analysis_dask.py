@@ -4,11 +4,14 @@ import math
 
 import pytest
 
-from balsi.analysis import DaskExecutor, RunSpec, SweepDesign, run_sweep
+from balsi.analysis import DaskExecutor, LocalExecutor, SweepDesign, run_sweep
+from balsi.cli.main import main
+from balsi.scenario import load_scenario
 
 distributed = pytest.importorskip("distributed")
 
-FAST = RunSpec(horizon=3.0, rtol=1e-8, atol=1e-10, output_step=0.05)
+FAST = load_scenario("pendulum").replace({"simulation.horizon": 3.0, "simulation.output_step": 0.05})
+VARY = {"identifier.period": "values(1.0, 2.5)", "controller.alpha": "uniform(0.5, 2.0)"}
 
 
 @pytest.fixture(scope="module")
@@ -19,20 +22,29 @@ def cluster():
 
 
 def test_sweep_on_local_cluster(cluster, tmp_path):
-    design = SweepDesign(n=6, q0_spread=0.1, base=FAST)
-    serial = run_sweep(design, tmp_path / "serial", executor="serial", progress=False, figures=False)
+    design = SweepDesign(n=3, vary=VARY)
+    with LocalExecutor(2) as ex:
+        local = run_sweep(FAST, design, tmp_path / "local", executor=ex, progress=False, figures=False)
     with distributed.Client(cluster) as client:
         ex = DaskExecutor(client)
         assert ex.workers == 2
-        on_dask = run_sweep(design, tmp_path / "client", executor=client, progress=False, figures=False)
+        on_dask = run_sweep(FAST, design, tmp_path / "client", executor=client, progress=False, figures=False)
         outcomes = sorted(ex.map_unordered(math.sqrt, [4.0, -1.0]), key=lambda o: o[0])
         assert outcomes[0][1] == 2.0 and isinstance(outcomes[1][2], ValueError)  # reported, not raised
-    by_address = run_sweep(design, tmp_path / "address", executor=cluster.scheduler_address, progress=False,
-                           figures=False)
-    expected = (tmp_path / "serial" / "runs.csv").read_bytes()
+    expected = (tmp_path / "local" / "runs.csv").read_bytes()
     assert (tmp_path / "client" / "runs.csv").read_bytes() == expected
-    assert (tmp_path / "address" / "runs.csv").read_bytes() == expected
-    assert on_dask.n_executed == by_address.n_executed == serial.n_executed == 6
+    assert on_dask.n_executed == local.n_executed == 6 and (local.table["status"] == "ok").all()
+    assert sorted(set(local.table["identifier.period"])) == [1.0, 2.5]
+
+
+def test_cli_sweep_with_dask_equals_local_workers(cluster, tmp_path):
+    """balsi sweep pendulum --vary identifier.period=… --vary controller.alpha=…: --dask and --workers 2 agree."""
+    args = ["sweep", "pendulum", "--n", "2", "--set", "simulation.horizon=3", "--set", "simulation.output_step=0.05",
+            "--vary", f"identifier.period={VARY['identifier.period']}",
+            "--vary", f"controller.alpha={VARY['controller.alpha']}", "--no-figures", "--quiet", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "w"), "--workers", "2"]) == 0
+    assert main([*args, "--out", str(tmp_path / "d"), "--dask", cluster.scheduler_address]) == 0
+    assert (tmp_path / "w" / "runs.csv").read_bytes() == (tmp_path / "d" / "runs.csv").read_bytes()
 
 
 def test_bad_address_is_a_clear_error():

@@ -10,7 +10,8 @@ import pytest
 
 from balsi.cli.main import main
 
-ARGS = ["--n", "40", "--horizon", "6", "--seed", "11", "--q0-spread", "0.2", "--qd0-spread", "0.1",
+ARGS = ["paper", "--n", "40", "--set", "simulation.horizon=6", "--seed", "11",
+        "--vary", "identifier.theta_hat0=scale(uniform(0.5, 1.2))", "--vary", "controller.alpha=uniform(0.5, 2)",
         "--no-figures", "--quiet", "--no-progress"]
 
 
@@ -49,3 +50,4 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     subprocess.run(_sweep(part, "--resume"), check=True, timeout=600)
     assert table.read_bytes() == (full / "runs.csv").read_bytes()
     assert (part / "sweep.json").read_bytes() == (full / "sweep.json").read_bytes()
+    assert (part / "scenario.toml").read_bytes() == (full / "scenario.toml").read_bytes()

@@ -9,12 +9,16 @@
 - :mod:`~balsi.analysis.baselines` — BaLSI against Slotine–Li and fixed CE;
 - :mod:`~balsi.analysis.sweep` with :mod:`~balsi.analysis.design`,
   :mod:`~balsi.analysis.study`, :mod:`~balsi.analysis.executors`,
-  :mod:`~balsi.analysis.table` — Monte Carlo and grid studies, local or on Dask,
-  resumable; :mod:`~balsi.analysis.noise` — smooth reproducible measurement noise.
+  :mod:`~balsi.analysis.table` — Monte Carlo and grid studies over dotted keys of a
+  scenario, local or on Dask, resumable; :mod:`~balsi.analysis.noise` — smooth
+  reproducible measurement noise.
+
+Everything here works on a :class:`~balsi.scenario.Scenario` and the
+:class:`~balsi.scenario.Case` it builds; nothing names a particular model.
 """
 
 from .baselines import CONTROLLERS, Comparison, SlotineLiGains, compare, slotine_li_case
-from .design import GRID_FIELDS, SweepDesign
+from .design import Distribution, RunSpec, SweepDesign, parse_distribution
 from .executors import (
     DaskExecutor,
     Executor,
@@ -30,6 +34,7 @@ from .linearise import (
     eigenvalue_distance,
     freeze_held_states,
     linearise,
+    linearise_at_set_point,
     linearise_loop,
     set_estimate,
     spectral_abscissa,
@@ -37,6 +42,7 @@ from .linearise import (
 from .metrics import (
     ResponseMetrics,
     parameter_error_trace,
+    peak_torque_trace,
     response_metrics,
     settling_time,
     true_errors,
@@ -44,9 +50,9 @@ from .metrics import (
 from .noise import BandLimitedNoise, noisy_plant
 from .progress import Progress
 from .stability import StabilityMap, set_point_state, stability_map
-from .study import RunSpec, build_case, row_columns, run_paper
-from .sweep import SweepResult, evaluate, load_table, run_sweep, summarise
-from .table import RunTable
+from .study import ScenarioTask, row_columns
+from .sweep import SweepResult, evaluate, failure_report, load_table, run_sweep, summarise
+from .table import CorruptTableError, RunTable
 from .tuning import (
     Recommendation,
     TuningResult,
@@ -64,6 +70,7 @@ __all__ = [
     "Linearisation",
     "freeze_held_states",
     "linearise",
+    "linearise_at_set_point",
     "linearise_loop",
     "set_estimate",
     "spectral_abscissa",
@@ -77,15 +84,16 @@ __all__ = [
     "response_metrics",
     "true_errors",
     "parameter_error_trace",
+    "peak_torque_trace",
     "settling_time",
     "BandLimitedNoise",
     "noisy_plant",
     "RunSpec",
-    "build_case",
-    "run_paper",
+    "ScenarioTask",
     "row_columns",
     "SweepDesign",
-    "GRID_FIELDS",
+    "Distribution",
+    "parse_distribution",
     "Executor",
     "SerialExecutor",
     "LocalExecutor",
@@ -93,6 +101,8 @@ __all__ = [
     "resolve_executor",
     "Progress",
     "RunTable",
+    "CorruptTableError",
+    "failure_report",
     "evaluate",
     "run_sweep",
     "summarise",

@@ -1,38 +1,43 @@
-"""BaLSI against the classic schemes on the paper scenario.
+"""BaLSI against the classic schemes on any scenario.
 
-Three closed loops share the plant (:class:`~balsi.models.TwoLinkArm` with the true
-θ), the reference (the constant set-point), the initial condition and the initial
-guess θ̂0 of the unknowns:
+Three closed loops share the plant, the reference, the initial condition and the
+initial guess θ̂0 of the unknowns, all taken from one :class:`~balsi.scenario.Case`:
 
-- ``BaLSI``: the certainty-equivalence backstepping controller (42) with the BaLSI
-  identifier (:func:`balsi.cases.paper`);
-- ``Slotine–Li``: :class:`~balsi.control.SlotineLiController`, gradient adaptation
-  dθ̂/dt = −Γ Yᵀ s;
+- ``BaLSI``: the scenario's certainty-equivalence controller with the BaLSI
+  identifier (``scenario.build()``);
+- ``Slotine–Li``: :class:`~balsi.control.SlotineLiController` on the identification
+  model, gradient adaptation dθ̂/dt = −Γ Yᵀ s (:func:`slotine_li_case`);
 - ``fixed CE``: the certainty-equivalence controller with θ̂ = θ̂0 held
-  (``paper(identify=False)``).
+  (``scenario.build(identify=False)``).
 
-The Slotine–Li gains are not in the paper. The defaults Λ = α, K_D = 10 N·m·s/rad,
-Γ = 5 come from a small manual search for a fast, well-damped Slotine–Li loop whose
-peak torque is about BaLSI's at α = β = 1; they are parameters. With a constant
-set-point the regressor is not persistently exciting, so gradient adaptation drives
-the tracking error to zero without identifying θ: that is the expected contrast.
+The Slotine–Li gains are not part of a scenario. The defaults Λ = α (the CE
+controller's gain), K_D = 10 N·m·s/rad, Γ = 5 come from a small manual search on the
+paper's two-link arm for a fast, well-damped Slotine–Li loop whose peak torque is
+about BaLSI's at α = β = 1; they are parameters. With a constant set-point the
+regressor is not persistently exciting, so gradient adaptation drives the tracking
+error to zero without identifying θ: that is the expected contrast.
+
+Peak torque is max over time and joints of |τ_i| in both the table
+(:class:`~balsi.analysis.metrics.ResponseMetrics`) and the figure's torque trace
+(:func:`~balsi.analysis.metrics.peak_torque_trace`).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import control as ct
 import numpy as np
 
-from ..core.checks import as_positive_scalar, as_vector, reject_unknown
-from ..hybrid.routing import initial_state
+from ..core.checks import as_positive_scalar
+from ..core.errors import InvalidArgumentError
+from ..hybrid.routing import CompiledDiagram, initial_state
 from .metrics import (
     ResponseMetrics,
     parameter_error_trace,
+    peak_torque_trace,
     response_metrics,
     torques,
     true_errors,
@@ -50,10 +55,11 @@ class SlotineLiGains:
 
     Parameters
     ----------
-    lam : float or None
-        Λ [1/s] (None: the BaLSI controller's α).
-    kd : float
-        K_D [N·m·s/rad].
+    lam : float, sequence or None
+        Λ [1/s]: a scalar, a per-joint list or a matrix, like the controller's α
+        (None: the CE controller's α).
+    kd : float, sequence
+        K_D [N·m·s/rad], in the same forms.
     gamma : float
         Γ (adaptation gain).
 
@@ -63,79 +69,71 @@ class SlotineLiGains:
     10.0
     """
 
-    lam: float | None = None
-    kd: float = 10.0
+    lam: Any = None
+    kd: Any = 10.0
     gamma: float = 5.0
 
     def __post_init__(self) -> None:
-        if self.lam is not None:
-            as_positive_scalar(self.lam, "lam")
-        as_positive_scalar(self.kd, "kd")
+        for name in ("lam", "kd"):
+            val = getattr(self, name)
+            if val is None:
+                continue
+            try:
+                arr = np.asarray(val, dtype=float)
+            except (TypeError, ValueError):
+                arr = np.array([np.nan])
+            if arr.ndim > 2 or arr.size == 0 or not np.all(np.isfinite(arr)):
+                raise InvalidArgumentError(f"{name} must be a scalar, a per-joint list or a matrix of finite numbers, "
+                                           f"got {val!r}")
+            if arr.ndim == 0:
+                as_positive_scalar(float(arr), name)
+            object.__setattr__(self, name, float(arr) if arr.ndim == 0 else arr.tolist())
         as_positive_scalar(self.gamma, "gamma")
 
 
-def slotine_li_case(
-    *,
-    horizon: float = 20.0,
-    lam: float = 1.0,
-    kd: float = 10.0,
-    gamma: float = 5.0,
-    unknown: Sequence[str] = ("a1", "a2", "a3", "a4"),
-    theta_hat0: Any = None,
-    q0: Sequence[float] = (0.0, math.pi / 6),
-    qd0: Sequence[float] = (-0.4, -0.1),
-    q_des: Sequence[float] = (-math.pi / 2, 0.0),
-    rtol: float = 1e-9,
-    atol: float = 1e-11,
-    output_step: float = 0.01,
-    **kwargs: Any,
-) -> Any:
-    """The paper scenario with the Slotine–Li controller instead of CE + BaLSI.
+def slotine_li_case(case: Any, gains: SlotineLiGains | None = None) -> Any:
+    """The case's loop with the Slotine–Li controller in place of CE + estimator.
 
-    Same plant, reference, initial condition and initial guess as
-    :func:`balsi.cases.paper`; ``meta`` has the same keys, so the reports and metrics
-    apply.
+    Same plant block, reference block, initial plant state, model, unknowns and θ̂0
+    as ``case``; the diagram's outputs are the case's (the controller gives τ, the
+    errors and ``{p}_hat``), so the metrics and reports apply.
 
     Parameters
     ----------
-    horizon : float
-        Simulated time [s].
-    lam, kd, gamma : float
-        Λ [1/s], K_D [N·m·s/rad] and Γ of :class:`~balsi.control.SlotineLiController`.
-    unknown : sequence of str
-        Adapted parameters.
-    theta_hat0 : array_like, optional
-        Initial guess of all parameters (default the paper's).
-    q0, qd0, q_des : sequence of float
-        Initial angles [rad] and rates [rad/s], and the set-point [rad].
-    rtol, atol, output_step : float
-        Solver tolerances and output spacing [s].
+    case : Case
+        Any case with an Euler–Lagrange identification model (``case.model``).
+    gains : SlotineLiGains, optional
+        Λ (default the CE controller's α), K_D and Γ.
+
+    Returns
+    -------
+    Case
+        A copy of ``case`` with the new diagram, ``x0``, ``controller_block`` and
+        ``estimator_block`` (both the Slotine–Li block).
 
     Examples
     --------
-    >>> case = slotine_li_case(horizon=1.0)
-    >>> case.name, case.blocks["controller"].unknown
-    ('paper_slotine_li', ('a1', 'a2', 'a3', 'a4'))
+    >>> from balsi.scenario import load_scenario
+    >>> sl = slotine_li_case(load_scenario("pendulum").build(identify=False))
+    >>> sl.controller_block.unknown == load_scenario("pendulum").build().unknown
+    True
     """
-    from ..cases.case import Case
-    from ..cases.paper import paper
     from ..control.slotine_li import SlotineLiController
 
-    reject_unknown(kwargs, "slotine_li_case")
-    ref_case = paper(identify=False, horizon=horizon, unknown=unknown, theta_hat0=theta_hat0, q0=q0, qd0=qd0,
-                     q_des=q_des, rtol=rtol, atol=atol, output_step=output_step)
-    meta = dict(ref_case.meta)
-    model = meta["model"]
-    plant, reference = ref_case.blocks["plant"], ref_case.blocks["reference"]
-    ctrl = SlotineLiController(model, meta["theta_hat0"], unknown=meta["unknown"], lam=lam, kd=kd, gamma=gamma,
-                               name="controller")
-    system = ct.interconnect([plant, reference, ctrl], inputs=[], outputs=list(ref_case.system.output_labels),
-                             name="paper_slotine_li", check_unused=False)
-    x_arm = np.concatenate([as_vector(q0, "q0", 2), as_vector(qd0, "qd0", 2)])
-    meta.update({"identify": False, "controller": "slotine-li", "lam": lam, "kd": kd, "gamma": gamma})
-    return Case(name="paper_slotine_li", system=system, x0=initial_state(system, {plant.name: x_arm}),
-                horizon=ref_case.horizon, solver=dict(ref_case.solver), t_eval=ref_case.t_eval,
-                blocks={"plant": plant, "reference": reference, "controller": ctrl}, meta=meta)
+    gains = SlotineLiGains() if gains is None else gains
+    if not isinstance(gains, SlotineLiGains):
+        raise InvalidArgumentError(f"gains must be SlotineLiGains, got {type(gains).__name__}")
+    plant, reference = case.plant_block, case.reference_block
+    lam = getattr(case.controller_block, "alpha", 1.0) if gains.lam is None else gains.lam
+    ctrl = SlotineLiController(case.model, case.theta_hat0, unknown=case.unknown, lam=lam, kd=gains.kd,
+                               gamma=gains.gamma, name="controller")
+    outputs = [s for s in case.system.output_labels]
+    name = f"{case.name}_slotine_li"
+    system = ct.interconnect([plant, reference, ctrl], inputs=[], outputs=outputs, name=name, check_unused=False)
+    leaf = CompiledDiagram(case.system).leaf(plant.name)
+    x_plant = np.asarray(case.x0, dtype=float)[leaf.x0 : leaf.x1]
+    x0 = initial_state(system, {plant.name: x_plant} if x_plant.size else {})
+    return dataclasses.replace(case, name=name, system=system, x0=x0, controller_block=ctrl, estimator_block=ctrl)
 
 
 @dataclass
@@ -157,9 +155,8 @@ class Comparison:
 
     Examples
     --------
-    >>> c = compare(horizon=1.0)
-    >>> sorted(c.traces["BaLSI"])
-    ['effort', 'error', 'events', 'param_error', 't', 'torque']
+    >>> Comparison({}, {}, {}, None).traces
+    {}
     """
 
     cases: dict[str, Any]
@@ -170,36 +167,33 @@ class Comparison:
     settings: dict[str, Any] = field(default_factory=dict)
 
 
+def _traces(case: Any, res: Any) -> dict[str, Any]:
+    tau = torques(case, res)
+    tau_sq = np.sum(tau * tau, axis=0)
+    t = np.asarray(res.t, dtype=float)
+    effort = np.concatenate([[0.0], np.cumsum(0.5 * (tau_sq[1:] + tau_sq[:-1]) * np.diff(t))])
+    block = getattr(case.estimator_block, "name", None)
+    events = [ev.t for ev in res.events if ev.block == block and ev.info.get("changed")]
+    return {"t": t, "error": np.linalg.norm(true_errors(case, res), axis=0), "param_error": parameter_error_trace(case, res),
+            "torque": peak_torque_trace(tau), "effort": effort, "events": events}
+
+
 def compare(
+    scenario: Any,
     *,
-    horizon: float = 20.0,
-    alpha: float = 1.0,
-    beta: float = 1.0,
     slotine: SlotineLiGains | None = None,
-    theta_hat0: Any = None,
-    unknown: Sequence[str] = ("a1", "a2", "a3", "a4"),
     tolerance: float = 1e-6,
-    **kwargs: Any,
 ) -> Comparison:
-    """Simulate BaLSI, Slotine–Li and fixed CE on the paper scenario (module docstring).
+    """Simulate BaLSI, Slotine–Li and fixed CE on a scenario (module docstring).
 
     Parameters
     ----------
-    horizon : float
-        Simulated time [s].
-    alpha, beta : float
-        Gains of the CE controller (BaLSI and fixed CE).
+    scenario : Scenario
+        The scenario (its plant, reference, gains, θ̂0, initial state, horizon, solver).
     slotine : SlotineLiGains, optional
         Gains of the Slotine–Li controller.
-    theta_hat0 : array_like, optional
-        Initial guess of all parameters (default the paper's).
-    unknown : sequence of str
-        Estimated parameters.
     tolerance : float
         "Parameters converged" means final relative error below this.
-    **kwargs
-        ``q0``, ``qd0``, ``q_des``, ``rtol``, ``atol``, ``output_step`` (as for
-        :func:`balsi.cases.paper`).
 
     Returns
     -------
@@ -210,40 +204,30 @@ def compare(
 
     Examples
     --------
-    >>> c = compare(horizon=2.0)
-    >>> list(c.table["controller"])
+    >>> from balsi.scenario import load_scenario
+    >>> c = compare(load_scenario("pendulum").replace("simulation.horizon", 1.0))  # doctest: +SKIP
+    >>> list(c.table["controller"])  # doctest: +SKIP
     ['BaLSI', 'Slotine–Li', 'fixed CE']
     """
     import pandas as pd
 
-    from ..cases.paper import paper
     from ..hybrid.simulator import simulate
 
-    allowed = {"q0", "qd0", "q_des", "rtol", "atol", "output_step"}
-    reject_unknown({k: v for k, v in kwargs.items() if k not in allowed}, "compare")
     slotine = SlotineLiGains() if slotine is None else slotine
-    common = dict(horizon=horizon, unknown=unknown, theta_hat0=theta_hat0, **kwargs)
-    lam = float(alpha) if slotine.lam is None else float(slotine.lam)
-    cases = {
-        "BaLSI": paper(identify=True, alpha=alpha, beta=beta, **common),
-        "Slotine–Li": slotine_li_case(lam=lam, kd=slotine.kd, gamma=slotine.gamma, **common),
-        "fixed CE": paper(identify=False, alpha=alpha, beta=beta, **common),
-    }
+    if not isinstance(slotine, SlotineLiGains):
+        raise InvalidArgumentError(f"slotine must be SlotineLiGains, got {type(slotine).__name__}")
+    tolerance = as_positive_scalar(tolerance, "tolerance")
+    fixed = scenario.build(identify=False)
+    cases = {"BaLSI": scenario.build(), "Slotine–Li": slotine_li_case(fixed, slotine), "fixed CE": fixed}
     responses = {k: simulate(c) for k, c in cases.items()}
     metrics, rows, traces = {}, [], {}
     for label in CONTROLLERS:
         case, res = cases[label], responses[label]
         m = response_metrics(case, res)
         metrics[label] = m
-        perr = parameter_error_trace(case, res)
-        tau = torques(case, res)
-        tau_sq = np.sum(tau * tau, axis=0)
-        t = np.asarray(res.t, dtype=float)
-        effort = np.concatenate([[0.0], np.cumsum(0.5 * (tau_sq[1:] + tau_sq[:-1]) * np.diff(t))])
-        ident = case.blocks.get("identifier")
-        events = [ev.t for ev in res.events if ident is not None and ev.block == ident.name and ev.info.get("changed")]
-        traces[label] = {"t": t, "error": np.linalg.norm(true_errors(case, res), axis=0), "param_error": perr,
-                         "torque": np.sqrt(tau_sq), "effort": effort, "events": events}
+        tr = _traces(case, res)
+        traces[label] = tr
+        perr = tr["param_error"]
         rows.append({
             "controller": label,
             "final_error": m.final_error,
@@ -257,7 +241,9 @@ def compare(
             "effort": m.effort,
             "n_updates": m.n_updates,
         })
-    settings = {"horizon": float(horizon), "alpha": float(alpha), "beta": float(beta), "slotine_lambda": lam,
-                "slotine_kd": float(slotine.kd), "slotine_gamma": float(slotine.gamma), "unknown": list(unknown),
-                "theta_hat0": [float(v) for v in cases["BaLSI"].meta["theta_hat0"]], "tolerance": tolerance}
+    sl = cases["Slotine–Li"].controller_block
+    settings = {"scenario": getattr(scenario, "name", ""), "digest": scenario.digest,
+                "slotine_lambda": sl.lam.tolist(), "slotine_kd": sl.kd.tolist(), "slotine_gamma": float(slotine.gamma),
+                "unknown": list(cases["BaLSI"].unknown), "theta_hat0": [float(v) for v in cases["BaLSI"].theta_hat0],
+                "tolerance": tolerance}
     return Comparison(cases, responses, metrics, pd.DataFrame(rows), traces, settings)

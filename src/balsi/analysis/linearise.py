@@ -48,7 +48,14 @@ __all__ = [
     "damping_ratio",
     "eigenvalue_distance",
     "backstepping_error_matrix",
+    "set_point_state",
+    "linearise_at_set_point",
+    "OPERATING_POINTS",
 ]
+
+#: Where :func:`linearise_at_set_point` holds θ̂: the true θ (the loop after
+#: identification) or the initial estimate θ̂0 (the loop before the first update).
+OPERATING_POINTS = ("theta", "theta_hat0")
 
 #: Step of the central differences, relative to max(1, |x|): ~ eps^(1/3), which balances
 #: truncation (O(h²)) against round-off (O(eps/h)).
@@ -149,8 +156,8 @@ class FrozenLoop(ct.NonlinearIOSystem):
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> loop = freeze_held_states(paper())
+    >>> from balsi.scenario import load_scenario
+    >>> loop = freeze_held_states(load_scenario("paper").build())
     >>> loop.state_labels
     ['arm_q1', 'arm_q2', 'arm_qd1', 'arm_qd2']
     """
@@ -189,8 +196,8 @@ class FrozenLoop(ct.NonlinearIOSystem):
 
         Examples
         --------
-        >>> from balsi.cases import paper
-        >>> loop = freeze_held_states(paper())
+        >>> from balsi.scenario import load_scenario
+        >>> loop = freeze_held_states(load_scenario("paper").build())
         >>> loop.at(loop.full_state0).kept == loop.kept
         True
         """
@@ -205,8 +212,8 @@ class FrozenLoop(ct.NonlinearIOSystem):
 
         Examples
         --------
-        >>> from balsi.cases import paper
-        >>> case = paper()
+        >>> from balsi.scenario import load_scenario
+        >>> case = load_scenario("paper").build()
         >>> loop = freeze_held_states(case)
         >>> loop.full_state([0.0, 0.0, 0.0, 0.0]).size == case.system.nstates
         True
@@ -221,8 +228,8 @@ class FrozenLoop(ct.NonlinearIOSystem):
 
         Examples
         --------
-        >>> from balsi.cases import paper
-        >>> loop = freeze_held_states(paper())
+        >>> from balsi.scenario import load_scenario
+        >>> loop = freeze_held_states(load_scenario("paper").build())
         >>> lin = loop.linearize([-1.5707963267948966, 0.0, 0.0, 0.0])
         >>> lin.nstates
         4
@@ -306,10 +313,10 @@ def freeze_held_states(
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> case = paper()
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("paper").build()
     >>> loop = freeze_held_states(case)
-    >>> loop.kept, len(loop.frozen) == len(case.blocks["identifier"].held_states)
+    >>> loop.kept, len(loop.frozen) == len(case.estimator_block.held_states)
     (('arm_q1', 'arm_q2', 'arm_qd1', 'arm_qd2'), True)
     """
     system, x, params = _split_case(system, x, params)
@@ -347,11 +354,11 @@ def set_estimate(system: Any, x: Any, theta_hat: Any) -> np.ndarray:
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> case = paper()
-    >>> x = set_estimate(case, None, case.meta["theta_true"])
-    >>> leaf = CompiledDiagram(case.system).leaf("identifier")
-    >>> bool(np.allclose(case.blocks["identifier"].estimate(x[leaf.x0 : leaf.x1]), case.meta["theta_true"]))
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("paper").build()
+    >>> x = set_estimate(case, None, case.theta_true)
+    >>> leaf = CompiledDiagram(case.system).leaf(case.estimator_block.name)
+    >>> bool(np.allclose(case.estimator_block.estimate(x[leaf.x0 : leaf.x1]), case.theta_true))
     True
     """
     system, x, _ = _split_case(system, x, None)
@@ -478,8 +485,8 @@ class Linearisation:
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> lin = linearise(paper(), theta_hat=paper().meta["theta_true"])
+    >>> from balsi.scenario import load_scenario
+    >>> lin = linearise(load_scenario("paper").build(), theta_hat=load_scenario("paper").build().theta_true)
     >>> lin.stable, lin.linsys.nstates, round(lin.damping, 4)
     (True, 4, 0.7071)
     """
@@ -563,9 +570,9 @@ def linearise(
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> case = paper(alpha=2.0, beta=3.0)
-    >>> lin = linearise(case, theta_hat=case.meta["theta_true"])  # trims from q(0) to the set-point
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("paper").replace({"controller.alpha": 2.0, "controller.beta": 3.0}).build()
+    >>> lin = linearise(case, theta_hat=case.theta_true)  # trims from q(0) to the set-point
     >>> round(lin.spectral_abscissa, 6)  # ė1 = −2 e1 + z, ż = −e1 − 3 z: λ = −2.5 ± 0.87j
     -2.5
     """
@@ -608,9 +615,9 @@ def linearise_loop(
 
     Examples
     --------
-    >>> from balsi.cases import paper
-    >>> case = paper()
-    >>> x = set_estimate(case, None, case.meta["theta_true"])
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("paper").build()
+    >>> x = set_estimate(case, None, case.theta_true)
     >>> x[:4] = [-np.pi / 2, 0.0, 0.0, 0.0]
     >>> round(linearise_loop(freeze_held_states(case, x), trim=False).damping, 4)
     0.7071
@@ -629,3 +636,85 @@ def linearise_loop(
     ev = np.linalg.eigvals(lin.A) if lin.nstates else np.zeros(0, dtype=complex)
     residual = float(np.max(np.abs(loop._rhs(t, xr, u0)), initial=0.0))
     return Linearisation(lin, loop, xr, u0, residual, ev, spectral_abscissa(ev), damping_ratio(ev))
+
+
+def set_point_state(case: Any) -> np.ndarray:
+    """The case's initial state with the plant at rest at the set-point ``case.q_des``.
+
+    Parameters
+    ----------
+    case : Case
+        A case whose ``plant_block`` has the states (q, q̇).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the plant block's states are not (q, q̇) (a co-simulation FMU holds sampled
+        outputs instead).
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("pendulum").build()
+    >>> bool(np.allclose(set_point_state(case)[:2], [case.q_des[0], 0.0]))
+    True
+    """
+    q_des = np.asarray(case.q_des, dtype=float)
+    plant = case.plant_block
+    X = np.array(case.x0, dtype=float)
+    leaf = CompiledDiagram(case.system).leaf(plant.name)
+    if leaf.x1 - leaf.x0 != 2 * q_des.size:
+        raise InvalidArgumentError(
+            f"the plant {plant.name!r} does not have the continuous states (q, qd) (states: {list(plant.state_labels)}); "
+            "a co-simulation FMU cannot be linearised: use its model-exchange interface"
+        )
+    X[leaf.x0 : leaf.x1] = np.concatenate([q_des, np.zeros_like(q_des)])
+    return X
+
+
+def linearise_at_set_point(case: Any, at: str = "theta", **kwargs: Any) -> Linearisation:
+    """Linearise a case's closed loop at its set-point with θ̂ held at θ or at θ̂0.
+
+    The plant starts at rest at ``case.q_des``, every BaLSI identifier holds the
+    chosen estimate, and the trim (:func:`linearise`) finds the equilibrium from there.
+    Every Jacobian is a central difference of the diagram's compiled right-hand side,
+    so this works for any block, an FMU (model exchange) plant included, which gives no
+    derivatives of its own.
+
+    Parameters
+    ----------
+    case : Case
+        Any case built with the identifier (``scenario.build()``).
+    at : {"theta", "theta_hat0"}
+        Hold θ̂ = θ (the true parameters; they must be known) or θ̂ = θ̂0.
+    **kwargs
+        Passed to :func:`linearise` (``trim``, ``eps``, ``root_kwargs``, ...).
+
+    Returns
+    -------
+    Linearisation
+
+    Raises
+    ------
+    InvalidArgumentError
+        For another ``at``, or ``at="theta"`` when the case's true parameters are
+        unknown.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> lin = linearise_at_set_point(load_scenario("pendulum").build())
+    >>> lin.stable
+    True
+    """
+    if at not in OPERATING_POINTS:
+        raise InvalidArgumentError(f"at must be one of {OPERATING_POINTS}, got {at!r}")
+    if at == "theta":
+        if case.theta_true is None:
+            raise InvalidArgumentError(
+                "at: the true parameters of this case are unknown (e.g. an FMU plant); linearise at theta_hat0 instead"
+            )
+        theta = case.theta_true
+    else:
+        theta = case.theta_hat0
+    return linearise(case, set_point_state(case), theta_hat=theta, **kwargs)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "torques",
     "estimates",
     "parameter_error_trace",
+    "peak_torque_trace",
     "settling_time",
     "integral",
 ]
@@ -69,14 +71,19 @@ def settling_time(t: Any, magnitude: Any, threshold: float) -> float:
     return float(t[last + 1]) if last + 1 < t.size else math.nan
 
 
+def _signals(case: Any) -> Mapping[str, Any]:
+    sig = getattr(case, "signals", None)
+    return sig if sig else case.model.signals
+
+
 def _plant_states(case: Any, res: Any) -> np.ndarray:
-    model = case.meta["model"]
-    sig = model.signals
-    plant = case.blocks["plant"]
-    labels = [f"{plant.name}_{s}" for s in sig["q"] + sig["qd"]]
+    sig = _signals(case)
+    plant = case.plant_block
+    names = list(sig["q"]) + list(sig["qd"])
+    labels = [f"{plant.name}_{s}" for s in names]
     if all(lab in res.state_labels for lab in labels):
         return np.array([res.state(lab) for lab in labels])
-    return np.array([res.output(s) for s in sig["q"] + sig["qd"]])  # e.g. an FMU plant
+    return np.array([res.output(s) for s in names])  # e.g. an FMU plant, or a noisy plant's states
 
 
 def true_errors(case: Any, res: Any) -> np.ndarray:
@@ -91,15 +98,19 @@ def true_errors(case: Any, res: Any) -> np.ndarray:
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=1.0)
-    >>> true_errors(case, balsi.simulate(case)).shape[0]
-    4
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> true_errors(case, res).tolist()
+    [[0.5, 0.1], [0.0, 0.0]]
     """
     x = _plant_states(case, res)
     n = x.shape[0] // 2
-    ref = case.blocks["reference"]
+    ref = case.reference_block
     des = np.array([np.concatenate(ref.evaluate(float(tk))[:2]) for tk in res.t]).T
     return x - des[: 2 * n]
 
@@ -114,13 +125,33 @@ def torques(case: Any, res: Any) -> np.ndarray:
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=1.0)
-    >>> torques(case, balsi.simulate(case)).shape[0]
-    2
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> torques(case, res).tolist()
+    [[2.0, -3.0]]
     """
-    return np.array([res.output(s) for s in case.meta["model"].signals["tau"]])
+    return np.array([res.output(s) for s in _signals(case)["tau"]])
+
+
+def peak_torque_trace(tau: Any) -> np.ndarray:
+    """max over joints of |τ_i(t)|: the curve whose maximum is the reported peak torque.
+
+    Parameters
+    ----------
+    tau : array_like, shape (n, N)
+        Torques over time (:func:`torques`).
+
+    Examples
+    --------
+    >>> peak_torque_trace([[1.0, -3.0], [2.0, 0.5]]).tolist()
+    [2.0, 3.0]
+    """
+    return np.max(np.abs(np.atleast_2d(np.asarray(tau, dtype=float))), axis=0)
 
 
 def estimates(case: Any, res: Any, names: Any = None) -> np.ndarray:
@@ -135,39 +166,50 @@ def estimates(case: Any, res: Any, names: Any = None) -> np.ndarray:
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=1.0)
-    >>> np.round(estimates(case, balsi.simulate(case), ["a1"])[:, 0], 3)
-    array([2.338])
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> estimates(case, res).tolist()
+    [[2.0, 1.0]]
     """
-    names = case.meta["unknown"] if names is None else names
-    return np.array([res.output(f"{p}_hat") for p in names])
+    names = case.unknown if names is None else names
+    return np.array([res.output(f"{p}_hat") for p in names]).reshape(len(names), -1)
 
 
 def parameter_error_trace(case: Any, res: Any) -> np.ndarray:
-    """|θ̂_u(t) − θ_u| / |θ_u| over the unknown parameters.
+    """|θ̂_u(t) − θ_u| / |θ_u| over the unknown parameters (NaN when θ is not known).
 
     Parameters
     ----------
     case : Case
-        The simulated case (``meta['unknown']``, ``meta['theta_true']``).
+        The simulated case (``unknown``, ``theta_names``, ``theta_true``).
     res : HybridResponse
         Its response (outputs ``{p}_hat``).
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=1.0)
-    >>> round(float(parameter_error_trace(case, balsi.simulate(case))[0]), 3)
-    0.346
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> parameter_error_trace(case, res).tolist()
+    [1.0, 0.0]
     """
-    names = list(case.meta["theta_names"])
-    idx = [names.index(p) for p in case.meta["unknown"]]
-    true = np.asarray(case.meta["theta_true"], dtype=float)[idx]
+    est = estimates(case, res)
+    if case.theta_true is None:
+        return np.full(est.shape[1], math.nan)
+    names = list(case.theta_names)
+    idx = [names.index(p) for p in case.unknown]
+    true = np.asarray(case.theta_true, dtype=float)[idx]
     scale = float(np.linalg.norm(true)) or 1.0
-    return np.linalg.norm(estimates(case, res) - true[:, None], axis=0) / scale
+    return np.linalg.norm(est - true[:, None], axis=0) / scale
 
 
 @dataclass(frozen=True)
@@ -207,12 +249,16 @@ class ResponseMetrics:
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=3.0)
-    >>> m = response_metrics(case, balsi.simulate(case))
-    >>> m.final_rank, sorted(m.as_dict())[:3]
-    (4, ['effort', 'final_error', 'final_param_error'])
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> m = response_metrics(case, res)
+    >>> m.peak_torque, m.n_events, sorted(m.as_dict())[:3]
+    (3.0, 0, ['effort', 'final_error', 'final_param_error'])
     """
 
     t_end: float
@@ -242,8 +288,8 @@ def response_metrics(case: Any, res: Any, *, settle_fraction: float = 0.02) -> R
     Parameters
     ----------
     case : Case
-        A two-link case (``meta`` with ``model``, ``theta_true``, ``unknown``; blocks
-        ``plant`` and ``reference``).
+        Any case (its ``signals``, ``plant_block``, ``reference_block``,
+        ``estimator_block``, ``unknown``, ``theta_names``, ``theta_true``).
     res : HybridResponse
         Its simulation.
     settle_fraction : float
@@ -251,12 +297,16 @@ def response_metrics(case: Any, res: Any, *, settle_fraction: float = 0.02) -> R
 
     Examples
     --------
-    >>> import balsi
-    >>> from balsi.cases import paper
-    >>> case = paper(horizon=8.0)
-    >>> m = response_metrics(case, balsi.simulate(case))
-    >>> m.n_updates, round(m.first_trigger_time, 3), m.final_param_error < 1e-8
-    (1, 1.745, True)
+    >>> from types import SimpleNamespace as NS
+    >>> out = {"q1": [0.5, 0.1], "qd1": [0.0, 0.0], "tau1": [2.0, -3.0], "m_hat": [2.0, 1.0]}
+    >>> res = NS(t=np.array([0.0, 1.0]), state_labels=[], events=[], output=lambda s: np.array(out[s]))
+    >>> ref = NS(evaluate=lambda t: (np.array([0.0]), np.array([0.0]), np.array([0.0])))
+    >>> case = NS(signals={"q": ["q1"], "qd": ["qd1"], "tau": ["tau1"]}, plant_block=NS(name="p"),
+    ...           reference_block=ref, estimator_block=NS(name="identifier"), unknown=("m",),
+    ...           theta_names=("m",), theta_true=np.array([1.0]))
+    >>> m = response_metrics(case, res)
+    >>> m.final_error, m.final_param_error, m.first_trigger_time
+    (0.1, 0.0, nan)
     """
     if not 0.0 < settle_fraction < 1.0:
         raise InvalidArgumentError(f"settle_fraction must be in (0, 1), got {settle_fraction!r}")
@@ -269,8 +319,7 @@ def response_metrics(case: Any, res: Any, *, settle_fraction: float = 0.02) -> R
     tau_sq = np.sum(tau * tau, axis=0)
     effort = integral(t, tau_sq)
     span = float(t[-1] - t[0])
-    ident = case.blocks.get("identifier")
-    block = getattr(ident, "name", None)
+    block = getattr(case.estimator_block, "name", None)
     events = [ev for ev in res.events if block is not None and ev.block == block]
     triggers = [ev.t for ev in events if ev.kind == "trigger"]
     changes = [ev.t for ev in events if ev.info.get("changed")]
@@ -280,7 +329,7 @@ def response_metrics(case: Any, res: Any, *, settle_fraction: float = 0.02) -> R
         final_position_error=float(pos[-1]),
         settling_time=settling_time(t, enorm, settle_fraction * float(enorm[0])),
         iae=integral(t, pos),
-        peak_torque=float(np.max(np.abs(tau))),
+        peak_torque=float(np.max(peak_torque_trace(tau))),
         rms_torque=math.sqrt(effort / span) if span > 0 else float(np.sqrt(tau_sq[0])),
         effort=effort,
         final_param_error=float(parameter_error_trace(case, res)[-1]),

@@ -16,8 +16,7 @@ import numpy as np
 
 from ..core.checks import as_vector, indices_of, reject_unknown
 from ..core.errors import BalsiError, InvalidArgumentError
-from ..hybrid.routing import CompiledDiagram
-from .linearise import freeze_held_states, linearise_loop, set_estimate
+from .linearise import freeze_held_states, linearise_loop, set_estimate, set_point_state
 
 __all__ = ["StabilityMap", "stability_map", "set_point_state"]
 
@@ -44,7 +43,9 @@ class StabilityMap:
 
     Examples
     --------
-    >>> m = stability_map(x_scales=[0.5, 1.0], y_scales=[1.0])
+    >>> from balsi.scenario import load_scenario
+    >>> m = stability_map(load_scenario("paper").build(), x_group=("a1",), y_group=("a2",), x_scales=[0.5, 1.0],
+    ...                   y_scales=[1.0])
     >>> m.abscissa.shape, m.x_group, bool(m.stable[0, 1])
     ((1, 2), ('a1',), True)
     """
@@ -68,7 +69,8 @@ class StabilityMap:
 
         Examples
         --------
-        >>> m = stability_map(x_scales=[1.0], y_scales=[1.0])
+        >>> from balsi.scenario import load_scenario
+        >>> m = stability_map(load_scenario("pendulum").build(), x_group=(0,), x_scales=[1.0])
         >>> sorted(m.records()[0])
         ['abscissa', 'damping', 'min_mass_eig', 'x_scale', 'y_scale']
         """
@@ -80,35 +82,11 @@ class StabilityMap:
         return out
 
 
-def set_point_state(case: Any) -> np.ndarray:
-    """The case's initial state with the plant at rest at the set-point ``meta['q_des']``.
-
-    Parameters
-    ----------
-    case : Case
-        A case with ``blocks['plant']`` (states q, q̇) and ``meta['q_des']``.
-
-    Examples
-    --------
-    >>> from balsi.cases import paper
-    >>> np.round(set_point_state(paper())[:4], 4)
-    array([-1.5708,  0.    ,  0.    ,  0.    ])
-    """
-    q_des = np.asarray(case.meta["q_des"], dtype=float)
-    plant = case.blocks["plant"]
-    X = np.array(case.x0, dtype=float)
-    leaf = CompiledDiagram(case.system).leaf(plant.name)
-    if leaf.x1 - leaf.x0 != 2 * q_des.size:
-        raise InvalidArgumentError(f"the plant {plant.name!r} does not have the states (q, qd)")
-    X[leaf.x0 : leaf.x1] = np.concatenate([q_des, np.zeros_like(q_des)])
-    return X
-
-
 def stability_map(
-    case: Any = None,
+    case: Any,
     *,
-    x_group: Sequence[str] = ("a1",),
-    y_group: Sequence[str] = ("a2",),
+    x_group: Sequence[str],
+    y_group: Sequence[str] = (),
     x_scales: Any = None,
     y_scales: Any = None,
     theta: Any = None,
@@ -124,14 +102,16 @@ def stability_map(
 
     Parameters
     ----------
-    case : Case, optional
-        A case with a BaLSI identifier (default :func:`balsi.cases.paper`).
+    case : Case
+        A case with a BaLSI identifier (``scenario.build()``).
     x_group, y_group : sequence of str
-        Parameter names scaled along each axis (disjoint).
+        Parameter names scaled along each axis (disjoint); an empty ``y_group`` gives
+        a one-row map (y factor 1).
     x_scales, y_scales : array_like, optional
         The factors (default 0.1 … 2.0, 39 points).
     theta : array_like, optional
-        The vector that is scaled (default ``case.meta['theta_true']``).
+        The vector that is scaled (default ``case.theta_true``; required when that is
+        unknown).
     x : array_like, optional
         Full state giving the trim's start (default: plant at rest at the set-point).
 
@@ -141,18 +121,20 @@ def stability_map(
 
     Examples
     --------
-    >>> m = stability_map(x_scales=[0.5, 1.0], y_scales=[0.2, 1.0])
-    >>> m.stable.tolist()  # rows: a2 scaled by 0.2, 1.0; columns: a1 scaled by 0.5, 1.0
-    [[False, False], [False, True]]
+    >>> from balsi.scenario import load_scenario
+    >>> case = load_scenario("pendulum").build()
+    >>> m = stability_map(case, x_group=case.theta_names[:1], x_scales=[0.5, 1.0], y_scales=[1.0])
+    >>> m.abscissa.shape
+    (1, 2)
     """
     reject_unknown(kwargs, "stability_map")
-    if case is None:
-        from ..cases.paper import paper
+    from ..identify.identifier import BaLSIIdentifier
 
-        case = paper()
-    if "identifier" not in getattr(case, "blocks", {}):
-        raise InvalidArgumentError("case must contain a BaLSI identifier (blocks['identifier']) whose θ̂ is held")
-    names = tuple(case.meta["theta_names"])
+    if not isinstance(case.estimator_block, BaLSIIdentifier):
+        raise InvalidArgumentError("case must contain a BaLSI identifier whose θ̂ is held (build it with identify=True)")
+    if theta is None and case.theta_true is None:
+        raise InvalidArgumentError("theta: this case's true parameters are unknown; give the vector to scale")
+    names = tuple(case.theta_names)
     ix = indices_of(x_group, names, "x_group")
     iy = indices_of(y_group, names, "y_group")
     if set(ix) & set(iy):
@@ -160,11 +142,13 @@ def stability_map(
     default = np.linspace(0.1, 2.0, 39)
     xs = default if x_scales is None else as_vector(x_scales, "x_scales")
     ys = default if y_scales is None else as_vector(y_scales, "y_scales")
-    theta = np.asarray(case.meta["theta_true"], dtype=float) if theta is None else as_vector(theta, "theta", len(names))
+    if not iy:
+        ys = np.ones(1)
+    theta = np.asarray(case.theta_true, dtype=float) if theta is None else as_vector(theta, "theta", len(names))
     X0 = set_point_state(case) if x is None else as_vector(x, "x", case.system.nstates)
     loop = freeze_held_states(case, set_estimate(case, X0, theta))
-    model = case.meta.get("model")
-    q_des = np.asarray(case.meta.get("q_des", []), dtype=float)
+    model = case.model
+    q_des = np.asarray(case.q_des, dtype=float)
     absc = np.full((ys.size, xs.size), np.nan)
     damp = np.full_like(absc, np.nan)
     mass = np.full_like(absc, np.nan)

@@ -1,10 +1,13 @@
 """Parameter sweeps and Monte Carlo studies: run many cases, keep every row on disk.
 
-:func:`evaluate` runs a list of :class:`~balsi.analysis.study.RunSpec` on any executor
-(:mod:`balsi.analysis.executors`) and returns the rows. :func:`run_sweep` adds the
-bookkeeping of a long study in a folder:
+:func:`evaluate` runs a list of :class:`~balsi.analysis.design.RunSpec` with a task
+(:class:`~balsi.analysis.study.ScenarioTask`) on any executor
+(:mod:`balsi.analysis.executors`) and returns the rows. :func:`run_sweep` runs a
+:class:`~balsi.analysis.design.SweepDesign` over a base scenario, with the bookkeeping
+of a long study in a folder:
 
-- ``sweep.json``: the design; a resumed sweep must have the same design (``n`` may grow);
+- ``sweep.json``: the design and the scenario's digest, ``scenario.toml``: the base
+  scenario; a resumed sweep must have the same scenario and design (``n`` may grow);
 - ``runs.csv``: one row per run, appended as each run finishes (flush + fsync, see
   :class:`~balsi.analysis.table.RunTable`), so an interrupted sweep loses only the
   runs in flight; ``resume=True`` skips the runs already in the file (failed ones too,
@@ -16,6 +19,11 @@ bookkeeping of a long study in a folder:
   process ends, however it ends, so a killed sweep can be resumed at once.
 
 A failing run is a row with ``status = "failed"`` and its error; the sweep goes on.
+Before any run starts, every varied key and the ends of its distribution are checked
+against the scenario (a bad key or value is an error naming the key), and the first
+run's case is built. A table that cannot be trusted (not text, another scenario's
+rows, a status other than ok/failed) is refused with
+:class:`~balsi.analysis.table.CorruptTableError`.
 """
 
 from __future__ import annotations
@@ -36,48 +44,53 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write_text
-from .design import SweepDesign
+from .design import RunSpec, SweepDesign
 from .executors import Executor, resolve_executor
 from .jsonio import dumps
 from .progress import Progress
-from .study import RunSpec, input_row, row_columns, run_paper
+from .study import STATUSES, ScenarioTask, row_columns
 from .table import RunTable
 
-__all__ = ["evaluate", "run_sweep", "summarise", "load_table", "SweepResult", "TABLE_NAME", "MANIFEST_NAME"]
+__all__ = ["evaluate", "run_sweep", "summarise", "load_table", "failure_report", "SweepResult", "TABLE_NAME",
+           "MANIFEST_NAME", "SCENARIO_NAME", "check_design"]
 
 TABLE_NAME = "runs.csv"
 MANIFEST_NAME = "sweep.json"
 SUMMARY_NAME = "summary.json"
-_FORMAT = 1
+SCENARIO_NAME = "scenario.toml"
+_FORMAT = 2
+
+Task = Callable[[RunSpec], dict[str, Any]]
 
 
-def _failed_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
-    row: dict[str, Any] = {"run_id": spec.run_id, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-    try:
-        row.update(input_row(spec))
-    except Exception:  # noqa: BLE001 - the error message is what matters here
-        pass
-    return row
+def _failed_row(task: Task, spec: RunSpec, exc: BaseException) -> dict[str, Any]:
+    make = getattr(task, "failed_row", None)
+    if make is not None:
+        try:
+            return make(spec, exc)
+        except Exception:  # noqa: BLE001 - the error message is what matters here
+            pass
+    return {"run_id": spec.run_id, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
 
 
-def _run_chunk(task: Callable[[RunSpec], dict[str, Any]], specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+def _run_chunk(task: Task, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
     """Run several specs in one task (fewer round trips); a failure stays with its run."""
     rows = []
     for spec in specs:
         try:
             rows.append(task(spec))
         except Exception as exc:  # noqa: BLE001 - a failing run is data
-            rows.append(_failed_row(spec, exc))
+            rows.append(_failed_row(task, spec, exc))
     return rows
 
 
 def evaluate(
+    task: Task,
     specs: Sequence[RunSpec],
     *,
     executor: Any = None,
     workers: int | None = None,
     progress: bool | None = None,
-    task: Callable[[RunSpec], dict[str, Any]] = run_paper,
     on_row: Callable[[dict[str, Any]], None] | None = None,
     desc: str = "runs",
     chunk: int = 1,
@@ -86,6 +99,9 @@ def evaluate(
 
     Parameters
     ----------
+    task : callable
+        ``task(spec) -> row``, usually a :class:`~balsi.analysis.study.ScenarioTask`;
+        must be picklable for process and Dask executors.
     specs : sequence of RunSpec
         The runs (distinct ``run_id``).
     executor : see :func:`~balsi.analysis.executors.resolve_executor`
@@ -94,9 +110,6 @@ def evaluate(
         Local processes when ``executor`` is None.
     progress : bool, optional
         Draw a progress bar (default: when stderr is a terminal).
-    task : callable
-        ``task(spec) -> row`` (default :func:`~balsi.analysis.study.run_paper`); must be
-        picklable for process and Dask executors.
     on_row : callable, optional
         Called with each row as it arrives (in completion order).
     desc : str
@@ -108,9 +121,10 @@ def evaluate(
 
     Examples
     --------
-    >>> rows = evaluate([RunSpec(run_id=0, horizon=2.0)], executor="serial", progress=False)
-    >>> rows[0]["status"], rows[0]["n_updates"]
-    ('ok', 1)
+    >>> rows = evaluate(lambda spec: {"run_id": spec.run_id, "status": "ok", "x": 2 * spec.as_dict()["a.b"]},
+    ...                 [RunSpec(1, (("a.b", 2.0),)), RunSpec(0, (("a.b", 1.0),))], executor="serial", progress=False)
+    >>> [r["x"] for r in rows]
+    [2.0, 4.0]
     """
     specs = list(specs)
     for s in specs:
@@ -129,7 +143,7 @@ def evaluate(
     try:
         for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
             if exc is not None:  # the executor lost the task (a crashed worker, ...)
-                chunk_rows = [_failed_row(s, exc) for s in groups[i]]
+                chunk_rows = [_failed_row(task, s, exc) for s in groups[i]]
             for row in chunk_rows:
                 rows.append(row)
                 if on_row is not None:
@@ -163,11 +177,10 @@ class SweepResult:
 
     Examples
     --------
-    >>> import tempfile
-    >>> res = run_sweep(SweepDesign(n=1, base=RunSpec(horizon=1.0)), tempfile.mkdtemp(), executor="serial",
-    ...                 progress=False, figures=False)
-    >>> res.n_executed, res.n_skipped, res.summary["overall"]["n_ok"]
-    (1, 0, 1)
+    >>> import pandas as pd
+    >>> r = SweepResult(pd.DataFrame({"status": ["failed"]}), {}, Path("."), 1, 0, 0.1, [])
+    >>> r.all_failed
+    True
     """
 
     table: Any
@@ -177,6 +190,11 @@ class SweepResult:
     n_skipped: int
     elapsed: float
     figures: list[str]
+
+    @property
+    def all_failed(self) -> bool:
+        """Whether the table has rows and none of them succeeded."""
+        return bool(len(self.table) > 0 and not (self.table["status"] == "ok").any())
 
 
 def load_table(path: str | Path) -> Any:
@@ -202,8 +220,8 @@ def load_table(path: str | Path) -> Any:
         path = path / TABLE_NAME
     if not path.exists():
         raise InvalidArgumentError(f"no sweep table at {path}")
-    return pd.read_csv(path, keep_default_na=False, na_values=["nan", ""],
-                       dtype={"status": str, "error": str, "update": str})
+    text_columns = {c: str for c in ("status", "error", "scenario_digest", "run_digest")}
+    return pd.read_csv(path, keep_default_na=False, na_values=["nan", ""], dtype=text_columns)
 
 
 def _stats(values: Any) -> dict[str, float]:
@@ -216,20 +234,54 @@ def _stats(values: Any) -> dict[str, float]:
             "p95": float(p95), "max": float(v.max())}
 
 
+def failure_report(table: Any) -> dict[str, Any] | None:
+    """The first failure (lowest ``run_id``) and how many runs failed the same way; None if none failed.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Rows of a study.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"run_id": [0, 1, 2], "status": ["failed", "failed", "ok"],
+    ...                   "error": ["ValueError: x", "ValueError: x", ""]})
+    >>> failure_report(t)
+    {'n_failed': 2, 'n_runs': 3, 'first_run_id': 0, 'first_error': 'ValueError: x', 'same_error': 2}
+    """
+    failed = table[table["status"] != "ok"].sort_values("run_id")
+    if not len(failed):
+        return None
+    first = failed.iloc[0]
+    errors = failed["error"].astype(str)
+    return {"n_failed": int(len(failed)), "n_runs": int(len(table)), "first_run_id": int(first["run_id"]),
+            "first_error": str(first["error"]), "same_error": int((errors == str(first["error"])).sum())}
+
+
+def _setting(value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return float(value)
+    return str(value)
+
+
 def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float = 1e-6) -> dict[str, Any]:
     """Distribution of the final errors and update counts, overall and per grid cell.
 
     For each group: the number of runs and failures; min, 5 %, median, 95 % and max of
     the final relative parameter error and of the final tracking error (the 5–95 %
     band is the error band of a noisy sweep); the histogram of update counts; and
-    whether every run's parameter error is below ``tolerance``.
+    whether every run's parameter error is below ``tolerance``. The cells are those of
+    the design's grid keys (``run_id // n`` is a run's cell).
 
     Parameters
     ----------
     table : pandas.DataFrame
         Rows of a sweep.
     design : SweepDesign, optional
-        Gives the grid axes to group by.
+        Gives the grid cells to group by.
     tolerance : float
         Threshold of the "converged" flag.
 
@@ -240,21 +292,16 @@ def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float
     ...                   "final_param_error": [1e-9, float("nan")], "final_error": [1e-7, float("nan")],
     ...                   "n_updates": [1, float("nan")], "first_trigger_time": [1.7, float("nan")]})
     >>> s = summarise(t)
-    >>> s["overall"]["n_failed"], s["overall"]["all_below_tolerance"]
-    (1, True)
+    >>> s["overall"]["n_failed"], s["overall"]["all_below_tolerance"], s["first_failure"]["first_error"]
+    (1, True, 'X: y')
     """
     axes = list(design.grid) if design is not None else []
-    axes = [("scale_all" if a == "scale" else a) for a in axes]
-    if "scale_all" in axes:
-        unknown = [c for c in table.columns if c.startswith("scale_")]
-        table = table.copy()
-        table["scale_all"] = table[unknown[0]] if unknown else math.nan
 
     def group(frame: Any) -> dict[str, Any]:
         ok = frame[frame["status"] == "ok"]
         upd = ok["n_updates"].dropna().astype(int) if "n_updates" in ok else []
         counts = {str(k): int(v) for k, v in sorted(upd.value_counts().items())} if len(upd) else {}
-        perr = ok["final_param_error"] if "final_param_error" in ok else []
+        perr = np.asarray(ok["final_param_error"] if "final_param_error" in ok else [], dtype=float)
         return {
             "n_runs": int(len(frame)),
             "n_ok": int(len(ok)),
@@ -263,7 +310,7 @@ def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float
             "final_error": _stats(ok["final_error"] if "final_error" in ok else []),
             "first_trigger_time": _stats(ok["first_trigger_time"] if "first_trigger_time" in ok else []),
             "n_updates": counts,
-            "all_below_tolerance": bool(len(ok) > 0 and np.all(np.asarray(perr, dtype=float) < tolerance)),
+            "all_below_tolerance": bool(perr.size > 0 and np.all(perr < tolerance)),
         }
 
     failures = table[table["status"] != "ok"]
@@ -271,14 +318,20 @@ def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float
         "format": _FORMAT,
         "tolerance": tolerance,
         "overall": group(table),
+        "first_failure": failure_report(table),
         "failures": [{"run_id": int(r["run_id"]), "error": str(r["error"])} for _, r in failures.head(50).iterrows()],
         "axes": axes,
         "cells": [],
     }
-    if axes:
-        for key, frame in table.groupby(axes, sort=True):
-            key = key if isinstance(key, tuple) else (key,)
-            out["cells"].append({"settings": {a: float(v) for a, v in zip(axes, key)}, **group(frame)})
+    if axes and design is not None:
+        from .study import override_cell
+
+        cell_of = table["run_id"].to_numpy(dtype=int) // design.n
+        for c, cell in enumerate(design.cells()):
+            frame = table[cell_of == c]
+            if len(frame):
+                settings = {a: _setting(override_cell(cell[a])) for a in axes}
+                out["cells"].append({"settings": settings, **group(frame)})
     return out
 
 
@@ -297,18 +350,56 @@ def _folder_lock(out: Path) -> Iterator[None]:
 
 
 def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None:
+    if old.get("format") != new["format"]:
+        raise InvalidArgumentError(f"resume: the sweep in {out} was written by another version of balsi "
+                                   f"(format {old.get('format')!r}, this one writes {new['format']}); use another --out folder")
+    if old.get("scenario", {}).get("digest") != new["scenario"]["digest"]:
+        raise InvalidArgumentError(
+            f"resume: the sweep in {out} was started on another scenario (digest {str(old.get('scenario', {}).get('digest'))[:12]}…, "
+            f"this one is {new['scenario']['digest'][:12]}…; see {out / SCENARIO_NAME}); use the same scenario and --set "
+            "options or another --out folder"
+        )
     a, b = dict(old.get("design", {})), dict(new["design"])
     a.pop("n", None)
     b.pop("n", None)
-    if a != b or old.get("format") != new["format"]:
-        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k)) or ["format"]
+    if a != b:
+        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
         raise InvalidArgumentError(
             f"resume: the sweep in {out} was started with other settings (they differ in: {', '.join(diff)}); "
             "use the same options or another --out folder"
         )
 
 
+def check_design(scenario: Any, design: SweepDesign) -> Any:
+    """Check every varied key against the scenario; return the first run's case.
+
+    Each key's representative values (:meth:`SweepDesign.samples`) must be accepted by
+    :meth:`Scenario.replace <balsi.scenario.Scenario.replace>` (its errors name the
+    key), and the first run's scenario must build.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    design : SweepDesign
+        The design.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> sc = load_scenario("pendulum")
+    >>> check_design(sc, SweepDesign(n=1, vary={"controller.alpha": "uniform(1, 2)"})).theta_names == sc.build().theta_names
+    True
+    """
+    for key, values in design.samples().items():
+        for v in values:
+            scenario.replace(key, v)
+    first = design.runs()[0]
+    return scenario.replace(dict(first.overrides)).build() if first.overrides else scenario.build()
+
+
 def run_sweep(
+    scenario: Any,
     design: SweepDesign,
     out: str | Path,
     *,
@@ -319,15 +410,17 @@ def run_sweep(
     progress: bool | None = None,
     figures: bool = True,
     dpi: int = 110,
-    task: Callable[[RunSpec], dict[str, Any]] = run_paper,
     chunk: int = 1,
+    task: Task | None = None,
 ) -> SweepResult:
-    """Run a sweep into a folder, resumably (module docstring).
+    """Run a sweep of a scenario into a folder, resumably (module docstring).
 
     Parameters
     ----------
+    scenario : Scenario
+        The base scenario.
     design : SweepDesign
-        The runs.
+        The runs: overrides of the scenario by dotted key.
     out : path-like
         The sweep folder (created if missing).
     executor, workers, progress
@@ -337,14 +430,15 @@ def run_sweep(
     retry_failed : bool
         With ``resume``, run the failed runs again.
     figures : bool
-        Write the summary figures.
+        Write the summary figures (not when every run failed).
     dpi : int
         Resolution of the figures.
-    task : callable
-        ``task(spec) -> row`` (default :func:`~balsi.analysis.study.run_paper`); its rows
-        must use the columns of :func:`~balsi.analysis.study.row_columns`.
     chunk : int
         Runs per task (see :func:`evaluate`).
+    task : callable, optional
+        ``task(spec) -> row`` in place of the scenario's
+        :class:`~balsi.analysis.study.ScenarioTask` (tests; its rows must use the same
+        columns).
 
     Returns
     -------
@@ -353,30 +447,47 @@ def run_sweep(
     Raises
     ------
     InvalidArgumentError
-        If ``out`` holds a sweep and ``resume`` is False, or holds another design.
+        If ``out`` holds a sweep and ``resume`` is False, or holds another scenario or
+        design.
+    ScenarioError
+        If a varied key or value is not valid for the scenario.
+    CorruptTableError
+        If ``out/runs.csv`` cannot be trusted.
 
     Examples
     --------
     >>> import tempfile
-    >>> d = SweepDesign(n=2, base=RunSpec(horizon=2.0))
-    >>> res = run_sweep(d, tempfile.mkdtemp(), executor="serial", progress=False, figures=False)
-    >>> res.n_executed, list(res.table["status"])
-    (2, ['ok', 'ok'])
+    >>> from balsi.scenario import load_scenario
+    >>> d = SweepDesign(n=2, vary={"controller.alpha": "uniform(1, 2)"})
+    >>> run_sweep(load_scenario("pendulum"), d, tempfile.mkdtemp(), executor="serial").n_executed  # doctest: +SKIP
+    2
     """
     if not isinstance(design, SweepDesign):
         raise InvalidArgumentError(f"design must be a SweepDesign, got {type(design).__name__}")
+    if not (hasattr(scenario, "to_toml") and hasattr(scenario, "digest")):
+        raise InvalidArgumentError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
+        raise InvalidArgumentError(f"chunk must be a positive int, got {chunk!r}")
+    if not isinstance(dpi, int) or isinstance(dpi, bool) or dpi <= 0:
+        raise InvalidArgumentError(f"dpi must be a positive int, got {dpi!r}")
+    if retry_failed and not resume:
+        raise InvalidArgumentError("retry_failed needs resume")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"out: {out} exists and is not a folder")
+    case = check_design(scenario, design)  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     with _folder_lock(out):
-        return _run_locked(design, out, executor, workers, resume, retry_failed, progress, figures, dpi, task, chunk)
+        return _run_locked(scenario, case, design, out, executor, workers, resume, retry_failed, progress, figures,
+                           dpi, task, chunk)
 
 
-def _run_locked(design: SweepDesign, out: Path, executor: Any, workers: int | None, resume: bool,
-                retry_failed: bool, progress: bool | None, figures: bool, dpi: int,
-                task: Callable[[RunSpec], dict[str, Any]], chunk: int) -> SweepResult:
-    manifest = json.loads(dumps({"format": _FORMAT, "design": design.to_dict()}))  # as it reads back
+def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, executor: Any, workers: int | None,
+                resume: bool, retry_failed: bool, progress: bool | None, figures: bool, dpi: int,
+                task: Task | None, chunk: int) -> SweepResult:
+    digest = scenario.digest
+    manifest = json.loads(dumps({"format": _FORMAT, "scenario": {"name": getattr(scenario, "name", ""), "digest": digest},
+                                 "design": design.to_dict()}))  # as it reads back
     mpath, tpath = out / MANIFEST_NAME, out / TABLE_NAME
     if mpath.exists():
         if not resume:
@@ -387,13 +498,19 @@ def _run_locked(design: SweepDesign, out: Path, executor: Any, workers: int | No
             old = json.loads(mpath.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise InvalidArgumentError(f"resume: cannot read {mpath}: {exc}") from exc
+        if not isinstance(old, dict):
+            raise InvalidArgumentError(f"resume: {mpath} is not a sweep manifest")
         _check_manifest(old, manifest, out)
     elif tpath.exists() and tpath.stat().st_size > 0:
         raise InvalidArgumentError(f"out: {tpath} exists without {MANIFEST_NAME}; choose another folder")
-    atomic_write_text(mpath, dumps(manifest))
 
-    table = RunTable(tpath, row_columns(design.base.unknown))
-    table.open()
+    keys = list(design.vary)
+    table = RunTable(tpath, row_columns(keys, case.theta_names), statuses=STATUSES,
+                     fixed={"scenario_digest": digest})
+    table.open()  # checks an existing table before anything is written
+    atomic_write_text(out / SCENARIO_NAME, scenario.to_toml())
+    atomic_write_text(mpath, dumps(manifest))
+    task = ScenarioTask.of(scenario, keys) if task is None else task
     try:
         done = table.done()
         specs = [s for s in design.runs()
@@ -401,8 +518,8 @@ def _run_locked(design: SweepDesign, out: Path, executor: Any, workers: int | No
         n_skipped = design.size - len(specs)
         t0 = time.perf_counter()
         if specs:
-            evaluate(specs, executor=executor, workers=workers, progress=progress, task=task,
-                     on_row=table.append, desc="sweep", chunk=chunk)
+            evaluate(task, specs, executor=executor, workers=workers, progress=progress, on_row=table.append,
+                     desc="sweep", chunk=chunk)
         elapsed = time.perf_counter() - t0
     finally:
         table.close()
@@ -410,8 +527,9 @@ def _run_locked(design: SweepDesign, out: Path, executor: Any, workers: int | No
     frame = load_table(tpath)
     summary = summarise(frame, design)
     summary["design"] = manifest["design"]
+    summary["scenario"] = manifest["scenario"]
     written: list[str] = []
-    if figures:
+    if figures and (frame["status"] == "ok").any():
         import matplotlib.pyplot as plt
 
         from ..plotting.analysis import sweep_figures

@@ -19,10 +19,18 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import DataError, InvalidArgumentError
 from ..core.files import atomic_write
 
-__all__ = ["RunTable", "format_value"]
+__all__ = ["RunTable", "CorruptTableError", "format_value"]
+
+
+class CorruptTableError(DataError):
+    """A run table that cannot be trusted: not text, a foreign header, or a bad row.
+
+    The message names the file, the line and what was expected there; the table is
+    left as it is (nothing is counted or overwritten).
+    """
 
 
 def format_value(value: Any) -> str:
@@ -66,6 +74,11 @@ class RunTable:
         The CSV file.
     columns : sequence of str
         Column names; the first must be ``run_id``.
+    statuses : sequence of str, optional
+        The allowed values of a ``status`` column (checked when reading).
+    fixed : mapping of str to str, optional
+        Columns whose value must be the same in every row (a scenario digest), checked
+        when reading.
 
     Examples
     --------
@@ -79,9 +92,12 @@ class RunTable:
     'run_id,x\\n0,0.25\\n1,0.5\\n'
     """
 
-    def __init__(self, path: str | os.PathLike[str], columns: Sequence[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], columns: Sequence[str], *,
+                 statuses: Sequence[str] | None = None, fixed: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         self.columns = list(columns)
+        self.statuses = None if statuses is None else tuple(statuses)
+        self.fixed = dict(fixed or {})
         if not self.columns or self.columns[0] != "run_id":
             raise InvalidArgumentError(f"columns must start with 'run_id', got {self.columns[:1]}")
         if len(set(self.columns)) != len(self.columns):
@@ -104,24 +120,60 @@ class RunTable:
 
         Raises
         ------
-        InvalidArgumentError
-            If the header is not this table's.
+        CorruptTableError
+            If the file is not UTF-8 text, its header is not this table's, or a complete
+            row has the wrong number of cells, a ``run_id`` that is not a non-negative
+            integer, a status not in ``statuses`` or a ``fixed`` column of another value.
         """
         if not self.path.exists():
             return []
-        with open(self.path, newline="", encoding="utf-8") as fh:
-            text = fh.read()
-        if text and not text.endswith("\n"):
-            text = text[: text.rfind("\n") + 1]  # ignore a torn last line
+        data = self.path.read_bytes()
+        if data and b"\n" not in data:  # the header is written whole (atomically): this is not one
+            raise CorruptTableError(f"{self.path}: no complete header line; not a run table")
+        if b"\x00" in data[data.rfind(b"\n") + 1 :]:
+            raise CorruptTableError(f"{self.path}: its last line holds binary data (a NUL byte); not a run table")
+        if data and not data.endswith(b"\n"):
+            data = data[: data.rfind(b"\n") + 1]  # ignore a torn last line (a run killed mid-write)
+        if b"\x00" in data:
+            line = data[: data.index(b"\x00")].count(b"\n") + 1
+            raise CorruptTableError(f"{self.path}: line {line} holds binary data (a NUL byte); not a run table")
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = data[: exc.start].count(b"\n") + 1
+            raise CorruptTableError(f"{self.path}: line {line} is not UTF-8 text; not a run table") from None
         reader = csv.reader(io.StringIO(text))
-        header = next(reader, None)
-        if header is None:
-            return []
-        if header != self.columns:
-            raise InvalidArgumentError(
-                f"{self.path}: its columns differ from this study's (was it written by other settings?)"
-            )
-        return [dict(zip(header, rec)) for rec in reader if len(rec) == len(header)]
+        try:
+            header = next(reader, None)
+            if header is None:
+                return []
+            if header != self.columns:
+                extra = [c for c in header if c not in self.columns]
+                missing = [c for c in self.columns if c not in header]
+                raise CorruptTableError(
+                    f"{self.path}: its columns differ from this study's (was it written by other settings or another "
+                    f"scenario?); columns only in the file: {extra[:5]}, only in this study: {missing[:5]}"
+                )
+            rows = []
+            for rec in reader:
+                line = reader.line_num
+                if len(rec) != len(header):
+                    raise CorruptTableError(f"{self.path}: line {line} has {len(rec)} cells, expected {len(header)}")
+                row = dict(zip(header, rec))
+                rid = row["run_id"]
+                if not rid.isdigit():
+                    raise CorruptTableError(f"{self.path}: line {line}: run_id must be a non-negative integer, got {rid!r}")
+                if self.statuses is not None and "status" in row and row["status"] not in self.statuses:
+                    raise CorruptTableError(f"{self.path}: line {line}: status must be one of {list(self.statuses)}, "
+                                            f"got {row['status']!r}")
+                for col, val in self.fixed.items():
+                    if row.get(col) != val:
+                        raise CorruptTableError(f"{self.path}: line {line}: {col} is {row.get(col)!r}, this study's is "
+                                                f"{val!r} (a row of another scenario)")
+                rows.append(row)
+        except csv.Error as exc:
+            raise CorruptTableError(f"{self.path}: line {reader.line_num}: not CSV ({exc})") from None
+        return rows
 
     def done(self) -> dict[int, str]:
         """``run_id`` to ``status`` of the rows already in the file."""
@@ -132,8 +184,8 @@ class RunTable:
     def open(self) -> RunTable:
         """Open for appending: create with the header, or repair a torn last line."""
         if self.path.exists() and self.path.stat().st_size > 0:
+            self.rows()  # checks the file before anything is cut off
             self._repair()
-            self.rows()  # checks the header
         else:
             with atomic_write(self.path, newline="") as fh:
                 fh.write(_line(self.columns))

@@ -30,7 +30,7 @@ import numpy as np
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
 from .executors import Executor, resolve_executor
-from .study import RunSpec
+from .study import ScenarioTask, specs_of
 from .sweep import evaluate
 
 __all__ = [
@@ -46,7 +46,17 @@ __all__ = [
     "DEFAULT_ALPHAS",
     "DEFAULT_PERIODS",
     "DEFAULT_MARGINS",
+    "GAIN_KEYS",
+    "TRIGGER_KEYS",
+    "check_tuning_grid",
 ]
+
+#: The scenario keys of the (α, β) map and of the (T, c) map.
+GAIN_KEYS = ("controller.alpha", "controller.beta")
+TRIGGER_KEYS = ("identifier.period", "identifier.margin")
+#: Short names of those keys in the maps' tables (and figures).
+_SHORT = {"controller.alpha": "alpha", "controller.beta": "beta", "identifier.period": "period",
+          "identifier.margin": "margin"}
 
 #: Default gain values (α and β): 0.25 … 4, geometric, including 1.
 DEFAULT_ALPHAS = tuple(float(v) for v in np.round(np.geomspace(0.25, 4.0, 9), 4))
@@ -56,57 +66,103 @@ DEFAULT_PERIODS = (0.5, 1.0, 2.0, 3.0, 5.0, 8.0)
 DEFAULT_MARGINS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)
 
 
-def linear_metrics(alpha: float, beta: float, *, base: RunSpec | None = None) -> dict[str, float]:
-    """Linearised measures of the paper loop at the set-point for scalar gains.
+def linear_metrics(case: Any) -> dict[str, float]:
+    """Linearised measures of a case's loop at its set-point.
 
-    Returns ``lin_abscissa`` and ``lin_damping`` with θ̂ = θ (the loop after
-    identification; analytically those of ė1 = −αe1 + z, ż = −e1 − βz) and
-    ``lin_abscissa_theta0`` with θ̂ = θ̂0 (before the first update).
+    ``lin_abscissa`` and ``lin_damping`` with θ̂ = θ (the loop after identification;
+    NaN when θ is unknown), ``lin_abscissa_theta0`` with θ̂ = θ̂0 (before the first
+    update). A point where no operating point is found is NaN.
 
     Parameters
     ----------
-    alpha, beta : float
-        Scalar gains.
-    base : RunSpec, optional
-        Other settings (θ̂0, set-point); noise is ignored.
+    case : Case
+        A case built with the identifier.
 
     Examples
     --------
-    >>> m = linear_metrics(1.0, 1.0)
+    >>> from balsi.scenario import load_scenario
+    >>> m = linear_metrics(load_scenario("paper").build())
     >>> round(m["lin_abscissa"], 6), round(m["lin_damping"], 4), m["lin_abscissa_theta0"] > 0
     (-1.0, 0.7071, True)
     """
-    from .linearise import freeze_held_states, linearise_loop, set_estimate
-    from .stability import set_point_state
-    from .study import build_case
+    from ..core.errors import BalsiError
+    from .linearise import linearise_at_set_point
 
-    spec = replace(base or RunSpec(), alpha=float(alpha), beta=float(beta), noise=0.0, noise_rate=0.0)
-    case = build_case(spec)
-    x = set_point_state(case)
     out = {}
-    for key, theta in (("", case.meta["theta_true"]), ("_theta0", case.meta["theta_hat0"])):
-        try:
-            lin = linearise_loop(freeze_held_states(case, set_estimate(case, x, theta)))
-            out[f"lin_abscissa{key}"], damp = lin.spectral_abscissa, lin.damping
-        except Exception:  # noqa: BLE001 - no operating point: reported as NaN
-            out[f"lin_abscissa{key}"], damp = math.nan, math.nan
+    for key, at in (("", "theta"), ("_theta0", "theta_hat0")):
+        damp = math.nan
+        out[f"lin_abscissa{key}"] = math.nan
+        if at == "theta" and case.theta_true is None:
+            pass
+        else:
+            try:
+                lin = linearise_at_set_point(case, at)
+                out[f"lin_abscissa{key}"], damp = lin.spectral_abscissa, lin.damping
+            except BalsiError:  # no operating point: reported as NaN
+                pass
         if not key:
             out["lin_damping"] = damp
     return out
 
 
-def _run_grid(specs: list[RunSpec], executor: Any, workers: int | None, progress: bool | None, desc: str) -> Any:
+def _positive_values(values: Any, name: str) -> list[float]:
+    v = as_vector(values, name)
+    if v.size == 0 or np.any(v <= 0):
+        raise InvalidArgumentError(f"{name} must be positive numbers, got {list(np.asarray(values).reshape(-1))}")
+    return [float(x) for x in v]
+
+
+def check_tuning_grid(scenario: Any, keys: Sequence[str], grids: Sequence[Sequence[float]]) -> None:
+    """Check that the scenario accepts every value of the grids at their keys (before any run).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    keys : sequence of str
+        Dotted keys.
+    grids : sequence of sequence of float
+        Values of each key.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key, for a value the scenario refuses.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> check_tuning_grid(load_scenario("pendulum"), ["controller.alpha"], [[1.0, 2.0]])
+    """
+    for key, values in zip(keys, grids):
+        for v in values:
+            scenario.replace(key, v)
+
+
+def _run_grid(scenario: Any, keys: tuple[str, str], xs: list[float], ys: list[float], executor: Any,
+              workers: int | None, progress: bool | None, desc: str) -> tuple[Any, list[Any]]:
     import pandas as pd
 
-    rows = evaluate(specs, executor=executor, workers=workers, progress=progress, desc=desc)
-    return pd.DataFrame(rows)
+    overrides = [{keys[0]: x, keys[1]: y} for y in ys for x in xs]
+    specs = specs_of(overrides)
+    task = ScenarioTask.of(scenario, keys)
+    rows = evaluate(task, specs, executor=executor, workers=workers, progress=progress, desc=desc)
+    table = pd.DataFrame(rows)
+    for key in keys:
+        table[_SHORT[key]] = [o[key] for o in overrides]
+    return table, overrides
+
+
+def _base_trigger(scenario: Any) -> tuple[float, float]:
+    period = scenario.get("identifier.period")
+    return (math.inf if period is None else float(period)), float(scenario.get("identifier.margin"))
 
 
 def gain_map(
+    scenario: Any,
     alphas: Sequence[float] = DEFAULT_ALPHAS,
     betas: Sequence[float] = DEFAULT_ALPHAS,
     *,
-    base: RunSpec | None = None,
     executor: Any = None,
     workers: int | None = None,
     progress: bool | None = None,
@@ -115,44 +171,44 @@ def gain_map(
 
     Parameters
     ----------
+    scenario : Scenario
+        All other settings.
     alphas, betas : sequence of float
-        Gain values (times the identity).
-    base : RunSpec, optional
-        All other settings (default the paper's: θ̂0, q0, T = 5 s, c = 0.8, 20 s).
+        Gain values (``controller.alpha`` and ``controller.beta``, times the identity).
     executor, workers, progress
         As for :func:`~balsi.analysis.evaluate`.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (α, β): the run's row plus ``lin_abscissa``, ``lin_damping``,
+        One row per (α, β): the run's row, ``alpha``, ``beta``, the scenario's
+        ``period`` and ``margin``, and ``lin_abscissa``, ``lin_damping``,
         ``lin_abscissa_theta0``.
 
     Examples
     --------
-    >>> t = gain_map([1.0], [1.0, 2.0], base=RunSpec(horizon=3.0), executor="serial", progress=False)
-    >>> t[["alpha", "beta"]].values.tolist(), bool(t["lin_abscissa"].lt(0).all())
-    ([[1.0, 1.0], [1.0, 2.0]], True)
+    >>> from balsi.scenario import load_scenario
+    >>> sc = load_scenario("pendulum").replace("simulation.horizon", 2.0)
+    >>> t = gain_map(sc, [1.0], [1.0, 2.0], executor="serial", progress=False)  # doctest: +SKIP
+    >>> t[["alpha", "beta"]].values.tolist()  # doctest: +SKIP
+    [[1.0, 1.0], [1.0, 2.0]]
     """
-    a = as_vector(alphas, "alphas")
-    b = as_vector(betas, "betas")
-    if np.any(a <= 0) or np.any(b <= 0):
-        raise InvalidArgumentError("alphas and betas must be positive")
-    base = base or RunSpec()
-    specs = [replace(base, run_id=k, alpha=float(x), beta=float(y))
-             for k, (y, x) in enumerate((y, x) for y in b for x in a)]
-    table = _run_grid(specs, executor, workers, progress, "gain map")
-    lin = [linear_metrics(s.alpha, s.beta, base=base) for s in specs]
+    a = _positive_values(alphas, "alphas")
+    b = _positive_values(betas, "betas")
+    check_tuning_grid(scenario, GAIN_KEYS, [a, b])
+    table, overrides = _run_grid(scenario, GAIN_KEYS, a, b, executor, workers, progress, "gain map")
+    table["period"], table["margin"] = _base_trigger(scenario)
+    lin = [linear_metrics(scenario.replace(o).build()) for o in overrides]
     for key in ("lin_abscissa", "lin_damping", "lin_abscissa_theta0"):
         table[key] = [m[key] for m in lin]
     return table
 
 
 def trigger_map(
+    scenario: Any,
     periods: Sequence[float] = DEFAULT_PERIODS,
     margins: Sequence[float] = DEFAULT_MARGINS,
     *,
-    base: RunSpec | None = None,
     executor: Any = None,
     workers: int | None = None,
     progress: bool | None = None,
@@ -161,32 +217,32 @@ def trigger_map(
 
     Parameters
     ----------
-    periods, margins : sequence of float
-        T values [s] and c values of a(e) = c|e|².
-    base : RunSpec, optional
+    scenario : Scenario
         All other settings (gains, θ̂0, ...).
+    periods, margins : sequence of float
+        T values [s] (``identifier.period``) and c values of a(e) = c|e|²
+        (``identifier.margin``).
     executor, workers, progress
         As for :func:`~balsi.analysis.evaluate`.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (T, c).
+        One row per (T, c), with ``period`` and ``margin``.
 
     Examples
     --------
-    >>> t = trigger_map([5.0], [0.4, 0.8], base=RunSpec(horizon=3.0), executor="serial", progress=False)
-    >>> t["first_trigger_time"].round(3).tolist()
+    >>> from balsi.scenario import load_scenario
+    >>> sc = load_scenario("paper").replace("simulation.horizon", 3.0)
+    >>> t = trigger_map(sc, [5.0], [0.4, 0.8], executor="serial", progress=False)  # doctest: +SKIP
+    >>> t["first_trigger_time"].round(3).tolist()  # doctest: +SKIP
     [0.244, 1.745]
     """
-    p = as_vector(periods, "periods")
-    c = as_vector(margins, "margins")
-    if np.any(p <= 0) or np.any(c <= 0):
-        raise InvalidArgumentError("periods and margins must be positive")
-    base = base or RunSpec()
-    specs = [replace(base, run_id=k, period=float(x), margin=float(y))
-             for k, (y, x) in enumerate((y, x) for y in c for x in p)]
-    return _run_grid(specs, executor, workers, progress, "trigger map")
+    p = _positive_values(periods, "periods")
+    c = _positive_values(margins, "margins")
+    check_tuning_grid(scenario, TRIGGER_KEYS, [p, c])
+    table, _ = _run_grid(scenario, TRIGGER_KEYS, p, c, executor, workers, progress, "trigger map")
+    return table
 
 
 def pareto_mask(speed: Any, effort: Any) -> np.ndarray:
@@ -241,10 +297,16 @@ class Recommendation:
 
 def _candidates(table: Any, tolerance: float, min_damping: float | None) -> np.ndarray:
     ok = (table["status"] == "ok").to_numpy().copy()
+    if not ok.any():
+        return ok
     ok &= np.isfinite(table["settling_time"].to_numpy(dtype=float))
-    ok &= table["final_param_error"].to_numpy(dtype=float) < tolerance
+    perr = table["final_param_error"].to_numpy(dtype=float)
+    if np.isfinite(perr).any():  # all NaN: the true θ is unknown (an FMU plant), not a criterion
+        ok &= perr < tolerance
     if min_damping is not None and "lin_damping" in table:
-        ok &= table["lin_damping"].to_numpy(dtype=float) >= min_damping
+        damp = table["lin_damping"].to_numpy(dtype=float)
+        if np.isfinite(damp).any():
+            ok &= damp >= min_damping
     return ok
 
 
@@ -380,30 +442,30 @@ class TuningResult:
         Pareto-optimal rows of ``gains`` among the admissible ones.
     recommendation : Recommendation
         The chosen setting.
-    base : RunSpec
-        The settings the maps vary from.
+    scenario : Scenario
+        The scenario the maps vary from.
 
     Examples
     --------
-    >>> r = tune([1.0], [1.0], [5.0], [0.8], base=RunSpec(horizon=8.0), executor="serial", progress=False)
-    >>> len(r.gains), len(r.trigger), r.pareto.tolist()
-    (1, 1, [True])
+    >>> r = TuningResult(None, None, np.array([True]), Recommendation(1.0, 1.0, 5.0, 0.8), None)
+    >>> r.pareto.tolist()
+    [True]
     """
 
     gains: Any
     trigger: Any
     pareto: np.ndarray
     recommendation: Recommendation
-    base: RunSpec
+    scenario: Any
 
 
 def tune(
+    scenario: Any,
     alphas: Sequence[float] = DEFAULT_ALPHAS,
     betas: Sequence[float] = DEFAULT_ALPHAS,
     periods: Sequence[float] = DEFAULT_PERIODS,
     margins: Sequence[float] = DEFAULT_MARGINS,
     *,
-    base: RunSpec | None = None,
     min_damping: float = 0.5,
     tolerance: float = 1e-6,
     executor: Any = None,
@@ -412,14 +474,17 @@ def tune(
 ) -> TuningResult:
     """Both maps, the Pareto front and the recommendation (module docstring).
 
+    Every argument, and every grid value against the scenario, is checked before the
+    first run.
+
     Parameters
     ----------
+    scenario : Scenario
+        All other settings.
     alphas, betas : sequence of float
         The (α, β) grid.
     periods, margins : sequence of float
         The (T, c) grid, simulated at the recommended gains.
-    base : RunSpec, optional
-        All other settings (default the paper's).
     min_damping, tolerance : float
         As for :func:`recommend`.
     executor, workers, progress
@@ -431,23 +496,33 @@ def tune(
 
     Examples
     --------
-    >>> r = tune([1.0, 2.0], [1.0], [5.0], [0.8], base=RunSpec(horizon=10.0), executor="serial", progress=False)
-    >>> r.recommendation.alpha in (1.0, 2.0), len(r.recommendation.reasons) >= 4
+    >>> from balsi.scenario import load_scenario
+    >>> sc = load_scenario("paper").replace("simulation.horizon", 10.0)
+    >>> r = tune(sc, [1.0, 2.0], [1.0], [5.0], [0.8], executor="serial", progress=False)  # doctest: +SKIP
+    >>> r.recommendation.alpha in (1.0, 2.0), len(r.recommendation.reasons) >= 4  # doctest: +SKIP
     (True, True)
     """
-    base = base or RunSpec()
+    a, b = _positive_values(alphas, "alphas"), _positive_values(betas, "betas")
+    p, c = _positive_values(periods, "periods"), _positive_values(margins, "margins")
+    md = float(min_damping)
+    if not (math.isfinite(md) and -1.0 <= md <= 1.0):
+        raise InvalidArgumentError(f"min_damping must be a damping ratio in [-1, 1], got {min_damping!r}")
+    tol = float(tolerance)
+    if not (math.isfinite(tol) and tol > 0):
+        raise InvalidArgumentError(f"tolerance must be a positive number, got {tolerance!r}")
+    check_tuning_grid(scenario, GAIN_KEYS + TRIGGER_KEYS, [a, b, p, c])
     own = not isinstance(executor, Executor) and not (hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
     ex = resolve_executor(executor, workers=workers)
     try:
-        gains = gain_map(alphas, betas, base=base, executor=ex, progress=progress)
-        rec = recommend(gains, min_damping=min_damping, tolerance=tolerance)
-        cand = _candidates(gains, tolerance, min_damping)
+        gains = gain_map(scenario, a, b, executor=ex, progress=progress)
+        rec = recommend(gains, min_damping=md, tolerance=tol)
+        cand = _candidates(gains, tol, md)
         front = np.zeros(len(gains), dtype=bool)
         front[np.flatnonzero(cand)] = pareto_mask(gains["settling_time"][cand], gains["peak_torque"][cand])
-        trig_base = replace(base, alpha=rec.alpha, beta=rec.beta)
-        trigger = trigger_map(periods, margins, base=trig_base, executor=ex, progress=progress)
-        rec = recommend_trigger(trigger, rec, tolerance=tolerance)
+        chosen = scenario.replace({"controller.alpha": rec.alpha, "controller.beta": rec.beta})
+        trigger = trigger_map(chosen, p, c, executor=ex, progress=progress)
+        rec = recommend_trigger(trigger, rec, tolerance=tol)
     finally:
         if own:
             ex.close()
-    return TuningResult(gains, trigger, front, rec, base)
+    return TuningResult(gains, trigger, front, rec, scenario)

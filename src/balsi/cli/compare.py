@@ -1,15 +1,54 @@
-"""``balsi compare``: BaLSI against Slotine–Li and fixed certainty equivalence."""
+"""``balsi compare``: BaLSI against Slotine–Li and fixed certainty equivalence on a scenario."""
 
 from __future__ import annotations
 
 import argparse
+import re
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
+from .options import add_scenario_arguments, scenario_from_args
+from .sweep import check_out
 
-__all__ = ["register", "run", "format_table"]
+__all__ = ["register", "run", "format_table", "gain_value"]
+
+_GAIN_HELP = "a number, a per-joint list [a, b] or a matrix [[a, b], [c, d]], as controller.alpha in a scenario"
+
+
+def gain_value(text: str) -> Any:
+    """argparse type of a gain: a TOML number, per-joint list or matrix (the scenario's forms).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> gain_value("2"), gain_value("[1, 2]"), gain_value("[[1, 0], [0, 2]]")
+    (2.0, [1.0, 2.0], [[1.0, 0.0], [0.0, 2.0]])
+    """
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = None
+
+    def numeric(v: Any, depth: int) -> Any:
+        if isinstance(v, bool):
+            raise ValueError
+        if isinstance(v, (int, float)):
+            return float(v)
+        if isinstance(v, list) and v and depth < 2:
+            return [numeric(x, depth + 1) for x in v]
+        raise ValueError
+
+    try:
+        return numeric(value, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {_GAIN_HELP}, got {text!r}") from None
 
 
 def register(sub: Any) -> None:
@@ -24,26 +63,27 @@ def register(sub: Any) -> None:
     """
     p = sub.add_parser(
         "compare",
-        help="compare BaLSI with Slotine–Li adaptation and fixed certainty equivalence",
+        help="compare BaLSI with Slotine–Li adaptation and fixed certainty equivalence on a scenario",
         description=(
-            "Simulate the paper scenario with three controllers sharing the plant, the reference, the initial "
-            "condition and the initial guess: CE backstepping + BaLSI, the Slotine–Li adaptive controller "
-            "(gradient adaptation) and CE with the initial guess held. Prints and writes one table "
-            "(compare.csv, compare.json: tracking error, settling, parameter error and convergence, torque "
-            "effort) and one figure (compare.png)."
+            "Simulate SCENARIO with three controllers sharing the plant, the reference, the initial condition and "
+            "the initial guess: CE backstepping + BaLSI, the Slotine–Li adaptive controller (gradient adaptation "
+            "on the identification model) and CE with the initial guess held. Prints and writes one table "
+            "(compare.csv, compare.json: tracking error, settling, parameter error and convergence, peak torque "
+            "max over t and joints of |τ_i|, RMS torque, effort) and one figure (compare.png) whose torque panel "
+            "shows max_i |τ_i(t)|, so its peak is the table's."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
+    add_scenario_arguments(p)
     p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
-    p.add_argument("--horizon", type=float, default=20.0, help="simulated time [s]")
-    p.add_argument("--alpha", type=float, default=1.0, help="CE controller gain α (BaLSI and fixed CE)")
-    p.add_argument("--beta", type=float, default=1.0, help="CE controller gain β (BaLSI and fixed CE)")
-    p.add_argument("--sl-lambda", type=float, default=None, help="Slotine–Li Λ [1/s] (default: α)")
-    p.add_argument("--sl-kd", type=float, default=10.0, help="Slotine–Li K_D [N·m·s/rad]")
-    p.add_argument("--sl-gamma", type=float, default=5.0, help="Slotine–Li adaptation gain Γ")
-    p.add_argument("--rtol", type=float, default=1e-9, help="solver relative tolerance")
-    p.add_argument("--atol", type=float, default=1e-11, help="solver absolute tolerance")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figure")
+    p.add_argument("--alpha", type=gain_value, default=None,
+                   help=f"CE controller gain α (BaLSI and fixed CE): {_GAIN_HELP}; same as --set controller.alpha=…")
+    p.add_argument("--beta", type=gain_value, default=None, help="CE controller gain β, in the same forms")
+    p.add_argument("--sl-lambda", type=gain_value, default=None,
+                   help="Slotine–Li Λ [1/s], in the same forms (default: the CE controller's α)")
+    p.add_argument("--sl-kd", type=gain_value, default=10.0, help="Slotine–Li K_D [N·m·s/rad], in the same forms "
+                   "(default 10)")
+    p.add_argument("--sl-gamma", type=float, default=5.0, help="Slotine–Li adaptation gain Γ (default 5)")
+    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figure (default 110)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
@@ -53,8 +93,11 @@ def format_table(table: Any) -> str:
 
     Examples
     --------
-    >>> from balsi.analysis import compare
-    >>> print(format_table(compare(horizon=1.0).table).splitlines()[2][:12])
+    >>> import pandas as pd
+    >>> t = pd.DataFrame([{"controller": "BaLSI", "final_error": 1e-5, "settling_time": 4.0, "iae": 1.2,
+    ...                    "initial_param_error": 0.3, "final_param_error": 1e-9, "param_converged": True,
+    ...                    "peak_torque": 40.0, "rms_torque": 8.0, "effort": 900.0}])
+    >>> print(format_table(t).splitlines()[2][:12])
     BaLSI
     """
     head = (f"{'controller':<12} {'final |e|':>10} {'settle [s]':>10} {'IAE':>8} {'|θ̃|/|θ| 0':>10} "
@@ -78,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     >>> import tempfile
     >>> p = argparse.ArgumentParser()
     >>> register(p.add_subparsers())
-    >>> run(p.parse_args(["compare", "--out", tempfile.mkdtemp(), "--horizon", "1", "--quiet"]))
+    >>> run(p.parse_args(["compare", "pendulum", "--out", tempfile.mkdtemp(), "--set", "simulation.horizon=1",
+    ...                   "--quiet"]))  # doctest: +SKIP
     0
     """
     import matplotlib.pyplot as plt
@@ -89,14 +133,21 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
-    out: Path = args.out
-    if out.exists() and not out.is_dir():
-        raise InvalidArgumentError(f"--out {out} exists and is not a folder")
-    comp = compare(horizon=args.horizon, alpha=args.alpha, beta=args.beta,
-                   slotine=SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma), rtol=args.rtol, atol=args.atol)
+    out: Path = check_out(args.out)
+    scenario = scenario_from_args(args)
+    gains = {k: v for k, v in (("controller.alpha", args.alpha), ("controller.beta", args.beta)) if v is not None}
+    if gains:
+        scenario = scenario.replace(gains)
+    slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
+    comp = compare(scenario, slotine=slotine)
     s = comp.settings
-    title = (f"Paper scenario, same plant, reference and θ̂0: BaLSI and fixed CE with α = {s['alpha']:g}, "
-             f"β = {s['beta']:g}; Slotine–Li with Λ = {s['slotine_lambda']:g}, K_D = {s['slotine_kd']:g}, "
+    ce = comp.cases["BaLSI"].controller_block
+
+    def txt(m: Any) -> str:
+        return re.sub(r"\s+", " ", str(m.tolist() if hasattr(m, "tolist") else m))
+
+    title = (f"{scenario.name}, same plant, reference and θ̂0: BaLSI and fixed CE with α = {txt(ce.alpha)}, "
+             f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, K_D = {txt(s['slotine_kd'])}, "
              f"Γ = {s['slotine_gamma']:g}")
     fig = comparison_figure(comp.traces, title)
     with staged_output(out) as staging:
@@ -104,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
         plt.close(fig)
         with atomic_write(staging / "compare.csv", newline="") as fh:
             comp.table.to_csv(fh, index=False, float_format="%.10g")
-        atomic_write_text(staging / "compare.json", dumps({"settings": s, "table": comp.table.to_dict(orient="records"),
+        atomic_write_text(staging / "compare.json", dumps({"settings": s, "scenario_toml": scenario.to_toml(),
+                                                           "table": comp.table.to_dict(orient="records"),
                                                            "figures": ["compare.png"]}))
     if not args.quiet:
         print(format_table(comp.table))

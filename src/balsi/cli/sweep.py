@@ -1,4 +1,4 @@
-"""``balsi sweep``: Monte Carlo and grid studies of the paper scenario, resumable.
+"""``balsi sweep``: Monte Carlo and grid studies of any scenario, resumable.
 
 Also home of the options shared by the study commands (``tune``, ``sweep``):
 where the runs execute and whether a progress bar is drawn.
@@ -12,29 +12,79 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError
-from .options import floats
+from ..core.errors import InvalidArgumentError, SimulationError
+from .options import add_scenario_arguments, scenario_from_args
 
 __all__ = [
     "register",
     "run",
     "design_from_args",
     "print_summary",
-    "floats",
+    "all_failed_message",
+    "vary_item",
     "add_executor_options",
+    "check_out",
     "executor_from_args",
     "progress_from_args",
 ]
 
 
-def _grid_item(text: str) -> tuple[str, list[float]]:
-    from ..analysis.design import GRID_FIELDS
+def vary_item(text: str) -> tuple[str, str]:
+    """argparse type of ``--vary``: ``KEY=DIST`` (the distribution is checked later, with the scenario).
 
-    name, sep, values = text.partition("=")
-    name = name.strip().replace("-", "_")
-    if not sep or name not in GRID_FIELDS:
-        raise argparse.ArgumentTypeError(f"expected NAME=V1,V2,... with NAME one of {', '.join(GRID_FIELDS)}, got {text!r}")
-    return name, floats(values)
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> vary_item("identifier.period = uniform(1, 5)")
+    ('identifier.period', 'uniform(1, 5)')
+    """
+    key, sep, dist = text.partition("=")
+    key, dist = key.strip(), dist.strip()
+    if not sep or not key or not dist:
+        raise argparse.ArgumentTypeError(f"expected KEY=DIST, e.g. identifier.period=uniform(1,5), got {text!r}")
+    return key, dist
+
+
+def check_out(path: Any, option: str = "--out") -> Path:
+    """Check an output folder before any work: not empty, not a file, inside a writable folder.
+
+    Parameters
+    ----------
+    path : path-like
+        The folder (it need not exist yet).
+    option : str
+        The option's name, for the message.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Naming the option and what is wrong.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> check_out(tempfile.mkdtemp() + "/new/folder").name
+    'folder'
+    """
+    import os
+
+    if path is None or str(path).strip() == "":
+        raise InvalidArgumentError(f"{option}: expected a folder, got an empty path")
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"{option} {out} exists and is not a folder")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InvalidArgumentError(f"{option} {out}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InvalidArgumentError(f"{option} {out}: cannot write in {parent} (permission denied)")
+    return out
 
 
 def add_executor_options(p: argparse.ArgumentParser) -> None:
@@ -91,111 +141,83 @@ def register(sub: Any) -> None:
     --------
     >>> p = argparse.ArgumentParser()
     >>> register(p.add_subparsers())
-    >>> p.parse_args(["sweep", "--n", "5", "--out", "d", "--grid", "noise=0,0.01"]).grid
-    [('noise', [0.0, 0.01])]
+    >>> p.parse_args(["sweep", "pendulum", "--n", "5", "--out", "d", "--vary", "controller.alpha=grid(1,2,3)"]).vary
+    [('controller.alpha', 'grid(1,2,3)')]
     """
     p = sub.add_parser(
         "sweep",
-        help="Monte Carlo / grid study of the paper scenario (resumable, local or Dask)",
+        help="Monte Carlo / grid study of a scenario (resumable, local or Dask)",
         description=(
-            "Run N replicates of the paper scenario with random initial guesses (each unknown scaled by a factor "
-            "drawn from --scale-range), optionally random initial conditions and gains, crossed with a grid "
-            "(--grid NAME=V1,V2,...; e.g. --grid noise=0,0.001,0.003). Every finished run is appended to "
-            "DIR/runs.csv at once; after an interruption, the same command with --resume skips the finished "
-            "runs. A failing run is recorded with its error. Writes DIR/summary.json (error bands) and "
-            "summary figures. Measurement noise is a seeded, smooth band-limited signal (a sum of cosines up to "
-            "--noise-bandwidth) added to the q and q̇ that the controller and the identifier read; errors are "
-            "judged on the true plant state."
+            "Run N replicates of SCENARIO with settings varied by dotted key: --vary KEY=DIST, repeatable. "
+            "Random distributions are drawn for each replicate: uniform(LO,HI), loguniform(LO,HI), normal(MEAN,STD), "
+            "choice(V1,V2,...); grid distributions are crossed with each other and with the replicates: "
+            "grid(LO,HI,K), loggrid(LO,HI,K), values(V1,V2,...); scale(D) multiplies the scenario's value at KEY "
+            "(a number, vector, matrix or table; one random factor per element, or scale(D, common) for one "
+            "factor). Example: --vary identifier.theta_hat0='scale(uniform(0.3,1))' --vary "
+            "identifier.period='values(2,5)'. Every finished run is appended to DIR/runs.csv at once, with one "
+            "column per varied key and the scenario's digest; after an interruption, the same command with "
+            "--resume skips the finished runs. A failing run is recorded with its error; if every run fails the "
+            "command exits with status 2 and the first error. Writes DIR/scenario.toml, DIR/sweep.json, "
+            "DIR/summary.json (error bands per grid cell) and summary figures."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
+    add_scenario_arguments(p)
     p.add_argument("--n", type=int, required=True, help="replicates (random draws) per grid cell")
+    p.add_argument("--vary", type=vary_item, action="append", default=[], metavar="KEY=DIST",
+                   help="a varied setting (repeatable), e.g. controller.alpha=uniform(0.5,2)")
     p.add_argument("--out", type=Path, required=True, help="sweep folder (created if missing)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random draws")
-    p.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.3, 1.0),
-                   help="initial guess of each unknown = true value times a factor drawn uniformly from [LOW, HIGH]")
-    p.add_argument("--paper-guess", action="store_true", help="use the paper's initial guess instead of --scale-range")
-    p.add_argument("--q0-spread", type=float, default=0.0, help="half-width of uniform perturbations of q(0) [rad]")
-    p.add_argument("--qd0-spread", type=float, default=0.0, help="half-width of uniform perturbations of q̇(0) [rad/s]")
-    p.add_argument("--alpha", type=float, default=1.0, help="controller gain α (times the identity)")
-    p.add_argument("--beta", type=float, default=1.0, help="controller gain β (times the identity)")
-    p.add_argument("--alpha-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
-                   help="draw α log-uniformly from [LOW, HIGH] instead")
-    p.add_argument("--beta-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
-                   help="draw β log-uniformly from [LOW, HIGH] instead")
-    p.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
-    p.add_argument("--margin", type=float, default=0.8, help="trigger margin c in a(e) = c|e|²")
-    p.add_argument("--noise", type=float, default=0.0, help="RMS of the band-limited angle measurement noise [rad]")
-    p.add_argument("--noise-rate", type=float, default=None, help="RMS of the rate noise [rad/s] (default: --noise)")
-    p.add_argument("--noise-bandwidth", type=float, default=2.0, help="noise bandwidth [Hz]")
-    p.add_argument("--update", choices=["auto", "exact", "relaxed"], default="auto",
-                   help="update law: exact (21), relaxed (23); auto = relaxed if any run has noise")
-    p.add_argument("--gamma", type=float, default=1e4,
-                   help="γ of the relaxed update (23): the weight of the data misfit against moving θ̂")
-    p.add_argument("--grid", type=_grid_item, action="append", default=[], metavar="NAME=V1,V2,...",
-                   help="grid axis (repeatable), crossed with the replicates; NAME is one of alpha, beta, "
-                        "period, margin, noise, noise_rate, gamma, scale (one factor for every unknown)")
-    p.add_argument("--unknown", default="a1,a2,a3,a4", help="estimated parameters, comma-separated")
-    p.add_argument("--horizon", type=float, default=20.0, help="simulated time of each run [s]")
-    p.add_argument("--rtol", type=float, default=1e-9, help="solver relative tolerance")
-    p.add_argument("--atol", type=float, default=1e-11, help="solver absolute tolerance")
-    p.add_argument("--output-step", type=float, default=0.01, help="spacing of the samples the metrics use [s]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping finished runs")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed runs again")
     add_executor_options(p)
     p.add_argument("--chunk", type=int, default=1,
-                   help="runs per task: >1 saves per-task overhead (Dask), but an interruption loses up to "
-                        "CHUNK runs per worker")
+                   help="runs per task (default 1): more saves per-task overhead (Dask), but an interruption loses "
+                        "up to CHUNK runs per worker")
     p.add_argument("--no-figures", action="store_true", help="skip the summary figures")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures")
+    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures (default 110)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
 
-def design_from_args(args: argparse.Namespace) -> Any:
-    """The :class:`~balsi.analysis.SweepDesign` the options describe.
+def design_from_args(args: argparse.Namespace, scenario: Any) -> Any:
+    """The :class:`~balsi.analysis.SweepDesign` the options describe, checked against the scenario.
 
     Examples
     --------
-    >>> p = argparse.ArgumentParser()
-    >>> register(p.add_subparsers())
-    >>> d = design_from_args(p.parse_args(["sweep", "--n", "5", "--out", "d", "--noise", "0.001"]))
-    >>> d.size, d.base.update, d.base.noise_rate
-    (5, 'relaxed', 0.001)
+    >>> from balsi.scenario import load_scenario
+    >>> ns = argparse.Namespace(n=5, seed=0, vary=[("controller.alpha", "grid(1, 2, 2)")], resume=False,
+    ...                         retry_failed=False, dpi=110, chunk=1)
+    >>> design_from_args(ns, load_scenario("pendulum")).size
+    10
     """
     from ..analysis.design import SweepDesign
-    from ..analysis.study import RunSpec
 
     if args.n < 1:
         raise InvalidArgumentError(f"--n must be a positive int, got {args.n}")
+    if args.seed < 0:
+        raise InvalidArgumentError(f"--seed must be >= 0, got {args.seed}")
     if args.retry_failed and not args.resume:
         raise InvalidArgumentError("--retry-failed needs --resume")
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
     if getattr(args, "chunk", 1) < 1:
         raise InvalidArgumentError(f"--chunk must be a positive int, got {args.chunk}")
-    grid = dict(args.grid)
-    if len(grid) != len(args.grid):
-        raise InvalidArgumentError("--grid: each NAME may appear once")
-    noise_rate = args.noise if args.noise_rate is None else args.noise_rate
-    noisy = args.noise > 0 or noise_rate > 0 or any(v > 0 for k in ("noise", "noise_rate") for v in grid.get(k, []))
-    update = ("relaxed" if noisy else "exact") if args.update == "auto" else args.update
-    unknown = tuple(v.strip() for v in args.unknown.split(",") if v.strip())
-    base = RunSpec(alpha=args.alpha, beta=args.beta, period=args.period if args.period > 0 else None,
-                   margin=args.margin, noise=args.noise, noise_rate=noise_rate, noise_bandwidth=args.noise_bandwidth,
-                   update=update, gamma=args.gamma, unknown=unknown, horizon=args.horizon, rtol=args.rtol,
-                   atol=args.atol, output_step=args.output_step)
-    return SweepDesign(n=args.n, seed=args.seed, scale_range=None if args.paper_guess else tuple(args.scale_range),
-                       q0_spread=args.q0_spread, qd0_spread=args.qd0_spread,
-                       alpha_range=None if args.alpha_range is None else tuple(args.alpha_range),
-                       beta_range=None if args.beta_range is None else tuple(args.beta_range),
-                       grid=grid, base=base)
+    vary = dict(args.vary)
+    if len(vary) != len(args.vary):
+        raise InvalidArgumentError("--vary: each KEY may appear once")
+    for key in vary:
+        scenario.get(key)  # an unknown key is an error naming it
+    return SweepDesign.for_scenario(scenario, args.n, vary, seed=args.seed)
 
 
 def _band(stats: dict[str, float]) -> str:
     if not stats.get("n"):
         return "n/a"
     return f"{stats['median']:.2e} [{stats['p05']:.2e}, {stats['p95']:.2e}] max {stats['max']:.2e}"
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
@@ -214,7 +236,7 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
     """
     stream = sys.stdout if stream is None else stream
     groups = [("all runs", summary["overall"])] + [
-        (", ".join(f"{k}={v:g}" for k, v in c["settings"].items()), c) for c in summary.get("cells", [])
+        (", ".join(f"{k}={_fmt(v)}" for k, v in c["settings"].items()), c) for c in summary.get("cells", [])
     ]
     print("final relative parameter error and final tracking error: median [5 %, 95 %] max", file=stream)
     for label, g in groups:
@@ -228,28 +250,49 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
         print(f"  failed run {f['run_id']}: {f['error']}", file=stream)
 
 
+def all_failed_message(report: dict[str, Any]) -> str:
+    """The error of a study whose every run failed: the count and the first error.
+
+    Examples
+    --------
+    >>> all_failed_message({"n_failed": 3, "n_runs": 3, "first_run_id": 0, "first_error": "E: x", "same_error": 3})
+    'all 3 runs failed; the first (run 0): E: x (the same error in 3 of 3 runs)'
+    """
+    return (f"all {report['n_runs']} runs failed; the first (run {report['first_run_id']}): {report['first_error']} "
+            f"(the same error in {report['same_error']} of {report['n_runs']} runs)")
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``balsi sweep``.
+
+    Raises
+    ------
+    SimulationError
+        When every run of the sweep failed (after the table and summary are written).
 
     Examples
     --------
     >>> import tempfile
     >>> p = argparse.ArgumentParser()
     >>> register(p.add_subparsers())
-    >>> run(p.parse_args(["sweep", "--n", "1", "--out", tempfile.mkdtemp(), "--horizon", "1", "--workers", "0",
-    ...                   "--no-figures", "--quiet"]))
+    >>> run(p.parse_args(["sweep", "pendulum", "--n", "1", "--out", tempfile.mkdtemp(), "--set",
+    ...                   "simulation.horizon=0.5", "--workers", "0", "--no-figures", "--quiet"]))  # doctest: +SKIP
     0
     """
-    from ..analysis.sweep import run_sweep
+    from ..analysis.sweep import TABLE_NAME, run_sweep
 
-    design = design_from_args(args)
-    res = run_sweep(design, args.out, executor=executor_from_args(args), resume=args.resume,
+    check_out(args.out)
+    scenario = scenario_from_args(args)
+    design = design_from_args(args, scenario)
+    res = run_sweep(scenario, design, args.out, executor=executor_from_args(args), resume=args.resume,
                     retry_failed=args.retry_failed, progress=progress_from_args(args),
                     figures=not args.no_figures, dpi=args.dpi, chunk=args.chunk)
+    if res.all_failed:
+        raise SimulationError(f"{all_failed_message(res.summary['first_failure'])}; table {res.out / TABLE_NAME}")
     if not args.quiet:
         rate = res.n_executed / res.elapsed if res.elapsed > 0 else math.nan
-        print(f"sweep: {res.n_executed} runs executed ({rate:.2f} runs/s), {res.n_skipped} already finished; "
-              f"table {res.out / 'runs.csv'}")
+        print(f"sweep of {scenario.name}: {res.n_executed} runs executed ({rate:.2f} runs/s), {res.n_skipped} "
+              f"already finished; table {res.out / TABLE_NAME}")
         print_summary(res.summary)
         if res.figures:
             print(f"figures: {', '.join(res.figures)}")

@@ -28,8 +28,16 @@ _AXIS_LABELS = {
 }
 
 
-def _cell_label(settings: Mapping[str, float]) -> str:
-    return ", ".join(f"{_AXIS_LABELS.get(k, k).split(' [')[0]} = {v:g}" for k, v in settings.items())
+def _cell_label(settings: Mapping[str, Any]) -> str:
+    return ", ".join(f"{_AXIS_LABELS.get(k, k).split(' [')[0]} = {v:g}" if isinstance(v, float) else
+                     f"{_AXIS_LABELS.get(k, k).split(' [')[0]} = {v}" for k, v in settings.items())
+
+
+def _matches(column: Any, value: Any) -> np.ndarray:
+    """Rows of a table column equal to a grid cell's value (numbers to rounding, text exactly)."""
+    if isinstance(value, float):
+        return np.isclose(np.asarray(column.to_numpy(), dtype=float), value)
+    return (column.astype(str) == str(value)).to_numpy()
 
 
 def _log_bins(values: np.ndarray, n: int = 30) -> np.ndarray:
@@ -82,7 +90,7 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
         for cell in cells:
             mask = np.ones(len(ok), dtype=bool)
             for a, v in cell["settings"].items():
-                mask &= np.isclose(ok[a].to_numpy(dtype=float), v)
+                mask &= _matches(ok[a], v)
             groups.append((_cell_label(cell["settings"]), ok[mask]))
     else:
         groups.append(("all runs", ok))
@@ -131,7 +139,7 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
         ax.legend(fontsize=8)
     figs = {"sweep_summary": fig}
 
-    if len(axes_names) == 1 and len(cells) >= 2:
+    if len(axes_names) == 1 and len(cells) >= 2 and all(isinstance(c["settings"][axes_names[0]], float) for c in cells):
         axis = axes_names[0]
         xs = np.array([c["settings"][axis] for c in cells])
         fig2, (b1, b2) = plt.subplots(1, 2, figsize=(12.0, 4.6), constrained_layout=True)
@@ -369,7 +377,7 @@ def comparison_figure(traces: Mapping[str, Mapping[str, Any]], title: str) -> Fi
     ----------
     traces : mapping of label to dict
         Per controller: ``t``, ``error`` (|e|), ``param_error`` (relative), ``torque``
-        (|τ|), ``effort`` (∫|τ|² dt), ``events`` (update times).
+        (max_i |τ_i|, see :func:`balsi.analysis.peak_torque_trace`), ``effort`` (∫|τ|² dt), ``events`` (update times).
     title : str
         Figure title.
 
@@ -386,7 +394,7 @@ def comparison_figure(traces: Mapping[str, Mapping[str, Any]], title: str) -> Fi
     panels = (
         (axes[0, 0], "error", "log", r"tracking error $|e| = |(q - q_{des}, \dot q)|$ [rad, rad/s]", "(a) tracking error"),
         (axes[0, 1], "param_error", "log", r"$|\hat\theta_u - \theta_u| / |\theta_u|$", "(b) relative parameter error"),
-        (axes[1, 0], "torque", "linear", r"torque $|\tau|$ [N·m]", "(c) torque"),
+        (axes[1, 0], "torque", "linear", r"torque $\max_i |\tau_i|$ [N·m]", "(c) torque (its peak is the table's)"),
         (axes[1, 1], "effort", "linear", r"effort $\int_0^t |\tau|^2\,dt$ [N²·m²·s]", "(d) cumulative torque effort"),
     )
     for ax, key, scale, ylabel, ptitle in panels:
