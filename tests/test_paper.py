@@ -11,6 +11,7 @@ import balsi
 from balsi.cases import paper, paper_theta_hat0
 from balsi.cli.main import main
 from balsi.models import TwoLinkArm
+from balsi.scenario import Scenario
 
 
 @pytest.fixture(scope="module")
@@ -19,16 +20,17 @@ def runs():
     return case, balsi.simulate(case), fixed, balsi.simulate(fixed)
 
 
-def test_paper_defaults_are_those_of_design_md(runs):
+def test_paper_defaults_are_those_of_the_paper(runs):
     case = runs[0]
-    assert case.horizon == 20.0 and case.meta["period"] == 5.0
+    assert case.horizon == 20.0 and case.period == 5.0
     assert case.solver == {"method": "DOP853", "rtol": 1e-9, "atol": 1e-11}
-    assert case.meta["unknown"] == ("a1", "a2", "a3", "a4")
+    assert case.unknown == ("a1", "a2", "a3", "a4")
     np.testing.assert_allclose(case.x0[:4], [0.0, math.pi / 6, -0.4, -0.1])
-    np.testing.assert_allclose(case.meta["q_des"], [-math.pi / 2, 0.0])
-    np.testing.assert_allclose(TwoLinkArm.seed_theta(case.meta["theta_hat0"]), [2.338, 0.291, 0.72, 0.2], rtol=1e-12)
-    np.testing.assert_allclose(case.meta["theta_hat0"][4:], TwoLinkArm().base_parameters()[4:])  # gravity known
-    ctrl = case.blocks["controller"]
+    np.testing.assert_allclose(case.q_des, [-math.pi / 2, 0.0])
+    np.testing.assert_allclose(TwoLinkArm.seed_theta(case.theta_hat0), [2.338, 0.291, 0.72, 0.2], rtol=1e-12)
+    np.testing.assert_array_equal(case.theta_hat0, paper_theta_hat0())  # to the bit: the TOML holds repr()s
+    np.testing.assert_allclose(case.theta_hat0[4:], TwoLinkArm().base_parameters()[4:])  # gravity known
+    ctrl = case.controller_block
     np.testing.assert_array_equal(ctrl.alpha, np.eye(2))
     np.testing.assert_array_equal(ctrl.beta, np.eye(2))
 
@@ -41,12 +43,25 @@ def test_first_update_is_a_regulation_trigger_before_T_and_recovers_theta(runs):
     assert first.info["rank"] == 4
     # The trigger fired where V reached the threshold V(τ0) + a(e(τ0)).
     assert first.info["V"] == pytest.approx(first.info["threshold"], rel=1e-9)
-    true = case.meta["theta_true"]
+    true = case.theta_true
     assert np.linalg.norm(first.info["theta_after"] - true) <= 1e-6 * np.linalg.norm(true)
     # Every later update is a periodic one T after the previous, and leaves θ̂ where it is.
     assert sum(ev.info["changed"] for ev in updates) <= 4
     for prev, ev in zip(updates, updates[1:]):
         assert ev.kind == "period" and ev.t == pytest.approx(prev.t + 5.0, abs=1e-9)
+
+
+def test_events_and_estimates_are_those_measured_before_the_scenario_layer(runs):
+    """Pinned from `balsi paper` on main before the paper became a scenario (to 1e-12)."""
+    updates = runs[1].events.filter(block="identifier")
+    times = [1.7454252928593041, 6.745425292859304, 11.745425292859304, 16.745425292859302]
+    np.testing.assert_allclose([ev.t for ev in updates], times, rtol=1e-12)
+    np.testing.assert_allclose(updates[0].info["theta_after"][:4],
+                               [3.3400000002623145, 0.9700000002187414, 1.200000000225843, -9.259007449635703e-11],
+                               rtol=1e-12, atol=1e-12)
+    fixed = runs[3]
+    e = np.array([fixed.output(n)[-1] for n in ("e_q1", "e_q2", "e_qd1", "e_qd2")])
+    assert np.linalg.norm(e) == pytest.approx(0.8569725151430175, rel=1e-12)
 
 
 def test_errors_and_torques_converge_with_the_identifier(runs):
@@ -68,12 +83,14 @@ def test_errors_do_not_converge_without_the_identifier(runs):
 def test_paper_case_argument_errors():
     with pytest.raises(balsi.InvalidArgumentError, match="unknown: unknown name 'c1'"):
         paper(unknown=["a1", "c1"])
-    with pytest.raises(balsi.InvalidArgumentError, match="horizon must be a positive"):
+    with pytest.raises(balsi.ScenarioError, match="^simulation.horizon: expected a positive number"):
         paper(horizon=0.0)
+    with pytest.raises(balsi.ScenarioError, match='^identifier.period: expected a positive number or "none", got 0'):
+        paper(period=0)
     with pytest.raises(TypeError, match="unexpected keyword argument.*T"):
         paper(T=5.0)
     wrong = ct.nlsys(lambda t, x, u, p: -x, None, inputs=["tau1", "tau2"], states=["y"], outputs=["y"], name="wrong")
-    with pytest.raises(balsi.InvalidArgumentError, match=r"plant lacks the arm's signals \['q1', 'q2', 'qd1', 'qd2'\]"):
+    with pytest.raises(balsi.InvalidArgumentError, match=r"plant: the plant block lacks the model's signals \['q1', 'q2', 'qd1', 'qd2'\]"):
         paper(plant=wrong)
 
 
@@ -84,7 +101,7 @@ def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
     assert "trigger" in printed and "without identifier" in printed
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) >= {"scenario", "theta_names", "theta_true", "theta_hat0", "unknown", "events", "final",
-                            "no_identifier", "figures"}
+                            "no_identifier", "figures", "provenance"}
     assert summary["scenario"] == "paper" and len(summary["theta_true"]) == 7
     ev = summary["events"][0]
     assert ev["kind"] == "trigger" and ev["t"] < 5 and ev["rank"] == 4
@@ -94,7 +111,12 @@ def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
     for name in summary["figures"]:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[0] == "time" and {"q1", "tau2", "a4_hat", "V", "threshold"} <= set(header)
+    assert header[0] == "t [s]"
+    assert {"q1 [rad]", "qd2 [rad/s]", "tau2 [N*m]", "a4_hat [kg*m^2]", "V [rad^2]", "threshold [rad^2]", "event_row"} <= set(header)
+    # The resolved scenario reruns the result: same digest, same TOML.
+    prov = summary["provenance"]
+    assert (out / "scenario.toml").read_text() == prov["scenario_toml"]
+    assert Scenario.from_toml(out / "scenario.toml").digest == prov["scenario_digest"]
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
 
 
@@ -126,10 +148,14 @@ def test_cli_options(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--alpha", "1,2,3"], "--alpha takes 1, 2 or 4 values"),
+        (["--alpha", "1,2,3"], "controller.alpha as a diagonal must have length 2, got 3"),
+        (["--period", "0"], 'identifier.period: expected a positive number or "none", got 0'),
+        (["--set", "identifier.perod=2"], "identifier.perod: unknown key"),
+        (["--fmu-step", "0.01"], "--fmu-interface and --fmu-step apply to --plant fmu:PATH only"),
         (["--unknown", "a1,x9"], "unknown name 'x9'"),
         (["--plant", "matlab"], "--plant must be 'python' or 'fmu:PATH'"),
-        (["--beta", "-1"], "beta must be positive definite"),
+        (["--beta", "-1"], "controller.beta: expected a positive number"),
+        (["--beta", "[[1, 3], [-3, -1]]"], "controller.beta must be positive definite"),
     ],
 )
 def test_cli_errors_are_one_line(tmp_path, capsys, argv, message):
@@ -143,5 +169,8 @@ def test_cli_help_documents_every_option(capsys):
     with pytest.raises(SystemExit):
         main(["paper", "--help"])
     text = capsys.readouterr().out
-    for option in ("--out", "--horizon", "--period", "--alpha", "--beta", "--unknown", "--rtol", "--atol", "--plant", "--method"):
+    for option in ("--out", "--horizon", "--period", "--alpha", "--beta", "--unknown", "--rtol", "--atol", "--plant",
+                   "--method", "--set", "SCENARIO"):
         assert option in text
+    # Defaults only where there are defaults, and in CLI terms.
+    assert "None" not in text and "default: 120" in text and "default: paper" in text

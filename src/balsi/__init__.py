@@ -1,7 +1,7 @@
 """balsi: regulation-triggered adaptive control with a Batch Least-Squares Identifier.
 
 The layers are subpackages: :mod:`balsi.models`, :mod:`balsi.control`,
-:mod:`balsi.identify`, :mod:`balsi.hybrid`, :mod:`balsi.cases`, and (imported on first
+:mod:`balsi.identify`, :mod:`balsi.hybrid`, :mod:`balsi.scenario`, :mod:`balsi.cases`, and (imported on first
 use, since they load heavier libraries) :mod:`balsi.fmi`, :mod:`balsi.analysis` and
 :mod:`balsi.plotting`.
 """
@@ -9,19 +9,21 @@ use, since they load heavier libraries) :mod:`balsi.fmi`, :mod:`balsi.analysis` 
 import importlib
 from typing import Any
 
-from . import cases, control, core, hybrid, identify, models
+from . import cases, control, core, hybrid, identify, models, scenario
 from .core import (
     AlgebraicLoopError,
     BalsiError,
     DataError,
     FMUError,
     InfeasibleUpdateError,
+    ScenarioError,
     InvalidArgumentError,
     ParameterSetError,
     SimulationError,
     ZenoError,
 )
 from .hybrid import initial_state, simulate
+from .scenario import Case, Scenario, load_scenario
 
 __version__ = "0.1.0"
 
@@ -37,6 +39,10 @@ __all__ = [
     "SimulationError",
     "ZenoError",
     "FMUError",
+    "ScenarioError",
+    "Scenario",
+    "Case",
+    "load_scenario",
 ]
 
 _LAZY = ("fmi", "analysis", "plotting")

@@ -1,32 +1,27 @@
-"""The source paper's two-link case study (DESIGN.md §2 item 6, §7)."""
+"""The source paper's two-link case study: a thin layer over the built-in ``paper`` scenario."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
-import control as ct
 import numpy as np
 
-from ..control.certainty_equivalence import CertaintyEquivalenceController, estimate_names
-from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
-from ..control.references import ConstantReference
-from ..core.checks import as_positive_scalar, as_vector, indices_of, reject_unknown
+from ..core.checks import reject_unknown
 from ..core.errors import InvalidArgumentError
-from ..hybrid.routing import initial_state
-from ..identify.fixed import FixedEstimate
-from ..identify.identifier import BaLSIIdentifier
 from ..identify.parameter_sets import ParameterSet
-from ..identify.regression import MomentumRegression
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.two_link import TwoLinkArm
-from .case import Case
+from ..scenario import Case, load_scenario
+from ..scenario.build import build_case
 
 __all__ = ["paper", "PAPER_SEED_THETA_HAT0", "paper_theta_hat0"]
 
 #: The paper's initial guess in its own parametrisation [a1, a2, a3² − a4², a3·a4].
 PAPER_SEED_THETA_HAT0 = (2.338, 0.291, 0.72, 0.2)
+
+#: Marks an argument of :func:`paper` left at the ``paper`` scenario's value.
+_SCENARIO = None
 
 
 def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
@@ -51,65 +46,71 @@ def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
 def paper(
     identify: bool = True,
     *,
-    horizon: float = 20.0,
-    period: float | None = 5.0,
+    horizon: float | None = _SCENARIO,
+    period: float | str | None = "scenario",
     alpha: Any = None,
     beta: Any = None,
-    unknown: Sequence[str] = ("a1", "a2", "a3", "a4"),
+    unknown: Sequence[str] | None = _SCENARIO,
     theta_hat0: Any = None,
-    q0: Sequence[float] = (0.0, math.pi / 6),
-    qd0: Sequence[float] = (-0.4, -0.1),
-    q_des: Sequence[float] = (-math.pi / 2, 0.0),
+    q0: Sequence[float] | None = _SCENARIO,
+    qd0: Sequence[float] | None = _SCENARIO,
+    q_des: Sequence[float] | None = _SCENARIO,
     lyapunov: Any = None,
     margin: Any = None,
     update: ExactUpdate | RelaxedUpdate | None = None,
     parameter_set: ParameterSet | None = None,
     model: TwoLinkArm | None = None,
     plant: Any = None,
-    method: str = "DOP853",
-    rtol: float = 1e-9,
-    atol: float = 1e-11,
-    output_step: float = 0.01,
+    method: str | None = _SCENARIO,
+    rtol: float | None = _SCENARIO,
+    atol: float | None = _SCENARIO,
+    output_step: float | None = _SCENARIO,
     **kwargs: Any,
 ) -> Case:
     """The paper's closed loop: two-link arm, backstepping CE controller, BaLSI identifier.
 
-    Defaults are DESIGN.md §2 item 6: q(0) = (0, π/6), q̇(0) = (−0.4, −0.1) rad/s,
+    Every argument left out takes the built-in ``paper`` scenario's value
+    (``balsi scenarios show paper``): q(0) = (0, π/6), q̇(0) = (−0.4, −0.1) rad/s,
     q_des = (−π/2, 0), T = 5 s, V = ½(|e1|² + 2.5|e2|²), a = 0.8(|e1|² + |e2|²),
     α = β = I, 20 s, four unknowns a1..a4 with the paper's initial guess, gravity known.
+    The arguments that are scenario settings are applied with
+    :meth:`Scenario.replace <balsi.scenario.Scenario.replace>` (so ``case.scenario``
+    describes the run); objects (``plant``, ``lyapunov``, ``margin``, ``update``,
+    ``parameter_set``) are passed to the build as they are.
 
     Parameters
     ----------
     identify : bool
         With the identifier (True) or with θ̂ = θ̂0 throughout (False).
-    horizon : float
+    horizon : float, optional
         Simulated time (s).
-    period : float or None
-        T of eq. (9); None disables the periodic update.
+    period : float, "none" or None, optional
+        T of eq. (9); None or "none" disables the periodic update.
     alpha, beta : array_like, optional
-        Controller gains (default identity).
-    unknown : sequence of str
+        Controller gains: a scalar, a per-joint diagonal or a matrix.
+    unknown : sequence of str, optional
         Parameters to estimate; the others are known exactly.
     theta_hat0 : array_like, optional
-        Initial estimate of all seven parameters (default :func:`paper_theta_hat0`).
-    q0, qd0, q_des : sequence of float
+        Initial estimate of all seven parameters (its known entries are replaced by the
+        true values).
+    q0, qd0, q_des : sequence of float, optional
         Initial joint angles and rates, and the set-point.
     lyapunov, margin : callable, optional
-        The trigger's V and a (default the paper's).
+        The trigger's V and a (default the scenario's quadratic ones).
     update : ExactUpdate or RelaxedUpdate, optional
-        Update law (default exact).
+        Update law (default the scenario's).
     parameter_set : ParameterSet, optional
-        Θ (default the whole space; the paper's θ̂0 is not physically consistent).
+        Θ (default the scenario's, the whole space).
     model : TwoLinkArm, optional
-        The arm (default the paper's parameters); the controller and identifier use it.
+        The arm (plant, controller and identifier); its parameters replace the scenario's.
     plant : control.InputOutputSystem, optional
-        A block to use as the plant instead of ``model.plant()`` (for example an FMU
-        loaded with :func:`balsi.fmi.load`); it must take ``tau1, tau2`` and give
-        ``q1, q2, qd1, qd2``, and its state starts as given by its own default state
-        unless it is named ``arm`` with four states.
-    method, rtol, atol : str, float, float
+        A block to use as the plant instead of the model's (for example an FMU loaded
+        with :func:`balsi.fmi.load`); it must take ``tau1, tau2`` and give
+        ``q1, q2, qd1, qd2``, and its state starts at q(0), q̇(0) when it has four states
+        or a ``set_initial_state`` method.
+    method, rtol, atol : str, float, float, optional
         Solver settings stored in ``case.solver``.
-    output_step : float
+    output_step : float, optional
         Spacing of the recorded output times.
 
     Returns
@@ -120,87 +121,55 @@ def paper(
     Examples
     --------
     >>> case = paper()
-    >>> case.horizon, case.solver["method"], case.meta["unknown"]
+    >>> case.horizon, case.solver["method"], case.unknown
     (20.0, 'DOP853', ('a1', 'a2', 'a3', 'a4'))
+    >>> paper(period=None).period is None
+    True
     """
     reject_unknown(kwargs, "paper")
-    model = TwoLinkArm() if model is None else model
-    if not isinstance(model, TwoLinkArm):
-        raise TypeError(f"model must be a TwoLinkArm, got {type(model).__name__}")
-    horizon = as_positive_scalar(horizon, "horizon")
-    output_step = as_positive_scalar(output_step, "output_step")
-    names = model.parameter_names
-    unknown = tuple(names[i] for i in indices_of(unknown, names, "unknown"))
-    theta_true = model.base_parameters()
-    theta_hat0 = paper_theta_hat0(model) if theta_hat0 is None else as_vector(theta_hat0, "theta_hat0", len(names))
-    theta_hat0 = np.array(theta_hat0, dtype=float)
-    known = [i for i, n in enumerate(names) if n not in unknown]
-    theta_hat0[known] = theta_true[known]  # known parameters are exact
-    lyapunov = TrackingLyapunov() if lyapunov is None else lyapunov
-    margin = QuadraticMargin() if margin is None else margin
+    sc = load_scenario("paper")
+    changes: dict[str, Any] = {}
+    if model is not None:
+        if not isinstance(model, TwoLinkArm):
+            raise TypeError(f"model must be a TwoLinkArm, got {type(model).__name__}")
+        changes.update({f"plant.{k}": v for k, v in _fields(model).items()})
+    simple = {
+        "simulation.horizon": horizon, "simulation.method": method, "simulation.rtol": rtol,
+        "simulation.atol": atol, "simulation.output_step": output_step, "controller.alpha": alpha,
+        "controller.beta": beta, "initial.q": q0, "initial.qd": qd0, "reference.q_des": q_des,
+    }
+    changes.update({k: _listed(v) for k, v in simple.items() if v is not None})
+    if not (isinstance(period, str) and period == "scenario"):
+        changes["identifier.period"] = "none" if period is None else period
+    if unknown is not None:
+        names = [unknown] if isinstance(unknown, str) else list(unknown)
+        changes["identifier.unknown"] = names
+        # Known parameters are exact: the paper's guesses of the others are dropped.
+        changes["identifier.theta_hat0"] = {k: v for k, v in sc.identifier.theta_hat0.items() if k in names}
+    if changes:
+        sc = sc.replace(changes)
+    if theta_hat0 is not None:
+        names = TwoLinkArm.parameter_names
+        try:
+            theta = np.asarray(theta_hat0, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InvalidArgumentError(f"theta_hat0 must be a vector of numbers, got {theta_hat0!r}") from exc
+        if theta.size != len(names):
+            raise InvalidArgumentError(f"theta_hat0 must have length {len(names)}, got length {theta.size}")
+        unknown_now = sc.identifier.unknown or names
+        sc = sc.replace("identifier.theta_hat0", {p: float(theta[names.index(p)]) for p in unknown_now})
+    return build_case(sc, identify, plant=plant, lyapunov=lyapunov, margin=margin, update=update,
+                      parameter_set=parameter_set)
 
-    if plant is None:
-        plant = model.plant(name="arm")
-    else:
-        missing = [n for n in model.signals["q"] + model.signals["qd"] if n not in plant.output_labels]
-        missing += [n for n in model.signals["tau"] if n not in plant.input_labels]
-        if missing:
-            raise InvalidArgumentError(f"plant lacks the arm's signals {missing}")
-    reference = ConstantReference(as_vector(q_des, "q_des", 2), name="reference")
-    controller = CertaintyEquivalenceController(model, alpha, beta, name="controller")
-    if identify:
-        estimator = BaLSIIdentifier(
-            MomentumRegression(model),
-            theta_hat0,
-            unknown=unknown,
-            parameter_set=parameter_set,
-            update=update,
-            lyapunov=lyapunov,
-            margin=margin,
-            period=period,
-            name="identifier",
-        )
-    else:
-        estimator = FixedEstimate(theta_hat0, names, name="estimate")
-    sig = model.signals
-    outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"] + estimate_names(names)
-    system = ct.interconnect(
-        [plant, reference, controller, estimator],
-        inputs=[],
-        outputs=outputs,
-        name="paper" if identify else "paper_no_identifier",
-        check_unused=False,
-    )
-    x_arm = np.concatenate([as_vector(q0, "q0", 2), as_vector(qd0, "qd0", 2)])
-    plant_x0 = {plant.name: x_arm} if plant.nstates == 4 else {}
-    if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
-        plant.set_initial_state(dict(zip(model.signals["q"] + model.signals["qd"], x_arm)))
-    x0 = initial_state(system, plant_x0)
-    n_out = int(round(horizon / output_step))
-    return Case(
-        name="paper",
-        system=system,
-        x0=x0,
-        horizon=horizon,
-        solver={"method": method, "rtol": float(rtol), "atol": float(atol)},
-        t_eval=np.linspace(0.0, horizon, n_out + 1),
-        blocks={
-            "plant": plant,
-            "reference": reference,
-            "controller": controller,
-            ("identifier" if identify else "estimate"): estimator,
-        },
-        meta={
-            "scenario": "paper",
-            "identify": identify,
-            "model": model,
-            "theta_names": names,
-            "theta_true": theta_true,
-            "theta_hat0": theta_hat0,
-            "unknown": unknown,
-            "q_des": np.asarray(q_des, dtype=float),
-            "lyapunov": lyapunov,
-            "margin": margin,
-            "period": period,
-        },
-    )
+
+def _listed(value: Any) -> Any:
+    """Arrays and sequences as lists (the TOML types :meth:`Scenario.replace` takes)."""
+    if isinstance(value, (str, int, float)):
+        return value
+    return np.asarray(value, dtype=float).tolist()
+
+
+def _fields(model: TwoLinkArm) -> dict[str, Any]:
+    import dataclasses
+
+    return {f.name: getattr(model, f.name) for f in dataclasses.fields(model)}

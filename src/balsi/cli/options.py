@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["floats", "names", "gain"]
+__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting"]
 
 
 def floats(text: str) -> list[float]:
@@ -74,3 +75,95 @@ def gain(values: list[float] | None, option: str) -> Any:
     if len(values) == 4:
         return np.array(values).reshape(2, 2)
     raise InvalidArgumentError(f"--{option} takes 1, 2 or 4 values, got {len(values)}")
+
+
+class Setting(NamedTuple):
+    """One ``--set KEY=VALUE``: a dotted scenario key and its parsed value."""
+
+    key: str
+    value: Any
+
+
+def parse_setting(text: str) -> Setting:
+    """argparse type of ``--set``: ``KEY=VALUE``, VALUE a TOML value (a bare word is a string).
+
+    ``1.5,0.5`` and ``a1,a2`` are lists (see :func:`balsi.scenario.toml_io.parse_value`).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> parse_setting("identifier.period=none")
+    Setting(key='identifier.period', value='none')
+    >>> parse_setting("controller.alpha=[2, 3]").value
+    [2, 3]
+    """
+    from ..scenario.toml_io import parse_value
+
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. identifier.period=3), got {text!r}")
+    return Setting(key, parse_value(value))
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """Add the positional ``SCENARIO`` and the repeatable ``--set KEY=VALUE``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    default : str, optional
+        A built-in scenario used when SCENARIO is left out (then it is optional).
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser()
+    >>> add_scenario_arguments(p)
+    >>> args = p.parse_args(["pendulum", "--set", "identifier.period=3"])
+    >>> args.scenario, args.set
+    ('pendulum', [Setting(key='identifier.period', value=3)])
+    """
+    text = "a built-in scenario (balsi scenarios lists them) or a path to a .toml file"
+    if default is None:
+        parser.add_argument("scenario", metavar="SCENARIO", help=text)
+    else:
+        parser.add_argument("scenario", metavar="SCENARIO", nargs="?", default=default,
+                            help=f"{text} (default: {default})")
+    parser.add_argument(
+        "--set", metavar="KEY=VALUE", type=parse_setting, action="append", default=[],
+        help="change a scenario setting by dotted key, e.g. identifier.period=3, controller.alpha=2, "
+        "identifier.period=none; VALUE is a TOML value (a bare word is a string); repeatable",
+    )
+
+
+def scenario_from_args(args: argparse.Namespace, extra: Sequence[tuple[str, Any]] = ()) -> Any:
+    """The scenario named by ``args.scenario`` with ``args.set`` (then ``extra``) applied.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by a parser with :func:`add_scenario_arguments`.
+    extra : sequence of (key, value)
+        More settings (a command's own options), applied after ``--set``.
+
+    Returns
+    -------
+    Scenario
+
+    Examples
+    --------
+    >>> ns = argparse.Namespace(scenario="paper", set=[Setting("simulation.horizon", 2)])
+    >>> scenario_from_args(ns).simulation.horizon
+    2.0
+    """
+    from ..scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    changes = {s.key: s.value for s in getattr(args, "set", []) or []}
+    changes.update(dict(extra))
+    return sc.replace(changes) if changes else sc

@@ -3,92 +3,162 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
-from .options import floats, gain, names
+from .options import add_scenario_arguments, scenario_from_args
 
-__all__ = ["register", "run", "reproduce"]
+__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options"]
+
+#: Options of ``balsi paper`` that are shorthands of scenario keys: (option, key, help).
+SHORTHANDS = (
+    ("--horizon", "simulation.horizon", "simulated time [s]"),
+    ("--period", "identifier.period", 'T, the longest time between updates [s], or "none" for no periodic update'),
+    ("--alpha", "controller.alpha", "controller gain α: a scalar, a per-joint list '1,2' or a matrix '[[1,0],[0,2]]'"),
+    ("--beta", "controller.beta", "controller gain β, in the same forms as --alpha"),
+    ("--unknown", "identifier.unknown", "estimated parameters, comma-separated (the others are known exactly)"),
+    ("--method", "simulation.method", "scipy ODE method (DOP853, RK45, Radau, ...)"),
+    ("--rtol", "simulation.rtol", "solver relative tolerance"),
+    ("--atol", "simulation.atol", "solver absolute tolerance"),
+    ("--output-step", "simulation.output_step", "spacing of the recorded samples [s]"),
+)
+
+
+def _value(text: str) -> Any:
+    from ..scenario.toml_io import parse_value
+
+    return parse_value(text)
 
 
 def register(sub: Any) -> None:
-    """Add the ``paper`` sub-command."""
+    """Add the ``paper`` sub-command.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command registry of ``balsi``.
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser()
+    >>> register(p.add_subparsers())
+    >>> p.parse_args(["paper", "--out", "x"]).scenario
+    'paper'
+    """
     p = sub.add_parser(
         "paper",
         help="reproduce the paper's two-link case study",
         description=(
-            "Simulate the paper's two-link arm with the BaLSI identifier and without it "
-            "(θ̂ = θ̂0 throughout), print the event table and the final errors, and write "
-            "the paper's Figs. 2–8 (PNG), trajectory CSVs and summary.json into --out."
+            "Simulate a two-link scenario (default: the built-in 'paper') with the BaLSI identifier and "
+            "without it (θ̂ = θ̂0 throughout), print the event table and the final errors, and write "
+            "the paper's Figs. 2–8 (PNG), trajectory CSVs, the resolved scenario.toml and summary.json "
+            "into --out. Options without a default shown take the scenario's value."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
+    add_scenario_arguments(p, default="paper")
     p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
-    p.add_argument("--horizon", type=float, default=20.0, help="simulated time [s]")
-    p.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
-    p.add_argument("--alpha", type=floats, default=None, help="controller gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; None is the identity")
-    p.add_argument("--beta", type=floats, default=None, help="controller gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; None is the identity")
-    p.add_argument("--unknown", type=names, default="a1,a2,a3,a4", help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    for option, key, text in SHORTHANDS:
+        p.add_argument(option, type=_value, default=None, metavar="VALUE", help=f"{text}; sets {key}")
     p.add_argument(
         "--plant",
-        default="python",
-        help="the plant: 'python' (balsi.models.TwoLinkArm) or 'fmu:PATH' (a two-link arm FMU, e.g. from 'balsi fmu build')",
+        default="scenario",
+        help="'fmu:PATH' runs the scenario on a two-link arm FMU (e.g. from 'balsi fmu build') with the "
+        "scenario's model for identification; 'python' or 'scenario' (default) keeps the scenario's plant",
     )
-    p.add_argument("--fmu-interface", choices=["me", "cs"], default="me", help="FMU interface: model exchange or co-simulation")
-    p.add_argument("--fmu-step", type=float, default=1e-3, help="co-simulation communication step [s]")
-    p.add_argument("--method", default="DOP853", help="scipy ODE method (DOP853, RK45, Radau, ...)")
-    p.add_argument("--rtol", type=float, default=1e-9, help="solver relative tolerance")
-    p.add_argument("--atol", type=float, default=1e-11, help="solver absolute tolerance")
-    p.add_argument("--output-step", type=float, default=0.01, help="spacing of the recorded samples [s]")
-    p.add_argument("--dpi", type=int, default=120, help="resolution of the PNG figures")
+    p.add_argument("--fmu-interface", choices=["me", "cs"], default="me",
+                   help="with --plant fmu:PATH: Model Exchange or Co-Simulation (default: me)")
+    p.add_argument("--fmu-step", type=float, default=None,
+                   help="with --fmu-interface cs: communication step [s] (default: the FMU's own)")
+    p.add_argument("--dpi", type=int, default=120, help="resolution of the PNG figures (default: 120)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
 
-def _plant(args: argparse.Namespace) -> Any:
-    """A fresh plant block for one run (None: the Python model)."""
+def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
+    """The shorthand options and ``--plant`` as scenario settings."""
+    out: list[tuple[str, Any]] = []
+    for option, key, _ in SHORTHANDS:
+        value = getattr(args, option[2:].replace("-", "_"))
+        if value is not None:
+            out.append((key, value))
+            if key == "identifier.unknown":  # known parameters are exact: drop their guesses
+                names = [value] if isinstance(value, str) else list(value)
+                out.append(("identifier.theta_hat0", {k: v for k, v in sc.identifier.theta_hat0.items() if k in names}))
     spec = args.plant
-    if spec == "python":
-        return None
+    if spec in ("scenario", "python"):
+        if args.fmu_step is not None or args.fmu_interface != "me":
+            raise InvalidArgumentError("--fmu-interface and --fmu-step apply to --plant fmu:PATH only")
+        return out
     if not spec.startswith("fmu:") or len(spec) <= 4:
         raise InvalidArgumentError(f"--plant must be 'python' or 'fmu:PATH', got {spec!r}")
-    from ..fmi import load
+    plant: dict[str, Any] = {"fmu": str(Path(spec[4:]).resolve()), "interface": args.fmu_interface}
+    if args.fmu_step is not None:
+        plant["step"] = args.fmu_step
+    if sc.model is None:  # identify with the model the scenario simulated so far
+        out.append(("model", sc.to_doc()["plant"]))
+    out.append(("plant", plant))
+    return out
 
-    kwargs = {"step": args.fmu_step} if args.fmu_interface == "cs" else {}
-    return load(spec[4:], interface=args.fmu_interface, name="arm", **kwargs)
+
+def command_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The command's options as plain values, for the summary's provenance.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Examples
+    --------
+    >>> command_options(argparse.Namespace(out=Path("r"), dpi=50, func=print))
+    {'out': 'r', 'dpi': 50}
+    """
+    out: dict[str, Any] = {}
+    for k, v in vars(args).items():
+        if k in ("func", "command"):
+            continue
+        if isinstance(v, Path):
+            v = str(v)
+        elif k == "set":
+            v = [f"{s.key}={s.value!r}" for s in v]
+        out[k] = v
+    return out
 
 
 def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Run both cases; return (summary without figures, artefacts for writing)."""
-    from ..cases.paper import paper
+    """Run both cases; return (summary without figures, artefacts for writing).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``balsi paper``.
+    """
     from ..cases.report import paper_summary
     from ..hybrid.simulator import simulate
-
-    common = dict(
-        horizon=args.horizon,
-        alpha=gain(args.alpha, "alpha"),
-        beta=gain(args.beta, "beta"),
-        unknown=args.unknown,
-        method=args.method,
-        rtol=args.rtol,
-        atol=args.atol,
-        output_step=args.output_step,
-    )
-    case = paper(identify=True, period=args.period if args.period > 0 else None, plant=_plant(args), **common)
-    case_fixed = paper(identify=False, plant=_plant(args), **common)
+    sc = scenario_from_args(args)
+    extra = _settings(args, sc)
+    sc = sc.replace(dict(extra)) if extra else sc
+    case = sc.build(identify=True)
+    case_fixed = sc.build(identify=False)
     res = simulate(case)
     res_fixed = simulate(case_fixed)
-    summary = paper_summary(case, res, case_fixed, res_fixed, [])
-    return summary, {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed}
+    summary = paper_summary(case, res, case_fixed, res_fixed, [], command_options(args))
+    return summary, {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed, "scenario": sc}
 
 
 def run(args: argparse.Namespace) -> int:
-    """Execute ``balsi paper``."""
-    from ..cases.report import event_table, trajectory_table
+    """Execute ``balsi paper``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
+    from ..analysis.jsonio import dumps
+    from ..cases import report
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
@@ -111,19 +181,21 @@ def run(args: argparse.Namespace) -> int:
         for stem, key in (("trajectory", "res"), ("trajectory_no_identifier", "res_fixed")):
             case_key = "case" if key == "res" else "case_fixed"
             with atomic_write(staging / f"{stem}.csv", newline="") as fh:
-                trajectory_table(art[case_key], art[key]).to_csv(fh, index=False, float_format="%.12g")
-        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
+                report.trajectory_table(art[case_key], art[key]).to_csv(fh, index=False, float_format="%.12g")
+        atomic_write_text(staging / "scenario.toml", art["scenario"].to_toml())
+        atomic_write_text(staging / "summary.json", dumps(summary))
     if not args.quiet:
-        print("BaLSI on the paper's two-link arm: identifier events")
-        print(event_table(summary))
+        print(f"BaLSI on scenario {summary['scenario']!r}: identifier events")
+        print(report.event_table(summary))
         fin, fixed = summary["final"], summary["no_identifier"]
+        theta_err = "unknown θ" if fin["theta_error_norm"] is None else f"|θ̂ − θ| = {fin['theta_error_norm']:.3e}"
         print(
             f"\nat t = {fin['t']:g} s  with identifier: |e| = {fin['error_norm']:.3e}, "
-            f"|θ̂ − θ| = {fin['theta_error_norm']:.3e}, |τ| = {fin['torque_norm']:.3e}"
+            f"{theta_err}, |τ| = {fin['torque_norm']:.3e}"
         )
         print(
             f"               without identifier: |e| = {fixed['final_error_norm']:.3e}, "
             f"|τ| = {fixed['final_torque_norm']:.3e}"
         )
-        print(f"wrote {len(summary['figures'])} figures, trajectory CSVs and summary.json to {args.out}")
+        print(f"wrote {len(summary['figures'])} figures, trajectory CSVs, scenario.toml and summary.json to {args.out}")
     return 0

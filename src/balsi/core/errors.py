@@ -17,6 +17,7 @@ __all__ = [
     "SimulationError",
     "ZenoError",
     "FMUError",
+    "ScenarioError",
 ]
 
 
@@ -115,4 +116,21 @@ class FMUError(BalsiError, ValueError):
     --------
     >>> issubclass(FMUError, ValueError)
     True
+    """
+
+
+class ScenarioError(InvalidArgumentError):
+    """A scenario (TOML file, dotted-key override or built-in name) is invalid.
+
+    The message starts with the dotted key path of the offending value, then says
+    what was expected and what was found.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> try:
+    ...     load_scenario("paper").replace("identifier.period", -1)
+    ... except ScenarioError as exc:
+    ...     print(exc)
+    identifier.period: expected a positive number or "none", got -1
     """

@@ -1,0 +1,404 @@
+"""From a :class:`Scenario` to a runnable :class:`Case`: plant, reference, controller, identifier.
+
+The diagram is ``[plant, reference, controller, estimator]`` connected by signal name
+(the model's standard names, :func:`balsi.models.signal_names`). Errors that depend on
+the model (lengths of vectors, parameter names, gains) are found here and name the
+scenario key.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import math
+from pathlib import Path
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..control.certainty_equivalence import CertaintyEquivalenceController, estimate_names
+from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
+from ..control.references import ConstantReference, MinimumJerkReference, Reference, SinusoidalReference
+from ..core.checks import as_gain_matrix
+from ..core.errors import BalsiError, InvalidArgumentError, ScenarioError
+from ..hybrid.routing import initial_state
+from ..identify.fixed import FixedEstimate
+from ..identify.identifier import BaLSIIdentifier
+from ..identify.parameter_sets import Box, ParameterSet, TwoLinkConsistentSet, WholeSpace
+from ..identify.regression import MomentumRegression
+from ..identify.update import ExactUpdate, RelaxedUpdate
+from ..models.euler_lagrange import EulerLagrangeModel
+from .case import Case
+from .spec import ModelSpec, PlantSpec, Scenario
+
+__all__ = ["build_case", "make_model", "make_plant", "call_factory"]
+
+#: Block names of the diagram.
+PLANT, REFERENCE, CONTROLLER, IDENTIFIER, ESTIMATE = "plant", "reference", "controller", "identifier", "estimate"
+
+
+def call_factory(text: str, kwargs: Any, key: str) -> Any:
+    """Import ``"package.module:function"`` (or ``"/path/file.py:function"``) and call it.
+
+    Parameters
+    ----------
+    text : str
+        The factory string.
+    kwargs : mapping
+        Keyword arguments (the other keys of the section); checked against the
+        function's signature first.
+    key : str
+        The scenario key, for error messages.
+
+    Examples
+    --------
+    >>> call_factory("balsi.models:Pendulum", {"m": 2.0}, "plant.factory").m
+    2.0
+    """
+    module_name, _, attr = text.rpartition(":")
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            spec = importlib.util.spec_from_file_location(f"balsi_factory_{abs(hash(path))}", path)
+            if spec is None or spec.loader is None or not path.is_file():
+                raise ImportError(f"no such file {path}")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(module_name)
+    except Exception as exc:  # noqa: BLE001 - any import failure is the scenario's problem to report
+        raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
+    func = getattr(module, attr, None)
+    if not callable(func):
+        raise ScenarioError(f"{key}: {module_name!r} has no callable {attr!r}")
+    kwargs = {k: _thaw(v) for k, v in dict(kwargs).items()}
+    section = key.rpartition(".")[0]
+    try:
+        inspect.signature(func).bind(**kwargs)
+    except TypeError as exc:
+        raise ScenarioError(f"{section}: the arguments do not fit {text}: {exc}") from exc
+    except ValueError:  # no signature (a builtin): let the call decide
+        pass
+    try:
+        return func(**kwargs)
+    except BalsiError as exc:
+        raise ScenarioError(f"{section}: {text} refused its arguments: {exc}") from exc
+
+
+def _thaw(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_thaw(v) for v in value]
+    if hasattr(value, "items"):
+        return {k: _thaw(v) for k, v in value.items()}
+    return value
+
+
+def make_model(spec: ModelSpec, key: str = "model") -> Any:
+    """The object a model section describes: an EulerLagrangeModel (or, from a plant
+    factory, possibly a block).
+
+    Parameters
+    ----------
+    spec : ModelSpec or PlantSpec
+        A section of kind ``model``, ``factory`` or ``urdf``.
+    key : str
+        Its name in the scenario.
+
+    Examples
+    --------
+    >>> make_model(ModelSpec(model="pendulum")).base_parameters().tolist()
+    [0.5, 4.905]
+    """
+    from .registry import builtin_models
+
+    if spec.kind == "model":
+        cls = builtin_models()[spec.model]  # type: ignore[index]
+        try:
+            return cls(**dict(spec.parameters))
+        except InvalidArgumentError as exc:
+            raise ScenarioError(f"{key}: {exc}") from exc
+    if spec.kind == "factory":
+        return call_factory(spec.factory, spec.parameters, f"{key}.factory")  # type: ignore[arg-type]
+    if spec.kind == "urdf":
+        try:
+            from ..models import RigidBodyModel  # type: ignore[attr-defined]
+        except ImportError as exc:
+            raise ScenarioError(f"{key}.urdf: URDF models need balsi.models.RigidBodyModel, "
+                                "which this installation lacks") from exc
+        kwargs: dict[str, Any] = {"locked_joints": tuple(spec.locked_joints)}
+        if spec.gravity is not None:
+            kwargs["gravity"] = tuple(spec.gravity)
+        try:
+            return RigidBodyModel.from_urdf(spec.urdf, **kwargs)
+        except (BalsiError, OSError) as exc:
+            raise ScenarioError(f"{key}.urdf: {exc}") from exc
+    raise ScenarioError(f"{key}: a {spec.kind} section does not describe a model")
+
+
+def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = None) -> Any:
+    """The plant block of a plant section (``plant_object``: what :func:`make_model` gave).
+
+    Parameters
+    ----------
+    spec : PlantSpec
+        The plant section.
+    model : EulerLagrangeModel
+        The identification model (its signal names are the plant's).
+    plant_object : EulerLagrangeModel or block, optional
+        An already made plant model or block.
+
+    Examples
+    --------
+    >>> from balsi.models import Pendulum
+    >>> make_plant(PlantSpec(model="pendulum"), Pendulum()).state_labels
+    ['q1', 'qd1']
+    """
+    if spec.kind == "fmu":
+        from ..fmi import load
+        from .fmu_cache import PREFIX, builtin_fmu
+
+        path = builtin_fmu(spec.fmu) if spec.fmu.startswith(PREFIX) else Path(spec.fmu)  # type: ignore[union-attr]
+        if not path.is_file():
+            raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
+        kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
+        if spec.start_values:
+            kwargs["start_values"] = dict(spec.start_values)
+        try:
+            return load(path, spec.interface, name=PLANT, **kwargs)
+        except BalsiError as exc:
+            raise ScenarioError(f"plant.fmu: {exc}") from exc
+    obj = make_model(spec, "plant") if plant_object is None else plant_object
+    if isinstance(obj, EulerLagrangeModel):
+        return obj.plant(name=PLANT)
+    if isinstance(obj, ct.InputOutputSystem):
+        return obj
+    raise ScenarioError(
+        f"plant.factory: expected the factory to return an EulerLagrangeModel or a python-control "
+        f"block, got {type(obj).__name__}"
+    )
+
+
+def _vector(values: tuple[float, ...], key: str, n: int, default: float = 0.0) -> np.ndarray:
+    if not values:
+        return np.full(n, default)
+    if len(values) == 1 and n > 1 and key.startswith("reference.") and key.rsplit(".", 1)[1] in (
+            "amplitude", "frequency", "phase", "offset"):
+        return np.full(n, values[0])
+    if len(values) != n:
+        raise ScenarioError(f"{key}: expected {n} value{'s' if n > 1 else ''} (one per joint), got {len(values)}")
+    return np.array(values, dtype=float)
+
+
+def _reference(sc: Scenario, n: int) -> Reference:
+    ref = sc.reference
+    if ref.kind == "constant":
+        return ConstantReference(_vector(ref.q_des, "reference.q_des", n), name=REFERENCE)
+    if ref.kind == "sinusoid":
+        return SinusoidalReference(
+            _vector(ref.amplitude, "reference.amplitude", n), _vector(ref.frequency, "reference.frequency", n),
+            _vector(ref.phase, "reference.phase", n), _vector(ref.offset, "reference.offset", n), name=REFERENCE,
+        )
+    return MinimumJerkReference(
+        _vector(ref.q_start, "reference.q_start", n), _vector(ref.q_end, "reference.q_end", n),
+        ref.duration, ref.t_start, name=REFERENCE,
+    )
+
+
+def _gain(value: Any, key: str, n: int) -> np.ndarray:
+    try:
+        return as_gain_matrix(np.asarray(value, dtype=float), key, n)
+    except InvalidArgumentError as exc:
+        raise ScenarioError(str(exc)) from exc
+
+
+def _parameter_set(sc: Scenario, names: tuple[str, ...]) -> ParameterSet:
+    ident = sc.identifier
+    if ident.parameter_set == "whole":
+        return WholeSpace()
+    if ident.parameter_set == "two_link_consistent":
+        if names[:4] != ("a1", "a2", "a3", "a4"):
+            raise ScenarioError(
+                'identifier.parameter_set: "two_link_consistent" needs a two-link model (a1..a4 first), '
+                f"got parameters {list(names)}"
+            )
+        return TwoLinkConsistentSet(margin=ident.set_margin)
+    for name in ident.bounds:
+        if name not in names:
+            raise ScenarioError(f"identifier.bounds.{name}: unknown parameter; expected one of {', '.join(names)}")
+    return Box.from_bounds({k: tuple(v) for k, v in ident.bounds.items()}, names)
+
+
+def _noisy(sc: Scenario, plant_object: Any) -> Any:
+    noise = sc.noise
+    if not isinstance(plant_object, EulerLagrangeModel):
+        raise ScenarioError(
+            "noise: measurement noise needs a plant given by a model (plant.model, plant.urdf or a "
+            f"plant.factory returning an EulerLagrangeModel), not plant.{sc.plant.kind}"
+        )
+    # Imported here: the noise generator lives with the analysis tools that introduced it.
+    from ..analysis.noise import noisy_plant
+
+    return noisy_plant(plant_object, noise.angle, noise.rate, bandwidth=noise.bandwidth,
+                       components=noise.components, seed=noise.seed, name=PLANT)
+
+
+def build_case(
+    sc: Scenario,
+    identify: bool = True,
+    *,
+    plant: Any = None,
+    model: EulerLagrangeModel | None = None,
+    lyapunov: Any = None,
+    margin: Any = None,
+    update: ExactUpdate | RelaxedUpdate | None = None,
+    parameter_set: ParameterSet | None = None,
+) -> Case:
+    """Build the closed loop of a scenario.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    identify : bool
+        With the BaLSI identifier (True) or with θ̂ = θ̂0 throughout (False).
+    plant : control.InputOutputSystem, optional
+        A ready plant block instead of the scenario's (inputs ``tau*``, outputs ``q*, qd*``).
+    model : EulerLagrangeModel, optional
+        The identification model instead of the scenario's.
+    lyapunov, margin : callable, optional
+        V(θ̂, e) and a(e) instead of the scenario's quadratic ones.
+    update : ExactUpdate or RelaxedUpdate, optional
+        The update law instead of the scenario's.
+    parameter_set : ParameterSet, optional
+        Θ instead of the scenario's.
+
+    Returns
+    -------
+    Case
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> case = build_case(load_scenario("pendulum"), identify=False)
+    >>> case.estimator_block.name, case.theta_hat0.tolist()
+    ('estimate', [0.3, 3.0])
+    """
+    # -- the models ------------------------------------------------------------------
+    plant_object = None
+    if plant is None and sc.plant.kind != "fmu":
+        plant_object = make_model(sc.plant, "plant")
+    if model is None:
+        if sc.model is not None:
+            model = make_model(sc.model, "model")
+        elif isinstance(plant_object, EulerLagrangeModel):
+            model = plant_object
+        elif plant is not None and sc.plant.kind != "fmu":
+            model = make_model(sc.plant, "plant")
+        else:
+            raise ScenarioError("model: required when the plant is not a model (name the identification model)")
+    if not isinstance(model, EulerLagrangeModel):
+        raise ScenarioError(f"model: expected an EulerLagrangeModel, got {type(model).__name__}")
+    n = model.n_dof
+    names = tuple(model.parameter_names)
+    sig = model.signals
+
+    # -- the plant ---------------------------------------------------------------------
+    if plant is None:
+        plant = _noisy(sc, plant_object) if sc.noise.active else make_plant(sc.plant, model, plant_object)
+    elif sc.noise.active:
+        raise ScenarioError("noise: measurement noise cannot be added to a plant block given directly")
+    missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
+    missing += [s for s in sig["tau"] if s not in plant.input_labels]
+    if missing:
+        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing}")
+    theta_true = None
+    if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
+        theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
+
+    # -- estimates -------------------------------------------------------------------
+    ident = sc.identifier
+    unknown = names if ident.unknown is None else ident.unknown
+    for p in unknown:
+        if p not in names:
+            raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
+    unknown = tuple(p for p in names if p in unknown)  # in θ's order
+    theta_hat0 = np.asarray(model.base_parameters(), dtype=float).copy()
+    for p, value in ident.theta_hat0.items():
+        if p not in names:
+            raise ScenarioError(f"identifier.theta_hat0.{p}: unknown parameter; expected one of {', '.join(names)}")
+        if p not in unknown:
+            raise ScenarioError(
+                f"identifier.theta_hat0.{p}: {p} is known (not in identifier.unknown); it takes the model's value"
+            )
+        theta_hat0[names.index(p)] = value
+    lyapunov = TrackingLyapunov(*ident.lyapunov) if lyapunov is None else lyapunov
+    margin = QuadraticMargin(ident.margin) if margin is None else margin
+
+    # -- blocks ------------------------------------------------------------------------
+    reference = _reference(sc, n)
+    controller = CertaintyEquivalenceController(
+        model, _gain(sc.controller.alpha, "controller.alpha", n), _gain(sc.controller.beta, "controller.beta", n),
+        name=CONTROLLER,
+    )
+    if identify:
+        if update is None:
+            update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
+        pset = _parameter_set(sc, names) if parameter_set is None else parameter_set
+        try:
+            estimator: Any = BaLSIIdentifier(
+                MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
+                lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
+                method=ident.method, name=IDENTIFIER,
+            )
+        except BalsiError as exc:
+            raise ScenarioError(f"identifier: {exc}") from exc
+    else:
+        estimator = FixedEstimate(theta_hat0, names, name=ESTIMATE)
+    hat = estimate_names(names)
+    outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"] + hat
+    stem = sc.name.replace("-", "_").replace(".", "_")
+    system = ct.interconnect(
+        [plant, reference, controller, estimator], inputs=[], outputs=outputs,
+        name=stem if identify else f"{stem}_no_identifier", check_unused=False,
+    )
+
+    # -- initial state, grid, solver ---------------------------------------------------
+    x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
+    if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
+        plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+    plant_x0 = {plant.name: x_plant} if plant.nstates == 2 * n else {}
+    x0 = initial_state(system, plant_x0)
+    sim = sc.simulation
+    n_out = int(round(sim.horizon / sim.output_step))
+    solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
+    if math.isfinite(sim.max_step):
+        solver["max_step"] = sim.max_step
+    signals = {k: tuple(v) for k, v in sig.items()}
+    signals["theta_hat"] = tuple(hat)
+    return Case(
+        name=sc.name,
+        scenario=sc,
+        identify=identify,
+        system=system,
+        x0=x0,
+        horizon=sim.horizon,
+        t_eval=np.linspace(0.0, sim.horizon, n_out + 1),
+        solver=solver,
+        model=model,
+        plant_block=plant,
+        controller_block=controller,
+        reference_block=reference,
+        estimator_block=estimator,
+        theta_names=names,
+        theta_true=theta_true,
+        theta_hat0=theta_hat0,
+        unknown=unknown,
+        signals=signals,
+        q_des=np.asarray(reference.evaluate(sim.horizon)[0], dtype=float),
+        lyapunov=lyapunov,
+        margin=margin,
+        period=ident.period,
+    )
+

@@ -1,0 +1,121 @@
+"""The built-in models and scenarios, and :func:`load_scenario`."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import ScenarioError
+from .spec import Scenario
+
+__all__ = ["builtin_models", "builtin_scenarios", "builtin_path", "builtin_text", "load_scenario"]
+
+_BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
+
+
+def builtin_models() -> dict[str, type]:
+    """Model names usable as ``[plant] model = NAME`` (or in ``[model]``), with their classes.
+
+    Examples
+    --------
+    >>> sorted(builtin_models())
+    ['pendulum', 'two_link']
+    """
+    from ..models.pendulum import Pendulum
+    from ..models.two_link import TwoLinkArm
+
+    return {"two_link": TwoLinkArm, "pendulum": Pendulum}
+
+
+def builtin_path(name: str) -> Path:
+    """The TOML file of a built-in scenario.
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`builtin_scenarios`.
+
+    Examples
+    --------
+    >>> builtin_path("paper").name
+    'paper.toml'
+    """
+    path = _BUILTIN_DIR / f"{name}.toml"
+    if not isinstance(name, str) or "/" in name or not path.is_file():
+        names = ", ".join(builtin_scenarios())
+        raise ScenarioError(f"scenario: no built-in scenario {name!r}; expected one of {names}, or a path to a .toml file")
+    return path
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario, comments included (a starting point to copy).
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`builtin_scenarios`.
+
+    Examples
+    --------
+    >>> builtin_text("pendulum").startswith("#")
+    True
+    """
+    return builtin_path(name).read_text(encoding="utf-8")
+
+
+def builtin_scenarios() -> dict[str, str]:
+    """The built-in scenarios: name -> one-line description.
+
+    Examples
+    --------
+    >>> list(builtin_scenarios())[:2]
+    ['paper', 'paper-fmu']
+    """
+    return dict(_descriptions())
+
+
+@lru_cache(maxsize=1)
+def _descriptions() -> tuple[tuple[str, str], ...]:
+    import tomllib
+
+    out = []
+    order = {"paper": 0, "paper-fmu": 1}
+    for path in sorted(_BUILTIN_DIR.glob("*.toml"), key=lambda p: (order.get(p.stem, 2), p.stem)):
+        doc: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
+        out.append((path.stem, str(doc.get("description", ""))))
+    return tuple(out)
+
+
+def load_scenario(source: str | Path) -> Scenario:
+    """A scenario from a built-in name or a path to a ``.toml`` file.
+
+    Parameters
+    ----------
+    source : str or path-like
+        ``"paper"``, ``"pendulum"``, ... or a file; a string ending in ``.toml`` or
+        containing a path separator is a file.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, unreadable file or invalid content.
+
+    Examples
+    --------
+    >>> load_scenario("paper").simulation.horizon
+    20.0
+    """
+    text = str(source)
+    if isinstance(source, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+        path = Path(source)
+        if not path.is_file():
+            raise ScenarioError(f"scenario: no such file {text!r}")
+        return Scenario.from_toml(path)
+    return _builtin(text)
+
+
+@lru_cache(maxsize=None)
+def _builtin(name: str) -> Scenario:
+    # Scenarios are immutable, so one parse per built-in is enough.
+    return Scenario.from_toml(builtin_path(name))

@@ -1,0 +1,560 @@
+"""The typed, frozen description of a closed loop: one dataclass per TOML section.
+
+Every generic default of a scenario is a field default here (the built-in scenarios'
+own values are in their TOML files). "No periodic update" is ``None`` in Python and the
+string ``"none"`` in TOML; every other optional setting that is ``None`` is simply
+absent from the TOML text.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Union
+
+from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
+from ..hybrid.simulator import DEFAULT_SOLVER
+from ..identify.update import RelaxedUpdate
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .build import Case
+
+__all__ = [
+    "FrozenDict",
+    "Gain",
+    "ModelSpec",
+    "PlantSpec",
+    "ReferenceSpec",
+    "ControllerSpec",
+    "IdentifierSpec",
+    "InitialSpec",
+    "SimulationSpec",
+    "NoiseSpec",
+    "Scenario",
+    "SECTIONS",
+]
+
+#: A controller gain: a scalar (times the identity), a per-joint diagonal or a matrix.
+Gain = Union[float, tuple[float, ...], tuple[tuple[float, ...], ...]]
+
+
+class FrozenDict(Mapping[str, Any]):
+    """An immutable, hashable, picklable mapping (parameter tables of a scenario).
+
+    Parameters
+    ----------
+    data : mapping, optional
+        The entries; their order is kept.
+
+    Examples
+    --------
+    >>> d = FrozenDict({"m1": 1.0})
+    >>> d["m1"], d == {"m1": 1.0}, hash(d) == hash(FrozenDict(m1=1.0))
+    (1.0, True, True)
+    """
+
+    __slots__ = ("_data",)
+
+    def __init__(self, data: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
+        object.__setattr__(self, "_data", dict(data or {}, **kwargs))
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._data.items()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self._data) == dict(other)
+
+    def __repr__(self) -> str:
+        return f"FrozenDict({self._data!r})"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FrozenDict, (self._data,))
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("FrozenDict is immutable")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """An Euler–Lagrange model: a built-in by name, a Python factory or a URDF file.
+
+    Exactly one of ``model``, ``factory`` and ``urdf`` is set. In TOML the physical
+    parameters (or the factory's keyword arguments) are keys of the same table.
+
+    Parameters
+    ----------
+    model : str, optional
+        A built-in model (see :func:`balsi.scenario.registry.builtin_models`).
+    factory : str, optional
+        ``"package.module:function"`` (or ``"path/to/file.py:function"``); called with
+        ``parameters`` as keyword arguments, it returns an
+        :class:`~balsi.models.EulerLagrangeModel` (or, for a plant, a block).
+    urdf : str, optional
+        Path to a URDF file (absolute once read from a file).
+    gravity : tuple of float, optional
+        Gravity vector of a URDF model (default: the URDF loader's).
+    locked_joints : tuple of str
+        Joints of a URDF model held fixed.
+    parameters : FrozenDict
+        Physical parameters of a built-in model, or the factory's keyword arguments.
+
+    Examples
+    --------
+    >>> ModelSpec(model="pendulum").kind
+    'model'
+    """
+
+    model: str | None = None
+    factory: str | None = None
+    urdf: str | None = None
+    gravity: tuple[float, ...] | None = None
+    locked_joints: tuple[str, ...] = ()
+    parameters: FrozenDict = field(default_factory=FrozenDict)
+
+    @property
+    def kind(self) -> str:
+        """Which of ``model``, ``factory``, ``urdf`` (or ``fmu`` for a plant) is set."""
+        for name in ("model", "factory", "urdf", "fmu"):
+            if getattr(self, name, None) is not None:
+                return name
+        return "none"
+
+
+@dataclass(frozen=True)
+class PlantSpec(ModelSpec):
+    """The simulated plant: a model (as :class:`ModelSpec`) or an FMU.
+
+    Parameters
+    ----------
+    model, factory, urdf, gravity, locked_joints, parameters
+        As for :class:`ModelSpec`.
+    fmu : str, optional
+        Path to an ``.fmu`` file, or ``"builtin:NAME-fmi2"`` / ``"builtin:NAME-fmi3"``
+        for an FMU of this repository's ``fmus/models`` built on first use.
+    interface : {"me", "cs"}
+        FMU interface: Model Exchange or Co-Simulation.
+    step : float, optional
+        Co-simulation communication step [s] (default: the FMU's own).
+    start_values : FrozenDict
+        FMU start values (parameters, initial states) by variable name.
+
+    Examples
+    --------
+    >>> PlantSpec(fmu="arm.fmu").kind
+    'fmu'
+    """
+
+    fmu: str | None = None
+    interface: str = "me"
+    step: float | None = None
+    start_values: FrozenDict = field(default_factory=FrozenDict)
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The reference the joints track.
+
+    Parameters
+    ----------
+    kind : {"constant", "sinusoid", "minimum_jerk"}
+        A set-point, offset + amplitude·sin(frequency·t + phase), or a quintic move.
+    q_des : tuple of float
+        Set-point of ``"constant"`` [rad] (empty: zeros).
+    amplitude, frequency, phase, offset : tuple of float
+        Per joint (one value applies to every joint) for ``"sinusoid"``; frequency in rad/s.
+    q_start, q_end : tuple of float
+        Ends of a ``"minimum_jerk"`` move [rad].
+    duration, t_start : float
+        Length and start time of the move [s].
+
+    Examples
+    --------
+    >>> ReferenceSpec(q_des=(0.5,)).kind
+    'constant'
+    """
+
+    kind: str = "constant"
+    q_des: tuple[float, ...] = ()
+    amplitude: tuple[float, ...] = ()
+    frequency: tuple[float, ...] = ()
+    phase: tuple[float, ...] = (0.0,)
+    offset: tuple[float, ...] = (0.0,)
+    q_start: tuple[float, ...] = ()
+    q_end: tuple[float, ...] = ()
+    duration: float = 1.0
+    t_start: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The certainty-equivalence backstepping controller's gains.
+
+    Parameters
+    ----------
+    alpha, beta : float, tuple of float or tuple of tuple of float
+        Positive definite gains: a scalar (times the identity), a per-joint diagonal, or
+        a matrix.
+
+    Examples
+    --------
+    >>> ControllerSpec().alpha
+    1.0
+    """
+
+    alpha: Gain = 1.0
+    beta: Gain = 1.0
+
+
+@dataclass(frozen=True)
+class IdentifierSpec:
+    """The BaLSI identifier and its update trigger.
+
+    Parameters
+    ----------
+    unknown : tuple of str, optional
+        Estimated parameters (None: all); the others are known and take the
+        identification model's value.
+    theta_hat0 : FrozenDict
+        Initial estimate of unknown parameters by name; an unknown parameter not listed
+        starts at the identification model's value.
+    parameter_set : {"whole", "two_link_consistent", "box"}
+        Θ: the whole space, the two-link arm's physically consistent set, or a box.
+    set_margin : float
+        Margin of ``"two_link_consistent"`` (≥ 0).
+    bounds : FrozenDict
+        ``{name: (lower, upper)}`` of ``"box"`` (unlisted parameters are unbounded).
+    update : {"exact", "relaxed"}
+        Update law: exact least squares, or the relaxed law with ``gamma``.
+    gamma : float
+        γ of the relaxed law.
+    period : float or None
+        T, the longest time between updates [s]; None (TOML ``"none"``): no periodic update.
+    trigger : bool
+        Whether the regulation trigger V ≥ V(τ) + a(e(τ)) is armed.
+    margin : float
+        c of the trigger margin a(e) = c |e|².
+    lyapunov : tuple of float
+        Weights (w_p, w_v) of the trigger's V = ½ (w_p |e1|² + w_v |e2|²).
+    method : {"auto", "closed-form", "cvxpy"}
+        How the update problem is solved.
+
+    Examples
+    --------
+    >>> IdentifierSpec(period=None).period is None
+    True
+    """
+
+    unknown: tuple[str, ...] | None = None
+    theta_hat0: FrozenDict = field(default_factory=FrozenDict)
+    parameter_set: str = "whole"
+    set_margin: float = 0.0
+    bounds: FrozenDict = field(default_factory=FrozenDict)
+    update: str = "exact"
+    gamma: float = RelaxedUpdate.gamma
+    period: float | None = 5.0
+    trigger: bool = True
+    margin: float = QuadraticMargin.gain
+    lyapunov: tuple[float, float] = (TrackingLyapunov.position_weight, TrackingLyapunov.velocity_weight)
+    method: str = "auto"
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    """The plant's initial state.
+
+    Parameters
+    ----------
+    q, qd : tuple of float
+        Joint angles [rad] and rates [rad/s] (empty: zeros).
+
+    Examples
+    --------
+    >>> InitialSpec().q
+    ()
+    """
+
+    q: tuple[float, ...] = ()
+    qd: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """Horizon, output grid and ODE solver.
+
+    Parameters
+    ----------
+    horizon : float
+        Simulated time [s].
+    output_step : float
+        Spacing of the recorded samples [s].
+    method : str
+        scipy ODE method ("DOP853", "RK45", "Radau", ...).
+    rtol, atol : float
+        Solver tolerances.
+    max_step : float
+        Largest solver step [s] (``inf``: unlimited).
+
+    Examples
+    --------
+    >>> SimulationSpec().method
+    'DOP853'
+    """
+
+    horizon: float = 10.0
+    output_step: float = 0.01
+    method: str = DEFAULT_SOLVER["method"]
+    rtol: float = DEFAULT_SOLVER["rtol"]
+    atol: float = DEFAULT_SOLVER["atol"]
+    max_step: float = math.inf
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Band-limited measurement noise on the measured angles and rates.
+
+    Parameters
+    ----------
+    angle, rate : float
+        RMS noise of the angles [rad] and rates [rad/s]; 0 is none.
+    bandwidth : float
+        Highest noise frequency [Hz].
+    components : int
+        Cosines per channel.
+    seed : int
+        Seed of the noise.
+
+    Examples
+    --------
+    >>> NoiseSpec().angle
+    0.0
+    """
+
+    angle: float = 0.0
+    rate: float = 0.0
+    bandwidth: float = 2.0
+    components: int = 16
+    seed: int = 0
+
+    @property
+    def active(self) -> bool:
+        """Whether any channel is noisy."""
+        return self.angle > 0.0 or self.rate > 0.0
+
+
+#: The sections of a scenario, in TOML order, with their dataclasses.
+SECTIONS: dict[str, type] = {
+    "plant": PlantSpec,
+    "model": ModelSpec,
+    "reference": ReferenceSpec,
+    "controller": ControllerSpec,
+    "identifier": IdentifierSpec,
+    "initial": InitialSpec,
+    "simulation": SimulationSpec,
+    "noise": NoiseSpec,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs: plant, identification model, reference, controller,
+    identifier, initial state, horizon, solver, output grid and noise.
+
+    Build one from TOML (:meth:`from_toml`, :func:`balsi.scenario.load_scenario`),
+    change it with :meth:`replace` by dotted key, and turn it into a runnable
+    :class:`~balsi.scenario.Case` with :meth:`build`. Two scenarios are equal when
+    their values are.
+
+    Parameters
+    ----------
+    name : str
+        Short name (used for file names and reports).
+    plant : PlantSpec
+        The simulated plant.
+    description : str
+        One line.
+    model : ModelSpec, optional
+        The identification model (None: the plant's own; required for an FMU plant).
+    reference, controller, identifier, initial, simulation, noise
+        The other sections.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> sc = load_scenario("pendulum")
+    >>> sc.replace("identifier.period", 3.0).get("identifier.period")
+    3.0
+    >>> sc.replace("identifier.period", "none").identifier.period is None
+    True
+    >>> Scenario.from_toml_text(sc.to_toml()) == sc
+    True
+    """
+
+    name: str
+    plant: PlantSpec
+    description: str = ""
+    model: ModelSpec | None = None
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    identifier: IdentifierSpec = field(default_factory=IdentifierSpec)
+    initial: InitialSpec = field(default_factory=InitialSpec)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+
+    # -- TOML ------------------------------------------------------------------------
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario file; relative paths in it resolve against its folder.
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.toml`` file.
+
+        Examples
+        --------
+        >>> from balsi.scenario.registry import builtin_path
+        >>> Scenario.from_toml(builtin_path("paper")).name
+        'paper'
+        """
+        from .toml_io import read_toml_file
+        from .validate import scenario_from_doc
+
+        path = Path(path)
+        return scenario_from_doc(read_toml_file(path), base_dir=path.resolve().parent)
+
+    @classmethod
+    def from_toml_text(cls, text: str, base_dir: str | Path | None = None) -> Scenario:
+        """Parse scenario TOML text.
+
+        Parameters
+        ----------
+        text : str
+            The TOML document.
+        base_dir : path-like, optional
+            Folder that relative paths resolve against (default: the working folder).
+
+        Examples
+        --------
+        >>> Scenario.from_toml_text('name = "p"\\n[plant]\\nmodel = "pendulum"\\n').plant.model
+        'pendulum'
+        """
+        from .toml_io import read_toml_text
+        from .validate import scenario_from_doc
+
+        return scenario_from_doc(read_toml_text(text), base_dir=None if base_dir is None else Path(base_dir))
+
+    def to_doc(self) -> dict[str, Any]:
+        """The scenario as a TOML-ready dict (every value explicit, ``"none"`` for no period).
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> load_scenario("paper").to_doc()["identifier"]["period"]
+        5.0
+        """
+        from .validate import doc_from_scenario
+
+        return doc_from_scenario(self)
+
+    def to_toml(self) -> str:
+        """The canonical TOML text: every setting written out, floats exactly.
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> print(load_scenario("pendulum").to_toml().splitlines()[0])
+        name = "pendulum"
+        """
+        from .toml_io import dumps_toml
+
+        return dumps_toml(self.to_doc())
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 (hex) of :meth:`to_toml`: equal scenarios have equal digests.
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> len(load_scenario("paper").digest)
+        64
+        """
+        import hashlib
+
+        return hashlib.sha256(self.to_toml().encode("utf-8")).hexdigest()
+
+    # -- dotted keys -----------------------------------------------------------------
+
+    def get(self, key: str) -> Any:
+        """The value at a dotted key (``"identifier.period"``, ``"plant.m1"``), as in Python.
+
+        Parameters
+        ----------
+        key : str
+            Section and key, or a top-level key (``"name"``).
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> load_scenario("paper").get("plant.me")
+        2.0
+        """
+        from .validate import get_key
+
+        return get_key(self, key)
+
+    def replace(self, key: str | Mapping[str, Any], value: Any = None) -> Scenario:
+        """A new scenario with values changed by dotted key, validated like TOML values.
+
+        Parameters
+        ----------
+        key : str or mapping
+            A dotted key, or ``{dotted key: value}`` applied together.
+        value : Any
+            The new value (TOML types: numbers, strings, booleans, lists, tables);
+            ``"none"`` is the only "no periodic update".
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> sc = load_scenario("paper").replace({"controller.alpha": 2.0, "simulation.horizon": 5})
+        >>> sc.controller.alpha, sc.simulation.horizon
+        (2.0, 5.0)
+        """
+        from .validate import replace_keys
+
+        changes = dict(key) if isinstance(key, Mapping) else {key: value}
+        return replace_keys(self, changes)
+
+    # -- running ---------------------------------------------------------------------
+
+    def build(self, identify: bool = True) -> Case:
+        """The closed loop as a runnable :class:`~balsi.scenario.Case`.
+
+        Parameters
+        ----------
+        identify : bool
+            With the BaLSI identifier (True) or with θ̂ fixed at θ̂0 throughout (False).
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> case = load_scenario("pendulum").build()
+        >>> case.theta_names, case.x0.shape[0] > 2
+        (('J', 'mgl'), True)
+        """
+        from .build import build_case
+
+        return build_case(self, identify=identify)
