@@ -47,6 +47,8 @@ class Pendulum(EulerLagrangeModel):
     g: float = 9.81
 
     parameter_names = ("J", "mgl")
+    #: Units of the entries of θ (used in reports and CSV headers).
+    parameter_units = {"J": "kg*m^2", "mgl": "N*m"}
     n_dof = 1
 
     def __post_init__(self) -> None:
