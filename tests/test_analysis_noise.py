@@ -5,7 +5,7 @@ import pytest
 
 import balsi
 from balsi.analysis import BandLimitedNoise, noisy_plant
-from balsi.analysis.study import RunSpec, build_case
+from balsi.scenario import load_scenario
 from balsi.core import InvalidArgumentError
 from balsi.models import TwoLinkArm
 
@@ -24,14 +24,16 @@ def test_noise_power_band_and_reproducibility():
 
 
 def test_noisy_plant_measures_truth_plus_noise():
-    case = build_case(RunSpec(noise=2e-3, noise_rate=1e-3, noise_seed=4, horizon=2.0))
+    noisy = load_scenario("paper").replace({"noise.angle": 2e-3, "noise.rate": 1e-3, "noise.seed": 4,
+                                            "simulation.horizon": 2.0})
+    case = noisy.build()
     res = balsi.simulate(case)
-    nq, nqd = case.blocks["plant"].noise
-    truth = np.array([res.state(f"arm_{s}") for s in ("q1", "q2", "qd1", "qd2")])
+    nq, nqd = case.plant_block.noise
+    truth = np.array([res.state(f"{case.plant_block.name}_{s}") for s in ("q1", "q2", "qd1", "qd2")])
     meas = np.array([res.output(s) for s in ("q1", "q2", "qd1", "qd2")])
     expected = np.vstack([nq.sample(res.t), nqd.sample(res.t)])
     np.testing.assert_allclose(meas - truth, expected, atol=1e-12)
-    rerun = balsi.simulate(build_case(RunSpec(noise=2e-3, noise_rate=1e-3, noise_seed=4, horizon=2.0)))
+    rerun = balsi.simulate(noisy.build())
     np.testing.assert_array_equal(rerun.x, res.x)
 
 

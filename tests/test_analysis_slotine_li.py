@@ -6,36 +6,40 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.analysis import slotine_li_case
+from balsi.analysis import SlotineLiGains, slotine_li_case
 from balsi.control import SlotineLiController, inverse_dynamics_regressor
 from balsi.core import InvalidArgumentError
-from balsi.models import EulerLagrangeModel, TwoLinkArm
+from balsi.models import EulerLagrangeModel, Pendulum, TwoLinkArm
+from balsi.scenario import load_scenario
 
 
-@pytest.mark.parametrize("arm", [TwoLinkArm(), TwoLinkArm(delta_e=0.4, gravity_sign=1, me=1.3)])
+@pytest.mark.parametrize("arm", [TwoLinkArm(), TwoLinkArm(delta_e=0.4, gravity_sign=1, me=1.3), Pendulum()])
 def test_regressor_reproduces_inverse_dynamics(arm):
     """Y(q, q̇, v, a) θ = M a + C v + G for v ≠ q̇ (checked against the model's M, C, G)."""
     Y = inverse_dynamics_regressor(arm)
     rng = np.random.default_rng(3)
     theta = arm.base_parameters()
     for _ in range(20):
-        q, qd, v, a = (rng.uniform(-2, 2, 2) for _ in range(4))
+        q, qd, v, a = (rng.uniform(-2, 2, arm.n_dof) for _ in range(4))
         direct = arm.mass_matrix(q) @ a + arm.coriolis_matrix(q, qd) @ v + arm.gravity(q)
         np.testing.assert_allclose(Y(q, qd, v, a) @ theta, direct, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(Y(q, qd, qd, a) @ theta, arm.inverse_dynamics(q, qd, a), rtol=1e-12, atol=1e-12)
 
 
-def test_lyapunov_function_decreases_as_designed():
-    """V = ½ sᵀMs + ½ θ̃ᵀΓ⁻¹θ̃ satisfies V(0) − V(t) = ∫ sᵀ K_D s along the closed loop."""
+@pytest.mark.parametrize("name", ["paper", "pendulum"])
+def test_lyapunov_function_decreases_as_designed(name):
+    """V = ½ sᵀMs + ½ θ̃ᵀΓ⁻¹θ̃ satisfies V(0) − V(t) = ∫ sᵀ K_D s along the closed loop (any model)."""
     kd, gamma, lam = 6.0, 3.0, 1.2
-    case = slotine_li_case(horizon=3.0, kd=kd, gamma=gamma, lam=lam, output_step=0.002)
+    sc = load_scenario(name).replace({"simulation.horizon": 3.0, "simulation.output_step": 0.002})
+    case = slotine_li_case(sc.build(identify=False), SlotineLiGains(lam=lam, kd=kd, gamma=gamma))
     res = balsi.simulate(case)
-    arm, ctrl = case.meta["model"], case.blocks["controller"]
+    arm, ctrl = case.model, case.controller_block
     theta = arm.base_parameters()
     unk = [list(arm.parameter_names).index(p) for p in ctrl.unknown]
-    q = np.array([res.state("arm_q1"), res.state("arm_q2")])
-    qd = np.array([res.state("arm_qd1"), res.state("arm_qd2")])
-    e = q - np.array(case.meta["q_des"])[:, None]
+    plant = case.plant_block.name
+    q = np.array([res.state(f"{plant}_{s}") for s in arm.signals["q"]])
+    qd = np.array([res.state(f"{plant}_{s}") for s in arm.signals["qd"]])
+    e = q - np.array(case.q_des)[:, None]
     s = qd + lam * e
     th = np.array([res.state(f"controller_theta[{p}]") for p in ctrl.unknown])
     V = np.array([0.5 * s[:, k] @ arm.mass_matrix(q[:, k]) @ s[:, k] for k in range(res.t.size)])

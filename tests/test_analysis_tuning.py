@@ -7,8 +7,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from balsi.analysis import (
+    Executor,
     Recommendation,
-    RunSpec,
     backstepping_error_matrix,
     gain_map,
     pareto_mask,
@@ -16,8 +16,12 @@ from balsi.analysis import (
     recommend_trigger,
     spectral_abscissa,
     trigger_map,
+    tune,
 )
 from balsi.core import InvalidArgumentError
+from balsi.scenario import load_scenario
+
+PAPER = load_scenario("paper")
 
 
 def _front_by_sorting(s, e):
@@ -42,7 +46,8 @@ def test_pareto_mask_matches_sorting_method(points):
 
 
 def test_gain_map_linearisation_and_symmetry():
-    table = gain_map([0.5, 2.0], [0.5, 2.0], base=RunSpec(horizon=10.0), executor="serial", progress=False)
+    table = gain_map(PAPER.replace("simulation.horizon", 10.0), [0.5, 2.0], [0.5, 2.0], executor="serial",
+                     progress=False)
     for _, r in table.iterrows():
         A = backstepping_error_matrix(r["alpha"] * np.eye(2), r["beta"] * np.eye(2))
         assert r["lin_abscissa"] == pytest.approx(spectral_abscissa(np.linalg.eigvals(A)), abs=1e-6)
@@ -56,7 +61,8 @@ def test_gain_map_linearisation_and_symmetry():
 
 
 def test_trigger_map_margin_delays_first_trigger():
-    t = trigger_map([5.0], [0.05, 0.2, 0.8, 1.6], base=RunSpec(horizon=6.0), executor="serial", progress=False)
+    t = trigger_map(PAPER.replace("simulation.horizon", 6.0), [5.0], [0.05, 0.2, 0.8, 1.6], executor="serial",
+                    progress=False)
     ft = t.sort_values("margin")["first_trigger_time"].to_numpy()
     assert np.all(np.diff(ft) > 0) and ft[-1] < 5.0
 
@@ -86,5 +92,37 @@ def test_recommend_trigger_breaks_ties_by_fewer_events():
                n_events=[20, 4, 9], final_param_error=[0.0, 0.0, 1.0])
     rec = recommend_trigger(t, Recommendation(1.0, 1.0, 5.0, 0.8))
     assert (rec.period, rec.margin) == (5.0, 0.8)  # (8, 0.1) is fastest but does not identify θ
-    with pytest.raises(InvalidArgumentError, match="alphas and betas must be positive"):
-        gain_map([-1.0], [1.0])
+    with pytest.raises(InvalidArgumentError, match="alphas must be positive numbers"):
+        gain_map(PAPER, [-1.0], [1.0])
+
+
+class NoRuns(Executor):
+    """An executor that must not be used: every check happens before the first run."""
+
+    def map_unordered(self, fn, items):
+        raise AssertionError("a run started before the options were checked")
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"margins": [0.0]}, "margins must be positive numbers"),
+    ({"periods": [float("nan")]}, "periods must be finite"),
+    ({"betas": []}, "betas must be positive numbers"),
+    ({"min_damping": 2.0}, "min_damping must be a damping ratio"),
+    ({"tolerance": 0.0}, "tolerance must be a positive number"),
+])
+def test_tune_checks_everything_before_the_first_run(kwargs, message):
+    args = {"alphas": [1.0], "betas": [1.0], "periods": [5.0], "margins": [0.8], **kwargs}
+    with pytest.raises(InvalidArgumentError, match=message):
+        tune(PAPER, executor=NoRuns(), **args)
+
+
+def test_tune_on_a_one_joint_scenario():
+    """The maps and the recommendation on the pendulum (two unknowns J, mgl, one joint)."""
+    sc = load_scenario("pendulum").replace("simulation.horizon", 6.0)
+    r = tune(sc, [1.0, 2.0], [1.0], [1.0, 2.0], [0.8], executor="serial", progress=False)
+    assert (r.gains["status"] == "ok").all() and (r.trigger["status"] == "ok").all()
+    for _, row in r.gains.iterrows():  # θ̂ = θ: the backstepping spectrum of the one-joint loop
+        A = backstepping_error_matrix([[row["alpha"]]], [[row["beta"]]])
+        assert row["lin_abscissa"] == pytest.approx(spectral_abscissa(np.linalg.eigvals(A)), abs=1e-6)
+    assert r.recommendation.alpha in (1.0, 2.0) and r.recommendation.period in (1.0, 2.0)
+    assert r.scenario == sc

@@ -159,7 +159,7 @@ class FrozenLoop(ct.NonlinearIOSystem):
     >>> from balsi.scenario import load_scenario
     >>> loop = freeze_held_states(load_scenario("paper").build())
     >>> loop.state_labels
-    ['arm_q1', 'arm_q2', 'arm_qd1', 'arm_qd2']
+    ['plant_q1', 'plant_q2', 'plant_qd1', 'plant_qd2']
     """
 
     def __init__(self, diagram: CompiledDiagram, X: np.ndarray, kept: Sequence[int],
@@ -317,7 +317,7 @@ def freeze_held_states(
     >>> case = load_scenario("paper").build()
     >>> loop = freeze_held_states(case)
     >>> loop.kept, len(loop.frozen) == len(case.estimator_block.held_states)
-    (('arm_q1', 'arm_q2', 'arm_qd1', 'arm_qd2'), True)
+    (('plant_q1', 'plant_q2', 'plant_qd1', 'plant_qd2'), True)
     """
     system, x, params = _split_case(system, x, params)
     diagram = CompiledDiagram(system, params, t)

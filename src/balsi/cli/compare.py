@@ -58,8 +58,8 @@ def register(sub: Any) -> None:
     --------
     >>> p = argparse.ArgumentParser()
     >>> register(p.add_subparsers())
-    >>> p.parse_args(["compare", "--out", "d"]).sl_kd
-    10.0
+    >>> p.parse_args(["compare", "pendulum", "--out", "d", "--alpha", "[1, 2]"]).alpha
+    [1.0, 2.0]
     """
     p = sub.add_parser(
         "compare",
@@ -74,7 +74,7 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p)
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, help="output folder (created if missing)")
     p.add_argument("--alpha", type=gain_value, default=None,
                    help=f"CE controller gain α (BaLSI and fixed CE): {_GAIN_HELP}; same as --set controller.alpha=…")
     p.add_argument("--beta", type=gain_value, default=None, help="CE controller gain β, in the same forms")

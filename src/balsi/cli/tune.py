@@ -24,7 +24,7 @@ def register(sub: Any) -> None:
     --------
     >>> p = argparse.ArgumentParser()
     >>> register(p.add_subparsers())
-    >>> p.parse_args(["tune", "--out", "d", "--alpha-values", "1,2"]).alpha_values
+    >>> p.parse_args(["tune", "pendulum", "--out", "d", "--alpha-values", "1,2"]).alpha_values
     [1.0, 2.0]
     """
     from ..analysis.tuning import DEFAULT_ALPHAS, DEFAULT_MARGINS, DEFAULT_PERIODS
@@ -43,7 +43,7 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p)
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, help="output folder (created if missing)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),
                    help=f"α grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_ALPHAS)})")
     p.add_argument("--beta-values", type=floats, default=list(DEFAULT_ALPHAS), help="β grid, comma-separated (default: as α)")
@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     check_tuning_grid(scenario, GAIN_KEYS + TRIGGER_KEYS,
                       [args.alpha_values, args.beta_values, args.period_values, args.margin_values])
     case = scenario.build()  # builds (and so checks) the scenario before the first run
-    out: Path = args.out
+    out = check_out(args.out)
     period, margin = scenario.get("identifier.period"), float(scenario.get("identifier.margin"))
     period_txt = "none" if period is None else f"{period:g} s"
     result = tune(scenario, args.alpha_values, args.beta_values, args.period_values, args.margin_values,

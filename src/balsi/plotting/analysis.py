@@ -9,6 +9,7 @@ import matplotlib.colors as mcolors
 import matplotlib.pyplot as plt
 import matplotlib.ticker as mticker
 import numpy as np
+import pandas as pd
 from matplotlib.figure import Figure
 
 __all__ = ["sweep_figures", "tuning_map_figure", "pareto_figure", "stability_figure", "comparison_figure"]
@@ -35,8 +36,9 @@ def _cell_label(settings: Mapping[str, Any]) -> str:
 
 def _matches(column: Any, value: Any) -> np.ndarray:
     """Rows of a table column equal to a grid cell's value (numbers to rounding, text exactly)."""
+    numbers = pd.to_numeric(column, errors="coerce").to_numpy(dtype=float)
     if isinstance(value, float):
-        return np.isclose(np.asarray(column.to_numpy(), dtype=float), value)
+        return np.isclose(numbers, value)
     return (column.astype(str) == str(value)).to_numpy()
 
 
@@ -109,6 +111,7 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
     ):
         for k, (label, frame) in enumerate(groups):
             vals = np.maximum(frame[col].to_numpy(dtype=float), _FLOOR)
+            vals = vals[np.isfinite(vals)]  # NaN: not known (an FMU plant's true θ), not plotted
             ax.hist(vals, bins=bins, histtype="step" if len(groups) > 1 else "bar", lw=1.8,
                     color=_CELL_COLORS[k % len(_CELL_COLORS)], alpha=1.0 if len(groups) > 1 else 0.8, label=label)
         ax.set_xscale("log")
