@@ -3,20 +3,21 @@
     python benchmarks/bench_sweep.py [--n 48] [--horizon 8] [--repeat 2] [--old-ref main] [--no-executors]
 
 Part 1, old against new. The same batch of paper-scenario runs (each unknown's initial
-guess the true value times a factor drawn from U[0.3, 1], noise-free) is run in this
-process's interpreter twice over, in separate child processes and back to back
-(alternating, best of --repeat):
+guess the true value times a factor drawn from U[0.3, 1], noise-free) is run by two
+tasks in this process:
 
 - *old*: the sweep task of the balsi at git ref --old-ref (before runs were scenarios:
   ``RunSpec`` of the paper case and ``run_paper``), extracted with ``git archive`` into
-  a temporary folder and imported from there;
-- *new*: :class:`balsi.analysis.ScenarioTask` on the built-in ``paper`` scenario with
-  the same settings as overrides by dotted key (the task parses the scenario's TOML
-  once per process and builds each run's case from it).
+  a temporary folder as the package ``balsi_old`` (balsi imports itself only
+  relatively) and imported from there;
+- *new*: :class:`balsi.analysis.ScenarioTask` on the built-in ``paper`` scenario, the
+  same runs given as overrides by dotted key (the task parses the scenario's TOML once
+  per process and builds each run's case from it).
 
-Each child runs one warm-up run, then the batch serially in-process, and reports the
-CPU time of the batch; the ratio new/old of runs per CPU second is printed (≥ 1: the
-new path is as fast or faster).
+The two are interleaved run by run (old run k, new run k, ...), --repeat times, and
+each run's best CPU time is kept, so a change of the machine's load hits both alike;
+the ratio of runs per CPU second, new/old, is printed (≥ 1: as fast or faster). The
+rows of the two paths are checked to agree.
 
 Part 2 (skip with --no-executors): the new path's batch on
 
@@ -41,18 +42,17 @@ three executors are checked to be identical.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
-import time
-
-import json
 import subprocess
 import sys
 import tarfile
 import tempfile
+import time
 from pathlib import Path
 
-from balsi.analysis import DaskExecutor, LocalExecutor, ScenarioTask, SweepDesign, evaluate
+from balsi.analysis import DaskExecutor, LocalExecutor, ScenarioTask, evaluate
 from balsi.analysis.table import format_value
 from balsi.scenario import load_scenario
 
@@ -60,81 +60,66 @@ WARM = ("balsi.analysis.study", "balsi.scenario", "balsi.hybrid")
 ROOT = Path(__file__).resolve().parents[1]
 UNKNOWN = ("a1", "a2", "a3", "a4")
 
-#: The old path's batch (the sweep task before scenarios), as it ran on the old tree.
-OLD_CHILD = """
-import json, sys, time
-from balsi.analysis import RunSpec, SweepDesign, evaluate
-n, horizon = int(sys.argv[1]), float(sys.argv[2])
-specs = SweepDesign(n=n, seed=1, scale_range=(0.3, 1.0), base=RunSpec(horizon=horizon)).runs()
-evaluate(specs[:1], executor="serial", progress=False)
-c0 = time.process_time()
-rows = evaluate(specs, executor="serial", progress=False)
-cpu = time.process_time() - c0
-print(json.dumps({"cpu": cpu, "ok": sum(r["status"] == "ok" for r in rows)}))
-"""
-
-#: The new path's batch: ScenarioTask on the paper scenario with the same settings.
-NEW_CHILD = """
-import json, sys, time
-sys.path.insert(0, sys.argv[3])
-import bench_sweep
-from balsi.analysis import evaluate
-n, horizon = int(sys.argv[1]), float(sys.argv[2])
-task, specs = bench_sweep.new_batch(n, horizon)
-evaluate(task, specs[:1], executor="serial", progress=False)
-c0 = time.process_time()
-rows = evaluate(task, specs, executor="serial", progress=False)
-cpu = time.process_time() - c0
-print(json.dumps({"cpu": cpu, "ok": sum(r["status"] == "ok" for r in rows)}))
-"""
-
-
 def new_batch(n, horizon):
-    """The scenario task and the specs of the benchmark's batch (new path)."""
-    base = load_scenario("paper")
-    truth = dict(zip(base.build().theta_names, base.build().theta_true))
-    base = base.replace({"simulation.horizon": horizon, "identifier.theta_hat0": {p: float(truth[p]) for p in UNKNOWN}})
-    design = SweepDesign.for_scenario(base, n, {"identifier.theta_hat0": "scale(uniform(0.3, 1.0))"}, seed=1)
-    return ScenarioTask.of(base, list(design.vary)), design.runs()
+    """The scenario task and the specs of the benchmark's batch (new path).
+
+    The same runs as the old path's: replicate r's factors are the old design's draws
+    ``default_rng([1, r]).random(4)`` mapped to [0.3, 1], applied to the true values.
+    """
+    import numpy as np
+
+    from balsi.analysis import RunSpec
+
+    base = load_scenario("paper").replace("simulation.horizon", horizon)
+    case = base.build()
+    truth = dict(zip(case.theta_names, case.theta_true))
+    specs = []
+    for r in range(n):
+        factors = 0.3 + 0.7 * np.random.default_rng([1, r]).random(len(UNKNOWN))
+        guess = {p: float(f * truth[p]) for p, f in zip(UNKNOWN, factors)}
+        specs.append(RunSpec(r, (("identifier.theta_hat0", guess),)))
+    return ScenarioTask.of(base, ["identifier.theta_hat0"]), specs
 
 
-def old_tree(ref):
-    """Extract ``src/`` of the git ref into a temporary folder; return its path."""
+def old_package(ref):
+    """``src/balsi`` of the git ref as the importable package ``balsi_old``."""
     tmp = Path(tempfile.mkdtemp(prefix="balsi-old-"))
     archive = tmp / "old.tar"
     with open(archive, "wb") as fh:
-        subprocess.run(["git", "-C", str(ROOT), "archive", ref, "src"], check=True, stdout=fh)
+        subprocess.run(["git", "-C", str(ROOT), "archive", ref, "src/balsi"], check=True, stdout=fh)
     with tarfile.open(archive) as tar:
         tar.extractall(tmp, filter="data")
-    return tmp / "src"
-
-
-def child(code, pythonpath, n, horizon):
-    """Run a batch in a fresh interpreter with ``pythonpath`` first; its CPU time and ok count."""
-    env = dict(os.environ, PYTHONPATH=str(pythonpath))
-    out = subprocess.run([sys.executable, "-c", code, str(n), str(horizon), str(Path(__file__).parent)],
-                         check=True, capture_output=True, text=True, env=env)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    (tmp / "src" / "balsi").rename(tmp / "balsi_old")
+    sys.path.insert(0, str(tmp))
+    return importlib.import_module("balsi_old.analysis")
 
 
 def old_against_new(n, horizon, repeat, ref):
-    """Runs per CPU second of the old and the new path (best of ``repeat``, alternating)."""
-    old_src = old_tree(ref)
-    new_src = ROOT / "src"
-    best = {"old": math.inf, "new": math.inf}
-    oks = {}
+    """Runs per CPU second of the old and the new path, interleaved run by run (best of ``repeat`` per run)."""
+    old = old_package(ref)
+    old_specs = old.SweepDesign(n=n, seed=1, scale_range=(0.3, 1.0), base=old.RunSpec(horizon=horizon)).runs()
+    task, new_specs = new_batch(n, horizon)
+    old.run_paper(old_specs[0]), task(new_specs[0])  # warm-up: imports, caches
+    best = {"old": [math.inf] * n, "new": [math.inf] * n}
+    rows = {"old": [None] * n, "new": [None] * n}
     for _ in range(repeat):
-        for label, code, path in (("old", OLD_CHILD, old_src), ("new", NEW_CHILD, new_src)):
-            res = child(code, path, n, horizon)
-            best[label] = min(best[label], res["cpu"])
-            oks[label] = res["ok"]
+        for k in range(n):
+            for label, run, spec in (("old", old.run_paper, old_specs[k]), ("new", task, new_specs[k])):
+                c0 = time.process_time()
+                row = run(spec)
+                cpu = time.process_time() - c0
+                best[label][k] = min(best[label][k], cpu)
+                rows[label][k] = row
+    cpu = {label: sum(v) for label, v in best.items()}
     print(f"old path (git {ref}) against the scenario path: {n} runs of the paper scenario, {horizon:g} s each, "
-          f"serial, CPU time, best of {repeat}")
+          f"interleaved run by run, CPU time, best of {repeat} per run")
     for label in ("old", "new"):
-        print(f"  {label:<4} {best[label]:8.2f} s CPU  {n / best[label]:7.2f} runs/CPU-s  ({oks[label]}/{n} ok)")
-    ratio = best["old"] / best["new"]
-    print(f"  throughput ratio new/old = {ratio:.3f} ({'same or better' if ratio >= 0.97 else 'WORSE'}; "
-          "within 3 % counts as the same on a shared machine)")
+        ok = sum(r["status"] == "ok" for r in rows[label])
+        print(f"  {label:<4} {cpu[label]:8.2f} s CPU  {n / cpu[label]:7.2f} runs/CPU-s  ({ok}/{n} ok)")
+    same = max(abs(a["iae"] - b["iae"]) / max(abs(b["iae"]), 1e-12) for a, b in zip(rows["new"], rows["old"]))
+    print(f"  the same runs: largest relative difference of the integral error between the paths {same:.1e}")
+    ratio = cpu["old"] / cpu["new"]
+    print(f"  throughput ratio new/old = {ratio:.3f}")
     return ratio
 
 

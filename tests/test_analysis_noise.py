@@ -5,9 +5,9 @@ import pytest
 
 import balsi
 from balsi.analysis import BandLimitedNoise, noisy_plant
-from balsi.scenario import load_scenario
 from balsi.core import InvalidArgumentError
 from balsi.models import TwoLinkArm
+from balsi.scenario import load_scenario
 
 
 def test_noise_power_band_and_reproducibility():

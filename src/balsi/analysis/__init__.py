@@ -51,7 +51,14 @@ from .noise import BandLimitedNoise, noisy_plant
 from .progress import Progress
 from .stability import StabilityMap, set_point_state, stability_map
 from .study import ScenarioTask, row_columns
-from .sweep import SweepResult, evaluate, failure_report, load_table, run_sweep, summarise
+from .sweep import (
+    SweepResult,
+    evaluate,
+    failure_report,
+    load_table,
+    run_sweep,
+    summarise,
+)
 from .table import CorruptTableError, RunTable
 from .tuning import (
     Recommendation,

@@ -8,12 +8,13 @@ reference is re-evaluated at each sample from the case's reference block.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
 from collections.abc import Mapping
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
+from ..control.references import ConstantReference
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
 
@@ -111,7 +112,10 @@ def true_errors(case: Any, res: Any) -> np.ndarray:
     x = _plant_states(case, res)
     n = x.shape[0] // 2
     ref = case.reference_block
-    des = np.array([np.concatenate(ref.evaluate(float(tk))[:2]) for tk in res.t]).T
+    if isinstance(ref, ConstantReference):  # one evaluation for every sample (most of a sweep's metrics cost)
+        des = np.concatenate(ref.evaluate(0.0)[:2])[:, None]
+    else:
+        des = np.array([np.concatenate(ref.evaluate(float(tk))[:2]) for tk in res.t]).T
     return x - des[: 2 * n]
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,7 +11,12 @@ import numpy as np
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, floats, scenario_from_args
-from .sweep import add_executor_options, check_out, executor_from_args, progress_from_args
+from .sweep import (
+    add_executor_options,
+    check_out,
+    executor_from_args,
+    progress_from_args,
+)
 
 __all__ = ["register", "run"]
 
