@@ -30,6 +30,11 @@ class CorruptTableError(DataError):
 
     The message names the file, the line and what was expected there; the table is
     left as it is (nothing is counted or overwritten).
+
+    Examples
+    --------
+    >>> issubclass(CorruptTableError, ValueError)
+    True
     """
 
 
