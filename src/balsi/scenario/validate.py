@@ -8,7 +8,6 @@ the dotted key path, then says what was expected and what was found:
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -57,15 +56,16 @@ def show(value: Any) -> str:
 
     Examples
     --------
-    >>> show("x"), show(-1), show(float("nan")), show([1, 2])
-    ('"x"', '-1', 'nan', '[1, 2]')
+    >>> show("x"), show(-1), show(float("nan")), show(["a", True])
+    ('"x"', '-1', 'nan', '["a", true]')
     """
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, tuple):
-        value = list(value)
+    from .toml_io import format_value
+
+    if isinstance(value, (str, bool, list, tuple, Mapping)):
+        try:
+            return format_value(value)  # as the user wrote it in TOML
+        except ScenarioError:
+            pass
     return repr(value)
 
 
