@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.cases import paper, paper_theta_hat0
+from balsi.cases import PAPER_SEED_THETA_HAT0, paper, paper_theta_hat0
 from balsi.cli.main import main
 from balsi.models import TwoLinkArm
 from balsi.scenario import Scenario
@@ -28,7 +28,9 @@ def test_paper_defaults_are_those_of_the_paper(runs):
     np.testing.assert_allclose(case.x0[:4], [0.0, math.pi / 6, -0.4, -0.1])
     np.testing.assert_allclose(case.q_des, [-math.pi / 2, 0.0])
     np.testing.assert_allclose(TwoLinkArm.seed_theta(case.theta_hat0), [2.338, 0.291, 0.72, 0.2], rtol=1e-12)
-    np.testing.assert_array_equal(case.theta_hat0, paper_theta_hat0())  # to the bit: the TOML holds repr()s
+    np.testing.assert_array_equal(case.theta_hat0, paper_theta_hat0())
+    # The TOML holds the paper's guess to the bit: the base parameters of the printed seed values.
+    np.testing.assert_array_equal(case.theta_hat0[:4], TwoLinkArm.from_seed_theta(PAPER_SEED_THETA_HAT0))
     np.testing.assert_allclose(case.theta_hat0[4:], TwoLinkArm().base_parameters()[4:])  # gravity known
     ctrl = case.controller_block
     np.testing.assert_array_equal(ctrl.alpha, np.eye(2))

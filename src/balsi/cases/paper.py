@@ -14,18 +14,31 @@ from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.two_link import TwoLinkArm
 from ..scenario import Case, load_scenario
 from ..scenario.build import build_case
+from ..scenario.validate import NO_PERIOD
 
 __all__ = ["paper", "PAPER_SEED_THETA_HAT0", "paper_theta_hat0"]
 
-#: The paper's initial guess in its own parametrisation [a1, a2, a3² − a4², a3·a4].
+#: The paper's initial guess as printed, in its own parametrisation [a1, a2, a3² − a4², a3·a4]
+#: (the ``paper`` scenario holds it as base parameters, ``TwoLinkArm.from_seed_theta`` of this).
 PAPER_SEED_THETA_HAT0 = (2.338, 0.291, 0.72, 0.2)
 
 #: Marks an argument of :func:`paper` left at the ``paper`` scenario's value.
 _SCENARIO = None
 
 
+class _ScenarioValue:
+    """Default of ``period``, whose None already means "no periodic update"."""
+
+    def __repr__(self) -> str:
+        return "<the scenario's>"
+
+
+_SCENARIO_PERIOD: Any = _ScenarioValue()
+
+
 def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
-    """The paper's initial estimate as base parameters; gravity entries are the true ones.
+    """The paper's initial estimate as base parameters (the ``paper`` scenario's
+    ``identifier.theta_hat0``); the other entries are the model's true ones.
 
     Parameters
     ----------
@@ -39,7 +52,9 @@ def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
     """
     model = TwoLinkArm() if model is None else model
     theta = model.base_parameters().copy()
-    theta[:4] = TwoLinkArm.from_seed_theta(PAPER_SEED_THETA_HAT0)
+    names = list(model.parameter_names)
+    for name, value in load_scenario("paper").identifier.theta_hat0.items():  # the one home of the guess
+        theta[names.index(name)] = value
     return theta
 
 
@@ -47,7 +62,7 @@ def paper(
     identify: bool = True,
     *,
     horizon: float | None = _SCENARIO,
-    period: float | str | None = "scenario",
+    period: float | str | None = _SCENARIO_PERIOD,
     alpha: Any = None,
     beta: Any = None,
     unknown: Sequence[str] | None = _SCENARIO,
@@ -139,13 +154,13 @@ def paper(
         "controller.beta": beta, "initial.q": q0, "initial.qd": qd0, "reference.q_des": q_des,
     }
     changes.update({k: _listed(v) for k, v in simple.items() if v is not None})
-    if not (isinstance(period, str) and period == "scenario"):
-        changes["identifier.period"] = "none" if period is None else period
+    if period is not _SCENARIO_PERIOD:
+        changes["identifier.period"] = NO_PERIOD if period is None else period
     if unknown is not None:
-        names = [unknown] if isinstance(unknown, str) else list(unknown)
-        changes["identifier.unknown"] = names
+        chosen = [unknown] if isinstance(unknown, str) else list(unknown)
+        changes["identifier.unknown"] = chosen
         # Known parameters are exact: the paper's guesses of the others are dropped.
-        changes["identifier.theta_hat0"] = {k: v for k, v in sc.identifier.theta_hat0.items() if k in names}
+        changes["identifier.theta_hat0"] = {k: v for k, v in sc.identifier.theta_hat0.items() if k in chosen}
     if changes:
         sc = sc.replace(changes)
     if theta_hat0 is not None:
@@ -156,7 +171,7 @@ def paper(
             raise InvalidArgumentError(f"theta_hat0 must be a vector of numbers, got {theta_hat0!r}") from exc
         if theta.size != len(names):
             raise InvalidArgumentError(f"theta_hat0 must have length {len(names)}, got length {theta.size}")
-        unknown_now = sc.identifier.unknown or names
+        unknown_now = tuple(sc.identifier.unknown or names)
         sc = sc.replace("identifier.theta_hat0", {p: float(theta[names.index(p)]) for p in unknown_now})
     return build_case(sc, identify, plant=plant, lyapunov=lyapunov, margin=margin, update=update,
                       parameter_set=parameter_set)

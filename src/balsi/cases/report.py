@@ -34,9 +34,13 @@ __all__ = [
 #: Column of :func:`trajectory_table` marking the two rows of an event instant.
 EVENT_COLUMN = "event_row"
 
-_SIGNAL_UNITS = {"q": "rad", "qd": "rad/s", "tau": "N*m", "q_des": "rad", "qd_des": "rad/s", "e_q": "rad", "e_qd": "rad/s"}
+_SIGNAL_UNITS = {
+    "q": "rad", "qd": "rad/s", "tau": "N*m", "q_des": "rad", "qd_des": "rad/s", "e_q": "rad", "e_qd": "rad/s",
+}
 # Units of the two-link arm's base parameters (inertias, and gravity torques m*l*g).
-_TWO_LINK_UNITS = {"a1": "kg*m^2", "a2": "kg*m^2", "a3": "kg*m^2", "a4": "kg*m^2", "b1": "N*m", "b2c": "N*m", "b2s": "N*m"}
+_TWO_LINK_UNITS = {
+    "a1": "kg*m^2", "a2": "kg*m^2", "a3": "kg*m^2", "a4": "kg*m^2", "b1": "N*m", "b2c": "N*m", "b2s": "N*m",
+}
 
 
 def error_signals(case: Case, res: HybridResponse) -> np.ndarray:

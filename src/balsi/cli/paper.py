@@ -138,10 +138,17 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     """
     from ..cases.report import paper_summary
     from ..hybrid.simulator import simulate
+    from ..models.two_link import TwoLinkArm
+
     sc = scenario_from_args(args)
     extra = _settings(args, sc)
     sc = sc.replace(dict(extra)) if extra else sc
     case = sc.build(identify=True)
+    if not isinstance(case.model, TwoLinkArm) and not getattr(args, "no_figures", False):
+        raise InvalidArgumentError(
+            f"balsi paper draws the paper's two-link figures; scenario {sc.name!r} identifies a "
+            f"{type(case.model).__name__} (use 'balsi run', or --no-figures)"
+        )
     case_fixed = sc.build(identify=False)
     res = simulate(case)
     res_fixed = simulate(case_fixed)

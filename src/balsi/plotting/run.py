@@ -47,7 +47,8 @@ def mark_identifier_events(ax: Any, case: Case, res: HybridResponse, label: bool
     seen: set[str] = set()
     for ev in res.events.filter(block=case.estimator_block.name):
         style = _EVENT_STYLE.get(ev.kind, {"color": "k", "ls": "-."})
-        ax.axvline(ev.t, lw=1.0, alpha=0.8, label=f"{ev.kind} event" if label and ev.kind not in seen else None, **style)
+        lab = f"{ev.kind} event" if label and ev.kind not in seen else None
+        ax.axvline(ev.t, lw=1.0, alpha=0.8, label=lab, **style)
         seen.add(ev.kind)
 
 

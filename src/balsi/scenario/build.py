@@ -159,7 +159,8 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         from ..fmi import load
         from .fmu_cache import PREFIX, builtin_fmu
 
-        path = builtin_fmu(spec.fmu) if spec.fmu.startswith(PREFIX) else Path(spec.fmu)  # type: ignore[union-attr]
+        text = str(spec.fmu)
+        path = builtin_fmu(text) if text.startswith(PREFIX) else Path(text)
         if not path.is_file():
             raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
         kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
@@ -350,7 +351,7 @@ def build_case(
             estimator: Any = BaLSIIdentifier(
                 MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
                 lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-                method=ident.method, name=IDENTIFIER,
+                method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
             )
         except BalsiError as exc:
             raise ScenarioError(f"identifier: {exc}") from exc

@@ -44,7 +44,9 @@ def builtin_path(name: str) -> Path:
     path = _BUILTIN_DIR / f"{name}.toml"
     if not isinstance(name, str) or "/" in name or not path.is_file():
         names = ", ".join(builtin_scenarios())
-        raise ScenarioError(f"scenario: no built-in scenario {name!r}; expected one of {names}, or a path to a .toml file")
+        raise ScenarioError(
+            f"scenario: no built-in scenario {name!r}; expected one of {names}, or a path to a .toml file"
+        )
     return path
 
 

@@ -56,6 +56,7 @@ class FrozenDict(Mapping[str, Any]):
     """
 
     __slots__ = ("_data",)
+    _data: dict[str, Any]
 
     def __init__(self, data: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         object.__setattr__(self, "_data", dict(data or {}, **kwargs))

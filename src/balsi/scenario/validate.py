@@ -40,14 +40,18 @@ NO_PERIOD = "none"
 MAX_SAMPLES = 10_000_000
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-_FACTORY = re.compile(r"^(?P<module>[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*|.+\.py):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$")
+_FACTORY = re.compile(
+    r"^(?P<module>[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*|.+\.py):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$"
+)
 _SOURCE_KINDS = ("model", "factory", "urdf")
 _REFERENCE_KEYS = {
     "constant": ("q_des",),
     "sinusoid": ("amplitude", "frequency", "phase", "offset"),
     "minimum_jerk": ("q_start", "q_end", "duration", "t_start"),
 }
-_REFERENCE_REQUIRED = {"constant": (), "sinusoid": ("amplitude", "frequency"), "minimum_jerk": ("q_start", "q_end", "duration")}
+_REFERENCE_REQUIRED = {
+    "constant": (), "sinusoid": ("amplitude", "frequency"), "minimum_jerk": ("q_start", "q_end", "duration"),
+}
 _PARAMETER_SETS = ("whole", "two_link_consistent", "box")
 
 
@@ -487,17 +491,18 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> S
     if "plant" not in doc:
         raise ScenarioError("plant: missing required table [plant]")
     plant = _source(doc["plant"], "plant", base_dir, plant=True)
+    assert isinstance(plant, PlantSpec)
     model = _source(doc["model"], "model", base_dir, plant=False) if "model" in doc else None
     if plant.kind == "fmu" and model is None:
         raise ScenarioError(
             "model: required for an FMU plant (plant.fmu): name the identification model, "
             'e.g. [model] model = "two_link"'
         )
-    sections = {
+    sections: dict[str, Callable[[Any], Any]] = {
         "reference": _reference, "controller": _controller, "identifier": _identifier,
         "initial": _initial, "simulation": _simulation, "noise": _noise,
     }
-    parts = {k: check(doc[k]) for k, check in sections.items() if k in doc}
+    parts: dict[str, Any] = {k: check(doc[k]) for k, check in sections.items() if k in doc}
     return Scenario(name=name, description=description, plant=plant, model=model, **parts)
 
 
@@ -621,7 +626,8 @@ def get_key(sc: Scenario, key: str) -> Any:
     parts = _split(key)
     obj: Any = sc
     for i, part in enumerate(parts):
-        if isinstance(obj, ModelSpec) and part in obj.parameters and part not in {f.name for f in dataclasses.fields(obj)}:
+        own = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+        if isinstance(obj, ModelSpec) and part in obj.parameters and part not in own:
             obj = obj.parameters[part]
         elif dataclasses.is_dataclass(obj) and part in {f.name for f in dataclasses.fields(obj)}:
             obj = getattr(obj, part)
