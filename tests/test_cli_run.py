@@ -94,7 +94,14 @@ def test_run_paper_fmu(tmp_path, monkeypatch):
     out = tmp_path / "fmu"
     assert main(["run", "paper-fmu", "--out", str(out), "--dpi", "40", "--quiet", "--set", "simulation.horizon=3"]) == 0
     summary = check_run_folder(out, "paper-fmu")
-    assert summary["theta_true"] is None and summary["final"]["theta_error_norm"] is None
+    assert summary["theta_true"] == load_scenario("paper").build().theta_true.tolist()  # declared "model"
+    assert summary["final"]["theta_error_norm"] < 1e-6
+    # An FMU plant of undeclared parameters: no truth, no parameter error.
+    other = tmp_path / "fmu2"
+    assert main(["run", "paper-fmu", "--out", str(other), "--no-figures", "--quiet", "--set", "simulation.horizon=2",
+                 "--set", 'plant={fmu = "builtin:TwoLinkArm-fmi2"}']) == 0
+    bare = strict_json(other / "summary.json")
+    assert bare["theta_true"] is None and bare["final"]["theta_error_norm"] is None
     assert summary["events"][0]["kind"] == "trigger" and summary["events"][0]["t"] == pytest.approx(1.74542529, abs=1e-6)
 
 

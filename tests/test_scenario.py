@@ -201,6 +201,10 @@ VALIDATION_CASES = [
     (lambda d: _set(d, "plant", {"fmu": "arm.fmu", "interface": "xx"}), 'plant.interface: expected one of "me", "cs"'),
     (lambda d: _set(d, "plant", {"fmu": "arm.fmu", "interface": "cs", "step": -1}), "plant.step: expected a positive"),
     (lambda d: _set(d, "model", {"fmu": "arm.fmu"}), "model: missing required key, one of model.model"),
+    (lambda d: _set(_set(d, "plant", {"fmu": "a.fmu", "theta_true": "yes"}), "model", {"model": "two_link"}),
+     'plant.theta_true: expected "model" or a table'),
+    (lambda d: _set(_set(d, "plant", {"fmu": "a.fmu", "theta_true": {"a1": "x"}}), "model", {"model": "two_link"}),
+     'plant.theta_true.a1: expected a number, got "x"'),
     (lambda d: _set(d, "extends", "nothing-like-this"), "scenario: no built-in scenario 'nothing-like-this'"),
 ]
 

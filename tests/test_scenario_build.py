@@ -268,7 +268,8 @@ def test_paper_fmu_builds_its_fmu_once_and_matches_the_python_plant(tmp_path, mo
     monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path / "cache"))
     sc = load_scenario("paper-fmu").replace("simulation.horizon", 3.0)
     case = sc.build()
-    assert case.theta_true is None and case.plant_block.nstates == 4
+    assert case.plant_block.nstates == 4
+    np.testing.assert_array_equal(case.theta_true, case.model.base_parameters())  # declared: theta_true = "model"
     fmus = list((tmp_path / "cache" / "fmus").glob("*/TwoLinkArm-fmi2.fmu"))
     assert len(fmus) == 1
     stamp = fmus[0].stat().st_mtime_ns
@@ -280,6 +281,15 @@ def test_paper_fmu_builds_its_fmu_once_and_matches_the_python_plant(tmp_path, mo
     ev, ev_py = res.events.filter(block="identifier")[0], res_py.events.filter(block="identifier")[0]
     assert ev.t == pytest.approx(ev_py.t, abs=1e-6)
     np.testing.assert_allclose(ev.info["theta_after"], ev_py.info["theta_after"], rtol=1e-5, atol=1e-7)
+    # Without the declaration the truth is unknown; a table must name every parameter.
+    plant = {"fmu": "builtin:TwoLinkArm-fmi2", "interface": "me"}
+    assert sc.replace("plant", plant).build().theta_true is None
+    truth = dict(zip(case.theta_names, case.theta_true.tolist()))
+    np.testing.assert_array_equal(sc.replace("plant.theta_true", truth).build().theta_true, case.theta_true)
+    with pytest.raises(balsi.ScenarioError, match="^plant.theta_true: expected a value for every parameter, missing b2s"):
+        sc.replace("plant.theta_true", {k: v for k, v in truth.items() if k != "b2s"}).build()
+    with pytest.raises(balsi.ScenarioError, match="^plant.theta_true.zz: unknown parameter"):
+        sc.replace("plant.theta_true", {**truth, "zz": 1.0}).build()
     with pytest.raises(balsi.ScenarioError, match='^plant.fmu: expected "builtin:NAME-fmi2"'):
         sc.replace("plant.fmu", "builtin:TwoLinkArm").build()
     with pytest.raises(balsi.ScenarioError, match="^plant.fmu: cannot build 'builtin:NoSuchModel-fmi2'"):

@@ -94,7 +94,9 @@ def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
         return out
     if not spec.startswith("fmu:") or len(spec) <= 4:
         raise InvalidArgumentError(f"--plant must be 'python' or 'fmu:PATH', got {spec!r}")
-    plant: dict[str, Any] = {"fmu": str(Path(spec[4:]).resolve()), "interface": args.fmu_interface}
+    # An arm FMU of the scenario's own parameters (as 'balsi fmu build' makes): its truth is the model's.
+    plant: dict[str, Any] = {"fmu": str(Path(spec[4:]).resolve()), "interface": args.fmu_interface,
+                             "theta_true": "model"}
     if args.fmu_step is not None:
         plant["step"] = args.fmu_step
     if sc.model is None:  # identify with the model the scenario simulated so far

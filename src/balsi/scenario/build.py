@@ -231,6 +231,20 @@ def _parameter_set(sc: Scenario, names: tuple[str, ...]) -> ParameterSet:
     return Box.from_bounds({k: tuple(v) for k, v in ident.bounds.items()}, names)
 
 
+def _declared_truth(truth: Any, model: EulerLagrangeModel) -> np.ndarray:
+    """``plant.theta_true`` of an FMU plant as a vector in the model's parameter order."""
+    if truth == "model":
+        return np.asarray(model.base_parameters(), dtype=float)
+    names = tuple(model.parameter_names)
+    for name in truth:
+        if name not in names:
+            raise ScenarioError(f"plant.theta_true.{name}: unknown parameter; expected one of {', '.join(names)}")
+    missing = [n for n in names if n not in truth]
+    if missing:
+        raise ScenarioError(f"plant.theta_true: expected a value for every parameter, missing {', '.join(missing)}")
+    return np.array([truth[n] for n in names], dtype=float)
+
+
 def _noisy(sc: Scenario, plant_object: Any) -> Any:
     noise = sc.noise
     if not isinstance(plant_object, EulerLagrangeModel):
@@ -317,6 +331,8 @@ def build_case(
     theta_true = None
     if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
         theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
+    elif sc.plant.kind == "fmu" and sc.plant.theta_true is not None:
+        theta_true = _declared_truth(sc.plant.theta_true, model)
 
     # -- estimates -------------------------------------------------------------------
     ident = sc.identifier

@@ -149,6 +149,10 @@ class PlantSpec(ModelSpec):
         Co-simulation communication step [s] (default: the FMU's own).
     start_values : FrozenDict
         FMU start values (parameters, initial states) by variable name.
+    theta_true : str or FrozenDict, optional
+        The true θ of an FMU plant, which balsi cannot compute: ``"model"`` (the FMU's
+        parameters are the identification model's) or ``{name: value}`` for every
+        parameter. None: unknown.
 
     Examples
     --------
@@ -160,6 +164,7 @@ class PlantSpec(ModelSpec):
     interface: str = "me"
     step: float | None = None
     start_values: FrozenDict = field(default_factory=FrozenDict)
+    theta_true: str | FrozenDict | None = None
 
 
 @dataclass(frozen=True)

@@ -275,7 +275,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
             raise _fail(f"{key}.gravity", "3 numbers", table["gravity"])
         locked = _names(table["locked_joints"], f"{key}.locked_joints") if table.get("locked_joints", []) != [] else ()
         return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked)
-    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values"])
+    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
     text = _string(table["fmu"], f"{key}.fmu")
     fmu = text if text.startswith("builtin:") else _path(text, f"{key}.fmu", base_dir)
     interface = _string(table.get("interface", "me"), f"{key}.interface", ("me", "cs"))
@@ -288,7 +288,14 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
     for k, v in start.items():
         if not (_is_number(v) or isinstance(v, bool)):
             raise _fail(f"{key}.start_values.{k}", "a number or a boolean", v)
-    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start))
+    truth: str | FrozenDict | None = None
+    if "theta_true" in table:
+        value = table["theta_true"]
+        truth = "model" if value == "model" else _number_table(value, f"{key}.theta_true") \
+            if isinstance(value, Mapping) else None
+        if truth is None:
+            raise _fail(f"{key}.theta_true", '"model" or a table of every parameter\'s true value', value)
+    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start), theta_true=truth)
 
 
 def _reference(raw: Any) -> ReferenceSpec:
@@ -526,6 +533,8 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
             out["step"] = spec.step
         if spec.start_values:
             out["start_values"] = _doc_value(spec.start_values)
+        if spec.theta_true is not None:
+            out["theta_true"] = _doc_value(spec.theta_true)
         return out
     if kind == "urdf":
         out = {"urdf": spec.urdf}
