@@ -294,3 +294,54 @@ def test_paper_fmu_builds_its_fmu_once_and_matches_the_python_plant(tmp_path, mo
         sc.replace("plant.fmu", "builtin:TwoLinkArm").build()
     with pytest.raises(balsi.ScenarioError, match="^plant.fmu: cannot build 'builtin:NoSuchModel-fmi2'"):
         sc.replace("plant.fmu", "builtin:NoSuchModel-fmi2").build()
+
+
+# -- URDF plants (balsi.models.RigidBodyModel, from the robots work) ------------------------
+
+
+def test_urdf_plants_call_the_urdf_loader_with_the_scenarios_settings(tmp_path, monkeypatch):
+    """The wiring only: RigidBodyModel itself is tested where it lives. A stand-in records the calls."""
+    import balsi.models
+
+    calls = []
+
+    class FakeRobot(Pendulum):
+        @classmethod
+        def from_urdf(cls, path, *, gravity=(0.0, 0.0, -9.81), locked_joints=()):
+            calls.append(("from_urdf", path, gravity, locked_joints))
+            return cls()
+
+        def with_payload(self, link, mass, com, inertia, *, name="payload"):
+            calls.append(("with_payload", link, mass, com, inertia.tolist(), name))
+            return Pendulum(m=1.0 + mass)
+
+    (tmp_path / "arm.urdf").write_text("<robot/>")
+    text = textwrap.dedent('''
+        name = "robot"
+        [plant]
+        urdf = "arm.urdf"
+        gravity = [0.0, -9.81, 0.0]
+        locked_joints = { wrist = 0.5 }
+        payload = { link = "tool0", mass = 2.0, com = [0, 0, 0.05], inertia = [0.004, 0.004, 0.002] }
+        [simulation]
+        horizon = 1.0
+    ''')
+    sc = Scenario.from_toml_text(text, base_dir=tmp_path)
+    assert Scenario.from_toml_text(sc.to_toml()) == sc
+    with pytest.raises(balsi.ScenarioError, match="^plant.urdf: URDF models need balsi.models.RigidBodyModel"):
+        sc.build()
+    monkeypatch.setattr(balsi.models, "RigidBodyModel", FakeRobot, raising=False)
+    case = sc.build()
+    assert calls == [
+        ("from_urdf", str((tmp_path / "arm.urdf").resolve()), (0.0, -9.81, 0.0), {"wrist": 0.5}),
+        ("with_payload", "tool0", 2.0, [0.0, 0.0, 0.05], [0.004, 0.004, 0.002], "payload"),
+    ]
+    assert case.model.m == 3.0 and case.theta_true.tolist() == Pendulum(m=3.0).base_parameters().tolist()
+    for bad, message in [({"gravity": [0.0, 1.0]}, "plant.gravity: expected 3 numbers"),
+                         ({"payload": {"link": "x", "mass": 1.0, "com": [0, 0, 0]}}, "plant.payload.inertia: missing"),
+                         ({"payload": {"link": "x", "mass": -1.0, "com": [0, 0, 0], "inertia": [1, 1, 1]}},
+                          "plant.payload.mass: expected a positive number"),
+                         ({"locked_joints": [1]}, "plant.locked_joints: expected a non-empty list of names")]:
+        with pytest.raises(balsi.ScenarioError) as info:
+            sc.replace({f"plant.{k}": v for k, v in bad.items()})
+        assert str(info.value).startswith(message), str(info.value)

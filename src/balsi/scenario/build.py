@@ -127,13 +127,22 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         except ImportError as exc:
             raise ScenarioError(f"{key}.urdf: URDF models need balsi.models.RigidBodyModel, "
                                 "which this installation lacks") from exc
-        kwargs: dict[str, Any] = {"locked_joints": tuple(spec.locked_joints)}
+        locked = spec.locked_joints
+        kwargs: dict[str, Any] = {"locked_joints": dict(locked) if hasattr(locked, "items") else tuple(locked)}
         if spec.gravity is not None:
             kwargs["gravity"] = tuple(spec.gravity)
         try:
-            return RigidBodyModel.from_urdf(spec.urdf, **kwargs)
+            robot = RigidBodyModel.from_urdf(spec.urdf, **kwargs)
         except (BalsiError, OSError) as exc:
             raise ScenarioError(f"{key}.urdf: {exc}") from exc
+        if spec.payload is None:
+            return robot
+        p = spec.payload
+        try:
+            return robot.with_payload(p["link"], p["mass"], list(p["com"]), np.array(p["inertia"], dtype=float),
+                                      **({"name": p["name"]} if "name" in p else {}))
+        except BalsiError as exc:
+            raise ScenarioError(f"{key}.payload: {exc}") from exc
     raise ScenarioError(f"{key}: a {spec.kind} section does not describe a model")
 
 

@@ -105,8 +105,12 @@ class ModelSpec:
         Path to a URDF file (absolute once read from a file).
     gravity : tuple of float, optional
         Gravity vector of a URDF model (default: the URDF loader's).
-    locked_joints : tuple of str
-        Joints of a URDF model held fixed.
+    locked_joints : tuple of str or FrozenDict
+        Joints of a URDF model held fixed (at 0, or ``{joint: position}``).
+    payload : FrozenDict, optional
+        A rigid payload on a URDF model: ``link``, ``mass`` [kg], ``com`` [m] and
+        ``inertia`` [kg·m²] (3 diagonal values or a 3x3 matrix), as
+        ``RigidBodyModel.with_payload`` takes them.
     parameters : FrozenDict
         Physical parameters of a built-in model, or the factory's keyword arguments.
 
@@ -120,7 +124,8 @@ class ModelSpec:
     factory: str | None = None
     urdf: str | None = None
     gravity: tuple[float, ...] | None = None
-    locked_joints: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] | FrozenDict = ()
+    payload: FrozenDict | None = None
     parameters: FrozenDict = field(default_factory=FrozenDict)
 
     @property

@@ -269,12 +269,19 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         params = {k: v for k, v in table.items() if k != "factory"}
         return cls(factory=text, parameters=_freeze(params))
     if kind == "urdf":
-        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints"])
+        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload"])
         gravity = _vector(table["gravity"], f"{key}.gravity") if "gravity" in table else None
         if gravity is not None and len(gravity) != 3:
             raise _fail(f"{key}.gravity", "3 numbers", table["gravity"])
-        locked = _names(table["locked_joints"], f"{key}.locked_joints") if table.get("locked_joints", []) != [] else ()
-        return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked)
+        raw_locked = table.get("locked_joints", [])
+        locked: tuple[str, ...] | FrozenDict = ()
+        if isinstance(raw_locked, Mapping):
+            locked = _number_table(raw_locked, f"{key}.locked_joints")
+        elif raw_locked != []:
+            locked = _names(raw_locked, f"{key}.locked_joints")
+        payload = _payload(table["payload"], f"{key}.payload") if "payload" in table else None
+        return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked,
+                   payload=payload)
     _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
     text = _string(table["fmu"], f"{key}.fmu")
     fmu = text if text.startswith("builtin:") else _path(text, f"{key}.fmu", base_dir)
@@ -296,6 +303,34 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         if truth is None:
             raise _fail(f"{key}.theta_true", '"model" or a table of every parameter\'s true value', value)
     return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start), theta_true=truth)
+
+
+def _payload(raw: Any, key: str) -> FrozenDict:
+    table = _table(raw, key)
+    _reject_unknown(table, key, ["link", "mass", "com", "inertia", "name"])
+    for req in ("link", "mass", "com", "inertia"):
+        if req not in table:
+            raise ScenarioError(f"{key}.{req}: missing required key")
+    out: dict[str, Any] = {"link": _string(table["link"], f"{key}.link"),
+                           "mass": _number(table["mass"], f"{key}.mass", low="positive")}
+    com = _vector(table["com"], f"{key}.com")
+    if len(com) != 3:
+        raise _fail(f"{key}.com", "3 numbers", table["com"])
+    out["com"] = com
+    inertia = table["inertia"]
+    if isinstance(inertia, list) and inertia and all(isinstance(r, list) for r in inertia):
+        rows = tuple(_vector(r, f"{key}.inertia[{i}]") for i, r in enumerate(inertia))
+        if len(rows) != 3 or any(len(r) != 3 for r in rows):
+            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
+        out["inertia"] = rows
+    else:
+        diag = _vector(inertia, f"{key}.inertia")
+        if len(diag) != 3:
+            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
+        out["inertia"] = diag
+    if "name" in table:
+        out["name"] = _string(table["name"], f"{key}.name")
+    return FrozenDict(out)
 
 
 def _reference(raw: Any) -> ReferenceSpec:
@@ -541,7 +576,9 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
         if spec.gravity is not None:
             out["gravity"] = list(spec.gravity)
         if spec.locked_joints:
-            out["locked_joints"] = list(spec.locked_joints)
+            out["locked_joints"] = _doc_value(spec.locked_joints)
+        if spec.payload is not None:
+            out["payload"] = _doc_value(spec.payload)
         return out
     out = {kind: getattr(spec, kind)}
     if kind == "model":
