@@ -31,7 +31,7 @@ from ..identify.regression import MomentumRegression
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
-from .spec import ModelSpec, PlantSpec, Scenario
+from .spec import FrozenDict, ModelSpec, PlantSpec, Scenario
 
 __all__ = ["build_case", "make_model", "make_plant", "call_factory"]
 
@@ -128,7 +128,7 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
             raise ScenarioError(f"{key}.urdf: URDF models need balsi.models.RigidBodyModel, "
                                 "which this installation lacks") from exc
         locked = spec.locked_joints
-        kwargs: dict[str, Any] = {"locked_joints": dict(locked) if hasattr(locked, "items") else tuple(locked)}
+        kwargs: dict[str, Any] = {"locked_joints": dict(locked) if isinstance(locked, FrozenDict) else tuple(locked)}
         if spec.gravity is not None:
             kwargs["gravity"] = tuple(spec.gravity)
         try:
