@@ -248,3 +248,29 @@ def test_period_values_are_refused_alike_everywhere(tmp_path, capsys):
             assert main([*command, "--out", str(tmp_path / "p"), "--no-figures", "--quiet"]) == 2
             err = capsys.readouterr().err
             assert 'identifier.period: expected a positive number or "none", got' in err, (command, err)
+
+
+def test_run_leaves_nothing_half_written_when_interrupted(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text("previous run\n")
+
+    def broken(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("balsi.cases.report.trajectory_table", broken)
+    assert main(["run", "pendulum", "--out", str(out), "--no-figures", "--quiet", "--set", "simulation.horizon=1"]) == 130
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert (out / "summary.json").read_text() == "previous run\n"
+
+
+def test_run_refuses_a_file_as_out_before_simulating(tmp_path, capsys, monkeypatch):
+    target = tmp_path / "file"
+    target.write_text("x")
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated before checking --out")
+
+    monkeypatch.setattr("balsi.hybrid.simulator.simulate", no_simulation)
+    assert main(["run", "pendulum", "--out", str(target)]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err

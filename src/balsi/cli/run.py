@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
+    if args.out.exists() and not args.out.is_dir():  # before the simulation, not after it
+        raise InvalidArgumentError(f"--out {args.out} exists and is not a folder")
     sc = scenario_from_args(args)
     case = sc.build(identify=not args.no_identifier)
     res = simulate(case)
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(staging / "summary.json", dumps(summary))
     if not args.quiet:
         loop = "without identifier (θ̂ = θ̂0)" if args.no_identifier else "with the BaLSI identifier"
-        print(f"scenario {sc.name!r} {loop}: {sc.description}")
+        print(f"scenario {sc.name!r} {loop}" + (f": {sc.description}" if sc.description else ""))
         if not args.no_identifier:
             print(report.event_table(summary))
         fin = summary["final"]
