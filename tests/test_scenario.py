@@ -6,6 +6,8 @@ import pickle
 import tomllib
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import balsi
 from balsi.core.errors import InvalidArgumentError, ScenarioError
@@ -327,3 +329,22 @@ def test_canonical_writer_reads_back_every_value_type():
 
 def test_balsi_reexports_the_scenario_names():
     assert balsi.Scenario is Scenario and balsi.load_scenario is load_scenario and balsi.ScenarioError is ScenarioError
+
+_positive = st.floats(min_value=1e-300, max_value=1e300, allow_nan=False, allow_infinity=False)
+_finite = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@given(
+    horizon=st.floats(min_value=1e-3, max_value=1e6), rtol=_positive, period=st.one_of(st.just("none"), _positive),
+    alpha=st.one_of(_positive, st.lists(_finite, min_size=2, max_size=2)), q=st.lists(_finite, min_size=2, max_size=2),
+    a1=_finite, desc=st.text(max_size=30), seed=st.integers(min_value=0, max_value=2**62),
+)
+def test_round_trip_holds_for_any_valid_values(horizon, rtol, period, alpha, q, a1, desc, seed):
+    sc = load_scenario("paper").replace({
+        "simulation.horizon": horizon, "simulation.output_step": horizon / 10, "simulation.rtol": rtol,
+        "identifier.period": period, "controller.alpha": alpha, "initial.q": q, "identifier.theta_hat0.a1": a1,
+        "description": desc, "noise.seed": seed,
+    })
+    again = Scenario.from_toml_text(sc.to_toml())
+    assert again == sc and again.digest == sc.digest
+    assert again.identifier.period == (None if period == "none" else period)
