@@ -167,6 +167,26 @@ def test_cli_errors_are_one_line(tmp_path, capsys, argv, message):
     assert not (tmp_path / "x").exists() or not list((tmp_path / "x").iterdir())
 
 
+def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
+    assert main(["paper", "pendulum", "--out", str(tmp_path / "p")]) == 2
+    assert "balsi paper draws the paper's two-link figures; scenario 'pendulum' identifies a Pendulum" in capsys.readouterr().err
+    argv = ["paper", "paper-fmu", "--out", str(tmp_path / "f"), "--set", 'plant={fmu = "/x.fmu"}']
+    assert main(argv) == 2
+    assert "plant.fmu: no such file" in capsys.readouterr().err
+    # A plant block of undeclared parameters: no true values to draw.
+    (tmp_path / "arm_block.py").write_text(
+        "from balsi.models import TwoLinkArm\n\ndef make():\n    return TwoLinkArm().plant(name='arm')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
+            "--set", 'model={model = "two_link"}']
+    assert main(argv) == 2
+    assert "which this plant does not declare: set plant.theta_true" in capsys.readouterr().err
+    # Without figures any scenario's summary is written.
+    assert main(["paper", "pendulum", "--out", str(tmp_path / "p"), "--no-figures", "--quiet",
+                 "--set", "simulation.horizon=2"]) == 0
+    assert json.loads((tmp_path / "p" / "summary.json").read_text())["theta_names"] == ["J", "mgl"]
+
+
 def test_cli_help_documents_every_option(capsys):
     with pytest.raises(SystemExit):
         main(["paper", "--help"])

@@ -151,6 +151,11 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
             f"balsi paper draws the paper's two-link figures; scenario {sc.name!r} identifies a "
             f"{type(case.model).__name__} (use 'balsi run', or --no-figures)"
         )
+    if case.theta_true is None and not getattr(args, "no_figures", False):
+        raise InvalidArgumentError(
+            "balsi paper's figures compare the estimates with the true parameters, which this plant does not "
+            "declare: set plant.theta_true (\"model\" or a table), or use --no-figures or 'balsi run'"
+        )
     case_fixed = sc.build(identify=False)
     res = simulate(case)
     res_fixed = simulate(case_fixed)
