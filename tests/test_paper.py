@@ -180,7 +180,7 @@ def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
     argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
             "--set", 'model={model = "two_link"}']
     assert main(argv) == 2
-    assert "which this plant does not declare: set plant.theta_true" in capsys.readouterr().err
+    assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in capsys.readouterr().err
     # Without figures any scenario's summary is written.
     assert main(["paper", "pendulum", "--out", str(tmp_path / "p"), "--no-figures", "--quiet",
                  "--set", "simulation.horizon=2"]) == 0

@@ -154,7 +154,7 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     if case.theta_true is None and not getattr(args, "no_figures", False):
         raise InvalidArgumentError(
             "balsi paper's figures compare the estimates with the true parameters, which this plant does not "
-            "declare: set plant.theta_true (\"model\" or a table), or use --no-figures or 'balsi run'"
+            "give (an FMU plant declares them with plant.theta_true); use --no-figures or 'balsi run'"
         )
     case_fixed = sc.build(identify=False)
     res = simulate(case)
