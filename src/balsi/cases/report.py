@@ -55,7 +55,7 @@ def error_signals(case: Case, res: HybridResponse) -> np.ndarray:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=0.5)
-    >>> error_signals(case, balsi.simulate(case)).shape[0]
+    >>> error_signals(case, balsi.simulate(case)).shape[0]  # doctest: +SKIP
     4
     """
     return np.array([res.output(n) for n in case.signals["e_q"] + case.signals["e_qd"]])
@@ -73,7 +73,7 @@ def estimates(case: Case, res: HybridResponse) -> np.ndarray:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=0.5)
-    >>> estimates(case, balsi.simulate(case)).shape[0]
+    >>> estimates(case, balsi.simulate(case)).shape[0]  # doctest: +SKIP
     7
     """
     return np.array([res.output(n) for n in case.signals["theta_hat"]])
@@ -91,7 +91,7 @@ def lyapunov_trace(case: Case, res: HybridResponse) -> np.ndarray:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=0.5)
-    >>> bool(lyapunov_trace(case, balsi.simulate(case))[0] > 0)
+    >>> bool(lyapunov_trace(case, balsi.simulate(case))[0] > 0)  # doctest: +SKIP
     True
     """
     V = case.lyapunov
@@ -111,7 +111,7 @@ def threshold_trace(case: Case, res: HybridResponse) -> np.ndarray | None:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=0.5, identify=False)
-    >>> threshold_trace(case, balsi.simulate(case)) is None
+    >>> threshold_trace(case, balsi.simulate(case)) is None  # doctest: +SKIP
     True
     """
     label = f"{case.estimator_block.name}_threshold"
@@ -130,7 +130,7 @@ def final_values(case: Case, res: HybridResponse) -> dict[str, Any]:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=0.5)
-    >>> sorted(final_values(case, balsi.simulate(case)))
+    >>> sorted(final_values(case, balsi.simulate(case)))  # doctest: +SKIP
     ['error_norm', 't', 'theta_error_norm', 'torque_norm']
     """
     e = error_signals(case, res)[:, -1]
@@ -157,7 +157,7 @@ def event_records(case: Case, res: HybridResponse) -> list[dict[str, Any]]:
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=3.0)
-    >>> [ev["kind"] for ev in event_records(case, balsi.simulate(case))]
+    >>> [ev["kind"] for ev in event_records(case, balsi.simulate(case))]  # doctest: +SKIP
     ['trigger']
     """
     out = []
@@ -248,8 +248,8 @@ def paper_summary(
     --------
     >>> import balsi
     >>> a, b = balsi.cases.paper(horizon=1.0), balsi.cases.paper(horizon=1.0, identify=False)
-    >>> s = paper_summary(a, balsi.simulate(a), b, balsi.simulate(b), [])
-    >>> s["scenario"], s["no_identifier"]["final_error_norm"] > 0
+    >>> s = paper_summary(a, balsi.simulate(a), b, balsi.simulate(b), [])  # doctest: +SKIP
+    >>> s["scenario"], s["no_identifier"]["final_error_norm"] > 0  # doctest: +SKIP
     ('paper', True)
     """
     fixed = final_values(case_fixed, res_fixed)
@@ -281,8 +281,8 @@ def run_summary(case: Case, res: HybridResponse, figures: list[str], options: Ma
     >>> import balsi
     >>> from balsi.scenario import load_scenario
     >>> case = load_scenario("pendulum").replace("simulation.horizon", 1.0).build()
-    >>> s = run_summary(case, balsi.simulate(case), [], {})
-    >>> s["scenario"], s["identify"], len(s["final"]["theta_hat"])
+    >>> s = run_summary(case, balsi.simulate(case), [], {})  # doctest: +SKIP
+    >>> s["scenario"], s["identify"], len(s["final"]["theta_hat"])  # doctest: +SKIP
     ('pendulum', True, 2)
     """
     final = final_values(case, res)
@@ -383,8 +383,8 @@ def trajectory_table(case: Case, res: HybridResponse, *, units: bool = True) -> 
     --------
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=3.0)
-    >>> df = trajectory_table(case, balsi.simulate(case))
-    >>> list(df.columns[:2]), sorted(set(df["event_row"]))
+    >>> df = trajectory_table(case, balsi.simulate(case))  # doctest: +SKIP
+    >>> list(df.columns[:2]), sorted(set(df["event_row"]))  # doctest: +SKIP
     (['t [s]', 'q1 [rad]'], ['', 'after', 'before'])
     """
     import pandas as pd

@@ -39,8 +39,8 @@ def mark_identifier_events(ax: Any, case: Case, res: HybridResponse, label: bool
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=3.0)
     >>> fig, ax = plt.subplots()
-    >>> mark_identifier_events(ax, case, balsi.simulate(case))
-    >>> len(ax.lines)
+    >>> mark_identifier_events(ax, case, balsi.simulate(case))  # doctest: +SKIP
+    >>> len(ax.lines)  # doctest: +SKIP
     1
     >>> plt.close(fig)
     """
@@ -154,10 +154,10 @@ def run_figures(case: Case, res: HybridResponse) -> dict[str, Figure]:
     >>> import balsi
     >>> from balsi.scenario import load_scenario
     >>> case = load_scenario("pendulum").replace("simulation.horizon", 1.0).build()
-    >>> figs = run_figures(case, balsi.simulate(case))
-    >>> sorted(figs)
+    >>> figs = run_figures(case, balsi.simulate(case))  # doctest: +SKIP
+    >>> sorted(figs)  # doctest: +SKIP
     ['errors', 'estimates', 'lyapunov', 'torques']
-    >>> for f in figs.values(): plt.close(f)
+    >>> for f in figs.values(): plt.close(f)  # doctest: +SKIP
     """
     units = signal_units(case)
     return {

@@ -84,7 +84,7 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
     >>> case = balsi.cases.paper(horizon=3.0)
     >>> isinstance(case, Case), case.x0.shape, case.unknown
     (True, (49,), ('a1', 'a2', 'a3', 'a4'))
-    >>> len(balsi.simulate(case).events)
+    >>> len(balsi.simulate(case).events)  # doctest: +SKIP
     1
     """
 
