@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.cases import paper, paper_theta_hat0
+from balsi.cases import PAPER_SEED_THETA_HAT0, paper, paper_theta_hat0
 from balsi.cli.main import main
 from balsi.models import TwoLinkArm
 from balsi.scenario import Scenario
@@ -28,7 +28,9 @@ def test_paper_defaults_are_those_of_the_paper(runs):
     np.testing.assert_allclose(case.x0[:4], [0.0, math.pi / 6, -0.4, -0.1])
     np.testing.assert_allclose(case.q_des, [-math.pi / 2, 0.0])
     np.testing.assert_allclose(TwoLinkArm.seed_theta(case.theta_hat0), [2.338, 0.291, 0.72, 0.2], rtol=1e-12)
-    np.testing.assert_array_equal(case.theta_hat0, paper_theta_hat0())  # to the bit: the TOML holds repr()s
+    np.testing.assert_array_equal(case.theta_hat0, paper_theta_hat0())
+    # The TOML holds the paper's guess to the bit: the base parameters of the printed seed values.
+    np.testing.assert_array_equal(case.theta_hat0[:4], TwoLinkArm.from_seed_theta(PAPER_SEED_THETA_HAT0))
     np.testing.assert_allclose(case.theta_hat0[4:], TwoLinkArm().base_parameters()[4:])  # gravity known
     ctrl = case.controller_block
     np.testing.assert_array_equal(ctrl.alpha, np.eye(2))
@@ -163,6 +165,26 @@ def test_cli_errors_are_one_line(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not (tmp_path / "x").exists() or not list((tmp_path / "x").iterdir())
+
+
+def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
+    assert main(["paper", "pendulum", "--out", str(tmp_path / "p")]) == 2
+    assert "balsi paper draws the paper's two-link figures; scenario 'pendulum' identifies a Pendulum" in capsys.readouterr().err
+    argv = ["paper", "paper-fmu", "--out", str(tmp_path / "f"), "--set", 'plant={fmu = "/x.fmu"}']
+    assert main(argv) == 2
+    assert "plant.fmu: no such file" in capsys.readouterr().err
+    # A plant block of undeclared parameters: no true values to draw.
+    (tmp_path / "arm_block.py").write_text(
+        "from balsi.models import TwoLinkArm\n\ndef make():\n    return TwoLinkArm().plant(name='arm')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
+            "--set", 'model={model = "two_link"}']
+    assert main(argv) == 2
+    assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in capsys.readouterr().err
+    # Without figures any scenario's summary is written.
+    assert main(["paper", "pendulum", "--out", str(tmp_path / "p"), "--no-figures", "--quiet",
+                 "--set", "simulation.horizon=2"]) == 0
+    assert json.loads((tmp_path / "p" / "summary.json").read_text())["theta_names"] == ["J", "mgl"]
 
 
 def test_cli_help_documents_every_option(capsys):

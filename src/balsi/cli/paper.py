@@ -94,7 +94,9 @@ def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
         return out
     if not spec.startswith("fmu:") or len(spec) <= 4:
         raise InvalidArgumentError(f"--plant must be 'python' or 'fmu:PATH', got {spec!r}")
-    plant: dict[str, Any] = {"fmu": str(Path(spec[4:]).resolve()), "interface": args.fmu_interface}
+    # An arm FMU of the scenario's own parameters (as 'balsi fmu build' makes): its truth is the model's.
+    plant: dict[str, Any] = {"fmu": str(Path(spec[4:]).resolve()), "interface": args.fmu_interface,
+                             "theta_true": "model"}
     if args.fmu_step is not None:
         plant["step"] = args.fmu_step
     if sc.model is None:  # identify with the model the scenario simulated so far
@@ -138,10 +140,22 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     """
     from ..cases.report import paper_summary
     from ..hybrid.simulator import simulate
+    from ..models.two_link import TwoLinkArm
+
     sc = scenario_from_args(args)
     extra = _settings(args, sc)
     sc = sc.replace(dict(extra)) if extra else sc
     case = sc.build(identify=True)
+    if not isinstance(case.model, TwoLinkArm) and not getattr(args, "no_figures", False):
+        raise InvalidArgumentError(
+            f"balsi paper draws the paper's two-link figures; scenario {sc.name!r} identifies a "
+            f"{type(case.model).__name__} (use 'balsi run', or --no-figures)"
+        )
+    if case.theta_true is None and not getattr(args, "no_figures", False):
+        raise InvalidArgumentError(
+            "balsi paper's figures compare the estimates with the true parameters, which this plant does not "
+            "give (an FMU plant declares them with plant.theta_true); use --no-figures or 'balsi run'"
+        )
     case_fixed = sc.build(identify=False)
     res = simulate(case)
     res_fixed = simulate(case_fixed)

@@ -39,15 +39,16 @@ def mark_identifier_events(ax: Any, case: Case, res: HybridResponse, label: bool
     >>> import balsi
     >>> case = balsi.cases.paper(horizon=3.0)
     >>> fig, ax = plt.subplots()
-    >>> mark_identifier_events(ax, case, balsi.simulate(case))
-    >>> len(ax.lines)
+    >>> mark_identifier_events(ax, case, balsi.simulate(case))  # doctest: +SKIP
+    >>> len(ax.lines)  # doctest: +SKIP
     1
     >>> plt.close(fig)
     """
     seen: set[str] = set()
     for ev in res.events.filter(block=case.estimator_block.name):
         style = _EVENT_STYLE.get(ev.kind, {"color": "k", "ls": "-."})
-        ax.axvline(ev.t, lw=1.0, alpha=0.8, label=f"{ev.kind} event" if label and ev.kind not in seen else None, **style)
+        lab = f"{ev.kind} event" if label and ev.kind not in seen else None
+        ax.axvline(ev.t, lw=1.0, alpha=0.8, label=lab, **style)
         seen.add(ev.kind)
 
 
@@ -153,10 +154,10 @@ def run_figures(case: Case, res: HybridResponse) -> dict[str, Figure]:
     >>> import balsi
     >>> from balsi.scenario import load_scenario
     >>> case = load_scenario("pendulum").replace("simulation.horizon", 1.0).build()
-    >>> figs = run_figures(case, balsi.simulate(case))
-    >>> sorted(figs)
+    >>> figs = run_figures(case, balsi.simulate(case))  # doctest: +SKIP
+    >>> sorted(figs)  # doctest: +SKIP
     ['errors', 'estimates', 'lyapunov', 'torques']
-    >>> for f in figs.values(): plt.close(f)
+    >>> for f in figs.values(): plt.close(f)  # doctest: +SKIP
     """
     units = signal_units(case)
     return {

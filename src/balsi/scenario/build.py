@@ -31,7 +31,7 @@ from ..identify.regression import MomentumRegression
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
-from .spec import ModelSpec, PlantSpec, Scenario
+from .spec import FrozenDict, ModelSpec, PlantSpec, Scenario
 
 __all__ = ["build_case", "make_model", "make_plant", "call_factory"]
 
@@ -127,13 +127,22 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         except ImportError as exc:
             raise ScenarioError(f"{key}.urdf: URDF models need balsi.models.RigidBodyModel, "
                                 "which this installation lacks") from exc
-        kwargs: dict[str, Any] = {"locked_joints": tuple(spec.locked_joints)}
+        locked = spec.locked_joints
+        kwargs: dict[str, Any] = {"locked_joints": dict(locked) if isinstance(locked, FrozenDict) else tuple(locked)}
         if spec.gravity is not None:
             kwargs["gravity"] = tuple(spec.gravity)
         try:
-            return RigidBodyModel.from_urdf(spec.urdf, **kwargs)
+            robot = RigidBodyModel.from_urdf(spec.urdf, **kwargs)
         except (BalsiError, OSError) as exc:
             raise ScenarioError(f"{key}.urdf: {exc}") from exc
+        if spec.payload is None:
+            return robot
+        p = spec.payload
+        try:
+            return robot.with_payload(p["link"], p["mass"], list(p["com"]), np.array(p["inertia"], dtype=float),
+                                      **({"name": p["name"]} if "name" in p else {}))
+        except BalsiError as exc:
+            raise ScenarioError(f"{key}.payload: {exc}") from exc
     raise ScenarioError(f"{key}: a {spec.kind} section does not describe a model")
 
 
@@ -159,7 +168,8 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         from ..fmi import load
         from .fmu_cache import PREFIX, builtin_fmu
 
-        path = builtin_fmu(spec.fmu) if spec.fmu.startswith(PREFIX) else Path(spec.fmu)  # type: ignore[union-attr]
+        text = str(spec.fmu)
+        path = builtin_fmu(text) if text.startswith(PREFIX) else Path(text)
         if not path.is_file():
             raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
         kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
@@ -228,6 +238,20 @@ def _parameter_set(sc: Scenario, names: tuple[str, ...]) -> ParameterSet:
         if name not in names:
             raise ScenarioError(f"identifier.bounds.{name}: unknown parameter; expected one of {', '.join(names)}")
     return Box.from_bounds({k: tuple(v) for k, v in ident.bounds.items()}, names)
+
+
+def _declared_truth(truth: Any, model: EulerLagrangeModel) -> np.ndarray:
+    """``plant.theta_true`` of an FMU plant as a vector in the model's parameter order."""
+    if truth == "model":
+        return np.asarray(model.base_parameters(), dtype=float)
+    names = tuple(model.parameter_names)
+    for name in truth:
+        if name not in names:
+            raise ScenarioError(f"plant.theta_true.{name}: unknown parameter; expected one of {', '.join(names)}")
+    missing = [n for n in names if n not in truth]
+    if missing:
+        raise ScenarioError(f"plant.theta_true: expected a value for every parameter, missing {', '.join(missing)}")
+    return np.array([truth[n] for n in names], dtype=float)
 
 
 def _noisy(sc: Scenario, plant_object: Any) -> Any:
@@ -316,6 +340,8 @@ def build_case(
     theta_true = None
     if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
         theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
+    elif sc.plant.kind == "fmu" and sc.plant.theta_true is not None:
+        theta_true = _declared_truth(sc.plant.theta_true, model)
 
     # -- estimates -------------------------------------------------------------------
     ident = sc.identifier
@@ -350,7 +376,7 @@ def build_case(
             estimator: Any = BaLSIIdentifier(
                 MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
                 lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-                method=ident.method, name=IDENTIFIER,
+                method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
             )
         except BalsiError as exc:
             raise ScenarioError(f"identifier: {exc}") from exc

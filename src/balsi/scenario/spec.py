@@ -56,6 +56,7 @@ class FrozenDict(Mapping[str, Any]):
     """
 
     __slots__ = ("_data",)
+    _data: dict[str, Any]
 
     def __init__(self, data: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         object.__setattr__(self, "_data", dict(data or {}, **kwargs))
@@ -104,8 +105,12 @@ class ModelSpec:
         Path to a URDF file (absolute once read from a file).
     gravity : tuple of float, optional
         Gravity vector of a URDF model (default: the URDF loader's).
-    locked_joints : tuple of str
-        Joints of a URDF model held fixed.
+    locked_joints : tuple of str or FrozenDict
+        Joints of a URDF model held fixed (at 0, or ``{joint: position}``).
+    payload : FrozenDict, optional
+        A rigid payload on a URDF model: ``link``, ``mass`` [kg], ``com`` [m] and
+        ``inertia`` [kg·m²] (3 diagonal values or a 3x3 matrix), as
+        ``RigidBodyModel.with_payload`` takes them.
     parameters : FrozenDict
         Physical parameters of a built-in model, or the factory's keyword arguments.
 
@@ -119,7 +124,8 @@ class ModelSpec:
     factory: str | None = None
     urdf: str | None = None
     gravity: tuple[float, ...] | None = None
-    locked_joints: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] | FrozenDict = ()
+    payload: FrozenDict | None = None
     parameters: FrozenDict = field(default_factory=FrozenDict)
 
     @property
@@ -148,6 +154,10 @@ class PlantSpec(ModelSpec):
         Co-simulation communication step [s] (default: the FMU's own).
     start_values : FrozenDict
         FMU start values (parameters, initial states) by variable name.
+    theta_true : str or FrozenDict, optional
+        The true θ of an FMU plant, which balsi cannot compute: ``"model"`` (the FMU's
+        parameters are the identification model's) or ``{name: value}`` for every
+        parameter. None: unknown.
 
     Examples
     --------
@@ -159,6 +169,7 @@ class PlantSpec(ModelSpec):
     interface: str = "me"
     step: float | None = None
     start_values: FrozenDict = field(default_factory=FrozenDict)
+    theta_true: str | FrozenDict | None = None
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,6 @@ the dotted key path, then says what was expected and what was found:
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -41,14 +40,18 @@ NO_PERIOD = "none"
 MAX_SAMPLES = 10_000_000
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-_FACTORY = re.compile(r"^(?P<module>[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*|.+\.py):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$")
+_FACTORY = re.compile(
+    r"^(?P<module>[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*|.+\.py):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$"
+)
 _SOURCE_KINDS = ("model", "factory", "urdf")
 _REFERENCE_KEYS = {
     "constant": ("q_des",),
     "sinusoid": ("amplitude", "frequency", "phase", "offset"),
     "minimum_jerk": ("q_start", "q_end", "duration", "t_start"),
 }
-_REFERENCE_REQUIRED = {"constant": (), "sinusoid": ("amplitude", "frequency"), "minimum_jerk": ("q_start", "q_end", "duration")}
+_REFERENCE_REQUIRED = {
+    "constant": (), "sinusoid": ("amplitude", "frequency"), "minimum_jerk": ("q_start", "q_end", "duration"),
+}
 _PARAMETER_SETS = ("whole", "two_link_consistent", "box")
 
 
@@ -57,15 +60,16 @@ def show(value: Any) -> str:
 
     Examples
     --------
-    >>> show("x"), show(-1), show(float("nan")), show([1, 2])
-    ('"x"', '-1', 'nan', '[1, 2]')
+    >>> show("x"), show(-1), show(float("nan")), show(["a", True])
+    ('"x"', '-1', 'nan', '["a", true]')
     """
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, tuple):
-        value = list(value)
+    from .toml_io import format_value
+
+    if isinstance(value, (str, bool, list, tuple, Mapping)):
+        try:
+            return format_value(value)  # as the user wrote it in TOML
+        except ScenarioError:
+            pass
     return repr(value)
 
 
@@ -265,13 +269,20 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         params = {k: v for k, v in table.items() if k != "factory"}
         return cls(factory=text, parameters=_freeze(params))
     if kind == "urdf":
-        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints"])
+        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload"])
         gravity = _vector(table["gravity"], f"{key}.gravity") if "gravity" in table else None
         if gravity is not None and len(gravity) != 3:
             raise _fail(f"{key}.gravity", "3 numbers", table["gravity"])
-        locked = _names(table["locked_joints"], f"{key}.locked_joints") if table.get("locked_joints", []) != [] else ()
-        return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked)
-    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values"])
+        raw_locked = table.get("locked_joints", [])
+        locked: tuple[str, ...] | FrozenDict = ()
+        if isinstance(raw_locked, Mapping):
+            locked = _number_table(raw_locked, f"{key}.locked_joints")
+        elif raw_locked != []:
+            locked = _names(raw_locked, f"{key}.locked_joints")
+        payload = _payload(table["payload"], f"{key}.payload") if "payload" in table else None
+        return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked,
+                   payload=payload)
+    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
     text = _string(table["fmu"], f"{key}.fmu")
     fmu = text if text.startswith("builtin:") else _path(text, f"{key}.fmu", base_dir)
     interface = _string(table.get("interface", "me"), f"{key}.interface", ("me", "cs"))
@@ -284,7 +295,42 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
     for k, v in start.items():
         if not (_is_number(v) or isinstance(v, bool)):
             raise _fail(f"{key}.start_values.{k}", "a number or a boolean", v)
-    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start))
+    truth: str | FrozenDict | None = None
+    if "theta_true" in table:
+        value = table["theta_true"]
+        truth = "model" if value == "model" else _number_table(value, f"{key}.theta_true") \
+            if isinstance(value, Mapping) else None
+        if truth is None:
+            raise _fail(f"{key}.theta_true", '"model" or a table of every parameter\'s true value', value)
+    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start), theta_true=truth)
+
+
+def _payload(raw: Any, key: str) -> FrozenDict:
+    table = _table(raw, key)
+    _reject_unknown(table, key, ["link", "mass", "com", "inertia", "name"])
+    for req in ("link", "mass", "com", "inertia"):
+        if req not in table:
+            raise ScenarioError(f"{key}.{req}: missing required key")
+    out: dict[str, Any] = {"link": _string(table["link"], f"{key}.link"),
+                           "mass": _number(table["mass"], f"{key}.mass", low="positive")}
+    com = _vector(table["com"], f"{key}.com")
+    if len(com) != 3:
+        raise _fail(f"{key}.com", "3 numbers", table["com"])
+    out["com"] = com
+    inertia = table["inertia"]
+    if isinstance(inertia, list) and inertia and all(isinstance(r, list) for r in inertia):
+        rows = tuple(_vector(r, f"{key}.inertia[{i}]") for i, r in enumerate(inertia))
+        if len(rows) != 3 or any(len(r) != 3 for r in rows):
+            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
+        out["inertia"] = rows
+    else:
+        diag = _vector(inertia, f"{key}.inertia")
+        if len(diag) != 3:
+            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
+        out["inertia"] = diag
+    if "name" in table:
+        out["name"] = _string(table["name"], f"{key}.name")
+    return FrozenDict(out)
 
 
 def _reference(raw: Any) -> ReferenceSpec:
@@ -487,17 +533,18 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> S
     if "plant" not in doc:
         raise ScenarioError("plant: missing required table [plant]")
     plant = _source(doc["plant"], "plant", base_dir, plant=True)
+    assert isinstance(plant, PlantSpec)
     model = _source(doc["model"], "model", base_dir, plant=False) if "model" in doc else None
     if plant.kind == "fmu" and model is None:
         raise ScenarioError(
             "model: required for an FMU plant (plant.fmu): name the identification model, "
             'e.g. [model] model = "two_link"'
         )
-    sections = {
+    sections: dict[str, Callable[[Any], Any]] = {
         "reference": _reference, "controller": _controller, "identifier": _identifier,
         "initial": _initial, "simulation": _simulation, "noise": _noise,
     }
-    parts = {k: check(doc[k]) for k, check in sections.items() if k in doc}
+    parts: dict[str, Any] = {k: check(doc[k]) for k, check in sections.items() if k in doc}
     return Scenario(name=name, description=description, plant=plant, model=model, **parts)
 
 
@@ -521,13 +568,17 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
             out["step"] = spec.step
         if spec.start_values:
             out["start_values"] = _doc_value(spec.start_values)
+        if spec.theta_true is not None:
+            out["theta_true"] = _doc_value(spec.theta_true)
         return out
     if kind == "urdf":
         out = {"urdf": spec.urdf}
         if spec.gravity is not None:
             out["gravity"] = list(spec.gravity)
         if spec.locked_joints:
-            out["locked_joints"] = list(spec.locked_joints)
+            out["locked_joints"] = _doc_value(spec.locked_joints)
+        if spec.payload is not None:
+            out["payload"] = _doc_value(spec.payload)
         return out
     out = {kind: getattr(spec, kind)}
     if kind == "model":
@@ -621,7 +672,8 @@ def get_key(sc: Scenario, key: str) -> Any:
     parts = _split(key)
     obj: Any = sc
     for i, part in enumerate(parts):
-        if isinstance(obj, ModelSpec) and part in obj.parameters and part not in {f.name for f in dataclasses.fields(obj)}:
+        own = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+        if isinstance(obj, ModelSpec) and part in obj.parameters and part not in own:
             obj = obj.parameters[part]
         elif dataclasses.is_dataclass(obj) and part in {f.name for f in dataclasses.fields(obj)}:
             obj = getattr(obj, part)
