@@ -26,6 +26,10 @@ __all__ = [
     "OutputError",
     "SizeLimitError",
     "MissingDependencyError",
+    """
+
+
+    "ScenarioError",
 ]
 
 
@@ -206,4 +210,21 @@ class MissingDependencyError(BalsiError, ImportError):
     --------
     >>> issubclass(MissingDependencyError, ImportError)
     True
+    """
+
+
+class ScenarioError(InvalidArgumentError):
+    """A scenario (TOML file, dotted-key override or built-in name) is invalid.
+
+    The message starts with the dotted key path of the offending value, then says
+    what was expected and what was found.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> try:
+    ...     load_scenario("paper").replace("identifier.period", -1)
+    ... except ScenarioError as exc:
+    ...     print(exc)
+    identifier.period: expected a positive number or "none", got -1
     """

@@ -5,7 +5,8 @@
 """
 
 from .euler_lagrange import EulerLagrangeModel, signal_names
+from .pendulum import Pendulum
 from .rigid_body import Payload, RigidBodyModel
 from .two_link import TwoLinkArm
 
-__all__ = ["EulerLagrangeModel", "TwoLinkArm", "RigidBodyModel", "Payload", "signal_names"]
+__all__ = ["EulerLagrangeModel", "TwoLinkArm", "Pendulum", "RigidBodyModel", "Payload", "signal_names"]
