@@ -109,6 +109,8 @@ void mi_evaluate(ModelInstance *m) {
 
 /* ---- variable access ------------------------------------------------------ */
 
+bool mi_input_connected(const ModelInstance *m, unsigned vr) { return vr < N_VR && m->v.setInStep[vr]; }
+
 static bool is_calculated(const VariableInfo *info) {
     return info->initial == InitialCalculated || info->causality == CausalityCalculatedParameter;
 }
@@ -187,6 +189,8 @@ Status mi_get_real(ModelInstance *m, const unsigned vr[], size_t n, double value
             old = m->v.field[vr[k]];                                                                   \
             m->v.field[vr[k]] = value[k];                                                              \
             m->v.dirty = true;                                                                         \
+            if (m->v.mode == ModeStep || m->v.mode == ModeEvent || m->v.mode == ModeContinuousTime)    \
+                m->v.setInStep[vr[k]] = true;                                                          \
             if (tunable_changed(m, vr[k]) && model_check(m) != StatusOK) {                             \
                 m->v.field[vr[k]] = old;                                                               \
                 return StatusError;                                                                    \

@@ -114,6 +114,8 @@ typedef struct {
     double stopTime;
     /* co-simulation: the sign domain (z > 0) of each event indicator after the last step */
     bool zPositive[INDICATOR_ARRAY_SIZE];
+    /* inputs set by the host since exitInitializationMode (a connected input) */
+    bool setInStep[N_VR];
     ModelData data;
 } ModelValues;
 
@@ -186,6 +188,8 @@ void mi_log(ModelInstance *m, Status status, const char *category, const char *f
 bool mi_allowed(ModelInstance *m, const char *function, int modes);
 const char *mi_mode_name(Mode mode);
 void mi_evaluate(ModelInstance *m);
+/* Whether the host set input vr since the end of initialisation (it is connected). */
+bool mi_input_connected(const ModelInstance *m, unsigned vr);
 
 Status mi_get_real(ModelInstance *m, const unsigned vr[], size_t n, double value[]);
 Status mi_set_real(ModelInstance *m, const unsigned vr[], size_t n, const double value[]);

@@ -6,20 +6,28 @@
  *   K1 = I + beta alpha, K2 = alpha + beta, e1 = q - q_des, e2 = qd - qd_des,
  * as balsi.control.CertaintyEquivalenceController.
  *
- * Identifier (balsi.identify.BaLSIIdentifier with the momentum regression of
- * DESIGN.md section 3), sampled at the communication points t_k, where the
- * master has set the inputs before calling doStep(t_k, h):
+ * Identifier (balsi.identify.BaLSIIdentifier with the momentum regression
+ * d/dt (Y_M theta) = tau + Y_CG theta), sampled at the communication points t_k:
  *   Phi = Y_M(q, qd) - int Y_CG, P = int tau;  G, Z from the moments of eqs. (17)-(18).
- * - int tau uses the torque this FMU gave for the inputs at t_(k-1), held over
- *   [t_(k-1), t_k]: exact for a master that holds the torque it read after setting
- *   the inputs (Gauss-Seidel), as a zero-order hold does;
- * - int Y_CG and the moments use the trapezoidal rule on the samples (error O(h^2));
+ * - int tau is the torque the plant applied between two samples, piecewise constant
+ *   (zero-order hold): by default the plant's own report, the inputs tau{1,2}_applied
+ *   read with the sample that ends the step. A host may read outputs and set inputs
+ *   in any order (Jacobi, Gauss-Seidel either way): the plant's tau_applied at a
+ *   communication point is the torque it held over the step that ended there, and it
+ *   arrives here together with the q, qd of that same instant. Unconnected (never set
+ *   after initialisation), the torque this FMU gave for the inputs before doStep is
+ *   used, which is exact only for a host that sets the inputs, reads tau and then
+ *   steps both FMUs; parameter torque_source forces one source (see model.toml).
+ * - int Y_CG over a step integrates Y_CG along the cubic Hermite interpolant of the
+ *   sampled (q, qd) (error O(h^4), see ycg_integral); the moments of Phi and P use
+ *   the trapezoidal rule: they only weight the equations Phi(t_k) theta = P(t_k),
+ *   which hold at every sample to O(h^4), so G theta = Z does too;
  * - events are checked at the samples: the regulation trigger (11) when
  *   V(e(t_k)) >= threshold after having been below it, the period (9) at the first
  *   sample with t_k >= tau_i + T. Both apply the exact update (21) over R^p,
- *   th += G^+ (Z - G th), with the rank by rank_tol and the data test by data_tol.
- * An event at t_k changes the estimate from the output of doStep(t_k, h) on, i.e. the
- * torque applied over [t_k, t_k + h] still uses the estimate before the event.
+ *   th += G^+ (Z - G th), with the rank by rank_tol and the data test by data_tol
+ *   (the estimate is kept when it explains the data).
+ * An event at t_k changes the estimate from the output of doStep(t_k, h) on.
  */
 #include "linalg.h"
 #include "model.h"
@@ -116,6 +124,10 @@ Status model_check(ModelInstance *m) {
         mi_log(m, StatusError, "logStatusError", "gravity_sign must be -1 or 1, got %d", (int)I(gravity_sign));
         return StatusError;
     }
+    if (I(torque_source) < 0 || I(torque_source) > 3) {
+        mi_log(m, StatusError, "logStatusError", "torque_source must be 0, 1, 2 or 3, got %d", (int)I(torque_source));
+        return StatusError;
+    }
     for (k = 0; k < NT; k++)
         if (!isfinite(th0[k])) {
             mi_log(m, StatusError, "logStatusError", "the initial estimate must be finite");
@@ -144,6 +156,7 @@ void model_initialize(ModelInstance *m) {
     R(last_update_time) = m->v.time;
     I(last_rank) = 0;
     I(last_kind) = 0;
+    I(torque_source_used) = 0;
 }
 
 /* M(q, th) and the bias C(q, qd, th) qd + G(q, th) of the arm. */
@@ -178,11 +191,11 @@ void model_evaluate(ModelInstance *m) {
 
 void model_event_update(ModelInstance *m) { m->v.nextEventTimeDefined = false; }
 
-/* Y_M and Y_CG of DESIGN.md section 3 at the current inputs. */
-static void regressors(ModelInstance *m, double ym[ND][NT], double ycg[ND][NT]) {
-    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
+/* Y_M and Y_CG of the momentum regression at x = (q1, q2, qd1, qd2); sg = -gravity_sign. */
+static void regressors_at(double sg, const double x[4], double ym[ND][NT], double ycg[ND][NT]) {
+    double q1 = x[0], q2 = x[1], w1 = x[2], w2 = x[3];
     double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2, c12 = cos(q12), s12 = sin(q12);
-    double r = 2.0 * w1 + w2, w = w1 * (w1 + w2), sg = -(double)I(gravity_sign);
+    double r = 2.0 * w1 + w2, w = w1 * (w1 + w2);
     memset(ym, 0, sizeof(double) * ND * NT);
     memset(ycg, 0, sizeof(double) * ND * NT);
     ym[0][0] = w1;
@@ -199,6 +212,40 @@ static void regressors(ModelInstance *m, double ym[ND][NT], double ycg[ND][NT]) 
     ycg[1][3] = c2 * w;
     ycg[1][5] = sg * c12;
     ycg[1][6] = sg * s12;
+}
+
+/*
+ * The integral of Y_CG over a step of length dt between the samples xa and xb.
+ * Inside a step the torque is held, so q is smooth there: its cubic Hermite
+ * interpolant from (q, qd) at both ends is exact to O(dt^4), the interpolated rate to
+ * O(dt^3) with zero mean error, and 3-point Gauss-Legendre quadrature of Y_CG along
+ * it gives O(dt^5) per step, O(dt^4) over a window (the trapezoidal rule: O(dt^2)).
+ */
+static void ycg_integral(double sg, const double xa[4], const double xb[4], double dt, double out[ND][NT]) {
+    static const double node[3] = {0.11270166537925831, 0.5, 0.88729833462074169};
+    static const double weight[3] = {5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0};
+    double ym[ND][NT], ycg[ND][NT], x[4];
+    int k, i, j;
+    memset(out, 0, sizeof(double) * ND * NT);
+    for (k = 0; k < 3; k++) {
+        double s = node[k], s2 = s * s, s3 = s2 * s;
+        double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s, h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+        double d00 = 6.0 * s2 - 6.0 * s, d10 = 3.0 * s2 - 4.0 * s + 1.0, d01 = -d00, d11 = 3.0 * s2 - 2.0 * s;
+        for (i = 0; i < 2; i++) {
+            x[i] = h00 * xa[i] + h10 * dt * xa[i + 2] + h01 * xb[i] + h11 * dt * xb[i + 2];
+            x[i + 2] = (d00 * xa[i] + d01 * xb[i]) / dt + d10 * xa[i + 2] + d11 * xb[i + 2];
+        }
+        regressors_at(sg, x, ym, ycg);
+        for (i = 0; i < ND; i++)
+            for (j = 0; j < NT; j++) out[i][j] += weight[k] * dt * ycg[i][j];
+    }
+}
+
+static void sample(ModelInstance *m, double x[4]) {
+    x[0] = R(q1);
+    x[1] = R(q2);
+    x[2] = R(qd1);
+    x[3] = R(qd2);
 }
 
 /* Phi and P at the current sample, reduced to the unknowns (the known part moves to P). */
@@ -324,8 +371,9 @@ static void identifier_event(ModelInstance *m, double t, int kind, const double 
 
 Status model_do_step(ModelInstance *m, double h) {
     ModelData *d = &m->v.data;
-    double t = m->v.time, ym[ND][NT], ycg[ND][NT], phi_u[ND][NT], p_u[ND], e[4], tau_now[ND];
+    double t = m->v.time, x[4], ym[ND][NT], ycg[ND][NT], icg[ND][NT], phi_u[ND][NT], p_u[ND], e[4], tau_now[ND];
     int i, j;
+    bool first = !d->started;
     mi_evaluate(m);
     if (!isfinite(R(tau1)) || !isfinite(R(tau2)) || !isfinite(R(V))) {
         mi_log(m, StatusError, "logStatusError", "doStep at t = %.17g: the inputs are not finite", t);
@@ -334,7 +382,8 @@ Status model_do_step(ModelInstance *m, double h) {
     /* the torque the master read for these inputs, before any event at t */
     tau_now[0] = R(tau1);
     tau_now[1] = R(tau2);
-    regressors(m, ym, ycg);
+    sample(m, x);
+    regressors_at(-(double)I(gravity_sign), x, ym, ycg);
     errors(m, e);
     if (!d->started) {
         d->started = true;
@@ -344,11 +393,23 @@ Status model_do_step(ModelInstance *m, double h) {
         d->armed = lyapunov(m, e) - R(threshold) < 0.0;
         reduced_sample(m, ym, phi_u, p_u);
     } else {
-        double dt = t - d->t_prev, V, guard;
+        double dt = t - d->t_prev, V, guard, applied[ND];
         bool trigger = false, period = false;
+        int source = I(torque_source);
+        if (source == 0)
+            source = mi_input_connected(m, vr_tau1_applied) && mi_input_connected(m, vr_tau2_applied) ? 3 : 1;
+        I(torque_source_used) = source;
+        for (i = 0; i < ND; i++)
+            applied[i] = source == 3 ? (i == 0 ? R(tau1_applied) : R(tau2_applied))
+                                     : source == 2 ? d->tau_late[i] : d->tau_held[i];
+        if (!isfinite(applied[0]) || !isfinite(applied[1])) {
+            mi_log(m, StatusError, "logStatusError", "doStep at t = %.17g: tau_applied is not finite", t);
+            return StatusError;
+        }
+        ycg_integral(-(double)I(gravity_sign), d->x_prev, x, dt, icg);
         for (i = 0; i < ND; i++) {
-            d->P[i] += dt * d->tau_held[i];
-            for (j = 0; j < NT; j++) d->Icg[i][j] += 0.5 * dt * (d->ycg_prev[i][j] + ycg[i][j]);
+            d->P[i] += dt * applied[i];
+            for (j = 0; j < NT; j++) d->Icg[i][j] += icg[i][j];
         }
         reduced_sample(m, ym, phi_u, p_u);
         accumulate(d, dt, (const double(*)[NT])d->phi_prev, d->p_prev, (const double(*)[NT])phi_u, p_u);
@@ -365,9 +426,16 @@ Status model_do_step(ModelInstance *m, double h) {
     }
     memcpy(d->phi_prev, phi_u, sizeof(phi_u));
     memcpy(d->p_prev, p_u, sizeof(p_u));
-    memcpy(d->ycg_prev, ycg, sizeof(ycg));
+    memcpy(d->x_prev, x, sizeof(x));
     d->tau_held[0] = tau_now[0];
     d->tau_held[1] = tau_now[1];
+    /* the torque a host reads after this step, before it sets new inputs */
+    m->v.dirty = true;
+    mi_evaluate(m);
+    if (first) memcpy(d->tau_late, tau_now, sizeof(tau_now));
+    else memcpy(d->tau_late, d->tau_after, sizeof(d->tau_after));
+    d->tau_after[0] = R(tau1);
+    d->tau_after[1] = R(tau2);
     d->t_prev = t;
     m->v.dirty = true;
     return StatusOK;

@@ -18,10 +18,12 @@ typedef struct {
     int unknown[N_THETA];    /* indices of the estimated parameters */
     double t0;               /* start of the data window (first communication point) */
     double t_prev;           /* time of the previous sample */
-    double tau_held[N_DOF];  /* torque held by the master over [t_prev, t] */
+    double tau_held[N_DOF];  /* own torque for the inputs at t_prev, before any event there */
+    double tau_after[N_DOF]; /* own torque for the inputs at t_prev, after the event there */
+    double tau_late[N_DOF];  /* tau_after of the sample before t_prev */
     double P[N_DOF];         /* integral of tau */
     double Icg[N_DOF][N_THETA];      /* integral of Y_CG */
-    double ycg_prev[N_DOF][N_THETA]; /* Y_CG at the previous sample */
+    double x_prev[4];                /* q1, q2, qd1, qd2 at the previous sample */
     double phi_prev[N_DOF][N_THETA]; /* Phi at the previous sample (unknown columns) */
     double p_prev[N_DOF];            /* P minus the known part at the previous sample */
     double S1[N_DOF][N_THETA];       /* integral of (Phi - c) */
