@@ -20,7 +20,7 @@ import pytest
 from balsi.fmi import build_fmu, build_fmus, export_controller
 
 #: Test and plant models built by the fixture.
-MODELS = ("TwoLinkArm", "BouncingBall", "LinearSystem")
+MODELS = ("TwoLinkArm", "BouncingBall", "LinearSystem", "Terminator")
 VERSIONS = ("2.0", "3.0")
 #: A test FMU without continuous states (tests/fmu_sources/Counter).
 COUNTER_SOURCES = Path(__file__).parent / "fmu_sources" / "Counter"
@@ -48,6 +48,7 @@ def _build(folder: Path) -> dict[str, str]:
         results = build_fmus(folder, models=MODELS, fmi_versions=VERSIONS)
         results += export_controller(folder)
         results += [build_fmu(COUNTER_SOURCES, folder, v) for v in VERSIONS]
+        results += [build_fmu("StepWatchdog", folder, v) for v in VERSIONS]  # Model Exchange only
     return {r.path.name: r.compiler_output for r in results}
 
 

@@ -261,10 +261,13 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK_INSTANCE(c);
     if (!enterEventMode || !terminateSimulation) return fmi2Error;
-    if (!mi_allowed(m, "fmi2CompletedIntegratorStep", ModeContinuousTime)) return fmi2Error;
-    *enterEventMode = fmi2False;
-    *terminateSimulation = fmi2False;
-    return fmi2OK;
+    {
+        bool enter = false, terminate = false;
+        Status s = mi_completed_integrator_step(m, &enter, &terminate);
+        *enterEventMode = enter ? fmi2True : fmi2False;
+        *terminateSimulation = terminate ? fmi2True : fmi2False;
+        return st(s);
+    }
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {

@@ -482,10 +482,13 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK_INSTANCE(instance);
     if (!enterEventMode || !terminateSimulation) return fmi3Error;
-    if (!mi_allowed(m, "fmi3CompletedIntegratorStep", ModeContinuousTime)) return fmi3Error;
-    *enterEventMode = false;
-    *terminateSimulation = false;
-    return fmi3OK;
+    {
+        bool enter = false, terminate = false;
+        Status s = mi_completed_integrator_step(m, &enter, &terminate);
+        *enterEventMode = enter ? true : false;
+        *terminateSimulation = terminate ? true : false;
+        return st(s);
+    }
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {

@@ -396,9 +396,22 @@ Status mi_directional_derivative(ModelInstance *m, const unsigned unknowns[], si
 #endif
 }
 
+Status mi_completed_integrator_step(ModelInstance *m, bool *enterEventMode, bool *terminate) {
+    *enterEventMode = false;
+    *terminate = false;
+    if (!mi_allowed(m, "completedIntegratorStep", ModeContinuousTime)) return StatusError;
+#if MODEL_HAS_COMPLETED_STEP
+    mi_evaluate(m);
+    model_completed_integrator_step(m, enterEventMode);
+    m->v.dirty = true;
+    *terminate = m->v.terminateSimulation;
+#endif
+    return StatusOK;
+}
+
 /* ---- co-simulation ------------------------------------------------------------ */
 
-#if N_STATES > 0 && !MODEL_HAS_CUSTOM_DO_STEP
+#if N_STATES > 0 && MODEL_HAS_CS && !MODEL_HAS_CUSTOM_DO_STEP
 static void derivatives_at(ModelInstance *m, double t, const double x[], double dx[]) {
     size_t k;
     m->v.time = t;
@@ -520,7 +533,7 @@ static Status integrate(ModelInstance *m, double t_end) {
     load_state(m, m->v.time, x);
     return StatusOK;
 }
-#elif !MODEL_HAS_CUSTOM_DO_STEP
+#elif !MODEL_HAS_CUSTOM_DO_STEP /* no continuous states, or no co-simulation interface */
 /* No continuous states: only time events. */
 static Status integrate(ModelInstance *m, double t_end) {
     while (m->v.nextEventTimeDefined && m->v.nextEventTime <= t_end && !m->v.terminateSimulation) {

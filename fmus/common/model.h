@@ -169,6 +169,13 @@ void model_event_update(ModelInstance *m);
 void model_directional_derivative(ModelInstance *m, const double seed[N_VR], double sens[N_VR]);
 #endif
 
+#if MODEL_HAS_COMPLETED_STEP
+/* Model Exchange: the importer's integrator accepted a step ending at the current
+ * time and states (completedIntegratorStep). Set *enterEventMode for a step event;
+ * set m->v.terminateSimulation to end the simulation. */
+void model_completed_integrator_step(ModelInstance *m, bool *enterEventMode);
+#endif
+
 #if MODEL_HAS_CUSTOM_DO_STEP
 /* Advance a co-simulation instance from m->v.time by h (inputs held). */
 Status model_do_step(ModelInstance *m, double h);
@@ -213,6 +220,7 @@ Status mi_directional_derivative(ModelInstance *m, const unsigned unknowns[], si
                                  const unsigned knowns[], size_t nKnowns, const double seed[],
                                  double sensitivity[]);
 Status mi_do_step(ModelInstance *m, double t, double h, bool *terminate);
+Status mi_completed_integrator_step(ModelInstance *m, bool *enterEventMode, bool *terminate);
 
 Status mi_get_state(ModelInstance *m, void **state);
 Status mi_set_state(ModelInstance *m, const void *state);

@@ -8,11 +8,24 @@
     kind ``"fmu_state"``) and the FMU's next time event a ``TimedEvent`` (kind
     ``"fmu_time"``); both resets run the FMU's event iteration (enterEventMode,
     newDiscreteStates/updateDiscreteStates until done, enterContinuousTimeMode) and
-    return its re-initialised states. ``fmi2CompletedIntegratorStep`` /
-    ``fmi3CompletedIntegratorStep`` is called only at events, just before
-    enterEventMode (the simulator does not expose its accepted steps); FMUs that set
-    ``needsCompletedIntegratorStep`` (FMI 2.0: completedIntegratorStepNotNeeded =
-    false) for step events or delay buffers are loaded with a warning.
+    return its re-initialised states.
+
+    FMUs that declare ``needsCompletedIntegratorStep`` (FMI 2.0:
+    ``completedIntegratorStepNotNeeded="false"``, read from the XML for both
+    standards) get ``completedIntegratorStep`` after every accepted step of the
+    simulator's solver: the block's ``step_event`` guard is evaluated at the end of
+    each accepted step, which registers that point, and the call is made (at that
+    time, state and input) as soon as the solver evaluates the block beyond it, i.e.
+    once the step is known to stand; a step cut short by an event gets the call at
+    the event, before ``enterEventMode``. A step event it requests
+    (``enterEventMode``) is taken as an event just after that step end.
+
+A loaded FMU that asks to terminate (in its event iteration, in
+completedIntegratorStep, or a co-simulation ``doStep`` that returns
+``terminateSimulation`` / ``fmi2Discard`` with ``fmi2Terminated``) ends the
+simulation gracefully: the block's terminal ``terminate`` event fires at that
+time and the result holds everything up to it; its event record carries
+``info["reason"]`` (which FMU, when, its last log messages).
 
 :class:`CoSimulationBlock`
     A sampled block: its outputs are held states, constant between communication
@@ -137,6 +150,47 @@ def _feedthrough(outputs: Sequence[Any], md: Any, inputs: Sequence[Any]) -> bool
         if any(d.name in names for d in unknown.dependencies):
             return True
     return False
+
+
+_EPS = float(np.finfo(float).eps)
+
+
+class _StepTracker:
+    """Per-block bookkeeping of accepted steps (completedIntegratorStep) and termination requests.
+
+    A request found while the solver is already past its time (completedIntegratorStep
+    is called when the solver first evaluates beyond the step end) becomes a guard
+    ``t - t_request - δ`` that crosses zero just after ``t_request``; a request made in
+    an event iteration fires at the same instant (the guard jumps to +1).
+    """
+
+    def __init__(self) -> None:
+        self.restart(0.0)
+
+    def restart(self, t0: float) -> None:
+        self.pending: tuple[float, np.ndarray, np.ndarray | None] | None = None
+        self.done = float(t0)
+        self.reason: str | None = None
+        self.t_request = math.inf
+        self.now = False
+        self.t_step_event = math.inf
+
+    @staticmethod
+    def crossing(t: float, t_request: float) -> float:
+        if not math.isfinite(t_request):
+            return -1.0
+        return t - t_request - 4.0 * _EPS * max(1.0, abs(t_request))
+
+    def terminate_event(self, sync: Any) -> StateEvent:
+        def guard(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
+            if self.reason is None:
+                return -1.0
+            return 1.0 if self.now else self.crossing(t, self.t_request)
+
+        def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
+            return np.array(x, dtype=float), {"terminated": True, "reason": self.reason}
+
+        return StateEvent("terminate", guard, reset, direction=1, terminal=True, kind="fmu_terminate")
 
 
 class FMUBlock(HybridIOSystem):
@@ -327,12 +381,6 @@ class ModelExchangeBlock(FMUBlock):
         inputs, other_in = real_variables(md, "input")
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
-        if inst.needs_completed_step:
-            warnings.warn(
-                f"{res.fmu.path.name} needs completedIntegratorStep after every integrator step; balsi calls it "
-                "only at events, so step events and delay buffers inside the FMU are not served",
-                FMUImportWarning, stacklevel=3,
-            )
         state_vars = [d.variable.derivative for d in md.derivatives]
         state_names = [v.name for v in state_vars]
         self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
@@ -355,7 +403,29 @@ class ModelExchangeBlock(FMUBlock):
             cache_x[:] = np.nan
             cache_u[:] = np.nan
 
+        needs_step = inst.needs_completed_step
+        steps = _StepTracker()
+
+        def flush() -> None:
+            """completedIntegratorStep for the registered step end (the solver has moved past it)."""
+            tp, xp, up = steps.pending  # type: ignore[misc]
+            steps.pending = None
+            inst.set_time(tp)
+            if nx:
+                inst.set_states(xp)
+            if up is not None and nu:
+                in_ch.set(up)
+            invalidate()
+            enter, terminate = inst.completed_step()
+            steps.done = tp
+            if terminate and steps.reason is None:
+                steps.reason, steps.t_request = inst.termination_reason(tp), tp
+            if enter:
+                steps.t_step_event = tp
+
         def sync(t: float, x: np.ndarray, u: np.ndarray | None) -> None:
+            if steps.pending is not None and t > steps.pending[0]:
+                flush()
             if t != cache_t[0]:
                 inst.set_time(t)
                 cache_t[0] = t
@@ -379,11 +449,14 @@ class ModelExchangeBlock(FMUBlock):
             return out_ch.get()
 
         def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
+            steps.pending = None  # the step ends here: completedIntegratorStep comes with the event
             sync(t, x, u)
-            info = inst.handle_event()
+            info = inst.handle_event(completed=needs_step and t > steps.done)
+            steps.done = max(steps.done, t)
+            steps.t_step_event = math.inf
             invalidate()
-            if info.terminate:
-                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate the simulation at t={t:.12g}")
+            if info.terminate and steps.reason is None:
+                steps.reason, steps.t_request, steps.now = inst.termination_reason(t), t, True
             self._next_time = info.next_time
             x_new = inst.get_states() if nx else np.zeros(0)
             return x_new, {"next_event_time": info.next_time, "values_changed": info.values_changed}
@@ -398,8 +471,20 @@ class ModelExchangeBlock(FMUBlock):
         def next_event(t: float, x: Any, u: Any, params: Any) -> float:
             return self._next_time
 
+        def register(t: float, x: np.ndarray, u: np.ndarray) -> None:
+            # The simulator evaluates every state-event guard once at the end of each accepted
+            # step; the latest such point is flushed when the solver evaluates past it.
+            if needs_step and t > steps.done:
+                steps.pending = (t, np.array(x[:nx] if nx else x, dtype=float), np.array(u, dtype=float))
+
+        def step_event_guard(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
+            sync(t, x, u)
+            register(t, x, u)
+            return steps.crossing(t, steps.t_step_event)
+
         def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             overrides = self._state_overrides(x)
+            steps.restart(t0)
             info = inst.initialize(t0, {**self._start, **overrides}, in_ch, u)
             invalidate()
             if info.terminate:
@@ -412,6 +497,9 @@ class ModelExchangeBlock(FMUBlock):
             StateEvent(ind_names[k], indicator_guard(k), reset, direction=0, kind="fmu_state") for k in range(nz)
         ]
         events.append(TimedEvent("time_event", next_event, reset, kind="fmu_time"))
+        if needs_step:
+            events.append(StateEvent("step_event", step_event_guard, reset, direction=1, kind="fmu_step"))
+        events.append(steps.terminate_event(lambda t, x, u: sync(t, x, u)))
         self._state_names = state_names
         where = res.fmu.path.name
         self.signal_map = _map(inputs, outputs, state_vars, rename, where)
@@ -537,11 +625,14 @@ class CoSimulationBlock(FMUBlock):
                 x[:ny] = out_ch.get()
             t_k = float(x[i_t0] + x[i_n] * step)
             if inst.do_step(t_k, step):
-                raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate the simulation at t={t_k:.12g}")
+                # the FMU could not complete [t_k, t_k + h]: the result ends at t_k
+                steps.reason, steps.t_request, steps.now = inst.termination_reason(t_k), t_k, True
+                return x
             x[i_n] += 1.0
             return x
 
         def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            steps.restart(t0)
             inst.initialize(t0, self._start, in_ch, u)
             x = np.zeros(nxb)
             x[:ny] = out_ch.get()
@@ -552,9 +643,11 @@ class CoSimulationBlock(FMUBlock):
             return x
 
         p_pub, p_step = priorities
+        steps = _StepTracker()
         events = [
             TimedEvent("publish", next_point, publish, priority=p_pub, kind="communication"),
             TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
+            steps.terminate_event(None),
         ]
         states = out_names + [t_name, n_name]
         super().__init__(

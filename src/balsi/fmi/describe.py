@@ -172,7 +172,9 @@ def model_description(spec: ModelSpec, fmi_version: str, token: str, sources: li
     if v2 and sources:
         src_xml = "".join(f"<File name={quoteattr(s)}/>" for s in sources)
     if "me" in spec.interfaces:
-        me = common + ([("completedIntegratorStepNotNeeded", "true")] if v2 else [("needsCompletedIntegratorStep", "false")])
+        needs = spec.completed_integrator_step
+        me = common + ([("completedIntegratorStepNotNeeded", "false" if needs else "true")] if v2
+                       else [("needsCompletedIntegratorStep", "true" if needs else "false")])
         body = f"><SourceFiles>{src_xml}</SourceFiles></ModelExchange>" if src_xml else "/>"
         lines.append("  <ModelExchange" + _attrs(me) + body)
     if "cs" in spec.interfaces:
@@ -299,6 +301,7 @@ def config_header(spec: ModelSpec, token: str) -> str:
         f"#define MODEL_HAS_CS {int('cs' in spec.interfaces)}",
         f"#define MODEL_HAS_DIRECTIONAL_DERIVATIVES {int(spec.directional_derivatives)}",
         f"#define MODEL_HAS_CUSTOM_DO_STEP {int(spec.custom_do_step)}",
+        f"#define MODEL_HAS_COMPLETED_STEP {int(spec.completed_integrator_step)}",
         f"#define N_VR {spec.n_vr}",
         f"#define N_STATES {len(spec.derivatives)}",
         f"#define N_EVENT_INDICATORS {len(spec.event_indicators)}",

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import FMUError, InvalidArgumentError
+from .capabilities import read_capabilities
 from .safety import ExtractedFMU
 
 __all__ = [
@@ -276,7 +277,9 @@ class FMUInstance:
         self._key = next(_KEYS)
         self.instantiated = False
         self.closed = False
-        self.needs_completed_step = bool(self.me and getattr(self.md.modelExchange, "needsCompletedIntegratorStep", False))
+        # fmpy does not read FMI 3.0's flags: read them from the XML
+        self.capabilities = read_capabilities(fmu.directory / "modelDescription.xml", fmu.interface or "cs")
+        self.needs_completed_step = self.capabilities.needs_completed_integrator_step
         self._tolerance: float | None = None
         self._t0 = 0.0
         cls = {(False, True): FMU2Model, (False, False): FMU2Slave, (True, True): FMU3Model, (True, False): FMU3Slave}
@@ -516,17 +519,32 @@ class FMUInstance:
                 raise FMUError(f"{self.fmu.path.name}: the event iteration did not converge in 1000 steps")
         return EventInfo(bool(terminate), next_time, values_changed)
 
-    def handle_event(self) -> EventInfo:
-        """From continuous-time mode: enter event mode, iterate, return to continuous-time mode."""
-        if self.needs_completed_step:
-            with self.calling("completedIntegratorStep"):
-                self._fmu.completedIntegratorStep()
+    def completed_step(self) -> tuple[bool, bool]:
+        """completedIntegratorStep at the current time and states: (enterEventMode, terminateSimulation)."""
+        with self.calling("completedIntegratorStep"):
+            enter, terminate = self._fmu.completedIntegratorStep()
+        return bool(enter), bool(terminate)
+
+    def termination_reason(self, t: float) -> str:
+        """The text recorded when the FMU asks to end the simulation at ``t`` (with its last messages)."""
+        recent = "; ".join(list(self.messages)[-3:])
+        return f"FMU {self.fmu.path.name} asked to terminate the simulation at t={t:.12g}" + (
+            f" (FMU messages: {recent})" if recent else "")
+
+    def handle_event(self, completed: bool = False) -> EventInfo:
+        """From continuous-time mode: enter event mode, iterate, return to continuous-time mode.
+
+        ``completed``: call completedIntegratorStep first (the step that ends here was accepted).
+        """
+        terminate = False
+        if completed:
+            terminate = self.completed_step()[1]
         with self.calling("enterEventMode"):
             self._fmu.enterEventMode()
         info = self.event_iteration()
         with self.calling("enterContinuousTimeMode"):
             self._fmu.enterContinuousTimeMode()
-        return info
+        return EventInfo(info.terminate or terminate, info.next_time, info.values_changed)
 
     def do_step(self, t: float, h: float) -> bool:
         """doStep(t, h) (co-simulation); returns whether the FMU asks to terminate."""

@@ -38,6 +38,9 @@ class CosimulationResult:
     signals : dict
         ``{"unit.variable": ndarray}``: every numeric output of every unit (as float) at each time,
         after the inputs of that time were set.
+    stop_reason : str or None
+        Why the run ended before ``stop_time`` (a unit asked to terminate); None if it did not.
+        The recorded signals then end at the last communication point reached.
 
     Examples
     --------
@@ -48,6 +51,7 @@ class CosimulationResult:
 
     time: np.ndarray
     signals: dict[str, np.ndarray] = field(default_factory=dict)
+    stop_reason: str | None = None
 
     def __getitem__(self, key: str) -> np.ndarray:
         try:
@@ -185,6 +189,7 @@ def cosimulate(
         record: dict[str, list[np.ndarray]] = {u: [] for u in units}
         current: dict[str, np.ndarray] = {u: out_ch[u].get() for u in units}
         index = {u: {n: k for k, n in enumerate(outs[u])} for u in units}
+        stop_reason = None
         for k, t in enumerate(times):
             for u in units:  # Gauss-Seidel: set inputs from the latest outputs, re-read outputs
                 if src_of[u]:
@@ -195,7 +200,10 @@ def cosimulate(
                 break
             for u, inst in instances.items():
                 if inst.do_step(float(t), step):
-                    raise FMUError(f"unit {u} asked to terminate at t={t:.12g}")
+                    stop_reason = f"unit {u}: " + inst.termination_reason(float(t))
+            if stop_reason is not None:
+                times = times[: k + 1]
+                break
             for u in units:
                 current[u] = out_ch[u].get()
         signals = {}
@@ -203,7 +211,7 @@ def cosimulate(
             data = np.array(record[u]).reshape(len(times), len(outs[u]))
             for j, n in enumerate(outs[u]):
                 signals[f"{u}.{n}"] = data[:, j].copy()
-        return CosimulationResult(times, signals)
+        return CosimulationResult(times, signals, stop_reason)
     finally:
         for inst in instances.values():
             inst.free()

@@ -150,6 +150,9 @@ class ModelSpec:
     units: dict[str, dict[str, float]]
     variables: tuple[VariableSpec, ...]
     directory: Path = field(compare=False)
+    #: The model implements ``model_completed_integrator_step`` and needs the call after
+    #: every accepted step of a Model Exchange importer's integrator.
+    completed_integrator_step: bool = False
 
     def variable(self, name: str) -> VariableSpec:
         """The variable with the given name.
@@ -354,6 +357,7 @@ def read_spec(directory: str | Path) -> ModelSpec:
         units=units,
         variables=tuple(variables),
         directory=directory,
+        completed_integrator_step=bool(model.get("completed_integrator_step", False)),
     )
     _check_model(spec, where)
     return spec
