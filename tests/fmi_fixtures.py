@@ -22,6 +22,8 @@ from balsi.fmi import build_fmu, build_fmus, export_controller
 #: Test and plant models built by the fixture.
 MODELS = ("TwoLinkArm", "BouncingBall", "LinearSystem", "Terminator")
 VERSIONS = ("2.0", "3.0")
+#: Models built with their Windows DLL as well.
+WINDOWS_MODELS = ("TwoLinkArm", "BouncingBall")
 #: A test FMU without continuous states (tests/fmu_sources/Counter).
 COUNTER_SOURCES = Path(__file__).parent / "fmu_sources" / "Counter"
 #: The paper's initial arm state as FMU start values.
@@ -45,10 +47,13 @@ class BuiltFMUs:
 def _build(folder: Path) -> dict[str, str]:
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a compiler warning fails the build here
-        results = build_fmus(folder, models=MODELS, fmi_versions=VERSIONS)
+        # Windows DLLs (when the cross compiler is there) only where test_fmi_windows reads them
+        results = build_fmus(folder, models=WINDOWS_MODELS, fmi_versions=VERSIONS)
+        results += build_fmus(folder, models=[m for m in MODELS if m not in WINDOWS_MODELS], fmi_versions=VERSIONS,
+                              windows=False)
         results += export_controller(folder)
-        results += [build_fmu(COUNTER_SOURCES, folder, v) for v in VERSIONS]
-        results += [build_fmu("StepWatchdog", folder, v) for v in VERSIONS]  # Model Exchange only
+        results += [build_fmu(COUNTER_SOURCES, folder, v, windows=False) for v in VERSIONS]
+        results += [build_fmu("StepWatchdog", folder, v, windows=False) for v in VERSIONS]  # Model Exchange only
     return {r.path.name: r.compiler_output for r in results}
 
 

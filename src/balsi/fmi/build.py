@@ -11,6 +11,7 @@ byte-for-byte reproducible (fixed timestamps, sorted members) and written atomic
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import subprocess
@@ -38,12 +39,20 @@ __all__ = [
     "build_fmu",
     "build_fmus",
     "fmu_filename",
+    "windows_platform_dir",
     "C_FLAGS",
+    "WINDOWS_CC",
+    "WINDOWS_FLAGS",
 ]
 
 #: Flags of the gcc back end (the acceptance requires no warnings at -Wall -Wextra).
 C_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra")
+#: Debian's mingw-w64 cross compiler for the Windows binaries (package gcc-mingw-w64-x86-64).
+WINDOWS_CC = "x86_64-w64-mingw32-gcc"
+#: Flags of the Windows build: no time stamp in the PE header (reproducible), no libgcc DLL.
+WINDOWS_FLAGS = ("-std=c99", "-O2", "-shared", "-Wall", "-Wextra", "-static-libgcc", "-Wl,--no-insert-timestamp")
 _VERSIONS = ("2.0", "3.0")
+_log = logging.getLogger("balsi.fmi")
 
 
 class FMUBuildWarning(UserWarning):
@@ -73,6 +82,10 @@ class BuildResult:
         What the compiler printed (empty for a clean build).
     command : tuple of str
         The compile command (gcc back end) or the CMake commands (fmpy back end).
+    platforms : tuple of str
+        The ``binaries/`` folders in the archive (this platform, and Windows when cross-compiled).
+    notes : str
+        What was skipped and why (e.g. no Windows cross compiler), empty otherwise.
 
     Examples
     --------
@@ -86,6 +99,8 @@ class BuildResult:
     fmi_version: str
     compiler_output: str
     command: tuple[str, ...]
+    platforms: tuple[str, ...] = ()
+    notes: str = ""
 
 
 def sources_root(sources: str | os.PathLike[str] | None = None) -> Path:
@@ -148,6 +163,29 @@ def platform_dir(fmi_version: str) -> str:
     if fmi_version not in _VERSIONS:
         raise InvalidArgumentError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
     return fmpy.platform if fmi_version == "2.0" else fmpy.platform_tuple
+
+
+def windows_platform_dir(fmi_version: str) -> str:
+    """The ``binaries/`` sub-folder of 64-bit Windows: ``win64`` (FMI 2.0), ``x86_64-windows`` (FMI 3.0).
+
+    Examples
+    --------
+    >>> windows_platform_dir("3.0")
+    'x86_64-windows'
+    """
+    if fmi_version not in _VERSIONS:
+        raise InvalidArgumentError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
+    return "win64" if fmi_version == "2.0" else "x86_64-windows"
+
+
+def _compile_windows(cc: str, src: Path, c_files: list[str], dll: Path) -> str:
+    cmd = (cc, *WINDOWS_FLAGS, f"-I{src}", f"-I{fmi_include_dir()}", *[str(src / f) for f in c_files],
+           "-o", str(dll), "-lm")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    output = (proc.stdout + proc.stderr).strip()
+    if proc.returncode != 0:
+        raise FMUError(f"cross-compiling {dll.name} for Windows failed ({' '.join(cmd)}):\n{output}")
+    return output
 
 
 def model_dir(model: str | os.PathLike[str], sources: str | os.PathLike[str] | None = None) -> Path:
@@ -264,6 +302,7 @@ def build_fmu(
     compiler: str | None = None,
     backend: str = "gcc",
     cflags: Sequence[str] = (),
+    windows: bool | None = None,
     **kwargs: Any,
 ) -> BuildResult:
     """Build one FMU of one model for one FMI version.
@@ -288,6 +327,11 @@ def build_fmu(
         Compile directly, or with fmpy's CMake project (``fmpy.build``).
     cflags : sequence of str
         Extra compiler flags (gcc back end).
+    windows : bool or None
+        Also cross-compile the 64-bit Windows DLL (``binaries/win64`` or
+        ``binaries/x86_64-windows``) with :data:`WINDOWS_CC`: None (default) when that
+        compiler is installed, otherwise skip it and say so in ``BuildResult.notes``
+        (and the log); True requires it; False skips it.
 
     Returns
     -------
@@ -345,10 +389,26 @@ def build_fmu(
             output, cmd = _compile_fmpy(tree, build_dir)
             if not lib.is_file():
                 raise FMUError(f"fmpy.build did not produce {lib.relative_to(tree)}")
+        platforms = [platform_dir(fmi_version)]
+        notes = ""
+        cross = shutil.which(WINDOWS_CC) if windows is not False else None
+        if cross is None and windows:
+            raise FMUError(f"windows=True needs the cross compiler {WINDOWS_CC} (Debian: apt-get install "
+                           "gcc-mingw-w64-x86-64)")
+        if cross is None and windows is None:
+            notes = (f"Windows binary skipped: {WINDOWS_CC} not found (Debian: apt-get install gcc-mingw-w64-x86-64; "
+                     "or rebuild from the archive's sources/ on Windows)")
+            _log.warning("%s: %s", target.name, notes)
+        if cross is not None and windows_platform_dir(fmi_version) != platforms[0]:
+            windir = tree / "binaries" / windows_platform_dir(fmi_version)
+            windir.mkdir(parents=True)
+            win_out = _compile_windows(cross, src, c_files, windir / (spec.name + ".dll"))
+            output = "\n".join(o for o in (output, win_out) if o)
+            platforms.append(windows_platform_dir(fmi_version))
         if output:
             warnings.warn(f"compiler output while building {target.name}:\n{output}", FMUBuildWarning, stacklevel=2)
         _zip_tree(tree, target)
-    return BuildResult(target, spec.name, fmi_version, output, tuple(cmd))
+    return BuildResult(target, spec.name, fmi_version, output, tuple(cmd), tuple(platforms), notes)
 
 
 def build_fmus(
