@@ -58,7 +58,7 @@ def test_model_exchange_ball_bounces_at_the_analytic_times(fmus, v):
         assert isinstance(ball, ModelExchangeBlock)
         assert ball.state_labels == ["h", "v"]
         assert ball.output_labels == ["h", "v", "impacts", "t_impact"]
-        assert [e.kind for e in ball.events] == ["fmu_state", "fmu_time"]
+        assert [e.kind for e in ball.events] == ["fmu_state", "fmu_time", "fmu_terminate"]
         res = balsi.simulate(ball, None, 3.0)
     hits = res.events.filter(kind="fmu_state")
     assert len(hits) == n_impacts() == 18

@@ -12,7 +12,54 @@ from typing import Any
 from ..core.errors import InvalidArgumentError
 from .options import floats, gain, names
 
-__all__ = ["register", "run_build", "run_export", "run_check"]
+__all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return x
+
+
+def _non_negative(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return x
+
+
+def _period(text: str) -> float | None:
+    """T in seconds, or 'none' for no periodic update (the one spelling; 0, negative, NaN refused)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a period in seconds or 'none', got {text!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise argparse.ArgumentTypeError(f"the period must be positive and finite, or 'none' (no periodic update); "
+                                         f"got {text!r}")
+    return x
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Show a default only where there is one, in CLI spelling (lists comma-separated)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        default = action.default
+        if action.required or default is None or default is False or default is argparse.SUPPRESS \
+                or isinstance(action, argparse._HelpAction):
+            return action.help or ""
+        if isinstance(default, (list, tuple)):
+            default = ",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in default)
+        return f"{action.help} (default: {str(default).replace('%', '%%')})"
 
 
 def _versions(text: str) -> list[str]:
@@ -37,6 +84,31 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
                    help="compile with the C compiler directly, or with fmpy.build's CMake project")
     p.add_argument("--cc", default=None, help="C compiler of the gcc back end (default $CC or gcc)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--period", type=_period, default=5.0,
+                   help="T, the longest time between updates [s], or 'none' for no periodic update")
+    p.add_argument("--no-trigger", action="store_true", help="disable the regulation trigger (updates only every T)")
+    p.add_argument("--alpha", type=floats, default=None,
+                   help="gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; default the identity")
+    p.add_argument("--beta", type=floats, default=None,
+                   help="gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; default the identity")
+    p.add_argument("--theta-hat0", type=floats, default=None,
+                   help="initial estimate θ̂0 of a1,a2,a3,a4,b1,b2c,b2s (7 values, --theta-hat0=... if the first "
+                   "is negative); default the paper's guess; the parameters not in --unknown take the true values")
+    p.add_argument("--unknown", type=names, default=["a1", "a2", "a3", "a4"],
+                   help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
+    p.add_argument("--q-des", type=floats, default=[-math.pi / 2, 0.0],
+                   help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
+                   "negative values as --q-des=-1.57,0")
+    p.add_argument("--position-weight", type=_positive, default=1.0, help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
+    p.add_argument("--velocity-weight", type=_positive, default=2.5, help="w_v of the trigger's V")
+    p.add_argument("--margin", type=_positive, default=0.8, help="c of the trigger margin a(e) = c|e|²")
+    p.add_argument("--rank-tol", type=_positive, default=1e-10, help="relative eigenvalue threshold for the rank of G")
+    p.add_argument("--data-tol", type=_non_negative, default=1e-8, help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
+    p.add_argument("--gravity-sign", type=int, choices=[-1, 1], default=-1,
+                   help="σ of the arm model (-1: eq. (45) as printed)")
 
 
 def register(sub: Any) -> None:
@@ -65,7 +137,7 @@ def register(sub: Any) -> None:
         description="Compile the plant FMUs from the C sources in fmus/ on this machine and write "
         "DIR/TwoLinkArm-fmi2.fmu and DIR/TwoLinkArm-fmi3.fmu (each with Model Exchange and Co-Simulation, "
         "and its sources). Uses gcc (or fmpy.build) with fmpy's FMI headers; nothing is downloaded.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Help,
     )
     _add_build_options(b)
     b.add_argument("--model", type=names, default=["TwoLinkArm"],
@@ -80,38 +152,43 @@ def register(sub: Any) -> None:
         "co-simulation. Inputs q1,q2,qd1,qd2 and the reference q{i}_des,qd{i}_des,qdd{i}_des (start: the "
         "set-point); outputs tau1,tau2, the estimates {p}_hat, V, threshold, n_updates, last_update_time, "
         "last_rank, last_kind. The options below become the FMU's start values; the defaults are the paper's scenario.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Help,
     )
     _add_build_options(e)
-    e.add_argument("--period", type=float, default=5.0, help="T, the longest time between updates [s]; 0 disables it")
-    e.add_argument("--no-trigger", action="store_true", help="disable the regulation trigger (updates only every T)")
-    e.add_argument("--alpha", type=floats, default=None,
-                   help="gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; default the identity")
-    e.add_argument("--beta", type=floats, default=None,
-                   help="gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; default the identity")
-    e.add_argument("--theta-hat0", type=floats, default=None,
-                   help="initial estimate θ̂0 of a1,a2,a3,a4,b1,b2c,b2s (7 values, --theta-hat0=... if the first "
-                   "is negative); default the paper's guess; the parameters not in --unknown take the true values")
-    e.add_argument("--unknown", type=names, default=["a1", "a2", "a3", "a4"],
-                   help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
-    e.add_argument("--q-des", type=floats, default=[-math.pi / 2, 0.0],
-                   help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
-                   "negative values as --q-des=-1.57,0")
-    e.add_argument("--position-weight", type=float, default=1.0, help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
-    e.add_argument("--velocity-weight", type=float, default=2.5, help="w_v of the trigger's V")
-    e.add_argument("--margin", type=float, default=0.8, help="c of the trigger margin a(e) = c|e|²")
-    e.add_argument("--rank-tol", type=float, default=1e-10, help="relative eigenvalue threshold for the rank of G")
-    e.add_argument("--data-tol", type=float, default=1e-8, help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
-    e.add_argument("--gravity-sign", type=int, choices=[-1, 1], default=-1,
-                   help="σ of the arm model (-1: eq. (45) as printed)")
+    _add_controller_options(e)
     e.set_defaults(func=run_export)
+
+    lp = actions.add_parser(
+        "export-loop",
+        help="write the closed loop (arm FMU + controller FMU, connections, parameters) as DIR/BaLSILoop.ssp",
+        description="Write DIR/BaLSILoop.ssp, an SSP 1.0 archive: SystemStructure.ssd with the two co-simulation "
+        "FMUs (resources/), their connections (q, qd and tau_applied from the arm to the controller, tau from the "
+        "controller to the arm), the controller's and the arm's parameter values, and a default experiment with "
+        "the communication step. Load it with balsi.fmi.load_ssp, libcosim or any SSP tool.",
+        formatter_class=_Help,
+    )
+    lp.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    lp.add_argument("--fmi-version", choices=["2", "3"], default="2",
+                    help="FMI version of both FMUs (libcosim reads FMI 2.0 only)")
+    lp.add_argument("--step", type=_positive, default=1e-3, help="communication step h [s]")
+    lp.add_argument("--stop-time", type=_positive, default=20.0, help="end of the default experiment [s] (a multiple of --step)")
+    lp.add_argument("--q0", type=floats, default=[0.0, math.pi / 6],
+                    help="initial arm angles q1,q2 [rad] (--q0=-0.1,0.2 if the first is negative)")
+    lp.add_argument("--qd0", type=floats, default=[-0.4, -0.1],
+                    help="initial arm rates qd1,qd2 [rad/s] (--qd0=-0.4,-0.1)")
+    lp.add_argument("--sources", type=Path, default=None,
+                    help="the fmus/ source folder (default: $BALSI_FMU_SOURCES or the repository's fmus/)")
+    lp.add_argument("--cc", default=None, help="C compiler (default $CC or gcc)")
+    lp.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_controller_options(lp)
+    lp.set_defaults(func=run_export_loop)
 
     c = actions.add_parser(
         "check",
         help="check an FMU: archive safety, FMI version, model description, binary; then load it",
         description="Run balsi's import checks on an FMU (paths, FMI version, fmpy validation, binary for "
         "this platform), load it as a block and print its signals. Exit status 2 on a problem.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Help,
     )
     c.add_argument("path", type=Path, help="the .fmu file")
     c.add_argument("--interface", choices=["me", "cs"], default=None,
@@ -168,31 +245,64 @@ def run_export(args: argparse.Namespace) -> int:
     wrote out/BaLSIController-fmi3.fmu
     0
     """
-    from ..fmi.export import export_controller
-    from ..models.two_link import TwoLinkArm
+    from ..fmi.export import controller_start_values, export_controller
 
+    options = _controller_options(args)
+    controller_start_values(**options)  # every option checked before anything is compiled
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        results = export_controller(
-            args.out,
-            fmi_versions=args.fmi_version,
-            period=args.period if args.period != 0 else None,
-            trigger=not args.no_trigger,
-            alpha=gain(args.alpha, "alpha"),
-            beta=gain(args.beta, "beta"),
-            theta_hat0=args.theta_hat0,
-            unknown=args.unknown,
-            q_des=args.q_des,
-            position_weight=args.position_weight,
-            velocity_weight=args.velocity_weight,
-            margin=args.margin,
-            rank_tol=args.rank_tol,
-            data_tol=args.data_tol,
-            model=TwoLinkArm(gravity_sign=args.gravity_sign),
-            **_build_kwargs(args),
-        )
+        results = export_controller(args.out, fmi_versions=args.fmi_version, **options, **_build_kwargs(args))
     _show_warnings(caught)
     _report(results, args.quiet)
+    return 0
+
+
+def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    from ..models.two_link import TwoLinkArm
+
+    return dict(
+        period=args.period,
+        trigger=not args.no_trigger,
+        alpha=gain(args.alpha, "alpha"),
+        beta=gain(args.beta, "beta"),
+        theta_hat0=args.theta_hat0,
+        unknown=args.unknown,
+        q_des=args.q_des,
+        position_weight=args.position_weight,
+        velocity_weight=args.velocity_weight,
+        margin=args.margin,
+        rank_tol=args.rank_tol,
+        data_tol=args.data_tol,
+        model=TwoLinkArm(gravity_sign=args.gravity_sign),
+    )
+
+
+def run_export_loop(args: argparse.Namespace) -> int:
+    """Execute ``balsi fmu export-loop``.
+
+    Examples
+    --------
+    >>> from balsi.cli import main
+    >>> main(["fmu", "export-loop", "--out", "out", "--step", "0.01"])  # doctest: +SKIP
+    wrote out/BaLSILoop.ssp
+    0
+    """
+    from ..fmi.export import controller_start_values
+    from ..fmi.ssp import check_step_fits, export_loop
+
+    if len(args.q0) != 2 or len(args.qd0) != 2:
+        raise InvalidArgumentError(f"--q0 and --qd0 take 2 values each, got {len(args.q0)} and {len(args.qd0)}")
+    options = _controller_options(args)
+    controller_start_values(**options)  # checked before anything is compiled
+    check_step_fits(args.step, 0.0, args.stop_time)
+    start = {"q1": args.q0[0], "q2": args.q0[1], "qd1": args.qd0[0], "qd2": args.qd0[1]}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = export_loop(args.out, step=args.step, stop_time=args.stop_time, fmi_version=f"{args.fmi_version}.0",
+                           plant_start=start, sources=args.sources, compiler=args.cc, **options)
+    _show_warnings(caught)
+    if not args.quiet:
+        print(f"wrote {path}")
     return 0
 
 

@@ -7,6 +7,7 @@
 - :func:`export_controller` writes the adaptive controller (CE controller + BaLSI
   identifier + triggers) as a self-contained co-simulation FMU;
 - :func:`cosimulate` is a plain fmpy master loop for connected co-simulation FMUs;
+- :func:`export_loop` / :func:`load_ssp` write and read the closed loop as an SSP 1.0 archive;
 - :func:`extract_fmu` is the safety layer every import goes through.
 """
 
@@ -15,6 +16,7 @@ from .build import BuildResult, FMUBuildWarning, build_fmu, build_fmus, fmu_file
 from .export import CONTROLLER_MODEL, controller_start_values, export_controller
 from .master import CosimulationResult, connect_by_name, cosimulate
 from .safety import ExtractedFMU, extract_fmu, opened_fmu
+from .ssp import SSP_FILENAME, SSPLoop, export_loop, load_ssp
 
 __all__ = [
     "load",
@@ -37,4 +39,8 @@ __all__ = [
     "extract_fmu",
     "opened_fmu",
     "ExtractedFMU",
+    "export_loop",
+    "load_ssp",
+    "SSPLoop",
+    "SSP_FILENAME",
 ]

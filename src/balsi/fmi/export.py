@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..core.checks import as_gain_matrix, as_positive_scalar, as_vector, indices_of, reject_unknown
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, ParameterSetError
 from ..models.two_link import TwoLinkArm
 from .build import BuildResult, build_fmu
 
@@ -42,6 +42,7 @@ def controller_start_values(
     rank_tol: float = 1e-10,
     data_tol: float = 1e-8,
     model: TwoLinkArm | None = None,
+    parameter_set: Any = None,
     **kwargs: Any,
 ) -> dict[str, Any]:
     """The controller FMU's start values for a configuration (checked like the Python blocks).
@@ -69,6 +70,17 @@ def controller_start_values(
         As for :class:`balsi.identify.ExactUpdate`.
     model : TwoLinkArm, optional
         The arm (gravity sign, true parameters); default the paper's.
+    parameter_set : balsi.identify.ParameterSet, optional
+        Θ: the initial estimate (with the known parameters' true values) must lie in
+        it. The FMU's exact update is over Rᵖ, which equals the update over Θ whenever
+        G has full rank and the data are exact (the solution is then the true θ ∈ Θ).
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a bad option.
+    ParameterSetError
+        If the initial estimate is outside ``parameter_set``.
 
     Returns
     -------
@@ -97,6 +109,17 @@ def controller_start_values(
     theta0 = np.array(theta0, dtype=float)
     known = [i for i in range(len(names)) if i not in est]
     theta0[known] = model.base_parameters()[known]  # known parameters are exact, as in balsi.cases.paper
+    if parameter_set is not None:
+        from ..identify.parameter_sets import ParameterSet
+
+        if not isinstance(parameter_set, ParameterSet):
+            raise InvalidArgumentError(f"parameter_set must be a balsi.identify.ParameterSet, got {parameter_set!r}")
+        parameter_set.check_dimension(len(names))
+        if not parameter_set.contains(theta0):
+            raise ParameterSetError(
+                f"the initial estimate {np.array2string(theta0, precision=6)} is outside the parameter set "
+                f"{type(parameter_set).__name__}; choose theta_hat0 in the set"
+            )
     qd = as_vector(q_des, "q_des", 2)
     out: dict[str, Any] = {}
     for g, mat in (("alpha", a), ("beta", b)):
@@ -160,7 +183,8 @@ def export_controller(
         and take ``model``'s true values, as in :func:`balsi.cases.paper`), ``q_des`` (set-point), ``position_weight``,
         ``velocity_weight`` (the trigger's V), ``margin`` (its a(e) = c|e|²),
         ``trigger`` (regulation trigger on/off), ``rank_tol``, ``data_tol``, ``model``
-        (a :class:`~balsi.models.TwoLinkArm`, for the gravity sign and default θ̂0).
+        (a :class:`~balsi.models.TwoLinkArm`, for the gravity sign and default θ̂0),
+        ``parameter_set`` (Θ, which must contain the initial estimate).
 
     Returns
     -------
