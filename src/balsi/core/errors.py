@@ -26,9 +26,6 @@ __all__ = [
     "OutputError",
     "SizeLimitError",
     "MissingDependencyError",
-    """
-
-
     "ScenarioError",
 ]
 
