@@ -39,7 +39,6 @@ def test_regressors_match_pinocchio_at_1000_states(name):
     worst = np.zeros(5)
     for q, v in random_states(model, N_STATES, seed=1):
         M, C, g = pinocchio_terms(pm, pd, q, v)
-        scale = 1.0 + np.abs(M).max() * (1.0 + v @ v)
         worst = np.maximum(
             worst,
             np.array(
@@ -50,10 +49,9 @@ def test_regressors_match_pinocchio_at_1000_states(name):
                     np.abs(model.gravity(q) - g).max(),
                     np.abs(model.coriolis_matrix(q, v) @ v - C @ v).max(),
                 ]
-            )
-            / scale,
+            ),
         )
-    assert worst.max() < 1e-10, worst
+    assert worst.max() < 1e-10, worst  # absolute, for velocities of a few rad/s
 
 
 def test_coriolis_matrix_is_christoffel_and_mdot_is_c_plus_ct():
