@@ -82,6 +82,15 @@ def test_errors_do_not_converge_without_the_identifier(runs):
     np.testing.assert_allclose(res.output("a1_hat"), paper_theta_hat0()[0])
 
 
+def test_a_plant_block_stands_for_the_scenarios_arm():
+    block = TwoLinkArm().plant(name="arm")
+    case = paper(plant=block, horizon=1.0)
+    assert case.plant_block is block and case.x0[:4].tolist() == [0.0, math.pi / 6, -0.4, -0.1]
+    np.testing.assert_array_equal(case.theta_true, TwoLinkArm().base_parameters())
+    with pytest.raises(balsi.ScenarioError, match="^plant: expected a python-control block, got str"):
+        paper(plant="arm.fmu")
+
+
 def test_paper_case_argument_errors():
     with pytest.raises(balsi.InvalidArgumentError, match="unknown: unknown name 'c1'"):
         paper(unknown=["a1", "c1"])

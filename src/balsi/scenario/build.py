@@ -288,7 +288,8 @@ def build_case(
     identify : bool
         With the BaLSI identifier (True) or with θ̂ = θ̂0 throughout (False).
     plant : control.InputOutputSystem, optional
-        A ready plant block instead of the scenario's (inputs ``tau*``, outputs ``q*, qd*``).
+        A ready plant block instead of the scenario's (inputs ``tau*``, outputs ``q*, qd*``),
+        standing for the scenario's plant: the true θ is that plant model's (if any).
     model : EulerLagrangeModel, optional
         The identification model instead of the scenario's.
     lyapunov, margin : callable, optional
@@ -311,15 +312,14 @@ def build_case(
     """
     # -- the models ------------------------------------------------------------------
     plant_object = None
-    if plant is None and sc.plant.kind != "fmu":
+    if sc.plant.kind != "fmu":
+        # With a block given, the scenario's plant model still says what the block stands for.
         plant_object = make_model(sc.plant, "plant")
     if model is None:
         if sc.model is not None:
             model = make_model(sc.model, "model")
         elif isinstance(plant_object, EulerLagrangeModel):
             model = plant_object
-        elif plant is not None and sc.plant.kind != "fmu":
-            model = make_model(sc.plant, "plant")
         else:
             raise ScenarioError("model: required when the plant is not a model (name the identification model)")
     if not isinstance(model, EulerLagrangeModel):
@@ -331,6 +331,8 @@ def build_case(
     # -- the plant ---------------------------------------------------------------------
     if plant is None:
         plant = _noisy(sc, plant_object) if sc.noise.active else make_plant(sc.plant, model, plant_object)
+    elif not (isinstance(plant, ct.InputOutputSystem) and hasattr(plant, "output_labels")):
+        raise ScenarioError(f"plant: expected a python-control block, got {type(plant).__name__}")
     elif sc.noise.active:
         raise ScenarioError("noise: measurement noise cannot be added to a plant block given directly")
     missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
