@@ -308,6 +308,8 @@ def test_defaults_are_the_dataclass_defaults_and_written_out():
     doc = doc_from_scenario(sc)
     assert doc["simulation"]["max_step"] == math.inf and "unknown" not in doc["identifier"]
     assert sc.plant == PlantSpec(model="pendulum", parameters=FrozenDict(m=1.0, lc=0.5, I=0.25, g=9.81))
+    # Made in Python, the same scenario is equal: the model's parameters are filled in.
+    assert Scenario(name="minimal", plant=PlantSpec(model="pendulum")) == sc
     # The solver's defaults have one home, the simulator's.
     from balsi.hybrid.simulator import DEFAULT_SOLVER
 

@@ -363,6 +363,22 @@ class NoiseSpec:
         return self.angle > 0.0 or self.rate > 0.0
 
 
+def _complete(spec: ModelSpec) -> ModelSpec:
+    """``spec`` with every physical parameter of its built-in model (defaults filled in)."""
+    import dataclasses
+
+    from .registry import builtin_models
+
+    cls = builtin_models().get(str(spec.model))
+    if cls is None:
+        return spec  # an unknown name: validation (or the build) reports it
+    params = {}
+    for f in dataclasses.fields(cls):
+        value = spec.parameters.get(f.name, f.default)
+        params[f.name] = float(value) if isinstance(f.default, float) and not isinstance(value, bool) else value
+    return dataclasses.replace(spec, parameters=FrozenDict(params))
+
+
 #: The sections of a scenario, in TOML order, with their dataclasses.
 SECTIONS: dict[str, type] = {
     "plant": PlantSpec,
@@ -421,6 +437,14 @@ class Scenario:
     initial: InitialSpec = field(default_factory=InitialSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     noise: NoiseSpec = field(default_factory=NoiseSpec)
+
+    def __post_init__(self) -> None:
+        # A built-in model's parameters are stored complete, so that a scenario made in
+        # Python equals the same scenario read from TOML (which writes every parameter).
+        for name in ("plant", "model"):
+            spec = getattr(self, name)
+            if spec is not None and spec.kind == "model":
+                object.__setattr__(self, name, _complete(spec))
 
     # -- TOML ------------------------------------------------------------------------
 
