@@ -106,7 +106,8 @@ def test_run_paper_fmu(tmp_path, monkeypatch):
 
 
 def test_every_builtin_is_covered_by_a_run_test():
-    assert set(builtin_scenarios()) == {"paper", "paper-fmu", "pendulum"}
+    # paper, paper-fmu and pendulum here; the robots in test_scenario_robots.py.
+    assert set(builtin_scenarios()) == {"paper", "paper-fmu", "pendulum", "three-link", "ur5-payload"}
 
 
 FACTORY = '''

@@ -37,6 +37,8 @@ EVENT_COLUMN = "event_row"
 _SIGNAL_UNITS = {
     "q": "rad", "qd": "rad/s", "tau": "N*m", "q_des": "rad", "qd_des": "rad/s", "e_q": "rad", "e_qd": "rad/s",
 }
+# The same signals of a prismatic joint.
+_SLIDING_UNITS = {"q": "m", "qd": "m/s", "tau": "N", "q_des": "m", "qd_des": "m/s", "e_q": "m", "e_qd": "m/s"}
 # Units of the two-link arm's base parameters (inertias, and gravity torques m*l*g).
 _TWO_LINK_UNITS = {
     "a1": "kg*m^2", "a2": "kg*m^2", "a3": "kg*m^2", "a4": "kg*m^2", "b1": "N*m", "b2c": "N*m", "b2s": "N*m",
@@ -350,9 +352,10 @@ def signal_units(case: Case) -> dict[str, str]:
     from ..models.two_link import TwoLinkArm
 
     units: dict[str, str] = {}
+    sliding = getattr(case.model, "prismatic_joints", ())
     for group, unit in _SIGNAL_UNITS.items():
-        for name in case.signals.get(group, ()):
-            units[name] = unit
+        for i, name in enumerate(case.signals.get(group, ())):
+            units[name] = _SLIDING_UNITS[group] if i < len(sliding) and sliding[i] else unit
     params = dict(getattr(case.model, "parameter_units", None) or {})
     if not params and isinstance(case.model, TwoLinkArm):
         params = _TWO_LINK_UNITS

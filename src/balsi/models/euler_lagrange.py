@@ -114,6 +114,18 @@ class EulerLagrangeModel(ABC):
         return len(self.parameter_names)
 
     @property
+    def prismatic_joints(self) -> tuple[bool, ...]:
+        """Which joints slide (coordinate in m, force in N) rather than turn (rad, N·m).
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> TwoLinkArm().prismatic_joints
+        (False, False)
+        """
+        return (False,) * self.n_dof
+
+    @property
     def signals(self) -> dict[str, list[str]]:
         """Signal names used by the blocks built from this model (see :func:`signal_names`)."""
         return signal_names(self.n_dof)

@@ -215,6 +215,7 @@ class RigidBodyModel(EulerLagrangeModel):
         _check_joints(model)
         self.n_dof = int(model.nv)
         self.joint_names = tuple(str(model.names[j]) for j in range(1, model.njoints))
+        self._prismatic = tuple(model.joints[j].shortname() in _PRISMATIC for j in range(1, model.njoints))
         bodies = tuple(link_names) if link_names is not None else _body_names(model)
         if len(bodies) != model.njoints - 1 or len(set(bodies)) != len(bodies):
             raise InvalidArgumentError(f"link_names must be {model.njoints - 1} distinct names, got {bodies!r}")
@@ -455,6 +456,18 @@ class RigidBodyModel(EulerLagrangeModel):
         return RigidBodyModel(self._model, payloads=self.payloads, unknown=list(unknown), link_names=self.link_names)
 
     # -- parameters ----------------------------------------------------------------
+
+    @property
+    def prismatic_joints(self) -> tuple[bool, ...]:
+        """Which joints are prismatic (in :attr:`joint_names` order).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> robots.load_robot("three_link_spatial").prismatic_joints
+        (False, False, True)
+        """
+        return self._prismatic
 
     def standard_parameters(self) -> np.ndarray:
         """The true standard parameter vector π (ten per body, then per payload).

@@ -31,7 +31,7 @@ from ..identify.regression import MomentumRegression
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
-from .spec import FrozenDict, ModelSpec, PlantSpec, Scenario
+from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
 
 __all__ = ["build_case", "make_model", "make_plant", "call_factory"]
 
@@ -132,17 +132,27 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         if spec.gravity is not None:
             kwargs["gravity"] = tuple(spec.gravity)
         try:
-            robot = RigidBodyModel.from_urdf(spec.urdf, **kwargs)
+            path = spec.urdf
+            if path.startswith(BUILTIN_PREFIX):  # type: ignore[union-attr]
+                from ..models.robots import robot_path
+
+                path = str(robot_path(path[len(BUILTIN_PREFIX):]))  # type: ignore[index]
+            robot = RigidBodyModel.from_urdf(path, **kwargs)
         except (BalsiError, OSError) as exc:
             raise ScenarioError(f"{key}.urdf: {exc}") from exc
-        if spec.payload is None:
-            return robot
-        p = spec.payload
-        try:
-            return robot.with_payload(p["link"], p["mass"], list(p["com"]), np.array(p["inertia"], dtype=float),
-                                      **({"name": p["name"]} if "name" in p else {}))
-        except BalsiError as exc:
-            raise ScenarioError(f"{key}.payload: {exc}") from exc
+        if spec.payload is not None:
+            p = spec.payload
+            try:
+                robot = robot.with_payload(p["link"], p["mass"], list(p["com"]), np.array(p["inertia"], dtype=float),
+                                           **({"name": p["name"]} if "name" in p else {}))
+            except BalsiError as exc:
+                raise ScenarioError(f"{key}.payload: {exc}") from exc
+        if spec.estimate:
+            try:
+                robot = robot.with_unknown(list(spec.estimate))
+            except BalsiError as exc:
+                raise ScenarioError(f"{key}.estimate: {exc}") from exc
+        return robot
     raise ScenarioError(f"{key}: a {spec.kind} section does not describe a model")
 
 
@@ -223,8 +233,10 @@ def _gain(value: Any, key: str, n: int) -> np.ndarray:
         raise ScenarioError(str(exc)) from exc
 
 
-def _parameter_set(sc: Scenario, names: tuple[str, ...]) -> ParameterSet:
+def _parameter_set(sc: Scenario, model: EulerLagrangeModel) -> ParameterSet:
     ident = sc.identifier
+    names = tuple(model.parameter_names)
+    margin = {} if ident.set_margin is None else {"margin": ident.set_margin}
     if ident.parameter_set == "whole":
         return WholeSpace()
     if ident.parameter_set == "two_link_consistent":
@@ -233,7 +245,19 @@ def _parameter_set(sc: Scenario, names: tuple[str, ...]) -> ParameterSet:
                 'identifier.parameter_set: "two_link_consistent" needs a two-link model (a1..a4 first), '
                 f"got parameters {list(names)}"
             )
-        return TwoLinkConsistentSet(margin=ident.set_margin)
+        return TwoLinkConsistentSet(**margin)
+    if ident.parameter_set == "consistent":
+        if not hasattr(model, "standard_parameter_names"):
+            raise ScenarioError(
+                'identifier.parameter_set: "consistent" needs a rigid-body model (plant.urdf or model.urdf), '
+                f"got {type(model).__name__}"
+            )
+        from ..identify.consistent_set import PhysicallyConsistentSet
+
+        try:
+            return PhysicallyConsistentSet(model, **margin)
+        except BalsiError as exc:
+            raise ScenarioError(f"identifier.parameter_set: {exc}") from exc
     for name in ident.bounds:
         if name not in names:
             raise ScenarioError(f"identifier.bounds.{name}: unknown parameter; expected one of {', '.join(names)}")
@@ -347,7 +371,8 @@ def build_case(
 
     # -- estimates -------------------------------------------------------------------
     ident = sc.identifier
-    unknown = names if ident.unknown is None else ident.unknown
+    # Unset: what the model marks as estimated apart (a URDF model's `estimate`), else all.
+    unknown = ident.unknown if ident.unknown is not None else (getattr(model, "unknown_parameters", ()) or names)
     for p in unknown:
         if p not in names:
             raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
@@ -373,7 +398,7 @@ def build_case(
     if identify:
         if update is None:
             update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
-        pset = _parameter_set(sc, names) if parameter_set is None else parameter_set
+        pset = _parameter_set(sc, model) if parameter_set is None else parameter_set
         try:
             estimator: Any = BaLSIIdentifier(
                 MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,

@@ -19,11 +19,12 @@ import tempfile
 from pathlib import Path
 
 from ..core.errors import FMUError, ScenarioError
+from .spec import BUILTIN_PREFIX
 
 __all__ = ["cache_dir", "builtin_fmu", "PREFIX"]
 
 #: How a scenario names a built-in FMU.
-PREFIX = "builtin:"
+PREFIX = BUILTIN_PREFIX
 
 _NAME = re.compile(r"^(?P<model>[A-Za-z][A-Za-z0-9_]*)-fmi(?P<version>[23])$")
 

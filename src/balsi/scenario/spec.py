@@ -86,6 +86,9 @@ class FrozenDict(Mapping[str, Any]):
         raise AttributeError("FrozenDict is immutable")
 
 
+#: How a scenario names a file that comes with balsi (``"builtin:ur5_like"``, ``"builtin:TwoLinkArm-fmi2"``).
+BUILTIN_PREFIX = "builtin:"
+
 @dataclass(frozen=True)
 class ModelSpec:
     """An Euler–Lagrange model: a built-in by name, a Python factory or a URDF file.
@@ -102,11 +105,16 @@ class ModelSpec:
         ``parameters`` as keyword arguments, it returns an
         :class:`~balsi.models.EulerLagrangeModel` (or, for a plant, a block).
     urdf : str, optional
-        Path to a URDF file (absolute once read from a file).
+        Path to a URDF file (absolute once read from a file), or ``"builtin:NAME"`` for a
+        robot of :mod:`balsi.models.robots`.
     gravity : tuple of float, optional
         Gravity vector of a URDF model (default: the URDF loader's).
     locked_joints : tuple of str or FrozenDict
         Joints of a URDF model held fixed (at 0, or ``{joint: position}``).
+    estimate : tuple of str
+        URDF models only: standard parameters (``"payload.m"``) or whole bodies
+        (``"payload"``) estimated apart from the rest (``RigidBodyModel.with_unknown``);
+        ``identifier.unknown`` then defaults to their base parameters.
     payload : FrozenDict, optional
         A rigid payload on a URDF model: ``link``, ``mass`` [kg], ``com`` [m] and
         ``inertia`` [kg·m²] (3 diagonal values or a 3x3 matrix), as
@@ -126,6 +134,7 @@ class ModelSpec:
     gravity: tuple[float, ...] | None = None
     locked_joints: tuple[str, ...] | FrozenDict = ()
     payload: FrozenDict | None = None
+    estimate: tuple[str, ...] = ()
     parameters: FrozenDict = field(default_factory=FrozenDict)
 
     @property
@@ -239,10 +248,12 @@ class IdentifierSpec:
     theta_hat0 : FrozenDict
         Initial estimate of unknown parameters by name; an unknown parameter not listed
         starts at the identification model's value.
-    parameter_set : {"whole", "two_link_consistent", "box"}
-        Θ: the whole space, the two-link arm's physically consistent set, or a box.
-    set_margin : float
-        Margin of ``"two_link_consistent"`` (≥ 0).
+    parameter_set : {"whole", "two_link_consistent", "consistent", "box"}
+        Θ: the whole space, the two-link arm's physically consistent set, the physically
+        consistent set of a URDF robot (pseudo-inertia LMIs), or a box.
+    set_margin : float, optional
+        Margin ε ≥ 0 of ``"two_link_consistent"`` or ``"consistent"`` (None: the set's
+        own default).
     bounds : FrozenDict
         ``{name: (lower, upper)}`` of ``"box"`` (unlisted parameters are unbounded).
     update : {"exact", "relaxed"}
@@ -269,7 +280,7 @@ class IdentifierSpec:
     unknown: tuple[str, ...] | None = None
     theta_hat0: FrozenDict = field(default_factory=FrozenDict)
     parameter_set: str = "whole"
-    set_margin: float = 0.0
+    set_margin: float | None = None
     bounds: FrozenDict = field(default_factory=FrozenDict)
     update: str = "exact"
     gamma: float = RelaxedUpdate.gamma

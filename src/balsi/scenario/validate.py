@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.errors import ScenarioError
 from .spec import (
+    BUILTIN_PREFIX,
     SECTIONS,
     ControllerSpec,
     FrozenDict,
@@ -52,7 +53,8 @@ _REFERENCE_KEYS = {
 _REFERENCE_REQUIRED = {
     "constant": (), "sinusoid": ("amplitude", "frequency"), "minimum_jerk": ("q_start", "q_end", "duration"),
 }
-_PARAMETER_SETS = ("whole", "two_link_consistent", "box")
+_PARAMETER_SETS = ("whole", "two_link_consistent", "consistent", "box")
+_MARGIN_SETS = ("two_link_consistent", "consistent")
 
 
 def show(value: Any) -> str:
@@ -269,7 +271,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         params = {k: v for k, v in table.items() if k != "factory"}
         return cls(factory=text, parameters=_freeze(params))
     if kind == "urdf":
-        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload"])
+        _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload", "estimate"])
         gravity = _vector(table["gravity"], f"{key}.gravity") if "gravity" in table else None
         if gravity is not None and len(gravity) != 3:
             raise _fail(f"{key}.gravity", "3 numbers", table["gravity"])
@@ -280,11 +282,13 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         elif raw_locked != []:
             locked = _names(raw_locked, f"{key}.locked_joints")
         payload = _payload(table["payload"], f"{key}.payload") if "payload" in table else None
-        return cls(urdf=_path(table["urdf"], f"{key}.urdf", base_dir), gravity=gravity, locked_joints=locked,
-                   payload=payload)
+        estimate = _names(table["estimate"], f"{key}.estimate") if "estimate" in table else ()
+        text = _string(table["urdf"], f"{key}.urdf")
+        urdf = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.urdf", base_dir)
+        return cls(urdf=urdf, gravity=gravity, locked_joints=locked, payload=payload, estimate=estimate)
     _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
     text = _string(table["fmu"], f"{key}.fmu")
-    fmu = text if text.startswith("builtin:") else _path(text, f"{key}.fmu", base_dir)
+    fmu = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.fmu", base_dir)
     interface = _string(table.get("interface", "me"), f"{key}.interface", ("me", "cs"))
     step = None
     if "step" in table:
@@ -379,8 +383,8 @@ def _identifier(raw: Any) -> IdentifierSpec:
     }
     out = {k: checks[k](v, f"{key}.{k}") for k, v in table.items()}
     pset = out.get("parameter_set", IdentifierSpec.parameter_set)
-    if "set_margin" in out and pset != "two_link_consistent":
-        raise ScenarioError(f'{key}.set_margin: applies to {key}.parameter_set = "two_link_consistent" only')
+    if "set_margin" in out and pset not in _MARGIN_SETS:
+        raise ScenarioError(f'{key}.set_margin: applies to {key}.parameter_set = "two_link_consistent" or "consistent" only')
     if "bounds" in out and pset != "box":
         raise ScenarioError(f'{key}.bounds: applies to {key}.parameter_set = "box" only')
     if pset == "box" and "bounds" not in out:
@@ -579,6 +583,8 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
             out["locked_joints"] = _doc_value(spec.locked_joints)
         if spec.payload is not None:
             out["payload"] = _doc_value(spec.payload)
+        if spec.estimate:
+            out["estimate"] = list(spec.estimate)
         return out
     out = {kind: getattr(spec, kind)}
     if kind == "model":
@@ -624,7 +630,7 @@ def doc_from_scenario(sc: Scenario) -> dict[str, Any]:
         value = getattr(ident, f.name)
         if f.name == "unknown" and value is None:
             continue  # absent: every parameter is estimated
-        if f.name == "set_margin" and ident.parameter_set != "two_link_consistent":
+        if f.name == "set_margin" and (ident.parameter_set not in _MARGIN_SETS or value is None):
             continue
         if f.name == "bounds" and ident.parameter_set != "box":
             continue
