@@ -32,6 +32,7 @@ def _png_ok(path):
     assert img.shape[0] > 300 and img.shape[1] > 300 and img.std() > 0.05
 
 
+@pytest.mark.slow
 def test_compare_writes_table_and_figure(tmp_path, capsys):
     assert main(["compare", "--out", str(tmp_path), "--horizon", "6"]) == 0
     out = capsys.readouterr().out
@@ -43,6 +44,7 @@ def test_compare_writes_table_and_figure(tmp_path, capsys):
     _png_ok(tmp_path / "compare.png")
 
 
+@pytest.mark.slow
 def test_tune_writes_maps_and_recommendation(tmp_path, capsys):
     args = ["tune", "--out", str(tmp_path), "--alpha-values", "1,2", "--beta-values", "1,2", "--period-values",
             "2,5", "--margin-values", "0.4,0.8", "--horizon", "10", "--stability-points", "5", "--workers", "0",
@@ -59,6 +61,7 @@ def test_tune_writes_maps_and_recommendation(tmp_path, capsys):
     assert sorted(doc["figures"]) == ["tune_gains.png", "tune_pareto.png", "tune_stability.png", "tune_trigger.png"]
 
 
+@pytest.mark.slow
 def test_sweep_runs_resumes_and_reports(tmp_path, capsys):
     args = ["sweep", "--n", "3", "--out", str(tmp_path), "--horizon", "3", "--workers", "0", "--no-progress"]
     assert main(args) == 0

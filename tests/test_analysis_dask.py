@@ -18,6 +18,7 @@ def cluster():
         yield cl
 
 
+@pytest.mark.slow
 def test_sweep_on_local_cluster(cluster, tmp_path):
     design = SweepDesign(n=6, q0_spread=0.1, base=FAST)
     serial = run_sweep(design, tmp_path / "serial", executor="serial", progress=False, figures=False)

@@ -1,10 +1,12 @@
 """Acceptance: 200 noise-free runs with random under-estimation identify θ (2 local workers)."""
 
 import numpy as np
+import pytest
 
 from balsi.analysis import LocalExecutor, RunSpec, SweepDesign, run_sweep
 
 
+@pytest.mark.slow
 def test_200_underestimated_runs_identify_theta(tmp_path):
     # Each unknown's initial guess is its true value times U[0.3, 1.0]. 8 s covers the
     # period update at T = 5 s and, after an early rank-deficient trigger, the next one.

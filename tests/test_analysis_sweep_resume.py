@@ -28,6 +28,7 @@ def _rows(path):
     return path.read_bytes().count(b"\n") - 1 if path.exists() else 0
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     full, part = tmp_path / "full", tmp_path / "part"
     _in_process(full)  # serial, in this process: the table must not depend on the executor either

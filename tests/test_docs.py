@@ -25,3 +25,11 @@ def test_docs_build_without_warnings_and_notebooks_run(tmp_path):
         assert (out / f"{page}.html").exists(), page
     # the executed notebooks carry their figures into the pages
     assert (out / "notebooks/04_paper_reproduction.html").read_text().count("<img") >= 7
+    # The mathematics renders offline: MathJax is the bundled copy, and no page loads a remote script.
+    method = (out / "method.html").read_text()
+    assert '_static/mathjax/tex-chtml.js' in method and (out / "_static/mathjax/tex-chtml.js").exists()
+    import re
+
+    script = re.compile(r'<script[^>]*src="(https?://[^"]+)"')
+    remote = {m for page in out.rglob("*.html") for m in script.findall(page.read_text())}
+    assert not remote, remote

@@ -54,7 +54,13 @@ def test_public_name_is_documented(qualname, obj):
         assert "Parameters\n----------" in doc, f"{qualname}: no Parameters section"
 
 
-@pytest.mark.parametrize("name", MODULES)
+# The command modules' examples run whole commands (over 10 s each on 2 cores).
+_SLOW_EXAMPLES = {"balsi.cli.tune", "balsi.cli.compare"}
+
+
+@pytest.mark.parametrize(
+    "name", [pytest.param(m, marks=pytest.mark.slow) if m in _SLOW_EXAMPLES else m for m in MODULES]
+)
 def test_examples_run(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)

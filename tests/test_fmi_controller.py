@@ -43,6 +43,7 @@ def fmu_events(res):
              np.array([res[f"controller.{p}_hat"][k] for p in THETA])) for k in idx]
 
 
+@pytest.mark.slow
 def test_exported_controller_validates_and_carries_the_options(tmp_path):
     results = export_controller(tmp_path, period=2.0, alpha=[1.0, 2.0], beta=3.0, unknown=["a1", "a2"],
                                 q_des=[0.1, 0.2], margin=0.5, trigger=False)
@@ -89,6 +90,7 @@ def test_controller_torque_equals_the_python_controller(fmus, v):
 
 
 @pytest.mark.parametrize("v", VERSIONS)
+@pytest.mark.slow
 def test_fmu_to_fmu_loop_reproduces_the_python_results(fmus, v, python_run):
     """Controller FMU + plant FMU in a plain fmpy master loop, h = 1 ms.
 

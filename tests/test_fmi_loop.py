@@ -55,6 +55,7 @@ def test_co_simulation_plant_deviation_shrinks_with_the_step(fmus, python_run):
     assert dev[0.01][0] < 0.7 * dev[0.02][0] and dev[0.01][1] < 0.7 * dev[0.02][1]
 
 
+@pytest.mark.slow
 def test_cli_paper_with_the_fmu_plant(fmus, tmp_path):
     from balsi.cli import main
 

@@ -24,6 +24,7 @@ def python_reference(arm, x0, horizon, t_eval):
 
 
 @pytest.mark.parametrize("v", VERSIONS)
+@pytest.mark.slow
 def test_model_exchange_matches_the_python_plant_over_20_s(fmus, v):
     arm = TwoLinkArm()
     x0 = [0.1, 0.5, 0.0, 0.2]
@@ -75,6 +76,7 @@ def _cs_run(path, x0, horizon, h, cs_step=None):
 X0_HANGING = [np.pi / 2 + 0.2, 0.3, 0.0, 0.0]  # near the hanging equilibrium: no chaotic growth
 
 
+@pytest.mark.slow
 def test_co_simulation_error_is_the_zoh_error_and_shrinks_with_the_step(fmus):
     """CS samples the torque at t_k and holds it: the difference to the continuous
     plant is first order in the communication step h; against the plant driven by the
@@ -97,6 +99,7 @@ def _at(res, tk):
     return np.array([np.interp(tk, res.t, res.x[i]) for i in range(4)])
 
 
+@pytest.mark.slow
 def test_co_simulation_integrator_error_is_fourth_order_in_cs_step(fmus):
     """The internal RK4 error against a run with cs_step = 1e-3 (itself within 1e-8 of
     the independent ZOH reference, see the test above): 2^4 = 16 per halving."""

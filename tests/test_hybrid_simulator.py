@@ -32,6 +32,7 @@ def diagram_with_everything():
     return sys
 
 
+@pytest.mark.slow
 def test_matches_input_output_response_without_events():
     sys = diagram_with_everything()
     T = np.linspace(0.0, 8.0, 161)

@@ -74,6 +74,7 @@ def states():
 
 
 @pytest.mark.parametrize("params", PARAMETER_SETS)
+@pytest.mark.slow
 def test_matrices_equal_symbolic_derivation(params, states):
     arm = TwoLinkArm(**params)
     q, qd = states
@@ -104,6 +105,7 @@ def test_matrices_equal_symbolic_derivation(params, states):
 
 
 @pytest.mark.parametrize("params", PARAMETER_SETS[:3])
+@pytest.mark.slow
 def test_energy_function_matches_symbolic(params, states):
     arm = TwoLinkArm(**params)
     q, qd = states

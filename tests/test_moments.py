@@ -33,6 +33,7 @@ def arm_500s():
 
 
 @pytest.mark.parametrize("unknown", [["a1", "a2", "a3", "a4"], ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]])
+@pytest.mark.slow
 def test_arm_moments_equal_double_quadrature_over_500s(arm_500s, unknown):
     tr, arm = arm_500s, arm_500s.arm
     names = arm.parameter_names
@@ -64,6 +65,7 @@ def test_arm_moments_equal_double_quadrature_over_500s(arm_500s, unknown):
     np.testing.assert_allclose(np.linalg.solve(G_ref, Z_ref), theta[unk], rtol=1e-6, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_arm_moments_under_persistent_motion():
     tr = StoredTrajectory(100.0, "sine")
     arm = tr.arm
@@ -108,6 +110,7 @@ class Thermal:
         return t + 0.5 * (1 - np.cos(self.w * t)) / self.w
 
 
+@pytest.mark.slow
 def test_offset_state_moments_over_500s_where_the_naive_formula_loses_digits():
     """A state near 300 (a temperature in K): P(t) = x(t) barely moves around a large value."""
     sysm, H = Thermal(), 500.0

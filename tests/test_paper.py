@@ -77,6 +77,7 @@ def test_paper_case_argument_errors():
         paper(plant=wrong)
 
 
+@pytest.mark.slow
 def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["paper", "--out", str(out), "--dpi", "50"]) == 0
@@ -95,20 +96,22 @@ def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time" and {"q1", "tau2", "a4_hat", "V", "threshold"} <= set(header)
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == [".balsi-manifest.json"]  # no staging left
 
 
 def test_cli_leaves_nothing_half_written_on_error(tmp_path, monkeypatch):
     out = tmp_path / "paper"
-    out.mkdir()
-    (out / "summary.json").write_text("previous run\n")
+    from balsi.core.files import atomic_write_text, staged_output
+
+    with staged_output(out) as stage:  # a previous run, with its manifest
+        atomic_write_text(stage / "summary.json", "previous run\n")
 
     def broken(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.setattr("balsi.cases.report.trajectory_table", broken)
     assert main(["paper", "--out", str(out), "--no-figures", "--quiet"]) == 130
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".balsi-manifest.json", "summary.json"]
     assert (out / "summary.json").read_text() == "previous run\n"
 
 

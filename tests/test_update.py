@@ -37,6 +37,7 @@ def data(draw, p=None, rank=None):
 
 
 @given(data(rank=None).filter(lambda d: np.linalg.matrix_rank(d[0]) == d[0].shape[0]))
+@pytest.mark.slow
 def test_exact_update_recovers_theta_when_G_has_full_rank(d):
     G, theta, theta_hat = d
     p = G.shape[0]
@@ -47,6 +48,7 @@ def test_exact_update_recovers_theta_when_G_has_full_rank(d):
 
 
 @given(data())
+@pytest.mark.slow
 def test_exact_update_does_not_move_a_consistent_estimate(d):
     G, _, theta_hat = d
     p = G.shape[0]
@@ -69,6 +71,7 @@ def test_rank_deficient_update_moves_only_within_the_range_of_G(d):
 
 
 @given(data(p=3, rank=3), st.sampled_from(["exact", "relaxed"]))
+@pytest.mark.slow
 def test_closed_form_and_cvxpy_agree_on_the_whole_space(d, law_name):
     G, theta, theta_hat = d
     assume(np.linalg.cond(G) < 1e6)
@@ -81,6 +84,7 @@ def test_closed_form_and_cvxpy_agree_on_the_whole_space(d, law_name):
 
 
 @given(data(p=4, rank=4), st.sampled_from(["box", "polytope", "arm"]))
+@pytest.mark.slow
 def test_relaxed_results_lie_in_the_parameter_set(d, set_name):
     G, theta, _ = d
     sets = {
@@ -150,6 +154,7 @@ def test_update_error_paths():
 # -- parameter sets -----------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_arm_consistent_set_is_exactly_positive_definite_mass_matrices():
     arm = balsi.models.TwoLinkArm()
     theta_set = TwoLinkConsistentSet()
