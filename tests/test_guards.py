@@ -240,3 +240,9 @@ def test_solver_failure_is_a_simulation_error_with_partial():
     with pytest.raises(SimulationError) as info:
         balsi.simulate(bad, [0.0], 1.0)
     assert info.value.partial is not None and info.value.partial.stop_time <= 0.5
+
+
+def test_guards_accept_a_diagram_without_states():
+    clock = ct.nlsys(None, lambda t, x, u, p: [t], states=0, outputs=["t"], inputs=0, name="clock")
+    res = balsi.simulate(clock, None, 1.0, events=[balsi.hybrid.periodic_event("tick", 0.25)], max_state=1.0)
+    assert res.status == "complete" and len(res.events) == 4

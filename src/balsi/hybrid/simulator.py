@@ -759,7 +759,7 @@ class _Run:
                     raise SimulationError(f"the ODE solver failed at t={solver.t:.12g}: {message}{hint}")
                 self.stats["n_steps"] += 1
                 ta, tb, Xb = solver.t_old, solver.t, solver.y
-                if not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
+                if Xb.size and not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
                     # Diverged within this step: record up to the first exceedance, then stop.
                     sol = solver.dense_output()
                     t_d, X_d = guards.first_exceedance(ta, tb, sol)
