@@ -243,6 +243,7 @@ def test_solver_failure_is_a_simulation_error_with_partial():
 
 
 def test_guards_accept_a_diagram_without_states():
-    clock = ct.nlsys(None, lambda t, x, u, p: [t], states=0, outputs=["t"], inputs=0, name="clock")
+    clock = ct.nlsys(lambda t, x, u, p: np.zeros(0), lambda t, x, u, p: [t], states=0, outputs=["t"], inputs=0,
+                     name="clock")
     res = balsi.simulate(clock, None, 1.0, events=[balsi.hybrid.periodic_event("tick", 0.25)], max_state=1.0)
     assert res.status == "complete" and len(res.events) == 4
