@@ -147,7 +147,7 @@ def test_complete_and_terminated_status():
     assert res.status == "complete" and res.stop_reason is None and res.complete
     land = balsi.core.StateEvent("land", lambda t, x, u, p: -x[0], None, direction=1, terminal=True)
     res = balsi.simulate(ball, [1.0, 0.0], 2.0, events=[land])
-    assert res.status == "terminated" and "terminal event" in res.stop_reason
+    assert res.status == "terminated" and "terminal event" in str(res.stop_reason)
     assert res.stop_time == pytest.approx(math.sqrt(2 / 9.81), rel=1e-9)
 
 
@@ -228,7 +228,7 @@ def test_unknown_case_solver_keys_are_refused_by_name(solver):
 
 
 def test_case_solver_of_the_wrong_type_is_refused():
-    case = dataclasses.replace(paper(horizon=1.0), solver=["DOP853"])
+    case = dataclasses.replace(paper(horizon=1.0), solver=["DOP853"])  # type: ignore[arg-type]
     with pytest.raises(InvalidArgumentError, match="case.solver must be a mapping or a dataclass"):
         balsi.simulate(case)
 

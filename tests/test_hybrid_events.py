@@ -28,11 +28,11 @@ def test_bouncing_ball_matches_analytic_impact_times():
     e, h0 = 0.8, 1.0
     res = balsi.simulate(ball(e), [h0, 0.0], 3.5, rtol=1e-12, atol=1e-14)
     t1 = math.sqrt(2 * h0 / G)
-    v, expected = G * t1, [t1]
-    while expected[-1] < 3.5:
+    v, impacts = G * t1, [t1]
+    while impacts[-1] < 3.5:
         v *= e
-        expected.append(expected[-1] + 2 * v / G)
-    expected = np.array([t for t in expected if t < 3.5])
+        impacts.append(impacts[-1] + 2 * v / G)
+    expected = np.array([t for t in impacts if t < 3.5])
     assert len(res.events) == expected.size >= 8
     np.testing.assert_allclose(res.events.times, expected, rtol=0, atol=1e-9)
     # velocity after each impact: e times the velocity before, sign flipped
@@ -50,7 +50,7 @@ def test_both_states_at_an_event_are_recorded_at_the_same_time_stamp():
     np.testing.assert_allclose(res.x[:, k[1]], ev.x_after)
     assert res.x[1, k[0]] < 0 < res.x[1, k[1]]
     # the grid points are kept too
-    assert set(np.round(np.linspace(0, 1, 11), 12)) <= set(np.round(res.t, 12))
+    assert {float(v) for v in np.linspace(0, 1, 11).round(12)} <= {float(v) for v in res.t.round(12)}
 
 
 @pytest.mark.parametrize("direction, expected", [(1, [0.5, 2.5]), (-1, [1.5]), (0, [0.5, 1.5, 2.5])])
@@ -192,10 +192,10 @@ def test_event_declaration_errors():
     with pytest.raises(balsi.InvalidArgumentError, match="direction must be 1, -1 or 0"):
         StateEvent("e", lambda *a: 0.0, direction=2)
     with pytest.raises(balsi.InvalidArgumentError, match="guard must be callable"):
-        StateEvent("e", 3.0)
+        StateEvent("e", 3.0)  # type: ignore[arg-type]
     with pytest.raises(balsi.InvalidArgumentError, match="period must be positive"):
         periodic_event("e", 0.0)
     with pytest.raises(balsi.InvalidArgumentError, match="event names must be unique"):
         clock([StateEvent("e", lambda *a: 0.0), StateEvent("e", lambda *a: 1.0)])
     with pytest.raises(balsi.InvalidArgumentError, match="events must be StateEvent or TimedEvent"):
-        balsi.simulate(clock([]), [0.0], 1.0, events=["not an event"])
+        balsi.simulate(clock([]), [0.0], 1.0, events=["not an event"])  # type: ignore[list-item]

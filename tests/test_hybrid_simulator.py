@@ -181,7 +181,7 @@ def test_hybrid_block_rejects_bad_declarations():
     with pytest.raises(balsi.InvalidArgumentError, match="default_state has length 2, expected 1"):
         HybridIOSystem(lambda t, x, u, p: x, None, states=["x"], outputs=["x"], inputs=0, default_state=[0, 0])
     with pytest.raises(balsi.InvalidArgumentError, match="events must be StateEvent or TimedEvent"):
-        HybridIOSystem(lambda t, x, u, p: x, None, states=["x"], outputs=["x"], inputs=0, events=[1])
+        HybridIOSystem(lambda t, x, u, p: x, None, states=["x"], outputs=["x"], inputs=0, events=[1])  # type: ignore[list-item]
 
 
 def test_duplicated_blocks_keep_their_events():

@@ -41,8 +41,9 @@ def _densify(pts: np.ndarray, spacing: float = 1.0) -> np.ndarray:
     return np.vstack(out)
 
 
-def _legends(fig):
-    return [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+def _legends(fig) -> list:
+    on_axes = [ax.get_legend() for ax in fig.axes]
+    return [leg for leg in on_axes if leg is not None] + list(fig.legends)
 
 
 def _data_lines(fig):
@@ -80,7 +81,9 @@ def test_the_check_sees_a_legend_over_data():
     ax.axvline(0.5, label="event")
     ax.legend(loc="center")
     fig.canvas.draw()
-    box = ax.get_legend().get_window_extent()
+    legend = ax.get_legend()
+    assert legend is not None
+    box = legend.get_window_extent()
     dense = _densify(_display_points(ax.get_lines()[1]))
     assert ((dense[:, 0] > box.x0) & (dense[:, 0] < box.x1) & (dense[:, 1] > box.y0) & (dense[:, 1] < box.y1)).any()
     plt.close(fig)
@@ -129,6 +132,6 @@ def test_stability_colour_bar_has_readable_ticks():
     values = [float(t.get_text().replace("\u2212", "-")) for t in ticks]
     assert 0.0 in values, "the stability boundary 0 is a tick"
     m = fig.axes[0].collections[0].norm
-    if m.vmin < 0 < m.vmax:  # both sides of the two-slope scale carry ticks
+    if float(m.vmin) < 0 < float(m.vmax):  # type: ignore[arg-type]  # both sides of the two-slope scale carry ticks
         assert sum(v < 0 for v in values) >= 2 and sum(v > 0 for v in values) >= 2
     plt.close(fig)

@@ -253,8 +253,7 @@ def tuning_map_figure(
     return fig
 
 
-def pareto_figure(table: Any, front: Any, recommended: Mapping[str, float] | None,
-                  default: Mapping[str, float] | None, *, speed: str = "settling_time",
+def pareto_figure(table: Any, front: Any, recommended: Any, default: Any, *, speed: str = "settling_time",
                   effort: str = "peak_torque") -> Figure:
     """Speed against torque over the (α, β) grid, with the Pareto front and the choice.
 
@@ -264,8 +263,8 @@ def pareto_figure(table: Any, front: Any, recommended: Mapping[str, float] | Non
         The (α, β) rows with ``speed``, ``effort``, ``lin_damping``.
     front : array_like of bool
         Pareto-optimal rows.
-    recommended, default : dict, optional
-        Rows (``alpha``, ``beta``, metrics) to mark.
+    recommended, default : dict or pandas.Series, optional
+        Rows (``alpha``, ``beta``, metrics) to mark (None: not marked).
     speed, effort : str
         The two objective columns.
 
