@@ -582,7 +582,7 @@ class _Guards:
                 top = int(np.argmax(np.where(growing, ax / self.scale0, 0.0)))
                 raise DivergenceError(
                     f"the state is growing without bound near t={tb:.12g}: |{self.labels[top]}| = {ax[top]:.4g} "
-                    f"(|x0| = {self.x0abs[top]:.4g}, {abs(self.x_streak[top]):.4g} "
+                    f"(it was {self.x0abs[top]:.4g} at the start and {abs(self.x_streak[top]):.4g} "
                     f"{self.small} steps ago), and the solver's step has shrunk below {floor:.3g} s "
                     f"({remaining}); the loop is unstable for these settings"
                     + (f" (or stiff: try method='Radau' or method='BDF'; the {self.method} method is explicit)"
