@@ -37,6 +37,7 @@ def _png_ok(path):
     assert img.shape[0] > 300 and img.shape[1] > 300 and img.std() > 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["paper", "pendulum", "paper-fmu"])
 def test_compare_writes_table_and_figure(scenario, tmp_path, capsys):
     horizon = "6" if scenario == "paper" else "2"
@@ -51,6 +52,7 @@ def test_compare_writes_table_and_figure(scenario, tmp_path, capsys):
     _png_ok(tmp_path / "compare.png")
 
 
+@pytest.mark.slow
 def test_compare_gain_forms(tmp_path, capsys):
     """--alpha takes what controller.alpha takes: a scalar, a per-joint list, a matrix."""
     for i, alpha in enumerate(["2", "[1.5, 2]", "[[2, 0], [0, 1.5]]"]):
@@ -65,6 +67,7 @@ def test_compare_gain_forms(tmp_path, capsys):
     assert "controller.alpha" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario,extra", [
     ("paper", ["--set", "simulation.horizon=10"]),
     ("pendulum", ["--set", "simulation.horizon=6"]),
@@ -109,6 +112,7 @@ def test_tune_options_are_checked_before_any_run(option, value, message, tmp_pat
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["pendulum", "paper-fmu"])
 def test_sweep_runs_resumes_and_reports(scenario, tmp_path, capsys):
     args = ["sweep", scenario, "--n", "2", "--out", str(tmp_path), *SHORT, "--workers", "0", "--no-progress",

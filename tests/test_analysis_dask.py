@@ -21,6 +21,7 @@ def cluster():
         yield cl
 
 
+@pytest.mark.slow
 def test_sweep_on_local_cluster(cluster, tmp_path):
     design = SweepDesign(n=3, vary=VARY)
     with LocalExecutor(2) as ex:

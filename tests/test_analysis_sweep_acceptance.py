@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from balsi.analysis import LocalExecutor, SweepDesign, run_sweep
 from balsi.scenario import load_scenario
@@ -10,6 +11,7 @@ from balsi.scenario import load_scenario
 UNKNOWN = ("a1", "a2", "a3", "a4")
 
 
+@pytest.mark.slow
 def test_200_underestimated_runs_identify_theta(tmp_path):
     # Each unknown's initial guess is its true value times U[0.3, 1.0]: the base scenario's
     # θ̂0 is set to the truth and scaled element by element. 8 s covers the period update

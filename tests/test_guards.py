@@ -147,7 +147,7 @@ def test_complete_and_terminated_status():
     assert res.status == "complete" and res.stop_reason is None and res.complete
     land = balsi.core.StateEvent("land", lambda t, x, u, p: -x[0], None, direction=1, terminal=True)
     res = balsi.simulate(ball, [1.0, 0.0], 2.0, events=[land])
-    assert res.status == "terminated" and "terminal event" in res.stop_reason
+    assert res.status == "terminated" and "terminal event" in str(res.stop_reason)
     assert res.stop_time == pytest.approx(math.sqrt(2 / 9.81), rel=1e-9)
 
 
@@ -228,7 +228,7 @@ def test_unknown_case_solver_keys_are_refused_by_name(solver):
 
 
 def test_case_solver_of_the_wrong_type_is_refused():
-    case = dataclasses.replace(paper(horizon=1.0), solver=["DOP853"])
+    case = dataclasses.replace(paper(horizon=1.0), solver=["DOP853"])  # type: ignore[arg-type]
     with pytest.raises(InvalidArgumentError, match="case.solver must be a mapping or a dataclass"):
         balsi.simulate(case)
 
@@ -240,3 +240,10 @@ def test_solver_failure_is_a_simulation_error_with_partial():
     with pytest.raises(SimulationError) as info:
         balsi.simulate(bad, [0.0], 1.0)
     assert info.value.partial is not None and info.value.partial.stop_time <= 0.5
+
+
+def test_guards_accept_a_diagram_without_states():
+    clock = ct.nlsys(lambda t, x, u, p: np.zeros(0), lambda t, x, u, p: [t], states=0, outputs=["t"], inputs=0,
+                     name="clock")
+    res = balsi.simulate(clock, None, 1.0, events=[balsi.hybrid.periodic_event("tick", 0.25)], max_state=1.0)
+    assert res.status == "complete" and len(res.events) == 4

@@ -582,7 +582,7 @@ class _Guards:
                 top = int(np.argmax(np.where(growing, ax / self.scale0, 0.0)))
                 raise DivergenceError(
                     f"the state is growing without bound near t={tb:.12g}: |{self.labels[top]}| = {ax[top]:.4g} "
-                    f"(|x0| = {self.x0abs[top]:.4g}, {abs(self.x_streak[top]):.4g} "
+                    f"(it was {self.x0abs[top]:.4g} at the start and {abs(self.x_streak[top]):.4g} "
                     f"{self.small} steps ago), and the solver's step has shrunk below {floor:.3g} s "
                     f"({remaining}); the loop is unstable for these settings"
                     + (f" (or stiff: try method='Radau' or method='BDF'; the {self.method} method is explicit)"
@@ -759,7 +759,7 @@ class _Run:
                     raise SimulationError(f"the ODE solver failed at t={solver.t:.12g}: {message}{hint}")
                 self.stats["n_steps"] += 1
                 ta, tb, Xb = solver.t_old, solver.t, solver.y
-                if not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
+                if Xb.size and not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
                     # Diverged within this step: record up to the first exceedance, then stop.
                     sol = solver.dense_output()
                     t_d, X_d = guards.first_exceedance(ta, tb, sol)
