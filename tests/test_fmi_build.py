@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 
 from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import build_fmu
-from balsi.fmi.build import C_FLAGS, fmi_include_dir, sources_root
+from balsi.fmi.build import C_FLAGS, WINDOWS_CC, fmi_include_dir, sources_root
 from balsi.fmi.spec import read_spec
 
 from fmi_fixtures import MODELS, VERSIONS, fmus  # noqa: F401 - pytest fixture
@@ -21,7 +21,7 @@ from fmi_fixtures import MODELS, VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 def test_every_built_fmu_validates_and_compiled_cleanly(fmus):
     paths = fmus.all_paths()
-    assert len(paths) == 10
+    assert len(paths) == 14  # 5 models, the controller, Counter: FMI 2.0 and 3.0 each
     for path in paths:
         assert path.is_file()
         assert validate_fmu(str(path)) == [], path.name
@@ -76,17 +76,20 @@ def test_arm_model_description_declares_the_interface(fmus):
         assert deps["der(q1)"] == ["qd1"]
         assert deps["der(qd2)"] == sorted(["q1", "q2", "qd1", "qd2", "tau1", "tau2"])
         outs = {o.variable.name: [x.name for x in o.dependencies] for o in md.outputs}
-        assert outs == {"q1": ["q1"], "q2": ["q2"], "qd1": ["qd1"], "qd2": ["qd2"]}
+        assert outs == {"q1": ["q1"], "q2": ["q2"], "qd1": ["qd1"], "qd2": ["qd2"], "tau1_applied": [],
+                        "tau2_applied": []}
         if v == "3.0":
             assert [x.name for x in md.modelVariables if x.causality == "independent"] == ["time"]
 
 
-def test_archive_holds_sources_and_one_binary(fmus):
+def test_archive_holds_sources_and_its_binaries(fmus):
     with zipfile.ZipFile(fmus.path("TwoLinkArm", "3.0")) as zf:
         names = set(zf.namelist())
     assert {"modelDescription.xml", "sources/buildDescription.xml", "sources/model.c", "sources/fmi3_glue.c",
             "sources/instance.c", "sources/model.h", "sources/model_config.h"} <= names
-    assert [n for n in names if n.startswith("binaries/")] == ["binaries/x86_64-linux/TwoLinkArm.so"]
+    binaries = sorted(n for n in names if n.startswith("binaries/"))
+    windows = ["binaries/x86_64-windows/TwoLinkArm.dll"] if shutil.which(WINDOWS_CC) else []
+    assert binaries == sorted(["binaries/x86_64-linux/TwoLinkArm.so", *windows])
 
 
 def test_builds_are_reproducible_and_tokens_follow_the_content(tmp_path):

@@ -93,8 +93,9 @@ def test_fmu_to_fmu_loop_reproduces_the_python_results(fmus, v, python_run):
     """Controller FMU + plant FMU in a plain fmpy master loop, h = 1 ms.
 
     The controller samples q, q' at the communication points and the arm holds the
-    torque over each step: event times deviate by O(h) (measured 4.6 h), the
-    estimates by O(h^2) through the trapezoidal moments (measured 1.9e-7 relative)."""
+    torque over each step: event times deviate by O(h) (measured 4.6 h); the
+    estimates agree to 1.5e-11 (relative): the identifier reads the torque the arm
+    applied and integrates Y_CG along the Hermite interpolant (O(h^4))."""
     h = 1e-3
     res = loop(fmus, v, h)
     ref = [(e.t, e.info["kind"], e.info["theta_after"]) for e in python_run.events if e.block == "identifier"]
@@ -118,7 +119,7 @@ def test_fmu_to_fmu_deviation_shrinks_with_the_step(fmus, python_run):
         assert kind == "trigger"
         dev[h] = (abs(t - ref.t), np.linalg.norm(th - ref.info["theta_after"]))
     assert dev[0.005][0] < 0.7 * dev[0.01][0]
-    assert dev[0.005][1] < 0.4 * dev[0.01][1]  # second order in h
+    assert dev[0.005][1] < 0.4 * dev[0.01][1]  # O(h^4) in h since the Hermite quadrature
 
 
 def test_fmu_loop_follows_the_options_like_the_python_case(fmus, tmp_path):

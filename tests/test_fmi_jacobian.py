@@ -56,9 +56,9 @@ def test_directional_derivatives_equal_the_analytic_jacobian(fmus, v, jac_true):
             AB = np.hstack([dd.A, dd.B])
             assert np.allclose(AB, J, rtol=1e-11, atol=1e-11)
             assert np.allclose(np.hstack([fd.A, fd.B]), J, rtol=1e-7, atol=1e-7)
-            # outputs: q, qd (C = I, D = 0) and tau_applied (C = 0, D = I)
+            # outputs: q, qd (C = I) and the discrete tau_applied (constant between events); D = 0
             assert np.allclose(dd.C, np.vstack([np.eye(4), np.zeros((2, 4))]), atol=1e-14)
-            assert np.allclose(dd.D, np.vstack([np.zeros((4, 2)), np.eye(2)]), atol=1e-14)
+            assert np.allclose(dd.D, 0.0, atol=1e-14)
             assert np.allclose(fd.C, dd.C, atol=1e-8) and np.allclose(fd.D, dd.D, atol=1e-8)
         # the instance is left at the point
         assert np.array_equal(arm.instance.get_states(), x)
@@ -77,3 +77,15 @@ def test_finite_differences_when_the_fmu_has_no_directional_derivatives(fmus):
     with load(fmus.path("TwoLinkArm", "2.0"), "cs", step=0.01) as arm_cs:
         with pytest.raises(InvalidArgumentError, match="Model Exchange"):
             fmu_jacobian(arm_cs, 0.0, np.zeros(4))
+
+
+def test_control_linearize_of_the_fmu_block_uses_its_jacobian(fmus, jac_true):
+    import control as ct
+
+    x, u = np.array([-1.5, 0.2, 0.1, -0.3]), np.array([1.0, -2.0])
+    with load(fmus.path("TwoLinkArm", "3.0"), "me", name="arm") as arm:
+        lin = ct.linearize(arm, x, u)
+        fd = arm.linearize(x, u, method="fd")
+    J = np.array(jac_true(*x, *u), dtype=float)
+    assert np.allclose(np.hstack([lin.A, lin.B]), J, rtol=1e-11, atol=1e-11)
+    assert np.allclose(np.hstack([fd.A, fd.B]), J, rtol=1e-7, atol=1e-7)

@@ -34,7 +34,8 @@ def test_model_exchange_matches_the_python_plant_over_20_s(fmus, v):
         assert block.feedthrough is False
         res = balsi.simulate(block, x0, 20.0, inputs=torque, t_eval=t, rtol=1e-12, atol=1e-13)
     assert np.max(np.abs(res.x - ref.x)) <= 1e-6
-    assert np.max(np.abs(res.y - res.x)) == 0.0  # the outputs are the states
+    assert np.max(np.abs(res.y[:4] - res.x)) == 0.0  # the first outputs are the states
+    assert res.y.shape[0] == 6  # then tau1_applied, tau2_applied (the torque at the last event)
     assert np.ptp(ref.x[0]) > 1.0  # the arm really moves
 
 

@@ -110,3 +110,16 @@ def test_shipped_sources_build_with_a_plain_compiler_outside_balsi(fmus, tmp_pat
     a, b = simulate_fmu(str(original), **opts), simulate_fmu(str(rebuilt), **opts)
     for name in ("q1", "q2", "qd1", "qd2"):
         assert np.array_equal(a[name], b[name])
+
+
+def test_build_without_the_cross_compiler_skips_windows_with_a_note(tmp_path, monkeypatch):
+    import balsi.fmi.build as build
+
+    real = shutil.which
+    monkeypatch.setattr(build.shutil, "which", lambda name: None if name == WINDOWS_CC else real(name))
+    res = build.build_fmu("LinearSystem", tmp_path, "2.0")
+    assert res.platforms == ("linux64",) and "Windows binary skipped" in res.notes and WINDOWS_CC in res.notes
+    with zipfile.ZipFile(res.path) as zf:
+        assert not [n for n in zf.namelist() if n.startswith("binaries/win64")]
+    with pytest.raises(build.FMUError, match="windows=True needs the cross compiler"):
+        build.build_fmu("LinearSystem", tmp_path, "2.0", windows=True)

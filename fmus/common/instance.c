@@ -569,6 +569,12 @@ Status mi_do_step(ModelInstance *m, double t, double h, bool *terminate) {
 #else
     status = integrate(m, t + h);
 #endif
+#if MODEL_HAS_CS_STEP_END
+    if (status == StatusOK || status == StatusWarning) {
+        model_cs_step_end(m);
+        m->v.dirty = true;
+    }
+#endif
     if (status != StatusOK && status != StatusWarning) m->v.mode = ModeError;
     if (terminate) *terminate = m->v.terminateSimulation;
     return status;

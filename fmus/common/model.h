@@ -176,6 +176,11 @@ void model_directional_derivative(ModelInstance *m, const double seed[N_VR], dou
 void model_completed_integrator_step(ModelInstance *m, bool *enterEventMode);
 #endif
 
+#if MODEL_HAS_CS_STEP_END
+/* Co-simulation: called at the end of every successful doStep (inputs still those of the step). */
+void model_cs_step_end(ModelInstance *m);
+#endif
+
 #if MODEL_HAS_CUSTOM_DO_STEP
 /* Advance a co-simulation instance from m->v.time by h (inputs held). */
 Status model_do_step(ModelInstance *m, double h);

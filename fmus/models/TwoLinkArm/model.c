@@ -8,8 +8,9 @@
  *   h = a3 sin q2 - a4 cos q2,  g2 = b2c cos(q1 + q2) + b2s sin(q1 + q2),
  *
  * s = gravity_sign. The states are q1, q2, qd1, qd2 (also the outputs); the
- * outputs tau1_applied, tau2_applied repeat the torque inputs, so that a controller
- * identifies from the torque the arm received, whatever the host's schedule.
+ * discrete outputs tau1_applied, tau2_applied hold the torque applied over the last
+ * communication step, so that a controller identifies from the torque the arm
+ * received, whatever the host's schedule.
  */
 #include "model.h"
 
@@ -78,15 +79,25 @@ void model_evaluate(ModelInstance *m) {
     R(der_q2) = w2;
     R(der_qd1) = (m22 * r1 - m12 * r2) / det;
     R(der_qd2) = (m11 * r2 - m12 * r1) / det;
+}
+
+void model_initialize(ModelInstance *m) {
     R(tau1_applied) = R(tau1);
     R(tau2_applied) = R(tau2);
 }
 
-void model_initialize(ModelInstance *m) { (void)m; }
-
 void model_event_update(ModelInstance *m) {
-    /* no discrete states and no events */
+    /* no events of its own; an event records the torque (model exchange) */
+    if (R(tau1_applied) != R(tau1) || R(tau2_applied) != R(tau2)) m->v.valuesChanged = true;
+    R(tau1_applied) = R(tau1);
+    R(tau2_applied) = R(tau2);
     m->v.nextEventTimeDefined = false;
+}
+
+/* End of doStep(t, h): the torque held over [t, t + h] (co-simulation). */
+void model_cs_step_end(ModelInstance *m) {
+    R(tau1_applied) = R(tau1);
+    R(tau2_applied) = R(tau2);
 }
 
 /*
@@ -119,6 +130,6 @@ void model_directional_derivative(ModelInstance *m, const double seed[N_VR], dou
     sens[vr_q2] = dq2;
     sens[vr_qd1] = dw1;
     sens[vr_qd2] = dw2;
-    sens[vr_tau1_applied] = dt1;
-    sens[vr_tau2_applied] = dt2;
+    sens[vr_tau1_applied] = 0.0;
+    sens[vr_tau2_applied] = 0.0;
 }

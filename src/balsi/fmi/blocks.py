@@ -519,6 +519,36 @@ class ModelExchangeBlock(FMUBlock):
         self._default_probe_time = float(exp.startTime) if exp is not None and exp.startTime is not None else 0.0
         self._probe()
 
+    def linearize(self, x0: Any, u0: Any = None, t: float = 0.0, params: Any = None, eps: float = 1e-6,
+                  copy_names: bool = False, **kwargs: Any) -> Any:
+        """The block's linearisation as a ``control.StateSpace`` (``control.linearize`` calls this).
+
+        Uses the FMU's directional derivatives when it provides them, central differences
+        with relative step ``eps`` otherwise (see :func:`balsi.fmi.jacobian.fmu_jacobian`;
+        ``method=`` forces one).
+
+        Parameters
+        ----------
+        x0, u0, t, params, eps, copy_names, **kwargs
+            As for ``control.NonlinearIOSystem.linearize``; ``method`` in ``kwargs`` is
+            passed to :func:`~balsi.fmi.jacobian.fmu_jacobian`.
+
+        Examples
+        --------
+        >>> import control as ct
+        >>> with load("TwoLinkArm-fmi3.fmu", "me") as arm:  # doctest: +SKIP
+        ...     lin = ct.linearize(arm, [-1.57, 0, 0, 0], [0, 0])
+        """
+        import control as ct
+
+        from .jacobian import fmu_jacobian
+
+        J = fmu_jacobian(self, float(t), x0, u0, method=kwargs.pop("method", "auto"), eps=eps)
+        linsys = ct.StateSpace(J.A, J.B, J.C, J.D, self.dt, remove_useless_states=False)
+        if copy_names:
+            linsys._copy_names(self, prefix_suffix_name="linearized")
+        return ct.StateSpace(linsys, **kwargs)
+
     def _state_overrides(self, x: np.ndarray) -> dict[str, float]:
         """Start values for the states where ``x`` differs from the FMU's own initial state."""
         out = {}

@@ -49,8 +49,11 @@ __all__ = [
 C_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra")
 #: Debian's mingw-w64 cross compiler for the Windows binaries (package gcc-mingw-w64-x86-64).
 WINDOWS_CC = "x86_64-w64-mingw32-gcc"
-#: Flags of the Windows build: no time stamp in the PE header (reproducible), no libgcc DLL.
-WINDOWS_FLAGS = ("-std=c99", "-O2", "-shared", "-Wall", "-Wextra", "-static-libgcc", "-Wl,--no-insert-timestamp")
+#: Flags of the Windows build: stripped, no time stamp in the PE header (both for reproducible
+#: archives: the symbol table would hold the temporary build paths, and the automatic image
+#: base is a hash of the output path), no libgcc DLL.
+WINDOWS_FLAGS = ("-std=c99", "-O2", "-shared", "-s", "-Wall", "-Wextra", "-static-libgcc",
+                 "-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base")
 _VERSIONS = ("2.0", "3.0")
 _log = logging.getLogger("balsi.fmi")
 

@@ -302,6 +302,7 @@ def config_header(spec: ModelSpec, token: str) -> str:
         f"#define MODEL_HAS_DIRECTIONAL_DERIVATIVES {int(spec.directional_derivatives)}",
         f"#define MODEL_HAS_CUSTOM_DO_STEP {int(spec.custom_do_step)}",
         f"#define MODEL_HAS_COMPLETED_STEP {int(spec.completed_integrator_step)}",
+        f"#define MODEL_HAS_CS_STEP_END {int(spec.cs_step_end)}",
         f"#define N_VR {spec.n_vr}",
         f"#define N_STATES {len(spec.derivatives)}",
         f"#define N_EVENT_INDICATORS {len(spec.event_indicators)}",

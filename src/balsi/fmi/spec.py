@@ -153,6 +153,8 @@ class ModelSpec:
     #: The model implements ``model_completed_integrator_step`` and needs the call after
     #: every accepted step of a Model Exchange importer's integrator.
     completed_integrator_step: bool = False
+    #: The model implements ``model_cs_step_end``, called at the end of every doStep.
+    cs_step_end: bool = False
 
     def variable(self, name: str) -> VariableSpec:
         """The variable with the given name.
@@ -358,6 +360,7 @@ def read_spec(directory: str | Path) -> ModelSpec:
         variables=tuple(variables),
         directory=directory,
         completed_integrator_step=bool(model.get("completed_integrator_step", False)),
+        cs_step_end=bool(model.get("cs_step_end", False)),
     )
     _check_model(spec, where)
     return spec
