@@ -149,6 +149,10 @@ def test_cli_export_loop_and_up_front_validation(tmp_path, capsys):
     ]
     for extra, message in cases:
         target = tmp_path / "refused"
-        assert main(["fmu", "export-loop", "--out", str(target), *extra]) == 2
+        try:
+            code = main(["fmu", "export-loop", "--out", str(target), *extra])
+        except SystemExit as exc:  # argparse refuses bad option values itself
+            code = exc.code
+        assert code == 2, extra
         assert message in capsys.readouterr().err
         assert not target.exists()  # refused before anything was built

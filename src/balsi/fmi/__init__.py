@@ -8,10 +8,14 @@
   identifier + triggers) as a self-contained co-simulation FMU;
 - :func:`cosimulate` is a plain fmpy master loop for connected co-simulation FMUs;
 - :func:`export_loop` / :func:`load_ssp` write and read the closed loop as an SSP 1.0 archive;
+- :func:`fmu_jacobian` linearises a Model Exchange FMU (directional derivatives or central
+  differences); :func:`read_capabilities` reads the flags fmpy does not read for FMI 3.0;
 - :func:`extract_fmu` is the safety layer every import goes through.
 """
 
 from .blocks import CoSimulationBlock, FMUBlock, FMUImportWarning, ModelExchangeBlock, load
+from .capabilities import Capabilities, read_capabilities
+from .jacobian import FMUJacobian, fmu_jacobian
 from .build import BuildResult, FMUBuildWarning, build_fmu, build_fmus, fmu_filename, sources_root
 from .export import CONTROLLER_MODEL, controller_start_values, export_controller
 from .master import CosimulationResult, connect_by_name, cosimulate
@@ -39,6 +43,10 @@ __all__ = [
     "extract_fmu",
     "opened_fmu",
     "ExtractedFMU",
+    "read_capabilities",
+    "Capabilities",
+    "fmu_jacobian",
+    "FMUJacobian",
     "export_loop",
     "load_ssp",
     "SSPLoop",

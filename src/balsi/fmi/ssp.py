@@ -39,7 +39,8 @@ from ..core.errors import FMUError, InvalidArgumentError
 from ..core.files import atomic_write
 from .build import build_fmu, fmu_filename
 
-__all__ = ["export_loop", "load_ssp", "SSPLoop", "SSP_FILENAME", "LOOP_CONNECTIONS"]
+__all__ = ["export_loop", "load_ssp", "SSPLoop", "system_structure", "check_step_fits", "SSP_FILENAME",
+           "LOOP_CONNECTIONS"]
 
 #: File written by :func:`export_loop`.
 SSP_FILENAME = "BaLSILoop.ssp"
