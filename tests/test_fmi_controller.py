@@ -185,3 +185,22 @@ def test_controller_refuses_non_finite_measurements(fmus):
     finally:
         inst.free()
         fmu.cleanup()
+
+
+def test_initial_estimate_outside_theta_is_refused(tmp_path):
+    """Θ given at export must contain θ̂0 (with the known parameters' true values), as for the Python case."""
+    from balsi.core import ParameterSetError
+    from balsi.identify.parameter_sets import Box, TwoLinkConsistentSet
+
+    theta0 = paper_theta_hat0()
+    a1, a2, a3, a4 = theta0[:4]
+    assert a2 * (a1 - a2) < a3**2 + a4**2  # the paper's guess is not physically consistent
+    with pytest.raises(ParameterSetError, match="outside the parameter set TwoLinkConsistentSet"):
+        export_controller(tmp_path, parameter_set=TwoLinkConsistentSet())
+    with pytest.raises(ParameterSetError, match="outside the parameter set Box"):
+        controller_start_values(parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
+    with pytest.raises(InvalidArgumentError, match="parameter_set must be"):
+        controller_start_values(parameter_set="consistent")
+    ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
+    assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)
+    assert not list(tmp_path.iterdir())
