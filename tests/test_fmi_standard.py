@@ -85,3 +85,10 @@ def test_capabilities_are_read_for_both_standards(fmus, tmp_path):
             finally:
                 fmu.cleanup()
             assert (caps.needs_completed_integrator_step, caps.provides_directional_derivatives) == (needs, dd)
+
+
+def test_a_step_that_does_not_fit_the_horizon_is_refused(fmus):
+    from balsi.core import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match=r"the communication step 0.3 does not fit the horizon \[0, 1\]"):
+        cosimulate({"body": fmus.path("Terminator", "2.0")}, 1.0, 0.3)

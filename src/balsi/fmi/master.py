@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from ..core.checks import as_positive_scalar, reject_unknown
-from ..core.errors import FMUError, InvalidArgumentError
+from ..core.errors import InvalidArgumentError
 from .instance import FMUInstance, numeric_variables, real_variables
 from .safety import extract_fmu
+from .ssp import check_step_fits
 
 __all__ = ["cosimulate", "CosimulationResult", "connect_by_name"]
 
@@ -155,9 +156,7 @@ def cosimulate(
     unknown = set(start_values) - set(units)
     if unknown:
         raise InvalidArgumentError(f"start_values for unknown units {sorted(unknown)}")
-    n_steps = int(round((float(stop_time) - start_time) / step))
-    if abs(start_time + n_steps * step - float(stop_time)) > 1e-9 * max(1.0, abs(float(stop_time))):
-        raise InvalidArgumentError(f"stop_time - start_time must be a multiple of step ({step!r})")
+    n_steps = check_step_fits(step, start_time, float(stop_time))
     extracted, instances = [], {}
     try:
         for name, path in units.items():
