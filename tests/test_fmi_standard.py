@@ -71,6 +71,11 @@ def test_completed_integrator_step_after_every_accepted_step(fmus, v):
     assert np.max(np.abs(x - np.exp(-res.t))) <= 1e-7  # without the calls x freezes after 0.5 s: error 0.6
     # one call per accepted step except the last (nothing evaluates past the end)
     assert res.stats["n_steps"] - 1 <= n_completed <= res.stats["n_steps"]
+    # the FMU really needs them: with the calls swallowed, x freezes after `window`
+    with load(path, "me", name="w") as block:
+        block.instance.completed_step = lambda: (False, False)
+        res = balsi.simulate(block, horizon=5.0, rtol=1e-9, atol=1e-12, max_step=0.05)
+    assert np.max(np.abs(res.output("x") - np.exp(-res.t))) >= 0.5
 
 
 def test_capabilities_are_read_for_both_standards(fmus, tmp_path):
