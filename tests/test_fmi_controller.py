@@ -95,8 +95,9 @@ def test_fmu_to_fmu_loop_reproduces_the_python_results(fmus, v, python_run):
     """Controller FMU + plant FMU in a plain fmpy master loop, h = 1 ms.
 
     The controller samples q, q' at the communication points and the arm holds the
-    torque over each step: event times deviate by O(h) (measured 4.6 h), the
-    estimates by O(h^2) through the trapezoidal moments (measured 1.9e-7 relative)."""
+    torque over each step: event times deviate by O(h) (measured 4.6 h); the
+    estimates agree to 1.5e-11 (relative): the identifier reads the torque the arm
+    applied and integrates Y_CG along the Hermite interpolant (O(h^4))."""
     h = 1e-3
     res = loop(fmus, v, h)
     ref = [(e.t, e.info["kind"], e.info["theta_after"]) for e in python_run.events if e.block == "identifier"]
@@ -120,7 +121,7 @@ def test_fmu_to_fmu_deviation_shrinks_with_the_step(fmus, python_run):
         assert kind == "trigger"
         dev[h] = (abs(t - ref.t), np.linalg.norm(th - ref.info["theta_after"]))
     assert dev[0.005][0] < 0.7 * dev[0.01][0]
-    assert dev[0.005][1] < 0.4 * dev[0.01][1]  # second order in h
+    assert dev[0.005][1] < 0.4 * dev[0.01][1]  # O(h^4) in h since the Hermite quadrature
 
 
 def test_fmu_loop_follows_the_options_like_the_python_case(fmus, tmp_path):
@@ -186,3 +187,22 @@ def test_controller_refuses_non_finite_measurements(fmus):
     finally:
         inst.free()
         fmu.cleanup()
+
+
+def test_initial_estimate_outside_theta_is_refused(tmp_path):
+    """Θ given at export must contain θ̂0 (with the known parameters' true values), as for the Python case."""
+    from balsi.core import ParameterSetError
+    from balsi.identify.parameter_sets import Box, TwoLinkConsistentSet
+
+    theta0 = paper_theta_hat0()
+    a1, a2, a3, a4 = theta0[:4]
+    assert a2 * (a1 - a2) < a3**2 + a4**2  # the paper's guess is not physically consistent
+    with pytest.raises(ParameterSetError, match="outside the parameter set TwoLinkConsistentSet"):
+        export_controller(tmp_path, parameter_set=TwoLinkConsistentSet())
+    with pytest.raises(ParameterSetError, match="outside the parameter set Box"):
+        controller_start_values(parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
+    with pytest.raises(InvalidArgumentError, match="parameter_set must be"):
+        controller_start_values(parameter_set="consistent")
+    ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
+    assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)
+    assert not list(tmp_path.iterdir())
