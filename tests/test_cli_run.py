@@ -27,7 +27,7 @@ def read_csv(path):
 
 def check_run_folder(out, name):
     names = {p.name for p in out.iterdir()}
-    assert names == FIGURES | {"summary.json", "trajectory.csv", "scenario.toml"}, names
+    assert names == FIGURES | {"summary.json", "trajectory.csv", "scenario.toml", ".balsi-manifest.json"}, names
     for fig in FIGURES:
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = strict_json(out / "summary.json")
@@ -253,16 +253,16 @@ def test_period_values_are_refused_alike_everywhere(tmp_path, capsys):
 
 def test_run_leaves_nothing_half_written_when_interrupted(tmp_path, monkeypatch):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "summary.json").write_text("previous run\n")
+    args = ["run", "pendulum", "--out", str(out), "--no-figures", "--quiet", "--set", "simulation.horizon=1"]
+    assert main(args) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
 
     def broken(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.setattr("balsi.cases.report.trajectory_table", broken)
-    assert main(["run", "pendulum", "--out", str(out), "--no-figures", "--quiet", "--set", "simulation.horizon=1"]) == 130
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
-    assert (out / "summary.json").read_text() == "previous run\n"
+    assert main([*args[:-1], "simulation.horizon=2"]) == 130
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the previous run, whole
 
 
 def test_run_refuses_a_file_as_out_before_simulating(tmp_path, capsys, monkeypatch):

@@ -122,12 +122,12 @@ def test_solver_steps_are_recorded_without_t_eval():
 
 def test_initial_state_from_block_defaults_and_overrides():
     case = balsi.cases.paper()
-    x0 = initial_state(case.system, {"arm": [0.0, math.pi / 6, -0.4, -0.1]})
+    x0 = initial_state(case.system, {"plant": [0.0, math.pi / 6, -0.4, -0.1]})
     np.testing.assert_allclose(x0, case.x0)
     with pytest.raises(balsi.InvalidArgumentError, match="unknown blocks \\['robot'\\]"):
         initial_state(case.system, {"robot": [0, 0, 0, 0]})
-    with pytest.raises(balsi.InvalidArgumentError, match="initial state of arm must have length 4"):
-        initial_state(case.system, {"arm": [0, 0]})
+    with pytest.raises(balsi.InvalidArgumentError, match="initial state of plant must have length 4"):
+        initial_state(case.system, {"plant": [0, 0]})
 
 
 def test_initializer_runs_at_each_simulation_start():

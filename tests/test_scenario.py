@@ -313,7 +313,8 @@ def test_defaults_are_the_dataclass_defaults_and_written_out():
     # The solver's defaults have one home, the simulator's.
     from balsi.hybrid.simulator import DEFAULT_SOLVER
 
-    assert (sc.simulation.method, sc.simulation.rtol, sc.simulation.atol) == tuple(DEFAULT_SOLVER.values())
+    keys = ("method", "rtol", "atol", "max_step")
+    assert tuple(getattr(sc.simulation, k) for k in keys) == tuple(DEFAULT_SOLVER[k] for k in keys)
 
 
 def test_canonical_writer_reads_back_every_value_type():

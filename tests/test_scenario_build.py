@@ -328,8 +328,8 @@ def test_urdf_plants_call_the_urdf_loader_with_the_scenarios_settings(tmp_path, 
     ''')
     sc = Scenario.from_toml_text(text, base_dir=tmp_path)
     assert Scenario.from_toml_text(sc.to_toml()) == sc
-    with pytest.raises(balsi.ScenarioError, match="^plant.urdf: URDF models need balsi.models.RigidBodyModel"):
-        sc.build()
+    with pytest.raises(balsi.ScenarioError, match="^plant.urdf: .*not a valid URDF"):
+        sc.build()  # the real loader reads the file
     monkeypatch.setattr(balsi.models, "RigidBodyModel", FakeRobot, raising=False)
     case = sc.build()
     assert calls == [

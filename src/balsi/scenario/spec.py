@@ -338,7 +338,7 @@ class SimulationSpec:
     method: str = DEFAULT_SOLVER["method"]
     rtol: float = DEFAULT_SOLVER["rtol"]
     atol: float = DEFAULT_SOLVER["atol"]
-    max_step: float = math.inf
+    max_step: float = DEFAULT_SOLVER["max_step"]
 
 
 @dataclass(frozen=True)

@@ -94,8 +94,9 @@ def format_value(value: Any) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, str):
-        # JSON's escapes (\", \\, \n, \uXXXX) are all valid in a TOML basic string.
-        return json.dumps(value, ensure_ascii=False)
+        # JSON's escapes (\", \\, \n, \uXXXX) are all valid in a TOML basic string; JSON
+        # leaves DEL (U+007F) bare, which TOML forbids.
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, Mapping):
         if not value:
             return "{}"
