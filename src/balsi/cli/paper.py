@@ -6,9 +6,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
+from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
 __all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options"]
 
@@ -139,7 +140,6 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
         Parsed arguments of ``balsi paper``.
     """
     from ..cases.report import paper_summary
-    from ..hybrid.simulator import simulate
     from ..models.two_link import TwoLinkArm
 
     sc = scenario_from_args(args)
@@ -157,10 +157,21 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
             "give (an FMU plant declares them with plant.theta_true); use --no-figures or 'balsi run'"
         )
     case_fixed = sc.build(identify=False)
-    res = simulate(case)
-    res_fixed = simulate(case_fixed)
+    if getattr(args, "out", None) is not None:
+        check_run_outputs(args.out, None if getattr(args, "no_figures", False) else args.dpi, case)
+    quiet = getattr(args, "quiet", True)
+    res, stopped = simulate_reporting(case, "balsi paper: with identifier", quiet)
+    # The companion loop may well diverge (that is what it shows): a guard ends it, and the
+    # summary says when and why.
+    res_fixed, stopped_fixed = simulate_reporting(case_fixed, "balsi paper: without identifier", quiet)
     summary = paper_summary(case, res, case_fixed, res_fixed, [], command_options(args))
-    return summary, {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed, "scenario": sc}
+    summary["status"] = res.status
+    summary["stop_reason"] = None if stopped is None else str(stopped)
+    summary["no_identifier"]["status"] = res_fixed.status
+    summary["no_identifier"]["stop_reason"] = None if stopped_fixed is None else str(stopped_fixed)
+    art = {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed, "scenario": sc,
+           "stopped": stopped}
+    return summary, art
 
 
 def run(args: argparse.Namespace) -> int:
@@ -176,8 +187,6 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
-    if args.out.exists() and not args.out.is_dir():
-        raise InvalidArgumentError(f"--out {args.out} exists and is not a folder")
     summary, art = reproduce(args)
     # Staged: an error or Ctrl-C leaves --out as it was, never with a half-written file.
     with staged_output(args.out) as staging:
@@ -188,6 +197,7 @@ def run(args: argparse.Namespace) -> int:
             from ..plotting.paper import paper_figures
 
             for stem, fig in paper_figures(art["case"], art["res"], art["case_fixed"], art["res_fixed"]).items():
+                check_saved_figure(fig, args.dpi)
                 fig.savefig(staging / f"{stem}.png", dpi=args.dpi)
                 plt.close(fig)
                 figures.append(f"{stem}.png")
@@ -198,6 +208,11 @@ def run(args: argparse.Namespace) -> int:
                 report.trajectory_table(art[case_key], art[key]).to_csv(fh, index=False, float_format="%.12g")
         atomic_write_text(staging / "scenario.toml", art["scenario"].to_toml())
         atomic_write_text(staging / "summary.json", dumps(summary))
+    if art["stopped"] is not None:
+        raise SimulationError(
+            f"{art['stopped']}\nwhat was computed up to t = {art['res'].t[-1]:g} s is in {args.out}, marked "
+            '"status": "stopped" in summary.json'
+        ) from art["stopped"]
     if not args.quiet:
         print(f"BaLSI on scenario {summary['scenario']!r}: identifier events")
         print(report.event_table(summary))
@@ -211,5 +226,7 @@ def run(args: argparse.Namespace) -> int:
             f"               without identifier: |e| = {fixed['final_error_norm']:.3e}, "
             f"|τ| = {fixed['final_torque_norm']:.3e}"
         )
+        if fixed["stop_reason"] is not None:
+            print(f"               (stopped at t = {art['res_fixed'].t[-1]:g} s: {fixed['stop_reason']})")
         print(f"wrote {len(summary['figures'])} figures, trajectory CSVs, scenario.toml and summary.json to {args.out}")
     return 0

@@ -6,10 +6,11 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
 from .paper import command_options
+from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
 __all__ = ["register", "run", "FILES"]
 
@@ -63,15 +64,13 @@ def run(args: argparse.Namespace) -> int:
     """
     from ..analysis.jsonio import dumps
     from ..cases import report
-    from ..hybrid.simulator import simulate
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
-    if args.out.exists() and not args.out.is_dir():  # before the simulation, not after it
-        raise InvalidArgumentError(f"--out {args.out} exists and is not a folder")
     sc = scenario_from_args(args)
     case = sc.build(identify=not args.no_identifier)
-    res = simulate(case)
+    check_run_outputs(args.out, None if args.no_figures else args.dpi, case)  # before the simulation
+    res, stopped = simulate_reporting(case, f"balsi run {sc.name}", args.quiet)
     # Staged: an error or Ctrl-C leaves --out as it was, never with a half-written file.
     with staged_output(args.out) as staging:
         figures: list[str] = []
@@ -81,14 +80,22 @@ def run(args: argparse.Namespace) -> int:
             from ..plotting.run import run_figures
 
             for stem, fig in run_figures(case, res).items():
+                check_saved_figure(fig, args.dpi)
                 fig.savefig(staging / f"{stem}.png", dpi=args.dpi)
                 plt.close(fig)
                 figures.append(f"{stem}.png")
         summary = report.run_summary(case, res, figures, command_options(args))
+        summary["status"] = res.status
+        summary["stop_reason"] = None if stopped is None else str(stopped)
         with atomic_write(staging / "trajectory.csv", newline="") as fh:
             report.trajectory_table(case, res).to_csv(fh, index=False, float_format="%.12g")
         atomic_write_text(staging / "scenario.toml", sc.to_toml())
         atomic_write_text(staging / "summary.json", dumps(summary))
+    if stopped is not None:
+        raise SimulationError(
+            f"{stopped}\nwhat was computed up to t = {res.t[-1]:g} s is in {args.out}, marked "
+            '"status": "stopped" in summary.json'
+        ) from stopped
     if not args.quiet:
         loop = "without identifier (θ̂ = θ̂0)" if args.no_identifier else "with the BaLSI identifier"
         print(f"scenario {sc.name!r} {loop}" + (f": {sc.description}" if sc.description else ""))
