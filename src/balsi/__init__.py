@@ -9,17 +9,24 @@ use, since they load heavier libraries) :mod:`balsi.fmi`, :mod:`balsi.analysis` 
 import importlib
 from typing import Any
 
-from . import cases, control, core, hybrid, identify, models, scenario
+# Imported so that `balsi.models` etc. work after `import balsi` (the `as` marks the re-export).
+from . import cases as cases
+from . import control as control
+from . import core as core
+from . import hybrid as hybrid
+from . import identify as identify
+from . import models as models
+from . import scenario as scenario
 from .core import (
     AlgebraicLoopError,
     BalsiError,
     DataError,
     FMUError,
     InfeasibleUpdateError,
-    ScenarioError,
     InvalidArgumentError,
     MissingDependencyError,
     ParameterSetError,
+    ScenarioError,
     SimulationError,
     ZenoError,
 )

@@ -91,7 +91,7 @@ class HybridIOSystem(ct.NonlinearIOSystem):
                 )
             self.default_state = x
 
-    def __deepcopy__(self, memo: dict) -> "HybridIOSystem":
+    def __deepcopy__(self, memo: dict) -> HybridIOSystem:
         # python-control deep-copies duplicated blocks; share the (possibly heavy)
         # callables and solver objects, copy only the bookkeeping that names change.
         new = copy.copy(self)

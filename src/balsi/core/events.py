@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
@@ -182,4 +182,4 @@ def periodic_event(
     return TimedEvent(name, next_time, reset, priority=priority, kind=kind)
 
 
-Event = Union[StateEvent, TimedEvent]
+Event = StateEvent | TimedEvent

@@ -14,10 +14,10 @@
 """
 
 from .blocks import CoSimulationBlock, FMUBlock, FMUImportWarning, ModelExchangeBlock, load
-from .capabilities import Capabilities, read_capabilities
-from .jacobian import FMUJacobian, fmu_jacobian
 from .build import BuildResult, FMUBuildWarning, build_fmu, build_fmus, fmu_filename, sources_root
+from .capabilities import Capabilities, read_capabilities
 from .export import CONTROLLER_MODEL, controller_start_values, export_controller
+from .jacobian import FMUJacobian, fmu_jacobian
 from .master import CosimulationResult, connect_by_name, cosimulate
 from .safety import ExtractedFMU, extract_fmu, opened_fmu
 from .ssp import SSP_FILENAME, SSPLoop, export_loop, load_ssp

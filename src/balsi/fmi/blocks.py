@@ -332,7 +332,7 @@ class FMUBlock(HybridIOSystem):
         """Free the instance, unload the library and remove the extraction folder."""
         self._res.close()
 
-    def __enter__(self) -> "FMUBlock":
+    def __enter__(self) -> FMUBlock:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -674,7 +674,7 @@ class CoSimulationBlock(FMUBlock):
 
         p_pub, p_step = priorities
         steps = _StepTracker()
-        events = [
+        events: list[StateEvent | TimedEvent] = [
             TimedEvent("publish", next_point, publish, priority=p_pub, kind="communication"),
             TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
             steps.terminate_event(None),

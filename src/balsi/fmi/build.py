@@ -25,8 +25,15 @@ from typing import Any
 
 from ..core.errors import FMUError, InvalidArgumentError
 from ..core.files import atomic_write
-from .describe import COMMON_SOURCES, GLUE_SOURCE, build_description, config_header, config_source
-from .describe import instantiation_token, model_description
+from .describe import (
+    COMMON_SOURCES,
+    GLUE_SOURCE,
+    build_description,
+    config_header,
+    config_source,
+    instantiation_token,
+    model_description,
+)
 from .spec import ModelSpec, read_spec, with_start_values
 
 __all__ = [
@@ -264,13 +271,14 @@ def _compile_gcc(compiler: str, src: Path, c_files: list[str], lib: Path, cflags
 
 
 def _compile_fmpy(unzipdir: Path, build_dir: Path) -> tuple[str, tuple[str, ...]]:
+    import fmpy
     from fmpy.build import create_cmake_settings
 
     cmake = shutil.which("cmake")
     if cmake is None:
         raise FMUError("the fmpy back end needs cmake; install it or use backend='gcc'")
     create_cmake_settings(unzipdir, build_dir, configuration="Release", all_warnings=True)
-    source_dir = Path(__import__("fmpy").__file__).parent / "c-code"
+    source_dir = Path(fmpy.__file__).parent / "c-code"
     cmds = [(cmake, "-S", str(source_dir), "-B", str(build_dir)),
             (cmake, "--build", str(build_dir), "--target", "install", "--config", "Release")]
     output = ""

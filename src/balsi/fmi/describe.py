@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import uuid
+from collections.abc import Sequence
 from dataclasses import asdict
 from xml.sax.saxutils import quoteattr
 
@@ -75,7 +76,7 @@ def _fmt(value: float | int | bool) -> str:
     return repr(float(value))
 
 
-def _attrs(pairs: list[tuple[str, object]]) -> str:
+def _attrs(pairs: Sequence[tuple[str, object]]) -> str:
     return "".join(f" {k}={quoteattr(str(v))}" for k, v in pairs if v is not None)
 
 
@@ -161,7 +162,7 @@ def model_description(spec: ModelSpec, fmi_version: str, token: str, sources: li
         (dd, "true" if spec.directional_derivatives else "false"),
     ]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>']
-    head = [("fmiVersion", fmi_version), ("modelName", spec.name)]
+    head: list[tuple[str, object]] = [("fmiVersion", fmi_version), ("modelName", spec.name)]
     head.append(("guid" if v2 else "instantiationToken", token))
     head += [("description", spec.description), ("generationTool", generation_tool()),
              ("variableNamingConvention", "structured")]

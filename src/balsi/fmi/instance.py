@@ -45,7 +45,7 @@ _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 # FMI 2.0 loggers are variadic; fmpy's native proxy formats the message and calls one
 # Python callback. All instances share that callback and are told apart by the
 # componentEnvironment pointer, which carries a key into _FMI2_SINKS.
-_FMI2_SINKS: "weakref.WeakValueDictionary[int, FMUInstance]" = weakref.WeakValueDictionary()
+_FMI2_SINKS: weakref.WeakValueDictionary[int, FMUInstance] = weakref.WeakValueDictionary()
 _KEYS = itertools.count(1)
 
 
@@ -177,7 +177,7 @@ class RealChannel:
     >>> inputs.set([0.0, 1.0])  # doctest: +SKIP
     """
 
-    def __init__(self, inst: "FMUInstance", vrs: Sequence[int], names: Sequence[str]) -> None:
+    def __init__(self, inst: FMUInstance, vrs: Sequence[int], names: Sequence[str]) -> None:
         self.inst, self.names, self.n = inst, tuple(names), len(vrs)
         self.vr = (c_uint * max(self.n, 1))(*vrs)
         self.buf = np.zeros(max(self.n, 1))
@@ -210,7 +210,7 @@ class OutputSet:
     array([1., 0.])
     """
 
-    def __init__(self, inst: "FMUInstance", variables: Sequence[Any]) -> None:
+    def __init__(self, inst: FMUInstance, variables: Sequence[Any]) -> None:
         self.inst = inst
         self.names = tuple(v.name for v in variables)
         self.n = len(variables)
@@ -269,6 +269,12 @@ class FMUInstance:
         from fmpy.fmi2 import FMU2Model, FMU2Slave
         from fmpy.fmi3 import FMU3Model, FMU3Slave
 
+        if fmu.library is None or fmu.model_identifier is None:
+            # extract_fmu(path) without an interface only reads the description: nothing to load
+            raise InvalidArgumentError(
+                f"FMUInstance: fmu must be extracted for one interface ('me' or 'cs'), got {fmu.path.name} "
+                "extracted with interface=None"
+            )
         self.fmu, self.name, self.logging_on = fmu, instance_name, logging_on
         self.md = fmu.model_description
         self.v3 = fmu.fmi_version == "3.0"
@@ -349,6 +355,8 @@ class FMUInstance:
             addr = ctypes.cast(getattr(self._fmu.dll, name), c_void_p).value
         except AttributeError as exc:
             raise FMUError(f"{self.fmu.path.name}: the library does not export {name}") from exc
+        if addr is None:  # a symbol that resolves to NULL cannot be called
+            raise FMUError(f"{self.fmu.path.name}: the library exports {name} as a null pointer")
         return ctypes.CFUNCTYPE(c_int, *argtypes)(addr)
 
     def _bind_fast_calls(self) -> None:
@@ -465,11 +473,11 @@ class FMUInstance:
                 kind = "Int64" if self.v3 else "Integer"
             with self.calling(f"setting the start value of {name}"):
                 if kind == "Boolean":
-                    getattr(self._fmu, "setBoolean")(vr, [bool(value)])
+                    self._fmu.setBoolean(vr, [bool(value)])
                 elif kind in ("Real", "Float64", "Float32"):
                     getattr(self._fmu, "set" + kind)(vr, [float(value)])
                 elif kind == "String":
-                    getattr(self._fmu, "setString")(vr, [str(value)])
+                    self._fmu.setString(vr, [str(value)])
                 else:
                     getattr(self._fmu, "set" + kind)(vr, [int(value)])
 

@@ -89,7 +89,7 @@ class ExtractedFMU:
         """Whether the extraction folder still exists."""
         return self._finalizer.alive
 
-    def __enter__(self) -> "ExtractedFMU":
+    def __enter__(self) -> ExtractedFMU:
         return self
 
     def __exit__(self, *exc: Any) -> None:

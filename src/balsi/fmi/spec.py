@@ -235,6 +235,7 @@ def _variable(table: Mapping[str, Any], vr: int, where: str) -> VariableSpec:
     where = f"{where} ({name})"
     derivative_of = table.get("derivative_of")
     event_indicator = bool(table.get("event_indicator", False))
+    defaults: tuple[str, str | None, str | None, str | None]
     if derivative_of is not None or event_indicator:
         defaults = ("Real", "local", "continuous", "calculated")
     else:

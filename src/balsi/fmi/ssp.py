@@ -332,7 +332,7 @@ class SSPLoop:
             b.close()
         shutil.rmtree(self.folder, ignore_errors=True)
 
-    def __enter__(self) -> "SSPLoop":
+    def __enter__(self) -> SSPLoop:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -426,7 +426,7 @@ def load_ssp(path: str | os.PathLike[str], *, step: float | None = None,
             system = root.find(_q("ssd:System"))
             if system is None:
                 raise FMUError(f"{path}: the SSD has no System")
-            comps = []
+            comps: list[tuple[str, Path, dict[str, Any]]] = []
             for comp in system.iter(_q("ssd:Component")):
                 name, source = comp.get("name"), comp.get("source")
                 if not name or not source:

@@ -107,7 +107,7 @@ class Box(ParameterSet):
         self.dimension = lo.size
 
     @classmethod
-    def from_bounds(cls, bounds: dict[str, tuple[float, float]], parameter_names: Sequence[str]) -> "Box":
+    def from_bounds(cls, bounds: dict[str, tuple[float, float]], parameter_names: Sequence[str]) -> Box:
         """A box from ``{name: (low, high)}``; unnamed parameters are unbounded.
 
         Examples

@@ -16,7 +16,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 import cvxpy as cp
 import numpy as np
@@ -82,7 +82,7 @@ class RelaxedUpdate:
         as_positive_scalar(self.rank_tol, "rank_tol")
 
 
-UpdateLaw = Union[ExactUpdate, RelaxedUpdate]
+UpdateLaw = ExactUpdate | RelaxedUpdate
 
 
 @dataclass(frozen=True)
@@ -218,14 +218,16 @@ class UpdateSolver:
         fixed[self.unknown] = 0.0
         self._fixed.value = fixed
         self._theta_hat.value = theta_u
+        problem = self._problem
+        assert problem is not None, "_build_problem runs whenever the closed form does not apply"
         try:
             with warnings.catch_warnings():
                 # An "inaccurate" solution is checked against Θ below instead of warned about.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self._problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+                problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
         except cp.SolverError as exc:
             raise SimulationError(f"the update's optimisation failed: {exc}") from exc
-        status = self._problem.status
+        status = problem.status
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             raise InfeasibleUpdateError(
                 "the exact update has no solution in the parameter set (G θ = Z and θ ∈ Θ are "

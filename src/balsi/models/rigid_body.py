@@ -559,7 +559,7 @@ class RigidBodyModel(EulerLagrangeModel):
             return q
         out = np.empty(self._model.nq)
         iq = iv = 0
-        for jq, jv in self._unbounded:  # copy the bounded coordinates in between
+        for _jq, jv in self._unbounded:  # copy the bounded coordinates in between
             n = jv - iv
             out[iq : iq + n] = q[iv : iv + n]
             iq, iv = iq + n, iv + n

@@ -188,7 +188,8 @@ class TwoLinkArm(EulerLagrangeModel):
         return self.gravity_sign * (b1 * math.sin(q[0]) + b2c * math.sin(q12) - b2s * math.cos(q12))
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m11, m12, m22, bias1, bias2 = self._scalars(*np.r_[q, qd].tolist(), np.asarray(theta, float).tolist())
+        q1, q2, w1, w2 = np.r_[q, qd].tolist()
+        m11, m12, m22, bias1, bias2 = self._scalars(q1, q2, w1, w2, np.asarray(theta, float).tolist())
         return np.array([[m11, m12], [m12, m22]]), np.array([bias1, bias2])
 
     def _scalars(self, q1: float, q2: float, w1: float, w2: float, theta: list[float]) -> tuple[float, ...]:

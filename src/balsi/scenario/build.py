@@ -123,7 +123,7 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         return call_factory(spec.factory, spec.parameters, f"{key}.factory")  # type: ignore[arg-type]
     if spec.kind == "urdf":
         try:
-            from ..models import RigidBodyModel  # type: ignore[attr-defined]
+            from ..models import RigidBodyModel
         except ImportError as exc:
             raise ScenarioError(f"{key}.urdf: URDF models need balsi.models.RigidBodyModel, "
                                 "which this installation lacks") from exc
@@ -133,10 +133,11 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
             kwargs["gravity"] = tuple(spec.gravity)
         try:
             path = spec.urdf
-            if path.startswith(BUILTIN_PREFIX):  # type: ignore[union-attr]
+            assert path is not None  # spec.kind == "urdf"
+            if path.startswith(BUILTIN_PREFIX):
                 from ..models.robots import robot_path
 
-                path = str(robot_path(path[len(BUILTIN_PREFIX):]))  # type: ignore[index]
+                path = str(robot_path(path[len(BUILTIN_PREFIX):]))
             robot = RigidBodyModel.from_urdf(path, **kwargs)
         except (BalsiError, OSError) as exc:
             raise ScenarioError(f"{key}.urdf: {exc}") from exc
@@ -236,7 +237,7 @@ def _gain(value: Any, key: str, n: int) -> np.ndarray:
 def _parameter_set(sc: Scenario, model: EulerLagrangeModel) -> ParameterSet:
     ident = sc.identifier
     names = tuple(model.parameter_names)
-    margin = {} if ident.set_margin is None else {"margin": ident.set_margin}
+    margin: dict[str, Any] = {} if ident.set_margin is None else {"margin": ident.set_margin}
     if ident.parameter_set == "whole":
         return WholeSpace()
     if ident.parameter_set == "two_link_consistent":

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -117,7 +117,7 @@ def load_scenario(source: str | Path) -> Scenario:
     return _builtin(text)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _builtin(name: str) -> Scenario:
     # Scenarios are immutable, so one parse per built-in is enough.
     return Scenario.from_toml(builtin_path(name))

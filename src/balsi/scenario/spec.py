@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Union
+from typing import TYPE_CHECKING, Any
 
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..hybrid.simulator import DEFAULT_SOLVER
@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 #: A controller gain: a scalar (times the identity), a per-joint diagonal or a matrix.
-Gain = Union[float, tuple[float, ...], tuple[tuple[float, ...], ...]]
+Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 
 
 class FrozenDict(Mapping[str, Any]):
