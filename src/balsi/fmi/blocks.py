@@ -240,7 +240,9 @@ class FMUBlock(HybridIOSystem):
 
     def _check_start_values(self, values: Mapping[str, Any], what: str) -> dict[str, Any]:
         if not isinstance(values, Mapping):
-            raise InvalidArgumentError(f"{what} must be a mapping of variable names to values, got {type(values).__name__}")
+            raise InvalidArgumentError(
+                f"{what} must be a mapping of variable names to values, got {type(values).__name__}"
+            )
         variables = self._res.instance.variables
         signal_map = getattr(self, "signal_map", {})
         out = {}
@@ -812,7 +814,9 @@ def load(
     """
     reject_unknown(kwargs, "balsi.fmi.load")
     if interface not in ("me", "cs"):
-        raise InvalidArgumentError(f"interface must be 'me' (Model Exchange) or 'cs' (Co-Simulation), got {interface!r}")
+        raise InvalidArgumentError(
+            f"interface must be 'me' (Model Exchange) or 'cs' (Co-Simulation), got {interface!r}"
+        )
     if interface == "me" and step is not None:
         raise InvalidArgumentError("step is the co-simulation communication step; it applies to interface='cs' only")
     if tolerance is not None:

@@ -257,7 +257,9 @@ def _stage_sources(spec: ModelSpec, fmi_version: str, root: Path, dest: Path) ->
     return c_files, text
 
 
-def _compile_gcc(compiler: str, src: Path, c_files: list[str], lib: Path, cflags: Sequence[str]) -> tuple[str, tuple[str, ...]]:
+def _compile_gcc(
+    compiler: str, src: Path, c_files: list[str], lib: Path, cflags: Sequence[str]
+) -> tuple[str, tuple[str, ...]]:
     cc = shutil.which(compiler)
     if cc is None:
         raise FMUError(f"C compiler {compiler!r} not found; install gcc or pass compiler=")

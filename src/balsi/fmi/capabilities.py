@@ -80,7 +80,8 @@ def read_capabilities(model_description: str | os.PathLike[str], interface: str)
     >>> _ = p.write_text('<fmiModelDescription fmiVersion="3.0"><ModelExchange modelIdentifier="m" '
     ...                  'providesDirectionalDerivatives="true"/></fmiModelDescription>')
     >>> read_capabilities(p, "me")
-    Capabilities(fmi_version='3.0', interface='me', provides_directional_derivatives=True, needs_completed_integrator_step=False)
+    Capabilities(fmi_version='3.0', interface='me', provides_directional_derivatives=True,
+                 needs_completed_integrator_step=False)
     """
     if interface not in ("me", "cs"):
         raise InvalidArgumentError(f"interface must be 'me' or 'cs', got {interface!r}")

@@ -180,7 +180,10 @@ def model_description(spec: ModelSpec, fmi_version: str, token: str, sources: li
         lines.append("  <ModelExchange" + _attrs(me) + body)
     if "cs" in spec.interfaces:
         cs = common + [("canHandleVariableCommunicationStepSize", "true")]
-        cs += [("canInterpolateInputs", "false"), ("maxOutputDerivativeOrder", "0")] if v2 else [("hasEventMode", "false")]
+        if v2:
+            cs += [("canInterpolateInputs", "false"), ("maxOutputDerivativeOrder", "0")]
+        else:
+            cs += [("hasEventMode", "false")]
         body = f"><SourceFiles>{src_xml}</SourceFiles></CoSimulation>" if src_xml else "/>"
         lines.append("  <CoSimulation" + _attrs(cs) + body)
     lines += _units(spec, "  ")
@@ -210,7 +213,8 @@ def model_description(spec: ModelSpec, fmi_version: str, token: str, sources: li
             typed += [("unit", v.unit), ("min", _fmt(v.min) if v.min is not None else None),
                       ("max", _fmt(v.max) if v.max is not None else None)]
         elif v.type == "Integer":
-            typed += [("min", int(v.min) if v.min is not None else None), ("max", int(v.max) if v.max is not None else None)]
+            typed += [("min", int(v.min) if v.min is not None else None),
+                      ("max", int(v.max) if v.max is not None else None)]
         if v.start is not None:
             typed.append(("start", _fmt(v.start)))
         if v.derivative_of is not None:
@@ -238,7 +242,8 @@ def model_description(spec: ModelSpec, fmi_version: str, token: str, sources: li
         for v in outputs:
             lines.append(f"    <Output{_attrs([('valueReference', v.vr)] + _dependencies(spec, v, ref))}/>")
         for v in spec.derivatives:
-            lines.append(f"    <ContinuousStateDerivative{_attrs([('valueReference', v.vr)] + _dependencies(spec, v, ref))}/>")
+            attrs = _attrs([("valueReference", v.vr)] + _dependencies(spec, v, ref))
+            lines.append(f"    <ContinuousStateDerivative{attrs}/>")
         for v in initial:
             lines.append(f"    <InitialUnknown valueReference=\"{v.vr}\"/>")
         for v in spec.event_indicators:
@@ -278,7 +283,9 @@ _C_VARIABILITY = {
     "constant": "VariabilityConstant", "fixed": "VariabilityFixed", "tunable": "VariabilityTunable",
     "discrete": "VariabilityDiscrete", "continuous": "VariabilityContinuous",
 }
-_C_INITIAL = {None: "InitialNone", "exact": "InitialExact", "approx": "InitialApprox", "calculated": "InitialCalculated"}
+_C_INITIAL = {
+    None: "InitialNone", "exact": "InitialExact", "approx": "InitialApprox", "calculated": "InitialCalculated",
+}
 
 
 def config_header(spec: ModelSpec, token: str) -> str:

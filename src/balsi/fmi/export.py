@@ -201,6 +201,8 @@ def export_controller(
     if not versions:
         raise InvalidArgumentError("fmi_versions must name at least one version")
     return [
-        build_fmu(CONTROLLER_MODEL, out_dir, v, sources=sources, start_values=values, compiler=compiler, backend=backend)
+        build_fmu(
+            CONTROLLER_MODEL, out_dir, v, sources=sources, start_values=values, compiler=compiler, backend=backend
+        )
         for v in versions
     ]

@@ -322,7 +322,10 @@ class FMUInstance:
 
     def error(self, what: str, status: int | None = None) -> FMUError:
         """An FMUError for a failed call, with the FMU's last messages."""
-        label = f" with status {_STATUS[status] if status is not None and 0 <= status < len(_STATUS) else status}" if status is not None else ""
+        if status is None:
+            label = ""
+        else:
+            label = f" with status {_STATUS[status] if 0 <= status < len(_STATUS) else status}"
         recent = "; ".join(list(self.messages)[-5:])
         tail = f" (FMU messages: {recent})" if recent else ""
         return FMUError(f"{self.fmu.path.name}: {what} failed{label}{tail}")

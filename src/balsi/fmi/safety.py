@@ -290,8 +290,11 @@ def _describe(path: Path, directory: Path, version: str, interface: str | None, 
     platform = fmpy.platform if version == "2.0" else fmpy.platform_tuple
     library = directory / "binaries" / platform / (kind.modelIdentifier + fmpy.sharedLibraryExtension)
     if not library.is_file():
-        found = sorted(p.name for p in (directory / "binaries").iterdir() if p.is_dir()) if (directory / "binaries").is_dir() else []
-        hint = " (it has sources/: build a binary with fmpy.build or 'balsi fmu build')" if (directory / "sources").is_dir() else ""
+        binaries = directory / "binaries"
+        found = sorted(p.name for p in binaries.iterdir() if p.is_dir()) if binaries.is_dir() else []
+        hint = ""
+        if (directory / "sources").is_dir():
+            hint = " (it has sources/: build a binary with fmpy.build or 'balsi fmu build')"
         raise FMUError(
             f"{where} has no binary for this platform: binaries/{platform}/{library.name} is missing; "
             f"binaries present for: {found or 'none'}{hint}"

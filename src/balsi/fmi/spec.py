@@ -194,7 +194,9 @@ def _fail(where: str, message: str) -> FMUError:
     return FMUError(f"{where}: {message}")
 
 
-def _choice(table: Mapping[str, Any], key: str, allowed: tuple[str, ...], default: str | None, where: str) -> str | None:
+def _choice(
+    table: Mapping[str, Any], key: str, allowed: tuple[str, ...], default: str | None, where: str
+) -> str | None:
     value = table.get(key, default)
     if value is not None and value not in allowed:
         raise _fail(where, f"{key} must be one of {allowed}, got {value!r}")

@@ -272,7 +272,8 @@ def check_step_fits(step: float, start_time: float, stop_time: float) -> int:
     >>> check_step_fits(0.3, 0.0, 1.0)
     Traceback (most recent call last):
     ...
-    balsi.core.errors.InvalidArgumentError: the communication step 0.3 does not fit the horizon [0, 1] (3.33333 steps); use a step that divides 1, e.g. 0.333333 or 0.25
+    balsi.core.errors.InvalidArgumentError: the communication step 0.3 does not fit the horizon [0, 1]
+    (3.33333 steps); use a step that divides 1, e.g. 0.333333 or 0.25
     """
     span = float(stop_time) - float(start_time)
     n = span / step

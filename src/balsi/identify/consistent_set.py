@@ -102,7 +102,9 @@ class PhysicallyConsistentSet(ParameterSet):
     (True, False)
     """
 
-    def __init__(self, model: Any, margin: float = DEFAULT_MARGIN, bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
+    def __init__(
+        self, model: Any, margin: float = DEFAULT_MARGIN, bounds: Mapping[str, tuple[float, float]] | None = None
+    ) -> None:
         from ..models.rigid_body import RigidBodyModel
 
         if not isinstance(model, RigidBodyModel):
@@ -118,7 +120,9 @@ class PhysicallyConsistentSet(ParameterSet):
         lo, hi = np.full(self._n_std, -np.inf), np.full(self._n_std, np.inf)
         for key, pair in dict(bounds or {}).items():
             if key not in names:
-                raise InvalidArgumentError(f"bounds: unknown standard parameter {key!r}; expected names like {names[0]!r}")
+                raise InvalidArgumentError(
+                    f"bounds: unknown standard parameter {key!r}; expected names like {names[0]!r}"
+                )
             a, b = (float(v) for v in pair)
             if np.isnan(a) or np.isnan(b) or a > b:
                 raise ParameterSetError(f"bounds: {key!r} has an empty interval ({a}, {b})")

@@ -111,7 +111,9 @@ class BaLSIIdentifier(HybridIOSystem):
             raise InvalidArgumentError(f"parameter_set must be a ParameterSet, got {type(parameter_set).__name__}")
         parameter_set.check_dimension(p)
         if not parameter_set.contains(theta0):
-            raise ParameterSetError(f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}")
+            raise ParameterSetError(
+                f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}"
+            )
         update = ExactUpdate() if update is None else update
         solver = UpdateSolver(update, parameter_set, p, unk, method)
         lyapunov = TrackingLyapunov() if lyapunov is None else lyapunov

@@ -110,7 +110,9 @@ class RegressionModel(ABC):
         p_a = np.array([p[2] for p in parts])
         p_i = np.array([p[3] for p in parts])
         dt = np.diff(t)[:, None]
-        cum_phi = np.concatenate([np.zeros((1,) + phi_i.shape[1:]), np.cumsum(0.5 * (phi_i[1:] + phi_i[:-1]) * dt[:, :, None], axis=0)])
+        cum_phi = np.concatenate(
+            [np.zeros((1,) + phi_i.shape[1:]), np.cumsum(0.5 * (phi_i[1:] + phi_i[:-1]) * dt[:, :, None], axis=0)]
+        )
         cum_p = np.concatenate([np.zeros((1, p_i.shape[1])), np.cumsum(0.5 * (p_i[1:] + p_i[:-1]) * dt, axis=0)])
         return (p_a + cum_p) - np.einsum("kij,j->ki", phi_a + cum_phi, th)
 

@@ -607,7 +607,10 @@ class RigidBodyModel(EulerLagrangeModel):
         qp, cols = self._qp(q), self._cols
         eye = np.eye(self.n_dof)
         return np.column_stack(
-            [self._std_torque(self._model0, self._data0, qp, self._zero_v, eye[i])[:, cols] @ theta for i in range(self.n_dof)]
+            [
+                self._std_torque(self._model0, self._data0, qp, self._zero_v, eye[i])[:, cols] @ theta
+                for i in range(self.n_dof)
+            ]
         )
 
     def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -384,7 +384,9 @@ def _identifier(raw: Any) -> IdentifierSpec:
     out = {k: checks[k](v, f"{key}.{k}") for k, v in table.items()}
     pset = out.get("parameter_set", IdentifierSpec.parameter_set)
     if "set_margin" in out and pset not in _MARGIN_SETS:
-        raise ScenarioError(f'{key}.set_margin: applies to {key}.parameter_set = "two_link_consistent" or "consistent" only')
+        raise ScenarioError(
+            f'{key}.set_margin: applies to {key}.parameter_set = "two_link_consistent" or "consistent" only'
+        )
     if "bounds" in out and pset != "box":
         raise ScenarioError(f'{key}.bounds: applies to {key}.parameter_set = "box" only')
     if pset == "box" and "bounds" not in out:
