@@ -166,8 +166,12 @@ def main() -> None:
     )
     x0 = balsi.initial_state(frozen_sys, {"arm": case.x0[:4]})
     T = case.t_eval
-    t_pc, _ = best_time(lambda: ct.input_output_response(
-        frozen_sys, T, 0, x0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-11}), max(1, rep // 2))
+    t_pc, _ = best_time(
+        lambda: ct.input_output_response(
+            frozen_sys, T, 0, x0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-11}
+        ),
+        max(1, rep // 2),
+    )
     t_ours_frozen, _ = best_time(lambda: balsi.simulate(frozen_sys, x0, case.horizon, t_eval=T), rep)
 
     # horizon scaling and memory
@@ -191,7 +195,8 @@ def main() -> None:
     print(f"  python-control input_output_response, θ̂ fixed:     {t_pc * 1e3:8.1f} ms")
     print(f"  balsi.simulate, same diagram, θ̂ fixed:             {t_ours_frozen * 1e3:8.1f} ms")
     print(f"  -> input_output_response / balsi                     = {t_pc / t_ours_frozen:5.1f}   (target >= 5)")
-    print(f"  200 s horizon: {t_long * 1e3:8.1f} ms -> time(200 s) / time(20 s) = {t_long / t_balsi:5.1f}   (linear: about 10)")
+    print(f"  200 s horizon: {t_long * 1e3:8.1f} ms -> time(200 s) / time(20 s) = {t_long / t_balsi:5.1f}"
+          "   (linear: about 10)")
     print(f"  steps 20 s / 200 s: {res.stats['n_steps']} / {res_long.stats['n_steps']}")
     print(f"  peak memory beyond the stored output: 20 s {(peak20 - out20) / 1e6:6.2f} MB, "
           f"200 s {(peak200 - out200) / 1e6:6.2f} MB (stored output {out20 / 1e6:.2f} / {out200 / 1e6:.2f} MB)")

@@ -67,10 +67,36 @@ def robots_to_measure():
     g_paper = (0.0, 9.81, 0.0)  # the paper's eq. (45): gravity along +y
     return [
         ("two-link native", TwoLinkArm(), [0.0, math.pi / 6], [-math.pi / 2, 0.0]),
-        ("two-link URDF", robots.load_robot("two_link_planar", gravity=g_paper), [0.0, math.pi / 6], [-math.pi / 2, 0.0]),
+        ("two-link URDF", robots.load_robot("two_link_planar", gravity=g_paper),
+         [0.0, math.pi / 6], [-math.pi / 2, 0.0]),
         ("3-joint URDF", robots.load_robot("three_link_spatial"), [0.2, -0.4, 0.05], [-0.5, 0.3, 0.15]),
-        ("6-joint URDF", robots.load_robot("ur5_like"), [0.0, -1.2, 1.0, -0.5, 0.8, 0.3], [0.5, -0.8, 0.6, -1.0, 1.2, -0.4]),
+        ("6-joint URDF", robots.load_robot("ur5_like"),
+         [0.0, -1.2, 1.0, -0.5, 0.8, 0.3], [0.5, -0.8, 0.6, -1.0, 1.2, -0.4]),
     ]
+
+
+def measure(label, model, q0, q_des, args):
+    """One table row: the loop's right-hand side, its parts and the whole simulation, timed."""
+    sys, x0, theta0 = loop_for(model, q0, q_des)
+    diagram = CompiledDiagram(sys)
+    U = np.zeros(0)
+    X = x0.copy()
+    X[: 2 * model.n_dof] += 0.1  # away from the set-point
+    n = model.n_dof
+    q, qd, tau = X[:n], X[n : 2 * n] + 0.2, np.ones(n)
+    th = np.asarray(theta0, dtype=float)
+    t_rhs, _ = best_time(lambda: diagram.derivative(0.5, X, U), args.repeat, inner=300)
+    t_plant, _ = best_time(
+        lambda: model._state_derivative(np.r_[q, qd], tau, model.base_parameters()), args.repeat, 300
+    )
+    t_ctrl, _ = best_time(
+        lambda: model._computed_torque(q.tolist(), qd.tolist(), tau.tolist(), th.tolist()), args.repeat, 300
+    )
+    t_reg, _ = best_time(lambda: model._momentum_equation(q, qd, tau), args.repeat, 300)
+    t_run, res = best_time(
+        lambda: balsi.simulate(sys, x0, args.horizon, method="DOP853", rtol=1e-9, atol=1e-11), args.repeat
+    )
+    return (label, n, model.n_params, t_rhs, t_plant, t_ctrl, t_reg, t_run, res.stats["n_rhs"])
 
 
 def main(argv=None):
@@ -79,24 +105,7 @@ def main(argv=None):
     parser.add_argument("--horizon", type=float, default=20.0)
     args = parser.parse_args(argv)
 
-    rows = []
-    for label, model, q0, q_des in robots_to_measure():
-        sys, x0, theta0 = loop_for(model, q0, q_des)
-        diagram = CompiledDiagram(sys)
-        U = np.zeros(0)
-        X = x0.copy()
-        X[: 2 * model.n_dof] += 0.1  # away from the set-point
-        n = model.n_dof
-        q, qd, tau = X[:n], X[n : 2 * n] + 0.2, np.ones(n)
-        th = np.asarray(theta0, dtype=float)
-        t_rhs, _ = best_time(lambda: diagram.derivative(0.5, X, U), args.repeat, inner=300)
-        t_plant, _ = best_time(lambda: model._state_derivative(np.r_[q, qd], tau, model.base_parameters()), args.repeat, 300)
-        t_ctrl, _ = best_time(lambda: model._computed_torque(q.tolist(), qd.tolist(), tau.tolist(), th.tolist()), args.repeat, 300)
-        t_reg, _ = best_time(lambda: model._momentum_equation(q, qd, tau), args.repeat, 300)
-        t_run, res = best_time(
-            lambda: balsi.simulate(sys, x0, args.horizon, method="DOP853", rtol=1e-9, atol=1e-11), args.repeat
-        )
-        rows.append((label, n, model.n_params, t_rhs, t_plant, t_ctrl, t_reg, t_run, res.stats["n_rhs"]))
+    rows = [measure(label, model, q0, q_des, args) for label, model, q0, q_des in robots_to_measure()]
 
     ref = rows[0]
     print(f"closed loop, every base parameter unknown, {args.horizon:g} s, best of {args.repeat} (CPU time)")
