@@ -23,6 +23,8 @@ def test_hand_fused_paper_loop_reproduces_balsi():
     res = balsi.simulate(case)
     t, y = bench.hand_fused(case)()
     for k, name in enumerate(["q1", "q2", "qd1", "qd2"]):
-        np.testing.assert_allclose(np.interp(case.t_eval, t, y[k]), np.interp(case.t_eval, res.t, res.output(name)), atol=1e-6)
+        np.testing.assert_allclose(
+            np.interp(case.t_eval, t, y[k]), np.interp(case.t_eval, res.t, res.output(name)), atol=1e-6
+        )
     nc = case.blocks["identifier"].moments.size
     np.testing.assert_allclose(y[4 + nc : 4 + nc + 7, -1], res.x[4 + nc : 4 + nc + 7, -1], rtol=1e-9, atol=1e-9)

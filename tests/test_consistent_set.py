@@ -31,7 +31,8 @@ def random_body(rng):
     m = masses.sum()
     h = masses @ points
     inertia = sum(mk * (p @ p * np.eye(3) - np.outer(p, p)) for mk, p in zip(masses, points))
-    return np.concatenate(([m], h, [inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2], inertia[2, 2]]))
+    upper = [inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2], inertia[2, 2]]
+    return np.concatenate(([m], h, upper))
 
 
 def test_pseudo_inertia_is_the_second_moment_of_the_mass():
@@ -173,6 +174,7 @@ def test_two_link_cone_and_lmi_set_give_the_same_update(law):
         a = UpdateSolver(law, cone, beta.size, range(beta.size)).solve(G, Z, start).theta
         b = UpdateSolver(law, lmi, beta.size, range(beta.size)).solve(G, Z, start).theta
         np.testing.assert_allclose(a, b, atol=1e-5)  # interior-point accuracy on a degenerate boundary
-        unconstrained = UpdateSolver(law, balsi.identify.WholeSpace(), beta.size, range(beta.size)).solve(G, Z, start).theta
+        whole = UpdateSolver(law, balsi.identify.WholeSpace(), beta.size, range(beta.size))
+        unconstrained = whole.solve(G, Z, start).theta
         moved += not cone.contains(unconstrained)
     assert moved >= 1  # at least one case where Θ changed the answer

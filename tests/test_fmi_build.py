@@ -192,7 +192,8 @@ def test_directional_derivatives_match_finite_differences(fmus, v, model):
         assert np.all(np.isfinite(base))
         seed = rng.standard_normal(len(knowns))
         eps = 1e-6
-        fd = (derivs(x + eps * seed[:nx], u + eps * seed[nx:]) - derivs(x - eps * seed[:nx], u - eps * seed[nx:])) / (2 * eps)
+        plus = derivs(x + eps * seed[:nx], u + eps * seed[nx:])
+        fd = (plus - derivs(x - eps * seed[:nx], u - eps * seed[nx:])) / (2 * eps)
         derivs(x, u)
         dd = np.array(fmu.getDirectionalDerivative([d.valueReference for d in ders], [k.valueReference for k in knowns],
                                                    list(seed)))

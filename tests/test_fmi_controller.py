@@ -127,7 +127,8 @@ def test_fmu_to_fmu_deviation_shrinks_with_the_step(fmus, python_run):
 def test_fmu_loop_follows_the_options_like_the_python_case(fmus, tmp_path):
     """Two unknowns, no periodic update: only trigger events; a3, a4 are known (true values)."""
     (ctrl,) = export_controller(tmp_path, fmi_versions=["2.0"], unknown=["a1", "a2"], period=None)
-    assert abs(float({v.name: v.start for v in read_model_description(str(ctrl.path)).modelVariables}["a3_hat0"]) - 1.2) < 1e-15
+    starts = {v.name: v.start for v in read_model_description(str(ctrl.path)).modelVariables}
+    assert abs(float(starts["a3_hat0"]) - 1.2) < 1e-15
     py = balsi.simulate(paper(unknown=("a1", "a2"), period=None, horizon=8.0))
     ref = [(e.t, e.info["kind"]) for e in py.events if e.block == "identifier"]
     got = fmu_events(loop(fmus, "2.0", 2e-3, horizon=8.0, controller=ctrl.path))

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, estimate_history, paper_start, run
 
 import balsi
 from balsi.cases import paper
 
 from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
-from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, estimate_history, paper_start, run
 
 TRUE = np.array([3.34, 0.97, 1.2, 0.0])
 
@@ -105,7 +105,9 @@ def libcosim_loop(fmus, h, stop):
 
     log_output_level(CosimLogLevel.ERROR)
     ex = cosim.CosimExecution.from_step_size(int(round(h * 1e9)))
-    c = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus.path("BaLSIController", "2.0")), instance_name="controller"))
+    c = ex.add_local_slave(
+        CosimLocalSlave(fmu_path=str(fmus.path("BaLSIController", "2.0")), instance_name="controller")
+    )
     a = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus.path("TwoLinkArm", "2.0")), instance_name="arm"))
     vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, a)}
     for src, dst in LOOP + APPLIED:

@@ -105,7 +105,8 @@ def test_unsupported_fmi_versions_are_refused(fmus, tmp_path, work):
 def test_model_descriptions_that_do_not_validate_are_refused(fmus, tmp_path, work):
     src = fmus.path("BouncingBall", "2.0")
     broken = rewrite(src, tmp_path / "broken.fmu",
-                     replace={"modelDescription.xml": lambda d: d.replace(b'causality="output"', b'causality="sideways"', 1)})
+                     replace={"modelDescription.xml":
+                              lambda d: d.replace(b'causality="output"', b'causality="sideways"', 1)})
     assert_refused(broken, "does not validate", work)
     no_start = rewrite(src, tmp_path / "nostart.fmu",
                        replace={"modelDescription.xml": lambda d: d.replace(b' start="9.81"', b"")})

@@ -40,7 +40,8 @@ def test_archive_layout_and_schema(archive, tmp_path):
     from pyssp_standard.standard import ModelicaStandard
 
     # the SSP 1.0 XML schema, as shipped with pyssp-standard
-    xmlschema.validate(str(tmp_path / "SystemStructure.ssd"), xmlschema.XMLSchema10(str(ModelicaStandard.schemas["ssd"])))
+    schema = xmlschema.XMLSchema10(str(ModelicaStandard.schemas["ssd"]))
+    xmlschema.validate(str(tmp_path / "SystemStructure.ssd"), schema)
 
 
 def test_second_reader_lists_the_same_components_and_connections(archive):
@@ -57,7 +58,8 @@ def test_second_reader_lists_the_same_components_and_connections(archive):
     assert any("TwoLinkArm-fmi2.fmu" in r for r in resources)
     with load_ssp(archive) as loop:
         assert set(loop.connections) == conns and list(loop.blocks) == ["controller", "arm"]
-        assert loop.parameters["controller"]["T"] == 5.0 and loop.parameters["arm"]["m1"] == 1.0  # the arm FMU's start value
+        # the arm's m1 is the arm FMU's start value
+        assert loop.parameters["controller"]["T"] == 5.0 and loop.parameters["arm"]["m1"] == 1.0
         assert loop.blocks["arm"].default_state[1] == math.pi / 6  # q2's start value in the arm FMU
         assert (loop.step, loop.stop_time) == (H, STOP)
 

@@ -65,8 +65,8 @@ def test_completed_integrator_step_after_every_accepted_step(fmus, v):
     with load(path, "me", name="w") as block:
         assert block.instance.needs_completed_step
         res = balsi.simulate(block, horizon=5.0, rtol=1e-9, atol=1e-12, max_step=0.05)
-        n_completed = int(block.instance._fmu.getInteger([block.instance.variables["n_completed"].valueReference])[0]) \
-            if v == "2.0" else int(block.instance._fmu.getInt32([block.instance.variables["n_completed"].valueReference])[0])
+        vr = block.instance.variables["n_completed"].valueReference
+        n_completed = int((block.instance._fmu.getInteger if v == "2.0" else block.instance._fmu.getInt32)([vr])[0])
     x = res.output("x")
     assert np.max(np.abs(x - np.exp(-res.t))) <= 1e-7  # without the calls x freezes after 0.5 s: error 0.6
     # one call per accepted step except the last (nothing evaluates past the end)

@@ -68,7 +68,9 @@ def test_one_link_pendulum_is_identified_exactly_in_closed_loop():
 def test_pendulum_energy_balance_through_the_public_interface():
     model = Pendulum()
     tau = lambda t: np.array([0.3 * math.sin(2 * t)])  # noqa: E731
-    res = balsi.simulate(model.plant(), [1.0, 0.0], 4.0, inputs=tau, t_eval=np.linspace(0, 4, 401), rtol=1e-11, atol=1e-12)
+    res = balsi.simulate(
+        model.plant(), [1.0, 0.0], 4.0, inputs=tau, t_eval=np.linspace(0, 4, 401), rtol=1e-11, atol=1e-12
+    )
     E = np.array([model.energy(res.x[:1, k], res.x[1:, k]) for k in range(res.t.size)])
     power = res.x[1] * np.array([tau(t)[0] for t in res.t])
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(res.t))])
@@ -113,12 +115,14 @@ def test_estimates_stay_in_the_physically_consistent_set():
 def test_state_space_regression_closed_loop():
     """ẋ = a x + b u under u = −(â + 2) x / b̂ + r: the identifier finds a and b."""
     a_true, b_true = 1.5, 0.8
-    reg = StateSpaceRegression(lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[x[0], u[0]]]), ["x"], ["u"], ["a", "b"],
-                               trigger_signals=["x"])
-    plant = ct.nlsys(lambda t, x, u, p: [a_true * x[0] + b_true * u[0]], None, inputs=["u"], states=["x"], outputs=["x"], name="plant")
+    reg = StateSpaceRegression(lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[x[0], u[0]]]),
+                               ["x"], ["u"], ["a", "b"], trigger_signals=["x"])
+    plant = ct.nlsys(lambda t, x, u, p: [a_true * x[0] + b_true * u[0]], None,
+                     inputs=["u"], states=["x"], outputs=["x"], name="plant")
     ctrl = ct.nlsys(None, lambda t, x, u, p: [-(u[1] + 2.0) * u[0] / u[2] + 0.5 * math.sin(t)],
                     inputs=["x", "a_hat", "b_hat"], outputs=["u"], name="ctrl")
-    ident = BaLSIIdentifier(reg, [0.5, 1.5], period=1.0, lyapunov=lambda th, e: 0.5 * e @ e, margin=lambda e: 0.5 * e @ e)
+    ident = BaLSIIdentifier(reg, [0.5, 1.5], period=1.0,
+                            lyapunov=lambda th, e: 0.5 * e @ e, margin=lambda e: 0.5 * e @ e)
     loop = ct.interconnect([plant, ctrl, ident], inputs=[], outputs=["x", "a_hat", "b_hat"])
     res = balsi.simulate(loop, {"plant": [1.0]}, 6.0)
     np.testing.assert_allclose([res.output("a_hat")[-1], res.output("b_hat")[-1]], [a_true, b_true], rtol=1e-6)
@@ -152,7 +156,9 @@ def test_identifier_error_paths():
 
 def test_initial_estimate_outside_the_set_is_rejected_at_simulation_start():
     arm = TwoLinkArm()
-    loop, ident = adaptive_loop(arm, ConstantReference([0.0, 0.0]), arm.base_parameters(), parameter_set=TwoLinkConsistentSet())
+    loop, ident = adaptive_loop(
+        arm, ConstantReference([0.0, 0.0]), arm.base_parameters(), parameter_set=TwoLinkConsistentSet()
+    )
     x_ident = ident.default_state.copy()
     x_ident[ident._theta_slice] = balsi.cases.paper_theta_hat0()
     with pytest.raises(balsi.ParameterSetError, match="initial estimate .* lies outside the parameter set"):
@@ -168,7 +174,8 @@ def test_non_finite_measurements_are_reported():
         outputs=sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"], name="sensor", feedthrough=False,
     )
     loop = ct.interconnect([bad, ident], inputs=[], outputs=["a1_hat"], check_unused=False)
-    with pytest.raises(balsi.SimulationError, match="block .sensor. outputs non-finite .*non-finite derivatives of .*identifier_"):
+    message = "block .sensor. outputs non-finite .*non-finite derivatives of .*identifier_"
+    with pytest.raises(balsi.SimulationError, match=message):
         balsi.simulate(loop, None, 1.0)
     state = ident.default_state.copy()
     state[0] = np.nan

@@ -1,6 +1,5 @@
 """Z and G from the running moments against brute-force double quadrature of (17)–(18)."""
 
-import math
 
 import control as ct
 import numpy as np
@@ -78,7 +77,8 @@ def test_arm_moments_under_persistent_motion():
         s = tr.signals(t)
         return arm.momentum_rate_regressor(s[:2], s[2:4])
 
-    Phi = np.array([arm.momentum_regressor(*np.split(tr.signals(t)[:4], 2)) for t in nodes]) - cumulative(ycg, edges, nodes, 10)
+    Phi = np.array([arm.momentum_regressor(*np.split(tr.signals(t)[:4], 2)) for t in nodes])
+    Phi = Phi - cumulative(ycg, edges, nodes, 10)
     P = cumulative(lambda t: tr.signals(t)[4:6], edges, nodes, 10)
     G_ref, Z_ref = double_integrals(Phi, P, weights)
     assert relative_error(G, G_ref) <= 1e-6
@@ -97,14 +97,16 @@ class Thermal:
 
     def x(self, t):
         a, w, b = self.a, self.w, self.b
-        return self.ambient + self.gain + 0.5 * b * (a * np.sin(w * t) - w * np.cos(w * t)) / self.den + self.c * np.exp(-a * t)
+        return (self.ambient + self.gain + 0.5 * b * (a * np.sin(w * t) - w * np.cos(w * t)) / self.den
+                + self.c * np.exp(-a * t))
 
     def u(self, t):
         return 1.0 + 0.5 * np.sin(self.w * t)
 
     def int_deviation(self, t):  # ∫_0^t (x − 300), analytically
         a, w, b = self.a, self.w, self.b
-        return self.gain * t + 0.5 * b * (a * (1 - np.cos(w * t)) / w - np.sin(w * t)) / self.den + self.c * (1 - np.exp(-a * t)) / a
+        return (self.gain * t + 0.5 * b * (a * (1 - np.cos(w * t)) / w - np.sin(w * t)) / self.den
+                + self.c * (1 - np.exp(-a * t)) / a)
 
     def int_u(self, t):
         return t + 0.5 * (1 - np.cos(self.w * t)) / self.w
@@ -115,7 +117,8 @@ def test_offset_state_moments_over_500s_where_the_naive_formula_loses_digits():
     """A state near 300 (a temperature in K): P(t) = x(t) barely moves around a large value."""
     sysm, H = Thermal(), 500.0
     reg = StateSpaceRegression(
-        lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[-(x[0] - sysm.ambient), u[0]]]), ["x"], ["u"], ["a", "b"]
+        lambda t, x, u: np.zeros(1), lambda t, x, u: np.array([[-(x[0] - sysm.ambient), u[0]]]),
+        ["x"], ["u"], ["a", "b"],
     )
     replay = HybridIOSystem(None, lambda t, x, u, p: np.array([sysm.x(t), sysm.u(t)]), inputs=[], outputs=["x", "u"],
                             name="replay", feedthrough=False)

@@ -86,7 +86,8 @@ def test_base_rank_equals_rank_of_the_stacked_inverse_dynamics_regressor(name):
     rng = np.random.default_rng(4)
     rows = []
     for _ in range(40):
-        q, v, a = (rng.uniform(-math.pi, math.pi, model.n_dof), rng.standard_normal(model.n_dof), rng.standard_normal(model.n_dof))
+        q, v, a = (rng.uniform(-math.pi, math.pi, model.n_dof), rng.standard_normal(model.n_dof),
+                   rng.standard_normal(model.n_dof))
         rows.append(np.array(pin.computeJointTorqueRegressor(pm, pd, q, v, a)))
     W = np.vstack(rows)
     s = np.linalg.svd(W, compute_uv=False)
@@ -96,7 +97,9 @@ def test_base_rank_equals_rank_of_the_stacked_inverse_dynamics_regressor(name):
     assert np.linalg.matrix_rank(K) == rank
     # The reduction loses nothing: W π = W_b K π for random π.
     pi = rng.standard_normal(K.shape[1])
-    np.testing.assert_allclose(W @ pi, W[:, list(model._reduction.independent)] @ (K @ pi), atol=1e-10 * np.abs(W).max())
+    np.testing.assert_allclose(
+        W @ pi, W[:, list(model._reduction.independent)] @ (K @ pi), atol=1e-10 * np.abs(W).max()
+    )
 
 
 def test_describe_base_names_every_base_parameter_readably():
@@ -254,7 +257,9 @@ def test_payload_matches_pinocchio_with_the_body_appended():
         M, C, g = pinocchio_terms(pm, pd, q, v)
         np.testing.assert_allclose(loaded.mass_matrix(q), M, atol=1e-12)
         np.testing.assert_allclose(loaded.momentum_rate_regressor(q, v) @ beta, C.T @ v - g, atol=1e-11)
-        np.testing.assert_allclose(loaded.forward_dynamics(q, v, np.zeros(6)), pin.aba(pm, pd, q, v, np.zeros(6)), atol=1e-9)
+        np.testing.assert_allclose(
+            loaded.forward_dynamics(q, v, np.zeros(6)), pin.aba(pm, pd, q, v, np.zeros(6)), atol=1e-9
+        )
     assert loaded.n_params == ur.n_params  # a payload on the last link adds no new base parameter
     # On the link's own frame the payload's parameters add to the link's one for one.
     on_link = ur.with_payload("wrist_3_link", 2.0, com, inertia).describe_base()
@@ -325,11 +330,15 @@ def test_plant_block_integrates_pinocchio_forward_dynamics():
     assert blk.state_labels == ["q1", "q2", "q3", "qd1", "qd2", "qd3"]
     x, tau = np.array([0.1, -0.3, 0.05, 0.2, 0.0, -0.1]), np.array([1.0, -2.0, 3.0])
     pm = model.physical_model()
-    np.testing.assert_allclose(blk.updfcn(0.0, x, tau, {})[3:], pin.aba(pm, pm.createData(), x[:3], x[3:], tau), atol=1e-12)
+    np.testing.assert_allclose(
+        blk.updfcn(0.0, x, tau, {})[3:], pin.aba(pm, pm.createData(), x[:3], x[3:], tau), atol=1e-12
+    )
     # At a θ other than the true one the plant solves M q̈ = τ − C q̇ − G from the regressors.
     theta = 1.1 * model.base_parameters()
     M, bias = model.mass_matrix(x[:3], theta), model.inverse_dynamics(x[:3], x[3:], np.zeros(3), theta)
-    np.testing.assert_allclose(model.forward_dynamics(x[:3], x[3:], tau, theta), np.linalg.solve(M, tau - bias), atol=1e-12)
+    np.testing.assert_allclose(
+        model.forward_dynamics(x[:3], x[3:], tau, theta), np.linalg.solve(M, tau - bias), atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
@@ -431,5 +440,7 @@ def test_energy_is_conserved_without_torque():
     # U in base parameters differs from pinocchio's by a constant only.
     pm = model.physical_model()
     pd = pm.createData()
-    offsets = [model.energy(q, zero) - pin.computePotentialEnergy(pm, pd, q) for q, _ in random_states(model, 10, seed=14)]
+    offsets = [
+        model.energy(q, zero) - pin.computePotentialEnergy(pm, pd, q) for q, _ in random_states(model, 10, seed=14)
+    ]
     assert np.ptp(offsets) < 1e-10

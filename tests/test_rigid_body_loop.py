@@ -120,7 +120,9 @@ def test_regulation_error_vanishes_and_the_estimate_stays_physical(setup, identi
         theta = ev.info["theta_after"]
         assert Theta.contains(theta, tol=1e-7)
     theta = res.events[-1].info["theta_after"]
-    smallest = min(np.linalg.eigvalsh(true.mass_matrix(rng.uniform(-math.pi, math.pi, 6), theta))[0] for _ in range(1000))
+    smallest = min(
+        np.linalg.eigvalsh(true.mass_matrix(rng.uniform(-math.pi, math.pi, 6), theta))[0] for _ in range(1000)
+    )
     assert smallest > 0.0
 
 

@@ -162,7 +162,8 @@ VALIDATION_CASES = [
     (lambda d: _set(d, "identifier.unknown", ["a1", "a1"]), "identifier.unknown: expected names without repeats"),
     (lambda d: _set(d, "identifier.trigger", 1), "identifier.trigger: expected true or false, got 1"),
     (lambda d: _set(d, "identifier.theta_hat0", {"a1": "x"}), 'identifier.theta_hat0.a1: expected a number, got "x"'),
-    (lambda d: _set(d, "identifier.update", "fast"), 'identifier.update: expected one of "exact", "relaxed", got "fast"'),
+    (lambda d: _set(d, "identifier.update", "fast"),
+     'identifier.update: expected one of "exact", "relaxed", got "fast"'),
     (lambda d: _set(d, "identifier.lyapunov", [1.0]), "identifier.lyapunov: expected two positive weights"),
     (lambda d: _set(d, "initial.q", "up"), 'initial.q: expected a list of numbers, got "up"'),
     (lambda d: _set(d, "initial.q", [0.0, "x"]), 'initial.q[1]: expected a number, got "x"'),
@@ -176,9 +177,11 @@ VALIDATION_CASES = [
     (lambda d: _set(d, "plant", 3), "plant: expected a table, got 3"),
     # periods
     (lambda d: _set(d, "identifier.period", -1), 'identifier.period: expected a positive number or "none", got -1'),
-    (lambda d: _set(d, "identifier.period", math.nan), 'identifier.period: expected a positive number or "none", got nan'),
+    (lambda d: _set(d, "identifier.period", math.nan),
+     'identifier.period: expected a positive number or "none", got nan'),
     (lambda d: _set(d, "identifier.period", 0), 'identifier.period: expected a positive number or "none", got 0'),
-    (lambda d: _set(d, "identifier.period", "never"), 'identifier.period: expected a positive number or "none", got "never"'),
+    (lambda d: _set(d, "identifier.period", "never"),
+     'identifier.period: expected a positive number or "none", got "never"'),
     (lambda d: _set(d, "simulation.horizon", -5.0), "simulation.horizon: expected a positive number, got -5.0"),
     (lambda d: _set(d, "simulation.output_step", 30.0), "simulation.output_step: expected at most simulation.horizon"),
     (lambda d: _set(d, "simulation.output_step", 1e-9), "simulation.output_step: 1e-09 s over 20.0 s would record"),
@@ -187,7 +190,8 @@ VALIDATION_CASES = [
     (lambda d: _delete(d, "plant"), "plant: missing required table [plant]"),
     (lambda d: _set(d, "plant", {"m1": 1.0}), "plant: missing required key, one of plant.model, plant.factory"),
     (lambda d: _set(d, "plant", {"model": "two_link", "fmu": "a.fmu"}), "plant: expected exactly one of"),
-    (lambda d: _set(d, "reference", {"kind": "sinusoid", "frequency": 1.0}), "reference.amplitude: missing required key"),
+    (lambda d: _set(d, "reference", {"kind": "sinusoid", "frequency": 1.0}),
+     "reference.amplitude: missing required key"),
     (lambda d: _set(d, "identifier.parameter_set", "box"), "identifier.bounds: missing required key"),
     (lambda d: _set(d, "identifier.gamma", 10.0), 'identifier.gamma: applies to identifier.update = "relaxed" only'),
     (lambda d: _set(d, "identifier.set_margin", 0.1), "identifier.set_margin: applies to"),
@@ -245,8 +249,10 @@ def test_build_time_errors_name_the_key():
         (sc.replace("controller.alpha", [[1.0, 3.0], [-3.0, -1.0]]), "controller.alpha must be positive definite"),
         (sc.replace("controller.beta", [1.0, 2.0, 3.0]), "controller.beta as a diagonal must have length 2, got 3"),
         (sc.replace("plant.me", -1.0), "plant: TwoLinkArm.me must be positive"),
-        (sc.replace("plant", {"factory": "no_such_module_xyz:make"}), "plant.factory: cannot import 'no_such_module_xyz'"),
-        (sc.replace("plant", {"factory": "balsi.models:nothing"}), "plant.factory: 'balsi.models' has no callable 'nothing'"),
+        (sc.replace("plant", {"factory": "no_such_module_xyz:make"}),
+         "plant.factory: cannot import 'no_such_module_xyz'"),
+        (sc.replace("plant", {"factory": "balsi.models:nothing"}),
+         "plant.factory: 'balsi.models' has no callable 'nothing'"),
         (sc.replace("plant", {"factory": "balsi.models:Pendulum", "mass": 1.0}), "plant: the arguments do not fit"),
         (sc.replace({"plant": {"fmu": "/no/such.fmu"}, "model": {"model": "two_link"}}), "plant.fmu: no such file"),
         (sc.replace({"identifier.parameter_set": "box", "identifier.bounds": {"zz": [0, 1]}}),
@@ -289,7 +295,8 @@ def test_relative_paths_resolve_against_the_files_folder(tmp_path, monkeypatch):
     assert Scenario.from_toml(elsewhere) == sc
     # Text without a file resolves against base_dir (default: the working folder).
     text = '[plant]\nfmu = "x.fmu"\n[model]\nmodel = "pendulum"\n'
-    assert Scenario.from_toml_text('name = "t"\n' + text, base_dir=folder).plant.fmu == str((folder / "x.fmu").resolve())
+    loaded = Scenario.from_toml_text('name = "t"\n' + text, base_dir=folder)
+    assert loaded.plant.fmu == str((folder / "x.fmu").resolve())
     assert Scenario.from_toml_text('name = "t"\n' + text).plant.fmu == str((tmp_path / "x.fmu").resolve())
 
 

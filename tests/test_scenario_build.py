@@ -47,7 +47,8 @@ def test_pendulum_matches_a_symbolic_derivation(params):
         assert model.mass_matrix([q])[0, 0] == pytest.approx(float(sym["M"](*args)), rel=1e-13)
         assert model.gravity([q])[0] == pytest.approx(float(sym["G"](*args)), rel=1e-12, abs=1e-12)
         assert model.coriolis_matrix([q], [w])[0, 0] == 0.0
-        assert (model.momentum_regressor([q], [w]) @ theta)[0] == pytest.approx(float(sym["momentum"](*args)), rel=1e-13)
+        expected = float(sym["momentum"](*args))
+        assert (model.momentum_regressor([q], [w]) @ theta)[0] == pytest.approx(expected, rel=1e-13)
         assert (model.momentum_rate_regressor([q], [w]) @ theta)[0] == pytest.approx(
             float(sym["rate"](*args)), rel=1e-12, abs=1e-12)
         assert model.energy([q], [w]) == pytest.approx(float(sym["energy"](*args)), rel=1e-12, abs=1e-12)
@@ -286,7 +287,8 @@ def test_paper_fmu_builds_its_fmu_once_and_matches_the_python_plant(tmp_path, mo
     assert sc.replace("plant", plant).build().theta_true is None
     truth = dict(zip(case.theta_names, case.theta_true.tolist()))
     np.testing.assert_array_equal(sc.replace("plant.theta_true", truth).build().theta_true, case.theta_true)
-    with pytest.raises(balsi.ScenarioError, match="^plant.theta_true: expected a value for every parameter, missing b2s"):
+    message = "^plant.theta_true: expected a value for every parameter, missing b2s"
+    with pytest.raises(balsi.ScenarioError, match=message):
         sc.replace("plant.theta_true", {k: v for k, v in truth.items() if k != "b2s"}).build()
     with pytest.raises(balsi.ScenarioError, match="^plant.theta_true.zz: unknown parameter"):
         sc.replace("plant.theta_true", {**truth, "zz": 1.0}).build()

@@ -18,7 +18,8 @@ def _estimates(res, case):
 
 def test_ur5_payload_identifies_the_payload_at_the_first_trigger():
     case = load_scenario("ur5-payload").replace("simulation.horizon", 0.5).build()
-    assert case.unknown == tuple(f"payload_{s}" for s in ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"))
+    names = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+    assert case.unknown == tuple(f"payload_{s}" for s in names)
     assert isinstance(case.estimator_block.parameter_set, PhysicallyConsistentSet)
     res = balsi.simulate(case)
     assert [ev.kind for ev in res.events] == ["trigger"]

@@ -19,7 +19,8 @@ def cumulative(fun: Callable[[float], np.ndarray], edges: np.ndarray, nodes: np.
     x, w = np.polynomial.legendre.leggauss(order)
     whole = [np.zeros_like(np.asarray(fun(edges[0]), dtype=float))]
     for a, b in zip(edges[:-1], edges[1:]):
-        whole.append(whole[-1] + sum(wk * 0.5 * (b - a) * fun(0.5 * (b - a) * xk + 0.5 * (a + b)) for xk, wk in zip(x, w)))
+        panel = sum(wk * 0.5 * (b - a) * fun(0.5 * (b - a) * xk + 0.5 * (a + b)) for xk, wk in zip(x, w))
+        whole.append(whole[-1] + panel)
     out = []
     for t in nodes:
         k = min(np.searchsorted(edges, t, side="right") - 1, edges.size - 2)
@@ -29,7 +30,9 @@ def cumulative(fun: Callable[[float], np.ndarray], edges: np.ndarray, nodes: np.
     return np.array(out)
 
 
-def double_integrals(phi: np.ndarray, p: np.ndarray, weights: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+def double_integrals(
+    phi: np.ndarray, p: np.ndarray, weights: np.ndarray, chunk: int = 256
+) -> tuple[np.ndarray, np.ndarray]:
     """G = ∫∫ qᵀq and Z = ∫∫ qᵀp over the square, q = Φ(t) − Φ(s), p = P(t) − P(s), summed directly."""
     n, m, k = phi.shape
     G, Z = np.zeros((k, k)), np.zeros(k)

@@ -24,9 +24,11 @@ class StoredTrajectory:
             ref = ConstantReference([-math.pi / 2, 0.0])
         else:
             ref = SinusoidalReference([0.6, 0.9], [0.9, 1.7], [0.0, 1.0], [-1.2, 0.2])
-        blocks = [arm.plant(name="arm"), ref, CertaintyEquivalenceController(arm), FixedEstimate(arm.base_parameters(), arm.parameter_names)]
+        blocks = [arm.plant(name="arm"), ref, CertaintyEquivalenceController(arm),
+                  FixedEstimate(arm.base_parameters(), arm.parameter_names)]
         sig = arm.signals
-        loop = ct.interconnect(blocks, inputs=[], outputs=sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"], check_unused=False)
+        outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"]
+        loop = ct.interconnect(blocks, inputs=[], outputs=outputs, check_unused=False)
         self.diagram = CompiledDiagram(loop)
         u0 = np.zeros(0)
         self.solution = solve_ivp(
@@ -42,4 +44,6 @@ class StoredTrajectory:
     def replay_block(self, name: str = "replay") -> HybridIOSystem:
         sig = self.arm.signals
         names = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"]
-        return HybridIOSystem(None, lambda t, x, u, p: self.signals(t), inputs=[], outputs=names, name=name, feedthrough=False)
+        return HybridIOSystem(
+            None, lambda t, x, u, p: self.signals(t), inputs=[], outputs=names, name=name, feedthrough=False
+        )
