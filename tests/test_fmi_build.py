@@ -296,3 +296,15 @@ def test_shared_glue_is_one_file_per_standard():
     assert (fmi_include_dir() / "fmi2FunctionTypes.h").is_file()
     assert "-Wextra" in C_FLAGS
     assert subprocess.run(["gcc", "--version"], capture_output=True).returncode == 0
+
+
+def test_an_fmu_extracted_without_an_interface_cannot_be_instantiated(fmus):
+    from balsi.fmi.instance import FMUInstance
+    from balsi.fmi.safety import extract_fmu
+
+    fmu = extract_fmu(fmus.path("TwoLinkArm", "2.0"), None)  # reads the description only: no library
+    try:
+        with pytest.raises(InvalidArgumentError, match=r"fmu must be extracted for one interface .*interface=None"):
+            FMUInstance(fmu, "arm")
+    finally:
+        fmu.cleanup()
