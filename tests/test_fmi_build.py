@@ -192,7 +192,8 @@ def test_directional_derivatives_match_finite_differences(fmus, v, model):
         assert np.all(np.isfinite(base))
         seed = rng.standard_normal(len(knowns))
         eps = 1e-6
-        fd = (derivs(x + eps * seed[:nx], u + eps * seed[nx:]) - derivs(x - eps * seed[:nx], u - eps * seed[nx:])) / (2 * eps)
+        plus = derivs(x + eps * seed[:nx], u + eps * seed[nx:])
+        fd = (plus - derivs(x - eps * seed[:nx], u - eps * seed[nx:])) / (2 * eps)
         derivs(x, u)
         dd = np.array(fmu.getDirectionalDerivative([d.valueReference for d in ders], [k.valueReference for k in knowns],
                                                    list(seed)))
@@ -295,3 +296,15 @@ def test_shared_glue_is_one_file_per_standard():
     assert (fmi_include_dir() / "fmi2FunctionTypes.h").is_file()
     assert "-Wextra" in C_FLAGS
     assert subprocess.run(["gcc", "--version"], capture_output=True).returncode == 0
+
+
+def test_an_fmu_extracted_without_an_interface_cannot_be_instantiated(fmus):
+    from balsi.fmi.instance import FMUInstance
+    from balsi.fmi.safety import extract_fmu
+
+    fmu = extract_fmu(fmus.path("TwoLinkArm", "2.0"), None)  # reads the description only: no library
+    try:
+        with pytest.raises(InvalidArgumentError, match=r"fmu must be extracted for one interface .*interface=None"):
+            FMUInstance(fmu, "arm")
+    finally:
+        fmu.cleanup()

@@ -240,7 +240,9 @@ class FMUBlock(HybridIOSystem):
 
     def _check_start_values(self, values: Mapping[str, Any], what: str) -> dict[str, Any]:
         if not isinstance(values, Mapping):
-            raise InvalidArgumentError(f"{what} must be a mapping of variable names to values, got {type(values).__name__}")
+            raise InvalidArgumentError(
+                f"{what} must be a mapping of variable names to values, got {type(values).__name__}"
+            )
         variables = self._res.instance.variables
         signal_map = getattr(self, "signal_map", {})
         out = {}
@@ -332,7 +334,7 @@ class FMUBlock(HybridIOSystem):
         """Free the instance, unload the library and remove the extraction folder."""
         self._res.close()
 
-    def __enter__(self) -> "FMUBlock":
+    def __enter__(self) -> FMUBlock:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -674,7 +676,7 @@ class CoSimulationBlock(FMUBlock):
 
         p_pub, p_step = priorities
         steps = _StepTracker()
-        events = [
+        events: list[StateEvent | TimedEvent] = [
             TimedEvent("publish", next_point, publish, priority=p_pub, kind="communication"),
             TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
             steps.terminate_event(None),
@@ -812,7 +814,9 @@ def load(
     """
     reject_unknown(kwargs, "balsi.fmi.load")
     if interface not in ("me", "cs"):
-        raise InvalidArgumentError(f"interface must be 'me' (Model Exchange) or 'cs' (Co-Simulation), got {interface!r}")
+        raise InvalidArgumentError(
+            f"interface must be 'me' (Model Exchange) or 'cs' (Co-Simulation), got {interface!r}"
+        )
     if interface == "me" and step is not None:
         raise InvalidArgumentError("step is the co-simulation communication step; it applies to interface='cs' only")
     if tolerance is not None:

@@ -194,7 +194,9 @@ def _fail(where: str, message: str) -> FMUError:
     return FMUError(f"{where}: {message}")
 
 
-def _choice(table: Mapping[str, Any], key: str, allowed: tuple[str, ...], default: str | None, where: str) -> str | None:
+def _choice(
+    table: Mapping[str, Any], key: str, allowed: tuple[str, ...], default: str | None, where: str
+) -> str | None:
     value = table.get(key, default)
     if value is not None and value not in allowed:
         raise _fail(where, f"{key} must be one of {allowed}, got {value!r}")
@@ -235,6 +237,7 @@ def _variable(table: Mapping[str, Any], vr: int, where: str) -> VariableSpec:
     where = f"{where} ({name})"
     derivative_of = table.get("derivative_of")
     event_indicator = bool(table.get("event_indicator", False))
+    defaults: tuple[str, str | None, str | None, str | None]
     if derivative_of is not None or event_indicator:
         defaults = ("Real", "local", "continuous", "calculated")
     else:

@@ -272,7 +272,8 @@ def check_step_fits(step: float, start_time: float, stop_time: float) -> int:
     >>> check_step_fits(0.3, 0.0, 1.0)
     Traceback (most recent call last):
     ...
-    balsi.core.errors.InvalidArgumentError: the communication step 0.3 does not fit the horizon [0, 1] (3.33333 steps); use a step that divides 1, e.g. 0.333333 or 0.25
+    balsi.core.errors.InvalidArgumentError: the communication step 0.3 does not fit the horizon [0, 1]
+    (3.33333 steps); use a step that divides 1, e.g. 0.333333 or 0.25
     """
     span = float(stop_time) - float(start_time)
     n = span / step
@@ -332,7 +333,7 @@ class SSPLoop:
             b.close()
         shutil.rmtree(self.folder, ignore_errors=True)
 
-    def __enter__(self) -> "SSPLoop":
+    def __enter__(self) -> SSPLoop:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -426,7 +427,7 @@ def load_ssp(path: str | os.PathLike[str], *, step: float | None = None,
             system = root.find(_q("ssd:System"))
             if system is None:
                 raise FMUError(f"{path}: the SSD has no System")
-            comps = []
+            comps: list[tuple[str, Path, dict[str, Any]]] = []
             for comp in system.iter(_q("ssd:Component")):
                 name, source = comp.get("name"), comp.get("source")
                 if not name or not source:
