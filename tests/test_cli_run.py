@@ -275,3 +275,45 @@ def test_run_refuses_a_file_as_out_before_simulating(tmp_path, capsys, monkeypat
     monkeypatch.setattr("balsi.hybrid.simulator.simulate", no_simulation)
     assert main(["run", "pendulum", "--out", str(target)]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+FLIPPED = "identifier.theta_hat0={a1=-2.338, a2=-0.291, a3=-0.8785, a4=-0.2277}"  # M(θ̂) indefinite
+
+
+def test_a_run_stopped_by_a_guard_writes_what_it_computed_marked_stopped(tmp_path, capsys):
+    out = tmp_path / "diverged"
+    args = ["run", "paper", "--no-identifier", "--out", str(out), "--no-figures", "--quiet",
+            "--set", "simulation.horizon=1000", "--set", FLIPPED]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "growing without bound" in err or "step stayed below" in err
+    assert f"is in {out}" in err and "Traceback" not in err
+    summary = strict_json(out / "summary.json")
+    assert summary["status"] == "stopped" and summary["stop_reason"] in err
+    _, rows = read_csv(out / "trajectory.csv")
+    assert 0.5 < float(rows[-1][0]) < 1000.0  # the trajectory up to the stop
+
+
+def test_paper_companion_loop_may_stop_without_failing_the_command(tmp_path, capsys):
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--no-figures", "--quiet", "--set", "simulation.horizon=40",
+                 "--set", FLIPPED]) == 0
+    summary = strict_json(out / "summary.json")
+    assert summary["status"] == "complete" and summary["stop_reason"] is None
+    assert summary["final"]["error_norm"] < 1e-6  # identification rescues the loop ...
+    fixed = summary["no_identifier"]
+    assert fixed["status"] == "stopped" and fixed["stop_reason"]  # ... the fixed guess does not
+
+
+def test_dpi_and_grids_that_cannot_fit_are_refused_before_simulating(tmp_path, capsys, monkeypatch):
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated before the checks")
+
+    monkeypatch.setattr("balsi.cli.run.simulate_reporting", no_simulation)
+    assert main(["run", "pendulum", "--out", str(tmp_path / "a"), "--dpi", "100000"]) == 2
+    assert "pixels" in capsys.readouterr().err
+    # 1e6 s on a 0.1 s grid is allowed by the scenario; the recorded states and signals would not fit.
+    assert main(["run", "ur5-payload", "--out", str(tmp_path / "b"), "--no-figures",
+                 "--set", "simulation.horizon=1e6", "--set", "simulation.output_step=0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "simulation.output_step" in err and "GiB" in err
