@@ -102,7 +102,8 @@ def test_run_paper_fmu(tmp_path, monkeypatch):
                  "--set", 'plant={fmu = "builtin:TwoLinkArm-fmi2"}']) == 0
     bare = strict_json(other / "summary.json")
     assert bare["theta_true"] is None and bare["final"]["theta_error_norm"] is None
-    assert summary["events"][0]["kind"] == "trigger" and summary["events"][0]["t"] == pytest.approx(1.74542529, abs=1e-6)
+    first = summary["events"][0]
+    assert first["kind"] == "trigger" and first["t"] == pytest.approx(1.74542529, abs=1e-6)
 
 
 def test_every_builtin_is_covered_by_a_run_test():
@@ -188,7 +189,8 @@ def test_run_a_scenario_written_from_scratch_with_a_factory_plant(tmp_path, monk
     "argv, message",
     [
         (["pendulum", "--set", "identifier.perod=2"], "identifier.perod: unknown key"),
-        (["pendulum", "--set", "identifier.period=-1"], 'identifier.period: expected a positive number or "none", got -1'),
+        (["pendulum", "--set", "identifier.period=-1"],
+         'identifier.period: expected a positive number or "none", got -1'),
         (["pendulum", "--set", "controller.alpha=fast"], 'controller.alpha: expected a positive number'),
         (["pendulum", "--set", "initial.q=[1, 2]"], "initial.q: expected 1 value (one per joint), got 2"),
         (["nosuch"], "scenario: no built-in scenario 'nosuch'"),
@@ -212,7 +214,8 @@ def test_set_needs_key_equals_value(capsys):
 
 def test_no_periodic_update_from_the_command_line(tmp_path):
     out = tmp_path / "np"
-    assert main(["run", "pendulum", "--out", str(out), "--no-figures", "--quiet", "--set", "identifier.period=none"]) == 0
+    assert main(["run", "pendulum", "--out", str(out), "--no-figures", "--quiet",
+                 "--set", "identifier.period=none"]) == 0
     summary = strict_json(out / "summary.json")
     assert summary["settings"]["period"] is None and all(ev["kind"] != "period" for ev in summary["events"])
     assert 'period = "none"' in (out / "scenario.toml").read_text()

@@ -38,7 +38,8 @@ def test_diverging_fixed_estimate_loop_ends_with_the_growing_state_named():
     theta = paper_theta_hat0()
     theta[:4] *= -0.5
     case = paper(identify=False, theta_hat0=theta, horizon=1000.0)
-    with pytest.raises(DivergenceError, match=r"growing without bound near t=\d.*\|plant_(q|qd)[12]\|.*unstable") as info:
+    pattern = r"growing without bound near t=\d.*\|plant_(q|qd)[12]\|.*unstable"
+    with pytest.raises(DivergenceError, match=pattern) as info:
         balsi.simulate(case)
     part = info.value.partial
     assert part.status == "stopped" and part.stop_reason == str(info.value)

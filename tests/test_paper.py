@@ -101,7 +101,8 @@ def test_paper_case_argument_errors():
     with pytest.raises(TypeError, match="unexpected keyword argument.*T"):
         paper(T=5.0)
     wrong = ct.nlsys(lambda t, x, u, p: -x, None, inputs=["tau1", "tau2"], states=["y"], outputs=["y"], name="wrong")
-    with pytest.raises(balsi.InvalidArgumentError, match=r"plant: the plant block lacks the model's signals \['q1', 'q2', 'qd1', 'qd2'\]"):
+    lacks = r"plant: the plant block lacks the model's signals \['q1', 'q2', 'qd1', 'qd2'\]"
+    with pytest.raises(balsi.InvalidArgumentError, match=lacks):
         paper(plant=wrong)
 
 
@@ -124,7 +125,9 @@ def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "t [s]"
-    assert {"q1 [rad]", "qd2 [rad/s]", "tau2 [N*m]", "a4_hat [kg*m^2]", "V [rad^2]", "threshold [rad^2]", "event_row"} <= set(header)
+    expected = {"q1 [rad]", "qd2 [rad/s]", "tau2 [N*m]", "a4_hat [kg*m^2]", "V [rad^2]", "threshold [rad^2]",
+                "event_row"}
+    assert expected <= set(header)
     # The resolved scenario reruns the result: same digest, same TOML.
     prov = summary["provenance"]
     assert (out / "scenario.toml").read_text() == prov["scenario_toml"]
@@ -181,7 +184,8 @@ def test_cli_errors_are_one_line(tmp_path, capsys, argv, message):
 
 def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
     assert main(["paper", "pendulum", "--out", str(tmp_path / "p")]) == 2
-    assert "balsi paper draws the paper's two-link figures; scenario 'pendulum' identifies a Pendulum" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "balsi paper draws the paper's two-link figures; scenario 'pendulum' identifies a Pendulum" in err
     argv = ["paper", "paper-fmu", "--out", str(tmp_path / "f"), "--set", 'plant={fmu = "/x.fmu"}']
     assert main(argv) == 2
     assert "plant.fmu: no such file" in capsys.readouterr().err
@@ -192,7 +196,8 @@ def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
     argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
             "--set", 'model={model = "two_link"}']
     assert main(argv) == 2
-    assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in err
     # Without figures any scenario's summary is written.
     assert main(["paper", "pendulum", "--out", str(tmp_path / "p"), "--no-figures", "--quiet",
                  "--set", "simulation.horizon=2"]) == 0

@@ -102,11 +102,13 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--q-des", type=floats, default=[-math.pi / 2, 0.0],
                    help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
                    "negative values as --q-des=-1.57,0")
-    p.add_argument("--position-weight", type=_positive, default=1.0, help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
+    p.add_argument("--position-weight", type=_positive, default=1.0,
+                   help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
     p.add_argument("--velocity-weight", type=_positive, default=2.5, help="w_v of the trigger's V")
     p.add_argument("--margin", type=_positive, default=0.8, help="c of the trigger margin a(e) = c|e|²")
     p.add_argument("--rank-tol", type=_positive, default=1e-10, help="relative eigenvalue threshold for the rank of G")
-    p.add_argument("--data-tol", type=_non_negative, default=1e-8, help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
+    p.add_argument("--data-tol", type=_non_negative, default=1e-8,
+                   help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
     p.add_argument("--gravity-sign", type=int, choices=[-1, 1], default=-1,
                    help="σ of the arm model (-1: eq. (45) as printed)")
 
@@ -171,7 +173,8 @@ def register(sub: Any) -> None:
     lp.add_argument("--fmi-version", choices=["2", "3"], default="2",
                     help="FMI version of both FMUs (libcosim reads FMI 2.0 only)")
     lp.add_argument("--step", type=_positive, default=1e-3, help="communication step h [s]")
-    lp.add_argument("--stop-time", type=_positive, default=20.0, help="end of the default experiment [s] (a multiple of --step)")
+    lp.add_argument("--stop-time", type=_positive, default=20.0,
+                    help="end of the default experiment [s] (a multiple of --step)")
     lp.add_argument("--q0", type=floats, default=[0.0, math.pi / 6],
                     help="initial arm angles q1,q2 [rad] (--q0=-0.1,0.2 if the first is negative)")
     lp.add_argument("--qd0", type=floats, default=[-0.4, -0.1],
@@ -328,8 +331,9 @@ def run_check(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"{args.path} has neither a Model Exchange nor a Co-Simulation interface")
     exp = md.defaultExperiment
     for interface in interfaces:
-        kwargs = {"step": 1e-3} if interface == "cs" and (exp is None or exp.stepSize is None) else {}
-        with load(args.path, interface, **kwargs) as block:
+        # A co-simulation FMU without a default step is checked at 1 ms.
+        step = 1e-3 if interface == "cs" and (exp is None or exp.stepSize is None) else None
+        with load(args.path, interface, step=step) as block:
             print(f"{args.path}: FMI {block.fmi_version} {interface.upper()} ok: inputs {block.input_labels}, "
                   f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")
     return 0

@@ -65,7 +65,8 @@ def check_saved_figure(fig: Any, dpi: int) -> None:
     >>> import matplotlib.pyplot as plt
     >>> fig = plt.figure(figsize=(4, 3)); check_saved_figure(fig, 100); plt.close(fig)
     """
-    check_figure_size(*fig.get_size_inches(), dpi)
+    width, height = fig.get_size_inches()
+    check_figure_size(float(width), float(height), dpi)
 
 
 def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, SimulationError | None]:
