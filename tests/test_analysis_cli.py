@@ -15,6 +15,18 @@ from balsi.cli.main import build_parser, main
 SHORT = ["--set", "simulation.horizon=1", "--set", "simulation.output_step=0.05"]
 
 
+def fmu_of_unknown_parameters(folder):
+    """paper-fmu without its declaration of the true parameters, as a scenario file."""
+    from balsi.scenario import load_scenario
+
+    text = load_scenario("paper-fmu").to_toml()
+    lines = [ln for ln in text.splitlines() if not ln.startswith("theta_true")]
+    assert len(lines) == len(text.splitlines()) - 1
+    path = folder / "fmu-unknown.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
 @pytest.mark.parametrize("command,options", [
     ("tune", ["SCENARIO", "--set", "--out", "--alpha-values", "--beta-values", "--period-values", "--margin-values",
               "--min-damping", "--stability-points", "--workers", "--dask", "--progress", "--dpi", "--quiet"]),
@@ -71,6 +83,8 @@ def test_compare_gain_forms(tmp_path, capsys):
     ("paper-fmu", ["--set", "simulation.horizon=10"]),
 ])
 def test_tune_writes_maps_and_recommendation(scenario, extra, tmp_path, capsys):
+    if scenario == "paper-fmu":
+        scenario = fmu_of_unknown_parameters(tmp_path)
     args = ["tune", scenario, "--out", str(tmp_path), "--alpha-values", "1,2", "--beta-values", "1",
             "--period-values", "2,5", "--margin-values", "0.8", "--stability-points", "3", "--workers", "0",
             "--no-progress", *extra]
@@ -82,7 +96,7 @@ def test_tune_writes_maps_and_recommendation(scenario, extra, tmp_path, capsys):
     assert len(doc["gains"]) == 2 and len(doc["trigger"]) == 2
     for stem in doc["figures"]:
         _png_ok(tmp_path / stem)
-    if scenario == "paper-fmu":  # the FMU's parameters are unknown: no θ̂ = θ linearisation, no stability map
+    if scenario.endswith(".toml"):  # the FMU's parameters are unknown: no θ̂ = θ linearisation, no stability map
         assert doc["stability"] == [] and all(r["lin_abscissa"] is None for r in doc["gains"])
         assert all(r["lin_abscissa_theta0"] is not None for r in doc["gains"])
     else:
@@ -203,7 +217,8 @@ def test_linearise_on_the_fmu_plant(tmp_path, capsys):
     fmu, py = (json.loads((tmp_path / f).read_text()) for f in ("fmu.json", "py.json"))
     ev = [[complex(e["real"], e["imag"]) for e in d["eigenvalues"]] for d in (fmu, py)]
     assert eigenvalue_distance(*ev) < 1e-5
-    assert main(["linearise", "paper-fmu"]) == 2
+    assert main(["linearise", "paper-fmu", "--quiet"]) == 0  # the scenario declares the FMU's θ
+    assert main(["linearise", fmu_of_unknown_parameters(tmp_path)]) == 2
     assert "true parameters of this case are unknown" in capsys.readouterr().err
 
 

@@ -201,16 +201,15 @@ def test_pendulum_eigenvalues_equal_backstepping_error_dynamics(alpha, beta):
     assert isinstance(case.model, Pendulum)
 
 
-def test_fmu_plant_linearises_like_the_python_model(tmp_path, monkeypatch):
+def test_fmu_plant_linearises_like_the_python_model():
     """paper-fmu: the compiled arm (model exchange, no derivatives of its own) by central differences."""
     fmu = load_scenario("paper-fmu").build()
     py = paper()
-    assert fmu.theta_true is None  # balsi does not know the FMU's parameters
     a = linearise_at_set_point(fmu, "theta_hat0")
     b = linearise_at_set_point(py, "theta_hat0")
     assert a.loop.kept == PLANT and eigenvalue_distance(a.eigenvalues, b.eigenvalues) < 1e-5
-    # θ̂ = the arm's true parameters (known here from the Python model): the backstepping spectrum
-    a = linearise(fmu, set_point_state(fmu), theta_hat=py.theta_true)
+    # θ̂ = the arm's true parameters (declared by the scenario): the backstepping spectrum
+    a = linearise_at_set_point(fmu, "theta")
     analytic = np.linalg.eigvals(backstepping_error_matrix(np.eye(2), np.eye(2)))
     assert eigenvalue_distance(a.eigenvalues, analytic) < 1e-5
 

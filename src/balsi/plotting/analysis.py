@@ -75,13 +75,12 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
     Examples
     --------
     >>> import pandas as pd
-    >>> from balsi.analysis import summarise
-    >>> t = pd.DataFrame({"run_id": [0, 1], "status": ["ok", "ok"], "error": ["", ""], "noise": [0.0, 0.01],
+    >>> from balsi.analysis import SweepDesign, summarise
+    >>> t = pd.DataFrame({"run_id": [0, 1], "status": ["ok", "ok"], "error": ["", ""], "noise.angle": [0.0, 0.01],
     ...                   "final_param_error": [1e-9, 1e-3], "final_error": [1e-6, 1e-2], "n_updates": [1, 3],
     ...                   "first_trigger_time": [1.0, 0.5]})
-    >>> class Grid:  # a design-like object with a one-axis grid
-    ...     grid = {"noise": (0.0, 0.01)}
-    >>> sorted(sweep_figures(t, summarise(t, Grid())))
+    >>> grid = SweepDesign(n=1, vary={"noise.angle": "values(0.0, 0.01)"})  # a one-axis grid
+    >>> sorted(sweep_figures(t, summarise(t, grid)))
     ['sweep_band', 'sweep_summary']
     """
     ok = table[table["status"] == "ok"]
@@ -339,7 +338,10 @@ def stability_figure(maps: Sequence[Any], box: tuple[float, float] | None = (0.3
     Examples
     --------
     >>> from balsi.analysis import stability_map
-    >>> fig = stability_figure([stability_map(x_scales=[0.5, 1.0, 1.5], y_scales=[0.5, 1.0, 1.5])])
+    >>> from balsi.scenario import load_scenario
+    >>> m = stability_map(load_scenario("paper").build(), x_group=("a1",), y_group=("a2",), x_scales=[0.5, 1.0, 1.5],
+    ...                   y_scales=[0.5, 1.0, 1.5])
+    >>> fig = stability_figure([m])
     >>> fig.axes[0].get_title()
     'stable at 5 of 9 grid points'
     """
