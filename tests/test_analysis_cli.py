@@ -229,3 +229,16 @@ def test_linearise_bad_out(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["linearise", "pendulum", "--at", "somewhere"])
+
+
+def test_resume_on_a_corrupt_table_is_a_clear_error(tmp_path, capsys):
+    args = ["sweep", "pendulum", "--n", "2", "--out", str(tmp_path), *SHORT, "--workers", "0", "--no-progress",
+            "--no-figures", "--quiet", "--vary", "controller.alpha=uniform(0.5, 2)"]
+    assert main(args) == 0
+    table = tmp_path / "runs.csv"
+    good = table.read_bytes()
+    table.write_bytes(good + b"\x00\x01\x02binary\xff\n")
+    assert main(args + ["--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "balsi sweep: error:" in err and "binary data" in err and "Traceback" not in err
+    assert table.read_bytes() == good + b"\x00\x01\x02binary\xff\n"  # left for the user to inspect

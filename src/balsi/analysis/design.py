@@ -283,8 +283,8 @@ def _scaled(base: Any, factor: Any, key: str) -> Any:
     if arr is None or arr.dtype.kind not in "fiu" or (arr.size and not np.all(np.isfinite(arr))):
         raise InvalidArgumentError(f"{key}: scale() needs a number, a vector or a table of numbers at this key, "
                                    f"got {base!r}")
-    f = np.asarray(factor, dtype=float).reshape(arr.shape) if isinstance(factor, list) else float(factor)
-    out = arr * f
+    mult: Any = np.asarray(factor, dtype=float).reshape(arr.shape) if isinstance(factor, list) else float(factor)
+    out = arr * mult
     return float(out) if out.ndim == 0 else out.tolist()
 
 

@@ -299,8 +299,10 @@ def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float
 
     def group(frame: Any) -> dict[str, Any]:
         ok = frame[frame["status"] == "ok"]
-        upd = ok["n_updates"].dropna().astype(int) if "n_updates" in ok else []
-        counts = {str(k): int(v) for k, v in sorted(upd.value_counts().items())} if len(upd) else {}
+        counts: dict[str, int] = {}
+        if "n_updates" in ok and len(ok):
+            upd = ok["n_updates"].dropna().astype(int)
+            counts = {str(k): int(v) for k, v in sorted(upd.value_counts().items())}
         perr = np.asarray(ok["final_param_error"] if "final_param_error" in ok else [], dtype=float)
         return {
             "n_runs": int(len(frame)),

@@ -74,7 +74,7 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p)
-    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--alpha", type=gain_value, default=None,
                    help=f"CE controller gain α (BaLSI and fixed CE): {_GAIN_HELP}; same as --set controller.alpha=…")
     p.add_argument("--beta", type=gain_value, default=None, help="CE controller gain β, in the same forms")

@@ -165,7 +165,7 @@ def register(sub: Any) -> None:
     p.add_argument("--n", type=int, required=True, help="replicates (random draws) per grid cell")
     p.add_argument("--vary", type=vary_item, action="append", default=[], metavar="KEY=DIST",
                    help="a varied setting (repeatable), e.g. controller.alpha=uniform(0.5,2)")
-    p.add_argument("--out", required=True, help="sweep folder (created if missing)")
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep folder (created if missing)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping finished runs")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed runs again")

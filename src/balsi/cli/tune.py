@@ -47,7 +47,7 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p)
-    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),
                    help=f"α grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_ALPHAS)})")
     p.add_argument("--beta-values", type=floats, default=list(DEFAULT_ALPHAS), help="β grid, comma-separated (default: as α)")
