@@ -224,3 +224,12 @@ def test_linearise_at_set_point_errors():
     with pytest.raises(InvalidArgumentError, match="true parameters of this case are unknown"):
         linearise_at_set_point(unknown_truth)
     assert linearise_at_set_point(unknown_truth, "theta_hat0").spectral_abscissa > 0.5
+
+
+def test_a_sampled_plant_is_refused_clearly():
+    """A co-simulation FMU holds its outputs between communication points: no flow to linearise."""
+    cs = load_scenario("paper-fmu").replace({"plant.interface": "cs", "plant.step": 0.001}).build()
+    with pytest.raises(InvalidArgumentError, match="has no continuous states .* model-exchange"):
+        linearise(cs, theta_hat=cs.theta_hat0)
+    with pytest.raises(InvalidArgumentError, match="model-exchange"):
+        linearise_at_set_point(cs, "theta_hat0")

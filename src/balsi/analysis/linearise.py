@@ -71,6 +71,22 @@ def _split_case(system: Any, x: Any, params: Any) -> tuple[ct.InputOutputSystem,
     raise InvalidArgumentError(f"system must be a python-control I/O system or a case, got {type(system).__name__}")
 
 
+def _check_plant_flows(case: Any) -> None:
+    """Refuse a case whose plant has no continuous states (a sampled, co-simulation block).
+
+    Its held outputs would be frozen like θ̂, and the "linearised loop" would have no plant.
+    """
+    plant = getattr(case, "plant_block", None)
+    if plant is None or not plant.nstates:
+        return
+    held = set(getattr(plant, "held_state_indices", ()))
+    if len(held) == plant.nstates:
+        raise InvalidArgumentError(
+            f"the plant {plant.name!r} has no continuous states (a sampled block, such as a co-simulation FMU): its "
+            "flow between events cannot be linearised; use its model-exchange interface"
+        )
+
+
 def _labels_to_indices(labels: Sequence[str], universe: list[str], what: str) -> list[int]:
     if isinstance(labels, str):
         labels = [labels]
@@ -577,6 +593,7 @@ def linearise(
     -2.5
     """
     reject_unknown(kwargs, "linearise")
+    _check_plant_flows(system)
     system, x, params = _split_case(system, x, params)
     X = initial_state(system) if x is None else as_vector(x, "x", system.nstates).copy()
     if theta_hat is not None:
