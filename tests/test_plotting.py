@@ -121,7 +121,9 @@ def test_pareto_labels_do_not_overlap_markers():
 def test_stability_colour_bar_has_readable_ticks():
     from balsi.analysis import stability_map
 
-    fig = stability_figure([stability_map(x_scales=[0.2, 0.6, 1.0, 1.4], y_scales=[0.2, 0.6, 1.0, 1.4])])
+    smap = stability_map(paper(), x_group=["a1", "a2"], y_group=["a3", "a4"], x_scales=[0.2, 0.6, 1.0, 1.4],
+                         y_scales=[0.2, 0.6, 1.0, 1.4])
+    fig = stability_figure([smap])
     fig.canvas.draw()
     cbar_ax = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"][0]
     ticks = [t for t in cbar_ax.get_yticklabels() if t.get_text()]

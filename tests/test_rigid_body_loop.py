@@ -169,7 +169,7 @@ def test_unknown_payload_on_a_known_robot(setup):
 
 @pytest.mark.slow
 def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
-    from balsi.analysis.noise import noisy_plant
+    from balsi.models.noise import noisy_plant
 
     true, theta0, _, Theta = setup
     plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz

@@ -10,8 +10,8 @@
 - :mod:`~balsi.analysis.sweep` with :mod:`~balsi.analysis.design`,
   :mod:`~balsi.analysis.study`, :mod:`~balsi.analysis.executors`,
   :mod:`~balsi.analysis.table` — Monte Carlo and grid studies over dotted keys of a
-  scenario, local or on Dask, resumable; :mod:`~balsi.analysis.noise` — smooth
-  reproducible measurement noise.
+  scenario, local or on Dask, resumable (measurement noise, a scenario setting, is
+  :mod:`balsi.models.noise`).
 
 Everything here works on a :class:`~balsi.scenario.Scenario` and the
 :class:`~balsi.scenario.Case` it builds; nothing names a particular model.
@@ -47,7 +47,6 @@ from .metrics import (
     settling_time,
     true_errors,
 )
-from .noise import BandLimitedNoise, noisy_plant
 from .progress import Progress
 from .stability import StabilityMap, set_point_state, stability_map
 from .study import ScenarioTask, row_columns
@@ -93,8 +92,6 @@ __all__ = [
     "parameter_error_trace",
     "peak_torque_trace",
     "settling_time",
-    "BandLimitedNoise",
-    "noisy_plant",
     "RunSpec",
     "ScenarioTask",
     "row_columns",

@@ -5,8 +5,12 @@
 """
 
 from .euler_lagrange import EulerLagrangeModel, signal_names
+from .noise import BandLimitedNoise, noisy_plant
 from .pendulum import Pendulum
 from .rigid_body import Payload, RigidBodyModel
 from .two_link import TwoLinkArm
 
-__all__ = ["EulerLagrangeModel", "TwoLinkArm", "Pendulum", "RigidBodyModel", "Payload", "signal_names"]
+__all__ = [
+    "EulerLagrangeModel", "TwoLinkArm", "Pendulum", "RigidBodyModel", "Payload", "BandLimitedNoise", "noisy_plant",
+    "signal_names",
+]

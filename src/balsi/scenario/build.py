@@ -287,7 +287,7 @@ def _noisy(sc: Scenario, plant_object: Any) -> Any:
             f"plant.factory returning an EulerLagrangeModel), not plant.{sc.plant.kind}"
         )
     # Imported here: the noise generator lives with the analysis tools that introduced it.
-    from ..analysis.noise import noisy_plant
+    from ..models.noise import noisy_plant
 
     return noisy_plant(plant_object, noise.angle, noise.rate, bandwidth=noise.bandwidth,
                        components=noise.components, seed=noise.seed, name=PLANT)

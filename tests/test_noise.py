@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.analysis import BandLimitedNoise, noisy_plant
+from balsi.models import BandLimitedNoise, noisy_plant
 from balsi.core import InvalidArgumentError
 from balsi.models import TwoLinkArm
 from balsi.scenario import load_scenario

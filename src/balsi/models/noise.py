@@ -29,7 +29,7 @@ import numpy as np
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
-from ..models.euler_lagrange import EulerLagrangeModel
+from .euler_lagrange import EulerLagrangeModel
 
 __all__ = ["BandLimitedNoise", "noisy_plant"]
 
