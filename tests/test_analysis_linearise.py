@@ -202,7 +202,7 @@ def test_pendulum_eigenvalues_equal_backstepping_error_dynamics(alpha, beta):
 
 
 def test_fmu_plant_linearises_like_the_python_model():
-    """paper-fmu: the compiled arm (model exchange, no derivatives of its own) by central differences."""
+    """paper-fmu: the compiled arm (model exchange) linearised through its directional derivatives."""
     fmu = load_scenario("paper-fmu").build()
     py = paper()
     a = linearise_at_set_point(fmu, "theta_hat0")

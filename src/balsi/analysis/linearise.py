@@ -36,6 +36,7 @@ from ..core.checks import as_vector, reject_unknown
 from ..core.errors import InvalidArgumentError, SimulationError
 from ..hybrid.routing import CompiledDiagram, initial_state
 from ..identify.identifier import BaLSIIdentifier
+from .composed import composed_jacobians, has_own_jacobian
 
 __all__ = [
     "FrozenLoop",
@@ -242,6 +243,10 @@ class FrozenLoop(ct.NonlinearIOSystem):
                   copy_names: bool = False, **kwargs: Any) -> ct.StateSpace:
         """Central-difference linearisation (same signature as python-control's).
 
+        A diagram with a Model Exchange FMU block is linearised from its blocks' own
+        Jacobians instead (:mod:`balsi.analysis.composed`), so the FMU's directional
+        derivatives are used where it provides them.
+
         Examples
         --------
         >>> from balsi.scenario import load_scenario
@@ -276,10 +281,17 @@ class FrozenLoop(ct.NonlinearIOSystem):
                 "python-control's StateSpace cannot hold one output and no inputs (it turns the 1x0 matrix D "
                 "into 0x0); give the diagram a second output or an input"
             )
-        A = diff(lambda z: self._rhs(t, z, u0), x0, nx).reshape(nx, nx)
-        B = diff(lambda z: self._rhs(t, x0, z), u0, nu).reshape(nx, nu)
-        C = diff(lambda z: self._out(t, z, u0), x0, nx).reshape(ny, nx)
-        D = diff(lambda z: self._out(t, x0, z), u0, nu).reshape(ny, nu)
+        if any(has_own_jacobian(lf) for lf in self.diagram.leaves):
+            # A block with exact derivatives (an FMU's directional derivatives): compose the
+            # blocks' Jacobians rather than differencing through it.
+            Af, Bf, Cf, D = composed_jacobians(self.diagram, t, self.full_state(x0), u0, rel)
+            idx = self._kept
+            A, B, C = Af[np.ix_(idx, idx)], Bf[idx], Cf[:, idx]
+        else:
+            A = diff(lambda z: self._rhs(t, z, u0), x0, nx).reshape(nx, nx)
+            B = diff(lambda z: self._rhs(t, x0, z), u0, nu).reshape(nx, nu)
+            C = diff(lambda z: self._out(t, z, u0), x0, nx).reshape(ny, nx)
+            D = diff(lambda z: self._out(t, x0, z), u0, nu).reshape(ny, nu)
         lin = ct.StateSpace(A, B, C, D, remove_useless_states=False)
         names = {"states": list(self.state_labels), "inputs": list(self.input_labels),
                  "outputs": list(self.output_labels), "name": f"{self.name}$linearized"}
@@ -694,9 +706,9 @@ def linearise_at_set_point(case: Any, at: str = "theta", **kwargs: Any) -> Linea
 
     The plant starts at rest at ``case.q_des``, every BaLSI identifier holds the
     chosen estimate, and the trim (:func:`linearise`) finds the equilibrium from there.
-    Every Jacobian is a central difference of the diagram's compiled right-hand side,
-    so this works for any block, an FMU (model exchange) plant included, which gives no
-    derivatives of its own.
+    The Jacobians are central differences of the diagram's compiled right-hand side, so
+    this works for any block; a Model Exchange FMU plant contributes its directional
+    derivatives when it provides them (differences of its own otherwise).
 
     Parameters
     ----------
