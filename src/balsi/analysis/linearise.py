@@ -67,7 +67,8 @@ def _split_case(system: Any, x: Any, params: Any) -> tuple[ct.InputOutputSystem,
     if isinstance(system, ct.InputOutputSystem):
         return system, x, params
     if hasattr(system, "system") and hasattr(system, "x0"):
-        return system.system, system.x0 if x is None else x, getattr(system, "params", None) if params is None else params
+        return (system.system, system.x0 if x is None else x,
+                getattr(system, "params", None) if params is None else params)
     raise InvalidArgumentError(f"system must be a python-control I/O system or a case, got {type(system).__name__}")
 
 
@@ -178,7 +179,7 @@ class FrozenLoop(ct.NonlinearIOSystem):
     ['plant_q1', 'plant_q2', 'plant_qd1', 'plant_qd2']
     """
 
-    def __init__(self, diagram: CompiledDiagram, X: np.ndarray, kept: Sequence[int],
+    def __init__(self, diagram: CompiledDiagram, X: np.ndarray, kept: Sequence[int] | np.ndarray,
                  frozen: Sequence[int], sinks: Sequence[int], name: str) -> None:
         labels = diagram.state_labels
         self.diagram = diagram
@@ -682,7 +683,8 @@ def set_point_state(case: Any) -> np.ndarray:
     leaf = CompiledDiagram(case.system).leaf(plant.name)
     if leaf.x1 - leaf.x0 != 2 * q_des.size:
         raise InvalidArgumentError(
-            f"the plant {plant.name!r} does not have the continuous states (q, qd) (states: {list(plant.state_labels)}); "
+            f"the plant {plant.name!r} does not have the continuous states (q, qd) "
+            f"(states: {list(plant.state_labels)}); "
             "a co-simulation FMU cannot be linearised: use its model-exchange interface"
         )
     X[leaf.x0 : leaf.x1] = np.concatenate([q_des, np.zeros_like(q_des)])
