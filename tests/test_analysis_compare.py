@@ -49,7 +49,8 @@ def test_outcomes(comparison):
 
 
 def test_table_and_figure_share_the_peak_torque(comparison):
-    """The plotted torque trace is max_i |τ_i(t)|: its maximum is the table's peak torque, computed from the response."""
+    """The plotted torque trace is max_i |τ_i(t)|: its maximum is the table's peak torque,
+    computed from the response."""
     for label in CONTROLLERS:
         case, res = comparison.cases[label], comparison.responses[label]
         tau = np.array([res.output(s) for s in case.signals["tau"]])

@@ -182,7 +182,8 @@ def test_pendulum_eigenvalues_equal_backstepping_error_dynamics(alpha, beta):
     case = sc.build()
     lin = linearise_at_set_point(case)
     assert lin.loop.kept == ("plant_q1", "plant_qd1")
-    assert eigenvalue_distance(lin.eigenvalues, np.linalg.eigvals(backstepping_error_matrix([[alpha]], [[beta]]))) < 1e-6
+    expected = np.linalg.eigvals(backstepping_error_matrix([[alpha]], [[beta]]))
+    assert eigenvalue_distance(lin.eigenvalues, expected) < 1e-6
     # θ̂ = θ̂0 held: J q̈ + mgl sin q = τ with the CE law τ = Ĵ v + mĝl sin q,
     # v = −(1 + αβ) e1 − (α + β) ė1. The wrong gravity estimate moves the equilibrium off
     # the set-point to the root q* of (mĝl − mgl) sin q = Ĵ (1 + αβ)(q − q_des); linearised

@@ -103,7 +103,8 @@ def test_design_draws_depend_only_on_seed_replicate_and_key():
     assert [r.run_id for r in runs] == list(range(8)) and d.size == 8
     for r in range(4):  # common random numbers across the grid's cells
         a, b = runs[r].as_dict(), runs[4 + r].as_dict()
-        assert a["controller.alpha"] == b["controller.alpha"] and (a["identifier.period"], b["identifier.period"]) == (1.0, 3.0)
+        assert a["controller.alpha"] == b["controller.alpha"]
+        assert (a["identifier.period"], b["identifier.period"]) == (1.0, 3.0)
     bigger = SweepDesign(n=6, seed=7, vary={**VARY, "controller.beta": "uniform(1, 2)"}).runs()
     assert [r.as_dict()["controller.alpha"] for r in bigger[:4]] == [r.as_dict()["controller.alpha"] for r in runs[:4]]
     assert len({r.as_dict()["controller.alpha"] for r in runs}) == 4

@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.models import BandLimitedNoise, noisy_plant
 from balsi.core import InvalidArgumentError
-from balsi.models import TwoLinkArm
+from balsi.models import BandLimitedNoise, TwoLinkArm, noisy_plant
 from balsi.scenario import load_scenario
 
 
@@ -18,7 +17,8 @@ def test_noise_power_band_and_reproducibility():
     spec = np.abs(np.fft.rfft(y[0])) ** 2
     freq = np.fft.rfftfreq(t.size, 0.02)
     assert spec[freq > 2.05].sum() < 1e-3 * spec.sum()  # band-limited to 2 Hz
-    np.testing.assert_array_equal(n(12.345), BandLimitedNoise([0.01, 0.003], 2, bandwidth=2.0, components=24, seed=5)(12.345))
+    same = BandLimitedNoise([0.01, 0.003], 2, bandwidth=2.0, components=24, seed=5)
+    np.testing.assert_array_equal(n(12.345), same(12.345))
     assert not np.allclose(n.sample(t[:50]), BandLimitedNoise([0.01, 0.003], 2, 2.0, 24, seed=6).sample(t[:50]))
     np.testing.assert_allclose(n.sample([1.5])[:, 0], n(1.5))
 

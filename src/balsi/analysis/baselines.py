@@ -174,7 +174,8 @@ def _traces(case: Any, res: Any) -> dict[str, Any]:
     effort = np.concatenate([[0.0], np.cumsum(0.5 * (tau_sq[1:] + tau_sq[:-1]) * np.diff(t))])
     block = getattr(case.estimator_block, "name", None)
     events = [ev.t for ev in res.events if ev.block == block and ev.info.get("changed")]
-    return {"t": t, "error": np.linalg.norm(true_errors(case, res), axis=0), "param_error": parameter_error_trace(case, res),
+    return {"t": t, "error": np.linalg.norm(true_errors(case, res), axis=0),
+            "param_error": parameter_error_trace(case, res),
             "torque": peak_torque_trace(tau), "effort": effort, "events": events}
 
 

@@ -140,7 +140,9 @@ class Distribution:
     @property
     def is_grid(self) -> bool:
         """Whether the key is crossed (grid) rather than drawn per replicate."""
-        return self.inner.is_grid if self.kind == "scale" and self.inner is not None else DISTRIBUTIONS[self.kind] == "grid"
+        if self.kind == "scale" and self.inner is not None:
+            return self.inner.is_grid
+        return DISTRIBUTIONS[self.kind] == "grid"
 
     def grid_values(self) -> list[Any]:
         """The values of a grid distribution (for ``scale``: the factors)."""
@@ -343,7 +345,8 @@ class SweepDesign:
     --------
     >>> d = SweepDesign(n=3, vary={"identifier.period": "values(2, 5)", "controller.alpha": "uniform(0.5, 2)"})
     >>> runs = d.runs()
-    >>> len(runs), runs[4].as_dict()["identifier.period"], runs[4].as_dict()["controller.alpha"] == runs[1].as_dict()["controller.alpha"]
+    >>> a, b = runs[4].as_dict(), runs[1].as_dict()
+    >>> len(runs), a["identifier.period"], a["controller.alpha"] == b["controller.alpha"]
     (6, 5, True)
     """
 
@@ -412,7 +415,8 @@ class SweepDesign:
         """The grid cells (one empty cell without a grid), as key to value applied."""
         grid = self.grid
         keys = list(grid)
-        return [{k: self._value(k, v) for k, v in zip(keys, combo)} for combo in itertools.product(*(grid[k] for k in keys))]
+        return [{k: self._value(k, v) for k, v in zip(keys, combo)}
+                for combo in itertools.product(*(grid[k] for k in keys))]
 
     def _value(self, key: str, raw: Any) -> Any:
         dist = self.vary[key]

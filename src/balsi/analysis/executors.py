@@ -61,9 +61,11 @@ class Executor(ABC):
 
     def warm_up(self, modules: Sequence[str] = ()) -> None:
         """Start the workers and import ``modules`` in each (excluded from timings)."""
+        return None  # optional hook: executors without workers to start need not override it
 
     def close(self) -> None:
         """Release the workers."""
+        return None  # optional hook: executors holding no resources need not override it
 
     def __enter__(self) -> Executor:
         return self
@@ -112,7 +114,8 @@ class LocalExecutor(Executor):
     [1, 2, 3]
     """
 
-    def __init__(self, workers: int | None = None, *, start_method: str = "spawn", in_flight: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, *, start_method: str = "spawn",
+                 in_flight: int | None = None) -> None:
         workers = (os.cpu_count() or 1) if workers is None else workers
         if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
             raise InvalidArgumentError(f"workers must be a positive int, got {workers!r}")
@@ -212,7 +215,9 @@ class DaskExecutor(Executor):
         try:
             import distributed
         except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise InvalidArgumentError("a Dask executor needs the 'distributed' package (pip install 'balsi[dask]')") from exc
+            raise InvalidArgumentError(
+                "a Dask executor needs the 'distributed' package (pip install 'balsi[dask]')"
+            ) from exc
         self._own = False
         if isinstance(client, str):
             try:
@@ -221,7 +226,9 @@ class DaskExecutor(Executor):
                 raise InvalidArgumentError(f"dask: cannot connect to the scheduler at {client!r}: {exc}") from exc
             self._own = True
         elif not isinstance(client, distributed.Client):
-            raise InvalidArgumentError(f"client must be a distributed.Client or an address, got {type(client).__name__}")
+            raise InvalidArgumentError(
+                f"client must be a distributed.Client or an address, got {type(client).__name__}"
+            )
         self.client = client
         self._as_completed = distributed.as_completed
         info = client.scheduler_info()

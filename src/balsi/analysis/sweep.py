@@ -136,7 +136,8 @@ def evaluate(
     if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
         raise InvalidArgumentError(f"chunk must be a positive int, got {chunk!r}")
     groups = [specs[k : k + chunk] for k in range(0, len(specs), chunk)]
-    own = not isinstance(executor, Executor) and not (hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
+    own = not isinstance(executor, Executor) and not (
+        hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
     ex = resolve_executor(executor, workers=workers)
     rows: list[dict[str, Any]] = []
     bar = Progress(len(specs), desc=desc, enabled=progress)
@@ -345,7 +346,9 @@ def _folder_lock(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise InvalidArgumentError(f"out: another sweep is running in {out}; wait for it or stop it first") from None
+            raise InvalidArgumentError(
+                f"out: another sweep is running in {out}; wait for it or stop it first"
+            ) from None
         yield
     finally:
         os.close(fd)  # releases the lock
@@ -354,12 +357,14 @@ def _folder_lock(out: Path) -> Iterator[None]:
 def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None:
     if old.get("format") != new["format"]:
         raise InvalidArgumentError(f"resume: the sweep in {out} was written by another version of balsi "
-                                   f"(format {old.get('format')!r}, this one writes {new['format']}); use another --out folder")
+                                   f"(format {old.get('format')!r}, this one writes {new['format']}); "
+                                   "use another --out folder")
     if old.get("scenario", {}).get("digest") != new["scenario"]["digest"]:
         raise InvalidArgumentError(
-            f"resume: the sweep in {out} was started on another scenario (digest {str(old.get('scenario', {}).get('digest'))[:12]}…, "
-            f"this one is {new['scenario']['digest'][:12]}…; see {out / SCENARIO_NAME}); use the same scenario and --set "
-            "options or another --out folder"
+            f"resume: the sweep in {out} was started on another scenario "
+            f"(digest {str(old.get('scenario', {}).get('digest'))[:12]}…, "
+            f"this one is {new['scenario']['digest'][:12]}…; see {out / SCENARIO_NAME}); "
+            "use the same scenario and --set options or another --out folder"
         )
     a, b = dict(old.get("design", {})), dict(new["design"])
     a.pop("n", None)
@@ -390,7 +395,8 @@ def check_design(scenario: Any, design: SweepDesign) -> Any:
     --------
     >>> from balsi.scenario import load_scenario
     >>> sc = load_scenario("pendulum")
-    >>> check_design(sc, SweepDesign(n=1, vary={"controller.alpha": "uniform(1, 2)"})).theta_names == sc.build().theta_names
+    >>> checked = check_design(sc, SweepDesign(n=1, vary={"controller.alpha": "uniform(1, 2)"}))
+    >>> checked.theta_names == sc.build().theta_names
     True
     """
     for key, values in design.samples().items():
@@ -488,13 +494,15 @@ def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, execut
                 resume: bool, retry_failed: bool, progress: bool | None, figures: bool, dpi: int,
                 task: Task | None, chunk: int) -> SweepResult:
     digest = scenario.digest
-    manifest = json.loads(dumps({"format": _FORMAT, "scenario": {"name": getattr(scenario, "name", ""), "digest": digest},
+    manifest = json.loads(dumps({"format": _FORMAT,
+                                 "scenario": {"name": getattr(scenario, "name", ""), "digest": digest},
                                  "design": design.to_dict()}))  # as it reads back
     mpath, tpath = out / MANIFEST_NAME, out / TABLE_NAME
     if mpath.exists():
         if not resume:
             raise InvalidArgumentError(
-                f"out: {out} already holds a sweep; pass resume=True (--resume) to continue it, or choose another folder"
+                f"out: {out} already holds a sweep; pass resume=True (--resume) to continue it, "
+                "or choose another folder"
             )
         try:
             old = json.loads(mpath.read_text(encoding="utf-8"))

@@ -167,7 +167,8 @@ class RunTable:
                 row = dict(zip(header, rec))
                 rid = row["run_id"]
                 if not rid.isdigit():
-                    raise CorruptTableError(f"{self.path}: line {line}: run_id must be a non-negative integer, got {rid!r}")
+                    raise CorruptTableError(f"{self.path}: line {line}: run_id must be a non-negative integer, "
+                                            f"got {rid!r}")
                 if self.statuses is not None and "status" in row and row["status"] not in self.statuses:
                     raise CorruptTableError(f"{self.path}: line {line}: status must be one of {list(self.statuses)}, "
                                             f"got {row['status']!r}")

@@ -511,7 +511,8 @@ def tune(
     if not (math.isfinite(tol) and tol > 0):
         raise InvalidArgumentError(f"tolerance must be a positive number, got {tolerance!r}")
     check_tuning_grid(scenario, GAIN_KEYS + TRIGGER_KEYS, [a, b, p, c])
-    own = not isinstance(executor, Executor) and not (hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
+    own = not isinstance(executor, Executor) and not (
+        hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
     ex = resolve_executor(executor, workers=workers)
     try:
         gains = gain_map(scenario, a, b, executor=ex, progress=progress)

@@ -107,7 +107,8 @@ def format_table(table: Any) -> str:
         settle = "never" if r["settling_time"] != r["settling_time"] else f"{r['settling_time']:.2f}"
         lines.append(
             f"{r['controller']:<12} {r['final_error']:>10.2e} {settle:>10} {r['iae']:>8.3f} "
-            f"{r['initial_param_error']:>10.3f} {r['final_param_error']:>12.2e} {'yes' if r['param_converged'] else 'no':>7} "
+            f"{r['initial_param_error']:>10.3f} {r['final_param_error']:>12.2e} "
+            f"{'yes' if r['param_converged'] else 'no':>7} "
             f"{r['peak_torque']:>8.1f} {r['rms_torque']:>7.2f} {r['effort']:>9.0f}"
         )
     return "\n".join(lines)

@@ -46,7 +46,8 @@ def register(sub: Any) -> None:
     add_scenario_arguments(p)
     p.add_argument("--at", choices=OPERATING_POINTS, default="theta",
                    help="hold θ̂ = θ (theta, the default) or θ̂ = θ̂0 (theta_hat0)")
-    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write the eigenvalues to FILE.csv or FILE.json")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="write the eigenvalues to FILE.csv or FILE.json")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 

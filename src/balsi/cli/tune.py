@@ -50,11 +50,13 @@ def register(sub: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),
                    help=f"α grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_ALPHAS)})")
-    p.add_argument("--beta-values", type=floats, default=list(DEFAULT_ALPHAS), help="β grid, comma-separated (default: as α)")
+    p.add_argument("--beta-values", type=floats, default=list(DEFAULT_ALPHAS),
+                   help="β grid, comma-separated (default: as α)")
     p.add_argument("--period-values", type=floats, default=list(DEFAULT_PERIODS),
                    help=f"T grid [s], comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_PERIODS)})")
     p.add_argument("--margin-values", type=floats, default=list(DEFAULT_MARGINS),
-                   help=f"trigger margin c grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_MARGINS)})")
+                   help="trigger margin c grid, comma-separated "
+                        f"(default {','.join(f'{v:g}' for v in DEFAULT_MARGINS)})")
     p.add_argument("--min-damping", type=float, default=0.5,
                    help="least linearised damping ratio of a recommended setting, in [-1, 1] (default 0.5)")
     p.add_argument("--stability-points", type=int, default=39,
