@@ -130,7 +130,9 @@ def composed_jacobians(diagram: CompiledDiagram, t: float, X: Any, U: Any, rel: 
     try:
         N = np.linalg.inv(np.eye(nu) - K @ Db)
     except np.linalg.LinAlgError as exc:
-        raise AlgebraicLoopError("the diagram's feedthrough loop has no unique linearisation (I - K D is singular)") from exc
+        raise AlgebraicLoopError(
+            "the diagram's feedthrough loop has no unique linearisation (I - K D is singular)"
+        ) from exc
     A = Ab + Bb @ N @ K @ Cb
     B = Bb @ N @ E
     C = P @ (Cb + Db @ N @ K @ Cb)
