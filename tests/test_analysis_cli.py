@@ -88,17 +88,18 @@ def test_compare_gain_forms(tmp_path, capsys):
 def test_tune_writes_maps_and_recommendation(scenario, extra, tmp_path, capsys):
     if scenario == "paper-fmu":
         scenario = fmu_of_unknown_parameters(tmp_path)
-    args = ["tune", scenario, "--out", str(tmp_path), "--alpha-values", "1,2", "--beta-values", "1",
+    out = tmp_path / "tune"
+    args = ["tune", scenario, "--out", str(out), "--alpha-values", "1,2", "--beta-values", "1",
             "--period-values", "2,5", "--margin-values", "0.8", "--stability-points", "3", "--workers", "0",
             "--no-progress", *extra]
     assert main(args) == 0
     assert "recommended: α =" in capsys.readouterr().out
-    doc = json.loads((tmp_path / "tune.json").read_text())
+    doc = json.loads((out / "tune.json").read_text())
     rec = doc["recommendation"]
     assert rec["alpha"] in (1.0, 2.0) and rec["period"] in (2.0, 5.0) and len(rec["reasons"]) >= 5
     assert len(doc["gains"]) == 2 and len(doc["trigger"]) == 2
     for stem in doc["figures"]:
-        _png_ok(tmp_path / stem)
+        _png_ok(out / stem)
     if scenario.endswith(".toml"):  # the FMU's parameters are unknown: no θ̂ = θ linearisation, no stability map
         assert doc["stability"] == [] and all(r["lin_abscissa"] is None for r in doc["gains"])
         assert all(r["lin_abscissa_theta0"] is not None for r in doc["gains"])
