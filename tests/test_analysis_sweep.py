@@ -302,6 +302,7 @@ def test_chunked_evaluation_gives_the_same_rows():
         evaluate(flaky, design.runs(), executor="serial", chunk=0)
 
 
+@pytest.mark.slow
 def test_noisy_sweep_reports_error_band(tmp_path):
     base = FAST.replace({"simulation.horizon": 8.0, "identifier.update": "relaxed"})
     design = SweepDesign(n=4, vary={"noise.angle": "values(0.0, 0.002)", "noise.seed": "choice(1, 2, 3, 4, 5)"})
@@ -329,6 +330,7 @@ def test_summarise_without_design_and_with_text_cells():
     assert s["first_failure"] is None
 
 
+@pytest.mark.slow
 def test_local_workers_from_a_stdin_script_is_a_clear_error():
     import subprocess
     import sys
