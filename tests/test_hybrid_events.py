@@ -1,4 +1,4 @@
-"""The hybrid simulator's event semantics, one rule per test (DESIGN.md §6)."""
+"""The hybrid simulator's event semantics, one rule per test (docs/method.md, "Events and the hybrid semantics")."""
 
 import math
 

@@ -36,7 +36,8 @@ def test_energy_balance_along_simulated_trajectory(params):
 
 def test_seed_theta_round_trip_and_paper_guess():
     th = TwoLinkArm.from_seed_theta([2.338, 0.291, 0.72, 0.2])
-    np.testing.assert_allclose(th[2:], [0.8785, 0.2277], atol=1e-4)  # DESIGN.md §2 item 2
+    # The paper's guess as base parameters (docs/method.md).
+    np.testing.assert_allclose(th[2:], [0.8785, 0.2277], atol=1e-4)
     np.testing.assert_allclose(TwoLinkArm.seed_theta(th), [2.338, 0.291, 0.72, 0.2], rtol=1e-14)
     rng = np.random.default_rng(0)
     for _ in range(200):

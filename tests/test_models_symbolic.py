@@ -95,7 +95,7 @@ def test_matrices_equal_symbolic_derivation(params, states):
     np.testing.assert_allclose(M, M_ref, **tol)
     np.testing.assert_allclose(C, C_ref, **tol)
     np.testing.assert_allclose(G, G_ref, **tol)
-    # The identities the identifier relies on (DESIGN.md §3).
+    # The identities the identifier relies on (docs/method.md, the momentum form).
     np.testing.assert_allclose(YM @ theta, mom_ref, **tol)
     np.testing.assert_allclose(YCG @ theta, rate_ref, **tol)
     np.testing.assert_allclose(Mdot_ref, C + np.transpose(C, (0, 2, 1)), **tol)

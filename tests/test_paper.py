@@ -1,4 +1,4 @@
-"""The paper's case study: the acceptance criteria of DESIGN.md §7 and `balsi paper`."""
+"""The paper's case study: what the method page (docs/method.md) says it must show and `balsi paper`."""
 
 import json
 import math

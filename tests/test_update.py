@@ -182,7 +182,7 @@ def test_parameter_set_errors():
 
 
 def test_paper_initial_guess_is_not_physically_consistent():
-    # Why the paper case uses Θ = R^p (DESIGN.md §5): θ̂0 violates a2 (a1 − a2) ≥ a3² + a4².
+    # Why the paper case uses Θ = R^p: θ̂0 violates a2 (a1 − a2) ≥ a3² + a4².
     theta0 = balsi.cases.paper_theta_hat0()
     assert not TwoLinkConsistentSet().contains(theta0)
     assert TwoLinkConsistentSet().contains(balsi.models.TwoLinkArm().base_parameters())

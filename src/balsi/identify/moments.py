@@ -1,6 +1,6 @@
 """Running moments of Φ and P: Z and G of eqs. (17)–(18) at O(1) cost per step.
 
-With L = t − t0 and all integrals over [t0, t] (DESIGN.md §4),
+With L = t − t0 and all integrals over [t0, t] (docs/method.md, "Z and G from running moments"),
 
     G = 2L ∫ΦᵀΦ − 2 (∫Φ)ᵀ(∫Φ),      Z = 2L ∫ΦᵀP − 2 (∫Φ)ᵀ(∫P).
 

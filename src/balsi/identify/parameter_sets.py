@@ -1,4 +1,6 @@
-"""Parameter sets Θ: closed convex sets the estimate must lie in (DESIGN.md §5).
+"""Parameter sets Θ: closed convex sets the estimate must lie in.
+
+See docs/method.md, "The update laws and the parameter set".
 
 Each set is stated over the *full* parameter vector θ; when some parameters are known,
 the identifier fixes them and optimises over the rest. Sets give cvxpy constraints, so

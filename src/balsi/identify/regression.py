@@ -1,7 +1,7 @@
 """Regression models: the linear-in-θ identity p(t, s) = q(t, s) θ behind BaLSI.
 
 A regression model gives, at each instant, an *algebraic* part and an *integrand*
-part of two signals (DESIGN.md §3):
+part of two signals (docs/method.md, "the momentum form"):
 
     Φ(t) = Φ_alg(t) + ∫_{t0}^t Φ_int dr,      P(t) = P_alg(t) + ∫_{t0}^t P_int dr,
 
@@ -118,7 +118,7 @@ class RegressionModel(ABC):
 
 
 class MomentumRegression(RegressionModel):
-    """The momentum form for an Euler–Lagrange model (DESIGN.md §3).
+    """The momentum form for an Euler–Lagrange model (docs/method.md, "the momentum form").
 
     Φ = Y_M(q, q̇) − ∫ Y_CG dr and P = ∫ τ dr, from
     d/dt (M q̇) = τ + Cᵀ q̇ − G. Signals: ``q1..qn, qd1..qdn, tau1..taun``.

@@ -1,7 +1,7 @@
 """The Euler–Lagrange model interface: M(q, θ) q̈ + C(q, q̇, θ) q̇ + G(q, θ) = τ.
 
 M, C and G are linear in the base parameter vector θ, and C is chosen so that
-Ṁ = C + Cᵀ. Then (DESIGN.md §3) the momentum M q̇ and the term Cᵀq̇ − G are linear in θ
+Ṁ = C + Cᵀ. Then (docs/method.md, "the momentum form") the momentum M q̇ and the term Cᵀq̇ − G are linear in θ
 too, with regressors Y_M and Y_CG:
 
     M(q) q̇ = Y_M(q, q̇) θ,        Cᵀ(q, q̇) q̇ − G(q) = Y_CG(q, q̇) θ,
