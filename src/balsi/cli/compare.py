@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
         return re.sub(r"\s+", " ", str(m.tolist() if hasattr(m, "tolist") else m))
 
     title = (f"{scenario.name}, same plant, reference and θ̂0: BaLSI and fixed CE with α = {txt(ce.alpha)}, "
-             f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, K_D = {txt(s['slotine_kd'])}, "
+             f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, $K_D$ = {txt(s['slotine_kd'])}, "
              f"Γ = {s['slotine_gamma']:g}")
     fig = comparison_figure(comp.traces, title)
     with staged_output(out) as staging:
