@@ -11,6 +11,7 @@ import numpy as np
 
 from .errors import InvalidArgumentError
 from .events import StateEvent, TimedEvent
+from .kernels import BlockKernel
 
 __all__ = ["HybridIOSystem"]
 
@@ -40,6 +41,10 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         the diagram's inputs are known (as in an FMU's initialisation mode).
     default_state : array_like, optional
         The block's initial state used when the caller does not give one.
+    kernel : BlockKernel or callable, optional
+        The block's compiled form for the compiled backend of :func:`balsi.simulate`
+        (see :mod:`balsi.core.kernels`): a :class:`~balsi.core.kernels.BlockKernel`, or
+        ``kernel(params) -> BlockKernel | None``. Without one the block runs in Python.
     **kwargs
         Passed to ``control.NonlinearIOSystem`` (inputs, outputs, states, name, ...).
 
@@ -62,6 +67,7 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         feedthrough: bool | None = None,
         initializer: Initializer | None = None,
         default_state: Any = None,
+        kernel: BlockKernel | Callable[[Mapping[str, Any]], BlockKernel | None] | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(updfcn, outfcn, **kwargs)
@@ -81,6 +87,11 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         self.held_states = tuple(held_states)
         self.feedthrough = feedthrough
         self.initializer = initializer
+        if kernel is not None and not (isinstance(kernel, BlockKernel) or callable(kernel)):
+            raise InvalidArgumentError(
+                f"{self.name}: kernel must be a BlockKernel or a callable, got {type(kernel).__name__}"
+            )
+        self._kernel = kernel
         if default_state is None:
             self.default_state = np.zeros(self.nstates)
         else:
@@ -100,6 +111,26 @@ class HybridIOSystem(ct.NonlinearIOSystem):
                 setattr(new, attr, copy.deepcopy(getattr(self, attr), memo))
         new.default_state = self.default_state.copy()
         return new
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The block's compiled kernel for ``params`` (None: the block runs in Python).
+
+        Subclasses override this to give their kernels; see :mod:`balsi.core.kernels`.
+
+        Parameters
+        ----------
+        params : mapping
+            The block's current parameters.
+
+        Examples
+        --------
+        >>> blk = HybridIOSystem(lambda t, x, u, p: -x, None, inputs=0, states=1, outputs=1)
+        >>> blk.compiled_kernel({}) is None
+        True
+        """
+        if self._kernel is None or isinstance(self._kernel, BlockKernel):
+            return self._kernel
+        return self._kernel(params)
 
     @property
     def held_state_indices(self) -> tuple[int, ...]:

@@ -1,0 +1,224 @@
+"""Compiled kernels of blocks: the protocol the compiled simulation backend reads.
+
+A block opts in to the compiled backend of :func:`balsi.simulate` by giving a
+:class:`BlockKernel`: the names of numba-compiled functions that compute exactly what
+the block's Python callbacks compute, and the parameter vector they read. The backend
+fuses the kernels of every block of a diagram into one compiled right-hand side, so the
+integrator runs between events without calling Python. Kernel signatures (all arrays
+1-D float64; ``p`` is :attr:`BlockKernel.params`)::
+
+    output(t, x, u, p, y)        # write the block's outputs into y
+    derivative(t, x, u, p, dx)   # write the block's state derivative into dx
+    guard(t, x, u, p) -> float   # one per StateEvent of the block, in declaration order
+
+The functions are named ``"package.module:function"`` and must be module-level
+``numba.njit(cache=True)`` functions, so the fused code can import them and numba can
+cache the compiled result on disk. A kernel that composes other kernels (a controller
+that evaluates its model's mass matrix, say) can write its own small module with
+:func:`kernel_module`. Resets, initializers and timed events stay in Python: they run a
+handful of times per simulation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import os
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InvalidArgumentError, MissingDependencyError
+
+__all__ = ["BlockKernel", "kernel_module", "kernel_cache_dir", "require_numba", "numba_available"]
+
+#: The prefix of the module names written by :func:`kernel_module`.
+GENERATED_PREFIX = "balsi_kernel_"
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockKernel:
+    """The compiled form of one block.
+
+    Parameters
+    ----------
+    output : str or None
+        ``"module:function"`` computing the outputs; None: the outputs are the state.
+    derivative : str or None
+        ``"module:function"`` computing the state derivative; None for a static block.
+    guards : tuple of str
+        One ``"module:function"`` per :class:`~balsi.core.StateEvent` of the block.
+    params : ndarray
+        The float64 vector passed to every function as ``p``.
+
+    Examples
+    --------
+    >>> k = BlockKernel(output="balsi.core.kernels:_identity_output", params=[1.0, 2.0])
+    >>> k.params
+    array([1., 2.])
+    """
+
+    output: str | None = None
+    derivative: str | None = None
+    guards: tuple[str, ...] = ()
+    params: Any = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        for role in ("output", "derivative"):
+            _check_name(getattr(self, role), role, optional=True)
+        object.__setattr__(self, "guards", tuple(self.guards))
+        for k, g in enumerate(self.guards):
+            _check_name(g, f"guards[{k}]", optional=False)
+        p = np.array(self.params, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(p)):
+            raise InvalidArgumentError(f"BlockKernel params must be finite, got {p.tolist()}")
+        p.setflags(write=False)
+        object.__setattr__(self, "params", p)
+
+
+def _check_name(name: Any, role: str, *, optional: bool) -> None:
+    if name is None and optional:
+        return
+    if not isinstance(name, str) or name.count(":") != 1 or not all(name.split(":")):
+        raise InvalidArgumentError(f"BlockKernel {role} must be 'module:function', got {name!r}")
+
+
+def numba_available() -> bool:
+    """Whether numba can be imported (the compiled backend needs it).
+
+    Examples
+    --------
+    >>> isinstance(numba_available(), bool)
+    True
+    """
+    return importlib.util.find_spec("numba") is not None
+
+
+def require_numba() -> Any:
+    """Import and return numba, or raise :class:`~balsi.core.MissingDependencyError`.
+
+    Examples
+    --------
+    >>> require_numba().__name__
+    'numba'
+    """
+    try:
+        import numba
+    except ImportError as exc:  # pragma: no cover - numba is a dependency
+        raise MissingDependencyError(
+            "the compiled backend needs numba: pip install numba (or use backend='python')"
+        ) from exc
+    return numba
+
+
+def kernel_cache_dir() -> Path:
+    """Where generated kernel modules (and numba's cache of them) live.
+
+    ``$BALSI_CACHE_DIR/kernels``, else ``$XDG_CACHE_HOME/balsi/kernels`` or
+    ``~/.cache/balsi/kernels``.
+
+    Examples
+    --------
+    >>> kernel_cache_dir().name
+    'kernels'
+    """
+    env = os.environ.get("BALSI_CACHE_DIR")
+    if env:
+        root = Path(env)
+    else:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "balsi"
+    return root / "kernels"
+
+
+def kernel_module(source: str, stem: str) -> str:
+    """Write ``source`` as an importable module (named by its hash) and import it.
+
+    The same source gives the same module in every process, so numba's on-disk cache
+    (``cache=True``) of its functions is reused. Returns the module name, for
+    ``"name:function"`` references in a :class:`BlockKernel`.
+
+    Parameters
+    ----------
+    source : str
+        Python source of the module.
+    stem : str
+        A readable part of the name (letters, digits and underscores).
+
+    Returns
+    -------
+    str
+        The module's name.
+
+    Examples
+    --------
+    >>> name = kernel_module("VALUE = 3\\n", "doc_example")
+    >>> sys.modules[name].VALUE
+    3
+    """
+    if not stem.isidentifier():
+        raise InvalidArgumentError(f"stem must be an identifier, got {stem!r}")
+    digest = hashlib.sha256(source.encode()).hexdigest()[:20]
+    name = f"{GENERATED_PREFIX}{stem}_{digest}"
+    if name in sys.modules:
+        return name
+    folder = kernel_cache_dir()
+    path = folder / f"{name}.py"
+    if not path.is_file() or path.read_text() != source:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(source)
+        os.replace(tmp, path)  # atomic: a concurrent process sees the old file or the new one
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:  # pragma: no cover - a .py file always has a loader
+        raise InvalidArgumentError(f"cannot import generated kernel module {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return name
+
+
+def resolve(reference: str) -> Any:
+    """The object a ``"module:function"`` reference names.
+
+    Examples
+    --------
+    >>> resolve("balsi.core.kernels:resolve") is resolve
+    True
+    """
+    module, _, attr = reference.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise InvalidArgumentError(f"kernel function {reference!r} cannot be imported: {exc}") from exc
+
+
+def kernel_of(block: Any, params: Mapping[str, Any]) -> BlockKernel | None:
+    """The block's :class:`BlockKernel` for the given parameters, or None.
+
+    A block provides one through a ``compiled_kernel(params)`` method (or attribute
+    callable) returning a :class:`BlockKernel` or None.
+
+    Examples
+    --------
+    >>> kernel_of(object(), {}) is None
+    True
+    """
+    make = getattr(block, "compiled_kernel", None)
+    if make is None:
+        return None
+    kernel = make(params)
+    if kernel is not None and not isinstance(kernel, BlockKernel):
+        raise InvalidArgumentError(
+            f"{getattr(block, 'name', block)!r}: compiled_kernel must return a BlockKernel or None, "
+            f"got {type(kernel).__name__}"
+        )
+    return kernel
