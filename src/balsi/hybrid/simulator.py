@@ -36,7 +36,10 @@ _METHODS: dict[str, type[OdeSolver]] = {
 #: Solver settings used when none are given (``first_step`` None: the solver's own choice).
 DEFAULT_SOLVER: dict[str, Any] = {
     "method": "DOP853", "rtol": 1e-9, "atol": 1e-11, "max_step": math.inf, "first_step": None,
+    "backend": "python",
 }
+#: The values of the ``backend`` option (see :func:`simulate`).
+BACKENDS = ("python", "compiled", "auto")
 #: Run guards used when none are given; see :func:`simulate`. ``math.inf`` switches a bound off.
 DEFAULT_GUARDS: dict[str, Any] = {
     "max_state": 1e10,              # |x_i| above this (or non-finite): DivergenceError
@@ -198,6 +201,7 @@ def simulate(
     max_small_steps: float | None = None,
     wall_time: float | None = None,
     progress: Callable[[float, float], Any] | None = None,
+    backend: str | None = None,
     **kwargs: Any,
 ) -> HybridResponse:
     """Simulate a python-control system or diagram with events.
@@ -358,7 +362,7 @@ def simulate(
         "max_state": max_state, "max_events_per_instant": max_events_per_instant,
         "max_window_events": max_window_events, "event_window": event_window,
         "min_step_ratio": min_step_ratio, "max_small_steps": max_small_steps,
-        "wall_time": wall_time, "progress": progress,
+        "wall_time": wall_time, "progress": progress, "backend": backend,
     }
     case_opts: dict[str, Any] = {}
     if not isinstance(system, ct.InputOutputSystem) and isinstance(system, SimulationCase):
@@ -440,13 +444,57 @@ def simulate(
         diagram, _input_function(inputs, diagram.nu), events, dict(params or {}), t_eval,
         make_solver, int(n_inst), guards,
     )
+    backend = opts["backend"]
+    if backend not in BACKENDS:
+        raise InvalidArgumentError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    compiled, reason = None, "backend='python' asked for"
+    if backend != "python":
+        compiled, reason = _compiled_segments(
+            run, params or {}, events, inputs, solver_cls, rtol_v, atol_v, max_step_v, first,
+        )
+        if compiled is None and backend == "compiled":
+            raise InvalidArgumentError(f"backend='compiled' cannot run this diagram: {reason}")
+    if compiled is not None:
+        run.segment = compiled.segment  # type: ignore[method-assign]
+    run.stats.update(backend="compiled" if compiled is not None else "python", backend_reason=reason)
     try:
         run.execute(t0, X, t_end)
     except SimulationError as exc:
         if exc.partial is None and run.rec.n:
             exc.partial = run.response(params, status="stopped", stop_reason=str(exc))
         raise
+    finally:
+        if compiled is not None:
+            run.stats.update(compiled.finish())
     return run.response(params, status=run.status, stop_reason=run.stop_reason)
+
+
+def _compiled_segments(
+    run: _Run, params: Mapping[str, Any], events: Sequence[Any], inputs: Any, solver_cls: type,
+    rtol: Any, atol: Any, max_step: float, first_step: float | None,
+) -> tuple[Any, str]:
+    """The compiled integrator of a run, or (None, why not)."""
+    from ..core.kernels import numba_available
+
+    if not numba_available():
+        return None, "numba is not installed"
+    if callable(inputs):
+        return None, "the external inputs are a function of time (only constant inputs are compiled)"
+    if np.ndim(rtol) != 0:
+        return None, "rtol is a vector"
+    from .compiled.fuse import NotCompilable, fuse
+    from .compiled.run import CompiledSegments
+
+    try:
+        fused = fuse(run.diagram, params, events)
+    except NotCompilable as exc:
+        return None, str(exc)
+    stiff = not issubclass(solver_cls, _EXPLICIT)
+    segments = CompiledSegments(
+        run, fused, stiff=stiff, rtol=float(rtol), atol=atol, max_step=max_step, first_step=first_step,
+    )
+    method = "CVODE BDF" if stiff else "CVODE Adams"
+    return segments, f"every block has a compiled kernel ({method})"
 
 
 def _case_options(solver: Any) -> dict[str, Any]:

@@ -256,6 +256,25 @@ class BaLSIIdentifier(HybridIOSystem):
             default_state=x0,
         )
 
+    def compiled_kernel(self, params: Any) -> Any:
+        """The compiled kernel (None when the regression or V has none); see :mod:`balsi.core.kernels`.
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (the identifier has none).
+
+        Examples
+        --------
+        >>> from balsi.identify import StateSpaceRegression
+        >>> reg = StateSpaceRegression(lambda t, x, u: -x, lambda t, x, u: [[u[0]]], ["x"], ["u"], ["b"])
+        >>> BaLSIIdentifier(reg, [1.0]).compiled_kernel({}) is None
+        True
+        """
+        from .kernels import identifier_kernel
+
+        return identifier_kernel(self)
+
     # -- reading a block state -------------------------------------------------------
 
     def _block_state(self, x: Any) -> np.ndarray:

@@ -80,6 +80,16 @@ class RegressionModel(ABC):
         """Length of θ."""
         return len(self.parameter_names)
 
+    def terms_kernel(self) -> tuple[str, np.ndarray] | None:
+        """A compiled ``terms(t, signals, p, A)`` writing :meth:`augmented_terms` into A,
+        with its parameter vector p; None (the default): the identifier runs in Python.
+
+        Examples
+        --------
+        >>> StateSpaceRegression(lambda t, x, u: -x, lambda t, x, u: [[1.0]], ["x"], ["u"], ["b"]).terms_kernel()
+        """
+        return None
+
     def residual(self, t: Any, signals: Any, theta: Any) -> np.ndarray:
         """Check helper: P(t) − Φ(t) θ along a sampled trajectory (constant if the model holds).
 
@@ -163,6 +173,20 @@ class MomentumRegression(RegressionModel):
     def augmented_terms(self, t: float, signals: np.ndarray) -> np.ndarray:
         n = self._n
         return self.model._momentum_equation(signals[:n], signals[n : 2 * n], signals[2 * n : 3 * n])
+
+    def terms_kernel(self) -> tuple[str, np.ndarray] | None:
+        """The model's momentum-equation kernel as a terms kernel (None without one).
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> ref, params = MomentumRegression(TwoLinkArm()).terms_kernel()
+        >>> ref.endswith(":terms")
+        True
+        """
+        from .kernels import momentum_terms_kernel
+
+        return momentum_terms_kernel(self.model)
 
 
 class StateSpaceRegression(RegressionModel):

@@ -1,0 +1,168 @@
+"""The compiled backend's segment loop: CVODE integrates the fused diagram between events.
+
+Only :meth:`CompiledRun.segment` differs from the Python path: the event iteration at
+an instant (resets, simultaneous events, the Zeno guard), the recording of x⁻ and x⁺
+and the initializers are the Python path's own code, so both backends share their
+hybrid semantics. Between events no Python runs except once per chunk of recorded
+samples (to check the wall-clock budget and report progress).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ...core.errors import SimulationError, StiffnessError
+from .fuse import FusedDiagram
+from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
+
+__all__ = ["CompiledSegments", "CHUNK"]
+
+#: Samples recorded between two returns to Python (wall-clock and progress checks).
+CHUNK = 512
+
+
+class CompiledSegments:
+    """The compiled integrator of one run; :meth:`segment` replaces the Python path's.
+
+    Parameters
+    ----------
+    run : balsi.hybrid.simulator._Run
+        The run whose events, recorder, guards and signs it shares.
+    fused : FusedDiagram
+        The fused diagram.
+    stiff : bool
+        BDF (True) or Adams.
+    rtol, atol, max_step, first_step
+        Solver settings.
+
+    Examples
+    --------
+    >>> CHUNK > 0
+    True
+    """
+
+    def __init__(
+        self, run: Any, fused: FusedDiagram, *, stiff: bool, rtol: float, atol: Any, max_step: float,
+        first_step: float | None,
+    ) -> None:
+        self.run, self.fused = run, fused
+        mod = fused.module
+        nx = run.diagram.nx
+        self.cvode = Cvode(
+            nx, mod.cv_rhs.address, mod.cv_root.address, fused.n_guards, fused.user_data, stiff=stiff,
+            rtol=rtol, atol=atol, max_step=max_step, first_step=first_step,
+        )
+        self.bt = np.empty(CHUNK)
+        self.bx = np.empty((CHUNK, nx))
+        self.by = np.empty((CHUNK, len(run.diagram.output_labels)))
+        self.t_eval = run.t_eval if run.t_eval is not None else np.zeros(0)
+        self.one_step = run.t_eval is None
+        self.totals = {"n_steps": 0, "n_rhs": 0}
+
+    def _count(self) -> None:
+        for key, name in (("n_steps", "steps"), ("n_rhs", "rhs")):
+            self.totals[key] += self.cvode.counter(name)
+
+    def finish(self) -> dict[str, int]:
+        """The run's step and right-hand-side counts (CVODE's), and free CVODE."""
+        self._count()
+        self.cvode.close()
+        return dict(self.totals)
+
+    def segment(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, list] | None:
+        """Integrate from (t, X) to the first event or t_end; return (t_e, x-, events) or None."""
+        from ..simulator import _orientation, _time_tol
+
+        run, fused, cv = self.run, self.fused, self.cvode
+        diagram, ufun = run.diagram, run.ufun
+        U = ufun(t)
+        diagram.evaluate(t, X, U)
+        run.t_seg = t
+        state_events = run.state_events
+        run.signs = {id(e): _orientation(e.decl.direction, e.guard(t, X, U)) for e in state_events}
+        timed = [(e.next_time(t, X, U), e) for e in run.timed_events]
+        timed = [(tn, e) for tn, e in timed if tn > t + _time_tol(t)]
+        t_timed = min((tn for tn, _ in timed), default=math.inf)
+        due = [e for tn, e in timed if abs(tn - t_timed) <= _time_tol(t_timed)]
+        t_bound = min(t_end, t_timed)
+
+        ud = fused.user_data
+        ud[fused.v_slice][fused.ny :] = U
+        ud[fused.mask_slice] = 0.0
+        if run.stats["n_segments"]:
+            self._count()  # CVodeReInit restarts CVODE's counters
+        directions = np.array([e.decl.direction for e in state_events], dtype=np.intc)
+        cv.restart(t, X, t_bound, directions)
+        run.stats["n_segments"] += 1
+        guards = run.guards
+        lib = library()
+        while True:
+            flag, run.k_eval, n = fused.module.drive(
+                lib.CVode, cv.mem.value, cv.y, cv.tret, t_bound, self.t_eval, run.k_eval, self.one_step,
+                ud, self.bt, self.bx, self.by, guards.max_state,
+            )
+            if n:
+                rec = run.rec
+                sl = rec.rows(self.bt[:n])
+                rec.x[sl] = self.bx[:n]
+                rec.y[sl] = self.by[:n]
+                if diagram.nu:
+                    rec.u[sl] = U
+            t_now = float(cv.tret[0])
+            if flag < 0:
+                self._fail(flag, t_now)
+            X_now = cv.y_array[: diagram.nx].copy()
+            if flag == 3:
+                guards.state(t_now, X_now)  # raises DivergenceError naming the state
+            guards.clock(t_now)
+            if flag == CV_ROOT_RETURN:
+                hits = self._fired(t_now, X_now)
+                if hits:
+                    if abs(t_now - t_timed) <= _time_tol(t_now):
+                        hits += due
+                    return t_now, X_now, hits
+            elif flag == 1:
+                break
+        if t_bound == t_timed:
+            return t_bound, cv.y_array[: diagram.nx].copy(), due
+        return None
+
+    def _fired(self, t_e: float, X: np.ndarray) -> list:
+        """The events of a root return; a guard a reset left at zero is masked instead."""
+        from ..simulator import _time_tol
+
+        run, fused = self.run, self.fused
+        found = self.cvode.roots_found()
+        U = run.ufun(t_e)
+        run.diagram.evaluate(t_e, X, U)
+        hits = []
+        at_start = t_e <= run.t_seg + _time_tol(run.t_seg)
+        mask = fused.user_data[fused.mask_slice]
+        for j, e in enumerate(run.state_events):
+            if not found[j]:
+                continue
+            g = e.guard(t_e, X, U)
+            if at_start and id(e) in run.touched:
+                mask[j] = g if g != 0.0 else 1.0  # hold it on its side for this segment
+                run.signs[id(e)] = 0.0
+                continue
+            d = e.decl.direction
+            run.signs[id(e)] = float(d) if d else (math.copysign(1.0, g) if g != 0.0 else float(found[j]))
+            hits.append(e)
+        return hits
+
+    def _fail(self, flag: int, t: float) -> None:
+        name = FLAG_NAMES.get(flag, f"flag {flag}")
+        h = self.cvode.current_step()
+        floor = self.run.guards.min_step_ratio * max(abs(t), self.run.guards.horizon)
+        if flag in (-1, -2, -3, -4) and abs(h) <= max(floor, 1e-14 * max(1.0, abs(t))):
+            raise StiffnessError(
+                f"CVODE stopped at t={t:.12g} with {name}: the step collapsed to {h:.3g} s "
+                "(stiff or discontinuous? try method='BDF', or backend='python')"
+            )
+        hint = self.run._non_finite_report(t, self.cvode.y_array[: self.run.diagram.nx].copy())
+        raise SimulationError(f"the ODE solver (CVODE) failed at t={t:.12g}: {name}{hint}")
+
