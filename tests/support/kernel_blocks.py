@@ -22,7 +22,8 @@ def ball_impact(t, x, u, p):  # type: ignore[no-untyped-def]
     return -x[0]
 
 
-def bouncing_ball(restitution: float = 0.8, drag: float = 0.0, *, with_kernel: bool = True) -> HybridIOSystem:
+def bouncing_ball(restitution: float = 0.8, drag: float = 0.0, *, with_kernel: bool = True,
+                  extra_events: tuple = ()) -> HybridIOSystem:
     """A ball with gravity and linear drag that bounces on the floor h = 0."""
 
     def upd(t, x, u, p):  # type: ignore[no-untyped-def]
@@ -37,6 +38,47 @@ def bouncing_ball(restitution: float = 0.8, drag: float = 0.0, *, with_kernel: b
         params=[G, drag],
     )
     return HybridIOSystem(
-        upd, None, inputs=0, states=["h", "v"], outputs=["h", "v"], name="ball", events=[impact],
+        upd, None, inputs=0, states=["h", "v"], outputs=["h", "v"], name="ball", events=[impact, *extra_events],
         feedthrough=False, kernel=kernel if with_kernel else None,
     )
+
+
+@numba.njit(cache=True)
+def blowup_derivative(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+    dx[0] = x[0] * x[0]
+
+
+def blowup() -> HybridIOSystem:
+    """x' = x², which leaves every bound before t = 1/x(0)."""
+    return HybridIOSystem(
+        lambda t, x, u, p: np.array([x[0] ** 2]), None, inputs=0, states=["x"], outputs=["x"], name="blowup",
+        feedthrough=False, kernel=BlockKernel(derivative="support.kernel_blocks:blowup_derivative"),
+    )
+
+
+@numba.njit(cache=True)
+def lag_derivative(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+    dx[0] = (u[0] - x[0]) / p[0]
+
+
+@numba.njit(cache=True)
+def gain_output(t, x, u, p, y):  # type: ignore[no-untyped-def]
+    y[0] = p[0] * (p[1] - u[0])
+
+
+def lag_loop(tau: float = 0.5, gain: float = 2.0, setpoint: float = 1.0, *, kernel_on_gain: bool = True):  # type: ignore[no-untyped-def]
+    """A first-order lag under proportional control: x' = (k (r − x) − x) / τ."""
+    import control as ct
+
+    lag = HybridIOSystem(
+        lambda t, x, u, p: np.array([(u[0] - x[0]) / tau]), None, inputs=["u"], states=["x"], outputs=["x"],
+        name="lag", feedthrough=False, kernel=BlockKernel(derivative="support.kernel_blocks:lag_derivative",
+                                                          params=[tau]),
+    )
+    ctrl = HybridIOSystem(
+        None, lambda t, x, u, p: np.array([gain * (setpoint - u[0])]), inputs=["x"], outputs=["u"], name="ctrl",
+        feedthrough=True,
+        kernel=BlockKernel(output="support.kernel_blocks:gain_output", params=[gain, setpoint])
+        if kernel_on_gain else None,
+    )
+    return ct.interconnect([lag, ctrl], inputs=[], outputs=["x", "u"], name="loop")

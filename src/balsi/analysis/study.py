@@ -28,12 +28,16 @@ import numpy as np
 from .design import RunSpec
 from .metrics import ResponseMetrics
 
-__all__ = ["ScenarioTask", "row_columns", "override_cell", "specs_of", "METRIC_COLUMNS", "STATUSES", "RunSpec"]
+__all__ = ["ScenarioTask", "row_columns", "override_cell", "specs_of", "METRIC_COLUMNS", "STATUSES", "RunSpec",
+           "STUDY_BACKEND"]
 
 #: Columns of a row that come from :class:`~balsi.analysis.metrics.ResponseMetrics`.
 METRIC_COLUMNS = tuple(f.name for f in fields(ResponseMetrics))
 #: The values of a row's ``status``.
 STATUSES = ("ok", "failed")
+#: The simulation backend of sweeps and tuning runs whose scenario does not choose one
+#: (``simulation.backend``): compiled wherever every block has a kernel.
+STUDY_BACKEND = "auto"
 
 
 def override_cell(value: Any) -> Any:
@@ -164,7 +168,7 @@ class ScenarioTask:
             sc = self.scenario_of(spec)
             row["run_digest"] = sc.digest
             case = sc.build()
-            res = simulate(case)
+            res = simulate(case, backend=sc.simulation.backend or STUDY_BACKEND)
             row.update(response_metrics(case, res).as_dict())
             final = estimates(case, res, case.theta_names)[:, -1]
             row.update({f"theta_{p}": float(v) for p, v in zip(case.theta_names, final)})

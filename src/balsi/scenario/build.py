@@ -427,6 +427,8 @@ def build_case(
     sim = sc.simulation
     n_out = int(round(sim.horizon / sim.output_step))
     solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
+    if sim.backend is not None:
+        solver["backend"] = sim.backend
     if math.isfinite(sim.max_step):
         solver["max_step"] = sim.max_step
     signals = {k: tuple(v) for k, v in sig.items()}

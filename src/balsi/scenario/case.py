@@ -50,7 +50,7 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
     t_eval : ndarray
         Output times.
     solver : Mapping
-        Keyword arguments of :func:`balsi.simulate` (``method``, ``rtol``, ``atol``,
+        Keyword arguments of :func:`balsi.simulate` (``method``, ``rtol``, ``atol``, ``backend``
         and ``max_step`` when it is finite).
     model : EulerLagrangeModel
         The identification model (the controller's and the identifier's).

@@ -325,6 +325,11 @@ class SimulationSpec:
         Solver tolerances.
     max_step : float
         Largest solver step [s] (``inf``: unlimited).
+    backend : {"python", "compiled", "auto"} or None
+        How :func:`balsi.simulate` integrates: the Python reference path, the compiled
+        path (CVODE on the blocks' numba kernels; an error if a block has none), or the
+        compiled path where possible. None (the default) leaves it to the command:
+        ``run`` and ``paper`` take the Python path, ``sweep`` and ``tune`` "auto".
 
     Examples
     --------
@@ -338,6 +343,7 @@ class SimulationSpec:
     rtol: float = DEFAULT_SOLVER["rtol"]
     atol: float = DEFAULT_SOLVER["atol"]
     max_step: float = DEFAULT_SOLVER["max_step"]
+    backend: str | None = None
 
 
 @dataclass(frozen=True)

@@ -423,7 +423,7 @@ def _initial(raw: Any) -> InitialSpec:
 
 
 def _simulation(raw: Any) -> SimulationSpec:
-    from ..hybrid.simulator import _METHODS
+    from ..hybrid.simulator import _METHODS, BACKENDS
 
     key = "simulation"
     table = _table(raw, key)
@@ -432,6 +432,8 @@ def _simulation(raw: Any) -> SimulationSpec:
     for k, v in table.items():
         if k == "method":
             out[k] = _string(v, f"{key}.{k}", tuple(sorted(_METHODS)))
+        elif k == "backend":
+            out[k] = _string(v, f"{key}.{k}", BACKENDS)
         else:
             out[k] = _number(v, f"{key}.{k}", low="positive", allow_inf=k == "max_step")
     spec = SimulationSpec(**out)
@@ -642,7 +644,11 @@ def doc_from_scenario(sc: Scenario) -> dict[str, Any]:
     doc["identifier"] = table
     for section in ("initial", "simulation", "noise"):
         part = getattr(sc, section)
-        doc[section] = {f.name: _doc_value(getattr(part, f.name)) for f in dataclasses.fields(part)}
+        # None is "the command decides" (simulation.backend): left out, as in the input.
+        doc[section] = {
+            f.name: _doc_value(getattr(part, f.name)) for f in dataclasses.fields(part)
+            if getattr(part, f.name) is not None
+        }
     return doc
 
 

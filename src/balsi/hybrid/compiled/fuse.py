@@ -148,7 +148,7 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
             return [f"V[{lf.y0}:{lf.y1}] = {xs(lf)}"]
         return [f"{alias(kern.output)}(t, {xs(lf)}, {u}, {ps(k)}, V[{lf.y0}:{lf.y1}])"]
 
-    ev = ["V = ud[%d:%d]" % (v0, v0 + nv)]
+    ev = [f"V = ud[{v0}:{v0 + nv}]"]
     for lf in diagram.static_first:
         ev += output(lf, f"ud[{z0}:{z0 + lf.nu}]")
     for lf in diagram.ordered:
