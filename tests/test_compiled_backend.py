@@ -12,6 +12,7 @@ import pytest
 
 import balsi
 from balsi.core import DivergenceError, InvalidArgumentError, TimedEvent
+
 from support.kernel_blocks import blowup, bouncing_ball, lag_loop
 
 G = 9.81
