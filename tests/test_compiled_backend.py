@@ -118,6 +118,7 @@ def test_stiff_methods_use_bdf():
     np.testing.assert_allclose(res.x[0, -1], 2 / 3, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_second_process_loads_the_compiled_code_from_the_disk_cache(tmp_path):
     script = (
         "import balsi, json; from support.kernel_blocks import bouncing_ball\n"

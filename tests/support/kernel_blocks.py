@@ -82,3 +82,35 @@ def lag_loop(tau: float = 0.5, gain: float = 2.0, setpoint: float = 1.0, *, kern
         if kernel_on_gain else None,
     )
     return ct.interconnect([lag, ctrl], inputs=[], outputs=["x", "u"], name="loop")
+
+
+@numba.njit(cache=True)
+def level_guard(t, x, u, p):  # type: ignore[no-untyped-def]
+    return x[0] - p[1]
+
+
+def watched_filter(signal: str, tau: float, level: float) -> HybridIOSystem:
+    """x' = (signal − x) / τ with an event when x rises through ``level`` (it counts them)."""
+
+    def reset(t, x, u, p):  # type: ignore[no-untyped-def]
+        return np.array([x[0], x[1] + 1.0])
+
+    crossing = StateEvent("level", lambda t, x, u, p: x[0] - level, reset, direction=1)
+    return HybridIOSystem(
+        lambda t, x, u, p: np.array([(u[0] - x[0]) / tau, 0.0]), lambda t, x, u, p: x[:1],
+        inputs=[signal], states=["x", "count"], outputs=["x_filtered"], name="filter", events=[crossing],
+        held_states=["count"], feedthrough=False,
+        kernel=BlockKernel(output="support.kernel_blocks:first_state", derivative="support.kernel_blocks:filter_pair",
+                           guards=("support.kernel_blocks:level_guard",), params=[tau, level]),
+    )
+
+
+@numba.njit(cache=True)
+def first_state(t, x, u, p, y):  # type: ignore[no-untyped-def]
+    y[0] = x[0]
+
+
+@numba.njit(cache=True)
+def filter_pair(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+    dx[0] = (u[0] - x[0]) / p[0]
+    dx[1] = 0.0

@@ -59,12 +59,14 @@ collected or at exit.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import re
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
+from ctypes import c_double, c_size_t, c_void_p
 from typing import Any
 
 import numpy as np
@@ -73,6 +75,8 @@ from ..core.blocks import HybridIOSystem
 from ..core.checks import as_positive_scalar, reject_unknown
 from ..core.errors import BalsiError, FMUError, InvalidArgumentError, SimulationError
 from ..core.events import StateEvent, TimedEvent
+from ..core.kernels import BlockKernel
+from ..hybrid.compiled.sampled import SampledFMU
 from .instance import FMUInstance, numeric_variables, real_variables
 from .safety import ExtractedFMU, extract_fmu
 
@@ -675,7 +679,7 @@ class CoSimulationBlock(FMUBlock):
             return x
 
         p_pub, p_step = priorities
-        steps = _StepTracker()
+        steps = self._steps = _StepTracker()
         events: list[StateEvent | TimedEvent] = [
             TimedEvent("publish", next_point, publish, priority=p_pub, kind="communication"),
             TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
@@ -696,6 +700,73 @@ class CoSimulationBlock(FMUBlock):
         )
         self._setup_common(res, start_values)
         self._probe()
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel:
+        """Held outputs between communication points; the FMU itself is stepped by the
+        resets (or, on the compiled backend, by :meth:`sampled_interface`).
+
+        Parameters
+        ----------
+        params : mapping
+            Unused (an FMU has its own parameters).
+
+        Examples
+        --------
+        >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3)  # doctest: +SKIP
+        >>> arm.compiled_kernel({}).output  # doctest: +SKIP
+        'balsi.hybrid.compiled.generic:held_outputs'
+        """
+        generic = "balsi.hybrid.compiled.generic"
+        return BlockKernel(output=f"{generic}:held_outputs", derivative=f"{generic}:zero_derivative",
+                           guards=(f"{generic}:never",))
+
+    def sampled_interface(self) -> SampledFMU | None:
+        """The raw FMI calls that let compiled code step this FMU at its communication
+        points (None when the outputs are not all reals or depend on the inputs).
+
+        Examples
+        --------
+        >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3)  # doctest: +SKIP
+        >>> arm.sampled_interface().step  # doctest: +SKIP
+        0.001
+        """
+        inst = self.instance
+        if self.fmu_feedthrough or not self._outputs.all_real:
+            return None
+        v, d, n = c_void_p, c_double, c_size_t
+        if inst.v3:
+            setter = inst._raw("fmi3SetFloat64", v, v, n, v, n)
+            getter = inst._raw("fmi3GetFloat64", v, v, n, v, n)
+            stepper = inst._raw("fmi3DoStep", v, d, d, ctypes.c_bool, v, v, v, v)
+        else:
+            setter = inst._raw("fmi2SetReal", v, v, n, v)
+            getter = inst._raw("fmi2GetReal", v, v, n, v)
+            stepper = inst._raw("fmi2DoStep", v, d, d, ctypes.c_int)
+        ny = self._outputs.n
+        steps, h = self._steps, self.step
+
+        def step_failed(t: float, status: int) -> str:
+            asked = status == 1000
+            if not asked and not inst.v3 and status == 2:  # fmi2Discard: did it terminate?
+                from fmpy.fmi2 import fmi2Terminated
+
+                try:
+                    asked = bool(inst._fmu.getBooleanStatus(fmi2Terminated))
+                except Exception:  # noqa: BLE001 - an FMU without the status query did not terminate
+                    asked = False
+            if not asked:
+                raise inst.error(f"doStep({t:.12g}, {h:.6g})", status)
+            steps.reason, steps.t_request, steps.now = inst.termination_reason(t), t, True
+            return steps.reason
+
+        return SampledFMU(
+            fmi3=inst.v3, component=int(inst._c.value if hasattr(inst._c, "value") else inst._c),
+            set_reals=setter, get_reals=getter, do_step=stepper,
+            input_refs=np.array(list(self._inputs.vr)[: self._inputs.n], dtype=np.uint32),
+            output_refs=np.array(list(self._outputs.real.vr)[:ny], dtype=np.uint32),
+            step=self.step, n_outputs=ny, i_t0=ny, i_count=ny + 1,
+            step_failed=step_failed, io_failed=lambda status, what: inst.error(what, status),
+        )
 
     def _probe(self) -> None:
         """Initialise once with the start values: the default state holds the initial outputs."""

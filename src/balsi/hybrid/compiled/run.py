@@ -61,10 +61,15 @@ class CompiledSegments:
         self.t_eval = run.t_eval if run.t_eval is not None else np.zeros(0)
         self.one_step = run.t_eval is None
         self.totals = {"n_steps": 0, "n_rhs": 0}
+        self.uncounted = False  # CVODE's counters hold steps not yet in totals
+        self.directions = np.array([e.decl.direction for e in run.state_events], dtype=np.intc)
+        self.sampled = None if fused.sampled is None else _SampledRun(self, fused)
 
     def _count(self) -> None:
-        for key, name in (("n_steps", "steps"), ("n_rhs", "rhs")):
-            self.totals[key] += self.cvode.counter(name)
+        if self.uncounted:
+            for key, name in (("n_steps", "steps"), ("n_rhs", "rhs")):
+                self.totals[key] += self.cvode.counter(name)
+        self.uncounted = False
 
     def finish(self) -> dict[str, int]:
         """The run's step and right-hand-side counts (CVODE's), and free CVODE."""
@@ -78,6 +83,12 @@ class CompiledSegments:
 
         run, fused, cv = self.run, self.fused, self.cvode
         diagram, ufun = run.diagram, run.ufun
+        if self.sampled is not None:
+            t, X, hit = self.sampled.fast_forward(t, X, t_end)
+            if hit is not None:
+                return hit
+            if t >= t_end:
+                return None
         U = ufun(t)
         diagram.evaluate(t, X, U)
         run.t_seg = t
@@ -92,10 +103,9 @@ class CompiledSegments:
         ud = fused.user_data
         ud[fused.v_slice][fused.ny :] = U
         ud[fused.mask_slice] = 0.0
-        if run.stats["n_segments"]:
-            self._count()  # CVodeReInit restarts CVODE's counters
-        directions = np.array([e.decl.direction for e in state_events], dtype=np.intc)
-        cv.restart(t, X, t_bound, directions)
+        self._count()  # CVodeReInit restarts CVODE's counters
+        cv.restart(t, X, t_bound, self.directions)
+        self.uncounted = True
         run.stats["n_segments"] += 1
         guards = run.guards
         lib = library()
@@ -157,7 +167,7 @@ class CompiledSegments:
     def _fail(self, flag: int, t: float) -> None:
         name = FLAG_NAMES.get(flag, f"flag {flag}")
         h = self.cvode.current_step()
-        floor = self.run.guards.min_step_ratio * max(abs(t), self.run.guards.horizon)
+        floor = self.run.guards.ratio * max(abs(t), self.run.guards.horizon)
         if flag in (-1, -2, -3, -4) and abs(h) <= max(floor, 1e-14 * max(1.0, abs(t))):
             raise StiffnessError(
                 f"CVODE stopped at t={t:.12g} with {name}: the step collapsed to {h:.3g} s "
@@ -166,3 +176,122 @@ class CompiledSegments:
         hint = self.run._non_finite_report(t, self.cvode.y_array[: self.run.diagram.nx].copy())
         raise SimulationError(f"the ODE solver (CVODE) failed at t={t:.12g}: {name}{hint}")
 
+
+
+class _SampledRun:
+    """Communication points of the diagram's co-simulation FMU, run inside compiled code."""
+
+    def __init__(self, segments: CompiledSegments, fused: FusedDiagram) -> None:
+        self.seg, self.fused = segments, fused
+        s = self.s = fused.sampled
+        leaf = fused.sampled_leaf
+        self.events = {e.name: e for e in segments.run.timed_events if e.block == leaf.path}
+        self.other_timed = [e for e in segments.run.timed_events if e.block != leaf.path]
+        nx = segments.run.diagram.nx
+        self.ev_t = np.empty(CHUNK)
+        self.ev_code = np.empty(CHUNK, dtype=np.int64)
+        self.ev_xb = np.empty((CHUNK, nx))
+        self.ev_xa = np.empty((CHUNK, nx))
+        self.counts = np.zeros(2, dtype=np.int64)
+        self.times = np.zeros(1)
+        self.buf_in = np.zeros(max(s.input_refs.size, 1))
+        self.buf_out = np.zeros(max(s.output_refs.size, 1))
+        self.flags = np.zeros(8, dtype=np.uint8)
+        self.last = np.zeros(1)
+        self.xm = np.zeros(nx)
+
+    def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
+        """Run communication points from (t, X) until something needs Python.
+
+        Returns (t, X, None) to continue with an ordinary segment from there, or
+        (t, X, hit) with the instant the ordinary path must handle.
+        """
+        from ..results import EventRecord
+        from ..simulator import _orientation
+
+        seg, run, s = self.seg, self.seg.run, self.s
+        cv, lib, ud = seg.cvode, library(), self.fused.user_data
+        diagram = run.diagram
+        U = run.ufun(t)
+        diagram.evaluate(t, X, U)
+        ud[self.fused.v_slice][self.fused.ny :] = U
+        ud[self.fused.mask_slice] = 0.0
+        t_other = min((e.next_time(t, X, U) for e in self.other_timed), default=math.inf)
+        t_limit = min(t_end, t_other)
+        seg._count()
+        cv.y_array[: diagram.nx] = X
+        self.times[0] = t
+        self.counts[:] = 0
+        run.signs = {id(e): _orientation(e.decl.direction, e.guard(t, X, U)) for e in run.state_events}
+        block = self.fused.sampled_leaf.path
+        names = ("publish", "step")
+        while True:
+            flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
+                lib.CVode, lib.CVodeReInit, lib.CVodeSetStopTime, lib.CVodeGetNumSteps, lib.CVodeGetNumRhsEvals,
+                cv.mem.value, cv.y, cv.tret, t_limit, seg.t_eval, run.k_eval, seg.one_step, ud,
+                seg.bt, seg.bx, seg.by, self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
+                seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
+                s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
+            )
+            seg.totals["n_steps"] += int(self.counts[0])
+            seg.totals["n_rhs"] += int(self.counts[1])
+            self.counts[:] = 0
+            if n:
+                rec = run.rec
+                sl = rec.rows(seg.bt[:n])
+                rec.x[sl] = seg.bx[:n]
+                rec.y[sl] = seg.by[:n]
+                if diagram.nu:
+                    rec.u[sl] = U
+            for i in range(ne):
+                t_i = float(self.ev_t[i])
+                run.log.append(EventRecord(t_i, names[int(self.ev_code[i])], block, "communication",
+                                           self.ev_xb[i].copy(), self.ev_xa[i].copy(), {}))
+                run.guards.event(t_i)
+            run.stats["n_segments"] += ne // 2
+            t_now = float(cv.tret[0])
+            X_now = cv.y_array[: diagram.nx].copy()
+            run.t_seg = float(self.times[0])
+            if flag < 0:
+                seg._fail(flag, t_now)
+            if flag == 3:
+                run.guards.state(t_now, X_now)
+            run.guards.clock(t_now)
+            if flag in (0, 6):
+                self.times[0] = t_now
+                continue
+            if flag == 1:
+                run.touched = set()
+                return t_now, X_now, None
+            if flag == 2:
+                hits = seg._fired(t_now, X_now)
+                if hits:
+                    return t_now, X_now, hits
+                self.times[0] = t_now  # a masked root: go on from here
+                continue
+            if flag == 4:
+                run.t_seg = t_now - s.step
+                return t_now, X_now, [self.events["publish"], self.events["step"]]
+            if flag == 5:
+                self.fmu_failed(int(status), t_now, X_now, t_end)
+                return t_end, X_now, None
+
+    def fmu_failed(self, status: int, t: float, X: np.ndarray, t_end: float) -> None:
+        """A failed FMI call at a communication point: raise, or end the run as the Python path does
+        when the FMU asks to terminate (x-, publish, step, terminate, x+)."""
+        from ..results import EventRecord
+
+        run, s = self.seg.run, self.s
+        if 100 <= status < 1000:
+            what = "getting its outputs" if status < 200 else "setting its inputs"
+            raise s.io_failed(status % 100, f"{what} at t={t:.12g}")
+        reason = s.step_failed(t, status)  # raises unless the FMU asked to terminate
+        block = self.fused.sampled_leaf.path
+        xm = self.xm.copy()
+        run.record(t, xm)
+        run.log.append(EventRecord(t, "publish", block, "communication", xm, X.copy(), {}))
+        run.log.append(EventRecord(t, "step", block, "communication", X.copy(), X.copy(), {}))
+        run.log.append(EventRecord(t, "terminate", block, "fmu_terminate", X.copy(), X.copy(),
+                                   {"terminated": True, "reason": reason}))
+        run.record(t, X)
+        run.status, run.stop_reason = "terminated", f"terminal event at t={t:.12g}"

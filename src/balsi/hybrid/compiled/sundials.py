@@ -198,6 +198,7 @@ class Cvode:
         lib = self.lib
         if self.n:
             self.y_array[:] = x
+        self.tret[0] = t
         self._check(lib.CVodeReInit(self.mem, t, self.y), "CVodeReInit")
         self._check(lib.CVodeSetStopTime(self.mem, t_stop), "CVodeSetStopTime")
         if self.first_step is not None:

@@ -1,0 +1,58 @@
+"""Co-simulation FMUs on the compiled backend: communication points run in compiled code."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+from fmi_fixtures import fmus  # noqa: F401 - the session fixture
+
+import balsi
+from balsi.fmi import load
+from support.kernel_blocks import watched_filter
+
+
+def loop(path, h):  # type: ignore[no-untyped-def]
+    ball = load(path, "cs", step=h, name="ball")
+    filt = watched_filter("h", tau=0.05, level=0.5)
+    return ball, ct.interconnect([ball, filt], inputs=[], outputs=["h", "x_filtered"], name="watch")
+
+
+@pytest.mark.parametrize("v", ["2.0", "3.0"])
+def test_co_simulation_points_run_compiled_with_the_python_paths_log_and_samples(fmus, v):  # noqa: F811
+    ball, sys = loop(fmus.path("BouncingBall", v), 1e-2)
+    with ball:
+        grid = np.linspace(0.0, 2.0, 81)
+        comp = balsi.simulate(sys, None, 2.0, t_eval=grid, backend="compiled")
+        ref = balsi.simulate(sys, None, 2.0, t_eval=grid, backend="python")
+    assert comp.stats["backend"] == "compiled"
+    names = [(e.name, e.block) for e in ref.events]
+    assert [(e.name, e.block) for e in comp.events] == names
+    assert sum(n == "step" for n, _ in names) == 200  # 0.01 ... 2.0 (the initializer takes the one at 0)
+    assert sum(n == "level" for n, _ in names) >= 1
+    np.testing.assert_allclose([e.t for e in comp.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(comp.t, ref.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(comp.x, ref.x, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(comp.outputs, ref.outputs, rtol=0, atol=1e-7)
+    for ec, er in zip(comp.events, ref.events):
+        np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)
+    # The filtered height obeys x' = (h - x)/tau with h held: x steps exactly between points.
+    a = np.exp(-1e-2 / 0.05)
+    k = [i for i, e in enumerate(comp.events) if e.name == "step"][5]
+    e0, e1 = comp.events[k], comp.events[k + 2]
+    h_held, x_start = e0.x_after[0], e0.x_after[-2]
+    assert e1.t == pytest.approx(e0.t + 1e-2)
+    assert e1.x_before[-2] == pytest.approx(h_held + (x_start - h_held) * a, abs=1e-8)
+
+
+def test_every_step_recorded_without_t_eval(fmus):  # noqa: F811
+    ball, sys = loop(fmus.path("BouncingBall", "2.0"), 5e-2)
+    with ball:
+        comp = balsi.simulate(sys, None, 1.0, backend="compiled")
+        ref = balsi.simulate(sys, None, 1.0, backend="python")
+    assert [e.name for e in comp.events] == [e.name for e in ref.events]
+    # every communication point appears twice (x- and x+) on both paths
+    for res in (comp, ref):
+        points = [e.t for e in res.events if e.name == "step"]
+        assert all(np.count_nonzero(res.t == tp) == 2 for tp in points)
+    np.testing.assert_allclose(comp.x[:, -1], ref.x[:, -1], rtol=0, atol=1e-7)
