@@ -5,10 +5,11 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
-from fmi_fixtures import fmus  # noqa: F401 - the session fixture
 
 import balsi
 from balsi.fmi import load
+
+from fmi_fixtures import fmus  # noqa: F401 - the session fixture
 from support.kernel_blocks import watched_filter
 
 
