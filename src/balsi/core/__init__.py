@@ -22,9 +22,12 @@ from .errors import (
 )
 from .events import StateEvent, TimedEvent, periodic_event
 from .files import atomic_write, atomic_write_bytes, atomic_write_text
+from .kernels import BlockKernel, kernel_module
 
 __all__ = [
     "HybridIOSystem",
+    "BlockKernel",
+    "kernel_module",
     "StateEvent",
     "TimedEvent",
     "periodic_event",

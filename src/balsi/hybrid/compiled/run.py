@@ -18,10 +18,17 @@ from ...core.errors import SimulationError, StiffnessError
 from .fuse import FusedDiagram
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
-__all__ = ["CompiledSegments", "CHUNK"]
+__all__ = ["CompiledSegments", "CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
+#: CVODE runs at this fraction of the given rtol and atol. Its error control is local and
+#: its Adams steps many: at the same nominal tolerances its global error was 100-1000 times
+#: DOP853's on the tests' problems (a damped spring with events, the paper's loop); at a
+#: thousandth it is as accurate, for a compiled right-hand side that costs about 1 µs a call.
+TOLERANCE_FACTOR = 1e-3
+#: The smallest relative tolerance CVODE is given (it refuses tolerances near round-off).
+MIN_RTOL = 100 * float(np.finfo(float).eps)
 
 
 class CompiledSegments:
@@ -53,7 +60,8 @@ class CompiledSegments:
         nx = run.diagram.nx
         self.cvode = Cvode(
             nx, mod.cv_rhs.address, mod.cv_root.address, fused.n_guards, fused.user_data, stiff=stiff,
-            rtol=rtol, atol=atol, max_step=max_step, first_step=first_step,
+            rtol=max(rtol * TOLERANCE_FACTOR, MIN_RTOL), atol=np.asarray(atol, dtype=float) * TOLERANCE_FACTOR,
+            max_step=max_step, first_step=first_step,
         )
         self.bt = np.empty(CHUNK)
         self.bx = np.empty((CHUNK, nx))
