@@ -233,49 +233,51 @@ def cv_root(t, y, gout, user):
 
 
 @njit(cache=True)
-def drive(cvode, mem, yv, tret, t_stop, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, max_state):
+def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step, ud, rec_t, rec_x, rec_y,
+          max_state):
     \"\"\"Integrate until a root, t_stop, a full record buffer, divergence or a failure.
 
-    Returns (flag, k, n): flag 0 buffer full, 1 t_stop reached, 2 root, 3 diverged,
-    < 0 CVODE's failure flag; k the next t_eval index; n the samples written.
+    CVODE takes one step at a time (its stop time is t_stop); the t_eval points inside a
+    step come from CVODE's own interpolant, and without t_eval every step is recorded.
+    Returns (flag, k, n): flag 0 buffer full (call again: the state is kept), 1 t_stop
+    reached, 2 root at tret (the points before it recorded), 4 root with points before it
+    still to record (call again with at_root), 3 diverged, < 0 CVODE's failure flag; k
+    the next t_eval index; n the samples written.
     \"\"\"
     X = carray(nvector_data(as_pointer(yv)), (NX,), np.float64)
+    Xi = carray(nvector_data(as_pointer(yi)), (NX,), np.float64)
     n = 0
     cap = rec_t.size
-    while n < cap:
-        if one_step:
-            tout = t_stop
-            task = 2
-        else:
-            tout = t_eval[k] if k < t_eval.size and t_eval[k] <= t_stop else t_stop
-            task = 1
-            if tout - tret[0] <= 4e-16 * max(1.0, abs(tout)) and tout < t_stop:
-                # a grid point within rounding of where we are: CVODE refuses so short a step
-                rec_t[n] = tout
-                rec_x[n, :] = X
-                outputs(tout, X, ud, rec_y[n])
-                n += 1
-                k += 1
-                continue
-        flag = cvode(mem, tout, yv, tret.ctypes.data, task)
+    while True:
+        t = tret[0]
+        while k < t_eval.size and (t_eval[k] < t or (t_eval[k] == t and not at_root)):
+            if n >= cap:
+                return 4 if at_root else 0, k, n
+            getdky(mem, t_eval[k], 0, yi)
+            rec_t[n] = t_eval[k]
+            rec_x[n, :] = Xi
+            outputs(t_eval[k], Xi, ud, rec_y[n])
+            n += 1
+            k += 1
+        if at_root:
+            return 2, k, n
+        if t >= t_stop:
+            return 1, k, n
+        if n >= cap:
+            return 0, k, n
+        flag = cvode(mem, t_stop, yv, tret.ctypes.data, 2)
         if flag < 0:
             return flag, k, n
-        t = tret[0]
         for i in range(NX):
             if not abs(X[i]) <= max_state:
                 return 3, k, n
         if flag == 2:
-            return 2, k, n
-        if one_step or (k < t_eval.size and t_eval[k] == t):
-            rec_t[n] = t
+            at_root = True
+        elif one_step:
+            rec_t[n] = tret[0]
             rec_x[n, :] = X
-            outputs(t, X, ud, rec_y[n])
+            outputs(tret[0], X, ud, rec_y[n])
             n += 1
-            if not one_step:
-                k += 1
-        if t >= t_stop:
-            return 1, k, n
-    return 0, k, n
 """ + cs_src
     name = kernel_module(src, f"diagram_{nx}x{len(diagram.leaves)}")
     import sys
@@ -331,77 +333,83 @@ def _count(nsteps, nrhs, mem, counts, cnt):
 
 
 @njit(cache=True)
-def drive_cs(cvode, reinit, setstop, nsteps, nrhs, mem, yv, tret, t_limit, t_eval, k, one_step, ud,
+def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_limit, t_eval, k, one_step, ud,
              rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs, counts, times,
              set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm):
     \"\"\"Integrate and run the co-simulation block's communication points below t_limit.
 
-    Starts from the state in yv at times[0]. Returns (flag, k, n, ne, status): flag 0
-    buffers full, 1 the next point is at or past t_limit, 2 root, 3 diverged, 4 the
-    published outputs make a guard cross (Python runs that instant), 5 an FMI call
-    failed (status: 100 + s getting the outputs, 200 + s setting the inputs) or doStep
-    failed or asked to terminate (status s, or 1000 for FMI 3's terminate flag; the
-    state is then the published one and xm the one before), 6 the record buffer filled
-    up between two points (restart from tret), < 0 CVODE failed. times[0] is the
-    current segment's start, tret[0] the time reached; counts accumulate CVODE's steps
-    and right-hand sides.
+    times = [segment start, live]: live 1 resumes the interval CVODE is in (after a full
+    buffer), 2 a root found there whose earlier points are still to record. Returns (flag, k, n, ne, status): flag 0 buffers full (call again), 1
+    the next point is at or past t_limit (the state is at tret), 2 root at tret, 3
+    diverged, 4 the published outputs make a guard cross (Python runs that instant, at
+    tret, from the state in yv), 5 an FMI call failed (status: 100 + s getting the
+    outputs, 200 + s setting the inputs) or doStep failed or asked to terminate (status
+    s, or 1000 for FMI 3's terminate flag; the state is then the published one and xm
+    the one before), < 0 CVODE failed. counts accumulate CVODE's steps and right-hand
+    sides.
     \"\"\"
     X = carray(nvector_data(as_pointer(yv)), (NX,), np.float64)
+    Xi = carray(nvector_data(as_pointer(yi)), (NX,), np.float64)
     Gb = np.empty(NG)
     Ga = np.empty(NG)
     Xa = np.empty(NX)
     cnt = np.zeros(1, dtype=np.int64)
+    cap = rec_t.size
     n = 0
     ne = 0
-    t = times[0]
     while True:
         t_c = X[{i_t0}] + X[{i_n}] * h
-        if t_c >= t_limit - 1e-12 * max(1.0, abs(t_limit)):
+        if times[1] == 0.0:
+            t = times[0]
+            if t_c >= t_limit - 1e-12 * max(1.0, abs(t_limit)):
+                tret[0] = t
+                return 1, k, n, ne, 0
+            if ne + 2 > ev_t.size:
+                tret[0] = t
+                return 0, k, n, ne, 0
+            reinit(mem, t, yv)
+            setstop(mem, t_c)
             tret[0] = t
-            return 1, k, n, ne, 0
-        if n + 2 >= rec_t.size or ne + 2 > ev_t.size:
-            tret[0] = t
-            return 0, k, n, ne, 0
-        times[0] = t
-        reinit(mem, t, yv)
-        setstop(mem, t_c)
-        tret[0] = t
-        while True:
-            tout = t_eval[k] if (not one_step) and k < t_eval.size and t_eval[k] < t_c else t_c
-            if tout < t_c and tout - tret[0] <= 4e-16 * max(1.0, abs(tout)):
-                # a grid point within rounding of where we are: CVODE refuses so short a step
-                if n + 2 >= rec_t.size:
-                    _count(nsteps, nrhs, mem, counts, cnt)
-                    return 6, k, n, ne, 0
-                rec_t[n] = tout
-                rec_x[n, :] = X
-                outputs(tout, X, ud, rec_y[n])
-                n += 1
-                k += 1
-                continue
-            flag = cvode(mem, tout, yv, tret.ctypes.data, 2 if one_step else 1)
+            times[1] = 1.0
+        at_root = times[1] == 2.0
+        # the grid points CVODE has passed (a point at t_c is the instant's x-; one at a
+        # root, the root's)
+        while k < t_eval.size and t_eval[k] < t_c and (
+                t_eval[k] < tret[0] or (t_eval[k] == tret[0] and not at_root)):
+            if n >= cap:
+                return 0, k, n, ne, 0
+            getdky(mem, t_eval[k], 0, yi)
+            rec_t[n] = t_eval[k]
+            rec_x[n, :] = Xi
+            outputs(t_eval[k], Xi, ud, rec_y[n])
+            n += 1
+            k += 1
+        if at_root:
+            _count(nsteps, nrhs, mem, counts, cnt)
+            times[1] = 0.0
+            return 2, k, n, ne, 0
+        if tret[0] < t_c:
+            if n >= cap:
+                return 0, k, n, ne, 0
+            flag = cvode(mem, t_c, yv, tret.ctypes.data, 2)
             if flag < 0:
                 return flag, k, n, ne, 0
-            tt = tret[0]
             for i in range(NX):
                 if not abs(X[i]) <= max_state:
                     return 3, k, n, ne, 0
             if flag == 2:
-                _count(nsteps, nrhs, mem, counts, cnt)
-                return 2, k, n, ne, 0
-            if tt < t_c and (one_step or (k < t_eval.size and t_eval[k] == tt)):
-                if n + 2 >= rec_t.size:
-                    _count(nsteps, nrhs, mem, counts, cnt)
-                    return 6, k, n, ne, 0
-                rec_t[n] = tt
+                times[1] = 2.0
+            elif one_step and tret[0] < t_c:
+                rec_t[n] = tret[0]
                 rec_x[n, :] = X
-                outputs(tt, X, ud, rec_y[n])
+                outputs(tret[0], X, ud, rec_y[n])
                 n += 1
-                if not one_step:
-                    k += 1
-            if tt >= t_c:
-                break
+            continue
+        # at the communication point t_c: publish, then step, as the Python event iteration
+        if n + 2 > cap:
+            return 0, k, n, ne, 0
         _count(nsteps, nrhs, mem, counts, cnt)
+        times[1] = 0.0
         while k < t_eval.size and t_eval[k] <= t_c:
             k += 1
         st = {get}
@@ -454,5 +462,6 @@ def drive_cs(cvode, reinit, setstop, nsteps, nrhs, mem, yv, tret, t_limit, t_eva
         rec_x[n, :] = X
         outputs(t_c, X, ud, rec_y[n])
         n += 1
-        t = t_c
+        times[0] = t_c
+        tret[0] = t_c
 """

@@ -117,10 +117,11 @@ class CompiledSegments:
         run.stats["n_segments"] += 1
         guards = run.guards
         lib = library()
+        at_root = False
         while True:
             flag, run.k_eval, n = fused.module.drive(
-                lib.CVode, cv.mem.value, cv.y, cv.tret, t_bound, self.t_eval, run.k_eval, self.one_step,
-                ud, self.bt, self.bx, self.by, guards.max_state,
+                lib.CVode, lib.CVodeGetDky, cv.mem.value, cv.y, cv.yi, cv.tret, t_bound, self.t_eval, run.k_eval,
+                at_root, self.one_step, ud, self.bt, self.bx, self.by, guards.max_state,
             )
             if n:
                 rec = run.rec
@@ -136,6 +137,7 @@ class CompiledSegments:
             if flag == 3:
                 guards.state(t_now, X_now)  # raises DivergenceError naming the state
             guards.clock(t_now)
+            at_root = flag == 4  # a root, with earlier samples still to record
             if flag == CV_ROOT_RETURN:
                 hits = self._fired(t_now, X_now)
                 if hits:
@@ -201,7 +203,7 @@ class _SampledRun:
         self.ev_xb = np.empty((CHUNK, nx))
         self.ev_xa = np.empty((CHUNK, nx))
         self.counts = np.zeros(2, dtype=np.int64)
-        self.times = np.zeros(1)
+        self.times = np.zeros(2)  # [segment start, live] (see drive_cs)
         self.buf_in = np.zeros(max(s.input_refs.size, 1))
         self.buf_out = np.zeros(max(s.output_refs.size, 1))
         self.flags = np.zeros(8, dtype=np.uint8)
@@ -228,15 +230,16 @@ class _SampledRun:
         t_limit = min(t_end, t_other)
         seg._count()
         cv.y_array[: diagram.nx] = X
-        self.times[0] = t
+        self.times[:] = (t, 0.0)
         self.counts[:] = 0
         run.signs = {id(e): _orientation(e.decl.direction, e.guard(t, X, U)) for e in run.state_events}
         block = self.fused.sampled_leaf.path
         names = ("publish", "step")
         while True:
             flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
-                lib.CVode, lib.CVodeReInit, lib.CVodeSetStopTime, lib.CVodeGetNumSteps, lib.CVodeGetNumRhsEvals,
-                cv.mem.value, cv.y, cv.tret, t_limit, seg.t_eval, run.k_eval, seg.one_step, ud,
+                lib.CVode, lib.CVodeGetDky, lib.CVodeReInit, lib.CVodeSetStopTime, lib.CVodeGetNumSteps,
+                lib.CVodeGetNumRhsEvals, cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
+                seg.one_step, ud,
                 seg.bt, seg.bx, seg.by, self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
@@ -265,9 +268,8 @@ class _SampledRun:
             if flag == 3:
                 run.guards.state(t_now, X_now)
             run.guards.clock(t_now)
-            if flag in (0, 6):
-                self.times[0] = t_now
-                continue
+            if flag == 0:
+                continue  # buffers were full: the driver resumes where it stopped
             if flag == 1:
                 run.touched = set()
                 return t_now, X_now, None
@@ -275,7 +277,7 @@ class _SampledRun:
                 hits = seg._fired(t_now, X_now)
                 if hits:
                     return t_now, X_now, hits
-                self.times[0] = t_now  # a masked root: go on from here
+                self.times[:] = (t_now, 0.0)  # a masked root: go on from here
                 continue
             if flag == 4:
                 run.t_seg = t_now - s.step

@@ -87,8 +87,9 @@ class CvodeLibrary:
         self.CVodeGetNumRhsEvals = bind(cvode, "CVodeGetNumRhsEvals", i, v, v)
         self.CVodeGetCurrentStep = bind(cvode, "CVodeGetCurrentStep", i, v, v)
         self.CVodeGetCurrentTime = bind(cvode, "CVodeGetCurrentTime", i, v, v)
-        # The one call made from compiled code, many times per segment.
+        # Called from compiled code, many times per segment.
         self.CVode = bind(cvode, "CVode", i, v, d, v, v, i)
+        self.CVodeGetDky = bind(cvode, "CVodeGetDky", i, v, d, i, v)
 
 
 @functools.cache
@@ -153,6 +154,8 @@ class Cvode:
         self.y = lib.N_VNew_Serial(max(n, 1), ctx)
         self._owned.append((lib.N_VDestroy, self.y))
         self.y_array = np.ctypeslib.as_array(lib.N_VGetArrayPointer(self.y), (max(n, 1),))
+        self.yi = lib.N_VNew_Serial(max(n, 1), ctx)  # where CVODE's interpolant is evaluated
+        self._owned.append((lib.N_VDestroy, self.yi))
         self.mem = c_void_p(lib.CVodeCreate(CV_BDF if stiff else CV_ADAMS, ctx))
         if not self.mem.value:
             raise MemoryError("CVodeCreate failed")
