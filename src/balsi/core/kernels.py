@@ -205,7 +205,8 @@ def kernel_of(block: Any, params: Mapping[str, Any]) -> BlockKernel | None:
     """The block's :class:`BlockKernel` for the given parameters, or None.
 
     A block provides one through a ``compiled_kernel(params)`` method (or attribute
-    callable) returning a :class:`BlockKernel` or None.
+    callable) returning a :class:`BlockKernel` or None. The answer is kept on the block
+    for the same parameters: a block's kernel must not change after it is built.
 
     Examples
     --------
@@ -215,10 +216,23 @@ def kernel_of(block: Any, params: Mapping[str, Any]) -> BlockKernel | None:
     make = getattr(block, "compiled_kernel", None)
     if make is None:
         return None
+    try:
+        key: Any = tuple(sorted(params.items()))
+        hash(key)
+    except TypeError:  # unhashable parameter values: ask the block every time
+        key = None
+    cached = getattr(block, "_kernel_cache", None)
+    if key is not None and cached is not None and cached[0] == key:
+        return cached[1]
     kernel = make(params)
     if kernel is not None and not isinstance(kernel, BlockKernel):
         raise InvalidArgumentError(
             f"{getattr(block, 'name', block)!r}: compiled_kernel must return a BlockKernel or None, "
             f"got {type(kernel).__name__}"
         )
+    if key is not None:
+        try:
+            block._kernel_cache = (key, kernel)
+        except AttributeError:  # a block that takes no attributes: no cache
+            pass
     return kernel

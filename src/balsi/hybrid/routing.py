@@ -221,7 +221,16 @@ class CompiledDiagram:
         self.input_labels = list(system.input_labels)
         self.by_path = {lf.path: lf for lf in leaves}
         if not self.loop:
+            # Straight-line code, generated on first use (the compiled backend may never need it).
+            self.derivative = self._lazy("derivative")  # type: ignore[method-assign]
+            self.outputs = self._lazy("outputs")  # type: ignore[method-assign]
+
+    def _lazy(self, name: str) -> Any:
+        def first_call(*args: Any, **kwargs: Any) -> Any:
             self.derivative, self.outputs = self._generate()  # type: ignore[method-assign]
+            return getattr(self, name)(*args, **kwargs)
+
+        return first_call
 
     def _generate(self) -> tuple[Any, Any]:
         """Straight-line Python for :meth:`derivative` and :meth:`outputs`.

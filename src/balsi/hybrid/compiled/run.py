@@ -72,6 +72,20 @@ class CompiledSegments:
         self.uncounted = False  # CVODE's counters hold steps not yet in totals
         self.directions = np.array([e.decl.direction for e in run.state_events], dtype=np.intc)
         self.sampled = None if fused.sampled is None else _SampledRun(self, fused)
+        run.record_many = self.record_many  # event samples through the compiled outputs too
+
+    def record_many(self, times: np.ndarray, xs: np.ndarray) -> None:
+        """Record samples at ``times`` with states ``xs`` (one column each), compiled."""
+        run = self.run
+        rec, outputs, ud = run.rec, self.fused.module.outputs, self.fused.user_data
+        sl = rec.rows(times)
+        rec.x[sl] = xs.T
+        U = run.ufun(float(times[0])) if run.diagram.nu else None
+        if U is not None:
+            rec.u[sl] = U
+            ud[self.fused.v_slice][self.fused.ny :] = U
+        for i, t in enumerate(times.tolist()):
+            outputs(t, np.ascontiguousarray(xs[:, i]), ud, rec.y[sl.start + i])
 
     def _count(self) -> None:
         if self.uncounted:

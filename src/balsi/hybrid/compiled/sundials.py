@@ -243,4 +243,7 @@ class Cvode:
         self.lib = None  # type: ignore[assignment]
 
     def __del__(self) -> None:
-        self.close()
+        try:
+            self.close()
+        except (TypeError, AttributeError):  # interpreter shutdown: the libraries are gone
+            pass
