@@ -108,7 +108,7 @@ class CompiledSegments:
         if self.sampled is not None:
             t, X, hit = self.sampled.fast_forward(t, X, t_end)
             if hit is not None:
-                return hit
+                return t, X, hit
             if t >= t_end:
                 return None
         U = ufun(t)
