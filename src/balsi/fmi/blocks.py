@@ -59,14 +59,12 @@ collected or at exit.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import os
 import re
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
-from ctypes import c_double, c_size_t, c_void_p
 from typing import Any
 
 import numpy as np
@@ -733,15 +731,9 @@ class CoSimulationBlock(FMUBlock):
         inst = self.instance
         if self.fmu_feedthrough or not self._outputs.all_real:
             return None
-        v, d, n = c_void_p, c_double, c_size_t
-        if inst.v3:
-            setter = inst._raw("fmi3SetFloat64", v, v, n, v, n)
-            getter = inst._raw("fmi3GetFloat64", v, v, n, v, n)
-            stepper = inst._raw("fmi3DoStep", v, d, d, ctypes.c_bool, v, v, v, v)
-        else:
-            setter = inst._raw("fmi2SetReal", v, v, n, v)
-            getter = inst._raw("fmi2GetReal", v, v, n, v)
-            stepper = inst._raw("fmi2DoStep", v, d, d, ctypes.c_int)
+        prefix = "fmi3" if inst.v3 else "fmi2"
+        kind = "Float64" if inst.v3 else "Real"
+        setter, getter, stepper = (inst.address(f"{prefix}{name}") for name in (f"Set{kind}", f"Get{kind}", "DoStep"))
         ny = self._outputs.n
         steps, h = self._steps, self.step
 

@@ -353,14 +353,24 @@ class FMUInstance:
 
     # -- fast calls ------------------------------------------------------------------
 
-    def _raw(self, name: str, *argtypes: Any) -> Any:
+    def address(self, name: str) -> int:
+        """The address of one of the library's FMI functions (for compiled callers).
+
+        Examples
+        --------
+        >>> instance.address("fmi2DoStep") > 0  # doctest: +SKIP
+        True
+        """
         try:
             addr = ctypes.cast(getattr(self._fmu.dll, name), c_void_p).value
         except AttributeError as exc:
             raise FMUError(f"{self.fmu.path.name}: the library does not export {name}") from exc
-        if addr is None:  # a symbol that resolves to NULL cannot be called
+        if not addr:
             raise FMUError(f"{self.fmu.path.name}: the library exports {name} as a null pointer")
-        return ctypes.CFUNCTYPE(c_int, *argtypes)(addr)
+        return int(addr)
+
+    def _raw(self, name: str, *argtypes: Any) -> Any:
+        return ctypes.CFUNCTYPE(c_int, *argtypes)(self.address(name))
 
     def _bind_fast_calls(self) -> None:
         dp, up = POINTER(c_double), POINTER(c_uint)

@@ -84,3 +84,82 @@ def check_layout() -> None:
             lib.N_VDestroy(vec)
     finally:
         lib.SUNContext_Free(ctypes.byref(ctx))
+
+
+# -- calling C functions by address ------------------------------------------------------
+#
+# numba can call ctypes functions, but passing them to a compiled function costs a slow
+# dispatch (about 1.5 ms a call: numba re-derives their types), and holding them as
+# globals makes the code uncachable. These intrinsics call a function given by its
+# address (an int) with a fixed C signature instead: the arguments are plain numbers, so
+# the dispatch is fast and the code caches.
+
+_C_TYPES = {
+    "ptr": ir.IntType(8).as_pointer(),
+    "i32": ir.IntType(32),
+    "i64": ir.IntType(64),
+    "f64": ir.DoubleType(),
+    "bool": ir.IntType(8),
+}
+
+
+def _convert(builder, value, from_type, to):  # type: ignore[no-untyped-def]
+    target = _C_TYPES[to]
+    if to == "ptr":
+        if isinstance(from_type, (types.RawPointer, types.CPointer)):
+            return builder.bitcast(value, target)
+        return builder.inttoptr(value, target)
+    if to == "f64":
+        return value if isinstance(from_type, types.Float) else builder.sitofp(value, target)
+    if isinstance(from_type, types.Boolean):
+        return builder.zext(value, target)
+    width = from_type.bitwidth
+    if width > target.width:
+        return builder.trunc(value, target)
+    return builder.sext(value, target) if width < target.width else value
+
+
+def c_caller(name: str, *argtypes: str):  # type: ignore[no-untyped-def]
+    """An intrinsic ``name(address, *args) -> int32`` calling ``int f(argtypes...)`` at address."""
+    params = ", ".join(f"a{i}" for i in range(len(argtypes)))
+    src = f"def {name}(typingctx, address, {params}):\n    return _typer(address, {params})\n"
+    fn_type = ir.FunctionType(ir.IntType(32), [_C_TYPES[a] for a in argtypes])
+
+    def _typer(address, *args):  # type: ignore[no-untyped-def]
+        sig = types.int32(address, *args)
+
+        def codegen(context, builder, signature, llargs):  # type: ignore[no-untyped-def]
+            target = builder.inttoptr(llargs[0], fn_type.as_pointer())
+            converted = [_convert(builder, v, t, a) for v, t, a in zip(llargs[1:], signature.args[1:], argtypes)]
+            return builder.call(target, converted)
+
+        return sig, codegen
+
+    env = {"_typer": _typer}
+    exec(src, env)  # noqa: S102 - a fixed-arity wrapper: numba's intrinsics need named parameters
+    return intrinsic(env[name])
+
+
+#: CVode(mem, tout, yout, tret*, task)
+call_cvode = c_caller("call_cvode", "ptr", "f64", "ptr", "ptr", "i32")
+#: CVodeGetDky(mem, t, k, dky)
+call_getdky = c_caller("call_getdky", "ptr", "f64", "i32", "ptr")
+#: CVodeReInit(mem, t0, y0)
+call_reinit = c_caller("call_reinit", "ptr", "f64", "ptr")
+#: CVodeSetStopTime(mem, tstop)
+call_setstop = c_caller("call_setstop", "ptr", "f64")
+#: CVodeGetNumSteps / CVodeGetNumRhsEvals(mem, long*)
+call_counter = c_caller("call_counter", "ptr", "ptr")
+#: fmi2SetReal / fmi2GetReal(c, vr*, n, values*)
+call_fmi2_reals = c_caller("call_fmi2_reals", "ptr", "ptr", "i64", "ptr")
+#: fmi3SetFloat64 / fmi3GetFloat64(instance, vr*, n, values*, n_values)
+call_fmi3_reals = c_caller("call_fmi3_reals", "ptr", "ptr", "i64", "ptr", "i64")
+#: fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)
+call_fmi2_step = c_caller("call_fmi2_step", "ptr", "f64", "f64", "i32")
+#: fmi3DoStep(instance, t, h, noSet..., eventHandlingNeeded*, terminate*, earlyReturn*, lastSuccessfulTime*)
+call_fmi3_step = c_caller("call_fmi3_step", "ptr", "f64", "f64", "bool", "ptr", "ptr", "ptr", "ptr")
+
+
+def address(fn) -> int:  # type: ignore[no-untyped-def]
+    """The address of a ctypes function."""
+    return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)

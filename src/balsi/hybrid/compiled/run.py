@@ -134,8 +134,8 @@ class CompiledSegments:
         at_root = False
         while True:
             flag, run.k_eval, n = fused.module.drive(
-                lib.CVode, lib.CVodeGetDky, cv.mem.value, cv.y, cv.yi, cv.tret, t_bound, self.t_eval, run.k_eval,
-                at_root, self.one_step, ud, self.bt, self.bx, self.by, guards.max_state,
+                lib.addresses["CVode"], lib.addresses["CVodeGetDky"], cv.mem.value, cv.y, cv.yi, cv.tret, t_bound,
+                self.t_eval, run.k_eval, at_root, self.one_step, ud, self.bt, self.bx, self.by, guards.max_state,
             )
             if n:
                 rec = run.rec
@@ -251,8 +251,9 @@ class _SampledRun:
         names = ("publish", "step")
         while True:
             flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
-                lib.CVode, lib.CVodeGetDky, lib.CVodeReInit, lib.CVodeSetStopTime, lib.CVodeGetNumSteps,
-                lib.CVodeGetNumRhsEvals, cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
+                *(lib.addresses[n] for n in ("CVode", "CVodeGetDky", "CVodeReInit", "CVodeSetStopTime",
+                                             "CVodeGetNumSteps", "CVodeGetNumRhsEvals")),
+                cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
                 seg.one_step, ud,
                 seg.bt, seg.bx, seg.by, self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,

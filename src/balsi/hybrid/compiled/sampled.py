@@ -30,9 +30,8 @@ class SampledFMU:
         FMI 3.0 (else 2.0) signatures.
     component : int
         The instance pointer.
-    set_reals, get_reals, do_step : ctypes function
-        ``fmi2SetReal``/``fmi3SetFloat64``, the getter and ``doStep``, every pointer
-        argument declared ``c_void_p``.
+    set_reals, get_reals, do_step : int
+        Addresses of ``fmi2SetReal``/``fmi3SetFloat64``, the getter and ``doStep``.
     input_refs, output_refs : ndarray of uint32
         Value references of the block's inputs and outputs, in signal order.
     step : float
@@ -55,9 +54,9 @@ class SampledFMU:
 
     fmi3: bool
     component: int
-    set_reals: Any
-    get_reals: Any
-    do_step: Any
+    set_reals: int
+    get_reals: int
+    do_step: int
     input_refs: np.ndarray
     output_refs: np.ndarray
     step: float

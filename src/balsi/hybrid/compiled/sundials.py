@@ -90,6 +90,12 @@ class CvodeLibrary:
         # Called from compiled code, many times per segment.
         self.CVode = bind(cvode, "CVode", i, v, d, v, v, i)
         self.CVodeGetDky = bind(cvode, "CVodeGetDky", i, v, d, i, v)
+        #: Addresses of the functions compiled code calls (see pointers.c_caller).
+        self.addresses = {
+            name: int(ctypes.cast(getattr(self, name), c_void_p).value or 0)
+            for name in ("CVode", "CVodeGetDky", "CVodeReInit", "CVodeSetStopTime", "CVodeGetNumSteps",
+                         "CVodeGetNumRhsEvals")
+        }
 
 
 @functools.cache

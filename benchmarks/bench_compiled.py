@@ -1,0 +1,263 @@
+"""Benchmark of the compiled backend against the Python path; prints ratios measured in one run.
+
+    python benchmarks/bench_compiled.py [--repeat 5] [--sweep-runs 200] [--cs-horizon 20] [--quick]
+
+1. The paper case: ``balsi.simulate`` on the compiled backend against the Python path and
+   against the hand-fused numpy loop of ``bench_paper.py`` (goal: compiled ≥ 10× Python).
+2. The fused right-hand side per call (what CVODE calls) against a pure compiled loop: the
+   same right-hand side written by hand as one numba function (goal ≤ 2×).
+3. The paper case with the plant a co-simulation FMU (h = 1 ms): the Python path, the
+   compiled one, and a compiled C host (``c_host.py``) running the same plant FMU with the
+   exported controller FMU (goal: compiled within 10× of the C host).
+4. A sweep of ``--sweep-runs`` paper runs (initial guesses scaled by factors drawn from
+   U[0.3, 1]), Python path against the compiled one, serially (goal ≥ 5×).
+5. The first-call compile time, in fresh processes: an empty cache (numba compiles) and
+   then the same cache (numba loads), reported apart from everything else.
+
+Ratios are of CPU times measured back to back in this process (best of --repeat);
+absolute times are printed for context only: the machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import balsi
+from balsi.scenario import load_scenario
+
+HERE = Path(__file__).resolve().parent
+
+
+def _module(name: str):  # type: ignore[no-untyped-def]
+    spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def best_cpu(fn, repeat):  # type: ignore[no-untyped-def]
+    """Best CPU time of ``repeat`` calls, and the last result."""
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t0 = time.process_time()
+        out = fn()
+        best = min(best, time.process_time() - t0)
+    return best, out
+
+
+# -- 2. a pure compiled loop: the paper's right-hand side by hand ------------------------------
+
+
+@numba.njit(cache=True)
+def paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):  # type: ignore[no-untyped-def]
+    """The paper loop's right-hand side (plant, controller, moments) in one function."""
+    q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
+    off = 4
+    a1, a2, a3, a4 = x[off + th0], x[off + th0 + 1], x[off + th0 + 2], x[off + th0 + 3]
+    b1, b2c, b2s = x[off + th0 + 4], x[off + th0 + 5], x[off + th0 + 6]
+    c1, c2, s2 = math.cos(q1), math.cos(q2), math.sin(q2)
+    c12, s12 = math.cos(q1 + q2), math.sin(q1 + q2)
+    e0, e1 = q1 - q_des[0], q2 - q_des[1]
+    v0 = -(K1[0, 0] * e0 + K1[0, 1] * e1 + K2[0, 0] * w1 + K2[0, 1] * w2)
+    v1 = -(K1[1, 0] * e0 + K1[1, 1] * e1 + K2[1, 0] * w1 + K2[1, 1] * w2)
+    k, h = a3 * c2 + a4 * s2, a3 * s2 - a4 * c2
+    g2 = b2c * c12 + b2s * s12
+    t0 = (a1 + 2 * k) * v0 + (a2 + k) * v1 - h * w2 * (2 * w1 + w2) + sg * (b1 * c1 + g2)
+    t1 = (a2 + k) * v0 + a2 * v1 + h * w1 * w1 + sg * g2
+    A1, A2, A3, A4, B1, B2C, B2S = theta[0], theta[1], theta[2], theta[3], theta[4], theta[5], theta[6]
+    K_, H = A3 * c2 + A4 * s2, A3 * s2 - A4 * c2
+    G2 = B2C * c12 + B2S * s12
+    m11, m12, m22 = A1 + 2 * K_, A2 + K_, A2
+    r0 = t0 - (-H * w2 * (2 * w1 + w2) + sg * (B1 * c1 + G2))
+    r1 = t1 - (H * w1 * w1 + sg * G2)
+    det = m11 * m22 - m12 * m12
+    dx[0], dx[1] = w1, w2
+    dx[2] = (m22 * r0 - m12 * r1) / det
+    dx[3] = (m11 * r1 - m12 * r0) / det
+    w = w1 * (w1 + w2)
+    alg = np.empty((2, 5))
+    alg[0, 0], alg[0, 1], alg[0, 2], alg[0, 3], alg[0, 4] = w1, w2, c2 * (2 * w1 + w2), s2 * (2 * w1 + w2), 0.0
+    alg[1, 0], alg[1, 1], alg[1, 2], alg[1, 3], alg[1, 4] = 0.0, w1 + w2, c2 * w1, s2 * w1, 0.0
+    integ = np.zeros((2, 5))
+    integ[0, 4] = t0 - sg * (b1 * c1 + g2)
+    integ[1, 2], integ[1, 3], integ[1, 4] = s2 * w, -c2 * w, t1 - sg * g2
+    for i in range(2):
+        for j in range(5):
+            dev = alg[i, j] + x[off + i_int + 5 * i + j]
+            dx[off + i_sum + 5 * i + j] = dev
+            dx[off + i_int + 5 * i + j] = integ[i, j]
+            alg[i, j] = dev
+    kk = 0
+    for a in range(5):
+        for b in range(a, 5):
+            dx[off + i_gram + kk] = alg[0, a] * alg[0, b] + alg[1, a] * alg[1, b]
+            kk += 1
+    for i in range(off + i_gram + 15, x.size):
+        dx[i] = 0.0
+
+
+@numba.njit(cache=True)
+def loop_by_hand(n, x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):  # type: ignore[no-untyped-def]
+    for i in range(n):
+        x[0] += 1e-12  # defeat hoisting
+        paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx)
+
+
+def per_call(repeat: int) -> None:
+    from balsi.hybrid.compiled.fuse import fuse
+    from balsi.hybrid.routing import CompiledDiagram
+
+    case = load_scenario("paper").build()
+    res = balsi.simulate(case, backend="compiled")
+    diagram = CompiledDiagram(case.system, {}, 0.0)
+    fused = fuse(diagram, {}, ())
+    mod = fused.module
+    order = [lf.path for lf in diagram.leaves]
+    if order[0] != "plant" or order[-1] != "identifier":
+        print(f"  (per-call benchmark skipped: block order {order})")
+        return
+    ident = case.estimator_block
+    mom = ident.moments
+    ctrl = case.controller_block
+    model = case.model
+    x = res.x[:, res.t.size // 3].copy()
+    nc = mom.size
+    args = (case.theta_true, ctrl.position_gain, ctrl.velocity_gain, np.asarray(case.q_des, dtype=float),
+            float(model.gravity_sign), mom.i_int.start, mom.i_sum.start, mom.i_gram.start, nc)
+    ud = fused.user_data.copy()
+    dx_fused, dx_hand = np.zeros(x.size), np.zeros(x.size)
+    mod.derivative(0.0, x, ud, dx_fused)
+    paper_rhs_by_hand(x, *args, dx_hand)
+    agree = float(np.max(np.abs(dx_fused - dx_hand)) / max(1.0, np.max(np.abs(dx_hand))))
+
+    @numba.njit
+    def loop_fused(n, x, ud, dx):  # type: ignore[no-untyped-def]
+        for i in range(n):
+            x[0] += 1e-12
+            mod.derivative(0.0, x, ud, dx)
+
+    n = 200_000
+    loop_fused(10, x.copy(), ud, dx_fused)
+    loop_by_hand(10, x.copy(), *args, dx_hand)
+    t_fused, _ = best_cpu(lambda: loop_fused(n, x.copy(), ud, dx_fused), repeat)
+    t_hand, _ = best_cpu(lambda: loop_by_hand(n, x.copy(), *args, dx_hand), repeat)
+    print("2. right-hand side per call, in a compiled loop (the fused kernels against one hand-written function)")
+    print(f"   fused {t_fused / n * 1e6:.2f} us, by hand {t_hand / n * 1e6:.2f} us: ratio {t_fused / t_hand:.2f} "
+          f"(goal <= 2); they agree to {agree:.1e}")
+
+
+def paper(repeat: int) -> None:
+    bench_paper = _module("bench_paper")
+    case = balsi.cases.paper()
+    balsi.simulate(case, backend="compiled")  # compile or load once, outside the timing
+    fused_run = bench_paper.hand_fused(case)
+    t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), repeat)
+    t_c, r_c = best_cpu(lambda: balsi.simulate(case, backend="compiled"), repeat)
+    t_np, _ = best_cpu(fused_run, repeat)
+    d_event = max(abs(a.t - b.t) for a, b in zip(r_c.events, r_py.events))
+    th = lambda r: np.array([e.info["theta_after"] for e in r.events])  # noqa: E731
+    d_theta = float(np.max(np.abs(th(r_c) - th(r_py))) / np.linalg.norm(th(r_py)[0]))
+    print("1. paper case, 20 s (best CPU time of", repeat, "runs)")
+    print(f"   Python path {t_py * 1e3:8.1f} ms  ({r_py.stats['n_rhs']} right-hand sides)")
+    print(f"   compiled    {t_c * 1e3:8.1f} ms  ({r_c.stats['n_rhs']} right-hand sides, {r_c.stats['n_steps']} steps)")
+    print(f"   hand-fused numpy loop {t_np * 1e3:8.1f} ms")
+    print(f"   compiled / Python: {t_py / t_c:.1f}x faster (goal >= 10); compiled / hand-fused numpy: "
+          f"{t_np / t_c:.1f}x faster")
+    print(f"   paths agree: event times {d_event:.1e} s, estimates {d_theta:.1e} relative")
+
+
+def cs_fmu(horizon: float, repeat: int) -> None:
+    c_host = _module("c_host")
+    step = 1e-3
+    scenario = load_scenario("paper-fmu").replace(
+        {"plant.interface": "cs", "plant.step": step, "simulation.horizon": horizon})
+    case = scenario.build()
+    balsi.simulate(scenario.replace("simulation.horizon", 0.01).build(), backend="compiled")  # compile or load
+    t_c, r_c = best_cpu(lambda: balsi.simulate(case, backend="compiled"), repeat)
+    t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), 1)
+    host = c_host.build_host()
+    with tempfile.TemporaryDirectory(prefix="balsi-bench-") as tmp:
+        plant, controller = c_host.paper_fmus(tmp)
+        runs = [c_host.run_c_host(plant, controller, step, horizon, {"arm": c_host.PAPER_START}, host=host)
+                for _ in range(repeat)]
+    t_host = min(r["loop_cpu_seconds"] for r in runs)
+    same = [e.name for e in r_c.events] == [e.name for e in r_py.events]
+    print(f"3. paper case with a co-simulation plant FMU, h = {step:g}, {horizon:g} s")
+    print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
+    print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.0f}x slower "
+          f"(goal <= 10); same event sequence on both paths: {same}")
+    print(f"   per communication point: compiled {t_c / (horizon / step) * 1e6:.0f} us "
+          f"({r_c.stats['n_steps'] / (horizon / step):.1f} CVODE steps), C host {t_host / (horizon / step) * 1e6:.1f} us")
+
+
+def sweep(n_runs: int) -> None:
+    from balsi.analysis import RunSpec
+    from balsi.analysis.study import ScenarioTask
+
+    base = load_scenario("paper")
+    case = base.build()
+    truth = dict(zip(case.theta_names, case.theta_true))
+    specs = []
+    for r in range(n_runs):  # the batch of bench_sweep.py: guesses at U[0.3, 1] times the truth
+        factors = 0.3 + 0.7 * np.random.default_rng([1, r]).random(4)
+        guess = {p: float(f * truth[p]) for p, f in zip(("a1", "a2", "a3", "a4"), factors)}
+        specs.append(RunSpec(r, (("identifier.theta_hat0", guess),)))
+    times, finals = {}, {}
+    for backend in ("python", "compiled"):
+        task = ScenarioTask.of(base.replace("simulation.backend", backend), ["identifier.theta_hat0"])
+        task(specs[0])  # parse, compile or load: outside the timing
+        t0 = time.process_time()
+        rows = [task(s) for s in specs]
+        times[backend] = time.process_time() - t0
+        finals[backend] = np.array([[r.get(f"theta_{p}", np.nan) for p in ("a1", "a2", "a3", "a4")] for r in rows])
+        failed = sum(r["status"] != "ok" for r in rows)
+        print(f"   {backend:9s} {n_runs} runs in {times[backend]:7.2f} s CPU ({failed} failed)")
+    diff = float(np.nanmax(np.abs(finals["python"] - finals["compiled"])))
+    print(f"4. sweep of {n_runs} paper runs: compiled {times['python'] / times['compiled']:.1f}x faster (goal >= 5); "
+          f"final estimates agree to {diff:.1e}")
+
+
+def compile_time() -> None:
+    script = ("import time, balsi; from balsi.scenario import load_scenario\n"
+              "case = load_scenario('paper').build(); t = time.perf_counter()\n"
+              "balsi.simulate(case, backend='compiled'); print(time.perf_counter() - t)\n")
+    with tempfile.TemporaryDirectory(prefix="balsi-cache-") as cache:
+        env = {**os.environ, "BALSI_CACHE_DIR": cache}
+        first, second = (float(subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                                              text=True, check=True).stdout.split()[-1]) for _ in range(2))
+    print("5. first compiled paper run in a fresh process (includes the run itself)")
+    print(f"   empty cache (numba compiles the fused diagram): {first:6.2f} s")
+    print(f"   second process, same cache (numba loads it):    {second:6.2f} s")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--sweep-runs", type=int, default=200)
+    parser.add_argument("--cs-horizon", type=float, default=20.0)
+    parser.add_argument("--quick", action="store_true", help="short sweep and co-simulation horizon")
+    args = parser.parse_args()
+    if args.quick:
+        args.sweep_runs, args.cs_horizon, args.repeat = 20, 2.0, 3
+    paper(args.repeat)
+    per_call(args.repeat)
+    cs_fmu(args.cs_horizon, min(args.repeat, 3))
+    sweep(args.sweep_runs)
+    compile_time()
+
+
+if __name__ == "__main__":
+    main()
