@@ -111,7 +111,7 @@ def paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx
 
 @numba.njit(cache=True)
 def loop_by_hand(n, x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):  # type: ignore[no-untyped-def]
-    for i in range(n):
+    for _ in range(n):
         x[0] += 1e-12  # defeat hoisting
         paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx)
 
@@ -145,7 +145,7 @@ def per_call(repeat: int) -> None:
 
     @numba.njit
     def loop_fused(n, x, ud, dx):  # type: ignore[no-untyped-def]
-        for i in range(n):
+        for _ in range(n):
             x[0] += 1e-12
             mod.derivative(0.0, x, ud, dx)
 
@@ -199,8 +199,9 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
     print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.0f}x slower "
           f"(goal <= 10); same event sequence on both paths: {same}")
-    print(f"   per communication point: compiled {t_c / (horizon / step) * 1e6:.0f} us "
-          f"({r_c.stats['n_steps'] / (horizon / step):.1f} CVODE steps), C host {t_host / (horizon / step) * 1e6:.1f} us")
+    points = horizon / step
+    print(f"   per communication point: compiled {t_c / points * 1e6:.0f} us "
+          f"({r_c.stats['n_steps'] / points:.1f} CVODE steps), C host {t_host / points * 1e6:.1f} us")
 
 
 def sweep(n_runs: int) -> None:
