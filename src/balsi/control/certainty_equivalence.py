@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import operator
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, reject_unknown
+from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
 
 __all__ = ["CertaintyEquivalenceController", "estimate_names"]
@@ -78,7 +80,8 @@ class CertaintyEquivalenceController(HybridIOSystem):
         self.beta = as_gain_matrix(beta, "beta", n)
         self.position_gain = np.eye(n) + self.beta @ self.alpha
         self.velocity_gain = self.alpha + self.beta
-        gain_rows = np.hstack((self.position_gain, self.velocity_gain)).tolist()
+        self._gains = np.hstack((self.position_gain, self.velocity_gain))
+        gain_rows = self._gains.tolist()
         torque = model._computed_torque
 
         # Plain Python floats: for a few joints they are several times faster than numpy.
@@ -97,6 +100,35 @@ class CertaintyEquivalenceController(HybridIOSystem):
             outputs=sig["tau"] + sig["e_q"] + sig["e_qd"],
             name=name,
             feedthrough=True,
+        )
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The compiled output ``[τ, e]`` (:mod:`balsi.control.kernels`), or None.
+
+        None when the model has no compiled kernels
+        (:meth:`~balsi.models.EulerLagrangeModel.active_model_kernel`). The kernel
+        parameters are the gains ``[I + βα, α + β]`` (row-major) and the model's constants.
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused, as by the Python output).
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> CertaintyEquivalenceController(TwoLinkArm(), alpha=2.0).compiled_kernel({}).params.tolist()
+        [3.0, 0.0, 3.0, 0.0, 0.0, 3.0, 0.0, 3.0, -1.0]
+        """
+        model = self.model
+        kernel = model.active_model_kernel()
+        if kernel is None:
+            return None
+        from .kernels import certainty_equivalence_output
+
+        return BlockKernel(
+            output=certainty_equivalence_output(kernel, model.n_dof, model.n_params),
+            params=np.concatenate((self._gains.ravel(), kernel.constants)),
         )
 
     def torque(self, q: Any, qd: Any, q_des: Any, qd_des: Any, qdd_des: Any, theta_hat: Any) -> np.ndarray:

@@ -3,6 +3,10 @@
 The error vector is e = [e1, e2] with e1 = q − q_des and e2 = q̇ − q̇_des, for any number
 of joints. Any callable
 ``V(theta_hat, e) -> float`` and ``a(e) -> float`` can replace these objects.
+
+Each of these objects also names its compiled twin: ``kernel()`` returns
+``("module:function", p)`` for a numba function ``V(theta, e, p)`` or ``a(e, p)`` of
+:mod:`balsi.control.kernels` (a user callable has none and runs in Python).
 """
 
 from __future__ import annotations
@@ -45,6 +49,18 @@ class TrackingLyapunov:
     def __post_init__(self) -> None:
         as_positive_scalar(self.position_weight, "position_weight")
         as_positive_scalar(self.velocity_weight, "velocity_weight")
+
+    def kernel(self) -> tuple[str, np.ndarray]:
+        """The compiled V(theta, e, p): ``("balsi.control.kernels:tracking_lyapunov", [w_p, w_v])``.
+
+        Examples
+        --------
+        >>> TrackingLyapunov().kernel()
+        ('balsi.control.kernels:tracking_lyapunov', array([1. , 2.5]))
+        """
+        return "balsi.control.kernels:tracking_lyapunov", np.array(
+            [self.position_weight, self.velocity_weight], dtype=float
+        )
 
     def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
         e1, e2 = _halves(e)
@@ -93,6 +109,20 @@ class BacksteppingLyapunov:
         else:
             object.__setattr__(self, "_alpha", as_gain_matrix(self.alpha, "alpha", n))
 
+    def kernel(self) -> tuple[str, np.ndarray]:
+        """The compiled V(theta, e, p): ``p = [0, α]`` for a scalar α, else ``[n_dof, α (row-major)]``.
+
+        Examples
+        --------
+        >>> BacksteppingLyapunov(alpha=[1.0, 2.0]).kernel()[1].tolist()
+        [2.0, 1.0, 0.0, 0.0, 2.0]
+        """
+        if self.n_dof is None:
+            data = np.array([0.0, self._alpha])
+        else:
+            data = np.concatenate(([float(self.n_dof)], np.asarray(self._alpha, dtype=float).ravel()))
+        return "balsi.control.kernels:backstepping_lyapunov", data
+
     def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
         if self.n_dof is not None and e.shape[0] != 2 * self.n_dof:
             raise InvalidArgumentError(f"e must have length {2 * self.n_dof} (2 n_dof), got {e.shape[0]}")
@@ -120,6 +150,16 @@ class QuadraticMargin:
 
     def __post_init__(self) -> None:
         as_positive_scalar(self.gain, "gain")
+
+    def kernel(self) -> tuple[str, np.ndarray]:
+        """The compiled a(e, p): ``("balsi.control.kernels:quadratic_margin", [c])``.
+
+        Examples
+        --------
+        >>> QuadraticMargin(0.5).kernel()
+        ('balsi.control.kernels:quadratic_margin', array([0.5]))
+        """
+        return "balsi.control.kernels:quadratic_margin", np.array([float(self.gain)])
 
     def __call__(self, e: np.ndarray) -> float:
         return self.gain * float(e @ e)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -12,6 +12,7 @@ import numpy as np
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_positive_scalar, as_vector
 from ..core.errors import InvalidArgumentError
+from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import signal_names
 
 __all__ = [
@@ -28,6 +29,8 @@ class Reference(HybridIOSystem):
     ``q{i}_des, qd{i}_des, qdd{i}_des``.
 
     Subclasses implement ``_evaluate(t)`` returning the stacked [q_des, qd_des, qdd_des].
+    The built-in references (not :class:`TrajectoryReference`) have compiled kernels;
+    a subclass that overrides ``_evaluate`` runs in Python.
 
     Parameters
     ----------
@@ -74,6 +77,13 @@ class Reference(HybridIOSystem):
     def _evaluate(self, t: float) -> np.ndarray:
         """The stacked vector [q_des, qd_des, qdd_des] at ``t``."""
 
+    def _output_kernel(self, owner: type, function: str, params: Any) -> BlockKernel | None:
+        """The kernel ``balsi.control.kernels:function`` unless a subclass of ``owner``
+        changed ``_evaluate``."""
+        if type(self)._evaluate is not owner._evaluate:  # type: ignore[attr-defined]
+            return None
+        return BlockKernel(output=f"balsi.control.kernels:{function}", params=params)
+
 
 class ConstantReference(Reference):
     """A constant set-point.
@@ -100,6 +110,21 @@ class ConstantReference(Reference):
 
     def _evaluate(self, t: float) -> np.ndarray:
         return self._value
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The compiled output (:func:`balsi.control.kernels.constant_output`).
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused).
+
+        Examples
+        --------
+        >>> ConstantReference([0.5]).compiled_kernel({}).params
+        array([0.5, 0. , 0. ])
+        """
+        return self._output_kernel(ConstantReference, "constant_output", self._value)
 
 
 class SinusoidalReference(Reference):
@@ -150,6 +175,22 @@ class SinusoidalReference(Reference):
             [self.offset + self.amplitude * s, self.amplitude * w * c, -self.amplitude * w * w * s]
         )
 
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The compiled output (:func:`balsi.control.kernels.sinusoidal_output`).
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused).
+
+        Examples
+        --------
+        >>> SinusoidalReference(0.5, 2.0).compiled_kernel({}).params.tolist()
+        [0.5, 2.0, 0.0, 0.0]
+        """
+        data = np.concatenate((self.amplitude, self.frequency, self.phase, self.offset))
+        return self._output_kernel(SinusoidalReference, "sinusoidal_output", data)
+
 
 class MinimumJerkReference(Reference):
     """A quintic (minimum-jerk) move from ``q_start`` to ``q_end``, at rest at both ends.
@@ -191,6 +232,22 @@ class MinimumJerkReference(Reference):
         acc = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / self.duration**2
         return np.concatenate([self.q_start + d * pos, d * vel, d * acc])
 
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The compiled output (:func:`balsi.control.kernels.minimum_jerk_output`).
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused).
+
+        Examples
+        --------
+        >>> MinimumJerkReference([0.0], [1.0], duration=2.0).compiled_kernel({}).params.tolist()
+        [0.0, 1.0, 2.0, 0.0]
+        """
+        data = np.concatenate((self.q_start, self.q_end, [self.duration, self.t_start]))
+        return self._output_kernel(MinimumJerkReference, "minimum_jerk_output", data)
+
 
 class TrajectoryReference(Reference):
     """A reference from user callables for the position and its two derivatives.
@@ -230,3 +287,19 @@ class TrajectoryReference(Reference):
 
     def _evaluate(self, t: float) -> np.ndarray:
         return np.concatenate([np.asarray(fn(t), dtype=float).reshape(-1) for fn in self._fns])
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """None: the user's callables run in Python.
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused).
+
+        Examples
+        --------
+        >>> ref = TrajectoryReference(lambda t: [t], lambda t: [1.0], lambda t: [0.0], n_dof=1)
+        >>> ref.compiled_kernel({}) is None
+        True
+        """
+        return None

@@ -12,14 +12,27 @@ which is what the identifier uses: d/dt(M q̇) = τ + Cᵀq̇ − G needs no acc
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
+from ..core.kernels import BlockKernel
+
+if TYPE_CHECKING:  # the kernels module imports numba: only the compiled backend loads it
+    from .kernels import ModelKernel
 
 __all__ = ["EulerLagrangeModel", "signal_names"]
+
+#: The Python methods a ModelKernel mirrors: a subclass that overrides one of them below
+#: the class giving the kernel has dynamics the kernel does not know.
+_MIRRORED = (
+    "_mass_matrix", "_coriolis_matrix", "_gravity", "_momentum_regressor", "_momentum_rate_regressor",
+    "_mass_and_bias", "_forward_dynamics", "_state_derivative", "_computed_torque", "_momentum_equation",
+    "_scalars",
+)
 
 
 def signal_names(n_dof: int) -> dict[str, list[str]]:
@@ -63,7 +76,8 @@ class EulerLagrangeModel(ABC):
     ``_momentum_regressor(q, qd)`` and ``_momentum_rate_regressor(q, qd)``. The kernels
     receive validated float arrays; the public methods validate, fill in the true θ
     when none is given and call them. Override ``_bias(q, qd, theta)`` (C q̇ + G) or
-    ``_forward_dynamics`` only for speed. ``_potential_energy`` is optional.
+    ``_forward_dynamics`` only for speed. ``_potential_energy`` is optional, and so is
+    :meth:`model_kernel` (compiled kernels for the compiled simulation backend).
 
     Examples
     --------
@@ -213,6 +227,62 @@ class EulerLagrangeModel(ABC):
         bottom = np.hstack((-np.asarray(self._momentum_rate_regressor(q, qd)), np.reshape(tau, (n, 1))))
         return np.vstack((top, bottom))
 
+    # -- compiled kernels --------------------------------------------------------------
+
+    def model_kernel(self) -> ModelKernel | None:
+        """The model's compiled kernels for the compiled backend, or None (run in Python).
+
+        A subclass that returns a :class:`~balsi.models.kernels.ModelKernel` must mirror
+        ``_mass_and_bias`` and ``_momentum_equation`` exactly; the plant block and the
+        certainty-equivalence controller built from the model then compile too.
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> TwoLinkArm().model_kernel().mass_and_bias
+        'balsi.models.kernels:two_link_mass_and_bias'
+        """
+        return None
+
+    def active_model_kernel(self) -> ModelKernel | None:
+        """:meth:`model_kernel`, or None when a subclass changed the dynamics it mirrors.
+
+        A subclass of a model with kernels that overrides one of the Python kernels
+        (``_mass_matrix``, ``_state_derivative``, ...) — to add friction, say — inherits a
+        :meth:`model_kernel` that no longer describes it; then the blocks run in Python.
+
+        Examples
+        --------
+        >>> from dataclasses import dataclass
+        >>> from balsi.models import TwoLinkArm
+        >>> @dataclass(frozen=True)
+        ... class Damped(TwoLinkArm):
+        ...     def _state_derivative(self, x, tau, theta):
+        ...         return super()._state_derivative(x, tau - 0.1 * x[2:], theta)
+        >>> TwoLinkArm().active_model_kernel() is not None, Damped().active_model_kernel()
+        (True, None)
+        """
+        kernel = self.model_kernel()
+        if kernel is None:
+            return None
+        mro = type(self).__mro__
+        owner = next(i for i, cls in enumerate(mro) if "model_kernel" in vars(cls))
+        if any(name in vars(cls) for cls in mro[:owner] for name in _MIRRORED):
+            return None
+        return kernel
+
+    def _plant_kernel(self, theta: np.ndarray) -> BlockKernel | None:
+        """The plant block's :class:`~balsi.core.kernels.BlockKernel` at θ = ``theta``, or None."""
+        kernel = self.active_model_kernel()
+        if kernel is None:
+            return None
+        from .kernels import plant_derivative
+
+        return BlockKernel(
+            derivative=plant_derivative(kernel, self.n_dof, self.n_params),
+            params=np.concatenate((theta, kernel.constants)),
+        )
+
     # -- blocks ------------------------------------------------------------------------
 
     def plant(self, name: str = "arm", theta: Any = None) -> HybridIOSystem:
@@ -228,7 +298,9 @@ class EulerLagrangeModel(ABC):
         Returns
         -------
         HybridIOSystem
-            States and outputs ``q1..qn, qd1..qdn``; inputs ``tau1..taun``.
+            States and outputs ``q1..qn, qd1..qdn``; inputs ``tau1..taun``. Its
+            ``compiled_kernel`` is the compiled derivative when the model has a
+            :meth:`model_kernel` (kernel parameters ``[θ, model constants]``), else None.
 
         Examples
         --------
@@ -242,6 +314,9 @@ class EulerLagrangeModel(ABC):
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             return deriv(x, u, th)
 
+        def kernel(params: Mapping[str, Any]) -> BlockKernel | None:
+            return self._plant_kernel(th)  # like updfcn, independent of the block's params
+
         sig = self.signals
         states = sig["q"] + sig["qd"]
         return HybridIOSystem(
@@ -252,4 +327,5 @@ class EulerLagrangeModel(ABC):
             states=states,
             name=name,
             feedthrough=False,
+            kernel=kernel,
         )

@@ -16,11 +16,15 @@ re-evaluation at the same t, and identical across processes for the same seed.
 controller and the identifier read. The applied torque is exact (it is the computed
 command), so the identifier's P = ∫τ is noise-free and Φ carries the noise
 (errors in the regressors). The response's *states* remain the truth.
+
+The noise is data (amplitudes, frequencies, phases), so a noisy plant compiles whenever
+its plant does: its compiled output adds the same sums of cosines.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +33,7 @@ import numpy as np
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
+from ..core.kernels import BlockKernel
 from .euler_lagrange import EulerLagrangeModel
 
 __all__ = ["BandLimitedNoise", "noisy_plant"]
@@ -137,6 +142,11 @@ def noisy_plant(
     theta : array_like, optional
         The plant's parameters (default the true ones).
 
+    Returns
+    -------
+    HybridIOSystem
+        The noisy plant; it has a compiled kernel when ``model.plant()`` has one.
+
     Examples
     --------
     >>> from balsi.models import TwoLinkArm
@@ -159,6 +169,22 @@ def noisy_plant(
         out[n:] += nqd(t)
         return out
 
+    def kernel(params: Mapping[str, Any]) -> BlockKernel | None:
+        plant = base.compiled_kernel(params)
+        if plant is None or plant.output is not None:
+            return None  # the plant runs in Python, or its outputs are not its state
+        from .kernels import noisy_output
+
+        # Both noises as one of 2n channels: the angles' rows, then the rates'.
+        amp = np.concatenate((nq._amp, nqd._amp))
+        omega = np.concatenate((nq._omega, nqd._omega))
+        phase = np.concatenate((nq._phase, nqd._phase))
+        return BlockKernel(
+            output=noisy_output(plant.params.size, 2 * n, components),
+            derivative=plant.derivative,
+            params=np.concatenate((plant.params, amp, omega.ravel(), phase.ravel())),
+        )
+
     blk = HybridIOSystem(
         base.updfcn,
         outfcn,
@@ -167,6 +193,7 @@ def noisy_plant(
         states=list(base.state_labels),
         name=name,
         feedthrough=False,
+        kernel=kernel,
     )
     blk.noise = (nq, nqd)
     return blk

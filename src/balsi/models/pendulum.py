@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
 from .euler_lagrange import EulerLagrangeModel
+
+if TYPE_CHECKING:
+    from .kernels import ModelKernel
 
 __all__ = ["Pendulum"]
 
@@ -67,6 +71,21 @@ class Pendulum(EulerLagrangeModel):
     def base_parameters(self) -> np.ndarray:
         """The true θ = [J, mgl]."""
         return np.array([self.I + self.m * self.lc**2, self.m * self.g * self.lc])
+
+    def model_kernel(self) -> ModelKernel:
+        """The compiled kernels (:mod:`balsi.models.kernels`); no constants (g is in θ).
+
+        Examples
+        --------
+        >>> Pendulum().model_kernel().mass_and_bias
+        'balsi.models.kernels:pendulum_mass_and_bias'
+        """
+        from .kernels import ModelKernel
+
+        return ModelKernel(
+            mass_and_bias="balsi.models.kernels:pendulum_mass_and_bias",
+            momentum_equation="balsi.models.kernels:pendulum_momentum_equation",
+        )
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return np.array([[theta[0]]])

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
 from .euler_lagrange import EulerLagrangeModel
+
+if TYPE_CHECKING:
+    from .kernels import ModelKernel
 
 __all__ = ["TwoLinkArm"]
 
@@ -141,6 +144,22 @@ class TwoLinkArm(EulerLagrangeModel):
         return np.array([a1, a2, a3, prod / a3])
 
     # -- kernels -----------------------------------------------------------------------
+
+    def model_kernel(self) -> ModelKernel:
+        """The compiled kernels (:mod:`balsi.models.kernels`); constants ``[gravity_sign]``.
+
+        Examples
+        --------
+        >>> TwoLinkArm(gravity_sign=1).model_kernel().momentum_equation
+        'balsi.models.kernels:two_link_momentum_equation'
+        """
+        from .kernels import ModelKernel
+
+        return ModelKernel(
+            mass_and_bias="balsi.models.kernels:two_link_mass_and_bias",
+            momentum_equation="balsi.models.kernels:two_link_momentum_equation",
+            constants=[float(self.gravity_sign)],
+        )
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         a1, a2, a3, a4 = theta[0], theta[1], theta[2], theta[3]
