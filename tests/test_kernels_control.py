@@ -228,3 +228,81 @@ def test_backstepping_kernel_rejects_a_wrong_error_length():
     name, p = V.kernel()
     e = np.arange(6.0)
     assert resolve(name)(EMPTY, e, p) == pytest.approx(V(None, e), rel=1e-15)
+
+
+# -- the Slotine–Li controller ----------------------------------------------------------
+
+
+def _slotine_li_cases():
+    arm = TwoLinkArm(delta_e=0.3)
+    return [
+        (arm, {}),
+        (arm, {"unknown": ["a1", "b2s", "a3"], "lam": [1.0, 2.0], "kd": [[5.0, 0.5], [0.5, 3.0]],
+               "gamma": [[2.0, 0.1, 0.0], [0.1, 1.0, 0.0], [0.0, 0.0, 0.5]]}),
+        (TwoLinkArm(gravity_sign=1), {"unknown": [4], "gamma": 3.0}),
+        (Pendulum(), {"unknown": ["mgl"], "lam": 2.0, "kd": 1.5}),
+        (Pendulum(), {"gamma": [0.5, 2.0]}),
+    ]
+
+
+@pytest.mark.parametrize("model, options", _slotine_li_cases(), ids=lambda v: repr(v)[:40])
+def test_slotine_li_kernels_match_python(model, options):
+    from balsi.control import SlotineLiController
+
+    n, p = model.n_dof, model.n_params
+    rng = np.random.default_rng(12)
+    theta0 = model.base_parameters() * rng.uniform(0.5, 1.5, p)
+    ctrl = SlotineLiController(model, theta0, **options)
+    k = ctrl.compiled_kernel({})
+    output, derivative = resolve(k.output), resolve(k.derivative)
+    for _ in range(N_POINTS):
+        x = ctrl.default_state * rng.uniform(0.0, 2.0, ctrl.nstates) + rng.normal(0.0, 0.3, ctrl.nstates)
+        u = np.concatenate((rng.uniform(-4.0, 4.0, n), rng.normal(0.0, 2.0, 4 * n)))
+        y, dx = np.full(ctrl.noutputs, np.nan), np.full(ctrl.nstates, np.nan)
+        output(0.2, x, u, k.params, y)
+        derivative(0.2, x, u, k.params, dx)
+        close(y, ctrl.outfcn(0.2, x, u, {}), 1e-13)
+        close(dx, ctrl.updfcn(0.2, x, u, {}), 1e-13)
+
+
+def test_regressor_kernels_match_python_and_the_dynamics():
+    """Y(q, q̇, v, a) θ = M a + C(q, q̇) v + G for any θ, and Y = the generic Python regressor."""
+    from balsi.control import inverse_dynamics_regressor
+
+    rng = np.random.default_rng(14)
+    for model in (TwoLinkArm(), TwoLinkArm(delta_e=-0.7, gravity_sign=1), Pendulum()):
+        n, p = model.n_dof, model.n_params
+        fn, c = resolve(model.model_kernel().regressor), model.model_kernel().constants
+        generic = inverse_dynamics_regressor(model)
+        for _ in range(N_POINTS):
+            q, qd, v, a = (rng.normal(0.0, 2.0, n) for _ in range(4))
+            theta = rng.normal(0.0, 2.0, p)
+            Y = np.full((n, p), np.nan)
+            fn(q, qd, v, a, c, Y)
+            close(Y, generic(q, qd, v, a), 1e-13)
+            direct = model.mass_matrix(q, theta) @ a + model.coriolis_matrix(q, qd, theta) @ v + model.gravity(q, theta)
+            close(Y @ theta, direct, 1e-13)
+
+
+def test_slotine_li_without_kernels_runs_in_python():
+    from balsi.control import SlotineLiController, inverse_dynamics_regressor
+
+    arm = TwoLinkArm()
+    hook = SlotineLiController(arm, arm.base_parameters(), regressor=inverse_dynamics_regressor(arm))
+    assert hook.compiled_kernel({}) is None
+    user = UserPendulum()
+    assert SlotineLiController(user, user.base_parameters()).compiled_kernel({}) is None
+
+
+def test_slotine_li_kernel_builder_errors():
+    from balsi.control.kernels import slotine_li_kernels
+    from balsi.models.kernels import ModelKernel
+
+    no_regressor = ModelKernel("balsi.models.kernels:pendulum_mass_and_bias",
+                               "balsi.models.kernels:pendulum_momentum_equation")
+    with pytest.raises(InvalidArgumentError, match="has no regressor"):
+        slotine_li_kernels(no_regressor, 1, 2, 1)
+    with pytest.raises(InvalidArgumentError, match="n_unknown must be an int in 1..2"):
+        slotine_li_kernels(Pendulum().model_kernel(), 1, 2, 3)
+    with pytest.raises(InvalidArgumentError, match="regressor must be 'module:function'"):
+        ModelKernel("m:f", "m:g", regressor="nope")

@@ -19,7 +19,7 @@ from test_models_symbolic import PARAMETER_SETS, _stack, symbolic_arm
 from balsi.core import InvalidArgumentError
 from balsi.core.kernels import resolve
 from balsi.models import EulerLagrangeModel, Pendulum, TwoLinkArm, noisy_plant
-from balsi.models.kernels import ModelKernel, noisy_output, plant_derivative, solve_small
+from balsi.models.kernels import ModelKernel, dependency_stamp, noisy_output, plant_derivative, solve_small
 
 N_POINTS = 1000
 RTOL = 1e-14
@@ -410,3 +410,18 @@ def test_import_balsi_and_building_blocks_do_not_import_numba():
         "assert 'numba' not in sys.modules, 'numba imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_dependency_stamp_follows_the_imported_source(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    path = tmp_path / "balsi_test_stamped.py"
+    path.write_text("X = 1\n")
+    first = dependency_stamp("balsi_test_stamped:X", "balsi_test_stamped:Y")
+    assert first.count("\n") == 1 and first.startswith("# balsi_test_stamped: ")
+    path.write_text("X = 2\n")
+    assert dependency_stamp("balsi_test_stamped:X") != first
+    # So a plant's generated module is a new one when its model kernel's file changes.
+    with pytest.raises(InvalidArgumentError, match="cannot be found|has no source file"):
+        dependency_stamp("balsi_no_such_module:f")
+    with pytest.raises(InvalidArgumentError, match="has no source file"):
+        dependency_stamp("sys:path")

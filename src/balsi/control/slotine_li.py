@@ -20,7 +20,7 @@ can supply a faster regressor through the ``regressor`` argument (hook:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -28,6 +28,7 @@ import numpy as np
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, indices_of, reject_unknown
 from ..core.errors import InvalidArgumentError
+from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
 from .certainty_equivalence import estimate_names
 
@@ -175,6 +176,8 @@ class SlotineLiController(HybridIOSystem):
         self.gamma = as_gain_matrix(gamma, "gamma", unk.size)
         if regressor is not None and not callable(regressor):
             raise InvalidArgumentError("regressor must be a callable Y(q, qd, v, a)")
+        self._user_regressor = regressor is not None
+        self._unknown_idx, self._known_idx = unk, known
         Y = inverse_dynamics_regressor(model) if regressor is None else regressor
         _check_linear(model, Y)
         self.regressor = Y
@@ -184,6 +187,7 @@ class SlotineLiController(HybridIOSystem):
         lam_m, kd_m, gam_m = self.lam, self.kd, self.gamma
         th_known = theta0[known]
         theta_full0 = theta0.copy()
+        self._theta_full0 = theta_full0
 
         def signals(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             q, qd = u[:n], u[n : 2 * n]
@@ -218,6 +222,39 @@ class SlotineLiController(HybridIOSystem):
             feedthrough=True,
             default_state=theta0[unk],
         )
+
+    def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
+        """The compiled output and adaptation law (:func:`balsi.control.kernels.slotine_li_kernels`).
+
+        None when a ``regressor`` hook was given (it runs in Python) or the model has no
+        compiled ``regressor`` kernel.
+
+        Parameters
+        ----------
+        params : mapping
+            The block's parameters (unused, as by the Python callbacks).
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> arm = TwoLinkArm()
+        >>> k = SlotineLiController(arm, arm.base_parameters(), unknown=["a1"]).compiled_kernel({})
+        >>> k.params.size  # Λ, K_D (2 x 2 each), Γ (1 x 1), indices (1 + 6), θ0 (7), σ
+        24
+        """
+        model = self.model
+        kernel = model.active_model_kernel()
+        if self._user_regressor or kernel is None or kernel.regressor is None:
+            return None
+        from .kernels import slotine_li_kernels
+
+        n_unknown = int(self._unknown_idx.size)
+        output, derivative = slotine_li_kernels(kernel, model.n_dof, model.n_params, n_unknown)
+        data = (
+            self.lam.ravel(), self.kd.ravel(), self.gamma.ravel(), self._unknown_idx.astype(float),
+            self._known_idx.astype(float), self._theta_full0, kernel.constants,
+        )
+        return BlockKernel(output=output, derivative=derivative, params=np.concatenate(data))
 
     def error_dynamics(self) -> np.ndarray:
         """A of the nominal (θ̂ = θ) error dynamics d/dt [e, ė] at a configuration with mass matrix I.

@@ -8,6 +8,7 @@ sign, ...; never θ, which is runtime data)::
 
     mass_and_bias(q, qd, theta, c, M, b)    # M[:, :] = M(q, θ); b[:] = C(q, q̇, θ) q̇ + G(q, θ)
     momentum_equation(q, qd, tau, c, W)     # W[:, :] = [[Y_M, 0], [−Y_CG, τ]], shape (2n, p + 1)
+    regressor(q, qd, v, a, c, Y)            # optional: Y[:, :] with M a + C(q, q̇) v + G = Y θ
 
 :func:`plant_derivative` and :func:`noisy_output` write the modules of the plant block's
 kernels (they compose a model's ``mass_and_bias`` by importing it by name, so numba can
@@ -18,6 +19,9 @@ their compiled kernel is asked for.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -28,13 +32,16 @@ from ..core.kernels import _check_name, kernel_module
 
 __all__ = [
     "ModelKernel",
+    "dependency_stamp",
     "plant_derivative",
     "noisy_output",
     "solve_small",
     "two_link_mass_and_bias",
     "two_link_momentum_equation",
+    "two_link_regressor",
     "pendulum_mass_and_bias",
     "pendulum_momentum_equation",
+    "pendulum_regressor",
 ]
 
 
@@ -51,7 +58,11 @@ class ModelKernel:
         ``"module:function"`` of ``fn(q, qd, tau, c, W)`` writing
         [[Y_M, 0], [−Y_CG, τ]] (shape (2 n_dof, n_params + 1)) into ``W``.
     constants : array_like
-        ``c``: the model's own constants (not θ), passed to both functions.
+        ``c``: the model's own constants (not θ), passed to every function.
+    regressor : str, optional
+        ``"module:function"`` of ``fn(q, qd, v, a, c, Y)`` writing the inverse-dynamics
+        regressor Y (shape (n_dof, n_params)), with M(q) a + C(q, q̇) v + G(q) = Y θ; the
+        Slotine–Li controller needs it. None: that controller runs in Python.
 
     Examples
     --------
@@ -63,10 +74,12 @@ class ModelKernel:
     mass_and_bias: str
     momentum_equation: str
     constants: Any = dataclasses.field(default_factory=lambda: np.zeros(0))
+    regressor: str | None = None
 
     def __post_init__(self) -> None:
         _check_name(self.mass_and_bias, "ModelKernel.mass_and_bias", optional=False)
         _check_name(self.momentum_equation, "ModelKernel.momentum_equation", optional=False)
+        _check_name(self.regressor, "ModelKernel.regressor", optional=True)
         c = np.array(self.constants, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(c)):
             raise InvalidArgumentError(f"ModelKernel constants must be finite, got {c.tolist()}")
@@ -230,6 +243,54 @@ def two_link_momentum_equation(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, c
     W[3, 7] = tau[1]
 
 
+@numba.njit(cache=True)
+def two_link_regressor(
+    q: np.ndarray, qd: np.ndarray, v: np.ndarray, a: np.ndarray, c: np.ndarray, Y: np.ndarray
+) -> None:
+    """Y(q, q̇, v, a) of :class:`~balsi.models.TwoLinkArm`: M a + C(q, q̇) v + G = Y θ.
+
+    Parameters
+    ----------
+    q, qd : ndarray, shape (2,)
+        Joint angles and rates (C is evaluated at q̇).
+    v, a : ndarray, shape (2,)
+        The vectors C and M multiply.
+    c : ndarray, shape (1,)
+        [σ], the gravity sign.
+    Y : ndarray, shape (2, 7)
+        Receives the regressor.
+
+    Examples
+    --------
+    >>> Y = np.empty((2, 7))
+    >>> two_link_regressor(np.zeros(2), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]), np.array([-1.0]), Y)
+    >>> Y.tolist()
+    [[1.0, 0.0, 2.0, 0.0, -1.0, -1.0, -0.0], [0.0, 1.0, 1.0, 0.0, 0.0, -1.0, -0.0]]
+    """
+    q1, q2, w1, w2 = q[0], q[1], qd[0], qd[1]
+    sg = c[0]
+    c2, s2 = np.cos(q2), np.sin(q2)
+    q12 = q1 + q2
+    gc, gs = sg * np.cos(q12), sg * np.sin(q12)
+    # C v = h [−(q̇2 v1 + (q̇1 + q̇2) v2), q̇1 v1] with h = a3 s2 − a4 c2.
+    cv1 = -(w2 * v[0] + (w1 + w2) * v[1])
+    cv2 = w1 * v[0]
+    Y[0, 0] = a[0]
+    Y[0, 1] = a[1]
+    Y[0, 2] = c2 * (2.0 * a[0] + a[1]) + s2 * cv1
+    Y[0, 3] = s2 * (2.0 * a[0] + a[1]) - c2 * cv1
+    Y[0, 4] = sg * np.cos(q1)
+    Y[0, 5] = gc
+    Y[0, 6] = gs
+    Y[1, 0] = 0.0
+    Y[1, 1] = a[0] + a[1]
+    Y[1, 2] = c2 * a[0] + s2 * cv2
+    Y[1, 3] = s2 * a[0] - c2 * cv2
+    Y[1, 4] = 0.0
+    Y[1, 5] = gc
+    Y[1, 6] = gs
+
+
 # -- the pendulum (no constants) ---------------------------------------------------------
 
 
@@ -291,11 +352,74 @@ def pendulum_momentum_equation(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, c
     W[1, 2] = tau[0]
 
 
+@numba.njit(cache=True)
+def pendulum_regressor(
+    q: np.ndarray, qd: np.ndarray, v: np.ndarray, a: np.ndarray, c: np.ndarray, Y: np.ndarray
+) -> None:
+    """Y = [a, sin q] of :class:`~balsi.models.Pendulum`: J a + mgl sin q = Y θ.
+
+    Parameters
+    ----------
+    q, qd, v, a : ndarray, shape (1,)
+        Angle, rate, the vector C multiplies (C = 0) and the acceleration.
+    c : ndarray, shape (0,)
+        Unused.
+    Y : ndarray, shape (1, 2)
+        Receives the regressor.
+
+    Examples
+    --------
+    >>> Y = np.empty((1, 2))
+    >>> pendulum_regressor(np.array([np.pi / 2]), np.zeros(1), np.zeros(1), np.array([3.0]), np.zeros(0), Y)
+    >>> Y.tolist()
+    [[3.0, 1.0]]
+    """
+    Y[0, 0] = a[0]
+    Y[0, 1] = np.sin(q[0])
+
+
 # -- generated plant-block kernels -------------------------------------------------------
+
+
+def dependency_stamp(*references: str) -> str:
+    """Comment lines naming a hash of each module a generated kernel module imports from.
+
+    numba's cache of a function is keyed on its own file only: a generated module whose
+    imported kernels changed (a new balsi version) would reuse stale machine code. With
+    the stamp in its source, the generated module's name (a hash of the source) changes
+    with them, so it is compiled afresh.
+
+    Parameters
+    ----------
+    *references : str
+        ``"module:function"`` names (or bare module names).
+
+    Returns
+    -------
+    str
+        One ``# module: hash`` line per module, sorted.
+
+    Examples
+    --------
+    >>> dependency_stamp("balsi.models.kernels:solve_small").startswith("# balsi.models.kernels: ")
+    True
+    """
+    lines = []
+    for module in sorted({ref.partition(":")[0] for ref in references}):
+        try:
+            spec = importlib.util.find_spec(module)
+        except (ImportError, ValueError) as exc:
+            raise InvalidArgumentError(f"kernel module {module!r} cannot be found: {exc}") from exc
+        if spec is None or spec.origin is None or not Path(spec.origin).is_file():
+            raise InvalidArgumentError(f"kernel module {module!r} has no source file")
+        digest = hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()[:20]
+        lines.append(f"# {module}: {digest}\n")
+    return "".join(lines)
+
 
 _PLANT_SOURCE = '''\
 """Generated by balsi.models.kernels.plant_derivative: an Euler–Lagrange plant's derivative."""
-import numba
+{stamp}import numba
 import numpy as np
 
 from balsi.models.kernels import solve_small
@@ -353,7 +477,8 @@ def plant_derivative(kernel: ModelKernel, n_dof: int, n_params: int) -> str:
             raise InvalidArgumentError(f"{label} must be a positive int, got {value!r}")
     module, _, function = kernel.mass_and_bias.partition(":")
     source = _PLANT_SOURCE.format(
-        module=module, function=function, n=n_dof, p=n_params, nc=kernel.constants.size
+        module=module, function=function, n=n_dof, p=n_params, nc=kernel.constants.size,
+        stamp=dependency_stamp(kernel.mass_and_bias, __name__),
     )
     return kernel_module(source, "el_plant") + ":derivative"
 

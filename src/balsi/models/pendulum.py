@@ -85,6 +85,7 @@ class Pendulum(EulerLagrangeModel):
         return ModelKernel(
             mass_and_bias="balsi.models.kernels:pendulum_mass_and_bias",
             momentum_equation="balsi.models.kernels:pendulum_momentum_equation",
+            regressor="balsi.models.kernels:pendulum_regressor",
         )
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:

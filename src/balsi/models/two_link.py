@@ -158,6 +158,7 @@ class TwoLinkArm(EulerLagrangeModel):
         return ModelKernel(
             mass_and_bias="balsi.models.kernels:two_link_mass_and_bias",
             momentum_equation="balsi.models.kernels:two_link_momentum_equation",
+            regressor="balsi.models.kernels:two_link_regressor",
             constants=[float(self.gravity_sign)],
         )
 
