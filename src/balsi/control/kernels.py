@@ -239,17 +239,18 @@ N, P, NC = {n}, {p}, {nc}
 def output(t, x, u, p, y):
     # u = [q, qd, q_des, qd_des, qdd_des, theta_hat]; p = [[K_P, K_D] (N x 2N), constants].
     # y = [tau, e1, e2] with tau = M(q, th) (qdd_des - K_P e1 - K_D e2) + C qd + G.
-    e = np.empty(2 * N)
+    scratch = np.empty(N * N + 4 * N)  # one allocation: it costs as much as the arithmetic
+    M = scratch[:N * N].reshape((N, N))
+    b = scratch[N * N:N * N + N]
+    v = scratch[N * N + N:N * N + 2 * N]
+    e = scratch[N * N + 2 * N:]
     for i in range(2 * N):
         e[i] = u[i] - u[2 * N + i]
-    v = np.empty(N)
     for i in range(N):
         acc = 0.0
         for j in range(2 * N):
             acc += p[2 * N * i + j] * e[j]
         v[i] = u[4 * N + i] - acc
-    M = np.empty((N, N))
-    b = np.empty(N)
     mass_and_bias(u[:N], u[N:2 * N], u[5 * N:5 * N + P], p[2 * N * N:2 * N * N + NC], M, b)
     for i in range(N):
         acc = 0.0
@@ -328,10 +329,14 @@ O_C = O_TH + P
 
 
 @numba.njit(cache=True)
-def signals(u, p, Y, s, e):
+def signals(u, p, scratch):
+    # One allocation holds Y (N x P), s, e = [e1, e2], v, a and the adaptation's PU entries:
     # e = [q - q_des, qd - qd_des]; s = e2 + Lambda e1; Y at v = qd_des - Lambda e1, a = qdd_des - Lambda e2.
-    v = np.empty(N)
-    a = np.empty(N)
+    Y = scratch[:N * P].reshape((N, P))
+    s = scratch[N * P:N * P + N]
+    e = scratch[N * P + N:N * P + 3 * N]
+    v = scratch[N * P + 3 * N:N * P + 4 * N]
+    a = scratch[N * P + 4 * N:N * P + 5 * N]
     for i in range(N):
         e[i] = u[i] - u[2 * N + i]
         e[N + i] = u[N + i] - u[3 * N + i]
@@ -345,15 +350,13 @@ def signals(u, p, Y, s, e):
         a[i] = u[4 * N + i] - l2
         s[i] = e[N + i] + l1
     regressor(u[:N], u[N:2 * N], v, a, p[O_C:O_C + NC], Y)
+    return Y, s, e
 
 
 @numba.njit(cache=True)
 def output(t, x, u, p, y):
     # y = [tau, e, theta_hat (all P, the known ones at theta0)]
-    Y = np.empty((N, P))
-    s = np.empty(N)
-    e = np.empty(2 * N)
-    signals(u, p, Y, s, e)
+    Y, s, e = signals(u, p, np.empty(N * P + 5 * N))
     for i in range(N):
         acc = 0.0
         for j in range(PU):
@@ -380,11 +383,9 @@ def output(t, x, u, p, y):
 @numba.njit(cache=True)
 def derivative(t, x, u, p, dx):
     # d theta_u / dt = -Gamma Y_u^T s
-    Y = np.empty((N, P))
-    s = np.empty(N)
-    e = np.empty(2 * N)
-    signals(u, p, Y, s, e)
-    w = np.empty(PU)
+    scratch = np.empty(N * P + 5 * N + PU)
+    Y, s, e = signals(u, p, scratch)
+    w = scratch[N * P + 5 * N:]
     for j in range(PU):
         k = int(p[O_UNK + j])
         acc = 0.0

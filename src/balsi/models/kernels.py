@@ -431,8 +431,9 @@ N, P, NC = {n}, {p}, {nc}
 @numba.njit(cache=True)
 def derivative(t, x, u, p, dx):
     # p = [theta (P), model constants (NC), ...]: later entries belong to other kernels.
-    M = np.empty((N, N))
-    b = np.empty(N)
+    scratch = np.empty(N * N + N)  # one allocation: it costs as much as the arithmetic
+    M = scratch[:N * N].reshape((N, N))
+    b = scratch[N * N:]
     mass_and_bias(x[:N], x[N:], p[:P], p[P:P + NC], M, b)
     for i in range(N):
         dx[i] = x[N + i]
