@@ -306,3 +306,25 @@ def test_slotine_li_kernel_builder_errors():
         slotine_li_kernels(Pendulum().model_kernel(), 1, 2, 3)
     with pytest.raises(InvalidArgumentError, match="regressor must be 'module:function'"):
         ModelKernel("m:f", "m:g", regressor="nope")
+
+
+def test_two_link_regressor_matches_symbolic_derivation():
+    from test_models_symbolic import PARAMETER_SETS, _stack, symbolic_arm
+
+    sym = symbolic_arm()
+    rng = np.random.default_rng(15)
+    for params in PARAMETER_SETS:
+        arm = TwoLinkArm(**params)
+        fn, c = resolve(arm.model_kernel().regressor), arm.model_kernel().constants
+        q, qd, v, a = (rng.normal(0.0, 2.0, (N_POINTS, 2)) for _ in range(4))
+        phys = [arm.m1, arm.l1, arm.lc1, arm.I1, arm.me, arm.lce, arm.Ie, arm.delta_e, arm.g, arm.gravity_sign]
+        args = (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1], *phys)
+        M, C = _stack(sym["M"](*args), N_POINTS), _stack(sym["C"](*args), N_POINTS)
+        G = _stack(sym["G"](*args), N_POINTS)[:, :, 0]
+        expected = np.einsum("kij,kj->ki", M, a) + np.einsum("kij,kj->ki", C, v) + G
+        Yth = np.empty((N_POINTS, 2))
+        for i in range(N_POINTS):
+            Y = np.empty((2, 7))
+            fn(q[i], qd[i], v[i], a[i], c, Y)
+            Yth[i] = Y @ arm.base_parameters()
+        close(Yth, expected, 1e-12)
