@@ -28,7 +28,7 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +36,9 @@ from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, MissingDependencyError
 from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
+
+if TYPE_CHECKING:
+    from .rigid_body_kernels import ModelKernel
 
 __all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "transform_standard_parameters"]
 
@@ -670,6 +673,30 @@ class RigidBodyModel(EulerLagrangeModel):
         out[n:, :-1] = -self._std_rate(qp, qd)[:, cols]
         out[n:, -1] = tau
         return out
+
+    def model_kernel(self) -> ModelKernel:
+        """The compiled kernels of this robot (:mod:`balsi.models.rigid_body_kernels`).
+
+        Their constants hold the kinematic tree, gravity and the map from the bodies'
+        regressor columns to the base ones (payloads and the unknown/known split included).
+
+        Returns
+        -------
+        ModelKernel
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> kernel = robots.load_robot("two_link_planar").model_kernel()
+        >>> kernel.momentum_equation
+        'balsi.models.rigid_body_kernels:momentum_equation'
+        """
+        from .rigid_body_kernels import rigid_body_kernel
+
+        # Y_std = Y_body P: payload columns are their link's columns times the frame map.
+        eye = np.eye(10 * self._n_bodies)
+        P = np.hstack([eye] + [eye[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
+        return rigid_body_kernel(self._model, P[:, self._cols])
 
     def __repr__(self) -> str:
         return (
