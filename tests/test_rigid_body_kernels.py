@@ -31,9 +31,13 @@ def _skewed_urdf(path):
     """three_link_spatial with a continuous waist and joint axes off the frame's axes."""
     text = robots.robot_path("three_link_spatial").read_text()
     text = text.replace('<joint name="waist" type="revolute">', '<joint name="waist" type="continuous">')
-    text = text.replace('<axis xyz="0 0 1"/>\n    <limit lower="-3.1416"', '<axis xyz="0.6 0 0.8"/>\n    <limit lower="-3.1416"')
-    text = text.replace('<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>')
-    text = text.replace('<axis xyz="0 0 1"/>\n    <limit lower="-0.2"', '<axis xyz="0.48 0.6 -0.64"/>\n    <limit lower="-0.2"')
+    for old, new in [
+        ('<axis xyz="0 0 1"/>\n    <limit lower="-3.1416"', '<axis xyz="0.6 0 0.8"/>\n    <limit lower="-3.1416"'),
+        ('<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>'),
+        ('<axis xyz="0 0 1"/>\n    <limit lower="-0.2"', '<axis xyz="0.48 0.6 -0.64"/>\n    <limit lower="-0.2"'),
+    ]:
+        assert old in text
+        text = text.replace(old, new)
     path.write_text(text)
     return path
 
@@ -52,7 +56,8 @@ def _example_robot(name):
 
 
 def _ur5_payload():
-    return robots.load_robot("ur5_like", gravity=GRAVITY).with_payload("tool0", 2.0, [0.01, 0.02, 0.05], PAYLOAD_INERTIA)
+    ur = robots.load_robot("ur5_like", gravity=GRAVITY)
+    return ur.with_payload("tool0", 2.0, [0.01, 0.02, 0.05], PAYLOAD_INERTIA)
 
 
 BUILDERS = {

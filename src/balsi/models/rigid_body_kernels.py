@@ -201,215 +201,316 @@ def rigid_body_kernel(model: Any, column_map: Any) -> ModelKernel:
     )
 
 
-# -- spatial algebra (3-vectors and 6-vectors [linear, angular] as array slices) ---------------
+# -- spatial algebra ---------------------------------------------------------------------------
+# Small values are tuples (no allocation): 3-vectors, rotations (9, row-major), spatial
+# vectors (6, [linear, angular]), body parameters (10). Per-joint values live in one array
+# J (a row per joint, columns below), filled by the forward pass.
+
+_R, _P, _R0, _P0, _V, _A, _S0, _AUX, _PI = 0, 9, 12, 21, 24, 30, 36, 42, 48
+_WIDTH = 58
 
 
 @numba.njit(cache=True)
-def _cross(a: Any, b: Any, out: Any) -> None:
-    x = a[1] * b[2] - a[2] * b[1]
-    y = a[2] * b[0] - a[0] * b[2]
-    z = a[0] * b[1] - a[1] * b[0]
-    out[0], out[1], out[2] = x, y, z
+def _get3(a: Any, i: int, o: int) -> Any:
+    return a[i, o], a[i, o + 1], a[i, o + 2]
 
 
 @numba.njit(cache=True)
-def _motion_cross(v: Any, w: Any, out: Any) -> None:
-    """out = v × w for motions: [ω × w_lin + v_lin × w_ang, ω × w_ang]."""
-    a = np.empty(3)
-    b = np.empty(3)
-    _cross(v[3:], w[:3], a)
-    _cross(v[:3], w[3:], b)
-    _cross(v[3:], w[3:], out[3:])
-    out[0], out[1], out[2] = a[0] + b[0], a[1] + b[1], a[2] + b[2]
+def _get6(a: Any, i: int, o: int) -> Any:
+    return a[i, o], a[i, o + 1], a[i, o + 2], a[i, o + 3], a[i, o + 4], a[i, o + 5]
 
 
 @numba.njit(cache=True)
-def _force_cross(v: Any, f: Any, out: Any) -> None:
-    """out = v ×* f: [ω × f_lin, v_lin × f_lin + ω × f_ang]."""
-    a = np.empty(3)
-    b = np.empty(3)
-    _cross(v[:3], f[:3], a)
-    _cross(v[3:], f[3:], b)
-    _cross(v[3:], f[:3], out[:3])
-    out[3], out[4], out[5] = a[0] + b[0], a[1] + b[1], a[2] + b[2]
+def _get9(a: Any, i: int, o: int) -> Any:
+    return (
+        a[i, o], a[i, o + 1], a[i, o + 2], a[i, o + 3], a[i, o + 4], a[i, o + 5], a[i, o + 6], a[i, o + 7],
+        a[i, o + 8],
+    )  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _inertia_times(pi: Any, v: Any, out: Any) -> None:
-    """out = I(π) v: [m v_lin + ω × h, h × v_lin + Ī ω] (linear in π, physical or not)."""
-    m = pi[0]
-    h = pi[1:4]
-    wx, wy, wz = v[3], v[4], v[5]
-    a = np.empty(3)
-    b = np.empty(3)
-    _cross(v[3:], h, a)
-    _cross(h, v[:3], b)
-    out[0] = m * v[0] + a[0]
-    out[1] = m * v[1] + a[1]
-    out[2] = m * v[2] + a[2]
-    out[3] = b[0] + pi[4] * wx + pi[5] * wy + pi[7] * wz
-    out[4] = b[1] + pi[5] * wx + pi[6] * wy + pi[8] * wz
-    out[5] = b[2] + pi[7] * wx + pi[8] * wy + pi[9] * wz
+def _get10(a: Any, i: int, o: int) -> Any:
+    return (
+        a[i, o], a[i, o + 1], a[i, o + 2], a[i, o + 3], a[i, o + 4], a[i, o + 5], a[i, o + 6], a[i, o + 7],
+        a[i, o + 8], a[i, o + 9],
+    )  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _momentum_regressor_body(v: Any, out: Any) -> None:
-    """out (6 x 10) with I(π) v = out π: pinocchio's bodyRegressor(0, v)."""
-    out[:, :] = 0.0
-    vx, vy, vz, wx, wy, wz = v[0], v[1], v[2], v[3], v[4], v[5]
-    out[0, 0], out[1, 0], out[2, 0] = vx, vy, vz  # m
-    # h: linear ω × e_k, angular e_k × v_lin
-    out[1, 1], out[2, 1], out[4, 1], out[5, 1] = wz, -wy, -vz, vy
-    out[0, 2], out[2, 2], out[3, 2], out[5, 2] = -wz, wx, vz, -vx
-    out[0, 3], out[1, 3], out[3, 3], out[4, 3] = wy, -wx, -vy, vx
-    # Ī ω, Ī = [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]
-    out[3, 4] = wx
-    out[3, 5], out[4, 5] = wy, wx
-    out[4, 6] = wy
-    out[3, 7], out[5, 7] = wz, wx
-    out[4, 8], out[5, 8] = wz, wy
-    out[5, 9] = wz
+def _column(F: Any, r0: int, k: int) -> Any:
+    return F[r0, k], F[r0 + 1, k], F[r0 + 2, k], F[r0 + 3, k], F[r0 + 4, k], F[r0 + 5, k]
 
 
 @numba.njit(cache=True)
-def _body_regressor(v: Any, a: Any, out: Any) -> None:
-    """out (6 x 10) with I a + v ×* (I v) = out π: pinocchio's bodyRegressor(v, a)."""
-    hv = np.empty((6, 10))
-    _momentum_regressor_body(v, hv)
-    _momentum_regressor_body(a, out)
-    col = np.empty(6)
-    res = np.empty(6)
-    for k in range(10):
-        for r in range(6):
-            col[r] = hv[r, k]
-        _force_cross(v, col, res)
-        for r in range(6):
-            out[r, k] += res[r]
+def _put_column(F: Any, r0: int, k: int, v: Any) -> None:
+    F[r0, k], F[r0 + 1, k], F[r0 + 2, k], F[r0 + 3, k], F[r0 + 4, k], F[r0 + 5, k] = v
 
 
 @numba.njit(cache=True)
-def _motion_to_child(R: Any, p: Any, v: Any, out: Any) -> None:
+def _put(a: Any, i: int, o: int, v: Any) -> None:
+    for k in numba.literal_unroll(range(len(v))):
+        a[i, o + k] = v[k]
+
+
+@numba.njit(cache=True)
+def _cross(a: Any, b: Any) -> Any:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+@numba.njit(cache=True)
+def _rot(R: Any, x: Any) -> Any:
+    """R x."""
+    return (
+        R[0] * x[0] + R[1] * x[1] + R[2] * x[2],
+        R[3] * x[0] + R[4] * x[1] + R[5] * x[2],
+        R[6] * x[0] + R[7] * x[1] + R[8] * x[2],
+    )
+
+
+@numba.njit(cache=True)
+def _rot_t(R: Any, x: Any) -> Any:
+    """Rᵀ x."""
+    return (
+        R[0] * x[0] + R[3] * x[1] + R[6] * x[2],
+        R[1] * x[0] + R[4] * x[1] + R[7] * x[2],
+        R[2] * x[0] + R[5] * x[1] + R[8] * x[2],
+    )
+
+
+@numba.njit(cache=True)
+def _matmul(A: Any, B: Any) -> Any:
+    return (
+        A[0] * B[0] + A[1] * B[3] + A[2] * B[6], A[0] * B[1] + A[1] * B[4] + A[2] * B[7],
+        A[0] * B[2] + A[1] * B[5] + A[2] * B[8],
+        A[3] * B[0] + A[4] * B[3] + A[5] * B[6], A[3] * B[1] + A[4] * B[4] + A[5] * B[7],
+        A[3] * B[2] + A[4] * B[5] + A[5] * B[8],
+        A[6] * B[0] + A[7] * B[3] + A[8] * B[6], A[6] * B[1] + A[7] * B[4] + A[8] * B[7],
+        A[6] * B[2] + A[7] * B[5] + A[8] * B[8],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _add6(a: Any, b: Any) -> Any:
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5]
+
+
+@numba.njit(cache=True)
+def _scale6(s: float, a: Any) -> Any:
+    return s * a[0], s * a[1], s * a[2], s * a[3], s * a[4], s * a[5]
+
+
+@numba.njit(cache=True)
+def _dot6(a: Any, b: Any) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+
+
+@numba.njit(cache=True)
+def _motion_cross(v: Any, w: Any) -> Any:
+    """v × w for motions: [ω × w_lin + v_lin × w_ang, ω × w_ang]."""
+    a = _cross(v[3:], w[:3])
+    b = _cross(v[:3], w[3:])
+    e = _cross(v[3:], w[3:])
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2], e[0], e[1], e[2]
+
+
+@numba.njit(cache=True)
+def _force_cross(v: Any, f: Any) -> Any:
+    """v ×* f: [ω × f_lin, v_lin × f_lin + ω × f_ang]."""
+    a = _cross(v[3:], f[:3])
+    b = _cross(v[:3], f[:3])
+    e = _cross(v[3:], f[3:])
+    return a[0], a[1], a[2], b[0] + e[0], b[1] + e[1], b[2] + e[2]
+
+
+@numba.njit(cache=True)
+def _motion_to_child(R: Any, p: Any, v: Any) -> Any:
     """A parent-frame motion in the child's frame (child at R, p in the parent)."""
     w = v[3:]
-    lin = np.empty(3)
-    _cross(w, p, lin)
-    lin[0] += v[0]
-    lin[1] += v[1]
-    lin[2] += v[2]
-    for r in range(3):
-        out[r] = R[0, r] * lin[0] + R[1, r] * lin[1] + R[2, r] * lin[2]
-        out[3 + r] = R[0, r] * w[0] + R[1, r] * w[1] + R[2, r] * w[2]
+    a = _cross(w, p)
+    lin = _rot_t(R, (v[0] + a[0], v[1] + a[1], v[2] + a[2]))
+    ang = _rot_t(R, w)
+    return lin[0], lin[1], lin[2], ang[0], ang[1], ang[2]
 
 
 @numba.njit(cache=True)
-def _force_to_parent(R: Any, p: Any, f: Any, out: Any) -> None:
+def _motion_to_parent(R: Any, p: Any, v: Any) -> Any:
+    """A child-frame motion in the parent's frame: [R v_lin + p × R ω, R ω]."""
+    ang = _rot(R, v[3:])
+    lin = _rot(R, v[:3])
+    a = _cross(p, ang)
+    return lin[0] + a[0], lin[1] + a[1], lin[2] + a[2], ang[0], ang[1], ang[2]
+
+
+@numba.njit(cache=True)
+def _force_to_parent(R: Any, p: Any, f: Any) -> Any:
     """A child-frame force in the parent's frame: [R f_lin, R f_ang + p × R f_lin]."""
-    lin = np.empty(3)
-    ang = np.empty(3)
-    for r in range(3):
-        lin[r] = R[r, 0] * f[0] + R[r, 1] * f[1] + R[r, 2] * f[2]
-        ang[r] = R[r, 0] * f[3] + R[r, 1] * f[4] + R[r, 2] * f[5]
-    arm = np.empty(3)
-    _cross(p, lin, arm)
-    for r in range(3):
-        out[r] = lin[r]
-        out[3 + r] = ang[r] + arm[r]
+    lin = _rot(R, f[:3])
+    ang = _rot(R, f[3:])
+    a = _cross(p, lin)
+    return lin[0], lin[1], lin[2], ang[0] + a[0], ang[1] + a[1], ang[2] + a[2]
 
 
 @numba.njit(cache=True)
-def _regressor_to_parent(R: Any, p: Any, F: Any) -> None:
-    """Every column of a 6 x 10 force regressor to the parent's frame, in place."""
-    col = np.empty(6)
-    res = np.empty(6)
-    for k in range(10):
-        for r in range(6):
-            col[r] = F[r, k]
-        _force_to_parent(R, p, col, res)
-        for r in range(6):
-            F[r, k] = res[r]
+def _inertia_times(pi: Any, v: Any) -> Any:
+    """I(π) v: [m v_lin + ω × h, h × v_lin + Ī ω] (linear in π, physical or not)."""
+    m = pi[0]
+    h = pi[1:4]
+    w = v[3:]
+    a = _cross(w, h)
+    b = _cross(h, v[:3])
+    return (
+        m * v[0] + a[0],
+        m * v[1] + a[1],
+        m * v[2] + a[2],
+        b[0] + pi[4] * w[0] + pi[5] * w[1] + pi[7] * w[2],
+        b[1] + pi[5] * w[0] + pi[6] * w[1] + pi[8] * w[2],
+        b[2] + pi[7] * w[0] + pi[8] * w[1] + pi[9] * w[2],
+    )
 
 
 @numba.njit(cache=True)
-def _params_to_parent(R: Any, p: Any, pi: Any, out: Any) -> None:
-    """Add to ``out`` ten body parameters moved from the child's frame to the parent's.
+def _momentum_regressor_body(v: Any, F: Any, r0: int) -> None:
+    """F[r0 : r0 + 6] (6 x 10) with I(π) v = F π: pinocchio's bodyRegressor(0, v)."""
+    for r in range(r0, r0 + 6):
+        for k in range(10):
+            F[r, k] = 0.0
+    vx, vy, vz, wx, wy, wz = v
+    F[r0, 0], F[r0 + 1, 0], F[r0 + 2, 0] = vx, vy, vz  # m
+    # h: linear ω × e_k, angular e_k × v_lin
+    F[r0 + 1, 1], F[r0 + 2, 1], F[r0 + 4, 1], F[r0 + 5, 1] = wz, -wy, -vz, vy
+    F[r0, 2], F[r0 + 2, 2], F[r0 + 3, 2], F[r0 + 5, 2] = -wz, wx, vz, -vx
+    F[r0, 3], F[r0 + 1, 3], F[r0 + 3, 3], F[r0 + 4, 3] = wy, -wx, -vy, vx
+    # Ī ω, Ī = [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]
+    F[r0 + 3, 4] = wx
+    F[r0 + 3, 5], F[r0 + 4, 5] = wy, wx
+    F[r0 + 4, 6] = wy
+    F[r0 + 3, 7], F[r0 + 5, 7] = wz, wx
+    F[r0 + 4, 8], F[r0 + 5, 8] = wz, wy
+    F[r0 + 5, 9] = wz
+
+
+@numba.njit(cache=True)
+def _params_to_parent(R: Any, p: Any, pi: Any) -> Any:
+    """Ten body parameters moved from the child's frame to the parent's.
 
     m' = m, h' = R h + m p, Ī' = R Ī Rᵀ + m(|p|² 1 − p pᵀ) + 2 (p·Rh) 1 − (Rh) pᵀ − p (Rh)ᵀ
     (:func:`balsi.models.rigid_body.transform_standard_parameters`).
     """
     m = pi[0]
-    inertia = np.empty((3, 3))
-    inertia[0, 0], inertia[0, 1], inertia[1, 1] = pi[4], pi[5], pi[6]
-    inertia[0, 2], inertia[1, 2], inertia[2, 2] = pi[7], pi[8], pi[9]
-    inertia[1, 0], inertia[2, 0], inertia[2, 1] = pi[5], pi[7], pi[8]
-    rh = np.empty(3)
-    for r in range(3):
-        rh[r] = R[r, 0] * pi[1] + R[r, 1] * pi[2] + R[r, 2] * pi[3]
-    tmp = np.empty((3, 3))
-    for r in range(3):
-        for s in range(3):
-            tmp[r, s] = R[r, 0] * inertia[0, s] + R[r, 1] * inertia[1, s] + R[r, 2] * inertia[2, s]
-    rot = np.empty((3, 3))
-    for r in range(3):
-        for s in range(3):
-            rot[r, s] = tmp[r, 0] * R[s, 0] + tmp[r, 1] * R[s, 1] + tmp[r, 2] * R[s, 2]
+    rh = _rot(R, pi[1:4])
+    ixx, ixy, iyy, ixz, iyz, izz = pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
+    # T = R Ī, then R Ī Rᵀ (six distinct entries)
+    t00 = R[0] * ixx + R[1] * ixy + R[2] * ixz
+    t01 = R[0] * ixy + R[1] * iyy + R[2] * iyz
+    t02 = R[0] * ixz + R[1] * iyz + R[2] * izz
+    t10 = R[3] * ixx + R[4] * ixy + R[5] * ixz
+    t11 = R[3] * ixy + R[4] * iyy + R[5] * iyz
+    t12 = R[3] * ixz + R[4] * iyz + R[5] * izz
+    t20 = R[6] * ixx + R[7] * ixy + R[8] * ixz
+    t21 = R[6] * ixy + R[7] * iyy + R[8] * iyz
+    t22 = R[6] * ixz + R[7] * iyz + R[8] * izz
     pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-    prh = p[0] * rh[0] + p[1] * rh[1] + p[2] * rh[2]
-    for r in range(3):
-        for s in range(3):
-            diag = m * pp + 2.0 * prh if r == s else 0.0
-            rot[r, s] += diag - m * p[r] * p[s] - rh[r] * p[s] - p[r] * rh[s]
-    out[0] += m
-    for r in range(3):
-        out[1 + r] += rh[r] + m * p[r]
-    out[4] += rot[0, 0]
-    out[5] += rot[0, 1]
-    out[6] += rot[1, 1]
-    out[7] += rot[0, 2]
-    out[8] += rot[1, 2]
-    out[9] += rot[2, 2]
+    d = m * pp + 2.0 * (p[0] * rh[0] + p[1] * rh[1] + p[2] * rh[2])
+    return (
+        m,
+        rh[0] + m * p[0],
+        rh[1] + m * p[1],
+        rh[2] + m * p[2],
+        t00 * R[0] + t01 * R[1] + t02 * R[2] + d - m * p[0] * p[0] - 2.0 * rh[0] * p[0],
+        t00 * R[3] + t01 * R[4] + t02 * R[5] - m * p[0] * p[1] - rh[0] * p[1] - p[0] * rh[1],
+        t10 * R[3] + t11 * R[4] + t12 * R[5] + d - m * p[1] * p[1] - 2.0 * rh[1] * p[1],
+        t00 * R[6] + t01 * R[7] + t02 * R[8] - m * p[0] * p[2] - rh[0] * p[2] - p[0] * rh[2],
+        t10 * R[6] + t11 * R[7] + t12 * R[8] - m * p[1] * p[2] - rh[1] * p[2] - p[1] * rh[2],
+        t20 * R[6] + t21 * R[7] + t22 * R[8] + d - m * p[2] * p[2] - 2.0 * rh[2] * p[2],
+    )
 
 
 # -- kinematics -----------------------------------------------------------------------------
 
 
 @numba.njit(cache=True)
-def _subspace(c: Any, i: int, out: Any) -> None:
-    """Joint i's motion subspace S_i in its own frame."""
-    base = _HEADER + _JOINT * i
-    out[:] = 0.0
-    off = 0 if int(c[base + 1]) == _PRISMATIC else 3
-    out[off] = c[base + 2]
-    out[off + 1] = c[base + 3]
-    out[off + 2] = c[base + 4]
+def _parent(c: Any, i: int) -> int:
+    return int(c[_HEADER + _JOINT * i])
 
 
 @numba.njit(cache=True)
-def _joint_placements(q: Any, c: Any, R: Any, p: Any) -> None:
-    """R[i], p[i]: joint i's frame in its parent's frame at q (placement times joint motion)."""
+def _subspace(c: Any, i: int) -> Any:
+    """Joint i's motion subspace S_i in its own frame: [u, 0] (prismatic) or [0, u]."""
+    base = _HEADER + _JOINT * i
+    ux, uy, uz = c[base + 2], c[base + 3], c[base + 4]
+    if int(c[base + 1]) == _PRISMATIC:
+        return ux, uy, uz, 0.0, 0.0, 0.0
+    return 0.0, 0.0, 0.0, ux, uy, uz
+
+
+@numba.njit(cache=True)
+def _placements(q: Any, c: Any, J: Any) -> None:
+    """Joint frames in their parents' frames (placement times joint motion) and in the base frame."""
     n = int(c[0])
     for i in range(n):
         base = _HEADER + _JOINT * i
-        ux, uy, uz = c[base + 2], c[base + 3], c[base + 4]
-        P = c[base + 5 : base + 14]
-        t = c[base + 14 : base + 17]
-        J = np.empty((3, 3))
+        u = (c[base + 2], c[base + 3], c[base + 4])
+        P = (
+            c[base + 5], c[base + 6], c[base + 7], c[base + 8], c[base + 9], c[base + 10], c[base + 11],
+            c[base + 12], c[base + 13],
+        )  # fmt: skip
+        t = (c[base + 14], c[base + 15], c[base + 16])
         if int(c[base + 1]) == _PRISMATIC:
-            J[:, :] = 0.0
-            J[0, 0] = J[1, 1] = J[2, 2] = 1.0
-            for r in range(3):
-                p[i, r] = t[r] + q[i] * (P[3 * r] * ux + P[3 * r + 1] * uy + P[3 * r + 2] * uz)
+            R = P
+            d = _rot(P, u)
+            p = (t[0] + q[i] * d[0], t[1] + q[i] * d[1], t[2] + q[i] * d[2])
         else:  # Rodrigues: cos 1 + sin [u]x + (1 - cos) u uᵀ
-            s = np.sin(q[i])
+            sn = np.sin(q[i])
             co = np.cos(q[i])
             k = 1.0 - co
-            J[0, 0], J[0, 1], J[0, 2] = co + k * ux * ux, k * ux * uy - s * uz, k * ux * uz + s * uy
-            J[1, 0], J[1, 1], J[1, 2] = k * uy * ux + s * uz, co + k * uy * uy, k * uy * uz - s * ux
-            J[2, 0], J[2, 1], J[2, 2] = k * uz * ux - s * uy, k * uz * uy + s * ux, co + k * uz * uz
-            for r in range(3):
-                p[i, r] = t[r]
-        for r in range(3):
-            for s_ in range(3):
-                R[i, r, s_] = P[3 * r] * J[0, s_] + P[3 * r + 1] * J[1, s_] + P[3 * r + 2] * J[2, s_]
+            ux, uy, uz = u
+            rot = (
+                co + k * ux * ux, k * ux * uy - sn * uz, k * ux * uz + sn * uy,
+                k * uy * ux + sn * uz, co + k * uy * uy, k * uy * uz - sn * ux,
+                k * uz * ux - sn * uy, k * uz * uy + sn * ux, co + k * uz * uz,
+            )  # fmt: skip
+            R = _matmul(P, rot)
+            p = t
+        _put(J, i, _R, R)
+        _put(J, i, _P, p)
+        parent = int(c[base])
+        if parent < 0:
+            _put(J, i, _R0, R)
+            _put(J, i, _P0, p)
+        else:
+            Rp = _get9(J, parent, _R0)
+            pp = _get3(J, parent, _P0)
+            d = _rot(Rp, p)
+            _put(J, i, _R0, _matmul(Rp, R))
+            _put(J, i, _P0, (pp[0] + d[0], pp[1] + d[1], pp[2] + d[2]))
+
+
+@numba.njit(cache=True)
+def _forward(q: Any, v: Any, a: Any, c: Any, J: Any, with_bias: bool, with_a: bool) -> None:
+    """Placements, body velocities V, accelerations A (−g at the base; V × S q̇ only
+    ``with_bias``; S q̈ only ``with_a``) and the joint axes S in the base frame, into J."""
+    n = int(c[0])
+    _placements(q, c, J)
+    base_acc = (-c[3], -c[4], -c[5], 0.0, 0.0, 0.0)
+    for i in range(n):
+        R = _get9(J, i, _R)
+        p = _get3(J, i, _P)
+        parent = _parent(c, i)
+        S = _subspace(c, i)
+        vs = _scale6(v[i], S)
+        if parent < 0:
+            V = vs
+            A = _motion_to_child(R, p, base_acc)
+        else:
+            V = _add6(_motion_to_child(R, p, _get6(J, parent, _V)), vs)
+            A = _motion_to_child(R, p, _get6(J, parent, _A))
+        if with_bias:
+            A = _add6(A, _motion_cross(V, vs))
+        if with_a:
+            A = _add6(A, _scale6(a[i], S))
+        _put(J, i, _V, V)
+        _put(J, i, _A, A)
+        _put(J, i, _S0, _motion_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), S))
 
 
 @numba.njit(cache=True)
@@ -437,41 +538,13 @@ def forward_kinematics(q: Any, c: Any, R: Any, p: Any) -> None:
     True
     """
     n = int(c[0])
-    Rl = np.empty((n, 3, 3))
-    pl = np.empty((n, 3))
-    _joint_placements(q, c, Rl, pl)
+    J = np.empty((n, _WIDTH))
+    _placements(q, c, J)
     for i in range(n):
-        parent = int(c[_HEADER + _JOINT * i])
-        if parent < 0:
-            R[i, :, :] = Rl[i]
-            p[i, :] = pl[i]
-            continue
         for r in range(3):
-            p[i, r] = p[parent, r] + R[parent, r, 0] * pl[i, 0] + R[parent, r, 1] * pl[i, 1] + R[parent, r, 2] * pl[i, 2]
+            p[i, r] = J[i, _P0 + r]
             for s in range(3):
-                R[i, r, s] = R[parent, r, 0] * Rl[i, 0, s] + R[parent, r, 1] * Rl[i, 1, s] + R[parent, r, 2] * Rl[i, 2, s]
-
-
-@numba.njit(cache=True)
-def _velocities(q: Any, qd: Any, c: Any, R: Any, p: Any, V: Any, Ag: Any) -> None:
-    """Placements, body velocities V[i] and gravity accelerations Ag[i] (−g at the base), local."""
-    n = int(c[0])
-    _joint_placements(q, c, R, p)
-    base_g = np.zeros(6)
-    base_g[0], base_g[1], base_g[2] = -c[3], -c[4], -c[5]
-    zero = np.zeros(6)
-    S = np.empty(6)
-    for i in range(n):
-        parent = int(c[_HEADER + _JOINT * i])
-        if parent < 0:
-            _motion_to_child(R[i], p[i], zero, V[i])
-            _motion_to_child(R[i], p[i], base_g, Ag[i])
-        else:
-            _motion_to_child(R[i], p[i], V[parent], V[i])
-            _motion_to_child(R[i], p[i], Ag[parent], Ag[i])
-        _subspace(c, i, S)
-        for r in range(6):
-            V[i, r] += S[r] * qd[i]
+                R[i, r, s] = J[i, _R0 + 3 * r + s]
 
 
 # -- regressors ---------------------------------------------------------------------------
@@ -482,7 +555,9 @@ def joint_torque_regressor(q: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
     """Y(q, v, a), τ = Y π in the bodies' standard parameters, with the packed gravity.
 
     As pinocchio's ``computeJointTorqueRegressor``: column block k belongs to joint k's
-    body, π_k = [m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz].
+    body, π_k = [m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]. Body k's force regressor
+    B(V_k, A_k) goes to the base frame once, and Y[i, block k] = (⁰X_i S_i)ᵀ ⁰X_k* B for
+    each joint i supporting body k.
 
     Parameters
     ----------
@@ -503,84 +578,70 @@ def joint_torque_regressor(q: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
     (6, 60)
     """
     n = int(c[0])
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    V = np.empty((n, 6))
-    A = np.empty((n, 6))
-    _joint_placements(q, c, R, p)
-    A0 = np.zeros(6)
-    A0[0], A0[1], A0[2] = -c[3], -c[4], -c[5]
-    zero = np.zeros(6)
-    S = np.empty(6)
-    vs = np.empty(6)
-    cr = np.empty(6)
+    J = np.empty((n, _WIDTH))
+    F = np.empty((12, 10))
+    _forward(q, v, a, c, J, True, True)
     for i in range(n):
-        parent = int(c[_HEADER + _JOINT * i])
-        _motion_to_child(R[i], p[i], zero if parent < 0 else V[parent], V[i])
-        _motion_to_child(R[i], p[i], A0 if parent < 0 else A[parent], A[i])
-        _subspace(c, i, S)
-        for r in range(6):
-            vs[r] = S[r] * v[i]
-            V[i, r] += vs[r]
-        _motion_cross(V[i], vs, cr)
-        for r in range(6):
-            A[i, r] += S[r] * a[i] + cr[r]
-    Y[:, :] = 0.0
-    F = np.empty((6, 10))
+        for k in range(10 * n):
+            Y[i, k] = 0.0
     for k in range(n):
-        _body_regressor(V[k], A[k], F)
+        V = _get6(J, k, _V)
+        _momentum_regressor_body(_get6(J, k, _A), F, 0)
+        _momentum_regressor_body(V, F, 6)
+        R0 = _get9(J, k, _R0)
+        p0 = _get3(J, k, _P0)
+        for col in range(10):  # B(V, A) = H(A) + V ×* H(V), to the base frame
+            f = _add6(_column(F, 0, col), _force_cross(V, _column(F, 6, col)))
+            _put_column(F, 0, col, _force_to_parent(R0, p0, f))
         i = k
-        while True:
-            _subspace(c, i, S)
+        while i >= 0:
+            S0 = _get6(J, i, _S0)
             for col in range(10):
-                acc = 0.0
-                for r in range(6):
-                    acc += S[r] * F[r, col]
-                Y[i, 10 * k + col] = acc
-            parent = int(c[_HEADER + _JOINT * i])
-            if parent < 0:
-                break
-            _regressor_to_parent(R[i], p[i], F)
-            i = parent
+                Y[i, 10 * k + col] = _dot6(S0, _column(F, 0, col))
+            i = _parent(c, i)
 
 
 @numba.njit(cache=True)
 def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: bool) -> None:
-    """Y_M and Y_CG in body parameters (``sparse`` False), or W's regressor blocks via S."""
+    """Y_M and Y_CG in body parameters (``sparse`` False), or W's regressor blocks via S.
+
+    Body k: F1 = B(V_k) (its momentum regressor: Y_M projects it on S_i, the kinetic-energy
+    gradient on V_i × S_i) and F2 = B(0, Ag_k) (its weight), both in the base frame.
+    """
     n = int(c[0])
-    n_par = int(c[1])
     nnz = int(c[2])
     ptr = _HEADER + _JOINT * n
     idx = ptr + 10 * n + 1
     val = idx + nnz
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    V = np.empty((n, 6))
-    Ag = np.empty((n, 6))
-    _velocities(q, qd, c, R, p, V, Ag)
-    F1 = np.empty((6, 10))  # body k's momentum regressor B(V_k), carried up the tree
-    F2 = np.empty((6, 10))  # its gravity-force regressor B(0, Ag_k)
-    S = np.empty(6)
-    St = np.empty(6)
+    J = np.empty((n, _WIDTH))
+    F = np.empty((12, 10))
+    # Accelerations without the Coriolis term nor q̈: the weight's −g carried to each body.
+    _forward(q, qd, qd, c, J, False, False)
+    for i in range(n):  # the kinetic-energy axes V_i × S_i in the base frame
+        St = _motion_cross(_get6(J, i, _V), _subspace(c, i))
+        _put(J, i, _AUX, _motion_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), St))
     start = stop = 0
     for k in range(n):
-        _momentum_regressor_body(V[k], F1)
-        _momentum_regressor_body(Ag[k], F2)
+        _momentum_regressor_body(_get6(J, k, _V), F, 0)
+        _momentum_regressor_body(_get6(J, k, _A), F, 6)
+        R0 = _get9(J, k, _R0)
+        p0 = _get3(J, k, _P0)
+        for col in range(10):
+            _put_column(F, 0, col, _force_to_parent(R0, p0, _column(F, 0, col)))
+            _put_column(F, 6, col, _force_to_parent(R0, p0, _column(F, 6, col)))
         i = k
-        while True:
-            _subspace(c, i, S)
-            _motion_cross(V[i], S, St)  # ∂V_k/∂q_i = ᵏX_i (V_i × S_i)
+        while i >= 0:
+            S0 = _get6(J, i, _S0)
+            St0 = _get6(J, i, _AUX)  # ∂V_k/∂q_i = ᵏX_i (V_i × S_i)
             for col in range(10):
                 row = 10 * k + col
                 if sparse:
                     start, stop = int(c[ptr + row]), int(c[ptr + row + 1])
                     if start == stop:
                         continue
-                ym = 0.0
-                yc = 0.0
-                for r in range(6):
-                    ym += S[r] * F1[r, col]
-                    yc += St[r] * F1[r, col] - S[r] * F2[r, col]
+                f1 = _column(F, 0, col)
+                ym = _dot6(S0, f1)
+                yc = _dot6(St0, f1) - _dot6(S0, _column(F, 6, col))
                 if sparse:
                     for e in range(start, stop):
                         j = int(c[idx + e])
@@ -589,15 +650,7 @@ def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: b
                 else:
                     Ym[i, row] = ym
                     Ycg[i, row] = yc
-            parent = int(c[_HEADER + _JOINT * i])
-            if parent < 0:
-                break
-            _regressor_to_parent(R[i], p[i], F1)
-            _regressor_to_parent(R[i], p[i], F2)
-            i = parent
-    if sparse:
-        for i in range(n):
-            W[i, n_par] = 0.0
+            i = _parent(c, i)
 
 
 @numba.njit(cache=True)
@@ -625,8 +678,10 @@ def standard_momentum_regressors(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any) -> 
     >>> float(np.abs(Ym).max())
     0.0
     """
-    Ym[:, :] = 0.0
-    Ycg[:, :] = 0.0
+    for i in range(Ym.shape[0]):
+        for k in range(Ym.shape[1]):
+            Ym[i, k] = 0.0
+            Ycg[i, k] = 0.0
     _momentum_pass(q, qd, c, Ym, Ycg, Ym, False)
 
 
@@ -653,10 +708,13 @@ def momentum_equation(q: Any, qd: Any, tau: Any, c: Any, W: Any) -> None:
     [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     """
     n = int(c[0])
-    W[:, :] = 0.0
+    last = W.shape[1] - 1
+    for i in range(2 * n):
+        for k in range(last + 1):
+            W[i, k] = 0.0
     _momentum_pass(q, qd, c, W, W, W, True)
     for i in range(n):
-        W[n + i, W.shape[1] - 1] = tau[i]
+        W[n + i, last] = tau[i]
 
 
 # -- dynamics -----------------------------------------------------------------------------
@@ -697,72 +755,38 @@ def mass_and_bias(q: Any, qd: Any, theta: Any, c: Any, M: Any, b: Any) -> None:
     ptr = _HEADER + _JOINT * n
     idx = ptr + 10 * n + 1
     val = idx + nnz
-    pi = np.zeros((n, 10))
-    for k in range(n):
+    J = np.empty((n, _WIDTH))
+    _forward(q, qd, qd, c, J, True, False)
+    for k in range(n):  # π̃ = S θ (later the composite inertias)
         for col in range(10):
             row = 10 * k + col
             acc = 0.0
             for e in range(int(c[ptr + row]), int(c[ptr + row + 1])):
                 acc += c[val + e] * theta[int(c[idx + e])]
-            pi[k, col] = acc
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    V = np.empty((n, 6))
-    A = np.empty((n, 6))
-    f = np.empty((n, 6))
-    _joint_placements(q, c, R, p)
-    A0 = np.zeros(6)
-    A0[0], A0[1], A0[2] = -c[3], -c[4], -c[5]
-    zero = np.zeros(6)
-    S = np.empty(6)
-    vs = np.empty(6)
-    tmp = np.empty(6)
-    h = np.empty(6)
-    for i in range(n):  # Newton–Euler, forward: velocities, accelerations, body forces
-        parent = int(c[_HEADER + _JOINT * i])
-        _motion_to_child(R[i], p[i], zero if parent < 0 else V[parent], V[i])
-        _motion_to_child(R[i], p[i], A0 if parent < 0 else A[parent], A[i])
-        _subspace(c, i, S)
-        for r in range(6):
-            vs[r] = S[r] * qd[i]
-            V[i, r] += vs[r]
-        _motion_cross(V[i], vs, tmp)
-        for r in range(6):
-            A[i, r] += tmp[r]
-        _inertia_times(pi[i], A[i], f[i])
-        _inertia_times(pi[i], V[i], h)
-        _force_cross(V[i], h, tmp)
-        for r in range(6):
-            f[i, r] += tmp[r]
-    F = np.empty(6)
+            J[k, _PI + col] = acc
+    for i in range(n):  # body forces I a + v ×* I v
+        pi = _get10(J, i, _PI)
+        V = _get6(J, i, _V)
+        f = _add6(_inertia_times(pi, _get6(J, i, _A)), _force_cross(V, _inertia_times(pi, V)))
+        _put(J, i, _AUX, f)
     for i in range(n - 1, -1, -1):  # backward: joint torques, and composite inertias for M
-        _subspace(c, i, S)
-        acc = 0.0
-        for r in range(6):
-            acc += S[r] * f[i, r]
-        b[i] = acc
-        _inertia_times(pi[i], S, F)  # pi[i] is complete: children come after their parent
-        acc = 0.0
-        for r in range(6):
-            acc += S[r] * F[r]
-        M[i, i] = acc
+        S = _subspace(c, i)
+        f = _get6(J, i, _AUX)
+        b[i] = _dot6(S, f)
+        pi = _get10(J, i, _PI)  # complete: children come after their parent
+        # In the base frame, M[i, j] = (⁰X_j S_j)ᵀ ⁰X_i* (I_i^c S_i) for j supporting i.
+        F0 = _force_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), _inertia_times(pi, S))
         j = i
-        while True:
-            parent = int(c[_HEADER + _JOINT * j])
-            if parent < 0:
-                break
-            _force_to_parent(R[j], p[j], F, tmp)
-            F[:] = tmp
-            j = parent
-            _subspace(c, j, S)
-            acc = 0.0
-            for r in range(6):
-                acc += S[r] * F[r]
-            M[i, j] = acc
-            M[j, i] = acc
-        parent = int(c[_HEADER + _JOINT * i])
+        while j >= 0:
+            m_ij = _dot6(_get6(J, j, _S0), F0)
+            M[i, j] = m_ij
+            M[j, i] = m_ij
+            j = _parent(c, j)
+        parent = _parent(c, i)
         if parent >= 0:
-            _force_to_parent(R[i], p[i], f[i], tmp)
-            for r in range(6):
-                f[parent, r] += tmp[r]
-            _params_to_parent(R[i], p[i], pi[i], pi[parent])
+            R = _get9(J, i, _R)
+            p = _get3(J, i, _P)
+            _put(J, parent, _AUX, _add6(_get6(J, parent, _AUX), _force_to_parent(R, p, f)))
+            moved = _params_to_parent(R, p, pi)
+            for k in range(10):
+                J[parent, _PI + k] += moved[k]
