@@ -606,7 +606,7 @@ def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: b
     """Y_M and Y_CG in body parameters (``sparse`` False), or W's regressor blocks via S.
 
     Body k: F1 = B(V_k) (its momentum regressor: Y_M projects it on S_i, the kinetic-energy
-    gradient on V_i × S_i) and F2 = B(0, Ag_k) (its weight), both in the base frame.
+    gradient on V_i × S_i) and F2 = B(0, Ag_k) (its weight, Ag_k = −g), both in the base frame.
     """
     n = int(c[0])
     nnz = int(c[2])
@@ -615,20 +615,25 @@ def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: b
     val = idx + nnz
     J = np.empty((n, _WIDTH))
     F = np.empty((12, 10))
-    # Accelerations without the Coriolis term nor q̈: the weight's −g carried to each body.
     _forward(q, qd, qd, c, J, False, False)
     for i in range(n):  # the kinetic-energy axes V_i × S_i in the base frame
         St = _motion_cross(_get6(J, i, _V), _subspace(c, i))
         _put(J, i, _AUX, _motion_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), St))
     start = stop = 0
+    w = (-c[3], -c[4], -c[5])  # the base's acceleration −g (pinocchio's convention)
     for k in range(n):
         _momentum_regressor_body(_get6(J, k, _V), F, 0)
-        _momentum_regressor_body(_get6(J, k, _A), F, 6)
         R0 = _get9(J, k, _R0)
         p0 = _get3(J, k, _P0)
         for col in range(10):
             _put_column(F, 0, col, _force_to_parent(R0, p0, _column(F, 0, col)))
-            _put_column(F, 6, col, _force_to_parent(R0, p0, _column(F, 6, col)))
+        # B(0, Ag_k) in the base frame, Ag_k = [−g, 0] in body k's axes: the m column is
+        # [−g, p0 × −g], the m·c columns [0, (R0 e_j) × −g]; the inertia columns vanish.
+        a = _cross(p0, w)
+        _put_column(F, 6, 0, (w[0], w[1], w[2], a[0], a[1], a[2]))
+        for j in range(3):
+            a = _cross((R0[j], R0[3 + j], R0[6 + j]), w)
+            _put_column(F, 6, 1 + j, (0.0, 0.0, 0.0, a[0], a[1], a[2]))
         i = k
         while i >= 0:
             S0 = _get6(J, i, _S0)
@@ -641,7 +646,9 @@ def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: b
                         continue
                 f1 = _column(F, 0, col)
                 ym = _dot6(S0, f1)
-                yc = _dot6(St0, f1) - _dot6(S0, _column(F, 6, col))
+                yc = _dot6(St0, f1)
+                if col < 4:
+                    yc -= _dot6(S0, _column(F, 6, col))
                 if sparse:
                     for e in range(start, stop):
                         j = int(c[idx + e])
