@@ -11,14 +11,15 @@ frame's origin). The kernels:
 
 - :func:`forward_kinematics`: every joint frame's placement in the base frame;
 - :func:`joint_torque_regressor`: Y(q, v, a) with τ = Y π (pinocchio's
-  ``computeJointTorqueRegressor``), by a forward pass for the body velocities and
-  accelerations and a backward pass carrying each body's 6 x 10 force regressor to the
-  joints that support it;
-- :func:`standard_momentum_regressors`: in one such pass, Y_M(q, q̇) = Y(q, 0, q̇) without
-  gravity, and Y_CG = ∂T/∂q regressor − Y_G. Body k's velocity V_k has
-  ∂V_k/∂q_i = ᵏX_i (V_i × S_i) for each joint i supporting it, so the kinetic-energy
-  gradient's block is (V_i × S_i)ᵀ ⁱX_k* B(V_k), B(V) the regressor of the momentum I V:
-  the same backward pass as Y_M's (which projects B(V_k) on S_i) with another axis;
+  ``computeJointTorqueRegressor``). A forward pass gives the body velocities and
+  accelerations; body k's 6 x 10 force regressor B_k goes to the base frame once, and the
+  block of joint i (i supporting k) is (⁰X_i S_i)ᵀ ⁰X_k* B_k: the joint axes are carried
+  to the base frame instead of every regressor up the tree;
+- :func:`standard_momentum_regressors`: in one such sweep, Y_M(q, q̇) = Y(q, 0, q̇) without
+  gravity, and Y_CG = ∂T/∂q regressor − Y_G (as RigidBodyModel computes it). Body k's
+  velocity V_k has ∂V_k/∂q_i = ᵏX_i (V_i × S_i) for each joint i supporting it, so the
+  kinetic-energy gradient's block is (V_i × S_i)ᵀ ⁱX_k* B(V_k), B(V) the regressor of the
+  momentum I V: Y_M's projection of B(V_k) with another axis;
 - :func:`momentum_equation` and :func:`mass_and_bias`: the model kernels of the
   compiled-kernel contract, in base parameters θ.
 
