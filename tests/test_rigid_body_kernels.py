@@ -15,7 +15,7 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 
 from balsi.core.errors import InvalidArgumentError, MissingDependencyError
-from balsi.core.kernels import resolve
+from balsi.core.kernels import kernel_module, resolve
 from balsi.models import RigidBodyModel, robots
 from balsi.models import rigid_body_kernels as rk
 from balsi.models.rigid_body import transform_standard_parameters
@@ -264,6 +264,44 @@ def test_momentum_equation_matches_the_python_class_and_pinocchio(robot):
         M, _, ctv, g = pinocchio_dynamics(pm, pd, robot.pinocchio_configuration(q), v)
         assert_close(W[:n, :-1] @ theta, M @ v, what="Y_M θ")
         assert_close(-W[n:, :-1] @ theta, ctv - g, what="Y_CG θ")
+
+
+PLANT_SOURCE = """\
+import numba
+import numpy as np
+
+from balsi.models.rigid_body_kernels import mass_and_bias
+
+N_PARAMS = {n_params}
+
+
+@numba.njit(cache=True)
+def derivative(t, x, u, p, dx):
+    n = x.size // 2
+    M = np.empty((n, n))
+    b = np.empty(n)
+    mass_and_bias(x[:n], x[n:], p[:N_PARAMS], p[N_PARAMS:], M, b)
+    dx[:n] = x[n:]
+    dx[n:] = np.linalg.solve(M, u - b)
+"""
+
+
+def test_a_generated_plant_kernel_composes_mass_and_bias_and_matches_aba(tmp_path, monkeypatch):
+    """The contract's composition: a generated module imports the kernel by name; p = [θ, c]."""
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    model = _ur5_payload()
+    kernel = model.model_kernel()
+    name = kernel_module(PLANT_SOURCE.format(n_params=model.n_params), "rigid_body_plant_test")
+    derivative = resolve(f"{name}:derivative")
+    params = np.concatenate((model.base_parameters(), kernel.constants))
+    pm = model.physical_model()
+    pd = pm.createData()
+    n = model.n_dof
+    dx = np.empty(2 * n)
+    for q, v, tau in states(model, N_STATES, seed=11):
+        derivative(0.0, np.concatenate((q, v)), tau, params, dx)
+        assert np.array_equal(dx[:n], v)
+        assert_close(dx[n:], np.array(pin.aba(pm, pd, model.pinocchio_configuration(q), v, tau)), what="q̈")
 
 
 # -- the kernel object and its constants ---------------------------------------------------
