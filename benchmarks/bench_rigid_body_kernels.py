@@ -14,7 +14,9 @@ states:
 - ``in numba``: the same two kernels called from a compiled loop, as the compiled
   simulator calls them (no Python in between);
 - the plant: ``_forward_dynamics`` at the true θ (pinocchio's aba) against the kernel's
-  M(q, θ) q̈ = τ − b solved in numba.
+  M(q, θ) q̈ = τ − b solved in numba;
+- the Slotine–Li regressor Y(q, q̇, v, a): :func:`balsi.control.inverse_dynamics_regressor`
+  of the model against :func:`~balsi.models.rigid_body_kernels.regressor` in numba.
 
 Ratios are of CPU times measured back to back in this process (best of --repeat batches);
 absolute times are printed for context only: the machine is shared.
@@ -29,9 +31,10 @@ import time
 import numba
 import numpy as np
 
+from balsi.control import inverse_dynamics_regressor
 from balsi.core.errors import MissingDependencyError
 from balsi.models import robots
-from balsi.models.rigid_body_kernels import mass_and_bias, momentum_equation
+from balsi.models.rigid_body_kernels import mass_and_bias, momentum_equation, regressor
 
 
 # Not cached: numba's cache of a caller does not notice a changed callee in another module.
@@ -47,6 +50,12 @@ def _plant_loop(Q, QD, TAU, theta, c, M, b, out):
     for k in range(Q.shape[0]):
         mass_and_bias(Q[k], QD[k], theta, c, M, b)
         out[k] = np.linalg.solve(M, TAU[k] - b)
+
+
+@numba.njit
+def _regressor_loop(Q, QD, V, A, c, Y):
+    for k in range(Q.shape[0]):
+        regressor(Q[k], QD[k], V[k], A[k], c, Y)
 
 
 def best_time(fn, repeat):
@@ -103,8 +112,16 @@ def measure(model, calls, repeat):
         for k in range(calls):
             model._forward_dynamics(Q[k], QD[k], TAU[k], theta)
 
+    Y_python = inverse_dynamics_regressor(model)
+    Y = np.empty((n, p))
+
+    def python_regressor():
+        for k in range(calls):
+            Y_python(Q[k], QD[k], QD[k], TAU[k])
+
     _kernel_loop(Q[:1], QD[:1], TAU[:1], theta, c, M, b, W)  # compile or load from the cache
     _plant_loop(Q[:1], QD[:1], TAU[:1], theta, c, M, b, out)
+    _regressor_loop(Q[:1], QD[:1], QD[:1], TAU[:1], c, Y)
     # The same numbers first: the kernels must agree with the Python methods they replace.
     python_plant_out = np.array([model._forward_dynamics(Q[k], QD[k], TAU[k], theta) for k in range(calls)])
     _plant_loop(Q, QD, TAU, theta, c, M, b, out)
@@ -115,6 +132,8 @@ def measure(model, calls, repeat):
         "numba": best_time(lambda: _kernel_loop(Q, QD, TAU, theta, c, M, b, W), repeat),
         "aba": best_time(python_plant, repeat),
         "plant": best_time(lambda: _plant_loop(Q, QD, TAU, theta, c, M, b, out), repeat),
+        "Y python": best_time(python_regressor, max(1, repeat // 2)),
+        "Y numba": best_time(lambda: _regressor_loop(Q, QD, QD, TAU, c, Y), repeat),
     }
     return {k: v / calls for k, v in t.items()}, agree
 
@@ -126,7 +145,8 @@ def main():
     args = parser.parse_args()
     header = (
         f"{'robot':20s} {'n':>2s} {'p':>3s} {'python µs':>10s} {'kernel µs':>10s} {'numba µs':>9s} "
-        f"{'py/kernel':>9s} {'py/numba':>9s} {'aba µs':>8s} {'plant µs':>9s} {'aba/plant':>9s} {'|Δq̈|':>8s}"
+        f"{'py/kernel':>9s} {'py/numba':>9s} {'aba µs':>8s} {'plant µs':>9s} {'aba/plant':>9s} {'|Δq̈|':>8s} "
+        f"{'Y py µs':>8s} {'Y nb µs':>8s} {'Y ratio':>8s}"
     )
     print(header)
     for name, model in robots_to_measure().items():
@@ -135,7 +155,8 @@ def main():
         print(
             f"{name:20s} {model.n_dof:2d} {model.n_params:3d} {us['python']:10.1f} {us['kernel']:10.2f} "
             f"{us['numba']:9.2f} {t['python'] / t['kernel']:9.0f} {t['python'] / t['numba']:9.0f} "
-            f"{us['aba']:8.1f} {us['plant']:9.2f} {t['aba'] / t['plant']:9.1f} {agree:8.1e}"
+            f"{us['aba']:8.1f} {us['plant']:9.2f} {t['aba'] / t['plant']:9.1f} {agree:8.1e} "
+            f"{us['Y python']:8.1f} {us['Y numba']:8.2f} {t['Y python'] / t['Y numba']:8.0f}"
         )
 
 

@@ -14,6 +14,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
+from balsi.control import inverse_dynamics_regressor
 from balsi.core.errors import InvalidArgumentError, MissingDependencyError
 from balsi.core.kernels import kernel_module, resolve
 from balsi.models import RigidBodyModel, robots
@@ -266,6 +267,30 @@ def test_momentum_equation_matches_the_python_class_and_pinocchio(robot):
         assert_close(-W[n:, :-1] @ theta, ctv - g, what="Y_CG θ")
 
 
+def test_regressor_matches_the_python_class_pinocchio_and_christoffel_symmetry(robot):
+    """Y(q, q̇, v, a) θ = M a + C(q, q̇) v + G: against the Slotine–Li controller's Python regressor
+    (RigidBodyModel's C), pinocchio's rnea at v = q̇ for other physical inertias, and C(q, x) y = C(q, y) x."""
+    kernel = robot.model_kernel()
+    fn, c = resolve(kernel.regressor), kernel.constants
+    reference = inverse_dynamics_regressor(robot)
+    n, p = robot.n_dof, robot.n_params
+    Y, Y2 = np.empty((n, p)), np.empty((n, p))
+    rng = np.random.default_rng(12)
+    models = [random_physical(robot, rng) for _ in range(4)]
+    zero = np.zeros(n)
+    for k, (q, qd, a) in enumerate(states(robot, N_STATES, seed=13)):
+        v = rng.standard_normal(n)
+        fn(q, qd, v, a, c, Y)
+        assert_close(Y, reference(q, qd, v, a), rel=REL, what="Y(q, q̇, v, a)")
+        pm, theta = models[k % len(models)]
+        fn(q, qd, qd, a, c, Y)
+        rnea = np.array(pin.rnea(pm, pm.createData(), robot.pinocchio_configuration(q), qd, a))
+        assert_close(Y @ theta, rnea, what="Y(q, q̇, q̇, a) θ")
+        fn(q, qd, v, zero, c, Y)
+        fn(q, v, qd, zero, c, Y2)
+        assert_close(Y2 @ theta, Y @ theta, what="C(q, v) q̇ + G = C(q, q̇) v + G")
+
+
 PLANT_SOURCE = """\
 import numba
 import numpy as np
@@ -313,6 +338,7 @@ def test_model_kernel_names_importable_functions_and_freezes_its_constants():
     assert isinstance(kernel, rk.ModelKernel)
     assert resolve(kernel.mass_and_bias) is rk.mass_and_bias
     assert resolve(kernel.momentum_equation) is rk.momentum_equation
+    assert resolve(kernel.regressor) is rk.regressor
     assert kernel.constants.dtype == np.float64 and not kernel.constants.flags.writeable
     with pytest.raises(ValueError):
         kernel.constants[0] = 1.0
@@ -352,5 +378,8 @@ def test_model_kernel_rejects_bad_references_and_constants():
         rk.ModelKernel("no_colon", "m:f", [])
     with pytest.raises(InvalidArgumentError, match="momentum_equation must be 'module:function'"):
         rk.ModelKernel("m:f", None, [])
+    with pytest.raises(InvalidArgumentError, match="regressor must be 'module:function'"):
+        rk.ModelKernel("m:f", "m:g", [], regressor="m")
     with pytest.raises(InvalidArgumentError, match="constants must be finite"):
         rk.ModelKernel("m:f", "m:g", [1.0, np.inf])
+    assert rk.ModelKernel("m:f", "m:g").regressor is None

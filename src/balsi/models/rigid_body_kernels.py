@@ -20,8 +20,8 @@ frame's origin). The kernels:
   velocity V_k has ∂V_k/∂q_i = ᵏX_i (V_i × S_i) for each joint i supporting it, so the
   kinetic-energy gradient's block is (V_i × S_i)ᵀ ⁱX_k* B(V_k), B(V) the regressor of the
   momentum I V: Y_M's projection of B(V_k) with another axis;
-- :func:`momentum_equation` and :func:`mass_and_bias`: the model kernels of the
-  compiled-kernel contract, in base parameters θ.
+- :func:`momentum_equation`, :func:`mass_and_bias` and :func:`regressor`: the model
+  kernels of the compiled-kernel contract, in base parameters θ.
 
 Base parameters: the model's regressors are Y_std P with P mapping the robot bodies'
 regressor columns to the standard ones (payload columns are body columns times the
@@ -52,6 +52,7 @@ __all__ = [
     "joint_torque_regressor",
     "standard_momentum_regressors",
     "momentum_equation",
+    "regressor",
     "mass_and_bias",
 ]
 
@@ -86,6 +87,9 @@ class ModelKernel:
         (shape 2 n_dof x (n_params + 1)) into W.
     constants : ndarray
         ``c``, the model's own constants (read-only float64).
+    regressor : str, optional
+        ``"module:function"``, ``fn(q, qd, v, a, c, Y)`` writing Y (n_dof x n_params) with
+        M(q) a + C(q, q̇) v + G(q) = Y θ (the Slotine–Li controller's); None: none.
 
     Examples
     --------
@@ -96,11 +100,14 @@ class ModelKernel:
 
     mass_and_bias: str
     momentum_equation: str
-    constants: Any
+    constants: Any = dataclasses.field(default_factory=lambda: np.zeros(0))
+    regressor: str | None = None
 
     def __post_init__(self) -> None:
-        for role in ("mass_and_bias", "momentum_equation"):
+        for role in ("mass_and_bias", "momentum_equation", "regressor"):
             ref = getattr(self, role)
+            if ref is None and role == "regressor":
+                continue
             if not isinstance(ref, str) or ref.count(":") != 1 or not all(ref.split(":")):
                 raise InvalidArgumentError(f"ModelKernel {role} must be 'module:function', got {ref!r}")
         c = np.array(self.constants, dtype=np.float64).reshape(-1)
@@ -199,6 +206,7 @@ def rigid_body_kernel(model: Any, column_map: Any) -> ModelKernel:
         mass_and_bias=f"{__name__}:mass_and_bias",
         momentum_equation=f"{__name__}:momentum_equation",
         constants=pack_constants(model, column_map),
+        regressor=f"{__name__}:regressor",
     )
 
 
@@ -723,6 +731,91 @@ def momentum_equation(q: Any, qd: Any, tau: Any, c: Any, W: Any) -> None:
     _momentum_pass(q, qd, c, W, W, W, True)
     for i in range(n):
         W[n + i, last] = tau[i]
+
+
+@numba.njit(cache=True)
+def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
+    """Y(q, q̇, v, a) in base parameters: M(q) a + C(q, q̇) v + G(q) = Y θ (for Slotine–Li).
+
+    C is RigidBodyModel's Coriolis matrix (Christoffel symbols, Ṁ = C + Cᵀ): C(q, q̇) v is
+    the symmetric bilinear form of the bias C(q, x) x at (q̇, v). Recursive Newton–Euler's
+    quadratic terms are polarised body by body: each body's acceleration gets
+    ½ (V(q̇) × S v_i + V(v) × S q̇_i) and its force ½ (V(q̇) ×* I V(v) + V(v) ×* I V(q̇)).
+
+    Parameters
+    ----------
+    q, qd, v, a : ndarray, shape (n,)
+        Joint coordinates and velocities, the velocity C multiplies, the acceleration.
+    c : ndarray
+        From :func:`pack_constants`.
+    Y : ndarray, shape (n, n_params)
+        Written.
+
+    Examples
+    --------
+    >>> import pinocchio as pin
+    >>> c = pack_constants(pin.buildSampleModelManipulator(), np.eye(60))
+    >>> Y = np.empty((6, 60))
+    >>> regressor(np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), c, Y)
+    >>> float(np.abs(Y[:, 0]).max())  # the first body's mass weighs on no joint
+    0.0
+    """
+    n = int(c[0])
+    nnz = int(c[2])
+    ptr = _HEADER + _JOINT * n
+    idx = ptr + 10 * n + 1
+    val = idx + nnz
+    J = np.empty((n, _WIDTH))
+    F = np.empty((18, 10))
+    _placements(q, c, J)
+    base_acc = (-c[3], -c[4], -c[5], 0.0, 0.0, 0.0)
+    for i in range(n):  # V(q̇) in _V, V(v) in _AUX, the polarised acceleration in _A
+        R = _get9(J, i, _R)
+        p = _get3(J, i, _P)
+        parent = _parent(c, i)
+        S = _subspace(c, i)
+        s1 = _scale6(qd[i], S)
+        s2 = _scale6(v[i], S)
+        if parent < 0:
+            V1 = s1
+            V2 = s2
+            A = _motion_to_child(R, p, base_acc)
+        else:
+            V1 = _add6(_motion_to_child(R, p, _get6(J, parent, _V)), s1)
+            V2 = _add6(_motion_to_child(R, p, _get6(J, parent, _AUX)), s2)
+            A = _motion_to_child(R, p, _get6(J, parent, _A))
+        A = _add6(A, _add6(_scale6(a[i], S), _scale6(0.5, _add6(_motion_cross(V1, s2), _motion_cross(V2, s1)))))
+        _put(J, i, _V, V1)
+        _put(J, i, _AUX, V2)
+        _put(J, i, _A, A)
+        _put(J, i, _S0, _motion_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), S))
+    for i in range(n):
+        for j in range(Y.shape[1]):
+            Y[i, j] = 0.0
+    for k in range(n):
+        V1 = _get6(J, k, _V)
+        V2 = _get6(J, k, _AUX)
+        _momentum_regressor_body(_get6(J, k, _A), F, 0)
+        _momentum_regressor_body(V2, F, 6)
+        _momentum_regressor_body(V1, F, 12)
+        R0 = _get9(J, k, _R0)
+        p0 = _get3(J, k, _P0)
+        for col in range(10):  # H(A) + ½ (V1 ×* H(V2) + V2 ×* H(V1)), to the base frame
+            quad = _add6(_force_cross(V1, _column(F, 6, col)), _force_cross(V2, _column(F, 12, col)))
+            f = _add6(_column(F, 0, col), _scale6(0.5, quad))
+            _put_column(F, 0, col, _force_to_parent(R0, p0, f))
+        i = k
+        while i >= 0:
+            S0 = _get6(J, i, _S0)
+            for col in range(10):
+                row = 10 * k + col
+                start, stop = int(c[ptr + row]), int(c[ptr + row + 1])
+                if start == stop:
+                    continue
+                y = _dot6(S0, _column(F, 0, col))
+                for e in range(start, stop):
+                    Y[i, int(c[idx + e])] += y * c[val + e]
+            i = _parent(c, i)
 
 
 # -- dynamics -----------------------------------------------------------------------------
