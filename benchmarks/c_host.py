@@ -24,6 +24,7 @@ import argparse
 import hashlib
 import json
 import math
+import operator
 import os
 import shutil
 import subprocess
@@ -33,6 +34,8 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from balsi.core.checks import as_positive_scalar
 from balsi.core.errors import FMUError, InvalidArgumentError, MissingDependencyError
@@ -144,20 +147,22 @@ def build_host(folder: str | os.PathLike[str] | None = None, *, compiler: str | 
 
 
 def _number(value: Any, kind: str, where: str) -> str:
-    if kind == "b":
-        if not isinstance(value, (bool, int)) or value not in (0, 1):
-            raise InvalidArgumentError(f"{where}: expected a bool, got {value!r}")
-        return "1" if value else "0"
-    if kind == "i":
-        if isinstance(value, bool) or not isinstance(value, int) and not (isinstance(value, float)
-                                                                           and value.is_integer()):
-            raise InvalidArgumentError(f"{where}: expected an integer, got {value!r}")
-        return str(int(value))
+    """The text of a start value for the host (which reads it back with strtod)."""
+    if kind in ("b", "i"):
+        try:
+            # int, bool, numpy integers and numpy bools; not 1.5 or "1"
+            n = int(value) if isinstance(value, np.bool_) else operator.index(value)
+        except TypeError:
+            n = int(value) if isinstance(value, float) and value.is_integer() and kind == "i" else None
+        if n is None or (kind == "b" and n not in (0, 1)) or not -2**31 <= n < 2**31:
+            what = "a bool" if kind == "b" else "a 32-bit integer"
+            raise InvalidArgumentError(f"{where}: expected {what}, got {value!r}")
+        return str(n)
     try:
         x = float(value)
     except (TypeError, ValueError):
         raise InvalidArgumentError(f"{where}: expected a real number, got {value!r}") from None
-    return repr(x)  # shortest round-trip text: the host reads back the same double
+    return repr(x)  # the shortest round-trip text: the host reads back the same double
 
 
 def run_units(
@@ -414,9 +419,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             sim_wall, sim_cpu, sim = _best(lambda: balsi.simulate(case), 1)
     worst = max(abs(py[k][-1] - v) for k, v in c_runs[-1]["outputs"].items())
     print(f"paper case, FMI 2.0 CS, {one} steps of h = {args.step:g} to t = {args.stop:g} (best of {args.repeat})")
-    print(f"  C host, stepping loop       wall {c_wall:9.4f} s   CPU {c_cpu:9.4f} s")
-    print(f"  C host, whole run (unpack, build args, process)   wall {c_total:9.4f} s")
-    print(f"  balsi.fmi.cosimulate, whole wall {py_wall:9.4f} s   CPU {py_cpu:9.4f} s   (set-up {setup_wall:.4f} s)")
+    print(f"  C host, stepping loop only          wall {c_wall:9.4f} s   CPU {c_cpu:9.4f} s")
+    print(f"  C host, whole run (unpack, start)   wall {c_total:9.4f} s")
+    print(f"  balsi.fmi.cosimulate, whole run     wall {py_wall:9.4f} s   CPU {py_cpu:9.4f} s   "
+          f"(set-up: {setup_wall:.4f} s wall)")
     print(f"  ratio cosimulate / C loop: wall {py_wall / c_wall:7.1f}x   CPU {py_cpu / c_cpu:7.1f}x   "
           f"(without the set-up: {(py_wall - setup_wall) / c_wall:.1f}x wall)")
     print(f"  largest difference of the final outputs (C host against cosimulate): {worst:.3g}")
@@ -425,7 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"    {name:22s} C {c_runs[-1]['outputs'][name]: .17g}   cosimulate {py[name][-1]: .17g}")
     if args.simulate:
         theta = [e.info["theta_after"] for e in sim.events if e.block == "identifier"][-1]
-        print(f"  balsi.simulate, paper-fmu, plant FMU in CS     wall {sim_wall:9.4f} s   CPU {sim_cpu:9.4f} s")
+        print(f"  balsi.simulate, paper-fmu, CS plant wall {sim_wall:9.4f} s   CPU {sim_cpu:9.4f} s")
         print(f"  ratio simulate / C loop: wall {sim_wall / c_wall:7.1f}x   CPU {sim_cpu / c_cpu:7.1f}x")
         print(f"    balsi.simulate's final a1..a4: {', '.join(f'{x:.6g}' for x in theta[:4])}")
     return 0

@@ -96,7 +96,7 @@ def test_explicit_connections_and_typed_start_values(built):
     c, py = run_both(built, 3.0, 1e-2, connections=LOOP)
     assert_same_final_values(c, py)
     assert c["outputs"]["controller.torque_source_used"] == 1
-    start = {"arm": c_host.PAPER_START, "controller": {"trigger_enabled": False, "torque_source": 2}}
+    start = {"arm": c_host.PAPER_START, "controller": {"trigger_enabled": np.False_, "torque_source": np.int64(2)}}
     c, py = run_both(built, 3.0, 1e-2, start=start, connections=LOOP)
     assert_same_final_values(c, py)
     assert c["outputs"]["controller.n_updates"] == 0 and c["outputs"]["controller.torque_source_used"] == 2
@@ -126,8 +126,12 @@ def test_bad_arguments_raise_typed_errors(built, tmp_path):
         run(plant, controller, 1e-2, 1.0, {"arm": {"q3": 1.0}}, host=host)
     with pytest.raises(InvalidArgumentError, match="unknown units"):
         run(plant, controller, 1e-2, 1.0, {"robot": {"q1": 1.0}}, host=host)
-    with pytest.raises(InvalidArgumentError, match="expected an integer"):
+    with pytest.raises(InvalidArgumentError, match="expected a 32-bit integer"):
         run(plant, controller, 1e-2, 1.0, {"controller": {"torque_source": 1.5}}, host=host)
+    with pytest.raises(InvalidArgumentError, match="expected a bool"):
+        run(plant, controller, 1e-2, 1.0, {"controller": {"trigger_enabled": 2}}, host=host)
+    with pytest.raises(InvalidArgumentError, match="expected a real number"):
+        run(plant, controller, 1e-2, 1.0, {"arm": {"q1": "zero"}}, host=host)
     with pytest.raises(InvalidArgumentError, match="not a Real output"):
         run(plant, controller, 1e-2, 1.0, START, [("controller.n_updates", "arm.tau1")], host=host)
     with pytest.raises(InvalidArgumentError, match="not a Real input"):

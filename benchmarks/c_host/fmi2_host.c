@@ -386,8 +386,10 @@ int main(int argc, char **argv) {
                 fmi2Real v = x;
                 check(u, u->fmi.set_real(u->c, &it->vr, 1, &v), "fmi2SetReal (start value)");
             } else if (it->kind == 'i') {
-                fmi2Integer v = (fmi2Integer)x;
-                if ((double)v != x) die(2, "--start %s i %u: \"%s\" is not an integer", u->name, it->vr, it->text);
+                fmi2Integer v;
+                if (!(x >= -2147483648.0 && x <= 2147483647.0) || (double)(fmi2Integer)x != x)
+                    die(2, "--start %s i %u: \"%s\" is not a 32-bit integer", u->name, it->vr, it->text);
+                v = (fmi2Integer)x;
                 check(u, u->fmi.set_integer(u->c, &it->vr, 1, &v), "fmi2SetInteger (start value)");
             } else {
                 fmi2Boolean v = x != 0.0 ? fmi2True : fmi2False;
