@@ -473,6 +473,15 @@ int main(int argc, char **argv) {
         if (u != terminated) check(u, s, "fmi2Terminate");  /* a unit that ended the run may refuse it */
         u->fmi.free_instance(u->c);
         dlclose(u->library);
+        free(u->out_vr);
+        free(u->out_val);
+        free(u->in_vr);
+        free(u->in_val);
+        free(u->in_src_unit);
+        free(u->in_src_slot);
     }
+    free(starts);
+    free(outs);
+    free(conns);
     return 0;
 }
