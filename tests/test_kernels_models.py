@@ -17,9 +17,9 @@ import sympy as sp
 from test_models_symbolic import PARAMETER_SETS, _stack, symbolic_arm
 
 from balsi.core import InvalidArgumentError
-from balsi.core.kernels import resolve
+from balsi.core.kernels import dependency_stamp, kernel_module, resolve
 from balsi.models import EulerLagrangeModel, Pendulum, TwoLinkArm, noisy_plant
-from balsi.models.kernels import ModelKernel, dependency_stamp, noisy_output, plant_derivative, solve_small
+from balsi.models.kernels import ModelKernel, noisy_output, plant_derivative, solve_small
 
 N_POINTS = 1000
 RTOL = 1e-14
@@ -416,12 +416,15 @@ def test_dependency_stamp_follows_the_imported_source(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     path = tmp_path / "balsi_test_stamped.py"
     path.write_text("X = 1\n")
-    first = dependency_stamp("balsi_test_stamped:X", "balsi_test_stamped:Y")
+    source = "import numpy as np\nfrom balsi_test_stamped import X\n"
+    first = dependency_stamp(source)
     assert first.count("\n") == 1 and first.startswith("# balsi_test_stamped: ")
+    name = kernel_module(source, "stamp_test")
     path.write_text("X = 2\n")
-    assert dependency_stamp("balsi_test_stamped:X") != first
-    # So a plant's generated module is a new one when its model kernel's file changes.
+    assert dependency_stamp(source) != first
+    # So a generated module is a new one when a module it imports changes.
+    assert kernel_module(source, "stamp_test") != name
     with pytest.raises(InvalidArgumentError, match="cannot be found|has no source file"):
-        dependency_stamp("balsi_no_such_module:f")
+        dependency_stamp("from balsi_no_such_module import f\n")
     with pytest.raises(InvalidArgumentError, match="has no source file"):
-        dependency_stamp("sys:path")
+        dependency_stamp("from sys import path\n")

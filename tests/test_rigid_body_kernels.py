@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 
+from balsi.models.kernels import ModelKernel
+
 pin = pytest.importorskip("pinocchio")
 
 from balsi.control import inverse_dynamics_regressor
@@ -335,7 +337,7 @@ def test_a_generated_plant_kernel_composes_mass_and_bias_and_matches_aba(tmp_pat
 def test_model_kernel_names_importable_functions_and_freezes_its_constants():
     model = _built("ur5_like_payload_unknown", None)
     kernel = model.model_kernel()
-    assert isinstance(kernel, rk.ModelKernel)
+    assert isinstance(kernel, ModelKernel)
     assert resolve(kernel.mass_and_bias) is rk.mass_and_bias
     assert resolve(kernel.momentum_equation) is rk.momentum_equation
     assert resolve(kernel.regressor) is rk.regressor
@@ -375,11 +377,11 @@ def test_pack_constants_rejects_bad_input():
 
 def test_model_kernel_rejects_bad_references_and_constants():
     with pytest.raises(InvalidArgumentError, match="mass_and_bias must be 'module:function'"):
-        rk.ModelKernel("no_colon", "m:f", [])
+        ModelKernel("no_colon", "m:f", [])
     with pytest.raises(InvalidArgumentError, match="momentum_equation must be 'module:function'"):
-        rk.ModelKernel("m:f", None, [])
+        ModelKernel("m:f", None, [])
     with pytest.raises(InvalidArgumentError, match="regressor must be 'module:function'"):
-        rk.ModelKernel("m:f", "m:g", [], regressor="m")
+        ModelKernel("m:f", "m:g", [], regressor="m")
     with pytest.raises(InvalidArgumentError, match="constants must be finite"):
-        rk.ModelKernel("m:f", "m:g", [1.0, np.inf])
-    assert rk.ModelKernel("m:f", "m:g").regressor is None
+        ModelKernel("m:f", "m:g", [1.0, np.inf])
+    assert ModelKernel("m:f", "m:g").regressor is None

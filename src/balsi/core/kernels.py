@@ -26,6 +26,7 @@ import hashlib
 import importlib
 import importlib.util
 import os
+import re
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,7 +36,7 @@ import numpy as np
 
 from .errors import InvalidArgumentError, MissingDependencyError
 
-__all__ = ["BlockKernel", "kernel_module", "kernel_cache_dir", "require_numba", "numba_available"]
+__all__ = ["BlockKernel", "kernel_module", "kernel_cache_dir", "require_numba", "numba_available", "dependency_stamp"]
 
 #: The prefix of the module names written by :func:`kernel_module`.
 GENERATED_PREFIX = "balsi_kernel_"
@@ -70,10 +71,10 @@ class BlockKernel:
 
     def __post_init__(self) -> None:
         for role in ("output", "derivative"):
-            _check_name(getattr(self, role), role, optional=True)
+            _check_name(getattr(self, role), f"BlockKernel {role}", optional=True)
         object.__setattr__(self, "guards", tuple(self.guards))
         for k, g in enumerate(self.guards):
-            _check_name(g, f"guards[{k}]", optional=False)
+            _check_name(g, f"BlockKernel guards[{k}]", optional=False)
         p = np.array(self.params, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(p)):
             raise InvalidArgumentError(f"BlockKernel params must be finite, got {p.tolist()}")
@@ -85,7 +86,7 @@ def _check_name(name: Any, role: str, *, optional: bool) -> None:
     if name is None and optional:
         return
     if not isinstance(name, str) or name.count(":") != 1 or not all(name.split(":")):
-        raise InvalidArgumentError(f"BlockKernel {role} must be 'module:function', got {name!r}")
+        raise InvalidArgumentError(f"{role} must be 'module:function', got {name!r}")
 
 
 def numba_available() -> bool:
@@ -139,7 +140,10 @@ def kernel_module(source: str, stem: str) -> str:
     """Write ``source`` as an importable module (named by its hash) and import it.
 
     The same source gives the same module in every process, so numba's on-disk cache
-    (``cache=True``) of its functions is reused. Returns the module name, for
+    (``cache=True``) of its functions is reused. numba keys that cache on the module's own
+    file only, so the source is first stamped with :func:`dependency_stamp`: when a kernel
+    it imports changes (a new balsi, say), the module gets a new name and is compiled
+    afresh instead of running stale machine code. Returns the module name, for
     ``"name:function"`` references in a :class:`BlockKernel`.
 
     Parameters
@@ -162,6 +166,7 @@ def kernel_module(source: str, stem: str) -> str:
     """
     if not stem.isidentifier():
         raise InvalidArgumentError(f"stem must be an identifier, got {stem!r}")
+    source = dependency_stamp(source) + source
     digest = hashlib.sha256(source.encode()).hexdigest()[:20]
     name = f"{GENERATED_PREFIX}{stem}_{digest}"
     if name in sys.modules:
@@ -184,6 +189,57 @@ def kernel_module(source: str, stem: str) -> str:
         del sys.modules[name]
         raise
     return name
+
+
+_IMPORTED = re.compile(r"^\s*from\s+([A-Za-z_][\w.]*)\s+import\b", re.MULTILINE)
+_NOT_KERNELS = ("numba", "numpy", "__future__", "math", "llvmlite")
+
+
+def dependency_stamp(source: str) -> str:
+    """Comment lines with a hash of every module the source imports from.
+
+    For a module of balsi itself, the hash covers all of balsi's kernel modules too
+    (the ``*kernels*.py`` files and the compiled backend's), since they import each other.
+
+    Parameters
+    ----------
+    source : str
+        Python source of a generated kernel module.
+
+    Returns
+    -------
+    str
+        One ``# module: hash`` line per imported module, sorted.
+
+    Examples
+    --------
+    >>> dependency_stamp("from balsi.core.kernels import resolve\n").startswith("# balsi.core.kernels: ")
+    True
+    """
+    lines = []
+    for module in sorted(set(_IMPORTED.findall(source))):
+        if module.split(".")[0] in _NOT_KERNELS:
+            continue
+        files = _module_files(module)
+        h = hashlib.sha256()
+        for path in files:
+            h.update(path.read_bytes())
+        lines.append(f"# {module}: {h.hexdigest()[:20]}\n")
+    return "".join(lines)
+
+
+def _module_files(module: str) -> list[Path]:
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError) as exc:
+        raise InvalidArgumentError(f"kernel module {module!r} cannot be found: {exc}") from exc
+    if spec is None or spec.origin is None or not Path(spec.origin).is_file():
+        raise InvalidArgumentError(f"kernel module {module!r} has no source file")
+    files = [Path(spec.origin)]
+    if module.split(".")[0] == "balsi":
+        package = Path(__file__).resolve().parents[1]
+        files += sorted(package.rglob("*kernels*.py")) + sorted((package / "hybrid" / "compiled").glob("*.py"))
+    return files
 
 
 def resolve(reference: str) -> Any:

@@ -33,11 +33,12 @@ def momentum_terms_kernel(model: Any) -> tuple[str, np.ndarray] | None:
     Examples
     --------
     >>> class NoKernel:
-    ...     def model_kernel(self): return None
+    ...     def active_model_kernel(self): return None
     >>> momentum_terms_kernel(NoKernel()) is None
     True
     """
-    make = getattr(model, "model_kernel", None)
+    # active_model_kernel: None when a subclass changed the Python dynamics the kernel mirrors
+    make = getattr(model, "active_model_kernel", None) or getattr(model, "model_kernel", None)
     mk = make() if make is not None else None
     if mk is None:
         return None

@@ -38,7 +38,7 @@ from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
 
 if TYPE_CHECKING:
-    from .rigid_body_kernels import ModelKernel
+    from .kernels import ModelKernel
 
 __all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "transform_standard_parameters"]
 

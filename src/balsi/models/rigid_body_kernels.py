@@ -36,16 +36,15 @@ O(n²) cost instead of n regressor evaluations.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numba
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
+from .kernels import ModelKernel
 
 __all__ = [
-    "ModelKernel",
     "pack_constants",
     "rigid_body_kernel",
     "forward_kinematics",
@@ -71,50 +70,6 @@ _REVOLUTE_KINDS = {
     "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
 }
 _PRISMATIC_KINDS = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-
-
-@dataclasses.dataclass(frozen=True)
-class ModelKernel:
-    """The compiled form of an Euler–Lagrange model (the compiled-kernel contract).
-
-    Parameters
-    ----------
-    mass_and_bias : str
-        ``"module:function"``, ``fn(q, qd, theta, c, M, b)`` writing M(q, θ) into M and
-        C(q, q̇, θ) q̇ + G(q, θ) into b.
-    momentum_equation : str
-        ``"module:function"``, ``fn(q, qd, tau, c, W)`` writing [[Y_M, 0], [−Y_CG, τ]]
-        (shape 2 n_dof x (n_params + 1)) into W.
-    constants : ndarray
-        ``c``, the model's own constants (read-only float64).
-    regressor : str, optional
-        ``"module:function"``, ``fn(q, qd, v, a, c, Y)`` writing Y (n_dof x n_params) with
-        M(q) a + C(q, q̇) v + G(q) = Y θ (the Slotine–Li controller's); None: none.
-
-    Examples
-    --------
-    >>> k = ModelKernel("m:mass_and_bias", "m:momentum_equation", [9.81])
-    >>> k.constants
-    array([9.81])
-    """
-
-    mass_and_bias: str
-    momentum_equation: str
-    constants: Any = dataclasses.field(default_factory=lambda: np.zeros(0))
-    regressor: str | None = None
-
-    def __post_init__(self) -> None:
-        for role in ("mass_and_bias", "momentum_equation", "regressor"):
-            ref = getattr(self, role)
-            if ref is None and role == "regressor":
-                continue
-            if not isinstance(ref, str) or ref.count(":") != 1 or not all(ref.split(":")):
-                raise InvalidArgumentError(f"ModelKernel {role} must be 'module:function', got {ref!r}")
-        c = np.array(self.constants, dtype=np.float64).reshape(-1)
-        if not np.all(np.isfinite(c)):
-            raise InvalidArgumentError("ModelKernel constants must be finite")
-        c.setflags(write=False)
-        object.__setattr__(self, "constants", c)
 
 
 def pack_constants(model: Any, column_map: Any) -> np.ndarray:
