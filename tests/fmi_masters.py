@@ -10,11 +10,20 @@ They exist to check the FMUs under the schedules other hosts use:
   unit's inputs from the latest outputs of its sources, step it (a unit after its
   source sees the source's outputs at the end of the step).
 
-Inputs are held over a step (zero-order hold), as FMI co-simulation prescribes.
+Inputs are held over a step (zero-order hold), as FMI co-simulation prescribes. In
+initialization mode the connected values are passed on twice (sources before sinks
+whatever the order), as libcosim and other hosts do, so every unit starts from the
+others' initial outputs.
+
+The stepping loop is lean, for 200 000-step runs: the FMI functions are fmpy's ctypes
+function pointers called directly (status checked here), with value-reference and value
+arrays allocated once; per step it does only FMI calls and in-place numpy copies.
+Connections carry Real (Float64) values; every Real and Integer (Int32) output is recorded.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 from collections.abc import Mapping, Sequence
@@ -25,6 +34,14 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
+
+_REAL = ("Real", "Float64")
+_INT = ("Integer", "Int32")
+_WARNING = 1  # fmi2Warning == fmi3Warning; anything above is an error
+
+
+class FMIStepError(RuntimeError):
+    """An FMI call of a unit returned an error status or asked to terminate."""
 
 
 class Unit:
@@ -39,57 +56,77 @@ class Unit:
                        instanceName=name)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.name = name
-
-    def outputs(self) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.causality == "output"]
-
-    def inputs(self) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.causality == "input"]
+        outs = [v for v in self.md.modelVariables if v.causality == "output"]
+        self.real_names = [v.name for v in outs if v.type in _REAL]
+        self.int_names = [v.name for v in outs if v.type in _INT]
+        self._rvr = (ctypes.c_uint32 * len(self.real_names))(*[self.vars[n].valueReference for n in self.real_names])
+        self._ivr = (ctypes.c_uint32 * len(self.int_names))(*[self.vars[n].valueReference for n in self.int_names])
+        self._rbuf = (ctypes.c_double * len(self.real_names))()
+        self._ibuf = (ctypes.c_int32 * len(self.int_names))()
+        self.reals = np.ctypeslib.as_array(self._rbuf)  # views: the latest outputs read
+        self.ints = np.ctypeslib.as_array(self._ibuf)
+        self.inputs: list[tuple[Unit, np.ndarray, np.ndarray, Any, Any]] = []  # (source, src idx, dst view, vr, buf)
 
     def _set(self, name: str, value: Any) -> None:
         v = self.vars[name]
-        kind = v.type
-        if kind == "Boolean":
+        if v.type == "Boolean":
             self.fmu.setBoolean([v.valueReference], [bool(value)])
-        elif kind in ("Real", "Float64"):
+        elif v.type in _REAL:
             (self.fmu.setFloat64 if self.v3 else self.fmu.setReal)([v.valueReference], [float(value)])
         else:
             (self.fmu.setInt32 if self.v3 else self.fmu.setInteger)([v.valueReference], [int(value)])
 
-    def get(self, names: Sequence[str]) -> list[float]:
-        out = []
-        for n in names:
-            v = self.vars[n]
-            if v.type in ("Real", "Float64"):
-                out.append((self.fmu.getFloat64 if self.v3 else self.fmu.getReal)([v.valueReference])[0])
-            elif v.type == "Boolean":
-                out.append(float(self.fmu.getBoolean([v.valueReference])[0]))
-            else:
-                out.append(float((self.fmu.getInt32 if self.v3 else self.fmu.getInteger)([v.valueReference])[0]))
-        return out
+    def connect(self, source: Unit, pairs: Sequence[tuple[str, str]]) -> None:
+        """Inputs ``dst`` of this unit fed from the Real outputs ``src`` of ``source``."""
+        for src, dst in pairs:
+            if self.vars[dst].type not in _REAL or source.vars[src].type not in _REAL:
+                raise ValueError(f"only Real connections: {source.name}.{src} -> {self.name}.{dst}")
+        vr = (ctypes.c_uint32 * len(pairs))(*[self.vars[d].valueReference for _, d in pairs])
+        buf = (ctypes.c_double * len(pairs))()
+        idx = np.array([source.real_names.index(s) for s, _ in pairs], dtype=np.intp)
+        self.inputs.append((source, idx, np.ctypeslib.as_array(buf), vr, buf))
 
-    def set_inputs(self, values: Mapping[str, float]) -> None:
-        for n, x in values.items():
-            self._set(n, x)
-
-    def initialize(self, t0: float, stop: float, start: Mapping[str, Any]) -> None:
-        self.fmu.instantiate()
+    def bind(self) -> None:
+        """The raw FMI functions of the stepping loop (after instantiate)."""
+        f, p = self.fmu._functions, "fmi3" if self.v3 else "fmi2"
+        self._c = self.fmu.component
+        self._get_real, self._set_real = f[p + ("GetFloat64" if self.v3 else "GetReal")], \
+            f[p + ("SetFloat64" if self.v3 else "SetReal")]
+        self._get_int, self._do_step = f[p + ("GetInt32" if self.v3 else "GetInteger")], f[p + "DoStep"]
         if self.v3:
-            for n, x in start.items():
-                self._set(n, x)
-            self.fmu.enterInitializationMode(startTime=t0, stopTime=stop)
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last = ctypes.c_double()
+            self._refs = [ctypes.byref(x) for x in self._flags] + [ctypes.byref(self._last)]
+
+    def _check(self, status: int, what: str) -> None:
+        if status > _WARNING:
+            raise FMIStepError(f"{self.name}: {what} returned status {status}")
+
+    def read(self) -> None:
+        """Read every Real and Integer output into ``reals`` / ``ints``."""
+        if self.v3:
+            self._check(self._get_real(self._c, self._rvr, len(self._rvr), self._rbuf, len(self._rbuf)), "get")
+            self._check(self._get_int(self._c, self._ivr, len(self._ivr), self._ibuf, len(self._ibuf)), "get")
         else:
-            self.fmu.setupExperiment(startTime=t0, stopTime=stop)
-            for n, x in start.items():
-                self._set(n, x)
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
+            self._check(self._get_real(self._c, self._rvr, len(self._rvr), self._rbuf), "get")
+            self._check(self._get_int(self._c, self._ivr, len(self._ivr), self._ibuf), "get")
 
-    def step(self, t: float, h: float) -> bool:
+    def write(self) -> None:
+        """Set the connected inputs from the sources' latest outputs."""
+        for source, idx, view, vr, buf in self.inputs:
+            np.take(source.reals, idx, out=view)
+            if self.v3:
+                self._check(self._set_real(self._c, vr, len(vr), buf, len(buf)), "set")
+            else:
+                self._check(self._set_real(self._c, vr, len(vr), buf), "set")
+
+    def step(self, t: float, h: float) -> None:
         if self.v3:
-            return bool(self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)[1])
-        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        return False
+            self._check(self._do_step(self._c, t, h, True, *self._refs), "doStep")
+            if self._flags[1].value:
+                raise FMIStepError(f"{self.name} asked to terminate at {t}")
+        else:
+            self._check(self._do_step(self._c, t, h, 1), "doStep")
 
     def close(self) -> None:
         try:
@@ -108,6 +145,28 @@ class MasterResult:
         return self.signals[key]
 
 
+def _initialize(units: Mapping[str, Unit], stop: float, start: Mapping[str, Mapping[str, Any]]) -> None:
+    for name, u in units.items():
+        u.fmu.instantiate()
+        u.bind()
+        if u.v3:
+            for n, x in start.get(name, {}).items():
+                u._set(n, x)
+            u.fmu.enterInitializationMode(startTime=0.0, stopTime=stop)
+        else:
+            u.fmu.setupExperiment(startTime=0.0, stopTime=stop)
+            for n, x in start.get(name, {}).items():
+                u._set(n, x)
+            u.fmu.enterInitializationMode()
+    for _ in range(2):  # no algebraic loop between two units: two sweeps reach every sink
+        for u in units.values():
+            for source, *_ in u.inputs:
+                source.read()
+            u.write()
+    for u in units.values():
+        u.fmu.exitInitializationMode()
+
+
 def run(units: Mapping[str, Any], connections: Sequence[tuple[str, str]], schedule: Any, h: float, stop: float,
         start: Mapping[str, Mapping[str, Any]] | None = None) -> MasterResult:
     """Run the connected FMUs to ``stop`` with step ``h``; record every output at each point.
@@ -116,42 +175,51 @@ def run(units: Mapping[str, Any], connections: Sequence[tuple[str, str]], schedu
     value at t_k is the output after the step that ended at t_k (before new inputs).
     """
     start = start or {}
-    inst = {}
+    inst: dict[str, Unit] = {}
     try:
         for name, path in units.items():
             inst[name] = Unit(path, name)
-        sources: dict[str, list[tuple[str, str, str]]] = {u: [] for u in units}
+        pairs: dict[tuple[str, str], list[tuple[str, str]]] = {}
         for src, dst in connections:
             su, sv = src.split(".", 1)
             du, dv = dst.split(".", 1)
-            sources[du].append((su, sv, dv))
-        for name, u in inst.items():
-            u.initialize(0.0, stop, start.get(name, {}))
-        names = {u: inst[u].outputs() for u in units}
+            pairs.setdefault((su, du), []).append((sv, dv))
+        for (su, du), p in pairs.items():
+            inst[du].connect(inst[su], p)
+        _initialize(inst, stop, start)
         n = int(round(stop / h))
-        record = {u: [inst[u].get(names[u])] for u in units}
+        order = list(inst.values()) if schedule == "jacobi" else [inst[u] for u in schedule[1]]
+        rec_r = {u: np.empty((n + 1, len(inst[u].real_names))) for u in units}
+        rec_i = {u: np.empty((n + 1, len(inst[u].int_names)), dtype=np.int64) for u in units}
+        rows = [(inst[u], rec_r[u], rec_i[u]) for u in units]
+        for u, rr, ri in rows:
+            u.read()
+            rr[0] = u.reals
+            ri[0] = u.ints
+        jacobi = schedule == "jacobi"
         for k in range(n):
             t = k * h
-            if schedule == "jacobi":
-                current = {u: dict(zip(names[u], inst[u].get(names[u]))) for u in units}
-                for u in units:
-                    inst[u].set_inputs({dv: current[su][sv] for su, sv, dv in sources[u]})
-                for u in units:
-                    if inst[u].step(t, h):
-                        raise RuntimeError(f"{u} asked to terminate at {t}")
-            else:
-                _, order = schedule
+            if jacobi:  # the outputs read at the end of the previous step are this point's
                 for u in order:
-                    inst[u].set_inputs({dv: inst[su].get([sv])[0] for su, sv, dv in sources[u]})
-                    if inst[u].step(t, h):
-                        raise RuntimeError(f"{u} asked to terminate at {t}")
-            for u in units:
-                record[u].append(inst[u].get(names[u]))
+                    u.write()
+                for u in order:
+                    u.step(t, h)
+                for u in order:
+                    u.read()
+            else:
+                for u in order:
+                    u.write()
+                    u.step(t, h)
+                    u.read()
+            for u, rr, ri in rows:
+                rr[k + 1] = u.reals
+                ri[k + 1] = u.ints
         signals = {}
-        for u in units:
-            data = np.array(record[u])
-            for j, nm in enumerate(names[u]):
-                signals[f"{u}.{nm}"] = data[:, j]
+        for name, u in inst.items():
+            for j, nm in enumerate(u.real_names):
+                signals[f"{name}.{nm}"] = rec_r[name][:, j]
+            for j, nm in enumerate(u.int_names):
+                signals[f"{name}.{nm}"] = rec_i[name][:, j]
         return MasterResult(np.arange(n + 1) * h, signals)
     finally:
         for u in inst.values():

@@ -3,10 +3,21 @@
 The identifier integrates the torque the plant reports (``tau{1,2}_applied``) and
 integrates Y_CG along the cubic Hermite interpolant of the samples, so the sampled
 identification equations hold to O(h⁴) whatever the schedule. Measured (first update,
-largest error of a1..a4 against the truth [3.34, 0.97, 1.2, 0]): 6.4e-9 at h = 1e-2,
-4.1e-12 at h = 1e-3 (rounding and the arm's internal integrator below that); later
-updates keep the estimate (the data test of the exact update). The bound checked is
-``HOST_BOUND(h) = 2 h⁴ + 2e-11``, well inside the O(h²) the acceptance asks for.
+largest error of a1..a4 against the truth [3.34, 0.97, 1.2, 0]): 5.5e-9 at h = 1e-2,
+5e-12 at h = 1e-3 and 1e-4 (rounding and the arm's internal integrator below that);
+later updates keep the estimate (the data test of the exact update). The bound checked
+is ``host_bound(h) = 2 h⁴ + 2e-11``, well inside the O(h²) the acceptance asks for.
+
+First update against the Python run's (continuous loop, t = 1.74543 s), in communication
+steps: a zero-order hold of the law at the sample lags the continuous law by
+(D + 1/2) h on average (D = 1 for a Jacobi host such as libcosim, 0 for Gauss–Seidel), and
+in this scenario the trigger's crossing moves by about 7 times that lag: +3.45 steps (GS),
++10.9 (Jacobi, libcosim) whatever h, measured with ``hold_compensation = false`` (checked
+below). The FMU evaluates the law at the state predicted to the middle of the held step
+(and finds D from ``tau_applied``): the plant's crossing is then within 0.31 steps of the
+Python run's (O(h²)), and the event is found at the first sample after it (up to one step
+later; Gauss–Seidel plant first labels the data a step early): measured −0.54 … +0.57
+steps for every master and h. ``MAX_STEPS = 1.5`` is the bound checked.
 """
 
 from __future__ import annotations
@@ -21,6 +32,10 @@ from balsi.cases import paper
 from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 TRUE = np.array([3.34, 0.97, 1.2, 0.0])
+#: |first update - the Python run's| / h: O(h^2) crossing, found at the next sample, +-1 label.
+MAX_STEPS = 1.5
+#: The host's loop delay (communication steps) the controller must find from tau_applied.
+DELAY = {"jacobi": 1, "gs-controller-first": 0, "gs-plant-first": 0}
 
 
 def host_bound(h: float) -> float:
@@ -33,7 +48,7 @@ def python_first_update():
     return next(e.t for e in res.events if e.block == "identifier")
 
 
-def check_identification(events, h, t_python, stop, max_steps=8):
+def check_identification(events, h, t_python, stop, max_steps=MAX_STEPS):
     assert events, "no identifier event"
     t_first, kind, th_first = events[0]
     assert kind == 1  # the regulation trigger, as in the Python run
@@ -43,34 +58,71 @@ def check_identification(events, h, t_python, stop, max_steps=8):
         assert np.max(np.abs(th - th_first)) <= 1e-13 * np.max(np.abs(th_first))
     if stop >= 20.0:
         assert [k for _, k, _ in events] == [1, 2, 2, 2]
+        assert np.max(np.abs(events[-1][2][:4] - TRUE)) <= host_bound(h)
+
+
+def tracking_error(res) -> float:
+    """Largest |q - q_des|, |qd| of the arm at the end (the set-point (-pi/2, 0))."""
+    end = np.array([res[f"arm.{n}"][-1] for n in ("q1", "q2", "qd1", "qd2")])
+    return float(np.max(np.abs(end - [-np.pi / 2, 0.0, 0.0, 0.0])))
 
 
 def units(fmus, v):
     return {"controller": fmus.path("BaLSIController", v), "arm": fmus.path("TwoLinkArm", v)}
 
 
+def run_loop(fmus, v, schedule, h, stop, controller=None):
+    start = {"arm": paper_start(), "controller": controller or {}}
+    return run(units(fmus, v), LOOP + APPLIED, SCHEDULES[schedule], h, stop, start)
+
+
+def check_run(res, schedule, h, t_python):
+    check_identification(estimate_history(res), h, t_python, 20.0)
+    assert np.all(res["controller.torque_source_used"][2:] == 3)  # detected the connected tau_applied
+    assert np.all(res["controller.loop_delay_steps"][3:] == DELAY[schedule])  # and the host's delay
+    assert tracking_error(res) < 1e-6
+
+
 @pytest.mark.parametrize("v", VERSIONS)
 @pytest.mark.parametrize("schedule", sorted(SCHEDULES))
 def test_exact_under_every_schedule_at_h_1e_2(fmus, v, schedule, python_first_update):
-    res = run(units(fmus, v), LOOP + APPLIED, SCHEDULES[schedule], 1e-2, 20.0, {"arm": paper_start()})
-    check_identification(estimate_history(res), 1e-2, python_first_update, 20.0)
-    assert np.all(res["controller.torque_source_used"][2:] == 3)  # detected the connected tau_applied
-    assert np.max(np.abs(np.array([res[f"controller.{p}_hat"][-1] for p in THETA[:4]]) - TRUE)) <= 1e-6
+    check_run(run_loop(fmus, v, schedule, 1e-2, 20.0), schedule, 1e-2, python_first_update)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("schedule", sorted(SCHEDULES))
 def test_exact_under_every_schedule_at_h_1e_3(fmus, schedule, python_first_update):
-    res = run(units(fmus, "3.0"), LOOP + APPLIED, SCHEDULES[schedule], 1e-3, 20.0, {"arm": paper_start()})
-    check_identification(estimate_history(res), 1e-3, python_first_update, 20.0)
+    check_run(run_loop(fmus, "3.0", schedule, 1e-3, 20.0), schedule, 1e-3, python_first_update)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("schedule", sorted(SCHEDULES))
 def test_exact_under_every_schedule_at_h_1e_4(fmus, schedule, python_first_update):
-    """The first update only (20 s at 1e-4 is 200000 Python-driven steps; libcosim runs 20 s below)."""
-    res = run(units(fmus, "2.0"), LOOP + APPLIED, SCHEDULES[schedule], 1e-4, 1.8, {"arm": paper_start()})
-    check_identification(estimate_history(res), 1e-4, python_first_update, 1.8)
+    """20 s at h = 1e-4: 200 000 steps of the lean master (about 30 s each on this machine)."""
+    check_run(run_loop(fmus, "2.0", schedule, 1e-4, 20.0), schedule, 1e-4, python_first_update)
+
+
+@pytest.mark.parametrize("schedule, lag, low, high", [
+    ("gs-controller-first", 0.5, 3.0, 4.0),  # measured +3.46 steps
+    ("jacobi", 1.5, 10.0, 12.0),  # measured +11.46 steps
+])
+def test_without_hold_compensation_the_trigger_fires_late_by_the_hold(fmus, schedule, lag, low, high,
+                                                                      python_first_update):
+    """The cause of a late first update: the loop itself. With the law at the sampled state the
+    plant holds a torque lagging the continuous law by ``lag`` steps on average, and the arm's
+    own V(e) (from its outputs, independent of the controller's detection) crosses the threshold
+    about 7 lags late, at any h; the estimate stays exact (the identifier is not the cause)."""
+    h = 1e-2
+    res = run_loop(fmus, "2.0", schedule, h, 2.5, {"hold_compensation": False})
+    (t_first, kind, th), *_ = estimate_history(res)
+    assert kind == 1 and low * h <= t_first - python_first_update <= high * h
+    assert np.max(np.abs(th[:4] - TRUE)) <= host_bound(h)
+    q = np.array([res["arm.q1"] + np.pi / 2, res["arm.q2"]])
+    V = 0.5 * (np.sum(q**2, axis=0) + 2.5 * (res["arm.qd1"] ** 2 + res["arm.qd2"] ** 2))  # the scenario's V
+    g = V - res["controller.threshold"][1]
+    k = np.flatnonzero((g[1:] >= 0.0) & (g[:-1] < 0.0) & (res.time[1:] > 1.0))[0]
+    t_cross = res.time[k] + h * g[k] / (g[k] - g[k + 1])
+    assert 7.0 * lag - 1.0 <= (t_cross - python_first_update) / h <= 7.0 * lag + 1.0
 
 
 @pytest.mark.parametrize("source, schedule, error", [
@@ -80,8 +132,7 @@ def test_exact_under_every_schedule_at_h_1e_4(fmus, schedule, python_first_updat
 ])
 def test_the_fmus_own_torque_is_only_right_for_one_schedule(fmus, source, schedule, error):
     """Why the plant must report the torque: the alternatives measured at h = 1e-2 (see fmus/README.md)."""
-    res = run(units(fmus, "2.0"), LOOP + APPLIED, SCHEDULES[schedule], 1e-2, 8.0,
-              {"arm": paper_start(), "controller": {"torque_source": source}})  # past the first period
+    res = run_loop(fmus, "2.0", schedule, 1e-2, 8.0, {"torque_source": source})  # past the first period
     final = np.array([res[f"controller.{p}_hat"][-1] for p in THETA[:4]])
     assert np.max(np.abs(final - TRUE)) >= error
 
@@ -120,24 +171,30 @@ def libcosim_loop(fmus, h, stop):
     obs = CosimObserver.create_time_series(buffer_size=n_steps + 2)
     ex.add_observer(obs)
     reals = ["last_update_time"] + [f"{p}_hat" for p in THETA]
-    ints = ["n_updates", "last_kind"]
+    ints = ["n_updates", "last_kind", "loop_delay_steps"]
+    arm = ["q1", "q2", "qd1", "qd2"]
     for n in reals:
         obs.start_time_series(c, vr[c][n], CosimVariableType.REAL)
     for n in ints:
         obs.start_time_series(c, vr[c][n], CosimVariableType.INTEGER)
+    for n in arm:
+        obs.start_time_series(a, vr[a][n], CosimVariableType.REAL)
     assert ex.simulate_until(int(round(stop * 1e9)))
     series = {n: np.array(obs.time_series_real_samples(c, vr[c][n], 1, n_steps)[2]) for n in reals}
     series.update({n: np.array(obs.time_series_integer_samples(c, vr[c][n], 1, n_steps)[2]) for n in ints})
-    count = series["n_updates"]
-    idx = np.flatnonzero(np.diff(count)) + 1
+    series.update({f"arm.{n}": np.array(obs.time_series_real_samples(a, vr[a][n], 1, n_steps)[2]) for n in arm})
+    idx = np.flatnonzero(np.diff(series["n_updates"])) + 1
     return [(float(series["last_update_time"][k]), int(series["last_kind"][k]),
-             np.array([series[f"{p}_hat"][k] for p in THETA])) for k in idx], count
+             np.array([series[f"{p}_hat"][k] for p in THETA])) for k in idx], series
 
 
 @pytest.mark.parametrize("h", [1e-2, 1e-3, pytest.param(1e-4, marks=pytest.mark.slow)])
 def test_exact_under_libcosim(fmus, h, python_first_update):
-    """libcosim steps all FMUs, then passes the outputs on: a one-step delay in the loop, so
-    its first update comes about 11 steps after the Python run's (measured 11.5 h at h = 1e-2)."""
-    events, count = libcosim_loop(fmus, h, 20.0)
+    """libcosim steps all FMUs, then passes the outputs on: a one-step delay in the loop, which the
+    controller finds from tau_applied and compensates (without: 11.5 steps late at h = 1e-2)."""
+    events, series = libcosim_loop(fmus, h, 20.0)
+    count = series["n_updates"]
     assert len(count) == int(round(20.0 / h)) and count[-1] == 4
-    check_identification(events, h, python_first_update, 20.0, max_steps=14)
+    check_identification(events, h, python_first_update, 20.0)
+    assert np.all(series["loop_delay_steps"][3:] == 1)
+    assert tracking_error(series) < 1e-6

@@ -157,11 +157,12 @@ void model_initialize(ModelInstance *m) {
     I(last_rank) = 0;
     I(last_kind) = 0;
     I(torque_source_used) = 0;
+    I(loop_delay_steps) = 0;
 }
 
-/* M(q, th) and the bias C(q, qd, th) qd + G(q, th) of the arm. */
-static void mass_and_bias(ModelInstance *m, const double th[NT], double M[2][2], double bias[2]) {
-    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
+/* M(q, th) and the bias C(q, qd, th) qd + G(q, th) of the arm at x = (q1, q2, qd1, qd2). */
+static void mass_and_bias(ModelInstance *m, const double x[4], const double th[NT], double M[2][2], double bias[2]) {
+    double q1 = x[0], q2 = x[1], w1 = x[2], w2 = x[3];
     double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2;
     double k = th[2] * c2 + th[3] * s2, h = th[2] * s2 - th[3] * c2;
     double g2 = th[5] * cos(q12) + th[6] * sin(q12);
@@ -173,19 +174,69 @@ static void mass_and_bias(ModelInstance *m, const double th[NT], double M[2][2],
     bias[1] = h * w1 * w1 + sg * g2;
 }
 
+static void sample(ModelInstance *m, double x[4]) {
+    x[0] = R(q1);
+    x[1] = R(q2);
+    x[2] = R(qd1);
+    x[3] = R(qd2);
+}
+
+/*
+ * Where the law is evaluated: x = (q, qd) and ref = (q_des, qd_des, qdd_des).
+ * A host holds the torque over a whole step, starting loop_delay_steps steps after the
+ * sample it came from: a zero-order hold of the law at the sample lags the continuous
+ * law by (loop_delay_steps + 1/2) h on average, which moves the closed loop by O(h)
+ * (and with it the trigger's crossing, by ~7 times that lag in the paper's scenario).
+ * With hold_compensation the law is evaluated at the state predicted to the middle of
+ * that step, q + l qd + l^2/2 a, qd + l a, with a the mean acceleration over the last
+ * interval (from the sampled qd, so model-free and O(h) exact): the held torque is then
+ * the continuous law's mean over the step to O(h^2). The inputs are fresh (not sampled
+ * yet, before doStep) when they differ from the last sample; after doStep the last
+ * sample is the inputs and the one before gives the rate.
+ */
+static void law_point(ModelInstance *m, double x[4], double ref[6]) {
+    ModelData *d = &m->v.data;
+    double base[4], dt = 0.0, lead;
+    int i;
+    sample(m, x);
+    ref[0] = R(q1_des);
+    ref[1] = R(q2_des);
+    ref[2] = R(qd1_des);
+    ref[3] = R(qd2_des);
+    ref[4] = R(qdd1_des);
+    ref[5] = R(qdd2_des);
+    if (!B(hold_compensation) || d->n_samples < 1) return;
+    if (memcmp(x, d->x_prev, sizeof(base)) != 0) {
+        memcpy(base, d->x_prev, sizeof(base));
+        dt = m->v.time - d->t_prev;
+    } else if (d->n_samples >= 2) {
+        memcpy(base, d->x_prev2, sizeof(base));
+        dt = d->t_prev - d->t_prev2;
+    }
+    if (!(dt > 0.0)) return;
+    lead = ((double)I(loop_delay_steps) + 0.5) * dt;
+    for (i = 0; i < 2; i++) {
+        double a = (x[i + 2] - base[i + 2]) / dt;
+        x[i] += lead * x[i + 2] + 0.5 * lead * lead * a;
+        x[i + 2] += lead * a;
+        ref[i] += lead * ref[i + 2] + 0.5 * lead * lead * ref[i + 4];
+        ref[i + 2] += lead * ref[i + 4];
+    }
+}
+
 void model_evaluate(ModelInstance *m) {
-    double th[NT], M[2][2], bias[2], K1[2][2], K2[2][2], e[4], v[2];
+    double th[NT], M[2][2], bias[2], K1[2][2], K2[2][2], e[4], x[4], ref[6], v[2];
     int i;
     theta_hat(m, th);
-    mass_and_bias(m, th, M, bias);
+    law_point(m, x, ref);
+    mass_and_bias(m, x, th, M, bias);
     gains(m, K1, K2);
-    errors(m, e);
-    for (i = 0; i < 2; i++) {
-        double qdd_des = i == 0 ? R(qdd1_des) : R(qdd2_des);
-        v[i] = qdd_des - K1[i][0] * e[0] - K1[i][1] * e[1] - K2[i][0] * e[2] - K2[i][1] * e[3];
-    }
+    for (i = 0; i < 4; i++) e[i] = x[i] - ref[i];
+    for (i = 0; i < 2; i++)
+        v[i] = ref[i + 4] - K1[i][0] * e[0] - K1[i][1] * e[1] - K2[i][0] * e[2] - K2[i][1] * e[3];
     R(tau1) = M[0][0] * v[0] + M[0][1] * v[1] + bias[0];
     R(tau2) = M[1][0] * v[0] + M[1][1] * v[1] + bias[1];
+    errors(m, e); /* the trigger's V: of the sample itself */
     R(V) = lyapunov(m, e);
 }
 
@@ -239,13 +290,6 @@ static void ycg_integral(double sg, const double xa[4], const double xb[4], doub
         for (i = 0; i < ND; i++)
             for (j = 0; j < NT; j++) out[i][j] += weight[k] * dt * ycg[i][j];
     }
-}
-
-static void sample(ModelInstance *m, double x[4]) {
-    x[0] = R(q1);
-    x[1] = R(q2);
-    x[2] = R(qd1);
-    x[3] = R(qd2);
 }
 
 /* Phi and P at the current sample, reduced to the unknowns (the known part moves to P). */
@@ -406,6 +450,12 @@ Status model_do_step(ModelInstance *m, double h) {
             mi_log(m, StatusError, "logStatusError", "doStep at t = %.17g: tau_applied is not finite", t);
             return StatusError;
         }
+        if (source == 3) { /* which of its past outputs the plant held: the host's loop delay */
+            double miss_now = fmax(fabs(applied[0] - d->tau_after[0]), fabs(applied[1] - d->tau_after[1]));
+            double miss_late = fmax(fabs(applied[0] - d->tau_late[0]), fabs(applied[1] - d->tau_late[1]));
+            if (miss_late < miss_now) I(loop_delay_steps) = 1;
+            else if (miss_now < miss_late) I(loop_delay_steps) = 0;
+        }
         ycg_integral(-(double)I(gravity_sign), d->x_prev, x, dt, icg);
         for (i = 0; i < ND; i++) {
             d->P[i] += dt * applied[i];
@@ -426,7 +476,11 @@ Status model_do_step(ModelInstance *m, double h) {
     }
     memcpy(d->phi_prev, phi_u, sizeof(phi_u));
     memcpy(d->p_prev, p_u, sizeof(p_u));
+    memcpy(d->x_prev2, d->x_prev, sizeof(x));
+    d->t_prev2 = d->t_prev;
     memcpy(d->x_prev, x, sizeof(x));
+    d->t_prev = t;
+    d->n_samples += 1;
     d->tau_held[0] = tau_now[0];
     d->tau_held[1] = tau_now[1];
     /* the torque a host reads after this step, before it sets new inputs */
@@ -436,7 +490,6 @@ Status model_do_step(ModelInstance *m, double h) {
     else memcpy(d->tau_late, d->tau_after, sizeof(d->tau_after));
     d->tau_after[0] = R(tau1);
     d->tau_after[1] = R(tau2);
-    d->t_prev = t;
     m->v.dirty = true;
     return StatusOK;
 }

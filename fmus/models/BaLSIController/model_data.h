@@ -24,6 +24,9 @@ typedef struct {
     double P[N_DOF];         /* integral of tau */
     double Icg[N_DOF][N_THETA];      /* integral of Y_CG */
     double x_prev[4];                /* q1, q2, qd1, qd2 at the previous sample */
+    double x_prev2[4];               /* ... and at the sample before it */
+    double t_prev2;                  /* time of x_prev2 */
+    int n_samples;                   /* samples taken (x_prev2 valid from 2 on) */
     double phi_prev[N_DOF][N_THETA]; /* Phi at the previous sample (unknown columns) */
     double p_prev[N_DOF];            /* P minus the known part at the previous sample */
     double S1[N_DOF][N_THETA];       /* integral of (Phi - c) */
