@@ -104,17 +104,19 @@ class Unit:
 
     def read(self) -> None:
         """Read every Real and Integer output into ``reals`` / ``ints``."""
+        c, rvr, ivr, rbuf, ibuf = self._c, self._rvr, self._ivr, self._rbuf, self._ibuf
         if self.v3:
-            self._check(self._get_real(self._c, self._rvr, len(self._rvr), self._rbuf, len(self._rbuf)), "get")
-            self._check(self._get_int(self._c, self._ivr, len(self._ivr), self._ibuf, len(self._ibuf)), "get")
+            status = max(self._get_real(c, rvr, len(rvr), rbuf, len(rbuf)),
+                         self._get_int(c, ivr, len(ivr), ibuf, len(ibuf)))
         else:
-            self._check(self._get_real(self._c, self._rvr, len(self._rvr), self._rbuf), "get")
-            self._check(self._get_int(self._c, self._ivr, len(self._ivr), self._ibuf), "get")
+            status = max(self._get_real(c, rvr, len(rvr), rbuf), self._get_int(c, ivr, len(ivr), ibuf))
+        if status > _WARNING:
+            self._check(status, "get")
 
     def write(self) -> None:
         """Set the connected inputs from the sources' latest outputs."""
         for source, idx, view, vr, buf in self.inputs:
-            np.take(source.reals, idx, out=view)
+            source.reals.take(idx, out=view)
             if self.v3:
                 self._check(self._set_real(self._c, vr, len(vr), buf, len(buf)), "set")
             else:

@@ -141,6 +141,7 @@ def test_unconnected_tau_applied_falls_back_to_the_own_torque(fmus):
     """Without the plant's report the controller uses the torque it gave (exact for balsi's master order)."""
     res = run(units(fmus, "3.0"), LOOP, SCHEDULES["gs-controller-first"], 1e-2, 2.5, {"arm": paper_start()})
     assert np.all(res["controller.torque_source_used"][2:] == 1)
+    assert np.all(res["controller.loop_delay_steps"] == 0)  # no report: the delay of balsi's master assumed
     (_, _, th), *_ = estimate_history(res)
     assert np.max(np.abs(th[:4] - TRUE)) <= host_bound(1e-2)
 

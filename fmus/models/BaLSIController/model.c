@@ -4,7 +4,11 @@
  * Output (any time, from the current inputs and estimate):
  *   tau = M(q, th) (qdd_des - K1 e1 - K2 e2) + C(q, qd, th) qd + G(q, th),
  *   K1 = I + beta alpha, K2 = alpha + beta, e1 = q - q_des, e2 = qd - qd_des,
- * as balsi.control.CertaintyEquivalenceController.
+ * as balsi.control.CertaintyEquivalenceController, evaluated (hold_compensation,
+ * the default) at (q, qd) and the reference predicted to the middle of the step over
+ * which the plant will hold it, (loop_delay_steps + 1/2) h after the sample; before the
+ * second sample, and with hold_compensation = false, at the inputs themselves (see
+ * law_point). V is always that of the sampled error.
  *
  * Identifier (balsi.identify.BaLSIIdentifier with the momentum regression
  * d/dt (Y_M theta) = tau + Y_CG theta), sampled at the communication points t_k:
