@@ -76,6 +76,27 @@ class Unit:
         else:
             (self.fmu.setInt32 if self.v3 else self.fmu.setInteger)([v.valueReference], [int(value)])
 
+    def get(self, names: Sequence[str]) -> list[float]:
+        """Values by name (fmpy's high-level calls: for single checks, not for the loop)."""
+        out = []
+        for n in names:
+            v = self.vars[n]
+            if v.type in _REAL:
+                out.append((self.fmu.getFloat64 if self.v3 else self.fmu.getReal)([v.valueReference])[0])
+            elif v.type == "Boolean":
+                out.append(float(self.fmu.getBoolean([v.valueReference])[0]))
+            else:
+                out.append(float((self.fmu.getInt32 if self.v3 else self.fmu.getInteger)([v.valueReference])[0]))
+        return out
+
+    def set_inputs(self, values: Mapping[str, Any]) -> None:
+        for n, x in values.items():
+            self._set(n, x)
+
+    def initialize(self, t0: float, stop: float, start: Mapping[str, Any]) -> None:
+        """Instantiate and initialise this unit alone (no connections)."""
+        _initialize({self.name: self}, stop, {self.name: start}, t0)
+
     def connect(self, source: Unit, pairs: Sequence[tuple[str, str]]) -> None:
         """Inputs ``dst`` of this unit fed from the Real outputs ``src`` of ``source``."""
         for src, dst in pairs:
@@ -147,16 +168,17 @@ class MasterResult:
         return self.signals[key]
 
 
-def _initialize(units: Mapping[str, Unit], stop: float, start: Mapping[str, Mapping[str, Any]]) -> None:
+def _initialize(units: Mapping[str, Unit], stop: float, start: Mapping[str, Mapping[str, Any]],
+                t0: float = 0.0) -> None:
     for name, u in units.items():
         u.fmu.instantiate()
         u.bind()
         if u.v3:
             for n, x in start.get(name, {}).items():
                 u._set(n, x)
-            u.fmu.enterInitializationMode(startTime=0.0, stopTime=stop)
+            u.fmu.enterInitializationMode(startTime=t0, stopTime=stop)
         else:
-            u.fmu.setupExperiment(startTime=0.0, stopTime=stop)
+            u.fmu.setupExperiment(startTime=t0, stopTime=stop)
             for n, x in start.get(name, {}).items():
                 u._set(n, x)
             u.fmu.enterInitializationMode()

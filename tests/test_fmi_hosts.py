@@ -24,10 +24,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, estimate_history, paper_start, run
+from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, Unit, estimate_history, paper_start, run
 
 import balsi
-from balsi.cases import paper
+from balsi.cases import paper, paper_theta_hat0
+from balsi.control import CertaintyEquivalenceController
+from balsi.fmi.export import controller_start_values
+from balsi.models import TwoLinkArm
 
 from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
@@ -144,6 +147,70 @@ def test_unconnected_tau_applied_falls_back_to_the_own_torque(fmus):
     assert np.all(res["controller.loop_delay_steps"] == 0)  # no report: the delay of balsi's master assumed
     (_, _, th), *_ = estimate_history(res)
     assert np.max(np.abs(th[:4] - TRUE)) <= host_bound(1e-2)
+
+
+@pytest.mark.parametrize("v", VERSIONS)
+def test_hold_compensation_is_the_python_law_at_the_predicted_state(fmus, v):
+    """The torque after two samples against balsi.control.CertaintyEquivalenceController at
+    q + l qd + l^2/2 a, qd + l a (a from the sampled qd), the reference likewise, with
+    l = h/2 (no delay found), then l = 3h/2 once tau_applied shows the previous-but-one output."""
+    alpha, beta = np.array([[1.5, 0.2], [0.1, 0.8]]), np.array([[2.0, 0.0], [0.3, 1.2]])
+    ctrl = CertaintyEquivalenceController(TwoLinkArm(), alpha, beta)
+    theta = paper_theta_hat0()
+    rng = np.random.default_rng(3)
+    h = 0.01
+    ref = rng.uniform(-1.0, 1.0, 6)  # q_des, qd_des, qdd_des (held inputs)
+    xs = [rng.uniform(-1.0, 1.0, 4) for _ in range(3)]  # q1, q2, qd1, qd2 at t = 0, h, 2h
+    names = ["q1", "q2", "qd1", "qd2"]
+    ref_names = ["q1_des", "q2_des", "qd1_des", "qd2_des", "qdd1_des", "qdd2_des"]
+
+    def law(x, lead, rate):
+        a = rate[2:]
+        q, qd = x[:2] + lead * x[2:] + 0.5 * lead**2 * a, x[2:] + lead * a
+        q_des = ref[:2] + lead * ref[2:4] + 0.5 * lead**2 * ref[4:]
+        return ctrl.torque(q, qd, q_des, ref[2:4] + lead * ref[4:], ref[4:], theta)
+
+    def check(unit, expected):
+        got = np.array(unit.get(["tau1", "tau2"]))
+        assert np.allclose(got, expected, rtol=1e-13, atol=1e-12), (got, expected)
+
+    unit = Unit(fmus.path("BaLSIController", v), "controller")
+    try:
+        start = controller_start_values(alpha=alpha, beta=beta, trigger=False, period=None)
+        unit.initialize(0.0, 1.0, {**start, **dict(zip(names + ref_names, [*xs[0], *ref]))})
+        check(unit, law(xs[0], 0.0, np.zeros(4)))  # no sample yet: the law at the inputs
+        unit.step(0.0, h)
+        check(unit, law(xs[0], 0.0, np.zeros(4)))  # one sample: no rate yet
+        tau_after_0 = unit.get(["tau1", "tau2"])
+        unit.set_inputs(dict(zip(names, xs[1])))  # fresh inputs, before doStep: lead h/2
+        check(unit, law(xs[1], 0.5 * h, (xs[1] - xs[0]) / h))
+        unit.step(h, h)  # sampled: the same value, from the sample before
+        check(unit, law(xs[1], 0.5 * h, (xs[1] - xs[0]) / h))
+        assert unit.get(["loop_delay_steps"]) == [0.0]
+        # a Jacobi host: the plant held over [h, 2h] the output read after doStep(0)
+        unit.set_inputs({**dict(zip(names, xs[2])), "tau1_applied": tau_after_0[0], "tau2_applied": tau_after_0[1]})
+        unit.step(2 * h, h)
+        assert unit.get(["loop_delay_steps"]) == [1.0]
+        check(unit, law(xs[2], 1.5 * h, (xs[2] - xs[1]) / h))
+    finally:
+        unit.close()
+
+
+def test_without_hold_compensation_the_torque_is_the_law_at_the_inputs(fmus):
+    ctrl = CertaintyEquivalenceController(TwoLinkArm(), np.eye(2), np.eye(2))
+    unit = Unit(fmus.path("BaLSIController", "3.0"), "controller")
+    rng = np.random.default_rng(5)
+    try:
+        start = {**controller_start_values(trigger=False, period=None), "hold_compensation": False}
+        unit.initialize(0.0, 1.0, start)
+        for k in range(3):
+            x = rng.uniform(-1.0, 1.0, 4)
+            unit.set_inputs(dict(zip(["q1", "q2", "qd1", "qd2"], x)))
+            expected = ctrl.torque(x[:2], x[2:], [-np.pi / 2, 0.0], [0.0, 0.0], [0.0, 0.0], paper_theta_hat0())
+            unit.step(k * 0.01, 0.01)
+            assert np.allclose(unit.get(["tau1", "tau2"]), expected, rtol=1e-13, atol=1e-12)
+    finally:
+        unit.close()
 
 
 # -- libcosim (the Open Simulation Platform's engine, FMI 2.0) --------------------------
