@@ -29,6 +29,7 @@ from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, Unit, estimate_history,
 import balsi
 from balsi.cases import paper, paper_theta_hat0
 from balsi.control import CertaintyEquivalenceController
+from balsi.core import InvalidArgumentError
 from balsi.fmi.export import controller_start_values
 from balsi.models import TwoLinkArm
 
@@ -196,12 +197,18 @@ def test_hold_compensation_is_the_python_law_at_the_predicted_state(fmus, v):
         unit.close()
 
 
+def test_hold_compensation_option_is_checked():
+    assert controller_start_values()["hold_compensation"] is True
+    with pytest.raises(InvalidArgumentError, match="hold_compensation must be True or False"):
+        controller_start_values(hold_compensation="no")
+
+
 def test_without_hold_compensation_the_torque_is_the_law_at_the_inputs(fmus):
     ctrl = CertaintyEquivalenceController(TwoLinkArm(), np.eye(2), np.eye(2))
     unit = Unit(fmus.path("BaLSIController", "3.0"), "controller")
     rng = np.random.default_rng(5)
     try:
-        start = {**controller_start_values(trigger=False, period=None), "hold_compensation": False}
+        start = controller_start_values(trigger=False, period=None, hold_compensation=False)
         unit.initialize(0.0, 1.0, start)
         for k in range(3):
             x = rng.uniform(-1.0, 1.0, 4)

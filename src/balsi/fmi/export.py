@@ -39,6 +39,7 @@ def controller_start_values(
     velocity_weight: float = 2.5,
     margin: float = 0.8,
     trigger: bool = True,
+    hold_compensation: bool = True,
     rank_tol: float = 1e-10,
     data_tol: float = 1e-8,
     model: TwoLinkArm | None = None,
@@ -66,6 +67,9 @@ def controller_start_values(
         c of the trigger margin a(e) = c |e|².
     trigger : bool
         Whether the regulation trigger is active.
+    hold_compensation : bool
+        Evaluate the law at the state predicted to the middle of the step the plant holds
+        the torque over (see ``fmus/README.md``); False: at the sampled state.
     rank_tol, data_tol : float
         As for :class:`balsi.identify.ExactUpdate`.
     model : TwoLinkArm, optional
@@ -137,6 +141,9 @@ def controller_start_values(
     if not isinstance(trigger, (bool, np.bool_)):
         raise InvalidArgumentError(f"trigger must be True or False, got {trigger!r}")
     out["trigger_enabled"] = bool(trigger)
+    if not isinstance(hold_compensation, (bool, np.bool_)):
+        raise InvalidArgumentError(f"hold_compensation must be True or False, got {hold_compensation!r}")
+    out["hold_compensation"] = bool(hold_compensation)
     out["position_weight"] = as_positive_scalar(position_weight, "position_weight")
     out["velocity_weight"] = as_positive_scalar(velocity_weight, "velocity_weight")
     out["margin_gain"] = as_positive_scalar(margin, "margin")
