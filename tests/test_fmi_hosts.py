@@ -197,6 +197,14 @@ def test_hold_compensation_is_the_python_law_at_the_predicted_state(fmus, v):
         unit.close()
 
 
+def test_hold_compensation_keeps_a_coarse_jacobi_loop_converging(fmus):
+    """h = 0.05 under Jacobi (K2 (D + 1/2) h = 0.15): the law at the sample ends 1.7 from the
+    set-point after 20 s, the compensated law converges (fmus/README.md, the stability table)."""
+    plain = run_loop(fmus, "2.0", "jacobi", 0.05, 20.0, {"hold_compensation": False})
+    assert tracking_error(plain) > 0.1
+    assert tracking_error(run_loop(fmus, "2.0", "jacobi", 0.05, 20.0)) < 1e-6
+
+
 def test_hold_compensation_option_is_checked():
     assert controller_start_values()["hold_compensation"] is True
     with pytest.raises(InvalidArgumentError, match="hold_compensation must be True or False"):
