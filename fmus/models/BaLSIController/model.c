@@ -484,7 +484,7 @@ Status model_do_step(ModelInstance *m, double h) {
     d->t_prev2 = d->t_prev;
     memcpy(d->x_prev, x, sizeof(x));
     d->t_prev = t;
-    d->n_samples += 1;
+    if (d->n_samples < 2) d->n_samples += 1; /* only 0, 1 or "2 or more" matter */
     d->tau_held[0] = tau_now[0];
     d->tau_held[1] = tau_now[1];
     /* the torque a host reads after this step, before it sets new inputs */

@@ -26,7 +26,7 @@ typedef struct {
     double x_prev[4];                /* q1, q2, qd1, qd2 at the previous sample */
     double x_prev2[4];               /* ... and at the sample before it */
     double t_prev2;                  /* time of x_prev2 */
-    int n_samples;                   /* samples taken (x_prev2 valid from 2 on) */
+    int n_samples;                   /* samples taken, up to 2 (x_prev2 valid at 2) */
     double phi_prev[N_DOF][N_THETA]; /* Phi at the previous sample (unknown columns) */
     double p_prev[N_DOF];            /* P minus the known part at the previous sample */
     double S1[N_DOF][N_THETA];       /* integral of (Phi - c) */
