@@ -296,7 +296,7 @@ def run_summary(case: Case, res: HybridResponse, figures: list[str], options: Ma
         "settings": _settings(case),
         "events": event_records(case, res),
         "final": final,
-        "stats": {k: int(v) for k, v in res.stats.items()},
+        "stats": {k: v if isinstance(v, str) else int(v) for k, v in res.stats.items()},
         "figures": list(figures),
         "provenance": provenance(case, options),
     }

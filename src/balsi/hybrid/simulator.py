@@ -707,7 +707,7 @@ class _Run:
         self.state_events = [e for e in bound if isinstance(e.decl, StateEvent)]
         self.timed_events = [e for e in bound if isinstance(e.decl, TimedEvent)]
         self.log = EventLog()
-        self.stats = {"n_steps": 0, "n_rhs": 0, "n_segments": 0}
+        self.stats: dict[str, Any] = {"n_steps": 0, "n_rhs": 0, "n_segments": 0}
         capacity = 256 if t_eval is None else t_eval.size + 256  # slack for event samples
         self.rec = Recorder(diagram.nx, len(diagram.output_labels), diagram.nu, capacity)
         self.k_eval = 0

@@ -72,6 +72,8 @@ def identifier_kernel(ident: Any) -> BlockKernel | None:
     True
     """
     regression = getattr(ident, "regression", None)
+    if regression is None:
+        return None
     terms_of = getattr(regression, "terms_kernel", None)
     lyap_of = getattr(getattr(ident, "lyapunov", None), "kernel", None)
     if terms_of is None or lyap_of is None:

@@ -8,18 +8,18 @@ __all__ = ["held_outputs", "zero_derivative", "never"]
 
 
 @numba.njit(cache=True)
-def held_outputs(t, x, u, p, y):  # type: ignore[no-untyped-def]
+def held_outputs(t, x, u, p, y):
     """The outputs are the first len(y) states."""
     y[:] = x[: y.size]
 
 
 @numba.njit(cache=True)
-def zero_derivative(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+def zero_derivative(t, x, u, p, dx):
     """Every state is held: its derivative is zero."""
     dx[:] = 0.0
 
 
 @numba.njit(cache=True)
-def never(t, x, u, p):  # type: ignore[no-untyped-def]
+def never(t, x, u, p):
     """A guard that changes only in resets (the event iteration, in Python, watches it)."""
     return -1.0

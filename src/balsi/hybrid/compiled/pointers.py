@@ -26,11 +26,11 @@ DATA_OFFSET = 16
 
 
 @intrinsic
-def _load_pointer(typingctx, address, offset):  # type: ignore[no-untyped-def]
+def _load_pointer(typingctx, address, offset):
     """*(void**)((char*)address + offset)."""
     sig = types.voidptr(types.voidptr, types.intp)
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, args):
         base, off = args
         byte_ptr = builder.bitcast(base, ir.IntType(8).as_pointer())
         moved = builder.gep(byte_ptr, [off])
@@ -40,25 +40,25 @@ def _load_pointer(typingctx, address, offset):  # type: ignore[no-untyped-def]
 
 
 @intrinsic
-def as_pointer(typingctx, address):  # type: ignore[no-untyped-def]
+def as_pointer(typingctx, address):
     """An integer address as a ``voidptr``."""
     sig = types.voidptr(address)
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
 
     return sig, codegen
 
 
 @numba.njit(cache=True)
-def nvector_data(vector):  # type: ignore[no-untyped-def]
+def nvector_data(vector):
     """The data pointer of a serial N_Vector (a ``voidptr``)."""
-    return _load_pointer(_load_pointer(vector, 0), DATA_OFFSET)
+    return _load_pointer(_load_pointer(vector, 0), DATA_OFFSET)  # type: ignore[call-arg]
 
 
 @numba.njit(cache=True)
-def _probe(address):  # type: ignore[no-untyped-def]
-    return numba.carray(nvector_data(as_pointer(address)), (1,), np.float64)[0]
+def _probe(address):
+    return numba.carray(nvector_data(as_pointer(address)), (1,), np.float64)[0]  # type: ignore[call-arg]
 
 
 @functools.cache
@@ -103,7 +103,7 @@ _C_TYPES = {
 }
 
 
-def _convert(builder, value, from_type, to):  # type: ignore[no-untyped-def]
+def _convert(builder, value, from_type, to):
     target = _C_TYPES[to]
     if to == "ptr":
         if isinstance(from_type, (types.RawPointer, types.CPointer)):
@@ -119,16 +119,16 @@ def _convert(builder, value, from_type, to):  # type: ignore[no-untyped-def]
     return builder.sext(value, target) if width < target.width else value
 
 
-def c_caller(name: str, *argtypes: str):  # type: ignore[no-untyped-def]
+def c_caller(name: str, *argtypes: str):
     """An intrinsic ``name(address, *args) -> int32`` calling ``int f(argtypes...)`` at address."""
     params = ", ".join(f"a{i}" for i in range(len(argtypes)))
     src = f"def {name}(typingctx, address, {params}):\n    return _typer(address, {params})\n"
     fn_type = ir.FunctionType(ir.IntType(32), [_C_TYPES[a] for a in argtypes])
 
-    def _typer(address, *args):  # type: ignore[no-untyped-def]
+    def _typer(address, *args):
         sig = types.int32(address, *args)
 
-        def codegen(context, builder, signature, llargs):  # type: ignore[no-untyped-def]
+        def codegen(context, builder, signature, llargs):
             target = builder.inttoptr(llargs[0], fn_type.as_pointer())
             converted = [_convert(builder, v, t, a) for v, t, a in zip(llargs[1:], signature.args[1:], argtypes)]
             return builder.call(target, converted)
@@ -160,6 +160,6 @@ call_fmi2_step = c_caller("call_fmi2_step", "ptr", "f64", "f64", "i32")
 call_fmi3_step = c_caller("call_fmi3_step", "ptr", "f64", "f64", "bool", "ptr", "ptr", "ptr", "ptr")
 
 
-def address(fn) -> int:  # type: ignore[no-untyped-def]
+def address(fn) -> int:
     """The address of a ctypes function."""
     return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)

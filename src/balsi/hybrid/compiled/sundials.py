@@ -243,9 +243,9 @@ class Cvode:
         for free, obj in reversed(self._owned):
             free(obj)
         self._owned = []
-        if getattr(self, "ctx", None) is not None:
-            lib.SUNContext_Free(byref(self.ctx))
-            self.ctx = None
+        ctx = getattr(self, "ctx", None)
+        if ctx is not None and ctx.value:
+            lib.SUNContext_Free(byref(ctx))  # sets it to NULL
         self.lib = None  # type: ignore[assignment]
 
     def __del__(self) -> None:

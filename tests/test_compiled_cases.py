@@ -1,0 +1,90 @@
+"""The compiled backend against the Python reference path on the scenarios users run.
+
+Acceptance of the compiled path: the same events in the same order, event times to
+1e-9 s, estimates after every update to 1e-10 relative, trajectories to the solver
+tolerance; and the identification itself still right (estimates equal to the truth,
+which neither path was told).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+import balsi
+from balsi.analysis.study import STUDY_BACKEND, RunSpec, ScenarioTask
+from balsi.scenario import load_scenario
+
+
+def both(case):  # type: ignore[no-untyped-def]
+    comp = balsi.simulate(case, backend="compiled")
+    ref = balsi.simulate(case, backend="python")
+    assert comp.stats["backend"] == "compiled", comp.stats["backend_reason"]
+    return comp, ref
+
+
+def assert_same_run(comp, ref, *, traj_atol):  # type: ignore[no-untyped-def]
+    assert [(e.name, e.block) for e in comp.events] == [(e.name, e.block) for e in ref.events]
+    np.testing.assert_allclose([e.t for e in comp.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    updates = [(c, r) for c, r in zip(comp.events, ref.events) if "theta_after" in r.info]
+    assert updates
+    for c, r in updates:
+        scale = np.linalg.norm(r.info["theta_after"])
+        assert np.linalg.norm(c.info["theta_after"] - r.info["theta_after"]) <= 1e-10 * scale
+        assert c.info["rank"] == r.info["rank"]
+    assert comp.t.shape == ref.t.shape
+    np.testing.assert_allclose(comp.t, ref.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(comp.x, ref.x, rtol=0, atol=traj_atol)
+    np.testing.assert_allclose(comp.outputs, ref.outputs, rtol=0, atol=traj_atol * 10)
+
+
+def test_paper_case():
+    case = load_scenario("paper").build()
+    comp, ref = both(case)
+    assert_same_run(comp, ref, traj_atol=1e-7)
+    first = comp.events[0]
+    assert first.name == "trigger" and first.t == pytest.approx(1.7454252928593041, abs=1e-9)
+    np.testing.assert_allclose(first.info["theta_after"], case.theta_true, rtol=0, atol=1e-9)
+
+
+def test_pendulum():
+    case = load_scenario("pendulum").build()
+    comp, ref = both(case)
+    assert_same_run(comp, ref, traj_atol=1e-7)
+    np.testing.assert_allclose(comp.events[-1].info["theta_after"], case.theta_true, rtol=1e-9)
+
+
+def test_noisy_pendulum():
+    case = load_scenario("pendulum").replace({"noise.angle": 1e-3, "noise.rate": 1e-2,
+                                              "identifier.update": "relaxed"}).build()
+    comp, ref = both(case)
+    assert_same_run(comp, ref, traj_atol=1e-7)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pinocchio") is None, reason="needs pinocchio (balsi[robots])")
+def test_urdf_robot():
+    case = load_scenario("three-link").replace("simulation.horizon", 6.0).build()
+    comp, ref = both(case)
+    assert_same_run(comp, ref, traj_atol=1e-7)
+    np.testing.assert_allclose(comp.events[0].info["theta_after"], case.theta_true, rtol=0, atol=1e-8)
+
+
+def test_sweeps_and_tuning_take_the_fast_path_unless_the_scenario_says(monkeypatch):
+    import balsi.hybrid.simulator as simulator
+
+    seen = []
+    real = simulator.simulate
+
+    def spy(case, **kwargs):  # type: ignore[no-untyped-def]
+        res = real(case, **kwargs)
+        seen.append(res.stats["backend"])
+        return res
+
+    monkeypatch.setattr(simulator, "simulate", spy)
+    base = load_scenario("pendulum").replace("simulation.horizon", 2.0)
+    spec = RunSpec(0, (("controller.alpha", 2.0),))
+    assert ScenarioTask.of(base)(spec)["status"] == "ok"
+    assert ScenarioTask.of(base.replace("simulation.backend", "python"))(spec)["status"] == "ok"
+    assert STUDY_BACKEND == "auto" and seen == ["compiled", "python"]
