@@ -65,10 +65,24 @@ def test_noisy_pendulum():
 
 @pytest.mark.skipif(importlib.util.find_spec("pinocchio") is None, reason="needs pinocchio (balsi[robots])")
 def test_urdf_robot():
+    """The three-joint URDF arm. Its first update is rank-deficient (rank 10 of 12) and so
+    sensitive to the integration error: there each path is held to a tight reference run
+    (rtol 1e-12) instead of the other, and the compiled one must be at least as close."""
     case = load_scenario("three-link").replace("simulation.horizon", 6.0).build()
     comp, ref = both(case)
-    assert_same_run(comp, ref, traj_atol=1e-7)
-    np.testing.assert_allclose(comp.events[0].info["theta_after"], case.theta_true, rtol=0, atol=1e-8)
+    tight = balsi.simulate(case, rtol=1e-12, atol=1e-14)
+    assert [e.name for e in comp.events] == [e.name for e in ref.events] == [e.name for e in tight.events]
+    np.testing.assert_allclose([e.t for e in comp.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    for c, r, t in zip(comp.events, ref.events, tight.events):
+        err_c = np.linalg.norm(c.info["theta_after"] - t.info["theta_after"])
+        err_r = np.linalg.norm(r.info["theta_after"] - t.info["theta_after"])
+        assert err_c <= max(err_r, 1e-9)
+    last = comp.events[-1]
+    assert last.info["rank"] == case.theta_true.size
+    np.testing.assert_allclose(last.info["theta_after"], case.theta_true, rtol=0, atol=1e-7)
+    plant = slice(0, 2 * case.model.n_dof)
+    err_c = np.max(np.abs(comp.x[plant, -1] - tight.x[plant, -1]))
+    assert err_c <= max(np.max(np.abs(ref.x[plant, -1] - tight.x[plant, -1])), 1e-7)
 
 
 def test_sweeps_and_tuning_take_the_fast_path_unless_the_scenario_says(monkeypatch):

@@ -95,7 +95,7 @@ def test_fmu_to_fmu_loop_reproduces_the_python_results(fmus, v, python_run):
     """Controller FMU + plant FMU in a plain fmpy master loop, h = 1 ms.
 
     The controller samples q, q' at the communication points and the arm holds the
-    torque over each step: event times deviate by O(h) (measured 4.6 h); the
+    torque over each step: event times deviate by O(h) (measured 0.57 h with the hold compensation, 4.6 h without); the
     estimates agree to 1.5e-11 (relative): the identifier reads the torque the arm
     applied and integrates Y_CG along the Hermite interpolant (O(h^4))."""
     h = 1e-3

@@ -213,7 +213,7 @@ def dependency_stamp(source: str) -> str:
 
     Examples
     --------
-    >>> dependency_stamp("from balsi.core.kernels import resolve\n").startswith("# balsi.core.kernels: ")
+    >>> dependency_stamp("from balsi.core.kernels import resolve").startswith("# balsi.core.kernels: ")
     True
     """
     lines = []

@@ -47,7 +47,8 @@ class CvodeLibrary:
         dense_m, dense_ls = libraries.sundials_sunmatrixdense, libraries.sundials_sunlinsoldense
 
         def bind(lib: Any, name: str, restype: Any, *argtypes: Any) -> Any:
-            fn = getattr(lib, name)
+            # lib[name] is a new function object: getattr's is shared with fmpy, which sets its own types
+            fn = lib[name]
             fn.restype, fn.argtypes = restype, list(argtypes)
             return fn
 
