@@ -241,6 +241,16 @@ def cv_root(t, y, gout, user):
 
 
 @njit(cache=True)
+def _sample(getdky, mem, t, yi, Xi, ud, rec_t, rec_x, rec_y, n):
+    \"\"\"Record sample n at t from CVODE's interpolant; return n + 1.\"\"\"
+    call_getdky(getdky, mem, t, 0, yi)
+    rec_t[n] = t
+    rec_x[n, :] = Xi
+    outputs(t, Xi, ud, rec_y[n])
+    return n + 1
+
+
+@njit(cache=True)
 def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step, ud, rec_t, rec_x, rec_y,
           max_state):
     \"\"\"Integrate until a root, t_stop, a full record buffer, divergence or a failure.
@@ -262,11 +272,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
         while k < t_eval.size and (t_eval[k] < t or (t_eval[k] == t and not at_root)):
             if n >= cap:
                 return 4 if at_root else 0, k, n
-            call_getdky(getdky, mem, t_eval[k], 0, yi)
-            rec_t[n] = t_eval[k]
-            rec_x[n, :] = Xi
-            outputs(t_eval[k], Xi, ud, rec_y[n])
-            n += 1
+            n = _sample(getdky, mem, t_eval[k], yi, Xi, ud, rec_t, rec_x, rec_y, n)
             k += 1
         if at_root:
             return 2, k, n
@@ -388,11 +394,7 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
                 t_eval[k] < tret[0] or (t_eval[k] == tret[0] and not at_root)):
             if n >= cap:
                 return 0, k, n, ne, 0
-            call_getdky(getdky, mem, t_eval[k], 0, yi)
-            rec_t[n] = t_eval[k]
-            rec_x[n, :] = Xi
-            outputs(t_eval[k], Xi, ud, rec_y[n])
-            n += 1
+            n = _sample(getdky, mem, t_eval[k], yi, Xi, ud, rec_t, rec_x, rec_y, n)
             k += 1
         if at_root:
             _count(nsteps, nrhs, mem, counts, cnt)

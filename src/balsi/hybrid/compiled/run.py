@@ -74,6 +74,17 @@ class CompiledSegments:
         self.sampled = None if fused.sampled is None else _SampledRun(self, fused)
         run.record_many = self.record_many  # event samples through the compiled outputs too
 
+    def store(self, n: int, U: np.ndarray) -> None:
+        """Move the driver's first n samples into the run's recorder."""
+        if not n:
+            return
+        rec = self.run.rec
+        sl = rec.rows(self.bt[:n])
+        rec.x[sl] = self.bx[:n]
+        rec.y[sl] = self.by[:n]
+        if self.run.diagram.nu:
+            rec.u[sl] = U
+
     def record_many(self, times: np.ndarray, xs: np.ndarray) -> None:
         """Record samples at ``times`` with states ``xs`` (one column each), compiled."""
         run = self.run
@@ -137,13 +148,7 @@ class CompiledSegments:
                 lib.addresses["CVode"], lib.addresses["CVodeGetDky"], cv.mem.value, cv.y, cv.yi, cv.tret, t_bound,
                 self.t_eval, run.k_eval, at_root, self.one_step, ud, self.bt, self.bx, self.by, guards.max_state,
             )
-            if n:
-                rec = run.rec
-                sl = rec.rows(self.bt[:n])
-                rec.x[sl] = self.bx[:n]
-                rec.y[sl] = self.by[:n]
-                if diagram.nu:
-                    rec.u[sl] = U
+            self.store(n, U)
             t_now = float(cv.tret[0])
             if flag < 0:
                 self._fail(flag, t_now)
@@ -262,13 +267,7 @@ class _SampledRun:
             seg.totals["n_steps"] += int(self.counts[0])
             seg.totals["n_rhs"] += int(self.counts[1])
             self.counts[:] = 0
-            if n:
-                rec = run.rec
-                sl = rec.rows(seg.bt[:n])
-                rec.x[sl] = seg.bx[:n]
-                rec.y[sl] = seg.by[:n]
-                if diagram.nu:
-                    rec.u[sl] = U
+            seg.store(n, U)
             for i in range(ne):
                 t_i = float(self.ev_t[i])
                 run.log.append(EventRecord(t_i, names[int(self.ev_code[i])], block, "communication",
