@@ -10,7 +10,8 @@
    compiled one, and a compiled C host (``c_host.py``) running the same plant FMU with the
    exported controller FMU (goal: compiled within 10× of the C host).
 4. A sweep of ``--sweep-runs`` paper runs (initial guesses scaled by factors drawn from
-   U[0.3, 1]), Python path against the compiled one, serially (goal ≥ 5×).
+   U[0.3, 1]), Python path against the compiled one, serially and interleaved run by run
+   (goal ≥ 5×).
 5. The first-call compile time, in fresh processes: an empty cache (numba compiles) and
    then the same cache (numba loads), reported apart from everything else.
 
@@ -216,16 +217,22 @@ def sweep(n_runs: int) -> None:
         factors = 0.3 + 0.7 * np.random.default_rng([1, r]).random(4)
         guess = {p: float(f * truth[p]) for p, f in zip(("a1", "a2", "a3", "a4"), factors)}
         specs.append(RunSpec(r, (("identifier.theta_hat0", guess),)))
-    times, finals = {}, {}
-    for backend in ("python", "compiled"):
-        task = ScenarioTask.of(base.replace("simulation.backend", backend), ["identifier.theta_hat0"])
+    backends = ("python", "compiled")
+    tasks = {b: ScenarioTask.of(base.replace("simulation.backend", b), ["identifier.theta_hat0"]) for b in backends}
+    for task in tasks.values():
         task(specs[0])  # parse, compile or load: outside the timing
-        t0 = time.process_time()
-        rows = [task(s) for s in specs]
-        times[backend] = time.process_time() - t0
-        finals[backend] = np.array([[r.get(f"theta_{p}", np.nan) for p in ("a1", "a2", "a3", "a4")] for r in rows])
-        failed = sum(r["status"] != "ok" for r in rows)
-        print(f"   {backend:9s} {n_runs} runs in {times[backend]:7.2f} s CPU ({failed} failed)")
+    times = dict.fromkeys(backends, 0.0)
+    rows: dict[str, list] = {b: [] for b in backends}
+    for spec in specs:  # interleaved run by run, so a change of the machine's load hits both alike
+        for b in backends:
+            t0 = time.process_time()
+            rows[b].append(tasks[b](spec))
+            times[b] += time.process_time() - t0
+    finals = {b: np.array([[r.get(f"theta_{p}", np.nan) for p in ("a1", "a2", "a3", "a4")] for r in rows[b]])
+              for b in backends}
+    for b in backends:
+        failed = sum(r["status"] != "ok" for r in rows[b])
+        print(f"   {b:9s} {n_runs} runs in {times[b]:7.2f} s CPU ({failed} failed)")
     diff = float(np.nanmax(np.abs(finals["python"] - finals["compiled"])))
     print(f"4. sweep of {n_runs} paper runs: compiled {times['python'] / times['compiled']:.1f}x faster (goal >= 5); "
           f"final estimates agree to {diff:.1e}")
