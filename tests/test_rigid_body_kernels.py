@@ -102,8 +102,9 @@ def states(model, n, seed):
 
 
 def kernel_arrays(model):
+    """Output arrays filled with NaN: a kernel must write every entry."""
     n, p = model.n_dof, model.n_params
-    return np.empty((n, n)), np.empty(n), np.empty((2 * n, p + 1))
+    return np.full((n, n), np.nan), np.full(n, np.nan), np.full((2 * n, p + 1), np.nan)
 
 
 def assert_close(actual, reference, *, rel=None, atol=ABS, what=""):

@@ -813,6 +813,7 @@ def mass_and_bias(q: Any, qd: Any, theta: Any, c: Any, M: Any, b: Any) -> None:
     val = idx + nnz
     J = np.empty((n, _WIDTH))
     _forward(q, qd, qd, c, J, True, False)
+    M[:, :] = 0.0  # joints on different branches (a hand's two fingers) do not couple
     for k in range(n):  # π̃ = S θ (later the composite inertias)
         for col in range(10):
             row = 10 * k + col
