@@ -420,7 +420,7 @@ def test_dependency_stamp_follows_the_imported_source(tmp_path, monkeypatch):
     first = dependency_stamp(source)
     assert first.count("\n") == 1 and first.startswith("# balsi_test_stamped: ")
     name = kernel_module(source, "stamp_test")
-    path.write_text("X = 2\n")
+    path.write_text("X = 22\n")  # the stamp follows a file's mtime and size, as numba's cache does
     assert dependency_stamp(source) != first
     # So a generated module is a new one when a module it imports changes.
     assert kernel_module(source, "stamp_test") != name

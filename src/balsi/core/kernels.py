@@ -217,18 +217,43 @@ def dependency_stamp(source: str) -> str:
     True
     """
     lines = []
+    digests: dict[str, bytes] = {}  # balsi's modules share most of their files: stat each once
     for module in sorted(set(_IMPORTED.findall(source))):
         if module.split(".")[0] in _NOT_KERNELS:
             continue
-        files = _module_files(module)
         h = hashlib.sha256()
-        for path in files:
-            h.update(path.read_bytes())
+        for path in _module_files(module):
+            if path not in digests:
+                digests[path] = _file_digest(path)
+            h.update(digests[path])
         lines.append(f"# {module}: {h.hexdigest()[:20]}\n")
     return "".join(lines)
 
 
-def _module_files(module: str) -> list[Path]:
+# Digests by (path, mtime, size, inode): numba's own cache follows a file's mtime and size,
+# and re-reading and hashing two dozen files on every run cost milliseconds.
+_DIGESTS: dict[tuple[str, int, int, int], bytes] = {}
+_FILES: dict[str, tuple[str, ...]] = {}
+
+
+def _file_digest(path: str) -> bytes:
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size, st.st_ino)
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        with open(path, "rb") as f:
+            digest = _DIGESTS[key] = hashlib.sha256(f.read()).digest()
+    return digest
+
+
+def _module_files(module: str) -> tuple[str, ...]:
+    files = _FILES.get(module)
+    if files is None:
+        files = _FILES[module] = tuple(str(p) for p in _find_module_files(module))
+    return files
+
+
+def _find_module_files(module: str) -> list[Path]:
     try:
         spec = importlib.util.find_spec(module)
     except (ImportError, ValueError) as exc:
