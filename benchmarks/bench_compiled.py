@@ -35,6 +35,7 @@ import numba
 import numpy as np
 
 import balsi
+from balsi.core.scratch_kernels import stack_matrix
 from balsi.scenario import load_scenario
 
 HERE = Path(__file__).resolve().parent
@@ -89,10 +90,13 @@ def paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx
     dx[2] = (m22 * r0 - m12 * r1) / det
     dx[3] = (m11 * r1 - m12 * r0) / det
     w = w1 * (w1 + w2)
-    alg = np.empty((2, 5))
+    alg = stack_matrix(2, 5)  # no heap allocation: a careful hand-written kernel avoids np.empty
     alg[0, 0], alg[0, 1], alg[0, 2], alg[0, 3], alg[0, 4] = w1, w2, c2 * (2 * w1 + w2), s2 * (2 * w1 + w2), 0.0
     alg[1, 0], alg[1, 1], alg[1, 2], alg[1, 3], alg[1, 4] = 0.0, w1 + w2, c2 * w1, s2 * w1, 0.0
-    integ = np.zeros((2, 5))
+    integ = stack_matrix(2, 5)
+    for i in range(2):
+        for j in range(5):
+            integ[i, j] = 0.0
     integ[0, 4] = t0 - sg * (b1 * c1 + g2)
     integ[1, 2], integ[1, 3], integ[1, 4] = s2 * w, -c2 * w, t1 - sg * g2
     for i in range(2):

@@ -147,7 +147,7 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
         if lf.y1 == lf.y0:
             return []
         if kern.output is None:
-            return [f"V[{lf.y0}:{lf.y1}] = {xs(lf)}"]
+            return [f"V[{lf.y0 + i}] = X[{lf.x0 + i}]" for i in range(lf.y1 - lf.y0)]
         return [f"{alias(kern.output)}(t, {xs(lf)}, {u}, {ps(k)}, V[{lf.y0}:{lf.y1}])"]
 
     ev = [f"V = ud[{v0}:{v0 + nv}]"]
@@ -202,22 +202,22 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
 NX, NUD, NG, NY = {nx}, {n_ud}, {max(n_guards, 1)}, {len(diagram.output_labels)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _evaluate(t, X, ud):
 {body(ev)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def derivative(t, X, ud, dX):
 {body(der)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def outputs(t, X, ud, Y):
 {body(out)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def guards(t, X, ud, G):
 {body(grd)}
 
@@ -428,7 +428,8 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         if st > 1:
             return 5, k, n, ne, 100 + st
         guards(t_c, X, ud, Gb)
-        Xa[:] = X
+        for i in range(NX):
+            Xa[i] = X[i]
         for i in range({n_out}):
             Xa[{x_out} + i] = buf_out[i]
         guards(t_c, Xa, ud, Ga)
@@ -443,8 +444,9 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
                 s = -1.0 if Gb[j] > 0.0 else 1.0
             if s != 0.0 and s * Ga[j] >= 0.0:
                 return 4, k, n, ne, 0
-        xm[:] = X
-        X[:] = Xa
+        for i in range(NX):
+            xm[i] = X[i]
+            X[i] = Xa[i]
         _evaluate(t_c, X, ud)
         for i in range({n_in}):
             buf_in[i] = ud[{u0} + i]
