@@ -63,7 +63,7 @@ def best_cpu(fn, repeat):  # type: ignore[no-untyped-def]
 # -- 2. a pure compiled loop: the paper's right-hand side by hand ------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit
 def paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):  # type: ignore[no-untyped-def]
     """The paper loop's right-hand side (plant, controller, moments) in one function."""
     q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
@@ -114,7 +114,7 @@ def paper_rhs_by_hand(x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx
         dx[i] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit
 def loop_by_hand(n, x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):  # type: ignore[no-untyped-def]
     for _ in range(n):
         x[0] += 1e-12  # defeat hoisting

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import balsi
+from balsi.core.errors import EventRateError
 from balsi.fmi import load
 
 from fmi_fixtures import fmus  # noqa: F401 - the session fixture
@@ -57,3 +58,25 @@ def test_every_step_recorded_without_t_eval(fmus):  # noqa: F811
         points = [e.t for e in res.events if e.name == "step"]
         assert all(np.count_nonzero(res.t == tp) == 2 for tp in points)
     np.testing.assert_allclose(comp.x[:, -1], ref.x[:, -1], rtol=0, atol=1e-7)
+
+
+def test_event_rate_limit_stops_both_paths_at_the_same_communication_point(fmus):  # noqa: F811
+    # Two events (publish, step) per 10 ms point: 41 within 0.2 s break a limit of 40. The
+    # compiled driver hands its points over in batches; the limit must still stop the run at
+    # the same event as the Python path's one-by-one check, with the same partial log.
+    ball, sys = loop(fmus.path("BouncingBall", "2.0"), 1e-2)
+    stopped = {}
+    with ball:
+        for backend in ("python", "compiled"):
+            with pytest.raises(EventRateError) as info:
+                balsi.simulate(sys, None, 2.0, backend=backend, max_window_events=40, event_window=0.2)
+            stopped[backend] = info.value
+    ref, comp = stopped["python"], stopped["compiled"]
+    assert str(comp) == str(ref)
+    log_ref, log_comp = ref.partial.events, comp.partial.events
+    assert len(log_comp) == len(log_ref) == 41
+    assert [e.name for e in log_comp] == [e.name for e in log_ref]
+    np.testing.assert_allclose([e.t for e in log_comp], [e.t for e in log_ref], rtol=0, atol=1e-12)
+    for ec, er in zip(log_comp, log_ref):
+        np.testing.assert_allclose(ec.x_before, er.x_before, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)

@@ -248,3 +248,47 @@ def test_guards_accept_a_diagram_without_states():
                      name="clock")
     res = balsi.simulate(clock, None, 1.0, events=[balsi.hybrid.periodic_event("tick", 0.25)], max_state=1.0)
     assert res.status == "complete" and len(res.events) == 4
+
+
+def test_event_log_keeps_batches_in_order_with_single_records():
+    from balsi.hybrid.results import EventLog, EventRecord
+
+    log = EventLog([EventRecord(0.0, "start", None, "timed", np.zeros(1), np.zeros(1))])
+    log.append_batch(np.array([0.1, 0.1, 0.2]), np.array([0, 1, 0]), ("publish", "step"), "plant",
+                     "communication", np.arange(3.0).reshape(3, 1), np.arange(3.0).reshape(3, 1) + 10)
+    log.append(EventRecord(0.25, "trigger", "identifier", "trigger", np.zeros(1), np.ones(1)))
+    log.append_batch(np.zeros(0), np.zeros(0, dtype=int), ("publish",), "plant", "communication",
+                     np.zeros((0, 1)), np.zeros((0, 1)))
+    assert len(log) == 5  # counted without building the records
+    assert [(r.t, r.name) for r in log] == [(0.0, "start"), (0.1, "publish"), (0.1, "step"), (0.2, "publish"),
+                                            (0.25, "trigger")]
+    assert log[2].x_before.tolist() == [1.0] and log[2].x_after.tolist() == [11.0]
+    log.append(EventRecord(0.3, "trigger", "identifier", "trigger", np.zeros(1), np.ones(1)))
+    assert len(log) == 6 and log[-1].t == 0.3 and log.filter(block="plant").times.tolist() == [0.1, 0.1, 0.2]
+
+
+def test_batched_rate_check_finds_the_event_the_one_by_one_check_raises_at():
+    from balsi.hybrid.simulator import _Guards
+
+    def guards():
+        return _Guards(max_state=1e9, max_window_events=3, event_window=1.0, min_step_ratio=1e-12,
+                       max_small_steps=10, wall_time=1e9, progress=None, horizon=10.0, t_end=10.0,
+                       explicit=True, method="RK45")
+
+    times = np.array([0.0, 2.0, 2.1, 2.2, 2.3, 2.4])
+    one_by_one = guards()
+    raised_at = None
+    for k, t in enumerate(times):
+        try:
+            one_by_one.event(float(t))
+        except EventRateError:
+            raised_at = k
+            break
+    assert raised_at == 4
+    batched = guards()
+    batched.recent.extend([-5.0])
+    assert batched.too_fast(times) == 4
+    assert guards().too_fast(times[:4]) is None
+    carried = guards()
+    carried.recent.extend([1.9, 2.0, 2.05])  # the window spans the previous batch
+    assert carried.too_fast(np.array([2.1, 5.0])) == 0

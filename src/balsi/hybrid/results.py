@@ -70,33 +70,69 @@ class EventLog:
 
     def __init__(self, records: list[EventRecord] | None = None) -> None:
         self._records = list(records or [])
+        # Batches of many similar events (a co-simulation FMU's communication points, two per
+        # step) are kept as arrays and become records when the log is first read: building
+        # thousands of records during the run cost more than the compiled run itself.
+        self._pending: list[EventRecord | _EventBatch] = []
+        self._count = len(self._records)
+
+    def _all(self) -> list[EventRecord]:
+        for piece in self._pending:
+            if isinstance(piece, _EventBatch):
+                self._records.extend(piece.records())
+            else:
+                self._records.append(piece)
+        self._pending.clear()
+        return self._records
 
     def __iter__(self) -> Iterator[EventRecord]:
-        return iter(self._records)
+        return iter(self._all())
 
     def __len__(self) -> int:
-        return len(self._records)
+        return self._count
 
     def __getitem__(self, k: int) -> EventRecord:
-        return self._records[k]
+        return self._all()[k]
 
     def __repr__(self) -> str:
         return f"EventLog({len(self)} events)"
 
     def append(self, record: EventRecord) -> None:
         """Add a record (used by the simulator)."""
-        self._records.append(record)
+        (self._pending if self._pending else self._records).append(record)
+        self._count += 1
+
+    def append_batch(
+        self, times: np.ndarray, name_codes: np.ndarray, names: tuple[str, ...], block: str | None, kind: str,
+        x_before: np.ndarray, x_after: np.ndarray,
+    ) -> None:
+        """Add events given as arrays (used by the simulator); their records are made when read.
+
+        ``name_codes[i]`` indexes ``names``; ``x_before`` and ``x_after`` have one row per
+        event. The arrays are kept, not copied.
+
+        Examples
+        --------
+        >>> log = EventLog()
+        >>> log.append_batch(np.array([0.1, 0.1]), np.array([0, 1]), ("publish", "step"), "plant",
+        ...                  "communication", np.zeros((2, 1)), np.ones((2, 1)))
+        >>> len(log), [r.name for r in log]
+        (2, ['publish', 'step'])
+        """
+        if len(times):
+            self._pending.append(_EventBatch(times, name_codes, names, block, kind, x_before, x_after))
+            self._count += len(times)
 
     @property
     def times(self) -> np.ndarray:
         """Event times."""
-        return np.array([r.t for r in self._records], dtype=float)
+        return np.array([r.t for r in self._all()], dtype=float)
 
     def filter(self, *, block: str | None = None, kind: str | None = None, name: str | None = None) -> EventLog:
         """The records matching every given field."""
         return EventLog(
             [
-                r for r in self._records
+                r for r in self._all()
                 if (block is None or r.block == block)
                 and (kind is None or r.kind == kind)
                 and (name is None or r.name == name)
@@ -108,13 +144,31 @@ class EventLog:
         import pandas as pd
 
         rows = []
-        for r in self._records:
+        for r in self._all():
             row = {"t": r.t, "name": r.name, "block": r.block, "kind": r.kind}
             for key, val in r.info.items():
                 if key != "kind":
                     row[key] = val.tolist() if isinstance(val, np.ndarray) else val
             rows.append(row)
         return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class _EventBatch:
+    times: np.ndarray
+    name_codes: np.ndarray
+    names: tuple[str, ...]
+    block: str | None
+    kind: str
+    x_before: np.ndarray
+    x_after: np.ndarray
+
+    def records(self) -> list[EventRecord]:
+        names, block, kind = self.names, self.block, self.kind
+        return [
+            EventRecord(t, names[c], block, kind, self.x_before[i], self.x_after[i], {})
+            for i, (t, c) in enumerate(zip(self.times.tolist(), self.name_codes.tolist()))
+        ]
 
 
 class Recorder:

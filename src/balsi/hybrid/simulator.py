@@ -658,6 +658,21 @@ class _Guards:
                 "(is a period or a trigger margin far too small?)"
             )
 
+    def too_fast(self, times: np.ndarray) -> int | None:
+        """The index of the first of ``times`` at which :meth:`event` would raise, or None.
+
+        The window test of :meth:`event` vectorised, for a batch of events; nothing is recorded.
+        """
+        recent = self.recent
+        k = int(self.max_window) if math.isfinite(self.max_window) else 0
+        if not k:
+            return None
+        span = np.concatenate((np.array(recent, dtype=float), times))
+        new = np.arange(len(recent), span.size)
+        new = new[new >= k]
+        fast = np.flatnonzero(span[new] - span[new - k] < self.window)
+        return int(new[fast[0]]) - len(recent) if fast.size else None
+
     def clock(self, t: float) -> None:
         """Wall-clock budget and throttled progress calls."""
         now = time.monotonic()

@@ -235,7 +235,6 @@ class _SampledRun:
         Returns (t, X, None) to continue with an ordinary segment from there, or
         (t, X, hit) with the instant the ordinary path must handle.
         """
-        from ..results import EventRecord
         from ..simulator import _orientation
 
         seg, run, s = self.seg, self.seg.run, self.s
@@ -268,11 +267,13 @@ class _SampledRun:
             seg.totals["n_rhs"] += int(self.counts[1])
             self.counts[:] = 0
             seg.store(n, U)
-            for i in range(ne):
-                t_i = float(self.ev_t[i])
-                run.log.append(EventRecord(t_i, names[int(self.ev_code[i])], block, "communication",
-                                           self.ev_xb[i].copy(), self.ev_xa[i].copy(), {}))
-                run.guards.event(t_i)
+            burst = run.guards.too_fast(self.ev_t[:ne])
+            m = ne if burst is None else burst + 1  # the log keeps the event that breaks the limit
+            run.log.append_batch(self.ev_t[:m].copy(), self.ev_code[:m].copy(), names, block, "communication",
+                                 self.ev_xb[:m].copy(), self.ev_xa[:m].copy())
+            for t_i in self.ev_t[:m].tolist() if burst is not None else ():
+                run.guards.event(t_i)  # raises at the last one
+            run.guards.recent.extend(self.ev_t[:ne].tolist())
             run.stats["n_segments"] += ne // 2
             t_now = float(cv.tret[0])
             X_now = cv.y_array[: diagram.nx].copy()

@@ -60,6 +60,7 @@ class CvodeLibrary:
         self.N_VNew_Serial = bind(nvec, "N_VNew_Serial", v, c_int64, v)
         self.N_VDestroy = bind(nvec, "N_VDestroy_Serial", None, v)
         self.N_VGetArrayPointer = bind(nvec, "N_VGetArrayPointer_Serial", POINTER(d), v)
+        self.N_VEnableFusedOps = bind(nvec, "N_VEnableFusedOps_Serial", i, v, i)
         self.SUNDenseMatrix = bind(dense_m, "SUNDenseMatrix", v, c_int64, c_int64, v)
         self.SUNMatDestroy = bind(dense_m, "SUNMatDestroy_Dense", None, v)
         self.SUNLinSol_Dense = bind(dense_ls, "SUNLinSol_Dense", v, v, v, v)
@@ -161,6 +162,10 @@ class Cvode:
         self.y = lib.N_VNew_Serial(max(n, 1), ctx)
         self._owned.append((lib.N_VDestroy, self.y))
         self.y_array = np.ctypeslib.as_array(lib.N_VGetArrayPointer(self.y), (max(n, 1),))
+        # Fused vector operations (one pass for the Nordsieck array's several axpys): CVODE's
+        # own work per step, not the right-hand side, dominates a small compiled diagram.
+        # CVODE's internal vectors are clones of y and inherit the setting.
+        self._check(lib.N_VEnableFusedOps(self.y, 1), "N_VEnableFusedOps_Serial")
         self.yi = lib.N_VNew_Serial(max(n, 1), ctx)  # where CVODE's interpolant is evaluated
         self._owned.append((lib.N_VDestroy, self.yi))
         self.mem = c_void_p(lib.CVodeCreate(CV_BDF if stiff else CV_ADAMS, ctx))
