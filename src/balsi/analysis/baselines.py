@@ -28,11 +28,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-import control as ct
 import numpy as np
 
 from ..core.checks import as_positive_scalar
 from ..core.errors import InvalidArgumentError
+from ..core.wiring import connect_by_name
 from ..hybrid.routing import CompiledDiagram, initial_state
 from .metrics import (
     ResponseMetrics,
@@ -129,7 +129,7 @@ def slotine_li_case(case: Any, gains: SlotineLiGains | None = None) -> Any:
                                gamma=gains.gamma, name="controller")
     outputs = [s for s in case.system.output_labels]
     name = f"{case.name}_slotine_li"
-    system = ct.interconnect([plant, reference, ctrl], inputs=[], outputs=outputs, name=name, check_unused=False)
+    system = connect_by_name([plant, reference, ctrl], outputs, name=name)
     leaf = CompiledDiagram(case.system).leaf(plant.name)
     x_plant = np.asarray(case.x0, dtype=float)[leaf.x0 : leaf.x1]
     x0 = initial_state(system, {plant.name: x_plant} if x_plant.size else {})

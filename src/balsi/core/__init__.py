@@ -23,11 +23,13 @@ from .errors import (
 from .events import StateEvent, TimedEvent, periodic_event
 from .files import atomic_write, atomic_write_bytes, atomic_write_text
 from .kernels import BlockKernel, kernel_module
+from .wiring import connect_by_name
 
 __all__ = [
     "HybridIOSystem",
     "BlockKernel",
     "kernel_module",
+    "connect_by_name",
     "StateEvent",
     "TimedEvent",
     "periodic_event",

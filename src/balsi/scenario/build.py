@@ -23,6 +23,7 @@ from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..control.references import ConstantReference, MinimumJerkReference, Reference, SinusoidalReference
 from ..core.checks import as_gain_matrix
 from ..core.errors import BalsiError, InvalidArgumentError, ScenarioError
+from ..core.wiring import connect_by_name
 from ..hybrid.routing import initial_state
 from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
@@ -413,10 +414,8 @@ def build_case(
     hat = estimate_names(names)
     outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"] + hat
     stem = sc.name.replace("-", "_").replace(".", "_")
-    system = ct.interconnect(
-        [plant, reference, controller, estimator], inputs=[], outputs=outputs,
-        name=stem if identify else f"{stem}_no_identifier", check_unused=False,
-    )
+    system = connect_by_name([plant, reference, controller, estimator], outputs,
+                             name=stem if identify else f"{stem}_no_identifier")
 
     # -- initial state, grid, solver ---------------------------------------------------
     x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
