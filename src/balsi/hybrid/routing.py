@@ -70,6 +70,18 @@ class Leaf:
         return V[self.idx] if self.W is None else self.W @ V
 
 
+def _widen(A: np.ndarray, n: int, extra: np.ndarray | None = None) -> np.ndarray:
+    """``[A, 0]`` with n columns in all, then ``extra``'s columns (np.pad and hstack without their overhead)."""
+    k = 0 if extra is None else extra.shape[1]
+    if k == 0 and A.shape[1] == n:
+        return A
+    W = np.zeros((A.shape[0], n + k), dtype=np.result_type(A, extra) if k else A.dtype)
+    W[:, : A.shape[1]] = A
+    if k:
+        W[:, n:] = extra
+    return W
+
+
 def _leaves_and_maps(
     sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf], name: str | None = None
 ) -> tuple[list, np.ndarray, np.ndarray]:
@@ -91,8 +103,7 @@ def _leaves_and_maps(
             else:
                 subs.append(_leaves_and_maps(sub, prefix, leaves, name))
         ny = sum(lf.sys.noutputs for lf in leaves)
-        pad = lambda A: np.pad(A, ((0, 0), (0, ny - A.shape[1])))  # noqa: E731
-        P_all = np.vstack([pad(s[1]) for s in subs]) if subs else np.zeros((0, ny))
+        P_all = np.vstack([_widen(s[1], ny) for s in subs]) if subs else np.zeros((0, ny))
         nin = [s[2].shape[1] for s in subs]
         n_sub_in = sum(nin)
         Q_all = np.zeros((P_all.shape[0], n_sub_in))
@@ -113,7 +124,7 @@ def _leaves_and_maps(
         for s, k in zip(subs, nin):
             Ly, Lu = Uy[c : c + k], Uu[c : c + k]
             for leaf, L, M in s[0]:
-                out_leaves.append((leaf, pad(L) + M @ Ly, M @ Lu))
+                out_leaves.append((leaf, _widen(L, ny) + M @ Ly, M @ Lu))
             c += k
         Ysub_y = P_all + Q_all @ Uy
         Ysub_u = Q_all @ Uu
@@ -200,7 +211,7 @@ class CompiledDiagram:
             leaf.x0, leaf.x1 = self.nx, self.nx + leaf.sys.nstates
             leaf.y0, leaf.y1 = y, y + leaf.sys.noutputs
             self.nx, y = leaf.x1, leaf.y1
-            W = np.hstack([np.pad(L, ((0, 0), (0, ny - L.shape[1]))), M])
+            W = _widen(L, ny, M)
             rows_unit = np.all((W == 0) | (W == 1), axis=1) & (np.sum(W != 0, axis=1) == 1)
             if W.shape[0] == 0 or np.all(rows_unit):
                 leaf.idx = np.argmax(W, axis=1) if W.shape[0] else np.zeros(0, dtype=int)
@@ -210,7 +221,7 @@ class CompiledDiagram:
             raise InvalidArgumentError(
                 f"internal: flattened {self.nx} states but the system has {system.nstates}"
             )
-        self.out_map = np.hstack([np.pad(P, ((0, 0), (0, ny - P.shape[1]))), Q])
+        self.out_map = _widen(P, ny, Q)
         self.V = np.zeros(ny + nu)
         for leaf in leaves:
             leaf.feedthrough = _probe_feedthrough(leaf, t0)
@@ -269,12 +280,12 @@ class CompiledDiagram:
         return env["derivative"], env["outputs"]
 
     def _order(self, entries: list) -> None:
-        ny = self.ny
         ft = [lf for lf in self.leaves if lf.feedthrough]
         self.static_first = [lf for lf in self.leaves if not lf.feedthrough]
         deps: dict[int, set[int]] = {}
         for lf in ft:
-            cols = np.flatnonzero(np.any((lf.W if lf.W is not None else np.eye(ny + self.nu)[lf.idx]) != 0, axis=0))
+            # The columns of V the leaf reads (a gather reads exactly its indices).
+            cols = np.unique(lf.idx) if lf.idx is not None else np.flatnonzero(np.any(lf.W != 0, axis=0))
             deps[id(lf)] = {id(o) for o in ft if o is not lf and np.any((cols >= o.y0) & (cols < o.y1))}
             if np.any((cols >= lf.y0) & (cols < lf.y1)):
                 deps[id(lf)].add(id(lf))
