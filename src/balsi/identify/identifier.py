@@ -195,7 +195,8 @@ class BaLSIIdentifier(HybridIOSystem):
             def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
                 x = np.array(x, dtype=float)
                 length = t - x[i_t0]
-                G, Z = moments.gram(x, length)
+                big = moments.window_gram(x, length)  # once: G, Z and the residual all come from it
+                G, Z = moments.split(big)
                 before = x[theta_sl].copy()
                 result = solver.solve(G, Z, before)
                 e = u[trig_idx]
@@ -207,7 +208,7 @@ class BaLSIIdentifier(HybridIOSystem):
                     "theta_after": result.theta.copy(),
                     "V": float(lyapunov(before, e)),
                     "threshold": float(x[i_thr]),
-                    "residual": moments.residual(x, length, result.theta[unk_arr]),
+                    "residual": moments.residual_of(big, result.theta[unk_arr]),
                 }
                 x[theta_sl] = result.theta
                 x[i_thr] = lyapunov(result.theta, e) + margin(e)

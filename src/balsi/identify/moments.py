@@ -59,6 +59,7 @@ class RunningMoments:
         self.size = 2 * mq + tri
         self._iu = np.triu_indices(q)
         self._iu_flat = self._iu[0] * q + self._iu[1]
+        self._il = (self._iu[1], self._iu[0])  # the mirror image of the upper triangle
         self._full = np.zeros((q, q))
 
     def state_names(self) -> list[str]:
@@ -76,9 +77,15 @@ class RunningMoments:
         if not np.all(np.isfinite(state[: self.size])):
             raise DataError("the identifier's moments are not finite: the measured signals contain NaN or inf")
         s = state[self.i_sum].reshape(self.m, self.p + 1)
+        return s, self._symmetric(state)
+
+    def _symmetric(self, state: np.ndarray) -> np.ndarray:
+        """∫(Ψ − C)ᵀ(Ψ − C) as a full matrix, from its stored upper triangle."""
         full = np.zeros_like(self._full)
-        full[self._iu] = state[self.i_gram]
-        return s, full + np.triu(full, 1).T
+        upper = state[self.i_gram]
+        full[self._il] = upper
+        full[self._iu] = upper
+        return full
 
     def window_gram(self, state: np.ndarray, length: float) -> np.ndarray:
         """2(L ∫ΨᵀΨ − (∫Ψ)ᵀ(∫Ψ)), shape (p+1, p+1): [[G, Z], [Zᵀ, H]]."""
@@ -94,13 +101,19 @@ class RunningMoments:
         DataError
             If the moments are not finite (the measured signals were not).
         """
-        big = self.window_gram(state, length)
+        return self.split(self.window_gram(state, length))
+
+    def split(self, big: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """G and Z from the matrix :meth:`window_gram` returns."""
         p = self.p
         return big[:p, :p], big[:p, p].copy()
 
     def residual(self, state: np.ndarray, length: float, theta: np.ndarray) -> float:
         """h(ϑ) = ∫∫ |p(t, s) − q(t, s) ϑ|² over the window, for the unknowns ϑ."""
-        big = self.window_gram(state, length)
+        return self.residual_of(self.window_gram(state, length), theta)
+
+    def residual_of(self, big: np.ndarray, theta: np.ndarray) -> float:
+        """h(ϑ) from the matrix :meth:`window_gram` returns (no second pass over the moments)."""
         p = self.p
         th = np.asarray(theta, dtype=float)
         return float(th @ big[:p, :p] @ th - 2.0 * th @ big[:p, p] + big[p, p])
@@ -111,9 +124,7 @@ class RunningMoments:
             return
         s = state[self.i_sum].reshape(self.m, self.p + 1)
         mean = s / length
-        full = np.zeros_like(self._full)
-        full[self._iu] = state[self.i_gram]
-        full = full + np.triu(full, 1).T - s.T @ mean
+        full = self._symmetric(state) - s.T @ mean
         state[self.i_gram] = full[self._iu]
         state[self.i_int] -= mean.ravel()
         state[self.i_sum] = 0.0

@@ -13,6 +13,7 @@ with new (G, Z, θ̂) at every event.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -274,15 +275,21 @@ class UpdateSolver:
                 f"got {G.shape}, {Z.shape}, {theta_full.shape}"
             )
         for arr, nm in ((G, "G"), (Z, "Z"), (theta_full, "theta")):
-            if not np.all(np.isfinite(arr)):
+            if not np.isfinite(arr).all():
                 raise DataError(f"{nm} is not finite; the measured signals contain NaN or inf")
         theta_u = theta_full[self.unknown]
         rank, lam, vec = numerical_rank(G, self.law.rank_tol)
         law = self.law
         misfit = Z - G @ theta_u
         if isinstance(law, ExactUpdate):
-            scale = np.linalg.norm(G, 2) * np.linalg.norm(theta_u) + np.linalg.norm(Z)
-            if rank == 0 or np.linalg.norm(misfit) <= law.data_tol * scale:
+            # ‖G‖₂ of a symmetric G is its largest |eigenvalue|, already at hand (an SVD costs more
+            # than the whole update on small G); vector norms as sqrt(x·x), which is np.linalg.norm's sum.
+            if lam.size and np.array_equal(G, G.T):
+                norm_g = max(lam[0], -lam[-1])
+            else:
+                norm_g = np.linalg.norm(G, 2)
+            scale = norm_g * math.sqrt(theta_u.dot(theta_u)) + math.sqrt(Z.dot(Z))
+            if rank == 0 or math.sqrt(misfit.dot(misfit)) <= law.data_tol * scale:
                 return UpdateResult(theta_full.copy(), rank, False)
             vr, lr = vec[:, :rank], lam[:rank]
             if self.closed_form:
