@@ -935,9 +935,14 @@ class _Run:
         guards_before = [e.guard(t_e, X, U) for e in self.state_events]
         stop = False
         fired: list[str] = []
+        # Whether the diagram holds (t_e, X, U) for the current X: evaluating it again would
+        # recompute the same signals (it is a pure function of them), so it is skipped.
+        fresh = True
         while pending:
             e = pending.pop(0)
-            if not self.still_due(e, t_e, X, U):
+            due = self.still_due(e, t_e, X, U, fresh=fresh)
+            fresh = isinstance(e.decl, StateEvent)  # a timed event is checked at the segment start
+            if not due:
                 continue
             self.instant_count += 1
             if self.instant_count > self.max_per_instant:
@@ -945,7 +950,8 @@ class _Run:
                     f"more than {self.max_per_instant} events at t={t_e:.12g} (last: {fired[-5:]}); "
                     "the resets keep re-triggering guards"
                 )
-            diagram.evaluate(t_e, X, U)
+            if not fresh:
+                diagram.evaluate(t_e, X, U)
             armed = [(o, _orientation(o.decl.direction, o.guard(t_e, X, U)))
                      for o in self.state_events if o is not e and o not in pending]
             X_new, info = e.reset(t_e, X, U)
@@ -954,13 +960,15 @@ class _Run:
             X = X_new
             self.guards.event(t_e)
             diagram.evaluate(t_e, X, U)
+            fresh = True
             for o, s in armed:  # crossings caused by this reset fire at the same instant
                 if s != 0.0 and s * o.guard(t_e, X, U) >= 0.0:
                     self.signs[id(o)] = s
                     pending.append(o)
             pending.sort(key=order)
             stop = stop or e.decl.terminal
-        diagram.evaluate(t_e, X, U)
+        if not fresh:
+            diagram.evaluate(t_e, X, U)
         self.touched = {
             id(e) for e, g in zip(self.state_events, guards_before) if e.guard(t_e, X, U) != g
         }
@@ -969,11 +977,13 @@ class _Run:
         self.guards.clock(t_e)
         return X, stop
 
-    def still_due(self, e: _Event, t_e: float, X: np.ndarray, U: np.ndarray) -> bool:
-        """Whether a pending event still holds after the resets before it."""
+    def still_due(self, e: _Event, t_e: float, X: np.ndarray, U: np.ndarray, *, fresh: bool = False) -> bool:
+        """Whether a pending event still holds after the resets before it (``fresh``: the
+        diagram already holds (t_e, X, U)); a timed event leaves it at the segment start."""
         if isinstance(e.decl, StateEvent):
             s = self.signs.get(id(e), 0.0)
-            self.diagram.evaluate(t_e, X, U)
+            if not fresh:
+                self.diagram.evaluate(t_e, X, U)
             return s != 0.0 and s * e.guard(t_e, X, U) >= 0.0
         u_seg = self.ufun(self.t_seg)
         self.diagram.evaluate(self.t_seg, X, u_seg)
