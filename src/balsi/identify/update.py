@@ -140,7 +140,7 @@ def numerical_rank(G: np.ndarray, rank_tol: float) -> tuple[int, np.ndarray, np.
     top = lam[0] if lam.size else 0.0
     if not top > 0.0:
         return 0, lam, vec
-    return int(np.sum(lam > rank_tol * top)), lam, vec
+    return int(np.count_nonzero(lam > rank_tol * top)), lam, vec
 
 
 class UpdateSolver:
@@ -311,4 +311,4 @@ class UpdateSolver:
                 new_u = self._solve_cvxpy(theta_u, theta_full)
         new = theta_full.copy()
         new[self.unknown] = new_u
-        return UpdateResult(new, rank, bool(np.any(new_u != theta_u)))
+        return UpdateResult(new, rank, bool((new_u != theta_u).any()))
