@@ -57,6 +57,24 @@ def test_exact_update_does_not_move_a_consistent_estimate(d):
     np.testing.assert_array_equal(res.theta, theta_hat)
 
 
+@pytest.mark.parametrize("G", [
+    [[4.0, 1.0], [1.0, 2.0]],  # positive definite
+    [[1.0, 0.5], [0.5, -3.0]],  # symmetric, largest |eigenvalue| negative
+    [[1.0, 2.0], [0.0, 1.0]],  # not symmetric (eigh reads one triangle)
+], ids=["spd", "indefinite", "unsymmetric"])
+@pytest.mark.parametrize("factor, moves", [(0.9, False), (1.1, True)])
+def test_exact_update_data_tolerance_scales_with_the_spectral_norm(G, factor, moves):
+    # |Z − G θ̂| ≤ data_tol (|G|₂ |θ̂| + |Z|) keeps θ̂; |G|₂ from an SVD, independently of the solver.
+    G, theta, v = np.array(G), np.array([0.7, -1.3]), np.array([0.6, 0.8])
+    tol = 1e-3
+    norm_g = np.linalg.svd(G, compute_uv=False)[0]
+    delta = factor * tol * (norm_g * np.linalg.norm(theta) + np.linalg.norm(G @ theta))
+    for _ in range(50):  # |Z| depends on the misfit δ: iterate δ to the fixed point
+        delta = factor * tol * (norm_g * np.linalg.norm(theta) + np.linalg.norm(G @ theta + delta * v))
+    res = UpdateSolver(ExactUpdate(data_tol=tol), WholeSpace(), 2, [0, 1]).solve(G, G @ theta + delta * v, theta)
+    assert res.changed is moves
+
+
 @given(data(p=5, rank=2))
 def test_rank_deficient_update_moves_only_within_the_range_of_G(d):
     G, theta, theta_hat = d
