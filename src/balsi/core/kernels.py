@@ -16,7 +16,9 @@ The functions are named ``"package.module:function"`` and must be module-level
 cache the compiled result on disk. A kernel that composes other kernels (a controller
 that evaluates its model's mass matrix, say) can write its own small module with
 :func:`kernel_module`. Resets, initializers and timed events stay in Python: they run a
-handful of times per simulation.
+handful of times per simulation. For speed, mark small kernels ``inline="always"`` (numba
+then compiles them into the fused code instead of calling them) and take scratch arrays
+from :mod:`balsi.core.scratch_kernels` rather than ``np.empty``.
 """
 
 from __future__ import annotations
