@@ -186,9 +186,8 @@ class Recorder:
         self.y = np.empty((self._cap, ny))
         self.u = np.empty((self._cap, nu))
 
-    def rows(self, times: np.ndarray) -> slice:
-        """Reserve rows for the given times; return their slice."""
-        k = len(times)
+    def reserve(self, k: int) -> slice:
+        """Make room for k more rows; return their slice (not yet counted as written)."""
         if self.n + k > self._cap:
             self._cap = int((self.n + k) * 1.5) + 8
             for name in ("t", "x", "y", "u"):
@@ -196,9 +195,13 @@ class Recorder:
                 new = np.empty((self._cap,) + old.shape[1:])
                 new[: self.n] = old[: self.n]
                 setattr(self, name, new)
-        sl = slice(self.n, self.n + k)
+        return slice(self.n, self.n + k)
+
+    def rows(self, times: np.ndarray) -> slice:
+        """Reserve rows for the given times; return their slice."""
+        sl = self.reserve(len(times))
         self.t[sl] = times
-        self.n += k
+        self.n += len(times)
         return sl
 
     def drop_last(self) -> None:

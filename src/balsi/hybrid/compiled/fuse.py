@@ -52,12 +52,13 @@ class FusedDiagram:
     sampled_leaf: Any = None   # its Leaf
 
 
-def _row_expr(row: np.ndarray) -> str:
-    terms = []
-    for c in np.flatnonzero(row):
-        w = float(row[c])
-        terms.append(f"V[{c}]" if w == 1.0 else f"{w!r} * V[{c}]")
-    return " + ".join(terms) if terms else "0.0"
+def _row_exprs(matrix: np.ndarray) -> list[str]:
+    """Each row of a routing matrix as a sum over V (one pass over its nonzeros)."""
+    terms: list[list[str]] = [[] for _ in range(matrix.shape[0])]
+    rows, cols = np.nonzero(matrix)
+    for r, c, w in zip(rows.tolist(), cols.tolist(), matrix[rows, cols].tolist()):
+        terms[r].append(f"V[{c}]" if w == 1.0 else f"{w!r} * V[{c}]")
+    return [" + ".join(t) if t else "0.0" for t in terms]
 
 
 def _kernels(diagram: CompiledDiagram, params: Mapping[str, Any]) -> list[BlockKernel]:
@@ -139,7 +140,7 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
         if lf.W is None:
             assert lf.idx is not None
             return [f"ud[{a + i}] = V[{int(j)}]" for i, j in enumerate(lf.idx)]
-        return [f"ud[{a + i}] = {_row_expr(row)}" for i, row in enumerate(lf.W)]
+        return [f"ud[{a + i}] = {expr}" for i, expr in enumerate(_row_exprs(lf.W))]
 
     def output(lf: Leaf, u: str) -> list[str]:
         k = index[id(lf)]
@@ -167,8 +168,8 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
             raise NotCompilable(f"block {lf.path!r} has states but its kernel no derivative")
         der.append(f"{alias(ref)}(t, {xs(lf)}, {us(k)}, {ps(k)}, dX[{lf.x0}:{lf.x1}])")
     out = ["_evaluate(t, X, ud)", f"V = ud[{v0}:{v0 + nv}]"]
-    for r, row in enumerate(diagram.out_map):
-        out.append(f"Y[{r}] = {_row_expr(row)}")
+    for r, expr in enumerate(_row_exprs(diagram.out_map)):
+        out.append(f"Y[{r}] = {expr}")
     grd = ["_evaluate(t, X, ud)"]
     j = 0
     for k, lf in enumerate(diagram.leaves):
@@ -212,7 +213,7 @@ def derivative(t, X, ud, dX):
 {body(der)}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)  # called once per sample: one compiled copy, not one per caller
 def outputs(t, X, ud, Y):
 {body(out)}
 
@@ -220,6 +221,11 @@ def outputs(t, X, ud, Y):
 @njit(cache=True, inline="always")
 def guards(t, X, ud, G):
 {body(grd)}
+
+
+@njit(cache=True)  # guards as one compiled function, for the drivers' calls at instants
+def guards_at(t, X, ud, G):
+    guards(t, X, ud, G)
 
 
 @cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
@@ -427,12 +433,12 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         st = {get}
         if st > 1:
             return 5, k, n, ne, 100 + st
-        guards(t_c, X, ud, Gb)
+        guards_at(t_c, X, ud, Gb)
         for i in range(NX):
             Xa[i] = X[i]
         for i in range({n_out}):
             Xa[{x_out} + i] = buf_out[i]
-        guards(t_c, Xa, ud, Ga)
+        guards_at(t_c, Xa, ud, Ga)
         for j in range(NG):
             d = dirs[j]
             s = 0.0

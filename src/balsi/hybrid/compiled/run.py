@@ -63,9 +63,6 @@ class CompiledSegments:
             rtol=max(rtol * TOLERANCE_FACTOR, MIN_RTOL), atol=np.asarray(atol, dtype=float) * TOLERANCE_FACTOR,
             max_step=max_step, first_step=first_step,
         )
-        self.bt = np.empty(CHUNK)
-        self.bx = np.empty((CHUNK, nx))
-        self.by = np.empty((CHUNK, len(run.diagram.output_labels)))
         self.t_eval = run.t_eval if run.t_eval is not None else np.zeros(0)
         self.one_step = run.t_eval is None
         self.totals = {"n_steps": 0, "n_rhs": 0}
@@ -74,16 +71,20 @@ class CompiledSegments:
         self.sampled = None if fused.sampled is None else _SampledRun(self, fused)
         run.record_many = self.record_many  # event samples through the compiled outputs too
 
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The recorder's next CHUNK rows (t, x, y), where the drivers write their samples."""
+        rec = self.run.rec
+        sl = rec.reserve(CHUNK)
+        return rec.t[sl], rec.x[sl], rec.y[sl]
+
     def store(self, n: int, U: np.ndarray) -> None:
-        """Move the driver's first n samples into the run's recorder."""
+        """Count the first n rows of the last :meth:`buffers` as recorded."""
         if not n:
             return
         rec = self.run.rec
-        sl = rec.rows(self.bt[:n])
-        rec.x[sl] = self.bx[:n]
-        rec.y[sl] = self.by[:n]
         if self.run.diagram.nu:
-            rec.u[sl] = U
+            rec.u[rec.n : rec.n + n] = U
+        rec.n += n
 
     def record_many(self, times: np.ndarray, xs: np.ndarray) -> None:
         """Record samples at ``times`` with states ``xs`` (one column each), compiled."""
@@ -146,7 +147,7 @@ class CompiledSegments:
         while True:
             flag, run.k_eval, n = fused.module.drive(
                 lib.addresses["CVode"], lib.addresses["CVodeGetDky"], cv.mem.value, cv.y, cv.yi, cv.tret, t_bound,
-                self.t_eval, run.k_eval, at_root, self.one_step, ud, self.bt, self.bx, self.by, guards.max_state,
+                self.t_eval, run.k_eval, at_root, self.one_step, ud, *self.buffers(), guards.max_state,
             )
             self.store(n, U)
             t_now = float(cv.tret[0])
@@ -259,7 +260,7 @@ class _SampledRun:
                                              "CVodeGetNumSteps", "CVodeGetNumRhsEvals")),
                 cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
                 seg.one_step, ud,
-                seg.bt, seg.bx, seg.by, self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
+                *seg.buffers(), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
             )
