@@ -202,7 +202,7 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     same = [e.name for e in r_c.events] == [e.name for e in r_py.events]
     print(f"3. paper case with a co-simulation plant FMU, h = {step:g}, {horizon:g} s")
     print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
-    print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.0f}x slower "
+    print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.1f}x slower "
           f"(goal <= 10); same event sequence on both paths: {same}")
     points = horizon / step
     print(f"   per communication point: compiled {t_c / points * 1e6:.0f} us "
