@@ -32,7 +32,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, estimate_history, paper_start, run  # noqa: E402
+from fmi_masters import (  # noqa: E402
+    APPLIED,
+    LOOP,
+    SCHEDULES,
+    THETA,
+    estimate_history,
+    libcosim_paper_loop,
+    paper_start,
+    run,
+)
 
 import balsi  # noqa: E402
 from balsi.cases import paper  # noqa: E402
@@ -58,24 +67,9 @@ def fmpy_master(paths, schedule, h, stop, controller):
 
 def libcosim(paths, h, stop, controller):
     from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_step_size(int(round(h * 1e9)))
-    c = ex.add_local_slave(CosimLocalSlave(fmu_path=str(paths["controller"]), instance_name="controller"))
-    a = ex.add_local_slave(CosimLocalSlave(fmu_path=str(paths["arm"]), instance_name="arm"))
-    vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, a)}
-    for src, dst in LOOP + APPLIED:
-        (su, sn), (du, dn) = src.split("."), dst.split(".")
-        si, di = (c if su == "controller" else a), (c if du == "controller" else a)
-        ex.connect_real_variables(si, vr[si][sn], di, vr[di][dn])
-    for n, x in paper_start().items():
-        ex.real_initial_value(a, vr[a][n], x)
-    for n, x in controller.items():
-        ex.boolean_initial_value(c, vr[c][n], bool(x))
+    ex, c, a, vr = libcosim_paper_loop(paths["controller"], paths["arm"], h, controller)
     n = int(round(stop / h))
     obs = CosimObserver.create_time_series(buffer_size=n + 2)
     ex.add_observer(obs)

@@ -272,3 +272,31 @@ def estimate_history(res: MasterResult) -> list[tuple[float, int, np.ndarray]]:
 
 def paper_start() -> dict[str, float]:
     return {"q1": 0.0, "q2": math.pi / 6, "qd1": -0.4, "qd2": -0.1}
+
+
+def libcosim_paper_loop(controller_fmu: Any, arm_fmu: Any, h: float,
+                        controller_flags: Mapping[str, bool] | None = None) -> tuple[Any, int, int, dict]:
+    """The paper's closed loop in a libcosim execution with step ``h``, from the paper's start.
+
+    Returns (execution, controller index, arm index, {index: {name: value reference}}), for
+    the caller to add its observers to. ``controller_flags`` sets Boolean parameters of the
+    controller FMU (``hold_compensation``, say).
+    """
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_step_size(int(round(h * 1e9)))
+    c = ex.add_local_slave(CosimLocalSlave(fmu_path=str(controller_fmu), instance_name="controller"))
+    a = ex.add_local_slave(CosimLocalSlave(fmu_path=str(arm_fmu), instance_name="arm"))
+    vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, a)}
+    for src, dst in LOOP + APPLIED:
+        (su, sn), (du, dn) = src.split("."), dst.split(".")
+        si, di = (c if su == "controller" else a), (c if du == "controller" else a)
+        ex.connect_real_variables(si, vr[si][sn], di, vr[di][dn])
+    for n, x in paper_start().items():
+        ex.real_initial_value(a, vr[a][n], x)
+    for n, flag in (controller_flags or {}).items():
+        ex.boolean_initial_value(c, vr[c][n], bool(flag))
+    return ex, c, a, vr

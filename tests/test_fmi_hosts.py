@@ -24,7 +24,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmi_masters import APPLIED, LOOP, SCHEDULES, THETA, Unit, estimate_history, paper_start, run
+from fmi_masters import (
+    APPLIED,
+    LOOP,
+    SCHEDULES,
+    THETA,
+    Unit,
+    estimate_history,
+    libcosim_paper_loop,
+    paper_start,
+    run,
+)
 
 import balsi
 from balsi.cases import paper, paper_theta_hat0
@@ -231,25 +241,11 @@ def test_without_hold_compensation_the_torque_is_the_law_at_the_inputs(fmus):
 # -- libcosim (the Open Simulation Platform's engine, FMI 2.0) --------------------------
 
 def libcosim_loop(fmus, h, stop):
-    cosim = pytest.importorskip("libcosimpy.CosimExecution")
+    pytest.importorskip("libcosimpy.CosimExecution")
     from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    ex = cosim.CosimExecution.from_step_size(int(round(h * 1e9)))
-    c = ex.add_local_slave(
-        CosimLocalSlave(fmu_path=str(fmus.path("BaLSIController", "2.0")), instance_name="controller")
-    )
-    a = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus.path("TwoLinkArm", "2.0")), instance_name="arm"))
-    vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, a)}
-    for src, dst in LOOP + APPLIED:
-        (su, sn), (du, dn) = src.split("."), dst.split(".")
-        si, di = (c if su == "controller" else a), (c if du == "controller" else a)
-        ex.connect_real_variables(si, vr[si][sn], di, vr[di][dn])
-    for n, x in paper_start().items():
-        ex.real_initial_value(a, vr[a][n], x)
+    ex, c, a, vr = libcosim_paper_loop(fmus.path("BaLSIController", "2.0"), fmus.path("TwoLinkArm", "2.0"), h)
     n_steps = int(round(stop / h))
     obs = CosimObserver.create_time_series(buffer_size=n_steps + 2)
     ex.add_observer(obs)
