@@ -272,8 +272,9 @@ class _SampledRun:
             m = ne if burst is None else burst + 1  # the log keeps the event that breaks the limit
             run.log.append_batch(self.ev_t[:m].copy(), self.ev_code[:m].copy(), names, block, "communication",
                                  self.ev_xb[:m].copy(), self.ev_xa[:m].copy())
-            for t_i in self.ev_t[:m].tolist() if burst is not None else ():
-                run.guards.event(t_i)  # raises at the last one
+            if burst is not None:
+                for t_i in self.ev_t[:m].tolist():
+                    run.guards.event(t_i)  # raises at the last one
             run.guards.recent.extend(self.ev_t[:ne].tolist())
             run.stats["n_segments"] += ne // 2
             t_now = float(cv.tret[0])
