@@ -133,3 +133,37 @@ def test_a_second_process_loads_the_compiled_code_from_the_disk_cache(tmp_path):
     first, second = (eval(r.stdout.strip().splitlines()[-1]) for r in runs)  # noqa: S307 - our own JSON list
     assert first == [0, 1]   # compiled in the first process
     assert second == [1, 0]  # loaded from the cache in the second
+
+
+def _lag(held: bool):  # type: ignore[no-untyped-def]
+    """x' = (u - x) / 0.5 and a held counter k that the timed event 'tick' increments."""
+    from balsi.core import BlockKernel, HybridIOSystem
+
+    tick = TimedEvent("tick", lambda t, x, u, p: math.floor(t / 0.3 + 1e-9) * 0.3 + 0.3,
+                      lambda t, x, u, p: [x[0], x[1] + 1.0])
+    return HybridIOSystem(
+        lambda t, x, u, p: np.array([(u[0] - x[0]) / 0.5, 0.0]), None, inputs=["u"], states=["x", "k"],
+        outputs=["x", "k"], name="lag", events=[tick], held_states=["x"] if held else ["k"], feedthrough=False,
+        kernel=BlockKernel(derivative="support.kernel_blocks:lag_derivative_and_held", params=[0.5]),
+    )
+
+
+def test_held_states_are_kept_out_of_cvode_and_still_reset():
+    from balsi.hybrid.compiled.fuse import fuse
+    from balsi.hybrid.routing import CompiledDiagram
+
+    lag = _lag(held=False)
+    assert fuse(CompiledDiagram(lag, {}, 0.0), {}, ()).continuous.tolist() == [0]  # k is not integrated
+    grid = np.linspace(0.0, 1.0, 11)
+    comp = balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], t_eval=grid, backend="compiled")
+    np.testing.assert_allclose(comp.x[0], 1.0 - np.exp(-2.0 * comp.t), atol=1e-8)  # x = 1 - exp(-t/0.5)
+    np.testing.assert_array_equal(comp.x[1, comp.t == 1.0][-1:], [3.0])  # ticks at 0.3, 0.6, 0.9
+    np.testing.assert_array_equal(comp.x[1, comp.t < 0.3], 0.0)
+
+
+def test_a_held_state_that_moves_is_refused_by_name():
+    lag = _lag(held=True)  # x is declared held but its derivative is (u - x) / 0.5
+    with pytest.raises(InvalidArgumentError, match=r"block 'lag': held state 'x' has derivative 2 at t=0"):
+        balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], backend="compiled")
+    ref = balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], backend="python")
+    assert ref.x[0, -1] > 0.5  # the Python path integrates whatever the block declares

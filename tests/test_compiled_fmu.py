@@ -80,3 +80,22 @@ def test_event_rate_limit_stops_both_paths_at_the_same_communication_point(fmus)
     for ec, er in zip(log_comp, log_ref):
         np.testing.assert_allclose(ec.x_before, er.x_before, rtol=0, atol=1e-7)
         np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)
+
+
+def test_a_diagram_of_held_states_only_runs_compiled(fmus):  # noqa: F811
+    """A co-simulation FMU and a static block: nothing for CVODE to integrate (a dummy state)."""
+    from balsi.core import BlockKernel, HybridIOSystem
+
+    ball = load(fmus.path("BouncingBall", "2.0"), "cs", step=1e-2, name="ball")
+    gain = HybridIOSystem(
+        None, lambda t, x, u, p: np.array([3.0 * (2.0 - u[0])]), inputs=["h"], outputs=["g"], name="gain",
+        feedthrough=True, kernel=BlockKernel(output="support.kernel_blocks:gain_output", params=[3.0, 2.0]),
+    )
+    sys = ct.interconnect([ball, gain], inputs=[], outputs=["h", "g"], name="held_only")
+    with ball:
+        comp = balsi.simulate(sys, None, 1.0, t_eval=np.linspace(0.0, 1.0, 11), backend="compiled")
+        ref = balsi.simulate(sys, None, 1.0, t_eval=np.linspace(0.0, 1.0, 11), backend="python")
+    assert comp.stats["backend"] == "compiled"
+    assert [(e.t, e.name) for e in comp.events] == [(e.t, e.name) for e in ref.events]
+    np.testing.assert_array_equal(comp.x, ref.x)  # held values: copied, never integrated
+    np.testing.assert_allclose(comp.outputs[1], 3.0 * (2.0 - comp.outputs[0]), rtol=0, atol=1e-15)

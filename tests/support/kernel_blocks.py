@@ -114,3 +114,9 @@ def first_state(t, x, u, p, y):  # type: ignore[no-untyped-def]
 def filter_pair(t, x, u, p, dx):  # type: ignore[no-untyped-def]
     dx[0] = (u[0] - x[0]) / p[0]
     dx[1] = 0.0
+
+
+@numba.njit(cache=True)
+def lag_derivative_and_held(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+    dx[0] = (u[0] - x[0]) / p[0]
+    dx[1] = 0.0

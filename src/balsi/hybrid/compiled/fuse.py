@@ -12,10 +12,16 @@ the source depends only on the diagram's shape, so its compiled form is cached o
 User-data layout (offsets are literals in the source)::
 
     [ params of every block | V = leaf outputs + external inputs | block input buffers |
-      zeros | guard masks ]
+      zeros | guard masks | X at CVODE's time | X seen by the callbacks | X interpolated ]
 
 A guard mask that is not zero replaces the guard's value (used to keep a guard that a
 reset left at zero from firing at the start of the next segment).
+
+CVODE integrates only the *continuous* states. A block's held states (its
+``held_states``: values that change only at events, such as a co-simulation FMU's
+outputs, a counter or the identifier's estimate) have a zero derivative, so integrating
+them would only add vector work and error-test terms to every step. They live in the three
+full-state copies of the user data, which the drivers bring up to date at each reset.
 """
 
 from __future__ import annotations
@@ -48,8 +54,43 @@ class FusedDiagram:
     mask_slice: slice
     n_guards: int
     ny: int
+    continuous: np.ndarray     # indices of the states CVODE integrates (the others are held)
+    x_slices: tuple[slice, slice, slice]  # full-state copies in the user data (see the module doc)
     sampled: Any = None        # SampledFMU of the one co-simulation block stepped by drive_cs
     sampled_leaf: Any = None   # its Leaf
+
+
+    def load_state(self, X: np.ndarray, y: np.ndarray) -> None:
+        """Set the full state in the user data and its continuous part in CVODE's vector y."""
+        for sl in self.x_slices:
+            self.user_data[sl] = X
+        y[: self.continuous.size] = X[self.continuous]
+
+    def state(self) -> np.ndarray:
+        """A copy of the full state at CVODE's current time (kept up to date by the drivers)."""
+        return self.user_data[self.x_slices[0]].copy()
+
+
+def _runs(indices: Sequence[int]) -> list[tuple[int, int, int]]:
+    """Contiguous runs of sorted indices as (first, end, position of first in the list)."""
+    runs: list[tuple[int, int, int]] = []
+    for pos, i in enumerate(indices):
+        if runs and runs[-1][1] == i:
+            a, _, p0 = runs[-1]
+            runs[-1] = (a, i + 1, p0)
+        else:
+            runs.append((i, i + 1, pos))
+    return runs
+
+
+def _copy_lines(runs: list[tuple[int, int, int]], dst: str, src: str, to_full: bool) -> list[str]:
+    """Loops copying the runs between a compact vector and a full one (either way)."""
+    lines = []
+    for a, b, p0 in runs:
+        full, compact = "i", f"i - {a - p0}" if a != p0 else "i"
+        d, s = (full, compact) if to_full else (compact, full)
+        lines.append(f"for i in range({a}, {b}):\n        {dst}[{d}] = {src}[{s}]")
+    return lines
 
 
 def _row_exprs(matrix: np.ndarray) -> list[str]:
@@ -120,7 +161,14 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
     n_guards = sum(len(kern.guards) for kern in kernels)
     m0 = offset
     offset += max(n_guards, 1)
+    nx = diagram.nx
+    xt0, xs0, xi0 = offset, offset + nx, offset + 2 * nx
+    offset += 3 * nx
     n_ud = offset
+    held = {lf.x0 + i for lf in diagram.leaves for i in getattr(lf.sys, "held_state_indices", ())}
+    continuous = [i for i in range(nx) if i not in held]
+    cont_runs = _runs(continuous)
+    held_runs = [(a, b, a) for a, b, _ in _runs(sorted(held))]
     index = {id(lf): k for k, lf in enumerate(diagram.leaves)}
 
     def xs(lf: Leaf) -> str:
@@ -181,7 +229,6 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
     def body(lines: list[str]) -> str:
         return "\n".join("    " + line for line in lines) or "    pass"
 
-    nx = diagram.nx
     sampled, sampled_leaf = _sampled_block(diagram)
     cs_src = ""
     if sampled is not None and sampled_leaf is not None:
@@ -194,6 +241,7 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
         "    as_pointer, call_counter, call_cvode, call_fmi2_reals, call_fmi2_step, call_fmi3_reals,",
         "    call_fmi3_step, call_getdky, call_reinit, call_setstop, nvector_data,",
         ")",
+        "from balsi.core.scratch_kernels import stack_vector",
     ]
     for ref, name in imports.items():
         mod, fn = ref.split(":")
@@ -201,6 +249,26 @@ def fuse(diagram: CompiledDiagram, params: Mapping[str, Any], diagram_events: Se
     src = "\n".join(head) + f"""
 
 NX, NUD, NG, NY = {nx}, {n_ud}, {max(n_guards, 1)}, {len(diagram.output_labels)}
+NC = {max(len(continuous), 1)}  # CVODE's vector: the continuous states (one dummy when there are none)
+XT, XS, XI = {xt0}, {xs0}, {xi0}  # full-state copies in the user data (see balsi.hybrid.compiled.fuse)
+
+
+@njit(cache=True, inline="always")
+def _expand(Y, X):
+    \"\"\"The continuous states Y into the full state X.\"\"\"
+{body(_copy_lines(cont_runs, "X", "Y", True))}
+
+
+@njit(cache=True, inline="always")
+def _contract(dX, D):
+    \"\"\"The continuous components of dX into CVODE's vector D.\"\"\"
+{body(_copy_lines(cont_runs, "D", "dX", False) or ["D[0] = 0.0"])}
+
+
+@njit(cache=True, inline="always")
+def _hold(X, Z):
+    \"\"\"The held states of X into Z (after a reset changed them).\"\"\"
+{body(_copy_lines(held_runs, "Z", "X", True))}
 
 
 @njit(cache=True, inline="always")
@@ -230,26 +298,33 @@ def guards_at(t, X, ud, G):
 
 @cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
 def cv_rhs(t, y, ydot, user):
-    X = carray(nvector_data(y), (NX,), np.float64)
-    dX = carray(nvector_data(ydot), (NX,), np.float64)
-    derivative(t, X, carray(user, (NUD,), np.float64), dX)
-    for i in range(NX):
-        if not np.isfinite(dX[i]):
+    ud = carray(user, (NUD,), np.float64)
+    X = ud[XS:XS + NX]
+    _expand(carray(nvector_data(y), (NC,), np.float64), X)
+    dX = stack_vector(NX)
+    derivative(t, X, ud, dX)
+    D = carray(nvector_data(ydot), (NC,), np.float64)
+    _contract(dX, D)
+    for i in range(NC):
+        if not np.isfinite(D[i]):
             return 1  # recoverable: CVODE retries with a smaller step
     return 0
 
 
 @cfunc(types.int32(types.float64, types.voidptr, types.CPointer(types.float64), types.voidptr), cache=True)
 def cv_root(t, y, gout, user):
-    X = carray(nvector_data(y), (NX,), np.float64)
-    guards(t, X, carray(user, (NUD,), np.float64), carray(gout, (NG,), np.float64))
+    ud = carray(user, (NUD,), np.float64)
+    X = ud[XS:XS + NX]
+    _expand(carray(nvector_data(y), (NC,), np.float64), X)
+    guards(t, X, ud, carray(gout, (NG,), np.float64))
     return 0
 
 
 @njit(cache=True)
-def _sample(getdky, mem, t, yi, Xi, ud, rec_t, rec_x, rec_y, n):
-    \"\"\"Record sample n at t from CVODE's interpolant; return n + 1.\"\"\"
+def _sample(getdky, mem, t, yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n):
+    \"\"\"Record sample n at t from CVODE's interpolant (into yi, whose data is Yi); return n + 1.\"\"\"
     call_getdky(getdky, mem, t, 0, yi)
+    _expand(Yi, Xi)
     rec_t[n] = t
     rec_x[n, :] = Xi
     outputs(t, Xi, ud, rec_y[n])
@@ -269,8 +344,10 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
     still to record (call again with at_root), 3 diverged, < 0 CVODE's failure flag; k
     the next t_eval index; n the samples written.
     \"\"\"
-    X = carray(nvector_data(as_pointer(yv)), (NX,), np.float64)
-    Xi = carray(nvector_data(as_pointer(yi)), (NX,), np.float64)
+    Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
+    Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
+    X = ud[XT:XT + NX]
+    Xi = ud[XI:XI + NX]
     n = 0
     cap = rec_t.size
     while True:
@@ -278,7 +355,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
         while k < t_eval.size and (t_eval[k] < t or (t_eval[k] == t and not at_root)):
             if n >= cap:
                 return 4 if at_root else 0, k, n
-            n = _sample(getdky, mem, t_eval[k], yi, Xi, ud, rec_t, rec_x, rec_y, n)
+            n = _sample(getdky, mem, t_eval[k], yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n)
             k += 1
         if at_root:
             return 2, k, n
@@ -289,6 +366,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
         flag = call_cvode(cvode, mem, t_stop, yv, tret.ctypes.data, 2)
         if flag < 0:
             return flag, k, n
+        _expand(Y, X)
         for i in range(NX):
             if not abs(X[i]) <= max_state:
                 return 3, k, n
@@ -310,7 +388,9 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
         ud[a:b] = kern.params
     return FusedDiagram(
         module=module, user_data=ud, v_slice=slice(v0, v0 + nv), mask_slice=slice(m0, m0 + n_guards),
-        n_guards=n_guards, ny=diagram.ny, sampled=sampled, sampled_leaf=sampled_leaf,
+        n_guards=n_guards, ny=diagram.ny, continuous=np.array(continuous, dtype=np.intp),
+        x_slices=(slice(xt0, xt0 + nx), slice(xs0, xs0 + nx), slice(xi0, xi0 + nx)),
+        sampled=sampled, sampled_leaf=sampled_leaf,
     )
 
 
@@ -370,8 +450,10 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
     the one before), < 0 CVODE failed. counts accumulate CVODE's steps and right-hand
     sides.
     \"\"\"
-    X = carray(nvector_data(as_pointer(yv)), (NX,), np.float64)
-    Xi = carray(nvector_data(as_pointer(yi)), (NX,), np.float64)
+    Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
+    Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
+    X = ud[XT:XT + NX]
+    Xi = ud[XI:XI + NX]
     Gb = np.empty(NG)
     Ga = np.empty(NG)
     Xa = np.empty(NX)
@@ -400,7 +482,7 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
                 t_eval[k] < tret[0] or (t_eval[k] == tret[0] and not at_root)):
             if n >= cap:
                 return 0, k, n, ne, 0
-            n = _sample(getdky, mem, t_eval[k], yi, Xi, ud, rec_t, rec_x, rec_y, n)
+            n = _sample(getdky, mem, t_eval[k], yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n)
             k += 1
         if at_root:
             _count(nsteps, nrhs, mem, counts, cnt)
@@ -412,6 +494,7 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
             flag = call_cvode(cvode, mem, t_c, yv, tret.ctypes.data, 2)
             if flag < 0:
                 return flag, k, n, ne, 0
+            _expand(Y, X)
             for i in range(NX):
                 if not abs(X[i]) <= max_state:
                     return 3, k, n, ne, 0
@@ -482,6 +565,8 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         rec_x[n, :] = X
         outputs(t_c, X, ud, rec_y[n])
         n += 1
+        _hold(X, ud[XS:XS + NX])  # the published outputs and the counter are held states
+        _hold(X, Xi)
         times[0] = t_c
         tret[0] = t_c
 """

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core.errors import SimulationError, StiffnessError
+from ...core.errors import InvalidArgumentError, SimulationError, StiffnessError
 from .fuse import FusedDiagram
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
@@ -57,11 +57,13 @@ class CompiledSegments:
     ) -> None:
         self.run, self.fused = run, fused
         mod = fused.module
-        nx = run.diagram.nx
+        atol = np.asarray(atol, dtype=float) * TOLERANCE_FACTOR
+        if atol.ndim:  # one per state: CVODE's vector has the continuous ones (or one dummy)
+            atol = atol[fused.continuous] if fused.continuous.size else atol[:1]
         self.cvode = Cvode(
-            nx, mod.cv_rhs.address, mod.cv_root.address, fused.n_guards, fused.user_data, stiff=stiff,
-            rtol=max(rtol * TOLERANCE_FACTOR, MIN_RTOL), atol=np.asarray(atol, dtype=float) * TOLERANCE_FACTOR,
-            max_step=max_step, first_step=first_step,
+            max(fused.continuous.size, 1), mod.cv_rhs.address, mod.cv_root.address, fused.n_guards, fused.user_data,
+            stiff=stiff, rtol=max(rtol * TOLERANCE_FACTOR, MIN_RTOL), atol=atol, max_step=max_step,
+            first_step=first_step,
         )
         self.t_eval = run.t_eval if run.t_eval is not None else np.zeros(0)
         self.one_step = run.t_eval is None
@@ -69,6 +71,7 @@ class CompiledSegments:
         self.uncounted = False  # CVODE's counters hold steps not yet in totals
         self.directions = np.array([e.decl.direction for e in run.state_events], dtype=np.intc)
         self.sampled = None if fused.sampled is None else _SampledRun(self, fused)
+        self.held_checked = False
         run.record_many = self.record_many  # event samples through the compiled outputs too
 
     def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -98,6 +101,30 @@ class CompiledSegments:
             ud[self.fused.v_slice][self.fused.ny :] = U
         for i, t in enumerate(times.tolist()):
             outputs(t, np.ascontiguousarray(xs[:, i]), ud, rec.y[sl.start + i])
+
+    def load(self, t: float, X: np.ndarray) -> None:
+        """Start from the full state X at t (the external inputs are already in the user data).
+
+        The first time, the held states' derivatives are checked to be zero: CVODE does
+        not integrate them, so a block that declares a state held and moves it would give
+        other results here than on the Python path.
+        """
+        fused = self.fused
+        if not self.held_checked:
+            self.held_checked = True
+            dX = np.zeros(X.size)
+            fused.module.derivative(t, np.ascontiguousarray(X, dtype=float), fused.user_data, dX)
+            dX[fused.continuous] = 0.0
+            moving = np.flatnonzero(dX)
+            if moving.size:
+                i = int(moving[0])
+                lf = next(lf for lf in self.run.diagram.leaves if lf.x0 <= i < lf.x1)
+                raise InvalidArgumentError(
+                    f"block {lf.path!r}: held state {lf.sys.state_labels[i - lf.x0]!r} has derivative "
+                    f"{dX[i]:.6g} at t={t:.12g}; a held state changes only at events (its derivative "
+                    "must be zero), so drop it from held_states"
+                )
+        fused.load_state(X, self.cvode.y_array)
 
     def _count(self) -> None:
         if self.uncounted:
@@ -138,7 +165,8 @@ class CompiledSegments:
         ud[fused.v_slice][fused.ny :] = U
         ud[fused.mask_slice] = 0.0
         self._count()  # CVodeReInit restarts CVODE's counters
-        cv.restart(t, X, t_bound, self.directions)
+        self.load(t, X)
+        cv.restart(t, t_bound, self.directions)
         self.uncounted = True
         run.stats["n_segments"] += 1
         guards = run.guards
@@ -153,7 +181,7 @@ class CompiledSegments:
             t_now = float(cv.tret[0])
             if flag < 0:
                 self._fail(flag, t_now)
-            X_now = cv.y_array[: diagram.nx].copy()
+            X_now = fused.state()
             if flag == 3:
                 guards.state(t_now, X_now)  # raises DivergenceError naming the state
             guards.clock(t_now)
@@ -167,7 +195,7 @@ class CompiledSegments:
             elif flag == 1:
                 break
         if t_bound == t_timed:
-            return t_bound, cv.y_array[: diagram.nx].copy(), due
+            return t_bound, fused.state(), due
         return None
 
     def _fired(self, t_e: float, X: np.ndarray) -> list:
@@ -203,7 +231,7 @@ class CompiledSegments:
                 f"CVODE stopped at t={t:.12g} with {name}: the step collapsed to {h:.3g} s "
                 "(stiff or discontinuous? try method='BDF', or backend='python')"
             )
-        hint = self.run._non_finite_report(t, self.cvode.y_array[: self.run.diagram.nx].copy())
+        hint = self.run._non_finite_report(t, self.fused.state())
         raise SimulationError(f"the ODE solver (CVODE) failed at t={t:.12g}: {name}{hint}")
 
 
@@ -248,7 +276,10 @@ class _SampledRun:
         t_other = min((e.next_time(t, X, U) for e in self.other_timed), default=math.inf)
         t_limit = min(t_end, t_other)
         seg._count()
-        cv.y_array[: diagram.nx] = X
+        if math.isfinite(t_end):  # two samples per point to the end: one allocation, not growing copies
+            points = math.ceil((t_end - t) / s.step)
+            run.rec.reserve(2 * points + seg.t_eval.size - run.k_eval + CHUNK)
+        seg.load(t, X)
         self.times[:] = (t, 0.0)
         self.counts[:] = 0
         run.signs = {id(e): _orientation(e.decl.direction, e.guard(t, X, U)) for e in run.state_events}
@@ -278,7 +309,7 @@ class _SampledRun:
             run.guards.recent.extend(self.ev_t[:ne].tolist())
             run.stats["n_segments"] += ne // 2
             t_now = float(cv.tret[0])
-            X_now = cv.y_array[: diagram.nx].copy()
+            X_now = self.fused.state()
             run.t_seg = float(self.times[0])
             if flag < 0:
                 seg._fail(flag, t_now)

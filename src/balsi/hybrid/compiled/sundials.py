@@ -208,11 +208,10 @@ class Cvode:
         if flag != 0:
             raise RuntimeError(f"{what} failed with flag {flag} ({FLAG_NAMES.get(flag, 'unknown')})")
 
-    def restart(self, t: float, x: np.ndarray, t_stop: float, directions: np.ndarray | None) -> None:
-        """Start a new segment at (t, x), ending at ``t_stop`` (CVODE's stop time)."""
+    def restart(self, t: float, t_stop: float, directions: np.ndarray | None) -> None:
+        """Start a new segment at t from the state in :attr:`y_array`, ending at ``t_stop``
+        (CVODE's stop time)."""
         lib = self.lib
-        if self.n:
-            self.y_array[:] = x
         self.tret[0] = t
         self._check(lib.CVodeReInit(self.mem, t, self.y), "CVodeReInit")
         self._check(lib.CVodeSetStopTime(self.mem, t_stop), "CVodeSetStopTime")
