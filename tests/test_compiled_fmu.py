@@ -99,3 +99,52 @@ def test_a_diagram_of_held_states_only_runs_compiled(fmus):  # noqa: F811
     assert [(e.t, e.name) for e in comp.events] == [(e.t, e.name) for e in ref.events]
     np.testing.assert_array_equal(comp.x, ref.x)  # held values: copied, never integrated
     np.testing.assert_allclose(comp.outputs[1], 3.0 * (2.0 - comp.outputs[0]), rtol=0, atol=1e-15)
+
+
+
+def test_the_paper_loop_with_a_co_simulation_arm_runs_its_points_compiled_as_the_python_path():
+    """The compiled driver steps the arm FMU itself (every output real): 2500 points, the
+    first 1745 of them in one batch that the event log takes over without a copy."""
+    from balsi.hybrid.compiled.run import CS_CHUNK
+    from balsi.scenario import load_scenario
+
+    case = load_scenario("paper-fmu").replace(
+        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 2.5}).build()
+    comp = balsi.simulate(case, backend="compiled")
+    ref = balsi.simulate(case, backend="python")
+    assert "compiled code" in comp.stats["backend_reason"]  # the points did not go through Python
+    assert [(e.name, e.block) for e in comp.events] == [(e.name, e.block) for e in ref.events]
+    points = [e for e in comp.events if e.name == "step"]
+    assert len(points) == 2500 and 2 * 1745 > CS_CHUNK // 4
+    np.testing.assert_allclose([e.t for e in comp.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    updates = [(c, r) for c, r in zip(comp.events, ref.events) if "theta_after" in r.info]
+    assert [c.name for c, _ in updates] == ["trigger"]
+    for c, r in updates:
+        scale = np.linalg.norm(r.info["theta_after"])
+        assert np.linalg.norm(c.info["theta_after"] - r.info["theta_after"]) <= 1e-10 * scale
+    for ec, er in zip(comp.events, ref.events):  # every point's x- and x+, the batches' included
+        np.testing.assert_allclose(ec.x_before, er.x_before, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(comp.t, ref.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(comp.x, ref.x, rtol=0, atol=1e-7)
+
+
+def test_the_event_rate_limit_cuts_a_compiled_batch_where_the_python_path_stops():
+    """The arm's points run in compiled code and reach Python as a batch: the limit must stop
+    the run at the same event, with the same partial log, as the one-by-one check."""
+    from balsi.scenario import load_scenario
+
+    case = load_scenario("paper-fmu").replace(
+        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 1.0}).build()
+    stopped = {}
+    for backend in ("python", "compiled"):
+        with pytest.raises(EventRateError) as info:
+            balsi.simulate(case, backend=backend, max_window_events=40, event_window=0.0201)
+        stopped[backend] = info.value
+    ref, comp = stopped["python"], stopped["compiled"]
+    assert str(comp) == str(ref)
+    log_ref, log_comp = ref.partial.events, comp.partial.events
+    assert len(log_comp) == len(log_ref) == 41
+    for ec, er in zip(log_comp, log_ref):
+        assert (ec.name, ec.t) == (er.name, pytest.approx(er.t, abs=1e-12))
+        np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)

@@ -494,7 +494,10 @@ def _compiled_segments(
         run, fused, stiff=stiff, rtol=float(rtol), atol=atol, max_step=max_step, first_step=first_step,
     )
     method = "CVODE BDF" if stiff else "CVODE Adams"
-    return segments, f"every block has a compiled kernel ({method})"
+    reason = f"every block has a compiled kernel ({method})"
+    if fused.sampled_leaf is not None:
+        reason += f"; the communication points of {fused.sampled_leaf.path!r} run in compiled code"
+    return segments, reason
 
 
 def _case_options(solver: Any) -> dict[str, Any]:
@@ -667,7 +670,7 @@ class _Guards:
         k = int(self.max_window) if math.isfinite(self.max_window) else 0
         if not k:
             return None
-        span = np.concatenate((np.array(recent, dtype=float), times))
+        span = np.concatenate((np.fromiter(recent, dtype=float, count=len(recent)), times))
         new = np.arange(len(recent), span.size)
         new = new[new >= k]
         fast = np.flatnonzero(span[new] - span[new - k] < self.window)

@@ -22,6 +22,10 @@ __all__ = ["CompiledSegments", "CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
+#: Samples and events between two returns to Python when the driver runs a co-simulation
+#: FMU's communication points (two of each per point): the Python between chunks costs
+#: about a millisecond, a point some tens of microseconds.
+CS_CHUNK = 4096
 #: CVODE runs at this fraction of the given rtol and atol. Its error control is local and
 #: its Adams steps many: at the same nominal tolerances its global error was 100-1000 times
 #: DOP853's on the tests' problems (a damped spring with events, the paper's loop); at a
@@ -74,10 +78,10 @@ class CompiledSegments:
         self.held_checked = False
         run.record_many = self.record_many  # event samples through the compiled outputs too
 
-    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The recorder's next CHUNK rows (t, x, y), where the drivers write their samples."""
+    def buffers(self, rows: int = CHUNK) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The recorder's next rows (t, x, y), where the drivers write their samples."""
         rec = self.run.rec
-        sl = rec.reserve(CHUNK)
+        sl = rec.reserve(rows)
         return rec.t[sl], rec.x[sl], rec.y[sl]
 
     def store(self, n: int, U: np.ndarray) -> None:
@@ -246,10 +250,10 @@ class _SampledRun:
         self.events = {e.name: e for e in segments.run.timed_events if e.block == leaf.path}
         self.other_timed = [e for e in segments.run.timed_events if e.block != leaf.path]
         nx = segments.run.diagram.nx
-        self.ev_t = np.empty(CHUNK)
-        self.ev_code = np.empty(CHUNK, dtype=np.int64)
-        self.ev_xb = np.empty((CHUNK, nx))
-        self.ev_xa = np.empty((CHUNK, nx))
+        self.ev_t = np.empty(CS_CHUNK)
+        self.ev_code = np.empty(CS_CHUNK, dtype=np.int64)
+        self.ev_xb = np.empty((CS_CHUNK, nx))
+        self.ev_xa = np.empty((CS_CHUNK, nx))
         self.counts = np.zeros(2, dtype=np.int64)
         self.times = np.zeros(2)  # [segment start, live] (see drive_cs)
         self.buf_in = np.zeros(max(s.input_refs.size, 1))
@@ -257,6 +261,15 @@ class _SampledRun:
         self.flags = np.zeros(8, dtype=np.uint8)
         self.last = np.zeros(1)
         self.xm = np.zeros(nx)
+
+    def _hand_over(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first m states before and after the events, for the log. A nearly full buffer is
+        given away and replaced (copying megabytes per chunk cost more than the points' work)."""
+        if 4 * m < CS_CHUNK:
+            return self.ev_xb[:m].copy(), self.ev_xa[:m].copy()
+        given = self.ev_xb[:m], self.ev_xa[:m]
+        self.ev_xb, self.ev_xa = np.empty_like(self.ev_xb), np.empty_like(self.ev_xa)
+        return given
 
     def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
         """Run communication points from (t, X) until something needs Python.
@@ -278,7 +291,7 @@ class _SampledRun:
         seg._count()
         if math.isfinite(t_end):  # two samples per point to the end: one allocation, not growing copies
             points = math.ceil((t_end - t) / s.step)
-            run.rec.reserve(2 * points + seg.t_eval.size - run.k_eval + CHUNK)
+            run.rec.reserve(2 * points + seg.t_eval.size - run.k_eval + CS_CHUNK)
         seg.load(t, X)
         self.times[:] = (t, 0.0)
         self.counts[:] = 0
@@ -291,7 +304,7 @@ class _SampledRun:
                                              "CVodeGetNumSteps", "CVodeGetNumRhsEvals")),
                 cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
                 seg.one_step, ud,
-                *seg.buffers(), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
+                *seg.buffers(CS_CHUNK), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
             )
@@ -302,7 +315,7 @@ class _SampledRun:
             burst = run.guards.too_fast(self.ev_t[:ne])
             m = ne if burst is None else burst + 1  # the log keeps the event that breaks the limit
             run.log.append_batch(self.ev_t[:m].copy(), self.ev_code[:m].copy(), names, block, "communication",
-                                 self.ev_xb[:m].copy(), self.ev_xa[:m].copy())
+                                 *self._hand_over(m))
             if burst is not None:
                 for t_i in self.ev_t[:m].tolist():
                     run.guards.event(t_i)  # raises at the last one
