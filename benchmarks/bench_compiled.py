@@ -1,6 +1,6 @@
 """Benchmark of the compiled backend against the Python path; prints ratios measured in one run.
 
-    python benchmarks/bench_compiled.py [--repeat 5] [--sweep-runs 200] [--cs-horizon 20] [--quick]
+    python benchmarks/bench_compiled.py [--repeat 7] [--sweep-runs 200] [--cs-horizon 20] [--quick]
 
 1. The paper case: ``balsi.simulate`` on the compiled backend against the Python path and
    against the hand-fused numpy loop of ``bench_paper.py`` (goal: compiled ≥ 10× Python).
@@ -15,8 +15,10 @@
 5. The first-call compile time, in fresh processes: an empty cache (numba compiles) and
    then the same cache (numba loads), reported apart from everything else.
 
-Ratios are of CPU times measured back to back in this process (best of --repeat);
-absolute times are printed for context only: the machine is shared.
+Ratios are of CPU times measured back to back in this process: the best of --repeat runs
+(of 12 × --repeat short loops for 2), the two sides of each ratio interleaved so that a
+change of the machine's load hits both; absolute times are printed for context only: the
+machine is shared, and a single run there can take 1.5 times the best.
 """
 
 from __future__ import annotations
@@ -154,11 +156,13 @@ def per_call(repeat: int) -> None:
             x[0] += 1e-12
             mod.derivative(0.0, x, ud, dx)
 
-    n = 200_000
+    n = 20_000
     loop_fused(10, x.copy(), ud, dx_fused)
     loop_by_hand(10, x.copy(), *args, dx_hand)
-    t_fused, _ = best_cpu(lambda: loop_fused(n, x.copy(), ud, dx_fused), repeat)
-    t_hand, _ = best_cpu(lambda: loop_by_hand(n, x.copy(), *args, dx_hand), repeat)
+    t_fused = t_hand = math.inf
+    for _ in range(repeat):  # interleaved: a change of the machine's load hits both alike
+        t_fused = min(t_fused, best_cpu(lambda: loop_fused(n, x.copy(), ud, dx_fused), 1)[0])
+        t_hand = min(t_hand, best_cpu(lambda: loop_by_hand(n, x.copy(), *args, dx_hand), 1)[0])
     print("2. right-hand side per call, in a compiled loop (the fused kernels against one hand-written function)")
     print(f"   fused {t_fused / n * 1e6:.2f} us, by hand {t_hand / n * 1e6:.2f} us: ratio {t_fused / t_hand:.2f} "
           f"(goal <= 2); they agree to {agree:.1e}")
@@ -191,14 +195,16 @@ def cs_fmu(horizon: float, repeat: int) -> None:
         {"plant.interface": "cs", "plant.step": step, "simulation.horizon": horizon})
     case = scenario.build()
     balsi.simulate(scenario.replace("simulation.horizon", 0.01).build(), backend="compiled")  # compile or load
-    t_c, r_c = best_cpu(lambda: balsi.simulate(case, backend="compiled"), repeat)
-    t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), 1)
     host = c_host.build_host()
+    t_c, t_host = math.inf, math.inf
     with tempfile.TemporaryDirectory(prefix="balsi-bench-") as tmp:
         plant, controller = c_host.paper_fmus(tmp)
-        runs = [c_host.run_c_host(plant, controller, step, horizon, {"arm": c_host.PAPER_START}, host=host)
-                for _ in range(repeat)]
-    t_host = min(r["loop_cpu_seconds"] for r in runs)
+        for _ in range(repeat):  # interleaved, so a change of the machine's load hits both alike
+            t, r_c = best_cpu(lambda: balsi.simulate(case, backend="compiled"), 1)
+            t_c = min(t_c, t)
+            run = c_host.run_c_host(plant, controller, step, horizon, {"arm": c_host.PAPER_START}, host=host)
+            t_host = min(t_host, run["loop_cpu_seconds"])
+    t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), 1)
     same = [e.name for e in r_c.events] == [e.name for e in r_py.events]
     print(f"3. paper case with a co-simulation plant FMU, h = {step:g}, {horizon:g} s")
     print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
@@ -257,7 +263,7 @@ def compile_time() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--sweep-runs", type=int, default=200)
     parser.add_argument("--cs-horizon", type=float, default=20.0)
     parser.add_argument("--quick", action="store_true", help="short sweep and co-simulation horizon")
@@ -265,8 +271,8 @@ def main() -> None:
     if args.quick:
         args.sweep_runs, args.cs_horizon, args.repeat = 20, 2.0, 3
     paper(args.repeat)
-    per_call(args.repeat)
-    cs_fmu(args.cs_horizon, min(args.repeat, 3))
+    per_call(12 * args.repeat)
+    cs_fmu(args.cs_horizon, args.repeat)
     sweep(args.sweep_runs)
     compile_time()
 

@@ -277,8 +277,16 @@ def _evaluate(t, X, ud):
 
 
 @njit(cache=True, inline="always")
-def derivative(t, X, ud, dX):
+def derivative(t, X_in, ud, dX_out):
+    # Local copies: LLVM then knows that no store into the user data changes X or dX, so it
+    # computes what several kernels compute from the same state (sin q, say) only once.
+    X = stack_vector(NX)
+    for i in range(NX):
+        X[i] = X_in[i]
+    dX = stack_vector(NX)
 {body(der)}
+    for i in range(NX):
+        dX_out[i] = dX[i]
 
 
 @njit(cache=True)  # called once per sample: one compiled copy, not one per caller
