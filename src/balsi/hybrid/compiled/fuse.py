@@ -544,7 +544,7 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         for i in range(NX):
             xm[i] = X[i]
             X[i] = Xa[i]
-        _evaluate(t_c, X, ud)
+        # the diagram was evaluated at Xa (the new X) by guards_at: the FMU's inputs are in place
         for i in range({n_in}):
             buf_in[i] = ud[{u0} + i]
         st = {put}
