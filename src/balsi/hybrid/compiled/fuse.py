@@ -59,7 +59,6 @@ class FusedDiagram:
     sampled: Any = None        # SampledFMU of the one co-simulation block stepped by drive_cs
     sampled_leaf: Any = None   # its Leaf
 
-
     def load_state(self, X: np.ndarray, y: np.ndarray) -> None:
         """Set the full state in the user data and its continuous part in CVODE's vector y."""
         for sl in self.x_slices:
@@ -87,8 +86,8 @@ def _copy_lines(runs: list[tuple[int, int, int]], dst: str, src: str, to_full: b
     """Loops copying the runs between a compact vector and a full one (either way)."""
     lines = []
     for a, b, p0 in runs:
-        full, compact = "i", f"i - {a - p0}" if a != p0 else "i"
-        d, s = (full, compact) if to_full else (compact, full)
+        compact = f"i - {a - p0}" if a != p0 else "i"  # the full index is i
+        d, s = ("i", compact) if to_full else (compact, "i")
         lines.append(f"for i in range({a}, {b}):\n        {dst}[{d}] = {src}[{s}]")
     return lines
 

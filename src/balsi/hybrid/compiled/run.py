@@ -18,7 +18,7 @@ from ...core.errors import InvalidArgumentError, SimulationError, StiffnessError
 from .fuse import FusedDiagram
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
-__all__ = ["CompiledSegments", "CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
+__all__ = ["CompiledSegments", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
