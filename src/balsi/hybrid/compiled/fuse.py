@@ -276,14 +276,20 @@ def _evaluate(t, X, ud):
 
 
 @njit(cache=True, inline="always")
+def _derivative(t, X, ud, dX):
+    # X and dX must be local (stack) arrays: LLVM then knows that no store into the user data
+    # changes them, so it computes what several kernels compute from the same state (sin q,
+    # say) only once.
+{body(der)}
+
+
+@njit(cache=True, inline="always")
 def derivative(t, X_in, ud, dX_out):
-    # Local copies: LLVM then knows that no store into the user data changes X or dX, so it
-    # computes what several kernels compute from the same state (sin q, say) only once.
     X = stack_vector(NX)
     for i in range(NX):
         X[i] = X_in[i]
     dX = stack_vector(NX)
-{body(der)}
+    _derivative(t, X, ud, dX)
     for i in range(NX):
         dX_out[i] = dX[i]
 
@@ -306,10 +312,11 @@ def guards_at(t, X, ud, G):
 @cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
 def cv_rhs(t, y, ydot, user):
     ud = carray(user, (NUD,), np.float64)
-    X = ud[XS:XS + NX]
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
     _expand(carray(nvector_data(y), (NC,), np.float64), X)
     dX = stack_vector(NX)
-    derivative(t, X, ud, dX)
+    _derivative(t, X, ud, dX)
     D = carray(nvector_data(ydot), (NC,), np.float64)
     _contract(dX, D)
     for i in range(NC):
