@@ -64,8 +64,8 @@ def test_golden_run_is_reproduced(name, backend, request):  # type: ignore[no-un
     # The settings the case resolves to are the stored ones (a changed default would move them).
     for key in ("horizon", "method", "rtol", "atol"):
         assert settings[key] == stored[key], f"{name}: {key} resolves to {settings[key]!r}, stored {stored[key]!r}"
-    if backend == "compiled":  # the compiled path must not have fallen back to Python where it ran compiled
-        assert settings["backend_ran"] == stored["compiled_backend_ran"], (
+    if backend == "compiled" and stored["compiled_backend_ran"] == "compiled":  # no fallback where it ran compiled
+        assert settings["backend_ran"] == "compiled", (
             f"{name}: the compiled request ran {settings['backend_ran']!r} ({res.stats.get('backend_reason')}); "
             f"when stored it ran {stored['compiled_backend_ran']!r}")
     worst = compare(golden, res, f"{name} on the {backend} backend")

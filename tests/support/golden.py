@@ -29,7 +29,7 @@ import json
 import math
 import shutil
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +39,7 @@ import control as ct
 import numpy as np
 
 import balsi
+from balsi.core.errors import InvalidArgumentError
 from balsi.core.files import atomic_write_bytes
 from balsi.scenario import load_scenario
 
@@ -122,7 +123,7 @@ class GoldenCase:
         return None
 
 
-_TIGHT = {"simulation.rtol": 1e-11, "simulation.atol": 1e-13}
+_TIGHT: dict[str, Any] = {"simulation.rtol": 1e-11, "simulation.atol": 1e-13}
 
 CASES: dict[str, GoldenCase] = {c.name: c for c in [
     GoldenCase(
@@ -134,6 +135,32 @@ CASES: dict[str, GoldenCase] = {c.name: c for c in [
         "pendulum", "pendulum", {},
         "The scenario as it is (rtol 1e-9, 10 s, five period updates): the backends agree to 5e-14 in "
         "theta and 4.7 tolerance units in the trajectory.",
+    ),
+    GoldenCase(
+        "three-link", "three-link",
+        {**_TIGHT, "simulation.horizon": 5.0, "identifier.period": 2.0, "identifier.margin": 30.0},
+        "The scenario's first update (the trigger at 0.26 s) solves a rank-10 batch so ill-conditioned that the "
+        "backends' estimates differ by 6e-5 at rtol 1e-9 and still 2e-8 at rtol 1e-12; so is any trigger before "
+        "about 2 s (margin 10: 1.3e-9). A margin of 30 keeps the trigger armed but silent and T = 2 s gives two "
+        "full-rank period updates (2 s, 4 s): at rtol 1e-11, atol 1e-13 the backends agree to 1.0e-11 in theta "
+        "and 11 tolerance units in the trajectory. The loop keeps the suite's compiled shape (a trigger).",
+        needs=("pinocchio",),
+    ),
+    GoldenCase(
+        "paper-fmu-me", "paper-fmu", {**_TIGHT, "simulation.horizon": 8.0},
+        "The paper case with the arm's FMU (FMI 2.0) as a Model Exchange plant, at the paper case's settings "
+        "(rtol 1e-11, 8 s) for the same reason. The compiled backend has no kernel for a Model Exchange FMU: "
+        "its run here is the 'auto' fallback to the Python path, stored as such.",
+        needs=("gcc",),
+    ),
+    GoldenCase(
+        "paper-fmu-cs", "paper-fmu",
+        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 2.0},
+        "The arm's FMU as a Co-Simulation plant, h = 1 ms (as the scenario file advises), at the scenario's rtol "
+        "1e-9: the backends agree to 1.6e-11 in theta (the plant is stepped by the FMU, the solver integrates "
+        "the identifier's moments) and 1.3 tolerance units. 2 s holds the trigger (1.749 s) and 2000 points "
+        "(4000 events; x- and x+ stored for one point in 50).",
+        needs=("gcc",), x_thin=50,
     ),
 ]}
 
@@ -174,7 +201,7 @@ def run_case(case: GoldenCase, backend: str, fmus: Path | None = None) -> tuple[
         return _run_ball(case, backend, fmus)
     built = load_scenario(case.scenario).replace(dict(case.overrides)).build() if case.overrides \
         else load_scenario(case.scenario).build()
-    res = balsi.simulate(built, backend=backend)
+    res = _simulate(lambda b: balsi.simulate(built, backend=b), backend)
     settings = {"scenario": case.scenario, "overrides": dict(case.overrides), "horizon": built.horizon,
                 **{k: v for k, v in built.solver.items() if k != "backend"}}
     return res, _settled(settings, res, backend)
@@ -190,19 +217,31 @@ def _run_ball(case: GoldenCase, backend: str, fmus: Path | None) -> tuple[Any, d
         raise GoldenMismatch(f"{case.name}: the ball case needs the folder of built FMUs")
     path = fmus / f"BouncingBall-fmi{o['fmi_version'][0]}.fmu"
     grid = np.round(np.arange(0.0, o["horizon"] + GRID_STEP / 2, GRID_STEP), 12)
-    kwargs = {"t_eval": grid, "rtol": o["rtol"], "atol": o["atol"], "backend": backend}
+    kwargs = {"t_eval": grid, "rtol": o["rtol"], "atol": o["atol"]}
     if o["interface"] == "me":
         with load_fmu(path, "me", name="ball") as ball:
-            res = balsi.simulate(ball, None, o["horizon"], **kwargs)
+            res = _simulate(lambda b: balsi.simulate(ball, None, o["horizon"], **kwargs, backend=b), backend)
     else:  # the ball stepped as a co-simulation FMU, watched by a filter with a level event
         ball = load_fmu(path, "cs", step=o["step"], name="ball")
         filt = watched_filter("h", tau=0.05, level=0.5)
         loop = ct.interconnect([ball, filt], inputs=[], outputs=["h", "x_filtered"], name="watch")
         with ball:
-            res = balsi.simulate(loop, None, o["horizon"], **kwargs)
+            res = _simulate(lambda b: balsi.simulate(loop, None, o["horizon"], **kwargs, backend=b), backend)
     settings = {"scenario": None, "overrides": o, "horizon": o["horizon"], "method": "default",
                 "rtol": o["rtol"], "atol": o["atol"]}
     return res, _settled(settings, res, backend)
+
+
+def _simulate(run: Callable[[str], Any], backend: str) -> Any:
+    """Run on `backend`; where the compiled backend cannot run the diagram (today: a Model
+    Exchange FMU, which has no kernel), on "auto", which falls back to the Python path and says so
+    in ``stats["backend"]`` (the test requires compiled runs to stay compiled, not the reverse)."""
+    try:
+        return run(backend)
+    except InvalidArgumentError as exc:
+        if backend != "compiled" or "cannot run this diagram" not in str(exc):
+            raise
+        return run("auto")
 
 
 def _settled(settings: dict[str, Any], res: Any, backend: str) -> dict[str, Any]:
