@@ -162,6 +162,23 @@ CASES: dict[str, GoldenCase] = {c.name: c for c in [
         "(4000 events; x- and x+ stored for one point in 50).",
         needs=("gcc",), x_thin=50,
     ),
+    GoldenCase(
+        "ball-me", None,
+        {"interface": "me", "fmi_version": "2.0", "horizon": 3.0, "method": "DOP853", "rtol": 1e-9, "atol": 1e-11},
+        "The bouncing-ball FMU (fmus/testing/BouncingBall, FMI 2.0) as Model Exchange: 18 impacts (state events "
+        "of the FMU's event indicator z[0]), the last at 2.554 s, after which it rests. No compiled kernel for a Model "
+        "Exchange FMU: the compiled leg is the 'auto' fallback to the Python path.",
+        needs=("gcc",),
+    ),
+    GoldenCase(
+        "ball-cs", None,
+        {"interface": "cs", "fmi_version": "2.0", "horizon": 2.0, "step": 1e-2, "method": "DOP853",
+         "rtol": 1e-9, "atol": 1e-11},
+        "The bouncing-ball FMU as Co-Simulation (h = 10 ms), watched by a first-order filter with a level event, "
+        "as the suite's compiled co-simulation test runs it (the same compiled shape): 200 points and the "
+        "filter's crossings, at simulate's rtol 1e-9.",
+        needs=("gcc",), x_thin=10,
+    ),
 ]}
 
 
@@ -217,17 +234,18 @@ def _run_ball(case: GoldenCase, backend: str, fmus: Path | None) -> tuple[Any, d
         raise GoldenMismatch(f"{case.name}: the ball case needs the folder of built FMUs")
     path = fmus / f"BouncingBall-fmi{o['fmi_version'][0]}.fmu"
     grid = np.round(np.arange(0.0, o["horizon"] + GRID_STEP / 2, GRID_STEP), 12)
-    kwargs = {"t_eval": grid, "rtol": o["rtol"], "atol": o["atol"]}
+    kwargs = {"t_eval": grid, "method": o["method"], "rtol": o["rtol"], "atol": o["atol"]}
     if o["interface"] == "me":
         with load_fmu(path, "me", name="ball") as ball:
             res = _simulate(lambda b: balsi.simulate(ball, None, o["horizon"], **kwargs, backend=b), backend)
     else:  # the ball stepped as a co-simulation FMU, watched by a filter with a level event
         ball = load_fmu(path, "cs", step=o["step"], name="ball")
         filt = watched_filter("h", tau=0.05, level=0.5)
-        loop = ct.interconnect([ball, filt], inputs=[], outputs=["h", "x_filtered"], name="watch")
+        loop = ct.interconnect([ball, filt], inputs=[], outputs=["h", "x_filtered"], name="watch",
+                               check_unused=False)
         with ball:
             res = _simulate(lambda b: balsi.simulate(loop, None, o["horizon"], **kwargs, backend=b), backend)
-    settings = {"scenario": None, "overrides": o, "horizon": o["horizon"], "method": "default",
+    settings = {"scenario": None, "overrides": o, "horizon": o["horizon"], "method": o["method"],
                 "rtol": o["rtol"], "atol": o["atol"]}
     return res, _settled(settings, res, backend)
 
