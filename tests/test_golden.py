@@ -4,8 +4,8 @@
 (``tests/golden/make_golden.py``): its settings, its events (time, name, block, kind, the
 identifier's θ̂ before and after, rank, V, threshold; x⁻ and x⁺), and its trajectory every
 0.05 s. Each case is rerun on the Python and on the compiled backend and held to it: event
-times to 1e-9 s, the events' names and order exactly, θ̂ to 1e-10 relative to
-max(1, ‖θ̂‖∞), and states and outputs to 50·(rtol·max|x_i| + atol) of the run's own rtol and
+times to 1e-9 s, the events' names and order exactly, each θ̂_j to 1e-10 relative to
+max(1, |θ̂_j|), and states and outputs to 50·(rtol·max|x_i| + atol) of the run's own rtol and
 atol (why 50: ``support/golden.py``). The independent check is the stored data itself: it
 came from the other backend (for the compiled runs) and from the code before the change
 (for both).
@@ -121,13 +121,16 @@ def test_an_event_time_beyond_1e_9_fails_and_within_passes(paper_run):
 def test_theta_beyond_its_tolerance_fails(paper_run):
     golden, res = paper_run
 
-    def nudge(g):  # type: ignore[no-untyped-def]
-        theta = np.asarray(g["events"][0]["info"]["theta_after"])
-        theta[2] += 5 * THETA_RTOL * max(1.0, np.max(np.abs(theta)))
-        g["events"][0]["info"]["theta_after"] = theta.tolist()
+    def nudge(factor):  # type: ignore[no-untyped-def]
+        def apply(g):  # type: ignore[no-untyped-def]
+            theta = np.asarray(g["events"][0]["info"]["theta_after"])
+            theta[2] += factor * THETA_RTOL * max(1.0, abs(theta[2]))
+            g["events"][0]["info"]["theta_after"] = theta.tolist()
+        return apply
 
-    with pytest.raises(GoldenMismatch, match=r"event #0 \(trigger at t = 1.74542529\d*\): theta_after off by"):
-        compare(_shifted(golden, nudge), res, "paper")
+    assert compare(_shifted(golden, nudge(0.5)), res, "paper")["theta"] <= 1.0
+    with pytest.raises(GoldenMismatch, match=r"event #0 \(trigger at t = 1.74542529\d*\): theta_after\[2\] = .* off"):
+        compare(_shifted(golden, nudge(5.0)), res, "paper")
 
 
 def test_a_missing_or_renamed_event_fails(paper_run):

@@ -10,15 +10,15 @@ reason is stored with the data (``why``).
 Tolerances (what "reproduced" means):
 
 - events: the same names, blocks and kinds in the same order; times within ``T_TOL`` s;
-- identifier updates: θ̂ before and after, within ``THETA_RTOL`` · max(1, ‖θ̂‖∞) in the max
-  norm, and the same rank and "changed" flag;
+- identifier updates: every entry θ̂_j before and after within ``THETA_RTOL`` · max(1, |θ̂_j|),
+  and the same rank and "changed" flag;
 - trajectories (states, outputs, and x⁻/x⁺ at the events): each signal i within
   ``TRAJ_FACTOR`` · (rtol · max_t |ref_i(t)| + atol), with the run's own rtol and atol.
   The solvers hold the *local* error per step to rtol·|x| + atol; the global error over a
   horizon grows past that, so the bound allows a factor. The generating commit's
-  compiled runs stayed within about 7 such units of the Python runs on every case (printed by
-  the generator), so ``TRAJ_FACTOR`` = 50 leaves a margin and still fails a change
-  of an integrator's order, a gain or a model term (which move the signals by far more).
+  compiled runs stayed within 11 such units of the Python runs on every case (three-link; the
+  generator prints each case's worst), so ``TRAJ_FACTOR`` = 50 leaves a margin and still fails
+  a change of 1e-7 in a controller gain.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ __all__ = [
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
 #: Event times [s].
 T_TOL = 1e-9
-#: θ̂ relative to max(1, ‖θ̂‖∞).
+#: Each θ̂_j relative to max(1, |θ̂_j|).
 THETA_RTOL = 1e-10
 #: Trajectories: this many units of rtol·max|x_i| + atol (see the module docstring).
 TRAJ_FACTOR = 50.0
@@ -128,8 +128,8 @@ _TIGHT: dict[str, Any] = {"simulation.rtol": 1e-11, "simulation.atol": 1e-13}
 CASES: dict[str, GoldenCase] = {c.name: c for c in [
     GoldenCase(
         "paper", "paper", {**_TIGHT, "simulation.horizon": 8.0},
-        "At the scenario's rtol 1e-9 the backends' first update differs by 2.2e-10 relative (over the "
-        "1e-10 bound); at rtol 1e-11, atol 1e-13 by 2e-12. 8 s holds the trigger (1.745 s) and one period.",
+        "At the scenario's rtol 1e-9 the backends' first update differs by 2.2e-10 relative in one entry (over "
+        "the 1e-10 bound); at rtol 1e-11, atol 1e-13 by 1.7e-12. 8 s holds the trigger (1.745 s) and one period.",
     ),
     GoldenCase(
         "pendulum", "pendulum", {},
@@ -155,11 +155,12 @@ CASES: dict[str, GoldenCase] = {c.name: c for c in [
     ),
     GoldenCase(
         "paper-fmu-cs", "paper-fmu",
-        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 2.0},
-        "The arm's FMU as a Co-Simulation plant, h = 1 ms (as the scenario file advises), at the scenario's rtol "
-        "1e-9: the backends agree to 1.6e-11 in theta (the plant is stepped by the FMU, the solver integrates "
-        "the identifier's moments) and 1.3 tolerance units. 2 s holds the trigger (1.749 s) and 2000 points "
-        "(4000 events; x- and x+ stored for one point in 50).",
+        {**_TIGHT, "plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 2.0},
+        "The arm's FMU as a Co-Simulation plant, h = 1 ms (as the scenario file advises). At the scenario's rtol "
+        "1e-9 the backends' estimates differ by 4e-10 relative in one entry; at rtol 1e-11, atol 1e-13 by 1.1e-11 "
+        "(the FMU steps the plant, the solver integrates the identifier's moments), 4.5 tolerance units in the "
+        "trajectory. 2 s holds the trigger (1.749 s) and 2000 points (4000 events; x- and x+ stored for one "
+        "point in 50).",
         needs=("gcc",), x_thin=50,
     ),
     GoldenCase(
@@ -411,7 +412,7 @@ def _compare_events(golden: Mapping[str, Any], res: Any, rep: _Report) -> None:
         dt = abs(g.t - w["t"])
         rep.note("event_t", dt / T_TOL)
         if dt > T_TOL:
-            rep.fail(f"event #{i} ({w['name']}): t = {g.t!r}, stored {w['t']!r}, off by {dt:.3g} s > {T_TOL:g}")
+            rep.fail(f"event #{i} ({w['name']}): t = {float(g.t)!r}, stored {w['t']!r}, off by {dt:.3g} s > {T_TOL:g}")
         _compare_update(i, w, g, rep)
 
 
@@ -425,12 +426,17 @@ def _compare_update(i: int, w: Mapping[str, Any], g: Any, rep: _Report) -> None:
             continue
         ref = np.asarray(w["info"][key], dtype=float)
         new = np.asarray(g.info.get(key, np.full_like(ref, np.nan)), dtype=float)
-        tol = THETA_RTOL * max(1.0, float(np.max(np.abs(ref))))
-        err = float(np.max(np.abs(new - ref))) if new.shape == ref.shape else math.inf
-        rep.note("theta", err / tol)
-        if not err <= tol:
-            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key} off by {err:.3g} "
-                     f"> {tol:.3g} (= {THETA_RTOL:g}·max(1, |θ|)); got {new.tolist()}, stored {ref.tolist()}")
+        if new.shape != ref.shape:
+            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key} has shape {new.shape}, stored {ref.shape}")
+            continue
+        tol = THETA_RTOL * np.maximum(1.0, np.abs(ref))  # per entry
+        ratio = np.abs(new - ref) / tol
+        j = int(np.argmax(np.where(np.isnan(ratio), np.inf, ratio)))
+        rep.note("theta", float(ratio[j]))
+        if not ratio[j] <= 1.0:
+            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key}[{j}] = {float(new[j])!r}, stored "
+                     f"{float(ref[j])!r}, off by {abs(float(new[j] - ref[j])):.3g} > {float(tol[j]):.3g} "
+                     f"(= {THETA_RTOL:g}·max(1, |θ_j|))")
 
 
 def _rows(labels: list[str], stored: list[str], what: str, rep: _Report) -> list[int] | None:
@@ -451,7 +457,8 @@ def _within(name: str, ref: np.ndarray, new: np.ndarray, labels: list[str], scal
         rep.note(name, float(np.max(ratio)))
     for r in np.flatnonzero(np.max(ratio, axis=1, initial=0.0) > 1.0):
         k = int(np.argmax(ratio[r]))
-        rep.fail(f"{name} {labels[r]} at t = {where[k]:.12g}: {new[r, k]!r}, stored {ref[r, k]!r}, off by "
+        got, want = float(new[r, k]), float(ref[r, k])
+        rep.fail(f"{name} {labels[r]} at t = {where[k]:.12g}: {got!r}, stored {want!r}, off by "
                  f"{err[r, k]:.3g} > {scale[r]:.3g} (= {TRAJ_FACTOR:g}·(rtol·max|ref| + atol))")
 
 
