@@ -147,6 +147,16 @@ CASES: dict[str, GoldenCase] = {c.name: c for c in [
         needs=("pinocchio",),
     ),
     GoldenCase(
+        "ur5-payload", "ur5-payload",
+        {"simulation.horizon": 4.5, "identifier.period": 2.0, "identifier.margin": 1000.0},
+        "The scenario's trigger fires at 0.018 s on a batch so short that the backends' estimates of the payload "
+        "differ by 2.7e-6 relative even at rtol 1e-11 (margin 30 only moves it to 0.106 s: 1.6e-10). A margin of "
+        "1000 keeps the trigger armed but silent and T = 2 s gives two full-rank updates inside the consistent set "
+        "(2 s, 4 s): at the scenario's rtol 1e-9 the backends agree to 3.4e-12 in theta and 5.1 tolerance units. "
+        "The suite compiles no other ur5 loop, so the compiled leg costs a cold compile of several minutes: slow.",
+        slow=True, needs=("pinocchio",),
+    ),
+    GoldenCase(
         "paper-fmu-me", "paper-fmu", {**_TIGHT, "simulation.horizon": 8.0},
         "The paper case with the arm's FMU (FMI 2.0) as a Model Exchange plant, at the paper case's settings "
         "(rtol 1e-11, 8 s) for the same reason. The compiled backend has no kernel for a Model Exchange FMU: "
