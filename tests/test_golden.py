@@ -176,3 +176,14 @@ def test_the_generator_names_an_unknown_case(capsys):
         module.main(["paper", "nope"])
     assert info.value.code == 2
     assert "CASE: expected one of" in capsys.readouterr().err
+
+
+def test_a_stored_sample_time_the_run_lacks_fails(paper_run):
+    golden, res = paper_run
+
+    def move(g):  # type: ignore[no-untyped-def]
+        g["t"] = g["t"].copy()
+        g["t"][3] += 1e-3  # between two of the run's output times
+
+    with pytest.raises(GoldenMismatch, match=r"trajectory: the run has no output sample at t = 0.151"):
+        compare(_shifted(golden, move), res, "paper")

@@ -17,7 +17,18 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/, for `support`
 
-from support.golden import CASES, GOLDEN_DIR, GoldenMismatch, compare, fmu_folder, load, record, run_case, save
+from support.golden import (
+    CASES,
+    GOLDEN_DIR,
+    GoldenMismatch,
+    compare,
+    encode,
+    fmu_folder,
+    load,
+    record,
+    run_case,
+    save,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,10 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             comp, csettings = run_case(case, "compiled", fmus)
             data = record(case, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]})
             path = GOLDEN_DIR / f"{name}.npz"
-            tmp = GOLDEN_DIR / f".{name}.check.npz"  # compared through the stored form itself
-            save(tmp, data)
-            golden = load(tmp)
-            tmp.unlink()
+            golden = load(encode(data))  # compared through the stored form itself
             try:
                 worst = compare(golden, comp, f"{name} (compiled backend, {csettings['backend_ran']} ran)")
             except GoldenMismatch as exc:

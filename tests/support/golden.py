@@ -55,6 +55,7 @@ __all__ = [
     "run_case",
     "samples",
     "record",
+    "encode",
     "save",
     "load",
     "compare",
@@ -202,7 +203,8 @@ def fmu_folder(folder: Path | None = None) -> Iterator[Path]:
     from balsi.fmi import build_fmus
 
     with tempfile.TemporaryDirectory(prefix="balsi-golden-") as tmp:
-        build_fmus(tmp, models=["BouncingBall"], fmi_versions=["2.0", "3.0"], windows=False)
+        versions = sorted({c.overrides["fmi_version"] for c in CASES.values() if c.scenario is None})
+        build_fmus(tmp, models=["BouncingBall"], fmi_versions=versions, windows=False)
         yield Path(tmp)
 
 
@@ -223,7 +225,8 @@ def run_case(case: GoldenCase, backend: str, fmus: Path | None = None) -> tuple[
     result : HybridResponse
         The run.
     settings : dict
-        What it ran with: scenario, overrides, horizon, method, rtol, atol, max_step, backend.
+        What it ran with: scenario, overrides, horizon, method, rtol, atol, the backend asked for and
+        the one that ran.
     """
     if case.scenario is None:
         return _run_ball(case, backend, fmus)
@@ -231,8 +234,13 @@ def run_case(case: GoldenCase, backend: str, fmus: Path | None = None) -> tuple[
         else load_scenario(case.scenario).build()
     res = _simulate(lambda b: balsi.simulate(built, backend=b), backend)
     settings = {"scenario": case.scenario, "overrides": dict(case.overrides), "horizon": built.horizon,
-                **{k: v for k, v in built.solver.items() if k != "backend"}}
+                **{k: _solver_setting(built.solver, k) for k in ("method", "rtol", "atol")}}
     return res, _settled(settings, res, backend)
+
+
+def _solver_setting(solver: Any, key: str) -> Any:
+    """One of a case's solver settings (today a mapping; an options object answers by attribute)."""
+    return solver[key] if isinstance(solver, Mapping) else getattr(solver, key)
 
 
 def _run_ball(case: GoldenCase, backend: str, fmus: Path | None) -> tuple[Any, dict[str, Any]]:
@@ -304,7 +312,7 @@ def samples(res: Any, times: np.ndarray) -> np.ndarray:
     for tg in times:
         hits = np.flatnonzero(np.abs(res.t - tg) <= _SAME_TIME)
         if hits.size == 0:
-            raise GoldenMismatch(f"the run has no output sample at t = {tg!r}")
+            raise GoldenMismatch(f"the run has no output sample at t = {float(tg)!r}")
         idx.append(hits[-1])
     return np.asarray(idx)
 
@@ -335,17 +343,23 @@ def record(case: GoldenCase, res: Any, settings: Mapping[str, Any]) -> dict[str,
     }
 
 
-def save(path: Path, data: Mapping[str, np.ndarray]) -> int:
-    """Write the arrays as one compressed .npz, atomically; returns its size in bytes."""
+def encode(data: Mapping[str, np.ndarray]) -> bytes:
+    """The arrays as the bytes of one compressed .npz."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **data)
-    atomic_write_bytes(path, buf.getvalue())
-    return len(buf.getvalue())
+    return buf.getvalue()
 
 
-def load(path: Path) -> dict[str, Any]:
-    """A stored run: the header's fields plus the arrays."""
-    with np.load(path) as npz:
+def save(path: Path, data: Mapping[str, np.ndarray]) -> int:
+    """Write the arrays as one compressed .npz, atomically; returns its size in bytes."""
+    raw = encode(data)
+    atomic_write_bytes(path, raw)
+    return len(raw)
+
+
+def load(source: Path | bytes) -> dict[str, Any]:
+    """A stored run (a file, or :func:`encode`'s bytes): the header's fields plus the arrays."""
+    with np.load(io.BytesIO(source) if isinstance(source, bytes) else source) as npz:
         data: dict[str, Any] = {k: npz[k] for k in npz.files if k != "header"}
         data.update(json.loads(npz["header"].tobytes().decode()))
     return data
