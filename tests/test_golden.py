@@ -6,9 +6,9 @@ identifier's θ̂ before and after, rank, V, threshold; x⁻ and x⁺), and its 
 0.05 s. Each case is rerun on the Python and on the compiled backend and held to it: event
 times to 1e-9 s, the events' names and order exactly, each θ̂_j to 1e-10 relative to
 max(1, |θ̂_j|), and states and outputs to 50·(rtol·max|x_i| + atol) of the run's own rtol and
-atol (why 50: ``support/golden.py``). The independent check is the stored data itself: it
-came from the other backend (for the compiled runs) and from the code before the change
-(for both).
+atol (why 50: ``support/golden.py``; each case's settings and why: ``support/golden_cases.py``).
+The independent check is the stored data itself: it came from the other backend (for the
+compiled runs) and from the code before the change (for both).
 """
 
 from __future__ import annotations
@@ -19,18 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support.golden import (
-    CASES,
-    GOLDEN_DIR,
-    T_TOL,
-    THETA_RTOL,
-    TRAJ_FACTOR,
-    GoldenMismatch,
-    compare,
-    fmu_folder,
-    load,
-    run_case,
-)
+from support.golden import GOLDEN_DIR, T_TOL, THETA_RTOL, TRAJ_FACTOR, GoldenMismatch, compare, load
+from support.golden_cases import CASES, fmu_folder, run_case
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """Write the golden runs of ``tests/golden/``: ``PYTHONPATH=src python tests/golden/make_golden.py [CASE ...]``.
 
-Each case (``support.golden.CASES``; all of them without arguments) is run on the Python
+Each case (``support.golden_cases.CASES``; all of them without arguments) is run on the Python
 backend, which is stored, and on the compiled backend, which must already agree with it to
 the test's tolerances: a case whose backends disagree is not written (the settings of the
 case have to change instead). Each file is written atomically; the script prints what it
@@ -17,18 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/, for `support`
 
-from support.golden import (
-    CASES,
-    GOLDEN_DIR,
-    GoldenMismatch,
-    compare,
-    encode,
-    fmu_folder,
-    load,
-    record,
-    run_case,
-    save,
-)
+from support.golden import GOLDEN_DIR, GoldenMismatch, compare, encode, load, record, save
+from support.golden_cases import CASES, fmu_folder, run_case
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             res, settings = run_case(case, "python", fmus)
             comp, csettings = run_case(case, "compiled", fmus)
-            data = record(case, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]})
+            data = record(name, case.why, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]},
+                          case.x_thin)
             path = GOLDEN_DIR / f"{name}.npz"
             golden = load(encode(data))  # compared through the stored form itself
             try:
