@@ -14,6 +14,7 @@ compiled runs) and from the code before the change (for both).
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +69,9 @@ def test_every_case_is_stored_and_small():
     assert sum(p.stat().st_size for p in GOLDEN_DIR.iterdir()) < 2 * 1024**2
     for name in CASES:
         golden = load(GOLDEN_DIR / f"{name}.npz")
-        assert golden["case"] == name and golden["why"] == CASES[name].why
+        assert golden["case"] == name
+        # a case edited after its run was stored would hold the code to a run of other settings
+        assert golden["settings"]["overrides"] == json.loads(json.dumps(dict(CASES[name].overrides))), name
         assert golden["settings"]["backend_ran"] == "python"  # stored from the reference path
 
 
