@@ -361,6 +361,22 @@ def test_every_module_has_all():
     assert not found, _report("modules without __all__", found)
 
 
+def test_the_version_has_one_home():
+    """One module assigns ``__version__``, and the build reads the version from it."""
+    import tomllib
+
+    homes = sorted(
+        f"{m.where}:{node.lineno}"
+        for m in MODULES.values()
+        for node in m.tree.body
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "__version__" for t in node.targets)
+    )
+    assert homes == ["balsi/core/version.py:5"], homes
+    project = tomllib.loads((SRC.parent / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "balsi.core.version.__version__"}
+
+
 # --- the checker itself, on small sources whose answer is known --------------------------------
 
 

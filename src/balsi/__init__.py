@@ -30,10 +30,9 @@ from .core import (
     SimulationError,
     ZenoError,
 )
+from .core.version import __version__ as __version__
 from .hybrid import initial_state, simulate
 from .scenario import Case, Scenario, load_scenario
-
-__version__ = "0.1.0"
 
 __all__ = [
     "simulate",

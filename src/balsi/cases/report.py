@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.version import __version__
 from ..hybrid.results import HybridResponse
 from ..scenario.case import Case
 
@@ -197,8 +198,6 @@ def provenance(case: Case, options: Mapping[str, Any]) -> dict[str, Any]:
     >>> sorted(p), len(p["scenario_digest"])
     (['balsi_version', 'options', 'scenario_digest', 'scenario_name', 'scenario_toml'], 64)
     """
-    from .. import __version__
-
     sc = case.scenario
     return {
         "scenario_name": sc.name,

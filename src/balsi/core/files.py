@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from .errors import OutputError
+from .version import __version__
 
 __all__ = [
     "atomic_write",
@@ -316,8 +317,6 @@ def _remove(path: Path) -> None:
 
 
 def _write_manifest(out: Path, names: list[str]) -> None:
-    from .. import __version__
-
     doc = {
         "files": sorted(names),
         "writer": f"balsi {__version__}",

@@ -11,6 +11,7 @@ from dataclasses import asdict
 from xml.sax.saxutils import quoteattr
 
 from ..core.errors import InvalidArgumentError
+from ..core.version import __version__
 from .spec import ModelSpec, VariableSpec
 
 __all__ = [
@@ -38,8 +39,6 @@ def generation_tool() -> str:
     >>> generation_tool().startswith("balsi ")
     True
     """
-    from .. import __version__
-
     return f"balsi {__version__}"
 
 
