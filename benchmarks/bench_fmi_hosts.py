@@ -44,7 +44,7 @@ from fmi_masters import (  # noqa: E402
 )
 
 import balsi  # noqa: E402
-from balsi.cases import paper  # noqa: E402
+from balsi.cases import paper, paper_theta_hat0  # noqa: E402
 from balsi.fmi import build_fmu, export_controller  # noqa: E402
 
 TRUE = np.array([3.34, 0.97, 1.2, 0.0])
@@ -102,7 +102,7 @@ def main() -> None:
     controller = {"hold_compensation": False} if args.no_hold_compensation else {}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        export_controller(out, fmi_versions=[args.fmi_version])
+        export_controller(out, fmi_versions=[args.fmi_version], theta_hat0=paper_theta_hat0())
         build_fmu("TwoLinkArm", out, args.fmi_version, windows=False)
         v = args.fmi_version[0]
         paths = {"controller": out / f"BaLSIController-fmi{v}.fmu", "arm": out / f"TwoLinkArm-fmi{v}.fmu"}

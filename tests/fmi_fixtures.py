@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from balsi.cases import paper_theta_hat0
 from balsi.fmi import build_fmu, build_fmus, export_controller
 
 #: Test and plant models built by the fixture.
@@ -51,7 +52,7 @@ def _build(folder: Path) -> dict[str, str]:
         results = build_fmus(folder, models=WINDOWS_MODELS, fmi_versions=VERSIONS)
         results += build_fmus(folder, models=[m for m in MODELS if m not in WINDOWS_MODELS], fmi_versions=VERSIONS,
                               windows=False)
-        results += export_controller(folder)
+        results += export_controller(folder, theta_hat0=paper_theta_hat0())
         results += [build_fmu(COUNTER_SOURCES, folder, v, windows=False) for v in VERSIONS]
         results += [build_fmu("StepWatchdog", folder, v, windows=False) for v in VERSIONS]  # Model Exchange only
     return {r.path.name: r.compiler_output for r in results}

@@ -45,8 +45,8 @@ def fmu_events(res):
 
 @pytest.mark.slow
 def test_exported_controller_validates_and_carries_the_options(tmp_path):
-    results = export_controller(tmp_path, period=2.0, alpha=[1.0, 2.0], beta=3.0, unknown=["a1", "a2"],
-                                q_des=[0.1, 0.2], margin=0.5, trigger=False)
+    results = export_controller(tmp_path, theta_hat0=paper_theta_hat0(), period=2.0, alpha=[1.0, 2.0], beta=3.0,
+                                unknown=["a1", "a2"], q_des=[0.1, 0.2], margin=0.5, trigger=False)
     assert [r.path.name for r in results] == ["BaLSIController-fmi2.fmu", "BaLSIController-fmi3.fmu"]
     for r in results:
         assert validate_fmu(str(r.path)) == []
@@ -70,7 +70,7 @@ def test_controller_torque_equals_the_python_controller(fmus, v):
     alpha, beta = np.array([[1.5, 0.2], [0.1, 0.8]]), np.array([[2.0, 0.0], [0.3, 1.2]])
     ctrl = CertaintyEquivalenceController(arm, alpha, beta)
     theta0 = paper_theta_hat0()
-    start = controller_start_values(alpha=alpha, beta=beta)
+    start = controller_start_values(theta_hat0=theta0, alpha=alpha, beta=beta)
     fmu = extract_fmu(fmus.path("BaLSIController", v), "cs")
     inst = FMUInstance(fmu, "controller")
     try:
@@ -126,7 +126,8 @@ def test_fmu_to_fmu_deviation_shrinks_with_the_step(fmus, python_run):
 
 def test_fmu_loop_follows_the_options_like_the_python_case(fmus, tmp_path):
     """Two unknowns, no periodic update: only trigger events; a3, a4 are known (true values)."""
-    (ctrl,) = export_controller(tmp_path, fmi_versions=["2.0"], unknown=["a1", "a2"], period=None)
+    (ctrl,) = export_controller(tmp_path, fmi_versions=["2.0"], theta_hat0=paper_theta_hat0(), unknown=["a1", "a2"],
+                                period=None)
     starts = {v.name: v.start for v in read_model_description(str(ctrl.path)).modelVariables}
     assert abs(float(starts["a3_hat0"]) - 1.2) < 1e-15
     py = balsi.simulate(paper(unknown=("a1", "a2"), period=None, horizon=8.0))
@@ -157,7 +158,12 @@ def test_export_options_are_checked(tmp_path):
     ]
     for kwargs, exc, message in cases:
         with pytest.raises(exc, match=message):
-            export_controller(tmp_path, **kwargs)
+            export_controller(tmp_path, **{"theta_hat0": paper_theta_hat0(), **kwargs})
+    # the initial guess is the caller's: the general layer has no worked example to take it from
+    with pytest.raises(InvalidArgumentError, match=r"theta_hat0: expected the initial estimate of the 7 base"):
+        export_controller(tmp_path)
+    with pytest.raises(InvalidArgumentError, match=r"theta_hat0: expected .*, got None"):
+        controller_start_values(theta_hat0=None)
     assert not list(tmp_path.iterdir())
 
 
@@ -199,11 +205,11 @@ def test_initial_estimate_outside_theta_is_refused(tmp_path):
     a1, a2, a3, a4 = theta0[:4]
     assert a2 * (a1 - a2) < a3**2 + a4**2  # the paper's guess is not physically consistent
     with pytest.raises(ParameterSetError, match="outside the parameter set TwoLinkConsistentSet"):
-        export_controller(tmp_path, parameter_set=TwoLinkConsistentSet())
+        export_controller(tmp_path, theta_hat0=theta0, parameter_set=TwoLinkConsistentSet())
     with pytest.raises(ParameterSetError, match="outside the parameter set Box"):
-        controller_start_values(parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
+        controller_start_values(theta_hat0=theta0, parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
     with pytest.raises(InvalidArgumentError, match="parameter_set must be"):
-        controller_start_values(parameter_set="consistent")
+        controller_start_values(theta_hat0=theta0, parameter_set="consistent")
     ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
     assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)
     assert not list(tmp_path.iterdir())

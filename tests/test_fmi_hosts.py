@@ -187,7 +187,7 @@ def test_hold_compensation_is_the_python_law_at_the_predicted_state(fmus, v):
 
     unit = Unit(fmus.path("BaLSIController", v), "controller")
     try:
-        start = controller_start_values(alpha=alpha, beta=beta, trigger=False, period=None)
+        start = controller_start_values(theta_hat0=theta, alpha=alpha, beta=beta, trigger=False, period=None)
         unit.initialize(0.0, 1.0, {**start, **dict(zip(names + ref_names, [*xs[0], *ref]))})
         check(unit, law(xs[0], 0.0, np.zeros(4)))  # no sample yet: the law at the inputs
         unit.step(0.0, h)
@@ -216,9 +216,9 @@ def test_hold_compensation_keeps_a_coarse_jacobi_loop_converging(fmus):
 
 
 def test_hold_compensation_option_is_checked():
-    assert controller_start_values()["hold_compensation"] is True
+    assert controller_start_values(theta_hat0=paper_theta_hat0())["hold_compensation"] is True
     with pytest.raises(InvalidArgumentError, match="hold_compensation must be True or False"):
-        controller_start_values(hold_compensation="no")
+        controller_start_values(theta_hat0=paper_theta_hat0(), hold_compensation="no")
 
 
 def test_without_hold_compensation_the_torque_is_the_law_at_the_inputs(fmus):
@@ -226,7 +226,8 @@ def test_without_hold_compensation_the_torque_is_the_law_at_the_inputs(fmus):
     unit = Unit(fmus.path("BaLSIController", "3.0"), "controller")
     rng = np.random.default_rng(5)
     try:
-        start = controller_start_values(trigger=False, period=None, hold_compensation=False)
+        start = controller_start_values(theta_hat0=paper_theta_hat0(), trigger=False, period=None,
+                                        hold_compensation=False)
         unit.initialize(0.0, 1.0, start)
         for k in range(3):
             x = rng.uniform(-1.0, 1.0, 4)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import balsi
+from balsi.cases import paper_theta_hat0
 from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import cosimulate, export_loop, load_ssp
 from balsi.fmi.ssp import LOOP_CONNECTIONS, SSP_FILENAME
@@ -21,7 +22,8 @@ THETA = ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]
 
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory):
-    return export_loop(tmp_path_factory.mktemp("ssp"), step=H, stop_time=STOP, period=5.0)
+    return export_loop(tmp_path_factory.mktemp("ssp"), step=H, stop_time=STOP, theta_hat0=paper_theta_hat0(),
+                       period=5.0)
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +127,7 @@ def test_bad_archives_and_steps_are_refused(archive, tmp_path):
     with pytest.raises(InvalidArgumentError, match="does not fit the horizon"):
         load_ssp(archive, step=0.03)
     with pytest.raises(InvalidArgumentError, match="does not fit the horizon"):
-        export_loop(tmp_path, step=0.3, stop_time=1.0)
+        export_loop(tmp_path, step=0.3, stop_time=1.0, theta_hat0=paper_theta_hat0())
     with pytest.raises(InvalidArgumentError, match="theta_hat0"):
         export_loop(tmp_path, theta_hat0=[1.0])
     assert not (tmp_path / SSP_FILENAME).exists()

@@ -261,14 +261,16 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    from ..cases.paper import paper_theta_hat0
     from ..models.two_link import TwoLinkArm
 
+    model = TwoLinkArm(gravity_sign=args.gravity_sign)
     return dict(
         period=args.period,
         trigger=not args.no_trigger,
         alpha=gain(args.alpha, "alpha"),
         beta=gain(args.beta, "beta"),
-        theta_hat0=args.theta_hat0,
+        theta_hat0=paper_theta_hat0(model) if args.theta_hat0 is None else args.theta_hat0,
         unknown=args.unknown,
         q_des=args.q_des,
         position_weight=args.position_weight,
@@ -276,7 +278,7 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
         margin=args.margin,
         rank_tol=args.rank_tol,
         data_tol=args.data_tol,
-        model=TwoLinkArm(gravity_sign=args.gravity_sign),
+        model=model,
     )
 
 

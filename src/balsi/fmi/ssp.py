@@ -198,7 +198,8 @@ def export_loop(
     Examples
     --------
     >>> import tempfile
-    >>> export_loop(tempfile.mkdtemp(), step=1e-2).name  # doctest: +SKIP
+    >>> from balsi.cases import paper_theta_hat0
+    >>> export_loop(tempfile.mkdtemp(), step=1e-2, theta_hat0=paper_theta_hat0()).name  # doctest: +SKIP
     'BaLSILoop.ssp'
     """
     from .export import CONTROLLER_MODEL, controller_start_values
