@@ -38,7 +38,15 @@ import numpy as np
 
 from .errors import InvalidArgumentError, MissingDependencyError
 
-__all__ = ["BlockKernel", "kernel_module", "kernel_cache_dir", "require_numba", "numba_available", "dependency_stamp"]
+__all__ = [
+    "BlockKernel",
+    "kernel_module",
+    "kernel_cache_dir",
+    "require_numba",
+    "numba_available",
+    "dependency_stamp",
+    "check_function_name",
+]
 
 #: The prefix of the module names written by :func:`kernel_module`.
 GENERATED_PREFIX = "balsi_kernel_"
@@ -73,10 +81,10 @@ class BlockKernel:
 
     def __post_init__(self) -> None:
         for role in ("output", "derivative"):
-            _check_name(getattr(self, role), f"BlockKernel {role}", optional=True)
+            check_function_name(getattr(self, role), f"BlockKernel {role}", optional=True)
         object.__setattr__(self, "guards", tuple(self.guards))
         for k, g in enumerate(self.guards):
-            _check_name(g, f"BlockKernel guards[{k}]", optional=False)
+            check_function_name(g, f"BlockKernel guards[{k}]", optional=False)
         p = np.array(self.params, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(p)):
             raise InvalidArgumentError(f"BlockKernel params must be finite, got {p.tolist()}")
@@ -84,7 +92,31 @@ class BlockKernel:
         object.__setattr__(self, "params", p)
 
 
-def _check_name(name: Any, role: str, *, optional: bool) -> None:
+def check_function_name(name: Any, role: str, *, optional: bool) -> None:
+    """Check that ``name`` is a ``'module:function'`` reference (or None, if ``optional``).
+
+    Parameters
+    ----------
+    name : Any
+        The reference to check.
+    role : str
+        What it is, for the error message.
+    optional : bool
+        Whether None is allowed.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``name`` is not of the form ``'module:function'``.
+
+    Examples
+    --------
+    >>> check_function_name("mypackage.kernels:mass", "mass", optional=False)
+    >>> check_function_name("no_colon", "mass", optional=False)
+    Traceback (most recent call last):
+    ...
+    balsi.core.errors.InvalidArgumentError: mass must be 'module:function', got 'no_colon'
+    """
     if name is None and optional:
         return
     if not isinstance(name, str) or name.count(":") != 1 or not all(name.split(":")):

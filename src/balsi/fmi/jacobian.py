@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core.checks import as_vector
 from ..core.errors import FMUError, InvalidArgumentError
+from .instance import FMUInstance
 
 __all__ = ["FMUJacobian", "fmu_jacobian", "DEFAULT_FD_STEP"]
 
@@ -108,9 +109,8 @@ def fmu_jacobian(block: Any, t: float, x: Any, u: Any = None, *, method: str = "
     >>> J.method  # doctest: +SKIP
     'directional'
     """
-    from .blocks import ModelExchangeBlock
-
-    if not isinstance(block, ModelExchangeBlock):
+    # The block is recognised by its instance: this module sits below blocks.py, which calls it.
+    if not (isinstance(getattr(block, "instance", None), FMUInstance) and block.instance.me):
         raise InvalidArgumentError(f"block must be a Model Exchange FMU block, got {type(block).__name__}")
     if method not in ("auto", "directional", "fd"):
         raise InvalidArgumentError(f"method must be 'auto', 'directional' or 'fd', got {method!r}")

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
-from ..core.kernels import _check_name, kernel_module
+from ..core.kernels import check_function_name, kernel_module
 
 __all__ = [
     "ModelKernel",
@@ -73,9 +73,9 @@ class ModelKernel:
     regressor: str | None = None
 
     def __post_init__(self) -> None:
-        _check_name(self.mass_and_bias, "ModelKernel.mass_and_bias", optional=False)
-        _check_name(self.momentum_equation, "ModelKernel.momentum_equation", optional=False)
-        _check_name(self.regressor, "ModelKernel.regressor", optional=True)
+        check_function_name(self.mass_and_bias, "ModelKernel.mass_and_bias", optional=False)
+        check_function_name(self.momentum_equation, "ModelKernel.momentum_equation", optional=False)
+        check_function_name(self.regressor, "ModelKernel.regressor", optional=True)
         c = np.array(self.constants, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(c)):
             raise InvalidArgumentError(f"ModelKernel constants must be finite, got {c.tolist()}")
