@@ -64,7 +64,7 @@ import os
 import re
 import warnings
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -75,7 +75,7 @@ from ..core.errors import BalsiError, FMUError, InvalidArgumentError, Simulation
 from ..core.events import StateEvent, TimedEvent
 from ..core.kernels import BlockKernel
 from ..hybrid.compiled.sampled import SampledFMU
-from .instance import FMUInstance, numeric_variables, real_variables
+from .instance import FMUInstance, RealChannel, numeric_variables, real_variables
 from .safety import ExtractedFMU, extract_fmu
 
 __all__ = ["load", "FMUBlock", "ModelExchangeBlock", "CoSimulationBlock", "FMUImportWarning"]
@@ -193,6 +193,62 @@ class _StepTracker:
             return np.array(x, dtype=float), {"terminated": True, "reason": self.reason}
 
         return StateEvent("terminate", guard, reset, direction=1, terminal=True, kind="fmu_terminate")
+
+
+#: ``sync(t, x, u)``: bring the instance to a point (``u`` None: leave the inputs as they are).
+_Sync = Callable[[float, np.ndarray, "np.ndarray | None"], None]
+
+
+def _point_sync(
+    inst: FMUInstance, in_ch: RealChannel, nu: int, steps: _StepTracker
+) -> tuple[_Sync, Callable[[], None]]:
+    """``sync`` and ``invalidate`` for a Model Exchange instance.
+
+    ``sync`` sets only what differs from the last point set (time, states, inputs), after
+    flushing a registered step end the solver has moved past; ``invalidate`` forgets the last
+    point (after anything that changed the instance behind ``sync``'s back).
+    """
+    nx = inst.nx
+    cache_t = [math.nan]
+    cache_x = np.full(max(nx, 1), np.nan)
+    cache_u = np.full(max(nu, 1), np.nan)
+
+    def invalidate() -> None:
+        cache_t[0] = math.nan
+        cache_x[:] = np.nan
+        cache_u[:] = np.nan
+
+    def flush() -> None:
+        """completedIntegratorStep for the registered step end (the solver has moved past it)."""
+        tp, xp, up = steps.pending  # type: ignore[misc]
+        steps.pending = None
+        inst.set_time(tp)
+        if nx:
+            inst.set_states(xp)
+        if up is not None and nu:
+            in_ch.set(up)
+        invalidate()
+        enter, terminate = inst.completed_step()
+        steps.done = tp
+        if terminate and steps.reason is None:
+            steps.reason, steps.t_request = inst.termination_reason(tp), tp
+        if enter:
+            steps.t_step_event = tp
+
+    def sync(t: float, x: np.ndarray, u: np.ndarray | None) -> None:
+        if steps.pending is not None and t > steps.pending[0]:
+            flush()
+        if t != cache_t[0]:
+            inst.set_time(t)
+            cache_t[0] = t
+        if nx and not np.array_equal(x, cache_x[:nx]):
+            inst.set_states(x)
+            cache_x[:nx] = x
+        if u is not None and nu and not np.array_equal(u, cache_u[:nu]):
+            in_ch.set(u)
+            cache_u[:nu] = u
+
+    return sync, invalidate
 
 
 class FMUBlock(HybridIOSystem):
@@ -386,60 +442,17 @@ class ModelExchangeBlock(FMUBlock):
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
         state_vars = [d.variable.derivative for d in md.derivatives]
-        state_names = [v.name for v in state_vars]
-        self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
+        self.fmu_feedthrough = feedthrough = _feedthrough(outputs, md, inputs)
         in_ch = inst.channel([v.name for v in inputs])
         out_ch = inst.outputs([v.name for v in outputs])
         inst.set_tolerance(tolerance)
-        nx, nz = inst.nx, inst.nz
-        if nx != len(state_names):
-            raise FMUError(f"{res.fmu.path.name}: {nx} continuous states but {len(state_names)} derivatives listed")
+        nx = inst.nx
+        if nx != len(state_vars):
+            raise FMUError(f"{res.fmu.path.name}: {nx} continuous states but {len(state_vars)} derivatives listed")
         self._inputs, self._outputs = in_ch, out_ch
         self._next_time = math.inf
-        cache_t = [math.nan]
-        cache_x = np.full(max(nx, 1), np.nan)
-        cache_u = np.full(max(len(inputs), 1), np.nan)
-        nu = len(inputs)
-        feedthrough = self.fmu_feedthrough
-
-        def invalidate() -> None:
-            cache_t[0] = math.nan
-            cache_x[:] = np.nan
-            cache_u[:] = np.nan
-
-        needs_step = inst.needs_completed_step
         steps = _StepTracker()
-
-        def flush() -> None:
-            """completedIntegratorStep for the registered step end (the solver has moved past it)."""
-            tp, xp, up = steps.pending  # type: ignore[misc]
-            steps.pending = None
-            inst.set_time(tp)
-            if nx:
-                inst.set_states(xp)
-            if up is not None and nu:
-                in_ch.set(up)
-            invalidate()
-            enter, terminate = inst.completed_step()
-            steps.done = tp
-            if terminate and steps.reason is None:
-                steps.reason, steps.t_request = inst.termination_reason(tp), tp
-            if enter:
-                steps.t_step_event = tp
-
-        def sync(t: float, x: np.ndarray, u: np.ndarray | None) -> None:
-            if steps.pending is not None and t > steps.pending[0]:
-                flush()
-            if t != cache_t[0]:
-                inst.set_time(t)
-                cache_t[0] = t
-            if nx and not np.array_equal(x, cache_x[:nx]):
-                inst.set_states(x)
-                cache_x[:nx] = x
-            if u is not None and nu and not np.array_equal(u, cache_u[:nu]):
-                in_ch.set(u)
-                cache_u[:nu] = u
-
+        sync, invalidate = _point_sync(inst, in_ch, len(inputs), steps)
         self._invalidate = invalidate
 
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
@@ -451,6 +464,34 @@ class ModelExchangeBlock(FMUBlock):
             # (the diagram evaluates such blocks with a placeholder input).
             sync(t, x, u if feedthrough else None)
             return out_ch.get()
+
+        events, initializer = self._events(res, in_ch, steps, sync, invalidate)
+        self._state_names = [v.name for v in state_vars]
+        where = res.fmu.path.name
+        self.signal_map = _map(inputs, outputs, state_vars, rename, where)
+        super().__init__(
+            updfcn if nx else None,
+            outfcn,
+            inputs=_signal_names(inputs, rename, where),
+            outputs=_signal_names(outputs, rename, where),
+            states=_signal_names(state_vars, rename, where) if nx else None,
+            name=name,
+            events=events,
+            feedthrough=feedthrough,
+            initializer=initializer,
+        )
+        self._setup_common(res, start_values)
+        exp = md.defaultExperiment
+        self._default_probe_time = float(exp.startTime) if exp is not None and exp.startTime is not None else 0.0
+        self._probe()
+
+    def _events(
+        self, res: _Resource, in_ch: RealChannel, steps: _StepTracker, sync: _Sync, invalidate: Callable[[], None]
+    ) -> tuple[list[StateEvent | TimedEvent], Callable[..., np.ndarray]]:
+        """The FMU's events (indicators, time events, step events, termination) and the initializer."""
+        inst = res.instance
+        nx, nz = inst.nx, inst.nz
+        needs_step = inst.needs_completed_step
 
         def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
             steps.pending = None  # the step ends here: completedIntegratorStep comes with the event
@@ -496,7 +537,7 @@ class ModelExchangeBlock(FMUBlock):
             self._next_time = info.next_time
             return inst.get_states() if nx else np.zeros(0)
 
-        ind_names = _indicator_names(md, nz)
+        ind_names = _indicator_names(res.fmu.model_description, nz)
         events: list[StateEvent | TimedEvent] = [
             StateEvent(ind_names[k], indicator_guard(k), reset, direction=0, kind="fmu_state") for k in range(nz)
         ]
@@ -504,24 +545,7 @@ class ModelExchangeBlock(FMUBlock):
         if needs_step:
             events.append(StateEvent("step_event", step_event_guard, reset, direction=1, kind="fmu_step"))
         events.append(steps.terminate_event(lambda t, x, u: sync(t, x, u)))
-        self._state_names = state_names
-        where = res.fmu.path.name
-        self.signal_map = _map(inputs, outputs, state_vars, rename, where)
-        super().__init__(
-            updfcn if nx else None,
-            outfcn,
-            inputs=_signal_names(inputs, rename, where),
-            outputs=_signal_names(outputs, rename, where),
-            states=_signal_names(state_vars, rename, where) if nx else None,
-            name=name,
-            events=events,
-            feedthrough=feedthrough,
-            initializer=initializer,
-        )
-        self._setup_common(res, start_values)
-        exp = md.defaultExperiment
-        self._default_probe_time = float(exp.startTime) if exp is not None and exp.startTime is not None else 0.0
-        self._probe()
+        return events, initializer
 
     def linearize(self, x0: Any, u0: Any = None, t: float = 0.0, params: Any = None, eps: float = 1e-6,
                   copy_names: bool = False, **kwargs: Any) -> Any:
