@@ -405,8 +405,6 @@ def load_ssp(path: str | os.PathLike[str], *, step: float | None = None,
     >>> list(loop.blocks), loop.step  # doctest: +SKIP
     (['controller', 'arm'], 0.001)
     """
-    import control as ct
-
     from .blocks import load
 
     reject_unknown(kwargs, "load_ssp")
@@ -417,84 +415,13 @@ def load_ssp(path: str | os.PathLike[str], *, step: float | None = None,
     blocks: dict[str, Any] = {}
     try:
         with zipfile.ZipFile(path) as zf:
-            try:
-                root = ET.fromstring(zf.read("SystemStructure.ssd"))
-            except KeyError:
-                raise FMUError(f"{path}: no SystemStructure.ssd at the top of the archive") from None
-            except ET.ParseError as exc:
-                raise FMUError(f"{path}: SystemStructure.ssd is not valid XML: {exc}") from exc
-            if root.tag != _q("ssd:SystemStructureDescription"):
-                raise FMUError(f"{path}: SystemStructure.ssd is not an SSP 1.0 SystemStructureDescription")
-            system = root.find(_q("ssd:System"))
-            if system is None:
-                raise FMUError(f"{path}: the SSD has no System")
-            comps: list[tuple[str, Path, dict[str, Any]]] = []
-            for comp in system.iter(_q("ssd:Component")):
-                name, source = comp.get("name"), comp.get("source")
-                if not name or not source:
-                    raise FMUError(f"{path}: a component without name or source")
-                if comp.get("type", _FMU_TYPE) != _FMU_TYPE:
-                    raise FMUError(f"{path}: component {name} is of type {comp.get('type')}, not an FMU")
-                member = PurePosixPath(source)
-                if member.is_absolute() or ".." in member.parts or source not in zf.namelist():
-                    raise FMUError(f"{path}: component {name}: source {source!r} is not a file inside the archive")
-                values: dict[str, Any] = {}
-                for par in comp.iter(_q("ssv:Parameter")):
-                    values[str(par.get("name"))] = _parse_value(par, f"{path}: {name}.{par.get('name')}")
-                for binding in comp.iter(_q("ssd:ParameterBinding")):
-                    if binding.get("source"):
-                        raise FMUError(f"{path}: component {name}: external parameter files are not supported")
-                target = folder / f"{len(comps)}-{member.name}"
-                target.write_bytes(zf.read(source))
-                comps.append((name, target, values))
-        if len({c[0] for c in comps}) != len(comps):
-            raise FMUError(f"{path}: component names are not unique")
-        pairs = []
-        for con in system.iter(_q("ssd:Connection")):
-            ends = [con.get(a) for a in ("startElement", "startConnector", "endElement", "endConnector")]
-            if not all(ends):
-                raise FMUError(f"{path}: connections between system connectors are not supported: {ends}")
-            pairs.append((f"{ends[0]}.{ends[1]}", f"{ends[2]}.{ends[3]}"))
-        exp = root.find(_q("ssd:DefaultExperiment"))
-        t0 = float(exp.get("startTime", 0.0)) if exp is not None else 0.0
-        t1 = float(exp.get("stopTime", math.nan)) if exp is not None else math.nan
-        h = step if step is not None else _step_from_annotations(root)
-        if h is None:
-            raise InvalidArgumentError(f"{path} gives no communication step; pass step=")
-        h = as_positive_scalar(h, "step")
-        if math.isfinite(t1):
-            check_step_fits(h, t0, t1)
+            root, system = _read_ssd(zf, path)
+            comps = _unpack_components(zf, system, folder, path)
+        pairs = _connection_pairs(system, path)
+        h, t0, t1 = _experiment(root, step, path)
         for name, fmu_path, values in comps:
             blocks[name] = load(fmu_path, "cs", name=name, step=h, start_values=values)
-        inputs_of = {n: set(b.input_labels) for n, b in blocks.items()}
-        outputs_of = {n: set(b.output_labels) for n, b in blocks.items()}
-        connected = set()
-        conns = []
-        for src, dst in pairs:
-            (su, so), (du, di) = src.split(".", 1), dst.split(".", 1)
-            if su not in blocks or so not in outputs_of[su]:
-                raise FMUError(f"{path}: connection {src} -> {dst}: {src} is not an output of a component")
-            if du not in blocks or di not in inputs_of[du]:
-                raise FMUError(f"{path}: connection {src} -> {dst}: {dst} is not a real input of a component")
-            conns.append([f"{du}.{di}", f"{su}.{so}"])
-            connected.add((du, di))
-        held = []  # unconnected inputs keep their parameter or start value
-        for n, b in blocks.items():
-            starts = {v.name: v.start for v in b.model_description.modelVariables}
-            for i in b.input_labels:
-                if (n, i) not in connected:
-                    value = dict(comps[[c[0] for c in comps].index(n)][2]).get(i, starts.get(i))
-                    held.append((n, i, float(value) if value is not None else 0.0))
-        systems = list(blocks.values())
-        if held:
-            consts = np.array([v for _, _, v in held])
-            names = [f"{n}_{i}" for n, i, _ in held]
-            systems.append(ct.nlsys(None, lambda t, x, u, p: consts, inputs=0, outputs=names, name="ssp_held_inputs"))
-            conns += [[f"{n}.{i}", f"ssp_held_inputs.{n}_{i}"] for n, i, _ in held]
-        outlist = [f"{n}.{o}" for n, b in blocks.items() for o in b.output_labels]
-        outnames = [f"{n}_{o}" for n, b in blocks.items() for o in b.output_labels]
-        diagram = ct.interconnect(systems, connections=conns, inplist=[], outlist=outlist, outputs=outnames,
-                                  name=root.get("name") or "ssp", check_unused=False)
+        diagram = _diagram(blocks, pairs, {n: v for n, _, v in comps}, root.get("name") or "ssp", path)
         return SSPLoop(diagram, blocks, [tuple(p) for p in pairs], {n: v for n, _, v in comps},  # type: ignore[misc]
                        h, t0, t1, folder)
     except BaseException:
@@ -502,3 +429,109 @@ def load_ssp(path: str | os.PathLike[str], *, step: float | None = None,
             b.close()
         shutil.rmtree(folder, ignore_errors=True)
         raise
+
+
+def _read_ssd(zf: zipfile.ZipFile, path: Path) -> tuple[ET.Element, ET.Element]:
+    """The SSD's root element and its System, checked to be an SSP 1.0 system structure."""
+    try:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    except KeyError:
+        raise FMUError(f"{path}: no SystemStructure.ssd at the top of the archive") from None
+    except ET.ParseError as exc:
+        raise FMUError(f"{path}: SystemStructure.ssd is not valid XML: {exc}") from exc
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        raise FMUError(f"{path}: SystemStructure.ssd is not an SSP 1.0 SystemStructureDescription")
+    system = root.find(_q("ssd:System"))
+    if system is None:
+        raise FMUError(f"{path}: the SSD has no System")
+    return root, system
+
+
+def _unpack_components(
+    zf: zipfile.ZipFile, system: ET.Element, folder: Path, path: Path
+) -> list[tuple[str, Path, dict[str, Any]]]:
+    """``(name, unpacked FMU, inline parameter values)`` of every component, in the SSD's order."""
+    comps: list[tuple[str, Path, dict[str, Any]]] = []
+    for comp in system.iter(_q("ssd:Component")):
+        name, source = comp.get("name"), comp.get("source")
+        if not name or not source:
+            raise FMUError(f"{path}: a component without name or source")
+        if comp.get("type", _FMU_TYPE) != _FMU_TYPE:
+            raise FMUError(f"{path}: component {name} is of type {comp.get('type')}, not an FMU")
+        member = PurePosixPath(source)
+        if member.is_absolute() or ".." in member.parts or source not in zf.namelist():
+            raise FMUError(f"{path}: component {name}: source {source!r} is not a file inside the archive")
+        values: dict[str, Any] = {}
+        for par in comp.iter(_q("ssv:Parameter")):
+            values[str(par.get("name"))] = _parse_value(par, f"{path}: {name}.{par.get('name')}")
+        for binding in comp.iter(_q("ssd:ParameterBinding")):
+            if binding.get("source"):
+                raise FMUError(f"{path}: component {name}: external parameter files are not supported")
+        target = folder / f"{len(comps)}-{member.name}"
+        target.write_bytes(zf.read(source))
+        comps.append((name, target, values))
+    if len({c[0] for c in comps}) != len(comps):
+        raise FMUError(f"{path}: component names are not unique")
+    return comps
+
+
+def _connection_pairs(system: ET.Element, path: Path) -> list[tuple[str, str]]:
+    """``("component.output", "component.input")`` of every connection, as in the SSD."""
+    pairs = []
+    for con in system.iter(_q("ssd:Connection")):
+        ends = [con.get(a) for a in ("startElement", "startConnector", "endElement", "endConnector")]
+        if not all(ends):
+            raise FMUError(f"{path}: connections between system connectors are not supported: {ends}")
+        pairs.append((f"{ends[0]}.{ends[1]}", f"{ends[2]}.{ends[3]}"))
+    return pairs
+
+
+def _experiment(root: ET.Element, step: float | None, path: Path) -> tuple[float, float, float]:
+    """The communication step (``step``, else the annotations') and the default experiment's times."""
+    exp = root.find(_q("ssd:DefaultExperiment"))
+    t0 = float(exp.get("startTime", 0.0)) if exp is not None else 0.0
+    t1 = float(exp.get("stopTime", math.nan)) if exp is not None else math.nan
+    h = step if step is not None else _step_from_annotations(root)
+    if h is None:
+        raise InvalidArgumentError(f"{path} gives no communication step; pass step=")
+    h = as_positive_scalar(h, "step")
+    if math.isfinite(t1):
+        check_step_fits(h, t0, t1)
+    return h, t0, t1
+
+
+def _diagram(
+    blocks: dict[str, Any], pairs: list[tuple[str, str]], parameters: dict[str, dict[str, Any]], name: str, path: Path
+) -> Any:
+    """The blocks wired as the SSD connects them; unconnected inputs held at their parameter or start value."""
+    import control as ct
+
+    inputs_of = {n: set(b.input_labels) for n, b in blocks.items()}
+    outputs_of = {n: set(b.output_labels) for n, b in blocks.items()}
+    connected = set()
+    conns = []
+    for src, dst in pairs:
+        (su, so), (du, di) = src.split(".", 1), dst.split(".", 1)
+        if su not in blocks or so not in outputs_of[su]:
+            raise FMUError(f"{path}: connection {src} -> {dst}: {src} is not an output of a component")
+        if du not in blocks or di not in inputs_of[du]:
+            raise FMUError(f"{path}: connection {src} -> {dst}: {dst} is not a real input of a component")
+        conns.append([f"{du}.{di}", f"{su}.{so}"])
+        connected.add((du, di))
+    held = []
+    for n, b in blocks.items():
+        starts = {v.name: v.start for v in b.model_description.modelVariables}
+        for i in b.input_labels:
+            if (n, i) not in connected:
+                value = parameters[n].get(i, starts.get(i))
+                held.append((n, i, float(value) if value is not None else 0.0))
+    systems = list(blocks.values())
+    if held:
+        consts = np.array([v for _, _, v in held])
+        names = [f"{n}_{i}" for n, i, _ in held]
+        systems.append(ct.nlsys(None, lambda t, x, u, p: consts, inputs=0, outputs=names, name="ssp_held_inputs"))
+        conns += [[f"{n}.{i}", f"ssp_held_inputs.{n}_{i}"] for n, i, _ in held]
+    outlist = [f"{n}.{o}" for n, b in blocks.items() for o in b.output_labels]
+    outnames = [f"{n}_{o}" for n, b in blocks.items() for o in b.output_labels]
+    return ct.interconnect(systems, connections=conns, inplist=[], outlist=outlist, outputs=outnames,
+                           name=name, check_unused=False)
