@@ -44,8 +44,10 @@ LAYERS = (
 TOP = len(LAYERS)
 MAX_BODY_LINES = 100
 
-# Functions over the limit that other branches are splitting right now (the simulator, the
-# identifier, the scenario builder). To be emptied when those branches are merged.
+# Allow-lists: offenders that other branches of this session are removing (the simulator's
+# backend seam, the identifier and the scenario builder are being reworked there). The lead
+# empties them when those branches are merged; an entry that no longer occurs makes
+# test_allow_lists_are_not_stale fail, so none can outlive its reason.
 LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE = frozenset(
     {
         "balsi/hybrid/simulator.py:simulate",
@@ -54,6 +56,38 @@ LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE = frozenset(
         "balsi/scenario/build.py:build_case",
     }
 )
+CIRCLES_BEING_BROKEN_ELSEWHERE = frozenset(
+    {
+        # the compiled backend patched onto the simulator (the integrator seam replaces it)
+        frozenset({"balsi.hybrid.compiled.run", "balsi.hybrid.simulator"}),
+    }
+)
+PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE = frozenset(
+    {
+        ("balsi.hybrid.compiled.run", "balsi.hybrid.simulator._orientation"),
+        ("balsi.hybrid.compiled.run", "balsi.hybrid.simulator._time_tol"),
+        # the solver names: the simulation options object becomes their public home
+        ("balsi.scenario.validate", "balsi.hybrid.simulator._METHODS"),
+    }
+)
+# Not being fixed by anyone yet: Scenario's methods (from_toml, replace, build) import the
+# modules that construct a Scenario (validate, registry, build). Breaking it means putting the
+# Scenario facade above those modules, once the branches editing them this session have landed.
+CIRCLES_NOT_YET_BROKEN = frozenset(
+    {
+        frozenset(
+            {
+                "balsi.scenario.build",
+                "balsi.scenario.case",
+                "balsi.scenario.fmu_cache",
+                "balsi.scenario.registry",
+                "balsi.scenario.spec",
+                "balsi.scenario.validate",
+            }
+        ),
+    }
+)
+ALLOWED_CIRCLES = CIRCLES_BEING_BROKEN_ELSEWHERE | CIRCLES_NOT_YET_BROKEN
 
 
 @dataclass(frozen=True)
@@ -199,13 +233,13 @@ def _strongly_connected(nodes: list[str], succ: dict[str, set[str]]) -> list[lis
     return components
 
 
-def cycles() -> list[str]:
-    """One entry per circle: its modules and the imports that close it."""
+def cycles() -> dict[frozenset[str], str]:
+    """Every circle (its modules) with a description: its modules and the imports that close it."""
     succ: dict[str, set[str]] = {name: set() for name in MODULES}
     for edge in EDGES:
         if edge.target != edge.source:
             succ[edge.source].add(edge.target)
-    found = []
+    found = {}
     for component in _strongly_connected(sorted(MODULES), succ):
         if len(component) < 2:
             continue
@@ -214,7 +248,7 @@ def cycles() -> list[str]:
             (_where(e), e.target) for e in EDGES if e.source in members and e.target in members
         )
         lines = "\n".join(f"    {where} imports {target}" for where, target in inside)
-        found.append(f"circle of {len(component)} modules: {', '.join(component)}\n{lines}")
+        found[frozenset(component)] = f"circle of {len(component)} modules: {', '.join(component)}\n{lines}"
     return found
 
 
@@ -251,12 +285,15 @@ def _module_aliases(module: Module) -> dict[str, str]:
     return aliases
 
 
-def private_imports() -> list[str]:
-    found = []
+def private_imports() -> dict[tuple[str, str], list[str]]:
+    """``(importer, module.name)`` -> where, for every private name taken from another module."""
+    found: dict[tuple[str, str], list[str]] = {}
     for edge in EDGES:
         for name in edge.names:
             if _is_private(name) and edge.target != edge.source:
-                found.append(f"{_where(edge)}: {edge.source} imports {edge.target}.{name}")
+                found.setdefault((edge.source, f"{edge.target}.{name}"), []).append(
+                    f"{_where(edge)}: {edge.source} imports {edge.target}.{name}"
+                )
     for module in MODULES.values():
         aliases = _module_aliases(module)
         for node in ast.walk(module.tree):
@@ -266,9 +303,11 @@ def private_imports() -> list[str]:
                 and node.value.id in aliases
                 and _is_private(node.attr)
             ):
-                target = aliases[node.value.id]
-                found.append(f"{module.where}:{node.lineno}: {module.name} reads {target}.{node.attr}")
-    return sorted(found)
+                target = f"{aliases[node.value.id]}.{node.attr}"
+                found.setdefault((module.name, target), []).append(
+                    f"{module.where}:{node.lineno}: {module.name} reads {target}"
+                )
+    return found
 
 
 def _body_lines(func: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
@@ -331,7 +370,8 @@ def _report(what: str, offenders: list[str]) -> str:
 
 def test_no_import_circles():
     found = cycles()
-    assert not found, _report("import circles", found)
+    offenders = sorted(text for members, text in found.items() if members not in ALLOWED_CIRCLES)
+    assert not offenders, _report("import circles", offenders)
 
 
 def test_no_import_runs_back_up_a_layer():
@@ -341,7 +381,9 @@ def test_no_import_runs_back_up_a_layer():
 
 def test_no_import_of_a_private_name():
     found = private_imports()
-    assert not found, _report("imports of another module's private names", found)
+    allowed = PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE
+    offenders = sorted(w for key, where in found.items() if key not in allowed for w in where)
+    assert not offenders, _report("imports of another module's private names", offenders)
 
 
 def test_no_function_over_100_lines():
@@ -350,10 +392,12 @@ def test_no_function_over_100_lines():
     assert not offenders, _report(f"functions over {MAX_BODY_LINES} lines", offenders)
 
 
-def test_long_function_allow_list_is_not_stale():
-    """An allowed function that has been split (or renamed) must leave the allow-list."""
+def test_allow_lists_are_not_stale():
+    """An allowed offender that is gone (split, renamed, fixed) must leave its allow-list."""
     stale = sorted(LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE - set(long_functions()))
-    assert not stale, _report("allow-listed functions no longer over the limit (remove them)", stale)
+    stale += sorted(", ".join(sorted(c)) for c in ALLOWED_CIRCLES - set(cycles()))
+    stale += sorted(" -> ".join(k) for k in PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE - set(private_imports()))
+    assert not stale, _report("allow-listed offenders that no longer occur (remove them from the allow-list)", stale)
 
 
 def test_every_module_has_all():
@@ -409,6 +453,25 @@ def test_relative_imports_resolve_against_the_package():
     node = ast.parse("from .export import x").body[0]
     assert isinstance(node, ast.ImportFrom)
     assert _resolve_from(package, node) == "balsi.fmi.export"
+
+
+def test_imports_inside_functions_and_of_submodules_are_edges():
+    source = (
+        "import numpy\n"
+        "from . import errors\n"
+        "def f():\n"
+        "    from ..fmi import export\n"
+        "    from ..hybrid.simulator import _METHODS, simulate\n"
+    )
+    module = Module("balsi.core.fake", SRC / "balsi/core/fake.py", ast.parse(source), False)
+    edges = sorted((e.target, e.line, e.names) for e in _edges_of(module))
+    assert edges == [
+        ("balsi.core.errors", 2, ()),
+        ("balsi.fmi.export", 4, ()),
+        ("balsi.hybrid.simulator", 5, ("_METHODS", "simulate")),
+    ]
+    assert [_layer_name(t) for t, _, _ in edges] == ["core", "fmi", "hybrid"]
+    assert _is_private("_METHODS") and not _is_private("__version__") and not _is_private("simulate")
 
 
 def test_has_all_sees_plain_and_annotated_assignments():

@@ -75,7 +75,7 @@ from ..core.errors import BalsiError, FMUError, InvalidArgumentError, Simulation
 from ..core.events import StateEvent, TimedEvent
 from ..core.kernels import BlockKernel
 from ..hybrid.compiled.sampled import SampledFMU
-from .instance import FMUInstance, RealChannel, numeric_variables, real_variables
+from .instance import FMUInstance, numeric_variables, real_variables
 from .safety import ExtractedFMU, extract_fmu
 
 __all__ = ["load", "FMUBlock", "ModelExchangeBlock", "CoSimulationBlock", "FMUImportWarning"]
@@ -200,13 +200,14 @@ _Sync = Callable[[float, np.ndarray, "np.ndarray | None"], None]
 
 
 def _point_sync(
-    inst: FMUInstance, in_ch: RealChannel, nu: int, steps: _StepTracker
+    inst: FMUInstance, in_ch: Any, nu: int, steps: _StepTracker
 ) -> tuple[_Sync, Callable[[], None]]:
     """``sync`` and ``invalidate`` for a Model Exchange instance.
 
-    ``sync`` sets only what differs from the last point set (time, states, inputs), after
-    flushing a registered step end the solver has moved past; ``invalidate`` forgets the last
-    point (after anything that changed the instance behind ``sync``'s back).
+    ``in_ch`` is the instance's input channel (``inst.channel``). ``sync`` sets only what differs
+    from the last point set (time, states, inputs), after flushing a registered step end the
+    solver has moved past; ``invalidate`` forgets the last point (after anything that changed
+    the instance behind ``sync``'s back).
     """
     nx = inst.nx
     cache_t = [math.nan]
@@ -486,7 +487,7 @@ class ModelExchangeBlock(FMUBlock):
         self._probe()
 
     def _events(
-        self, res: _Resource, in_ch: RealChannel, steps: _StepTracker, sync: _Sync, invalidate: Callable[[], None]
+        self, res: _Resource, in_ch: Any, steps: _StepTracker, sync: _Sync, invalidate: Callable[[], None]
     ) -> tuple[list[StateEvent | TimedEvent], Callable[..., np.ndarray]]:
         """The FMU's events (indicators, time events, step events, termination) and the initializer."""
         inst = res.instance
