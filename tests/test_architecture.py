@@ -24,7 +24,8 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+# The checkout's src/, found upwards from here (the file may move into a subfolder of tests/).
+SRC = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file()) / "src"
 PACKAGE = "balsi"
 
 # Lowest first. The package root and ``__main__`` sit above all of them.
