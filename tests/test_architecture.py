@@ -13,7 +13,9 @@ parsed imports the test builds the graph of balsi modules and checks:
 - (d) no function body over 100 lines, its docstring aside;
 - (e) every module has ``__all__``.
 
-Failures list the offenders by ``file:line``.
+Imports under ``if TYPE_CHECKING:`` count too: a circle of types is still a circle to read.
+Failures list the offenders by ``file:line``. What other branches are removing right now is
+named in the allow-lists below, which must shrink to nothing.
 """
 
 from __future__ import annotations
