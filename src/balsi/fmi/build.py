@@ -119,7 +119,8 @@ def sources_root(sources: str | os.PathLike[str] | None = None) -> Path:
     Parameters
     ----------
     sources : path-like, optional
-        An explicit folder; default ``$BALSI_FMU_SOURCES`` or the repository's ``fmus/``.
+        An explicit folder; default ``$BALSI_FMU_SOURCES``, else the copy an installed wheel
+        carries (``balsi/fmi/fmu_sources``), else the repository's ``fmus/``.
 
     Raises
     ------
@@ -131,11 +132,14 @@ def sources_root(sources: str | os.PathLike[str] | None = None) -> Path:
     >>> (sources_root() / "common" / "model.h").is_file()
     True
     """
-    if sources is None:
-        env = os.environ.get("BALSI_FMU_SOURCES")
-        root = Path(env) if env else Path(__file__).resolve().parents[3] / "fmus"
-    else:
+    if sources is not None:
         root = Path(sources)
+    elif os.environ.get("BALSI_FMU_SOURCES"):
+        root = Path(os.environ["BALSI_FMU_SOURCES"])
+    else:
+        # An installed wheel carries the sources as package data; a clone has them at the top.
+        packaged = Path(__file__).resolve().parent / "fmu_sources"
+        root = packaged if packaged.is_dir() else Path(__file__).resolve().parents[3] / "fmus"
     if not (root / "common" / "model.h").is_file():
         raise FMUError(
             f"FMU sources not found in {root} (expected common/model.h); pass the repository's fmus/ folder "
