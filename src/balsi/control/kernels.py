@@ -41,7 +41,7 @@ __all__ = [
 
 @numba.njit(cache=True, inline="always")
 def constant_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np.ndarray) -> None:
-    """A constant reference: ``y = p`` (``p = [q_des, 0, 0]``).
+    """A constant output ``y = p``: a constant reference (``p = [q_des, 0, 0]``) or a fixed θ̂.
 
     Parameters
     ----------
@@ -49,9 +49,9 @@ def constant_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np
         Time (unused).
     x, u : ndarray
         Empty state and input.
-    p : ndarray, shape (3n,)
+    p : ndarray
         The outputs.
-    y : ndarray, shape (3n,)
+    y : ndarray, same shape as p
         Receives them.
 
     Examples
