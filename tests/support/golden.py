@@ -42,6 +42,7 @@ __all__ = [
     "TRAJ_FACTOR",
     "GRID_STEP",
     "GoldenMismatch",
+    "output_grid",
     "samples",
     "record",
     "encode",
@@ -92,6 +93,11 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def output_grid(horizon: float) -> np.ndarray:
+    """The stored trajectory's times: every ``GRID_STEP`` from 0 to the horizon."""
+    return np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
+
+
 def samples(res: Any, times: np.ndarray) -> np.ndarray:
     """Column index of each time in ``res.t``: the last sample there (after any event)."""
     idx = []
@@ -122,9 +128,7 @@ def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: i
     dict of ndarray
         ``header`` (JSON bytes), ``t``, ``x``, ``y``, ``x_event_index``, ``x_before``, ``x_after``.
     """
-    horizon = float(settings["horizon"])
-    grid = np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
-    cols = samples(res, grid)
+    cols = samples(res, output_grid(float(settings["horizon"])))
     seen: dict[str, int] = {}
     kept = []
     for i, e in enumerate(res.events):

@@ -14,13 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import control as ct
-import numpy as np
 
 import balsi
 from balsi.core.errors import InvalidArgumentError
 from balsi.scenario import load_scenario
 
-from .golden import GRID_STEP, GoldenMismatch
+from .golden import output_grid
 
 __all__ = ["GoldenCase", "CASES", "fmu_folder", "run_case"]
 
@@ -191,10 +190,9 @@ def _run_ball(case: GoldenCase, backend: str, fmus: Path | None) -> tuple[Any, d
 
     o = dict(case.overrides)
     if fmus is None:
-        raise GoldenMismatch(f"{case.name}: the ball case needs the folder of built FMUs")
+        raise ValueError(f"fmus: expected the folder of built FMUs for the case {case.name!r}, got None")
     path = fmus / f"BouncingBall-fmi{o['fmi_version'][0]}.fmu"
-    grid = np.round(np.arange(0.0, o["horizon"] + GRID_STEP / 2, GRID_STEP), 12)
-    kwargs = {"t_eval": grid, "method": o["method"], "rtol": o["rtol"], "atol": o["atol"]}
+    kwargs = {"t_eval": output_grid(o["horizon"]), "method": o["method"], "rtol": o["rtol"], "atol": o["atol"]}
     if o["interface"] == "me":
         with load_fmu(path, "me", name="ball") as ball:
             res = _simulate(lambda b: balsi.simulate(ball, None, o["horizon"], **kwargs, backend=b), backend)
