@@ -73,6 +73,7 @@ def test_every_case_is_stored_and_small():
         # a case edited after its run was stored would hold the code to a run of other settings
         assert golden["settings"]["overrides"] == json.loads(json.dumps(dict(CASES[name].overrides))), name
         assert golden["settings"]["backend_ran"] == "python"  # stored from the reference path
+        assert len(golden["source"]["src_commit"]) == 40 and golden["source"]["src_modified"] is False, name
 
 
 # -- the comparison fails when behaviour changes -------------------------------------------------

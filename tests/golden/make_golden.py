@@ -10,6 +10,7 @@ wrote and the worst difference of the compiled run in units of each tolerance.
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import time
 from contextlib import nullcontext
@@ -21,6 +22,20 @@ from support.golden import GOLDEN_DIR, GoldenMismatch, compare, encode, load, re
 from support.golden_cases import CASES, fmu_folder, run_case
 
 
+def source() -> dict[str, object]:
+    """The last commit that changed src/ and whether src/ has changes beyond it (git's answer)."""
+    root = Path(__file__).resolve().parents[2]
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        return {"src_commit": git("log", "-1", "--format=%H", "--", "src"),
+                "src_modified": bool(git("status", "--porcelain", "--", "src"))}
+    except (OSError, subprocess.CalledProcessError) as exc:
+        return {"src_commit": None, "error": str(exc)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("cases", nargs="*", metavar="CASE", help=f"cases to write (default: all of {sorted(CASES)})")
@@ -30,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"CASE: expected one of {sorted(CASES)}, got {unknown}")
     names = args.cases or list(CASES)
     failed = []
+    origin = source()
     needs_ball = any(CASES[n].scenario is None for n in names)
     with fmu_folder(None) if needs_ball else nullcontext(None) as fmus:
         for name in names:
@@ -43,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             res, settings = run_case(case, "python", fmus)
             comp, csettings = run_case(case, "compiled", fmus)
             data = record(name, case.why, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]},
-                          case.x_thin)
+                          case.x_thin, origin)
             path = GOLDEN_DIR / f"{name}.npz"
             golden = load(encode(data))  # compared through the stored form itself
             try:

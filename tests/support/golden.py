@@ -109,7 +109,8 @@ def samples(res: Any, times: np.ndarray) -> np.ndarray:
     return np.asarray(idx)
 
 
-def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: int = 1) -> dict[str, np.ndarray]:
+def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: int = 1,
+           source: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
     """The stored form of one run: a JSON header and arrays (see :func:`save`).
 
     Parameters
@@ -122,6 +123,8 @@ def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: i
         What it ran with (``horizon``, ``rtol``, ``atol`` at least; all of it is stored).
     x_thin : int
         Keep x⁻/x⁺ of one communication point in this many (every other event keeps its own).
+    source : mapping, optional
+        Where the code that ran came from (stored as given: the generator's git commit).
 
     Returns
     -------
@@ -139,7 +142,7 @@ def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: i
               for e in res.events]
     header = {"case": name, "why": why, "settings": _jsonable(dict(settings)),
               "state_labels": list(res.state_labels), "output_labels": list(res.output_labels),
-              "events": events, "balsi": balsi.__version__}
+              "events": events, "balsi": balsi.__version__, "source": dict(source or {})}
     n = len(res.state_labels)
     return {
         "header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
