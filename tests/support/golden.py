@@ -42,6 +42,7 @@ __all__ = [
     "TRAJ_FACTOR",
     "GRID_STEP",
     "GoldenMismatch",
+    "output_grid",
     "samples",
     "record",
     "encode",
@@ -92,6 +93,11 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def output_grid(horizon: float) -> np.ndarray:
+    """The stored trajectory's times: every ``GRID_STEP`` from 0 to the horizon."""
+    return np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
+
+
 def samples(res: Any, times: np.ndarray) -> np.ndarray:
     """Column index of each time in ``res.t``: the last sample there (after any event)."""
     idx = []
@@ -103,7 +109,8 @@ def samples(res: Any, times: np.ndarray) -> np.ndarray:
     return np.asarray(idx)
 
 
-def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: int = 1) -> dict[str, np.ndarray]:
+def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: int = 1,
+           source: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
     """The stored form of one run: a JSON header and arrays (see :func:`save`).
 
     Parameters
@@ -116,15 +123,15 @@ def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: i
         What it ran with (``horizon``, ``rtol``, ``atol`` at least; all of it is stored).
     x_thin : int
         Keep x⁻/x⁺ of one communication point in this many (every other event keeps its own).
+    source : mapping, optional
+        Where the code that ran came from (stored as given: the generator's git commit).
 
     Returns
     -------
     dict of ndarray
         ``header`` (JSON bytes), ``t``, ``x``, ``y``, ``x_event_index``, ``x_before``, ``x_after``.
     """
-    horizon = float(settings["horizon"])
-    grid = np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
-    cols = samples(res, grid)
+    cols = samples(res, output_grid(float(settings["horizon"])))
     seen: dict[str, int] = {}
     kept = []
     for i, e in enumerate(res.events):
@@ -135,7 +142,7 @@ def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: i
               for e in res.events]
     header = {"case": name, "why": why, "settings": _jsonable(dict(settings)),
               "state_labels": list(res.state_labels), "output_labels": list(res.output_labels),
-              "events": events, "balsi": balsi.__version__}
+              "events": events, "balsi": balsi.__version__, "source": dict(source or {})}
     n = len(res.state_labels)
     return {
         "header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
