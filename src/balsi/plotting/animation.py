@@ -1,0 +1,238 @@
+"""A run's motion in 3-D as one self-contained HTML page (``balsi animate``, ``balsi.plotting.animate``).
+
+The page holds everything it shows: the viewer's own WebGL code (no library, no CDN, no
+request: a Content-Security-Policy forbids any), the robot's shapes, the bodies' poses at the
+sampled times, the reference pose as a translucent ghost, the identifier's events on the
+timeline, and the tracking errors and estimates beside the 3-D view.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from string import Template
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import InvalidArgumentError
+from ..core.files import atomic_write_text
+from ..scenario.case import Case
+from .run_dir import load_run, strip_units
+from .scene import RobotScene, robot_scene
+
+__all__ = ["Animation", "animate", "sample_rows", "FPS"]
+
+#: Frames per second of simulated time the page keeps (the rows nearest to them, plus every event row).
+FPS = 30.0
+
+
+def _asset(name: str) -> str:
+    return resources.files("balsi.plotting").joinpath("assets", name).read_text(encoding="utf-8")
+
+
+def _b64(a: np.ndarray, dtype: str) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
+
+
+def sample_rows(t: np.ndarray, event_rows: np.ndarray, fps: float = FPS) -> np.ndarray:
+    """Indices of the trajectory rows the page shows: nearest to each 1/fps, and every event row.
+
+    Parameters
+    ----------
+    t : ndarray
+        Times of the rows (non-decreasing).
+    event_rows : ndarray of bool
+        Rows of an event instant (both the state before and after the jump).
+    fps : float
+
+    Examples
+    --------
+    >>> sample_rows(np.linspace(0, 1, 101), np.zeros(101, bool), 10).tolist()
+    [0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+    """
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise InvalidArgumentError(f"fps: expected a positive number of frames per second, got {fps!r}")
+    t = np.asarray(t, dtype=float)
+    targets = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
+    right = np.clip(np.searchsorted(t, targets), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[right - 1] - targets) <= np.abs(t[right] - targets), right - 1, right)
+    keep = np.concatenate((nearest, np.flatnonzero(event_rows), [0, len(t) - 1]))
+    return np.unique(keep)
+
+
+def _series(values: np.ndarray) -> list[float | None]:
+    return [None if not math.isfinite(v) else float(f"{v:.6g}") for v in values]
+
+
+def _panels(case: Case, table: Any, rows: np.ndarray, units: dict[str, str]) -> list[dict[str, Any]]:
+    e_names = list(case.signals["e_q"])
+    err = {"title": "tracking error e = q − q_des", "ref": 0.0,
+           "series": [{"name": f"{n} [{units.get(n, '')}]".replace(" []", ""), "y": _series(table[n].to_numpy()[rows])}
+                      for n in e_names]}
+    names = list(case.theta_names)
+    unknown = [n for n in names if n in set(case.unknown)] or names
+    hats = {n: table[f"{n}_hat"].to_numpy(dtype=float)[rows] for n in unknown}
+    if case.theta_true is None:
+        return [err, {"title": "estimates θ̂ of the unknowns", "ref": None,
+                      "series": [{"name": n, "y": _series(y)} for n, y in hats.items()]}]
+    truth = dict(zip(names, np.asarray(case.theta_true, dtype=float)))
+    # one common scale, so that a parameter whose true value is tiny does not dwarf the others
+    scale = float(np.linalg.norm([truth[n] for n in unknown])) or 1.0
+    series = [{"name": n, "y": _series((y - truth[n]) / scale)} for n, y in hats.items()]
+    return [err, {"title": "estimate errors (θ̂ − θ) / ‖θ‖ of the unknowns (0 = the truth)", "ref": 0.0,
+                  "series": series}]
+
+
+def _bounds(poses: np.ndarray, ghost: np.ndarray, scene: RobotScene) -> dict[str, Any]:
+    pts = [poses[..., :, 3].reshape(-1, 3), ghost[..., :, 3].reshape(-1, 3), np.zeros((1, 3))]
+    for p in scene.parts:  # each shape's centre and the ends of its axes, at the first frame
+        ends = p.placement[:, 3][None] + np.vstack((np.zeros(3), p.placement[:, :3].T, -p.placement[:, :3].T))
+        pts.append(ends if p.body < 0 else ends @ poses[0, p.body, :, :3].T + poses[0, p.body, :, 3])
+    allp = np.vstack(pts)
+    centre = (allp.min(axis=0) + allp.max(axis=0)) / 2
+    radius = max(float(np.linalg.norm(allp - centre, axis=1).max()), 0.1)
+    return {"center": centre.tolist(), "radius": radius}
+
+
+def _payload(case: Case, table: Any, events: list[dict[str, Any]], fps: float,
+             units: dict[str, str]) -> dict[str, Any]:
+    scene = robot_scene(case)
+    t = table.iloc[:, 0].to_numpy(dtype=float)
+    marks = table["event_row"].fillna("").astype(str).to_numpy() if "event_row" in table else np.array([""] * len(t))
+    rows = sample_rows(t, marks != "", fps)
+    q_names, e_names = list(case.signals["q"]), list(case.signals["e_q"])
+    q = table[q_names].to_numpy(dtype=float)[rows]
+    q_des = q - table[e_names].to_numpy(dtype=float)[rows]
+    poses = scene.pose(q)
+    constant = bool(np.all(np.ptp(q_des, axis=0) < 1e-9))  # the CSV keeps 12 digits
+    ghost = scene.pose(q_des[:1] if constant else q_des)
+    planar = scene.source == "model lengths"
+    return {
+        "t": t[rows].tolist(),
+        "rows": rows.tolist(),
+        "n_bodies": len(scene.body_names),
+        "body_names": scene.body_names,
+        "shapes": scene.source,
+        "meshes": [{"v": _b64(v, "<f4"), "i": _b64(f, "<u4")} for v, f in scene.meshes],
+        "parts": [{"body": p.body, "mesh": p.mesh, "M": p.placement.ravel().tolist(), "color": list(p.colour)}
+                  for p in scene.parts],
+        "poses": _b64(poses.reshape(len(rows), -1), "<f8"),
+        "ghost": _b64(ghost.reshape(len(ghost), -1), "<f8"),
+        "ghost_constant": constant,
+        "events": [{"t": float(e["t"]), "kind": str(e["kind"]), "rank": e.get("rank"),
+                    "changed": bool(e.get("changed"))} for e in events],
+        "panels": _panels(case, table, rows, units),
+        "bounds": _bounds(poses, ghost, scene),
+        "camera": {"azimuth": -math.pi / 2 if planar else 0.9, "elevation": 0.12 if planar else 0.42},
+        "start_frame": 0,
+    }
+
+
+class Animation:
+    """A run's animation page: ``save(path)`` writes it, a notebook shows it inline.
+
+    Parameters
+    ----------
+    html : str
+        The whole page.
+    data : dict
+        What the page draws (times, poses, shapes, events, plots), for inspection.
+    """
+
+    def __init__(self, html: str, data: dict[str, Any]) -> None:
+        self.html = html
+        self.data = data
+
+    def save(self, path: str | Path) -> Path:
+        """Write the page (atomically) and return its path."""
+        p = Path(path)
+        atomic_write_text(p, self.html)
+        return p
+
+    def _repr_html_(self) -> str:
+        # an iframe keeps the page's script and styles apart from the notebook's
+        return (f'<iframe srcdoc="{html.escape(self.html, quote=True)}" style="width:100%;height:680px;'
+                'border:1px solid #ddd;border-radius:6px" sandbox="allow-scripts"></iframe>')
+
+    def __repr__(self) -> str:
+        return f"Animation({len(self.data['t'])} frames, {len(self.html) / 1e6:.2f} MB)"
+
+
+def _page(data: dict[str, Any], title: str, subtitle: str) -> str:
+    blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    panels = data["panels"]
+    return Template(_asset("viewer.html")).substitute(
+        title=html.escape(title), subtitle=html.escape(subtitle), css=_asset("viewer.css"), guard=_asset("guard.js"),
+        js=_asset("viewer.js"), data=blob,
+        panel0=html.escape(panels[0]["title"]), panel1=html.escape(panels[1]["title"]),
+        ghost_note="(fixed)" if data["ghost_constant"] else "(moving)",
+    )
+
+
+def animate(source: Any, case: Case | None = None, *, fps: float = FPS) -> Animation:
+    """The 3-D animation of a run.
+
+    Parameters
+    ----------
+    source : path-like or HybridResponse
+        A folder written by ``balsi run --out`` (its trajectory, events and scenario), or a
+        result of :func:`balsi.simulate` together with ``case``.
+    case : Case, optional
+        The case that produced ``source`` when it is a result.
+    fps : float
+        Frames kept per second of simulated time (default :data:`FPS`); every event row is kept too.
+
+    Returns
+    -------
+    Animation
+        ``.save("animation.html")``; displayed inline in a notebook.
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a folder that is not a run, a result without its case, or a robot balsi cannot draw.
+
+    Examples
+    --------
+    >>> import balsi
+    >>> case = balsi.load_scenario("pendulum").replace("simulation.horizon", 1.0).build()
+    >>> anim = animate(balsi.simulate(case), case)  # doctest: +SKIP
+    >>> anim.save("animation.html")  # doctest: +SKIP
+    """
+    from ..cases import report
+
+    if isinstance(source, (str, Path)):
+        run = load_run(source)
+        if run.case is None:  # load_run builds it; this keeps the type checker informed
+            raise InvalidArgumentError(f"source: the scenario of {str(source)!r} could not be built")
+        case, table, events, summary = run.case, run.table, list(run.summary.get("events") or []), run.summary
+        units = _units_from_csv(Path(source) / "trajectory.csv")
+    else:
+        if case is None or not hasattr(source, "events"):
+            raise InvalidArgumentError(
+                "source: expected a run folder, or a balsi.simulate result with case=the Case that produced it, "
+                f"got {type(source).__name__}" + ("" if case is not None else " and no case")
+            )
+        table = report.trajectory_table(case, source, units=False)
+        events = report.event_records(case, source) if case.identify else []
+        summary = {"final": report.final_values(case, source)}
+        units = report.signal_units(case)
+    data = _payload(case, table, events, fps, units)
+    desc = case.scenario.description
+    title = f"{case.name}" + (f": {desc}" if desc else "")
+    fin = summary.get("final") or {}
+    facts = [("with the BaLSI identifier" if case.identify else "without identifier (θ̂ = θ̂0)"),
+             f"{len(events)} identifier events", f"shapes: {data['shapes']}"]
+    if fin.get("error_norm") is not None:
+        facts.append(f"final |e| = {fin['error_norm']:.2e} at t = {fin['t']:g} s")
+    return Animation(_page(data, title, " · ".join(facts)), data)
+
+
+def _units_from_csv(path: Path) -> dict[str, str]:
+    header = path.read_text(encoding="utf-8").split("\n", 1)[0].split(",")
+    return {strip_units(h): h.split(" [", 1)[1].rstrip("]") for h in header if " [" in h}
