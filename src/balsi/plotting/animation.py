@@ -90,8 +90,12 @@ def _panels(case: Case, table: Any, rows: np.ndarray, units: dict[str, str]) -> 
 
 def _bounds(poses: np.ndarray, ghost: np.ndarray, scene: RobotScene) -> dict[str, Any]:
     pts = [poses[..., :, 3].reshape(-1, 3), ghost[..., :, 3].reshape(-1, 3), np.zeros((1, 3))]
-    for p in scene.parts:  # each shape's centre and the ends of its axes, at the first frame
-        ends = p.placement[:, 3][None] + np.vstack((np.zeros(3), p.placement[:, :3].T, -p.placement[:, :3].T))
+    corners = []
+    for v, _ in scene.meshes:  # each mesh's bounding box
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        corners.append(np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]))
+    for p in scene.parts:  # at the first frame
+        ends = corners[p.mesh] @ p.placement[:, :3].T + p.placement[:, 3]
         pts.append(ends if p.body < 0 else ends @ poses[0, p.body, :, :3].T + poses[0, p.body, :, 3])
     allp = np.vstack(pts)
     centre = (allp.min(axis=0) + allp.max(axis=0)) / 2

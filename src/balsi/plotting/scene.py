@@ -169,7 +169,7 @@ def _planar_pose(phi: np.ndarray, origin: np.ndarray, sigma: float) -> np.ndarra
 
 
 def _two_link_scene(arm: TwoLinkArm) -> RobotScene:
-    sigma = -float(arm.gravity_sign)  # "up" in the picture is against gravity
+    sigma = float(arm.gravity_sign)  # gravity along −σ y: the picture's up (+z) is σ y
 
     def pose(q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1, 2)

@@ -1,0 +1,195 @@
+"""balsi animate / balsi.plotting.animate: poses against pinocchio, the page in a headless browser, size."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import balsi
+from balsi.cli.main import main
+from balsi.core.errors import InvalidArgumentError
+from balsi.plotting.animation import animate, sample_rows
+
+from support import browser
+
+
+def page_data(path: Path) -> dict:
+    text = path.read_text(encoding="utf-8")
+    blob = re.search(r'<script type="application/json" id="balsi-data">(.*?)</script>', text, re.S)
+    assert blob is not None
+    return json.loads(blob.group(1).replace("<\\/", "</"))
+
+
+def f64(text: str, n_bodies: int) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(text), dtype="<f8").reshape(-1, n_bodies, 3, 4)
+
+
+def csv_rows(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    head = [h.split(" [")[0] for h in rows[0]]
+    return head, np.array([[float(v) for v in r[:-1]] for r in rows[1:]])
+
+
+def run_dir(tmp: Path, scenario: str, *sets: str) -> Path:
+    out = tmp / scenario
+    args = ["run", scenario, "--out", str(out), "--no-figures", "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    assert main(args) == 0
+    assert main(["animate", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    pytest.importorskip("pinocchio")
+    tmp = tmp_path_factory.mktemp("anim")
+    return {"three-link": run_dir(tmp, "three-link", "simulation.horizon=6"),
+            "ur5-payload": run_dir(tmp, "ur5-payload")}
+
+
+def pinocchio_poses(urdf: Path, q: np.ndarray) -> np.ndarray:
+    """data.oMi of every joint, from a model read afresh from the URDF."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    out = np.empty((len(q), model.njoints - 1, 3, 4))
+    for k, row in enumerate(q):
+        pin.forwardKinematics(model, data, row)
+        for j in range(1, model.njoints):
+            out[k, j - 1] = data.oMi[j].homogeneous[:3, :]
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario,robot", [("three-link", "three_link_spatial"), ("ur5-payload", "ur5_like")])
+def test_poses_are_pinocchio_forward_kinematics(runs: dict[str, Path], scenario: str, robot: str) -> None:
+    from balsi.models.robots import robot_path
+
+    d = runs[scenario]
+    data = page_data(d / "animation.html")
+    head, table = csv_rows(d / "trajectory.csv")
+    rows = np.array(data["rows"])
+    assert np.array_equal(table[rows, 0], np.array(data["t"]))  # the frames are recorded rows, not interpolations
+    n = data["n_bodies"]
+    q_cols = [head.index(f"q{i + 1}") for i in range(n)]
+    e_cols = [head.index(f"e_q{i + 1}") for i in range(n)]
+    expected = pinocchio_poses(robot_path(robot), table[rows][:, q_cols])
+    assert np.abs(f64(data["poses"], n) - expected).max() < 1e-9
+    # the ghost is the reference pose: the same kinematics at q − e
+    ghost = f64(data["ghost"], n)
+    ref = pinocchio_poses(robot_path(robot), table[rows][:, q_cols] - table[rows][:, e_cols])
+    assert np.abs(ghost - ref[: len(ghost)]).max() < 1e-9
+    # every event instant is there, both the row before and after the jump
+    assert {round(e["t"], 9) for e in data["events"]} <= {round(t, 9) for t in data["t"]}
+    assert len(data["events"]) == len(json.loads((d / "summary.json").read_text())["events"]) > 0
+
+
+@pytest.mark.slow
+def test_twenty_second_ur5_with_meshes_is_small(tmp_path: Path) -> None:
+    pytest.importorskip("pinocchio")
+    from balsi.models.robots import available_robots
+
+    if "ur5" not in available_robots():
+        pytest.skip("example-robot-data not installed")
+    d = run_dir(tmp_path, "ur5-payload", "plant.urdf=builtin:ur5")
+    page = d / "animation.html"
+    data = page_data(page)
+    assert data["shapes"] == "urdf visuals"
+    assert data["t"][-1] == pytest.approx(20.0)
+    assert page.stat().st_size < 10e6
+    assert len(data["meshes"]) >= 7  # the UR5's seven visual meshes (plus the payload's ball)
+
+
+def test_two_link_arm_drawn_from_its_lengths(tmp_path: Path) -> None:
+    case = balsi.load_scenario("paper").replace("simulation.horizon", 1.0).build()
+    res = balsi.simulate(case)
+    anim = animate(res, case)
+    poses = f64(anim.data["poses"], 2)
+    q = np.column_stack([res.output("q1"), res.output("q2")])[anim.data["rows"]]
+    arm = case.model
+    # the elbow sits l1 from the shoulder; link 2 turned by q2 about the common joint axis
+    assert np.allclose(np.linalg.norm(poses[:, 1, :, 3] - poses[:, 0, :, 3], axis=1), arm.l1, atol=1e-12)
+    rel = np.einsum("kji,kjl->kil", poses[:, 0, :, :3], poses[:, 1, :, :3])
+    assert np.allclose(rel[:, 0, 0], np.cos(q[:, 1]), atol=1e-12)
+    assert np.allclose(rel[:, 1, 0], np.sin(q[:, 1]), atol=1e-12)
+    # gravity points down in the picture: +y of the paper's plane (σ = −1) is −z
+    assert np.allclose(poses[:, 1, 2, 3], -arm.l1 * np.sin(q[:, 0]), atol=1e-12)
+    html = anim._repr_html_()
+    assert html.startswith("<iframe srcdoc=") and "balsi-data" in html
+    out = anim.save(tmp_path / "a.html")
+    assert out.read_text(encoding="utf-8") == anim.html
+
+
+def test_pendulum_hangs_down_at_zero() -> None:
+    case = balsi.load_scenario("pendulum").replace("simulation.horizon", 0.5).build()
+    res = balsi.simulate(case)
+    anim = animate(res, case, fps=10)
+    poses = f64(anim.data["poses"], 1)
+    q = res.output("q1")[anim.data["rows"]]
+    axis = poses[:, 0, :, 0]  # the link's direction
+    assert np.allclose(axis, np.column_stack((np.sin(q), np.zeros_like(q), -np.cos(q))), atol=1e-12)
+
+
+def test_sample_rows_keeps_events_and_thins() -> None:
+    t = np.concatenate((np.linspace(0, 1, 1001), [0.5004]))
+    t.sort()
+    marks = np.isclose(t, 0.5004)
+    rows = sample_rows(t, marks, fps=20)
+    assert len(rows) == 22 and np.flatnonzero(marks)[0] in rows
+    assert np.allclose(np.diff(t[rows][t[rows] != 0.5004]), 0.05, atol=1e-3)
+    with pytest.raises(InvalidArgumentError, match="fps: expected a positive number"):
+        sample_rows(t, marks, fps=0)
+
+
+def test_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(InvalidArgumentError, match="RUN_DIR: expected a folder written by 'balsi run --out'"):
+        animate(tmp_path)
+    case = balsi.load_scenario("pendulum").replace("simulation.horizon", 0.2).build()
+    with pytest.raises(InvalidArgumentError, match="source: expected a run folder, or a balsi.simulate result"):
+        animate(balsi.simulate(case))
+    assert main(["animate", str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert "balsi animate: error: RUN_DIR: expected a folder written by 'balsi run --out', got" in err
+    assert main(["animate", str(tmp_path), "--fps", "0"]) == 2
+    assert "balsi animate: error: --fps: expected a positive number" in capsys.readouterr().err
+    assert not (tmp_path / "animation.html").exists()
+
+
+def check_page_in_browser(page: Path, tmp: Path) -> None:
+    alone = browser.isolated_copy(page, tmp / "alone")
+    text = alone.read_text(encoding="utf-8")
+    assert browser.external_references(text) == []
+    attrs, log = browser.open_page(alone)
+    assert attrs.get("balsi-errors") == "0", log
+    assert attrs.get("balsi-blocked") == "0", log
+    assert browser.requests_in_log(log) == []
+    assert int(attrs["balsi-pixels"]) > 2000  # the robot alone covers that much of the canvas
+    shot = browser.screenshot(alone, tmp / "shot.png")
+    view = shot[90:690, 20:750]  # the 3-D view at 1280 x 800
+    robot = (view.mean(axis=2) < 0.55).sum()  # the links are darker than floor, grid and background
+    assert robot > 2000
+
+
+def test_animation_page_in_headless_chromium(tmp_path: Path) -> None:
+    browser.chromium()
+    d = tmp_path / "run"
+    assert main(["run", "pendulum", "--out", str(d), "--no-figures", "--quiet", "--set", "simulation.horizon=2"]) == 0
+    assert main(["animate", str(d), "--quiet"]) == 0
+    check_page_in_browser(d / "animation.html", tmp_path)
+
+
+@pytest.mark.slow
+def test_ur5_animation_in_headless_chromium(runs: dict[str, Path], tmp_path: Path) -> None:
+    browser.chromium()
+    check_page_in_browser(runs["ur5-payload"] / "animation.html", tmp_path)
+    assert math.isfinite(page_data(runs["ur5-payload"] / "animation.html")["bounds"]["radius"])
