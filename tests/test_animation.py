@@ -130,6 +130,33 @@ def test_two_link_arm_drawn_from_its_lengths(tmp_path: Path) -> None:
     assert out.read_text(encoding="utf-8") == anim.html
 
 
+def test_hand_wired_loop_with_a_model() -> None:
+    import control as ct
+
+    from balsi.control import CertaintyEquivalenceController, ConstantReference
+    from balsi.identify import BaLSIIdentifier, MomentumRegression
+    from balsi.models import TwoLinkArm
+
+    arm = TwoLinkArm()
+    theta0 = arm.base_parameters() * 0.5
+    blocks = [arm.plant(name="arm"), ConstantReference([-math.pi / 2, 0.0]),
+              CertaintyEquivalenceController(arm, alpha=1.0, beta=1.0),
+              BaLSIIdentifier(MomentumRegression(arm), theta0, unknown=["a1", "a2"], period=0.5)]
+    loop = ct.interconnect(blocks, inputs=[], outputs=["q1", "q2", "e_q1", "e_q2", "a1_hat", "a2_hat"])
+    res = balsi.simulate(loop, {"arm": [0.0, math.pi / 6, -0.4, -0.1]}, 1.2)
+    anim = animate(res, model=arm)
+    data = anim.data
+    assert [s["name"] for s in data["panels"][1]["series"]] == ["a1", "a2"]
+    assert len(data["events"]) == len([e for e in res.events if "rank" in e.info]) >= 2
+    assert {round(e["t"], 9) for e in data["events"]} <= {round(t, 9) for t in data["t"]}
+    q = np.column_stack([res.output("q1"), res.output("q2")])[data["rows"]]
+    poses = f64(data["poses"], 2)
+    assert np.allclose(poses[:, 1, 0, 3], arm.l1 * np.cos(q[:, 0]), atol=1e-12)
+    with pytest.raises(InvalidArgumentError, match="source: expected the outputs q, e_q and the estimates"):
+        animate(balsi.simulate(ct.interconnect(blocks, inputs=[], outputs=["q1", "q2"]),
+                               {"arm": [0.0, 0.0, 0.0, 0.0]}, 0.1), model=arm)
+
+
 def test_pendulum_hangs_down_at_zero() -> None:
     case = balsi.load_scenario("pendulum").replace("simulation.horizon", 0.5).build()
     res = balsi.simulate(case)

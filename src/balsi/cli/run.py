@@ -105,4 +105,5 @@ def run(args: argparse.Namespace) -> int:
         theta = "" if fin["theta_error_norm"] is None else f", |θ̂ − θ| = {fin['theta_error_norm']:.3e}"
         print(f"at t = {fin['t']:g} s: |e| = {fin['error_norm']:.3e}{theta}, |τ| = {fin['torque_norm']:.3e}")
         print(f"wrote {len(figures)} figures, {', '.join(FILES)} to {args.out}")
+        print(f"see it: balsi report {args.out} (one HTML page), balsi animate {args.out} (the robot in 3-D)")
     return 0

@@ -296,4 +296,5 @@ def run(args: argparse.Namespace) -> int:
         print_summary(res.summary)
         if res.figures:
             print(f"figures: {', '.join(res.figures)}")
+        print(f"see it: balsi report {res.out} (one HTML page with the distributions and the sortable table)")
     return 0

@@ -1,6 +1,8 @@
-"""Plotting: the paper's figures, event markers, and the analysis figures."""
+"""Plotting: the paper's figures, event markers, the analysis figures, and the HTML pages of runs."""
 
 from .analysis import comparison_figure, pareto_figure, stability_figure, sweep_figures, tuning_map_figure
+from .animation import Animation, animate
+from .html_report import report_html, write_report
 from .paper import mark_events, paper_figures
 
 __all__ = [
@@ -11,4 +13,8 @@ __all__ = [
     "stability_figure",
     "sweep_figures",
     "tuning_map_figure",
+    "animate",
+    "Animation",
+    "report_html",
+    "write_report",
 ]

@@ -12,6 +12,8 @@ import base64
 import html
 import json
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from string import Template
@@ -23,12 +25,51 @@ from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write_text
 from ..scenario.case import Case
 from .run_dir import load_run, strip_units
-from .scene import RobotScene, robot_scene
+from .scene import RobotScene, robot_scene, urdf_path
 
-__all__ = ["Animation", "animate", "sample_rows", "FPS"]
+__all__ = ["Animation", "RunView", "animate", "sample_rows", "FPS"]
 
 #: Frames per second of simulated time the page keeps (the rows nearest to them, plus every event row).
 FPS = 30.0
+
+
+@dataclass
+class RunView:
+    """What the page needs of a run, wherever it came from (a folder, a Case, a bare model).
+
+    Parameters
+    ----------
+    model : EulerLagrangeModel
+        The robot (drawn from its URDF or lengths).
+    table : pandas.DataFrame
+        Time first, then at least the joint coordinates, tracking errors and estimates, and
+        optionally ``event_row`` (non-empty on the rows of an event instant).
+    events : list of dict
+        The identifier's events (``t``, ``kind``, ``rank``, ``changed``).
+    q_names, e_names : list of str
+        Columns of the joint coordinates and of the errors e = q − q_des.
+    theta_names, unknown : sequence of str
+        Parameter names and the estimated ones (columns ``NAME_hat``).
+    theta_true : ndarray or None
+    title, subtitle : str
+    urdf : Path or None
+        The robot's URDF, whose visual shapes are drawn if it has any.
+    units : dict
+        Unit of each column, for the legends.
+    """
+
+    model: Any
+    table: Any
+    events: list[dict[str, Any]]
+    q_names: list[str]
+    e_names: list[str]
+    theta_names: Sequence[str]
+    unknown: Sequence[str]
+    theta_true: np.ndarray | None
+    title: str
+    subtitle: str
+    urdf: Path | None = None
+    units: dict[str, str] = field(default_factory=dict)
 
 
 def _asset(name: str) -> str:
@@ -69,18 +110,18 @@ def _series(values: np.ndarray) -> list[float | None]:
     return [None if not math.isfinite(v) else float(f"{v:.6g}") for v in values]
 
 
-def _panels(case: Case, table: Any, rows: np.ndarray, units: dict[str, str]) -> list[dict[str, Any]]:
-    e_names = list(case.signals["e_q"])
+def _panels(view: RunView, rows: np.ndarray) -> list[dict[str, Any]]:
+    table, units, e_names = view.table, view.units, view.e_names
     err = {"title": "tracking error e = q − q_des", "ref": 0.0,
            "series": [{"name": f"{n} [{units.get(n, '')}]".replace(" []", ""), "y": _series(table[n].to_numpy()[rows])}
                       for n in e_names]}
-    names = list(case.theta_names)
-    unknown = [n for n in names if n in set(case.unknown)] or names
+    names = list(view.theta_names)
+    unknown = [n for n in names if n in set(view.unknown)]
     hats = {n: table[f"{n}_hat"].to_numpy(dtype=float)[rows] for n in unknown}
-    if case.theta_true is None:
+    if view.theta_true is None:
         return [err, {"title": "estimates θ̂ of the unknowns", "ref": None,
                       "series": [{"name": n, "y": _series(y)} for n, y in hats.items()]}]
-    truth = dict(zip(names, np.asarray(case.theta_true, dtype=float)))
+    truth = dict(zip(names, np.asarray(view.theta_true, dtype=float)))
     # one common scale, so that a parameter whose true value is tiny does not dwarf the others
     scale = float(np.linalg.norm([truth[n] for n in unknown])) or 1.0
     series = [{"name": n, "y": _series((y - truth[n]) / scale)} for n, y in hats.items()]
@@ -103,13 +144,16 @@ def _bounds(poses: np.ndarray, ghost: np.ndarray, scene: RobotScene) -> dict[str
     return {"center": centre.tolist(), "radius": radius}
 
 
-def _payload(case: Case, table: Any, events: list[dict[str, Any]], fps: float,
-             units: dict[str, str]) -> dict[str, Any]:
-    scene = robot_scene(case)
+def _payload(view: RunView, fps: float) -> dict[str, Any]:
+    scene = robot_scene(view.model, view.urdf)
+    table, events = view.table, view.events
+    missing = [c for c in view.q_names + view.e_names + [f"{n}_hat" for n in view.unknown] if c not in table]
+    if missing:
+        raise InvalidArgumentError(f"source: expected the outputs q, e_q and the estimates, missing {missing}")
     t = table.iloc[:, 0].to_numpy(dtype=float)
     marks = table["event_row"].fillna("").astype(str).to_numpy() if "event_row" in table else np.array([""] * len(t))
     rows = sample_rows(t, marks != "", fps)
-    q_names, e_names = list(case.signals["q"]), list(case.signals["e_q"])
+    q_names, e_names = view.q_names, view.e_names
     q = table[q_names].to_numpy(dtype=float)[rows]
     q_des = q - table[e_names].to_numpy(dtype=float)[rows]
     poses = scene.pose(q)
@@ -130,7 +174,7 @@ def _payload(case: Case, table: Any, events: list[dict[str, Any]], fps: float,
         "ghost_constant": constant,
         "events": [{"t": float(e["t"]), "kind": str(e["kind"]), "rank": e.get("rank"),
                     "changed": bool(e.get("changed"))} for e in events],
-        "panels": _panels(case, table, rows, units),
+        "panels": _panels(view, rows),
         "bounds": _bounds(poses, ghost, scene),
         "camera": {"azimuth": -math.pi / 2 if planar else 0.9, "elevation": 0.12 if planar else 0.42},
         "start_frame": 0,
@@ -178,16 +222,23 @@ def _page(data: dict[str, Any], title: str, subtitle: str) -> str:
     )
 
 
-def animate(source: Any, case: Case | None = None, *, fps: float = FPS) -> Animation:
+def animate(source: Any, case: Case | None = None, *, model: Any = None, urdf: str | Path | None = None,
+            fps: float = FPS) -> Animation:
     """The 3-D animation of a run.
 
     Parameters
     ----------
     source : path-like or HybridResponse
         A folder written by ``balsi run --out`` (its trajectory, events and scenario), or a
-        result of :func:`balsi.simulate` together with ``case``.
+        result of :func:`balsi.simulate` with ``case`` (the Case that produced it) or ``model``.
     case : Case, optional
         The case that produced ``source`` when it is a result.
+    model : EulerLagrangeModel, optional
+        Instead of ``case``, for a loop wired by hand: the identification model, whose
+        ``signals`` name the result's outputs (q, e_q and the estimates ``NAME_hat`` of its
+        ``unknown_parameters``) and whose ``base_parameters()`` are the truth.
+    urdf : path-like, optional
+        With ``model``: the URDF file it came from, to draw its visual meshes.
     fps : float
         Frames kept per second of simulated time (default :data:`FPS`); every event row is kept too.
 
@@ -199,7 +250,8 @@ def animate(source: Any, case: Case | None = None, *, fps: float = FPS) -> Anima
     Raises
     ------
     InvalidArgumentError
-        For a folder that is not a run, a result without its case, or a robot balsi cannot draw.
+        For a folder that is not a run, a result without its case or model, a result without
+        the outputs the page draws, or a robot balsi cannot draw.
 
     Examples
     --------
@@ -208,33 +260,67 @@ def animate(source: Any, case: Case | None = None, *, fps: float = FPS) -> Anima
     >>> anim = animate(balsi.simulate(case), case)  # doctest: +SKIP
     >>> anim.save("animation.html")  # doctest: +SKIP
     """
+    if isinstance(source, (str, Path)):
+        view = _view_of_folder(Path(source))
+    elif hasattr(source, "events") and case is not None:
+        view = _view_of_case(source, case)
+    elif hasattr(source, "events") and model is not None:
+        view = _view_of_model(source, model, None if urdf is None else Path(urdf))
+    else:
+        raise InvalidArgumentError(
+            "source: expected a run folder, or a balsi.simulate result with case= (the Case that produced it) "
+            f"or model=, got {type(source).__name__}" + ("" if case is not None or model is not None else " alone")
+        )
+    data = _payload(view, fps)
+    facts = [view.subtitle, f"{len(view.events)} identifier events", f"shapes: {data['shapes']}"]
+    return Animation(_page(data, view.title, " · ".join(f for f in facts if f)), data)
+
+
+def _case_title(case: Case) -> str:
+    desc = case.scenario.description
+    return f"{case.name}" + (f": {desc}" if desc else "")
+
+
+def _final_fact(case: Case, fin: dict[str, Any]) -> str:
+    loop = "with the BaLSI identifier" if case.identify else "without identifier (θ̂ = θ̂0)"
+    if fin.get("error_norm") is None:
+        return loop
+    return f"{loop} · final |e| = {fin['error_norm']:.2e} at t = {fin['t']:g} s"
+
+
+def _view_of_folder(d: Path) -> RunView:
+    run = load_run(d)
+    if run.case is None:  # load_run builds it; this keeps the type checker informed
+        raise InvalidArgumentError(f"source: the scenario of {str(d)!r} could not be built")
+    case = run.case
+    return RunView(case.model, run.table, list(run.summary.get("events") or []), list(case.signals["q"]),
+                   list(case.signals["e_q"]), case.theta_names, case.unknown, case.theta_true, _case_title(case),
+                   _final_fact(case, run.summary.get("final") or {}), urdf_path(case),
+                   _units_from_csv(d / "trajectory.csv"))
+
+
+def _view_of_case(res: Any, case: Case) -> RunView:
     from ..cases import report
 
-    if isinstance(source, (str, Path)):
-        run = load_run(source)
-        if run.case is None:  # load_run builds it; this keeps the type checker informed
-            raise InvalidArgumentError(f"source: the scenario of {str(source)!r} could not be built")
-        case, table, events, summary = run.case, run.table, list(run.summary.get("events") or []), run.summary
-        units = _units_from_csv(Path(source) / "trajectory.csv")
-    else:
-        if case is None or not hasattr(source, "events"):
-            raise InvalidArgumentError(
-                "source: expected a run folder, or a balsi.simulate result with case=the Case that produced it, "
-                f"got {type(source).__name__}" + ("" if case is not None else " and no case")
-            )
-        table = report.trajectory_table(case, source, units=False)
-        events = report.event_records(case, source) if case.identify else []
-        summary = {"final": report.final_values(case, source)}
-        units = report.signal_units(case)
-    data = _payload(case, table, events, fps, units)
-    desc = case.scenario.description
-    title = f"{case.name}" + (f": {desc}" if desc else "")
-    fin = summary.get("final") or {}
-    facts = [("with the BaLSI identifier" if case.identify else "without identifier (θ̂ = θ̂0)"),
-             f"{len(events)} identifier events", f"shapes: {data['shapes']}"]
-    if fin.get("error_norm") is not None:
-        facts.append(f"final |e| = {fin['error_norm']:.2e} at t = {fin['t']:g} s")
-    return Animation(_page(data, title, " · ".join(facts)), data)
+    return RunView(case.model, report.trajectory_table(case, res, units=False),
+                   report.event_records(case, res) if case.identify else [], list(case.signals["q"]),
+                   list(case.signals["e_q"]), case.theta_names, case.unknown, case.theta_true, _case_title(case),
+                   _final_fact(case, report.final_values(case, res)), urdf_path(case), report.signal_units(case))
+
+
+def _view_of_model(res: Any, model: Any, urdf: Path | None) -> RunView:
+    import pandas as pd
+
+    t = np.asarray(res.t, dtype=float)
+    table = pd.DataFrame({"time": t, **{name: res.output(name) for name in res.output_labels}})
+    events = [{"t": float(e.t), "kind": e.info.get("kind", e.kind), "rank": e.info.get("rank"),
+               "changed": bool(e.info.get("changed"))} for e in res.events if "rank" in e.info]
+    table["event_row"] = np.where(np.isin(t, [e["t"] for e in events]), "event", "")
+    sig = model.signals
+    # the estimates the loop put out (a hand-wired loop may list only some)
+    unknown = [n for n in getattr(model, "unknown_parameters", model.parameter_names) if f"{n}_hat" in table]
+    return RunView(model, table, events, list(sig["q"]), list(sig["e_q"]), model.parameter_names, unknown,
+                   model.base_parameters(), type(model).__name__, "", urdf)
 
 
 def _units_from_csv(path: Path) -> dict[str, str]:

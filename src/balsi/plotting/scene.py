@@ -132,25 +132,28 @@ def urdf_path(case: Case) -> Path | None:
     return robot_path(text[len(BUILTIN_PREFIX):]) if text.startswith(BUILTIN_PREFIX) else Path(text)
 
 
-def robot_scene(case: Case) -> RobotScene:
-    """The scene of a case's robot: its identification model's bodies and shapes.
+def robot_scene(model: Any, urdf: Path | None = None) -> RobotScene:
+    """The scene of a robot: its bodies and shapes.
 
     Parameters
     ----------
-    case : Case
+    model : EulerLagrangeModel
+        A URDF robot (:class:`~balsi.models.RigidBodyModel`), a TwoLinkArm or a Pendulum.
+    urdf : Path, optional
+        The URDF file of a RigidBodyModel, whose visual shapes are drawn if it has any
+        (otherwise, and without it: simple link geometry).
 
     Raises
     ------
     InvalidArgumentError
         For a model that is neither a URDF robot nor a built-in TwoLinkArm or Pendulum.
     """
-    model = case.model
     if isinstance(model, TwoLinkArm):
         return _two_link_scene(model)
     if isinstance(model, Pendulum):
         return _pendulum_scene(model)
     if hasattr(model, "pinocchio_model"):
-        return _urdf_scene(model, urdf_path(case))
+        return _urdf_scene(model, urdf)
     raise InvalidArgumentError(
         f"model: expected a URDF robot, TwoLinkArm or Pendulum to draw, got {type(model).__name__} "
         "(balsi draws a robot from its URDF or from the built-in models' lengths)"
