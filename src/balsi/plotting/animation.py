@@ -125,7 +125,7 @@ def _panels(view: RunView, rows: np.ndarray) -> list[dict[str, Any]]:
     # one common scale, so that a parameter whose true value is tiny does not dwarf the others
     scale = float(np.linalg.norm([truth[n] for n in unknown])) or 1.0
     series = [{"name": n, "y": _series((y - truth[n]) / scale)} for n, y in hats.items()]
-    return [err, {"title": "estimate errors (θ̂ − θ) / ‖θ‖ of the unknowns (0 = the truth)", "ref": 0.0,
+    return [err, {"title": "estimate errors |θ̂ − θ| / ‖θ‖ of the unknowns (log scale)", "ref": None, "log": True,
                   "series": series}]
 
 
@@ -223,7 +223,7 @@ def _page(data: dict[str, Any], title: str, subtitle: str) -> str:
 
 
 def animate(source: Any, case: Case | None = None, *, model: Any = None, urdf: str | Path | None = None,
-            fps: float = FPS) -> Animation:
+            fps: float = FPS, title: str | None = None) -> Animation:
     """The 3-D animation of a run.
 
     Parameters
@@ -241,6 +241,8 @@ def animate(source: Any, case: Case | None = None, *, model: Any = None, urdf: s
         With ``model``: the URDF file it came from, to draw its visual meshes.
     fps : float
         Frames kept per second of simulated time (default :data:`FPS`); every event row is kept too.
+    title : str, optional
+        The page's title (default: the scenario's name and description, or the model's class).
 
     Returns
     -------
@@ -273,7 +275,7 @@ def animate(source: Any, case: Case | None = None, *, model: Any = None, urdf: s
         )
     data = _payload(view, fps)
     facts = [view.subtitle, f"{len(view.events)} identifier events", f"shapes: {data['shapes']}"]
-    return Animation(_page(data, view.title, " · ".join(f for f in facts if f)), data)
+    return Animation(_page(data, view.title if title is None else title, " · ".join(f for f in facts if f)), data)
 
 
 def _case_title(case: Case) -> str:

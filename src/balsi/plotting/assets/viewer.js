@@ -163,24 +163,29 @@
   function plot(panel, c) {
     const [g, w, h] = fit(c), L = 52, Rr = 8, Tp = 6, B = 20;
     g.clearRect(0, 0, w, h); g.font = "11px system-ui, sans-serif";
+    // a log panel draws log10 |y| (floored at 1e-16): convergence to round-off stays visible
+    const tr = panel.log ? (v) => (v === null ? null : Math.log10(Math.max(Math.abs(v), 1e-16))) : (v) => v;
     let lo = Infinity, hi = -Infinity;
-    for (const s of panel.series) for (const v of s.y) if (v !== null) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
-    if (panel.ref !== null) { lo = Math.min(lo, panel.ref); hi = Math.max(hi, panel.ref); }
+    for (const s of panel.series) for (const v of s.y) if (v !== null) { const u = tr(v); lo = Math.min(lo, u); hi = Math.max(hi, u); }
+    if (panel.ref !== null && !panel.log) { lo = Math.min(lo, panel.ref); hi = Math.max(hi, panel.ref); }
     if (!(hi > lo)) { hi = lo + 1; lo -= 1; }
     const pad = 0.05 * (hi - lo); lo -= pad; hi += pad;
     const X = (t) => L + (w - L - Rr) * (t - t0) / (t1 - t0), Y = (v) => Tp + (h - Tp - B) * (hi - v) / (hi - lo);
     g.strokeStyle = "#e3e7eb"; g.fillStyle = "#555"; g.lineWidth = 1; g.textAlign = "right";
-    const st = niceStep((hi - lo) / 4);
-    for (let v = Math.ceil(lo / st) * st; v <= hi; v += st) { g.beginPath(); g.moveTo(L, Y(v)); g.lineTo(w - Rr, Y(v)); g.stroke(); g.fillText(fmt(Math.abs(v) < st * 1e-6 ? 0 : v), L - 4, Y(v) + 4); }
+    const st = panel.log ? Math.max(1, Math.round(niceStep((hi - lo) / 4))) : niceStep((hi - lo) / 4);
+    for (let v = Math.ceil(lo / st) * st; v <= hi; v += st) {
+      g.beginPath(); g.moveTo(L, Y(v)); g.lineTo(w - Rr, Y(v)); g.stroke();
+      g.fillText(panel.log ? "1e" + Math.round(v) : fmt(Math.abs(v) < st * 1e-6 ? 0 : v), L - 4, Y(v) + 4);
+    }
     g.textAlign = "center";
     const ts = niceStep((t1 - t0) / 6);
     for (let t = Math.ceil(t0 / ts) * ts; t <= t1 + 1e-9; t += ts) g.fillText(ts < 1 ? t.toFixed(1) : t.toFixed(0), X(t), h - 5);
     for (const e of D.events) { g.strokeStyle = EV[e.kind] || "#000"; g.setLineDash(e.kind === "period" ? [3, 3] : []); g.beginPath(); g.moveTo(X(e.t), Tp); g.lineTo(X(e.t), h - B); g.stroke(); }
     g.setLineDash([]);
-    if (panel.ref !== null) { g.strokeStyle = "#333"; g.setLineDash([6, 3]); g.beginPath(); g.moveTo(L, Y(panel.ref)); g.lineTo(w - Rr, Y(panel.ref)); g.stroke(); g.setLineDash([]); }
+    if (panel.ref !== null && !panel.log) { g.strokeStyle = "#333"; g.setLineDash([6, 3]); g.beginPath(); g.moveTo(L, Y(panel.ref)); g.lineTo(w - Rr, Y(panel.ref)); g.stroke(); g.setLineDash([]); }
     panel.series.forEach((s, k) => {
       g.strokeStyle = PALETTE[k % PALETTE.length]; g.lineWidth = 1.6; g.beginPath(); let pen = false;
-      s.y.forEach((v, i) => { if (v === null) { pen = false; return; } if (pen) g.lineTo(X(T[i]), Y(v)); else { g.moveTo(X(T[i]), Y(v)); pen = true; } });
+      s.y.forEach((v, i) => { if (v === null) { pen = false; return; } const u = tr(v); if (pen) g.lineTo(X(T[i]), Y(u)); else { g.moveTo(X(T[i]), Y(u)); pen = true; } });
       g.stroke();
     });
     g.strokeStyle = "#111"; g.lineWidth = 1.2; g.beginPath(); g.moveTo(X(T[frame]), Tp); g.lineTo(X(T[frame]), h - B); g.stroke();
