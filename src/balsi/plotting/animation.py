@@ -130,18 +130,22 @@ def _panels(view: RunView, rows: np.ndarray) -> list[dict[str, Any]]:
 
 
 def _bounds(poses: np.ndarray, ghost: np.ndarray, scene: RobotScene) -> dict[str, Any]:
-    pts = [poses[..., :, 3].reshape(-1, 3), ghost[..., :, 3].reshape(-1, 3), np.zeros((1, 3))]
+    """Centre and radius of what the page shows, and the floor's height (below every shape)."""
     corners = []
     for v, _ in scene.meshes:  # each mesh's bounding box
         lo, hi = v.min(axis=0), v.max(axis=0)
         corners.append(np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]))
-    for p in scene.parts:  # at the first frame
-        ends = corners[p.mesh] @ p.placement[:, :3].T + p.placement[:, 3]
-        pts.append(ends if p.body < 0 else ends @ poses[0, p.body, :, :3].T + poses[0, p.body, :, 3])
+    pts = [np.zeros((1, 3))]
+    for frames in (poses, ghost):
+        for k in np.unique(np.linspace(0, len(frames) - 1, min(len(frames), 40)).astype(int)):
+            for p in scene.parts:
+                ends = corners[p.mesh] @ p.placement[:, :3].T + p.placement[:, 3]
+                pts.append(ends if p.body < 0 else ends @ frames[k, p.body, :, :3].T + frames[k, p.body, :, 3])
     allp = np.vstack(pts)
     centre = (allp.min(axis=0) + allp.max(axis=0)) / 2
     radius = max(float(np.linalg.norm(allp - centre, axis=1).max()), 0.1)
-    return {"center": centre.tolist(), "radius": radius}
+    low = float(allp[:, 2].min())
+    return {"center": centre.tolist(), "radius": radius, "floor": min(0.0, low - 0.02 * radius)}
 
 
 def _payload(view: RunView, fps: float) -> dict[str, Any]:
@@ -177,7 +181,6 @@ def _payload(view: RunView, fps: float) -> dict[str, Any]:
         "panels": _panels(view, rows),
         "bounds": _bounds(poses, ghost, scene),
         "camera": {"azimuth": -math.pi / 2 if planar else 0.9, "elevation": 0.12 if planar else 0.42},
-        "start_frame": 0,
     }
 
 

@@ -190,7 +190,7 @@ def _two_link_scene(arm: TwoLinkArm) -> RobotScene:
     for body in (0, 1):
         _rod(scene, body, (0, 0, -1.4 * r), (0, 0, 1.4 * r), 1.5 * r, JOINT_COLOUR)
     _ball(scene, 1, com2 / 2, 1.6 * r, PAYLOAD_COLOUR)
-    _rod(scene, -1, (0, 1.4 * r, 0), (0, 3 * r, 0), 2.5 * r, BASE_COLOUR)
+    _rod(scene, -1, (0, 1.5 * r, 0), (0, 3 * r, 0), 2.5 * r, BASE_COLOUR)  # behind the drum, not flush with it
     return scene
 
 
@@ -205,7 +205,7 @@ def _pendulum_scene(p: Pendulum) -> RobotScene:
     _rod(scene, 0, (0, 0, 0), (length, 0, 0), r, LINK_COLOUR)
     _ball(scene, 0, (length, 0, 0), 3 * r, PAYLOAD_COLOUR)
     _rod(scene, 0, (0, 0, -1.6 * r), (0, 0, 1.6 * r), 1.8 * r, JOINT_COLOUR)
-    _rod(scene, -1, (0, 1.6 * r, 0), (0, 4 * r, 0), 3 * r, BASE_COLOUR)
+    _rod(scene, -1, (0, 1.7 * r, 0), (0, 4 * r, 0), 3 * r, BASE_COLOUR)
     return scene
 
 

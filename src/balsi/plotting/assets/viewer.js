@@ -90,7 +90,11 @@
   const R = D.bounds.radius, C = D.bounds.center;
   const step = Math.pow(10, Math.floor(Math.log10(R))) / 2, ng = Math.ceil(1.3 * R / step);
   const gridV = [];
-  for (let k = -ng; k <= ng; k++) gridV.push(k * step, -ng * step, 0, k * step, ng * step, 0, -ng * step, k * step, 0, ng * step, k * step, 0);
+  const fz = D.bounds.floor, gx = Math.round(C[0] / step) * step, gy = Math.round(C[1] / step) * step;
+  for (let k = -ng; k <= ng; k++) {
+    gridV.push(gx + k * step, gy - ng * step, fz, gx + k * step, gy + ng * step, fz);
+    gridV.push(gx - ng * step, gy + k * step, fz, gx + ng * step, gy + k * step, fz);
+  }
   const grid = upload(new Float32Array(gridV), null);
   const a = 0.25 * R;
   const axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]].map((d) => upload(new Float32Array([0, 0, 0.001, d[0] * a, d[1] * a, d[2] * a + 0.001]), null));
@@ -260,7 +264,9 @@
     else if (e.code === "ArrowLeft") { pause(); frame = Math.max(0, frame - 1); simTime = T[frame]; update(); }
   });
   window.addEventListener("resize", update);
-  frame = Math.min(NF - 1, Math.max(0, D.start_frame || 0)); simTime = T[frame];
+  // "animation.html#t=3.2" opens at t = 3.2 s (a link to a moment of the run)
+  const hash = /t=([0-9.eE+-]+)/.exec(window.location.hash);
+  frame = hash ? frameAt(parseFloat(hash[1])) : 0; simTime = T[frame];
   update();
 
   // health record for automated checks: how many pixels of the robot alone differ from the background
