@@ -193,6 +193,14 @@ class Animation:
         The whole page.
     data : dict
         What the page draws (times, poses, shapes, events, plots), for inspection.
+
+    Examples
+    --------
+    >>> a = Animation("<!DOCTYPE html><html></html>", {"t": [0.0, 0.5]})
+    >>> a
+    Animation(2 frames, 0.00 MB)
+    >>> a._repr_html_()[:15]
+    '<iframe srcdoc='
     """
 
     def __init__(self, html: str, data: dict[str, Any]) -> None:

@@ -75,6 +75,10 @@ def _facts(pairs: Iterable[tuple[str, Any]]) -> str:
 def folder_kind(directory: str | Path) -> str:
     """``"run"`` for a ``balsi run`` folder, ``"sweep"`` for a ``balsi sweep`` one.
 
+    Parameters
+    ----------
+    directory : path-like
+
     Raises
     ------
     InvalidArgumentError
@@ -210,6 +214,14 @@ def report_html(directory: str | Path) -> str:
     ------
     InvalidArgumentError
         For any other folder, or files that cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> report_html(tempfile.mkdtemp())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    balsi.core.errors.InvalidArgumentError: DIR: expected a folder written by 'balsi run --out' ...
     """
     d = Path(directory)
     title, subtitle, body = (_run_body if folder_kind(d) == "run" else _sweep_body)(d)
@@ -219,7 +231,25 @@ def report_html(directory: str | Path) -> str:
 
 
 def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
-    """Write ``report.html`` (atomically) into the folder, or to ``out``; returns its path."""
+    """Write ``report.html`` (atomically) into the folder, or to ``out``; returns its path.
+
+    Parameters
+    ----------
+    directory : path-like
+        A folder written by ``balsi run --out`` or ``balsi sweep --out``.
+    out : path-like, optional
+        Where to write the page (default: ``directory/report.html``).
+
+    Examples
+    --------
+    >>> from balsi.cli.main import main
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> main(["run", "pendulum", "--out", str(d), "--no-figures", "--quiet", "--set", "simulation.horizon=0.5"])
+    0
+    >>> write_report(d).name
+    'report.html'
+    """
     path = Path(out) if out is not None else Path(directory) / FILE
     atomic_write_text(path, report_html(directory))
     return path
