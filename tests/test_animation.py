@@ -167,6 +167,33 @@ def test_pendulum_hangs_down_at_zero() -> None:
     assert np.allclose(axis, np.column_stack((np.sin(q), np.zeros_like(q), -np.cos(q))), atol=1e-12)
 
 
+def test_moving_reference_ghost_follows_the_reference() -> None:
+    from balsi.scenario.spec import Scenario
+
+    text = balsi.load_scenario("pendulum").replace("simulation.horizon", 2.0).to_toml()
+    sinusoid = '[reference]\nkind = "sinusoid"\namplitude = [0.4]\nfrequency = [2.0]\noffset = [1.0]\n\n'
+    text = re.sub(r"\[reference\]\n(?:[^\[].*\n|\n)*", sinusoid, text)
+    case = Scenario.from_toml_text(text).build()
+    res = balsi.simulate(case)
+    anim = animate(res, case)
+    assert not anim.data["ghost_constant"]
+    ghost = f64(anim.data["ghost"], 1)
+    t = np.array(anim.data["t"])
+    q_des = 1.0 + 0.4 * np.sin(2.0 * t)  # the reference, written out
+    assert np.allclose(ghost[:, 0, :, 0], np.column_stack((np.sin(q_des), 0 * t, -np.cos(q_des))), atol=1e-9)
+    assert "(moving)" in anim.html
+
+
+def test_run_without_identifier(tmp_path: Path) -> None:
+    d = tmp_path / "fixed"
+    assert main(["run", "pendulum", "--out", str(d), "--no-figures", "--quiet", "--no-identifier",
+                 "--set", "simulation.horizon=1"]) == 0
+    assert main(["animate", str(d), "--quiet", "--fps", "12", "--out", str(tmp_path / "x.html")]) == 0
+    data = page_data(tmp_path / "x.html")
+    assert data["events"] == [] and len(data["t"]) == 13
+    assert "without identifier" in (tmp_path / "x.html").read_text(encoding="utf-8")
+
+
 def test_sample_rows_keeps_events_and_thins() -> None:
     t = np.concatenate((np.linspace(0, 1, 1001), [0.5004]))
     t.sort()

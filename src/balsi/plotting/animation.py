@@ -155,8 +155,10 @@ def _payload(view: RunView, fps: float) -> dict[str, Any]:
     if missing:
         raise InvalidArgumentError(f"source: expected the outputs q, e_q and the estimates, missing {missing}")
     t = table.iloc[:, 0].to_numpy(dtype=float)
-    marks = table["event_row"].fillna("").astype(str).to_numpy() if "event_row" in table else np.array([""] * len(t))
-    rows = sample_rows(t, marks != "", fps)
+    # event rows hold "before"/"after"; a run without events reads the column back as all-NaN
+    marks = np.array([isinstance(v, str) and v != "" for v in table["event_row"]]) if "event_row" in table \
+        else np.zeros(len(t), bool)
+    rows = sample_rows(t, marks, fps)
     q_names, e_names = view.q_names, view.e_names
     q = table[q_names].to_numpy(dtype=float)[rows]
     q_des = q - table[e_names].to_numpy(dtype=float)[rows]
