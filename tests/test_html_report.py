@@ -105,3 +105,12 @@ def test_sweep_report_in_headless_chromium(sweep_folder: Path, tmp_path: Path) -
     attrs, log = browser.open_page(alone)
     assert attrs.get("balsi-errors") == "0" and attrs.get("balsi-blocked") == "0", log
     assert browser.requests_in_log(log) == []
+    # the table sorts in the browser: its order equals Python's sort of runs.csv
+    with (sweep_folder / "runs.csv").open(newline="") as fh:
+        runs = list(csv.DictReader(fh))
+    for fragment, reverse in (("sort=final_error", False), ("sort=-final_error", True)):
+        text, _ = browser.dom(alone, fragment)
+        body = text.split('<table class="sortable">', 1)[1].split("<tbody>", 1)[1].split("</tbody>", 1)[0]
+        ids = [re.findall(r"<td[^>]*>([^<]*)</td>", r)[0] for r in body.split("</tr>")[:-1]]
+        expected = sorted(runs, key=lambda r: float(r["final_error"]), reverse=reverse)
+        assert ids == [r["run_id"] for r in expected]

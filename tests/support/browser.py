@@ -34,9 +34,7 @@ def chromium() -> str:
 
 
 def _run(page: Path, *extra: str) -> subprocess.CompletedProcess[str]:
-    with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run([chromium(), *FLAGS, f"--user-data-dir={profile}", *extra, page.resolve().as_uri()],
-                              capture_output=True, text=True, timeout=180, check=False)
+    return _run_url(page.resolve().as_uri(), *extra)
 
 
 def isolated_copy(page: Path, folder: Path) -> Path:
@@ -45,12 +43,25 @@ def isolated_copy(page: Path, folder: Path) -> Path:
     return Path(shutil.copy(page, folder / page.name))
 
 
+def _run_url(url: str, *extra: str) -> subprocess.CompletedProcess[str]:
+    with tempfile.TemporaryDirectory() as profile:
+        return subprocess.run([chromium(), *FLAGS, f"--user-data-dir={profile}", *extra, url],
+                              capture_output=True, text=True, timeout=180, check=False)
+
+
+def dom(page: Path, fragment: str = "") -> tuple[str, str]:
+    """The page's DOM after load (scripts run) and Chromium's log; ``fragment`` is put after ``#``."""
+    proc = _run_url(page.resolve().as_uri() + (f"#{fragment}" if fragment else ""), "--virtual-time-budget=5000",
+                    "--dump-dom")
+    return proc.stdout, proc.stderr
+
+
 def open_page(page: Path) -> tuple[dict[str, str], str]:
     """The ``data-*`` attributes of ``<html>`` after load (scripts run), and Chromium's log."""
-    proc = _run(page, "--virtual-time-budget=5000", "--dump-dom")
-    head = proc.stdout.split(">", 2)[:2]
+    text, log = dom(page)
+    head = text.split(">", 2)[:2]
     attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', "".join(head)))
-    return attrs, proc.stderr
+    return attrs, log
 
 
 def screenshot(page: Path, png: Path, size: tuple[int, int] = (1280, 800)) -> np.ndarray:
