@@ -110,6 +110,29 @@ def test_twenty_second_ur5_with_meshes_is_small(tmp_path: Path) -> None:
     assert len(data["meshes"]) >= 7  # the UR5's seven visual meshes (plus the payload's ball)
 
 
+def test_decimated_ur5_meshes_keep_their_shape() -> None:
+    pin = pytest.importorskip("pinocchio")
+    from scipy.spatial import cKDTree
+
+    from balsi.models.robots import available_robots, robot_path
+    from balsi.plotting.meshes import MAX_TRIANGLES, decimate, fcl_mesh
+
+    if "ur5" not in available_robots():
+        pytest.skip("example-robot-data not installed")
+    path = robot_path("ur5")
+    model = pin.buildModelFromUrdf(str(path))
+    geom = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL,
+                                 package_dirs=[str(p) for p in path.resolve().parents][:6])
+    for obj in geom.geometryObjects:
+        v, f = fcl_mesh(obj.geometry)
+        dv, df = decimate((v, f))
+        assert len(df) <= min(MAX_TRIANGLES, len(f))
+        # the outline stays: the same bounding box to 5 mm, every kept vertex within 5 mm of an original one
+        assert np.abs(dv.min(axis=0) - v.min(axis=0)).max() < 5e-3
+        assert np.abs(dv.max(axis=0) - v.max(axis=0)).max() < 5e-3
+        assert cKDTree(v).query(dv)[0].max() < 5e-3, obj.name
+
+
 def test_two_link_arm_drawn_from_its_lengths(tmp_path: Path) -> None:
     case = balsi.load_scenario("paper").replace("simulation.horizon", 1.0).build()
     res = balsi.simulate(case)
