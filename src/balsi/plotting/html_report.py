@@ -103,7 +103,8 @@ def _run_body(d: Path) -> tuple[str, str, str]:
     fin = s.get("final") or {}
     names, unknown = list(s.get("theta_names") or []), list(s.get("unknown") or [])
     parts = ["<h2>Result</h2>", _facts([
-        ("status", s.get("status", "complete")), ("stopped because", s.get("stop_reason")),
+        ("status", s.get("status", "complete")),
+        *([("stopped because", s["stop_reason"])] if s.get("stop_reason") else []),
         ("identifier", "BaLSI" if s.get("identify", True) else "none (θ̂ = θ̂0)"),
         ("final time [s]", fin.get("t")), ("|e| at the end", fin.get("error_norm")),
         ("|θ̂ − θ| at the end", fin.get("theta_error_norm")), ("|τ| at the end", fin.get("torque_norm")),
