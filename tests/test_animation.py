@@ -246,7 +246,8 @@ def check_page_in_browser(page: Path, tmp: Path) -> None:
     alone = browser.isolated_copy(page, tmp / "alone")
     text = alone.read_text(encoding="utf-8")
     assert browser.external_references(text) == []
-    attrs, log = browser.open_page(alone)
+    attrs, log, requests = browser.open_page(alone)
+    assert requests == []
     assert attrs.get("balsi-errors") == "0", log
     assert attrs.get("balsi-blocked") == "0", log
     assert browser.requests_in_log(log) == []
@@ -255,6 +256,20 @@ def check_page_in_browser(page: Path, tmp: Path) -> None:
     view = shot[90:690, 20:750]  # the 3-D view at 1280 x 800
     robot = (view.mean(axis=2) < 0.55).sum()  # the links are darker than floor, grid and background
     assert robot > 2000
+
+
+def test_the_browser_checks_see_a_leaky_page(tmp_path: Path) -> None:
+    """The checks can fail: a page that loads an image and fetches a URL, and throws."""
+    browser.chromium()
+    page = tmp_path / "leaky.html"
+    guard = (Path(balsi.__file__).parent / "plotting" / "assets" / "guard.js").read_text(encoding="utf-8")
+    page.write_text(f'<!DOCTYPE html><html><head><script>{guard}</script></head><body>'
+                    '<img src="http://example.invalid/x.png"><script>fetch("https://example.invalid/y")'
+                    '.catch(() => {}); undefinedFunction();</script></body></html>', encoding="utf-8")
+    attrs, log, requests = browser.open_page(page)
+    assert sorted(requests) == ["http://example.invalid/x.png", "https://example.invalid/y"]
+    assert attrs["balsi-errors"] != "0"
+    assert browser.external_references(page.read_text(encoding="utf-8")) == ["http://example.invalid/x.png"]
 
 
 def test_animation_page_in_headless_chromium(tmp_path: Path) -> None:

@@ -91,7 +91,8 @@ def test_run_report_in_headless_chromium(run_folder: Path, tmp_path: Path) -> No
     browser.chromium()
     alone = browser.isolated_copy(run_folder / "report.html", tmp_path / "alone")
     assert browser.external_references(alone.read_text(encoding="utf-8")) == []
-    attrs, log = browser.open_page(alone)
+    attrs, log, requests = browser.open_page(alone)
+    assert requests == []
     assert attrs.get("balsi-errors") == "0" and attrs.get("balsi-blocked") == "0", log
     assert browser.requests_in_log(log) == []
     shot = browser.screenshot(alone, tmp_path / "shot.png", (1100, 2400))
@@ -102,7 +103,8 @@ def test_run_report_in_headless_chromium(run_folder: Path, tmp_path: Path) -> No
 def test_sweep_report_in_headless_chromium(sweep_folder: Path, tmp_path: Path) -> None:
     browser.chromium()
     alone = browser.isolated_copy(sweep_folder / "report.html", tmp_path / "alone")
-    attrs, log = browser.open_page(alone)
+    attrs, log, requests = browser.open_page(alone)
+    assert requests == []
     assert attrs.get("balsi-errors") == "0" and attrs.get("balsi-blocked") == "0", log
     assert browser.requests_in_log(log) == []
     # the table sorts in the browser: its order equals Python's sort of runs.csv

@@ -5,6 +5,7 @@ Without Chromium the tests skip, except under CI=true (``.ci/run`` installs it),
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -56,12 +57,29 @@ def dom(page: Path, fragment: str = "") -> tuple[str, str]:
     return proc.stdout, proc.stderr
 
 
-def open_page(page: Path) -> tuple[dict[str, str], str]:
-    """The ``data-*`` attributes of ``<html>`` after load (scripts run), and Chromium's log."""
-    text, log = dom(page)
-    head = text.split(">", 2)[:2]
+def page_requests(netlog: Path) -> list[str]:
+    """URLs of the network requests the page made, from Chromium's NetLog.
+
+    The browser's own background requests have no initiator ("not an origin"); a page opened
+    from a file has the opaque origin "null".
+    """
+    log = json.loads(netlog.read_text(encoding="utf-8"))
+    start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    return [e["params"]["url"] for e in log["events"] if e["type"] == start and "url" in e.get("params", {})
+            and e["params"].get("initiator") != "not an origin"]
+
+
+def open_page(page: Path) -> tuple[dict[str, str], str, list[str]]:
+    """The ``data-*`` attributes of ``<html>`` after load (scripts run), Chromium's log, and the
+    network requests the page made."""
+    with tempfile.TemporaryDirectory() as tmp:
+        netlog = Path(tmp) / "netlog.json"
+        proc = _run_url(page.resolve().as_uri(), "--virtual-time-budget=5000", "--dump-dom",
+                        f"--log-net-log={netlog}")
+        requests = page_requests(netlog)
+    head = proc.stdout.split(">", 2)[:2]
     attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', "".join(head)))
-    return attrs, log
+    return attrs, proc.stderr, requests
 
 
 def screenshot(page: Path, png: Path, size: tuple[int, int] = (1280, 800)) -> np.ndarray:
