@@ -180,6 +180,7 @@ def _payload(view: RunView, fps: float) -> dict[str, Any]:
         "ghost_constant": constant,
         "events": [{"t": float(e["t"]), "kind": str(e["kind"]), "rank": e.get("rank"),
                     "changed": bool(e.get("changed"))} for e in events],
+        "joints": [{"name": n, "unit": view.units.get(n, ""), "y": _series(q[:, k])} for k, n in enumerate(q_names)],
         "panels": _panels(view, rows),
         "bounds": _bounds(poses, ghost, scene),
         "camera": {"azimuth": -math.pi / 2 if planar else 0.9, "elevation": 0.12 if planar else 0.42},

@@ -229,6 +229,7 @@
     render();
     D.panels.forEach((p, k) => { plotX[k] = plot(p, $("plot" + k)); legend(p, $("legend" + k)); });
     toTime = timeline();
+    $("joints").innerHTML = D.joints.map((j) => `${j.name} <b>${fmt(j.y[frame])}</b> ${j.unit}`).join("<br>");
     $("time").textContent = `t = ${T[frame].toFixed(2)} s / ${T[NF - 1].toFixed(1)} s`;
     eventInfo();
   }
