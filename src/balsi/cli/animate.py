@@ -8,10 +8,7 @@ from typing import Any
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["register", "run", "FILE"]
-
-#: What ``balsi animate`` writes into the run folder unless ``--out`` says otherwise.
-FILE = "animation.html"
+__all__ = ["register", "run"]
 
 
 def register(sub: Any) -> None:
@@ -24,7 +21,7 @@ def register(sub: Any) -> None:
     >>> p.parse_args(["animate", "results/ur5"]).run_dir
     PosixPath('results/ur5')
     """
-    from ..plotting.animation import FPS
+    from ..plotting.animation import FILE, FPS
 
     p = sub.add_parser(
         "animate",
@@ -54,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         Parsed arguments.
     """
-    from ..plotting.animation import animate
+    from ..plotting.animation import FILE, animate
 
     if not args.fps > 0:
         raise InvalidArgumentError(f"--fps: expected a positive number of frames per second, got {args.fps:g}")

@@ -27,8 +27,10 @@ from ..scenario.case import Case
 from .run_dir import load_run, strip_units
 from .scene import RobotScene, robot_scene, urdf_path
 
-__all__ = ["Animation", "RunView", "animate", "sample_rows", "FPS"]
+__all__ = ["Animation", "RunView", "animate", "sample_rows", "FPS", "FILE"]
 
+#: The page's file name in a run folder (``balsi animate`` writes it there).
+FILE = "animation.html"
 #: Frames per second of simulated time the page keeps (the rows nearest to them, plus every event row).
 FPS = 30.0
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write_text
+from .animation import FILE as ANIMATION
 
 __all__ = ["report_html", "write_report", "folder_kind", "FILE", "HISTOGRAM_COLUMNS"]
 
@@ -110,10 +111,10 @@ def _run_body(d: Path) -> tuple[str, str, str]:
         ("|θ̂ − θ| at the end", fin.get("theta_error_norm")), ("|τ| at the end", fin.get("torque_norm")),
         ("events", len(s.get("events") or [])), ("solver backend", (s.get("stats") or {}).get("backend")),
     ])]
-    if (d / "animation.html").is_file():
-        parts.append('<p>The motion in 3-D: <a href="animation.html">animation.html</a>.</p>')
+    if (d / ANIMATION).is_file():
+        parts.append(f'<p>The motion in 3-D: <a href="{ANIMATION}">{ANIMATION}</a>.</p>')
     else:
-        parts.append(f"<p>The motion in 3-D: <code>balsi animate {_e(d)}</code> writes animation.html.</p>")
+        parts.append(f"<p>The motion in 3-D: <code>balsi animate {_e(d)}</code> writes {ANIMATION}.</p>")
     events = s.get("events") or []
     cols = [names.index(u) for u in unknown if u in names]
     parts.append("<h2>Identifier events</h2>")
