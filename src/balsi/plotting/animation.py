@@ -144,6 +144,7 @@ def _bounds(poses: np.ndarray, ghost: np.ndarray, scene: RobotScene) -> dict[str
                 ends = corners[p.mesh] @ p.placement[:, :3].T + p.placement[:, 3]
                 pts.append(ends if p.body < 0 else ends @ frames[k, p.body, :, :3].T + frames[k, p.body, :, 3])
     allp = np.vstack(pts)
+    allp = allp[np.isfinite(allp).all(axis=1)]  # a run stopped on divergence may end in non-finite states
     centre = (allp.min(axis=0) + allp.max(axis=0)) / 2
     radius = max(float(np.linalg.norm(allp - centre, axis=1).max()), 0.1)
     low = float(allp[:, 2].min())
