@@ -133,6 +133,32 @@ def test_decimated_ur5_meshes_keep_their_shape() -> None:
         assert cKDTree(v).query(dv)[0].max() < 5e-3, obj.name
 
 
+def test_links_without_visuals_get_simple_geometry(tmp_path: Path) -> None:
+    pytest.importorskip("pinocchio")
+    from balsi.models import RigidBodyModel
+    from balsi.models.robots import available_robots, robot_path
+    from balsi.plotting.scene import robot_scene
+
+    if "ur5" not in available_robots():
+        pytest.skip("example-robot-data not installed")
+    text = robot_path("ur5").read_text(encoding="utf-8")
+    start = text.index('<link name="forearm_link">')
+    cut = text.index("<visual>", start), text.index("</visual>", start) + len("</visual>")
+    text = text[: cut[0]] + text[cut[1]:]  # the forearm without its mesh
+    robots_dir = robot_path("ur5").parents[2]
+    text = text.replace("package://example-robot-data/robots/", f"{robots_dir}/")
+    urdf = tmp_path / "ur5_no_forearm.urdf"
+    urdf.write_text(text, encoding="utf-8")
+    model = RigidBodyModel.from_urdf(urdf)
+    scene = robot_scene(model, urdf)
+    assert scene.source == "urdf visuals and simple link geometry"
+    forearm = scene.body_names.index("elbow_joint")
+    meshes_of = {b: {p.mesh for p in scene.parts if p.body == b} for b in range(len(scene.body_names))}
+    simple = {scene.add_mesh(k, lambda: (np.zeros((0, 3)), np.zeros((0, 3), int))) for k in ("cylinder", "box")}
+    assert meshes_of[forearm] and meshes_of[forearm] <= simple  # rods and a drum, no mesh
+    assert all(meshes_of[b] - simple for b in meshes_of if b != forearm)  # every other link has its mesh
+
+
 def test_two_link_arm_drawn_from_its_lengths(tmp_path: Path) -> None:
     case = balsi.load_scenario("paper").replace("simulation.horizon", 1.0).build()
     res = balsi.simulate(case)

@@ -228,7 +228,12 @@ def _urdf_scene(model: Any, path: Path | None) -> RobotScene:
     scene = RobotScene([str(pm.names[j]) for j in range(1, pm.njoints)], [], [], pose, "urdf visuals")
     if path is None or not _add_urdf_visuals(scene, pm, path):
         scene.source = "simple link geometry"
-        _add_simple_links(scene, pm, pin)
+        _add_simple_links(scene, pm, pin, set(range(-1, nb)))
+    else:  # bodies the URDF gives no visual still get simple geometry, so none is invisible
+        bare = set(range(nb)) - {p.body for p in scene.parts}
+        if bare:
+            scene.source = "urdf visuals and simple link geometry"
+            _add_simple_links(scene, pm, pin, bare)
     _add_payloads(scene, model, pm)
     return scene
 
@@ -289,7 +294,8 @@ def _reach(pm: Any) -> float:
     return max(total, 0.1)
 
 
-def _add_simple_links(scene: RobotScene, pm: Any, pin: Any) -> None:
+def _add_simple_links(scene: RobotScene, pm: Any, pin: Any, bodies: set[int]) -> None:
+    """Rods, drums and blocks for the given bodies (−1: the base)."""
     r = 0.03 * _reach(pm)
     children: dict[int, list[np.ndarray]] = {j: [] for j in range(pm.njoints)}
     for j in range(1, pm.njoints):
@@ -299,9 +305,12 @@ def _add_simple_links(scene: RobotScene, pm: Any, pin: Any) -> None:
             p = np.array(f.placement.translation)
             if np.linalg.norm(p) > 1e-9:
                 children[f.parentJoint].append(p)
-    _rod(scene, -1, (0, 0, -0.6 * r), (0, 0, 0), 2.4 * r, BASE_COLOUR)
+    if -1 in bodies:
+        _rod(scene, -1, (0, 0, -0.6 * r), (0, 0, 0), 2.4 * r, BASE_COLOUR)
     for j in range(pm.njoints):
         body = j - 1
+        if body not in bodies:
+            continue
         ends = children[j] or ([2.0 * np.array(pm.inertias[j].lever)] if j > 0 else [])
         for end in ends:
             _rod(scene, body, (0, 0, 0), end, 0.7 * r, LINK_COLOUR)
