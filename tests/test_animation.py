@@ -266,6 +266,11 @@ def test_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["animate", str(tmp_path), "--fps", "0"]) == 2
     assert "balsi animate: error: --fps: expected a positive number" in capsys.readouterr().err
     assert not (tmp_path / "animation.html").exists()
+    d = tmp_path / "run"
+    assert main(["run", "pendulum", "--out", str(d), "--no-figures", "--quiet", "--set", "simulation.horizon=0.3"]) == 0
+    assert main(["animate", str(d), "--out", str(tmp_path / "missing" / "a.html")]) == 2
+    assert "balsi animate: error: --out: expected a file in a writable folder, got" in capsys.readouterr().err
+    assert not (tmp_path / "missing").exists()
 
 
 def check_page_in_browser(page: Path, tmp: Path) -> None:

@@ -75,12 +75,14 @@ def test_sweep_report_holds_the_table(sweep_folder: Path) -> None:
     assert f"{summary['overall']['final_error']['median']:.6g}" in page
 
 
-def test_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_input(run_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(InvalidArgumentError, match="DIR: expected a folder written by 'balsi run --out'"):
         report_html(tmp_path)
     assert main(["report", str(tmp_path)]) == 2
     assert "balsi report: error: DIR: expected a folder written by" in capsys.readouterr().err
     assert not (tmp_path / "report.html").exists()
+    assert main(["report", str(run_folder), "--out", str(tmp_path / "missing" / "r.html")]) == 2
+    assert "balsi report: error: --out: expected a file in a writable folder, got" in capsys.readouterr().err
     (tmp_path / "summary.json").write_text("{not json", encoding="utf-8")
     (tmp_path / "trajectory.csv").write_text("t [s]\n0\n", encoding="utf-8")
     with pytest.raises(InvalidArgumentError, match="RUN_DIR: cannot read the run"):

@@ -14,7 +14,6 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from string import Template
 from typing import Any
@@ -22,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write_text
 from ..scenario.case import Case
+from .pages import asset, write_page
 from .run_dir import load_run, strip_units
 from .scene import RobotScene, robot_scene, urdf_path
 
@@ -72,10 +71,6 @@ class RunView:
     subtitle: str
     urdf: Path | None = None
     units: dict[str, str] = field(default_factory=dict)
-
-
-def _asset(name: str) -> str:
-    return resources.files("balsi.plotting").joinpath("assets", name).read_text(encoding="utf-8")
 
 
 def _b64(a: np.ndarray, dtype: str) -> str:
@@ -214,10 +209,14 @@ class Animation:
         self.data = data
 
     def save(self, path: str | Path) -> Path:
-        """Write the page (atomically) and return its path."""
-        p = Path(path)
-        atomic_write_text(p, self.html)
-        return p
+        """Write the page (atomically) and return its path.
+
+        Raises
+        ------
+        OutputError
+            If it cannot be written there.
+        """
+        return write_page(path, self.html)
 
     def _repr_html_(self) -> str:
         # an iframe keeps the page's script and styles apart from the notebook's
@@ -231,9 +230,9 @@ class Animation:
 def _page(data: dict[str, Any], title: str, subtitle: str) -> str:
     blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     panels = data["panels"]
-    return Template(_asset("viewer.html")).substitute(
-        title=html.escape(title), subtitle=html.escape(subtitle), css=_asset("viewer.css"), guard=_asset("guard.js"),
-        js=_asset("viewer.js"), data=blob,
+    return Template(asset("viewer.html")).substitute(
+        title=html.escape(title), subtitle=html.escape(subtitle), css=asset("viewer.css"), guard=asset("guard.js"),
+        js=asset("viewer.js"), data=blob,
         panel0=html.escape(panels[0]["title"]), panel1=html.escape(panels[1]["title"]),
         ghost_note="(fixed)" if data["ghost_constant"] else "(moving)",
     )

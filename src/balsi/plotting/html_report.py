@@ -13,7 +13,6 @@ import html
 import json
 import math
 from collections.abc import Iterable, Sequence
-from importlib import resources
 from pathlib import Path
 from string import Template
 from typing import Any
@@ -21,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write_text
 from .animation import FILE as ANIMATION
+from .pages import asset, write_page
 
 __all__ = ["report_html", "write_report", "folder_kind", "FILE", "HISTOGRAM_COLUMNS"]
 
@@ -31,10 +30,6 @@ FILE = "report.html"
 #: Measures of a sweep's runs.csv drawn as histograms (those present).
 HISTOGRAM_COLUMNS = ("final_param_error", "final_error", "settling_time", "peak_torque", "rms_torque",
                      "first_trigger_time", "n_updates")
-
-
-def _asset(name: str) -> str:
-    return resources.files("balsi.plotting").joinpath("assets", name).read_text(encoding="utf-8")
 
 
 def _e(value: Any) -> str:
@@ -227,9 +222,9 @@ def report_html(directory: str | Path) -> str:
     """
     d = Path(directory)
     title, subtitle, body = (_run_body if folder_kind(d) == "run" else _sweep_body)(d)
-    return Template(_asset("report.html")).substitute(
-        title=_e(title), subtitle=_e(subtitle), body=body, css=_asset("report.css"), guard=_asset("guard.js"),
-        js=_asset("report.js"))
+    return Template(asset("report.html")).substitute(
+        title=_e(title), subtitle=_e(subtitle), body=body, css=asset("report.css"), guard=asset("guard.js"),
+        js=asset("report.js"))
 
 
 def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
@@ -252,6 +247,4 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
     >>> write_report(d).name
     'report.html'
     """
-    path = Path(out) if out is not None else Path(directory) / FILE
-    atomic_write_text(path, report_html(directory))
-    return path
+    return write_page(Path(out) if out is not None else Path(directory) / FILE, report_html(directory))
