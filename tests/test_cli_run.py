@@ -177,7 +177,7 @@ def test_run_a_scenario_written_from_scratch_with_a_factory_plant(tmp_path, monk
         horizon = 4.0
     '''))
     out = tmp_path / "out"
-    assert main(["run", str(path), "--out", str(out), "--dpi", "40", "--quiet"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--dpi", "40", "--quiet", "--allow-code"]) == 0
     summary = check_run_folder(out, "spring")
     assert summary["theta_true"] == [0.8, 5.0]
     assert summary["events"][0]["theta_after"] == pytest.approx([0.8, 5.0], rel=1e-7)

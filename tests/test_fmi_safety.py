@@ -161,3 +161,32 @@ def test_cli_check_reports_good_and_bad_fmus(fmus, tmp_path, capsys):
     bad = rewrite(fmus.path("TwoLinkArm", "2.0"), tmp_path / "evil.fmu", add=[("../x", b"")])
     assert main(["fmu", "check", str(bad)]) == 2
     assert "contains '..'" in capsys.readouterr().err
+
+
+def _with_constructor(src: Path, dst: Path, mark: Path, tmp_path: Path) -> Path:
+    """A copy of ``src`` whose linux64 library is one whose constructor writes ``mark``."""
+    import shutil
+    import subprocess
+
+    code = tmp_path / "ctor.c"
+    code.write_text('#include <stdio.h>\n__attribute__((constructor)) static void mark(void) {\n'
+                    f'    FILE *f = fopen("{mark}", "w"); if (f) {{ fputs("ran", f); fclose(f); }}\n}}\n')
+    lib = tmp_path / "ctor.so"
+    subprocess.run([shutil.which("gcc") or "gcc", "-shared", "-fPIC", "-o", str(lib), str(code)], check=True)
+    with zipfile.ZipFile(src) as zf:
+        name = next(n for n in zf.namelist() if n.startswith("binaries/linux64/") and n.endswith(".so"))
+    return rewrite(src, dst, replace={name: lambda _: lib.read_bytes()})
+
+
+def test_cli_check_loads_no_native_code_unless_asked(fmus, tmp_path, capsys):
+    from balsi.cli import main
+
+    mark = tmp_path / "constructor-ran"
+    fmu = _with_constructor(fmus.path("TwoLinkArm", "2.0"), tmp_path / "ctor.fmu", mark, tmp_path)
+    assert main(["fmu", "check", str(fmu), "--interface", "me"]) == 0
+    out = capsys.readouterr().out
+    assert "ok (not loaded)" in out and "outputs ['q1', 'q2', 'qd1', 'qd2'" in out and "4 states" in out
+    assert not mark.exists(), "fmu check ran the library's constructor without --load"
+    main(["fmu", "check", str(fmu), "--interface", "me", "--load"])  # this library lacks the FMI functions
+    capsys.readouterr()
+    assert mark.read_text() == "ran"  # the test's library does run when loaded: the check above can fail

@@ -194,7 +194,7 @@ def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
         "from balsi.models import TwoLinkArm\n\ndef make():\n    return TwoLinkArm().plant(name='arm')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
-            "--set", 'model={model = "two_link"}']
+            "--set", 'model={model = "two_link"}', "--allow-code"]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in err

@@ -264,7 +264,7 @@ def test_build_time_errors_name_the_key():
     ]
     for scenario, message in cases:
         with pytest.raises(ScenarioError) as info:
-            scenario.build()
+            scenario.build(trust=True)  # code allowed: the errors after that
         assert str(info.value).startswith(message), str(info.value)
 
 
@@ -287,7 +287,7 @@ def test_relative_paths_resolve_against_the_files_folder(tmp_path, monkeypatch):
     assert sc.plant.factory == f"{(folder / 'models' / 'make.py').resolve()}:pendulum"
     assert sc.simulation.horizon == 3.0 and sc.identifier.period == 1.5  # from the base, and its own
     assert Scenario.from_toml(folder / "fmu.toml").plant.fmu == str((tmp_path / "arm.fmu").resolve())
-    case = sc.build()
+    case = sc.build(trust=True)
     assert case.model.m == 2.0 and case.theta_true.tolist() == pytest.approx([0.25 + 2 * 0.25, 2 * 9.81 * 0.5])
     # The resolved text is location-independent: it reads back the same from anywhere.
     elsewhere = tmp_path / "copy.toml"

@@ -212,7 +212,7 @@ def cart_module(tmp_path, monkeypatch):
 def test_scenario_from_scratch_with_a_factory_plant(cart_module, tmp_path):
     path = tmp_path / "cart.toml"
     path.write_text(SCENARIO.format(module=cart_module))
-    sc = Scenario.from_toml(path)
+    sc = Scenario.from_toml(path).trust()
     assert Scenario.from_toml_text(sc.to_toml()) == sc
     case = sc.build()
     assert case.theta_names == ("mass", "stiffness") and case.model.mass == 1.5
@@ -234,7 +234,7 @@ def test_scenario_from_scratch_with_a_factory_plant(cart_module, tmp_path):
 
 def test_factory_returning_a_block_needs_a_model_and_has_no_truth(cart_module):
     text = SCENARIO.format(module=cart_module).replace(":cart\"", ":cart_block\"")
-    sc = Scenario.from_toml_text(text)
+    sc = Scenario.from_toml_text(text).trust()
     with pytest.raises(balsi.ScenarioError, match="^model: required when the plant is not a model"):
         sc.build()
     sc = sc.replace("model", {"factory": f"{cart_module}:cart", "mass": 1.5, "stiffness": 4.0})
@@ -245,7 +245,7 @@ def test_factory_returning_a_block_needs_a_model_and_has_no_truth(cart_module):
 
 
 def test_factory_errors(cart_module):
-    sc = Scenario.from_toml_text(SCENARIO.format(module=cart_module))
+    sc = Scenario.from_toml_text(SCENARIO.format(module=cart_module)).trust()
     with pytest.raises(balsi.ScenarioError, match="^plant: the arguments do not fit"):
         sc.replace("plant.colour", "red").build()
     with pytest.raises(balsi.ScenarioError, match="^plant.factory: expected the factory to return"):

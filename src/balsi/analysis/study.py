@@ -101,6 +101,10 @@ class ScenarioTask:
         The base scenario's digest (recorded in every row).
     keys : tuple of str
         The varied keys (the row's override columns).
+    trust : bool
+        Whether the base scenario may run code that is not balsi's
+        (:attr:`Scenario.trusted <balsi.scenario.Scenario.trusted>`, which its TOML text
+        does not carry).
 
     Examples
     --------
@@ -113,6 +117,7 @@ class ScenarioTask:
     base_dir: str | None
     digest: str
     keys: tuple[str, ...] = ()
+    trust: bool = False
 
     @classmethod
     def of(cls, scenario: Any, keys: Sequence[str] = ()) -> ScenarioTask:
@@ -132,12 +137,13 @@ class ScenarioTask:
         True
         """
         base = getattr(scenario, "base_dir", None)
-        return cls(scenario.to_toml(), None if base is None else str(base), scenario.digest, tuple(keys))
+        return cls(scenario.to_toml(), None if base is None else str(base), scenario.digest, tuple(keys),
+                   bool(getattr(scenario, "trusted", False)))
 
     @property
     def scenario(self) -> Any:
         """The base scenario (parsed once per process)."""
-        return _parse(self.text, self.base_dir)
+        return _parse(self.text, self.base_dir).trust(self.trust)
 
     def scenario_of(self, spec: RunSpec) -> Any:
         """The scenario a run simulates: the base with the run's overrides."""

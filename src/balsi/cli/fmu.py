@@ -188,14 +188,17 @@ def register(sub: Any) -> None:
 
     c = actions.add_parser(
         "check",
-        help="check an FMU: archive safety, FMI version, model description, binary; then load it",
+        help="check an FMU: archive safety, FMI version, model description, binary (--load: load it too)",
         description="Run balsi's import checks on an FMU (paths, FMI version, fmpy validation, binary for "
-        "this platform), load it as a block and print its signals. Exit status 2 on a problem.",
+        "this platform) and print its declared signals, without loading any native code. With --load it is "
+        "also loaded as a block (its shared library runs: only for FMUs you trust). Exit status 2 on a problem.",
         formatter_class=_Help,
     )
     c.add_argument("path", type=Path, help="the .fmu file")
     c.add_argument("--interface", choices=["me", "cs"], default=None,
                    help="interface to check (default: every interface the FMU has)")
+    c.add_argument("--load", action="store_true",
+                   help="also load the FMU and instantiate it (runs its shared library's code)")
     c.set_defaults(func=run_check)
 
 
@@ -312,16 +315,19 @@ def run_export_loop(args: argparse.Namespace) -> int:
 def run_check(args: argparse.Namespace) -> int:
     """Execute ``balsi fmu check``.
 
+    Without ``--load`` nothing native runs: the archive, FMI version, model description
+    and the presence of this platform's binary are checked and the declared signals
+    printed. With ``--load`` the FMU is also loaded (its shared library runs) and set up
+    as a block.
+
     Examples
     --------
     >>> from balsi.cli import main
     >>> main(["fmu", "check", "TwoLinkArm-fmi2.fmu"])  # doctest: +SKIP
-    TwoLinkArm-fmi2.fmu: FMI 2.0 ME ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 4 states, 1 events
-    TwoLinkArm-fmi2.fmu: FMI 2.0 CS ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 6 states, 2 events
+    TwoLinkArm-fmi2.fmu: FMI 2.0 ME ok (not loaded): inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], ...
     0
     """
-    from ..fmi.blocks import load
-    from ..fmi.safety import extract_fmu
+    from ..fmi.safety import extract_fmu, interface_summary
 
     with extract_fmu(args.path, None) as probe:
         md = probe.model_description
@@ -329,11 +335,24 @@ def run_check(args: argparse.Namespace) -> int:
     interfaces = [args.interface] if args.interface else has
     if not interfaces:
         raise InvalidArgumentError(f"{args.path} has neither a Model Exchange nor a Co-Simulation interface")
-    exp = md.defaultExperiment
     for interface in interfaces:
-        # A co-simulation FMU without a default step is checked at 1 ms.
-        step = 1e-3 if interface == "cs" and (exp is None or exp.stepSize is None) else None
-        with load(args.path, interface, step=step) as block:
-            print(f"{args.path}: FMI {block.fmi_version} {interface.upper()} ok: inputs {block.input_labels}, "
-                  f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")
+        if args.load:
+            _check_loaded(args.path, interface, md)
+            continue
+        with extract_fmu(args.path, interface) as fmu:
+            info = interface_summary(fmu)
+        print(f"{args.path}: FMI {fmu.fmi_version} {interface.upper()} ok (not loaded): inputs {info['inputs']}, "
+              f"outputs {info['outputs']}, {info['states']} states, {info['event_indicators']} event indicators, "
+              f"binary {fmu.library.name if fmu.library else '?'}; --load also runs it")
     return 0
+
+
+def _check_loaded(path: Path, interface: str, md: Any) -> None:
+    from ..fmi.blocks import load
+
+    exp = md.defaultExperiment
+    # A co-simulation FMU without a default step is checked at 1 ms.
+    step = 1e-3 if interface == "cs" and (exp is None or exp.stepSize is None) else None
+    with load(path, interface, step=step) as block:
+        print(f"{path}: FMI {block.fmi_version} {interface.upper()} ok (loaded): inputs {block.input_labels}, "
+              f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")

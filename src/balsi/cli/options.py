@@ -111,7 +111,7 @@ def parse_setting(text: str) -> Setting:
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = None) -> None:
-    """Add the positional ``SCENARIO`` and the repeatable ``--set KEY=VALUE``.
+    """Add the positional ``SCENARIO``, the repeatable ``--set KEY=VALUE`` and ``--allow-code``.
 
     Parameters
     ----------
@@ -125,8 +125,8 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None 
     >>> p = argparse.ArgumentParser()
     >>> add_scenario_arguments(p)
     >>> args = p.parse_args(["pendulum", "--set", "identifier.period=3"])
-    >>> args.scenario, args.set
-    ('pendulum', [Setting(key='identifier.period', value=3)])
+    >>> args.scenario, args.set, args.allow_code
+    ('pendulum', [Setting(key='identifier.period', value=3)], False)
     """
     text = "a built-in scenario (balsi scenarios lists them) or a path to a .toml file"
     if default is None:
@@ -138,6 +138,11 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None 
         "--set", metavar="KEY=VALUE", type=parse_setting, action="append", default=[],
         help="change a scenario setting by dotted key, e.g. identifier.period=3, controller.alpha=2, "
         "identifier.period=none; VALUE is a TOML value (a bare word is a string); repeatable",
+    )
+    parser.add_argument(
+        "--allow-code", action="store_true",
+        help="let the scenario run code that is not balsi's: a factory from another module or a .py file, "
+        "an FMU file (its shared library); without it such a scenario is refused. Only for files you trust",
     )
 
 
@@ -154,6 +159,7 @@ def scenario_from_args(args: argparse.Namespace, extra: Sequence[tuple[str, Any]
     Returns
     -------
     Scenario
+        Trusted (:attr:`Scenario.trusted`) when ``args.allow_code`` is set.
 
     Examples
     --------
@@ -163,7 +169,7 @@ def scenario_from_args(args: argparse.Namespace, extra: Sequence[tuple[str, Any]
     """
     from ..scenario import load_scenario
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, trust=bool(getattr(args, "allow_code", False)))
     changes = {s.key: s.value for s in getattr(args, "set", []) or []}
     changes.update(dict(extra))
     return sc.replace(changes) if changes else sc

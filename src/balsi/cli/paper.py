@@ -145,6 +145,8 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     sc = scenario_from_args(args)
     extra = _settings(args, sc)
     sc = sc.replace(dict(extra)) if extra else sc
+    if str(getattr(args, "plant", "")).startswith("fmu:"):
+        sc = sc.trust()  # the user named this FMU on the command line: that is the consent to load it
     case = sc.build(identify=True)
     if not isinstance(case.model, TwoLinkArm) and not getattr(args, "no_figures", False):
         raise InvalidArgumentError(

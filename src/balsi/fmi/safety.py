@@ -30,7 +30,8 @@ from typing import Any
 
 from ..core.errors import FMUError, InvalidArgumentError
 
-__all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "MAX_SIZE", "MAX_MEMBERS", "INTERFACES"]
+__all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "interface_summary", "MAX_SIZE", "MAX_MEMBERS",
+           "INTERFACES"]
 
 #: Largest total uncompressed size accepted (bytes).
 MAX_SIZE = 2 * 1024**3
@@ -326,3 +327,35 @@ def opened_fmu(path: str | os.PathLike[str], interface: str, **kwargs: Any) -> A
     finally:
         fmu.cleanup()
 
+
+
+def interface_summary(fmu: ExtractedFMU) -> dict[str, Any]:
+    """What an extracted FMU's model description declares, read without loading its binary.
+
+    Parameters
+    ----------
+    fmu : ExtractedFMU
+        From :func:`extract_fmu` (with an interface).
+
+    Returns
+    -------
+    dict
+        ``inputs`` and ``outputs`` (variable names by causality), ``states`` (continuous
+        states: the declared derivatives) and ``event_indicators``.
+
+    Examples
+    --------
+    >>> with extract_fmu("TwoLinkArm-fmi2.fmu", "me") as fmu:  # doctest: +SKIP
+    ...     interface_summary(fmu)["outputs"]
+    ['q1', 'q2', 'qd1', 'qd2']
+    """
+    md = fmu.model_description
+    variables = list(getattr(md, "modelVariables", []) or [])
+    indicators = getattr(md, "eventIndicators", None)
+    n_events = len(indicators) if indicators else int(getattr(md, "numberOfEventIndicators", 0) or 0)
+    return {
+        "inputs": [v.name for v in variables if v.causality == "input"],
+        "outputs": [v.name for v in variables if v.causality == "output"],
+        "states": len(getattr(md, "derivatives", []) or []),
+        "event_indicators": n_events,
+    }

@@ -34,14 +34,102 @@ from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
 from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
 
-__all__ = ["build_case", "make_model", "make_plant", "call_factory"]
+__all__ = ["build_case", "make_model", "make_plant", "call_factory", "is_builtin_factory", "code_keys",
+           "refuse_code", "BUILTIN_FACTORY_PACKAGE"]
 
 #: Block names of the diagram.
 PLANT, REFERENCE, CONTROLLER, IDENTIFIER, ESTIMATE = "plant", "reference", "controller", "identifier", "estimate"
 
 
-def call_factory(text: str, kwargs: Any, key: str) -> Any:
+#: The package whose public callables (its modules' ``__all__``) a scenario may name as a
+#: factory without allowing code: balsi's own models.
+BUILTIN_FACTORY_PACKAGE = "balsi.models"
+
+#: How to allow code, as the refusal tells it.
+_HOW_TO_ALLOW = ("a scenario's factory or FMU runs code on this machine; if you trust this scenario, "
+                 "pass --allow-code (balsi commands) or trust=True (load_scenario, Scenario.build, build_case)")
+
+
+def is_builtin_factory(text: str) -> bool:
+    """Whether a factory string names a module of balsi's models (decided without importing it).
+
+    Parameters
+    ----------
+    text : str
+        ``"package.module:function"`` or ``"path/file.py:function"``.
+
+    Examples
+    --------
+    >>> is_builtin_factory("balsi.models:Pendulum"), is_builtin_factory("os:system")
+    (True, False)
+    >>> is_builtin_factory("balsi.models_extra:f"), is_builtin_factory("/tmp/balsi/models.py:f")
+    (False, False)
+    """
+    module = text.rpartition(":")[0]
+    return module == BUILTIN_FACTORY_PACKAGE or module.startswith(BUILTIN_FACTORY_PACKAGE + ".")
+
+
+def code_keys(sc: Scenario) -> list[str]:
+    """The keys of a scenario that would run code not shipped with balsi (refused unless allowed).
+
+    These are a ``factory`` outside :data:`BUILTIN_FACTORY_PACKAGE` (importing a module runs
+    its top-level code, and the function can do anything) and an FMU plant that is not a
+    built-in (loading it runs the shared library inside it).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> code_keys(load_scenario("paper-fmu"))
+    []
+    >>> code_keys(load_scenario("pendulum").replace("plant", {"factory": "os:system", "command": "true"}))
+    ['plant.factory']
+    """
+    from .fmu_cache import PREFIX
+
+    keys = [f"{name}.factory" for name in ("plant", "model")
+            if getattr(sc, name) is not None and getattr(sc, name).kind == "factory"
+            and not is_builtin_factory(str(getattr(sc, name).factory))]
+    if sc.plant.kind == "fmu" and not str(sc.plant.fmu).startswith(PREFIX):
+        keys.insert(0, "plant.fmu")
+    return keys
+
+
+def refuse_code(key: str, what: str, got: str) -> ScenarioError:
+    """The error of a scenario key that would run code while code is not allowed.
+
+    Examples
+    --------
+    >>> print(str(refuse_code("plant.factory", "a public callable of balsi.models", "os:system"))[:75])
+    plant.factory: expected a public callable of balsi.models, got 'os:system';
+    """
+    return ScenarioError(f"{key}: expected {what}, got {got!r}; {_HOW_TO_ALLOW}")
+
+
+def _import_factory(module_name: str, key: str) -> Any:
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            spec = importlib.util.spec_from_file_location(f"balsi_factory_{abs(hash(path))}", path)
+            if spec is None or spec.loader is None or not path.is_file():
+                raise ImportError(f"no such file {path}")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            return module
+        return importlib.import_module(module_name)
+    except Exception as exc:  # noqa: BLE001 - any import failure is the scenario's problem to report
+        raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
+
+
+def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> Any:
     """Import ``"package.module:function"`` (or ``"/path/file.py:function"``) and call it.
+
+    Without ``trust`` only a public callable of :data:`BUILTIN_FACTORY_PACKAGE` (one listed
+    in its module's ``__all__``) is accepted; anything else is refused before it is imported.
 
     Parameters
     ----------
@@ -52,6 +140,14 @@ def call_factory(text: str, kwargs: Any, key: str) -> Any:
         function's signature first.
     key : str
         The scenario key, for error messages.
+    trust : bool
+        Allow a factory from any module or file (it runs that code).
+
+    Raises
+    ------
+    ScenarioError
+        Code not allowed, an import that fails, arguments that do not fit, or the factory
+        raising (its error is chained as the cause).
 
     Examples
     --------
@@ -59,18 +155,13 @@ def call_factory(text: str, kwargs: Any, key: str) -> Any:
     2.0
     """
     module_name, _, attr = text.rpartition(":")
-    try:
-        if module_name.endswith(".py"):
-            path = Path(module_name)
-            spec = importlib.util.spec_from_file_location(f"balsi_factory_{abs(hash(path))}", path)
-            if spec is None or spec.loader is None or not path.is_file():
-                raise ImportError(f"no such file {path}")
-            module = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(module_name)
-    except Exception as exc:  # noqa: BLE001 - any import failure is the scenario's problem to report
-        raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
+    builtin = is_builtin_factory(text)
+    if not (trust or builtin):
+        raise refuse_code(key, f"a public callable of {BUILTIN_FACTORY_PACKAGE}", text)
+    module = _import_factory(module_name, key)
+    if builtin and not trust and attr not in getattr(module, "__all__", ()):
+        raise refuse_code(key, f"a public callable of {BUILTIN_FACTORY_PACKAGE} (one in {module_name}.__all__)",
+                          text)
     func = getattr(module, attr, None)
     if not callable(func):
         raise ScenarioError(f"{key}: {module_name!r} has no callable {attr!r}")
@@ -86,6 +177,8 @@ def call_factory(text: str, kwargs: Any, key: str) -> Any:
         return func(**kwargs)
     except BalsiError as exc:
         raise ScenarioError(f"{section}: {text} refused its arguments: {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - the factory's own failure, reported as such
+        raise ScenarioError(f"{key}: the factory {text} raised {type(exc).__name__}: {exc}") from exc
 
 
 def _thaw(value: Any) -> Any:
@@ -96,7 +189,7 @@ def _thaw(value: Any) -> Any:
     return value
 
 
-def make_model(spec: ModelSpec, key: str = "model") -> Any:
+def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> Any:
     """The object a model section describes: an EulerLagrangeModel (or, from a plant
     factory, possibly a block).
 
@@ -106,6 +199,8 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         A section of kind ``model``, ``factory`` or ``urdf``.
     key : str
         Its name in the scenario.
+    trust : bool
+        Allow a factory that is not balsi's (see :func:`call_factory`).
 
     Examples
     --------
@@ -121,7 +216,7 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
         except InvalidArgumentError as exc:
             raise ScenarioError(f"{key}: {exc}") from exc
     if spec.kind == "factory":
-        return call_factory(spec.factory, spec.parameters, f"{key}.factory")  # type: ignore[arg-type]
+        return call_factory(spec.factory, spec.parameters, f"{key}.factory", trust=trust)  # type: ignore[arg-type]
     if spec.kind == "urdf":
         try:
             from ..models import RigidBodyModel
@@ -158,7 +253,7 @@ def make_model(spec: ModelSpec, key: str = "model") -> Any:
     raise ScenarioError(f"{key}: a {spec.kind} section does not describe a model")
 
 
-def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = None) -> Any:
+def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = None, *, trust: bool = False) -> Any:
     """The plant block of a plant section (``plant_object``: what :func:`make_model` gave).
 
     Parameters
@@ -169,6 +264,9 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         The identification model (its signal names are the plant's).
     plant_object : EulerLagrangeModel or block, optional
         An already made plant model or block.
+    trust : bool
+        Allow an FMU that is not a built-in (loading it runs its shared library) and a
+        factory that is not balsi's.
 
     Examples
     --------
@@ -184,6 +282,8 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         path = builtin_fmu(text) if text.startswith(PREFIX) else Path(text)
         if not path.is_file():
             raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
+        if not (trust or text.startswith(PREFIX)):
+            raise refuse_code("plant.fmu", f'a built-in FMU ("{PREFIX}NAME")', text)
         kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
         if spec.start_values:
             kwargs["start_values"] = dict(spec.start_values)
@@ -191,7 +291,7 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
             return load(path, spec.interface, name=PLANT, **kwargs)
         except BalsiError as exc:
             raise ScenarioError(f"plant.fmu: {exc}") from exc
-    obj = make_model(spec, "plant") if plant_object is None else plant_object
+    obj = make_model(spec, "plant", trust=trust) if plant_object is None else plant_object
     if isinstance(obj, EulerLagrangeModel):
         return obj.plant(name=PLANT)
     if isinstance(obj, ct.InputOutputSystem):
@@ -294,6 +394,108 @@ def _noisy(sc: Scenario, plant_object: Any) -> Any:
                        components=noise.components, seed=noise.seed, name=PLANT)
 
 
+def _models(sc: Scenario, model: EulerLagrangeModel | None, trust: bool) -> tuple[Any, EulerLagrangeModel]:
+    """The plant's model object (None for an FMU) and the identification model."""
+    plant_object = None
+    if sc.plant.kind != "fmu":
+        # With a block given, the scenario's plant model still says what the block stands for.
+        plant_object = make_model(sc.plant, "plant", trust=trust)
+    if model is None:
+        if sc.model is not None:
+            model = make_model(sc.model, "model", trust=trust)
+        elif isinstance(plant_object, EulerLagrangeModel):
+            model = plant_object
+        else:
+            raise ScenarioError("model: required when the plant is not a model (name the identification model)")
+    if not isinstance(model, EulerLagrangeModel):
+        raise ScenarioError(f"model: expected an EulerLagrangeModel, got {type(model).__name__}")
+    return plant_object, model
+
+
+def _plant(sc: Scenario, plant: Any, model: EulerLagrangeModel, plant_object: Any,
+           trust: bool) -> tuple[Any, np.ndarray | None]:
+    """The plant block (checked against the model's signals) and the true θ, if known."""
+    sig = model.signals
+    names = tuple(model.parameter_names)
+    if plant is None:
+        plant = _noisy(sc, plant_object) if sc.noise.active else make_plant(sc.plant, model, plant_object,
+                                                                            trust=trust)
+    elif not (isinstance(plant, ct.InputOutputSystem) and hasattr(plant, "output_labels")):
+        raise ScenarioError(f"plant: expected a python-control block, got {type(plant).__name__}")
+    elif sc.noise.active:
+        raise ScenarioError("noise: measurement noise cannot be added to a plant block given directly")
+    missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
+    missing += [s for s in sig["tau"] if s not in plant.input_labels]
+    if missing:
+        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing}")
+    theta_true = None
+    if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
+        theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
+    elif sc.plant.kind == "fmu" and sc.plant.theta_true is not None:
+        theta_true = _declared_truth(sc.plant.theta_true, model)
+    return plant, theta_true
+
+
+def _estimates(sc: Scenario, model: EulerLagrangeModel) -> tuple[tuple[str, ...], np.ndarray]:
+    """The unknown parameters (in θ's order) and θ̂0."""
+    ident = sc.identifier
+    names = tuple(model.parameter_names)
+    # Unset: what the model marks as estimated apart (a URDF model's `estimate`), else all.
+    unknown = ident.unknown if ident.unknown is not None else (getattr(model, "unknown_parameters", ()) or names)
+    for p in unknown:
+        if p not in names:
+            raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
+    unknown = tuple(p for p in names if p in unknown)  # in θ's order
+    theta_hat0 = np.asarray(model.base_parameters(), dtype=float).copy()
+    for p, value in ident.theta_hat0.items():
+        if p not in names:
+            raise ScenarioError(f"identifier.theta_hat0.{p}: unknown parameter; expected one of {', '.join(names)}")
+        if p not in unknown:
+            raise ScenarioError(
+                f"identifier.theta_hat0.{p}: {p} is known (not in identifier.unknown); it takes the model's value"
+            )
+        theta_hat0[names.index(p)] = value
+    return unknown, theta_hat0
+
+
+def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_hat0: np.ndarray,
+               unknown: tuple[str, ...], update: Any, parameter_set: ParameterSet | None, lyapunov: Any,
+               margin: Any) -> Any:
+    """The BaLSI identifier block, or the fixed estimate θ̂0 without identification."""
+    ident = sc.identifier
+    if not identify:
+        return FixedEstimate(theta_hat0, tuple(model.parameter_names), name=ESTIMATE)
+    if update is None:
+        update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
+    pset = _parameter_set(sc, model) if parameter_set is None else parameter_set
+    try:
+        return BaLSIIdentifier(
+            MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
+            lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
+            method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
+        )
+    except BalsiError as exc:
+        raise ScenarioError(f"identifier: {exc}") from exc
+
+
+def _start_and_grid(sc: Scenario, system: Any, plant: Any, model: EulerLagrangeModel) -> tuple[Any, Any, dict]:
+    """The initial state of the whole diagram, the output grid and the solver options."""
+    n, sig = model.n_dof, model.signals
+    x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
+    if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
+        plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+    plant_x0 = {plant.name: x_plant} if plant.nstates == 2 * n else {}
+    x0 = initial_state(system, plant_x0)
+    sim = sc.simulation
+    n_out = int(round(sim.horizon / sim.output_step))
+    solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
+    if sim.backend is not None:
+        solver["backend"] = sim.backend
+    if math.isfinite(sim.max_step):
+        solver["max_step"] = sim.max_step
+    return x0, np.linspace(0.0, sim.horizon, n_out + 1), solver
+
+
 def build_case(
     sc: Scenario,
     identify: bool = True,
@@ -304,6 +506,7 @@ def build_case(
     margin: Any = None,
     update: ExactUpdate | RelaxedUpdate | None = None,
     parameter_set: ParameterSet | None = None,
+    trust: bool = False,
 ) -> Case:
     """Build the closed loop of a scenario.
 
@@ -324,6 +527,10 @@ def build_case(
         The update law instead of the scenario's.
     parameter_set : ParameterSet, optional
         Θ instead of the scenario's.
+    trust : bool
+        Allow the scenario to run code that is not balsi's: a factory from another module
+        or file, an FMU that is not a built-in (see :func:`code_keys`). Without it such a
+        scenario is refused with a :class:`ScenarioError` naming the key.
 
     Returns
     -------
@@ -336,100 +543,25 @@ def build_case(
     >>> case.estimator_block.name, case.theta_hat0.tolist()
     ('estimate', [0.3, 3.0])
     """
-    # -- the models ------------------------------------------------------------------
-    plant_object = None
-    if sc.plant.kind != "fmu":
-        # With a block given, the scenario's plant model still says what the block stands for.
-        plant_object = make_model(sc.plant, "plant")
-    if model is None:
-        if sc.model is not None:
-            model = make_model(sc.model, "model")
-        elif isinstance(plant_object, EulerLagrangeModel):
-            model = plant_object
-        else:
-            raise ScenarioError("model: required when the plant is not a model (name the identification model)")
-    if not isinstance(model, EulerLagrangeModel):
-        raise ScenarioError(f"model: expected an EulerLagrangeModel, got {type(model).__name__}")
-    n = model.n_dof
-    names = tuple(model.parameter_names)
-    sig = model.signals
-
-    # -- the plant ---------------------------------------------------------------------
-    if plant is None:
-        plant = _noisy(sc, plant_object) if sc.noise.active else make_plant(sc.plant, model, plant_object)
-    elif not (isinstance(plant, ct.InputOutputSystem) and hasattr(plant, "output_labels")):
-        raise ScenarioError(f"plant: expected a python-control block, got {type(plant).__name__}")
-    elif sc.noise.active:
-        raise ScenarioError("noise: measurement noise cannot be added to a plant block given directly")
-    missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
-    missing += [s for s in sig["tau"] if s not in plant.input_labels]
-    if missing:
-        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing}")
-    theta_true = None
-    if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
-        theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
-    elif sc.plant.kind == "fmu" and sc.plant.theta_true is not None:
-        theta_true = _declared_truth(sc.plant.theta_true, model)
-
-    # -- estimates -------------------------------------------------------------------
+    plant_object, model = _models(sc, model, trust)
+    plant, theta_true = _plant(sc, plant, model, plant_object, trust)
+    unknown, theta_hat0 = _estimates(sc, model)
     ident = sc.identifier
-    # Unset: what the model marks as estimated apart (a URDF model's `estimate`), else all.
-    unknown = ident.unknown if ident.unknown is not None else (getattr(model, "unknown_parameters", ()) or names)
-    for p in unknown:
-        if p not in names:
-            raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
-    unknown = tuple(p for p in names if p in unknown)  # in θ's order
-    theta_hat0 = np.asarray(model.base_parameters(), dtype=float).copy()
-    for p, value in ident.theta_hat0.items():
-        if p not in names:
-            raise ScenarioError(f"identifier.theta_hat0.{p}: unknown parameter; expected one of {', '.join(names)}")
-        if p not in unknown:
-            raise ScenarioError(
-                f"identifier.theta_hat0.{p}: {p} is known (not in identifier.unknown); it takes the model's value"
-            )
-        theta_hat0[names.index(p)] = value
     lyapunov = TrackingLyapunov(*ident.lyapunov) if lyapunov is None else lyapunov
     margin = QuadraticMargin(ident.margin) if margin is None else margin
-
-    # -- blocks ------------------------------------------------------------------------
+    n, names, sig = model.n_dof, tuple(model.parameter_names), model.signals
     reference = _reference(sc, n)
     controller = CertaintyEquivalenceController(
         model, _gain(sc.controller.alpha, "controller.alpha", n), _gain(sc.controller.beta, "controller.beta", n),
         name=CONTROLLER,
     )
-    if identify:
-        if update is None:
-            update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
-        pset = _parameter_set(sc, model) if parameter_set is None else parameter_set
-        try:
-            estimator: Any = BaLSIIdentifier(
-                MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
-                lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-                method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
-            )
-        except BalsiError as exc:
-            raise ScenarioError(f"identifier: {exc}") from exc
-    else:
-        estimator = FixedEstimate(theta_hat0, names, name=ESTIMATE)
+    estimator = _estimator(sc, model, identify, theta_hat0, unknown, update, parameter_set, lyapunov, margin)
     hat = estimate_names(names)
     outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"] + hat
     stem = sc.name.replace("-", "_").replace(".", "_")
     system = connect_by_name([plant, reference, controller, estimator], outputs,
                              name=stem if identify else f"{stem}_no_identifier")
-
-    # -- initial state, grid, solver ---------------------------------------------------
-    x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
-    if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
-        plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
-    plant_x0 = {plant.name: x_plant} if plant.nstates == 2 * n else {}
-    x0 = initial_state(system, plant_x0)
-    sim = sc.simulation
-    n_out = int(round(sim.horizon / sim.output_step))
-    solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
-    if sim.backend is not None:
-        solver["backend"] = sim.backend
-    if math.isfinite(sim.max_step):
-        solver["max_step"] = sim.max_step
+    x0, t_eval, solver = _start_and_grid(sc, system, plant, model)
     signals = {k: tuple(v) for k, v in sig.items()}
     signals["theta_hat"] = tuple(hat)
     return Case(
@@ -438,8 +570,8 @@ def build_case(
         identify=identify,
         system=system,
         x0=x0,
-        horizon=sim.horizon,
-        t_eval=np.linspace(0.0, sim.horizon, n_out + 1),
+        horizon=sc.simulation.horizon,
+        t_eval=t_eval,
         solver=solver,
         model=model,
         plant_block=plant,
@@ -451,9 +583,8 @@ def build_case(
         theta_hat0=theta_hat0,
         unknown=unknown,
         signals=signals,
-        q_des=np.asarray(reference.evaluate(sim.horizon)[0], dtype=float),
+        q_des=np.asarray(reference.evaluate(sc.simulation.horizon)[0], dtype=float),
         lyapunov=lyapunov,
         margin=margin,
         period=ident.period,
     )
-

@@ -89,14 +89,21 @@ def _descriptions() -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
-def load_scenario(source: str | Path) -> Scenario:
+def load_scenario(source: str | Path, *, trust: bool = False) -> Scenario:
     """A scenario from a built-in name or a path to a ``.toml`` file.
+
+    Reading runs no code. Building a scenario whose factory is not balsi's, or whose
+    plant is an FMU file, runs code; it is refused unless the scenario is trusted.
 
     Parameters
     ----------
     source : str or path-like
         ``"paper"``, ``"pendulum"``, ... or a file; a string ending in ``.toml`` or
         containing a path separator is a file.
+    trust : bool
+        Allow this scenario (and those :meth:`~Scenario.replace` makes from it) to run
+        its factories' and FMUs' code when built (:attr:`Scenario.trusted`). Nothing of
+        it is saved: a recorded scenario file read back is not trusted.
 
     Raises
     ------
@@ -113,8 +120,8 @@ def load_scenario(source: str | Path) -> Scenario:
         path = Path(source)
         if not path.is_file():
             raise ScenarioError(f"scenario: no such file {text!r}")
-        return Scenario.from_toml(path)
-    return _builtin(text)
+        return Scenario.from_toml(path).trust(trust)
+    return _builtin(text).trust(trust)
 
 
 @cache

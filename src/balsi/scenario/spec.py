@@ -8,6 +8,7 @@ absent from the TOML text.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -587,17 +588,50 @@ class Scenario:
         from .validate import replace_keys
 
         changes = dict(key) if isinstance(key, Mapping) else {key: value}
-        return replace_keys(self, changes)
+        return replace_keys(self, changes).trust(self.trusted)
+
+    # -- trust -----------------------------------------------------------------------
+
+    @property
+    def trusted(self) -> bool:
+        """Whether :meth:`build` may run code that is not balsi's (a factory from another
+        module or file, an FMU that is not a built-in). Kept by :meth:`replace`; never
+        written to TOML, so a recorded scenario is not trusted when read back."""
+        return bool(self.__dict__.get("_trusted", False))
+
+    def trust(self, allow: bool = True) -> Scenario:
+        """The same scenario, allowed (or not) to run its factories' and FMUs' code.
+
+        Parameters
+        ----------
+        allow : bool
+            Allow it (True) or not.
+
+        Examples
+        --------
+        >>> from balsi.scenario import load_scenario
+        >>> sc = load_scenario("pendulum")
+        >>> sc.trust().trusted, sc.trusted, sc.trust() == sc
+        (True, False, True)
+        """
+        if allow == self.trusted:
+            return self
+        out = copy.copy(self)
+        object.__setattr__(out, "_trusted", bool(allow))
+        return out
 
     # -- running ---------------------------------------------------------------------
 
-    def build(self, identify: bool = True) -> Case:
+    def build(self, identify: bool = True, *, trust: bool | None = None) -> Case:
         """The closed loop as a runnable :class:`~balsi.scenario.Case`.
 
         Parameters
         ----------
         identify : bool
             With the BaLSI identifier (True) or with θ̂ fixed at θ̂0 throughout (False).
+        trust : bool, optional
+            Allow code that is not balsi's (see :func:`balsi.scenario.build.code_keys`);
+            default: :attr:`trusted`.
 
         Examples
         --------
@@ -608,4 +642,4 @@ class Scenario:
         """
         from .build import build_case
 
-        return build_case(self, identify=identify)
+        return build_case(self, identify=identify, trust=self.trusted if trust is None else trust)
