@@ -21,6 +21,7 @@ from balsi.analysis import (
     summarise,
 )
 from balsi.analysis.study import STUDY_BACKEND
+from balsi.analysis.sweep import LOCK_NAME
 from balsi.core import InvalidArgumentError
 from balsi.core.errors import ScenarioError
 from balsi.scenario import load_scenario
@@ -282,7 +283,7 @@ def test_second_sweep_on_a_busy_folder_is_refused(tmp_path):
     out = tmp_path / "busy"
     out.mkdir()
     design = SweepDesign(n=1, vary={"controller.alpha": "uniform(0.5, 2)"})
-    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT)
     fcntl.flock(fd, fcntl.LOCK_EX)  # as a running sweep holds it
     try:
         with pytest.raises(InvalidArgumentError, match="another sweep is running"):

@@ -139,7 +139,7 @@ def test_cli_leaves_nothing_half_written_on_error(tmp_path, monkeypatch):
     out = tmp_path / "paper"
     from balsi.core.files import atomic_write_text, staged_output
 
-    with staged_output(out) as stage:  # a previous run, with its manifest
+    with staged_output(out, kind="paper") as stage:  # a previous paper run, with its manifest
         atomic_write_text(stage / "summary.json", "previous run\n")
 
     def broken(*args, **kwargs):

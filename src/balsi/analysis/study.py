@@ -33,8 +33,9 @@ __all__ = ["ScenarioTask", "row_columns", "override_cell", "specs_of", "METRIC_C
 
 #: Columns of a row that come from :class:`~balsi.analysis.metrics.ResponseMetrics`.
 METRIC_COLUMNS = tuple(f.name for f in fields(ResponseMetrics))
-#: The values of a row's ``status``.
-STATUSES = ("ok", "failed")
+#: The values of a row's ``status``: the run's result, its own failure, or lost by the executor
+#: (a worker died: not the run's fault; a resumed sweep runs it again).
+STATUSES = ("ok", "failed", "lost")
 #: The simulation backend of sweeps and tuning runs whose scenario does not choose one
 #: (``simulation.backend``): compiled wherever every block has a kernel.
 STUDY_BACKEND = "auto"

@@ -14,11 +14,18 @@ of a long study in a folder:
   unless ``retry_failed``); at the end the file is rewritten sorted by ``run_id``, so a
   resumed sweep's table equals an uninterrupted one's;
 - ``summary.json`` and the summary figures;
-- ``.lock``: held (``flock``) while a sweep runs in the folder, so a second sweep on the
-  same folder is refused instead of interleaving rows; the system releases it when the
-  process ends, however it ends, so a killed sweep can be resumed at once.
+- ``.balsi-sweep-lock``: held (``flock``) while a sweep runs in the folder, so a second
+  sweep on the same folder is refused instead of interleaving rows; the system releases
+  it when the process ends, however it ends, so a killed sweep can be resumed at once;
+- ``.balsi-manifest.json``: marks the folder as a sweep's (kind ``sweep``) and lists its
+  files, so no other command replaces them unasked, and a sweep replaces no other
+  command's result unless ``overwrite=True`` (``--overwrite``).
 
-A failing run is a row with ``status = "failed"`` and its error; the sweep goes on.
+A failing run is a row with ``status = "failed"`` and its error; the sweep goes on. A run
+the executor lost (a worker that died, a lost connection: the run's own code never
+reported) is run again on a fresh pool, up to :data:`INFRA_RETRIES` times; if it is still
+lost, its row has ``status = "lost"``, :attr:`SweepResult.n_lost` counts it, and
+``resume=True`` runs it again without ``retry_failed``.
 Before any run starts, every varied key and the ends of its distribution are checked
 against the scenario (a bad key or value is an error naming the key), and the first
 run's case is built. A table that cannot be trusted (not text, another scenario's
@@ -42,8 +49,19 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write_text
+from ..core.errors import InvalidArgumentError, OutputError, SizeLimitError
+from ..core.files import (
+    MANIFEST_NAME as FOLDER_MANIFEST,
+)
+from ..core.files import (
+    atomic_write,
+    atomic_write_text,
+    check_no_foreign,
+    check_result_kind,
+    read_manifest,
+    read_manifest_kind,
+    write_manifest,
+)
 from .design import RunSpec, SweepDesign
 from .executors import Executor, resolve_executor
 from .jsonio import dumps
@@ -52,13 +70,25 @@ from .study import STATUSES, ScenarioTask, row_columns
 from .table import RunTable
 
 __all__ = ["evaluate", "run_sweep", "summarise", "load_table", "failure_report", "SweepResult", "TABLE_NAME",
-           "MANIFEST_NAME", "SCENARIO_NAME", "check_design"]
+           "MANIFEST_NAME", "SCENARIO_NAME", "check_design", "check_sweep_size", "planned_runs", "MAX_SWEEP_RUNS",
+           "INFRA_RETRIES", "LOST", "KIND", "LOCK_NAME"]
 
 TABLE_NAME = "runs.csv"
 MANIFEST_NAME = "sweep.json"
 SUMMARY_NAME = "summary.json"
 SCENARIO_NAME = "scenario.toml"
+LOCK_NAME = ".balsi-sweep-lock"
+#: The kind of result a sweep folder holds (its manifest's ``kind``).
+KIND = "sweep"
+#: Files of a sweep folder (with the figures its summary lists).
+_SWEEP_FILES = (TABLE_NAME, MANIFEST_NAME, SUMMARY_NAME, SCENARIO_NAME, ".lock")
 _FORMAT = 2
+#: The most runs one sweep may plan: every run's spec is held in memory (about 1 kB each).
+MAX_SWEEP_RUNS = 1_000_000
+#: How many times a run the executor lost (a dead worker) is run again on a fresh pool.
+INFRA_RETRIES = 2
+#: Status of a row whose run the executor lost even after :data:`INFRA_RETRIES` retries.
+LOST = "lost"
 
 Task = Callable[[RunSpec], dict[str, Any]]
 
@@ -71,6 +101,14 @@ def _failed_row(task: Task, spec: RunSpec, exc: BaseException) -> dict[str, Any]
         except Exception:  # noqa: BLE001 - the error message is what matters here
             pass
     return {"run_id": spec.run_id, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _lost_row(task: Task, spec: RunSpec, exc: BaseException, attempts: int) -> dict[str, Any]:
+    row = _failed_row(task, spec, exc)
+    row["status"] = LOST
+    row["error"] = (f"lost by the executor after {attempts} attempts (not the run's own failure): "
+                    f"{type(exc).__name__}: {exc}")
+    return row
 
 
 def _run_chunk(task: Task, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
@@ -119,6 +157,11 @@ def evaluate(
         on Dask for runs of a few tens of milliseconds); the rows of a chunk arrive (and
         are written) together, so an interruption loses up to ``chunk`` runs per worker.
 
+    Notes
+    -----
+    A task the executor loses (its worker died, ...) is submitted again, up to
+    :data:`INFRA_RETRIES` times; after that its runs get rows of status :data:`LOST`.
+
     Examples
     --------
     >>> rows = evaluate(lambda spec: {"run_id": spec.run_id, "status": "ok", "x": 2 * spec.as_dict()["a.b"]},
@@ -141,15 +184,27 @@ def evaluate(
     ex = resolve_executor(executor, workers=workers)
     rows: list[dict[str, Any]] = []
     bar = Progress(len(specs), desc=desc, enabled=progress)
+
+    def record(chunk_rows: list[dict[str, Any]]) -> None:
+        for row in chunk_rows:
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
+        bar.update(len(chunk_rows), failed=sum(int(r.get("status") != "ok") for r in chunk_rows))
+
     try:
-        for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
-            if exc is not None:  # the executor lost the task (a crashed worker, ...)
-                chunk_rows = [_failed_row(task, s, exc) for s in groups[i]]
-            for row in chunk_rows:
-                rows.append(row)
-                if on_row is not None:
-                    on_row(row)
-            bar.update(len(chunk_rows), failed=sum(int(r.get("status") != "ok") for r in chunk_rows))
+        for attempt in range(INFRA_RETRIES + 1):
+            lost: list[tuple[list[RunSpec], BaseException]] = []
+            for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
+                if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
+                    lost.append((groups[i], exc))
+                else:
+                    record(chunk_rows)
+            if not lost:
+                break
+            if attempt == INFRA_RETRIES:
+                record([_lost_row(task, s, exc, attempt + 1) for group, exc in lost for s in group])
+            groups = [group for group, _ in lost]
     finally:
         bar.close()
         if own:
@@ -171,6 +226,8 @@ class SweepResult:
         The sweep folder.
     n_executed, n_skipped : int
         Runs executed now, and runs found finished in the folder.
+    n_lost : int
+        Runs of the table the executor lost (status :data:`LOST`).
     elapsed : float
         Wall time of the runs executed now [s].
     figures : list of str
@@ -179,7 +236,7 @@ class SweepResult:
     Examples
     --------
     >>> import pandas as pd
-    >>> r = SweepResult(pd.DataFrame({"status": ["failed"]}), {}, Path("."), 1, 0, 0.1, [])
+    >>> r = SweepResult(pd.DataFrame({"status": ["failed"]}), {}, Path("."), 1, 0, 0.1, [], 0)
     >>> r.all_failed
     True
     """
@@ -191,6 +248,7 @@ class SweepResult:
     n_skipped: int
     elapsed: float
     figures: list[str]
+    n_lost: int = 0
 
     @property
     def all_failed(self) -> bool:
@@ -338,10 +396,99 @@ def summarise(table: Any, design: SweepDesign | None = None, *, tolerance: float
     return out
 
 
+def planned_runs(design: SweepDesign) -> int:
+    """How many runs a design plans, computed without making them (or its grid).
+
+    Examples
+    --------
+    >>> planned_runs(SweepDesign(n=10**9, vary={"controller.alpha": "grid(1, 2, 1000)"}))
+    1000000000000
+    """
+    size = design.n
+    for dist in design.vary.values():
+        inner = dist.inner if dist.kind == "scale" and dist.inner is not None else dist
+        if inner.is_grid:
+            size *= int(inner.args[2]) if inner.kind in ("grid", "loggrid") else len(inner.args)
+    return size
+
+
+def check_sweep_size(design: SweepDesign, what: str = "design") -> int:
+    """Refuse, before anything is allocated, a design of more than :data:`MAX_SWEEP_RUNS` runs.
+
+    Parameters
+    ----------
+    design : SweepDesign
+        The design.
+    what : str
+        How to name it in the message (the CLI: ``--n × --vary``).
+
+    Returns
+    -------
+    int
+        The number of runs.
+
+    Raises
+    ------
+    SizeLimitError
+        Giving the number of runs and the limit.
+
+    Examples
+    --------
+    >>> check_sweep_size(SweepDesign(n=5, vary={"controller.alpha": "values(1, 2)"}))
+    10
+    """
+    size = planned_runs(design)
+    if size > MAX_SWEEP_RUNS:
+        raise SizeLimitError(f"{what}: expected at most {MAX_SWEEP_RUNS:,} runs in one sweep, got {size:,} "
+                             "(replicates times grid cells); split the study into several sweeps")
+    return size
+
+
+def _sweep_entries(out: Path) -> list[str]:
+    """The entries of a sweep already in ``out``: its manifest's, or (an older sweep) its known files."""
+    if read_manifest_kind(out) == KIND:
+        return list(read_manifest(out) or [])
+    names = [n for n in _SWEEP_FILES if (out / n).exists()]
+    try:
+        figures = json.loads((out / SUMMARY_NAME).read_text(encoding="utf-8")).get("figures", [])
+    except (OSError, ValueError, AttributeError):
+        figures = []
+    return names + [f for f in figures if isinstance(f, str) and "/" not in f and (out / f).exists()]
+
+
+def _remove_entries(out: Path, names: Sequence[str]) -> None:
+    import shutil
+
+    for name in names:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        elif target.exists() or target.is_symlink():
+            target.unlink()
+    (out / FOLDER_MANIFEST).unlink(missing_ok=True)
+
+
+def _prepare_folder(out: Path, resume: bool, overwrite: bool) -> None:
+    """Apply the folder rules: a sweep folder is a sweep's; nothing is replaced unasked."""
+    has_sweep = (out / MANIFEST_NAME).exists()
+    other = read_manifest(out) and read_manifest_kind(out) != KIND
+    if other:
+        check_result_kind(out, KIND, overwrite=overwrite, what="out")
+        _remove_entries(out, read_manifest(out) or [])  # --overwrite: that result goes
+    elif has_sweep and not resume:
+        if not overwrite:
+            raise InvalidArgumentError(
+                f"out: {out} already holds a sweep; pass resume=True (--resume) to continue it, "
+                "overwrite=True (--overwrite) to start it afresh, or choose another folder"
+            )
+        _remove_entries(out, _sweep_entries(out))
+    check_no_foreign(out, _sweep_entries(out) if (out / MANIFEST_NAME).exists() else (), what="out:")
+
+
 @contextlib.contextmanager
 def _folder_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out/.lock`` (refuse if another sweep holds it)."""
-    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    """Hold an exclusive lock on ``out/.balsi-sweep-lock`` (refuse if another sweep holds it)."""
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -415,6 +562,7 @@ def run_sweep(
     workers: int | None = None,
     resume: bool = False,
     retry_failed: bool = False,
+    overwrite: bool = False,
     progress: bool | None = None,
     figures: bool = True,
     dpi: int = 110,
@@ -434,9 +582,13 @@ def run_sweep(
     executor, workers, progress
         As for :func:`evaluate`.
     resume : bool
-        Continue the sweep already in ``out``; without it, an existing sweep is an error.
+        Continue the sweep already in ``out`` (which must hold one); without it, an
+        existing sweep is an error. Lost runs (status :data:`LOST`) always run again.
     retry_failed : bool
         With ``resume``, run the failed runs again.
+    overwrite : bool
+        Replace what ``out`` holds: an earlier sweep (start afresh) or another command's
+        result. Without it both are refused.
     figures : bool
         Write the summary figures (not when every run failed).
     dpi : int
@@ -455,8 +607,13 @@ def run_sweep(
     Raises
     ------
     InvalidArgumentError
-        If ``out`` holds a sweep and ``resume`` is False, or holds another scenario or
-        design.
+        If ``out`` holds a sweep and neither ``resume`` nor ``overwrite`` is given, holds
+        another scenario or design, or holds no sweep to resume.
+    OutputError
+        If ``out`` holds another command's result (without ``overwrite``) or files balsi
+        did not write, or a file cannot be written (a full disk: which file, what happened).
+    SizeLimitError
+        If the design plans more than :data:`MAX_SWEEP_RUNS` runs.
     ScenarioError
         If a varied key or value is not valid for the scenario.
     CorruptTableError
@@ -480,12 +637,25 @@ def run_sweep(
         raise InvalidArgumentError(f"dpi must be a positive int, got {dpi!r}")
     if retry_failed and not resume:
         raise InvalidArgumentError("retry_failed needs resume")
+    if resume and overwrite:
+        raise InvalidArgumentError("resume and overwrite exclude each other: continue the sweep, or replace it")
+    if str(out).strip() == "":
+        raise InvalidArgumentError("out: expected a folder, got an empty path")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"out: {out} exists and is not a folder")
+    if resume and not (out / MANIFEST_NAME).is_file():
+        found = "does not exist" if not out.exists() else f"holds no sweep ({MANIFEST_NAME} is missing)"
+        raise InvalidArgumentError(f"resume: expected a folder holding a sweep to continue, got {out}, which {found}; "
+                                   "leave out resume (--resume) to start a sweep there")
+    check_sweep_size(design)
     case = check_design(scenario, design)  # before anything is written
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"out: {out} cannot be created: {exc.strerror or exc}") from exc
     with _folder_lock(out):
+        _prepare_folder(out, resume, overwrite)
         return _run_locked(scenario, case, design, out, executor, workers, resume, retry_failed, progress, figures,
                            dpi, task, chunk)
 
@@ -511,20 +681,21 @@ def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, execut
         if not isinstance(old, dict):
             raise InvalidArgumentError(f"resume: {mpath} is not a sweep manifest")
         _check_manifest(old, manifest, out)
-    elif tpath.exists() and tpath.stat().st_size > 0:
-        raise InvalidArgumentError(f"out: {tpath} exists without {MANIFEST_NAME}; choose another folder")
 
     keys = list(design.vary)
     table = RunTable(tpath, row_columns(keys, case.theta_names), statuses=STATUSES,
                      fixed={"scenario_digest": digest})
     table.open()  # checks an existing table before anything is written
+    earlier = _sweep_entries(out) if mpath.exists() else []
+    write_manifest(out, sorted({*earlier, TABLE_NAME, MANIFEST_NAME, SCENARIO_NAME} - {".lock"}), KIND)
+    (out / ".lock").unlink(missing_ok=True)  # an older sweep's lock file: this one locks LOCK_NAME
     atomic_write_text(out / SCENARIO_NAME, scenario.to_toml())
     atomic_write_text(mpath, dumps(manifest))
     task = ScenarioTask.of(scenario, keys) if task is None else task
     try:
         done = table.done()
         specs = [s for s in design.runs()
-                 if s.run_id not in done or (retry_failed and done[s.run_id] != "ok")]
+                 if s.run_id not in done or done[s.run_id] == LOST or (retry_failed and done[s.run_id] != "ok")]
         n_skipped = design.size - len(specs)
         t0 = time.perf_counter()
         if specs:
@@ -545,10 +716,21 @@ def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, execut
         from ..plotting.analysis import sweep_figures
 
         for stem, fig in sweep_figures(frame, summary).items():
-            fig.savefig(out / f".{stem}.png.part", dpi=dpi, format="png")
-            (out / f".{stem}.png.part").replace(out / f"{stem}.png")
-            plt.close(fig)
+            try:
+                with atomic_write(out / f"{stem}.png", "wb") as fh:
+                    fig.savefig(fh, dpi=dpi, format="png")
+            finally:
+                plt.close(fig)
             written.append(f"{stem}.png")
     summary["figures"] = written
     atomic_write_text(out / SUMMARY_NAME, dumps(summary))
-    return SweepResult(frame, summary, out, len(specs), n_skipped, elapsed, written)
+    stale = [f for f in earlier if f.endswith(".png") and f not in written]
+    write_manifest(out, [TABLE_NAME, MANIFEST_NAME, SCENARIO_NAME, SUMMARY_NAME, *written], KIND)
+    _remove_stale(out, stale)
+    n_lost = int((frame["status"] == LOST).sum())
+    return SweepResult(frame, summary, out, len(specs), n_skipped, elapsed, written, n_lost)
+
+
+def _remove_stale(out: Path, names: Sequence[str]) -> None:
+    for name in names:
+        (out / name).unlink(missing_ok=True)

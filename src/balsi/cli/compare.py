@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write, atomic_write_text, staged_output
-from .options import add_scenario_arguments, scenario_from_args
+from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
+from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
 from .sweep import check_out
 
 __all__ = ["register", "run", "format_table", "gain_value"]
@@ -75,6 +75,7 @@ def register(sub: Any) -> None:
     )
     add_scenario_arguments(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     p.add_argument("--alpha", type=gain_value, default=None,
                    help=f"CE controller gain α (BaLSI and fixed CE): {_GAIN_HELP}; same as --set controller.alpha=…")
     p.add_argument("--beta", type=gain_value, default=None, help="CE controller gain β, in the same forms")
@@ -136,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
     out: Path = check_out(args.out)
     scenario = scenario_from_args(args)
+    check_output_dir(out, kind="compare", overwrite=args.overwrite)
     gains = {k: v for k, v in (("controller.alpha", args.alpha), ("controller.beta", args.beta)) if v is not None}
     if gains:
         scenario = scenario.replace(gains)
@@ -151,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
              f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, $K_D$ = {txt(s['slotine_kd'])}, "
              f"Γ = {s['slotine_gamma']:g}")
     fig = comparison_figure(comp.traces, title)
-    with staged_output(out) as staging:
+    with staged_output(out, kind="compare", overwrite=args.overwrite) as staging:
         fig.savefig(staging / "compare.png", dpi=args.dpi)
         plt.close(fig)
         with atomic_write(staging / "compare.csv", newline="") as fh:

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting"]
+__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting",
+           "output_folder", "add_overwrite_argument"]
 
 
 def floats(text: str) -> list[float]:
@@ -75,6 +77,49 @@ def gain(values: list[float] | None, option: str) -> Any:
     if len(values) == 4:
         return np.array(values).reshape(2, 2)
     raise InvalidArgumentError(f"--{option} takes 1, 2 or 4 values, got {len(values)}")
+
+
+def output_folder(text: str) -> Path:
+    """argparse type of ``--out``: a non-empty path (an empty one would mean the working folder).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> output_folder("results/run")
+    PosixPath('results/run')
+    >>> output_folder(" ")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a folder, got an empty path (use . for the working folder)
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got an empty path (use . for the working folder)")
+    return Path(text)
+
+
+def add_overwrite_argument(parser: argparse.ArgumentParser, what: str = "the result of another command") -> None:
+    """Add ``--overwrite``: replace what ``--out`` holds that this command would otherwise refuse to replace.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    what : str
+        What ``--out`` may hold that ``--overwrite`` replaces, for the help text.
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser()
+    >>> add_overwrite_argument(p)
+    >>> p.parse_args(["--overwrite"]).overwrite
+    True
+    """
+    parser.add_argument("--overwrite", action="store_true",
+                        help=f"replace {what} in --out (without it, balsi refuses to replace it)")
 
 
 class Setting(NamedTuple):

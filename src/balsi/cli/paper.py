@@ -8,7 +8,7 @@ from typing import Any
 
 from ..core.errors import InvalidArgumentError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
-from .options import add_scenario_arguments, scenario_from_args
+from .options import add_overwrite_argument, add_scenario_arguments, output_folder, scenario_from_args
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
 __all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options"]
@@ -59,7 +59,8 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p, default="paper")
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     for option, key, text in SHORTHANDS:
         p.add_argument(option, type=_value, default=None, metavar="VALUE", help=f"{text}; sets {key}")
     p.add_argument(
@@ -160,7 +161,8 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
         )
     case_fixed = sc.build(identify=False)
     if getattr(args, "out", None) is not None:
-        check_run_outputs(args.out, None if getattr(args, "no_figures", False) else args.dpi, case)
+        check_run_outputs(args.out, None if getattr(args, "no_figures", False) else args.dpi, case, kind="paper",
+                          overwrite=getattr(args, "overwrite", False))
     quiet = getattr(args, "quiet", True)
     res, stopped = simulate_reporting(case, "balsi paper: with identifier", quiet)
     # The companion loop may well diverge (that is what it shows): a guard ends it, and the
@@ -191,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
     summary, art = reproduce(args)
     # Staged: an error or Ctrl-C leaves --out as it was, never with a half-written file.
-    with staged_output(args.out) as staging:
+    with staged_output(args.out, kind="paper", overwrite=args.overwrite) as staging:
         figures: list[str] = []
         if not args.no_figures:
             import matplotlib.pyplot as plt

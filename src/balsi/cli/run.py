@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
-from .options import add_scenario_arguments, scenario_from_args
+from .options import add_overwrite_argument, add_scenario_arguments, output_folder, scenario_from_args
 from .paper import command_options
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
@@ -45,7 +44,8 @@ def register(sub: Any) -> None:
         ),
     )
     add_scenario_arguments(p)
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(p, "a result of another command (balsi paper, sweep, ...)")
     p.add_argument("--no-identifier", action="store_true",
                    help="run the companion loop instead: θ̂ fixed at the initial estimate throughout")
     p.add_argument("--dpi", type=int, default=120, help="resolution of the PNG figures (default: 120)")
@@ -69,10 +69,11 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
     sc = scenario_from_args(args)
     case = sc.build(identify=not args.no_identifier)
-    check_run_outputs(args.out, None if args.no_figures else args.dpi, case)  # before the simulation
+    check_run_outputs(args.out, None if args.no_figures else args.dpi, case, kind="run",
+                      overwrite=args.overwrite)  # before the simulation
     res, stopped = simulate_reporting(case, f"balsi run {sc.name}", args.quiet)
     # Staged: an error or Ctrl-C leaves --out as it was, never with a half-written file.
-    with staged_output(args.out) as staging:
+    with staged_output(args.out, kind="run", overwrite=args.overwrite) as staging:
         figures: list[str] = []
         if not args.no_figures:
             import matplotlib.pyplot as plt

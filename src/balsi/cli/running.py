@@ -17,7 +17,8 @@ __all__ = ["check_run_outputs", "simulate_reporting", "check_saved_figure", "NOM
 NOMINAL_FIGURE = (16.0, 12.0)
 
 
-def check_run_outputs(out: Any, dpi: int | None, case: Any = None) -> Path:
+def check_run_outputs(out: Any, dpi: int | None, case: Any = None, *, kind: str | None = None,
+                      overwrite: bool = False) -> Path:
     """Refuse, before any simulation, an unusable ``--out``, a ``--dpi`` and a grid that cannot fit.
 
     Parameters
@@ -28,6 +29,11 @@ def check_run_outputs(out: Any, dpi: int | None, case: Any = None) -> Path:
         Resolution of the figures (None: no figures).
     case : Case, optional
         The case to be simulated; its recorded grid is checked against the size limit.
+    kind : str, optional
+        The command writing the folder: a folder holding another command's result is
+        refused unless ``overwrite`` (:func:`balsi.core.files.check_result_kind`).
+    overwrite : bool
+        The user passed ``--overwrite``.
 
     Returns
     -------
@@ -40,7 +46,7 @@ def check_run_outputs(out: Any, dpi: int | None, case: Any = None) -> Path:
     >>> check_run_outputs(pathlib.Path(tempfile.mkdtemp()) / "run", 120).is_dir()
     True
     """
-    folder = check_output_dir(out)
+    folder = check_output_dir(out, kind=kind, overwrite=overwrite)
     if dpi is not None:
         check_figure_size(*NOMINAL_FIGURE, dpi)
     if case is not None and case.t_eval is not None and len(case.t_eval) > 1:

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError, SimulationError
-from .options import add_scenario_arguments, scenario_from_args
+from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
 
 __all__ = [
     "register",
@@ -169,6 +169,7 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping finished runs")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed runs again")
+    add_overwrite_argument(p, "an earlier sweep (start afresh) or a result of another command")
     add_executor_options(p)
     p.add_argument("--chunk", type=int, default=1,
                    help="runs per task (default 1): more saves per-task overhead (Dask), but an interruption loses "
@@ -191,6 +192,7 @@ def design_from_args(args: argparse.Namespace, scenario: Any) -> Any:
     10
     """
     from ..analysis.design import SweepDesign
+    from ..analysis.sweep import check_sweep_size
 
     if args.n < 1:
         raise InvalidArgumentError(f"--n must be a positive int, got {args.n}")
@@ -205,9 +207,13 @@ def design_from_args(args: argparse.Namespace, scenario: Any) -> Any:
     vary = dict(args.vary)
     if len(vary) != len(args.vary):
         raise InvalidArgumentError("--vary: each KEY may appear once")
+    if getattr(args, "resume", False) and getattr(args, "overwrite", False):
+        raise InvalidArgumentError("--resume and --overwrite exclude each other: continue the sweep, or replace it")
     for key in vary:
         scenario.get(key)  # an unknown key is an error naming it
-    return SweepDesign.for_scenario(scenario, args.n, vary, seed=args.seed)
+    design = SweepDesign.for_scenario(scenario, args.n, vary, seed=args.seed)
+    check_sweep_size(design, "--n × --vary")  # before any run is made
+    return design
 
 
 def _band(stats: dict[str, float]) -> str:
@@ -279,14 +285,21 @@ def run(args: argparse.Namespace) -> int:
     ...                   "simulation.horizon=0.5", "--workers", "0", "--no-figures", "--quiet"]))  # doctest: +SKIP
     0
     """
-    from ..analysis.sweep import TABLE_NAME, run_sweep
+    from ..analysis.sweep import INFRA_RETRIES, LOST, TABLE_NAME, run_sweep
 
     out = check_out(args.out)
     scenario = scenario_from_args(args)
     design = design_from_args(args, scenario)
     res = run_sweep(scenario, design, out, executor=executor_from_args(args), resume=args.resume,
-                    retry_failed=args.retry_failed, progress=progress_from_args(args),
+                    retry_failed=args.retry_failed, overwrite=args.overwrite, progress=progress_from_args(args),
                     figures=not args.no_figures, dpi=args.dpi, chunk=args.chunk)
+    if res.n_lost:
+        first = res.table[res.table["status"] == LOST].iloc[0]
+        raise SimulationError(
+            f"{res.n_lost} of {len(res.table)} runs were lost by the executor (workers that died, not the runs' "
+            f"own failures), even after {INFRA_RETRIES} retries; the first (run {first['run_id']}): {first['error']}; "
+            f"they are marked \"{LOST}\" in {res.out / TABLE_NAME}, and the same command with --resume runs them again"
+        )
     if res.all_failed:
         raise SimulationError(f"{all_failed_message(res.summary['first_failure'])}; table {res.out / TABLE_NAME}")
     if not args.quiet:

@@ -8,9 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import InvalidArgumentError
-from ..core.files import atomic_write, atomic_write_text, staged_output
-from .options import add_scenario_arguments, floats, scenario_from_args
+from ..core.errors import InvalidArgumentError, SizeLimitError
+from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
+from .options import add_overwrite_argument, add_scenario_arguments, floats, scenario_from_args
 from .sweep import (
     add_executor_options,
     check_out,
@@ -18,7 +18,10 @@ from .sweep import (
     progress_from_args,
 )
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "MAX_STABILITY_POINTS"]
+
+#: The most points per axis of a stability map (a map evaluates the square of it).
+MAX_STABILITY_POINTS = 400
 
 
 def register(sub: Any) -> None:
@@ -48,6 +51,7 @@ def register(sub: Any) -> None:
     )
     add_scenario_arguments(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),
                    help=f"α grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_ALPHAS)})")
     p.add_argument("--beta-values", type=floats, default=list(DEFAULT_ALPHAS),
@@ -60,7 +64,7 @@ def register(sub: Any) -> None:
     p.add_argument("--min-damping", type=float, default=0.5,
                    help="least linearised damping ratio of a recommended setting, in [-1, 1] (default 0.5)")
     p.add_argument("--stability-points", type=int, default=39,
-                   help="grid points per axis of the stability maps, at least 2 (default 39)")
+                   help=f"grid points per axis of the stability maps, 2 to {MAX_STABILITY_POINTS} (default 39)")
     add_executor_options(p)
     p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures (default 110)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -123,6 +127,9 @@ def check_options(args: argparse.Namespace) -> None:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
     if args.stability_points < 2:
         raise InvalidArgumentError(f"--stability-points must be at least 2, got {args.stability_points}")
+    if args.stability_points > MAX_STABILITY_POINTS:
+        raise SizeLimitError(f"--stability-points: expected at most {MAX_STABILITY_POINTS} points per axis "
+                             f"({MAX_STABILITY_POINTS ** 2:,} per map), got {args.stability_points}")
     if not (math.isfinite(args.min_damping) and -1.0 <= args.min_damping <= 1.0):
         raise InvalidArgumentError(f"--min-damping must be a damping ratio in [-1, 1], got {args.min_damping:g}")
     for option in ("alpha_values", "beta_values", "period_values", "margin_values"):
@@ -168,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     check_tuning_grid(scenario, GAIN_KEYS + TRIGGER_KEYS,
                       [args.alpha_values, args.beta_values, args.period_values, args.margin_values])
     case = scenario.build()  # builds (and so checks) the scenario before the first run
-    out = check_out(args.out)
+    out = check_output_dir(check_out(args.out), kind="tune", overwrite=args.overwrite)
     period, margin = scenario.get("identifier.period"), float(scenario.get("identifier.margin"))
     period_txt = "none" if period is None else f"{period:g} s"
     result = tune(scenario, args.alpha_values, args.beta_values, args.period_values, args.margin_values,
@@ -219,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
         "stability": [{"x_group": list(m.x_group), "y_group": list(m.y_group), "points": m.records()} for m in maps],
         "figures": [f"{stem}.png" for stem in figures],
     }
-    with staged_output(out) as staging:
+    with staged_output(out, kind="tune", overwrite=args.overwrite) as staging:
         for stem, fig in figures.items():
             fig.savefig(staging / f"{stem}.png", dpi=args.dpi)
             plt.close(fig)
