@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import floats, gain, names
+from .options import add_overwrite_argument, floats, gain, names, output_folder
 
 __all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
 
@@ -75,7 +75,8 @@ def _versions(text: str) -> list[str]:
 
 
 def _add_build_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(p, "FMU files of the same names")
     p.add_argument("--fmi-version", type=_versions, default=["2.0", "3.0"], metavar="2,3",
                    help="FMI versions to build, comma-separated")
     p.add_argument("--sources", type=Path, default=None,
@@ -169,7 +170,8 @@ def register(sub: Any) -> None:
         "the communication step. Load it with balsi.fmi.load_ssp, libcosim or any SSP tool.",
         formatter_class=_Help,
     )
-    lp.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    lp.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(lp, "an SSP file of the same name")
     lp.add_argument("--fmi-version", choices=["2", "3"], default="2",
                     help="FMI version of both FMUs (libcosim reads FMI 2.0 only)")
     lp.add_argument("--step", type=_positive, default=1e-3, help="communication step h [s]")
@@ -230,8 +232,11 @@ def run_build(args: argparse.Namespace) -> int:
     wrote build/fmus/TwoLinkArm-fmi3.fmu
     0
     """
-    from ..fmi.build import build_fmus
+    from ..core.files import check_new_files
+    from ..fmi.build import build_fmus, fmu_filename
 
+    check_new_files(args.out, [fmu_filename(m, v) for m in args.model for v in args.fmi_version],
+                    overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = build_fmus(args.out, models=args.model, fmi_versions=args.fmi_version, **_build_kwargs(args))
@@ -251,10 +256,13 @@ def run_export(args: argparse.Namespace) -> int:
     wrote out/BaLSIController-fmi3.fmu
     0
     """
-    from ..fmi.export import controller_start_values, export_controller
+    from ..core.files import check_new_files
+    from ..fmi.build import fmu_filename
+    from ..fmi.export import CONTROLLER_MODEL, controller_start_values, export_controller
 
     options = _controller_options(args)
     controller_start_values(**options)  # every option checked before anything is compiled
+    check_new_files(args.out, [fmu_filename(CONTROLLER_MODEL, v) for v in args.fmi_version], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = export_controller(args.out, fmi_versions=args.fmi_version, **options, **_build_kwargs(args))
@@ -293,14 +301,16 @@ def run_export_loop(args: argparse.Namespace) -> int:
     wrote out/BaLSILoop.ssp
     0
     """
+    from ..core.files import check_new_files
     from ..fmi.export import controller_start_values
-    from ..fmi.ssp import check_step_fits, export_loop
+    from ..fmi.ssp import SSP_FILENAME, check_step_fits, export_loop
 
     if len(args.q0) != 2 or len(args.qd0) != 2:
         raise InvalidArgumentError(f"--q0 and --qd0 take 2 values each, got {len(args.q0)} and {len(args.qd0)}")
     options = _controller_options(args)
     controller_start_values(**options)  # checked before anything is compiled
     check_step_fits(args.step, 0.0, args.stop_time)
+    check_new_files(args.out, [SSP_FILENAME], overwrite=args.overwrite)
     start = {"q1": args.q0[0], "q2": args.q0[1], "qd1": args.qd0[0], "qd2": args.qd0[1]}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, OutputError
 from ..core.files import atomic_write_text
-from .options import add_scenario_arguments, scenario_from_args
+from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
 
 __all__ = ["register", "run", "eigen_records", "OUT_FORMATS"]
 
@@ -48,6 +48,7 @@ def register(sub: Any) -> None:
                    help="hold θ̂ = θ (theta, the default) or θ̂ = θ̂0 (theta_hat0)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="write the eigenvalues to FILE.csv or FILE.json")
+    add_overwrite_argument(p, "an existing FILE")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
@@ -107,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidArgumentError(f"--out {args.out}: the folder {parent} does not exist")
         if Path(args.out).is_dir():
             raise InvalidArgumentError(f"--out {args.out} is a folder; give a file name ending in .csv or .json")
+        if Path(args.out).exists() and not getattr(args, "overwrite", False):
+            raise OutputError(f"--out: {args.out} already exists; choose another file name, or pass --overwrite "
+                              "to replace it")
     scenario = scenario_from_args(args)
     case = scenario.build()
     lin = linearise_at_set_point(case, args.at)
