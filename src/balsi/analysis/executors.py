@@ -6,15 +6,24 @@ in flight (so a 100 000-run sweep does not create 100 000 futures). A task funct
 should catch its own errors and return them as data (the sweep does); an exception
 that still escapes (a crashed worker, an unpicklable result) is yielded, not raised,
 so one bad run does not stop a study.
+
+Local worker processes end with their parent: while a pool runs, SIGTERM and SIGHUP
+raise :class:`Terminated` in the parent (Ctrl-C raises KeyboardInterrupt), which
+terminates the workers before it propagates; each worker also watches its parent and
+exits when the parent is gone (killed with SIGKILL), and ignores Ctrl-C, which its parent
+handles.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import importlib
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
@@ -23,9 +32,59 @@ from typing import Any
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor"]
+__all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor", "Terminated",
+           "PARENT_POLL"]
 
 Outcome = tuple[int, Any, BaseException | None]
+
+#: How often a worker checks that its parent is alive [s].
+PARENT_POLL = 0.5
+#: How long the workers get to exit after SIGTERM before they are killed [s].
+_TERMINATE_GRACE = 5.0
+
+
+class Terminated(SystemExit):
+    """Raised in the main thread by SIGTERM or SIGHUP while local workers run (exit status 128 + signal).
+
+    Examples
+    --------
+    >>> Terminated(signal.SIGTERM).code
+    143
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + int(signum))
+        self.signum = int(signum)
+
+
+def _watch_parent(parent: int, interval: float) -> None:
+    """Worker initializer: leave Ctrl-C to the parent, and exit when the parent is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)  # orphaned: nobody will read this worker's results
+
+    threading.Thread(target=watch, name="balsi-parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """While the block runs in the main thread, SIGTERM and SIGHUP raise :class:`Terminated`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Terminated(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _warm(modules: Sequence[str], pause: float) -> int:
@@ -133,7 +192,8 @@ class LocalExecutor(Executor):
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._check_main()
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx)
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
+                                                initializer=_watch_parent, initargs=(os.getpid(), PARENT_POLL))
         return self._pool
 
     def _check_main(self) -> None:
@@ -171,19 +231,42 @@ class LocalExecutor(Executor):
                 fut = self._get_pool().submit(fn, nxt[1])
             running[fut] = nxt[0]
 
-        try:
-            for _ in range(self.in_flight):
-                submit_next()
-            while running:
-                done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
-                for fut in done:
-                    i = running.pop(fut)
-                    exc = fut.exception()
-                    yield i, (None if exc is not None else fut.result()), exc
+        with _signals_raise():
+            try:
+                for _ in range(self.in_flight):
                     submit_next()
-        finally:
-            for fut in running:  # interrupted: drop what has not started
-                fut.cancel()
+                while running:
+                    done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+                    for fut in done:
+                        i = running.pop(fut)
+                        exc = fut.exception()
+                        yield i, (None if exc is not None else fut.result()), exc
+                        submit_next()
+            except GeneratorExit:  # the caller stopped early: drop what has not started
+                for fut in running:
+                    fut.cancel()
+                raise
+            except BaseException:  # Ctrl-C, SIGTERM, an error of the caller: no worker outlives this
+                self.terminate()
+                raise
+
+    def terminate(self) -> None:
+        """End the workers now (SIGTERM, then SIGKILL after a grace period); runs in flight are lost."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + _TERMINATE_GRACE
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(max(0.0, deadline - time.monotonic()))
+                if p.is_alive():
+                    p.kill()
+                    p.join(1.0)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -220,10 +303,14 @@ class DaskExecutor(Executor):
             ) from exc
         self._own = False
         if isinstance(client, str):
+            address = client
             try:
-                client = distributed.Client(client, timeout="20s")
-            except OSError as exc:
-                raise InvalidArgumentError(f"dask: cannot connect to the scheduler at {client!r}: {exc}") from exc
+                client = distributed.Client(address, timeout="20s")
+            except (OSError, ValueError, TypeError) as exc:  # unreachable, or not an address at all
+                raise InvalidArgumentError(
+                    f"dask: expected the address of a running scheduler (e.g. tcp://10.0.0.5:8786), got {address!r}: "
+                    f"{type(exc).__name__}: {exc}"
+                ) from exc
             self._own = True
         elif not isinstance(client, distributed.Client):
             raise InvalidArgumentError(

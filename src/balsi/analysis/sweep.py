@@ -205,10 +205,14 @@ def evaluate(
             if attempt == INFRA_RETRIES:
                 record([_lost_row(task, s, exc, attempt + 1) for group, exc in lost for s in group])
             groups = [group for group, _ in lost]
-    finally:
+    except BaseException:
         bar.close()
-        if own:
-            ex.close()
+        if own:  # interrupted (Ctrl-C, SIGTERM) or failing: end the workers now, do not wait for them
+            getattr(ex, "terminate", ex.close)()
+        raise
+    bar.close()
+    if own:
+        ex.close()
     return sorted(rows, key=lambda r: r["run_id"])
 
 
