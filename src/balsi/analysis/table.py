@@ -11,7 +11,9 @@ makes the finished table independent of the order the runs completed in.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import math
 import os
@@ -20,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import DataError, InvalidArgumentError
-from ..core.files import atomic_write
+from ..core.files import atomic_write, write_error
 
 __all__ = ["RunTable", "CorruptTableError", "format_value"]
 
@@ -199,17 +201,30 @@ class RunTable:
         return self
 
     def append(self, row: Mapping[str, Any]) -> None:
-        """Write one row durably (one write, then fsync)."""
+        """Write one row durably (one write, then fsync): the whole row or nothing.
+
+        Raises
+        ------
+        OutputError
+            If the row cannot be written (a full disk, ...); the file is cut back to its
+            rows before this one.
+        """
         if self._fd is None:
             raise InvalidArgumentError("the table is not open; call open() first")
         unknown = set(row) - set(self.columns)
         if unknown:
             raise InvalidArgumentError(f"row has columns not in the table: {sorted(unknown)}")
         data = _line([format_value(row.get(c)) for c in self.columns]).encode("utf-8")
-        written = os.write(self._fd, data)
-        if written != len(data):  # pragma: no cover - only on a full disk
-            raise OSError(f"short write to {self.path}: {written} of {len(data)} bytes")
-        os.fsync(self._fd)
+        start = os.fstat(self._fd).st_size
+        try:
+            written = os.write(self._fd, data)
+            if written != len(data):  # a full disk takes part of the row
+                raise OSError(errno.ENOSPC, f"short write: {written} of {len(data)} bytes")
+            os.fsync(self._fd)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, start)  # no half row: the table stays as it was
+            raise write_error(self.path, exc, "append a row to") from exc
 
     def close(self) -> None:
         """Close the file."""

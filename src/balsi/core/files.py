@@ -623,9 +623,18 @@ def staged_output(out: str | os.PathLike[str], *, kind: str | None = None,
         for old in out.glob(STAGING_PREFIX + "*"):  # we hold the lock: these are a killed run's
             shutil.rmtree(old, ignore_errors=True)
         previous = read_manifest(out) or []
-        stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
         try:
-            yield stage
+            stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
+        except OSError as exc:
+            raise write_error(out, exc, "create a staging folder in") from exc
+        try:
+            try:
+                yield stage
+            except OSError as exc:  # a figure or table the block wrote itself (savefig, ...)
+                if exc.errno not in _WRITE_ERRORS:
+                    raise
+                name = Path(exc.filename).name if exc.filename else "a file"
+                raise write_error(out / name, exc) from exc
             new = sorted(p.name for p in stage.iterdir())
             # The manifest always covers what is in the folder, even if this is killed midway.
             write_manifest(out, sorted(set(previous) | set(new)), read_manifest_kind(out) if previous else kind)
