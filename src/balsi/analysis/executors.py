@@ -33,7 +33,7 @@ from typing import Any
 from ..core.errors import InvalidArgumentError
 
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor", "Terminated",
-           "PARENT_POLL"]
+           "PARENT_POLL", "using_executor"]
 
 Outcome = tuple[int, Any, BaseException | None]
 
@@ -398,3 +398,34 @@ def resolve_executor(executor: Any = None, *, workers: int | None = None) -> Exe
         f"executor must be None, a worker count, 'serial', 'local', a Dask address, a distributed.Client "
         f"or an Executor, got {executor!r}"
     )
+
+
+@contextlib.contextmanager
+def using_executor(executor: Any = None, *, workers: int | None = None) -> Iterator[Executor]:
+    """:func:`resolve_executor` for a block: an executor made here is closed after it, and
+    terminated (no worker outlives it) when the block ends by an exception (Ctrl-C, SIGTERM).
+
+    An :class:`Executor` or ``distributed.Client`` the caller gave is left as it is.
+
+    Parameters
+    ----------
+    executor, workers
+        As for :func:`resolve_executor`.
+
+    Examples
+    --------
+    >>> with using_executor("serial") as ex:
+    ...     [r for _, r, _ in ex.map_unordered(abs, [-3])]
+    [3]
+    """
+    given_client = hasattr(executor, "submit") and hasattr(executor, "scheduler_info")
+    own = not isinstance(executor, Executor) and not given_client
+    ex = resolve_executor(executor, workers=workers)
+    try:
+        yield ex
+    except BaseException:
+        if own:
+            getattr(ex, "terminate", ex.close)()
+        raise
+    if own:
+        ex.close()

@@ -63,7 +63,7 @@ from ..core.files import (
     write_manifest,
 )
 from .design import RunSpec, SweepDesign
-from .executors import Executor, resolve_executor
+from .executors import using_executor
 from .jsonio import dumps
 from .progress import Progress
 from .study import STATUSES, ScenarioTask, row_columns
@@ -179,11 +179,24 @@ def evaluate(
     if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
         raise InvalidArgumentError(f"chunk must be a positive int, got {chunk!r}")
     groups = [specs[k : k + chunk] for k in range(0, len(specs), chunk)]
-    own = not isinstance(executor, Executor) and not (
-        hasattr(executor, "submit") and hasattr(executor, "scheduler_info"))
-    ex = resolve_executor(executor, workers=workers)
     rows: list[dict[str, Any]] = []
-    bar = Progress(len(specs), desc=desc, enabled=progress)
+    with using_executor(executor, workers=workers) as ex, _closing(Progress(len(specs), desc=desc,
+                                                                             enabled=progress)) as bar:
+        _evaluate_groups(ex, task, groups, rows, bar, on_row)
+    return sorted(rows, key=lambda r: r["run_id"])
+
+
+@contextlib.contextmanager
+def _closing(bar: Progress) -> Iterator[Progress]:
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: list[dict[str, Any]], bar: Progress,
+                     on_row: Callable[[dict[str, Any]], None] | None) -> None:
+    """Run the groups on ``ex``; groups the executor lost are run again (:data:`INFRA_RETRIES`)."""
 
     def record(chunk_rows: list[dict[str, Any]]) -> None:
         for row in chunk_rows:
@@ -192,28 +205,18 @@ def evaluate(
                 on_row(row)
         bar.update(len(chunk_rows), failed=sum(int(r.get("status") != "ok") for r in chunk_rows))
 
-    try:
-        for attempt in range(INFRA_RETRIES + 1):
-            lost: list[tuple[list[RunSpec], BaseException]] = []
-            for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
-                if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
-                    lost.append((groups[i], exc))
-                else:
-                    record(chunk_rows)
-            if not lost:
-                break
-            if attempt == INFRA_RETRIES:
-                record([_lost_row(task, s, exc, attempt + 1) for group, exc in lost for s in group])
-            groups = [group for group, _ in lost]
-    except BaseException:
-        bar.close()
-        if own:  # interrupted (Ctrl-C, SIGTERM) or failing: end the workers now, do not wait for them
-            getattr(ex, "terminate", ex.close)()
-        raise
-    bar.close()
-    if own:
-        ex.close()
-    return sorted(rows, key=lambda r: r["run_id"])
+    for attempt in range(INFRA_RETRIES + 1):
+        lost: list[tuple[list[RunSpec], BaseException]] = []
+        for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
+            if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
+                lost.append((groups[i], exc))
+            else:
+                record(chunk_rows)
+        if not lost:
+            break
+        if attempt == INFRA_RETRIES:
+            record([_lost_row(task, s, exc, attempt + 1) for group, exc in lost for s in group])
+        groups = [group for group, _ in lost]
 
 
 @dataclass(frozen=True)
@@ -654,14 +657,15 @@ def run_sweep(
                                    "leave out resume (--resume) to start a sweep there")
     check_sweep_size(design)
     case = check_design(scenario, design)  # before anything is written
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"out: {out} cannot be created: {exc.strerror or exc}") from exc
-    with _folder_lock(out):
-        _prepare_folder(out, resume, overwrite)
-        return _run_locked(scenario, case, design, out, executor, workers, resume, retry_failed, progress, figures,
-                           dpi, task, chunk)
+    with using_executor(executor, workers=workers) as ex:  # a bad address fails before the folder is touched
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"out: {out} cannot be created: {exc.strerror or exc}") from exc
+        with _folder_lock(out):
+            _prepare_folder(out, resume, overwrite)
+            return _run_locked(scenario, case, design, out, ex, None, resume, retry_failed, progress, figures,
+                               dpi, task, chunk)
 
 
 def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, executor: Any, workers: int | None,

@@ -146,13 +146,17 @@ def parse_setting(text: str) -> Setting:
     >>> parse_setting("controller.alpha=[2, 3]").value
     [2, 3]
     """
+    from ..core.errors import ScenarioError
     from ..scenario.toml_io import parse_value
 
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. identifier.period=3), got {text!r}")
-    return Setting(key, parse_value(value))
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. identifier.period=3), got {text[:200]!r}")
+    try:
+        return Setting(key, parse_value(value, key))
+    except ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = None) -> None:

@@ -18,9 +18,42 @@ from typing import Any
 
 from ..core.errors import ScenarioError
 
-__all__ = ["read_toml_text", "read_toml_file", "dumps_toml", "format_value", "parse_value"]
+__all__ = ["read_toml_text", "read_toml_file", "dumps_toml", "format_value", "parse_value", "MAX_DEPTH",
+           "check_depth"]
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+#: The deepest nesting of tables and arrays accepted (a scenario needs 4: a section, a table
+#: of matrices, a matrix, a row); deeper input is refused before it is validated.
+MAX_DEPTH = 16
+
+
+def check_depth(value: Any, where: str) -> None:
+    """Refuse tables and arrays nested deeper than :data:`MAX_DEPTH` (checked without recursion).
+
+    Parameters
+    ----------
+    value : Any
+        A parsed document or value.
+    where : str
+        What to call it in the message.
+
+    Examples
+    --------
+    >>> check_depth({"a": [[1, 2], [3, 4]]}, "x")
+    >>> try:
+    ...     check_depth([[[[[[[[[[[[[[[[[[1]]]]]]]]]]]]]]]]]], "--set v")
+    ... except ScenarioError as exc:
+    ...     print(exc)
+    --set v: expected tables and arrays nested at most 16 deep, got deeper nesting
+    """
+    stack = [(value, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, (dict, list, tuple)):
+            if depth >= MAX_DEPTH:
+                raise ScenarioError(f"{where}: expected tables and arrays nested at most {MAX_DEPTH} deep, "
+                                    "got deeper nesting")
+            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node))
 
 
 def read_toml_text(text: str, where: str = "TOML") -> dict[str, Any]:
@@ -39,9 +72,14 @@ def read_toml_text(text: str, where: str = "TOML") -> dict[str, Any]:
     {'a': 1, 'b': {'c': 'x'}}
     """
     try:
-        return tomllib.loads(text)
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ScenarioError(f"{where}: expected tables and arrays nested at most {MAX_DEPTH} deep, "
+                            "got nesting too deep to read") from None
+    check_depth(doc, where)
+    return doc
 
 
 def read_toml_file(path: str | Path) -> dict[str, Any]:
@@ -132,7 +170,7 @@ def dumps_toml(doc: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def parse_value(text: str) -> Any:
+def parse_value(text: str, where: str = "--set value") -> Any:
     """A command-line value: a TOML value, else comma-separated TOML values, else a string.
 
     ``3``, ``2.5``, ``"none"``, ``[1, 2]``, ``true`` are TOML; ``1.5,0.5`` is a list of
@@ -143,6 +181,8 @@ def parse_value(text: str) -> Any:
     ----------
     text : str
         The text after ``KEY=``.
+    where : str
+        What to call it in an error message (the key).
 
     Examples
     --------
@@ -152,12 +192,13 @@ def parse_value(text: str) -> Any:
     ['a1', 'a2']
     """
     text = text.strip()
-    value = _toml_value(text)
+    value = _toml_value(text, where)
+    check_depth(value, where)
     if value is not _MISSING:
         return value
     if "," in text and not text.startswith(("[", "{")):
         items = [t.strip() for t in text.split(",")]
-        values = [_toml_value(t) for t in items]
+        values = [_toml_value(t, where) for t in items]
         return [t if v is _MISSING else v for t, v in zip(items, values)]
     return text
 
@@ -165,8 +206,11 @@ def parse_value(text: str) -> Any:
 _MISSING = object()
 
 
-def _toml_value(text: str) -> Any:
+def _toml_value(text: str, where: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return _MISSING
+    except RecursionError:
+        raise ScenarioError(f"{where}: expected tables and arrays nested at most {MAX_DEPTH} deep, "
+                            "got nesting too deep to read") from None
