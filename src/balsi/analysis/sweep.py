@@ -475,21 +475,27 @@ def _remove_entries(out: Path, names: Sequence[str]) -> None:
     (out / FOLDER_MANIFEST).unlink(missing_ok=True)
 
 
-def _prepare_folder(out: Path, resume: bool, overwrite: bool) -> None:
-    """Apply the folder rules: a sweep folder is a sweep's; nothing is replaced unasked."""
+def _prepare_folder(out: Path, resume: bool, overwrite: bool, apply: bool) -> None:
+    """Apply the folder rules (a sweep folder is a sweep's; nothing is replaced unasked); with
+    ``apply``, remove what ``overwrite`` replaces, else only check."""
+    if not out.is_dir():
+        return
     has_sweep = (out / MANIFEST_NAME).exists()
     other = read_manifest(out) and read_manifest_kind(out) != KIND
     if other:
         check_result_kind(out, KIND, overwrite=overwrite, what="out")
-        _remove_entries(out, read_manifest(out) or [])  # --overwrite: that result goes
+        if apply:
+            _remove_entries(out, read_manifest(out) or [])  # --overwrite: that result goes
     elif has_sweep and not resume:
         if not overwrite:
             raise InvalidArgumentError(
                 f"out: {out} already holds a sweep; pass resume=True (--resume) to continue it, "
                 "overwrite=True (--overwrite) to start it afresh, or choose another folder"
             )
-        _remove_entries(out, _sweep_entries(out))
-    check_no_foreign(out, _sweep_entries(out) if (out / MANIFEST_NAME).exists() else (), what="out:")
+        if apply:
+            _remove_entries(out, _sweep_entries(out))
+    keep = _sweep_entries(out) if (out / MANIFEST_NAME).exists() else []
+    check_no_foreign(out, keep + ([] if apply else list(read_manifest(out) or [])), what="out:")
 
 
 @contextlib.contextmanager
@@ -656,6 +662,7 @@ def run_sweep(
         raise InvalidArgumentError(f"resume: expected a folder holding a sweep to continue, got {out}, which {found}; "
                                    "leave out resume (--resume) to start a sweep there")
     check_sweep_size(design)
+    _prepare_folder(out, resume, overwrite, apply=False)  # refused before a lock file is made
     case = check_design(scenario, design)  # before anything is written
     with using_executor(executor, workers=workers) as ex:  # a bad address fails before the folder is touched
         try:
@@ -663,7 +670,7 @@ def run_sweep(
         except OSError as exc:
             raise OutputError(f"out: {out} cannot be created: {exc.strerror or exc}") from exc
         with _folder_lock(out):
-            _prepare_folder(out, resume, overwrite)
+            _prepare_folder(out, resume, overwrite, apply=True)
             return _run_locked(scenario, case, design, out, ex, None, resume, retry_failed, progress, figures,
                                dpi, task, chunk)
 
