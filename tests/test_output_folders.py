@@ -174,3 +174,17 @@ def test_fmu_and_linearise_outputs_are_not_replaced_unasked(tmp_path, capsys):
 def test_python_api_refuses_too():
     with pytest.raises(InvalidArgumentError, match="resume and overwrite exclude each other"):
         run_sweep(load_scenario("pendulum"), SweepDesign(n=1), "x", resume=True, overwrite=True)
+
+
+def test_tune_and_compare_do_not_replace_a_run(tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main([*RUN, "--out", str(out)]) == 0
+    before = _snapshot(out)
+    for argv in (["tune", "pendulum", "--out", str(out), "--alpha-values", "1", "--beta-values", "1",
+                  "--period-values", "1", "--margin-values", "0.8", "--workers", "0", "--quiet"],
+                 ["compare", "pendulum", "--out", str(out), "--quiet"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"balsi {argv[0]}: error: --out: expected a new folder or one holding a result of "
+                              f"`balsi {argv[0]}`, got {out}, which holds the result of `balsi run`")
+    assert _snapshot(out) == before
