@@ -7,6 +7,7 @@ import json
 import pytest
 
 from balsi.analysis import SweepDesign, run_sweep
+from balsi.analysis.sweep import MAX_SWEEP_RUNS
 from balsi.cli.main import main
 from balsi.core.errors import InvalidArgumentError, OutputError, SizeLimitError
 from balsi.core.files import MANIFEST_NAME, read_manifest, read_manifest_kind
@@ -122,10 +123,10 @@ def test_oversized_studies_are_refused_before_allocating(tmp_path, capsys):
     argv = ["sweep", "pendulum", "--n", "1000000000", "--vary", "controller.alpha=grid(1, 2, 1000)",
             "--out", str(tmp_path / "s")]
     assert main(argv) == 2
-    assert ("balsi sweep: error: --n × --vary: expected at most 1,000,000 runs in one sweep, got "
-            "1,000,000,000,000") in capsys.readouterr().err
+    assert (f"balsi sweep: error: --n × --vary: expected at most {MAX_SWEEP_RUNS:,} runs in one sweep, got "
+            "1,000,000,000,000 (replicates times grid cells)") in capsys.readouterr().err
     with pytest.raises(SizeLimitError):
-        run_sweep(load_scenario("pendulum"), SweepDesign(n=2_000_000), tmp_path / "p", executor="serial")
+        run_sweep(load_scenario("pendulum"), SweepDesign(n=MAX_SWEEP_RUNS + 1), tmp_path / "p", executor="serial")
     assert main(["tune", "pendulum", "--out", str(tmp_path / "t"), "--stability-points", "1000000"]) == 2
     assert "--stability-points: expected at most 400 points per axis" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())

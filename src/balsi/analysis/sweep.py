@@ -83,8 +83,9 @@ KIND = "sweep"
 #: Files of a sweep folder (with the figures its summary lists).
 _SWEEP_FILES = (TABLE_NAME, MANIFEST_NAME, SUMMARY_NAME, SCENARIO_NAME, ".lock")
 _FORMAT = 2
-#: The most runs one sweep may plan: every run's spec is held in memory (about 1 kB each).
-MAX_SWEEP_RUNS = 1_000_000
+#: The most runs one sweep may plan: every run's spec (about 0.3 kB) and, while the table is sorted at the end,
+#: every row (about 5 kB as text cells) are held in memory; 200 000 rows take about 0.9 GiB.
+MAX_SWEEP_RUNS = 200_000
 #: How many times a run the executor lost (a dead worker) is run again on a fresh pool.
 INFRA_RETRIES = 2
 #: Status of a row whose run the executor lost even after :data:`INFRA_RETRIES` retries.
@@ -132,6 +133,7 @@ def evaluate(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     desc: str = "runs",
     chunk: int = 1,
+    collect: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every spec; return the rows sorted by ``run_id``.
 
@@ -156,6 +158,9 @@ def evaluate(
         Runs per task. More than 1 saves the per-task cost of the executor (noticeable
         on Dask for runs of a few tens of milliseconds); the rows of a chunk arrive (and
         are written) together, so an interruption loses up to ``chunk`` runs per worker.
+    collect : bool
+        Keep the rows and return them (False: only ``on_row`` sees them, and the result is
+        empty; a long sweep that writes its rows to disk then holds none in memory).
 
     Notes
     -----
@@ -182,7 +187,7 @@ def evaluate(
     rows: list[dict[str, Any]] = []
     with using_executor(executor, workers=workers) as ex, _closing(Progress(len(specs), desc=desc,
                                                                              enabled=progress)) as bar:
-        _evaluate_groups(ex, task, groups, rows, bar, on_row)
+        _evaluate_groups(ex, task, groups, rows if collect else None, bar, on_row)
     return sorted(rows, key=lambda r: r["run_id"])
 
 
@@ -194,13 +199,14 @@ def _closing(bar: Progress) -> Iterator[Progress]:
         bar.close()
 
 
-def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: list[dict[str, Any]], bar: Progress,
-                     on_row: Callable[[dict[str, Any]], None] | None) -> None:
+def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: list[dict[str, Any]] | None,
+                     bar: Progress, on_row: Callable[[dict[str, Any]], None] | None) -> None:
     """Run the groups on ``ex``; groups the executor lost are run again (:data:`INFRA_RETRIES`)."""
 
     def record(chunk_rows: list[dict[str, Any]]) -> None:
         for row in chunk_rows:
-            rows.append(row)
+            if rows is not None:
+                rows.append(row)
             if on_row is not None:
                 on_row(row)
         bar.update(len(chunk_rows), failed=sum(int(r.get("status") != "ok") for r in chunk_rows))
@@ -715,7 +721,7 @@ def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, execut
         t0 = time.perf_counter()
         if specs:
             evaluate(task, specs, executor=executor, workers=workers, progress=progress, on_row=table.append,
-                     desc="sweep", chunk=chunk)
+                     desc="sweep", chunk=chunk, collect=False)  # the rows are on disk: none kept in memory
         elapsed = time.perf_counter() - t0
     finally:
         table.close()
