@@ -152,3 +152,15 @@ def test_cli_refuses_without_allow_code_and_writes_nothing(tmp_path, capsys):
     assert main(["run", str(out / "scenario.toml"), "--out", str(tmp_path / "again"), "--no-figures",
                  "--quiet"]) == 2
     assert "--allow-code" in capsys.readouterr().err
+
+
+def test_trust_must_be_a_bool_and_a_factory_exiting_is_its_error(tmp_path, monkeypatch):
+    from balsi.core.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match="^trust: expected True or False, got 'yes'"):
+        load_scenario("pendulum", trust="yes")
+    (tmp_path / "exiting_factory_mod.py").write_text("import sys\n\ndef make():\n    sys.exit(3)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sc = load_scenario("pendulum").replace("plant", {"factory": "exiting_factory_mod:make"})
+    with pytest.raises(ScenarioError, match="^plant.factory: the factory exiting_factory_mod:make raised SystemExit"):
+        sc.build(trust=True)

@@ -121,7 +121,7 @@ def _import_factory(module_name: str, key: str) -> Any:
             spec.loader.exec_module(module)
             return module
         return importlib.import_module(module_name)
-    except Exception as exc:  # noqa: BLE001 - any import failure is the scenario's problem to report
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - any import failure is the scenario's to report
         raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
 
 
@@ -154,6 +154,8 @@ def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> An
     >>> call_factory("balsi.models:Pendulum", {"m": 2.0}, "plant.factory").m
     2.0
     """
+    if not isinstance(trust, bool):
+        raise InvalidArgumentError(f"trust: expected True or False, got {trust!r}")
     module_name, _, attr = text.rpartition(":")
     builtin = is_builtin_factory(text)
     if not (trust or builtin):
@@ -177,7 +179,7 @@ def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> An
         return func(**kwargs)
     except BalsiError as exc:
         raise ScenarioError(f"{section}: {text} refused its arguments: {exc}") from exc
-    except Exception as exc:  # noqa: BLE001 - the factory's own failure, reported as such
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the factory's own failure, reported as such
         raise ScenarioError(f"{key}: the factory {text} raised {type(exc).__name__}: {exc}") from exc
 
 

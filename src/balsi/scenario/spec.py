@@ -614,6 +614,10 @@ class Scenario:
         >>> sc.trust().trusted, sc.trusted, sc.trust() == sc
         (True, False, True)
         """
+        if not isinstance(allow, bool):
+            from ..core.errors import InvalidArgumentError
+
+            raise InvalidArgumentError(f"trust: expected True or False, got {allow!r}")
         if allow == self.trusted:
             return self
         out = copy.copy(self)
