@@ -123,3 +123,19 @@ def test_cli_sweep_on_a_full_disk_keeps_whole_rows(tmp_path, monkeypatch, capsys
     assert text.endswith("\n") and len(load_table(out)) == 1
     assert main([*argv, "--resume"]) == 0  # space again: the sweep resumes from the whole rows
     assert load_table(out)["status"].tolist() == ["ok"] * 3
+
+
+def test_building_a_builtin_fmu_on_a_read_only_cache_says_where(tmp_path, monkeypatch):
+    from balsi.core.errors import ScenarioError
+    from balsi.scenario.fmu_cache import builtin_fmu
+
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path / "cache"))
+
+    def read_only(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", read_only)
+    with pytest.raises(ScenarioError, match=r"^plant.fmu: cannot build 'builtin:TwoLinkArm-fmi2': cannot write into "
+                                            r".*cache/fmus/\w+: the file system is read-only \(errno EROFS\); "
+                                            "nothing was built"):
+        builtin_fmu("builtin:TwoLinkArm-fmi2")

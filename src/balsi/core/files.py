@@ -172,7 +172,8 @@ _WRITE_ERRORS = {
 }
 
 
-def write_error(path: str | os.PathLike[str], exc: OSError, what: str = "write") -> OutputError:
+def write_error(path: str | os.PathLike[str], exc: OSError, what: str = "write",
+                left: str = "the file is as it was before") -> OutputError:
     """The :class:`OutputError` of a failed write: which file, what happened, what is left.
 
     Parameters
@@ -183,6 +184,8 @@ def write_error(path: str | os.PathLike[str], exc: OSError, what: str = "write")
         The error.
     what : str
         The operation ("write", "append a row to", ...).
+    left : str
+        What the failure left on disk.
 
     Examples
     --------
@@ -191,7 +194,7 @@ def write_error(path: str | os.PathLike[str], exc: OSError, what: str = "write")
     """
     reason = _WRITE_ERRORS.get(exc.errno or -1) or (os.strerror(exc.errno) if exc.errno else str(exc))
     code = f" (errno {errno.errorcode[exc.errno]})" if exc.errno is not None and exc.errno in errno.errorcode else ""
-    return OutputError(f"cannot {what} {path}: {reason}{code}; the file is as it was before")
+    return OutputError(f"cannot {what} {path}: {reason}{code}; {left}")
 
 
 def read_manifest(out: str | os.PathLike[str]) -> list[str] | None:
@@ -626,7 +629,7 @@ def staged_output(out: str | os.PathLike[str], *, kind: str | None = None,
         try:
             stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
         except OSError as exc:
-            raise write_error(out, exc, "create a staging folder in") from exc
+            raise write_error(out, exc, "create a staging folder in", "the folder is as it was before") from exc
         try:
             try:
                 yield stage
@@ -634,7 +637,7 @@ def staged_output(out: str | os.PathLike[str], *, kind: str | None = None,
                 if exc.errno not in _WRITE_ERRORS:
                     raise
                 name = Path(exc.filename).name if exc.filename else "a file"
-                raise write_error(out / name, exc) from exc
+                raise write_error(out / name, exc, left="the folder is as it was before") from exc
             new = sorted(p.name for p in stage.iterdir())
             # The manifest always covers what is in the folder, even if this is killed midway.
             write_manifest(out, sorted(set(previous) | set(new)), read_manifest_kind(out) if previous else kind)

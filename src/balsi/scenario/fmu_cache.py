@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 from ..core.errors import FMUError, ScenarioError
+from ..core.files import write_error
 from .spec import BUILTIN_PREFIX
 
 __all__ = ["cache_dir", "builtin_fmu", "PREFIX"]
@@ -91,13 +92,20 @@ def builtin_fmu(spec: str, key: str = "plant.fmu") -> Path:
     target = target_dir / fmu_filename(model, version)
     if target.is_file():
         return target
-    target_dir.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=".build-", dir=target_dir))
+    try:
+        target_dir.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=".build-", dir=target_dir))
+    except OSError as exc:  # a full disk, a read-only home: say which folder
+        reason = write_error(target_dir, exc, "write into", "nothing was built")
+        raise ScenarioError(f"{key}: cannot build {spec!r}: {reason}") from exc
     try:
         result = build_fmu(folder, work, version, sources=root)
         os.replace(result.path, target)  # atomic: a concurrent build just wins or loses the race
     except FMUError as exc:
         raise ScenarioError(f"{key}: cannot build {spec!r}: {exc}") from exc
+    except OSError as exc:
+        reason = write_error(target, exc, left="nothing was built")
+        raise ScenarioError(f"{key}: cannot build {spec!r}: {reason}") from exc
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return target
