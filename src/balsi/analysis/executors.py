@@ -57,12 +57,27 @@ class Terminated(SystemExit):
         self.signum = int(signum)
 
 
-def _watch_parent(parent: int, interval: float) -> None:
-    """Worker initializer: leave Ctrl-C to the parent, and exit when the parent is gone."""
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - another user's process of that pid
+        return True
+    return True
+
+
+def _watch_parent(owner: int, interval: float) -> None:
+    """Worker initializer: leave Ctrl-C to the owner of the pool, and exit when it is gone.
+
+    The worker's parent is the owner (spawn, fork) or a forkserver; the worker exits when
+    it is re-parented or when the owner process no longer exists.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
 
     def watch() -> None:
-        while os.getppid() == parent:
+        while os.getppid() == parent and _alive(owner):
             time.sleep(interval)
         os._exit(1)  # orphaned: nobody will read this worker's results
 
