@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -189,3 +190,18 @@ def test_tune_and_compare_do_not_replace_a_run(tmp_path, capsys):
         assert err.startswith(f"balsi {argv[0]}: error: --out: expected a new folder or one holding a result of "
                               f"`balsi {argv[0]}`, got {out}, which holds the result of `balsi run`")
     assert _snapshot(out) == before
+
+
+def test_figure_sizes_and_worker_counts_are_refused_before_the_runs(tmp_path, capsys):
+    from balsi.analysis.executors import MAX_WORKERS_PER_CORE, LocalExecutor
+
+    for argv in (["sweep", "pendulum", "--n", "1", "--out", str(tmp_path / "s"), "--dpi", "100000"],
+                 ["tune", "pendulum", "--out", str(tmp_path / "t"), "--dpi", "100000"]):
+        assert main(argv) == 2
+        assert "at 100000 dpi is 1600000 x 1200000 pixels" in capsys.readouterr().err
+    assert main(["sweep", "pendulum", "--n", "1", "--out", str(tmp_path / "w"), "--workers", "99999"]) == 2
+    assert (f"--workers: expected at most {MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)} local worker processes"
+            in capsys.readouterr().err)
+    with pytest.raises(SizeLimitError, match="^workers: expected at most"):
+        LocalExecutor(10**6)
+    assert not any(tmp_path.iterdir())

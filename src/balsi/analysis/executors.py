@@ -30,10 +30,10 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, SizeLimitError
 
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor", "Terminated",
-           "PARENT_POLL", "using_executor"]
+           "PARENT_POLL", "using_executor", "check_workers", "MAX_WORKERS_PER_CORE"]
 
 Outcome = tuple[int, Any, BaseException | None]
 
@@ -41,6 +41,43 @@ Outcome = tuple[int, Any, BaseException | None]
 PARENT_POLL = 0.5
 #: How long the workers get to exit after SIGTERM before they are killed [s].
 _TERMINATE_GRACE = 5.0
+#: The most local worker processes per core (each imports balsi and its solvers: ~150 MB).
+MAX_WORKERS_PER_CORE = 8
+
+
+def check_workers(workers: Any, what: str = "workers") -> int:
+    """A number of local worker processes: a positive int, at most :data:`MAX_WORKERS_PER_CORE` per core.
+
+    Parameters
+    ----------
+    workers : int
+        The number asked for.
+    what : str
+        How to name it in the message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InvalidArgumentError
+        Not a positive int.
+    SizeLimitError
+        More than the limit (each worker is a process of its own).
+
+    Examples
+    --------
+    >>> check_workers(2)
+    2
+    """
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise InvalidArgumentError(f"{what} must be a positive int, got {workers!r}")
+    limit = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if workers > limit:
+        raise SizeLimitError(f"{what}: expected at most {limit} local worker processes ({MAX_WORKERS_PER_CORE} per "
+                             f"core on this machine), got {workers}")
+    return workers
 
 
 class Terminated(SystemExit):
@@ -190,9 +227,7 @@ class LocalExecutor(Executor):
 
     def __init__(self, workers: int | None = None, *, start_method: str = "spawn",
                  in_flight: int | None = None) -> None:
-        workers = (os.cpu_count() or 1) if workers is None else workers
-        if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-            raise InvalidArgumentError(f"workers must be a positive int, got {workers!r}")
+        workers = check_workers((os.cpu_count() or 1) if workers is None else workers)
         if start_method not in multiprocessing.get_all_start_methods():
             raise InvalidArgumentError(
                 f"start_method must be one of {multiprocessing.get_all_start_methods()}, got {start_method!r}"

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.checks import check_figure_size
 from ..core.errors import InvalidArgumentError, OutputError, SizeLimitError
 from ..core.files import (
     MANIFEST_NAME as FOLDER_MANIFEST,
@@ -738,6 +739,8 @@ def _run_locked(scenario: Any, case: Any, design: SweepDesign, out: Path, execut
 
         for stem, fig in sweep_figures(frame, summary).items():
             try:
+                width, height = (float(v) for v in fig.get_size_inches())
+                check_figure_size(width, height, dpi)
                 with atomic_write(out / f"{stem}.png", "wb") as fh:
                     fig.savefig(fh, dpi=dpi, format="png")
             finally:

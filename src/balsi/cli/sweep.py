@@ -12,8 +12,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..core.checks import check_figure_size
 from ..core.errors import InvalidArgumentError, SimulationError
 from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
+from .running import NOMINAL_FIGURE
 
 __all__ = [
     "register",
@@ -119,6 +121,10 @@ def executor_from_args(args: argparse.Namespace) -> Any:
     if args.workers is not None:
         if args.workers < 0:
             raise InvalidArgumentError(f"--workers must be >= 0, got {args.workers}")
+        if args.workers > 0:
+            from ..analysis.executors import check_workers
+
+            check_workers(args.workers, "--workers")
         return args.workers
     return None
 
@@ -202,6 +208,8 @@ def design_from_args(args: argparse.Namespace, scenario: Any) -> Any:
         raise InvalidArgumentError("--retry-failed needs --resume")
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
+    if not getattr(args, "no_figures", False):
+        check_figure_size(*NOMINAL_FIGURE, args.dpi)  # before the runs, not after them
     if getattr(args, "chunk", 1) < 1:
         raise InvalidArgumentError(f"--chunk must be a positive int, got {args.chunk}")
     vary = dict(args.vary)

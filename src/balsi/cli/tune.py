@@ -8,9 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from ..core.checks import check_figure_size
 from ..core.errors import InvalidArgumentError, SizeLimitError
 from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
 from .options import add_overwrite_argument, add_scenario_arguments, floats, scenario_from_args
+from .running import NOMINAL_FIGURE, check_saved_figure
 from .sweep import (
     add_executor_options,
     check_out,
@@ -125,6 +127,7 @@ def check_options(args: argparse.Namespace) -> None:
     """
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
+    check_figure_size(*NOMINAL_FIGURE, args.dpi)  # before the runs, not after them
     if args.stability_points < 2:
         raise InvalidArgumentError(f"--stability-points must be at least 2, got {args.stability_points}")
     if args.stability_points > MAX_STABILITY_POINTS:
@@ -228,6 +231,7 @@ def run(args: argparse.Namespace) -> int:
     }
     with staged_output(out, kind="tune", overwrite=args.overwrite) as staging:
         for stem, fig in figures.items():
+            check_saved_figure(fig, args.dpi)
             fig.savefig(staging / f"{stem}.png", dpi=args.dpi)
             plt.close(fig)
         atomic_write_text(staging / "tune.json", dumps(doc))
