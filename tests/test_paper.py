@@ -139,7 +139,7 @@ def test_cli_leaves_nothing_half_written_on_error(tmp_path, monkeypatch):
     out = tmp_path / "paper"
     from balsi.core.files import atomic_write_text, staged_output
 
-    with staged_output(out) as stage:  # a previous run, with its manifest
+    with staged_output(out, kind="paper") as stage:  # a previous paper run, with its manifest
         atomic_write_text(stage / "summary.json", "previous run\n")
 
     def broken(*args, **kwargs):
@@ -194,7 +194,7 @@ def test_cli_refuses_figures_it_cannot_draw(tmp_path, capsys, monkeypatch):
         "from balsi.models import TwoLinkArm\n\ndef make():\n    return TwoLinkArm().plant(name='arm')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     argv = ["paper", "--out", str(tmp_path / "b"), "--set", 'plant={factory = "arm_block:make"}',
-            "--set", 'model={model = "two_link"}']
+            "--set", 'model={model = "two_link"}', "--allow-code"]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "which this plant does not give (an FMU plant declares them with plant.theta_true)" in err

@@ -33,8 +33,9 @@ __all__ = ["ScenarioTask", "row_columns", "override_cell", "specs_of", "METRIC_C
 
 #: Columns of a row that come from :class:`~balsi.analysis.metrics.ResponseMetrics`.
 METRIC_COLUMNS = tuple(f.name for f in fields(ResponseMetrics))
-#: The values of a row's ``status``.
-STATUSES = ("ok", "failed")
+#: The values of a row's ``status``: the run's result, its own failure, or lost by the executor
+#: (a worker died: not the run's fault; a resumed sweep runs it again).
+STATUSES = ("ok", "failed", "lost")
 #: The simulation backend of sweeps and tuning runs whose scenario does not choose one
 #: (``simulation.backend``): compiled wherever every block has a kernel.
 STUDY_BACKEND = "auto"
@@ -101,6 +102,10 @@ class ScenarioTask:
         The base scenario's digest (recorded in every row).
     keys : tuple of str
         The varied keys (the row's override columns).
+    trust : bool
+        Whether the base scenario may run code that is not balsi's
+        (:attr:`Scenario.trusted <balsi.scenario.Scenario.trusted>`, which its TOML text
+        does not carry).
 
     Examples
     --------
@@ -113,6 +118,7 @@ class ScenarioTask:
     base_dir: str | None
     digest: str
     keys: tuple[str, ...] = ()
+    trust: bool = False
 
     @classmethod
     def of(cls, scenario: Any, keys: Sequence[str] = ()) -> ScenarioTask:
@@ -132,12 +138,13 @@ class ScenarioTask:
         True
         """
         base = getattr(scenario, "base_dir", None)
-        return cls(scenario.to_toml(), None if base is None else str(base), scenario.digest, tuple(keys))
+        return cls(scenario.to_toml(), None if base is None else str(base), scenario.digest, tuple(keys),
+                   bool(getattr(scenario, "trusted", False)))
 
     @property
     def scenario(self) -> Any:
         """The base scenario (parsed once per process)."""
-        return _parse(self.text, self.base_dir)
+        return _parse(self.text, self.base_dir).trust(self.trust)
 
     def scenario_of(self, spec: RunSpec) -> Any:
         """The scenario a run simulates: the base with the run's overrides."""

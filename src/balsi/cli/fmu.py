@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import floats, gain, names
+from .options import add_overwrite_argument, floats, gain, names, output_folder
 
 __all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
 
@@ -75,7 +75,8 @@ def _versions(text: str) -> list[str]:
 
 
 def _add_build_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    p.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(p, "FMU files of the same names")
     p.add_argument("--fmi-version", type=_versions, default=["2.0", "3.0"], metavar="2,3",
                    help="FMI versions to build, comma-separated")
     p.add_argument("--sources", type=Path, default=None,
@@ -169,7 +170,8 @@ def register(sub: Any) -> None:
         "the communication step. Load it with balsi.fmi.load_ssp, libcosim or any SSP tool.",
         formatter_class=_Help,
     )
-    lp.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
+    lp.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
+    add_overwrite_argument(lp, "an SSP file of the same name")
     lp.add_argument("--fmi-version", choices=["2", "3"], default="2",
                     help="FMI version of both FMUs (libcosim reads FMI 2.0 only)")
     lp.add_argument("--step", type=_positive, default=1e-3, help="communication step h [s]")
@@ -188,14 +190,17 @@ def register(sub: Any) -> None:
 
     c = actions.add_parser(
         "check",
-        help="check an FMU: archive safety, FMI version, model description, binary; then load it",
+        help="check an FMU: archive safety, FMI version, model description, binary (--load: load it too)",
         description="Run balsi's import checks on an FMU (paths, FMI version, fmpy validation, binary for "
-        "this platform), load it as a block and print its signals. Exit status 2 on a problem.",
+        "this platform) and print its declared signals, without loading any native code. With --load it is "
+        "also loaded as a block (its shared library runs: only for FMUs you trust). Exit status 2 on a problem.",
         formatter_class=_Help,
     )
     c.add_argument("path", type=Path, help="the .fmu file")
     c.add_argument("--interface", choices=["me", "cs"], default=None,
                    help="interface to check (default: every interface the FMU has)")
+    c.add_argument("--load", action="store_true",
+                   help="also load the FMU and instantiate it (runs its shared library's code)")
     c.set_defaults(func=run_check)
 
 
@@ -227,8 +232,11 @@ def run_build(args: argparse.Namespace) -> int:
     wrote build/fmus/TwoLinkArm-fmi3.fmu
     0
     """
-    from ..fmi.build import build_fmus
+    from ..core.files import check_new_files
+    from ..fmi.build import build_fmus, fmu_filename
 
+    check_new_files(args.out, [fmu_filename(m, v) for m in args.model for v in args.fmi_version],
+                    overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = build_fmus(args.out, models=args.model, fmi_versions=args.fmi_version, **_build_kwargs(args))
@@ -248,10 +256,13 @@ def run_export(args: argparse.Namespace) -> int:
     wrote out/BaLSIController-fmi3.fmu
     0
     """
-    from ..fmi.export import controller_start_values, export_controller
+    from ..core.files import check_new_files
+    from ..fmi.build import fmu_filename
+    from ..fmi.export import CONTROLLER_MODEL, controller_start_values, export_controller
 
     options = _controller_options(args)
     controller_start_values(**options)  # every option checked before anything is compiled
+    check_new_files(args.out, [fmu_filename(CONTROLLER_MODEL, v) for v in args.fmi_version], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = export_controller(args.out, fmi_versions=args.fmi_version, **options, **_build_kwargs(args))
@@ -292,14 +303,16 @@ def run_export_loop(args: argparse.Namespace) -> int:
     wrote out/BaLSILoop.ssp
     0
     """
+    from ..core.files import check_new_files
     from ..fmi.export import controller_start_values
-    from ..fmi.ssp import check_step_fits, export_loop
+    from ..fmi.ssp import SSP_FILENAME, check_step_fits, export_loop
 
     if len(args.q0) != 2 or len(args.qd0) != 2:
         raise InvalidArgumentError(f"--q0 and --qd0 take 2 values each, got {len(args.q0)} and {len(args.qd0)}")
     options = _controller_options(args)
     controller_start_values(**options)  # checked before anything is compiled
     check_step_fits(args.step, 0.0, args.stop_time)
+    check_new_files(args.out, [SSP_FILENAME], overwrite=args.overwrite)
     start = {"q1": args.q0[0], "q2": args.q0[1], "qd1": args.qd0[0], "qd2": args.qd0[1]}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -314,16 +327,19 @@ def run_export_loop(args: argparse.Namespace) -> int:
 def run_check(args: argparse.Namespace) -> int:
     """Execute ``balsi fmu check``.
 
+    Without ``--load`` nothing native runs: the archive, FMI version, model description
+    and the presence of this platform's binary are checked and the declared signals
+    printed. With ``--load`` the FMU is also loaded (its shared library runs) and set up
+    as a block.
+
     Examples
     --------
     >>> from balsi.cli import main
     >>> main(["fmu", "check", "TwoLinkArm-fmi2.fmu"])  # doctest: +SKIP
-    TwoLinkArm-fmi2.fmu: FMI 2.0 ME ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 4 states, 1 events
-    TwoLinkArm-fmi2.fmu: FMI 2.0 CS ok: inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], 6 states, 2 events
+    TwoLinkArm-fmi2.fmu: FMI 2.0 ME ok (not loaded): inputs ['tau1', 'tau2'], outputs ['q1', 'q2', 'qd1', 'qd2'], ...
     0
     """
-    from ..fmi.blocks import load
-    from ..fmi.safety import extract_fmu
+    from ..fmi.safety import extract_fmu, interface_summary
 
     with extract_fmu(args.path, None) as probe:
         md = probe.model_description
@@ -331,11 +347,24 @@ def run_check(args: argparse.Namespace) -> int:
     interfaces = [args.interface] if args.interface else has
     if not interfaces:
         raise InvalidArgumentError(f"{args.path} has neither a Model Exchange nor a Co-Simulation interface")
-    exp = md.defaultExperiment
     for interface in interfaces:
-        # A co-simulation FMU without a default step is checked at 1 ms.
-        step = 1e-3 if interface == "cs" and (exp is None or exp.stepSize is None) else None
-        with load(args.path, interface, step=step) as block:
-            print(f"{args.path}: FMI {block.fmi_version} {interface.upper()} ok: inputs {block.input_labels}, "
-                  f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")
+        if args.load:
+            _check_loaded(args.path, interface, md)
+            continue
+        with extract_fmu(args.path, interface) as fmu:
+            info = interface_summary(fmu)
+        print(f"{args.path}: FMI {fmu.fmi_version} {interface.upper()} ok (not loaded): inputs {info['inputs']}, "
+              f"outputs {info['outputs']}, {info['states']} states, {info['event_indicators']} event indicators, "
+              f"binary {fmu.library.name if fmu.library else '?'}; --load also runs it")
     return 0
+
+
+def _check_loaded(path: Path, interface: str, md: Any) -> None:
+    from ..fmi.blocks import load
+
+    exp = md.defaultExperiment
+    # A co-simulation FMU without a default step is checked at 1 ms.
+    step = 1e-3 if interface == "cs" and (exp is None or exp.stepSize is None) else None
+    with load(path, interface, step=step) as block:
+        print(f"{path}: FMI {block.fmi_version} {interface.upper()} ok (loaded): inputs {block.input_labels}, "
+              f"outputs {block.output_labels}, {block.nstates} states, {len(block.events)} events")

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting"]
+__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting",
+           "output_folder", "add_overwrite_argument"]
 
 
 def floats(text: str) -> list[float]:
@@ -77,6 +79,49 @@ def gain(values: list[float] | None, option: str) -> Any:
     raise InvalidArgumentError(f"--{option} takes 1, 2 or 4 values, got {len(values)}")
 
 
+def output_folder(text: str) -> Path:
+    """argparse type of ``--out``: a non-empty path (an empty one would mean the working folder).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> output_folder("results/run")
+    PosixPath('results/run')
+    >>> output_folder(" ")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a folder, got an empty path (use . for the working folder)
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got an empty path (use . for the working folder)")
+    return Path(text)
+
+
+def add_overwrite_argument(parser: argparse.ArgumentParser, what: str = "the result of another command") -> None:
+    """Add ``--overwrite``: replace what ``--out`` holds that this command would otherwise refuse to replace.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    what : str
+        What ``--out`` may hold that ``--overwrite`` replaces, for the help text.
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser()
+    >>> add_overwrite_argument(p)
+    >>> p.parse_args(["--overwrite"]).overwrite
+    True
+    """
+    parser.add_argument("--overwrite", action="store_true",
+                        help=f"replace {what} in --out (without it, balsi refuses to replace it)")
+
+
 class Setting(NamedTuple):
     """One ``--set KEY=VALUE``: a dotted scenario key and its parsed value."""
 
@@ -101,17 +146,21 @@ def parse_setting(text: str) -> Setting:
     >>> parse_setting("controller.alpha=[2, 3]").value
     [2, 3]
     """
+    from ..core.errors import ScenarioError
     from ..scenario.toml_io import parse_value
 
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. identifier.period=3), got {text!r}")
-    return Setting(key, parse_value(value))
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. identifier.period=3), got {text[:200]!r}")
+    try:
+        return Setting(key, parse_value(value, key))
+    except ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = None) -> None:
-    """Add the positional ``SCENARIO`` and the repeatable ``--set KEY=VALUE``.
+    """Add the positional ``SCENARIO``, the repeatable ``--set KEY=VALUE`` and ``--allow-code``.
 
     Parameters
     ----------
@@ -125,8 +174,8 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None 
     >>> p = argparse.ArgumentParser()
     >>> add_scenario_arguments(p)
     >>> args = p.parse_args(["pendulum", "--set", "identifier.period=3"])
-    >>> args.scenario, args.set
-    ('pendulum', [Setting(key='identifier.period', value=3)])
+    >>> args.scenario, args.set, args.allow_code
+    ('pendulum', [Setting(key='identifier.period', value=3)], False)
     """
     text = "a built-in scenario (balsi scenarios lists them) or a path to a .toml file"
     if default is None:
@@ -138,6 +187,11 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None 
         "--set", metavar="KEY=VALUE", type=parse_setting, action="append", default=[],
         help="change a scenario setting by dotted key, e.g. identifier.period=3, controller.alpha=2, "
         "identifier.period=none; VALUE is a TOML value (a bare word is a string); repeatable",
+    )
+    parser.add_argument(
+        "--allow-code", action="store_true",
+        help="let the scenario run code that is not balsi's: a factory from another module or a .py file, "
+        "an FMU file (its shared library); without it such a scenario is refused. Only for files you trust",
     )
 
 
@@ -154,6 +208,7 @@ def scenario_from_args(args: argparse.Namespace, extra: Sequence[tuple[str, Any]
     Returns
     -------
     Scenario
+        Trusted (:attr:`Scenario.trusted`) when ``args.allow_code`` is set.
 
     Examples
     --------
@@ -163,7 +218,7 @@ def scenario_from_args(args: argparse.Namespace, extra: Sequence[tuple[str, Any]
     """
     from ..scenario import load_scenario
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, trust=bool(getattr(args, "allow_code", False)))
     changes = {s.key: s.value for s in getattr(args, "set", []) or []}
     changes.update(dict(extra))
     return sc.replace(changes) if changes else sc
