@@ -47,6 +47,6 @@ def write_page(path: str | Path, text: str, what: str = "--out") -> Path:
     p = Path(path)
     try:
         atomic_write_text(p, text)
-    except OSError as exc:
-        raise OutputError(f"{what}: expected a file in a writable folder, got {str(p)!r} ({exc.strerror})") from exc
+    except OutputError as exc:  # the atomic writer names the file and the OS's reason
+        raise OutputError(f"{what}: expected a file in a writable folder, got {str(p)!r} ({exc})") from exc
     return p
