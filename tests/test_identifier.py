@@ -103,7 +103,7 @@ def test_estimates_stay_in_the_physically_consistent_set():
     theta0[3] = 0.05
     assert TwoLinkConsistentSet(margin=1e-3).contains(theta0)
     loop, _ = adaptive_loop(arm, ConstantReference([-math.pi / 2, 0.0]), theta0, unknown=["a1", "a2", "a3", "a4"],
-                            parameter_set=TwoLinkConsistentSet(margin=1e-3), update=RelaxedUpdate(gamma=1e3))
+                            parameter_set=TwoLinkConsistentSet(margin=1e-3), update=RelaxedUpdate())
     res = balsi.simulate(loop, {"plant": [0.0, math.pi / 6, -0.4, -0.1]}, 10.0)
     events = res.events.filter(block="identifier")
     assert len(events) >= 2

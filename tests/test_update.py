@@ -122,8 +122,10 @@ def test_relaxed_update_matches_its_optimality_condition():
     A = rng.normal(size=(6, 4))
     G, Z, th0, gamma = A.T @ A, rng.normal(size=4), rng.normal(size=4), 2.5
     res = UpdateSolver(RelaxedUpdate(gamma), WholeSpace(), 4, range(4)).solve(G, Z, th0)
-    # ∇(|ϑ − θ̂|² + γ|Z − Gϑ|²) = 0  ⇔  (I + γG²) ϑ = θ̂ + γ G Z
-    np.testing.assert_allclose((np.eye(4) + gamma * G @ G) @ res.theta, th0 + gamma * G @ Z, atol=1e-10)
+    # γ is relative to ‖G‖₂ (from an SVD here): g = γ/‖G‖²,
+    # ∇(|ϑ − θ̂|² + g|Z − Gϑ|²) = 0  ⇔  (I + gG²) ϑ = θ̂ + g G Z
+    g = gamma / np.linalg.svd(G, compute_uv=False)[0] ** 2
+    np.testing.assert_allclose((np.eye(4) + g * G @ G) @ res.theta, th0 + g * G @ Z, atol=1e-10)
 
 
 def test_constrained_exact_update_projects_onto_the_feasible_affine_set():
@@ -134,11 +136,20 @@ def test_constrained_exact_update_projects_onto_the_feasible_affine_set():
     assert res.rank == 1
 
 
-def test_exact_update_outside_the_set_is_infeasible():
+def test_exact_update_outside_the_set_names_the_scenario_key_when_asked_to_stop():
     G = np.eye(2)
-    solver = UpdateSolver(ExactUpdate(), Box([0, 0], [1, 1]), 2, [0, 1])
-    with pytest.raises(balsi.InfeasibleUpdateError, match="use RelaxedUpdate"):
+    solver = UpdateSolver(ExactUpdate(fallback="error"), Box([0, 0], [1, 1]), 2, [0, 1])
+    with pytest.raises(balsi.InfeasibleUpdateError, match='identifier.update = "relaxed"'):
         solver.solve(G, [5.0, 5.0], [0.5, 0.5])
+
+
+def test_exact_update_outside_the_set_falls_back_to_the_relaxed_law_by_default():
+    # The relaxed law's answer over the box, for G = I and Z = (5, 5): the corner (1, 1),
+    # since |ϑ − θ̂|² + g|Z − ϑ|² decreases towards Z in each coordinate.
+    G = np.eye(2)
+    res = UpdateSolver(ExactUpdate(), Box([0, 0], [1, 1]), 2, [0, 1]).solve(G, [5.0, 5.0], [0.5, 0.5])
+    assert res.fallback == "relaxed" and res.record()["fallback"] == "relaxed" and res.changed
+    np.testing.assert_allclose(res.theta, [1.0, 1.0], atol=1e-6)
 
 
 def test_known_parameters_stay_fixed():

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from ..control.certainty_equivalence import estimate_names
-from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector, indices_of, reject_unknown
 from ..core.errors import InvalidArgumentError, ParameterSetError
@@ -17,9 +17,81 @@ from ..core.events import StateEvent, TimedEvent
 from .moments import RunningMoments
 from .parameter_sets import ParameterSet, WholeSpace
 from .regression import RegressionModel
+from .resolution import MomentError, Resolution
+from .trigger import RegulationTrigger, TriggerRule
 from .update import ExactUpdate, RelaxedUpdate, UpdateSolver
 
 __all__ = ["BaLSIIdentifier"]
+
+
+@dataclass(frozen=True)
+class _Arguments:
+    names: tuple[str, ...]
+    theta0: np.ndarray
+    unknown: tuple[int, ...]
+    parameter_set: ParameterSet
+    period: float | None
+
+
+def _checked(regression: Any, theta0: Any, unknown: Any, parameter_set: Any, period: Any) -> _Arguments:
+    """The constructor's arguments, checked and normalised."""
+    if not isinstance(regression, RegressionModel):
+        raise TypeError(f"regression must be a RegressionModel, got {type(regression).__name__}")
+    names = tuple(regression.parameter_names)
+    p = len(names)
+    theta0 = as_vector(theta0, "theta0", p)
+    unk = indices_of(names if unknown is None else unknown, names, "unknown")
+    if not unk:
+        raise InvalidArgumentError("unknown must name at least one parameter")
+    parameter_set = WholeSpace() if parameter_set is None else parameter_set
+    if not isinstance(parameter_set, ParameterSet):
+        raise InvalidArgumentError(f"parameter_set must be a ParameterSet, got {type(parameter_set).__name__}")
+    parameter_set.check_dimension(p)
+    if not parameter_set.contains(theta0):
+        raise ParameterSetError(
+            f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}"
+        )
+    if period is not None:
+        period = float(period)
+        if not period > 0.0 or math.isnan(period):
+            raise InvalidArgumentError(f"period must be positive (or None), got {period!r}")
+        if math.isinf(period):
+            period = None
+    return _Arguments(names, theta0, unk, parameter_set, period)
+
+
+def _trigger_rule(trigger: Any, lyapunov: Any, margin: Any) -> tuple[TriggerRule, bool]:
+    """The rule and whether its event is armed: a TriggerRule as given, a bool with V and a(e)."""
+    if isinstance(trigger, TriggerRule):
+        if lyapunov is not None or margin is not None:
+            raise InvalidArgumentError("lyapunov and margin belong to the trigger rule when trigger is a TriggerRule")
+        return trigger, True
+    if not isinstance(trigger, (bool, np.bool_)):
+        raise InvalidArgumentError(f"trigger: expected True, False or a TriggerRule, got {type(trigger).__name__}")
+    return RegulationTrigger(lyapunov, margin), bool(trigger)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Indices into the identifier's inputs and states, and per-signal noise levels."""
+
+    inputs: list[str]
+    ns: int
+    m: int
+    p: int
+    unknown: np.ndarray
+    known: np.ndarray
+    nc: int
+    theta: slice
+    i_thr: int
+    i_tau: int
+    i_t0: int
+    nx: int
+    held_names: list[str]
+    trig: np.ndarray
+    scale: np.ndarray
+    noise_signals: np.ndarray
+    noise_trigger: np.ndarray
 
 
 class BaLSIIdentifier(HybridIOSystem):
@@ -33,10 +105,14 @@ class BaLSIIdentifier(HybridIOSystem):
     - ``trigger`` (kind "trigger"): V(θ̂(τ_i), e(t)) rises through the threshold, eq. (11);
     - ``period`` (kind "period"): t = τ_i + T, eq. (9).
 
-    Both apply the same reset: compute G and Z over [t0, t], update θ̂ with the law over
-    Θ, set the new threshold and τ_i = t, and recentre the moments. The event log gets
-    the rank of G, θ̂ before and after, V, the threshold and the fit residual
-    h(θ̂⁺) = ∫∫|p − qθ̂⁺|² (zero for noise-free data and the true θ). At the start of a
+    Both apply the same reset: compute G and Z over [t0, t] and a bound on their error
+    (:class:`Resolution`), update θ̂ with the law over Θ, set the new threshold (never
+    below the floor the data resolve) and τ_i = t, and recentre the moments. The event log
+    gets the rank of G, θ̂ before and after, V, the threshold and the fit residual
+    h(θ̂⁺) = ∫∫|p − qθ̂⁺|² (zero for noise-free data and the true θ), the threshold
+    floor, and the update's conditioning (:meth:`UpdateResult.record`: ``cond``,
+    ``lambda_min``, ``sensitivity``, ``deferred``, ``misfit``,
+    ``fallback``). At the start of a
     simulation the initializer zeroes the moments, centres them at Φ(t0) and P(t0), sets
     t0 = τ_0 and the first threshold from the error at t0, and checks θ̂(t0) ∈ Θ.
 
@@ -56,17 +132,23 @@ class BaLSIIdentifier(HybridIOSystem):
     update : ExactUpdate or RelaxedUpdate, optional
         The update law (default exact).
     lyapunov : callable, optional
-        V(θ̂, e) (default :class:`TrackingLyapunov`, the paper's).
+        V(θ̂, e) of the paper's trigger (default :class:`~balsi.control.TrackingLyapunov`).
     margin : callable, optional
-        a(e) (default :class:`QuadraticMargin`, the paper's).
+        a(e) of the paper's trigger (default :class:`~balsi.control.QuadraticMargin`).
     period : float or None
         T; None disables the periodic update.
-    trigger : bool
-        Whether the regulation trigger is active.
+    trigger : bool or TriggerRule
+        Whether the paper's regulation trigger (:class:`RegulationTrigger` with
+        ``lyapunov`` and ``margin``) is active, or another trigger rule.
     trigger_signals : sequence of str, optional
         Names of the error signals (default: the regression's).
     method : {"auto", "closed-form", "cvxpy"}
         How the update is solved (see :class:`UpdateSolver`).
+    resolution : Resolution, optional
+        The accuracy of the data (solver tolerances, noise) behind the threshold floor and
+        the update's acceptance test. The default, :class:`Resolution` (), assumes exact
+        integration: only round-off is resolved away; scenarios pass their solver
+        tolerances and noise.
     name : str
         Block name.
 
@@ -91,76 +173,92 @@ class BaLSIIdentifier(HybridIOSystem):
         lyapunov: Callable[[np.ndarray, np.ndarray], float] | None = None,
         margin: Callable[[np.ndarray], float] | None = None,
         period: float | None = 5.0,
-        trigger: bool = True,
+        trigger: bool | TriggerRule = True,
         trigger_signals: Sequence[str] | None = None,
         method: Literal["auto", "closed-form", "cvxpy"] = "auto",
+        resolution: Resolution | None = None,
         name: str = "identifier",
         **kwargs: Any,
     ) -> None:
         reject_unknown(kwargs, "BaLSIIdentifier")
-        if not isinstance(regression, RegressionModel):
-            raise TypeError(f"regression must be a RegressionModel, got {type(regression).__name__}")
-        names = tuple(regression.parameter_names)
-        p = len(names)
-        theta0 = as_vector(theta0, "theta0", p)
-        unk = indices_of(names if unknown is None else unknown, names, "unknown")
-        if not unk:
-            raise InvalidArgumentError("unknown must name at least one parameter")
-        parameter_set = WholeSpace() if parameter_set is None else parameter_set
-        if not isinstance(parameter_set, ParameterSet):
-            raise InvalidArgumentError(f"parameter_set must be a ParameterSet, got {type(parameter_set).__name__}")
-        parameter_set.check_dimension(p)
-        if not parameter_set.contains(theta0):
-            raise ParameterSetError(
-                f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}"
-            )
-        update = ExactUpdate() if update is None else update
-        solver = UpdateSolver(update, parameter_set, p, unk, method)
-        lyapunov = TrackingLyapunov() if lyapunov is None else lyapunov
-        margin = QuadraticMargin() if margin is None else margin
-        if not callable(lyapunov) or not callable(margin):
-            raise InvalidArgumentError("lyapunov and margin must be callables V(theta_hat, e) and a(e)")
-        if period is not None:
-            period = float(period)
-            if not period > 0.0 or math.isnan(period):
-                raise InvalidArgumentError(f"period must be positive (or None), got {period!r}")
-            if math.isinf(period):
-                period = None
-        trig = tuple(regression.trigger_signals if trigger_signals is None else trigger_signals)
-        if trigger and not trig:
+        args = _checked(regression, theta0, unknown, parameter_set, period)
+        self.regression, self.parameter_set = regression, args.parameter_set
+        self.theta0, self.period = args.theta0, args.period
+        self.parameter_names = args.names
+        self.unknown = tuple(args.names[i] for i in args.unknown)
+        self.update_law = ExactUpdate() if update is None else update
+        self.solver = UpdateSolver(self.update_law, args.parameter_set, len(args.names), args.unknown, method)
+        self.rule, armed = _trigger_rule(trigger, lyapunov, margin)
+        self.lyapunov = getattr(self.rule, "lyapunov", None)
+        self.margin = getattr(self.rule, "margin", None)
+        self.resolution = Resolution() if resolution is None else resolution
+        if not isinstance(self.resolution, Resolution):
+            raise InvalidArgumentError(f"resolution: expected a Resolution, got {type(resolution).__name__}")
+        self.trigger_signals = tuple(regression.trigger_signals if trigger_signals is None else trigger_signals)
+        if armed and not self.trigger_signals:
             raise InvalidArgumentError("the regulation trigger needs trigger_signals (the error signals it reads)")
+        lay = self._layout(trigger_signals is None)
+        updfcn, reduced_terms = self._flow(lay)
+        events: list[StateEvent | TimedEvent] = []
+        if armed:
+            events.append(StateEvent("trigger", self._guard(lay), self._reset("trigger", lay, reduced_terms),
+                                     direction=1, priority=0, kind="trigger"))
+        if self.period is not None:
+            period = self.period
+            events.append(TimedEvent("period", lambda t, x, u, params: x[lay.i_tau] + period,
+                                     self._reset("period", lay, reduced_terms), priority=1, kind="period"))
+        x0 = np.zeros(lay.nx)
+        x0[lay.theta] = self.theta0
+        theta_sl = lay.theta
+        super().__init__(
+            updfcn,
+            lambda t, x, u, params: x[theta_sl],
+            inputs=lay.inputs,
+            outputs=estimate_names(args.names),
+            states=self.moments.state_names() + lay.held_names,
+            name=name,
+            events=events,
+            held_states=lay.held_names,
+            feedthrough=False,
+            initializer=self._initializer(lay, reduced_terms),
+            default_state=x0,
+        )
 
-        sig = tuple(regression.signal_names)
-        inputs = list(sig) + [s for s in trig if s not in sig]
-        trig_idx = np.array([inputs.index(s) for s in trig], dtype=int)
-        ns = len(sig)
-        known = np.array([i for i in range(p) if i not in unk], dtype=int)
-        unk_arr = np.array(unk, dtype=int)
-        m, pu = regression.n_equations, unk_arr.size
-        moments = RunningMoments(m, pu)
-        nc = moments.size
-        theta_sl = slice(nc, nc + p)
-        i_thr, i_tau, i_t0 = nc + p, nc + p + 1, nc + p + 2
-        nx = i_t0 + 1
-        held_names = [f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"]
-        state_names = moments.state_names() + held_names
+    # -- the steps of the construction ---------------------------------------------------
 
-        self.regression, self.parameter_set, self.update_law = regression, parameter_set, update
-        self.solver, self.moments = solver, moments
-        self.lyapunov, self.margin, self.period = lyapunov, margin, period
-        self.theta0 = theta0
-        self.parameter_names = names
-        self.unknown = tuple(names[i] for i in unk)
-        self.trigger_signals = trig
-        self._theta_slice, self._i_threshold, self._i_tau, self._i_t0 = theta_sl, i_thr, i_tau, i_t0
+    def _layout(self, default_signals: bool) -> _Layout:
+        """Where everything sits in the block's input and state vectors."""
+        reg, names = self.regression, self.parameter_names
+        p = len(names)
+        sig = tuple(reg.signal_names)
+        inputs = list(sig) + [s for s in self.trigger_signals if s not in sig]
+        unk = np.array([names.index(n) for n in self.unknown], dtype=int)
+        self.moments = RunningMoments(reg.n_equations, unk.size)
+        nc = self.moments.size
         self._n_moments = nc
+        self._theta_slice, self._i_threshold = slice(nc, nc + p), nc + p
+        self._i_tau, self._i_t0 = nc + p + 1, nc + p + 2
+        scales = tuple(reg.trigger_scales) if default_signals else ()
+        scale_idx = [sig.index(s) for s in scales] if len(scales) == len(self.trigger_signals) else []
+        trig_idx = np.array([inputs.index(s) for s in self.trigger_signals], dtype=int)
+        return _Layout(
+            inputs=inputs, ns=len(sig), m=reg.n_equations, p=p, unknown=unk,
+            known=np.array([i for i in range(p) if i not in unk], dtype=int),
+            nc=nc, theta=self._theta_slice, i_thr=nc + p, i_tau=nc + p + 1, i_t0=nc + p + 2, nx=nc + p + 3,
+            held_names=[f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"],
+            trig=trig_idx, scale=np.array(scale_idx, dtype=int) if scale_idx else trig_idx,
+            noise_signals=self.resolution.noise_of(sig), noise_trigger=self.resolution.noise_of(self.trigger_signals),
+        )
 
-        augmented = regression.augmented_terms
+    def _flow(self, lay: _Layout) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray]]:
+        """The moments' derivative and the reduced terms [[Φ, P]] it integrates."""
+        augmented, moments = self.regression.augmented_terms, self.moments
+        theta_sl, known, m, ns, pu = lay.theta, lay.known, lay.m, lay.ns, lay.unknown.size
         # [[Φ, P]] reduced to the unknowns is one product with B = [[S_u, −S_k θ_k], [0, 1]]:
         # the known parameters move to the right-hand side. B is rebuilt when θ̂ changes.
-        B = np.zeros((p + 1, pu + 1))
-        B[unk_arr, np.arange(pu)] = 1.0
-        B[p, pu] = 1.0
+        B = np.zeros((lay.p + 1, pu + 1))
+        B[lay.unknown, np.arange(pu)] = 1.0
+        B[lay.p, pu] = 1.0
         cache: list[Any] = [None]
 
         def reduced_terms(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -171,7 +269,8 @@ class BaLSIIdentifier(HybridIOSystem):
             return augmented(t, u[:ns]).dot(B)  # .dot: cheaper than @ for tiny matrices
 
         # RunningMoments.derivative, inlined: this is the hot path of every simulation.
-        i_int, i_gram, iu_flat, n_sj, q = moments.i_int, moments.i_gram, moments._iu_flat, moments.i_int.stop, pu + 1
+        i_int, i_gram, iu_flat, n_sj, q, nx = (moments.i_int, moments.i_gram, moments._iu_flat,
+                                               moments.i_int.stop, pu + 1, lay.nx)
 
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             W = reduced_terms(t, x, u)
@@ -182,45 +281,75 @@ class BaLSIIdentifier(HybridIOSystem):
             dx[i_gram] = dev.T.dot(dev).take(iu_flat)
             return dx
 
-        def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
-            return x[theta_sl]
+        return updfcn, reduced_terms
+
+    def _guard(self, lay: _Layout) -> Callable[..., float]:
+        level, theta_sl, trig, i_thr = self.rule.level, lay.theta, lay.trig, lay.i_thr
 
         def guard(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
-            return lyapunov(x[theta_sl], u[trig_idx]) - x[i_thr]
+            return level(x[theta_sl], u[trig]) - x[i_thr]
 
-        def next_update(t: float, x: np.ndarray, u: Any, params: Any) -> float:
-            return x[i_tau] + period
+        return guard
 
-        def make_reset(kind: str) -> Callable[..., tuple[np.ndarray, dict]]:
-            def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
-                x = np.array(x, dtype=float)
-                length = t - x[i_t0]
-                big = moments.window_gram(x, length)  # once: G, Z and the residual all come from it
-                G, Z = moments.split(big)
-                before = x[theta_sl].copy()
-                result = solver.solve(G, Z, before)
-                e = u[trig_idx]
-                info = {
-                    "kind": kind,
-                    "rank": result.rank,
-                    "changed": result.changed,
-                    "theta_before": before,
-                    "theta_after": result.theta.copy(),
-                    "V": float(lyapunov(before, e)),
-                    "threshold": float(x[i_thr]),
-                    "residual": moments.residual_of(big, result.theta[unk_arr]),
-                }
-                x[theta_sl] = result.theta
-                x[i_thr] = lyapunov(result.theta, e) + margin(e)
-                x[i_tau] = t
-                moments.recentre(x, length)
-                return x, info
+    def _threshold(self, lay: _Layout, theta: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+        """The threshold to hold from estimate ``theta`` at inputs ``u``, and its floor."""
+        e = u[lay.trig]
+        floor = self.rule.floor(theta, self.resolution.signal_error(u[lay.scale], lay.noise_trigger))
+        return float(self.rule.threshold(theta, e, floor)), floor
 
-            return reset
+    def _data_error(self, lay: _Layout, t: float, x: np.ndarray, u: np.ndarray, big: np.ndarray,
+                    length: float, reduced_terms: Callable[..., np.ndarray]) -> MomentError:
+        """Error bounds of the window matrix (:meth:`Resolution.moment_error`)."""
+        sums, gram = self.moments.parts(x)
+        noisy = np.flatnonzero(lay.noise_signals)
+        shifts = None
+        if noisy.size:
+            # How far Ψ moves when each measured signal moves by its RMS noise, at this instant.
+            base = reduced_terms(t, x, u)
+            shifts = np.empty((noisy.size,) + base.shape)
+            for j, k in enumerate(noisy):
+                moved = np.array(u, dtype=float)
+                moved[k] += lay.noise_signals[k]
+                shifts[j] = reduced_terms(t, x, moved) - base
+        return self.resolution.moment_error(big, sums, gram, length, shifts)
+
+    def _reset(self, kind: str, lay: _Layout, reduced_terms: Callable[..., np.ndarray]) -> Callable[..., Any]:
+        moments, solver, rule = self.moments, self.solver, self.rule
+
+        def reset(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> tuple[np.ndarray, dict]:
+            x = np.array(x, dtype=float)
+            length = t - x[lay.i_t0]
+            big = moments.window_gram(x, length)  # once: G, Z, the error and the residual all come from it
+            G, Z = moments.split(big)
+            before = x[lay.theta].copy()
+            result = solver.solve(G, Z, before, self._data_error(lay, t, x, u, big, length, reduced_terms))
+            threshold, floor = self._threshold(lay, result.theta, u)
+            info = {
+                "kind": kind,
+                "rank": result.rank,
+                "changed": result.changed,
+                "theta_before": before,
+                "theta_after": result.theta.copy(),
+                "V": rule.level(before, u[lay.trig]),
+                "threshold": float(x[lay.i_thr]),
+                "residual": moments.residual_of(big, result.theta[lay.unknown]),
+                "floor": floor,
+                **result.record(),
+            }
+            x[lay.theta] = result.theta
+            x[lay.i_thr] = threshold
+            x[lay.i_tau] = t
+            moments.recentre(x, length)
+            return x, info
+
+        return reset
+
+    def _initializer(self, lay: _Layout, reduced_terms: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+        moments, parameter_set = self.moments, self.parameter_set
 
         def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             x = np.array(x, dtype=float)
-            theta = x[theta_sl]
+            theta = x[lay.theta]
             if not np.all(np.isfinite(theta)):
                 raise InvalidArgumentError(f"{self.name}: the initial estimate is not finite: {theta.tolist()}")
             if not parameter_set.contains(theta):
@@ -228,34 +357,13 @@ class BaLSIIdentifier(HybridIOSystem):
                     f"{self.name}: the initial estimate {theta.tolist()} lies outside the parameter set"
                 )
             # Centre the moments at Ψ(t0) = [Φ | P](t0): offsets never enter the integrands.
-            moments.start(x, reduced_terms(t0, x, u)[:m])
-            e = u[trig_idx]
-            x[i_thr] = lyapunov(theta, e) + margin(e)
-            x[i_tau] = t0
-            x[i_t0] = t0
+            moments.start(x, reduced_terms(t0, x, u)[: lay.m])
+            x[lay.i_thr] = self._threshold(lay, theta, u)[0]
+            x[lay.i_tau] = t0
+            x[lay.i_t0] = t0
             return x
 
-        events: list[StateEvent | TimedEvent] = []
-        if trigger:
-            events.append(StateEvent("trigger", guard, make_reset("trigger"), direction=1, priority=0, kind="trigger"))
-        if period is not None:
-            events.append(TimedEvent("period", next_update, make_reset("period"), priority=1, kind="period"))
-
-        x0 = np.zeros(nx)
-        x0[theta_sl] = theta0
-        super().__init__(
-            updfcn,
-            outfcn,
-            inputs=inputs,
-            outputs=estimate_names(names),
-            states=state_names,
-            name=name,
-            events=events,
-            held_states=held_names,
-            feedthrough=False,
-            initializer=initializer,
-            default_state=x0,
-        )
+        return initializer
 
     def compiled_kernel(self, params: Any) -> Any:
         """The compiled kernel (None when the regression or V has none); see :mod:`balsi.core.kernels`.

@@ -1,8 +1,8 @@
 """Compiled kernels of the BaLSI identifier and of the momentum regression.
 
 The identifier's kernel computes exactly what its Python ``updfcn`` and trigger guard
-compute (moments of the reduced terms [[Φ, P]] about their centre, and
-V(θ̂, e) − threshold). Its module is generated per shape: the sizes, which parameters
+compute (moments of the reduced terms [[Φ, P]] about their centre, and the trigger rule's
+level V(θ̂, e) − the held threshold). Its module is generated per shape: the sizes, which parameters
 are unknown and the names of the regression's and the Lyapunov function's kernels are
 literals of the source; the values (the regression's constants, the Lyapunov weights)
 are in the parameter vector.
@@ -59,7 +59,9 @@ def terms(t, s, p, A):
 def identifier_kernel(ident: Any) -> BlockKernel | None:
     """The kernel of a :class:`~balsi.identify.BaLSIIdentifier`, or None.
 
-    None when the regression or the Lyapunov function has no kernel.
+    None when the regression or the trigger rule's level (the paper's V) has no kernel.
+    The trigger rule's threshold and its floor are held states set by the reset, which
+    runs in Python on both backends, so the compiled guard is the rule's level minus it.
 
     Parameters
     ----------
@@ -75,14 +77,14 @@ def identifier_kernel(ident: Any) -> BlockKernel | None:
     if regression is None:
         return None
     terms_of = getattr(regression, "terms_kernel", None)
-    lyap_of = getattr(getattr(ident, "lyapunov", None), "kernel", None)
-    if terms_of is None or lyap_of is None:
+    level_of = getattr(getattr(ident, "rule", None), "kernel", None)
+    if terms_of is None or level_of is None:
         return None
-    terms = terms_of()
-    if terms is None:
+    terms, level = terms_of(), level_of()
+    if terms is None or level is None:
         return None
     terms_ref, terms_p = terms
-    lyap_ref, lyap_p = lyap_of()
+    lyap_ref, lyap_p = level
     lyap_p = np.asarray(lyap_p, dtype=float)
     names = ident.parameter_names
     p = len(names)

@@ -79,6 +79,16 @@ class RunningMoments:
         s = state[self.i_sum].reshape(self.m, self.p + 1)
         return s, self._symmetric(state)
 
+    def parts(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """S = ∫(Ψ − C), shape (m, p+1), and Q = ∫(Ψ − C)ᵀ(Ψ − C), shape (p+1, p+1).
+
+        Raises
+        ------
+        DataError
+            If the moments are not finite.
+        """
+        return self._unpack(state)
+
     def _symmetric(self, state: np.ndarray) -> np.ndarray:
         """∫(Ψ − C)ᵀ(Ψ − C) as a full matrix, from its stored upper triangle."""
         full = np.zeros_like(self._full)

@@ -39,6 +39,9 @@ class RegressionModel(ABC):
         Number of rows m of Φ and P.
     trigger_signals : tuple of str
         Default names of the error signals the regulation trigger reads.
+    trigger_scales : tuple of str
+        Measured signals, one per trigger signal, whose size sets how finely the integrator
+        resolves that error (for e = q − q_des: q); empty: the error signals themselves.
 
     Examples
     --------
@@ -57,6 +60,7 @@ class RegressionModel(ABC):
     signal_names: tuple[str, ...] = ()
     n_equations: int = 0
     trigger_signals: tuple[str, ...] = ()
+    trigger_scales: tuple[str, ...] = ()
 
     @abstractmethod
     def terms(self, t: float, signals: np.ndarray) -> Terms:
@@ -156,6 +160,7 @@ class MomentumRegression(RegressionModel):
         self.signal_names = tuple(sig["q"] + sig["qd"] + sig["tau"])
         self.n_equations = n
         self.trigger_signals = tuple(sig["e_q"] + sig["e_qd"])
+        self.trigger_scales = tuple(sig["q"] + sig["qd"])
         self._n = n
         self._zero = np.zeros(n)
 

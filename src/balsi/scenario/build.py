@@ -29,6 +29,7 @@ from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
 from ..identify.parameter_sets import Box, ParameterSet, TwoLinkConsistentSet, WholeSpace
 from ..identify.regression import MomentumRegression
+from ..identify.resolution import Resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
@@ -294,6 +295,16 @@ def _noisy(sc: Scenario, plant_object: Any) -> Any:
                        components=noise.components, seed=noise.seed, name=PLANT)
 
 
+def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
+    """What the identifier's data resolve: the solver's tolerances and the measurement noise."""
+    noise = sc.noise
+    levels = {s: noise.angle for s in sig["q"] + sig["e_q"]} | {s: noise.rate for s in sig["qd"] + sig["e_qd"]}
+    return Resolution(
+        rtol=sc.simulation.rtol, atol=sc.simulation.atol, noise=levels if noise.active else {},
+        noise_time=1.0 / (2.0 * noise.bandwidth) if noise.active else None,
+    )
+
+
 def build_case(
     sc: Scenario,
     identify: bool = True,
@@ -399,13 +410,14 @@ def build_case(
     )
     if identify:
         if update is None:
-            update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
+            update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate(fallback=ident.fallback)
         pset = _parameter_set(sc, model) if parameter_set is None else parameter_set
         try:
             estimator: Any = BaLSIIdentifier(
                 MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
                 lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-                method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
+                method=ident.method, resolution=_resolution(sc, sig),  # type: ignore[arg-type]  # validated
+                name=IDENTIFIER,
             )
         except BalsiError as exc:
             raise ScenarioError(f"identifier: {exc}") from exc

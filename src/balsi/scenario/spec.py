@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..hybrid.simulator import DEFAULT_SOLVER
-from ..identify.update import RelaxedUpdate
+from ..identify.update import ExactUpdate, RelaxedUpdate
 
 if TYPE_CHECKING:  # pragma: no cover
     from .build import Case
@@ -258,7 +258,10 @@ class IdentifierSpec:
     update : {"exact", "relaxed"}
         Update law: exact least squares, or the relaxed law with ``gamma``.
     gamma : float
-        γ of the relaxed law.
+        γ of the relaxed law, relative to ‖G‖ (scale-free).
+    fallback : {"relaxed", "error"}
+        What the exact law does at an event where it has no solution in Θ (noisy data):
+        use the relaxed law for that event (recorded in the event log) or stop.
     period : float or None
         T, the longest time between updates [s]; None (TOML ``"none"``): no periodic update.
     trigger : bool
@@ -283,6 +286,7 @@ class IdentifierSpec:
     bounds: FrozenDict = field(default_factory=FrozenDict)
     update: str = "exact"
     gamma: float = RelaxedUpdate.gamma
+    fallback: str = ExactUpdate.fallback
     period: float | None = 5.0
     trigger: bool = True
     margin: float = QuadraticMargin.gain

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import ScenarioError
+from ..identify.update import FALLBACKS
 from .spec import (
     BUILTIN_PREFIX,
     SECTIONS,
@@ -375,6 +376,7 @@ def _identifier(raw: Any) -> IdentifierSpec:
         "bounds": _bounds,
         "update": lambda v, k: _string(v, k, ("exact", "relaxed")),
         "gamma": lambda v, k: _number(v, k, low="positive"),
+        "fallback": lambda v, k: _string(v, k, FALLBACKS),
         "period": _period,
         "trigger": _boolean,
         "margin": lambda v, k: _number(v, k, low="positive"),
@@ -393,6 +395,8 @@ def _identifier(raw: Any) -> IdentifierSpec:
         raise ScenarioError(f'{key}.bounds: missing required key (for {key}.parameter_set = "box")')
     if "gamma" in out and out.get("update", IdentifierSpec.update) != "relaxed":
         raise ScenarioError(f'{key}.gamma: applies to {key}.update = "relaxed" only')
+    if "fallback" in out and out.get("update", IdentifierSpec.update) != "exact":
+        raise ScenarioError(f'{key}.fallback: applies to {key}.update = "exact" only')
     return IdentifierSpec(**out)
 
 
@@ -640,6 +644,8 @@ def doc_from_scenario(sc: Scenario) -> dict[str, Any]:
             continue
         if f.name == "gamma" and ident.update != "relaxed":
             continue
+        if f.name == "fallback" and (ident.update != "exact" or value == IdentifierSpec.fallback):
+            continue  # the default is left out, so a later update = "relaxed" does not clash
         table[f.name] = NO_PERIOD if f.name == "period" and value is None else _doc_value(value)
     doc["identifier"] = table
     for section in ("initial", "simulation", "noise"):
