@@ -190,3 +190,118 @@ def test_identifier_declares_its_events_and_held_states():
     assert "threshold" in ident.held_states and "theta[a1]" in ident.held_states
     assert not ident.feedthrough
     assert isinstance(ident.parameter_set, WholeSpace)
+
+
+# -- the numerical floor, the trigger rule as an object, the event record ------------------
+
+def _init_state(ident, u):
+    return ident.initializer(0.0, ident.default_state.copy(), np.asarray(u, dtype=float), {})
+
+
+def test_the_threshold_never_falls_below_what_the_integration_resolves():
+    # At e = 0 the paper's threshold V + a is 0; with rtol, atol the floor is V at
+    # δ_i = (safety·rtol + u)·|x_i| + safety·atol (x the state behind e), written out here.
+    arm = TwoLinkArm()
+    res = balsi.identify.Resolution(rtol=1e-9, atol=1e-11)
+    ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), resolution=res)
+    q, qd = np.array([-math.pi / 2, 0.3]), np.array([0.0, -2.0])
+    u = np.concatenate([q, qd, [0.0, 0.0], np.zeros(4)])  # q, qd, tau, e_q = e_qd = 0
+    delta = (10 * 1e-9 + 2.0**-53) * np.abs(np.concatenate([q, qd])) + 10 * 1e-11
+    expected = 0.5 * (delta[:2] @ delta[:2] + 2.5 * delta[2:] @ delta[2:])
+    assert ident.threshold(_init_state(ident, u)) == pytest.approx(expected, rel=1e-12)
+    # Above the floor the threshold is the paper's V(e) + a(e).
+    e = np.array([0.1, -0.2, 0.05, 0.3])
+    u[6:] = e
+    paper = 0.5 * (e[:2] @ e[:2] + 2.5 * e[2:] @ e[2:]) + 0.8 * e @ e
+    assert ident.threshold(_init_state(ident, u)) == pytest.approx(paper, rel=1e-14)
+
+
+def test_the_floor_grows_with_the_noise_of_the_trigger_signals():
+    arm = TwoLinkArm()
+    noise = {"e_q1": 1e-4, "e_q2": 1e-4, "e_qd1": 1e-3, "e_qd2": 1e-3}
+    ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(),
+                            resolution=balsi.identify.Resolution(noise=noise))
+    u = np.zeros(10)
+    d = 4.0 * np.array([1e-4, 1e-4, 1e-3, 1e-3])  # noise_peak · RMS (the state itself is 0)
+    assert ident.threshold(_init_state(ident, u)) == pytest.approx(0.5 * (d[:2] @ d[:2] + 2.5 * d[2:] @ d[2:]))
+
+
+class _Energy(balsi.identify.TriggerRule):
+    """A different rule: fire when the rate error's square grows by 0.01 (at least the floor)."""
+
+    def level(self, theta, e):
+        return float(e[1] ** 2)
+
+    def threshold(self, theta, e, floor):
+        return max(float(e[1] ** 2) + 0.01, floor)
+
+
+def test_a_new_trigger_rule_is_one_class():
+    model = Pendulum()
+    ident_kwargs = dict(trigger=_Energy(), period=None)
+    loop, ident = adaptive_loop(model, ConstantReference([math.pi / 2]), [0.3, 1.0], **ident_kwargs)
+    res = balsi.simulate(loop, {"plant": [0.2, 0.0]}, 6.0)
+    events = res.events.filter(block="identifier")
+    assert events and all(ev.info["kind"] == "trigger" for ev in events)
+    thresholds = [0.01]  # at t0 the rate error is 0
+    for ev in events:  # each fires where e_qd² reached the threshold the rule set before
+        assert ev.info["threshold"] == pytest.approx(thresholds[-1], rel=1e-12)
+        assert ev.info["V"] == pytest.approx(ev.info["threshold"], rel=1e-6)
+        k = np.flatnonzero(res.time == ev.t)[-1]  # the sample after the reset
+        thresholds.append(res.output("e_qd1")[k] ** 2 + 0.01)
+    with pytest.raises(balsi.InvalidArgumentError, match="belong to the trigger rule"):
+        BaLSIIdentifier(MomentumRegression(model), [0.3, 1.0], trigger=_Energy(), margin=lambda e: 0.0)
+    with pytest.raises(balsi.InvalidArgumentError, match="trigger: expected True, False or a TriggerRule"):
+        BaLSIIdentifier(MomentumRegression(model), [0.3, 1.0], trigger="yes")
+
+
+def test_each_update_records_its_conditioning_and_a_bound_that_holds():
+    # Noise-free data: the exact answer is the true θ, so |θ̂⁺ − θ| must be within the bound.
+    arm = TwoLinkArm()
+    loop, ident = adaptive_loop(arm, ConstantReference([-math.pi / 2, 0.0]), balsi.cases.paper_theta_hat0(),
+                                unknown=["a1", "a2", "a3", "a4"],
+                                resolution=balsi.identify.Resolution(rtol=1e-9, atol=1e-11))
+    res = balsi.simulate(loop, {"plant": [0.0, math.pi / 6, -0.4, -0.1]}, 12.0)
+    events = res.events.filter(block="identifier")
+    assert [ev.info["changed"] for ev in events] == [True, False, False]
+    for ev in events:
+        info = ev.info
+        assert info["cond"] >= 1.0 and info["lambda_min"] > 0.0 and info["deferred"] == 0
+        assert info["fallback"] is None
+        err = np.linalg.norm(info["theta_after"][:4] - arm.base_parameters()[:4])
+        assert err <= info["sensitivity"]
+
+
+def test_an_infeasible_exact_update_falls_back_to_the_relaxed_law_and_says_so():
+    # Θ excludes the true a1 = 3.34: G θ = Z has no solution in it.
+    arm = TwoLinkArm()
+    box = balsi.identify.Box([0.0, 0.0, 0.0, -1.0, -100, -100, -100], [3.0, 2.0, 2.0, 1.0, 100, 100, 100])
+    theta0 = arm.base_parameters().copy()
+    theta0[0] = 2.5
+    loop, ident = adaptive_loop(arm, ConstantReference([-math.pi / 2, 0.0]), theta0,
+                                unknown=["a1", "a2", "a3", "a4"], parameter_set=box)
+    res = balsi.simulate(loop, {"plant": [0.0, math.pi / 6, -0.4, -0.1]}, 8.0)
+    first = res.events.filter(block="identifier")[0]
+    assert first.info["fallback"] == "relaxed" and first.info["changed"]
+    assert box.contains(first.info["theta_after"], tol=1e-6)
+    loop, ident = adaptive_loop(arm, ConstantReference([-math.pi / 2, 0.0]), theta0,
+                                unknown=["a1", "a2", "a3", "a4"], parameter_set=box,
+                                update=balsi.identify.ExactUpdate(fallback="error"))
+    with pytest.raises(balsi.InfeasibleUpdateError, match='identifier.update = "relaxed"'):
+        balsi.simulate(loop, {"plant": [0.0, math.pi / 6, -0.4, -0.1]}, 8.0)
+
+
+def test_bad_resolution_settings_are_refused():
+    R = balsi.identify.Resolution
+    for kwargs, match in [
+        (dict(rtol=-1.0), "rtol: expected a finite non-negative number"),
+        (dict(atol="x"), "atol: expected a non-negative number"),
+        (dict(noise={"q1": float("nan")}), r"noise\['q1'\]: expected a finite non-negative"),
+        (dict(noise=[1.0]), "noise: expected a mapping"),
+        (dict(safety=0.5), "safety: expected a number >= 1"),
+        (dict(noise_time=0.0), "noise_time"),
+    ]:
+        with pytest.raises(balsi.InvalidArgumentError, match=match):
+            R(**kwargs)
+    with pytest.raises(balsi.InvalidArgumentError, match="resolution: expected a Resolution"):
+        BaLSIIdentifier(MomentumRegression(TwoLinkArm()), TwoLinkArm().base_parameters(), resolution=1e-9)

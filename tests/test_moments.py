@@ -193,3 +193,52 @@ def test_non_finite_moments_raise_data_error():
     state[mom.i_gram] = np.nan
     with pytest.raises(balsi.DataError, match="not finite"):
         mom.gram(state, 1.0)
+
+
+def _window(D, t):
+    """2(L ∫DᵀD − (∫D)ᵀ(∫D)) by the trapezoidal rule, D of shape (N, m, q)."""
+    L = t[-1] - t[0]
+    S = np.trapezoid(D, t, axis=0)
+    Q = np.trapezoid(np.einsum("kia,kib->kab", D, D), t, axis=0)
+    return 2.0 * (L * Q - S.T @ S), S, Q
+
+
+@pytest.mark.parametrize("offset", [0.0, 50.0])
+def test_the_moment_error_bound_covers_any_relative_error_of_the_deviations(offset):
+    # Brute force: every admissible perturbation |δD| ≤ rel·|D| of the deviations moves the
+    # window matrix by at most the stated bound, entry by entry.
+    from balsi.identify import Resolution
+
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 7.0, 2001)
+    freqs = rng.uniform(0.2, 3.0, size=(2, 3))
+    D = np.sin(freqs[None] * t[:, None, None] + rng.uniform(0, 6, size=(2, 3))) + offset * t[:, None, None] / 7.0
+    big, S, Q = _window(D, t)
+    res = Resolution(rtol=1e-6, safety=1.0)
+    bound = res.moment_error(big, S, Q, t[-1] - t[0]).matrix
+    worst = np.zeros_like(big)
+    for _ in range(50):
+        s = np.sign(rng.normal(size=(1, 2, 3))) * np.cos(rng.uniform(0, 5, size=(1, 2, 3)) * t[:, None, None])
+        moved, _, _ = _window(D + res.relative * np.abs(D) * s, t)
+        worst = np.maximum(worst, np.abs(moved - big))
+    assert np.all(worst <= bound)
+    assert worst.max() > 1e-3 * bound.max()  # the bound is not vacuous either
+
+
+def test_the_residual_bound_sees_noise_that_moves_phi_and_p_together():
+    # Ψ = [Φ | P] with P = Φ θ exactly, and noise that shifts Φ and P consistently:
+    # Z − G θ does not move, and the residual bound is far below |δZ| + |δG||θ|.
+    from balsi.identify import Resolution
+
+    t = np.linspace(0.0, 5.0, 1001)
+    theta = np.array([2.0, -1.0])
+    phi = np.stack([np.sin(t), np.cos(2 * t)], axis=-1)[:, None, :]  # (N, 1, 2)
+    D = np.concatenate([phi, phi @ theta[:, None]], axis=2)
+    big, S, Q = _window(D, t)
+    shift = np.zeros((1, 2, 3))
+    shift[0, 0, :2] = [1e-3, 2e-3]
+    shift[0, 0, 2] = shift[0, 0, :2] @ theta  # the same noise seen through P
+    err = Resolution(noise={"x": 1e-3}, noise_time=0.1).moment_error(big, S, Q, 5.0, shift)
+    loose = err.matrix[:2, 2] + err.matrix[:2, :2] @ np.abs(theta)
+    assert np.all(err.residual(theta) < 1e-2 * loose)
+    assert np.all(err.residual(theta + 0.1) > err.residual(theta))

@@ -1,5 +1,7 @@
 """Property tests of the update laws (21) and (23) and of the parameter sets Θ."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import assume, given
@@ -215,3 +217,114 @@ def test_paper_initial_guess_is_not_physically_consistent():
     theta0 = balsi.cases.paper_theta_hat0()
     assert not TwoLinkConsistentSet().contains(theta0)
     assert TwoLinkConsistentSet().contains(balsi.models.TwoLinkArm().base_parameters())
+
+
+# -- the numerical floor: relative acceptance, conditioning, deferral, scale-free γ ----------
+
+def _ill_conditioned(c=1.0):
+    """G = c·V diag(1, 1e-6) Vᵀ with a known θ and Z = G θ exactly (a rotation V)."""
+    a = 0.3
+    V = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    G = c * V @ np.diag([1.0, 1e-6]) @ V.T
+    theta = np.array([1.5, -0.7])
+    return G, G @ theta, theta, V
+
+
+@pytest.mark.parametrize("c", [1.0, 1e-6, 1e8])
+def test_acceptance_is_relative_to_the_data_error_on_an_ill_conditioned_G(c):
+    G, Z, theta, V = _ill_conditioned(c)
+    error = np.full((3, 3), 1e-10 * c)  # entrywise error of [[G, Z], [Zᵀ, H]]
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
+    # An offset along the weak direction that the data cannot see (1e-6·1e-4 < error): kept,
+    # and the reported sensitivity covers the distance to the exact answer θ.
+    near = theta + 1e-4 * V[:, 1]
+    kept = solver.solve(G, Z, near, error)
+    assert not kept.changed and kept.rank == 2 and kept.deferred == 0
+    np.testing.assert_array_equal(kept.theta, near)
+    assert np.linalg.norm(kept.theta - theta) <= kept.sensitivity
+    assert kept.cond == pytest.approx(1e6, rel=1e-6) and kept.lambda_min == pytest.approx(1e-6 * c, rel=1e-6)
+    # An offset the data do see (1e-6·1 ≫ error): moved to the exact answer, within the bound.
+    far = theta + 1.0 * V[:, 1]
+    moved = solver.solve(G, Z, far, error)
+    assert moved.changed and moved.misfit > 1.0
+    np.testing.assert_allclose(moved.theta, theta, atol=1e-9)
+    assert np.linalg.norm(moved.theta - theta) <= moved.sensitivity
+
+
+def test_a_direction_below_the_data_error_is_deferred_not_fitted():
+    G, Z, theta, V = _ill_conditioned()
+    error = np.full((3, 3), 1e-6)  # |δG v_weak| ~ 2e-6 > λ_weak / 2
+    start = theta + 0.5 * V[:, 0] + 0.5 * V[:, 1]
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1]).solve(G, Z + 1e-7, start, error)
+    assert res.rank == 1 and res.deferred == 1 and res.changed
+    # θ̂ moved only along the strong direction, to within its resolution of the exact answer.
+    step = res.theta - start
+    assert abs(step @ V[:, 1]) < 1e-12
+    assert abs((res.theta - theta) @ V[:, 0]) <= res.sensitivity
+
+
+def test_sensitivity_bounds_the_effect_of_any_admissible_data_error():
+    # Brute force: perturb G and Z entrywise within the stated error and solve exactly.
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(8, 4)) @ np.diag([1.0, 0.3, 0.05, 0.01])
+    G, theta = A.T @ A, rng.normal(size=4)
+    big = np.block([[G, (G @ theta)[:, None]], [(G @ theta)[None, :], np.zeros((1, 1))]])
+    error = 1e-9 * np.abs(big) + 1e-12
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 4, range(4))
+    exact = solver.solve(G, G @ theta, np.zeros(4), error)
+    for _ in range(200):
+        d = error * rng.uniform(-1.0, 1.0, size=error.shape)
+        d = 0.5 * (d + d.T)
+        res = UpdateSolver(ExactUpdate(), WholeSpace(), 4, range(4)).solve(G + d[:4, :4], G @ theta + d[:4, 4],
+                                                                            np.zeros(4))
+        assert np.linalg.norm(res.theta - exact.theta) <= exact.sensitivity
+
+
+def test_without_an_error_only_round_off_is_resolved_away():
+    # The exact-arithmetic limit: a misfit at the level of round-off is no change, 1e-10 is.
+    G, Z, theta, _ = _ill_conditioned()
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
+    assert not solver.solve(G, Z, theta * (1.0 + 1e-16)).changed
+    res = solver.solve(G, Z + 1e-10, theta)
+    assert res.changed and res.rank == 2
+
+
+@pytest.mark.parametrize("theta_set", [WholeSpace(), Box([-5.0, -5.0], [5.0, 0.0])], ids=["closed-form", "box"])
+def test_relaxed_gamma_is_scale_free(theta_set):
+    G, Z, _, _ = _ill_conditioned()
+    start = np.array([0.0, 0.0])
+    law = RelaxedUpdate(gamma=1e3)
+    base = UpdateSolver(law, theta_set, 2, [0, 1]).solve(G, Z, start)
+    for c in (1e-4, 1e5):
+        scaled = UpdateSolver(law, theta_set, 2, [0, 1]).solve(c * G, c * Z, start)
+        np.testing.assert_allclose(scaled.theta, base.theta, rtol=1e-6, atol=1e-8)
+    assert base.changed
+
+
+def test_the_default_relative_gamma_fits_directions_down_to_1e_minus_4_of_the_norm():
+    # g λ² = γ (λ/‖G‖)²: with the default γ = 1e8 a direction with λ = 1e-2 ‖G‖ is fitted to
+    # 1e-4 relative (gain 1/(1 + 1/(g λ²))), checked over a box with Clarabel and in closed form.
+    a = 0.3
+    V = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    G = V @ np.diag([1.0, 1e-2]) @ V.T
+    theta = np.array([1.5, -0.7])
+    for theta_set in (WholeSpace(), Box([-5.0, -5.0], [5.0, 5.0])):
+        res = UpdateSolver(RelaxedUpdate(), theta_set, 2, [0, 1]).solve(G, G @ theta, np.zeros(2))
+        np.testing.assert_allclose(res.theta, theta, atol=1e-4 * np.linalg.norm(theta))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(fallback="maybe"), "fallback: expected one of"),
+    (dict(data_tol=-1.0), "data_tol: expected a number in"),
+])
+def test_bad_exact_update_settings_are_refused(kwargs, match):
+    with pytest.raises(balsi.InvalidArgumentError, match=match):
+        ExactUpdate(**kwargs)
+
+
+def test_bad_error_bounds_are_refused():
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
+    with pytest.raises(balsi.InvalidArgumentError, match=r"error: expected a MomentError or shape \(3, 3\)"):
+        solver.solve(np.eye(2), [1.0, 1.0], np.zeros(2), np.zeros((2, 2)))
+    with pytest.raises(balsi.DataError, match="error is not finite"):
+        solver.solve(np.eye(2), [1.0, 1.0], np.zeros(2), np.full((3, 3), np.nan))

@@ -6,6 +6,8 @@ from .identifier import BaLSIIdentifier
 from .moments import RunningMoments
 from .parameter_sets import Box, ParameterSet, Polytope, TwoLinkConsistentSet, WholeSpace
 from .regression import MomentumRegression, RegressionModel, StateSpaceRegression
+from .resolution import MomentError, Resolution
+from .trigger import RegulationTrigger, TriggerRule
 from .update import ExactUpdate, RelaxedUpdate, UpdateResult, UpdateSolver, numerical_rank
 
 __all__ = [
@@ -26,4 +28,8 @@ __all__ = [
     "UpdateResult",
     "UpdateSolver",
     "numerical_rank",
+    "Resolution",
+    "MomentError",
+    "TriggerRule",
+    "RegulationTrigger",
 ]

@@ -138,13 +138,15 @@ class Resolution:
         """
         L = float(length)
         rel = self.relative
-        # Integration: every moment state is off by rel·|its integrand's size| + atol, so the
-        # difference L·Q − SᵀS is off by the size of its *terms*, not of the (smaller) result.
+        # Integration: the deviations D = Ψ − C are off by up to rel·|D| (and each state by
+        # atol). Then |δ∫D_iᵀD_j| ≤ 2 rel ∫|D_i||D_j| ≤ 2 rel √(Q_ii Q_jj), and |δS_j| ≤
+        # rel ∫|D_j| ≤ rel √(L Q_jj) with |S_j| ≤ √(L Q_jj) (Cauchy–Schwarz), so both terms
+        # of 2(L·Q − SᵀS) are off by 2 rel L √(Q_ii Q_jj): the size of the terms, not of
+        # the (smaller) difference.
         q_diag = np.sqrt(np.maximum(np.diag(gram), 0.0))
         s_norm = np.sqrt((sums * sums).sum(axis=0))
-        terms = L * np.outer(q_diag, q_diag) + np.outer(s_norm, s_norm)
         atol = self.safety * self.atol
-        integration = 2.0 * (2.0 * rel * terms + atol * (L + np.add.outer(s_norm, s_norm)))
+        integration = 8.0 * rel * L * np.outer(q_diag, q_diag) + 2.0 * atol * (L + np.add.outer(s_norm, s_norm))
         if shifts is None or not np.any(shifts) or not L > 0.0:
             return MomentError(integration, big, L, None, 0.0, 0.0)
         m = shifts.shape[1] // 2

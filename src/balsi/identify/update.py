@@ -431,7 +431,9 @@ class UpdateSolver:
             return UpdateResult(theta_full.copy(), 0, False, deferred=deferred)
         vr, lr, er = vec[:, used], lam[used], e_k[used]
         misfit = Z - G @ theta_u
-        ratio = float((np.abs(vr.T @ misfit) / errors.along(vr, theta_u)).max())
+        seen, floor = np.abs(vr.T @ misfit), errors.along(vr, theta_u)
+        ratio = float(np.max(np.where(floor > 0.0, seen / np.where(floor > 0.0, floor, 1.0),
+                                      np.where(seen > 0.0, np.inf, 0.0))))
         keep = ratio <= 1.0
         if isinstance(law, ExactUpdate) and law.data_tol > 0.0:
             keep = keep or math.sqrt(misfit.dot(misfit)) <= law.data_tol * (
