@@ -7,6 +7,7 @@ joints, true parameters known or not); :func:`paper_summary` is the document of
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -174,6 +175,9 @@ def event_records(case: Case, res: HybridResponse) -> list[dict[str, Any]]:
             "theta_after": [float(v) for v in info["theta_after"]],
             "V": float(info["V"]),
             "threshold": float(info["threshold"]),
+            # The update's conditioning and the trigger floor (docs/method.md); inf is written as null.
+            **{k: (None if isinstance(info[k], float) and not math.isfinite(info[k]) else info[k])
+               for k in ("floor", "cond", "lambda_min", "sensitivity", "deferred", "misfit", "fallback") if k in info},
         })
     return out
 
