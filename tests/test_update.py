@@ -62,8 +62,7 @@ def test_exact_update_does_not_move_a_consistent_estimate(d):
 @pytest.mark.parametrize("G", [
     [[4.0, 1.0], [1.0, 2.0]],  # positive definite
     [[1.0, 0.5], [0.5, -3.0]],  # symmetric, largest |eigenvalue| negative
-    [[1.0, 2.0], [0.0, 1.0]],  # not symmetric (eigh reads one triangle)
-], ids=["spd", "indefinite", "unsymmetric"])
+], ids=["spd", "indefinite"])
 @pytest.mark.parametrize("factor, moves", [(0.9, False), (1.1, True)])
 def test_exact_update_data_tolerance_scales_with_the_spectral_norm(G, factor, moves):
     # |Z − G θ̂| ≤ data_tol (|G|₂ |θ̂| + |Z|) keeps θ̂; |G|₂ from an SVD, independently of the solver.

@@ -118,7 +118,8 @@ class UpdateResult:
         Number of directions of G the update used (eigenvalues above both the relative
         ``rank_tol`` and the data's error).
     changed : bool
-        Whether θ̂ moved: the data contradicted it by more than their resolution.
+        Whether θ̂ moved: the data contradicted it by more than their resolution, and the
+        move is larger than the estimate's sensitivity.
     cond : float
         λ_max / λ_min of G over the directions used (inf when none).
     lambda_min : float
@@ -297,6 +298,24 @@ def _moment_error(error: Any, pu: int) -> MomentError | None:
     return MomentError(E, np.zeros_like(E), 0.0, None, 0.0, 0.0)
 
 
+def _relaxed_gain(gamma: float, norm_g: float, lam: np.ndarray) -> np.ndarray:
+    """The relaxed law's gain g λ / (1 + g λ²) per direction, g = γ / ‖G‖² (scale-free)."""
+    g = gamma / (norm_g * norm_g)
+    return g * lam / (1.0 + g * lam * lam)
+
+
+def _sensitivity(errors: _Errors, vr: np.ndarray, lr: np.ndarray, er: np.ndarray, Z: np.ndarray,
+                 theta_u: np.ndarray, gain: np.ndarray, exact: bool) -> float:
+    """First order: the law moves θ̂ by gain_k · v_kᵀ(Z − G θ̂) along v_k, so an error δ(Z − G θ̂)
+    moves its answer by gain_k |v_kᵀ δ(Z − G θ̂)|, with λ_k itself off by ≤ e_k; the exact law's
+    answer also fits v_kᵀ(Z − G θ) = 0, so what θ̂ leaves of it counts too."""
+    b_k = errors.along(vr, theta_u)
+    if exact:
+        b_k = b_k + np.abs(vr.T @ Z - lr * (vr.T @ theta_u))  # the residual in G's eigenbasis
+    b_k = b_k * gain * lr / (lr - er)
+    return float(np.sqrt(b_k.dot(b_k)))
+
+
 class UpdateSolver:
     """Solve an update law over Θ for the unknown entries of θ, the rest fixed.
 
@@ -373,8 +392,7 @@ class UpdateSolver:
                  misfit: np.ndarray, theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray:
         g = gamma / (norm_g * norm_g)  # scale-free: γ relative to ‖G‖²
         if self.closed_form:
-            gain = g * lr / (1.0 + g * lr * lr)
-            return theta_u + vr @ (gain * (vr.T @ misfit))
+            return theta_u + vr @ (_relaxed_gain(gamma, norm_g, lr) * (vr.T @ misfit))
         problem = self._problem(False)
         pu, rank = theta_u.size, lr.size
         root = math.sqrt(g) / problem.scale
@@ -396,7 +414,9 @@ class UpdateSolver:
         be an artefact of it, so its direction is deferred to later data). θ̂ is kept when
         the misfit along each of those directions, |v_kᵀ(Z − G θ̂)|, is within its
         resolution |v_k|ᵀ |δ(Z − G θ̂)| (or, for the exact law, within
-        ``data_tol`` (|G| |θ̂| + |Z|)).
+        ``data_tol`` (|G| |θ̂| + |Z|)), and when the law's answer is within the sensitivity
+        of the estimate (:attr:`UpdateResult.sensitivity`) of θ̂: a move that small is not
+        measurable, so θ̂ is kept and the event is not counted as a change.
         With ``error`` None the resolution is the round-off of the arithmetic alone.
 
         Parameters
@@ -455,13 +475,19 @@ class UpdateSolver:
             new_u = solved
         else:
             new_u = self._relaxed(law.gamma, errors.norm_g, vr, lr, Z, misfit, theta_u, theta_full)
-        # First order: θ̂ − θ̂_exact = Σ_k v_k v_kᵀ(δZ − δG θ̂ + residual) / λ_k, with λ_k off by ≤ e_k.
-        b_k = (np.abs(vr.T @ (Z - G @ new_u)) + errors.along(vr, new_u)) / (lr - er)
+        gamma = law.gamma if isinstance(law, RelaxedUpdate) else (RelaxedUpdate.gamma if fallback else None)
+        gain = 1.0 / lr if gamma is None else _relaxed_gain(gamma, errors.norm_g, lr)
+        sensitivity = _sensitivity(errors, vr, lr, er, Z, new_u, gain, exact=gamma is None)
+        step = float(np.linalg.norm(new_u - theta_u))
+        if not keep and step <= sensitivity:
+            # The move is within the new estimate's own resolution: nothing measurable changes.
+            # θ̂ is then within step + sensitivity of the law's answer on exact data.
+            keep, new_u, sensitivity = True, theta_u, sensitivity + step
         new = theta_full.copy()
         new[self.unknown] = new_u
         return UpdateResult(
             new, used.size, not keep, cond=float(lr.max() / lr.min()), lambda_min=float(lr.min()),
-            sensitivity=float(np.sqrt(b_k.dot(b_k))), deferred=deferred, misfit=ratio, fallback=fallback,
+            sensitivity=sensitivity, deferred=deferred, misfit=ratio, fallback=fallback,
         )
 
     def _checked(self, G: Any, Z: Any, theta: Any, error: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray,
