@@ -235,11 +235,13 @@ class BaLSIIdentifier(HybridIOSystem):
         unk = np.array([names.index(n) for n in self.unknown], dtype=int)
         self.moments = RunningMoments(reg.n_equations, unk.size)
         nc = self.moments.size
-        self._n_moments = nc
         self._theta_slice, self._i_threshold = slice(nc, nc + p), nc + p
         self._i_tau, self._i_t0 = nc + p + 1, nc + p + 2
+        # The states behind the trigger's errors set their resolution (the errors themselves
+        # when the regression names none, or the caller chose other trigger signals).
         scales = tuple(reg.trigger_scales) if default_signals else ()
-        scale_idx = [sig.index(s) for s in scales] if len(scales) == len(self.trigger_signals) else []
+        usable = len(scales) == len(self.trigger_signals) and all(s in sig for s in scales)
+        scale_idx = [sig.index(s) for s in scales] if usable else []
         trig_idx = np.array([inputs.index(s) for s in self.trigger_signals], dtype=int)
         return _Layout(
             inputs=inputs, ns=len(sig), m=reg.n_equations, p=p, unknown=unk,

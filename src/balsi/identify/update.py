@@ -30,7 +30,9 @@ from ..core.errors import DataError, InfeasibleUpdateError, InvalidArgumentError
 from .parameter_sets import ParameterSet
 from .resolution import UNIT_ROUNDOFF, MomentError
 
-__all__ = ["ExactUpdate", "RelaxedUpdate", "UpdateResult", "UpdateSolver", "numerical_rank", "FALLBACKS"]
+__all__ = [
+    "ExactUpdate", "RelaxedUpdate", "UpdateResult", "UpdateSolver", "numerical_rank", "FALLBACKS", "DECISION_MARGIN",
+]
 
 _CLARABEL_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
 
@@ -102,6 +104,10 @@ class RelaxedUpdate:
 
 
 UpdateLaw = ExactUpdate | RelaxedUpdate
+#: An update counts only when the data contradict θ̂ by this many times their resolution: the
+#: resolution is an estimate good to a factor of a few, and a contradiction within that
+#: factor (e.g. what two backends' integration errors tell apart) is not a measurable change.
+DECISION_MARGIN = 10.0
 #: What the exact update does when it has no solution in Θ (see :class:`ExactUpdate`).
 FALLBACKS = ("relaxed", "error")
 
@@ -118,8 +124,8 @@ class UpdateResult:
         Number of directions of G the update used (eigenvalues above both the relative
         ``rank_tol`` and the data's error).
     changed : bool
-        Whether θ̂ moved: the data contradicted it by more than their resolution, and the
-        move is larger than the estimate's sensitivity.
+        Whether θ̂ moved: the data contradicted it by more than :data:`DECISION_MARGIN`
+        times their resolution.
     cond : float
         λ_max / λ_min of G over the directions used (inf when none).
     lambda_min : float
@@ -134,7 +140,7 @@ class UpdateResult:
         large as their eigenvalue.
     misfit : float
         The largest |v_kᵀ(Z − G θ̂)| before the update over the directions used, in units
-        of its resolution |v_k|ᵀ(E_Z + E_G |θ̂|): above 1 the data contradict θ̂.
+        of its resolution |v_k|ᵀ|δ(Z − G θ̂)|: above :data:`DECISION_MARGIN` θ̂ moves.
     fallback : str or None
         "relaxed" when the exact law had no solution in Θ and the relaxed one was used.
 
@@ -413,10 +419,8 @@ class UpdateSolver:
         ``rank_tol`` · λ_max and 2 |δG v_k| (the data's error; a smaller eigenvalue could
         be an artefact of it, so its direction is deferred to later data). θ̂ is kept when
         the misfit along each of those directions, |v_kᵀ(Z − G θ̂)|, is within its
-        resolution |v_k|ᵀ |δ(Z − G θ̂)| (or, for the exact law, within
-        ``data_tol`` (|G| |θ̂| + |Z|)), and when the law's answer is within the sensitivity
-        of the estimate (:attr:`UpdateResult.sensitivity`) of θ̂: a move that small is not
-        measurable, so θ̂ is kept and the event is not counted as a change.
+        resolution |v_k|ᵀ |δ(Z − G θ̂)| times :data:`DECISION_MARGIN` (or, for the exact
+        law, within ``data_tol`` (|G| |θ̂| + |Z|)); the event then does not count as a change.
         With ``error`` None the resolution is the round-off of the arithmetic alone.
 
         Parameters
@@ -454,7 +458,7 @@ class UpdateSolver:
         seen, floor = np.abs(vr.T @ misfit), errors.along(vr, theta_u)
         ratio = float(np.max(np.where(floor > 0.0, seen / np.where(floor > 0.0, floor, 1.0),
                                       np.where(seen > 0.0, np.inf, 0.0))))
-        keep = ratio <= 1.0
+        keep = ratio <= DECISION_MARGIN
         if isinstance(law, ExactUpdate) and law.data_tol > 0.0:
             keep = keep or math.sqrt(misfit.dot(misfit)) <= law.data_tol * (
                 errors.norm_g * math.sqrt(theta_u.dot(theta_u)) + math.sqrt(Z.dot(Z)))
@@ -478,11 +482,6 @@ class UpdateSolver:
         gamma = law.gamma if isinstance(law, RelaxedUpdate) else (RelaxedUpdate.gamma if fallback else None)
         gain = 1.0 / lr if gamma is None else _relaxed_gain(gamma, errors.norm_g, lr)
         sensitivity = _sensitivity(errors, vr, lr, er, Z, new_u, gain, exact=gamma is None)
-        step = float(np.linalg.norm(new_u - theta_u))
-        if not keep and step <= sensitivity:
-            # The move is within the new estimate's own resolution: nothing measurable changes.
-            # θ̂ is then within step + sensitivity of the law's answer on exact data.
-            keep, new_u, sensitivity = True, theta_u, sensitivity + step
         new = theta_full.copy()
         new[self.unknown] = new_u
         return UpdateResult(
