@@ -327,3 +327,21 @@ def test_bad_error_bounds_are_refused():
         solver.solve(np.eye(2), [1.0, 1.0], np.zeros(2), np.zeros((2, 2)))
     with pytest.raises(balsi.DataError, match="error is not finite"):
         solver.solve(np.eye(2), [1.0, 1.0], np.zeros(2), np.full((3, 3), np.nan))
+
+
+def test_a_contradiction_within_the_decision_margin_is_not_a_change():
+    # The misfit (in units of its resolution) grows linearly with an offset along the weak
+    # direction: at 5 resolutions θ̂ is kept, at 20 it moves (the margin is 10).
+    from balsi.identify.update import DECISION_MARGIN
+
+    G, Z, theta, V = _ill_conditioned()
+    error = np.full((3, 3), 1e-10)
+    solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
+    unit = solver.solve(G, Z, theta + 1e-4 * V[:, 1], error).misfit / 1e-4  # misfit per unit offset
+    assert DECISION_MARGIN == 10.0
+    inside = solver.solve(G, Z, theta + 5.0 / unit * V[:, 1], error)
+    outside = solver.solve(G, Z, theta + 20.0 / unit * V[:, 1], error)
+    # (the resolution itself depends a little on θ̂, hence the 1 % tolerance)
+    assert inside.misfit == pytest.approx(5.0, rel=1e-2) and not inside.changed
+    assert outside.misfit == pytest.approx(20.0, rel=1e-2) and outside.changed
+    np.testing.assert_allclose(outside.theta, theta, atol=1e-9)
