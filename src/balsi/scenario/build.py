@@ -29,6 +29,7 @@ from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
 from ..identify.parameter_sets import Box, ParameterSet, TwoLinkConsistentSet, WholeSpace
 from ..identify.regression import MomentumRegression
+from ..identify.resolution import Resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
@@ -468,13 +469,14 @@ def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_ha
     if not identify:
         return FixedEstimate(theta_hat0, tuple(model.parameter_names), name=ESTIMATE)
     if update is None:
-        update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate()
+        update = RelaxedUpdate(ident.gamma) if ident.update == "relaxed" else ExactUpdate(fallback=ident.fallback)
     pset = _parameter_set(sc, model) if parameter_set is None else parameter_set
     try:
         return BaLSIIdentifier(
             MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
             lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-            method=ident.method, name=IDENTIFIER,  # type: ignore[arg-type]  # validated choice
+            method=ident.method, resolution=_resolution(sc, model.signals),  # type: ignore[arg-type]  # validated
+            name=IDENTIFIER,
         )
     except BalsiError as exc:
         raise ScenarioError(f"identifier: {exc}") from exc
@@ -496,6 +498,16 @@ def _start_and_grid(sc: Scenario, system: Any, plant: Any, model: EulerLagrangeM
     if math.isfinite(sim.max_step):
         solver["max_step"] = sim.max_step
     return x0, np.linspace(0.0, sim.horizon, n_out + 1), solver
+
+
+def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
+    """What the identifier's data resolve: the solver's tolerances and the measurement noise."""
+    noise = sc.noise
+    levels = {s: noise.angle for s in sig["q"] + sig["e_q"]} | {s: noise.rate for s in sig["qd"] + sig["e_qd"]}
+    return Resolution(
+        rtol=sc.simulation.rtol, atol=sc.simulation.atol, noise=levels if noise.active else {},
+        noise_time=1.0 / (2.0 * noise.bandwidth) if noise.active else None,
+    )
 
 
 def build_case(
