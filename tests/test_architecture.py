@@ -55,7 +55,6 @@ LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE = frozenset(
     {
         "balsi/hybrid/simulator.py:simulate",
         "balsi/hybrid/compiled/fuse.py:fuse",
-        "balsi/identify/identifier.py:BaLSIIdentifier.__init__",
     }
 )
 CIRCLES_BEING_BROKEN_ELSEWHERE = frozenset(
