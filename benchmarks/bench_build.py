@@ -5,7 +5,7 @@
 1. Closing the paper case's loop: ``balsi.core.connect_by_name`` against
    ``control.interconnect`` (the same system; the ratio is of CPU times in this process).
 2. ``Scenario.build()`` of the paper case, whole.
-3. ``CompiledDiagram`` of the paper case (built by every ``simulate`` call).
+3. ``FlatDiagram`` of the paper case (built by every ``simulate`` call).
 4. One identifier update of the paper case (window Gram matrix, update law, recentring),
    the reset that runs at every event.
 
@@ -23,7 +23,7 @@ import numpy as np
 
 import balsi
 from balsi.core import connect_by_name
-from balsi.hybrid.routing import CompiledDiagram
+from balsi.hybrid.routing import FlatDiagram
 from balsi.scenario import load_scenario
 
 
@@ -52,13 +52,13 @@ def main() -> None:
     print(f"1. closing the paper loop: control.interconnect {t_ct * 1e3:.2f} ms, connect_by_name "
           f"{t_own * 1e3:.2f} ms: {t_ct / t_own:.1f}x faster")
     print(f"2. Scenario.build() of the paper case: {best(scenario.build, n) * 1e3:.2f} ms")
-    print(f"3. CompiledDiagram of the paper case: {best(lambda: CompiledDiagram(case.system), n) * 1e3:.2f} ms")
+    print(f"3. FlatDiagram of the paper case: {best(lambda: FlatDiagram(case.system), n) * 1e3:.2f} ms")
 
     res = balsi.simulate(case, backend="compiled")
     event = res.events[0]
     identifier = case.estimator_block
     decl = next(e for e in identifier.events if e.name == event.name)
-    diagram = CompiledDiagram(case.system)
+    diagram = FlatDiagram(case.system)
     leaf = diagram.leaf(identifier.name)
     diagram.evaluate(event.t, np.asarray(event.x_before, dtype=float), np.zeros(0))
     x, u = np.asarray(event.x_before[leaf.x0 : leaf.x1], dtype=float), leaf.u.copy()

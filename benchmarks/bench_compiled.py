@@ -125,11 +125,11 @@ def loop_by_hand(n, x, theta, K1, K2, q_des, sg, i_int, i_sum, i_gram, th0, dx):
 
 def per_call(repeat: int) -> None:
     from balsi.hybrid.compiled.fuse import fuse
-    from balsi.hybrid.routing import CompiledDiagram
+    from balsi.hybrid.routing import FlatDiagram
 
     case = load_scenario("paper").build()
     res = balsi.simulate(case, backend="compiled")
-    diagram = CompiledDiagram(case.system, {}, 0.0)
+    diagram = FlatDiagram(case.system, {}, 0.0)
     fused = fuse(diagram, {}, ())
     mod = fused.module
     order = [lf.path for lf in diagram.leaves]

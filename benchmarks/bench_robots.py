@@ -29,7 +29,7 @@ import numpy as np
 
 import balsi
 from balsi.control import CertaintyEquivalenceController, ConstantReference
-from balsi.hybrid.routing import CompiledDiagram, initial_state
+from balsi.hybrid.routing import FlatDiagram, initial_state
 from balsi.identify import BaLSIIdentifier, MomentumRegression
 from balsi.models import TwoLinkArm, robots
 
@@ -78,7 +78,7 @@ def robots_to_measure():
 def measure(label, model, q0, q_des, args):
     """One table row: the loop's right-hand side, its parts and the whole simulation, timed."""
     sys, x0, theta0 = loop_for(model, q0, q_des)
-    diagram = CompiledDiagram(sys)
+    diagram = FlatDiagram(sys)
     U = np.zeros(0)
     X = x0.copy()
     X[: 2 * model.n_dof] += 0.1  # away from the set-point

@@ -5,7 +5,7 @@ import pytest
 
 from balsi.analysis import CONTROLLERS, SlotineLiGains, compare
 from balsi.core import InvalidArgumentError
-from balsi.hybrid.routing import CompiledDiagram
+from balsi.hybrid.routing import FlatDiagram
 from balsi.scenario import load_scenario
 
 
@@ -15,7 +15,7 @@ def comparison():
 
 
 def _plant_state(case):
-    leaf = CompiledDiagram(case.system).leaf(case.plant_block.name)
+    leaf = FlatDiagram(case.system).leaf(case.plant_block.name)
     return case.x0[leaf.x0 : leaf.x1]
 
 

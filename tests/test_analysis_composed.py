@@ -11,7 +11,7 @@ from balsi.analysis.linearise import (
     linearise_at_set_point,
 )
 from balsi.fmi.jacobian import fmu_jacobian
-from balsi.hybrid.routing import CompiledDiagram
+from balsi.hybrid.routing import FlatDiagram
 from balsi.scenario import load_scenario
 
 
@@ -30,7 +30,7 @@ def _whole_diagram_differences(diagram, X, rel=6e-6):
 def test_composition_equals_differences_of_the_whole_diagram(name):
     """The controller feeds through from the plant's and reference's outputs: K, D and N all matter."""
     case = load_scenario(name).build()
-    diagram = CompiledDiagram(case.system)
+    diagram = FlatDiagram(case.system)
     X = case.x0 + 0.1  # away from any symmetry of the initial state
     A, B, C, D = composed_jacobians(diagram, 0.0, X, np.zeros(0), 6e-6)
     reference = _whole_diagram_differences(diagram, X)
@@ -41,7 +41,7 @@ def test_composition_equals_differences_of_the_whole_diagram(name):
 
 def test_fmu_plant_contributes_its_directional_derivatives():
     case = load_scenario("paper-fmu").build()
-    diagram = CompiledDiagram(case.system)
+    diagram = FlatDiagram(case.system)
     fmu_leaves = [lf for lf in diagram.leaves if has_own_jacobian(lf)]
     assert [lf.path for lf in fmu_leaves] == ["plant"]
     leaf = fmu_leaves[0]

@@ -150,10 +150,10 @@ def _lag(held: bool):  # type: ignore[no-untyped-def]
 
 def test_held_states_are_kept_out_of_cvode_and_still_reset():
     from balsi.hybrid.compiled.fuse import fuse
-    from balsi.hybrid.routing import CompiledDiagram
+    from balsi.hybrid.routing import FlatDiagram
 
     lag = _lag(held=False)
-    assert fuse(CompiledDiagram(lag, {}, 0.0), {}, ()).continuous.tolist() == [0]  # k is not integrated
+    assert fuse(FlatDiagram(lag, {}, 0.0), {}, ()).continuous.tolist() == [0]  # k is not integrated
     grid = np.linspace(0.0, 1.0, 11)
     comp = balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], t_eval=grid, backend="compiled")
     np.testing.assert_allclose(comp.x[0], 1.0 - np.exp(-2.0 * comp.t), atol=1e-8)  # x = 1 - exp(-t/0.5)

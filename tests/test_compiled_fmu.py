@@ -105,7 +105,7 @@ def test_a_diagram_of_held_states_only_runs_compiled(fmus):  # noqa: F811
 def test_the_paper_loop_with_a_co_simulation_arm_runs_its_points_compiled_as_the_python_path():
     """The compiled driver steps the arm FMU itself (every output real): 2500 points, the
     first 1745 of them in one batch that the event log takes over without a copy."""
-    from balsi.hybrid.compiled.run import CS_CHUNK
+    from balsi.hybrid.compiled.cvode_integrator import CS_CHUNK
     from balsi.scenario import load_scenario
 
     case = load_scenario("paper-fmu").replace(

@@ -19,7 +19,7 @@ from balsi.core import (
     StiffnessError,
     ZenoError,
 )
-from balsi.hybrid import DEFAULT_GUARDS, DEFAULT_SOLVER, OPTION_NAMES
+from balsi.hybrid import OPTION_NAMES, SimulationOptions
 
 
 def stiff_lag(lam=1e6):
@@ -180,7 +180,8 @@ def test_every_option_is_a_simulate_keyword():
     import inspect
 
     params = inspect.signature(balsi.simulate).parameters
-    assert set(OPTION_NAMES) == set(DEFAULT_SOLVER) | set(DEFAULT_GUARDS)
+    assert OPTION_NAMES == SimulationOptions.names()
+    assert params["progress"].kind is inspect.Parameter.KEYWORD_ONLY and "options" in params
     assert all(name in params and params[name].kind is inspect.Parameter.KEYWORD_ONLY for name in OPTION_NAMES)
 
 
@@ -268,10 +269,10 @@ def test_event_log_keeps_batches_in_order_with_single_records():
 
 
 def test_batched_rate_check_finds_the_event_the_one_by_one_check_raises_at():
-    from balsi.hybrid.simulator import _Guards
+    from balsi.hybrid.guards import RunGuards
 
     def guards():
-        return _Guards(max_state=1e9, max_window_events=3, event_window=1.0, min_step_ratio=1e-12,
+        return RunGuards(max_state=1e9, max_window_events=3, event_window=1.0, min_step_ratio=1e-12,
                        max_small_steps=10, wall_time=1e9, progress=None, horizon=10.0, t_end=10.0,
                        explicit=True, method="RK45")
 

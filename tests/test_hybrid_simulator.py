@@ -8,7 +8,7 @@ import pytest
 
 import balsi
 from balsi.core import HybridIOSystem, StateEvent
-from balsi.hybrid import CompiledDiagram, HybridResponse, initial_state
+from balsi.hybrid import FlatDiagram, HybridResponse, initial_state
 
 
 def diagram_with_everything():
@@ -67,7 +67,7 @@ def test_each_block_output_is_evaluated_once_per_derivative():
     plant = ct.nlsys(lambda t, x, u, p: [-x[0] + u[0]], None, inputs=["u"], states=["x"], outputs=["x"], name="p")
     k = ct.nlsys(None, out, inputs=["x"], outputs=["y"], name="k")
     k2 = ct.nlsys(None, lambda t, x, u, p: [-u[0]], inputs=["y"], outputs=["u"], name="k2")
-    d = CompiledDiagram(ct.interconnect([plant, k, k2], inputs=[], outputs=["x"]))
+    d = FlatDiagram(ct.interconnect([plant, k, k2], inputs=[], outputs=["x"]))
     calls["n"] = 0
     d.derivative(0.0, np.array([1.0]), np.zeros(0))
     assert calls["n"] == 1

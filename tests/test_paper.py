@@ -23,7 +23,7 @@ def runs():
 def test_paper_defaults_are_those_of_the_paper(runs):
     case = runs[0]
     assert case.horizon == 20.0 and case.period == 5.0
-    assert case.solver == {"method": "DOP853", "rtol": 1e-9, "atol": 1e-11}
+    assert case.solver == balsi.hybrid.SimulationOptions(method="DOP853", rtol=1e-9, atol=1e-11)
     assert case.unknown == ("a1", "a2", "a3", "a4")
     np.testing.assert_allclose(case.x0[:4], [0.0, math.pi / 6, -0.4, -0.1])
     np.testing.assert_allclose(case.q_des, [-math.pi / 2, 0.0])

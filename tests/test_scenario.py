@@ -317,11 +317,12 @@ def test_defaults_are_the_dataclass_defaults_and_written_out():
     assert sc.plant == PlantSpec(model="pendulum", parameters=FrozenDict(m=1.0, lc=0.5, I=0.25, g=9.81))
     # Made in Python, the same scenario is equal: the model's parameters are filled in.
     assert Scenario(name="minimal", plant=PlantSpec(model="pendulum")) == sc
-    # The solver's defaults have one home, the simulator's.
-    from balsi.hybrid.simulator import DEFAULT_SOLVER
+    # The solver's defaults have one home, the simulator's options.
+    from balsi.hybrid import SimulationOptions
 
     keys = ("method", "rtol", "atol", "max_step")
-    assert tuple(getattr(sc.simulation, k) for k in keys) == tuple(DEFAULT_SOLVER[k] for k in keys)
+    assert tuple(getattr(sc.simulation, k) for k in keys) == tuple(getattr(SimulationOptions(), k) for k in keys)
+    assert sc.simulation.options() == SimulationOptions()
 
 
 def test_canonical_writer_reads_back_every_value_type():

@@ -10,6 +10,7 @@ import pytest
 import sympy as sp
 
 import balsi
+from balsi.hybrid import SimulationOptions
 from balsi.models import Pendulum
 from balsi.scenario import Scenario, load_scenario
 from balsi.scenario.build import build_case
@@ -87,7 +88,7 @@ def test_case_fields_are_typed():
     sc = load_scenario("paper").replace({"simulation.horizon": 2.0, "simulation.max_step": 0.05})
     case = sc.build()
     assert case.scenario == sc and case.name == "paper" and case.identify
-    assert dict(case.solver) == {"method": "DOP853", "rtol": 1e-9, "atol": 1e-11, "max_step": 0.05}
+    assert case.solver == SimulationOptions(method="DOP853", rtol=1e-9, atol=1e-11, max_step=0.05)
     assert case.signals["q"] == ("q1", "q2") and case.signals["theta_hat"][0] == "a1_hat"
     np.testing.assert_allclose(case.q_des, [-math.pi / 2, 0.0])
     assert case.t_eval[0] == 0.0 and case.t_eval[-1] == 2.0 and case.t_eval.size == 201

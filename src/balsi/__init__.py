@@ -20,6 +20,7 @@ from . import scenario as scenario
 from .core import (
     AlgebraicLoopError,
     BalsiError,
+    CallbackError,
     DataError,
     FMUError,
     InfeasibleUpdateError,
@@ -46,6 +47,7 @@ __all__ = [
     "AlgebraicLoopError",
     "SimulationError",
     "ZenoError",
+    "CallbackError",
     "FMUError",
     "MissingDependencyError",
     "ScenarioError",

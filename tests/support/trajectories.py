@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from balsi.control import CertaintyEquivalenceController, ConstantReference, SinusoidalReference
 from balsi.core import HybridIOSystem
-from balsi.hybrid import CompiledDiagram
+from balsi.hybrid import FlatDiagram
 from balsi.identify import FixedEstimate
 from balsi.models import TwoLinkArm
 
@@ -29,7 +29,7 @@ class StoredTrajectory:
         sig = arm.signals
         outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"]
         loop = ct.interconnect(blocks, inputs=[], outputs=outputs, check_unused=False)
-        self.diagram = CompiledDiagram(loop)
+        self.diagram = FlatDiagram(loop)
         u0 = np.zeros(0)
         self.solution = solve_ivp(
             lambda t, x: self.diagram.derivative(t, x, u0), (0.0, horizon), [0.0, math.pi / 6, -0.4, -0.1],

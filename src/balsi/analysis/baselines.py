@@ -33,7 +33,7 @@ import numpy as np
 from ..core.checks import as_positive_scalar
 from ..core.errors import InvalidArgumentError
 from ..core.wiring import connect_by_name
-from ..hybrid.routing import CompiledDiagram, initial_state
+from ..hybrid.routing import FlatDiagram, initial_state
 from .metrics import (
     ResponseMetrics,
     parameter_error_trace,
@@ -130,7 +130,7 @@ def slotine_li_case(case: Any, gains: SlotineLiGains | None = None) -> Any:
     outputs = [s for s in case.system.output_labels]
     name = f"{case.name}_slotine_li"
     system = connect_by_name([plant, reference, ctrl], outputs, name=name)
-    leaf = CompiledDiagram(case.system).leaf(plant.name)
+    leaf = FlatDiagram(case.system).leaf(plant.name)
     x_plant = np.asarray(case.x0, dtype=float)[leaf.x0 : leaf.x1]
     x0 = initial_state(system, {plant.name: x_plant} if x_plant.size else {})
     return dataclasses.replace(case, name=name, system=system, x0=x0, controller_block=ctrl, estimator_block=ctrl)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import AlgebraicLoopError
-from ..hybrid.routing import CompiledDiagram, Leaf
+from ..hybrid.routing import FlatDiagram, Leaf
 
 __all__ = ["composed_jacobians", "has_own_jacobian"]
 
@@ -36,7 +36,7 @@ def has_own_jacobian(leaf: Leaf) -> bool:
     Examples
     --------
     >>> from balsi.scenario import load_scenario
-    >>> diagram = CompiledDiagram(load_scenario("paper").build().system)
+    >>> diagram = FlatDiagram(load_scenario("paper").build().system)
     >>> any(has_own_jacobian(lf) for lf in diagram.leaves)
     False
     """
@@ -75,12 +75,12 @@ def _leaf_jacobians(leaf: Leaf, t: float, x: np.ndarray, u: np.ndarray, rel: flo
     )
 
 
-def composed_jacobians(diagram: CompiledDiagram, t: float, X: Any, U: Any, rel: float) -> tuple[np.ndarray, ...]:
+def composed_jacobians(diagram: FlatDiagram, t: float, X: Any, U: Any, rel: float) -> tuple[np.ndarray, ...]:
     """A, B, C, D of the whole diagram at (t, X, U), from the leaves' own Jacobians.
 
     Parameters
     ----------
-    diagram : CompiledDiagram
+    diagram : FlatDiagram
         The compiled diagram.
     t : float
         Time.
@@ -103,7 +103,7 @@ def composed_jacobians(diagram: CompiledDiagram, t: float, X: Any, U: Any, rel: 
     --------
     >>> from balsi.scenario import load_scenario
     >>> case = load_scenario("pendulum").build()
-    >>> diagram = CompiledDiagram(case.system)
+    >>> diagram = FlatDiagram(case.system)
     >>> A, B, C, D = composed_jacobians(diagram, 0.0, case.x0, [], 6e-6)
     >>> A.shape == (case.system.nstates, case.system.nstates)
     True

@@ -34,7 +34,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..core.checks import as_vector, reject_unknown
 from ..core.errors import InvalidArgumentError, SimulationError
-from ..hybrid.routing import CompiledDiagram, initial_state
+from ..hybrid.routing import FlatDiagram, initial_state
 from ..identify.identifier import BaLSIIdentifier
 from .composed import composed_jacobians, has_own_jacobian
 
@@ -100,7 +100,7 @@ def _labels_to_indices(labels: Sequence[str], universe: list[str], what: str) ->
     return out
 
 
-def _sinks(diagram: CompiledDiagram, X: np.ndarray, U: np.ndarray, t: float,
+def _sinks(diagram: FlatDiagram, X: np.ndarray, U: np.ndarray, t: float,
            frozen: set[int], rng: np.random.Generator, n_points: int) -> set[int]:
     """Global indices of the non-frozen states that cannot reach any block output."""
     diagram.evaluate(t, X, U)
@@ -162,7 +162,7 @@ class FrozenLoop(ct.NonlinearIOSystem):
 
     Parameters
     ----------
-    diagram : CompiledDiagram
+    diagram : FlatDiagram
         The compiled full diagram.
     X : ndarray
         The full state the frozen values come from (stored as ``full_state0``).
@@ -180,7 +180,7 @@ class FrozenLoop(ct.NonlinearIOSystem):
     ['plant_q1', 'plant_q2', 'plant_qd1', 'plant_qd2']
     """
 
-    def __init__(self, diagram: CompiledDiagram, X: np.ndarray, kept: Sequence[int] | np.ndarray,
+    def __init__(self, diagram: FlatDiagram, X: np.ndarray, kept: Sequence[int] | np.ndarray,
                  frozen: Sequence[int], sinks: Sequence[int], name: str) -> None:
         labels = diagram.state_labels
         self.diagram = diagram
@@ -349,7 +349,7 @@ def freeze_held_states(
     (('plant_q1', 'plant_q2', 'plant_qd1', 'plant_qd2'), True)
     """
     system, x, params = _split_case(system, x, params)
-    diagram = CompiledDiagram(system, params, t)
+    diagram = FlatDiagram(system, params, t)
     labels = diagram.state_labels
     X = initial_state(system) if x is None else as_vector(x, "x", diagram.nx).copy()
     frozen = set(_labels_to_indices(freeze, labels, "freeze"))
@@ -386,12 +386,12 @@ def set_estimate(system: Any, x: Any, theta_hat: Any) -> np.ndarray:
     >>> from balsi.scenario import load_scenario
     >>> case = load_scenario("paper").build()
     >>> x = set_estimate(case, None, case.theta_true)
-    >>> leaf = CompiledDiagram(case.system).leaf(case.estimator_block.name)
+    >>> leaf = FlatDiagram(case.system).leaf(case.estimator_block.name)
     >>> bool(np.allclose(case.estimator_block.estimate(x[leaf.x0 : leaf.x1]), case.theta_true))
     True
     """
     system, x, _ = _split_case(system, x, None)
-    diagram = CompiledDiagram(system)
+    diagram = FlatDiagram(system)
     X = initial_state(system) if x is None else as_vector(x, "x", diagram.nx).copy()
     found = False
     for lf in diagram.leaves:
@@ -692,7 +692,7 @@ def set_point_state(case: Any) -> np.ndarray:
     q_des = np.asarray(case.q_des, dtype=float)
     plant = case.plant_block
     X = np.array(case.x0, dtype=float)
-    leaf = CompiledDiagram(case.system).leaf(plant.name)
+    leaf = FlatDiagram(case.system).leaf(plant.name)
     if leaf.x1 - leaf.x0 != 2 * q_des.size:
         raise InvalidArgumentError(
             f"the plant {plant.name!r} does not have the continuous states (q, qd) "

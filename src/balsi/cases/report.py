@@ -213,7 +213,7 @@ def _settings(case: Case) -> dict[str, Any]:
     return {
         "horizon": case.horizon,
         "period": case.period,
-        "solver": dict(case.solver),
+        "solver": case.solver.to_dict(),
         "alpha": case.controller_block.alpha.tolist(),
         "beta": case.controller_block.beta.tolist(),
     }

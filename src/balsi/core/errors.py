@@ -18,6 +18,7 @@ __all__ = [
     "AlgebraicLoopError",
     "SimulationError",
     "ZenoError",
+    "CallbackError",
     "FMUError",
     "DivergenceError",
     "EventRateError",
@@ -126,6 +127,18 @@ class ZenoError(SimulationError):
     Examples
     --------
     >>> issubclass(ZenoError, SimulationError)
+    True
+    """
+
+
+class CallbackError(SimulationError):
+    """A block's or an event's callback raised, or returned a value the simulator cannot use
+    (a guard returning NaN); the message names the block, the callback and the time, and
+    the original exception is chained as ``__cause__``.
+
+    Examples
+    --------
+    >>> issubclass(CallbackError, SimulationError)
     True
     """
 

@@ -74,7 +74,7 @@ from ..core.checks import as_positive_scalar, reject_unknown
 from ..core.errors import BalsiError, FMUError, InvalidArgumentError, SimulationError
 from ..core.events import StateEvent, TimedEvent
 from ..core.kernels import BlockKernel
-from ..hybrid.compiled.sampled import SampledFMU
+from .cosim_driver import SampledFMU
 from .instance import FMUInstance, numeric_variables, real_variables
 from .safety import ExtractedFMU, extract_fmu
 

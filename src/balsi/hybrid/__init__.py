@@ -1,14 +1,19 @@
 """Hybrid: events, the segment-by-segment simulator and its results."""
 
 from ..core.events import StateEvent, TimedEvent, periodic_event
+from .integrator import Crossing, Integrator
+from .options import SimulationOptions
 from .results import EventLog, EventRecord, HybridResponse
-from .routing import CompiledDiagram, initial_state
-from .simulator import DEFAULT_GUARDS, DEFAULT_SOLVER, OPTION_NAMES, SimulationCase, simulate
+from .routing import FlatDiagram, initial_state
+from .simulator import OPTION_NAMES, SimulationCase, simulate
 
 __all__ = [
     "simulate",
+    "SimulationOptions",
     "initial_state",
-    "CompiledDiagram",
+    "FlatDiagram",
+    "Integrator",
+    "Crossing",
     "StateEvent",
     "TimedEvent",
     "periodic_event",
@@ -16,7 +21,5 @@ __all__ = [
     "EventRecord",
     "HybridResponse",
     "SimulationCase",
-    "DEFAULT_SOLVER",
-    "DEFAULT_GUARDS",
     "OPTION_NAMES",
 ]

@@ -204,6 +204,10 @@ class Recorder:
         self.n += len(times)
         return sl
 
+    def truncate_after(self, t: float) -> None:
+        """Forget the rows after time t (the rows are in time order)."""
+        self.n = int(np.searchsorted(self.t[: self.n], t, side="right"))
+
     def drop_last(self) -> None:
         """Forget the last row."""
         self.n -= 1

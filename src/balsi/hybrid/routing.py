@@ -1,4 +1,4 @@
-"""Compile a python-control diagram into a flat, precomputed evaluation order.
+"""Flatten a python-control diagram into a precomputed evaluation order (the Python path).
 
 python-control's ``InterconnectedSystem`` recomputes every block output several
 times per right-hand side (it iterates until the inputs settle). Here the diagram is
@@ -21,19 +21,19 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
-from ..core.errors import AlgebraicLoopError, InvalidArgumentError
+from ..core.errors import AlgebraicLoopError, BalsiError, CallbackError, InvalidArgumentError
 
-__all__ = ["CompiledDiagram", "Leaf", "initial_state"]
+__all__ = ["FlatDiagram", "Leaf", "initial_state"]
 
 
 class Leaf:
-    """One leaf block of a compiled diagram (internal record, public for introspection)."""
+    """One leaf block of a flattened diagram (internal record, public for introspection)."""
 
     __slots__ = (
         "sys", "path", "x0", "x1", "y0", "y1", "nu", "idx", "W", "u", "u_zero",
         "upd", "out", "params", "feedthrough", "direct",
     )
-    # Set by CompiledDiagram when it lays out the state and signal vectors.
+    # Set by FlatDiagram when it lays out the state and signal vectors.
     x0: int
     x1: int
     y0: int
@@ -172,7 +172,7 @@ def _probe_feedthrough(leaf: Leaf, t0: float) -> bool:
     return False
 
 
-class CompiledDiagram:
+class FlatDiagram:
     """A python-control system flattened for fast evaluation.
 
     Parameters
@@ -189,7 +189,7 @@ class CompiledDiagram:
     >>> import control as ct
     >>> lag = ct.nlsys(lambda t, x, u, p: -x + u, None, inputs=["u"], states=["x"], outputs=["x"], name="lag")
     >>> gain = ct.nlsys(None, lambda t, x, u, p: -2 * u, inputs=["x"], outputs=["u"], name="k")
-    >>> d = CompiledDiagram(ct.interconnect([lag, gain], inputs=[], outputs=["x"]))
+    >>> d = FlatDiagram(ct.interconnect([lag, gain], inputs=[], outputs=["x"]))
     >>> d.derivative(0.0, np.array([1.0]), np.zeros(0))
     array([-3.])
     """
@@ -250,7 +250,9 @@ class CompiledDiagram:
         evaluation is a fixed sequence of calls with no loops or attribute lookups.
         Diagrams with a feedthrough loop keep the generic methods.
         """
-        env: dict[str, Any] = {"V": self.V, "out_map": self.out_map, "dot": np.dot, "empty": np.empty}
+        env: dict[str, Any] = {
+            "V": self.V, "out_map": self.out_map, "dot": np.dot, "empty": np.empty, "blame": self.blame,
+        }
         index = {id(lf): k for k, lf in enumerate(self.leaves)}
         for k, lf in enumerate(self.leaves):
             env[f"o{k}"], env[f"f{k}"], env[f"p{k}"], env[f"z{k}"] = lf.out, lf.upd, lf.params, lf.u_zero
@@ -271,9 +273,11 @@ class CompiledDiagram:
             deriv.append(f"dX[{lf.x0}:{lf.x1}] = f{k}(t, X[{lf.x0}:{lf.x1}], {u}, p{k})")
         deriv.append("return dX")
         outs = body + ["return dot(out_map, V, out=out)"]
+        # A block that raises is named by blame (a try costs nothing until something raises).
+        catch = "\n    except Exception as exc:\n        blame(t, X, U, exc)\n        raise\n"
         src = (
-            "def derivative(t, X, U):\n    " + "\n    ".join(deriv) + "\n"
-            "def outputs(t, X, U, out=None):\n    " + "\n    ".join(outs) + "\n"
+            "def derivative(t, X, U):\n    try:\n        " + "\n        ".join(deriv) + catch
+            + "def outputs(t, X, U, out=None):\n    try:\n        " + "\n        ".join(outs) + catch
         )
         exec(compile(src, f"<balsi routing of {self.system.name}>", "exec"), env)  # noqa: S102 - generated above
         self.source = src
@@ -308,7 +312,18 @@ class CompiledDiagram:
 
     def evaluate(self, t: float, X: np.ndarray, U: np.ndarray, inputs: bool = True) -> np.ndarray:
         """Compute every leaf output (into V) and, unless ``inputs`` is False, every
-        leaf's current input (which the derivatives and guards read); return V."""
+        leaf's current input (which the derivatives and guards read); return V.
+
+        A block function that raises gives a :class:`~balsi.core.CallbackError` naming
+        the block (see :meth:`blame`).
+        """
+        try:
+            return self._evaluate(t, X, U, inputs)
+        except Exception as exc:
+            self.blame(t, X, U, exc)
+            raise
+
+    def _evaluate(self, t: float, X: np.ndarray, U: np.ndarray, inputs: bool) -> np.ndarray:
         V = self.V
         ny = self.ny
         if self.nu:
@@ -341,9 +356,43 @@ class CompiledDiagram:
         """dX/dt of the whole diagram."""
         self.evaluate(t, X, U)
         dX = np.empty(self.nx)
-        for lf in self.stateful:
-            dX[lf.x0 : lf.x1] = lf.upd(t, X[lf.x0 : lf.x1], lf.u, lf.params)
+        try:
+            for lf in self.stateful:
+                dX[lf.x0 : lf.x1] = lf.upd(t, X[lf.x0 : lf.x1], lf.u, lf.params)
+        except Exception as exc:
+            self.blame(t, X, U, exc)
+            raise
         return dX
+
+    def blame(self, t: float, X: np.ndarray, U: np.ndarray, exc: Exception) -> None:
+        """Raise a CallbackError naming the block whose function raised ``exc`` at (t, X, U).
+
+        balsi's own errors pass unchanged (they name their cause already). The block
+        functions are pure, so calling them one by one at the same point finds the one
+        that raised; the error is chained to the original exception.
+        """
+        if isinstance(exc, BalsiError):
+            return
+        V = self.V
+        if self.nu:
+            V[self.ny :] = U
+        steps = [(lf, "output", lf.u_zero) for lf in self.static_first] + [(lf, "output", None) for lf in self.ordered]
+        steps += [(lf, "output", None) for lf in self.loop]
+        steps += [(lf, "update", None) for lf in self.stateful]
+        for lf, what, u in steps:
+            u = lf.gather(V) if u is None else u
+            try:
+                if what == "output":
+                    V[lf.y0 : lf.y1] = lf.out(t, X[lf.x0 : lf.x1], u, lf.params)
+                else:
+                    lf.upd(t, X[lf.x0 : lf.x1], u, lf.params)
+            except Exception as inner:
+                if isinstance(inner, BalsiError):
+                    return
+                raise CallbackError(
+                    f"block {lf.path!r}: its {what} function raised {type(inner).__name__} at t={t:.12g}: {inner}"
+                ) from inner
+        raise CallbackError(f"evaluating the diagram at t={t:.12g} raised {type(exc).__name__}: {exc}") from exc
 
     def outputs(self, t: float, X: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The diagram's outputs (written into ``out`` when given)."""

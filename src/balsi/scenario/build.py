@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import inspect
-import math
 from pathlib import Path
 from typing import Any
 
@@ -425,11 +424,7 @@ def build_case(
     x0 = initial_state(system, plant_x0)
     sim = sc.simulation
     n_out = int(round(sim.horizon / sim.output_step))
-    solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
-    if sim.backend is not None:
-        solver["backend"] = sim.backend
-    if math.isfinite(sim.max_step):
-        solver["max_step"] = sim.max_step
+    solver = sim.options()
     signals = {k: tuple(v) for k, v in sig.items()}
     signals["theta_hat"] = tuple(hat)
     return Case(

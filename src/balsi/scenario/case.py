@@ -11,6 +11,7 @@ import control as ct
 import numpy as np
 
 from ..core.events import StateEvent, TimedEvent
+from ..hybrid.options import SimulationOptions
 from ..models.euler_lagrange import EulerLagrangeModel
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -49,9 +50,8 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
         Simulated duration [s].
     t_eval : ndarray
         Output times.
-    solver : Mapping
-        Keyword arguments of :func:`balsi.simulate` (``method``, ``rtol``, ``atol``, ``backend``
-        and ``max_step`` when it is finite).
+    solver : SimulationOptions
+        The settings :func:`balsi.simulate` runs it with (from the ``[simulation]`` section).
     model : EulerLagrangeModel
         The identification model (the controller's and the identifier's).
     plant_block, controller_block, reference_block, estimator_block
@@ -95,7 +95,7 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
     x0: np.ndarray
     horizon: float
     t_eval: np.ndarray
-    solver: Mapping[str, Any]
+    solver: SimulationOptions
     model: EulerLagrangeModel
     plant_block: Any
     controller_block: Any

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
-from ..hybrid.simulator import DEFAULT_SOLVER
+from ..hybrid.options import SimulationOptions
 from ..identify.update import RelaxedUpdate
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -339,11 +339,28 @@ class SimulationSpec:
 
     horizon: float = 10.0
     output_step: float = 0.01
-    method: str = DEFAULT_SOLVER["method"]
-    rtol: float = DEFAULT_SOLVER["rtol"]
-    atol: float = DEFAULT_SOLVER["atol"]
-    max_step: float = DEFAULT_SOLVER["max_step"]
+    method: str = SimulationOptions.method  # type: ignore[assignment]  # the defaults' one home
+    rtol: float = SimulationOptions.rtol
+    atol: float = SimulationOptions.atol  # type: ignore[assignment]
+    max_step: float = SimulationOptions.max_step
     backend: str | None = None
+
+    #: The keys of this section that are :class:`~balsi.hybrid.SimulationOptions` (validated there).
+    OPTION_KEYS = ("method", "rtol", "atol", "max_step", "backend")
+
+    def options(self, **overrides: Any) -> SimulationOptions:
+        """These settings as :func:`balsi.simulate`'s options (what ``case.solver`` holds).
+
+        A backend of None (the command decides) is the options' default unless given here.
+
+        Examples
+        --------
+        >>> SimulationSpec(rtol=1e-6).options().rtol
+        1e-06
+        """
+        values = {k: getattr(self, k) for k in self.OPTION_KEYS}
+        values.update(overrides)
+        return SimulationOptions.from_dict({k: v for k, v in values.items() if v is not None})
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import ScenarioError
+from ..core.errors import InvalidArgumentError, ScenarioError
 from .spec import (
     BUILTIN_PREFIX,
     SECTIONS,
@@ -423,7 +423,7 @@ def _initial(raw: Any) -> InitialSpec:
 
 
 def _simulation(raw: Any) -> SimulationSpec:
-    from ..hybrid.simulator import _METHODS, BACKENDS
+    from ..hybrid.options import BACKENDS, METHODS, SimulationOptions
 
     key = "simulation"
     table = _table(raw, key)
@@ -431,11 +431,17 @@ def _simulation(raw: Any) -> SimulationSpec:
     out: dict[str, Any] = {}
     for k, v in table.items():
         if k == "method":
-            out[k] = _string(v, f"{key}.{k}", tuple(sorted(_METHODS)))
+            out[k] = _string(v, f"{key}.{k}", tuple(sorted(METHODS)))
         elif k == "backend":
             out[k] = _string(v, f"{key}.{k}", BACKENDS)
         else:
             out[k] = _number(v, f"{key}.{k}", low="positive", allow_inf=k == "max_step")
+    for k in SimulationSpec.OPTION_KEYS:  # the options' own validation, named by key
+        if out.get(k) is not None:
+            try:
+                SimulationOptions.from_dict({k: out[k]})
+            except InvalidArgumentError as exc:
+                raise ScenarioError(f"{key}.{k}: {exc}") from exc
     spec = SimulationSpec(**out)
     if spec.output_step > spec.horizon:
         raise _fail(f"{key}.output_step", f"at most simulation.horizon = {spec.horizon!r}", spec.output_step)

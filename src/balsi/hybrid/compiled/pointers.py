@@ -150,14 +150,6 @@ call_reinit = c_caller("call_reinit", "ptr", "f64", "ptr")
 call_setstop = c_caller("call_setstop", "ptr", "f64")
 #: CVodeGetNumSteps / CVodeGetNumRhsEvals(mem, long*)
 call_counter = c_caller("call_counter", "ptr", "ptr")
-#: fmi2SetReal / fmi2GetReal(c, vr*, n, values*)
-call_fmi2_reals = c_caller("call_fmi2_reals", "ptr", "ptr", "i64", "ptr")
-#: fmi3SetFloat64 / fmi3GetFloat64(instance, vr*, n, values*, n_values)
-call_fmi3_reals = c_caller("call_fmi3_reals", "ptr", "ptr", "i64", "ptr", "i64")
-#: fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)
-call_fmi2_step = c_caller("call_fmi2_step", "ptr", "f64", "f64", "i32")
-#: fmi3DoStep(instance, t, h, noSet..., eventHandlingNeeded*, terminate*, earlyReturn*, lastSuccessfulTime*)
-call_fmi3_step = c_caller("call_fmi3_step", "ptr", "f64", "f64", "bool", "ptr", "ptr", "ptr", "ptr")
 
 
 def address(fn) -> int:

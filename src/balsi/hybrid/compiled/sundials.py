@@ -226,6 +226,11 @@ class Cvode:
         self._check(self.lib.CVodeGetRootInfo(self.mem, self.root_info.ctypes.data), "CVodeGetRootInfo")
         return self.root_info[: self.n_roots].copy()
 
+    def interpolate(self, t: float) -> np.ndarray:
+        """CVODE's interpolant of the integrated states at t, within the last step (a copy)."""
+        self._check(self.lib.CVodeGetDky(self.mem, float(t), 0, self.yi), "CVodeGetDky")
+        return np.ctypeslib.as_array(self.lib.N_VGetArrayPointer(self.yi), (max(self.n, 1),)).copy()
+
     def counter(self, name: str) -> int:
         """CVODE's number of steps (``"steps"``) or right-hand-side calls (``"rhs"``)."""
         fn = self.lib.CVodeGetNumSteps if name == "steps" else self.lib.CVodeGetNumRhsEvals

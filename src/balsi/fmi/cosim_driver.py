@@ -1,0 +1,405 @@
+"""Co-simulation FMUs stepped inside the compiled backend: their communication points in compiled code.
+
+A co-simulation block's communication points are instants of two timed events
+(``publish`` the FMU's outputs, then ``step`` it with the diagram's inputs). On the
+Python path each is an event iteration and a solver restart. The compiled backend
+instead runs them inside a driver generated into the fused module (:func:`drive_cs_source`),
+calling the FMU's own C functions, so a communication point costs one ``doStep`` and the
+blocks' work. :class:`CommunicationPoints` hands an instant back to the event loop whenever
+something else happens there (another block's event, a guard that the published outputs
+make cross, a failing step), so the semantics stay the Python path's; the event log and
+the x⁻/x⁺ samples of every communication point are the same.
+
+:class:`SampledFMU` is what a co-simulation block offers the compiled backend
+(:class:`~balsi.hybrid.compiled.cvode_integrator.CompiledStepping`): the generated driver and
+the accelerator that runs it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from ..hybrid.compiled.cvode_integrator import CS_CHUNK, CvodeIntegrator
+from ..hybrid.compiled.pointers import c_caller
+from ..hybrid.compiled.sundials import library
+from ..hybrid.results import EventRecord
+from ..hybrid.routing import Leaf
+
+__all__ = ["SampledFMU", "CommunicationPoints", "drive_cs_source", "call_fmi2_reals", "call_fmi3_reals",
+           "call_fmi2_step", "call_fmi3_step"]
+
+#: fmi2SetReal / fmi2GetReal(c, vr*, n, values*)
+call_fmi2_reals = c_caller("call_fmi2_reals", "ptr", "ptr", "i64", "ptr")
+#: fmi3SetFloat64 / fmi3GetFloat64(instance, vr*, n, values*, n_values)
+call_fmi3_reals = c_caller("call_fmi3_reals", "ptr", "ptr", "i64", "ptr", "i64")
+#: fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)
+call_fmi2_step = c_caller("call_fmi2_step", "ptr", "f64", "f64", "i32")
+#: fmi3DoStep(instance, t, h, noSet..., eventHandlingNeeded*, terminate*, earlyReturn*, lastSuccessfulTime*)
+call_fmi3_step = c_caller("call_fmi3_step", "ptr", "f64", "f64", "bool", "ptr", "ptr", "ptr", "ptr")
+
+
+@dataclasses.dataclass(frozen=True)
+class SampledFMU:
+    """Raw FMI calls and layout of one co-simulation block (built by the block).
+
+    Parameters
+    ----------
+    fmi3 : bool
+        FMI 3.0 (else 2.0) signatures.
+    component : int
+        The instance pointer.
+    set_reals, get_reals, do_step : int
+        Addresses of ``fmi2SetReal``/``fmi3SetFloat64``, the getter and ``doStep``.
+    input_refs, output_refs : ndarray of uint32
+        Value references of the block's inputs and outputs, in signal order.
+    step : float
+        Communication step h.
+    n_outputs, i_t0, i_count : int
+        Outputs held in the first states; positions of ``comm_t0`` and ``comm_count``.
+    step_failed : callable
+        ``step_failed(t, status) -> reason``: after ``doStep`` at ``t`` returned
+        ``status`` (1000: FMI 3's terminate flag), the reason when the FMU asked to
+        terminate (the block then fires its terminal event); otherwise it raises the
+        block's :class:`~balsi.core.FMUError`.
+    io_failed : callable
+        ``io_failed(status, what) -> Exception``: the error of a failed get or set.
+
+    Examples
+    --------
+    >>> SampledFMU.__name__
+    'SampledFMU'
+    """
+
+    fmi3: bool
+    component: int
+    set_reals: int
+    get_reals: int
+    do_step: int
+    input_refs: np.ndarray
+    output_refs: np.ndarray
+    step: float
+    n_outputs: int
+    i_t0: int
+    i_count: int
+    step_failed: Any
+    io_failed: Any
+
+    def driver_source(self, leaf: Leaf, u0: int) -> str:
+        """The numba source of ``drive_cs`` for this FMU (see :func:`drive_cs_source`)."""
+        return drive_cs_source(self, leaf, u0)
+
+    def accelerator(self, integrator: CvodeIntegrator, leaf: Leaf) -> CommunicationPoints:
+        """The runner of this FMU's communication points for one run's integrator."""
+        return CommunicationPoints(integrator, self, leaf)
+
+
+class CommunicationPoints:
+    """Communication points of the diagram's co-simulation FMU, run inside compiled code.
+
+    Parameters
+    ----------
+    segments : CvodeIntegrator
+        The run's integrator (its CVODE, buffers and run).
+    s : SampledFMU
+        The FMU's raw calls.
+    leaf : Leaf
+        The FMU's block in the diagram.
+
+    Examples
+    --------
+    >>> CommunicationPoints.__name__
+    'CommunicationPoints'
+    """
+
+    def __init__(self, segments: CvodeIntegrator, s: SampledFMU, leaf: Leaf) -> None:
+        self.seg, self.fused, self.s, self.leaf = segments, segments.fused, s, leaf
+        run = segments.run
+        self.events = {e.name: e for e in run.timed_events if e.block == leaf.path}
+        self.other_timed = [e for e in run.timed_events if e.block != leaf.path]
+        nx = run.diagram.nx
+        self.ev_t = np.empty(CS_CHUNK)
+        self.ev_code = np.empty(CS_CHUNK, dtype=np.int64)
+        self.ev_xb = np.empty((CS_CHUNK, nx))
+        self.ev_xa = np.empty((CS_CHUNK, nx))
+        self.counts = np.zeros(2, dtype=np.int64)
+        self.times = np.zeros(2)  # [segment start, live] (see drive_cs)
+        self.buf_in = np.zeros(max(s.input_refs.size, 1))
+        self.buf_out = np.zeros(max(s.output_refs.size, 1))
+        self.flags = np.zeros(8, dtype=np.uint8)
+        self.last = np.zeros(1)
+        self.xm = np.zeros(nx)
+
+    def _hand_over(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first m states before and after the events, for the log. A nearly full buffer is
+        given away and replaced (copying megabytes per chunk cost more than the points' work)."""
+        if 4 * m < CS_CHUNK:
+            return self.ev_xb[:m].copy(), self.ev_xa[:m].copy()
+        given = self.ev_xb[:m], self.ev_xa[:m]
+        self.ev_xb, self.ev_xa = np.empty_like(self.ev_xb), np.empty_like(self.ev_xa)
+        return given
+
+    def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
+        """Run communication points from (t, X) until something needs Python.
+
+        Returns (t, X, None) to continue with an ordinary segment from there, or
+        (t, X, hit) with the instant the ordinary path must handle.
+        """
+        seg, run, s = self.seg, self.seg.run, self.s
+        cv, lib, ud = seg.cvode, library(), self.fused.user_data
+        diagram = run.diagram
+        U = run.ufun(t)
+        diagram.evaluate(t, X, U)
+        ud[self.fused.v_slice][self.fused.ny :] = U
+        ud[self.fused.mask_slice] = 0.0
+        t_other = min((e.next_time(t, X, U) for e in self.other_timed), default=math.inf)
+        t_limit = min(t_end, t_other)
+        seg.count()
+        if math.isfinite(t_end):  # two samples per point to the end: one allocation, not growing copies
+            points = math.ceil((t_end - t) / s.step)
+            run.rec.reserve(2 * points + seg.t_eval.size - run.k_eval + CS_CHUNK)
+        seg.load(t, X)
+        self.times[:] = (t, 0.0)
+        self.counts[:] = 0
+        run.watch.arm(t, X, U)
+        block = self.leaf.path
+        names = ("publish", "step")
+        while True:
+            flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
+                *(lib.addresses[n] for n in ("CVode", "CVodeGetDky", "CVodeReInit", "CVodeSetStopTime",
+                                             "CVodeGetNumSteps", "CVodeGetNumRhsEvals")),
+                cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
+                seg.one_step, ud,
+                *seg.buffers(CS_CHUNK), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
+                seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
+                s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
+            )
+            seg.totals["n_steps"] += int(self.counts[0])
+            seg.totals["n_rhs"] += int(self.counts[1])
+            self.counts[:] = 0
+            seg.store(n, U)
+            burst = run.guards.too_fast(self.ev_t[:ne])
+            m = ne if burst is None else burst + 1  # the log keeps the event that breaks the limit
+            run.log.append_batch(self.ev_t[:m].copy(), self.ev_code[:m].copy(), names, block, "communication",
+                                 *self._hand_over(m))
+            if burst is not None:
+                for t_i in self.ev_t[:m].tolist():
+                    run.guards.event(t_i)  # raises at the last one
+            run.guards.recent.extend(self.ev_t[:ne].tolist())
+            run.stats["n_segments"] += ne // 2
+            t_now = float(cv.tret[0])
+            X_now = self.fused.state()
+            run.watch.t_seg = float(self.times[0])
+            if flag < 0:
+                seg.fail(flag, t_now)
+            if flag == 3:
+                run.guards.state(t_now, X_now)
+            run.guards.clock(t_now)
+            if flag == 0:
+                continue  # buffers were full: the driver resumes where it stopped
+            if flag == 1:
+                run.watch.touched = set()
+                return t_now, X_now, None
+            if flag == 2:
+                hits = seg.fired(t_now, X_now)
+                if hits:
+                    return t_now, X_now, hits
+                self.times[:] = (t_now, 0.0)  # a masked root: go on from here
+                continue
+            if flag == 4:
+                run.watch.t_seg = t_now - s.step
+                return t_now, X_now, [self.events["publish"], self.events["step"]]
+            if flag == 5:
+                self.fmu_failed(int(status), t_now, X_now, t_end)
+                return t_end, X_now, None
+            raise AssertionError(f"drive_cs returned flag {flag}")  # pragma: no cover
+
+    def fmu_failed(self, status: int, t: float, X: np.ndarray, t_end: float) -> None:
+        """A failed FMI call at a communication point: raise, or end the run as the Python path does
+        when the FMU asks to terminate (x-, publish, step, terminate, x+)."""
+        run, s = self.seg.run, self.s
+        if 100 <= status < 1000:
+            what = "getting its outputs" if status < 200 else "setting its inputs"
+            raise s.io_failed(status % 100, f"{what} at t={t:.12g}")
+        reason = s.step_failed(t, status)  # raises unless the FMU asked to terminate
+        block = self.leaf.path
+        xm = self.xm.copy()
+        run.record(t, xm)
+        run.log.append(EventRecord(t, "publish", block, "communication", xm, X.copy(), {}))
+        run.log.append(EventRecord(t, "step", block, "communication", X.copy(), X.copy(), {}))
+        run.log.append(EventRecord(t, "terminate", block, "fmu_terminate", X.copy(), X.copy(),
+                                   {"terminated": True, "reason": reason}))
+        run.record(t, X)
+        run.status, run.stop_reason = "terminated", f"terminal event at t={t:.12g}"
+
+
+def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
+    """drive_cs: integrate between communication points and run them, for one CS FMU."""
+    n_in, n_out = s.input_refs.size, s.output_refs.size
+    x_out, i_t0, i_n = lf.x0, lf.x0 + s.i_t0, lf.x0 + s.i_count
+    if s.fmi3:
+        get = f"call_fmi3_reals(get_fn, comp, vr_out.ctypes.data, {n_out}, buf_out.ctypes.data, {n_out})"
+        put = f"call_fmi3_reals(set_fn, comp, vr_in.ctypes.data, {n_in}, buf_in.ctypes.data, {n_in})"
+        step = ("call_fmi3_step(step_fn, comp, t_c, h, True, flags.ctypes.data, flags.ctypes.data + 1, "
+                "flags.ctypes.data + 2, last.ctypes.data)")
+        terminated = "flags[1] != 0"
+    else:
+        get = f"call_fmi2_reals(get_fn, comp, vr_out.ctypes.data, {n_out}, buf_out.ctypes.data)"
+        put = f"call_fmi2_reals(set_fn, comp, vr_in.ctypes.data, {n_in}, buf_in.ctypes.data)"
+        step = "call_fmi2_step(step_fn, comp, t_c, h, 1)"
+        terminated = "False"
+    return DRIVE_CS.format(get=get, put=put, step=step, terminated=terminated, n_in=n_in, n_out=n_out,
+                           x_out=x_out, i_t0=i_t0, i_n=i_n, u0=u0)
+
+
+DRIVE_CS = """
+from balsi.fmi.cosim_driver import call_fmi2_reals, call_fmi2_step, call_fmi3_reals, call_fmi3_step
+
+@njit(cache=True)
+def _count(nsteps, nrhs, mem, counts, cnt):
+    call_counter(nsteps, mem, cnt.ctypes.data)
+    counts[0] += cnt[0]
+    call_counter(nrhs, mem, cnt.ctypes.data)
+    counts[1] += cnt[0]
+
+
+@njit(cache=True)
+def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_limit, t_eval, k, one_step, ud,
+             rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs, counts, times,
+             set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm):
+    \"\"\"Integrate and run the co-simulation block's communication points below t_limit.
+
+    times = [segment start, live]: live 1 resumes the interval CVODE is in (after a full
+    buffer), 2 a root found there whose earlier points are still to record. The FMI and
+    CVODE functions are given by address. Returns (flag, k, n, ne, status): flag 0
+    buffers full (call again), 1 the next point is at or past t_limit (the state is at tret), 2 root at tret, 3
+    diverged, 4 the published outputs make a guard cross (Python runs that instant, at
+    tret, from the state in yv), 5 an FMI call failed (status: 100 + s getting the
+    outputs, 200 + s setting the inputs) or doStep failed or asked to terminate (status
+    s, or 1000 for FMI 3's terminate flag; the state is then the published one and xm
+    the one before), < 0 CVODE failed. counts accumulate CVODE's steps and right-hand
+    sides.
+    \"\"\"
+    Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
+    Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
+    X = ud[XT:XT + NX]
+    Xi = ud[XI:XI + NX]
+    Gb = np.empty(NG)
+    Ga = np.empty(NG)
+    Xa = np.empty(NX)
+    cnt = np.zeros(1, dtype=np.int64)
+    cap = rec_t.size
+    n = 0
+    ne = 0
+    while True:
+        t_c = X[{i_t0}] + X[{i_n}] * h
+        if times[1] == 0.0:
+            t = times[0]
+            if t_c >= t_limit - 1e-12 * max(1.0, abs(t_limit)):
+                tret[0] = t
+                return 1, k, n, ne, 0
+            if ne + 2 > ev_t.size:
+                tret[0] = t
+                return 0, k, n, ne, 0
+            call_reinit(reinit, mem, t, yv)
+            call_setstop(setstop, mem, t_c)
+            tret[0] = t
+            times[1] = 1.0
+        at_root = times[1] == 2.0
+        # the grid points CVODE has passed (a point at t_c is the instant's x-; one at a
+        # root, the root's)
+        while k < t_eval.size and t_eval[k] < t_c and (
+                t_eval[k] < tret[0] or (t_eval[k] == tret[0] and not at_root)):
+            if n >= cap:
+                return 0, k, n, ne, 0
+            n = _sample(getdky, mem, t_eval[k], yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n)
+            k += 1
+        if at_root:
+            _count(nsteps, nrhs, mem, counts, cnt)
+            times[1] = 0.0
+            return 2, k, n, ne, 0
+        if tret[0] < t_c:
+            if n >= cap:
+                return 0, k, n, ne, 0
+            flag = call_cvode(cvode, mem, t_c, yv, tret.ctypes.data, 2)
+            if flag < 0:
+                return flag, k, n, ne, 0
+            _expand(Y, X)
+            for i in range(NX):
+                if not abs(X[i]) <= max_state:
+                    return 3, k, n, ne, 0
+            if flag == 2:
+                times[1] = 2.0
+            elif one_step and tret[0] < t_c:
+                rec_t[n] = tret[0]
+                rec_x[n, :] = X
+                outputs(tret[0], X, ud, rec_y[n])
+                n += 1
+            continue
+        # at the communication point t_c: publish, then step, as the Python event iteration
+        if n + 2 > cap:
+            return 0, k, n, ne, 0
+        _count(nsteps, nrhs, mem, counts, cnt)
+        times[1] = 0.0
+        while k < t_eval.size and t_eval[k] <= t_c:
+            k += 1
+        st = {get}
+        if st > 1:
+            return 5, k, n, ne, 100 + st
+        guards_at(t_c, X, ud, Gb)
+        for i in range(NX):
+            Xa[i] = X[i]
+        for i in range({n_out}):
+            Xa[{x_out} + i] = buf_out[i]
+        guards_at(t_c, Xa, ud, Ga)
+        for j in range(NG):
+            d = dirs[j]
+            s = 0.0
+            if d == 1:
+                s = 1.0 if Gb[j] < 0.0 else 0.0
+            elif d == -1:
+                s = -1.0 if Gb[j] > 0.0 else 0.0
+            elif Gb[j] != 0.0:
+                s = -1.0 if Gb[j] > 0.0 else 1.0
+            if s != 0.0 and s * Ga[j] >= 0.0:
+                return 4, k, n, ne, 0
+        for i in range(NX):
+            xm[i] = X[i]
+            X[i] = Xa[i]
+        # the diagram was evaluated at Xa (the new X) by guards_at: the FMU's inputs are in place
+        for i in range({n_in}):
+            buf_in[i] = ud[{u0} + i]
+        st = {put}
+        if st > 1:
+            return 5, k, n, ne, 200 + st
+        st = {step}
+        if st > 1 or {terminated}:
+            return 5, k, n, ne, max(st, 1000 if {terminated} else 0)
+        # x-, publish, step, x+: the samples and the log of the Python path's event iteration
+        rec_t[n] = t_c
+        rec_x[n, :] = xm
+        outputs(t_c, xm, ud, rec_y[n])
+        n += 1
+        ev_t[ne] = t_c
+        ev_code[ne] = 0
+        ev_xb[ne, :] = xm
+        ev_xa[ne, :] = X
+        ne += 1
+        ev_t[ne] = t_c
+        ev_code[ne] = 1
+        ev_xb[ne, :] = X
+        X[{i_n}] += 1.0
+        ev_xa[ne, :] = X
+        ne += 1
+        rec_t[n] = t_c
+        rec_x[n, :] = X
+        outputs(t_c, X, ud, rec_y[n])
+        n += 1
+        _hold(X, ud[XS:XS + NX])  # the published outputs and the counter are held states
+        _hold(X, Xi)
+        times[0] = t_c
+        tret[0] = t_c
+"""
