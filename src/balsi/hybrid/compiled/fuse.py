@@ -27,6 +27,7 @@ full-state copies of the user data, which the drivers bring up to date at each r
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -127,151 +128,214 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
     feedthrough loop or diagram-level events (their callbacks see the whole state in
     Python), or no continuous state.
     """
+    _check_fusable(diagram, diagram_events)
+    kernels = _kernels(diagram, params)
+    lay = _Layout(diagram, kernels)
+    code = _Code(diagram, kernels, lay)
+    sampled, sampled_leaf = _sampled_block(diagram)
+    cs_src = ""
+    if sampled is not None and sampled_leaf is not None:
+        cs_src = sampled.driver_source(sampled_leaf, lay.u_sl[lay.index[id(sampled_leaf)]][0])
+    src = code.module_source() + cs_src
+    name = kernel_module(src, f"diagram_{diagram.nx}x{len(diagram.leaves)}")
+    module = sys.modules[name]
+    ud = np.zeros(lay.n_ud)
+    for k, kern in enumerate(kernels):
+        a, b = lay.p_sl[k]
+        ud[a:b] = kern.params
+    nx = diagram.nx
+    return FusedDiagram(
+        module=module, user_data=ud, v_slice=slice(lay.v0, lay.v0 + lay.nv),
+        mask_slice=slice(lay.m0, lay.m0 + lay.n_guards), n_guards=lay.n_guards, ny=diagram.ny,
+        continuous=np.array(lay.continuous, dtype=np.intp),
+        x_slices=(slice(lay.xt0, lay.xt0 + nx), slice(lay.xs0, lay.xs0 + nx), slice(lay.xi0, lay.xi0 + nx)),
+        sampled=sampled, sampled_leaf=sampled_leaf,
+    )
+
+
+def _check_fusable(diagram: FlatDiagram, diagram_events: Sequence[Any]) -> None:
     if diagram.loop:
         raise NotCompilable(f"the diagram has a feedthrough loop through {[lf.path for lf in diagram.loop]}")
     if diagram_events:
         raise NotCompilable("diagram-level events run in Python")
     if diagram.nx == 0:
         raise NotCompilable("the diagram has no continuous state")
-    kernels = _kernels(diagram, params)
 
-    imports: dict[str, str] = {}
 
-    def alias(ref: str) -> str:
-        if ref not in imports:
-            imports[ref] = f"_k{len(imports)}"
-        return imports[ref]
+class _Layout:
+    """The user-data layout of a fused diagram (see the module docstring) and its held states."""
 
-    # -- user-data layout ----------------------------------------------------------
-    offset = 0
-    p_sl: dict[int, tuple[int, int]] = {}
-    for k, kern in enumerate(kernels):
-        p_sl[k] = (offset, offset + kern.params.size)
-        offset += kern.params.size
-    nv = diagram.ny + diagram.nu
-    v0 = offset
-    offset += nv
-    u_sl: dict[int, tuple[int, int]] = {}
-    for k, lf in enumerate(diagram.leaves):
-        u_sl[k] = (offset, offset + lf.nu)
-        offset += lf.nu
-    z0 = offset
-    offset += max([lf.nu for lf in diagram.leaves] + [1])
-    n_guards = sum(len(kern.guards) for kern in kernels)
-    m0 = offset
-    offset += max(n_guards, 1)
-    nx = diagram.nx
-    xt0, xs0, xi0 = offset, offset + nx, offset + 2 * nx
-    offset += 3 * nx
-    n_ud = offset
-    held = {lf.x0 + i for lf in diagram.leaves for i in getattr(lf.sys, "held_state_indices", ())}
-    continuous = [i for i in range(nx) if i not in held]
-    cont_runs = _runs(continuous)
-    held_runs = [(a, b, a) for a, b, _ in _runs(sorted(held))]
-    index = {id(lf): k for k, lf in enumerate(diagram.leaves)}
+    def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel]) -> None:
+        offset = 0
+        self.p_sl: dict[int, tuple[int, int]] = {}
+        for k, kern in enumerate(kernels):
+            self.p_sl[k] = (offset, offset + kern.params.size)
+            offset += kern.params.size
+        self.nv = diagram.ny + diagram.nu
+        self.v0 = offset
+        offset += self.nv
+        self.u_sl: dict[int, tuple[int, int]] = {}
+        for k, lf in enumerate(diagram.leaves):
+            self.u_sl[k] = (offset, offset + lf.nu)
+            offset += lf.nu
+        self.z0 = offset
+        offset += max([lf.nu for lf in diagram.leaves] + [1])
+        self.n_guards = sum(len(kern.guards) for kern in kernels)
+        self.m0 = offset
+        offset += max(self.n_guards, 1)
+        nx = diagram.nx
+        self.xt0, self.xs0, self.xi0 = offset, offset + nx, offset + 2 * nx
+        self.n_ud = offset + 3 * nx
+        held = {lf.x0 + i for lf in diagram.leaves for i in getattr(lf.sys, "held_state_indices", ())}
+        self.continuous = [i for i in range(nx) if i not in held]
+        self.cont_runs = _runs(self.continuous)
+        self.held_runs = [(a, b, a) for a, b, _ in _runs(sorted(held))]
+        self.index = {id(lf): k for k, lf in enumerate(diagram.leaves)}
 
+
+class _Code:
+    """The straight-line bodies of the fused functions, and the kernels they import."""
+
+    def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel], lay: _Layout) -> None:
+        self.diagram, self.kernels, self.lay = diagram, kernels, lay
+        self.imports: dict[str, str] = {}
+
+    def alias(self, ref: str) -> str:
+        if ref not in self.imports:
+            self.imports[ref] = f"_k{len(self.imports)}"
+        return self.imports[ref]
+
+    @staticmethod
     def xs(lf: Leaf) -> str:
         return f"X[{lf.x0}:{lf.x1}]"
 
-    def ps(k: int) -> str:
-        a, b = p_sl[k]
+    def ps(self, k: int) -> str:
+        a, b = self.lay.p_sl[k]
         return f"ud[{a}:{b}]"
 
-    def us(k: int) -> str:
-        a, b = u_sl[k]
+    def us(self, k: int) -> str:
+        a, b = self.lay.u_sl[k]
         return f"ud[{a}:{b}]"
 
-    def gather(lf: Leaf) -> list[str]:
-        k = index[id(lf)]
-        a, _ = u_sl[k]
+    def gather(self, lf: Leaf) -> list[str]:
+        a, _ = self.lay.u_sl[self.lay.index[id(lf)]]
         if lf.W is None:
             assert lf.idx is not None
             return [f"ud[{a + i}] = V[{int(j)}]" for i, j in enumerate(lf.idx)]
         return [f"ud[{a + i}] = {expr}" for i, expr in enumerate(_row_exprs(lf.W))]
 
-    def output(lf: Leaf, u: str) -> list[str]:
-        k = index[id(lf)]
-        kern = kernels[k]
+    def output(self, lf: Leaf, u: str) -> list[str]:
+        k = self.lay.index[id(lf)]
+        kern = self.kernels[k]
         if lf.y1 == lf.y0:
             return []
         if kern.output is None:
             return [f"V[{lf.y0 + i}] = X[{lf.x0 + i}]" for i in range(lf.y1 - lf.y0)]
-        return [f"{alias(kern.output)}(t, {xs(lf)}, {u}, {ps(k)}, V[{lf.y0}:{lf.y1}])"]
+        return [f"{self.alias(kern.output)}(t, {self.xs(lf)}, {u}, {self.ps(k)}, V[{lf.y0}:{lf.y1}])"]
 
-    ev = [f"V = ud[{v0}:{v0 + nv}]"]
-    for lf in diagram.static_first:
-        ev += output(lf, f"ud[{z0}:{z0 + lf.nu}]")
-    for lf in diagram.ordered:
-        ev += gather(lf)
-        ev += output(lf, us(index[id(lf)]))
-    for lf in diagram.static_first:
-        ev += gather(lf)
+    def evaluate(self) -> list[str]:
+        lay, diagram = self.lay, self.diagram
+        ev = [f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"]
+        for lf in diagram.static_first:
+            ev += self.output(lf, f"ud[{lay.z0}:{lay.z0 + lf.nu}]")
+        for lf in diagram.ordered:
+            ev += self.gather(lf)
+            ev += self.output(lf, self.us(lay.index[id(lf)]))
+        for lf in diagram.static_first:
+            ev += self.gather(lf)
+        return ev
 
-    der = ["_evaluate(t, X, ud)"]
-    for lf in diagram.stateful:
-        k = index[id(lf)]
-        ref = kernels[k].derivative
-        if ref is None:  # _kernels refused this already
-            raise NotCompilable(f"block {lf.path!r} has states but its kernel no derivative")
-        der.append(f"{alias(ref)}(t, {xs(lf)}, {us(k)}, {ps(k)}, dX[{lf.x0}:{lf.x1}])")
-    out = ["_evaluate(t, X, ud)", f"V = ud[{v0}:{v0 + nv}]"]
-    for r, expr in enumerate(_row_exprs(diagram.out_map)):
-        out.append(f"Y[{r}] = {expr}")
-    grd = ["_evaluate(t, X, ud)"]
-    j = 0
-    for k, lf in enumerate(diagram.leaves):
-        for ref in kernels[k].guards:
-            grd.append(f"G[{j}] = {alias(ref)}(t, {xs(lf)}, {us(k)}, {ps(k)})")
-            grd.append(f"if ud[{m0 + j}] != 0.0:\n        G[{j}] = ud[{m0 + j}]")
-            j += 1
+    def derivative(self) -> list[str]:
+        der = ["_evaluate(t, X, ud)"]
+        for lf in self.diagram.stateful:
+            k = self.lay.index[id(lf)]
+            ref = self.kernels[k].derivative
+            if ref is None:  # _kernels refused this already
+                raise NotCompilable(f"block {lf.path!r} has states but its kernel no derivative")
+            der.append(f"{self.alias(ref)}(t, {self.xs(lf)}, {self.us(k)}, {self.ps(k)}, dX[{lf.x0}:{lf.x1}])")
+        return der
 
-    def body(lines: list[str]) -> str:
-        return "\n".join("    " + line for line in lines) or "    pass"
+    def outputs(self) -> list[str]:
+        lay = self.lay
+        out = ["_evaluate(t, X, ud)", f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"]
+        for r, expr in enumerate(_row_exprs(self.diagram.out_map)):
+            out.append(f"Y[{r}] = {expr}")
+        return out
 
-    sampled, sampled_leaf = _sampled_block(diagram)
-    cs_src = ""
-    if sampled is not None and sampled_leaf is not None:
-        cs_src = sampled.driver_source(sampled_leaf, u_sl[index[id(sampled_leaf)]][0])
-    head = [
-        '"""Generated by balsi.hybrid.compiled.fuse: the fused kernels of one diagram shape."""',
-        "import numpy as np",
-        "from numba import carray, cfunc, njit, types",
-        "from balsi.hybrid.compiled.pointers import (",
-        "    as_pointer, call_counter, call_cvode, call_getdky, call_reinit, call_setstop, nvector_data,",
-        ")",
-        "from balsi.core.scratch_kernels import stack_vector",
-    ]
-    for ref, name in imports.items():
-        mod, fn = ref.split(":")
-        head.append(f"from {mod} import {fn} as {name}")
-    src = "\n".join(head) + f"""
+    def guards(self) -> list[str]:
+        grd = ["_evaluate(t, X, ud)"]
+        j = 0
+        for k, lf in enumerate(self.diagram.leaves):
+            for ref in self.kernels[k].guards:
+                grd.append(f"G[{j}] = {self.alias(ref)}(t, {self.xs(lf)}, {self.us(k)}, {self.ps(k)})")
+                grd.append(f"if ud[{self.lay.m0 + j}] != 0.0:\n        G[{j}] = ud[{self.lay.m0 + j}]")
+                j += 1
+        return grd
 
-NX, NUD, NG, NY = {nx}, {n_ud}, {max(n_guards, 1)}, {len(diagram.output_labels)}
-NC = {max(len(continuous), 1)}  # CVODE's vector: the continuous states (one dummy when there are none)
-XT, XS, XI = {xt0}, {xs0}, {xi0}  # full-state copies in the user data (see balsi.hybrid.compiled.fuse)
+    def module_source(self) -> str:
+        """The generated module: imports, the fused functions, the CVODE callbacks and drive."""
+        lay, diagram = self.lay, self.diagram
+        bodies = {
+            "evaluate": self.evaluate(), "derivative": self.derivative(), "outputs": self.outputs(),
+            "guards": self.guards(),
+            "expand": _copy_lines(lay.cont_runs, "X", "Y", True),
+            "contract": _copy_lines(lay.cont_runs, "D", "dX", False) or ["D[0] = 0.0"],
+            "hold": _copy_lines(lay.held_runs, "Z", "X", True),
+        }
+        head = list(_HEAD)
+        for ref, name in self.imports.items():
+            mod, fn = ref.split(":")
+            head.append(f"from {mod} import {fn} as {name}")
+        return "\n".join(head) + _MODULE.format(
+            nx=diagram.nx, n_ud=lay.n_ud, ng=max(lay.n_guards, 1), ny=len(diagram.output_labels),
+            nc=max(len(lay.continuous), 1), xt=lay.xt0, xs=lay.xs0, xi=lay.xi0,
+            **{k: _body(v) for k, v in bodies.items()},
+        )
+
+
+def _body(lines: list[str]) -> str:
+    return "\n".join("    " + line for line in lines) or "    pass"
+
+
+_HEAD = (
+    '"""Generated by balsi.hybrid.compiled.fuse: the fused kernels of one diagram shape."""',
+    "import numpy as np",
+    "from numba import carray, cfunc, njit, types",
+    "from balsi.hybrid.compiled.pointers import (",
+    "    as_pointer, call_counter, call_cvode, call_getdky, call_reinit, call_setstop, nvector_data,",
+    ")",
+    "from balsi.core.scratch_kernels import stack_vector",
+)
+
+#: The generated module after its imports (str.format fields: sizes, offsets, bodies).
+_MODULE = '''
+
+NX, NUD, NG, NY = {nx}, {n_ud}, {ng}, {ny}
+NC = {nc}  # CVODE's vector: the continuous states (one dummy when there are none)
+XT, XS, XI = {xt}, {xs}, {xi}  # full-state copies in the user data (see balsi.hybrid.compiled.fuse)
 
 
 @njit(cache=True, inline="always")
 def _expand(Y, X):
-    \"\"\"The continuous states Y into the full state X.\"\"\"
-{body(_copy_lines(cont_runs, "X", "Y", True))}
+    """The continuous states Y into the full state X."""
+{expand}
 
 
 @njit(cache=True, inline="always")
 def _contract(dX, D):
-    \"\"\"The continuous components of dX into CVODE's vector D.\"\"\"
-{body(_copy_lines(cont_runs, "D", "dX", False) or ["D[0] = 0.0"])}
+    """The continuous components of dX into CVODE's vector D."""
+{contract}
 
 
 @njit(cache=True, inline="always")
 def _hold(X, Z):
-    \"\"\"The held states of X into Z (after a reset changed them).\"\"\"
-{body(_copy_lines(held_runs, "Z", "X", True))}
+    """The held states of X into Z (after a reset changed them)."""
+{hold}
 
 
 @njit(cache=True, inline="always")
 def _evaluate(t, X, ud):
-{body(ev)}
+{evaluate}
 
 
 @njit(cache=True, inline="always")
@@ -279,7 +343,7 @@ def _derivative(t, X, ud, dX):
     # X and dX must be local (stack) arrays: LLVM then knows that no store into the user data
     # changes them, so it computes what several kernels compute from the same state (sin q,
     # say) only once.
-{body(der)}
+{derivative}
 
 
 @njit(cache=True, inline="always")
@@ -295,12 +359,12 @@ def derivative(t, X_in, ud, dX_out):
 
 @njit(cache=True)  # called once per sample: one compiled copy, not one per caller
 def outputs(t, X, ud, Y):
-{body(out)}
+{outputs}
 
 
 @njit(cache=True, inline="always")
 def guards(t, X, ud, G):
-{body(grd)}
+{guards}
 
 
 @njit(cache=True)  # guards as one compiled function, for the drivers' calls at instants
@@ -335,7 +399,7 @@ def cv_root(t, y, gout, user):
 
 @njit(cache=True)
 def _sample(getdky, mem, t, yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n):
-    \"\"\"Record sample n at t from CVODE's interpolant (into yi, whose data is Yi); return n + 1.\"\"\"
+    """Record sample n at t from CVODE's interpolant (into yi, whose data is Yi); return n + 1."""
     call_getdky(getdky, mem, t, 0, yi)
     _expand(Yi, Xi)
     rec_t[n] = t
@@ -347,7 +411,7 @@ def _sample(getdky, mem, t, yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n):
 @njit(cache=True)
 def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step, ud, rec_t, rec_x, rec_y,
           max_state):
-    \"\"\"Integrate until a root, t_stop, a full record buffer, divergence or a failure.
+    """Integrate until a root, t_stop, a full record buffer, divergence or a failure.
 
     CVODE takes one step at a time (its stop time is t_stop); the t_eval points inside a
     step come from CVODE's own interpolant, and without t_eval every step is recorded.
@@ -356,7 +420,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
     reached, 2 root at tret (the points before it recorded), 4 root with points before it
     still to record (call again with at_root), 3 diverged, < 0 CVODE's failure flag; k
     the next t_eval index; n the samples written.
-    \"\"\"
+    """
     Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
     Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
     X = ud[XT:XT + NX]
@@ -390,21 +454,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
             rec_x[n, :] = X
             outputs(tret[0], X, ud, rec_y[n])
             n += 1
-""" + cs_src
-    name = kernel_module(src, f"diagram_{nx}x{len(diagram.leaves)}")
-    import sys
-
-    module = sys.modules[name]
-    ud = np.zeros(n_ud)
-    for k, kern in enumerate(kernels):
-        a, b = p_sl[k]
-        ud[a:b] = kern.params
-    return FusedDiagram(
-        module=module, user_data=ud, v_slice=slice(v0, v0 + nv), mask_slice=slice(m0, m0 + n_guards),
-        n_guards=n_guards, ny=diagram.ny, continuous=np.array(continuous, dtype=np.intp),
-        x_slices=(slice(xt0, xt0 + nx), slice(xs0, xs0 + nx), slice(xi0, xi0 + nx)),
-        sampled=sampled, sampled_leaf=sampled_leaf,
-    )
+'''
 
 
 def _sampled_block(diagram: FlatDiagram) -> tuple[Any, Leaf | None]:
