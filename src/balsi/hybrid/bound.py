@@ -21,12 +21,16 @@ from ..core.events import StateEvent, TimedEvent
 from .routing import Leaf
 from .timing import orientation, time_tol
 
-__all__ = ["BoundEvent", "Watch", "bind_events", "OVERRUN_RATIO"]
+__all__ = ["BoundEvent", "Watch", "bind_events", "OVERRUN_RATIO", "SHRINK"]
 
 #: A guard the last instant's resets left at zero (and so masked) that moves further than
 #: this fraction of its scale (its largest |value| at a segment start, at least 1) onto its
 #: crossing side has been passed without firing: the events accumulated (Zeno).
 OVERRUN_RATIO = 1e-12
+#: An event's firings accumulate when each interval between them is below this fraction of
+#: the one before (clearly shrinking, not equal up to rounding), or below the simultaneity
+#: tolerance.
+SHRINK = 1.0 - 1e-6
 
 
 class BoundEvent:
@@ -201,13 +205,13 @@ class Watch:
             self.history.setdefault(k, collections.deque(maxlen=3)).append(t)
 
     def accumulating(self, e: BoundEvent) -> bool:
-        """Whether e's last three firings came closer and closer (or closer than the
-        simultaneity tolerance): the signature of events accumulating at a Zeno point."""
+        """Whether e's last three firings came closer and closer (by :data:`SHRINK`, or closer
+        than the simultaneity tolerance): the signature of events accumulating at a Zeno point."""
         times = self.history.get(id(e))
         if times is None or len(times) < 3:
             return False
         t1, t2, t3 = times
-        return t3 - t2 < t2 - t1 or t3 - t2 <= time_tol(t3)
+        return t3 - t2 <= time_tol(t3) or t3 - t2 < SHRINK * (t2 - t1)
 
     def crossed(self, t: float, X: np.ndarray, U: np.ndarray) -> list[BoundEvent]:
         """Armed events whose guard reached its crossing side at (t, X, U); arm the others.
