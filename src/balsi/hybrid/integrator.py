@@ -37,6 +37,15 @@ __all__ = ["Integrator", "Crossing", "RunState", "non_finite_report"]
 class Crossing:
     """The first guard crossing of a segment: the instant, the state x⁻ there and the events.
 
+    Parameters
+    ----------
+    t : float
+        The instant.
+    X : ndarray
+        The full state x⁻ there.
+    events : list of BoundEvent
+        The state events that cross there (the event loop adds the timed ones due).
+
     Examples
     --------
     >>> Crossing(1.0, np.zeros(1), []).t
