@@ -78,6 +78,7 @@ class EventLoop:
         self.k_eval = 0
         self.instant_t, self.instant_count = -math.inf, 0
         self.integrator = integrator
+        self.finished = False
         integrator.attach(self)
 
     # -- recording --------------------------------------------------------------------
@@ -117,14 +118,21 @@ class EventLoop:
         try:
             self.execute(t0, X, t_end)
         except SimulationError as exc:
+            self.finish()  # the partial response carries the step counts too
             if exc.partial is None and self.rec.n:
                 if isinstance(exc, ZenoError) and self.watch.zeno_time is not None:
                     self.rec.truncate_after(self.watch.zeno_time)  # nothing past the guard
                 exc.partial = self.response(params, status="stopped", stop_reason=str(exc))
             raise
         finally:
-            self.stats.update(self.integrator.finish())
+            self.finish()
         return self.response(params, status=self.status, stop_reason=self.stop_reason)
+
+    def finish(self) -> None:
+        """Take the integrator's statistics and let it free its resources (once)."""
+        if not self.finished:
+            self.finished = True
+            self.stats.update(self.integrator.finish())
 
     def initialize(self, t0: float, X: np.ndarray) -> None:
         """Apply every block initializer at t0 (diagram order), as in an FMU's initialisation mode."""
