@@ -4,33 +4,24 @@
 (``tests/golden/make_golden.py``): its settings, its events (time, name, block, kind, the
 identifier's θ̂ before and after, rank, V, threshold; x⁻ and x⁺), and its trajectory every
 0.05 s. Each case is rerun on the Python and on the compiled backend and held to it: event
-times to 1e-9 s, the events' names and order exactly, θ̂ to 1e-10 relative to
-max(1, ‖θ̂‖∞), and states and outputs to 50·(rtol·max|x_i| + atol) of the run's own rtol and
-atol (why 50: ``support/golden.py``). The independent check is the stored data itself: it
-came from the other backend (for the compiled runs) and from the code before the change
-(for both).
+times to 1e-9 s, the events' names and order exactly, each θ̂_j to 1e-10 relative to
+max(1, |θ̂_j|), and states and outputs to 50·(rtol·max|x_i| + atol) of the run's own rtol and
+atol (why 50: ``support/golden.py``; each case's settings and why: ``support/golden_cases.py``).
+The independent check is the stored data itself: it came from the other backend (for the
+compiled runs) and from the code before the change (for both).
 """
 
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from support.golden import (
-    CASES,
-    GOLDEN_DIR,
-    T_TOL,
-    THETA_RTOL,
-    TRAJ_FACTOR,
-    GoldenMismatch,
-    compare,
-    fmu_folder,
-    load,
-    run_case,
-)
+from support.golden import GOLDEN_DIR, T_TOL, THETA_RTOL, TRAJ_FACTOR, GoldenMismatch, compare, load
+from support.golden_cases import CASES, fmu_folder, run_case
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +69,11 @@ def test_every_case_is_stored_and_small():
     assert sum(p.stat().st_size for p in GOLDEN_DIR.iterdir()) < 2 * 1024**2
     for name in CASES:
         golden = load(GOLDEN_DIR / f"{name}.npz")
-        assert golden["case"] == name and golden["why"] == CASES[name].why
+        assert golden["case"] == name
+        # a case edited after its run was stored would hold the code to a run of other settings
+        assert golden["settings"]["overrides"] == json.loads(json.dumps(dict(CASES[name].overrides))), name
         assert golden["settings"]["backend_ran"] == "python"  # stored from the reference path
+        assert len(golden["source"]["src_commit"]) == 40 and golden["source"]["src_modified"] is False, name
 
 
 # -- the comparison fails when behaviour changes -------------------------------------------------
@@ -121,13 +115,16 @@ def test_an_event_time_beyond_1e_9_fails_and_within_passes(paper_run):
 def test_theta_beyond_its_tolerance_fails(paper_run):
     golden, res = paper_run
 
-    def nudge(g):  # type: ignore[no-untyped-def]
-        theta = np.asarray(g["events"][0]["info"]["theta_after"])
-        theta[2] += 5 * THETA_RTOL * max(1.0, np.max(np.abs(theta)))
-        g["events"][0]["info"]["theta_after"] = theta.tolist()
+    def nudge(factor):  # type: ignore[no-untyped-def]
+        def apply(g):  # type: ignore[no-untyped-def]
+            theta = np.asarray(g["events"][0]["info"]["theta_after"])
+            theta[2] += factor * THETA_RTOL * max(1.0, abs(theta[2]))
+            g["events"][0]["info"]["theta_after"] = theta.tolist()
+        return apply
 
-    with pytest.raises(GoldenMismatch, match=r"event #0 \(trigger at t = 1.74542529\d*\): theta_after off by"):
-        compare(_shifted(golden, nudge), res, "paper")
+    assert compare(_shifted(golden, nudge(0.5)), res, "paper")["theta"] <= 1.0
+    with pytest.raises(GoldenMismatch, match=r"event #0 \(trigger at t = 1.74542529\d*\): theta_after\[2\] = .* off"):
+        compare(_shifted(golden, nudge(5.0)), res, "paper")
 
 
 def test_a_missing_or_renamed_event_fails(paper_run):
@@ -173,3 +170,14 @@ def test_the_generator_names_an_unknown_case(capsys):
         module.main(["paper", "nope"])
     assert info.value.code == 2
     assert "CASE: expected one of" in capsys.readouterr().err
+
+
+def test_a_stored_sample_time_the_run_lacks_fails(paper_run):
+    golden, res = paper_run
+
+    def move(g):  # type: ignore[no-untyped-def]
+        g["t"] = g["t"].copy()
+        g["t"][3] += 1e-3  # between two of the run's output times
+
+    with pytest.raises(GoldenMismatch, match=r"trajectory: the run has no output sample at t = 0.151"):
+        compare(_shifted(golden, move), res, "paper")
