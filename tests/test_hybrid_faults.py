@@ -49,6 +49,20 @@ def test_a_bouncing_ball_stops_at_its_analytic_accumulation_time(h0, e):
     np.testing.assert_allclose(partial.events.times[:5], expected, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_kernel_ball_stops_at_the_accumulation_time_on_both_backends(backend):
+    from support.kernel_blocks import bouncing_ball
+
+    t_star = _accumulation_time(1.0, 0.5)
+    with pytest.raises(ZenoError, match="Zeno accumulation of event 'impact' of block 'ball'") as info:
+        balsi.simulate(bouncing_ball(0.5), [1.0, 0.0], 5.0, backend=backend)
+    partial = info.value.partial
+    assert partial.stats["backend"] == backend
+    # CVODE's root finding stops resolving the bounces once they last under about 1e-7 s
+    assert partial.t[-1] == pytest.approx(t_star, abs=1e-6) and partial.t[-1] <= t_star + 1e-9
+    assert partial.x[0].min() > -1e-9
+
+
 def test_a_ball_stopped_before_the_accumulation_time_completes():
     t_star = _accumulation_time(1.0, 0.5)
     res = balsi.simulate(_ball(), [1.0, 0.0], 0.9 * t_star, events=[_bounce(0.5)])

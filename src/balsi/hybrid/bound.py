@@ -188,12 +188,12 @@ class Watch:
             scale[id(e)] = max(scale[id(e)], abs(g))
             if s != 0.0:
                 continue
-            if id(e) in self.masked:
-                kept[id(e)] = self.masked[id(e)]  # still on its crossing side: still watched
-            elif id(e) in self.fired and e.decl.direction != 0 and self.accumulating(e):
+            if id(e) in self.fired and e.decl.direction != 0 and self.accumulating(e):
                 # Its firings come faster and faster, and its last reset left it on its crossing
                 # side: it must leave that side before it can fire again.
                 kept[id(e)] = (float(e.decl.direction), t, scale[id(e)])
+            elif id(e) in self.masked:
+                kept[id(e)] = self.masked[id(e)]  # still on its crossing side: still watched
         self.masked = kept
 
     def note_fired(self, t: float, fired: set[int]) -> None:

@@ -254,6 +254,7 @@ class CvodeIntegrator(Integrator):
                 watch.mask(e, s)
                 continue
             watch.signs[id(e)] = s
+            watch.masked.pop(id(e), None)  # it was armed again, since it crossed
             hits.append(e)
         return hits
 
