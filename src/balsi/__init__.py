@@ -20,6 +20,7 @@ from . import scenario as scenario
 from .core import (
     AlgebraicLoopError,
     BalsiError,
+    CallbackError,
     DataError,
     FMUError,
     InfeasibleUpdateError,
@@ -45,6 +46,7 @@ __all__ = [
     "AlgebraicLoopError",
     "SimulationError",
     "ZenoError",
+    "CallbackError",
     "FMUError",
     "MissingDependencyError",
     "ScenarioError",

@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import inspect
-import math
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from ..control.references import ConstantReference, MinimumJerkReference, Refere
 from ..core.checks import as_gain_matrix
 from ..core.errors import BalsiError, InvalidArgumentError, ScenarioError
 from ..core.wiring import connect_by_name
+from ..hybrid.options import SimulationOptions
 from ..hybrid.routing import initial_state
 from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
@@ -482,7 +482,8 @@ def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_ha
         raise ScenarioError(f"identifier: {exc}") from exc
 
 
-def _start_and_grid(sc: Scenario, system: Any, plant: Any, model: EulerLagrangeModel) -> tuple[Any, Any, dict]:
+def _start_and_grid(sc: Scenario, system: Any, plant: Any,
+                    model: EulerLagrangeModel) -> tuple[Any, Any, SimulationOptions]:
     """The initial state of the whole diagram, the output grid and the solver options."""
     n, sig = model.n_dof, model.signals
     x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
@@ -492,12 +493,7 @@ def _start_and_grid(sc: Scenario, system: Any, plant: Any, model: EulerLagrangeM
     x0 = initial_state(system, plant_x0)
     sim = sc.simulation
     n_out = int(round(sim.horizon / sim.output_step))
-    solver: dict[str, Any] = {"method": sim.method, "rtol": sim.rtol, "atol": sim.atol}
-    if sim.backend is not None:
-        solver["backend"] = sim.backend
-    if math.isfinite(sim.max_step):
-        solver["max_step"] = sim.max_step
-    return x0, np.linspace(0.0, sim.horizon, n_out + 1), solver
+    return x0, np.linspace(0.0, sim.horizon, n_out + 1), sim.options()
 
 
 def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
