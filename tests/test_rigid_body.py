@@ -347,7 +347,9 @@ def test_example_robot_data_robots(name):
         path = robots.robot_path(name)
     except balsi.MissingDependencyError:
         pytest.skip("example-robot-data is not installed")
-    model = RigidBodyModel.from_urdf(path)
+    # The Panda's fingers mimic each other: locked, as balsi requires of mimic joints.
+    fingers = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0} if name == "panda" else {}
+    model = RigidBodyModel.from_urdf(path, locked_joints=fingers)
     pm = model.physical_model()
     pd = pm.createData()
     beta = model.base_parameters()

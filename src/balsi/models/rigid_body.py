@@ -36,6 +36,7 @@ from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, MissingDependencyError
 from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
+from .urdf_checks import check_urdf
 
 if TYPE_CHECKING:
     from .kernels import ModelKernel
@@ -191,7 +192,8 @@ class RigidBodyModel(EulerLagrangeModel):
     Raises
     ------
     InvalidArgumentError
-        For a floating base or an unsupported joint type.
+        For a floating base, an unsupported joint type, or a mass matrix that is singular in
+        every configuration (a joint that moves no mass).
 
     Examples
     --------
@@ -258,6 +260,7 @@ class RigidBodyModel(EulerLagrangeModel):
             physical.inertias[joint] = pin.Inertia.FromDynamicParameters(combined)
         self._physical = physical
         self._physical_data = physical.createData()
+        _check_moves_mass(pin, physical, self._physical_data, self.joint_names)
         self.standard_parameter_names = tuple(names)
         self.body_names = tuple(bodies) + tuple(pl.name for pl in self.payloads)
         self._pi = np.concatenate(pis)
@@ -320,7 +323,10 @@ class RigidBodyModel(EulerLagrangeModel):
         ------
         InvalidArgumentError
             If the file is missing or malformed, the base floats, a joint type is
-            unsupported, or a locked joint does not exist.
+            unsupported, a locked joint does not exist, or a number the dynamics use is
+            wrong (naming the link or joint: a mass that is not finite and positive, an
+            inertia no rigid body has, a zero axis, a ``<mimic>`` joint; see
+            :func:`balsi.models.urdf_checks.check_urdf`).
         MissingDependencyError
             Without pinocchio (``pip install balsi[robots]``).
 
@@ -335,6 +341,8 @@ class RigidBodyModel(EulerLagrangeModel):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise InvalidArgumentError(f"path: no URDF file at {path!r}")
+        locks = dict(locked_joints) if isinstance(locked_joints, Mapping) else dict.fromkeys(locked_joints, 0.0)
+        check_urdf(path, locks)  # urdfdom logs some errors and loads on (a NaN mass becomes 0)
         try:
             model = pin.buildModelFromUrdf(path)
         except (RuntimeError, ValueError) as exc:
@@ -723,6 +731,27 @@ def _check_joints(model: Any) -> None:
             )
     if model.njoints < 2:
         raise InvalidArgumentError("model: the robot has no moving joint")
+
+
+def _check_moves_mass(pin: Any, model: Any, data: Any, joints: Sequence[str]) -> None:
+    """Refuse a robot whose mass matrix is singular everywhere: a joint that moves no mass
+    (or no inertia about its axis) has no dynamics, and its acceleration is undefined."""
+    rng = np.random.default_rng(1)
+    worst = np.zeros(model.nv)
+    for k in range(4):
+        q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv) if k else np.zeros(model.nv))
+        m = np.array(pin.crba(model, data, q))
+        m = np.triu(m) + np.triu(m, 1).T
+        eig = np.linalg.eigvalsh(m)
+        if eig[0] > 1e-12 * max(eig[-1], 1e-300):
+            return
+        worst = np.maximum(worst, np.diag(m))
+    still = [joints[i] for i in range(len(joints)) if worst[i] <= 1e-12 * max(float(worst.max()), 1e-300)]
+    what = f"joint(s) {still} move no mass" if still else "its joints' motions are not independent"
+    raise InvalidArgumentError(
+        f"model: the mass matrix is singular in every configuration tried: {what}; give the links they "
+        "carry a mass and inertia"
+    )
 
 
 def _body_names(model: Any) -> tuple[str, ...]:
