@@ -11,6 +11,7 @@ from typing import Any
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
+from .paper import DEFAULT_SCENARIO
 from .sweep import check_out
 
 __all__ = ["register", "run", "format_table", "gain_value"]
@@ -73,7 +74,7 @@ def register(sub: Any) -> None:
             "shows max_i |τ_i(t)|, so its peak is the table's."
         ),
     )
-    add_scenario_arguments(p)
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--alpha", type=gain_value, default=None,
                    help=f"CE controller gain α (BaLSI and fixed CE): {_GAIN_HELP}; same as --set controller.alpha=…")

@@ -13,6 +13,7 @@ import numpy as np
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write_text
 from .options import add_scenario_arguments, scenario_from_args
+from .paper import DEFAULT_SCENARIO
 
 __all__ = ["register", "run", "eigen_records", "OUT_FORMATS"]
 
@@ -43,7 +44,7 @@ def register(sub: Any) -> None:
             "max Re λ and the smallest damping ratio; --out FILE.csv or FILE.json writes them."
         ),
     )
-    add_scenario_arguments(p)
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--at", choices=OPERATING_POINTS, default="theta",
                    help="hold θ̂ = θ (theta, the default) or θ̂ = θ̂0 (theta_hat0)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",

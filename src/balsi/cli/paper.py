@@ -11,7 +11,10 @@ from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
-__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options"]
+__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options", "DEFAULT_SCENARIO"]
+
+#: The scenario of the commands that take SCENARIO optionally (paper, tune, compare, linearise).
+DEFAULT_SCENARIO = "paper"
 
 #: Options of ``balsi paper`` that are shorthands of scenario keys: (option, key, help).
 SHORTHANDS = (
@@ -58,7 +61,7 @@ def register(sub: Any) -> None:
             "into --out. Options without a default shown take the scenario's value."
         ),
     )
-    add_scenario_arguments(p, default="paper")
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, type=Path, help="output folder (created if missing)")
     for option, key, text in SHORTHANDS:
         p.add_argument(option, type=_value, default=None, metavar="VALUE", help=f"{text}; sets {key}")

@@ -11,6 +11,7 @@ import numpy as np
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, floats, scenario_from_args
+from .paper import DEFAULT_SCENARIO
 from .sweep import (
     add_executor_options,
     check_out,
@@ -46,7 +47,7 @@ def register(sub: Any) -> None:
             "every table and the recommendation with its reasons. Every option is checked before the first run."
         ),
     )
-    add_scenario_arguments(p)
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),
                    help=f"α grid, comma-separated (default {','.join(f'{v:g}' for v in DEFAULT_ALPHAS)})")
