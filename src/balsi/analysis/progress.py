@@ -1,19 +1,43 @@
-"""A terminal progress bar: tqdm when it is installed, else a minimal one on stderr."""
+"""Progress on stderr: a bar on a terminal, a plain line every few seconds anywhere else.
+
+On a terminal, :class:`Progress` (a batch of runs) draws tqdm's bar when tqdm is installed, else
+a minimal one, and :class:`SimulationProgress` (one run) a line redrawn in place. When the
+stream is not a terminal (a log file, a CI job, a pipe), both write a plain line every
+:data:`PLAIN_INTERVAL` seconds and one at the end, so a long run is never silent and a log has
+no carriage returns.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import IO, Any
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "SimulationProgress", "PLAIN_INTERVAL"]
+
+#: Seconds of wall-clock time between two plain progress lines (when stderr is not a terminal).
+PLAIN_INTERVAL = 10.0
+
+
+def _is_terminal(stream: IO[str]) -> bool:
+    isatty = getattr(stream, "isatty", None)
+    return bool(isatty and isatty())
+
+
+def _duration(seconds: float) -> str:
+    if seconds != seconds or seconds == float("inf"):
+        return "--"
+    return f"{int(seconds // 60)}m{int(seconds % 60):02d}s"
 
 
 class Progress:
     """Progress of a batch of runs, with a count of failures.
 
-    Uses ``tqdm`` if it can be imported; otherwise draws a one-line bar
+    On a terminal, uses ``tqdm`` if it can be imported; otherwise draws a one-line bar
     (``[#####.....]  45/200  2.3 run/s  ETA 1m07s  failed 0``) with carriage returns.
+    Elsewhere it writes a plain line (``runs: 45/200 done, 2.3 run/s, ETA 1m07s, failed 0``)
+    every ``interval`` seconds and at the end.
 
     Parameters
     ----------
@@ -24,21 +48,25 @@ class Progress:
     desc : str
         Label in front of the bar.
     enabled : bool, optional
-        Draw the bar; default: only when ``stream`` is a terminal.
+        Show progress (default True; False shows nothing). The form follows ``stream``.
     stream : file, optional
         Where to draw (default ``sys.stderr``).
     use_tqdm : bool, optional
-        Force (True) or forbid (False) tqdm; default: use it if installed.
+        On a terminal, force (True) or forbid (False) tqdm; default: use it if installed.
+    interval : float, optional
+        Seconds between two plain lines (default :data:`PLAIN_INTERVAL`).
+    clock : callable, optional
+        The clock (default ``time.monotonic``).
 
     Examples
     --------
     >>> import io
     >>> buf = io.StringIO()
-    >>> bar = Progress(4, desc="runs", enabled=True, stream=buf, use_tqdm=False)
+    >>> bar = Progress(4, desc="runs", stream=buf)
     >>> bar.update(2, failed=1)
     >>> bar.close()
-    >>> "2/4" in buf.getvalue() and "failed 1" in buf.getvalue()
-    True
+    >>> print(buf.getvalue().splitlines()[-1])
+    runs: 2/4 done, ... failed 1
     """
 
     def __init__(
@@ -50,18 +78,19 @@ class Progress:
         enabled: bool | None = None,
         stream: IO[str] | None = None,
         use_tqdm: bool | None = None,
+        interval: float = PLAIN_INTERVAL,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.stream = sys.stderr if stream is None else stream
-        if enabled is None:
-            isatty = getattr(self.stream, "isatty", None)
-            enabled = bool(isatty and isatty())
-        self.enabled = enabled
+        self.enabled = enabled is not False
+        self.terminal = _is_terminal(self.stream)
         self.total, self.done, self.failed = int(total), int(initial), 0
         self.desc = desc
-        self._start, self._start_done = time.monotonic(), self.done
-        self._last_draw = 0.0
+        self._clock, self._interval = clock, float(interval)
+        self._start, self._start_done = clock(), self.done
+        self._last_draw = -float("inf")
         self._tqdm: Any = None
-        if enabled and use_tqdm is not False:
+        if self.enabled and self.terminal and use_tqdm is not False:
             try:
                 from tqdm import tqdm
             except ImportError:
@@ -70,7 +99,7 @@ class Progress:
             else:
                 self._tqdm = tqdm(total=self.total, initial=self.done, desc=desc, unit="run",
                                   file=self.stream, dynamic_ncols=True)
-        if enabled and self._tqdm is None:
+        if self.enabled and self._tqdm is None:
             self._draw(force=True)
 
     def update(self, n: int = 1, failed: int = 0) -> None:
@@ -87,19 +116,23 @@ class Progress:
             self._draw(force=self.done >= self.total)
 
     def _draw(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last_draw < 0.2:  # limit redraws
+        now = self._clock()
+        if not force and now - self._last_draw < (0.2 if self.terminal else self._interval):  # limit redraws
             return
         self._last_draw = now
+        elapsed = now - self._start
+        rate = (self.done - self._start_done) / elapsed if elapsed > 0 else 0.0
+        eta = _duration((self.total - self.done) / rate if rate > 0 else float("nan"))
+        if not self.terminal:
+            self.stream.write(f"{self.desc}: {self.done}/{self.total} done, {rate:.2f} run/s, ETA {eta}, "
+                              f"failed {self.failed}\n")
+            self.stream.flush()
+            return
         width = 30
         frac = self.done / self.total if self.total else 1.0
         fill = int(round(width * frac))
-        elapsed = now - self._start
-        rate = (self.done - self._start_done) / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        eta_txt = "--" if eta != eta else f"{int(eta // 60)}m{int(eta % 60):02d}s"
         line = (f"\r{self.desc} [{'#' * fill}{'.' * (width - fill)}] {self.done:>{len(str(self.total))}}/{self.total}"
-                f"  {rate:5.2f} run/s  ETA {eta_txt}  failed {self.failed}")
+                f"  {rate:5.2f} run/s  ETA {eta}  failed {self.failed}")
         self.stream.write(line)
         self.stream.flush()
 
@@ -111,8 +144,9 @@ class Progress:
             self._tqdm.close()
         else:
             self._draw(force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+            if self.terminal:
+                self.stream.write("\n")
+                self.stream.flush()
         self.enabled = False
 
     def __enter__(self) -> Progress:
@@ -120,3 +154,65 @@ class Progress:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class SimulationProgress:
+    """The simulated time of one run, as ``simulate(..., progress=SimulationProgress(label))`` reports it.
+
+    On a terminal, one line redrawn in place (``balsi run paper: t = 7.3 of 20 s``); elsewhere a
+    plain line every ``interval`` seconds of wall-clock time, with the elapsed time, and one at the
+    end.
+
+    Parameters
+    ----------
+    label : str
+        Names the run at the start of each line.
+    stream : file, optional
+        Where to write (default ``sys.stderr``).
+    interval : float, optional
+        Seconds between two plain lines (default :data:`PLAIN_INTERVAL`).
+    clock : callable, optional
+        The clock (default ``time.monotonic``).
+
+    Examples
+    --------
+    >>> import io
+    >>> buf = io.StringIO()
+    >>> show = SimulationProgress("run", stream=buf)
+    >>> show(0.0, 20.0); show(20.0, 20.0)
+    >>> print(buf.getvalue().splitlines()[-1])
+    run: t = 20 of 20 s (100%), ... elapsed, done
+    """
+
+    def __init__(self, label: str, *, stream: IO[str] | None = None, interval: float = PLAIN_INTERVAL,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self.terminal = _is_terminal(self.stream)
+        self._clock, self._interval = clock, float(interval)
+        self._start = clock()
+        self._last = -float("inf")
+        self._open = False  # a terminal line waiting for its newline
+
+    def __call__(self, t: float, t_end: float) -> None:
+        """Report that the run has reached ``t`` of ``t_end``."""
+        done = t >= t_end
+        if self.terminal:
+            self.stream.write(f"\r{self.label}: t = {t:.4g} of {t_end:g} s" + ("\n" if done else ""))
+            self._open = not done
+        else:
+            now = self._clock()
+            if not done and now - self._last < self._interval:
+                return
+            self._last = now
+            share = 100.0 * t / t_end if t_end > 0 else 100.0
+            self.stream.write(f"{self.label}: t = {t:.4g} of {t_end:g} s ({share:.0f}%), "
+                              f"{_duration(now - self._start)} elapsed" + (", done\n" if done else "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End a terminal line that a stopped run left open."""
+        if self._open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._open = False

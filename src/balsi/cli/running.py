@@ -3,7 +3,6 @@ and the partial result of a run that a guard stopped."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -72,8 +71,9 @@ def check_saved_figure(fig: Any, dpi: int) -> None:
 def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, SimulationError | None]:
     """Simulate ``case``; a run a guard stopped gives its partial result and the reason.
 
-    While it runs, a line on standard error shows the simulated time (when standard error is a
-    terminal and ``quiet`` is false).
+    While it runs, standard error shows the simulated time unless ``quiet``: a line redrawn in
+    place on a terminal, a plain line every few seconds elsewhere
+    (:class:`~balsi.analysis.progress.SimulationProgress`).
 
     Parameters
     ----------
@@ -102,20 +102,16 @@ def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, Simulat
     >>> callable(simulate_reporting)
     True
     """
+    from ..analysis.progress import SimulationProgress
     from ..hybrid.simulator import simulate
 
-    show = not quiet and sys.stderr.isatty()
-
-    def progress(t: float, t_end: float) -> None:
-        end = "\n" if t >= t_end else ""
-        sys.stderr.write(f"\r{label}: t = {t:.4g} of {t_end:g} s{end}")
-        sys.stderr.flush()
-
+    show = None if quiet else SimulationProgress(label)
     try:
-        return simulate(case, progress=progress if show else None), None
+        return simulate(case, progress=show), None
     except SimulationError as exc:
-        if show:
-            sys.stderr.write("\n")
         if exc.partial is None:
             raise
         return exc.partial, exc
+    finally:
+        if show is not None:
+            show.close()

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..analysis.progress import PLAIN_INTERVAL
 from ..core.errors import InvalidArgumentError, SimulationError
 from .options import add_scenario_arguments, scenario_from_args
 
@@ -103,7 +104,8 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
     where.add_argument("--dask", metavar="ADDRESS", default=None,
                        help="run on the Dask distributed scheduler at ADDRESS (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="draw a progress bar on stderr (default: when stderr is a terminal)")
+                   help=f"show progress on stderr: a bar on a terminal, a plain line every {PLAIN_INTERVAL:g} s "
+                   "elsewhere (default: on, unless --quiet)")
 
 
 def executor_from_args(args: argparse.Namespace) -> Any:
@@ -124,13 +126,15 @@ def executor_from_args(args: argparse.Namespace) -> Any:
 
 
 def progress_from_args(args: argparse.Namespace) -> bool | None:
-    """True, False or None (auto: a bar when stderr is a terminal).
+    """True, False or None (auto: shown, in the form stderr calls for); False with ``--quiet``.
 
     Examples
     --------
     >>> progress_from_args(argparse.Namespace(progress=None)) is None
     True
     """
+    if args.progress is None and getattr(args, "quiet", False):
+        return False  # --quiet silences the progress too, unless --progress asks for it
     return args.progress
 
 

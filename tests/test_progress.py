@@ -1,0 +1,101 @@
+"""Progress on stderr: a bar on a terminal, plain periodic lines elsewhere, nothing with --quiet."""
+
+from __future__ import annotations
+
+import io
+
+from balsi.analysis.progress import Progress, SimulationProgress
+from balsi.cli.main import main
+
+
+class Clock:
+    """A clock the test moves by hand (no waiting, no wall-clock assertions)."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_batch_progress_off_a_terminal_writes_a_plain_line_every_interval():
+    clock, buf = Clock(), io.StringIO()
+    bar = Progress(10, desc="sweep", stream=buf, interval=10.0, clock=clock)
+    for k in range(10):
+        clock.now = 3.0 * (k + 1)  # one run every 3 s: lines at 0 s, then at 12, 24 s, and the end
+        bar.update(1, failed=int(k == 4))
+    bar.close()
+    lines = buf.getvalue().splitlines()
+    assert "\r" not in buf.getvalue()
+    assert lines[0] == "sweep: 0/10 done, 0.00 run/s, ETA --, failed 0"
+    assert lines[1].startswith("sweep: 4/10 done, 0.33 run/s, ETA 0m18s")
+    assert lines[2].startswith("sweep: 8/10 done") and lines[2].endswith("failed 1")
+    assert lines[-1].startswith("sweep: 10/10 done") and len(lines) == 5  # 0, 4, 8, 10 (update), 10 (close)
+
+
+def test_batch_progress_on_a_terminal_redraws_one_line():
+    buf = Terminal()
+    with Progress(3, desc="runs", stream=buf, use_tqdm=False) as bar:
+        bar.update(3)
+    text = buf.getvalue()
+    assert text.count("\n") == 1 and "\r" in text and "3/3" in text
+
+
+def test_disabled_progress_writes_nothing():
+    buf = io.StringIO()
+    with Progress(3, stream=buf, enabled=False) as bar:
+        bar.update(3)
+    assert buf.getvalue() == ""
+
+
+def test_simulation_progress_off_a_terminal():
+    clock, buf = Clock(), io.StringIO()
+    show = SimulationProgress("balsi run paper", stream=buf, interval=10.0, clock=clock)
+    for step in range(0, 201):  # simulate calls it at most every 0.1 s of wall-clock time
+        clock.now = step / 10
+        show(step / 10, 20.0)
+    lines = buf.getvalue().splitlines()
+    assert lines[0] == "balsi run paper: t = 0 of 20 s (0%), 0m00s elapsed"
+    assert lines[1] == "balsi run paper: t = 10 of 20 s (50%), 0m10s elapsed"
+    assert lines[-1] == "balsi run paper: t = 20 of 20 s (100%), 0m20s elapsed, done"
+    assert len(lines) == 3  # at 0 s, 10 s and the end
+
+
+def test_simulation_progress_on_a_terminal_ends_a_stopped_line():
+    buf = Terminal()
+    show = SimulationProgress("run", stream=buf)
+    show(0.0, 5.0)
+    show(2.5, 5.0)
+    show.close()  # a guard stopped the run at 2.5 s: the line still ends
+    assert buf.getvalue() == "\rrun: t = 0 of 5 s\rrun: t = 2.5 of 5 s\n"
+
+
+def test_balsi_run_reports_progress_on_a_non_terminal_stderr_and_not_with_quiet(tmp_path, capsys):
+    args = ["run", "pendulum", "--set", "simulation.horizon=1", "--no-figures"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "balsi run pendulum: t = 0 of 1 s (0%)" in err and "t = 1 of 1 s (100%)" in err and "done" in err
+    assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_balsi_paper_reports_both_runs(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path), "--horizon", "1", "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    assert "balsi paper: with identifier: t = 1 of 1 s (100%)" in err
+    assert "balsi paper: without identifier: t = 1 of 1 s (100%)" in err
+
+
+def test_sweep_progress_off_a_terminal_and_quiet(tmp_path, capsys):
+    args = ["sweep", "pendulum", "--n", "2", "--set", "simulation.horizon=0.5", "--workers", "0", "--no-figures",
+            "--vary", "controller.alpha=values(1, 2)"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "sweep: 0/4 done" in err and "sweep: 4/4 done" in err and "\r" not in err
+    assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
