@@ -81,7 +81,7 @@ def test_balsi_run_reports_progress_on_a_non_terminal_stderr_and_not_with_quiet(
     err = capsys.readouterr().err
     assert "balsi run pendulum: t = 0 of 1 s (0%)" in err and "t = 1 of 1 s (100%)" in err and "done" in err
     assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
-    assert capsys.readouterr().err == ""
+    assert "t = " not in capsys.readouterr().err  # (a warning may remain: no update within 1 s)
 
 
 def test_balsi_paper_reports_both_runs(tmp_path, capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,7 @@ from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
-__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options", "DEFAULT_SCENARIO"]
+__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options", "DEFAULT_SCENARIO", "warn"]
 
 #: The scenario of the commands that take SCENARIO optionally (paper, tune, compare, linearise).
 DEFAULT_SCENARIO = "paper"
@@ -134,6 +135,20 @@ def command_options(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def warn(warnings: list[str], command: str) -> None:
+    """Print each warning on stderr as ``COMMAND: warning: TEXT`` (also with ``--quiet``).
+
+    Examples
+    --------
+    >>> import contextlib, io, sys
+    >>> with contextlib.redirect_stderr(sys.stdout):
+    ...     warn(["θ̂ stayed θ̂0"], "balsi run")
+    balsi run: warning: θ̂ stayed θ̂0
+    """
+    for text in warnings:
+        print(f"{command}: warning: {text}", file=sys.stderr)
+
+
 def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run both cases; return (summary without figures, artefacts for writing).
 
@@ -142,6 +157,7 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     args : argparse.Namespace
         Parsed arguments of ``balsi paper``.
     """
+    from ..cases.notes import identifier_warnings, scenario_changes
     from ..cases.report import paper_summary
     from ..models.two_link import TwoLinkArm
 
@@ -172,6 +188,9 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     summary["stop_reason"] = None if stopped is None else str(stopped)
     summary["no_identifier"]["status"] = res_fixed.status
     summary["no_identifier"]["stop_reason"] = None if stopped_fixed is None else str(stopped_fixed)
+    keys = [s.key for s in getattr(args, "set", [])] + [key for key, _ in extra]
+    summary["scenario_changes"] = scenario_changes(sc, keys)
+    summary["warnings"] = identifier_warnings(case, summary["events"]) if stopped is None else []
     art = {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed, "scenario": sc,
            "stopped": stopped}
     return summary, art
@@ -187,6 +206,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from ..analysis.jsonio import dumps
     from ..cases import report
+    from ..cases.notes import describe_scenario
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
@@ -216,8 +236,11 @@ def run(args: argparse.Namespace) -> int:
             f"{art['stopped']}\nwhat was computed up to t = {art['res'].t[-1]:g} s is in {args.out}, marked "
             '"status": "stopped" in summary.json'
         ) from art["stopped"]
+    warn(summary["warnings"], "balsi paper")
     if not args.quiet:
-        print(f"BaLSI on scenario {summary['scenario']!r}: identifier events")
+        described = describe_scenario(art["scenario"], summary["scenario_changes"])
+        print(f"BaLSI on scenario {summary['scenario']!r}" + (f" ({described})" if described else "")
+              + ": identifier events")
         print(report.event_table(summary))
         fin, fixed = summary["final"], summary["no_identifier"]
         theta_err = "unknown θ" if fin["theta_error_norm"] is None else f"|θ̂ − θ| = {fin['theta_error_norm']:.3e}"

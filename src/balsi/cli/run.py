@@ -9,7 +9,7 @@ from typing import Any
 from ..core.errors import InvalidArgumentError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
-from .paper import command_options
+from .paper import command_options, warn
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
 __all__ = ["register", "run", "FILES"]
@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from ..analysis.jsonio import dumps
     from ..cases import report
+    from ..cases.notes import describe_scenario, identifier_warnings, scenario_changes
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
@@ -87,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
         summary = report.run_summary(case, res, figures, command_options(args))
         summary["status"] = res.status
         summary["stop_reason"] = None if stopped is None else str(stopped)
+        summary["scenario_changes"] = changes = scenario_changes(sc, [s.key for s in args.set])
+        summary["warnings"] = identifier_warnings(case, summary["events"]) if stopped is None else []
         with atomic_write(staging / "trajectory.csv", newline="") as fh:
             report.trajectory_table(case, res).to_csv(fh, index=False, float_format="%.12g")
         atomic_write_text(staging / "scenario.toml", sc.to_toml())
@@ -96,9 +99,11 @@ def run(args: argparse.Namespace) -> int:
             f"{stopped}\nwhat was computed up to t = {res.t[-1]:g} s is in {args.out}, marked "
             '"status": "stopped" in summary.json'
         ) from stopped
+    warn(summary["warnings"], "balsi run")
     if not args.quiet:
         loop = "without identifier (θ̂ = θ̂0)" if args.no_identifier else "with the BaLSI identifier"
-        print(f"scenario {sc.name!r} {loop}" + (f": {sc.description}" if sc.description else ""))
+        described = describe_scenario(sc, changes)
+        print(f"scenario {sc.name!r} {loop}" + (f": {described}" if described else ""))
         if not args.no_identifier:
             print(report.event_table(summary))
         fin = summary["final"]
