@@ -37,7 +37,8 @@ def check_run_folder(out, name):
     assert Scenario.from_toml(out / "scenario.toml").digest == prov["scenario_digest"]
     assert {"out", "scenario", "set", "dpi", "no_figures", "no_identifier", "quiet"} <= set(prov["options"])
     header, rows = read_csv(out / "trajectory.csv")
-    assert header[0] == "t [s]" and "q1 [rad]" in header and "tau1 [N*m]" in header and "V [rad^2]" in header
+    assert header[0] == "t [s]" and "q1 [rad]" in header and "tau1 [N*m]" in header
+    assert "V [mixed: rad^2 and (rad/s)^2]" in header  # V adds squared angles and squared rates
     assert header[-1] == "event_row"
     marks = [r[-1] for r in rows]
     t = [float(r[0]) for r in rows]
@@ -85,7 +86,7 @@ def test_run_without_identifier(tmp_path):
     summary = strict_json(out / "summary.json")
     assert summary["identify"] is False and summary["events"] == []
     header, _ = read_csv(out / "trajectory.csv")
-    assert "threshold [rad^2]" not in header
+    assert not any(h.startswith("threshold") for h in header)
 
 
 @pytest.mark.slow

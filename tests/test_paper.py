@@ -125,7 +125,8 @@ def test_cli_writes_figures_csv_and_summary(tmp_path, capsys):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "t [s]"
-    expected = {"q1 [rad]", "qd2 [rad/s]", "tau2 [N*m]", "a4_hat [kg*m^2]", "V [rad^2]", "threshold [rad^2]",
+    expected = {"q1 [rad]", "qd2 [rad/s]", "tau2 [N*m]", "a4_hat [kg*m^2]", "V [mixed: rad^2 and (rad/s)^2]",
+                "threshold [mixed: rad^2 and (rad/s)^2]",
                 "event_row"}
     assert expected <= set(header)
     # The resolved scenario reruns the result: same digest, same TOML.

@@ -143,3 +143,31 @@ def test_the_cli_names_the_key_and_the_link(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "balsi run: error:" in err and "link 'link1': mass expected a finite number, got 'nan'" in err
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_base_parameter_units_follow_from_scaling_every_length(tmp_path):
+    # Dimensional analysis as the oracle: with every length scaled by s, a parameter in kg·m^k
+    # scales by s^k. Scale the three-link URDF (origins, centres of mass, inertias) and compare.
+    import re
+
+    from balsi.models import robots
+
+    s = 1.7
+    text = robots.robot_path("three_link_spatial").read_text()
+
+    def scaled_xyz(m):
+        return f'xyz="{" ".join(str(float(v) * s) for v in m.group(1).split())}"'
+
+    def scaled_inertia(m):
+        return f'{m.group(1)}="{float(m.group(2)) * s * s}"'
+
+    text = re.sub(r'(?<=<origin )xyz="([^"]*)"', scaled_xyz, text)
+    text = re.sub(r'(?<!<)\b(i[xyz]{2})="([^"]*)"', scaled_inertia, text)
+    path = tmp_path / "scaled.urdf"
+    path.write_text(text)
+    base = robots.load_robot("three_link_spatial")
+    big = RigidBodyModel.from_urdf(path)
+    assert big.parameter_names == base.parameter_names
+    power = {"kg": 0, "kg*m": 1, "kg*m^2": 2}
+    expected = np.array([s ** power[base.parameter_units[n]] for n in base.parameter_names])
+    np.testing.assert_allclose(big.base_parameters(), base.base_parameters() * expected, rtol=1e-9, atol=1e-12)

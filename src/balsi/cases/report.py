@@ -18,6 +18,7 @@ from ..scenario.case import Case
 __all__ = [
     "lyapunov_trace",
     "threshold_trace",
+    "lyapunov_unit",
     "error_signals",
     "estimates",
     "final_values",
@@ -362,9 +363,36 @@ def signal_units(case: Case) -> dict[str, str]:
     for p, name in zip(case.theta_names, case.signals["theta_hat"]):
         if p in params:
             units[name] = params[p]
-    # V = ½(w_p |e1|² + w_v |e2|²): the weights carry s² so that V is in rad².
-    units["V"] = units["threshold"] = "rad^2"
+    units["V"] = units["threshold"] = lyapunov_unit(case, units)
     return units
+
+
+def lyapunov_unit(case: Case, units: Mapping[str, str]) -> str:
+    """What V is measured in: a weighted sum of the squared errors, so of mixed units.
+
+    V = ½(w_p |e1|² + w_v |e2|²) (or the backstepping ½|e1|² + ½|e2 + α e1|²) adds squared
+    positions to squared velocities with plain-number weights: its terms are in rad² and
+    (rad/s)² (m² and (m/s)² for a sliding joint), and V has no single unit.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    units : mapping
+        Units of its error signals.
+
+    Examples
+    --------
+    >>> import balsi
+    >>> case = balsi.cases.paper(horizon=1.0)
+    >>> lyapunov_unit(case, signal_units(case))
+    'mixed: rad^2 and (rad/s)^2'
+    """
+    def squared(unit: str) -> str:
+        return f"({unit})^2" if "/" in unit or "*" in unit else f"{unit}^2"
+
+    parts = [squared(units[n]) for group in ("e_q", "e_qd") for n in case.signals[group]]
+    return "mixed: " + " and ".join(dict.fromkeys(parts))  # no comma: it goes into CSV headers
 
 
 def trajectory_table(case: Case, res: HybridResponse, *, units: bool = True) -> Any:

@@ -8,6 +8,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
@@ -146,7 +148,11 @@ def run(args: argparse.Namespace) -> int:
     ce = comp.cases["BaLSI"].controller_block
 
     def txt(m: Any) -> str:
-        return re.sub(r"\s+", " ", str(m.tolist() if hasattr(m, "tolist") else m))
+        a = np.asarray(m, dtype=float)
+        if a.ndim == 2 and np.allclose(a, np.diag(np.diag(a))):  # a diagonal gain: its diagonal
+            d = np.diag(a)
+            return f"{d[0]:g}" if np.allclose(d, d[0]) else "diag(" + ", ".join(f"{v:g}" for v in d) + ")"
+        return re.sub(r"\s+", " ", str(a.tolist()))
 
     title = (f"{scenario.name}, same plant, reference and θ̂0: BaLSI and fixed CE with α = {txt(ce.alpha)}, "
              f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, $K_D$ = {txt(s['slotine_kd'])}, "

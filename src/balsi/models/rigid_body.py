@@ -41,10 +41,12 @@ from .urdf_checks import check_urdf
 if TYPE_CHECKING:
     from .kernels import ModelKernel
 
-__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "transform_standard_parameters"]
+__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "transform_standard_parameters"]
 
 #: Names of the ten standard parameters of a body, in pinocchio's order.
 STANDARD_SUFFIXES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+#: Their units: mass, first moment m·c, rotational inertia.
+STANDARD_UNITS = ("kg",) + ("kg*m",) * 3 + ("kg*m^2",) * 6
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
@@ -166,6 +168,9 @@ class RigidBodyModel(EulerLagrangeModel):
     with ``.`` replaced by ``_`` (``"wrist_3_link_m"`` stands for ``wrist_3_link.m`` plus
     whatever is grouped onto it), so they are valid signal names. The standard parameters
     are :attr:`standard_parameter_names` (``"wrist_3_link.m"``, ``"….mx"``, ``"….Ixx"``).
+    :attr:`parameter_units` gives each base parameter's unit, its leading standard
+    parameter's (``kg``, ``kg*m`` or ``kg*m^2``: what is grouped onto it comes with the lengths
+    that make the units agree).
 
     A payload (:meth:`with_payload`) adds ten standard parameters of its own. To estimate
     only some standard parameters — a payload on a robot whose links are known —
@@ -285,6 +290,8 @@ class RigidBodyModel(EulerLagrangeModel):
         if len(set(base_names)) != len(base_names):  # link names that differ only in punctuation
             base_names = [f"{n}_{i}" for i, n in enumerate(base_names)]
         self.parameter_names = tuple(base_names)
+        # A base parameter is its pivot standard parameter plus others times lengths: the pivot's unit.
+        self.parameter_units = {b: STANDARD_UNITS[j % 10] for b, j in zip(base_names, reduction.independent)}
         n_unknown = sum(1 for j in reduction.independent if unknown is not None and j in groups[0])
         if unknown is not None and n_unknown == 0:
             raise InvalidArgumentError(

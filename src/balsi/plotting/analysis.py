@@ -42,6 +42,20 @@ def _matches(column: Any, value: Any) -> np.ndarray:
     return (column.astype(str) == str(value)).to_numpy()
 
 
+#: Table columns that count something: their colour bars have whole-number ticks.
+_COUNT_COLUMNS = frozenset({"n_updates", "n_events", "final_rank"})
+
+
+def _wrap(title: str, fig: Figure, fontsize: float = 12.0) -> str:
+    """The title broken into lines that fit the figure's width (a long one is cut off otherwise)."""
+    import textwrap
+
+    # An average character of the default sans-serif font is about 0.55 em wide; mathtext is shorter
+    # than its source, so counting source characters errs on the safe side.
+    width = int(fig.get_figwidth() * 72.0 / (0.55 * fontsize))
+    return "\n".join(textwrap.wrap(title, width=max(width, 20), break_on_hyphens=False))
+
+
 def _log_bins(values: np.ndarray, n: int = 30) -> np.ndarray:
     v = values[np.isfinite(values)]
     if v.size == 0:
@@ -122,10 +136,7 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
         ax.yaxis.set_major_locator(mticker.MaxNLocator(integer=True))
         ax.set_title(title)
         ax.grid(alpha=0.3)
-    axes[0].axvline(tol, color="k", ls="--", lw=1.2, label=f"tolerance {tol:g}")
-    axes[0].legend(fontsize=8)
-    if len(groups) > 1:
-        axes[1].legend(fontsize=8)
+    tol_line = axes[0].axvline(tol, color="k", ls="--", lw=1.2, label=f"tolerance {tol:g}")
     ax = axes[2]
     counts_all = sorted({int(v) for v in ok["n_updates"].dropna()}) or [0]
     width = 0.8 / len(groups)
@@ -137,10 +148,15 @@ def sweep_figures(table: Any, summary: Mapping[str, Any]) -> dict[str, Figure]:
     ax.set_xticks(np.arange(len(counts_all)), [str(c) for c in counts_all])
     ax.set_xlabel("updates that changed θ̂")
     ax.set_ylabel("number of runs")
+    ax.yaxis.set_major_locator(mticker.MaxNLocator(integer=True))  # counts of runs are whole numbers
     ax.set_title("(c) number of parameter updates")
     ax.grid(alpha=0.3, axis="y")
-    if len(groups) > 1:
-        ax.legend(fontsize=8)
+    if len(groups) > 1:  # one legend of the grid cells for the figure, below the panels (never on a bar)
+        handles, labels = axes[2].get_legend_handles_labels()
+        fig.legend(handles + [tol_line], labels + [tol_line.get_label()], loc="outside lower center",
+                   ncol=min(len(groups) + 1, 3), fontsize=8)
+    else:
+        axes[0].legend(fontsize=8)
     figs = {"sweep_summary": fig}
 
     if len(axes_names) == 1 and len(cells) >= 2 and all(isinstance(c["settings"][axes_names[0]], float) for c in cells):
@@ -230,13 +246,22 @@ def tuning_map_figure(
             grid[i, j] = float(r[col]) if r[col] is not None else np.nan
         finite = grid[np.isfinite(grid)]
         cmap = plt.get_cmap("viridis").with_extremes(bad="lightgray")
-        norm = None
+        norm: mcolors.Normalize | None = None
         if col in ("lin_abscissa", "lin_abscissa_theta0") and finite.size and finite.min() < 0 < finite.max():
             norm = mcolors.TwoSlopeNorm(vcenter=0.0, vmin=finite.min(), vmax=finite.max())
             cmap = plt.get_cmap("RdBu_r").with_extremes(bad="lightgray")
+        constant = finite.size > 0 and bool(np.all(finite == finite[0]))
+        if constant:  # one value everywhere: say so, rather than a colour bar of made-up steps
+            norm = mcolors.Normalize(vmin=finite[0] - 0.5, vmax=finite[0] + 0.5)
+            ptitle = f"{ptitle}: {finite[0]:.4g} at every point"
         mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, norm=norm, shading="flat")
         cb = fig.colorbar(mesh, ax=ax)
         cb.set_label(clabel, fontsize=8)
+        if constant:
+            cb.set_ticks([float(finite[0])])
+        elif col in _COUNT_COLUMNS:
+            cb.locator = mticker.MaxNLocator(integer=True)
+            cb.update_ticks()
         for i in range(ys.size):  # print the values: readable without the colour bar
             for j in range(xs.size):
                 v = grid[i, j]
@@ -433,7 +458,7 @@ def comparison_figure(traces: Mapping[str, Mapping[str, Any]], title: str) -> Fi
     """
     colors = {"BaLSI": "tab:blue", "Slotine–Li": "tab:green", "fixed CE": "tab:red"}
     fig, axes = plt.subplots(2, 2, figsize=(13.0, 8.0), constrained_layout=True)
-    fig.suptitle(title)
+    fig.suptitle(_wrap(title, fig))
     panels = (
         (axes[0, 0], "error", "log", r"tracking error $|e| = |(q - q_{des}, \dot q)|$ [rad, rad/s]",
          "(a) tracking error"),

@@ -9,9 +9,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..cases.case import Case
-from ..cases.report import error_signals, lyapunov_trace, threshold_trace
+from ..cases.report import error_signals, lyapunov_trace, signal_units, threshold_trace
 from ..hybrid.results import HybridResponse
 from ..models.two_link import TwoLinkArm
+from .run import pretty_unit
 
 __all__ = ["paper_figures", "mark_events"]
 
@@ -135,6 +136,16 @@ def _phase_figure(joint: int, res: HybridResponse, res_fixed: HybridResponse, nu
     return fig
 
 
+def _lyapunov_label(case: Case) -> str:
+    """V's formula with the case's own weights, and its (mixed) units."""
+    unit = pretty_unit(signal_units(case)["V"])
+    wp, wv = (getattr(case.lyapunov, k, None) for k in ("position_weight", "velocity_weight"))
+    if wp is None or wv is None:
+        return f"V [{unit}]"
+    a, b = ("" if w == 1 else f"{w:g}" for w in (wp, wv))
+    return rf"$V = \frac{{1}}{{2}}({a}|e_1|^2 + {b}|e_2|^2)$ [{unit}]"
+
+
 def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixed: HybridResponse) -> Figure:
     fig, axes = _fig("Fig. 7 — Lyapunov function V and the regulation trigger's threshold")
     ax = axes[0, 0]
@@ -147,7 +158,7 @@ def _lyapunov_figure(case: Case, res: HybridResponse, case_fixed: Case, res_fixe
                     label="trigger threshold $V(\\tau_i) + a(e(\\tau_i))$")
     mark_events(ax, res)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"$V = \frac{1}{2}(|e_1|^2 + 2.5|e_2|^2)$")
+    ax.set_ylabel(_lyapunov_label(case))
     _legend_outside(ax)  # the axis limits are matplotlib's: they hold every plotted point
     ax.grid(alpha=0.3, which="both")
     return fig

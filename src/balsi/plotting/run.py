@@ -17,7 +17,7 @@ from ..cases.report import error_signals, estimates, lyapunov_trace, signal_unit
 from ..hybrid.results import HybridResponse
 from ..scenario.case import Case
 
-__all__ = ["run_figures", "mark_identifier_events"]
+__all__ = ["run_figures", "mark_identifier_events", "pretty_unit", "MIN_ESTIMATE_SPAN"]
 
 _EVENT_STYLE = {"trigger": {"color": "tab:orange", "ls": "-"}, "period": {"color": "tab:gray", "ls": ":"}}
 
@@ -68,7 +68,7 @@ def _errors_figure(case: Case, res: HybridResponse, units: dict[str, str]) -> Fi
             ax.plot(res.t, e[k], lw=1.4, label=name)
         mark_identifier_events(ax, case, res)
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylabel(f"{symbol} [{units[names[0]]}]")
+        ax.set_ylabel(f"{symbol} [{pretty_unit(units[names[0]])}]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best", ncol=min(4, n + 2))
     axes[-1].set_xlabel("time [s]")
@@ -81,11 +81,38 @@ def _torques_figure(case: Case, res: HybridResponse, units: dict[str, str]) -> F
     for name in case.signals["tau"]:
         ax.plot(res.t, res.output(name), lw=1.4, label=name)
     mark_identifier_events(ax, case, res)
-    ax.set_ylabel(f"torque [{units[case.signals['tau'][0]]}]")
+    ax.set_ylabel(f"torque [{pretty_unit(units[case.signals['tau'][0]])}]")
     ax.set_xlabel("time [s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return fig
+
+
+#: The smallest y-range of an estimate's panel, as a share of the largest value among the
+#: parameters of its unit: a change far below the scale of its kind is drawn as what it is.
+MIN_ESTIMATE_SPAN = 0.02
+
+
+def _scales(case: Case, th: np.ndarray, units: dict[str, str], shown: list[str]) -> dict[str, float]:
+    """The largest magnitude (estimates, truth, initial guess) among the shown parameters of each unit."""
+    out: dict[str, float] = {}
+    for i, hat in enumerate(case.signals["theta_hat"]):
+        if case.theta_names[i] not in shown:
+            continue
+        values = [np.max(np.abs(th[i])), abs(case.theta_hat0[i])]
+        if case.theta_true is not None:
+            values.append(abs(case.theta_true[i]))
+        key = units.get(hat, hat)  # without a unit, a parameter is its own kind
+        out[key] = max(out.get(key, 0.0), *map(float, values))
+    return out
+
+
+def _floor_span(ax: Any, scale: float) -> None:
+    lo, hi = ax.get_ylim()
+    span = MIN_ESTIMATE_SPAN * scale
+    if scale > 0 and hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - span / 2, mid + span / 2)
 
 
 def _estimates_figure(case: Case, res: HybridResponse, units: dict[str, str]) -> Figure:
@@ -98,6 +125,7 @@ def _estimates_figure(case: Case, res: HybridResponse, units: dict[str, str]) ->
                              constrained_layout=True)
     truth = "against the true values" if case.theta_true is not None else "(true values unknown)"
     fig.suptitle(f"{case.name}: estimates of the unknown parameters {truth}")
+    scales = _scales(case, th, units, shown)
     for ax, p in zip(axes.flat, shown):
         i = names.index(p)
         hat = case.signals["theta_hat"][i]
@@ -108,16 +136,37 @@ def _estimates_figure(case: Case, res: HybridResponse, units: dict[str, str]) ->
         mark_identifier_events(ax, case, res, label=False)
         unit = units.get(hat)
         ax.set_title(p, fontsize=10)
-        ax.set_ylabel(f"{p} [{unit}]" if unit else p)
+        ax.set_ylabel(f"{p} [{pretty_unit(unit)}]" if unit else p)
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)  # an offset makes tiny changes look like jumps
+        _floor_span(ax, scales[units.get(hat, hat)])
     for ax in list(axes.flat)[len(shown):]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=8, loc="best")
     return fig
 
 
-def _lyapunov_figure(case: Case, res: HybridResponse) -> Figure:
+def pretty_unit(unit: str | None) -> str:
+    """A unit as the figures show it.
+
+    Parameters
+    ----------
+    unit : str or None
+        A unit as the CSV headers write it.
+
+    Examples
+    --------
+    >>> pretty_unit("kg*m^2")
+    'kg·m²'
+    """
+    text = unit or ""
+    for plain, shown in (("^2", "²"), ("^3", "³"), ("*", "·")):
+        text = text.replace(plain, shown)
+    return text
+
+
+def _lyapunov_figure(case: Case, res: HybridResponse, units: dict[str, str]) -> Figure:
     fig, axes = _axes(1, f"{case.name}: the trigger's V(θ̂, e) and its threshold V(τ) + a(e(τ))", height=3.0)
     ax = axes[0]
     V = lyapunov_trace(case, res)
@@ -130,7 +179,7 @@ def _lyapunov_figure(case: Case, res: HybridResponse) -> Figure:
     mark_identifier_events(ax, case, res)
     if positive:
         ax.set_yscale("log")
-    ax.set_ylabel("V [rad²]")
+    ax.set_ylabel(f"V [{pretty_unit(units['V'])}]")  # a weighted sum of squared errors
     ax.set_xlabel("time [s]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="best")
@@ -164,5 +213,5 @@ def run_figures(case: Case, res: HybridResponse) -> dict[str, Figure]:
         "errors": _errors_figure(case, res, units),
         "torques": _torques_figure(case, res, units),
         "estimates": _estimates_figure(case, res, units),
-        "lyapunov": _lyapunov_figure(case, res),
+        "lyapunov": _lyapunov_figure(case, res, units),
     }
