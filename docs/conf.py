@@ -72,8 +72,14 @@ html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],
+    # The top bar holds two page links and a "More" menu, so it and the search stay one line at 1280 px.
+    "header_links_before_dropdown": 2,
 }
+# The left sidebar shows the whole site (the theme's section navigation is empty on this
+# site's top-level pages, which have no sub-pages).
+templates_path = ["_templates"]
+html_sidebars = {"**": ["sidebar-site-nav"]}
 html_title = "balsi"
 html_static_path = ["_static"]
-html_css_files = ["wide.css"]  # room for the notebooks' code cells
+html_css_files = ["wide.css"]  # room for code (the install command) and the notebooks' cells
 suppress_warnings = ["mystnb.unknown_mime_type"]
