@@ -20,7 +20,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(CHROMIUM is None, reason="needs chromium (apt-get install chromium)")]
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(CHROMIUM is None, reason="needs chromium (apt-get install chromium)")]
 
 PROBE = """<html><body><pre id="out">pending</pre>
 <iframe id="f" src="{src}" style="width:1280px;height:900px;border:0"></iframe>
