@@ -142,7 +142,11 @@ def run(args: argparse.Namespace) -> int:
     gains = {k: v for k, v in (("controller.alpha", args.alpha), ("controller.beta", args.beta)) if v is not None}
     if gains:
         scenario = scenario.replace(gains)
-    slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
+    try:
+        slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
+    except InvalidArgumentError as exc:  # name the option the user typed, not the dataclass field
+        option = {"lam": "--sl-lambda", "kd": "--sl-kd", "gamma": "--sl-gamma"}.get(str(exc).split(" ")[0], "")
+        raise InvalidArgumentError(f"{option}: {exc}" if option else str(exc)) from exc
     comp = compare(scenario, slotine=slotine)
     s = comp.settings
     ce = comp.cases["BaLSI"].controller_block

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, OutputError
 from ..core.files import atomic_write_text
 from .options import add_scenario_arguments, scenario_from_args
 from .paper import DEFAULT_SCENARIO
@@ -85,6 +86,24 @@ def _csv(records: list[dict[str, float]]) -> str:
     return buf.getvalue()
 
 
+def _check_out_file(out: Path) -> str:
+    """The format of ``--out FILE``, after refusing a name, folder or place that cannot take it."""
+    fmt = OUT_FORMATS.get(out.suffix.lower())
+    if fmt is None or str(out).strip() == "":
+        raise InvalidArgumentError(f"--out: expected a file name ending in .csv or .json, got {str(out)!r}")
+    parent = out.parent
+    if not parent.is_dir():
+        raise InvalidArgumentError(f"--out {out}: the folder {parent} does not exist")
+    if out.is_dir():
+        raise InvalidArgumentError(f"--out {out} is a folder; give a file name ending in .csv or .json")
+    try:  # can a file be created there? (permissions, a read-only mount, /proc): asked before computing
+        with tempfile.NamedTemporaryFile(dir=parent, prefix=".balsi-probe-"):
+            pass
+    except OSError as exc:
+        raise OutputError(f"--out {out} cannot be written: {exc.strerror or exc}") from exc
+    return fmt
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``balsi linearise``.
 
@@ -98,25 +117,15 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.jsonio import dumps
     from ..analysis.linearise import linearise_at_set_point
 
-    fmt = None
-    if args.out is not None:
-        fmt = OUT_FORMATS.get(Path(args.out).suffix.lower())
-        if fmt is None or str(args.out).strip() == "":
-            raise InvalidArgumentError(f"--out: expected a file name ending in .csv or .json, got {str(args.out)!r}")
-        parent = Path(args.out).parent
-        if not parent.is_dir():
-            raise InvalidArgumentError(f"--out {args.out}: the folder {parent} does not exist")
-        if Path(args.out).is_dir():
-            raise InvalidArgumentError(f"--out {args.out} is a folder; give a file name ending in .csv or .json")
+    fmt = None if args.out is None else _check_out_file(Path(args.out))
     scenario = scenario_from_args(args)
     case = scenario.build()
     lin = linearise_at_set_point(case, args.at)
     records = eigen_records(lin.eigenvalues)
     theta = case.theta_true if args.at == "theta" else case.theta_hat0
     if fmt is not None:
-        if fmt == "csv":
-            atomic_write_text(args.out, _csv(records))
-        else:
+        text = _csv(records) if fmt == "csv" else None
+        if text is None:
             doc = {
                 "scenario": {"name": scenario.name, "digest": scenario.digest, "toml": scenario.to_toml()},
                 "at": args.at,
@@ -130,7 +139,11 @@ def run(args: argparse.Namespace) -> int:
                 "eigenvalues": records,
                 "A": lin.linsys.A.tolist(),
             }
-            atomic_write_text(args.out, dumps(doc))
+            text = dumps(doc)
+        try:
+            atomic_write_text(args.out, text)
+        except OSError as exc:  # a full disk, a place that turned read-only: the old file stays
+            raise OutputError(f"--out {args.out} cannot be written: {exc.strerror or exc}") from exc
     if not args.quiet:
         where = "θ̂ = θ (true parameters)" if args.at == "theta" else "θ̂ = θ̂0 (initial estimate)"
         print(f"{scenario.name}: closed loop linearised at the set-point with {where}")

@@ -61,6 +61,9 @@ def inverse_dynamics_regressor(model: EulerLagrangeModel) -> Regressor:
     """
     if not isinstance(model, EulerLagrangeModel):
         raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
+    own = getattr(model, "inverse_dynamics_regressor", None)
+    if callable(own):  # a model's direct regressor (RigidBodyModel's: a few pinocchio calls, not hundreds)
+        return own
     p = model.n_params
     units = np.eye(p)
     mass, cor, grav = model._mass_matrix, model._coriolis_matrix, model._gravity

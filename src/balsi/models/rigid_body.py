@@ -643,6 +643,42 @@ class RigidBodyModel(EulerLagrangeModel):
         ]
         return np.column_stack(cols)
 
+    def inverse_dynamics_regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
+        """Y with Y θ = M(q) a + C(q, q̇) v + G(q), in base parameters (Slotine–Li's regressor).
+
+        Four regressor evaluations of pinocchio: M a at (q, 0, a) without gravity, G at
+        (q, 0, 0), and C(q, q̇) v by polarising the Christoffel form h(x) = C(q, x) x, which is
+        symmetric: C(q, q̇) v = ½ [h(q̇ + v) − h(q̇) − h(v)]. (Built column by column from M, C
+        and G instead, it costs hundreds of evaluations on a six-joint arm.)
+
+        Parameters
+        ----------
+        q, qd, v, a : array_like
+            Joint positions and rates, and the reference rate and acceleration.
+
+        Returns
+        -------
+        ndarray, shape (n_dof, n_params)
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("three_link_spatial")
+        >>> q, qd, a = np.array([0.3, -0.2, 0.1]), np.array([0.1, 0.5, -0.3]), np.array([1.0, -2.0, 0.5])
+        >>> Y = arm.inverse_dynamics_regressor(q, qd, qd, a)
+        >>> bool(np.allclose(Y @ arm.base_parameters(), arm.inverse_dynamics(q, qd, a)))
+        True
+        """
+        qp, z, m0, d0 = self._qp(np.asarray(q, dtype=float)), self._zero_v, self._model0, self._data0
+        qd, v, a = (np.asarray(x, dtype=float) for x in (qd, v, a))
+
+        def h(x: np.ndarray) -> np.ndarray:
+            return self._std_torque(m0, d0, qp, x, z)
+
+        total = (self._std_torque(m0, d0, qp, z, a) + 0.5 * (h(qd + v) - h(qd) - h(v))
+                 + self._std_torque(self._model, self._data, qp, z, z))
+        return total[:, self._cols]
+
     def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return self._bias_base(self._qp(q), self._zero_v, theta)
 
