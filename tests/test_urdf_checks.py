@@ -171,3 +171,22 @@ def test_base_parameter_units_follow_from_scaling_every_length(tmp_path):
     power = {"kg": 0, "kg*m": 1, "kg*m^2": 2}
     expected = np.array([s ** power[base.parameter_units[n]] for n in base.parameter_names])
     np.testing.assert_allclose(big.base_parameters(), base.base_parameters() * expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("locks, shown", [({"joint2": float("nan")}, "nan"), ({"joint2": "a"}, "'a'")])
+def test_a_lock_position_that_is_not_a_finite_number_is_refused(tmp_path, locks, shown):
+    # nan used to reach pinocchio's reduced model and end in a LinAlgError traceback.
+    with pytest.raises(InvalidArgumentError, match=rf"locked_joints\['joint2'\]: expected a finite position, got {shown}"):
+        RigidBodyModel.from_urdf(two_link(tmp_path), locked_joints=locks)
+
+
+def test_a_path_that_is_not_a_path_is_refused():
+    with pytest.raises(InvalidArgumentError, match="path: expected a path to a URDF file, got int"):
+        RigidBodyModel.from_urdf(3)
+
+
+def test_paper_theta_hat0_names_the_model_it_needs():
+    from balsi.cases import paper_theta_hat0
+
+    with pytest.raises(InvalidArgumentError, match="model: expected a TwoLinkArm"):
+        paper_theta_hat0("x")

@@ -51,6 +51,8 @@ def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
     array([2.338 , 0.291 , 0.8785, 0.2277])
     """
     model = TwoLinkArm() if model is None else model
+    if not isinstance(model, TwoLinkArm):
+        raise InvalidArgumentError(f"model: expected a TwoLinkArm (the paper's arm), got {type(model).__name__}")
     theta = model.base_parameters().copy()
     names = list(model.parameter_names)
     for name, value in load_scenario("paper").identifier.theta_hat0.items():  # the one home of the guess

@@ -345,10 +345,12 @@ class RigidBodyModel(EulerLagrangeModel):
         (5, 'wrist_2_joint')
         """
         pin = _pinocchio()
+        if not isinstance(path, (str, os.PathLike)):
+            raise InvalidArgumentError(f"path: expected a path to a URDF file, got {type(path).__name__}")
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise InvalidArgumentError(f"path: no URDF file at {path!r}")
-        locks = dict(locked_joints) if isinstance(locked_joints, Mapping) else dict.fromkeys(locked_joints, 0.0)
+        locks = _lock_positions(locked_joints)
         check_urdf(path, locks)  # urdfdom logs some errors and loads on (a NaN mass becomes 0)
         try:
             model = pin.buildModelFromUrdf(path)
@@ -838,8 +840,24 @@ def _expand_standard(unknown: Sequence[str], names: Sequence[str], bodies: Seque
     return sorted(set(out))
 
 
+def _lock_positions(locked: Sequence[str] | Mapping[str, float]) -> dict[str, float]:
+    """``locked_joints`` as joint name → finite position (0 for a bare name)."""
+    if isinstance(locked, str):
+        locked = [locked]
+    values = dict(locked) if isinstance(locked, Mapping) else dict.fromkeys(locked, 0.0)
+    out = {}
+    for name, value in values.items():
+        try:
+            out[str(name)] = float(value)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"locked_joints[{name!r}]: expected a finite position, got {value!r}") from None
+        if not math.isfinite(out[str(name)]):
+            raise InvalidArgumentError(f"locked_joints[{name!r}]: expected a finite position, got {value!r}")
+    return out
+
+
 def _lock(pin: Any, model: Any, locked: Sequence[str] | Mapping[str, float]) -> tuple[Any, tuple[str, ...]]:
-    values = dict(locked) if isinstance(locked, Mapping) else {name: 0.0 for name in locked}
+    values = _lock_positions(locked)
     q_ref = pin.neutral(model)
     ids = []
     for name, value in values.items():
