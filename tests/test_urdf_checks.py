@@ -176,7 +176,8 @@ def test_base_parameter_units_follow_from_scaling_every_length(tmp_path):
 @pytest.mark.parametrize("locks, shown", [({"joint2": float("nan")}, "nan"), ({"joint2": "a"}, "'a'")])
 def test_a_lock_position_that_is_not_a_finite_number_is_refused(tmp_path, locks, shown):
     # nan used to reach pinocchio's reduced model and end in a LinAlgError traceback.
-    with pytest.raises(InvalidArgumentError, match=rf"locked_joints\['joint2'\]: expected a finite position, got {shown}"):
+    match = rf"locked_joints\['joint2'\]: expected a finite position, got {shown}"
+    with pytest.raises(InvalidArgumentError, match=match):
         RigidBodyModel.from_urdf(two_link(tmp_path), locked_joints=locks)
 
 
