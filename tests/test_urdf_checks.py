@@ -191,3 +191,17 @@ def test_paper_theta_hat0_names_the_model_it_needs():
 
     with pytest.raises(InvalidArgumentError, match="model: expected a TwoLinkArm"):
         paper_theta_hat0("x")
+
+
+def test_the_ready_made_panda_loads_with_its_mimic_fingers_locked():
+    from balsi.core.errors import MissingDependencyError
+    from balsi.models import robots
+
+    try:
+        path = robots.robot_path("panda")
+    except MissingDependencyError:
+        pytest.skip("example-robot-data is not installed")
+    with pytest.raises(InvalidArgumentError, match="mimics joint 'panda_finger_joint1'"):
+        RigidBodyModel.from_urdf(path)  # the file as it is: refused
+    arm = robots.load_robot("panda", locked_joints=["panda_joint7"])
+    assert arm.n_dof == 6 and not any("finger" in j for j in arm.joint_names)

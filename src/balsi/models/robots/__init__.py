@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,11 @@ _SHIPPED = {
 _EXAMPLE_ROBOT_DATA = {
     "ur5": "ur_description/urdf/ur5_robot.urdf",
     "panda": "panda_description/urdf/panda.urdf",
+}
+# Joints load_robot locks unless told otherwise: the Panda's gripper fingers mimic each other,
+# and balsi takes mimic joints only locked (see balsi.models.urdf_checks).
+_DEFAULT_LOCKS: dict[str, dict[str, float]] = {
+    "panda": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
 }
 
 
@@ -96,6 +102,9 @@ def robot_path(name: str) -> Path:
 def load_robot(name: str, **kwargs: Any) -> Any:
     """``RigidBodyModel.from_urdf(robot_path(name), **kwargs)``.
 
+    The Panda's gripper fingers (mimic joints) are locked at 0 unless ``locked_joints``
+    names them itself; the joints it names are locked besides.
+
     Parameters
     ----------
     name : str
@@ -110,4 +119,11 @@ def load_robot(name: str, **kwargs: Any) -> Any:
     """
     from ..rigid_body import RigidBodyModel
 
-    return RigidBodyModel.from_urdf(os.fspath(robot_path(name)), **kwargs)
+    path = os.fspath(robot_path(name))
+    if name in _DEFAULT_LOCKS:
+        given = kwargs.get("locked_joints", ())
+        if isinstance(given, str):
+            given = [given]
+        given = dict(given) if isinstance(given, Mapping) else dict.fromkeys(given, 0.0)
+        kwargs["locked_joints"] = {**_DEFAULT_LOCKS[name], **given}
+    return RigidBodyModel.from_urdf(path, **kwargs)
