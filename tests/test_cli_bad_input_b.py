@@ -55,3 +55,19 @@ def test_compare_names_the_slotine_li_option(tmp_path, capsys, option, value):
     err = capsys.readouterr().err
     assert err.startswith(f"balsi compare: error: {option}: ") and ("positive" in err or "finite" in err)
     assert not (tmp_path / "c" / "compare.png").exists()
+
+
+@pytest.mark.parametrize("args, shown", [
+    (["--horizon", "-3"], "--horizon (simulation.horizon): expected a positive number, got -3"),
+    (["--period", "0"], '--period (identifier.period): expected a positive number or "none", got 0'),
+    (["--plant", "fmu:/nonexistent.fmu"], "--plant (plant.fmu): no such file '/nonexistent.fmu'"),
+])
+def test_paper_names_its_shorthand_option_with_the_key(tmp_path, capsys, args, shown):
+    assert main(["paper", "--out", str(tmp_path / "p"), "--no-figures", *args]) == 2
+    assert capsys.readouterr().err.strip() == f"balsi paper: error: {shown}"
+
+
+def test_paper_set_errors_keep_naming_the_key(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path / "p"), "--set", "simulation.horizon=-2"]) == 2
+    expected = "balsi paper: error: simulation.horizon: expected a positive number, got -2"
+    assert capsys.readouterr().err.strip() == expected

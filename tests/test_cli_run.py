@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import textwrap
 
 import pytest
@@ -252,7 +253,8 @@ def test_period_values_are_refused_alike_everywhere(tmp_path, capsys):
                         ["paper", "--set", f"identifier.period={period}"], ["paper", "--period", period]):
             assert main([*command, "--out", str(tmp_path / "p"), "--no-figures", "--quiet"]) == 2
             err = capsys.readouterr().err
-            assert 'identifier.period: expected a positive number or "none", got' in err, (command, err)
+            # the same check and words; paper's shorthand also names itself: "--period (identifier.period): …"
+            assert re.search(r'identifier\.period\)?: expected a positive number or "none", got', err), (command, err)
 
 
 def test_run_leaves_nothing_half_written_when_interrupted(tmp_path, monkeypatch):

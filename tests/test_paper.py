@@ -167,12 +167,12 @@ def test_cli_options(tmp_path):
     "argv, message",
     [
         (["--alpha", "1,2,3"], "controller.alpha as a diagonal must have length 2, got 3"),
-        (["--period", "0"], 'identifier.period: expected a positive number or "none", got 0'),
+        (["--period", "0"], '--period (identifier.period): expected a positive number or "none", got 0'),
         (["--set", "identifier.perod=2"], "identifier.perod: unknown key"),
         (["--fmu-step", "0.01"], "--fmu-interface and --fmu-step apply to --plant fmu:PATH only"),
         (["--unknown", "a1,x9"], "unknown name 'x9'"),
         (["--plant", "matlab"], "--plant must be 'python' or 'fmu:PATH'"),
-        (["--beta", "-1"], "controller.beta: expected a positive number"),
+        (["--beta", "-1"], "--beta (controller.beta): expected a positive number"),
         (["--beta", "[[1, 3], [-3, -1]]"], "controller.beta must be positive definite"),
     ],
 )

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError, SimulationError
+from ..core.errors import InvalidArgumentError, ScenarioError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_scenario_arguments, scenario_from_args
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
@@ -110,6 +110,25 @@ def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
     return out
 
 
+#: The scenario keys that --plant, --fmu-interface and --fmu-step set, by option.
+_PLANT_OPTIONS = (("--fmu-step", "plant.step"), ("--fmu-interface", "plant.interface"), ("--plant", "plant.fmu"))
+
+
+def _with_option(message: str, keys: list[str]) -> str:
+    """``KEY: …`` → ``--option (KEY): …`` when a shorthand option set KEY.
+
+    Examples
+    --------
+    >>> _with_option("simulation.horizon: expected a positive number, got -3", ["simulation.horizon"])
+    '--horizon (simulation.horizon): expected a positive number, got -3'
+    """
+    options = [(opt, key) for opt, key, _ in SHORTHANDS] + list(_PLANT_OPTIONS)
+    for opt, key in options:
+        if message.startswith(f"{key}:") and (key in keys or (key.startswith("plant.") and "plant" in keys)):
+            return f"{opt} ({key}):{message[len(key) + 1:]}"
+    return message
+
+
 def command_options(args: argparse.Namespace) -> dict[str, Any]:
     """The command's options as plain values, for the summary's provenance.
 
@@ -163,8 +182,11 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
 
     sc = scenario_from_args(args)
     extra = _settings(args, sc)
-    sc = sc.replace(dict(extra)) if extra else sc
-    case = sc.build(identify=True)
+    try:
+        sc = sc.replace(dict(extra)) if extra else sc
+        case = sc.build(identify=True)
+    except ScenarioError as exc:  # name the option the user typed next to the key it sets
+        raise ScenarioError(_with_option(str(exc), [key for key, _ in extra])) from exc
     if not isinstance(case.model, TwoLinkArm) and not getattr(args, "no_figures", False):
         raise InvalidArgumentError(
             f"balsi paper draws the paper's two-link figures; scenario {sc.name!r} identifies a "
