@@ -99,3 +99,12 @@ def test_sweep_progress_off_a_terminal_and_quiet(tmp_path, capsys):
     assert "sweep: 0/4 done" in err and "sweep: 4/4 done" in err and "\r" not in err
     assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_balsi_compare_reports_each_controllers_run(tmp_path, capsys):
+    assert main(["compare", "pendulum", "--out", str(tmp_path / "c"), "--set", "simulation.horizon=1"]) == 0
+    err = capsys.readouterr().err
+    for label in ("BaLSI", "Slotine–Li", "fixed CE"):
+        assert f"balsi compare: {label}: t = 1 of 1 s (100%)" in err
+    assert main(["compare", "pendulum", "--out", str(tmp_path / "d"), "--set", "simulation.horizon=1", "--quiet"]) == 0
+    assert "t = " not in capsys.readouterr().err

@@ -25,6 +25,7 @@ Peak torque is max over time and joints of |τ_i| in both the table
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -184,6 +185,7 @@ def compare(
     *,
     slotine: SlotineLiGains | None = None,
     tolerance: float = 1e-6,
+    progress: Callable[[str], Callable[[float, float], Any]] | None = None,
 ) -> Comparison:
     """Simulate BaLSI, Slotine–Li and fixed CE on a scenario (module docstring).
 
@@ -195,6 +197,9 @@ def compare(
         Gains of the Slotine–Li controller.
     tolerance : float
         "Parameters converged" means final relative error below this.
+    progress : callable, optional
+        ``progress(label)`` gives the ``progress(t, t_end)`` callback of the run of one
+        controller (see :func:`balsi.simulate`).
 
     Returns
     -------
@@ -220,7 +225,7 @@ def compare(
     tolerance = as_positive_scalar(tolerance, "tolerance")
     fixed = scenario.build(identify=False)
     cases = {"BaLSI": scenario.build(), "Slotine–Li": slotine_li_case(fixed, slotine), "fixed CE": fixed}
-    responses = {k: simulate(c) for k, c in cases.items()}
+    responses = {k: simulate(c, progress=None if progress is None else progress(k)) for k, c in cases.items()}
     metrics, rows, traces = {}, [], {}
     for label in CONTROLLERS:
         case, res = cases[label], responses[label]

@@ -147,7 +147,21 @@ def run(args: argparse.Namespace) -> int:
     except InvalidArgumentError as exc:  # name the option the user typed, not the dataclass field
         option = {"lam": "--sl-lambda", "kd": "--sl-kd", "gamma": "--sl-gamma"}.get(str(exc).split(" ")[0], "")
         raise InvalidArgumentError(f"{option}: {exc}" if option else str(exc)) from exc
-    comp = compare(scenario, slotine=slotine)
+    shown: list[Any] = []
+
+    def show(label: str) -> Any:  # one progress line per controller's run, closed when the next starts
+        from ..analysis.progress import SimulationProgress
+
+        for line in shown:
+            line.close()
+        shown.append(SimulationProgress(f"balsi compare: {label}"))
+        return shown[-1]
+
+    try:
+        comp = compare(scenario, slotine=slotine, progress=None if args.quiet else show)
+    finally:
+        for line in shown:
+            line.close()
     s = comp.settings
     ce = comp.cases["BaLSI"].controller_block
 
