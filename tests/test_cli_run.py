@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import textwrap
 
 import pytest
@@ -37,7 +38,8 @@ def check_run_folder(out, name):
     assert Scenario.from_toml(out / "scenario.toml").digest == prov["scenario_digest"]
     assert {"out", "scenario", "set", "dpi", "no_figures", "no_identifier", "quiet"} <= set(prov["options"])
     header, rows = read_csv(out / "trajectory.csv")
-    assert header[0] == "t [s]" and "q1 [rad]" in header and "tau1 [N*m]" in header and "V [rad^2]" in header
+    assert header[0] == "t [s]" and "q1 [rad]" in header and "tau1 [N*m]" in header
+    assert "V [mixed: rad^2 and (rad/s)^2]" in header  # V adds squared angles and squared rates
     assert header[-1] == "event_row"
     marks = [r[-1] for r in rows]
     t = [float(r[0]) for r in rows]
@@ -85,7 +87,7 @@ def test_run_without_identifier(tmp_path):
     summary = strict_json(out / "summary.json")
     assert summary["identify"] is False and summary["events"] == []
     header, _ = read_csv(out / "trajectory.csv")
-    assert "threshold [rad^2]" not in header
+    assert not any(h.startswith("threshold") for h in header)
 
 
 @pytest.mark.slow
@@ -251,7 +253,8 @@ def test_period_values_are_refused_alike_everywhere(tmp_path, capsys):
                         ["paper", "--set", f"identifier.period={period}"], ["paper", "--period", period]):
             assert main([*command, "--out", str(tmp_path / "p"), "--no-figures", "--quiet"]) == 2
             err = capsys.readouterr().err
-            assert 'identifier.period: expected a positive number or "none", got' in err, (command, err)
+            # the same check and words; paper's shorthand also names itself: "--period (identifier.period): …"
+            assert re.search(r'identifier\.period\)?: expected a positive number or "none", got', err), (command, err)
 
 
 def test_run_leaves_nothing_half_written_when_interrupted(tmp_path, monkeypatch):

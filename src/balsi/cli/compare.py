@@ -8,9 +8,12 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
 from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
+from .paper import DEFAULT_SCENARIO
 from .sweep import check_out
 
 __all__ = ["register", "run", "format_table", "gain_value"]
@@ -73,7 +76,7 @@ def register(sub: Any) -> None:
             "shows max_i |τ_i(t)|, so its peak is the table's."
         ),
     )
-    add_scenario_arguments(p)
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     p.add_argument("--alpha", type=gain_value, default=None,
@@ -141,13 +144,35 @@ def run(args: argparse.Namespace) -> int:
     gains = {k: v for k, v in (("controller.alpha", args.alpha), ("controller.beta", args.beta)) if v is not None}
     if gains:
         scenario = scenario.replace(gains)
-    slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
-    comp = compare(scenario, slotine=slotine)
+    try:
+        slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
+    except InvalidArgumentError as exc:  # name the option the user typed, not the dataclass field
+        option = {"lam": "--sl-lambda", "kd": "--sl-kd", "gamma": "--sl-gamma"}.get(str(exc).split(" ")[0], "")
+        raise InvalidArgumentError(f"{option}: {exc}" if option else str(exc)) from exc
+    shown: list[Any] = []
+
+    def show(label: str) -> Any:  # one progress line per controller's run, closed when the next starts
+        from ..analysis.progress import SimulationProgress
+
+        for line in shown:
+            line.close()
+        shown.append(SimulationProgress(f"balsi compare: {label}"))
+        return shown[-1]
+
+    try:
+        comp = compare(scenario, slotine=slotine, progress=None if args.quiet else show)
+    finally:
+        for line in shown:
+            line.close()
     s = comp.settings
     ce = comp.cases["BaLSI"].controller_block
 
     def txt(m: Any) -> str:
-        return re.sub(r"\s+", " ", str(m.tolist() if hasattr(m, "tolist") else m))
+        a = np.asarray(m, dtype=float)
+        if a.ndim == 2 and np.allclose(a, np.diag(np.diag(a))):  # a diagonal gain: its diagonal
+            d = np.diag(a)
+            return f"{d[0]:g}" if np.allclose(d, d[0]) else "diag(" + ", ".join(f"{v:g}" for v in d) + ")"
+        return re.sub(r"\s+", " ", str(a.tolist()))
 
     title = (f"{scenario.name}, same plant, reference and θ̂0: BaLSI and fixed CE with α = {txt(ce.alpha)}, "
              f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, $K_D$ = {txt(s['slotine_kd'])}, "

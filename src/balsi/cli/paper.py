@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import InvalidArgumentError, SimulationError
+from ..core.errors import InvalidArgumentError, ScenarioError, SimulationError
 from ..core.files import atomic_write, atomic_write_text, staged_output
 from .options import add_overwrite_argument, add_scenario_arguments, output_folder, scenario_from_args
 from .running import check_run_outputs, check_saved_figure, simulate_reporting
 
-__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options"]
+__all__ = ["register", "run", "reproduce", "SHORTHANDS", "command_options", "DEFAULT_SCENARIO", "warn"]
+
+#: The scenario of the commands that take SCENARIO optionally (paper, tune, compare, linearise).
+DEFAULT_SCENARIO = "paper"
 
 #: Options of ``balsi paper`` that are shorthands of scenario keys: (option, key, help).
 SHORTHANDS = (
@@ -58,7 +62,7 @@ def register(sub: Any) -> None:
             "into --out. Options without a default shown take the scenario's value."
         ),
     )
-    add_scenario_arguments(p, default="paper")
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
     add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     for option, key, text in SHORTHANDS:
@@ -107,6 +111,25 @@ def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
     return out
 
 
+#: The scenario keys that --plant, --fmu-interface and --fmu-step set, by option.
+_PLANT_OPTIONS = (("--fmu-step", "plant.step"), ("--fmu-interface", "plant.interface"), ("--plant", "plant.fmu"))
+
+
+def _with_option(message: str, keys: list[str]) -> str:
+    """``KEY: …`` → ``--option (KEY): …`` when a shorthand option set KEY.
+
+    Examples
+    --------
+    >>> _with_option("simulation.horizon: expected a positive number, got -3", ["simulation.horizon"])
+    '--horizon (simulation.horizon): expected a positive number, got -3'
+    """
+    options = [(opt, key) for opt, key, _ in SHORTHANDS] + list(_PLANT_OPTIONS)
+    for opt, key in options:
+        if message.startswith(f"{key}:") and (key in keys or (key.startswith("plant.") and "plant" in keys)):
+            return f"{opt} ({key}):{message[len(key) + 1:]}"
+    return message
+
+
 def command_options(args: argparse.Namespace) -> dict[str, Any]:
     """The command's options as plain values, for the summary's provenance.
 
@@ -132,6 +155,20 @@ def command_options(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def warn(warnings: list[str], command: str) -> None:
+    """Print each warning on stderr as ``COMMAND: warning: TEXT`` (also with ``--quiet``).
+
+    Examples
+    --------
+    >>> import contextlib, io, sys
+    >>> with contextlib.redirect_stderr(sys.stdout):
+    ...     warn(["θ̂ stayed θ̂0"], "balsi run")
+    balsi run: warning: θ̂ stayed θ̂0
+    """
+    for text in warnings:
+        print(f"{command}: warning: {text}", file=sys.stderr)
+
+
 def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run both cases; return (summary without figures, artefacts for writing).
 
@@ -140,15 +177,19 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     args : argparse.Namespace
         Parsed arguments of ``balsi paper``.
     """
+    from ..cases.notes import identifier_warnings, scenario_changes
     from ..cases.report import paper_summary
     from ..models.two_link import TwoLinkArm
 
     sc = scenario_from_args(args)
     extra = _settings(args, sc)
-    sc = sc.replace(dict(extra)) if extra else sc
-    if str(getattr(args, "plant", "")).startswith("fmu:"):
-        sc = sc.trust()  # the user named this FMU on the command line: that is the consent to load it
-    case = sc.build(identify=True)
+    try:
+        sc = sc.replace(dict(extra)) if extra else sc
+        if str(getattr(args, "plant", "")).startswith("fmu:"):
+            sc = sc.trust()  # the user named this FMU on the command line: that is the consent to load it
+        case = sc.build(identify=True)
+    except ScenarioError as exc:  # name the option the user typed next to the key it sets
+        raise ScenarioError(_with_option(str(exc), [key for key, _ in extra])) from exc
     if not isinstance(case.model, TwoLinkArm) and not getattr(args, "no_figures", False):
         raise InvalidArgumentError(
             f"balsi paper draws the paper's two-link figures; scenario {sc.name!r} identifies a "
@@ -173,6 +214,9 @@ def reproduce(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
     summary["stop_reason"] = None if stopped is None else str(stopped)
     summary["no_identifier"]["status"] = res_fixed.status
     summary["no_identifier"]["stop_reason"] = None if stopped_fixed is None else str(stopped_fixed)
+    keys = [s.key for s in getattr(args, "set", [])] + [key for key, _ in extra]
+    summary["scenario_changes"] = scenario_changes(sc, keys)
+    summary["warnings"] = identifier_warnings(case, summary["events"]) if stopped is None else []
     art = {"case": case, "res": res, "case_fixed": case_fixed, "res_fixed": res_fixed, "scenario": sc,
            "stopped": stopped}
     return summary, art
@@ -188,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from ..analysis.jsonio import dumps
     from ..cases import report
+    from ..cases.notes import describe_scenario
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
@@ -217,8 +262,11 @@ def run(args: argparse.Namespace) -> int:
             f"{art['stopped']}\nwhat was computed up to t = {art['res'].t[-1]:g} s is in {args.out}, marked "
             '"status": "stopped" in summary.json'
         ) from art["stopped"]
+    warn(summary["warnings"], "balsi paper")
     if not args.quiet:
-        print(f"BaLSI on scenario {summary['scenario']!r}: identifier events")
+        described = describe_scenario(art["scenario"], summary["scenario_changes"])
+        print(f"BaLSI on scenario {summary['scenario']!r}" + (f" ({described})" if described else "")
+              + ": identifier events")
         print(report.event_table(summary))
         fin, fixed = summary["final"], summary["no_identifier"]
         theta_err = "unknown θ" if fin["theta_error_norm"] is None else f"|θ̂ − θ| = {fin['theta_error_norm']:.3e}"

@@ -12,6 +12,7 @@ from ..core.checks import check_figure_size
 from ..core.errors import InvalidArgumentError, SizeLimitError
 from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
 from .options import add_overwrite_argument, add_scenario_arguments, floats, scenario_from_args
+from .paper import DEFAULT_SCENARIO
 from .running import NOMINAL_FIGURE, check_saved_figure
 from .sweep import (
     add_executor_options,
@@ -51,7 +52,7 @@ def register(sub: Any) -> None:
             "every table and the recommendation with its reasons. Every option is checked before the first run."
         ),
     )
-    add_scenario_arguments(p)
+    add_scenario_arguments(p, default=DEFAULT_SCENARIO)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     add_overwrite_argument(p, "a result of another command (balsi run, sweep, ...)")
     p.add_argument("--alpha-values", type=floats, default=list(DEFAULT_ALPHAS),

@@ -36,14 +36,17 @@ from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, MissingDependencyError
 from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
+from .urdf_checks import check_urdf
 
 if TYPE_CHECKING:
     from .kernels import ModelKernel
 
-__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "transform_standard_parameters"]
+__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "transform_standard_parameters"]
 
 #: Names of the ten standard parameters of a body, in pinocchio's order.
 STANDARD_SUFFIXES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+#: Their units: mass, first moment m·c, rotational inertia.
+STANDARD_UNITS = ("kg",) + ("kg*m",) * 3 + ("kg*m^2",) * 6
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
@@ -165,6 +168,9 @@ class RigidBodyModel(EulerLagrangeModel):
     with ``.`` replaced by ``_`` (``"wrist_3_link_m"`` stands for ``wrist_3_link.m`` plus
     whatever is grouped onto it), so they are valid signal names. The standard parameters
     are :attr:`standard_parameter_names` (``"wrist_3_link.m"``, ``"….mx"``, ``"….Ixx"``).
+    :attr:`parameter_units` gives each base parameter's unit, its leading standard
+    parameter's (``kg``, ``kg*m`` or ``kg*m^2``: what is grouped onto it comes with the lengths
+    that make the units agree).
 
     A payload (:meth:`with_payload`) adds ten standard parameters of its own. To estimate
     only some standard parameters — a payload on a robot whose links are known —
@@ -191,7 +197,8 @@ class RigidBodyModel(EulerLagrangeModel):
     Raises
     ------
     InvalidArgumentError
-        For a floating base or an unsupported joint type.
+        For a floating base, an unsupported joint type, or a mass matrix that is singular in
+        every configuration (a joint that moves no mass).
 
     Examples
     --------
@@ -258,6 +265,7 @@ class RigidBodyModel(EulerLagrangeModel):
             physical.inertias[joint] = pin.Inertia.FromDynamicParameters(combined)
         self._physical = physical
         self._physical_data = physical.createData()
+        _check_moves_mass(pin, physical, self._physical_data, self.joint_names)
         self.standard_parameter_names = tuple(names)
         self.body_names = tuple(bodies) + tuple(pl.name for pl in self.payloads)
         self._pi = np.concatenate(pis)
@@ -282,6 +290,8 @@ class RigidBodyModel(EulerLagrangeModel):
         if len(set(base_names)) != len(base_names):  # link names that differ only in punctuation
             base_names = [f"{n}_{i}" for i, n in enumerate(base_names)]
         self.parameter_names = tuple(base_names)
+        # A base parameter is its pivot standard parameter plus others times lengths: the pivot's unit.
+        self.parameter_units = {b: STANDARD_UNITS[j % 10] for b, j in zip(base_names, reduction.independent)}
         n_unknown = sum(1 for j in reduction.independent if unknown is not None and j in groups[0])
         if unknown is not None and n_unknown == 0:
             raise InvalidArgumentError(
@@ -320,7 +330,10 @@ class RigidBodyModel(EulerLagrangeModel):
         ------
         InvalidArgumentError
             If the file is missing or malformed, the base floats, a joint type is
-            unsupported, or a locked joint does not exist.
+            unsupported, a locked joint does not exist, or a number the dynamics use is
+            wrong (naming the link or joint: a mass that is not finite and positive, an
+            inertia no rigid body has, a zero axis, a ``<mimic>`` joint; see
+            :func:`balsi.models.urdf_checks.check_urdf`).
         MissingDependencyError
             Without pinocchio (``pip install balsi[robots]``).
 
@@ -332,9 +345,13 @@ class RigidBodyModel(EulerLagrangeModel):
         (5, 'wrist_2_joint')
         """
         pin = _pinocchio()
+        if not isinstance(path, (str, os.PathLike)):
+            raise InvalidArgumentError(f"path: expected a path to a URDF file, got {type(path).__name__}")
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise InvalidArgumentError(f"path: no URDF file at {path!r}")
+        locks = _lock_positions(locked_joints)
+        check_urdf(path, locks)  # urdfdom logs some errors and loads on (a NaN mass becomes 0)
         try:
             model = pin.buildModelFromUrdf(path)
         except (RuntimeError, ValueError) as exc:
@@ -628,6 +645,42 @@ class RigidBodyModel(EulerLagrangeModel):
         ]
         return np.column_stack(cols)
 
+    def inverse_dynamics_regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
+        """Y with Y θ = M(q) a + C(q, q̇) v + G(q), in base parameters (Slotine–Li's regressor).
+
+        Four regressor evaluations of pinocchio: M a at (q, 0, a) without gravity, G at
+        (q, 0, 0), and C(q, q̇) v by polarising the Christoffel form h(x) = C(q, x) x, which is
+        symmetric: C(q, q̇) v = ½ [h(q̇ + v) − h(q̇) − h(v)]. (Built column by column from M, C
+        and G instead, it costs hundreds of evaluations on a six-joint arm.)
+
+        Parameters
+        ----------
+        q, qd, v, a : array_like
+            Joint positions and rates, and the reference rate and acceleration.
+
+        Returns
+        -------
+        ndarray, shape (n_dof, n_params)
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("three_link_spatial")
+        >>> q, qd, a = np.array([0.3, -0.2, 0.1]), np.array([0.1, 0.5, -0.3]), np.array([1.0, -2.0, 0.5])
+        >>> Y = arm.inverse_dynamics_regressor(q, qd, qd, a)
+        >>> bool(np.allclose(Y @ arm.base_parameters(), arm.inverse_dynamics(q, qd, a)))
+        True
+        """
+        qp, z, m0, d0 = self._qp(np.asarray(q, dtype=float)), self._zero_v, self._model0, self._data0
+        qd, v, a = (np.asarray(x, dtype=float) for x in (qd, v, a))
+
+        def h(x: np.ndarray) -> np.ndarray:
+            return self._std_torque(m0, d0, qp, x, z)
+
+        total = (self._std_torque(m0, d0, qp, z, a) + 0.5 * (h(qd + v) - h(qd) - h(v))
+                 + self._std_torque(self._model, self._data, qp, z, z))
+        return total[:, self._cols]
+
     def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return self._bias_base(self._qp(q), self._zero_v, theta)
 
@@ -725,6 +778,27 @@ def _check_joints(model: Any) -> None:
         raise InvalidArgumentError("model: the robot has no moving joint")
 
 
+def _check_moves_mass(pin: Any, model: Any, data: Any, joints: Sequence[str]) -> None:
+    """Refuse a robot whose mass matrix is singular everywhere: a joint that moves no mass
+    (or no inertia about its axis) has no dynamics, and its acceleration is undefined."""
+    rng = np.random.default_rng(1)
+    worst = np.zeros(model.nv)
+    for k in range(4):
+        q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv) if k else np.zeros(model.nv))
+        m = np.array(pin.crba(model, data, q))
+        m = np.triu(m) + np.triu(m, 1).T
+        eig = np.linalg.eigvalsh(m)
+        if eig[0] > 1e-12 * max(eig[-1], 1e-300):
+            return
+        worst = np.maximum(worst, np.diag(m))
+    still = [joints[i] for i in range(len(joints)) if worst[i] <= 1e-12 * max(float(worst.max()), 1e-300)]
+    what = f"joint(s) {still} move no mass" if still else "its joints' motions are not independent"
+    raise InvalidArgumentError(
+        f"model: the mass matrix is singular in every configuration tried: {what}; give the links they "
+        "carry a mass and inertia"
+    )
+
+
 def _body_names(model: Any) -> tuple[str, ...]:
     """The child link of each joint: the first body frame on it (URDF link names)."""
     pin = _pinocchio()
@@ -766,8 +840,24 @@ def _expand_standard(unknown: Sequence[str], names: Sequence[str], bodies: Seque
     return sorted(set(out))
 
 
+def _lock_positions(locked: Sequence[str] | Mapping[str, float]) -> dict[str, float]:
+    """``locked_joints`` as joint name → finite position (0 for a bare name)."""
+    if isinstance(locked, str):
+        locked = [locked]
+    values = dict(locked) if isinstance(locked, Mapping) else dict.fromkeys(locked, 0.0)
+    out = {}
+    for name, value in values.items():
+        try:
+            out[str(name)] = float(value)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"locked_joints[{name!r}]: expected a finite position, got {value!r}") from None
+        if not math.isfinite(out[str(name)]):
+            raise InvalidArgumentError(f"locked_joints[{name!r}]: expected a finite position, got {value!r}")
+    return out
+
+
 def _lock(pin: Any, model: Any, locked: Sequence[str] | Mapping[str, float]) -> tuple[Any, tuple[str, ...]]:
-    values = dict(locked) if isinstance(locked, Mapping) else {name: 0.0 for name in locked}
+    values = _lock_positions(locked)
     q_ref = pin.neutral(model)
     ids = []
     for name, value in values.items():
