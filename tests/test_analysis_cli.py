@@ -152,12 +152,14 @@ def test_sweep_runs_resumes_and_reports(scenario, tmp_path, capsys):
 
 
 def test_sweep_whose_every_run_fails_exits_nonzero_and_says_why(tmp_path, capsys):
-    """Every run fails: Θ is a box that excludes the true J, so the first full-rank update is infeasible."""
+    """Every run fails: Θ is a box that excludes the true J, so the first full-rank update is infeasible
+    (and the exact update is told to stop there rather than fall back to the relaxed one)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         code = main(["sweep", "pendulum", "--n", "3", "--out", str(tmp_path), "--set", "simulation.horizon=3",
                      "--workers", "0", "--no-progress", "--vary", "controller.alpha=uniform(1, 2)",
-                     "--set", "identifier.parameter_set=box", "--set", "identifier.bounds={J = [0.1, 0.4]}"])
+                     "--set", "identifier.parameter_set=box", "--set", "identifier.bounds={J = [0.1, 0.4]}",
+                     "--set", "identifier.fallback=error"])
     captured = capsys.readouterr()
     assert code == 2
     assert "error: all 3 runs failed; the first (run 0): " in captured.err

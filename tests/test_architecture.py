@@ -47,34 +47,11 @@ LAYERS = (
 TOP = len(LAYERS)
 MAX_BODY_LINES = 100
 
-# Allow-lists: offenders that other branches of this session are removing (the simulator's
-# backend seam, the identifier and the scenario builder are being reworked there). The lead
-# empties them when those branches are merged; an entry that no longer occurs makes
-# test_allow_lists_are_not_stale fail, so none can outlive its reason.
-LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE = frozenset(
-    {
-        "balsi/hybrid/simulator.py:simulate",
-        "balsi/hybrid/compiled/fuse.py:fuse",
-    }
-)
-CIRCLES_BEING_BROKEN_ELSEWHERE = frozenset(
-    {
-        # the compiled backend patched onto the simulator (the integrator seam replaces it)
-        frozenset({"balsi.hybrid.compiled.run", "balsi.hybrid.simulator"}),
-    }
-)
-PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE = frozenset(
-    {
-        ("balsi.hybrid.compiled.run", "balsi.hybrid.simulator._orientation"),
-        ("balsi.hybrid.compiled.run", "balsi.hybrid.simulator._time_tol"),
-        # the solver names: the simulation options object becomes their public home
-        ("balsi.scenario.validate", "balsi.hybrid.simulator._METHODS"),
-    }
-)
-# Not being fixed by anyone yet: Scenario's methods (from_toml, replace, build) import the
-# modules that construct a Scenario (validate, registry, build). Breaking it means putting the
-# Scenario facade above those modules, once the branches editing them this session have landed.
-CIRCLES_NOT_YET_BROKEN = frozenset(
+# The one known offender, allowed by name until it is fixed: Scenario's methods (from_toml,
+# replace, build) import the modules that construct a Scenario (validate, registry, build).
+# Breaking it means putting the Scenario facade above those modules. An entry that no longer
+# occurs makes test_allow_list_is_not_stale fail, so none can outlive its reason.
+ALLOWED_CIRCLES = frozenset(
     {
         frozenset(
             {
@@ -88,7 +65,6 @@ CIRCLES_NOT_YET_BROKEN = frozenset(
         ),
     }
 )
-ALLOWED_CIRCLES = CIRCLES_BEING_BROKEN_ELSEWHERE | CIRCLES_NOT_YET_BROKEN
 
 
 @dataclass(frozen=True)
@@ -381,23 +357,19 @@ def test_no_import_runs_back_up_a_layer():
 
 
 def test_no_import_of_a_private_name():
-    found = private_imports()
-    allowed = PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE
-    offenders = sorted(w for key, where in found.items() if key not in allowed for w in where)
+    offenders = sorted(w for where in private_imports().values() for w in where)
     assert not offenders, _report("imports of another module's private names", offenders)
 
 
 def test_no_function_over_100_lines():
     found = long_functions()
-    offenders = [found[k] for k in sorted(found) if k not in LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE]
+    offenders = [found[k] for k in sorted(found)]
     assert not offenders, _report(f"functions over {MAX_BODY_LINES} lines", offenders)
 
 
-def test_allow_lists_are_not_stale():
-    """An allowed offender that is gone (split, renamed, fixed) must leave its allow-list."""
-    stale = sorted(LONG_FUNCTIONS_BEING_SPLIT_ELSEWHERE - set(long_functions()))
-    stale += sorted(", ".join(sorted(c)) for c in ALLOWED_CIRCLES - set(cycles()))
-    stale += sorted(" -> ".join(k) for k in PRIVATE_IMPORTS_BEING_REMOVED_ELSEWHERE - set(private_imports()))
+def test_allow_list_is_not_stale():
+    """An allowed offender that is gone (fixed, renamed) must leave the allow-list."""
+    stale = sorted(", ".join(sorted(c)) for c in ALLOWED_CIRCLES - set(cycles()))
     assert not stale, _report("allow-listed offenders that no longer occur (remove them from the allow-list)", stale)
 
 

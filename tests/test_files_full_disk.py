@@ -88,6 +88,7 @@ def test_cli_run_on_a_full_disk_says_so_and_keeps_the_previous_result(tmp_path, 
     out = tmp_path / "run"
     argv = ["run", "pendulum", "--out", str(out), "--no-figures", "--quiet", "--set", "simulation.horizon=1"]
     assert main(argv) == 0
+    capsys.readouterr()  # the first run's own messages (its identifier never updates in 1 s)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
     def fsync(fd):

@@ -27,6 +27,7 @@ def _snapshot(folder):
 def test_a_sweep_does_not_replace_a_run(tmp_path, capsys):
     out = tmp_path / "res"
     assert main([*RUN, "--out", str(out)]) == 0
+    capsys.readouterr()  # the run's own messages
     assert read_manifest_kind(out) == "run"
     before = _snapshot(out)
     assert main([*SWEEP, "--out", str(out)]) == 2
@@ -181,6 +182,7 @@ def test_python_api_refuses_too():
 def test_tune_and_compare_do_not_replace_a_run(tmp_path, capsys):
     out = tmp_path / "res"
     assert main([*RUN, "--out", str(out)]) == 0
+    capsys.readouterr()  # the run's own messages
     before = _snapshot(out)
     for argv in (["tune", "pendulum", "--out", str(out), "--alpha-values", "1", "--beta-values", "1",
                   "--period-values", "1", "--margin-values", "0.8", "--workers", "0", "--quiet"],

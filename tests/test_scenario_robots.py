@@ -26,8 +26,15 @@ def test_ur5_payload_identifies_the_payload_at_the_first_trigger():
     truth = np.array([case.theta_true[case.theta_names.index(n)] for n in case.unknown])
     # The truth is the URDF's links plus the payload the scenario declares (2 kg at (0.01, 0, 0.05)).
     assert truth[:4] == pytest.approx([2.0, 0.02, 0.0, 0.1])
-    # 18 ms of data, noise-free: the estimate is within the solver's accuracy of the truth.
-    assert np.linalg.norm(_estimates(res, case) - truth) < 1e-3 * np.linalg.norm(truth)
+    # 18 ms of noise-free data resolve nine of the ten directions: the identifier fits those, defers
+    # the weakest (an inertia combination) to later data, and says so; the mass and its first
+    # moments are then right to the solver's accuracy, and the whole estimate within the bound
+    # the event reports.
+    info = res.events[-1].info
+    assert (info["rank"], info["deferred"]) == (9, 1)
+    error = _estimates(res, case) - truth
+    assert np.abs(error[:4]).max() < 1e-5 * np.linalg.norm(truth)
+    assert np.linalg.norm(error) <= info["sensitivity"]
     assert case.estimator_block.parameter_set.contains(res.events[-1].info["theta_after"])
 
 
