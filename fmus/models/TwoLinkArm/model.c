@@ -1,36 +1,52 @@
 /*
- * The planar two-link arm of balsi.models.TwoLinkArm (same equations, same
- * parameters): M(q) q'' + C(q, q') q' + G(q) = tau with base parameters
- * theta = [a1, a2, a3, a4, b1, b2c, b2s],
+ * The planar two-link arm of balsi.models.TwoLinkArm as an FMU: this file is the FMU's
+ * plumbing (variables, events, the 2x2 solve); the arm's equations (the base parameters,
+ * M(q) and C(q, q') q' + G(q), and the derivative of the latter along a direction) are
+ * two_link_equations.h, which balsi's FMU build translates from the Python functions of
+ * balsi.models.two_link_equations, the ones the Python and compiled paths run.
  *
- *   M = [[a1 + 2k, a2 + k], [a2 + k, a2]],  k = a3 cos q2 + a4 sin q2,
- *   C q' + G = [-h q2' (2 q1' + q2') + s (b1 cos q1 + g2),  h q1'^2 + s g2],
- *   h = a3 sin q2 - a4 cos q2,  g2 = b2c cos(q1 + q2) + b2s sin(q1 + q2),
- *
- * s = gravity_sign. The states are q1, q2, qd1, qd2 (also the outputs); the
- * discrete outputs tau1_applied, tau2_applied hold the torque applied over the last
- * communication step, so that a controller identifies from the torque the arm
- * received, whatever the host's schedule.
+ * The states are q1, q2, qd1, qd2 (also the outputs); the discrete outputs tau1_applied,
+ * tau2_applied hold the torque applied over the last communication step, so that a
+ * controller identifies from the torque the arm received, whatever the host's schedule.
  */
 #include "model.h"
 
 #include <math.h>
 
+#include "two_link_equations.h"
+
+#define N_THETA 7
+
 typedef struct {
     double a1, a2, a3, a4, b1, b2c, b2s;
 } Theta;
 
+static void base_parameters_into(ModelInstance *m, double th[N_THETA]) {
+    const double p[TWO_LINK_N_PHYSICAL] = TWO_LINK_PHYSICAL;
+    int k;
+    for (k = 0; k < N_THETA; k++) th[k] = 0.0;
+    two_link_base_parameters(p, th);
+}
+
 static Theta base_parameters(ModelInstance *m) {
+    double v[N_THETA];
     Theta th;
-    double k = R(me) * R(l1) * R(lce), bg = R(me) * R(lce) * R(g);
-    th.a2 = R(Ie) + R(me) * R(lce) * R(lce);
-    th.a1 = R(I1) + R(m1) * R(lc1) * R(lc1) + th.a2 + R(me) * R(l1) * R(l1);
-    th.a3 = k * cos(R(delta_e));
-    th.a4 = k * sin(R(delta_e));
-    th.b1 = (R(m1) * R(lc1) + R(me) * R(l1)) * R(g);
-    th.b2c = bg * cos(R(delta_e));
-    th.b2s = bg * sin(R(delta_e));
+    base_parameters_into(m, v);
+    th.a1 = v[0];
+    th.a2 = v[1];
+    th.a3 = v[2];
+    th.a4 = v[3];
+    th.b1 = v[4];
+    th.b2c = v[5];
+    th.b2s = v[6];
     return th;
+}
+
+/* x = M^-1 r for the 2x2 M (row-major), by Cramer's rule as the Python path. */
+static void solve2(const double M[4], const double r[2], double x[2]) {
+    double det = M[0] * M[3] - M[1] * M[2];
+    x[0] = (M[3] * r[0] - M[1] * r[1]) / det;
+    x[1] = (M[0] * r[1] - M[2] * r[0]) / det;
 }
 
 Status model_check(ModelInstance *m) {
@@ -58,27 +74,25 @@ Status model_check(ModelInstance *m) {
 }
 
 void model_evaluate(ModelInstance *m) {
-    Theta th = base_parameters(m);
-    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
-    double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2;
-    double k = th.a3 * c2 + th.a4 * s2, h = th.a3 * s2 - th.a4 * c2;
-    double g2 = th.b2c * cos(q12) + th.b2s * sin(q12);
-    double sg = (double)I(gravity_sign);
-    double m11 = th.a1 + 2.0 * k, m12 = th.a2 + k, m22 = th.a2;
-    double r1 = R(tau1) - (-h * w2 * (2.0 * w1 + w2) + sg * (th.b1 * cos(q1) + g2));
-    double r2 = R(tau2) - (h * w1 * w1 + sg * g2);
-    double det = m11 * m22 - m12 * m12;
-    R(a1) = th.a1;
-    R(a2) = th.a2;
-    R(a3) = th.a3;
-    R(a4) = th.a4;
-    R(b1) = th.b1;
-    R(b2c) = th.b2c;
-    R(b2s) = th.b2s;
-    R(der_q1) = w1;
-    R(der_q2) = w2;
-    R(der_qd1) = (m22 * r1 - m12 * r2) / det;
-    R(der_qd2) = (m11 * r2 - m12 * r1) / det;
+    double th[N_THETA], M[4] = {0.0, 0.0, 0.0, 0.0}, bias[2] = {0.0, 0.0}, r[2], acc[2];
+    const double c[TWO_LINK_N_CONSTANTS] = TWO_LINK_CONSTANTS;
+    const double q[2] = {R(q1), R(q2)}, qd[2] = {R(qd1), R(qd2)};
+    base_parameters_into(m, th);
+    two_link_mass_and_bias(q, qd, th, c, M, bias);
+    r[0] = R(tau1) - bias[0];
+    r[1] = R(tau2) - bias[1];
+    solve2(M, r, acc);
+    R(a1) = th[0];
+    R(a2) = th[1];
+    R(a3) = th[2];
+    R(a4) = th[3];
+    R(b1) = th[4];
+    R(b2c) = th[5];
+    R(b2s) = th[6];
+    R(der_q1) = qd[0];
+    R(der_q2) = qd[1];
+    R(der_qd1) = acc[0];
+    R(der_qd2) = acc[1];
 }
 
 void model_initialize(ModelInstance *m) {
@@ -102,34 +116,29 @@ void model_cs_step_end(ModelInstance *m) {
 
 /*
  * d(qdd) along a direction (dq, dqd, dtau): from M qdd = tau - b,
- * M d(qdd) = dtau - db - dM qdd, with dM = [[2 dk, dk], [dk, 0]], dk = -h dq2, dh = k dq2.
+ * M d(qdd) = dtau - db - dM qdd, with dM and db the derivative of the equations.
  */
 void model_directional_derivative(ModelInstance *m, const double seed[N_VR], double sens[N_VR]) {
-    Theta th = base_parameters(m);
-    double q1 = R(q1), q2 = R(q2), w1 = R(qd1), w2 = R(qd2);
-    double dq1 = seed[vr_q1], dq2 = seed[vr_q2], dw1 = seed[vr_qd1], dw2 = seed[vr_qd2];
-    double dt1 = seed[vr_tau1], dt2 = seed[vr_tau2];
-    double c2 = cos(q2), s2 = sin(q2), q12 = q1 + q2;
-    double k = th.a3 * c2 + th.a4 * s2, h = th.a3 * s2 - th.a4 * c2;
-    double dk = -h * dq2, dh = k * dq2;
-    double dg2 = (-th.b2c * sin(q12) + th.b2s * cos(q12)) * (dq1 + dq2);
-    double sg = (double)I(gravity_sign);
-    double m11 = th.a1 + 2.0 * k, m12 = th.a2 + k, m22 = th.a2;
-    double det = m11 * m22 - m12 * m12;
-    double acc1 = R(der_qd1), acc2 = R(der_qd2);
-    double db1 = -dh * w2 * (2.0 * w1 + w2) - h * (dw2 * (2.0 * w1 + w2) + w2 * (2.0 * dw1 + dw2)) +
-                 sg * (-th.b1 * sin(q1) * dq1 + dg2);
-    double db2 = dh * w1 * w1 + 2.0 * h * w1 * dw1 + sg * dg2;
-    double e1 = dt1 - db1 - (2.0 * dk * acc1 + dk * acc2);
-    double e2 = dt2 - db2 - dk * acc1;
-    sens[vr_der_q1] = dw1;
-    sens[vr_der_q2] = dw2;
-    sens[vr_der_qd1] = (m22 * e1 - m12 * e2) / det;
-    sens[vr_der_qd2] = (m11 * e2 - m12 * e1) / det;
-    sens[vr_q1] = dq1;
-    sens[vr_q2] = dq2;
-    sens[vr_qd1] = dw1;
-    sens[vr_qd2] = dw2;
+    double th[N_THETA], M[4] = {0.0, 0.0, 0.0, 0.0}, bias[2] = {0.0, 0.0}, e[2], dacc[2];
+    double dM[4] = {0.0, 0.0, 0.0, 0.0}, dbias[2] = {0.0, 0.0};
+    const double dth[N_THETA] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    const double c[TWO_LINK_N_CONSTANTS] = TWO_LINK_CONSTANTS, dc[TWO_LINK_N_CONSTANTS] = {0.0};
+    const double q[2] = {R(q1), R(q2)}, qd[2] = {R(qd1), R(qd2)};
+    const double dq[2] = {seed[vr_q1], seed[vr_q2]}, dqd[2] = {seed[vr_qd1], seed[vr_qd2]};
+    const double acc[2] = {R(der_qd1), R(der_qd2)};
+    base_parameters_into(m, th);
+    two_link_mass_and_bias_d(q, qd, th, c, M, bias, dq, dqd, dth, dc, dM, dbias);
+    e[0] = seed[vr_tau1] - dbias[0] - (dM[0] * acc[0] + dM[1] * acc[1]);
+    e[1] = seed[vr_tau2] - dbias[1] - (dM[2] * acc[0] + dM[3] * acc[1]);
+    solve2(M, e, dacc);
+    sens[vr_der_q1] = dqd[0];
+    sens[vr_der_q2] = dqd[1];
+    sens[vr_der_qd1] = dacc[0];
+    sens[vr_der_qd2] = dacc[1];
+    sens[vr_q1] = dq[0];
+    sens[vr_q2] = dq[1];
+    sens[vr_qd1] = dqd[0];
+    sens[vr_qd2] = dqd[1];
     sens[vr_tau1_applied] = 0.0;
     sens[vr_tau2_applied] = 0.0;
 }

@@ -34,6 +34,7 @@ from .describe import (
     instantiation_token,
     model_description,
 )
+from .equations import generated_headers
 from .spec import ModelSpec, read_spec, with_start_values
 
 __all__ = [
@@ -248,12 +249,16 @@ def _stage_sources(spec: ModelSpec, fmi_version: str, root: Path, dest: Path) ->
         if name in files:
             raise FMUError(f"model {spec.name}: source {name} clashes with a shared file")
         files[name] = spec.directory / name
+    contents = {name: path.read_text(encoding="utf-8") for name, path in files.items()}
+    for name, content in generated_headers(spec).items():  # the model's equations, translated to C
+        if name in contents:
+            raise FMUError(f"model {spec.name}: generated header {name} clashes with a source file")
+        contents[name] = content
     text = ""
-    for name, path in sorted(files.items()):
-        content = path.read_text(encoding="utf-8")
+    for name, content in sorted(contents.items()):
         text += name + content
         (dest / name).write_text(content, encoding="utf-8")
-    c_files = [n for n in sorted(files) if n.endswith(".c")] + ["model_config.c"]
+    c_files = [n for n in sorted(contents) if n.endswith(".c")] + ["model_config.c"]
     return c_files, text
 
 

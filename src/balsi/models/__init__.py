@@ -4,6 +4,7 @@
 :mod:`balsi.models.robots` finds the URDF files of ready-made robots.
 """
 
+from .described import DescribedModel
 from .euler_lagrange import EulerLagrangeModel, signal_names
 from .noise import BandLimitedNoise, noisy_plant
 from .pendulum import Pendulum
@@ -11,6 +12,6 @@ from .rigid_body import Payload, RigidBodyModel
 from .two_link import TwoLinkArm
 
 __all__ = [
-    "EulerLagrangeModel", "TwoLinkArm", "Pendulum", "RigidBodyModel", "Payload", "BandLimitedNoise", "noisy_plant",
-    "signal_names",
+    "EulerLagrangeModel", "DescribedModel", "TwoLinkArm", "Pendulum", "RigidBodyModel", "Payload", "BandLimitedNoise",
+    "noisy_plant", "signal_names",
 ]

@@ -31,7 +31,7 @@ __all__ = ["EulerLagrangeModel", "signal_names"]
 _MIRRORED = (
     "_mass_matrix", "_coriolis_matrix", "_gravity", "_momentum_regressor", "_momentum_rate_regressor",
     "_mass_and_bias", "_forward_dynamics", "_state_derivative", "_computed_torque", "_momentum_equation",
-    "_scalars",
+    "_scalar_mass_and_bias", "_regressor",
 )
 
 
@@ -239,8 +239,8 @@ class EulerLagrangeModel(ABC):
         Examples
         --------
         >>> from balsi.models import TwoLinkArm
-        >>> TwoLinkArm().model_kernel().mass_and_bias
-        'balsi.models.kernels:two_link_mass_and_bias'
+        >>> TwoLinkArm().model_kernel().constants
+        array([-1.])
         """
         return None
 

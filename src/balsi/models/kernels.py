@@ -2,9 +2,11 @@
 
 A model opts in to the compiled backend through
 :meth:`~balsi.models.EulerLagrangeModel.model_kernel`, which returns a
-:class:`ModelKernel`: the names of two numba functions mirroring the model's
+:class:`ModelKernel`: the names of numba functions computing the model's
 ``_mass_and_bias`` and ``_momentum_equation``, and the model's own constants (gravity
-sign, ...; never θ, which is runtime data)::
+sign, ...; never θ, which is runtime data). A :class:`~balsi.models.described.DescribedModel`
+gets them from its equations (:func:`equations_kernel`): the same Python functions its
+methods call, compiled; nothing here restates a model's mathematics::
 
     mass_and_bias(q, qd, theta, c, M, b)    # M[:, :] = M(q, θ); b[:] = C(q, q̇, θ) q̇ + G(q, θ)
     momentum_equation(q, qd, tau, c, W)     # W[:, :] = [[Y_M, 0], [−Y_CG, τ]], shape (2n, p + 1)
@@ -19,11 +21,13 @@ their compiled kernel is asked for.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from typing import Any
 
 import numba
 import numpy as np
 
+from ..core.equations import compiled
 from ..core.errors import InvalidArgumentError
 from ..core.kernels import _check_name, kernel_module
 
@@ -32,6 +36,7 @@ __all__ = [
     "plant_derivative",
     "noisy_output",
     "solve_small",
+    "equations_kernel",
     "two_link_mass_and_bias",
     "two_link_momentum_equation",
     "two_link_regressor",
@@ -145,233 +150,58 @@ def solve_small(A: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
         out[i] = acc / A[i, i]
 
 
-# -- the two-link arm (c = [gravity_sign]) -----------------------------------------------
+# -- models described by equations ---------------------------------------------------
 
 
-@numba.njit(cache=True, inline="always")
-def two_link_mass_and_bias(
-    q: np.ndarray, qd: np.ndarray, theta: np.ndarray, c: np.ndarray, M: np.ndarray, b: np.ndarray
-) -> None:
-    """M(q, θ) and C q̇ + G of :class:`~balsi.models.TwoLinkArm` (``c = [gravity_sign]``).
+def equations_kernel(equations: str, constants: Any = ()) -> ModelKernel:
+    """The :class:`ModelKernel` of a module of equations (see :mod:`balsi.models.described`).
 
-    Parameters
-    ----------
-    q, qd : ndarray, shape (2,)
-        Joint angles and rates.
-    theta : ndarray, shape (7,)
-        [a1, a2, a3, a4, b1, b2c, b2s].
-    c : ndarray, shape (1,)
-        [σ], the gravity sign.
-    M : ndarray, shape (2, 2)
-        Receives the mass matrix.
-    b : ndarray, shape (2,)
-        Receives the bias C q̇ + G.
-
-    Examples
-    --------
-    >>> M, b = np.empty((2, 2)), np.empty(2)
-    >>> th = np.array([3.34, 0.97, 1.2, 0.0, 24.525, 11.772, 0.0])
-    >>> two_link_mass_and_bias(np.zeros(2), np.zeros(2), th, np.array([-1.0]), M, b)
-    >>> M.tolist(), b.round(3).tolist()
-    ([[5.74, 2.17], [2.17, 0.97]], [-36.297, -11.772])
-    """
-    a1, a2, a3, a4 = theta[0], theta[1], theta[2], theta[3]
-    b1, b2c, b2s = theta[4], theta[5], theta[6]
-    q1, q2, w1, w2 = q[0], q[1], qd[0], qd[1]
-    sg = c[0]
-    c2, s2 = np.cos(q2), np.sin(q2)
-    q12 = q1 + q2
-    g2 = b2c * np.cos(q12) + b2s * np.sin(q12)
-    k = a3 * c2 + a4 * s2
-    h = a3 * s2 - a4 * c2
-    M[0, 0] = a1 + 2.0 * k
-    M[0, 1] = a2 + k
-    M[1, 0] = a2 + k
-    M[1, 1] = a2
-    b[0] = -h * w2 * (2.0 * w1 + w2) + sg * (b1 * np.cos(q1) + g2)
-    b[1] = h * w1 * w1 + sg * g2
-
-
-@numba.njit(cache=True, inline="always")
-def two_link_momentum_equation(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, c: np.ndarray, W: np.ndarray) -> None:
-    """[[Y_M, 0], [−Y_CG, τ]] of :class:`~balsi.models.TwoLinkArm`, shape (4, 8).
+    The module's functions are compiled as they are (:func:`balsi.core.equations.compiled`);
+    the kernels are their ``*_kernel`` forms, which zero the outputs first.
 
     Parameters
     ----------
-    q, qd, tau : ndarray, shape (2,)
-        Joint angles, rates and torques.
-    c : ndarray, shape (1,)
-        [σ], the gravity sign.
-    W : ndarray, shape (4, 8)
-        Receives the momentum-form identification equation.
+    equations : str
+        Dotted name of the equations module.
+    constants : array_like
+        ``c``.
+
+    Returns
+    -------
+    ModelKernel
 
     Examples
     --------
-    >>> W = np.empty((4, 8))
-    >>> two_link_momentum_equation(np.zeros(2), np.array([1.0, 0.0]), np.array([0.5, 0.25]),
-    ...                            np.array([-1.0]), W)
-    >>> W[:, [0, 2, 4, 7]].tolist()
-    [[1.0, 2.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.5], [0.0, 0.0, 0.0, 0.25]]
+    >>> equations_kernel("balsi.models.pendulum_equations").regressor.endswith(":regressor_kernel")
+    True
     """
-    q1, q2, w1, w2 = q[0], q[1], qd[0], qd[1]
-    sg = c[0]
-    c2, s2 = np.cos(q2), np.sin(q2)
-    c12, s12 = np.cos(q1 + q2), np.sin(q1 + q2)
-    r = 2.0 * w1 + w2
-    w = w1 * (w1 + w2)
-    g12c, g12s = sg * c12, sg * s12  # −Y_CG carries +σ on the gravity columns
-    W[:, :] = 0.0
-    W[0, 0] = w1
-    W[0, 1] = w2
-    W[0, 2] = c2 * r
-    W[0, 3] = s2 * r
-    W[1, 1] = w1 + w2
-    W[1, 2] = c2 * w1
-    W[1, 3] = s2 * w1
-    W[2, 4] = sg * np.cos(q1)
-    W[2, 5] = g12c
-    W[2, 6] = g12s
-    W[2, 7] = tau[0]
-    W[3, 2] = s2 * w
-    W[3, 3] = -c2 * w
-    W[3, 5] = g12c
-    W[3, 6] = g12s
-    W[3, 7] = tau[1]
+    if not isinstance(equations, str):
+        raise InvalidArgumentError(f"equations must be a module name, got {type(equations).__name__}")
+    try:
+        module = importlib.import_module(equations)
+    except ImportError as exc:
+        raise InvalidArgumentError(f"equations: module {equations!r} cannot be imported: {exc}") from exc
+    stem = equations.rpartition(".")[2]
+    name = compiled(module.FUNCTIONS, stem).__name__
+    return ModelKernel(
+        mass_and_bias=f"{name}:mass_and_bias_kernel",
+        momentum_equation=f"{name}:momentum_equation_kernel",
+        regressor=f"{name}:regressor_kernel",
+        constants=constants,
+    )
 
 
-@numba.njit(cache=True, inline="always")
-def two_link_regressor(
-    q: np.ndarray, qd: np.ndarray, v: np.ndarray, a: np.ndarray, c: np.ndarray, Y: np.ndarray
-) -> None:
-    """Y(q, q̇, v, a) of :class:`~balsi.models.TwoLinkArm`: M a + C(q, q̇) v + G = Y θ.
-
-    Parameters
-    ----------
-    q, qd : ndarray, shape (2,)
-        Joint angles and rates (C is evaluated at q̇).
-    v, a : ndarray, shape (2,)
-        The vectors C and M multiply.
-    c : ndarray, shape (1,)
-        [σ], the gravity sign.
-    Y : ndarray, shape (2, 7)
-        Receives the regressor.
-
-    Examples
-    --------
-    >>> Y = np.empty((2, 7))
-    >>> two_link_regressor(np.zeros(2), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]), np.array([-1.0]), Y)
-    >>> Y.tolist()
-    [[1.0, 0.0, 2.0, 0.0, -1.0, -1.0, -0.0], [0.0, 1.0, 1.0, 0.0, 0.0, -1.0, -0.0]]
-    """
-    q1, q2, w1, w2 = q[0], q[1], qd[0], qd[1]
-    sg = c[0]
-    c2, s2 = np.cos(q2), np.sin(q2)
-    q12 = q1 + q2
-    gc, gs = sg * np.cos(q12), sg * np.sin(q12)
-    # C v = h [−(q̇2 v1 + (q̇1 + q̇2) v2), q̇1 v1] with h = a3 s2 − a4 c2.
-    cv1 = -(w2 * v[0] + (w1 + w2) * v[1])
-    cv2 = w1 * v[0]
-    Y[0, 0] = a[0]
-    Y[0, 1] = a[1]
-    Y[0, 2] = c2 * (2.0 * a[0] + a[1]) + s2 * cv1
-    Y[0, 3] = s2 * (2.0 * a[0] + a[1]) - c2 * cv1
-    Y[0, 4] = sg * np.cos(q1)
-    Y[0, 5] = gc
-    Y[0, 6] = gs
-    Y[1, 0] = 0.0
-    Y[1, 1] = a[0] + a[1]
-    Y[1, 2] = c2 * a[0] + s2 * cv2
-    Y[1, 3] = s2 * a[0] - c2 * cv2
-    Y[1, 4] = 0.0
-    Y[1, 5] = gc
-    Y[1, 6] = gs
+def _builtin(equations: str, function: str) -> Any:
+    return getattr(compiled(importlib.import_module(equations).FUNCTIONS, equations.rpartition(".")[2]), function)
 
 
-# -- the pendulum (no constants) ---------------------------------------------------------
-
-
-@numba.njit(cache=True, inline="always")
-def pendulum_mass_and_bias(
-    q: np.ndarray, qd: np.ndarray, theta: np.ndarray, c: np.ndarray, M: np.ndarray, b: np.ndarray
-) -> None:
-    """M = [J] and the bias [mgl sin q] of :class:`~balsi.models.Pendulum` (``c`` empty).
-
-    Parameters
-    ----------
-    q, qd : ndarray, shape (1,)
-        Angle and rate.
-    theta : ndarray, shape (2,)
-        [J, mgl].
-    c : ndarray, shape (0,)
-        Unused (the pendulum has no constants outside θ).
-    M : ndarray, shape (1, 1)
-        Receives the mass matrix.
-    b : ndarray, shape (1,)
-        Receives the bias.
-
-    Examples
-    --------
-    >>> M, b = np.empty((1, 1)), np.empty(1)
-    >>> pendulum_mass_and_bias(np.array([np.pi / 2]), np.zeros(1), np.array([0.5, 2.0]), np.zeros(0), M, b)
-    >>> M.tolist(), b.tolist()
-    ([[0.5]], [2.0])
-    """
-    M[0, 0] = theta[0]
-    b[0] = theta[1] * np.sin(q[0])
-
-
-@numba.njit(cache=True, inline="always")
-def pendulum_momentum_equation(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, c: np.ndarray, W: np.ndarray) -> None:
-    """[[Y_M, 0], [−Y_CG, τ]] of :class:`~balsi.models.Pendulum`, shape (2, 3).
-
-    Parameters
-    ----------
-    q, qd, tau : ndarray, shape (1,)
-        Angle, rate and torque.
-    c : ndarray, shape (0,)
-        Unused.
-    W : ndarray, shape (2, 3)
-        Receives the momentum-form identification equation.
-
-    Examples
-    --------
-    >>> W = np.empty((2, 3))
-    >>> pendulum_momentum_equation(np.array([np.pi / 2]), np.array([2.0]), np.array([0.5]), np.zeros(0), W)
-    >>> W.tolist()
-    [[2.0, 0.0, 0.0], [0.0, 1.0, 0.5]]
-    """
-    W[0, 0] = qd[0]
-    W[0, 1] = 0.0
-    W[0, 2] = 0.0
-    W[1, 0] = 0.0
-    W[1, 1] = np.sin(q[0])
-    W[1, 2] = tau[0]
-
-
-@numba.njit(cache=True, inline="always")
-def pendulum_regressor(
-    q: np.ndarray, qd: np.ndarray, v: np.ndarray, a: np.ndarray, c: np.ndarray, Y: np.ndarray
-) -> None:
-    """Y = [a, sin q] of :class:`~balsi.models.Pendulum`: J a + mgl sin q = Y θ.
-
-    Parameters
-    ----------
-    q, qd, v, a : ndarray, shape (1,)
-        Angle, rate, the vector C multiplies (C = 0) and the acceleration.
-    c : ndarray, shape (0,)
-        Unused.
-    Y : ndarray, shape (1, 2)
-        Receives the regressor.
-
-    Examples
-    --------
-    >>> Y = np.empty((1, 2))
-    >>> pendulum_regressor(np.array([np.pi / 2]), np.zeros(1), np.zeros(1), np.array([3.0]), np.zeros(0), Y)
-    >>> Y.tolist()
-    [[3.0, 1.0]]
-    """
-    Y[0, 0] = a[0]
-    Y[0, 1] = np.sin(q[0])
+#: The built-in models' kernels by their historical names (compiled from their equations).
+two_link_mass_and_bias = _builtin("balsi.models.two_link_equations", "mass_and_bias_kernel")
+two_link_momentum_equation = _builtin("balsi.models.two_link_equations", "momentum_equation_kernel")
+two_link_regressor = _builtin("balsi.models.two_link_equations", "regressor_kernel")
+pendulum_mass_and_bias = _builtin("balsi.models.pendulum_equations", "mass_and_bias_kernel")
+pendulum_momentum_equation = _builtin("balsi.models.pendulum_equations", "momentum_equation_kernel")
+pendulum_regressor = _builtin("balsi.models.pendulum_equations", "regressor_kernel")
 
 
 # -- generated plant-block kernels -------------------------------------------------------
