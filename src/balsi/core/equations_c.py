@@ -339,7 +339,7 @@ def c_source(functions: Sequence[ScalarFunction], prefix: str, tangents: Sequenc
     ... def square(x, y):
     ...     y[0] = x[0] * x[0]
     >>> src = c_source(parse_all([square]), "demo_", tangents=["square"])
-    >>> print(src[src.index("static void demo_square_d"):].splitlines()[2])
+    >>> print(src[src.index("static inline void demo_square_d"):].splitlines()[1])
         d_y[0] = (d_x[0] * x[0] + x[0] * d_x[0]);
     """
     if not prefix.replace("_", "a").isalnum() or prefix[:1].isdigit():
