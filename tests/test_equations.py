@@ -243,3 +243,18 @@ def test_functions_calling_each_other_in_a_circle_are_refused():
     g.__name__ = "g"
     with pytest.raises(InvalidArgumentError, match="circle"):
         parse_all([f, g])
+
+
+def test_flat_form_returns_what_the_function_writes_and_exists_only_for_constant_indices():
+    from balsi.core.equations import flat_form
+    from balsi.models import two_link_equations as eq
+
+    rng = np.random.default_rng(6)
+    flat = flat_form(eq.momentum_equation)
+    for _ in range(100):
+        q, qd, tau = (rng.normal(size=2).tolist() for _ in range(3))
+        W = np.zeros((4, 8))
+        eq.momentum_equation(q, qd, tau, [-1.0], W)
+        assert flat(q, qd, tau, [-1.0]) == tuple(W.ravel().tolist())  # the same operations: bit for bit
+    assert flat_form(gauss_solve) is None  # computed indices and a call
+    assert flat_form(scalar_mix) is None  # returns a value, no outputs

@@ -11,9 +11,10 @@ compiles and that translates line for line to C (:mod:`balsi.core.equations_c`):
   ``abs``, ``min``, ``max``, ``float`` and the other functions of the same equations,
   loops ``for i in range(...)``, branches ``if``/``elif``/``else`` and may return a float.
 
-The Python path calls the functions as they are (interpreted, no numba import, no
-compilation: give them lists from ``.tolist()`` and plain containers for outputs and they
-run as fast as hand-written scalar Python). The compiled path is a generated module
+The Python path calls the functions interpreted (no numba import, no compilation), either
+as they are (give them lists from ``.tolist()`` and zero-filled outputs) or in their flat
+form (:func:`flat_form`): the same body with each output entry a local, returned as one
+tuple, which is what hand-written scalar Python would do. The compiled path is a generated module
 holding the same source under ``numba.njit`` (:func:`compiled`), and the FMU's C comes
 from the same syntax tree. :func:`parse` rejects anything outside the subset, so what
 runs in Python is what the other two backends compute.
@@ -37,13 +38,15 @@ import ast
 import copy
 import dataclasses
 import inspect
+import math
 import textwrap
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from .errors import InvalidArgumentError
 
-__all__ = ["ScalarFunction", "equation", "parse", "parse_all", "numba_source", "compiled", "MATH_FUNCTIONS"]
+__all__ = ["ScalarFunction", "equation", "parse", "parse_all", "numba_source", "compiled", "flat_form",
+           "MATH_FUNCTIONS"]
 
 #: ``math`` functions of the subset and their C names (C99 <math.h>).
 MATH_FUNCTIONS = {
@@ -533,3 +536,67 @@ def compiled(functions: Sequence[Callable[..., Any]], stem: str) -> Any:
 
     require_numba()
     return sys.modules[kernel_module(numba_source(parse_all(functions), stem), stem)]
+
+
+class _Flatten(ast.NodeTransformer):
+    """Output entries with constant indices become locals ``_o_<name>_<i>_<j>``."""
+
+    def __init__(self, outputs: tuple[str, ...]) -> None:
+        self.outputs = outputs
+
+    def visit_Subscript(self, node: ast.Subscript) -> ast.expr:
+        if not (isinstance(node.value, ast.Name) and node.value.id in self.outputs):
+            return self.generic_visit(node)  # type: ignore[return-value]
+        index = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        consts = [_int_constant(i) for i in index]
+        if any(c is None for c in consts):
+            raise LookupError(node.value.id)  # a computed index: no flat form
+        return ast.copy_location(ast.Name(id=_flat_name(node.value.id, consts), ctx=node.ctx), node)
+
+
+def _flat_name(name: str, index: Sequence[int | None]) -> str:
+    return "_o_" + name + "".join(f"_{i}" for i in index)
+
+
+def flat_form(function: Callable[..., Any]) -> Callable[..., tuple[float, ...]] | None:
+    """The function with its outputs as a returned tuple, or None when it has no flat form.
+
+    ``flat(*inputs)`` returns every entry of every output, row-major, in argument order:
+    what ``function(*inputs, *outputs)`` writes into zero-filled outputs. Functions that
+    index an output with a computed index, pass one to another function or return a value
+    have no flat form (call them as they are).
+
+    Examples
+    --------
+    >>> @equation(y=(2,))
+    ... def double(x, y):
+    ...     y[1] = 2.0 * x[0]
+    >>> flat_form(double)([3.0])
+    (0.0, 6.0)
+    """
+    f = parse(function, ())
+    if not f.outputs or f.returns or f.calls:
+        return None
+    tree = copy.deepcopy(f.tree)
+    try:
+        body = [_Flatten(f.outputs).visit(s) for s in tree.body]
+    except LookupError:
+        return None
+    names = [_flat_name(o, idx) for o in f.outputs for idx in _indices(f.shapes[o])]
+    zeros = ast.parse("\n".join(f"{n} = 0.0" for n in names)).body
+    ret = ast.parse("return (" + ", ".join(names) + ",)").body
+    tree.body = zeros + body + ret
+    tree.args = ast.arguments(posonlyargs=[], args=[ast.arg(arg=a) for a in f.inputs], kwonlyargs=[],
+                              kw_defaults=[], defaults=[])
+    tree.decorator_list, tree.returns = [], None
+    module = ast.fix_missing_locations(ast.Module(body=[tree], type_ignores=[]))
+    namespace: dict[str, Any] = {"math": math}
+    exec(compile(module, f"<flat form of {f.name}>", "exec"), namespace)  # our own checked syntax tree
+    flat: Callable[..., tuple[float, ...]] = namespace[f.name]
+    return flat
+
+
+def _indices(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
+    if len(shape) == 1:
+        return [(i,) for i in range(shape[0])]
+    return [(i, j) for i in range(shape[0]) for j in range(shape[1])]

@@ -16,40 +16,57 @@ constants (:meth:`DescribedModel.constants`), never θ. An FMU's C reads the sam
 from __future__ import annotations
 
 import importlib
-import sys
-from collections import defaultdict
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from ..core.equations import flat_form, parse
 from .euler_lagrange import EulerLagrangeModel
 
 if TYPE_CHECKING:
     from .kernels import ModelKernel
 
-__all__ = ["DescribedModel", "solve_dict"]
+__all__ = ["DescribedModel"]
+
+def _floats(x: Any) -> list[float]:
+    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
-def solve_dict(m: Any, r: list[float]) -> list[float]:
-    """Solve M x = r for M given as ``m[i, j]`` (a mapping with zeros for absent entries).
+class _Forms:
+    """The Python path's callables of one equations module: ``name(*inputs)`` returns the
+    outputs' entries as one flat tuple (the flat form when the function has one)."""
 
-    One and two unknowns in closed form (as the compiled ``solve_small``), more by LU.
+    def __init__(self, module: ModuleType) -> None:
+        self.module = module
+        self.mass_and_bias = self._flat(module.mass_and_bias)
+        self.momentum_equation = self._flat(module.momentum_equation)
+        self.regressor = self._flat(module.regressor)
 
-    Examples
-    --------
-    >>> solve_dict({(0, 0): 2.0, (0, 1): 1.0, (1, 0): 1.0, (1, 1): 3.0}, [3.0, 4.0])
-    [1.0, 1.0]
-    """
-    n = len(r)
-    if n == 1:
-        return [r[0] / m[0, 0]]
-    if n == 2:
-        m11, m12, m21, m22 = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
-        det = m11 * m22 - m12 * m21
-        return [(m22 * r[0] - m12 * r[1]) / det, (m11 * r[1] - m21 * r[0]) / det]
-    a = np.array([[m.get((i, j), 0.0) for j in range(n)] for i in range(n)])
-    return np.linalg.solve(a, np.array(r)).tolist()
+    @staticmethod
+    def _flat(fn: Any) -> Any:
+        flat = flat_form(fn)
+        if flat is not None:
+            return flat
+        parsed = parse(fn)
+        shapes = [parsed.shapes[o] for o in parsed.outputs]
+
+        def through_outputs(*inputs: Any) -> tuple[float, ...]:
+            arrays = [np.zeros(shape) for shape in shapes]
+            fn(*inputs, *arrays)
+            return tuple(np.concatenate([a.ravel() for a in arrays]).tolist())
+
+        return through_outputs
+
+
+_FORMS: dict[str, _Forms] = {}
+
+
+def _forms(name: str) -> _Forms:
+    forms = _FORMS.get(name)
+    if forms is None:
+        forms = _FORMS[name] = _Forms(importlib.import_module(name))
+    return forms
 
 
 class DescribedModel(EulerLagrangeModel):
@@ -72,7 +89,15 @@ class DescribedModel(EulerLagrangeModel):
 
     @property
     def _eq(self) -> ModuleType:
-        return sys.modules.get(self.equations) or importlib.import_module(self.equations)
+        return _forms(self.equations).module
+
+    def _c(self) -> list[float]:
+        """:meth:`constants`, computed once per model (the model is immutable)."""
+        c = self.__dict__.get("_constants")
+        if c is None:
+            c = self.constants()
+            object.__setattr__(self, "_constants", c)  # a frozen dataclass: fields stay untouched
+        return c
 
     def constants(self) -> list[float]:
         """``c``: the fields the equations' ``CONSTANTS`` name, as floats.
@@ -92,13 +117,12 @@ class DescribedModel(EulerLagrangeModel):
         eq.base_parameters([float(getattr(self, k)) for k in eq.PHYSICAL], theta)
         return theta
 
-    # -- the model's matrices -----------------------------------------------------------
+    # -- the model's matrices, from the flat forms (lists in, one tuple out) -------------
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.n_dof
-        m, b = np.zeros((n, n)), np.zeros(n)
-        self._eq.mass_and_bias(q.tolist(), qd.tolist(), np.asarray(theta, float).tolist(), self.constants(), m, b)
-        return m, b
+        out = np.array(_forms(self.equations).mass_and_bias(_floats(q), _floats(qd), _floats(theta), self._c()))
+        return out[: n * n].reshape(n, n), out[n * n :]
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return self._mass_and_bias(q, np.zeros(self.n_dof), theta)[0]
@@ -107,16 +131,18 @@ class DescribedModel(EulerLagrangeModel):
         return self._mass_and_bias(q, np.zeros(self.n_dof), theta)[1]
 
     def _regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
-        y = np.zeros((self.n_dof, self.n_params))
-        self._eq.regressor(list(q), list(qd), list(v), list(a), self.constants(), y)
-        return y
+        """Y(q, q̇, v, a), with M(q) a + C(q, q̇) v + G(q) = Y θ."""
+        y = _forms(self.equations).regressor(_floats(q), _floats(qd), _floats(v), _floats(a), self._c())
+        return np.array(y).reshape(self.n_dof, self.n_params)
 
     def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        # Y(q, q̇, v, 0) θ = C(q, q̇) v + G(q) is linear in v: column j is C e_j.
+        # Y(q, q̇, v, 0) θ = C(q, q̇) v + G(q) is linear in v: column j is (Y(e_j) − Y(0)) θ.
         n = self.n_dof
-        zero = [0.0] * n
-        g = self._regressor(q, qd, zero, zero) @ theta
-        return np.column_stack([self._regressor(q, qd, np.eye(n)[j], zero) @ theta - g for j in range(n)])
+        regressor, ql, qdl, c = _forms(self.equations).regressor, _floats(q), _floats(qd), self._c()
+        vs = [[0.0] * n] + np.eye(n).tolist()
+        ys = np.array([regressor(ql, qdl, v, [0.0] * n, c) for v in vs]).reshape(n + 1, n, self.n_params)
+        g = ys @ np.asarray(theta, float)
+        return (g[1:] - g[0]).T
 
     def _momentum_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         n, p = self.n_dof, self.n_params
@@ -127,35 +153,40 @@ class DescribedModel(EulerLagrangeModel):
         return -self._momentum_equation(q, qd, np.zeros(n))[n:, :p]
 
     def _potential_energy(self, q: np.ndarray, theta: np.ndarray) -> float:
-        return float(self._eq.potential_energy(q.tolist(), np.asarray(theta, float).tolist(), self.constants()))
+        return float(self._eq.potential_energy(_floats(q), _floats(theta), self._c()))
 
-    # -- hot paths: lists in, a dict and a list out (cheaper than numpy entries) ----------
-
-    def _scalar_mass_and_bias(self, q: list[float], qd: list[float], theta: list[float]) -> tuple[Any, list[float]]:
-        m: defaultdict[tuple[int, int], float] = defaultdict(float)
-        b = [0.0] * self.n_dof
-        self._eq.mass_and_bias(q, qd, theta, self.constants(), m, b)
-        return m, b
+    # -- the blocks' hot paths ----------------------------------------------------------
 
     def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
         n = self.n_dof
         xs = x.tolist()
-        m, b = self._scalar_mass_and_bias(xs[:n], xs[n:], theta.tolist())
-        acc = solve_dict(m, [t - bi for t, bi in zip(tau.tolist(), b, strict=True)])
-        return np.array(xs[n:] + acc)
+        mb = _forms(self.equations).mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c())
+        t = tau.tolist()
+        if n == 2:  # Cramer's rule, unrolled (as the compiled solve_small): the plant's every call
+            m11, m12, m21, m22, b1, b2 = mb
+            r1, r2 = t[0] - b1, t[1] - b2
+            det = m11 * m22 - m12 * m21
+            return np.array((xs[2], xs[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det))
+        if n == 1:
+            return np.array((xs[1], (t[0] - mb[1]) / mb[0]))
+        m = np.array(mb[: n * n]).reshape(n, n)
+        return np.concatenate((xs[n:], np.linalg.solve(m, np.array(t) - mb[n * n :])))
 
     def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return self._state_derivative(np.concatenate((q, qd)), tau, theta)[self.n_dof:]
 
     def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> Any:
         n = self.n_dof
-        m, b = self._scalar_mass_and_bias(list(q), list(qd), list(theta))
-        return [sum(m[i, j] * v[j] for j in range(n)) + b[i] for i in range(n)]
+        mb = _forms(self.equations).mass_and_bias(q, qd, theta, self._c())  # sequences of floats
+        if n == 2:  # unrolled: the controller's every call
+            m11, m12, m21, m22, b1, b2 = mb
+            v1, v2 = v
+            return m11 * v1 + m12 * v2 + b1, m21 * v1 + m22 * v2 + b2
+        return [sum([mb[i * n + j] * v[j] for j in range(n)]) + mb[n * n + i] for i in range(n)]
 
     def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        w = np.zeros((2 * self.n_dof, self.n_params + 1))
-        self._eq.momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self.constants(), w)
-        return w
+        w = _forms(self.equations).momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c())
+        return np.array(w).reshape(2 * self.n_dof, self.n_params + 1)
 
     # -- the compiled path --------------------------------------------------------------
 
