@@ -256,5 +256,5 @@ def test_flat_form_returns_what_the_function_writes_and_exists_only_for_constant
         W = np.zeros((4, 8))
         eq.momentum_equation(q, qd, tau, [-1.0], W)
         assert flat(q, qd, tau, [-1.0]) == tuple(W.ravel().tolist())  # the same operations: bit for bit
-    assert flat_form(gauss_solve) is None  # computed indices and a call
+    assert flat_form(gauss_solve, ['residual']) is None  # computed indices and a call
     assert flat_form(scalar_mix) is None  # returns a value, no outputs

@@ -558,13 +558,13 @@ def _flat_name(name: str, index: Sequence[int | None]) -> str:
     return "_o_" + name + "".join(f"_{i}" for i in index)
 
 
-def flat_form(function: Callable[..., Any]) -> Callable[..., tuple[float, ...]] | None:
+def flat_form(function: Callable[..., Any], known: Sequence[str] = ()) -> Callable[..., tuple[float, ...]] | None:
     """The function with its outputs as a returned tuple, or None when it has no flat form.
 
     ``flat(*inputs)`` returns every entry of every output, row-major, in argument order:
     what ``function(*inputs, *outputs)`` writes into zero-filled outputs. Functions that
     index an output with a computed index, pass one to another function or return a value
-    have no flat form (call them as they are).
+    have no flat form (call them as they are). ``known``: as for :func:`parse`.
 
     Examples
     --------
@@ -574,7 +574,7 @@ def flat_form(function: Callable[..., Any]) -> Callable[..., tuple[float, ...]] 
     >>> flat_form(double)([3.0])
     (0.0, 6.0)
     """
-    f = parse(function, ())
+    f = parse(function, known)
     if not f.outputs or f.returns or f.calls:
         return None
     tree = copy.deepcopy(f.tree)

@@ -39,16 +39,16 @@ class _Forms:
 
     def __init__(self, module: ModuleType) -> None:
         self.module = module
+        self.known = [f.__name__ for f in module.FUNCTIONS]
         self.mass_and_bias = self._flat(module.mass_and_bias)
         self.momentum_equation = self._flat(module.momentum_equation)
         self.regressor = self._flat(module.regressor)
 
-    @staticmethod
-    def _flat(fn: Any) -> Any:
-        flat = flat_form(fn)
+    def _flat(self, fn: Any) -> Any:
+        flat = flat_form(fn, self.known)
         if flat is not None:
             return flat
-        parsed = parse(fn)
+        parsed = parse(fn, self.known)
         shapes = [parsed.shapes[o] for o in parsed.outputs]
 
         def through_outputs(*inputs: Any) -> tuple[float, ...]:
