@@ -164,7 +164,7 @@ def main() -> None:
                          trigger=False, period=None, name="identifier")],
         inputs=[], outputs=list(frozen.system.output_labels), check_unused=False,
     )
-    x0 = balsi.initial_state(frozen_sys, {"arm": case.x0[:4]})
+    x0 = balsi.initial_state(frozen_sys, {"plant": case.x0[:4]})
     T = case.t_eval
     t_pc, _ = best_time(
         lambda: ct.input_output_response(
