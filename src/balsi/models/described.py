@@ -15,6 +15,7 @@ constants (:meth:`DescribedModel.constants`), never θ. An FMU's C reads the sam
 
 from __future__ import annotations
 
+import functools
 import importlib
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -69,6 +70,16 @@ def _forms(name: str) -> _Forms:
     return forms
 
 
+class _ClassForms:
+    """``cls._forms``: the first access puts the class's :class:`_Forms` on the class itself,
+    so the hot paths find it with one attribute lookup (and it is never pickled)."""
+
+    def __get__(self, obj: Any, cls: type) -> _Forms:
+        forms = _forms(cls.equations)  # type: ignore[attr-defined]
+        cls._forms = forms  # type: ignore[attr-defined]
+        return forms
+
+
 class DescribedModel(EulerLagrangeModel):
     """An :class:`EulerLagrangeModel` computed from a module of equations.
 
@@ -86,18 +97,22 @@ class DescribedModel(EulerLagrangeModel):
 
     #: Dotted name of the equations module.
     equations: ClassVar[str] = ""
+    _forms: ClassVar[Any] = _ClassForms()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "equations" in vars(cls):  # new equations: forget the forms a base class found
+            cls._forms = _ClassForms()
 
     @property
     def _eq(self) -> ModuleType:
-        return _forms(self.equations).module
+        return self._forms.module
 
+    @functools.cached_property
     def _c(self) -> list[float]:
-        """:meth:`constants`, computed once per model (the model is immutable)."""
-        c = self.__dict__.get("_constants")
-        if c is None:
-            c = self.constants()
-            object.__setattr__(self, "_constants", c)  # a frozen dataclass: fields stay untouched
-        return c
+        """:meth:`constants`, computed once per model (the model is immutable; cached_property
+        writes the instance's ``__dict__`` directly, which a frozen dataclass allows)."""
+        return self.constants()
 
     def constants(self) -> list[float]:
         """``c``: the fields the equations' ``CONSTANTS`` name, as floats.
@@ -121,7 +136,7 @@ class DescribedModel(EulerLagrangeModel):
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.n_dof
-        out = np.array(_forms(self.equations).mass_and_bias(_floats(q), _floats(qd), _floats(theta), self._c()))
+        out = np.array(self._forms.mass_and_bias(_floats(q), _floats(qd), _floats(theta), self._c))
         return out[: n * n].reshape(n, n), out[n * n :]
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -132,13 +147,13 @@ class DescribedModel(EulerLagrangeModel):
 
     def _regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
         """Y(q, q̇, v, a), with M(q) a + C(q, q̇) v + G(q) = Y θ."""
-        y = _forms(self.equations).regressor(_floats(q), _floats(qd), _floats(v), _floats(a), self._c())
+        y = self._forms.regressor(_floats(q), _floats(qd), _floats(v), _floats(a), self._c)
         return np.array(y).reshape(self.n_dof, self.n_params)
 
     def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
         # Y(q, q̇, v, 0) θ = C(q, q̇) v + G(q) is linear in v: column j is (Y(e_j) − Y(0)) θ.
         n = self.n_dof
-        regressor, ql, qdl, c = _forms(self.equations).regressor, _floats(q), _floats(qd), self._c()
+        regressor, ql, qdl, c = self._forms.regressor, _floats(q), _floats(qd), self._c
         vs = [[0.0] * n] + np.eye(n).tolist()
         ys = np.array([regressor(ql, qdl, v, [0.0] * n, c) for v in vs]).reshape(n + 1, n, self.n_params)
         g = ys @ np.asarray(theta, float)
@@ -153,14 +168,14 @@ class DescribedModel(EulerLagrangeModel):
         return -self._momentum_equation(q, qd, np.zeros(n))[n:, :p]
 
     def _potential_energy(self, q: np.ndarray, theta: np.ndarray) -> float:
-        return float(self._eq.potential_energy(_floats(q), _floats(theta), self._c()))
+        return float(self._eq.potential_energy(_floats(q), _floats(theta), self._c))
 
     # -- the blocks' hot paths ----------------------------------------------------------
 
     def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
         n = self.n_dof
         xs = x.tolist()
-        mb = _forms(self.equations).mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c())
+        mb = self._forms.mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c)
         t = tau.tolist()
         if n == 2:  # Cramer's rule, unrolled (as the compiled solve_small): the plant's every call
             m11, m12, m21, m22, b1, b2 = mb
@@ -177,7 +192,7 @@ class DescribedModel(EulerLagrangeModel):
 
     def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> Any:
         n = self.n_dof
-        mb = _forms(self.equations).mass_and_bias(q, qd, theta, self._c())  # sequences of floats
+        mb = self._forms.mass_and_bias(q, qd, theta, self._c)  # sequences of floats
         if n == 2:  # unrolled: the controller's every call
             m11, m12, m21, m22, b1, b2 = mb
             v1, v2 = v
@@ -185,7 +200,7 @@ class DescribedModel(EulerLagrangeModel):
         return [sum([mb[i * n + j] * v[j] for j in range(n)]) + mb[n * n + i] for i in range(n)]
 
     def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        w = _forms(self.equations).momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c())
+        w = self._forms.momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c)
         return np.array(w).reshape(2 * self.n_dof, self.n_params + 1)
 
     # -- the compiled path --------------------------------------------------------------
