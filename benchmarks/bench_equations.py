@@ -123,7 +123,7 @@ def main() -> None:
         ("(a) subset, numba from Python", lambda: two_link_momentum_equation(q, qd, tau, ca, np.empty((4, 8)))),
         ("(b) sympy lambdify", lambda: np.asarray(lam(*q.tolist(), *qd.tolist(), *tau.tolist(), c[0]), float)),
         ("(c) table engine (numpy)", lambda: engine(q.tolist(), qd.tolist(), tau.tolist(), c[0])),
-        ("today's method: arm._momentum_equation", lambda: arm._momentum_equation(q, qd, tau)),
+        ("the model's method arm._momentum_equation", lambda: arm._momentum_equation(q, qd, tau)),
         ("mass_and_bias: arm._mass_and_bias", lambda: arm._mass_and_bias(q, qd, theta)),
         ("plant hot path: arm._state_derivative", lambda: arm._state_derivative(np.r_[q, qd], tau, theta)),
     ]

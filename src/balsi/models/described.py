@@ -200,8 +200,10 @@ class DescribedModel(EulerLagrangeModel):
         return [sum([mb[i * n + j] * v[j] for j in range(n)]) + mb[n * n + i] for i in range(n)]
 
     def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        w = self._forms.momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c)
-        return np.array(w).reshape(2 * self.n_dof, self.n_params + 1)
+        # Into a zeroed array: for W (mostly zeros) cheaper than building it from a flat tuple.
+        w = np.zeros((2 * self.n_dof, self.n_params + 1))
+        self._eq.momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c, w)
+        return w
 
     # -- the compiled path --------------------------------------------------------------
 
