@@ -175,13 +175,15 @@ class DescribedModel(EulerLagrangeModel):
     def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
         n = self.n_dof
         xs = x.tolist()
-        mb = self._forms.mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c)
-        t = tau.tolist()
         if n == 2:  # Cramer's rule, unrolled (as the compiled solve_small): the plant's every call
-            m11, m12, m21, m22, b1, b2 = mb
-            r1, r2 = t[0] - b1, t[1] - b2
+            # q = xs whole: the equations read q[0] and q[1] only, and a slice costs more.
+            m11, m12, m21, m22, b1, b2 = self._forms.mass_and_bias(xs, xs[2:], theta.tolist(), self._c)
+            t1, t2 = tau.tolist()
+            r1, r2 = t1 - b1, t2 - b2
             det = m11 * m22 - m12 * m21
             return np.array((xs[2], xs[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det))
+        mb = self._forms.mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c)
+        t = tau.tolist()
         if n == 1:
             return np.array((xs[1], (t[0] - mb[1]) / mb[0]))
         m = np.array(mb[: n * n]).reshape(n, n)
