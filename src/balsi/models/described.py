@@ -1,0 +1,223 @@
+"""Euler–Lagrange models whose mathematics is a module of equations, stated once.
+
+A :class:`DescribedModel` names a module written in balsi's scalar subset
+(:mod:`balsi.core.equations`) that defines ``base_parameters(p, theta)``,
+``mass_and_bias(q, qd, theta, c, M, b)``, ``momentum_equation(q, qd, tau, c, W)``,
+``regressor(q, qd, v, a, c, Y)``, ``potential_energy(q, theta, c)``, ``PHYSICAL`` (the
+names of the model's fields ``base_parameters`` reads), ``CONSTANTS`` (the fields that
+make up ``c``) and ``FUNCTIONS`` (all of them, for the compiled and C forms). Every Python
+method of the model is computed from those functions, the compiled backend runs the same
+functions under numba (:meth:`DescribedModel.model_kernel`), and C for an FMU is
+translated from them (:func:`balsi.core.equations_c.c_source`). ``c`` is the model's own
+constants (:meth:`DescribedModel.constants`), never θ. An FMU's C reads the same names
+(:mod:`balsi.fmi.equations`).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from ..core.equations import flat_form, parse
+from .euler_lagrange import EulerLagrangeModel
+
+if TYPE_CHECKING:
+    from .kernels import ModelKernel
+
+__all__ = ["DescribedModel"]
+
+def _floats(x: Any) -> list[float]:
+    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
+
+
+class _Forms:
+    """The Python path's callables of one equations module: ``name(*inputs)`` returns the
+    outputs' entries as one flat tuple (the flat form when the function has one)."""
+
+    def __init__(self, module: ModuleType) -> None:
+        self.module = module
+        self.known = [f.__name__ for f in module.FUNCTIONS]
+        self.mass_and_bias = self._flat(module.mass_and_bias)
+        self.momentum_equation = self._flat(module.momentum_equation)
+        self.regressor = self._flat(module.regressor)
+
+    def _flat(self, fn: Any) -> Any:
+        flat = flat_form(fn, self.known)
+        if flat is not None:
+            return flat
+        parsed = parse(fn, self.known)
+        shapes = [parsed.shapes[o] for o in parsed.outputs]
+
+        def through_outputs(*inputs: Any) -> tuple[float, ...]:
+            arrays = [np.zeros(shape) for shape in shapes]
+            fn(*inputs, *arrays)
+            return tuple(np.concatenate([a.ravel() for a in arrays]).tolist())
+
+        return through_outputs
+
+
+_FORMS: dict[str, _Forms] = {}
+
+
+def _forms(name: str) -> _Forms:
+    forms = _FORMS.get(name)
+    if forms is None:
+        forms = _FORMS[name] = _Forms(importlib.import_module(name))
+    return forms
+
+
+class _ClassForms:
+    """``cls._forms``: the first access puts the class's :class:`_Forms` on the class itself,
+    so the hot paths find it with one attribute lookup (and it is never pickled)."""
+
+    def __get__(self, obj: Any, cls: type) -> _Forms:
+        forms = _forms(cls.equations)  # type: ignore[attr-defined]
+        cls._forms = forms  # type: ignore[attr-defined]
+        return forms
+
+
+class DescribedModel(EulerLagrangeModel):
+    """An :class:`EulerLagrangeModel` computed from a module of equations.
+
+    Subclasses set :attr:`equations` (the module's name) besides ``n_dof`` and
+    ``parameter_names``, and have the fields the module's ``PHYSICAL`` and ``CONSTANTS`` name.
+
+    Examples
+    --------
+    >>> from balsi.models import Pendulum
+    >>> Pendulum().equations
+    'balsi.models.pendulum_equations'
+    >>> Pendulum().momentum_regressor([0.0], [2.0]).tolist()
+    [[2.0, 0.0]]
+    """
+
+    #: Dotted name of the equations module.
+    equations: ClassVar[str] = ""
+    _forms: ClassVar[Any] = _ClassForms()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "equations" in vars(cls):  # new equations: forget the forms a base class found
+            cls._forms = _ClassForms()
+
+    @property
+    def _eq(self) -> ModuleType:
+        return self._forms.module
+
+    @functools.cached_property
+    def _c(self) -> list[float]:
+        """:meth:`constants`, computed once per model (the model is immutable; cached_property
+        writes the instance's ``__dict__`` directly, which a frozen dataclass allows)."""
+        return self.constants()
+
+    def constants(self) -> list[float]:
+        """``c``: the fields the equations' ``CONSTANTS`` name, as floats.
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> TwoLinkArm(gravity_sign=1).constants()
+        [1.0]
+        """
+        return [float(getattr(self, k)) for k in self._eq.CONSTANTS]
+
+    def base_parameters(self) -> np.ndarray:
+        """The true θ, from the fields named by the equations' ``PHYSICAL``."""
+        eq = self._eq
+        theta = np.zeros(self.n_params)
+        eq.base_parameters([float(getattr(self, k)) for k in eq.PHYSICAL], theta)
+        return theta
+
+    # -- the model's matrices, from the flat forms (lists in, one tuple out) -------------
+
+    def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n_dof
+        out = np.array(self._forms.mass_and_bias(_floats(q), _floats(qd), _floats(theta), self._c))
+        return out[: n * n].reshape(n, n), out[n * n :]
+
+    def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return self._mass_and_bias(q, np.zeros(self.n_dof), theta)[0]
+
+    def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return self._mass_and_bias(q, np.zeros(self.n_dof), theta)[1]
+
+    def _regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
+        """Y(q, q̇, v, a), with M(q) a + C(q, q̇) v + G(q) = Y θ."""
+        y = self._forms.regressor(_floats(q), _floats(qd), _floats(v), _floats(a), self._c)
+        return np.array(y).reshape(self.n_dof, self.n_params)
+
+    def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        # Y(q, q̇, v, 0) θ = C(q, q̇) v + G(q) is linear in v: column j is (Y(e_j) − Y(0)) θ.
+        n = self.n_dof
+        regressor, ql, qdl, c = self._forms.regressor, _floats(q), _floats(qd), self._c
+        vs = [[0.0] * n] + np.eye(n).tolist()
+        ys = np.array([regressor(ql, qdl, v, [0.0] * n, c) for v in vs]).reshape(n + 1, n, self.n_params)
+        g = ys @ np.asarray(theta, float)
+        return (g[1:] - g[0]).T
+
+    def _momentum_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        n, p = self.n_dof, self.n_params
+        return self._momentum_equation(q, qd, np.zeros(n))[:n, :p]
+
+    def _momentum_rate_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        n, p = self.n_dof, self.n_params
+        return -self._momentum_equation(q, qd, np.zeros(n))[n:, :p]
+
+    def _potential_energy(self, q: np.ndarray, theta: np.ndarray) -> float:
+        return float(self._eq.potential_energy(_floats(q), _floats(theta), self._c))
+
+    # -- the blocks' hot paths ----------------------------------------------------------
+
+    def _state_derivative(self, x: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        n = self.n_dof
+        xs = x.tolist()
+        if n == 2:  # Cramer's rule, unrolled (as the compiled solve_small): the plant's every call
+            # q = xs whole: the equations read q[0] and q[1] only, and a slice costs more.
+            m11, m12, m21, m22, b1, b2 = self._forms.mass_and_bias(xs, xs[2:], theta.tolist(), self._c)
+            t1, t2 = tau.tolist()
+            r1, r2 = t1 - b1, t2 - b2
+            det = m11 * m22 - m12 * m21
+            return np.array((xs[2], xs[3], (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det))
+        mb = self._forms.mass_and_bias(xs[:n], xs[n:], theta.tolist(), self._c)
+        t = tau.tolist()
+        if n == 1:
+            return np.array((xs[1], (t[0] - mb[1]) / mb[0]))
+        m = np.array(mb[: n * n]).reshape(n, n)
+        return np.concatenate((xs[n:], np.linalg.solve(m, np.array(t) - mb[n * n :])))
+
+    def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return self._state_derivative(np.concatenate((q, qd)), tau, theta)[self.n_dof:]
+
+    def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> Any:
+        n = self.n_dof
+        mb = self._forms.mass_and_bias(q, qd, theta, self._c)  # sequences of floats
+        if n == 2:  # unrolled: the controller's every call
+            m11, m12, m21, m22, b1, b2 = mb
+            v1, v2 = v
+            return m11 * v1 + m12 * v2 + b1, m21 * v1 + m22 * v2 + b2
+        return [sum([mb[i * n + j] * v[j] for j in range(n)]) + mb[n * n + i] for i in range(n)]
+
+    def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        # Into a zeroed array: for W (mostly zeros) cheaper than building it from a flat tuple.
+        w = np.zeros((2 * self.n_dof, self.n_params + 1))
+        self._eq.momentum_equation(q.tolist(), qd.tolist(), tau.tolist(), self._c, w)
+        return w
+
+    # -- the compiled path --------------------------------------------------------------
+
+    def model_kernel(self) -> ModelKernel:
+        """The equations under numba (:func:`balsi.models.kernels.equations_kernel`).
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> TwoLinkArm().model_kernel().mass_and_bias.endswith(":mass_and_bias_kernel")
+        True
+        """
+        from .kernels import equations_kernel
+
+        return equations_kernel(self.equations, self.constants())
