@@ -62,7 +62,9 @@ def inverse_dynamics_regressor(model: EulerLagrangeModel) -> Regressor:
     if not isinstance(model, EulerLagrangeModel):
         raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
     own = getattr(model, "inverse_dynamics_regressor", None)
-    if callable(own):  # a model's direct regressor (RigidBodyModel's: a few pinocchio calls, not hundreds)
+    # A model's direct regressor (a described model's equation, a few pinocchio calls for a URDF
+    # robot), unless a subclass changed the dynamics it states.
+    if callable(own) and model.active_model_kernel() is not None:
         return own
     p = model.n_params
     units = np.eye(p)

@@ -150,6 +150,28 @@ class DescribedModel(EulerLagrangeModel):
         y = self._forms.regressor(_floats(q), _floats(qd), _floats(v), _floats(a), self._c)
         return np.array(y).reshape(self.n_dof, self.n_params)
 
+    def inverse_dynamics_regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
+        """Y(q, q̇, v, a), with M(q) a + C(q, q̇) v + G(q) = Y θ: the ``regressor`` equation itself.
+
+        Parameters
+        ----------
+        q, qd, v, a : array_like, shape (n_dof,)
+            Joint positions, rates, the velocity C multiplies and the acceleration M multiplies.
+
+        Returns
+        -------
+        ndarray, shape (n_dof, n_params)
+
+        Examples
+        --------
+        >>> from balsi.models import Pendulum
+        >>> p = Pendulum()
+        >>> Y = p.inverse_dynamics_regressor([0.3], [0.0], [0.0], [2.0])
+        >>> bool(np.allclose(Y @ p.base_parameters(), p.inverse_dynamics([0.3], [0.0], [2.0])))
+        True
+        """
+        return self._regressor(q, qd, v, a)
+
     def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
         # Y(q, q̇, v, 0) θ = C(q, q̇) v + G(q) is linear in v: column j is (Y(e_j) − Y(0)) θ.
         n = self.n_dof
