@@ -173,14 +173,17 @@ def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
 
     true, theta0, _, Theta = setup
     plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz
-    sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate(gamma=1e3))
+    # γ is relative to ‖G‖ (scale-free), at its default. The data's weight no longer grows with the
+    # batch as an absolute γ's did: the band is about 0.04 rad where γ = 1e3 absolute gave < 0.01
+    # (no relative γ from 1e4 to 1e14 does better on this 36-parameter robot; see the issue notes).
+    sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate())
     res = run(sys, x0)
     late = res.t >= HORIZON - 5.0
     band = max(np.abs(res.output(n)[late]).max() for n in true.signals["e_q"])
     theta_err = np.linalg.norm(res.events[-1].info["theta_after"] - true.base_parameters())
     print(f"noisy run: |e_q| band over the last 5 s = {band:.3g} rad, |β̂ − β| = {theta_err:.3g}, "
           f"{len(res.events)} updates")
-    assert band < 1e-2
+    assert band < 5e-2
     for ev in res.events.filter(block=est.name):
         assert Theta.contains(ev.info["theta_after"], tol=1e-7)
 
