@@ -23,9 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from ..core.errors import SimulationError
 from ..hybrid.compiled.cvode_integrator import CS_CHUNK, CvodeIntegrator
+from ..hybrid.compiled.dopri5 import TOO_SMALL, dopri5_source
 from ..hybrid.compiled.pointers import c_caller
-from ..hybrid.compiled.sundials import library
+from ..hybrid.integrator import non_finite_report
 from ..hybrid.results import EventRecord
 from ..hybrid.routing import Leaf
 
@@ -132,6 +134,22 @@ class CommunicationPoints:
         self.flags = np.zeros(8, dtype=np.uint8)
         self.last = np.zeros(1)
         self.xm = np.zeros(nx)
+        self._dopri5_work(segments)
+
+    def _dopri5_work(self, segments: CvodeIntegrator) -> None:
+        """DOPRI5's arrays for the run (see drive_cs): allocated once, reused by every step."""
+        fused, options = segments.fused, segments.options
+        nc = max(fused.continuous.size, 1)
+        self.tret = np.zeros(1)
+        self.dp = np.array([float(options.rtol), float(options.max_step), 0.0, 0.0, 0.0])
+        self.w = np.zeros((8, nc))
+        atol = np.asarray(options.atol, dtype=float)
+        if atol.ndim:  # one per state: DOPRI5's vector holds the continuous ones (or one dummy)
+            atol = atol[fused.continuous] if fused.continuous.size else atol[:1]
+        self.w[7] = atol
+        self.K = np.zeros((7, nc))
+        self.gw = np.zeros((4, max(fused.n_guards, 1)))
+        self.roots = np.zeros(max(fused.n_guards, 1), dtype=np.int64)
 
     def _hand_over(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The first m states before and after the events, for the log. A nearly full buffer is
@@ -149,7 +167,7 @@ class CommunicationPoints:
         (t, X, hit) with the instant the ordinary path must handle.
         """
         seg, run, s = self.seg, self.seg.run, self.s
-        cv, lib, ud = seg.cvode, library(), self.fused.user_data
+        ud = self.fused.user_data
         diagram = run.diagram
         U = run.ufun(t)
         diagram.evaluate(t, X, U)
@@ -169,13 +187,11 @@ class CommunicationPoints:
         names = ("publish", "step")
         while True:
             flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
-                *(lib.addresses[n] for n in ("CVode", "CVodeGetDky", "CVodeReInit", "CVodeSetStopTime",
-                                             "CVodeGetNumSteps", "CVodeGetNumRhsEvals")),
-                cv.mem.value, cv.y, cv.yi, cv.tret, t_limit, seg.t_eval, run.k_eval,
-                seg.one_step, ud,
+                t_limit, seg.t_eval, run.k_eval, seg.one_step, ud,
                 *seg.buffers(CS_CHUNK), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
+                self.tret, self.dp, self.w, self.K, self.gw, self.roots,
             )
             seg.totals["n_steps"] += int(self.counts[0])
             seg.totals["n_rhs"] += int(self.counts[1])
@@ -190,11 +206,11 @@ class CommunicationPoints:
                     run.guards.event(t_i)  # raises at the last one
             run.guards.recent.extend(self.ev_t[:ne].tolist())
             run.stats["n_segments"] += ne // 2
-            t_now = float(cv.tret[0])
+            t_now = float(self.tret[0])
             X_now = self.fused.state()
             run.watch.t_seg = float(self.times[0])
-            if flag < 0:
-                seg.fail(flag, t_now)
+            if flag == TOO_SMALL:
+                self.step_too_small(t_now, X_now)
             if flag == 3:
                 run.guards.state(t_now, X_now)
             run.guards.clock(t_now)
@@ -204,7 +220,7 @@ class CommunicationPoints:
                 run.watch.touched = set()
                 return t_now, X_now, None
             if flag == 2:
-                hits = seg.fired(t_now, X_now)
+                hits = seg.fired(t_now, X_now, self.roots)
                 if hits:
                     return t_now, X_now, hits
                 self.times[:] = (t_now, 0.0)  # a masked root: go on from here
@@ -216,6 +232,15 @@ class CommunicationPoints:
                 self.fmu_failed(int(status), t_now, X_now, t_end)
                 return t_end, X_now, None
             raise AssertionError(f"drive_cs returned flag {flag}")  # pragma: no cover
+
+    def step_too_small(self, t: float, X: np.ndarray) -> None:
+        """Raise the error of a DOPRI5 step that fell below 10 ulps of t (as SciPy's solvers fail)."""
+        run = self.seg.run
+        hint = non_finite_report(run.diagram, run.ufun, t, X)
+        raise SimulationError(
+            f"the ODE solver (DOPRI5, between the communication points of {self.leaf.path!r}) failed at "
+            f"t={t:.12g}: the step size fell below 10 ulps of t{hint}"
+        )
 
     def fmu_failed(self, status: int, t: float, X: np.ndarray, t_end: float) -> None:
         """A failed FMI call at a communication point: raise, or end the run as the Python path does
@@ -252,45 +277,110 @@ def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
         step = "call_fmi2_step(step_fn, comp, t_c, h, 1)"
         terminated = "False"
     return DRIVE_CS.format(get=get, put=put, step=step, terminated=terminated, n_in=n_in, n_out=n_out,
-                           x_out=x_out, i_t0=i_t0, i_n=i_n, u0=u0)
+                           x_out=x_out, i_t0=i_t0, i_n=i_n, u0=u0, dopri5=dopri5_source())
 
 
 DRIVE_CS = """
 from balsi.fmi.cosim_driver import call_fmi2_reals, call_fmi2_step, call_fmi3_reals, call_fmi3_step
 
+
+@njit(cache=True, inline="always")
+def _dp_f(t, Y, ud, F):
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
+    _expand(Y, X)
+    dX = stack_vector(NX)
+    _derivative(t, X, ud, dX)
+    _contract(dX, F)
+
+
+@njit(cache=True, inline="always")
+def _dp_g(t, Y, ud, G):
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
+    _expand(Y, X)
+    guards(t, X, ud, G)
+{dopri5}
+
 @njit(cache=True)
-def _count(nsteps, nrhs, mem, counts, cnt):
-    call_counter(nsteps, mem, cnt.ctypes.data)
-    counts[0] += cnt[0]
-    call_counter(nrhs, mem, cnt.ctypes.data)
-    counts[1] += cnt[0]
+def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
+    \"\"\"Start DOPRI5 on a communication interval from (t, X): its f, and the step to try first
+    (the last proposal, warm from the interval before; SciPy's first step at the first).\"\"\"
+    _contract(X, w[0])
+    _dp_f_once(t, w[0], ud, w[1])
+    counts[1] += 1
+    if dp[2] == 0.0:
+        dp[2] = _dp_first_step(t, w[0], w[1], t_c, dp[1], dp[0], w[7], ud, w[5], w[3], w[4])
+        counts[1] += 1
+    dp[3] = t
+    dp[4] = 0.0
+    for i in range(NC):
+        w[2, i] = w[0, i]
+    guards_at(t, X, ud, gw[0])
 
 
 @njit(cache=True)
-def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_limit, t_eval, k, one_step, ud,
-             rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs, counts, times,
-             set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm):
+def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
+    \"\"\"One accepted DOPRI5 step from (t, w[0]) towards t_c, stopping at the first crossing.
+
+    Returns 0 (tret the step's end, X the state there), 1 a crossing (tret its instant, X
+    the state there, roots the guards' signs), 3 diverged, or TOO_SMALL.
+    \"\"\"
+    out = stack_vector(3)
+    n_rhs = _dp_step(t, w[0], w[1], dp[2], t_c, dp[1], dp[0], w[7], K, w[3], w[4], w[5], ud, out)
+    if n_rhs < 0:
+        return n_rhs
+    counts[0] += 1
+    counts[1] += n_rhs
+    dp[2] = out[1]
+    dp[3] = t
+    dp[4] = out[2]
+    for i in range(NC):
+        w[2, i] = w[0, i]
+        w[0, i] = w[3, i]
+        w[1, i] = K[6, i]
+    tret[0] = out[0]
+    _expand(w[0], X)
+    for i in range(NX):
+        if not abs(X[i]) <= max_state:
+            return 3
+    guards_at(tret[0], X, ud, gw[1])
+    t_e = _dp_crossing(t, out[2], w[2], K, gw[0], gw[1], dirs, roots, gw[2], ud, w[4], gw[3])
+    if t_e < np.inf:
+        tret[0] = t_e
+        _dp_dense(t_e, t, out[2], w[2], K, w[0])
+        _expand(w[0], X)
+        return 1
+    for j in range(NG):
+        gw[0, j] = gw[1, j]
+    return 0
+
+
+@njit(cache=True)
+def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs,
+             counts, times, set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm,
+             tret, dp, w, K, gw, roots):
     \"\"\"Integrate and run the co-simulation block's communication points below t_limit.
 
-    times = [segment start, live]: live 1 resumes the interval CVODE is in (after a full
-    buffer), 2 a root found there whose earlier points are still to record. The FMI and
-    CVODE functions are given by address. Returns (flag, k, n, ne, status): flag 0
-    buffers full (call again), 1 the next point is at or past t_limit (the state is at tret), 2 root at tret, 3
-    diverged, 4 the published outputs make a guard cross (Python runs that instant, at
-    tret, from the state in yv), 5 an FMI call failed (status: 100 + s getting the
-    outputs, 200 + s setting the inputs) or doStep failed or asked to terminate (status
-    s, or 1000 for FMI 3's terminate flag; the state is then the published one and xm
-    the one before), < 0 CVODE failed. counts accumulate CVODE's steps and right-hand
-    sides.
+    DOPRI5 integrates each communication interval (the state is continuous there and the
+    FMU's outputs held), from the last proposed step. times = [segment start, live]: live 1
+    resumes the interval DOPRI5 is in (after a full buffer), 2 a root found there whose
+    earlier points are still to record. dp = [rtol, max_step, next step, last step's start,
+    its size]; w the rows y, f, y_old, y_new, scratch, scale, interpolated, atol; K the
+    last step's stages; gw the guards at the step's ends and scratch. Returns (flag, k, n,
+    ne, status): flag 0 buffers full (call again), 1 the next point is at or past t_limit
+    (the state is at tret), 2 root at tret (roots: the guards' signs), 3 diverged, 4 the
+    published outputs make a guard cross (Python runs that instant, at tret, from the state
+    in X), 5 an FMI call failed (status: 100 + s getting the outputs, 200 + s setting the
+    inputs) or doStep failed or asked to terminate (status s, or 1000 for FMI 3's terminate
+    flag; the state is then the published one and xm the one before), TOO_SMALL the step
+    fell below 10 ulps of t. counts accumulate the steps and right-hand sides.
     \"\"\"
-    Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
-    Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
     X = ud[XT:XT + NX]
     Xi = ud[XI:XI + NX]
     Gb = np.empty(NG)
     Ga = np.empty(NG)
     Xa = np.empty(NX)
-    cnt = np.zeros(1, dtype=np.int64)
     cap = rec_t.size
     n = 0
     ne = 0
@@ -298,41 +388,37 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         t_c = X[{i_t0}] + X[{i_n}] * h
         if times[1] == 0.0:
             t = times[0]
+            tret[0] = t
             if t_c >= t_limit - 1e-12 * max(1.0, abs(t_limit)):
-                tret[0] = t
                 return 1, k, n, ne, 0
             if ne + 2 > ev_t.size:
-                tret[0] = t
                 return 0, k, n, ne, 0
-            call_reinit(reinit, mem, t, yv)
-            call_setstop(setstop, mem, t_c)
-            tret[0] = t
+            _begin(t, t_c, X, ud, w, K, dp, gw, counts)
             times[1] = 1.0
         at_root = times[1] == 2.0
-        # the grid points CVODE has passed (a point at t_c is the instant's x-; one at a
-        # root, the root's)
+        # the grid points passed (a point at t_c is the instant's x-; one at a root, the root's)
         while k < t_eval.size and t_eval[k] < t_c and (
                 t_eval[k] < tret[0] or (t_eval[k] == tret[0] and not at_root)):
             if n >= cap:
                 return 0, k, n, ne, 0
-            n = _sample(getdky, mem, t_eval[k], yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n)
+            _dp_dense(t_eval[k], dp[3], dp[4], w[2], K, w[6])
+            _expand(w[6], Xi)
+            rec_t[n] = t_eval[k]
+            rec_x[n, :] = Xi
+            outputs(t_eval[k], Xi, ud, rec_y[n])
+            n += 1
             k += 1
         if at_root:
-            _count(nsteps, nrhs, mem, counts, cnt)
             times[1] = 0.0
             return 2, k, n, ne, 0
         if tret[0] < t_c:
             if n >= cap:
                 return 0, k, n, ne, 0
-            flag = call_cvode(cvode, mem, t_c, yv, tret.ctypes.data, 2)
-            if flag < 0:
-                return flag, k, n, ne, 0
-            _expand(Y, X)
-            for i in range(NX):
-                if not abs(X[i]) <= max_state:
-                    return 3, k, n, ne, 0
-            if flag == 2:
+            flag = _advance(tret[0], t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state)
+            if flag == 1:
                 times[1] = 2.0
+            elif flag != 0:
+                return flag, k, n, ne, 0
             elif one_step and tret[0] < t_c:
                 rec_t[n] = tret[0]
                 rec_x[n, :] = X
@@ -342,7 +428,6 @@ def drive_cs(cvode, getdky, reinit, setstop, nsteps, nrhs, mem, yv, yi, tret, t_
         # at the communication point t_c: publish, then step, as the Python event iteration
         if n + 2 > cap:
             return 0, k, n, ne, 0
-        _count(nsteps, nrhs, mem, counts, cnt)
         times[1] = 0.0
         while k < t_eval.size and t_eval[k] <= t_c:
             k += 1

@@ -80,6 +80,7 @@ class CvodeIntegrator(Integrator):
 
     def __init__(self, fused: FusedDiagram, options: SimulationOptions) -> None:
         self.fused = fused
+        self.options = options
         mod = fused.module
         stiff = not options.explicit
         self.name = "CVODE BDF" if stiff else "CVODE Adams"
@@ -235,10 +236,14 @@ class CvodeIntegrator(Integrator):
             if id(e) in watch.masked:
                 watch.check_overrun(e, t, e.guard(t, X, U))
 
-    def fired(self, t_e: float, X: np.ndarray) -> list[BoundEvent]:
-        """The events of a root return; a guard a reset left at zero is masked instead."""
+    def fired(self, t_e: float, X: np.ndarray, found: np.ndarray | None = None) -> list[BoundEvent]:
+        """The events of a root return; a guard a reset left at zero is masked instead.
+
+        ``found`` holds the sign of each guard's crossing (0: none), CVODE's by default.
+        """
         run, fused, watch = self.run, self.fused, self.run.watch
-        found = self.cvode.roots_found()
+        if found is None:
+            found = self.cvode.roots_found()
         U = run.ufun(t_e)
         run.diagram.evaluate(t_e, X, U)
         hits = []

@@ -92,19 +92,18 @@ def dopri5_source(safety: float = SAFETY) -> str:
     """
     if not 0.0 < safety <= 1.0:
         raise InvalidArgumentError(f"safety: expected a factor in (0, 1], got {safety!r}")
-    stages = []
-    for s in range(1, 6):
-        stages.append(f"    for i in range(NC):\n        ytmp[i] = y[i] + {_combination(A[s], 'i')} * h")
-        stages.append(f"    _dp_f(t + {C[s]!r} * h, ytmp, ud, K[{s}])")
     dense = "\n".join(f"        q{k} = {_combination(tuple(row[k] for row in P), 'i')}" for k in range(4))
     return _SOURCE.format(
-        stages="\n".join(stages), new=_combination(B, "i"), error=_combination(E, "i"), dense=dense,
+        a=repr([[*row, *(0.0,) * (6 - len(row))] for row in (*A, B)]), c=repr([*C, 1.0]),
+        error=_combination(E, "i"), dense=dense,
         safety=repr(float(safety)), min_factor=repr(MIN_FACTOR), max_factor=repr(MAX_FACTOR),
         exponent=repr(ERROR_EXPONENT), too_small=TOO_SMALL, eps=repr(float(np.finfo(float).eps)),
     )
 
 
 _SOURCE = '''
+_DP_A = np.array({a})
+_DP_C = np.array({c})
 
 @njit(cache=True, inline="always")
 def _dp_rms(v, scale):
@@ -130,7 +129,7 @@ def _dp_first_step(t0, y0, f0, t_bound, max_step, rtol, atol, ud, sc, y1, f1):
     h0 = min(h0, interval)
     for i in range(NC):
         y1[i] = y0[i] + h0 * f0[i]
-    _dp_f(t0 + h0, y1, ud, f1)
+    _dp_f_once(t0 + h0, y1, ud, f1)
     for i in range(NC):
         f1[i] = f1[i] - f0[i]
     d2 = _dp_rms(f1, sc) / h0
@@ -141,15 +140,30 @@ def _dp_first_step(t0, y0, f0, t_bound, max_step, rtol, atol, ud, sc, y1, f1):
     return min(100 * h0, h1, interval, max_step)
 
 
+@njit(cache=True)  # the rare evaluations (first step): one compiled copy of the right-hand side
+def _dp_f_once(t, Y, ud, F):
+    _dp_f(t, Y, ud, F)
+
+
 @njit(cache=True, inline="always")
 def _dp_stages(t, y, f, h, K, ynew, ytmp, ud):
-    """One Dormand-Prince step of size h: the stages in K (K[6] = f(t + h, ynew), FSAL)."""
+    """One Dormand-Prince step of size h: the stages in K (K[6] = f(t + h, ynew), FSAL).
+
+    The stages are a loop, so the right-hand side is inlined once (stage 6 is the new
+    state, with the weights B as its row of the stage matrix).
+    """
     for i in range(NC):
         K[0, i] = f[i]
-{stages}
-    for i in range(NC):
-        ynew[i] = y[i] + h * {new}
-    _dp_f(t + h, ynew, ud, K[6])
+    for s in range(1, 7):
+        for i in range(NC):
+            acc = 0.0
+            for j in range(s):
+                acc += K[j, i] * _DP_A[s, j]
+            ytmp[i] = y[i] + acc * h
+        if s == 6:
+            for i in range(NC):
+                ynew[i] = ytmp[i]
+        _dp_f(t + _DP_C[s] * h, ytmp, ud, K[s])
 
 
 @njit(cache=True)
