@@ -302,7 +302,7 @@ def _dp_g(t, Y, ud, G):
     guards(t, X, ud, G)
 {dopri5}
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     \"\"\"Start DOPRI5 on a communication interval from (t, X): its f, and the step to try first
     (the last proposal, warm from the interval before; SciPy's first step at the first).\"\"\"
@@ -319,7 +319,7 @@ def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     guards_at(t, X, ud, gw[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # once a step: no call
 def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
     \"\"\"One accepted DOPRI5 step from (t, w[0]) towards t_c, stopping at the first crossing.
 
@@ -344,7 +344,7 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
     for i in range(NX):
         if not abs(X[i]) <= max_state:
             return 3
-    guards_at(tret[0], X, ud, gw[1])
+    guards(tret[0], X, ud, gw[1])  # inlined: once a step
     t_e = _dp_crossing(t, out[2], w[2], K, gw[0], gw[1], dirs, roots, gw[2], ud, w[4], gw[3])
     if t_e < np.inf:
         tret[0] = t_e
@@ -378,7 +378,6 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     \"\"\"
     X = ud[XT:XT + NX]
     Xi = ud[XI:XI + NX]
-    Gb = np.empty(NG)
     Ga = np.empty(NG)
     Xa = np.empty(NX)
     cap = rec_t.size
@@ -434,7 +433,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         st = {get}
         if st > 1:
             return 5, k, n, ne, 100 + st
-        guards_at(t_c, X, ud, Gb)
+        Gb = gw[0]  # the guards at (t_c, X): the interval's last step ended here
         for i in range(NX):
             Xa[i] = X[i]
         for i in range({n_out}):

@@ -166,7 +166,7 @@ def _dp_stages(t, y, f, h, K, ynew, ytmp, ud):
         _dp_f(t + _DP_C[s] * h, ytmp, ud, K[s])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, ud, out):
     """SciPy's RK45 step from (t, y) with f = f(t, y) towards t_bound, proposing h_abs first.
 
@@ -254,7 +254,7 @@ def _dp_locate(j, s, lo, hi, flo, fhi, xtol, t_old, h, y_old, K, ud, Yd, G):
     return hi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dp_crossing(t_old, h, y_old, K, g_old, g_new, dirs, roots, rt, ud, Yd, G):
     """The instant of the first guard crossings in the step (inf: none); roots[j] their signs.
 
