@@ -1,6 +1,6 @@
 """Write the golden runs of ``tests/golden/``: ``PYTHONPATH=src python tests/golden/make_golden.py [CASE ...]``.
 
-Each case (``support.golden.CASES``; all of them without arguments) is run on the Python
+Each case (``support.golden_cases.CASES``; all of them without arguments) is run on the Python
 backend, which is stored, and on the compiled backend, which must already agree with it to
 the test's tolerances: a case whose backends disagree is not written (the settings of the
 case have to change instead). Each file is written atomically; the script prints what it
@@ -10,6 +10,7 @@ wrote and the worst difference of the compiled run in units of each tolerance.
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import time
 from contextlib import nullcontext
@@ -17,7 +18,22 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/, for `support`
 
-from support.golden import CASES, GOLDEN_DIR, GoldenMismatch, compare, fmu_folder, load, record, run_case, save
+from support.golden import GOLDEN_DIR, GoldenMismatch, compare, encode, load, record, save
+from support.golden_cases import CASES, fmu_folder, run_case
+
+
+def source() -> dict[str, object]:
+    """The last commit that changed src/ and whether src/ has changes beyond it (git's answer)."""
+    root = Path(__file__).resolve().parents[2]
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        return {"src_commit": git("log", "-1", "--format=%H", "--", "src"),
+                "src_modified": bool(git("status", "--porcelain", "--", "src"))}
+    except (OSError, subprocess.CalledProcessError) as exc:
+        return {"src_commit": None, "error": str(exc)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"CASE: expected one of {sorted(CASES)}, got {unknown}")
     names = args.cases or list(CASES)
     failed = []
+    origin = source()
     needs_ball = any(CASES[n].scenario is None for n in names)
     with fmu_folder(None) if needs_ball else nullcontext(None) as fmus:
         for name in names:
@@ -41,12 +58,10 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             res, settings = run_case(case, "python", fmus)
             comp, csettings = run_case(case, "compiled", fmus)
-            data = record(case, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]})
+            data = record(name, case.why, res, {**settings, "compiled_backend_ran": csettings["backend_ran"]},
+                          case.x_thin, origin)
             path = GOLDEN_DIR / f"{name}.npz"
-            tmp = GOLDEN_DIR / f".{name}.check.npz"  # compared through the stored form itself
-            save(tmp, data)
-            golden = load(tmp)
-            tmp.unlink()
+            golden = load(encode(data))  # compared through the stored form itself
             try:
                 worst = compare(golden, comp, f"{name} (compiled backend, {csettings['backend_ran']} ran)")
             except GoldenMismatch as exc:

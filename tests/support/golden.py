@@ -1,5 +1,5 @@
-"""Golden runs: the cases whose Python-path results are stored in ``tests/golden/``, how
-each is run, how a run is stored, and how a new run is compared with the stored one.
+"""Golden runs: how a run is stored in ``tests/golden/`` and how a rerun is compared with it
+(the cases themselves are in :mod:`support.golden_cases`).
 
 The stored data were produced by the Python backend before the simulator's refactor
 (``tests/golden/make_golden.py``); ``tests/test_golden.py`` reruns every case on both
@@ -10,38 +10,30 @@ reason is stored with the data (``why``).
 Tolerances (what "reproduced" means):
 
 - events: the same names, blocks and kinds in the same order; times within ``T_TOL`` s;
-- identifier updates: θ̂ before and after, within ``THETA_RTOL`` · max(1, ‖θ̂‖∞) in the max
-  norm, and the same rank and "changed" flag;
+- identifier updates: every entry θ̂_j before and after within ``THETA_RTOL`` · max(1, |θ̂_j|),
+  and the same rank and "changed" flag;
 - trajectories (states, outputs, and x⁻/x⁺ at the events): each signal i within
   ``TRAJ_FACTOR`` · (rtol · max_t |ref_i(t)| + atol), with the run's own rtol and atol.
   The solvers hold the *local* error per step to rtol·|x| + atol; the global error over a
   horizon grows past that, so the bound allows a factor. The generating commit's
-  compiled runs stayed within about 7 such units of the Python runs on every case (printed by
-  the generator), so ``TRAJ_FACTOR`` = 50 leaves a margin and still fails a change
-  of an integrator's order, a gain or a model term (which move the signals by far more).
+  compiled runs stayed within 11 such units of the Python runs on every case (three-link; the
+  generator prints each case's worst), so ``TRAJ_FACTOR`` = 50 leaves a margin and still fails
+  a change of 1e-7 in a controller gain.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import json
 import math
-import shutil
-import tempfile
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import control as ct
 import numpy as np
 
 import balsi
-from balsi.core.errors import InvalidArgumentError
 from balsi.core.files import atomic_write_bytes
-from balsi.scenario import load_scenario
 
 __all__ = [
     "GOLDEN_DIR",
@@ -49,23 +41,21 @@ __all__ = [
     "THETA_RTOL",
     "TRAJ_FACTOR",
     "GRID_STEP",
-    "GoldenCase",
-    "CASES",
-    "fmu_folder",
-    "run_case",
+    "GoldenMismatch",
+    "output_grid",
     "samples",
     "record",
+    "encode",
     "save",
     "load",
     "compare",
-    "GoldenMismatch",
 ]
 
 #: Where the stored runs live, one ``<case>.npz`` each.
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
 #: Event times [s].
 T_TOL = 1e-9
-#: θ̂ relative to max(1, ‖θ̂‖∞).
+#: Each θ̂_j relative to max(1, |θ̂_j|).
 THETA_RTOL = 1e-10
 #: Trajectories: this many units of rtol·max|x_i| + atol (see the module docstring).
 TRAJ_FACTOR = 50.0
@@ -74,7 +64,7 @@ GRID_STEP = 0.05
 #: Two output times closer than this are the same sample [s].
 _SAME_TIME = 1e-9
 #: Event names of a co-simulation block's communication points: thousands per run, so only
-#: one in `x_thin` of them keeps its x⁻ and x⁺ in the stored data.
+#: one in ``x_thin`` of them keeps its x⁻ and x⁺ in the stored data.
 _COMM_POINTS = ("step", "publish")
 
 
@@ -82,172 +72,6 @@ class GoldenMismatch(AssertionError):
     """A rerun differs from the stored golden run (the message says where and by how much)."""
 
 
-@dataclass(frozen=True)
-class GoldenCase:
-    """One stored run.
-
-    Parameters
-    ----------
-    name : str
-        The case (and its file ``<name>.npz``).
-    scenario : str or None
-        A built-in scenario, or None for the bouncing-ball FMU on its own.
-    overrides : dict
-        Scenario keys set on top of it (``Scenario.replace``); for the ball, its settings
-        (``interface``, ``fmi_version``, ``horizon``, ``rtol``, ``atol``, ``step``).
-    why : str
-        Why these settings (stored with the data).
-    slow : bool
-        Over ~10 s in the test (a cold compile, or a long Python run).
-    needs : tuple of str
-        ``"pinocchio"`` (URDF robots), ``"gcc"`` (FMUs built from ``fmus/``).
-    x_thin : int
-        Keep x⁻/x⁺ of one communication point in this many.
-    """
-
-    name: str
-    scenario: str | None
-    overrides: Mapping[str, Any]
-    why: str
-    slow: bool = False
-    needs: tuple[str, ...] = ()
-    x_thin: int = 1
-    extra: Mapping[str, Any] = field(default_factory=dict)
-
-    def available(self) -> str | None:
-        """None when the case can run here, else why not."""
-        if "pinocchio" in self.needs and importlib.util.find_spec("pinocchio") is None:
-            return "needs pinocchio (balsi[robots])"
-        if "gcc" in self.needs and shutil.which("gcc") is None:
-            return "needs gcc to build the FMU"
-        return None
-
-
-_TIGHT: dict[str, Any] = {"simulation.rtol": 1e-11, "simulation.atol": 1e-13}
-
-CASES: dict[str, GoldenCase] = {c.name: c for c in [
-    GoldenCase(
-        "paper", "paper", {**_TIGHT, "simulation.horizon": 8.0},
-        "At the scenario's rtol 1e-9 the backends' first update differs by 2.2e-10 relative (over the "
-        "1e-10 bound); at rtol 1e-11, atol 1e-13 by 2e-12. 8 s holds the trigger (1.745 s) and one period.",
-    ),
-    GoldenCase(
-        "pendulum", "pendulum", {},
-        "The scenario as it is (rtol 1e-9, 10 s, five period updates): the backends agree to 5e-14 in "
-        "theta and 4.7 tolerance units in the trajectory.",
-    ),
-    GoldenCase(
-        "three-link", "three-link",
-        {**_TIGHT, "simulation.horizon": 5.0, "identifier.period": 2.0, "identifier.margin": 30.0},
-        "The scenario's first update (the trigger at 0.26 s) solves a rank-10 batch so ill-conditioned that the "
-        "backends' estimates differ by 6e-5 at rtol 1e-9 and still 2e-8 at rtol 1e-12; so is any trigger before "
-        "about 2 s (margin 10: 1.3e-9). A margin of 30 keeps the trigger armed but silent and T = 2 s gives two "
-        "full-rank period updates (2 s, 4 s): at rtol 1e-11, atol 1e-13 the backends agree to 1.0e-11 in theta "
-        "and 11 tolerance units in the trajectory. The loop keeps the suite's compiled shape (a trigger).",
-        needs=("pinocchio",),
-    ),
-    GoldenCase(
-        "paper-fmu-me", "paper-fmu", {**_TIGHT, "simulation.horizon": 8.0},
-        "The paper case with the arm's FMU (FMI 2.0) as a Model Exchange plant, at the paper case's settings "
-        "(rtol 1e-11, 8 s) for the same reason. The compiled backend has no kernel for a Model Exchange FMU: "
-        "its run here is the 'auto' fallback to the Python path, stored as such.",
-        needs=("gcc",),
-    ),
-    GoldenCase(
-        "paper-fmu-cs", "paper-fmu",
-        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 2.0},
-        "The arm's FMU as a Co-Simulation plant, h = 1 ms (as the scenario file advises), at the scenario's rtol "
-        "1e-9: the backends agree to 1.6e-11 in theta (the plant is stepped by the FMU, the solver integrates "
-        "the identifier's moments) and 1.3 tolerance units. 2 s holds the trigger (1.749 s) and 2000 points "
-        "(4000 events; x- and x+ stored for one point in 50).",
-        needs=("gcc",), x_thin=50,
-    ),
-]}
-
-
-@contextmanager
-def fmu_folder(folder: Path | None = None) -> Iterator[Path]:
-    """A folder holding the bouncing-ball FMUs (built from ``fmus/`` unless given)."""
-    if folder is not None:
-        yield folder
-        return
-    from balsi.fmi import build_fmus
-
-    with tempfile.TemporaryDirectory(prefix="balsi-golden-") as tmp:
-        build_fmus(tmp, models=["BouncingBall"], fmi_versions=["2.0", "3.0"], windows=False)
-        yield Path(tmp)
-
-
-def run_case(case: GoldenCase, backend: str, fmus: Path | None = None) -> tuple[Any, dict[str, Any]]:
-    """Run one case on one backend.
-
-    Parameters
-    ----------
-    case : GoldenCase
-        The case.
-    backend : {"python", "compiled"}
-        The backend asked for.
-    fmus : Path, optional
-        Folder with ``BouncingBall-fmi2.fmu`` / ``-fmi3.fmu`` (the ball cases).
-
-    Returns
-    -------
-    result : HybridResponse
-        The run.
-    settings : dict
-        What it ran with: scenario, overrides, horizon, method, rtol, atol, max_step, backend.
-    """
-    if case.scenario is None:
-        return _run_ball(case, backend, fmus)
-    built = load_scenario(case.scenario).replace(dict(case.overrides)).build() if case.overrides \
-        else load_scenario(case.scenario).build()
-    res = _simulate(lambda b: balsi.simulate(built, backend=b), backend)
-    settings = {"scenario": case.scenario, "overrides": dict(case.overrides), "horizon": built.horizon,
-                **{k: v for k, v in built.solver.items() if k != "backend"}}
-    return res, _settled(settings, res, backend)
-
-
-def _run_ball(case: GoldenCase, backend: str, fmus: Path | None) -> tuple[Any, dict[str, Any]]:
-    from balsi.fmi import load as load_fmu
-
-    from .kernel_blocks import watched_filter
-
-    o = dict(case.overrides)
-    if fmus is None:
-        raise GoldenMismatch(f"{case.name}: the ball case needs the folder of built FMUs")
-    path = fmus / f"BouncingBall-fmi{o['fmi_version'][0]}.fmu"
-    grid = np.round(np.arange(0.0, o["horizon"] + GRID_STEP / 2, GRID_STEP), 12)
-    kwargs = {"t_eval": grid, "rtol": o["rtol"], "atol": o["atol"]}
-    if o["interface"] == "me":
-        with load_fmu(path, "me", name="ball") as ball:
-            res = _simulate(lambda b: balsi.simulate(ball, None, o["horizon"], **kwargs, backend=b), backend)
-    else:  # the ball stepped as a co-simulation FMU, watched by a filter with a level event
-        ball = load_fmu(path, "cs", step=o["step"], name="ball")
-        filt = watched_filter("h", tau=0.05, level=0.5)
-        loop = ct.interconnect([ball, filt], inputs=[], outputs=["h", "x_filtered"], name="watch")
-        with ball:
-            res = _simulate(lambda b: balsi.simulate(loop, None, o["horizon"], **kwargs, backend=b), backend)
-    settings = {"scenario": None, "overrides": o, "horizon": o["horizon"], "method": "default",
-                "rtol": o["rtol"], "atol": o["atol"]}
-    return res, _settled(settings, res, backend)
-
-
-def _simulate(run: Callable[[str], Any], backend: str) -> Any:
-    """Run on `backend`; where the compiled backend cannot run the diagram (today: a Model
-    Exchange FMU, which has no kernel), on "auto", which falls back to the Python path and says so
-    in ``stats["backend"]`` (the test requires compiled runs to stay compiled, not the reverse)."""
-    try:
-        return run(backend)
-    except InvalidArgumentError as exc:
-        if backend != "compiled" or "cannot run this diagram" not in str(exc):
-            raise
-        return run("auto")
-
-
-def _settled(settings: dict[str, Any], res: Any, backend: str) -> dict[str, Any]:
-    settings["backend_asked"] = backend
-    settings["backend_ran"] = res.stats["backend"]
-    return settings
 
 
 # -- storing ---------------------------------------------------------------------------------
@@ -269,33 +93,56 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def output_grid(horizon: float) -> np.ndarray:
+    """The stored trajectory's times: every ``GRID_STEP`` from 0 to the horizon."""
+    return np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
+
+
 def samples(res: Any, times: np.ndarray) -> np.ndarray:
     """Column index of each time in ``res.t``: the last sample there (after any event)."""
     idx = []
     for tg in times:
         hits = np.flatnonzero(np.abs(res.t - tg) <= _SAME_TIME)
         if hits.size == 0:
-            raise GoldenMismatch(f"the run has no output sample at t = {tg!r}")
+            raise GoldenMismatch(f"the run has no output sample at t = {float(tg)!r}")
         idx.append(hits[-1])
     return np.asarray(idx)
 
 
-def record(case: GoldenCase, res: Any, settings: Mapping[str, Any]) -> dict[str, np.ndarray]:
-    """The stored form of one run: a JSON header and arrays (see :func:`save`)."""
-    horizon = float(settings["horizon"])
-    grid = np.round(np.arange(0.0, horizon + GRID_STEP / 2, GRID_STEP), 12)
-    cols = samples(res, grid)
+def record(name: str, why: str, res: Any, settings: Mapping[str, Any], x_thin: int = 1,
+           source: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
+    """The stored form of one run: a JSON header and arrays (see :func:`save`).
+
+    Parameters
+    ----------
+    name, why : str
+        The case and why its settings were chosen.
+    res : HybridResponse
+        The run.
+    settings : mapping
+        What it ran with (``horizon``, ``rtol``, ``atol`` at least; all of it is stored).
+    x_thin : int
+        Keep x⁻/x⁺ of one communication point in this many (every other event keeps its own).
+    source : mapping, optional
+        Where the code that ran came from (stored as given: the generator's git commit).
+
+    Returns
+    -------
+    dict of ndarray
+        ``header`` (JSON bytes), ``t``, ``x``, ``y``, ``x_event_index``, ``x_before``, ``x_after``.
+    """
+    cols = samples(res, output_grid(float(settings["horizon"])))
     seen: dict[str, int] = {}
     kept = []
     for i, e in enumerate(res.events):
         seen[e.name] = seen.get(e.name, -1) + 1
-        if e.name not in _COMM_POINTS or seen[e.name] % case.x_thin == 0:
+        if e.name not in _COMM_POINTS or seen[e.name] % x_thin == 0:
             kept.append(i)
     events = [{"t": e.t, "name": e.name, "block": e.block, "kind": e.kind, "info": _jsonable(dict(e.info))}
               for e in res.events]
-    header = {"case": case.name, "why": case.why, "settings": _jsonable(dict(settings)),
+    header = {"case": name, "why": why, "settings": _jsonable(dict(settings)),
               "state_labels": list(res.state_labels), "output_labels": list(res.output_labels),
-              "events": events, "balsi": balsi.__version__}
+              "events": events, "balsi": balsi.__version__, "source": dict(source or {})}
     n = len(res.state_labels)
     return {
         "header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
@@ -306,17 +153,23 @@ def record(case: GoldenCase, res: Any, settings: Mapping[str, Any]) -> dict[str,
     }
 
 
-def save(path: Path, data: Mapping[str, np.ndarray]) -> int:
-    """Write the arrays as one compressed .npz, atomically; returns its size in bytes."""
+def encode(data: Mapping[str, np.ndarray]) -> bytes:
+    """The arrays as the bytes of one compressed .npz."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **data)
-    atomic_write_bytes(path, buf.getvalue())
-    return len(buf.getvalue())
+    return buf.getvalue()
 
 
-def load(path: Path) -> dict[str, Any]:
-    """A stored run: the header's fields plus the arrays."""
-    with np.load(path) as npz:
+def save(path: Path, data: Mapping[str, np.ndarray]) -> int:
+    """Write the arrays as one compressed .npz, atomically; returns its size in bytes."""
+    raw = encode(data)
+    atomic_write_bytes(path, raw)
+    return len(raw)
+
+
+def load(source: Path | bytes) -> dict[str, Any]:
+    """A stored run (a file, or :func:`encode`'s bytes): the header's fields plus the arrays."""
+    with np.load(io.BytesIO(source) if isinstance(source, bytes) else source) as npz:
         data: dict[str, Any] = {k: npz[k] for k in npz.files if k != "header"}
         data.update(json.loads(npz["header"].tobytes().decode()))
     return data
@@ -393,7 +246,7 @@ def _compare_events(golden: Mapping[str, Any], res: Any, rep: _Report) -> None:
         dt = abs(g.t - w["t"])
         rep.note("event_t", dt / T_TOL)
         if dt > T_TOL:
-            rep.fail(f"event #{i} ({w['name']}): t = {g.t!r}, stored {w['t']!r}, off by {dt:.3g} s > {T_TOL:g}")
+            rep.fail(f"event #{i} ({w['name']}): t = {float(g.t)!r}, stored {w['t']!r}, off by {dt:.3g} s > {T_TOL:g}")
         _compare_update(i, w, g, rep)
 
 
@@ -407,12 +260,17 @@ def _compare_update(i: int, w: Mapping[str, Any], g: Any, rep: _Report) -> None:
             continue
         ref = np.asarray(w["info"][key], dtype=float)
         new = np.asarray(g.info.get(key, np.full_like(ref, np.nan)), dtype=float)
-        tol = THETA_RTOL * max(1.0, float(np.max(np.abs(ref))))
-        err = float(np.max(np.abs(new - ref))) if new.shape == ref.shape else math.inf
-        rep.note("theta", err / tol)
-        if not err <= tol:
-            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key} off by {err:.3g} "
-                     f"> {tol:.3g} (= {THETA_RTOL:g}·max(1, |θ|)); got {new.tolist()}, stored {ref.tolist()}")
+        if new.shape != ref.shape:
+            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key} has shape {new.shape}, stored {ref.shape}")
+            continue
+        tol = THETA_RTOL * np.maximum(1.0, np.abs(ref))  # per entry
+        ratio = np.abs(new - ref) / tol
+        j = int(np.argmax(np.where(np.isnan(ratio), np.inf, ratio)))
+        rep.note("theta", float(ratio[j]))
+        if not ratio[j] <= 1.0:
+            rep.fail(f"event #{i} ({w['name']} at t = {w['t']:.12g}): {key}[{j}] = {float(new[j])!r}, stored "
+                     f"{float(ref[j])!r}, off by {abs(float(new[j] - ref[j])):.3g} > {float(tol[j]):.3g} "
+                     f"(= {THETA_RTOL:g}·max(1, |θ_j|))")
 
 
 def _rows(labels: list[str], stored: list[str], what: str, rep: _Report) -> list[int] | None:
@@ -433,7 +291,8 @@ def _within(name: str, ref: np.ndarray, new: np.ndarray, labels: list[str], scal
         rep.note(name, float(np.max(ratio)))
     for r in np.flatnonzero(np.max(ratio, axis=1, initial=0.0) > 1.0):
         k = int(np.argmax(ratio[r]))
-        rep.fail(f"{name} {labels[r]} at t = {where[k]:.12g}: {new[r, k]!r}, stored {ref[r, k]!r}, off by "
+        got, want = float(new[r, k]), float(ref[r, k])
+        rep.fail(f"{name} {labels[r]} at t = {where[k]:.12g}: {got!r}, stored {want!r}, off by "
                  f"{err[r, k]:.3g} > {scale[r]:.3g} (= {TRAJ_FACTOR:g}·(rtol·max|ref| + atol))")
 
 
