@@ -300,6 +300,17 @@ def _dp_g(t, Y, ud, G):
     _hold(ud[XS:XS + NX], X)
     _expand(Y, X)
     guards(t, X, ud, G)
+
+
+@njit(cache=True, inline="always")
+def _dp_fg(t, Y, ud, F, G):
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
+    _expand(Y, X)
+    dX = stack_vector(NX)
+    _derivative(t, X, ud, dX)
+    _guards_v(t, X, ud, G)  # from the block outputs _derivative evaluated
+    _contract(dX, F)
 {dopri5}
 
 @njit(cache=True, inline="always")
@@ -307,7 +318,7 @@ def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     \"\"\"Start DOPRI5 on a communication interval from (t, X): its f, and the step to try first
     (the last proposal, warm from the interval before; SciPy's first step at the first).\"\"\"
     _contract(X, w[0])
-    _dp_f_once(t, w[0], ud, w[1])
+    _dp_fg_once(t, w[0], ud, w[1], gw[0])
     counts[1] += 1
     if dp[2] == 0.0:
         dp[2] = _dp_first_step(t, w[0], w[1], t_c, dp[1], dp[0], w[7], ud, w[5], w[3], w[4])
@@ -316,7 +327,6 @@ def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     dp[4] = 0.0
     for i in range(NC):
         w[2, i] = w[0, i]
-    guards_at(t, X, ud, gw[0])
 
 
 @njit(cache=True, inline="always")  # once a step: no call
@@ -327,7 +337,7 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
     the state there, roots the guards' signs), 3 diverged, or TOO_SMALL.
     \"\"\"
     out = stack_vector(3)
-    n_rhs = _dp_step(t, w[0], w[1], dp[2], t_c, dp[1], dp[0], w[7], K, w[3], w[4], w[5], ud, out)
+    n_rhs = _dp_step(t, w[0], w[1], dp[2], t_c, dp[1], dp[0], w[7], K, w[3], w[4], w[5], ud, out, gw[1])
     if n_rhs < 0:
         return n_rhs
     counts[0] += 1
@@ -344,7 +354,6 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
     for i in range(NX):
         if not abs(X[i]) <= max_state:
             return 3
-    guards(tret[0], X, ud, gw[1])  # inlined: once a step
     t_e = _dp_crossing(t, out[2], w[2], K, gw[0], gw[1], dirs, roots, gw[2], ud, w[4], gw[3])
     if t_e < np.inf:
         tret[0] = t_e
@@ -439,7 +448,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         for i in range({n_out}):
             Xa[{x_out} + i] = buf_out[i]
         guards_at(t_c, Xa, ud, Ga)
-        for j in range(NG):
+        for j in range(dirs.size):  # the real guards (NG is at least one)
             d = dirs[j]
             s = 0.0
             if d == 1:

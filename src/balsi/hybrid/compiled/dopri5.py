@@ -16,6 +16,8 @@ The source (:func:`dopri5_source`) is pasted into a generated module that define
 * ``NC``, ``NG``: the number of states and guards (integer literals);
 * ``_dp_f(t, Y, ud, F)``: the right-hand side of Y into F;
 * ``_dp_g(t, Y, ud, G)``: the guards at (t, Y) into G;
+* ``_dp_fg(t, Y, ud, F, G)``: both (a host may share their work: the end of a step is
+  where the guards are checked and where the next step's first stage is evaluated);
 
 so the steps call the right-hand side directly. Nothing is allocated per step: the
 stages live in arrays the caller allocates once. :func:`standalone_module` builds such a
@@ -145,9 +147,15 @@ def _dp_f_once(t, Y, ud, F):
     _dp_f(t, Y, ud, F)
 
 
+@njit(cache=True)
+def _dp_fg_once(t, Y, ud, F, G):
+    _dp_fg(t, Y, ud, F, G)
+
+
 @njit(cache=True, inline="always")
-def _dp_stages(t, y, f, h, K, ynew, ytmp, ud):
-    """One Dormand-Prince step of size h: the stages in K (K[6] = f(t + h, ynew), FSAL).
+def _dp_stages(t, y, f, h, K, ynew, ytmp, ud, G):
+    """One Dormand-Prince step of size h: the stages in K (K[6] = f(t + h, ynew), FSAL), G the
+    guards at (t + h, ynew).
 
     The stages are a loop, so the right-hand side is inlined once (stage 6 is the new
     state, with the weights B as its row of the stage matrix).
@@ -163,16 +171,18 @@ def _dp_stages(t, y, f, h, K, ynew, ytmp, ud):
         if s == 6:
             for i in range(NC):
                 ynew[i] = ytmp[i]
-        _dp_f(t + _DP_C[s] * h, ytmp, ud, K[s])
+            _dp_fg(t + h, ynew, ud, K[6], G)
+        else:
+            _dp_f(t + _DP_C[s] * h, ytmp, ud, K[s])
 
 
 @njit(cache=True, inline="always")
-def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, ud, out):
+def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, ud, out, G):
     """SciPy's RK45 step from (t, y) with f = f(t, y) towards t_bound, proposing h_abs first.
 
     Returns the number of right-hand sides evaluated, or {too_small} when the step fell
     below 10 ulps of t. On success out = [t_new, next h_abs, h], ynew holds y(t_new) and K
-    the stages of the accepted step (K[6] is f there).
+    the stages of the accepted step (K[6] is f there), G the guards there.
     """
     min_step = 10 * abs(np.nextafter(t, np.inf) - t)
     if h_abs > max_step:
@@ -189,7 +199,7 @@ def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, u
             t_new = t_bound
         h = t_new - t
         h_abs = abs(h)
-        _dp_stages(t, y, f, h, K, ynew, ytmp, ud)
+        _dp_stages(t, y, f, h, K, ynew, ytmp, ud, G)
         n_rhs += 6
         for i in range(NC):
             sc[i] = atol[i] + max(abs(y[i]), abs(ynew[i])) * rtol
@@ -266,7 +276,7 @@ def _dp_crossing(t_old, h, y_old, K, g_old, g_new, dirs, roots, rt, ud, Yd, G):
     t_new = t_old + h
     xtol = 4.0 * {eps} * max(1.0, abs(t_new))
     t_first = np.inf
-    for j in range(NG):
+    for j in range(dirs.size):  # the real guards (NG is at least one)
         roots[j] = 0
         d = dirs[j]
         s = 0.0
@@ -283,7 +293,7 @@ def _dp_crossing(t_old, h, y_old, K, g_old, g_new, dirs, roots, rt, ud, Yd, G):
     if t_first == np.inf:
         return t_first
     t_e = t_first
-    for j in range(NG):
+    for j in range(dirs.size):
         if roots[j] != 0:
             if rt[j] <= t_first + 1e-12 * max(1.0, abs(t_first)):
                 t_e = max(t_e, rt[j])
@@ -307,6 +317,12 @@ def _dp_f(t, Y, ud, F):
 @njit(cache=True, inline="always")
 def _dp_g(t, Y, ud, G):
 {guards}
+
+
+@njit(cache=True, inline="always")
+def _dp_fg(t, Y, ud, F, G):
+    _dp_f(t, Y, ud, F)
+    _dp_g(t, Y, ud, G)
 '''
 
 _STANDALONE_RUN = '''
@@ -342,7 +358,7 @@ def run(t0, y0, t_bound, rtol, atol, max_step, h_abs, ud, dirs, steps, ys, ks, r
     _dp_g(t, y, ud, g_old)
     m = 0
     while t < t_bound and m < steps.shape[0]:
-        n_rhs = _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, ud, out)
+        n_rhs = _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, ud, out, g_new)
         if n_rhs < 0:
             return m, n_rhs, t
         counts[0] += n_rhs
@@ -351,7 +367,6 @@ def run(t0, y0, t_bound, rtol, atol, max_step, h_abs, ud, dirs, steps, ys, ks, r
         ys[m, 1, :] = ynew
         ks[m, :, :] = K
         m += 1
-        _dp_g(out[0], ynew, ud, g_new)
         t_root = _dp_crossing(t, out[2], y, K, g_old, g_new, dirs, roots, rt, ud, ytmp, gs)
         if t_root < np.inf:
             return m, 1, t_root

@@ -277,7 +277,7 @@ class _Code:
         lay, diagram = self.lay, self.diagram
         bodies = {
             "evaluate": self.evaluate(), "derivative": self.derivative(), "outputs": self.outputs(),
-            "guards": self.guards(),
+            "guards": self.guards(), "guards_v": self.guards()[1:],
             "expand": _copy_lines(lay.cont_runs, "X", "Y", True),
             "contract": _copy_lines(lay.cont_runs, "D", "dX", False) or ["D[0] = 0.0"],
             "hold": _copy_lines(lay.held_runs, "Z", "X", True),
@@ -365,6 +365,12 @@ def outputs(t, X, ud, Y):
 @njit(cache=True, inline="always")
 def guards(t, X, ud, G):
 {guards}
+
+
+@njit(cache=True, inline="always")
+def _guards_v(t, X, ud, G):
+    """The guards at (t, X) from the block outputs already evaluated there (by _derivative)."""
+{guards_v}
 
 
 @njit(cache=True)  # guards as one compiled function, for the drivers' calls at instants
