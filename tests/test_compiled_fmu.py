@@ -113,6 +113,10 @@ def test_the_paper_loop_with_a_co_simulation_arm_runs_its_points_compiled_as_the
     comp = balsi.simulate(case, backend="compiled")
     ref = balsi.simulate(case, backend="python")
     assert "compiled code" in comp.stats["backend_reason"]  # the points did not go through Python
+    # DOPRI5 carries its step across the points: about one step per 1 ms interval, where
+    # CVODE restarted at first order and took about five
+    assert "DOPRI5" in comp.stats["backend_reason"]
+    assert comp.stats["n_steps"] <= 1.1 * 2500
     assert [(e.name, e.block) for e in comp.events] == [(e.name, e.block) for e in ref.events]
     points = [e for e in comp.events if e.name == "step"]
     assert len(points) == 2500 and 2 * 1745 > CS_CHUNK // 4
@@ -148,3 +152,18 @@ def test_the_event_rate_limit_cuts_a_compiled_batch_where_the_python_path_stops(
     for ec, er in zip(log_comp, log_ref):
         assert (ec.name, ec.t) == (er.name, pytest.approx(er.t, abs=1e-12))
         np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)
+
+
+def test_an_implicit_method_keeps_the_points_of_a_co_simulation_plant_in_the_event_loop():
+    """DOPRI5 is explicit: with BDF the points are Python events and CVODE BDF integrates."""
+    from balsi.scenario import load_scenario
+
+    case = load_scenario("paper-fmu").replace(
+        {"plant.interface": "cs", "plant.step": 1e-3, "simulation.horizon": 0.2}).build()
+    comp = balsi.simulate(case, backend="compiled", method="BDF")
+    assert comp.stats["backend"] == "compiled"
+    assert "DOPRI5" not in comp.stats["backend_reason"]
+    assert "CVODE BDF" in comp.stats["backend_reason"]
+    fast = balsi.simulate(case, backend="compiled")
+    assert [(e.name, e.t) for e in comp.events] == [(e.name, e.t) for e in fast.events]
+    np.testing.assert_allclose(comp.x[:, -1], fast.x[:, -1], rtol=0, atol=1e-6)

@@ -10,6 +10,13 @@ something else happens there (another block's event, a guard that the published 
 make cross, a failing step), so the semantics stay the Python path's; the event log and
 the x⁻/x⁺ samples of every communication point are the same.
 
+Between two points the state is continuous and the FMU's outputs are held, so the
+driver integrates each interval with the one-step Dormand–Prince 5(4) pair of
+:mod:`balsi.hybrid.compiled.dopri5` (SciPy's RK45, at the run's rtol and atol) from
+the step size the interval before proposed: nothing restarts at a point but the first
+stage. Guard crossings inside an interval are located on its dense output. CVODE runs
+the ordinary segments (from a point where something else happens to the next).
+
 :class:`SampledFMU` is what a co-simulation block offers the compiled backend
 (:class:`~balsi.hybrid.compiled.cvode_integrator.CompiledStepping`): the generated driver and
 the accelerator that runs it.

@@ -54,7 +54,7 @@ def compiled_integrator(
         return None, "the external inputs are a function of time (only constant inputs are compiled)"
     if np.ndim(options.rtol) != 0:
         return None, "rtol is a vector"
-    from .compiled.cvode_integrator import CvodeIntegrator
+    from .compiled.cvode_integrator import CvodeIntegrator, runs_points
     from .compiled.fuse import NotCompilable, fuse
 
     try:
@@ -63,6 +63,7 @@ def compiled_integrator(
         return None, str(exc)
     integrator = CvodeIntegrator(fused, options)
     reason = f"every block has a compiled kernel ({integrator.name})"
-    if fused.sampled_leaf is not None:
-        reason += f"; the communication points of {fused.sampled_leaf.path!r} run in compiled code"
+    if runs_points(fused, options):
+        reason += (f"; the communication points of {fused.sampled_leaf.path!r} run in compiled code "
+                   "(DOPRI5 between them)")
     return integrator, reason

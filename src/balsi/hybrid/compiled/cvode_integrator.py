@@ -22,7 +22,8 @@ from ..routing import Leaf
 from .fuse import FusedDiagram
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
-__all__ = ["CvodeIntegrator", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
+__all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR",
+           "MIN_RTOL"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
@@ -60,6 +61,12 @@ class CompiledStepping(Protocol):
     def accelerator(self, integrator: CvodeIntegrator, leaf: Leaf) -> Accelerator:
         """The object whose ``fast_forward`` runs the block's instants for this integrator."""
         ...
+
+
+def runs_points(fused: FusedDiagram, options: SimulationOptions) -> bool:
+    """Whether compiled code runs the co-simulation block's points (explicit methods only: its
+    driver integrates the intervals with DOPRI5, which a stiff diagram would not suit)."""
+    return fused.sampled is not None and fused.sampled_leaf is not None and bool(options.explicit)
 
 
 class CvodeIntegrator(Integrator):
@@ -104,7 +111,8 @@ class CvodeIntegrator(Integrator):
         self.one_step = run.t_eval is None
         self.directions = np.array([e.decl.direction for e in run.state_events], dtype=np.intc)
         fused = self.fused
-        if fused.sampled is not None and fused.sampled_leaf is not None:
+        if runs_points(fused, self.options):
+            assert fused.sampled is not None
             self.accelerator = fused.sampled.accelerator(self, fused.sampled_leaf)
 
     def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
