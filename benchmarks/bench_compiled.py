@@ -8,7 +8,7 @@
    same right-hand side written by hand as one numba function (goal ≤ 2×).
 3. The paper case with the plant a co-simulation FMU (h = 1 ms): the Python path, the
    compiled one, and a compiled C host (``c_host.py``) running the same plant FMU with the
-   exported controller FMU (goal: compiled within 10× of the C host).
+   exported controller FMU (goal: compiled within 3× of the C host).
 4. A sweep of ``--sweep-runs`` paper runs (initial guesses scaled by factors drawn from
    U[0.3, 1]), Python path against the compiled one, serially and interleaved run by run
    (goal ≥ 5×).
@@ -209,10 +209,10 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     print(f"3. paper case with a co-simulation plant FMU, h = {step:g}, {horizon:g} s")
     print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
     print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.1f}x slower "
-          f"(goal <= 10); same event sequence on both paths: {same}")
+          f"(goal <= 3); same event sequence on both paths: {same}")
     points = horizon / step
-    print(f"   per communication point: compiled {t_c / points * 1e6:.0f} us "
-          f"({r_c.stats['n_steps'] / points:.1f} CVODE steps), C host {t_host / points * 1e6:.1f} us")
+    print(f"   per communication point: compiled {t_c / points * 1e6:.1f} us "
+          f"({r_c.stats['n_steps'] / points:.1f} integrator steps), C host {t_host / points * 1e6:.1f} us")
 
 
 def sweep(n_runs: int) -> None:
