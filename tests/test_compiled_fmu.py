@@ -131,6 +131,10 @@ def test_the_paper_loop_with_a_co_simulation_arm_runs_its_points_compiled_as_the
         np.testing.assert_allclose(ec.x_after, er.x_after, rtol=0, atol=1e-7)
     np.testing.assert_allclose(comp.t, ref.t, rtol=0, atol=1e-9)
     np.testing.assert_allclose(comp.x, ref.x, rtol=0, atol=1e-7)
+    # the outputs of every sample, x- at each point included (the driver takes those from the
+    # last stage's evaluation)
+    scale = np.maximum(np.abs(ref.outputs).max(axis=0, keepdims=True), 1.0)
+    np.testing.assert_allclose(comp.outputs / scale, ref.outputs / scale, rtol=0, atol=1e-7)
 
 
 def test_the_event_rate_limit_cuts_a_compiled_batch_where_the_python_path_stops():

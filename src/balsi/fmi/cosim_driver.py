@@ -148,7 +148,8 @@ class CommunicationPoints:
         fused, options = segments.fused, segments.options
         nc = max(fused.continuous.size, 1)
         self.tret = np.zeros(1)
-        self.dp = np.array([float(options.rtol), float(options.max_step), 0.0, 0.0, 0.0])
+        self.dp = np.array([float(options.rtol), float(options.max_step), 0.0, 0.0, 0.0, -np.inf])
+        self.yb = np.zeros(max(int(fused.module.NY), 1))  # the outputs at the last step's end
         self.w = np.zeros((8, nc))
         atol = np.asarray(options.atol, dtype=float)
         if atol.ndim:  # one per state: DOPRI5's vector holds the continuous ones (or one dummy)
@@ -198,7 +199,7 @@ class CommunicationPoints:
                 *seg.buffers(CS_CHUNK), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
-                self.tret, self.dp, self.w, self.K, self.gw, self.roots,
+                self.tret, self.dp, self.w, self.K, self.gw, self.roots, self.yb,
             )
             seg.totals["n_steps"] += int(self.counts[0])
             seg.totals["n_rhs"] += int(self.counts[1])
@@ -332,12 +333,13 @@ def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
         counts[1] += 1
     dp[3] = t
     dp[4] = 0.0
+    dp[5] = -np.inf  # yb is not the outputs here
     for i in range(NC):
         w[2, i] = w[0, i]
 
 
 @njit(cache=True, inline="always")  # once a step: no call
-def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
+def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb):
     \"\"\"One accepted DOPRI5 step from (t, w[0]) towards t_c, stopping at the first crossing.
 
     Returns 0 (tret the step's end, X the state there), 1 a crossing (tret its instant, X
@@ -369,20 +371,24 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state):
         return 1
     for j in range(NG):
         gw[0, j] = gw[1, j]
+    if tret[0] == t_c:  # the point's x- outputs, from the last stage's evaluation there
+        _outputs_v(t_c, X, ud, yb)
+        dp[5] = t_c
     return 0
 
 
 @njit(cache=True)
 def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs,
              counts, times, set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm,
-             tret, dp, w, K, gw, roots):
+             tret, dp, w, K, gw, roots, yb):
     \"\"\"Integrate and run the co-simulation block's communication points below t_limit.
 
     DOPRI5 integrates each communication interval (the state is continuous there and the
     FMU's outputs held), from the last proposed step. times = [segment start, live]: live 1
     resumes the interval DOPRI5 is in (after a full buffer), 2 a root found there whose
     earlier points are still to record. dp = [rtol, max_step, next step, last step's start,
-    its size]; w the rows y, f, y_old, y_new, scratch, scale, interpolated, atol; K the
+    its size, the time of yb (the outputs at a step's end on a point)]; w the rows y, f,
+    y_old, y_new, scratch, scale, interpolated, atol; K the
     last step's stages; gw the guards at the step's ends and scratch. Returns (flag, k, n,
     ne, status): flag 0 buffers full (call again), 1 the next point is at or past t_limit
     (the state is at tret), 2 root at tret (roots: the guards' signs), 3 diverged, 4 the
@@ -429,7 +435,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         if tret[0] < t_c:
             if n >= cap:
                 return 0, k, n, ne, 0
-            flag = _advance(tret[0], t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state)
+            flag = _advance(tret[0], t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb)
             if flag == 1:
                 times[1] = 2.0
             elif flag != 0:
@@ -481,7 +487,11 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         # x-, publish, step, x+: the samples and the log of the Python path's event iteration
         rec_t[n] = t_c
         rec_x[n, :] = xm
-        outputs(t_c, xm, ud, rec_y[n])
+        if dp[5] == t_c:
+            for i in range(NY):
+                rec_y[n, i] = yb[i]
+        else:
+            outputs(t_c, xm, ud, rec_y[n])
         n += 1
         ev_t[ne] = t_c
         ev_code[ne] = 0

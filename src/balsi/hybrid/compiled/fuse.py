@@ -277,7 +277,7 @@ class _Code:
         lay, diagram = self.lay, self.diagram
         bodies = {
             "evaluate": self.evaluate(), "derivative": self.derivative(), "outputs": self.outputs(),
-            "guards": self.guards(), "guards_v": self.guards()[1:],
+            "guards": self.guards(), "guards_v": self.guards()[1:], "outputs_v": self.outputs()[1:],
             "expand": _copy_lines(lay.cont_runs, "X", "Y", True),
             "contract": _copy_lines(lay.cont_runs, "D", "dX", False) or ["D[0] = 0.0"],
             "hold": _copy_lines(lay.held_runs, "Z", "X", True),
@@ -360,6 +360,12 @@ def derivative(t, X_in, ud, dX_out):
 @njit(cache=True)  # called once per sample: one compiled copy, not one per caller
 def outputs(t, X, ud, Y):
 {outputs}
+
+
+@njit(cache=True, inline="always")
+def _outputs_v(t, X, ud, Y):
+    """The diagram's outputs from the block outputs already evaluated at (t, X)."""
+{outputs_v}
 
 
 @njit(cache=True, inline="always")
