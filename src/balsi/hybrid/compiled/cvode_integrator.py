@@ -22,7 +22,8 @@ from ..routing import Leaf
 from .fuse import FusedDiagram
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
-__all__ = ["CvodeIntegrator", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR", "MIN_RTOL"]
+__all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR",
+           "MIN_RTOL"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
@@ -62,6 +63,12 @@ class CompiledStepping(Protocol):
         ...
 
 
+def runs_points(fused: FusedDiagram, options: SimulationOptions) -> bool:
+    """Whether compiled code runs the co-simulation block's points (explicit methods only: its
+    driver integrates the intervals with DOPRI5, which a stiff diagram would not suit)."""
+    return fused.sampled is not None and fused.sampled_leaf is not None and bool(options.explicit)
+
+
 class CvodeIntegrator(Integrator):
     """CVODE on the fused diagram, with its own root finding and recording in compiled code.
 
@@ -80,6 +87,7 @@ class CvodeIntegrator(Integrator):
 
     def __init__(self, fused: FusedDiagram, options: SimulationOptions) -> None:
         self.fused = fused
+        self.options = options
         mod = fused.module
         stiff = not options.explicit
         self.name = "CVODE BDF" if stiff else "CVODE Adams"
@@ -103,7 +111,8 @@ class CvodeIntegrator(Integrator):
         self.one_step = run.t_eval is None
         self.directions = np.array([e.decl.direction for e in run.state_events], dtype=np.intc)
         fused = self.fused
-        if fused.sampled is not None and fused.sampled_leaf is not None:
+        if runs_points(fused, self.options):
+            assert fused.sampled is not None
             self.accelerator = fused.sampled.accelerator(self, fused.sampled_leaf)
 
     def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
@@ -235,10 +244,14 @@ class CvodeIntegrator(Integrator):
             if id(e) in watch.masked:
                 watch.check_overrun(e, t, e.guard(t, X, U))
 
-    def fired(self, t_e: float, X: np.ndarray) -> list[BoundEvent]:
-        """The events of a root return; a guard a reset left at zero is masked instead."""
+    def fired(self, t_e: float, X: np.ndarray, found: np.ndarray | None = None) -> list[BoundEvent]:
+        """The events of a root return; a guard a reset left at zero is masked instead.
+
+        ``found`` holds the sign of each guard's crossing (0: none), CVODE's by default.
+        """
         run, fused, watch = self.run, self.fused, self.run.watch
-        found = self.cvode.roots_found()
+        if found is None:
+            found = self.cvode.roots_found()
         U = run.ufun(t_e)
         run.diagram.evaluate(t_e, X, U)
         hits = []
