@@ -305,3 +305,13 @@ def test_bad_resolution_settings_are_refused():
             R(**kwargs)
     with pytest.raises(balsi.InvalidArgumentError, match="resolution: expected a Resolution"):
         BaLSIIdentifier(MomentumRegression(TwoLinkArm()), TwoLinkArm().base_parameters(), resolution=1e-9)
+
+
+def test_a_period_that_time_cannot_resolve_is_an_error_not_a_silent_run():
+    """τ + T == τ in floating point (a tiny T late in a run): the periodic update could never fire."""
+    from balsi.scenario import load_scenario
+
+    case = load_scenario("pendulum").replace("identifier.period", 1e-20).build()
+    with pytest.raises(balsi.InvalidArgumentError, match=r"identifier: period: expected a positive number that time "
+                                                   r"can resolve at t = 5 s \(at least 8\.88e-16 s there\), got 1e-20"):
+        balsi.simulate(case, t0=5.0, t_eval=np.linspace(5.0, 6.0, 11), horizon=1.0)

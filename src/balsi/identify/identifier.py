@@ -204,9 +204,9 @@ class BaLSIIdentifier(HybridIOSystem):
             events.append(StateEvent("trigger", self._guard(lay), self._reset("trigger", lay, reduced_terms),
                                      direction=1, priority=0, kind="trigger"))
         if self.period is not None:
-            period = self.period
-            events.append(TimedEvent("period", lambda t, x, u, params: x[lay.i_tau] + period,
-                                     self._reset("period", lay, reduced_terms), priority=1, kind="period"))
+            events.append(TimedEvent("period", self._next_period(lay, self.period),
+                                     self._reset("period", lay, reduced_terms),
+                                     priority=1, kind="period"))
         x0 = np.zeros(lay.nx)
         x0[lay.theta] = self.theta0
         theta_sl = lay.theta
@@ -345,6 +345,20 @@ class BaLSIIdentifier(HybridIOSystem):
             return x, info
 
         return reset
+
+    def _next_period(self, lay: _Layout, period: float) -> Callable[..., float]:
+        """τ_i + T; an error where T is below the resolution of floating-point time at τ_i."""
+
+        def next_time(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> float:
+            tau = float(x[lay.i_tau])
+            if not tau + period > tau:  # τ + T rounds to τ: the periodic update could never happen
+                raise InvalidArgumentError(
+                    f"{self.name}: period: expected a positive number that time can resolve at t = {tau:.6g} s "
+                    f"(at least {math.ulp(tau):.3g} s there), got {period:g}"
+                )
+            return tau + period
+
+        return next_time
 
     def _initializer(self, lay: _Layout, reduced_terms: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
         moments, parameter_set = self.moments, self.parameter_set
