@@ -214,11 +214,15 @@ def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: lis
 
     for attempt in range(INFRA_RETRIES + 1):
         lost: list[tuple[list[RunSpec], BaseException]] = []
-        for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), groups):
-            if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
-                lost.append((groups[i], exc))
-            else:
-                record(chunk_rows)
+        # A crashed worker breaks the whole pool and takes every task in flight with it, so the
+        # retries run the lost groups one at a time: a group that keeps crashing its worker is then
+        # the only one it takes along, and the innocent ones finish.
+        for batch in [groups] if attempt == 0 else [[g] for g in groups]:
+            for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), batch):
+                if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
+                    lost.append((batch[i], exc))
+                else:
+                    record(chunk_rows)
         if not lost:
             break
         if attempt == INFRA_RETRIES:
