@@ -5,7 +5,7 @@
         [--fmi-version 2.0]
 
 For each master and communication step h, on the paper scenario with the controller and
-arm FMUs built from fmus/ (balsi's build) and the lean fmpy masters of tests/fmi_masters.py
+arm FMUs built from fmus/ (balsi's build) and the lean fmpy masters of tests/support/fmi_masters.py
 (libcosim through libcosimpy, when installed):
 
 - ``steps``: (first update - the Python run's) / h, the Python run being balsi.simulate of
@@ -32,7 +32,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from fmi_masters import (  # noqa: E402
+import balsi  # noqa: E402
+from balsi.cases import paper, paper_theta_hat0  # noqa: E402
+from balsi.fmi import build_fmu, export_controller  # noqa: E402
+
+from support.fmi_masters import (  # noqa: E402
     APPLIED,
     LOOP,
     SCHEDULES,
@@ -42,10 +46,6 @@ from fmi_masters import (  # noqa: E402
     paper_start,
     run,
 )
-
-import balsi  # noqa: E402
-from balsi.cases import paper, paper_theta_hat0  # noqa: E402
-from balsi.fmi import build_fmu, export_controller  # noqa: E402
 
 TRUE = np.array([3.34, 0.97, 1.2, 0.0])
 Q_DES = np.array([-math.pi / 2, 0.0])

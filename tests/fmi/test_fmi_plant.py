@@ -10,7 +10,7 @@ from balsi.core import periodic_event
 from balsi.fmi import load
 from balsi.models import TwoLinkArm
 
-from fmi_fixtures import VERSIONS, comm_samples, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, comm_samples, fmus  # noqa: F401 - pytest fixture
 
 NAMES = ["q1", "q2", "qd1", "qd2"]
 

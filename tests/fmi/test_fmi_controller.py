@@ -19,7 +19,7 @@ from balsi.fmi.instance import FMUInstance
 from balsi.fmi.safety import extract_fmu
 from balsi.models import TwoLinkArm
 
-from fmi_fixtures import PAPER_START, VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import PAPER_START, VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 THETA = ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]
 

@@ -126,7 +126,8 @@ def test_a_second_process_loads_the_compiled_code_from_the_disk_cache(tmp_path):
         "import sys; mod = [m for n, m in sys.modules.items() if n.startswith('balsi_kernel_diagram')][0]\n"
         "print(json.dumps([sum(mod.drive.stats.cache_hits.values()), sum(mod.drive.stats.cache_misses.values())]))\n"
     )
-    env = {"BALSI_CACHE_DIR": str(tmp_path), "PYTHONPATH": f"{Path(__file__).parent}:{Path(balsi.__file__).parents[1]}",
+    tests_dir = Path(__file__).resolve().parents[1]
+    env = {"BALSI_CACHE_DIR": str(tmp_path), "PYTHONPATH": f"{tests_dir}:{Path(balsi.__file__).parents[1]}",
            "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
     runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
             for _ in range(2)]

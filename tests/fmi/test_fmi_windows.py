@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_pe import IMAGE_FILE_MACHINE_AMD64, PEFile, promised_functions
 from fmpy import read_model_description, simulate_fmu
 
 from balsi.fmi.build import WINDOWS_CC, fmi_include_dir, windows_platform_dir
 
-from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_pe import IMAGE_FILE_MACHINE_AMD64, PEFile, promised_functions
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
 needs_cross = pytest.mark.skipif(

@@ -10,7 +10,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_kernels_models import UserPendulum, close, random_arms
 
 from balsi.control import (
     BacksteppingLyapunov,
@@ -25,6 +24,8 @@ from balsi.control import (
 from balsi.core import InvalidArgumentError
 from balsi.core.kernels import resolve
 from balsi.models import Pendulum, TwoLinkArm
+
+from support.model_cases import UserPendulum, close, random_arms
 
 N_POINTS = 1000
 EMPTY = np.zeros(0)

@@ -11,7 +11,7 @@ import balsi
 from balsi.cases import paper
 from balsi.fmi import load
 
-from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import extract_fmu, load
 from balsi.fmi.safety import check_members
 
-from fmi_fixtures import fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import fmus  # noqa: F401 - pytest fixture
 
 
 @pytest.fixture

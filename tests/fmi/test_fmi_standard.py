@@ -17,7 +17,7 @@ import balsi
 from balsi.fmi import cosimulate, load
 from balsi.fmi.capabilities import read_capabilities
 
-from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 T_LAND = math.sqrt(2.0 * 1.0 / 9.81)
 

@@ -15,7 +15,7 @@ from balsi.cases import paper
 
 
 def test_hand_fused_paper_loop_reproduces_balsi():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_paper.py"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_paper.py"
     spec = importlib.util.spec_from_file_location("bench_paper", path)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

@@ -26,7 +26,7 @@ VERSIONS = ("2.0", "3.0")
 #: Models built with their Windows DLL as well.
 WINDOWS_MODELS = ("TwoLinkArm", "BouncingBall")
 #: A test FMU without continuous states (tests/fmu_sources/Counter).
-COUNTER_SOURCES = Path(__file__).parent / "fmu_sources" / "Counter"
+COUNTER_SOURCES = Path(__file__).resolve().parents[1] / "fmu_sources" / "Counter"
 #: The paper's initial arm state as FMU start values.
 PAPER_START = {"q1": 0.0, "q2": math.pi / 6, "qd1": -0.4, "qd2": -0.1}
 

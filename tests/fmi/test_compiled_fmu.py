@@ -10,7 +10,7 @@ import balsi
 from balsi.core.errors import EventRateError
 from balsi.fmi import load
 
-from fmi_fixtures import fmus  # noqa: F401 - the session fixture
+from support.fmi_fixtures import fmus  # noqa: F401 - the session fixture
 from support.kernel_blocks import watched_filter
 
 

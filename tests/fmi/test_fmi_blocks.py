@@ -15,7 +15,7 @@ import balsi
 from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import CoSimulationBlock, FMUImportWarning, ModelExchangeBlock, load
 
-from fmi_fixtures import VERSIONS, comm_samples, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, comm_samples, fmus  # noqa: F401 - pytest fixture
 
 G, E, H0 = 9.81, 0.7, 1.0
 V_MIN = 0.01

@@ -23,7 +23,7 @@ from fmpy import read_model_description
 from balsi.core.errors import FMUError, InvalidArgumentError, MissingDependencyError
 from balsi.fmi import build_fmu, cosimulate
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "c_host.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "c_host.py"
 _spec = importlib.util.spec_from_file_location("c_host", _PATH)
 c_host = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(c_host)
@@ -192,4 +192,4 @@ def test_no_compiler_raises_a_typed_error(tmp_path, monkeypatch):
 @needs_cc
 def test_the_build_is_cached(built, tmp_path):
     host = built[0]
-    assert c_host.build_host(host.parents[1]) == host  # same source, flags and compiler: no rebuild
+    assert c_host.build_host(host.parents[2]) == host  # same source, flags and compiler: no rebuild

@@ -22,7 +22,7 @@ import pytest
 
 from balsi.cli.main import build_parser, main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FENCE = re.compile(r"^```[^\n]*\n(.*?)^```", re.S | re.M)
 INLINE = re.compile(r"`((?:\.venv/bin/)?balsi [^`]+)`")
 COMMANDS = {"run", "scenarios", "paper", "tune", "compare", "sweep", "linearise", "fmu"}

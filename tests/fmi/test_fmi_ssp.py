@@ -14,7 +14,7 @@ from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import cosimulate, export_loop, load_ssp
 from balsi.fmi.ssp import LOOP_CONNECTIONS, SSP_FILENAME
 
-from fmi_fixtures import comm_samples
+from support.fmi_fixtures import comm_samples
 
 H, STOP = 1e-2, 8.0  # past the first update (trigger near 1.75 s) and the first period (6.75 s)
 THETA = ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]

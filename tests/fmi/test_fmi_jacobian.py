@@ -12,7 +12,7 @@ from balsi.fmi import load
 from balsi.fmi.jacobian import fmu_jacobian
 from balsi.models import TwoLinkArm
 
-from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 
 def analytic_jacobian(arm: TwoLinkArm):

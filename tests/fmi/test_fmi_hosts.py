@@ -24,7 +24,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmi_masters import (
+
+import balsi
+from balsi.cases import paper, paper_theta_hat0
+from balsi.control import CertaintyEquivalenceController
+from balsi.core import InvalidArgumentError
+from balsi.fmi.export import controller_start_values
+from balsi.models import TwoLinkArm
+
+from support.fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_masters import (
     APPLIED,
     LOOP,
     SCHEDULES,
@@ -35,15 +44,6 @@ from fmi_masters import (
     paper_start,
     run,
 )
-
-import balsi
-from balsi.cases import paper, paper_theta_hat0
-from balsi.control import CertaintyEquivalenceController
-from balsi.core import InvalidArgumentError
-from balsi.fmi.export import controller_start_values
-from balsi.models import TwoLinkArm
-
-from fmi_fixtures import VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 TRUE = np.array([3.34, 0.97, 1.2, 0.0])
 #: |first update - the Python run's| / h: O(h^2) crossing, found at the next sample, +-1 label.

@@ -12,7 +12,7 @@ from scipy.optimize import brentq
 
 import balsi
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "howto" / "speed.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "howto" / "speed.md"
 
 
 def load_example(tmp_path: Path):  # type: ignore[no-untyped-def]

@@ -16,7 +16,7 @@ from balsi.fmi import build_fmu
 from balsi.fmi.build import C_FLAGS, WINDOWS_CC, fmi_include_dir, sources_root
 from balsi.fmi.spec import read_spec
 
-from fmi_fixtures import MODELS, VERSIONS, fmus  # noqa: F401 - pytest fixture
+from support.fmi_fixtures import MODELS, VERSIONS, fmus  # noqa: F401 - pytest fixture
 
 
 def test_every_built_fmu_validates_and_compiled_cleanly(fmus):
