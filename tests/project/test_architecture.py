@@ -394,6 +394,21 @@ def test_the_version_has_one_home():
     assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "balsi.core.version.__version__"}
 
 
+#: Test folders beside the layers: the worked example's tests and the project's own (docs,
+#: layout, install); ``support`` holds the shared helpers, ``golden`` the stored runs.
+TEST_FOLDERS = (*LAYERS, "project")
+
+
+def test_tests_mirror_the_package():
+    """Every test module sits in the folder of the layer it tests, and basenames are unique."""
+    tests = SRC.parent / "tests"
+    misplaced = sorted(str(p.relative_to(tests)) for p in tests.rglob("test_*.py")
+                       if p.parent.name not in TEST_FOLDERS or p.parent.parent != tests)
+    assert not misplaced, _report("test modules outside tests/<layer>/", misplaced)
+    names = [p.name for p in tests.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted({n for n in names if names.count(n) > 1})
+
+
 # --- the checker itself, on small sources whose answer is known --------------------------------
 
 
