@@ -100,6 +100,9 @@ class EulerLagrangeModel(ABC):
     parameter_names: tuple[str, ...] = ()
     #: Number of joints (the size of q).
     n_dof: int = 0
+    #: The joints' names, in q's order (friction and armature settings are keyed by them;
+    #: empty: ``joint1`` .. ``jointN``).
+    joint_names: tuple[str, ...] = ()
 
     @abstractmethod
     def base_parameters(self) -> np.ndarray:

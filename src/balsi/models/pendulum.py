@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 from ..core.errors import InvalidArgumentError
 from .described import DescribedModel
+from .friction import COULOMB_VELOCITY
 
 __all__ = ["Pendulum"]
 
@@ -30,6 +32,14 @@ class Pendulum(DescribedModel):
         Inertia about the centre of mass [kg·m²].
     g : float
         Gravitational acceleration [m/s²].
+    friction : mapping, optional
+        Keyword only. ``{"joint1": {"viscous": f_v, "coulomb": f_c}}`` (the pivot is
+        ``"joint1"``): adds ``joint1_fv``, ``joint1_fc`` to θ (:mod:`balsi.models.friction`).
+    armature : mapping, optional
+        Keyword only. ``{"joint1": i_a}``: it only ever appears with J, so it is regrouped onto
+        it (J then stands for J + joint1_ia).
+    coulomb_velocity : float
+        Keyword only. v_c of the Coulomb term (rad/s).
 
     Examples
     --------
@@ -44,8 +54,13 @@ class Pendulum(DescribedModel):
     lc: float = 0.5
     I: float = 0.25  # noqa: E741 - the usual symbol of an inertia
     g: float = 9.81
+    friction: Any = field(default=None, kw_only=True)
+    armature: Any = field(default=None, kw_only=True)
+    coulomb_velocity: float = field(default=COULOMB_VELOCITY, kw_only=True)
 
     parameter_names = ("J", "mgl")
+    #: The joint's name (friction and armature key): the pivot.
+    joint_names = ("joint1",)
     #: Units of the entries of θ (used in reports and CSV headers).
     parameter_units = {"J": "kg*m^2", "mgl": "N*m"}
     n_dof = 1
@@ -63,3 +78,4 @@ class Pendulum(DescribedModel):
                 raise InvalidArgumentError(f"Pendulum.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.I + self.m * self.lc**2 <= 0:
             raise InvalidArgumentError("Pendulum: the inertia about the pivot I + m lc² must be positive")
+        super().__post_init__()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -11,6 +11,7 @@ import numpy as np
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError
 from .described import DescribedModel
+from .friction import COULOMB_VELOCITY
 
 __all__ = ["TwoLinkArm"]
 
@@ -51,6 +52,17 @@ class TwoLinkArm(DescribedModel):
         Gravitational acceleration (m/s²).
     gravity_sign : {-1, 1}
         σ above; −1 is eq. (45) as printed.
+    friction : mapping, optional
+        Keyword only. ``{joint: {"viscous": f_v, "coulomb": f_c}}`` for the joints ``"joint1"``
+        (the shoulder, q1) and ``"joint2"`` (the elbow, q2): adds f_v q̇_j + f_c tanh(q̇_j / v_c)
+        to joint j's torque balance and ``joint{j}_fv``, ``joint{j}_fc`` to θ
+        (:mod:`balsi.models.friction`).
+    armature : mapping, optional
+        Keyword only. ``{joint: i_a}``: rotor inertia on M's diagonal. ``joint1_ia`` only ever
+        appears with a1, so it is regrouped onto it (a1 then stands for a1 + joint1_ia,
+        :meth:`describe_base`); ``joint2_ia`` gets an entry of its own.
+    coulomb_velocity : float
+        Keyword only. v_c of the Coulomb term (rad/s).
 
     Examples
     --------
@@ -72,24 +84,30 @@ class TwoLinkArm(DescribedModel):
     delta_e: float = 0.0
     g: float = 9.81
     gravity_sign: int = -1
+    friction: Any = field(default=None, kw_only=True)
+    armature: Any = field(default=None, kw_only=True)
+    coulomb_velocity: float = field(default=COULOMB_VELOCITY, kw_only=True)
 
     parameter_names = ("a1", "a2", "a3", "a4", "b1", "b2c", "b2s")
     n_dof = 2
+    #: The joints' names (friction and armature keys): the shoulder and the elbow.
+    joint_names = ("joint1", "joint2")
     equations = "balsi.models.two_link_equations"
 
     def __post_init__(self) -> None:
-        for field in ("m1", "l1", "lc1", "I1", "me", "lce", "Ie", "delta_e", "g"):
-            value = getattr(self, field)
+        for name in ("m1", "l1", "lc1", "I1", "me", "lce", "Ie", "delta_e", "g"):
+            value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be a finite number, got {value!r}")
-        for field in ("m1", "l1", "me"):
-            if getattr(self, field) <= 0:
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be positive, got {getattr(self, field)!r}")
-        for field in ("lc1", "I1", "lce", "Ie", "g"):
-            if getattr(self, field) < 0:
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be >= 0, got {getattr(self, field)!r}")
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be a finite number, got {value!r}")
+        for name in ("m1", "l1", "me"):
+            if getattr(self, name) <= 0:
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("lc1", "I1", "lce", "Ie", "g"):
+            if getattr(self, name) < 0:
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.gravity_sign not in (-1, 1):
             raise InvalidArgumentError(f"TwoLinkArm.gravity_sign must be -1 or 1, got {self.gravity_sign!r}")
+        super().__post_init__()
 
     # -- the paper's parametrisation -------------------------------------------------
 
