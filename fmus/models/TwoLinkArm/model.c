@@ -5,6 +5,9 @@
  * two_link_equations.h, which balsi's FMU build translates from the Python functions of
  * balsi.models.two_link_equations, the ones the Python and compiled paths run.
  *
+ * Joint friction and armature (balsi.models.friction): ia1, ia2 are added to M's diagonal and
+ * the torque of two_link_joint_friction (the same header; fv qd + fc tanh(qd / v_c)) to the bias.
+ *
  * The states are q1, q2, qd1, qd2 (also the outputs); the discrete outputs tau1_applied,
  * tau2_applied hold the torque applied over the last communication step, so that a
  * controller identifies from the torque the arm received, whatever the host's schedule.
@@ -42,6 +45,29 @@ static Theta base_parameters(ModelInstance *m) {
     return th;
 }
 
+/* M += diag(ia), bias += friction torque (and, with dqd != NULL, dbias += its derivative). */
+static void add_friction(ModelInstance *m, const double qd[2], double M[4], double bias[2], const double *dqd,
+                         double dbias[2]) {
+    const double f1[2] = {R(fv1), R(fc1)}, f2[2] = {R(fv2), R(fc2)}, vc[1] = {R(coulomb_velocity)};
+    const double *f[2] = {f1, f2};
+    const double zero[2] = {0.0, 0.0}, dvc[1] = {0.0};
+    double y[2], dy[2];
+    int j;
+    M[0] += R(ia1);
+    M[3] += R(ia2);
+    for (j = 0; j < 2; j++) {
+        y[0] = y[1] = 0.0;
+        if (dqd == NULL) {
+            two_link_joint_friction(&qd[j], f[j], vc, y);
+        } else {
+            dy[0] = dy[1] = 0.0;
+            two_link_joint_friction_d(&qd[j], f[j], vc, y, &dqd[j], zero, dvc, dy);
+            dbias[j] += dy[1];
+        }
+        bias[j] += y[1];
+    }
+}
+
 /* x = M^-1 r for the 2x2 M (row-major), by Cramer's rule as the Python path. */
 static void solve2(const double M[4], const double r[2], double x[2]) {
     double det = M[0] * M[3] - M[1] * M[2];
@@ -58,6 +84,15 @@ Status model_check(ModelInstance *m) {
     if (!(R(lc1) >= 0.0) || !(R(I1) >= 0.0) || !(R(lce) >= 0.0) || !(R(Ie) >= 0.0) || !(R(g) >= 0.0) ||
         !isfinite(R(delta_e))) {
         mi_log(m, StatusError, "logStatusError", "lc1, I1, lce, Ie and g must be >= 0 and delta_e finite");
+        return StatusError;
+    }
+    if (!(R(ia1) >= 0.0) || !(R(ia2) >= 0.0) || !(R(fv1) >= 0.0) || !(R(fv2) >= 0.0) || !(R(fc1) >= 0.0) ||
+        !(R(fc2) >= 0.0) || !isfinite(R(ia1) + R(ia2) + R(fv1) + R(fv2) + R(fc1) + R(fc2))) {
+        mi_log(m, StatusError, "logStatusError", "ia1, ia2, fv1, fv2, fc1 and fc2 must be finite and >= 0");
+        return StatusError;
+    }
+    if (!(R(coulomb_velocity) > 0.0) || !isfinite(R(coulomb_velocity))) {
+        mi_log(m, StatusError, "logStatusError", "coulomb_velocity must be finite and > 0, got %g", R(coulomb_velocity));
         return StatusError;
     }
     if (I(gravity_sign) != -1 && I(gravity_sign) != 1) {
@@ -79,6 +114,7 @@ void model_evaluate(ModelInstance *m) {
     const double q[2] = {R(q1), R(q2)}, qd[2] = {R(qd1), R(qd2)};
     base_parameters_into(m, th);
     two_link_mass_and_bias(q, qd, th, c, M, bias);
+    add_friction(m, qd, M, bias, NULL, NULL);
     r[0] = R(tau1) - bias[0];
     r[1] = R(tau2) - bias[1];
     solve2(M, r, acc);
@@ -128,6 +164,7 @@ void model_directional_derivative(ModelInstance *m, const double seed[N_VR], dou
     const double acc[2] = {R(der_qd1), R(der_qd2)};
     base_parameters_into(m, th);
     two_link_mass_and_bias_d(q, qd, th, c, M, bias, dq, dqd, dth, dc, dM, dbias);
+    add_friction(m, qd, M, bias, dqd, dbias);
     e[0] = seed[vr_tau1] - dbias[0] - (dM[0] * acc[0] + dM[1] * acc[1]);
     e[1] = seed[vr_tau2] - dbias[1] - (dM[2] * acc[0] + dM[3] * acc[1]);
     solve2(M, e, dacc);

@@ -21,6 +21,7 @@ Examples
 import math
 
 from ..core.equations import equation
+from .friction_equations import joint_friction
 
 __all__ = ["PHYSICAL", "CONSTANTS", "FUNCTIONS", "base_parameters", "mass_and_bias", "momentum_equation", "regressor",
            "potential_energy"]
@@ -127,5 +128,6 @@ def potential_energy(q, theta, c):
     return c[0] * (theta[4] * math.sin(q[0]) + theta[5] * math.sin(q12) - theta[6] * math.cos(q12))
 
 
-#: Every function above, for the compiled module and the C translation.
-FUNCTIONS = (base_parameters, mass_and_bias, momentum_equation, regressor, potential_energy)
+#: Every function above, for the compiled module and the C translation, and the joint friction
+#: of :mod:`balsi.models.friction_equations` (the plant FMU's C adds it to the bias).
+FUNCTIONS = (base_parameters, mass_and_bias, momentum_equation, regressor, potential_energy, joint_friction)

@@ -215,11 +215,12 @@ def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> A
     if spec.kind == "model":
         cls = builtin_models()[spec.model]  # type: ignore[index]
         try:
-            return cls(**dict(spec.parameters))
+            return cls(**dict(spec.parameters), **spec.friction_arguments)
         except InvalidArgumentError as exc:
             raise ScenarioError(f"{key}: {exc}") from exc
     if spec.kind == "factory":
-        return call_factory(spec.factory, spec.parameters, f"{key}.factory", trust=trust)  # type: ignore[arg-type]
+        arguments = {**dict(spec.parameters), **spec.friction_arguments}
+        return call_factory(spec.factory, FrozenDict(arguments), f"{key}.factory", trust=trust)  # type: ignore[arg-type]
     if spec.kind == "urdf":
         try:
             from ..models import RigidBodyModel
@@ -230,6 +231,7 @@ def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> A
         kwargs: dict[str, Any] = {"locked_joints": dict(locked) if isinstance(locked, FrozenDict) else tuple(locked)}
         if spec.gravity is not None:
             kwargs["gravity"] = tuple(spec.gravity)
+        kwargs.update(spec.friction_arguments)  # RigidBodyModel.from_urdf's friction=, armature=
         try:
             path = spec.urdf
             assert path is not None  # spec.kind == "urdf"
@@ -240,6 +242,9 @@ def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> A
             robot = RigidBodyModel.from_urdf(path, **kwargs)
         except (BalsiError, OSError) as exc:
             raise ScenarioError(f"{key}.urdf: {exc}") from exc
+        except TypeError as exc:  # a RigidBodyModel without the friction keywords
+            given = ", ".join(f"{key}.{k}" for k in spec.friction_arguments)
+            raise ScenarioError(f"{given}: this installation's URDF models do not take them ({exc})") from exc
         if spec.payload is not None:
             p = spec.payload
             try:

@@ -23,6 +23,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "FrozenDict",
+    "FRICTION_FIELDS",
+    "physical_fields",
     "Gain",
     "ModelSpec",
     "PlantSpec",
@@ -121,6 +123,13 @@ class ModelSpec:
         ``RigidBodyModel.with_payload`` takes them.
     parameters : FrozenDict
         Physical parameters of a built-in model, or the factory's keyword arguments.
+    friction : FrozenDict, optional
+        Joint friction, ``{joint: {"viscous": f_v, "coulomb": f_c}}`` (either key may be
+        left out), passed to the model as ``friction=`` (see :mod:`balsi.models.friction`).
+    armature : FrozenDict, optional
+        Rotor inertias ``{joint: i_a}``, passed as ``armature=``.
+    coulomb_velocity : float, optional
+        v_c of the Coulomb term, passed as ``coulomb_velocity=`` (None: the model's default).
 
     Examples
     --------
@@ -136,6 +145,27 @@ class ModelSpec:
     payload: FrozenDict | None = None
     estimate: tuple[str, ...] = ()
     parameters: FrozenDict = field(default_factory=FrozenDict)
+    friction: FrozenDict | None = None
+    armature: FrozenDict | None = None
+    coulomb_velocity: float | None = None
+
+    @property
+    def friction_arguments(self) -> dict[str, Any]:
+        """The keyword arguments ``friction``, ``armature``, ``coulomb_velocity`` that are set.
+
+        Examples
+        --------
+        >>> ModelSpec(model="pendulum", armature=FrozenDict(joint1=0.1)).friction_arguments
+        {'armature': {'joint1': 0.1}}
+        """
+        out: dict[str, Any] = {}
+        if self.friction is not None:
+            out["friction"] = {j: dict(v) for j, v in self.friction.items()}
+        if self.armature is not None:
+            out["armature"] = dict(self.armature)
+        if self.coulomb_velocity is not None:
+            out["coulomb_velocity"] = self.coulomb_velocity
+        return out
 
     @property
     def kind(self) -> str:
@@ -401,6 +431,24 @@ class NoiseSpec:
         return self.angle > 0.0 or self.rate > 0.0
 
 
+#: A built-in model's fields that are a section's own keys, not physical parameters.
+FRICTION_FIELDS = ("friction", "armature", "coulomb_velocity")
+
+
+def physical_fields(cls: type) -> list[Any]:
+    """The dataclass fields of built-in model ``cls`` that are physical parameters.
+
+    Examples
+    --------
+    >>> from balsi.models import Pendulum
+    >>> [f.name for f in physical_fields(Pendulum)]
+    ['m', 'lc', 'I', 'g']
+    """
+    import dataclasses
+
+    return [f for f in dataclasses.fields(cls) if f.name not in FRICTION_FIELDS]
+
+
 def _complete(spec: ModelSpec) -> ModelSpec:
     """``spec`` with every physical parameter of its built-in model (defaults filled in)."""
     import dataclasses
@@ -411,7 +459,7 @@ def _complete(spec: ModelSpec) -> ModelSpec:
     if cls is None:
         return spec  # an unknown name: validation (or the build) reports it
     params = {}
-    for f in dataclasses.fields(cls):
+    for f in physical_fields(cls):
         value = spec.parameters.get(f.name, f.default)
         params[f.name] = float(value) if isinstance(f.default, float) and not isinstance(value, bool) else value
     return dataclasses.replace(spec, parameters=FrozenDict(params))

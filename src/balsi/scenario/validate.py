@@ -18,8 +18,10 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError, ScenarioError
 from ..identify.update import FALLBACKS
+from ..models.friction import FRICTION_KEYS
 from .spec import (
     BUILTIN_PREFIX,
+    FRICTION_FIELDS,
     SECTIONS,
     ControllerSpec,
     FrozenDict,
@@ -31,6 +33,7 @@ from .spec import (
     ReferenceSpec,
     Scenario,
     SimulationSpec,
+    physical_fields,
 )
 
 __all__ = ["scenario_from_doc", "doc_from_scenario", "get_key", "replace_keys", "NO_PERIOD", "show"]
@@ -224,8 +227,8 @@ def _model_parameters(name: str, table: dict[str, Any], key: str) -> FrozenDict:
     from .registry import builtin_models
 
     cls = builtin_models()[name]
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    _reject_unknown(table, key, ["model", *fields])
+    fields = {f.name: f for f in physical_fields(cls)}
+    _reject_unknown(table, key, ["model", *fields, *FRICTION_FIELDS])
     out = {}
     for k, f in fields.items():  # every parameter explicit: equal models compare equal
         if k not in table:
@@ -245,10 +248,45 @@ def _model_parameters(name: str, table: dict[str, Any], key: str) -> FrozenDict:
     return FrozenDict({k: out[k] for k in fields})
 
 
+def _joint_key(joint: str, key: str, joints: tuple[str, ...] | None) -> None:
+    if joints is not None and joint not in joints:
+        raise ScenarioError(f"{key}.{joint}: unknown joint; expected one of {', '.join(joints)}")
+
+
+def _friction_keys(table: dict[str, Any], key: str, joints: tuple[str, ...] | None) -> dict[str, Any]:
+    """``friction``, ``armature`` and ``coulomb_velocity`` of a model section, taken out of
+    ``table`` and checked (joint names too when the model's are known before it is built)."""
+    out: dict[str, Any] = {}
+    if "friction" in table:
+        raw = _table(table.pop("friction"), f"{key}.friction")
+        friction = {}
+        for joint, entry in raw.items():
+            _joint_key(joint, f"{key}.friction", joints)
+            where = f"{key}.friction.{joint}"
+            terms = _table(entry, where)
+            _reject_unknown(terms, where, list(FRICTION_KEYS))
+            friction[joint] = FrozenDict({k: _number(v, f"{where}.{k}", low="non-negative") for k, v in terms.items()})
+        out["friction"] = FrozenDict(friction)
+    if "armature" in table:
+        raw = _table(table.pop("armature"), f"{key}.armature")
+        for joint in raw:
+            _joint_key(joint, f"{key}.armature", joints)
+        out["armature"] = FrozenDict({j: _number(v, f"{key}.armature.{j}", low="non-negative") for j, v in raw.items()})
+    if "coulomb_velocity" in table:
+        out["coulomb_velocity"] = _number(table.pop("coulomb_velocity"), f"{key}.coulomb_velocity", low="positive")
+    return out
+
+
 def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelSpec:
     from .registry import builtin_models
 
     table = _table(raw, key)
+    if "fmu" in table:
+        friction: dict[str, Any] = {}
+    else:
+        name = table.get("model")
+        model: Any = builtin_models().get(name) if isinstance(name, str) else None
+        friction = _friction_keys(table, key, tuple(model.joint_names) if model is not None else None)
     kinds = _SOURCE_KINDS + (("fmu",) if plant else ())
     given = [k for k in kinds if k in table]
     listing = ", ".join(f"{key}.{k}" for k in kinds)
@@ -261,7 +299,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
     if kind == "model":
         models = tuple(builtin_models())
         name = _string(table["model"], f"{key}.model", models)
-        return cls(model=name, parameters=_model_parameters(name, table, key))
+        return cls(model=name, parameters=_model_parameters(name, table, key), **friction)
     if kind == "factory":
         text = _string(table["factory"], f"{key}.factory")
         match = _FACTORY.match(text)
@@ -270,7 +308,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         if match.group("module").endswith(".py"):
             text = _path(match.group("module"), f"{key}.factory", base_dir) + ":" + match.group("attr")
         params = {k: v for k, v in table.items() if k != "factory"}
-        return cls(factory=text, parameters=_freeze(params))
+        return cls(factory=text, parameters=_freeze(params), **friction)
     if kind == "urdf":
         _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload", "estimate"])
         gravity = _vector(table["gravity"], f"{key}.gravity") if "gravity" in table else None
@@ -286,7 +324,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         estimate = _names(table["estimate"], f"{key}.estimate") if "estimate" in table else ()
         text = _string(table["urdf"], f"{key}.urdf")
         urdf = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.urdf", base_dir)
-        return cls(urdf=urdf, gravity=gravity, locked_joints=locked, payload=payload, estimate=estimate)
+        return cls(urdf=urdf, gravity=gravity, locked_joints=locked, payload=payload, estimate=estimate, **friction)
     _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
     text = _string(table["fmu"], f"{key}.fmu")
     fmu = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.fmu", base_dir)
@@ -578,6 +616,14 @@ def _doc_value(value: Any) -> Any:
 
 
 def _source_doc(spec: ModelSpec) -> dict[str, Any]:
+    out = _source_kind_doc(spec)
+    for name in FRICTION_FIELDS:
+        if getattr(spec, name, None) is not None:
+            out[name] = _doc_value(getattr(spec, name))
+    return out
+
+
+def _source_kind_doc(spec: ModelSpec) -> dict[str, Any]:
     kind = spec.kind
     if kind == "fmu":
         assert isinstance(spec, PlantSpec)
@@ -606,7 +652,7 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
         from .registry import builtin_models
 
         cls = builtin_models()[spec.model]  # type: ignore[index]
-        for f in dataclasses.fields(cls):
+        for f in physical_fields(cls):
             out[f.name] = spec.parameters.get(f.name, f.default)
             if isinstance(f.default, float):
                 out[f.name] = float(out[f.name])
