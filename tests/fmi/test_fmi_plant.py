@@ -54,6 +54,32 @@ def test_parameters_map_to_the_python_model(fmus, v):
     assert np.allclose(theta, arm.base_parameters(), rtol=1e-14, atol=1e-14)
 
 
+@pytest.mark.parametrize("v", VERSIONS)
+def test_friction_and_armature_parameters_map_to_the_python_model(fmus, v):
+    """The FMU's ia, fv, fc, coulomb_velocity: the same terms as TwoLinkArm(friction=, armature=)."""
+    values = dict(ia1=0.05, ia2=0.02, fv1=0.3, fv2=0.1, fc1=0.2, fc2=0.15, coulomb_velocity=0.05)
+    arm = TwoLinkArm(friction={"joint1": {"viscous": 0.3, "coulomb": 0.2}, "joint2": {"viscous": 0.1, "coulomb": 0.15}},
+                     armature={"joint1": 0.05, "joint2": 0.02}, coulomb_velocity=0.05)
+    x0 = [0.2, -0.4, 0.3, 0.0]
+    t = np.linspace(0.0, 5.0, 101)
+    ref = python_reference(arm, x0, 5.0, t)
+    plain = python_reference(TwoLinkArm(), x0, 5.0, t)
+    with load(fmus.path("TwoLinkArm", v), "me", start_values=values) as block:
+        res = balsi.simulate(block, x0, 5.0, inputs=torque, t_eval=t, rtol=1e-12, atol=1e-13)
+    assert np.max(np.abs(res.x - ref.x)) <= 1e-7
+    assert np.max(np.abs(plain.x - ref.x)) > 0.1  # the terms matter
+
+
+def test_the_fmu_friction_defaults_are_the_models():
+    from balsi.fmi.build import sources_root
+    from balsi.fmi.spec import read_spec
+    from balsi.models.friction import COULOMB_VELOCITY
+
+    spec = read_spec(sources_root() / "models" / "TwoLinkArm")
+    assert spec.variable("coulomb_velocity").start == COULOMB_VELOCITY
+    assert [spec.variable(n).start for n in ("ia1", "ia2", "fv1", "fv2", "fc1", "fc2")] == [0.0] * 6
+
+
 def _zoh_reference(arm, x0, horizon, h):
     """The Python plant with the torque sampled at t_k = k h and held; a periodic event
     restarts the solver at every t_k so it never steps across a jump of the torque."""

@@ -151,3 +151,50 @@ def test_bad_equations_table_is_an_fmu_error(tmp_path, table, message):
     spec = _with_equations_table(tmp_path, table)
     with pytest.raises(FMUError, match=message):
         generated_headers(spec)
+
+
+FRICTION_MODELS = [
+    TwoLinkArm(delta_e=0.3, friction={"joint1": {"viscous": 0.3, "coulomb": 0.2}, "joint2": {"coulomb": 0.15}},
+               armature={"joint1": 0.05, "joint2": 0.02}, coulomb_velocity=0.05),
+    Pendulum(friction={"joint1": {"viscous": 0.4, "coulomb": 0.3}}, armature={"joint1": 0.1}),
+]
+
+
+@pytest.mark.parametrize("model", FRICTION_MODELS, ids=["two_link", "pendulum"])
+def test_friction_models_python_and_numba_agree_at_random_states(model):
+    """The friction terms: the Python forms against the generated numba kernels."""
+    kernel = model.model_kernel()
+    assert kernel.constants.tolist() == model.constants() and model.constants()[-1] == model.coulomb_velocity
+    fns = [resolve(k) for k in (kernel.mass_and_bias, kernel.momentum_equation, kernel.regressor)]
+    rng = np.random.default_rng(15)
+    n, p = model.n_dof, model.n_params
+    for _ in range(300):
+        q, qd, tau, v, a = (rng.normal(0.0, s, n) for s in (3.0, 0.2, 20.0, 2.0, 5.0))
+        theta = model.base_parameters() * rng.uniform(0.5, 1.5, p)
+        M, b, W, Y = np.full((n, n), np.nan), np.full(n, np.nan), np.full((2 * n, p + 1), np.nan), np.full((n, p), 7.0)
+        fns[0](q, qd, theta, kernel.constants, M, b)
+        fns[1](q, qd, tau, kernel.constants, W)
+        fns[2](q, qd, v, a, kernel.constants, Y)
+        M_py, b_py = model._mass_and_bias(q, qd, theta)
+        close(M, M_py)
+        close(b, b_py)
+        close(W, model._momentum_equation(q, qd, tau))
+        close(Y, model._regressor(q, qd, v, a))
+
+
+def test_joint_friction_in_c_is_the_python_function_and_its_tangent_the_derivative(tmp_path):
+    c_forms = CEquations(two_link_eq.FUNCTIONS, tmp_path, prefix="m_", tangents=["joint_friction"])
+    rng = np.random.default_rng(16)
+    for _ in range(200):
+        v, f, c = rng.normal(0.0, 0.1, 1), rng.uniform(0.0, 2.0, 2), rng.uniform(0.01, 0.2, 1)
+        y_py, y_c, y_d, dy = [0.0, 0.0], np.zeros(2), np.zeros(2), np.zeros(2)
+        two_link_eq.joint_friction(v.tolist(), f.tolist(), c.tolist(), y_py)
+        c_forms("joint_friction", v, f, c, y_c)
+        close(y_c, y_py)
+        dv, df = rng.normal(size=1), rng.normal(size=2)
+        c_forms("joint_friction_d", v, f, c, y_d, dv, df, np.zeros(1), dy)
+        h = 1e-7
+        plus, minus = [0.0, 0.0], [0.0, 0.0]
+        two_link_eq.joint_friction((v + h * dv).tolist(), (f + h * df).tolist(), c.tolist(), plus)
+        two_link_eq.joint_friction((v - h * dv).tolist(), (f - h * df).tolist(), c.tolist(), minus)
+        np.testing.assert_allclose(dy, (np.array(plus) - np.array(minus)) / (2 * h), rtol=1e-5, atol=1e-6)
