@@ -144,3 +144,49 @@ def test_a_model_without_friction_is_unchanged():
 def test_bad_friction_settings_are_errors_naming_them(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         TwoLinkArm(**kwargs)
+
+
+def test_a_model_with_friction_pickles_hashes_and_copies():
+    import copy
+    import dataclasses
+    import pickle
+
+    arm = TwoLinkArm(friction=FRICTION, armature=ARMATURE)
+    again = pickle.loads(pickle.dumps(arm))
+    assert again == arm and hash(again) == hash(arm) and again.parameter_names == arm.parameter_names
+    q, qd, tau = [0.1, 0.7], [0.3, -0.02], [1.0, -2.0]
+    assert again.forward_dynamics(q, qd, tau).tolist() == arm.forward_dynamics(q, qd, tau).tolist()
+    assert copy.deepcopy(arm).parameter_names == arm.parameter_names
+    assert dataclasses.replace(arm, me=1.5).base_parameters()[7:].tolist() == arm.base_parameters()[7:].tolist()
+    settings = {"joint1": {"viscous": 0.3}}
+    held = TwoLinkArm(friction=settings)
+    settings["joint1"]["viscous"] = 9.0  # the caller's later change does not reach the model
+    assert held.base_parameters()[-1] == 0.3
+
+
+def test_a_users_described_model_gets_friction_from_the_same_fields():
+    from dataclasses import dataclass, field
+
+    from balsi.models import DescribedModel
+
+    @dataclass(frozen=True)
+    class Wheel(DescribedModel):  # the pendulum's equations under another name and joint
+        m: float = 1.0
+        lc: float = 0.0
+        I: float = 0.3  # noqa: E741
+        g: float = 0.0
+        friction: object = field(default=None, kw_only=True)
+        coulomb_velocity: float = field(default=0.02, kw_only=True)
+        n_dof, parameter_names, equations, joint_names = 1, ("J", "mgl"), "balsi.models.pendulum_equations", ("axle",)
+
+    wheel = Wheel(friction={"axle": {"viscous": 0.5}})
+    assert wheel.parameter_names == ("J", "mgl", "axle_fv")
+    assert wheel.forward_dynamics([0.0], [2.0], [1.0]).tolist() == pytest.approx([(1.0 - 0.5 * 2.0) / 0.3])
+
+    @dataclass(frozen=True)
+    class Forgetful(Wheel):
+        def __post_init__(self):  # does not call DescribedModel's
+            pass
+
+    with pytest.raises(InvalidArgumentError, match="must call super"):
+        Forgetful(friction={"axle": {"viscous": 0.5}}).base_parameters()

@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from ..core.equations import flat_form, parse
+from ..core.errors import InvalidArgumentError
 from .euler_lagrange import EulerLagrangeModel
-from .friction import COULOMB_VELOCITY, FrictionLayout, friction_terms, regroup
+from .friction import COULOMB_VELOCITY, FrictionLayout, JointTable, friction_terms, regroup
 from .friction_equations import joint_friction
 
 if TYPE_CHECKING:
@@ -98,12 +99,16 @@ class _FrictionForms:
     ``n_rigid`` entries, plus the terms of :mod:`balsi.models.friction` (same signatures as
     :class:`_Forms`; ``c`` ends with v_c)."""
 
-    def __init__(self, base: _Forms, layout: FrictionLayout, n: int, n_params: int) -> None:
-        self.base, self.n, self.p, self.p0 = base, n, n_params, layout.n_rigid
+    def __init__(self, equations: str, layout: FrictionLayout, n: int, n_params: int) -> None:
+        self.args = (equations, layout, n, n_params)  # what pickling rebuilds it from (not the module)
+        self.base, self.n, self.p, self.p0 = _forms(equations), n, n_params, layout.n_rigid
         self.ia = layout.kept("ia")
         fv, fc = dict(layout.kept("fv")), dict(layout.kept("fc"))
         self.rates = [(j, fv.get(j, -1), fc.get(j, -1)) for j in sorted(set(fv) | set(fc))]
         self.vc = [layout.terms.coulomb_velocity]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _FrictionForms, self.args
 
     def _terms(self, qd: Any, theta: Any, j: int, kv: int, kc: int) -> list[float]:
         y = [0.0, 0.0]
@@ -188,6 +193,9 @@ class DescribedModel(EulerLagrangeModel):
             object.__setattr__(self, "joint_names", tuple(f"joint{i + 1}" for i in range(self.n_dof)))
         terms = friction_terms(self.joint_names, self.friction, self.armature, type(self).__name__,
                                self.coulomb_velocity)
+        for name in ("friction", "armature"):
+            if getattr(self, name) is not None:  # a frozen, hashable copy of the caller's mapping
+                object.__setattr__(self, name, JointTable(getattr(self, name)))
         if not terms.terms:
             return
         own = type(self).parameter_names
@@ -202,7 +210,7 @@ class DescribedModel(EulerLagrangeModel):
         set_ = object.__setattr__  # the built-in models are frozen dataclasses
         set_(self, "friction_layout", layout)
         set_(self, "parameter_names", tuple(own) + layout.names)
-        set_(self, "_fm", _FrictionForms(self._forms, layout, n, len(own) + len(layout.names)))
+        set_(self, "_fm", _FrictionForms(type(self).equations, layout, n, len(own) + len(layout.names)))
         units = getattr(type(self), "parameter_units", None)
         if units is not None:
             set_(self, "parameter_units", {**units, **layout.units(self.prismatic_joints)})
@@ -232,10 +240,18 @@ class DescribedModel(EulerLagrangeModel):
     def base_parameters(self) -> np.ndarray:
         """The true θ, from the fields named by the equations' ``PHYSICAL`` (and the friction
         terms' values, regrouped: :meth:`describe_base`)."""
+        self._check_attached()
         eq = self._eq
         theta = np.zeros(len(type(self).parameter_names))
         eq.base_parameters([float(getattr(self, k)) for k in eq.PHYSICAL], theta)
         return theta if self.friction_layout is None else self.friction_layout.theta(theta)
+
+    def _check_attached(self) -> None:
+        if self.friction_layout is None and (self.friction or self.armature):
+            raise InvalidArgumentError(
+                f"{type(self).__name__}: friction or armature is set but was never added to the model: its "
+                "__post_init__ must call super().__post_init__() (DescribedModel's)"
+            )
 
     def describe_base(self) -> dict[str, str]:
         """Each entry of θ as a combination of the equations' parameters and the friction terms.
@@ -360,6 +376,7 @@ class DescribedModel(EulerLagrangeModel):
         """
         from .kernels import equations_kernel, friction_kernel
 
+        self._check_attached()
         if self.friction_layout is not None:
             return friction_kernel(self.equations, self.friction_layout, self.n_dof, self.constants())
         return equations_kernel(self.equations, self.constants())

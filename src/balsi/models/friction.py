@@ -39,7 +39,7 @@ from .base_parameters import format_combination, reduce_columns
 from .friction_equations import joint_friction
 
 __all__ = [
-    "COULOMB_VELOCITY", "TERM_KINDS", "FRICTION_KEYS", "JointTerm", "FrictionTerms", "FrictionLayout",
+    "JointTable", "COULOMB_VELOCITY", "TERM_KINDS", "FRICTION_KEYS", "JointTerm", "FrictionTerms", "FrictionLayout",
     "friction_terms", "regroup", "check_coulomb_velocity",
 ]
 
@@ -53,6 +53,41 @@ FRICTION_KEYS = {"viscous": "fv", "coulomb": "fc"}
 _UNITS = {  # (revolute, prismatic)
     "ia": ("kg*m^2", "kg"), "fv": ("N*m*s/rad", "N*s/m"), "fc": ("N*m", "N"),
 }
+
+
+class JointTable(Mapping[str, Any]):
+    """An immutable, hashable copy of a friction or armature setting (tables nested as such).
+
+    A model keeps its settings in this form, so a frozen model stays hashable and a caller's
+    later change to the dictionary it passed does not reach the model.
+
+    Examples
+    --------
+    >>> t = JointTable({"joint1": {"viscous": 0.3}})
+    >>> t["joint1"]["viscous"], t == {"joint1": {"viscous": 0.3}}, hash(t) == hash(JointTable(t))
+    (0.3, True, True)
+    """
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        self._data = {k: JointTable(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Any:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self._data.items())))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self.items()) == dict(other.items())
+
+    def __repr__(self) -> str:
+        return repr({k: dict(v) if isinstance(v, JointTable) else v for k, v in self._data.items()})
 
 
 @dataclass(frozen=True)
