@@ -64,8 +64,13 @@ def test_friction_and_armature_parameters_map_to_the_python_model(fmus, v):
     t = np.linspace(0.0, 5.0, 101)
     ref = python_reference(arm, x0, 5.0, t)
     plain = python_reference(TwoLinkArm(), x0, 5.0, t)
+    rng = np.random.default_rng(21)
     with load(fmus.path("TwoLinkArm", v), "me", start_values=values) as block:
         res = balsi.simulate(block, x0, 5.0, inputs=torque, t_eval=t, rtol=1e-12, atol=1e-13)
+        for _ in range(100):  # the FMU's C right-hand side at random states
+            x, u = np.concatenate((rng.normal(0, 2, 2), rng.normal(0, 0.1, 2))), rng.normal(0, 5, 2)
+            want = np.concatenate((x[2:], arm.forward_dynamics(x[:2], x[2:], u)))
+            np.testing.assert_allclose(block.updfcn(5.0, x, u, None), want, rtol=1e-12, atol=1e-12)
     assert np.max(np.abs(res.x - ref.x)) <= 1e-7
     assert np.max(np.abs(plain.x - ref.x)) > 0.1  # the terms matter
 
