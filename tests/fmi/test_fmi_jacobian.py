@@ -89,3 +89,16 @@ def test_control_linearize_of_the_fmu_block_uses_its_jacobian(fmus, jac_true):
     J = np.array(jac_true(*x, *u), dtype=float)
     assert np.allclose(np.hstack([lin.A, lin.B]), J, rtol=1e-11, atol=1e-11)
     assert np.allclose(np.hstack([fd.A, fd.B]), J, rtol=1e-7, atol=1e-7)
+
+
+def test_directional_derivatives_with_friction_and_armature_equal_central_differences(fmus):
+    values = dict(ia1=0.05, ia2=0.02, fv1=0.3, fv2=0.1, fc1=0.2, fc2=0.15, coulomb_velocity=0.5)
+    rng = np.random.default_rng(4)
+    with load(fmus.path("TwoLinkArm", "3.0"), "me", start_values=values) as arm:
+        for _ in range(5):
+            x, u = np.concatenate((rng.uniform(-2.0, 2.0, 2), rng.uniform(-0.5, 0.5, 2))), rng.uniform(-20, 20, 2)
+            dd = fmu_jacobian(arm, 0.0, x, u)
+            fd = fmu_jacobian(arm, 0.0, x, u, method="fd")
+            assert dd.method == "directional"
+            np.testing.assert_allclose(np.hstack([dd.A, dd.B]), np.hstack([fd.A, fd.B]), rtol=1e-6, atol=1e-6)
+            assert abs(dd.A[2, 2]) > 0.1  # the friction's slope is in d(qdd1)/d(qd1)
