@@ -1,0 +1,96 @@
+"""The model-C interface (balsi.fmi.model_c): the generated C against the Python models."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from balsi.core import FMUError
+from balsi.fmi.model_c import MODEL_HEADER, model_sources
+from balsi.models import Pendulum, TwoLinkArm
+
+from support.model_cases import UserPendulum
+
+_ARRAY = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wpedantic", "-Wshadow", "-Wconversion", "-fPIC",
+          "-shared"]
+
+
+class ModelC:
+    """A model's C sources compiled into a shared library, called through ctypes."""
+
+    def __init__(self, model, tmp_path):
+        if shutil.which("gcc") is None:
+            pytest.skip("gcc is not installed")
+        self.model = model
+        sources = model_sources(model)
+        for name, text in sources.items():
+            (tmp_path / name).write_text(text)
+        # a reader of the header's arrays, so the test sees the values the C compiler parsed
+        (tmp_path / "read_arrays.c").write_text(
+            f'#include "{MODEL_HEADER}"\n'
+            "int balsi_test_n(int k) { return k == 0 ? BALSI_N_DOF : k == 1 ? BALSI_N_THETA : BALSI_N_CONST; }\n"
+            "void balsi_test_arrays(double *c, double *theta) {\n"
+            "    int i;\n    for (i = 0; i < BALSI_N_CONST; i++) c[i] = BALSI_CONSTANTS[i];\n"
+            "    for (i = 0; i < BALSI_N_THETA; i++) theta[i] = BALSI_THETA_TRUE[i];\n}\n"
+        )
+        c_files = [str(tmp_path / n) for n in sorted(sources) if n.endswith(".c")] + [str(tmp_path / "read_arrays.c")]
+        lib = tmp_path / "libmodel.so"
+        subprocess.run(["gcc", *_FLAGS, *c_files, "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
+        self.lib = ctypes.CDLL(str(lib))
+        self.lib.balsi_mass_and_bias.argtypes = [_ARRAY] * 6
+        self.lib.balsi_momentum_equation.argtypes = [_ARRAY] * 5
+        self.lib.balsi_test_arrays.argtypes = [_ARRAY] * 2
+        self.n, self.p, self.k = (self.lib.balsi_test_n(i) for i in range(3))
+        self.c, self.theta_true = np.zeros(max(self.k, 1)), np.zeros(self.p)
+        self.lib.balsi_test_arrays(self.c, self.theta_true)
+
+    def mass_and_bias(self, q, qd, theta):
+        M, b = np.zeros((self.n, self.n)), np.zeros(self.n)
+        self.lib.balsi_mass_and_bias(np.array(q, float), np.array(qd, float), np.array(theta, float), self.c, M, b)
+        return M, b
+
+    def momentum_equation(self, q, qd, tau):
+        W = np.zeros((2 * self.n, self.p + 1))
+        self.lib.balsi_momentum_equation(np.array(q, float), np.array(qd, float), np.array(tau, float), self.c, W)
+        return W
+
+
+def close(a, b, rtol=1e-12):
+    """Relative agreement on the scale of the larger array (entries may be exact zeros)."""
+    scale = max(np.max(np.abs(a)), np.max(np.abs(b)), 1e-300)
+    return np.max(np.abs(np.asarray(a) - np.asarray(b))) <= rtol * scale
+
+
+@pytest.mark.parametrize("model", [TwoLinkArm(), TwoLinkArm(gravity_sign=1, delta_e=0.3), Pendulum()],
+                         ids=["paper-arm", "arm-delta", "pendulum"])
+def test_described_model_c_is_its_equations(model, tmp_path):
+    lib = ModelC(model, tmp_path)
+    assert (lib.n, lib.p, lib.k) == (model.n_dof, model.n_params, len(model.constants()))
+    assert np.array_equal(lib.theta_true, model.base_parameters())  # exact: the literals round-trip
+    assert np.array_equal(lib.c[: lib.k], model.constants())
+    rng = np.random.default_rng(3)
+    n = model.n_dof
+    for _ in range(20):
+        q, qd, tau = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-5, 5, n)
+        theta = model.base_parameters() * rng.uniform(0.5, 1.5, model.n_params)
+        M, b = lib.mass_and_bias(q, qd, theta)
+        # independent of the equations' own forms: M from inverse dynamics at q̇ = 0, and
+        # the bias from python's C(q, q̇) q̇ + G(q)
+        assert close(M, model.mass_matrix(q, theta))
+        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+        W = lib.momentum_equation(q, qd, tau)
+        assert close(W[:n, :-1], model.momentum_regressor(q, qd))
+        assert close(W[n:, :-1], -model.momentum_rate_regressor(q, qd))
+        assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
+        # the momentum form's meaning: Y_M θ = M q̇
+        assert close(W[:n, :-1] @ theta, M @ qd)
+
+
+def test_a_python_only_model_has_no_c_form():
+    with pytest.raises(FMUError, match=r"UserPendulum has no C form.*DescribedModel.*RigidBodyModel"):
+        model_sources(UserPendulum())
