@@ -94,3 +94,67 @@ def test_described_model_c_is_its_equations(model, tmp_path):
 def test_a_python_only_model_has_no_c_form():
     with pytest.raises(FMUError, match=r"UserPendulum has no C form.*DescribedModel.*RigidBodyModel"):
         model_sources(UserPendulum())
+
+
+def _robots():
+    from balsi.models import robots
+
+    yield "three-link", lambda: robots.load_robot("three_link_spatial")
+    ur5_payload = lambda: robots.load_robot("ur5_like").with_payload(  # noqa: E731 - as the ur5-payload scenario
+        "tool0", 2.0, [0.01, 0.0, 0.05], [4e-3, 5e-3, 2e-3]).with_unknown(["payload"])
+    yield "ur5-payload", ur5_payload
+    yield "ur5-erd-payload", lambda: robots.load_robot("ur5").with_payload("tool0", 1.5, [0.0, 0.02, 0.04],
+                                                                            [3e-3, 2e-3, 4e-3])
+    yield "panda", lambda: robots.load_robot("panda")
+
+
+ROBOTS = dict(_robots())
+
+
+@pytest.mark.filterwarnings("ignore:.*joint friction is ignored")
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_path):
+    pin = pytest.importorskip("pinocchio")
+    from balsi.models import robots
+
+    if name.startswith(("ur5-erd", "panda")) and "panda" not in robots.available_robots():
+        pytest.skip("example-robot-data is not installed")
+    from balsi.models import rigid_body_kernels as rbk
+
+    model = ROBOTS[name]()
+    lib = ModelC(model, tmp_path)
+    kernel = model.model_kernel()
+    c = np.asarray(kernel.constants)
+    assert (lib.n, lib.p, lib.k) == (model.n_dof, model.n_params, c.size)
+    assert np.array_equal(lib.c, c) and np.array_equal(lib.theta_true, model.base_parameters())
+    physical = model.physical_model()
+    data = physical.createData()
+    rng = np.random.default_rng(11)
+    n, theta_true = model.n_dof, model.base_parameters()
+    for _ in range(10):
+        q, qd, tau = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
+        qp = model.pinocchio_configuration(q)
+        # at the true parameters, pinocchio on the physical model (payload folded into its link)
+        M, b = lib.mass_and_bias(q, qd, theta_true)
+        assert close(M, pin.crba(physical, data, qp)) and close(M, M.T, 0.0)
+        assert close(b, pin.rnea(physical, data, qp, qd, np.zeros(n)))
+        W = lib.momentum_equation(q, qd, tau)
+        C = pin.computeCoriolisMatrix(physical, data, qp, qd)
+        G = pin.computeGeneralizedGravity(physical, data, qp)
+        assert close(W[:n, :-1] @ theta_true, M @ qd)
+        assert close(-W[n:, :-1] @ theta_true, C.T @ qd - G)
+        assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
+        # the Python path's regressors (pinocchio's) and the numba kernels, entry by entry
+        assert close(W[:n, :-1], model.momentum_regressor(q, qd))
+        assert close(W[n:, :-1], -model.momentum_rate_regressor(q, qd))
+        Wk = np.zeros_like(W)
+        rbk.momentum_equation(q, qd, tau, c, Wk)
+        assert close(W, Wk)
+        # any θ (not physical): the kernels, and the Python path's regressor forms
+        theta = theta_true * rng.uniform(0.5, 1.5, model.n_params) + rng.normal(0, 0.01, model.n_params)
+        M, b = lib.mass_and_bias(q, qd, theta)
+        Mk, bk = np.zeros((n, n)), np.zeros(n)
+        rbk.mass_and_bias(q, qd, theta, c, Mk, bk)
+        assert close(M, Mk) and close(b, bk)
+        assert close(M, model.mass_matrix(q, theta))
+        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
