@@ -10,9 +10,17 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import add_overwrite_argument, floats, gain, names, output_folder
+from .options import (
+    add_overwrite_argument,
+    add_scenario_arguments,
+    floats,
+    gain,
+    names,
+    output_folder,
+    scenario_from_args,
+)
 
-__all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
+__all__ = ["register", "run_build", "run_export", "run_export_plant", "run_export_loop", "run_check"]
 
 
 def _positive(text: str) -> float:
@@ -161,6 +169,8 @@ def register(sub: Any) -> None:
     _add_controller_options(e)
     e.set_defaults(func=run_export)
 
+    _register_export_plant(actions)
+
     lp = actions.add_parser(
         "export-loop",
         help="write the closed loop (arm FMU + controller FMU, connections, parameters) as DIR/BaLSILoop.ssp",
@@ -202,6 +212,69 @@ def register(sub: Any) -> None:
     c.add_argument("--load", action="store_true",
                    help="also load the FMU and instantiate it (runs its shared library's code)")
     c.set_defaults(func=run_check)
+
+
+def _register_export_plant(actions: Any) -> None:
+    ep = actions.add_parser(
+        "export-plant",
+        help="write a scenario's plant (a built-in model or any URDF robot) as FMUs (FMI 2.0 and 3.0, ME + CS)",
+        description="Write the scenario's plant as DIR/<NAME>-fmi2.fmu and -fmi3.fmu, each with Model Exchange and "
+        "Co-Simulation: inputs tau{i}, outputs q{i}, qd{i} (start values: the scenario's [initial]) and "
+        "tau{i}_applied (the torque held over the last step), the true base parameters as parameters. "
+        "Compiled C, self-contained, with its sources.",
+        formatter_class=_Help,
+    )
+    add_scenario_arguments(ep)
+    _add_build_options(ep)
+    ep.add_argument("--name", default=None,
+                    help="the FMU's model name, a C identifier (default: the scenario's name in CamelCase + Plant)")
+    ep.add_argument("--cs-step", type=_positive, default=1e-3,
+                    help="largest step of the co-simulation interface's internal RK4 integrator [s]")
+    ep.set_defaults(func=run_export_plant)
+
+
+def _scenario_plant(sc: Any) -> tuple[Any, Any, Any]:
+    """The scenario's plant model and its initial q, q̇."""
+    from ..core.errors import ScenarioError
+    from ..scenario.build import make_model
+
+    if sc.plant.kind == "fmu":
+        raise ScenarioError("plant: expected a model or a URDF robot to export, got an FMU (it is one already)")
+    model = make_model(sc.plant, "plant", trust=sc.trusted)
+    n = getattr(model, "n_dof", None)
+    if n is None:
+        raise ScenarioError(f"plant.factory: expected an EulerLagrangeModel to export, got {type(model).__name__}")
+    q0 = list(sc.initial.q) or [0.0] * n
+    qd0 = list(sc.initial.qd) or [0.0] * n
+    return model, q0, qd0
+
+
+def run_export_plant(args: argparse.Namespace) -> int:
+    """Execute ``balsi fmu export-plant``.
+
+    Examples
+    --------
+    >>> from balsi.cli import main
+    >>> main(["fmu", "export-plant", "three-link", "--out", "out"])  # doctest: +SKIP
+    wrote out/ThreeLinkPlant-fmi2.fmu
+    wrote out/ThreeLinkPlant-fmi3.fmu
+    0
+    """
+    from ..core.files import check_new_files
+    from ..fmi.build import fmu_filename
+    from ..fmi.export_plant import export_plant, plant_name
+
+    sc = scenario_from_args(args)
+    model, q0, qd0 = _scenario_plant(sc)
+    name = args.name or plant_name(sc.name)
+    check_new_files(args.out, [fmu_filename(name, v) for v in args.fmi_version], overwrite=args.overwrite)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = export_plant(model, args.out, q0=q0, qd0=qd0, name=name, fmi_versions=args.fmi_version,
+                               cs_step=args.cs_step, **_build_kwargs(args))
+    _show_warnings(caught)
+    _report(results, args.quiet)
+    return 0
 
 
 def _report(results: list[Any], quiet: bool) -> None:

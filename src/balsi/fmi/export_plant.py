@@ -48,17 +48,25 @@ _UNITS = {
 _THETA_UNITS = {"kg": "kg", "kg*m": "kg.m", "kg*m^2": "kg.m2"}
 
 
-def plant_name(model: Any) -> str:
-    """The default FMU name of a model's plant: its name in CamelCase, then ``Plant``.
+def plant_name(source: Any) -> str:
+    """The default FMU name of a plant: a name (a scenario's) or a model's, in CamelCase, then ``Plant``.
+
+    Parameters
+    ----------
+    source : str or EulerLagrangeModel
+        A name, or a model (a robot's URDF name, else the model's class name).
 
     Examples
     --------
     >>> from balsi.models import Pendulum, robots
-    >>> plant_name(Pendulum()), plant_name(robots.load_robot("ur5_like"))
-    ('PendulumPlant', 'Ur5LikePlant')
+    >>> plant_name(Pendulum()), plant_name(robots.load_robot("ur5_like")), plant_name("ur5-payload")
+    ('PendulumPlant', 'Ur5LikePlant', 'Ur5PayloadPlant')
     """
-    pin_model = getattr(model, "_model", None)
-    base = str(pin_model.name) if pin_model is not None and hasattr(pin_model, "name") else type(model).__name__
+    if isinstance(source, str):
+        base = source
+    else:
+        robot = getattr(source, "pinocchio_model", None) if hasattr(type(source), "pinocchio_model") else None
+        base = str(robot.name) if robot is not None else type(source).__name__
     parts = [p for p in re.split(r"[^A-Za-z0-9]+", base) if p]
     name = "".join(p[0].upper() + p[1:] for p in parts) or "Model"
     if name[0].isdigit():

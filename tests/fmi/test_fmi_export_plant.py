@@ -1,0 +1,172 @@
+"""balsi fmu export-plant: a scenario's plant as FMUs, validated, simulated by fmpy against balsi's plant block."""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+import balsi
+from balsi.cli import main
+from balsi.core import FMUError, InvalidArgumentError
+from balsi.fmi import load
+from balsi.fmi.build import WINDOWS_CC
+from balsi.fmi.export_plant import export_plant
+from balsi.models import Pendulum, TwoLinkArm
+from balsi.scenario import load_scenario
+from balsi.scenario.build import make_model
+
+from support.model_cases import UserPendulum
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+
+SCENARIOS = {"three-link": "ThreeLinkPlant", "ur5-payload": "Ur5PayloadPlant"}
+VERSIONS = ("2.0", "3.0")
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """Both scenarios' plants exported through the CLI, FMI 2.0 and 3.0 (with Windows DLLs when mingw is here)."""
+    out = tmp_path_factory.mktemp("plants")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a compiler warning fails the export here
+        for scenario in SCENARIOS:
+            assert main(["fmu", "export-plant", scenario, "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _path(folder, scenario, v):
+    return folder / f"{SCENARIOS[scenario]}-fmi{v[0]}.fmu"
+
+
+def _plant(scenario):
+    sc = load_scenario(scenario)
+    return make_model(sc.plant, "plant"), np.array(sc.initial.q), np.array(sc.initial.qd)
+
+
+def test_every_exported_plant_validates_with_both_interfaces_and_its_binaries(exported):
+    for scenario in SCENARIOS:
+        model, _, _ = _plant(scenario)
+        for v in VERSIONS:
+            path = _path(exported, scenario, v)
+            assert validate_fmu(str(path)) == [], path.name
+            md = read_model_description(str(path))
+            assert md.modelExchange is not None and md.coSimulation is not None
+            n = model.n_dof
+            names = {sv.name: sv for sv in md.modelVariables}
+            assert [names[f"tau{i + 1}"].causality for i in range(n)] == ["input"] * n
+            for i in range(n):
+                assert names[f"q{i + 1}"].causality == names[f"qd{i + 1}"].causality == "output"
+                assert names[f"tau{i + 1}_applied"].causality == "output"
+            for p, value in zip(model.parameter_names, model.base_parameters(), strict=True):
+                assert names[p].causality == "parameter" and float(names[p].start) == value
+            with zipfile.ZipFile(path) as zf:
+                members = zf.namelist()
+            assert "sources/rigid_body.c" in members and "sources/balsi_model.h" in members
+            windows = "binaries/win64/" if v == "2.0" else "binaries/x86_64-windows/"
+            if shutil.which(WINDOWS_CC):
+                assert any(m.startswith(windows) and m.endswith(".dll") for m in members), members
+
+
+def test_start_values_are_the_scenarios_initial_state(exported):
+    model, q0, qd0 = _plant("ur5-payload")
+    md = read_model_description(str(_path(exported, "ur5-payload", "3.0")))
+    start = {sv.name: sv.start for sv in md.modelVariables}
+    assert [float(start[f"q{i + 1}"]) for i in range(6)] == q0.tolist()
+    assert [float(start[f"qd{i + 1}"]) for i in range(6)] == qd0.tolist()
+
+
+def _balsi_reference(model, q0, qd0, tau, horizon, t_eval):
+    res = balsi.simulate(model.plant(name="plant"), {"plant": np.concatenate([q0, qd0])}, horizon, inputs=tau,
+                         t_eval=t_eval, rtol=1e-11, atol=1e-12)
+    n = model.n_dof
+    return np.column_stack([res.output(f"q{i + 1}") for i in range(n)] + [res.output(f"qd{i + 1}") for i in range(n)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+@pytest.mark.parametrize("v", VERSIONS)
+def test_fmpy_simulates_the_exported_plant_as_balsis_plant_block(exported, scenario, v):
+    model, q0, qd0 = _plant(scenario)
+    n = model.n_dof
+    # gravity compensation plus a push of about 1 rad/s² per joint: a smooth swing
+    tau = model.gravity(q0) + model.mass_matrix(q0) @ np.linspace(1.0, -1.0, n)
+    horizon, dt = 1.0, 0.05
+    t_eval = np.linspace(0.0, horizon, 21)
+    ref = _balsi_reference(model, q0, qd0, tau, horizon, t_eval)
+    assert np.ptp(ref[:, :n], axis=0).max() > 0.05  # it moved
+    start = {f"tau{i + 1}": float(tau[i]) for i in range(n)}
+    names = [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
+    path = str(_path(exported, scenario, v))
+    me = simulate_fmu(path, fmi_type="ModelExchange", start_values=start, stop_time=horizon, output_interval=dt,
+                      relative_tolerance=1e-11, solver="CVode")
+    cs = simulate_fmu(path, fmi_type="CoSimulation", start_values=start, stop_time=horizon, output_interval=dt)
+    # fmpy's CVODE at rtol 1e-11 (its error dominates); the FMU's RK4 at h = 1 ms (error ~ h^4)
+    for res, tol in ((me, 1e-6), (cs, 1e-7)):
+        assert np.allclose(res["time"], t_eval)
+        got = np.column_stack([res[nm] for nm in names])
+        assert np.max(np.abs(got - ref)) <= tol
+        for i in range(n):
+            assert np.all(res[f"tau{i + 1}_applied"] == tau[i])
+    # the same Model Exchange FMU under balsi's integrator and tolerances: the right-hand sides agree
+    with load(path, "me", name="plant") as block:
+        res = balsi.simulate(block, None, horizon, inputs=tau, t_eval=t_eval, rtol=1e-11, atol=1e-12)
+    got = np.column_stack([res.output(nm) for nm in names])
+    assert np.max(np.abs(got - ref)) <= 1e-10
+
+
+def test_the_two_link_export_matches_the_hand_written_arm_fmu(tmp_path):
+    """Two C sources of the same arm: the generic plant with the translated equations, and TwoLinkArm/model.c."""
+    from balsi.fmi import build_fmu
+
+    start = {"q1": 0.1, "q2": 0.5, "qd1": -0.4, "qd2": 0.2}
+    [generic] = export_plant(TwoLinkArm(), tmp_path, q0=[0.1, 0.5], qd0=[-0.4, 0.2], fmi_versions=["2.0"],
+                             windows=False)
+    hand = build_fmu("TwoLinkArm", tmp_path, "2.0", start_values=start, windows=False)
+    inputs = {"tau1": 3.0, "tau2": -1.0}
+    runs = [simulate_fmu(str(p), fmi_type="ModelExchange", start_values=inputs, stop_time=2.0, output_interval=0.1,
+                         relative_tolerance=1e-11) for p in (generic.path, hand.path)]
+    for name in start:
+        assert np.max(np.abs(runs[0][name] - runs[1][name])) <= 1e-7
+    assert np.ptp(runs[0]["q1"]) > 0.1
+
+
+def test_a_mass_matrix_that_is_not_positive_definite_is_refused_at_initialisation(tmp_path):
+    [res] = export_plant(Pendulum(), tmp_path, q0=[0.3], fmi_versions=["3.0"], windows=False)
+    assert simulate_fmu(str(res.path), stop_time=0.1)["q1"][0] == 0.3
+    with pytest.raises(Exception, match="(?i)error|failed"):
+        simulate_fmu(str(res.path), start_values={"J": -1.0}, stop_time=0.1)
+
+
+def test_bad_arguments_are_typed_errors(tmp_path):
+    with pytest.raises(FMUError, match="UserPendulum has no C form"):
+        export_plant(UserPendulum(), tmp_path)
+    with pytest.raises(InvalidArgumentError, match="q0"):
+        export_plant(Pendulum(), tmp_path, q0=[0.1, 0.2])
+    with pytest.raises(InvalidArgumentError, match="qd0 must be finite"):
+        export_plant(Pendulum(), tmp_path, qd0=[float("nan")])
+    with pytest.raises(InvalidArgumentError, match="name: expected a C identifier"):
+        export_plant(Pendulum(), tmp_path, name="1 plant")
+    with pytest.raises(InvalidArgumentError, match="cs_step"):
+        export_plant(Pendulum(), tmp_path, cs_step=0.0)
+    with pytest.raises(InvalidArgumentError, match="model: expected an EulerLagrangeModel"):
+        export_plant("pendulum", tmp_path)
+    assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_cli_exports_a_scenario_and_refuses_an_fmu_plant(tmp_path, capsys):
+    assert main(["fmu", "export-plant", "pendulum", "--out", str(tmp_path), "--fmi-version", "2",
+                 "--set", "initial.q=[0.4]"]) == 0
+    assert "PendulumPlant-fmi2.fmu" in capsys.readouterr().out
+    md = read_model_description(str(tmp_path / "PendulumPlant-fmi2.fmu"))
+    assert float({v.name: v.start for v in md.modelVariables}["q1"]) == 0.4
+    assert main(["fmu", "export-plant", "pendulum", "--out", str(tmp_path), "--fmi-version", "2"]) == 2
+    assert "already holds PendulumPlant-fmi2.fmu" in capsys.readouterr().err  # no silent overwrite
+    assert main(["fmu", "export-plant", "paper-fmu", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "balsi fmu: error: plant: expected a model or a URDF robot" in err
