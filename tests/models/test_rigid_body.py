@@ -353,10 +353,14 @@ def test_example_robot_data_robots(name):
     pm = model.physical_model()
     pd = pm.createData()
     beta = model.base_parameters()
+    # The Panda's <dynamics damping> is viscous friction: pinocchio's URDF reader puts it in
+    # model.damping (and Coulomb friction in model.friction), which its dynamics leave out.
+    assert (name == "panda") == bool(model.friction)
     for q, v in random_states(model, 50, seed=13):
         M, C, g = pinocchio_terms(pm, pd, q, v)
+        friction = pm.damping * v + pm.friction * np.tanh(v / model.coulomb_velocity)
         np.testing.assert_allclose(model.momentum_regressor(q, v) @ beta, M @ v, atol=1e-10)
-        np.testing.assert_allclose(model.momentum_rate_regressor(q, v) @ beta, C.T @ v - g, atol=1e-10)
+        np.testing.assert_allclose(model.momentum_rate_regressor(q, v) @ beta, C.T @ v - g - friction, atol=1e-10)
 
 
 # -- bad input ---------------------------------------------------------------------------

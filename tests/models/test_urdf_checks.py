@@ -1,4 +1,4 @@
-"""URDF files that pinocchio's reader would load wrongly: refused (or warned about) by name."""
+"""URDF files that pinocchio's reader would load wrongly: refused by name."""
 
 from __future__ import annotations
 
@@ -115,10 +115,35 @@ def test_a_nan_origin_is_refused(tmp_path):
         RigidBodyModel.from_urdf(path)
 
 
-def test_joint_friction_is_reported_as_ignored(tmp_path):
-    path = two_link(tmp_path, joint2_extra='<dynamics damping="0.5" friction="0"/>')
-    with pytest.warns(UserWarning, match=r"joint friction is ignored \(joint2 damping=0.5\)"):
+def test_joint_dynamics_are_the_joints_friction(tmp_path):
+    # damping is viscous, friction Coulomb; a zero value declares no term.
+    model = RigidBodyModel.from_urdf(two_link(tmp_path, joint2_extra='<dynamics damping="0.5" friction="0"/>'))
+    assert model.friction == {"joint2": {"viscous": 0.5}}
+    assert model.standard_parameter_names[-1] == "joint2.fv" and model.parameter_names[-1] == "joint2_fv"
+
+
+@pytest.mark.parametrize("attr, text, match", [
+    ("damping", "-0.1", r"joint 'joint2': <dynamics> damping expected a finite number >= 0, got '-0.1'"),
+    ("friction", "nan", r"joint 'joint2': <dynamics> friction expected a finite number, got 'nan'"),
+    ("damping", "x", r"joint 'joint2': <dynamics> damping expected a finite number, got 'x'"),
+])
+def test_bad_joint_dynamics_are_refused(tmp_path, attr, text, match):
+    with pytest.raises(InvalidArgumentError, match=match):
+        RigidBodyModel.from_urdf(two_link(tmp_path, joint2_extra=f'<dynamics {attr}="{text}"/>'))
+
+
+def test_friction_on_a_fixed_joint_is_refused_and_a_locked_joints_is_dropped(tmp_path):
+    path = two_link(tmp_path, joint2_extra='<dynamics damping="0.5"/>')
+    tool = ('<joint name="tool" type="fixed"><parent link="link2"/><child link="tool0"/>'
+            '<dynamics friction="{f}"/></joint><link name="tool0"/></robot>')
+    text = path.read_text()
+    path.write_text(text.replace("</robot>", tool.format(f="0.0")))
+    assert RigidBodyModel.from_urdf(path).friction == {"joint2": {"viscous": 0.5}}  # a zero is harmless
+    path.write_text(text.replace("</robot>", tool.format(f="0.2")))
+    with pytest.raises(InvalidArgumentError, match=r"joint 'tool': <dynamics> friction='0.2' on a fixed joint"):
         RigidBodyModel.from_urdf(path)
+    path.write_text(text)
+    assert RigidBodyModel.from_urdf(path, locked_joints=["joint2"]).friction == {}
 
 
 def test_a_joint_that_moves_no_mass_is_refused(tmp_path):

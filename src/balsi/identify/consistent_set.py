@@ -6,7 +6,8 @@ pseudo-inertia
 
     J_k(π_k) = [[½ tr(Ī) 1 − Ī, h], [hᵀ, m]]  =  ∫ [x; 1][x; 1]ᵀ dm
 
-is positive semidefinite (Wensing, Kim and Slotine, 2017). J_k ⪰ ε·1 with ε > 0 keeps every
+is positive semidefinite (Wensing, Kim and Slotine, 2017). The joints' friction and armature
+coefficients, standard parameters after the bodies', are ≥ 0. J_k ⪰ ε·1 with ε > 0 keeps every
 body a genuine three-dimensional body; then M(q) ≻ 0 for every q. On the model's base
 parameters β = K π the set is the projection
 
@@ -129,7 +130,9 @@ class PhysicallyConsistentSet(ParameterSet):
             i = names.index(key)
             lo[i], hi[i] = a, b
         self.lower, self.upper = lo, hi
-        nominal = model.standard_parameters().reshape(-1, 10)[:, 0]
+        n_body = 10 * len(model.body_names)  # then the joint terms (friction, armature)
+        self._joint_terms = np.arange(n_body, self._n_std)
+        nominal = model.standard_parameters()[:n_body].reshape(-1, 10)[:, 0]
         self.body_margins = np.where(nominal > 0.0, margin, 0.0)
         # Membership: the largest t ≤ ε with J_k ⪰ t·1 for some π with K π = β.
         self._beta = cp.Parameter(self.dimension)
@@ -150,6 +153,8 @@ class PhysicallyConsistentSet(ParameterSet):
                 cons.append(S >> 0)
             else:
                 cons.append(S - (float(eps) if floor is None else floor) * np.eye(4) >> 0)
+        if self._joint_terms.size:  # no negative friction or rotor inertia
+            cons.append(pi[self._joint_terms] >= 0.0)
         lo = np.flatnonzero(np.isfinite(self.lower))
         hi = np.flatnonzero(np.isfinite(self.upper))
         if lo.size:

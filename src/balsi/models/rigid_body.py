@@ -36,12 +36,16 @@ from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, MissingDependencyError
 from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
+from .rigid_body_joints import COULOMB_VELOCITY, JOINT_KINDS, JointTerms
 from .urdf_checks import check_urdf
 
 if TYPE_CHECKING:
     from .kernels import ModelKernel
 
-__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "transform_standard_parameters"]
+__all__ = [
+    "RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "COULOMB_VELOCITY",
+    "transform_standard_parameters",
+]
 
 #: Names of the ten standard parameters of a body, in pinocchio's order.
 STANDARD_SUFFIXES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -179,6 +183,12 @@ class RigidBodyModel(EulerLagrangeModel):
     ``unknown=`` to :class:`~balsi.identify.BaLSIIdentifier`, which then moves the known
     part of the dynamics to the right-hand side.
 
+    Joint friction and armature (:mod:`balsi.models.rigid_body_joints`) are standard parameters
+    too, after the bodies': ``"{joint}.ia"``, ``"{joint}.fv"``, ``"{joint}.fc"`` (base names
+    ``{joint}_ia`` ...), for the terms the URDF or the keywords declare. The plant is
+    (M + I_a) q̈ + C q̇ + G + F_v q̇ + F_c tanh(q̇ / v_c) = τ. An armature that cannot be told
+    apart from a link's inertia (the first joint's, about a fixed axis) is grouped onto it.
+
     Joint coordinates: one per joint, the angle (rad) of a revolute or continuous joint, the
     displacement (m) of a prismatic one, in pinocchio's joint order (:attr:`joint_names`).
 
@@ -193,6 +203,9 @@ class RigidBodyModel(EulerLagrangeModel):
     link_names : sequence of str, optional
         Name of each joint's child body (default: the first body frame on each joint, or the
         joint's name when the model has no frames).
+    friction, armature, coulomb_velocity
+        Joint friction and armature, over the model's ``damping``, ``friction`` and
+        ``armature`` fields (see :meth:`from_urdf`).
 
     Raises
     ------
@@ -217,6 +230,9 @@ class RigidBodyModel(EulerLagrangeModel):
         payloads: Sequence[Payload] = (),
         unknown: Sequence[str] | None = None,
         link_names: Sequence[str] | None = None,
+        friction: Mapping[str, Mapping[str, float]] | None = None,
+        armature: Mapping[str, float] | None = None,
+        coulomb_velocity: float = COULOMB_VELOCITY,
     ) -> None:
         pin = _pinocchio()
         if not isinstance(model, pin.Model):
@@ -263,6 +279,12 @@ class RigidBodyModel(EulerLagrangeModel):
             pis.append(pi_pl)
             combined = np.asarray(physical.inertias[joint].toDynamicParameters()) + T @ pi_pl
             physical.inertias[joint] = pin.Inertia.FromDynamicParameters(combined)
+        # Joint friction and armature: the model's own fields, overridden by the keywords.
+        self._joints = _joint_terms(model, self.joint_names, self._prismatic, friction, armature, coulomb_velocity)
+        names += list(self._joints.names)
+        pis.append(np.array(self._joints.values, dtype=float))
+        for target in (self._model, self._model0, physical):  # pinocchio's own fields hold them too
+            target.armature, target.damping, target.friction = self._joints.vectors()
         self._physical = physical
         self._physical_data = physical.createData()
         _check_moves_mass(pin, physical, self._physical_data, self.joint_names)
@@ -270,6 +292,7 @@ class RigidBodyModel(EulerLagrangeModel):
         self.body_names = tuple(bodies) + tuple(pl.name for pl in self.payloads)
         self._pi = np.concatenate(pis)
         self._n_bodies = nb
+        units = [u for _ in self.body_names for u in STANDARD_UNITS] + list(self._joints.units)
 
         # Base parameters, reduced group by group (unknown standard parameters first).
         p_std = len(names)
@@ -277,7 +300,7 @@ class RigidBodyModel(EulerLagrangeModel):
             groups = [list(range(p_std))]
             self._unknown_standard: tuple[str, ...] = ()
         else:
-            unk = _expand_standard(unknown, names, self.body_names)
+            unk = _expand_standard(unknown, names, self.body_names, self._joints)
             groups = [unk, [i for i in range(p_std) if i not in unk]]
             self._unknown_standard = tuple(names[i] for i in unk)
         n_samples = max(12, math.ceil(3 * p_std / (2 * self.n_dof)))
@@ -291,7 +314,7 @@ class RigidBodyModel(EulerLagrangeModel):
             base_names = [f"{n}_{i}" for i, n in enumerate(base_names)]
         self.parameter_names = tuple(base_names)
         # A base parameter is its pivot standard parameter plus others times lengths: the pivot's unit.
-        self.parameter_units = {b: STANDARD_UNITS[j % 10] for b, j in zip(base_names, reduction.independent)}
+        self.parameter_units = {b: units[j] for b, j in zip(base_names, reduction.independent)}
         n_unknown = sum(1 for j in reduction.independent if unknown is not None and j in groups[0])
         if unknown is not None and n_unknown == 0:
             raise InvalidArgumentError(
@@ -310,8 +333,14 @@ class RigidBodyModel(EulerLagrangeModel):
         *,
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
         locked_joints: Sequence[str] | Mapping[str, float] = (),
+        friction: Mapping[str, Mapping[str, float]] | None = None,
+        armature: Mapping[str, float] | None = None,
+        coulomb_velocity: float = COULOMB_VELOCITY,
     ) -> RigidBodyModel:
         """Load a fixed-base robot from a URDF file.
+
+        A joint's ``<dynamics damping="…" friction="…"/>`` is its viscous and Coulomb friction
+        (``{joint}.fv``, ``{joint}.fc``); the ``friction`` and ``armature`` keywords override it.
 
         Parameters
         ----------
@@ -321,6 +350,14 @@ class RigidBodyModel(EulerLagrangeModel):
             Gravitational acceleration in the base frame (m/s²).
         locked_joints : sequence of str or mapping of str to float
             Joints to remove from the model, held at 0 or at the given position.
+        friction : mapping, optional
+            ``{joint: {"viscous": fv, "coulomb": fc}}`` (N·m·s/rad and N·m; N·s/m and N on a
+            prismatic joint), over the URDF's values; a term given here is part of the model
+            even at 0 (so that it can be estimated).
+        armature : mapping, optional
+            ``{joint: ia}``, the rotor inertia reflected through the gearbox (kg m², or kg).
+        coulomb_velocity : float
+            v_c > 0 of the Coulomb terms' regularised sign tanh(q̇ / v_c).
 
         Returns
         -------
@@ -333,7 +370,8 @@ class RigidBodyModel(EulerLagrangeModel):
             unsupported, a locked joint does not exist, or a number the dynamics use is
             wrong (naming the link or joint: a mass that is not finite and positive, an
             inertia no rigid body has, a zero axis, a ``<mimic>`` joint; see
-            :func:`balsi.models.urdf_checks.check_urdf`).
+            :func:`balsi.models.urdf_checks.check_urdf`), or a friction or armature that is
+            negative, not finite, or on a joint that is unknown, fixed or locked.
         MissingDependencyError
             Without pinocchio (``pip install balsi[robots]``).
 
@@ -361,11 +399,15 @@ class RigidBodyModel(EulerLagrangeModel):
         link_names = _body_names(model)
         if locked_joints:
             model, link_names = _lock(pin, model, locked_joints)
-        return cls(model, link_names=link_names)
+        return cls(model, link_names=link_names, friction=friction, armature=armature,
+                   coulomb_velocity=coulomb_velocity)
 
     @classmethod
     def from_pinocchio(cls, model: Any) -> RigidBodyModel:
         """Wrap a pinocchio model (copied; its gravity is kept).
+
+        Its non-zero ``damping``, ``friction`` and ``armature`` are the joints' viscous and
+        Coulomb friction and armature.
 
         Parameters
         ----------
@@ -445,7 +487,7 @@ class RigidBodyModel(EulerLagrangeModel):
             )
         pl = Payload(name, link, mass_v, tuple(c.tolist()), tuple(map(tuple, I.tolist())))
         unknown = list(self._unknown_standard) if self._unknown_standard else None
-        return RigidBodyModel(self._model, payloads=self.payloads + (pl,), unknown=unknown, link_names=self.link_names)
+        return self._rebuild(payloads=self.payloads + (pl,), unknown=unknown)
 
     def with_unknown(self, unknown: Sequence[str]) -> RigidBodyModel:
         """The same robot with θ split into unknown and known base parameters.
@@ -473,9 +515,39 @@ class RigidBodyModel(EulerLagrangeModel):
         >>> split.unknown_parameters[:3]
         ('payload_m', 'payload_mx', 'payload_my')
         """
-        return RigidBodyModel(self._model, payloads=self.payloads, unknown=list(unknown), link_names=self.link_names)
+        return self._rebuild(payloads=self.payloads, unknown=list(unknown))
+
+    def _rebuild(self, *, payloads: Sequence[Payload], unknown: Sequence[str] | None) -> RigidBodyModel:
+        friction, armature = self._joints.mapping()
+        return RigidBodyModel(
+            self._model, payloads=payloads, unknown=unknown, link_names=self.link_names, friction=friction,
+            armature=armature, coulomb_velocity=self._joints.velocity,
+        )
 
     # -- parameters ----------------------------------------------------------------
+
+    @property
+    def friction(self) -> dict[str, dict[str, float]]:
+        """The declared friction terms and their true values, ``{joint: {"viscous": …, "coulomb": …}}``.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", friction={"joint2": {"viscous": 0.5}})
+        >>> arm.friction, arm.standard_parameter_names[-1]
+        ({'joint2': {'viscous': 0.5}}, 'joint2.fv')
+        """
+        return self._joints.mapping()[0]
+
+    @property
+    def armature(self) -> dict[str, float]:
+        """The declared armatures (reflected rotor inertias) and their true values, ``{joint: ia}``."""
+        return self._joints.mapping()[1]
+
+    @property
+    def coulomb_velocity(self) -> float:
+        """v_c of the Coulomb terms' regularised sign tanh(q̇ / v_c) (rad/s, or m/s on a prismatic joint)."""
+        return self._joints.velocity
 
     @property
     def prismatic_joints(self) -> tuple[bool, ...]:
@@ -565,11 +637,12 @@ class RigidBodyModel(EulerLagrangeModel):
     # -- standard regressors (validated) ------------------------------------------------
 
     def standard_momentum_regressor(self, q: Any, qd: Any) -> np.ndarray:
-        """Y_M(q, q̇) in standard parameters: M(q) q̇ = Y_M π."""
-        return self._std_torque(self._model0, self._data0, self._qp(self._q(q)), self._zero_v, self._q(qd, "qd"))
+        """Y_M(q, q̇) in standard parameters: (M(q) + I_a) q̇ = Y_M π."""
+        qd = self._q(qd, "qd")
+        return self._std_momentum(self._qp(self._q(q)), qd)
 
     def standard_momentum_rate_regressor(self, q: Any, qd: Any) -> np.ndarray:
-        """Y_CG(q, q̇) in standard parameters: Cᵀ q̇ − G = Y_CG π."""
+        """Y_CG(q, q̇) in standard parameters: Cᵀ q̇ − G − F_v q̇ − F_c s(q̇) = Y_CG π."""
         return self._std_rate(self._qp(self._q(q)), self._q(qd, "qd"))
 
     # -- pinocchio plumbing -----------------------------------------------------------
@@ -588,7 +661,19 @@ class RigidBodyModel(EulerLagrangeModel):
         out[iq:] = q[iv:]
         return out
 
+    def _with_joints(self, Y: np.ndarray, acceleration: np.ndarray | None, velocity: np.ndarray | None) -> np.ndarray:
+        """The inertial columns Y followed by the joint terms' for ia a + fv v + fc s(v)."""
+        if not self._joints.size:
+            return Y
+        return np.hstack((Y, self._joints.regressor(acceleration, velocity)))
+
+    def _std_momentum(self, qp: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Y_M(q, q̇) in standard parameters, joint terms included."""
+        Y = self._std_torque(self._model0, self._data0, qp, self._zero_v, v)
+        return self._with_joints(Y, v, None)
+
     def _std_torque(self, model: Any, data: Any, qp: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The inertial columns (bodies, then payloads) of the joint-torque regressor."""
         Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a))
         if not self._payload_maps:
             return Y
@@ -608,50 +693,53 @@ class RigidBodyModel(EulerLagrangeModel):
         return np.hstack([out] + [out[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
 
     def _std_rate(self, qp: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Y_CG(q, q̇) in standard parameters: ∂T/∂q − G, and −(F_v q̇ + F_c s(q̇)) for the joints."""
         gravity = self._std_torque(self._model, self._data, qp, self._zero_v, self._zero_v)
-        return self._std_kinetic_gradient(qp, v) - gravity
+        Y = self._std_kinetic_gradient(qp, v) - gravity
+        return Y if not self._joints.size else np.hstack((Y, -self._joints.regressor(None, v)))
 
     def _sample_rows(self, rng: np.random.Generator) -> np.ndarray:
         q = rng.uniform(-math.pi, math.pi, self.n_dof)
         v = rng.standard_normal(self.n_dof)
         qp = self._qp(q)
-        return np.vstack((self._std_torque(self._model0, self._data0, qp, self._zero_v, v), self._std_rate(qp, v)))
+        return np.vstack((self._std_momentum(qp, v), self._std_rate(qp, v)))
 
-    def _bias_base(self, qp: np.ndarray, v: np.ndarray, theta: np.ndarray, gravity: bool = True) -> np.ndarray:
+    def _bias_base(
+        self, qp: np.ndarray, v: np.ndarray, theta: np.ndarray, gravity: bool = True, friction: bool = True
+    ) -> np.ndarray:
+        """C q̇ (+ G with ``gravity``, + F_v q̇ + F_c s(q̇) with ``friction``) at θ."""
         model, data = (self._model, self._data) if gravity else (self._model0, self._data0)
-        return self._std_torque(model, data, qp, v, self._zero_v)[:, self._cols] @ theta
+        Y = self._with_joints(self._std_torque(model, data, qp, v, self._zero_v), None, v if friction else None)
+        return Y[:, self._cols] @ theta
 
     # -- kernels ----------------------------------------------------------------------
 
     def _mass_matrix(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         qp, cols = self._qp(q), self._cols
         eye = np.eye(self.n_dof)
-        return np.column_stack(
-            [
-                self._std_torque(self._model0, self._data0, qp, self._zero_v, eye[i])[:, cols] @ theta
-                for i in range(self.n_dof)
-            ]
-        )
+        return np.column_stack([self._std_momentum(qp, eye[i])[:, cols] @ theta for i in range(self.n_dof)])
 
     def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
         # h(x) = C(q, x) x is a quadratic form with symmetric Christoffel symbols, so
         # C(q, q̇) e_j = ½ [h(q̇ + e_j) − h(q̇) − h(e_j)].
         qp = self._qp(q)
         eye = np.eye(self.n_dof)
-        h0 = self._bias_base(qp, qd, theta, gravity=False)
-        cols = [
-            0.5 * (self._bias_base(qp, qd + eye[j], theta, False) - h0 - self._bias_base(qp, eye[j], theta, False))
-            for j in range(self.n_dof)
-        ]
+        def h(x: np.ndarray) -> np.ndarray:  # the friction is no part of C
+            return self._bias_base(qp, x, theta, gravity=False, friction=False)
+
+        h0 = h(qd)
+        cols = [0.5 * (h(qd + eye[j]) - h0 - h(eye[j])) for j in range(self.n_dof)]
         return np.column_stack(cols)
 
     def inverse_dynamics_regressor(self, q: Any, qd: Any, v: Any, a: Any) -> np.ndarray:
-        """Y with Y θ = M(q) a + C(q, q̇) v + G(q), in base parameters (Slotine–Li's regressor).
+        """Y with Y θ = (M(q) + I_a) a + C(q, q̇) v + G(q) + F_v q̇ + F_c s(q̇), in base parameters.
 
-        Four regressor evaluations of pinocchio: M a at (q, 0, a) without gravity, G at
-        (q, 0, 0), and C(q, q̇) v by polarising the Christoffel form h(x) = C(q, x) x, which is
-        symmetric: C(q, q̇) v = ½ [h(q̇ + v) − h(q̇) − h(v)]. (Built column by column from M, C
-        and G instead, it costs hundreds of evaluations on a six-joint arm.)
+        Slotine–Li's regressor; the friction is taken at the measured rate q̇, so that the
+        controller cancels the plant's exactly. Four regressor evaluations of pinocchio: M a at
+        (q, 0, a) without gravity, G at (q, 0, 0), and C(q, q̇) v by polarising the Christoffel
+        form h(x) = C(q, x) x, which is symmetric: C(q, q̇) v = ½ [h(q̇ + v) − h(q̇) − h(v)].
+        (Built column by column from M, C and G instead, it costs hundreds of evaluations on a
+        six-joint arm.)
 
         Parameters
         ----------
@@ -679,13 +767,21 @@ class RigidBodyModel(EulerLagrangeModel):
 
         total = (self._std_torque(m0, d0, qp, z, a) + 0.5 * (h(qd + v) - h(qd) - h(v))
                  + self._std_torque(self._model, self._data, qp, z, z))
-        return total[:, self._cols]
+        return self._with_joints(total, a, qd)[:, self._cols]
 
     def _gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        return self._bias_base(self._qp(q), self._zero_v, theta)
+        return self._bias_base(self._qp(q), self._zero_v, theta, friction=False)
+
+    def _friction(self, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """F_v q̇ + F_c s(q̇) at θ (zero for a robot without friction terms)."""
+        if not self._joints.size:
+            return np.zeros(self.n_dof)
+        Y = np.zeros((self.n_dof, len(self.standard_parameter_names)))
+        Y[:, -self._joints.size :] = self._joints.regressor(None, qd)
+        return Y[:, self._cols] @ theta
 
     def _momentum_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return self._std_torque(self._model0, self._data0, self._qp(q), self._zero_v, qd)[:, self._cols]
+        return self._std_momentum(self._qp(q), qd)[:, self._cols]
 
     def _momentum_rate_regressor(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return self._std_rate(self._qp(q), qd)[:, self._cols]
@@ -696,6 +792,7 @@ class RigidBodyModel(EulerLagrangeModel):
         Y = np.array(self._pin.computePotentialEnergyRegressor(self._model, self._data, self._qp(q))).reshape(1, -1)
         if self._payload_maps:
             Y = np.hstack([Y] + [Y[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
+        Y = np.hstack((Y, np.zeros((1, self._joints.size))))  # the joint terms store no energy
         return float(Y[0, self._cols] @ theta)
 
     def _mass_and_bias(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -703,6 +800,8 @@ class RigidBodyModel(EulerLagrangeModel):
 
     def _forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
         if theta.tobytes() == self._true_key:  # the physical inertias: articulated-body algorithm
+            # pinocchio's aba adds the armature to the joint inertias, but not the friction.
+            tau = tau - self._friction(qd, theta) if self._joints.size else tau
             return np.array(self._pin.aba(self._physical, self._physical_data, self._qp(q), qd, tau))
         m, bias = self._mass_and_bias(q, qd, theta)
         return np.linalg.solve(m, tau - bias)
@@ -712,16 +811,17 @@ class RigidBodyModel(EulerLagrangeModel):
         return np.concatenate((x[n:], self._forward_dynamics(x[:n], x[n:], tau, theta)))
 
     def _computed_torque(self, q: Any, qd: Any, v: Any, theta: Any) -> np.ndarray:
-        # M v + C q̇ + G in one regressor evaluation, exact for any θ.
+        # (M + I_a) v + C q̇ + G + F_v q̇ + F_c s(q̇) in one regressor evaluation, exact for any θ.
         qp = self._qp(np.asarray(q, dtype=float))
-        Y = self._std_torque(self._model, self._data, qp, np.asarray(qd, dtype=float), np.asarray(v, dtype=float))
+        qd, v = np.asarray(qd, dtype=float), np.asarray(v, dtype=float)
+        Y = self._with_joints(self._std_torque(self._model, self._data, qp, qd, v), v, qd)
         return Y[:, self._cols] @ np.asarray(theta, dtype=float)
 
     def _momentum_equation(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         n, cols = self.n_dof, self._cols
         qp = self._qp(q)
         out = np.empty((2 * n, cols.size + 1))
-        out[:n, :-1] = self._std_torque(self._model0, self._data0, qp, self._zero_v, qd)[:, cols]
+        out[:n, :-1] = self._std_momentum(qp, qd)[:, cols]
         out[:n, -1] = 0.0
         out[n:, :-1] = -self._std_rate(qp, qd)[:, cols]
         out[n:, -1] = tau
@@ -730,8 +830,9 @@ class RigidBodyModel(EulerLagrangeModel):
     def model_kernel(self) -> ModelKernel:
         """The compiled kernels of this robot (:mod:`balsi.models.rigid_body_kernels`).
 
-        Their constants hold the kinematic tree, gravity and the map from the bodies'
-        regressor columns to the base ones (payloads and the unknown/known split included).
+        Their constants hold the kinematic tree, gravity, the map from the bodies' and the
+        joint terms' regressor columns to the base ones (payloads and the unknown/known split
+        included) and v_c of the Coulomb terms.
 
         Returns
         -------
@@ -746,10 +847,18 @@ class RigidBodyModel(EulerLagrangeModel):
         """
         from .rigid_body_kernels import rigid_body_kernel
 
-        # Y_std = Y_body P: payload columns are their link's columns times the frame map.
-        eye = np.eye(10 * self._n_bodies)
-        P = np.hstack([eye] + [eye[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps])
-        return rigid_body_kernel(self._model, P[:, self._cols])
+        # Y_std = Y_body P: payload columns are their link's columns times the frame map; the
+        # joint terms' are rows 10 n + 3 i + (0 armature, 1 viscous, 2 Coulomb) of joint i.
+        nb, n = 10 * self._n_bodies, self.n_dof
+        eye = np.eye(nb)
+        P = np.zeros((nb + 3 * n, len(self.standard_parameter_names)))
+        P[:nb, : self._pi.size - self._joints.size] = np.hstack(
+            [eye] + [eye[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps]
+        )
+        first = self._pi.size - self._joints.size
+        for k, (i, kind) in enumerate(self._joints.terms):
+            P[nb + 3 * i + JOINT_KINDS.index(kind), first + k] = 1.0
+        return rigid_body_kernel(self._model, P[:, self._cols], self._joints.velocity)
 
     def __repr__(self) -> str:
         return (
@@ -799,6 +908,28 @@ def _check_moves_mass(pin: Any, model: Any, data: Any, joints: Sequence[str]) ->
     )
 
 
+def _joint_terms(
+    model: Any,
+    joints: Sequence[str],
+    prismatic: Sequence[bool],
+    friction: Mapping[str, Mapping[str, float]] | None,
+    armature: Mapping[str, float] | None,
+    velocity: float,
+) -> JointTerms:
+    """The declared joint terms: the pinocchio model's non-zero fields, then the keywords."""
+    pin = _pinocchio()
+    fields = {"ia": model.armature, "fv": model.damping, "fc": model.friction}
+    defaults = {}
+    for j, name in enumerate(joints, start=1):
+        iv = model.joints[j].idx_v
+        for kind in JOINT_KINDS:
+            defaults[(name, kind)] = float(np.asarray(fields[kind])[iv])
+    fixed = [f.name for f in model.frames if f.type == pin.FrameType.FIXED_JOINT]
+    return JointTerms.declare(
+        joints, prismatic, friction=friction, armature=armature, defaults=defaults, fixed=fixed, velocity=velocity
+    )
+
+
 def _body_names(model: Any) -> tuple[str, ...]:
     """The child link of each joint: the first body frame on it (URDF link names)."""
     pin = _pinocchio()
@@ -822,18 +953,25 @@ def _frame_on_joint(model: Any, link: str, bodies: Sequence[str]) -> tuple[int, 
     return int(frame.parentJoint), frame.placement
 
 
-def _expand_standard(unknown: Sequence[str], names: Sequence[str], bodies: Sequence[str]) -> list[int]:
+def _expand_standard(
+    unknown: Sequence[str], names: Sequence[str], bodies: Sequence[str], joints: JointTerms
+) -> list[int]:
     if isinstance(unknown, str):
         unknown = [unknown]
     out: list[int] = []
+    first_joint_term = len(names) - joints.size
     for item in unknown:
         if item in bodies:
             out += [names.index(f"{item}.{s}") for s in STANDARD_SUFFIXES]
         elif item in names:
             out.append(list(names).index(item))
+        elif item in joints.joint_names and joints.of_joint(item):
+            out += [first_joint_term + k for k in joints.of_joint(item)]
         else:
+            with_terms = sorted({joints.joint_names[i] for i, _ in joints.terms})
             raise InvalidArgumentError(
-                f"unknown: {item!r} is neither a standard parameter nor a body; bodies are {list(bodies)}"
+                f"unknown: {item!r} is neither a standard parameter, nor a body, nor a joint with friction or "
+                f"armature; bodies are {list(bodies)}, joints with such terms {with_terms}"
             )
     if not out:
         raise InvalidArgumentError("unknown must name at least one standard parameter")

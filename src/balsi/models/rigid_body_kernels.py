@@ -21,7 +21,8 @@ frame's origin). The kernels:
   kinetic-energy gradient's block is (V_i × S_i)ᵀ ⁱX_k* B(V_k), B(V) the regressor of the
   momentum I V: Y_M's projection of B(V_k) with another axis;
 - :func:`momentum_equation`, :func:`mass_and_bias` and :func:`regressor`: the model
-  kernels of the compiled-kernel contract, in base parameters θ.
+  kernels of the compiled-kernel contract, in base parameters θ, joint friction and armature
+  (:mod:`balsi.models.rigid_body_joints`) included.
 
 Base parameters: the model's regressors are Y_std P with P mapping the robot bodies'
 regressor columns to the standard ones (payload columns are body columns times the
@@ -32,10 +33,32 @@ reduction; so Y_base = Y_body S with S = P[:, independent] (``c`` stores S spars
 body algorithm and recursive Newton–Euler on them: Y_body(q, v, a) π̃ = Y_base θ, so M and
 C q̇ + G equal the regressor forms of :class:`~balsi.models.RigidBodyModel` for any θ, at
 O(n²) cost instead of n regressor evaluations.
+
+Joint terms: joint i's armature, viscous and Coulomb coefficients are (ia_i, fv_i, fc_i) = S_J θ
+rows 3 i, 3 i + 1, 3 i + 2, a second sparse map. They add ia_i to M_ii, fv_i q̇_i + fc_i s(q̇_i)
+to the bias (s(v) = tanh(v / v_c)), the column e_i q̇_i (ia) to Y_M and e_i q̇_i (fv) and
+e_i s(q̇_i) (fc) to −Y_CG.
+
+The layout of ``c`` (float64; counts and indices stored as floats), for readers in other
+languages::
+
+    header   n, p, nnz, g_x, g_y, g_z                                  6
+    joints   per joint: parent (−1: the base), kind (0 revolute or     17 n
+             continuous, 1 prismatic), axis (3), placement in the
+             parent joint's frame: rotation (9, row-major), translation (3)
+    S        row pointers (10 n + 1), column indices (nnz), values (nnz)
+    tail     v_c, nnz_J, then S_J: row pointers (3 n + 1), column       2 + 3 n + 1 + 2 nnz_J
+             indices (nnz_J), values (nnz_J)
+
+S has a row per body parameter (row 10 k + c: body k's c-th standard parameter), S_J a row per
+joint term (row 3 i + t, t = 0 armature, 1 viscous, 2 Coulomb of joint i); both map to the p
+base parameters. The tail comes last, so that a reader of the first three parts sees a robot
+without friction and armature as before; a robot with them has nnz_J > 0.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba
@@ -43,6 +66,7 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError
 from .kernels import ModelKernel
+from .rigid_body_joints import COULOMB_VELOCITY
 
 __all__ = [
     "pack_constants",
@@ -55,11 +79,7 @@ __all__ = [
     "mass_and_bias",
 ]
 
-# Layout of c: a header, one record per joint, then S in compressed-row form.
-#   header: n_dof, n_params, nnz, gravity (3)
-#   joint:  parent (-1: the base), kind (0 revolute or continuous, 1 prismatic), axis (3),
-#           placement in the parent joint's frame: rotation (9, row-major), translation (3)
-#   S:      row pointers (10 n_dof + 1), then nnz column indices, then nnz values
+# Layout of c: see the module docstring.
 _HEADER = 6
 _JOINT = 17
 _REVOLUTE = 0
@@ -72,7 +92,7 @@ _REVOLUTE_KINDS = {
 _PRISMATIC_KINDS = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 
 
-def pack_constants(model: Any, column_map: Any) -> np.ndarray:
+def pack_constants(model: Any, column_map: Any, coulomb_velocity: float = COULOMB_VELOCITY) -> np.ndarray:
     """The constant vector ``c`` of a pinocchio robot, for the kernels of this module.
 
     Parameters
@@ -81,13 +101,16 @@ def pack_constants(model: Any, column_map: Any) -> np.ndarray:
         A fixed-base tree of one-degree-of-freedom revolute, continuous or prismatic
         joints (locked joints already folded in, as ``pinocchio.buildReducedModel`` does);
         its gravity is packed.
-    column_map : array_like, shape (10 n_dof, n_params)
-        S: the base regressor is the body regressor times S (see the module docstring).
+    column_map : array_like, shape (10 n_dof, n_params) or (13 n_dof, n_params)
+        S: the base regressor is the body regressor times S, and S_J (the last 3 n_dof rows,
+        if given) the joint terms' (see the module docstring).
+    coulomb_velocity : float
+        v_c > 0 of the Coulomb terms' regularised sign.
 
     Returns
     -------
     ndarray
-        ``c`` (the layout is private to this module).
+        ``c`` (layout in the module docstring).
 
     Raises
     ------
@@ -110,8 +133,16 @@ def pack_constants(model: Any, column_map: Any) -> np.ndarray:
     if n < 1 or model.nv != n:
         raise InvalidArgumentError(f"model: expected one velocity per joint, got nv={model.nv} for {n} joints")
     S = np.asarray(column_map, dtype=float)
-    if S.ndim != 2 or S.shape[0] != 10 * n or not np.all(np.isfinite(S)):
-        raise InvalidArgumentError(f"column_map must be a finite (10 n_dof = {10 * n}, n_params) array, got {S.shape}")
+    if S.ndim != 2 or S.shape[0] not in (10 * n, 13 * n) or not np.all(np.isfinite(S)):
+        raise InvalidArgumentError(
+            f"column_map must be a finite (10 n_dof = {10 * n} or 13 n_dof = {13 * n}, n_params) array, "
+            f"got shape {S.shape}"
+        )
+    v_c = float(coulomb_velocity)
+    if not (np.isfinite(v_c) and v_c > 0.0):
+        raise InvalidArgumentError(f"coulomb_velocity: expected a finite number > 0, got {coulomb_velocity!r}")
+    SJ = S[10 * n :] if S.shape[0] == 13 * n else np.zeros((3 * n, S.shape[1]))
+    S = S[: 10 * n]
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     joints = np.empty((n, _JOINT))
@@ -136,15 +167,17 @@ def pack_constants(model: Any, column_map: Any) -> np.ndarray:
     rows, cols = np.nonzero(S)
     rowptr = np.searchsorted(rows, np.arange(10 * n + 1))
     header = [n, S.shape[1], rows.size, *np.asarray(model.gravity.linear, dtype=float)]
-    return np.concatenate((header, joints.reshape(-1), rowptr, cols, S[rows, cols])).astype(np.float64)
+    jrows, jcols = np.nonzero(SJ)
+    tail = [v_c, jrows.size, *np.searchsorted(jrows, np.arange(3 * n + 1)), *jcols, *SJ[jrows, jcols]]
+    return np.concatenate((header, joints.reshape(-1), rowptr, cols, S[rows, cols], tail)).astype(np.float64)
 
 
-def rigid_body_kernel(model: Any, column_map: Any) -> ModelKernel:
+def rigid_body_kernel(model: Any, column_map: Any, coulomb_velocity: float = COULOMB_VELOCITY) -> ModelKernel:
     """The :class:`ModelKernel` of a robot: this module's kernels and its ``c``.
 
     Parameters
     ----------
-    model, column_map
+    model, column_map, coulomb_velocity
         As for :func:`pack_constants`.
 
     Returns
@@ -160,7 +193,7 @@ def rigid_body_kernel(model: Any, column_map: Any) -> ModelKernel:
     return ModelKernel(
         mass_and_bias=f"{__name__}:mass_and_bias",
         momentum_equation=f"{__name__}:momentum_equation",
-        constants=pack_constants(model, column_map),
+        constants=pack_constants(model, column_map, coulomb_velocity),
         regressor=f"{__name__}:regressor",
     )
 
@@ -511,6 +544,66 @@ def forward_kinematics(q: Any, c: Any, R: Any, p: Any) -> None:
                 R[i, r, s] = J[i, _R0 + 3 * r + s]
 
 
+# -- joint terms ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _tail(c: Any) -> int:
+    """Where the joint terms' part of ``c`` starts (v_c, nnz_J, then S_J)."""
+    n = int(c[0])
+    return _HEADER + _JOINT * n + 10 * n + 1 + 2 * int(c[2])
+
+
+@numba.njit(cache=True)
+def _joint_factor(kind: int, x: float, v_c: float) -> float:
+    """The armature's (kind 0) or viscous term's (1) x itself, the Coulomb term's (2) s(x)."""
+    return math.tanh(x / v_c) if kind == 2 else x
+
+
+@numba.njit(cache=True)
+def _add_joint_columns(acc: Any, vel: Any, c: Any, Y: Any, row0: int, friction_row0: int, sign: float) -> None:
+    """Y[row0 + i, j] += S_J[3 i, j] acc_i, Y[friction_row0 + i, j] += sign S_J[3 i + t, j] f_t(vel_i)."""
+    t0 = _tail(c)
+    n = int(c[0])
+    v_c = c[t0]
+    ptr = t0 + 2
+    idx = ptr + 3 * n + 1
+    val = idx + int(c[t0 + 1])
+    for r in range(3 * n):
+        i, kind = r // 3, r % 3
+        start, stop = int(c[ptr + r]), int(c[ptr + r + 1])
+        if start == stop:
+            continue
+        if kind == 0:
+            y, row = acc[i], row0 + i
+        else:
+            y, row = sign * _joint_factor(kind, vel[i], v_c), friction_row0 + i
+        for e in range(start, stop):
+            Y[row, int(c[idx + e])] += y * c[val + e]
+
+
+@numba.njit(cache=True)
+def _add_joint_dynamics(qd: Any, theta: Any, c: Any, M: Any, b: Any) -> None:
+    """M_ii += ia_i and b_i += fv_i q̇_i + fc_i s(q̇_i), the coefficients S_J θ."""
+    t0 = _tail(c)
+    n = int(c[0])
+    v_c = c[t0]
+    ptr = t0 + 2
+    idx = ptr + 3 * n + 1
+    val = idx + int(c[t0 + 1])
+    for r in range(3 * n):
+        i, kind = r // 3, r % 3
+        coef = 0.0
+        for e in range(int(c[ptr + r]), int(c[ptr + r + 1])):
+            coef += c[val + e] * theta[int(c[idx + e])]
+        if coef == 0.0:
+            continue
+        if kind == 0:
+            M[i, i] += coef
+        else:
+            b[i] += coef * _joint_factor(kind, qd[i], v_c)
+
+
 # -- regressors ---------------------------------------------------------------------------
 
 
@@ -660,6 +753,9 @@ def standard_momentum_regressors(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any) -> 
 def momentum_equation(q: Any, qd: Any, tau: Any, c: Any, W: Any) -> None:
     """W = [[Y_M, 0], [−Y_CG, τ]] in base parameters (RigidBodyModel's ``_momentum_equation``).
 
+    With the joint terms: Y_M has the armature's e_i q̇_i, −Y_CG the friction's e_i q̇_i and
+    e_i s(q̇_i).
+
     Parameters
     ----------
     q, qd, tau : ndarray, shape (n,)
@@ -684,13 +780,16 @@ def momentum_equation(q: Any, qd: Any, tau: Any, c: Any, W: Any) -> None:
         for k in range(last + 1):
             W[i, k] = 0.0
     _momentum_pass(q, qd, c, W, W, W, True)
+    _add_joint_columns(qd, qd, c, W, 0, n, 1.0)
     for i in range(n):
         W[n + i, last] = tau[i]
 
 
 @numba.njit(cache=True)
 def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
-    """Y(q, q̇, v, a) in base parameters: M(q) a + C(q, q̇) v + G(q) = Y θ (for Slotine–Li).
+    """Y(q, q̇, v, a) in base parameters: M(q) a + C(q, q̇) v + G(q) + F(q̇) = Y θ (for Slotine–Li).
+
+    M includes the armature, F(q̇) = F_v q̇ + F_c s(q̇) the friction at the measured rate.
 
     C is RigidBodyModel's Coriolis matrix (Christoffel symbols, Ṁ = C + Cᵀ): C(q, q̇) v is
     the symmetric bilinear form of the bias C(q, x) x at (q̇, v). Recursive Newton–Euler's
@@ -771,6 +870,7 @@ def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
                 for e in range(start, stop):
                     Y[i, int(c[idx + e])] += y * c[val + e]
             i = _parent(c, i)
+    _add_joint_columns(a, qd, c, Y, 0, 0, 1.0)
 
 
 # -- dynamics -----------------------------------------------------------------------------
@@ -778,11 +878,12 @@ def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
 
 @numba.njit(cache=True)
 def mass_and_bias(q: Any, qd: Any, theta: Any, c: Any, M: Any, b: Any) -> None:
-    """M(q, θ) and C(q, q̇, θ) q̇ + G(q, θ) in base parameters θ, exact for any θ.
+    """M(q, θ) and C(q, q̇, θ) q̇ + G(q, θ) + F(q̇, θ) in base parameters θ, exact for any θ.
 
     The bodies' parameters π̃ = S θ go through the composite-rigid-body algorithm (M) and
     recursive Newton–Euler at q̈ = 0 (the bias); both are linear in π̃, so they equal
-    RigidBodyModel's regressor forms.
+    RigidBodyModel's regressor forms. The joint terms S_J θ add the armature to M's diagonal
+    and the friction F_v q̇ + F_c s(q̇) to the bias.
 
     Parameters
     ----------
@@ -847,3 +948,4 @@ def mass_and_bias(q: Any, qd: Any, theta: Any, c: Any, M: Any, b: Any) -> None:
             moved = _params_to_parent(R, p, pi)
             for k in range(10):
                 J[parent, _PI + k] += moved[k]
+    _add_joint_dynamics(qd, theta, c, M, b)

@@ -15,8 +15,9 @@ refuse, naming the link or joint and the value:
 - ``<mimic>`` joints are refused unless both the joint and the one it mimics are locked
   (``locked_joints``, at positions the relation allows): balsi would otherwise move the
   mimicking joint as an independent degree of freedom, a different robot from the file's;
-- ``<dynamics damping=… friction=…>``: balsi's rigid-body model has no joint friction, so a
-  non-zero value gives a warning that it is ignored.
+- ``<dynamics damping=… friction=…>`` is the joint's viscous and Coulomb friction
+  (:mod:`balsi.models.rigid_body_joints`): each is a finite number ≥ 0, and a non-zero one
+  only on a joint that moves (not on a fixed joint; a locked joint's is left out with it).
 
 Document type declarations (``<!DOCTYPE``, ``<!ENTITY``) are refused: a URDF never needs them,
 and entity expansion is how an XML file grows without bound.
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 import math
 import os
-import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from typing import Any
@@ -163,8 +163,27 @@ def _check_mimic(name: str, mimic: ET.Element, locked: Mapping[str, float]) -> N
         )
 
 
-def _check_joint(joint: ET.Element, locked: Mapping[str, float]) -> list[str]:
-    """Check one joint; return its non-zero friction terms (which balsi ignores)."""
+def _check_dynamics(joint: ET.Element, where: str) -> None:
+    """``<dynamics damping friction>``: finite and ≥ 0, and zero on a joint that does not move."""
+    dynamics = joint.find("dynamics")
+    if dynamics is None:
+        return
+    for attr in ("damping", "friction"):
+        if attr not in dynamics.attrib:
+            continue
+        text = dynamics.get(attr)
+        value = _number(text, where, f"<dynamics> {attr}")
+        if value < 0.0:
+            raise InvalidArgumentError(f"{where}: <dynamics> {attr} expected a finite number >= 0, got {text!r}")
+        if value != 0.0 and joint.get("type") == "fixed":
+            raise InvalidArgumentError(
+                f"{where}: <dynamics> {attr}={text!r} on a fixed joint; a joint that does not move has no "
+                "friction (remove it, or make the joint revolute, continuous or prismatic)"
+            )
+
+
+def _check_joint(joint: ET.Element, locked: Mapping[str, float]) -> None:
+    """Check one joint."""
     name = joint.get("name", "?")
     where = f"joint {name!r}"
     _check_origin(joint, where)
@@ -175,13 +194,8 @@ def _check_joint(joint: ET.Element, locked: Mapping[str, float]) -> list[str]:
     if axis is not None and joint.get("type") in ("revolute", "continuous", "prismatic"):
         if not np.any(_triple(axis, "xyz", f"{where} <axis>", "1 0 0") != 0.0):
             raise InvalidArgumentError(f"{where} <axis>: xyz expected a non-zero direction, got {axis.get('xyz')!r}")
-    dynamics = joint.find("dynamics")
-    found: list[str] = []
-    if dynamics is not None and name not in locked:  # a locked joint does not move: no friction
-        for attr in ("damping", "friction"):
-            if attr in dynamics.attrib and _number(dynamics.get(attr), where, f"dynamics {attr}") != 0.0:
-                found.append(f"{name} {attr}={dynamics.get(attr)}")
-    return found
+    if name not in locked:  # a locked joint is removed with its friction
+        _check_dynamics(joint, where)
 
 
 def check_urdf(path: str | os.PathLike[str], locked: Mapping[str, float] | None = None) -> None:
@@ -222,13 +236,5 @@ def check_urdf(path: str | os.PathLike[str], locked: Mapping[str, float] | None 
         raise InvalidArgumentError(f"path: {path!r} is not a URDF: its root element is <{root.tag}>, not <robot>")
     for link in root.findall("link"):
         _check_link(link)
-    friction: list[str] = []
     for joint in root.findall("joint"):
-        friction += _check_joint(joint, {} if locked is None else locked)
-    if friction:
-        warnings.warn(
-            f"{path}: joint friction is ignored ({', '.join(friction)}): balsi's rigid-body model has no "
-            "joint friction (<dynamics damping friction>), so the simulated robot has none",
-            UserWarning,
-            stacklevel=3,
-        )
+        _check_joint(joint, {} if locked is None else locked)

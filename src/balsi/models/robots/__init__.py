@@ -110,7 +110,7 @@ def load_robot(name: str, **kwargs: Any) -> Any:
     name : str
         As for :func:`robot_path`.
     **kwargs
-        ``gravity`` and ``locked_joints`` of :meth:`RigidBodyModel.from_urdf`.
+        Keywords of :meth:`RigidBodyModel.from_urdf` (``gravity``, ``locked_joints``, ``friction``, ...).
 
     Examples
     --------
