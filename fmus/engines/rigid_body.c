@@ -6,6 +6,9 @@
  * base), kind (0 revolute, 1 prismatic), axis (3), rotation (9, row-major), translation (3)];
  * then S in compressed-row form: row pointers (10 n + 1), nnz column indices, nnz values.
  * A body's standard parameters are pi = [m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz].
+ * Last, the joint terms' tail: v_c (the Coulomb terms' s(v) = tanh(v / v_c)), nnz_J, then S_J
+ * in compressed-row form (row pointers (3 n + 1), nnz_J column indices, nnz_J values): row
+ * 3 i + t of S_J theta is joint i's armature (t = 0), viscous (1) or Coulomb (2) coefficient.
  *
  * The workspace holds one row of RB_WORK_PER_JOINT doubles per joint, columns as the
  * kernels' J: placement in the parent (R, P), in the base (R0, P0), body velocity V and
@@ -332,6 +335,54 @@ static void forward_pass(const double *q, const double *v, const double *a, cons
     }
 }
 
+/* ---- joint terms (friction and armature) -------------------------------------------- */
+
+/* where the joint terms' tail of c starts */
+static const double *tail_of(const double *c) {
+    int n = rb_n_dof(c);
+    return c + HEADER + JOINT * n + 10 * n + 1 + 2 * (int)c[2];
+}
+
+/* the armature's (kind 0) or viscous term's (1) x itself, the Coulomb term's (2) s(x) */
+static double joint_factor(int kind, double x, double v_c) { return kind == 2 ? tanh(x / v_c) : x; }
+
+/* W[i, j] += S_J[3 i, j] qd_i (armature in Y_M); W[n + i, j] += S_J[3 i + t, j] f_t(qd_i) (friction in -Y_CG) */
+static void add_joint_columns(const double *qd, const double *c, double *W, int width) {
+    int n = rb_n_dof(c), r, e;
+    const double *t0 = tail_of(c), *ptr = t0 + 2, *idx = ptr + 3 * n + 1, *val = idx + (int)t0[1];
+    double v_c = t0[0];
+    for (r = 0; r < 3 * n; r++) {
+        int i = r / 3, kind = r % 3, start = (int)ptr[r], stop = (int)ptr[r + 1], row;
+        double y;
+        if (start == stop) continue;
+        if (kind == 0) {
+            y = qd[i];
+            row = i;
+        } else {
+            y = joint_factor(kind, qd[i], v_c);
+            row = n + i;
+        }
+        for (e = start; e < stop; e++) W[row * width + (int)idx[e]] += y * val[e];
+    }
+}
+
+/* M_ii += ia_i and b_i += fv_i qd_i + fc_i s(qd_i), the coefficients S_J theta */
+static void add_joint_dynamics(const double *qd, const double *theta, const double *c, double *M, double *b) {
+    int n = rb_n_dof(c), r, e;
+    const double *t0 = tail_of(c), *ptr = t0 + 2, *idx = ptr + 3 * n + 1, *val = idx + (int)t0[1];
+    double v_c = t0[0];
+    for (r = 0; r < 3 * n; r++) {
+        int i = r / 3, kind = r % 3;
+        double coef = 0.0;
+        for (e = (int)ptr[r]; e < (int)ptr[r + 1]; e++) coef += val[e] * theta[(int)idx[e]];
+        if (coef == 0.0) continue;
+        if (kind == 0)
+            M[i * n + i] += coef;
+        else
+            b[i] += coef * joint_factor(kind, qd[i], v_c);
+    }
+}
+
 /* ---- the model functions ----------------------------------------------------------- */
 
 void rb_momentum_equation(const double *q, const double *qd, const double *tau, const double *c, double *W,
@@ -401,6 +452,7 @@ void rb_momentum_equation(const double *q, const double *qd, const double *tau, 
             i = parent_of(c, i);
         }
     }
+    add_joint_columns(qd, c, W, width);
     for (i = 0; i < n; i++) W[(n + i) * width + p] = tau[i];
 }
 
@@ -451,4 +503,5 @@ void rb_mass_and_bias(const double *q, const double *qd, const double *theta, co
             for (k = 0; k < 10; k++) Jp[C_PI + k] += moved[k];
         }
     }
+    add_joint_dynamics(qd, theta, c, M, b);
 }

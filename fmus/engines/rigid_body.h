@@ -10,9 +10,14 @@
  * body quantities in each joint's frame):
  *
  *   rb_mass_and_bias       <- rigid_body_kernels.mass_and_bias (composite-rigid-body
- *                             algorithm and recursive Newton-Euler on pi = S theta)
+ *                             algorithm and recursive Newton-Euler on pi = S theta; the
+ *                             joint terms: _add_joint_dynamics)
  *   rb_momentum_equation   <- rigid_body_kernels.momentum_equation (Y_M and Y_CG in one
- *                             sweep of body momentum regressors, mapped through S)
+ *                             sweep of body momentum regressors, mapped through S; the
+ *                             joint terms: _add_joint_columns)
+ *
+ * Joint friction and armature (the table's tail, S_J): M gains the armature on its diagonal,
+ * b the friction fv qd + fc tanh(qd / v_c), Y_M the armature's columns and -Y_CG the friction's.
  *
  * No heap and no globals: the caller passes a workspace of rb_work_size(c) doubles, so
  * instances and threads may share one copy of the code.

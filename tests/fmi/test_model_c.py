@@ -100,6 +100,9 @@ def _robots():
     from balsi.models import robots
 
     yield "three-link", lambda: robots.load_robot("three_link_spatial")
+    yield "three-link-friction", lambda: robots.load_robot(
+        "three_link_spatial", friction={"waist": {"viscous": 0.4, "coulomb": 0.2}, "extension": {"viscous": 1.0}},
+        armature={"waist": 0.02, "shoulder": 0.05})
     ur5_payload = lambda: robots.load_robot("ur5_like").with_payload(  # noqa: E731 - as the ur5-payload scenario
         "tool0", 2.0, [0.01, 0.0, 0.05], [4e-3, 5e-3, 2e-3]).with_unknown(["payload"])
     yield "ur5-payload", ur5_payload
@@ -120,6 +123,7 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
     if name.startswith(("ur5-erd", "panda")) and "panda" not in robots.available_robots():
         pytest.skip("example-robot-data is not installed")
     from balsi.models import rigid_body_kernels as rbk
+    from balsi.models.rigid_body_joints import COULOMB_VELOCITY
 
     model = ROBOTS[name]()
     lib = ModelC(model, tmp_path)
@@ -129,20 +133,25 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
     assert np.array_equal(lib.c, c) and np.array_equal(lib.theta_true, model.base_parameters())
     physical = model.physical_model()
     data = physical.createData()
+    v_c = COULOMB_VELOCITY
+    if name.endswith("friction"):  # the joint terms are there, in pinocchio's fields too
+        assert physical.armature.any() and physical.damping.any() and physical.friction.any()
     rng = np.random.default_rng(11)
     n, theta_true = model.n_dof, model.base_parameters()
     for _ in range(10):
         q, qd, tau = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
         qp = model.pinocchio_configuration(q)
-        # at the true parameters, pinocchio on the physical model (payload folded into its link)
+        # at the true parameters, pinocchio on the physical model (payload folded into its link;
+        # crba adds its armature, rnea leaves its damping and friction to us)
         M, b = lib.mass_and_bias(q, qd, theta_true)
         assert close(M, pin.crba(physical, data, qp)) and close(M, M.T, 0.0)
-        assert close(b, pin.rnea(physical, data, qp, qd, np.zeros(n)))
+        friction = physical.damping * qd + physical.friction * np.tanh(qd / v_c)
+        assert close(b, pin.rnea(physical, data, qp, qd, np.zeros(n)) + friction)
         W = lib.momentum_equation(q, qd, tau)
         C = pin.computeCoriolisMatrix(physical, data, qp, qd)
         G = pin.computeGeneralizedGravity(physical, data, qp)
         assert close(W[:n, :-1] @ theta_true, M @ qd)
-        assert close(-W[n:, :-1] @ theta_true, C.T @ qd - G)
+        assert close(-W[n:, :-1] @ theta_true, C.T @ qd - G - friction)
         assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
         # the Python path's regressors (pinocchio's) and the numba kernels, entry by entry
         assert close(W[:n, :-1], model.momentum_regressor(q, qd))
@@ -157,4 +166,4 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
         rbk.mass_and_bias(q, qd, theta, c, Mk, bk)
         assert close(M, Mk) and close(b, bk)
         assert close(M, model.mass_matrix(q, theta))
-        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+        assert close(b, model.inverse_dynamics(q, qd, np.zeros(n), theta))  # pinocchio's regressors, friction too
