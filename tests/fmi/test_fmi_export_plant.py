@@ -170,3 +170,30 @@ def test_cli_exports_a_scenario_and_refuses_an_fmu_plant(tmp_path, capsys):
     assert main(["fmu", "export-plant", "paper-fmu", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "balsi fmu: error: plant: expected a model or a URDF robot" in err
+
+
+def _friction_models():
+    from balsi.models import robots
+
+    yield "arm", TwoLinkArm(friction={"joint2": {"viscous": 0.3, "coulomb": 0.2}}, armature={"joint2": 0.02})
+    yield "three-link", robots.load_robot("three_link_spatial", friction={"waist": {"viscous": 0.4, "coulomb": 0.2}},
+                                          armature={"shoulder": 0.05})
+
+
+@pytest.mark.parametrize("label", ["arm", "three-link"])
+def test_exported_plant_carries_friction_and_armature(label, tmp_path):
+    model = dict(_friction_models())[label]
+    n = model.n_dof
+    q0, qd0 = np.linspace(0.1, 0.3, n), np.zeros(n)
+    [res] = export_plant(model, tmp_path, q0=q0, qd0=qd0, fmi_versions=["2.0"], windows=False)
+    tau = model.gravity(q0) + 0.5
+    t_eval = np.linspace(0.0, 1.0, 11)
+    ref = _balsi_reference(model, q0, qd0, tau, 1.0, t_eval)
+    frictionless = type(model)() if label == "arm" else None
+    with load(res.path, "me", name="plant") as block:
+        out = balsi.simulate(block, None, 1.0, inputs=tau, t_eval=t_eval, rtol=1e-11, atol=1e-12)
+    got = np.column_stack([out.output(f"q{i + 1}") for i in range(n)] + [out.output(f"qd{i + 1}") for i in range(n)])
+    assert np.max(np.abs(got - ref)) <= 1e-9
+    if frictionless is not None:  # the terms matter: without them the run differs
+        plain = _balsi_reference(frictionless, q0, qd0, tau, 1.0, t_eval)
+        assert np.max(np.abs(plain - ref)) > 1e-3

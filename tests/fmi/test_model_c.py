@@ -66,9 +66,21 @@ def close(a, b, rtol=1e-12):
     return np.max(np.abs(np.asarray(a) - np.asarray(b))) <= rtol * scale
 
 
-@pytest.mark.parametrize("model", [TwoLinkArm(), TwoLinkArm(gravity_sign=1, delta_e=0.3), Pendulum()],
-                         ids=["paper-arm", "arm-delta", "pendulum"])
-def test_described_model_c_is_its_equations(model, tmp_path):
+ARM_FRICTION = {"friction": {"joint1": {"viscous": 0.4}, "joint2": {"viscous": 0.3, "coulomb": 0.2}},
+                "armature": {"joint1": 0.01, "joint2": 0.02}}
+DESCRIBED = {
+    "paper-arm": (TwoLinkArm(), None),
+    "arm-delta": (TwoLinkArm(gravity_sign=1, delta_e=0.3), None),
+    "pendulum": (Pendulum(), None),
+    "arm-friction": (TwoLinkArm(**ARM_FRICTION), TwoLinkArm()),
+    "pendulum-friction": (Pendulum(friction={"joint1": {"viscous": 0.1, "coulomb": 0.05}}, armature={"joint1": 0.03}),
+                          Pendulum()),
+}
+
+
+@pytest.mark.parametrize("name", list(DESCRIBED))
+def test_described_model_c_is_its_equations(name, tmp_path):
+    model, rigid = DESCRIBED[name]
     lib = ModelC(model, tmp_path)
     assert (lib.n, lib.p, lib.k) == (model.n_dof, model.n_params, len(model.constants()))
     assert np.array_equal(lib.theta_true, model.base_parameters())  # exact: the literals round-trip
@@ -77,18 +89,33 @@ def test_described_model_c_is_its_equations(model, tmp_path):
     n = model.n_dof
     for _ in range(20):
         q, qd, tau = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-5, 5, n)
+        qd[0] = rng.uniform(-0.02, 0.02)  # a rate where tanh(q̇ / v_c) is far from its sign
         theta = model.base_parameters() * rng.uniform(0.5, 1.5, model.n_params)
         M, b = lib.mass_and_bias(q, qd, theta)
-        # independent of the equations' own forms: M from inverse dynamics at q̇ = 0, and
-        # the bias from python's C(q, q̇) q̇ + G(q)
+        # the Python path: M from inverse dynamics at q̇ = 0, the bias from inverse dynamics at q̈ = 0
         assert close(M, model.mass_matrix(q, theta))
-        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+        assert close(b, model.inverse_dynamics(q, qd, np.zeros(n), theta))
         W = lib.momentum_equation(q, qd, tau)
         assert close(W[:n, :-1], model.momentum_regressor(q, qd))
         assert close(W[n:, :-1], -model.momentum_rate_regressor(q, qd))
         assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
-        # the momentum form's meaning: Y_M θ = M q̇
-        assert close(W[:n, :-1] @ theta, M @ qd)
+        assert close(W[:n, :-1] @ theta, M @ qd)  # the momentum form's meaning: Y_M θ = M q̇
+        if rigid is None:
+            assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+            continue
+        # the joint terms against the same model without them, written out here in numpy
+        ia, fv, fc = (np.array([model_terms.get(f"joint{j + 1}", 0.0) for j in range(n)]) for model_terms in (
+            model.armature or {}, {k: v.get("viscous", 0.0) for k, v in (model.friction or {}).items()},
+            {k: v.get("coulomb", 0.0) for k, v in (model.friction or {}).items()}))
+        friction = fv * qd + fc * np.tanh(qd / model.coulomb_velocity)
+        M, b = lib.mass_and_bias(q, qd, model.base_parameters())
+        assert close(M, rigid.mass_matrix(q) + np.diag(ia))
+        assert close(b, rigid.coriolis_matrix(q, qd) @ qd + rigid.gravity(q) + friction)
+        W = lib.momentum_equation(q, qd, tau)
+        theta_true = model.base_parameters()
+        assert close(W[:n, :-1] @ theta_true, (rigid.mass_matrix(q) + np.diag(ia)) @ qd)
+        rate = rigid.momentum_rate_regressor(q, qd) @ rigid.base_parameters()  # Cᵀq̇ − G without the terms
+        assert close(-W[n:, :-1] @ theta_true, rate - friction)
 
 
 def test_a_python_only_model_has_no_c_form():
