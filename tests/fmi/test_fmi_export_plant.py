@@ -197,3 +197,61 @@ def test_exported_plant_carries_friction_and_armature(label, tmp_path):
     if frictionless is not None:  # the terms matter: without them the run differs
         plain = _balsi_reference(frictionless, q0, qd0, tau, 1.0, t_eval)
         assert np.max(np.abs(plain - ref)) > 1e-3
+
+
+@pytest.mark.skipif(shutil.which(WINDOWS_CC) is None, reason=f"{WINDOWS_CC} not installed")
+@pytest.mark.parametrize("v", VERSIONS)
+def test_windows_dll_of_an_exported_robot_exports_every_promised_function(exported, v):
+    from balsi.fmi.build import fmi_include_dir, windows_platform_dir
+
+    from support.fmi_pe import IMAGE_FILE_MACHINE_AMD64, PEFile, promised_functions
+
+    path = _path(exported, "ur5-payload", v)
+    md = read_model_description(str(path))
+    with zipfile.ZipFile(path) as zf:
+        pe = PEFile(zf.read(f"binaries/{windows_platform_dir(v)}/{md.modelExchange.modelIdentifier}.dll"))
+    assert pe.machine == IMAGE_FILE_MACHINE_AMD64 and pe.is_dll
+    header = fmi_include_dir() / ("fmi2Functions.h" if v == "2.0" else "fmi3Functions.h")
+    assert not promised_functions(header, True, True) - set(pe.exports())
+    assert {d.lower() for d in pe.imported_dlls()} <= {"kernel32.dll", "msvcrt.dll"}
+
+
+def test_an_exported_robots_sources_rebuild_outside_balsi(exported, tmp_path):
+    """The archive's sources/ and the standard's headers are all a plain compiler needs (macOS users)."""
+    import os
+    import subprocess
+
+    from balsi.fmi.build import fmi_include_dir
+
+    original = _path(exported, "three-link", "2.0")
+    tree = tmp_path / "fmu"
+    with zipfile.ZipFile(original) as zf:
+        zf.extractall(tree)
+    lib = next((tree / "binaries").glob("linux64/*.so"))
+    lib.unlink()
+    work = tmp_path / "build"
+    shutil.copytree(tree / "sources", work)
+    for h in fmi_include_dir().glob("fmi2*.h"):
+        shutil.copy(h, work)
+    files = sorted(p.name for p in work.glob("*.c"))  # FMI 2.0: the glue, instance.c, the model and its engine
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", "-I.", *files, "-o", str(lib), "-lm"], cwd=work, check=True,
+                   env={"PATH": os.environ.get("PATH", "")})
+    rebuilt = tmp_path / original.name
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for p in sorted(tree.rglob("*")):
+            if p.is_file():
+                zf.write(p, p.relative_to(tree).as_posix())
+    opts = dict(fmi_type="ModelExchange", stop_time=0.5, output_interval=0.05, start_values={"tau1": 0.5})
+    a, b = simulate_fmu(str(original), **opts), simulate_fmu(str(rebuilt), **opts)
+    for name in ("q1", "q2", "q3", "qd3"):
+        assert np.allclose(a[name], b[name], rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("model", ["three-link", "arm-friction"])
+def test_exported_plant_sources_compile_without_warnings_even_pedantic(model, tmp_path):
+    from balsi.models import robots
+
+    plant = robots.load_robot("three_link_spatial") if model == "three-link" else dict(_friction_models())["arm"]
+    [res] = export_plant(plant, tmp_path, fmi_versions=["3.0"], windows=False,
+                         cflags=("-Werror", "-Wpedantic", "-Wshadow", "-Wconversion"))
+    assert res.compiler_output == "" and "-Wpedantic" in res.command

@@ -182,6 +182,7 @@ def export_plant(
     compiler: str | None = None,
     backend: str = "gcc",
     windows: bool | None = None,
+    cflags: Sequence[str] = (),
 ) -> list[BuildResult]:
     """Write a model's plant as FMUs ``<name>-fmi2.fmu`` / ``-fmi3.fmu`` (Model Exchange and Co-Simulation).
 
@@ -202,7 +203,7 @@ def export_plant(
     cs_step : float
         Largest step of the co-simulation interface's internal RK4 integrator [s] (the
         FMU parameter ``cs_step``).
-    sources, compiler, backend, windows
+    sources, compiler, backend, windows, cflags
         As for :func:`balsi.fmi.build_fmu`.
 
     Returns
@@ -244,5 +245,5 @@ def export_plant(
         for fname, text in {**files, "model.c": plant_c, _HEADER: _plant_header(model),
                             "model.toml": _toml(model, name, start_q, start_qd, float(cs_step), c_files)}.items():
             (folder / fname).write_text(text, encoding="utf-8")
-        return [build_fmu(folder, out_dir, v, sources=sources, compiler=compiler, backend=backend, windows=windows)
-                for v in versions]
+        return [build_fmu(folder, out_dir, v, sources=sources, compiler=compiler, backend=backend, windows=windows,
+                          cflags=cflags) for v in versions]
