@@ -49,6 +49,7 @@ def _plant(scenario):
     return make_model(sc.plant, "plant"), np.array(sc.initial.q), np.array(sc.initial.qd)
 
 
+@pytest.mark.slow  # the module's exports: about 30 s
 def test_every_exported_plant_validates_with_both_interfaces_and_its_binaries(exported):
     for scenario in SCENARIOS:
         model, _, _ = _plant(scenario)
@@ -73,6 +74,7 @@ def test_every_exported_plant_validates_with_both_interfaces_and_its_binaries(ex
                 assert any(m.startswith(windows) and m.endswith(".dll") for m in members), members
 
 
+@pytest.mark.slow  # the module's exports: about 30 s
 def test_start_values_are_the_scenarios_initial_state(exported):
     model, q0, qd0 = _plant("ur5-payload")
     md = read_model_description(str(_path(exported, "ur5-payload", "3.0")))
@@ -199,6 +201,7 @@ def test_exported_plant_carries_friction_and_armature(label, tmp_path):
         assert np.max(np.abs(plain - ref)) > 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which(WINDOWS_CC) is None, reason=f"{WINDOWS_CC} not installed")
 @pytest.mark.parametrize("v", VERSIONS)
 def test_windows_dll_of_an_exported_robot_exports_every_promised_function(exported, v):
@@ -216,6 +219,7 @@ def test_windows_dll_of_an_exported_robot_exports_every_promised_function(export
     assert {d.lower() for d in pe.imported_dlls()} <= {"kernel32.dll", "msvcrt.dll"}
 
 
+@pytest.mark.slow  # the module's exports: about 30 s
 def test_an_exported_robots_sources_rebuild_outside_balsi(exported, tmp_path):
     """The archive's sources/ and the standard's headers are all a plain compiler needs (macOS users)."""
     import os
@@ -255,3 +259,4 @@ def test_exported_plant_sources_compile_without_warnings_even_pedantic(model, tm
     [res] = export_plant(plant, tmp_path, fmi_versions=["3.0"], windows=False,
                          cflags=("-Werror", "-Wpedantic", "-Wshadow", "-Wconversion"))
     assert res.compiler_output == "" and "-Wpedantic" in res.command
+    assert validate_fmu(str(res.path)) == []
