@@ -163,10 +163,11 @@ def test_bad_arguments_are_typed_errors(tmp_path):
 
 def test_cli_exports_a_scenario_and_refuses_an_fmu_plant(tmp_path, capsys):
     assert main(["fmu", "export-plant", "pendulum", "--out", str(tmp_path), "--fmi-version", "2",
-                 "--set", "initial.q=[0.4]"]) == 0
+                 "--set", "initial.q=[0.4]", "--cs-step", "0.002"]) == 0
     assert "PendulumPlant-fmi2.fmu" in capsys.readouterr().out
     md = read_model_description(str(tmp_path / "PendulumPlant-fmi2.fmu"))
-    assert float({v.name: v.start for v in md.modelVariables}["q1"]) == 0.4
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["q1"]) == 0.4 and float(start["cs_step"]) == 0.002
     assert main(["fmu", "export-plant", "pendulum", "--out", str(tmp_path), "--fmi-version", "2"]) == 2
     assert "already holds PendulumPlant-fmi2.fmu" in capsys.readouterr().err  # no silent overwrite
     assert main(["fmu", "export-plant", "paper-fmu", "--out", str(tmp_path / "x")]) == 2

@@ -228,8 +228,9 @@ def _register_export_plant(actions: Any) -> None:
     _add_build_options(ep)
     ep.add_argument("--name", default=None,
                     help="the FMU's model name, a C identifier (default: the scenario's name in CamelCase + Plant)")
-    ep.add_argument("--cs-step", type=_positive, default=1e-3,
-                    help="largest step of the co-simulation interface's internal RK4 integrator [s]")
+    ep.add_argument("--cs-step", type=_positive, default=None,
+                    help="largest step of the co-simulation interface's internal RK4 integrator [s] (default: that "
+                    "of every balsi FMU)")
     ep.set_defaults(func=run_export_plant)
 
 
