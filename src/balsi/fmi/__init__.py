@@ -4,8 +4,8 @@
   (Model Exchange: continuous, with its events; Co-Simulation: sampled, ZOH inputs);
 - :func:`build_fmus` / :func:`build_fmu` build the FMUs in ``fmus/`` (the two-link
   arm, the test models) with gcc or fmpy's CMake project;
-- :func:`export_plant` writes a model's plant (a built-in model or any URDF robot) as FMUs,
-  its mathematics from :func:`balsi.fmi.model_c.model_sources`;
+- :mod:`balsi.fmi.export_plant` writes a model's plant (a built-in model or any URDF robot) as
+  FMUs, its mathematics from :mod:`balsi.fmi.model_c`;
 - :func:`export_controller` writes the adaptive controller (CE controller + BaLSI
   identifier + triggers) as a self-contained co-simulation FMU;
 - :func:`cosimulate` is a plain fmpy master loop for connected co-simulation FMUs;
@@ -19,7 +19,6 @@ from .blocks import CoSimulationBlock, FMUBlock, FMUImportWarning, ModelExchange
 from .build import BuildResult, FMUBuildWarning, build_fmu, build_fmus, fmu_filename, sources_root
 from .capabilities import Capabilities, read_capabilities
 from .export import CONTROLLER_MODEL, controller_start_values, export_controller
-from .export_plant import export_plant
 from .jacobian import FMUJacobian, fmu_jacobian
 from .master import CosimulationResult, connect_by_name, cosimulate
 from .safety import ExtractedFMU, extract_fmu, opened_fmu
@@ -40,7 +39,6 @@ __all__ = [
     "export_controller",
     "controller_start_values",
     "CONTROLLER_MODEL",
-    "export_plant",
     "cosimulate",
     "connect_by_name",
     "CosimulationResult",
