@@ -136,6 +136,28 @@ def _robots():
     yield "ur5-erd-payload", lambda: robots.load_robot("ur5").with_payload("tool0", 1.5, [0.0, 0.02, 0.04],
                                                                             [3e-3, 2e-3, 4e-3])
     yield "panda", lambda: robots.load_robot("panda")
+    yield "branched", _branched_tree
+
+
+def _branched_tree():
+    """Two branches off the first joint (one with an unaligned axis and a prismatic joint), random placements."""
+    import pinocchio as pin
+
+    from balsi.models import RigidBodyModel
+
+    rng = np.random.default_rng(5)
+    m = pin.Model()
+    m.gravity = pin.Motion(np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+    unaligned = pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8]))
+    # depth first (pinocchio's crba assumes each subtree's joints are contiguous)
+    joints = [(0, pin.JointModelRZ()), (1, pin.JointModelRY()), (2, pin.JointModelRX()), (1, unaligned),
+              (4, pin.JointModelPX())]
+    for k, (parent, joint) in enumerate(joints):
+        place = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.3, 0.3, 3))
+        j = m.addJoint(parent, joint, place, f"j{k + 1}")
+        inertia = pin.Inertia(rng.uniform(0.5, 2), rng.uniform(-0.1, 0.1, 3), np.diag(rng.uniform(0.01, 0.05, 3)))
+        m.appendBodyToJoint(j, inertia, pin.SE3.Identity())
+    return RigidBodyModel.from_pinocchio(m)
 
 
 ROBOTS = dict(_robots())

@@ -66,7 +66,7 @@ def plant_name(source: Any) -> str:
         base = source
     else:
         robot = getattr(source, "pinocchio_model", None) if hasattr(type(source), "pinocchio_model") else None
-        base = str(robot.name) if robot is not None else type(source).__name__
+        base = str(robot.name) if robot is not None and str(robot.name) else type(source).__name__
     parts = [p for p in re.split(r"[^A-Za-z0-9]+", base) if p]
     name = "".join(p[0].upper() + p[1:] for p in parts) or "Model"
     if name[0].isdigit():
