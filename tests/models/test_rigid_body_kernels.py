@@ -3,7 +3,10 @@
 Independent references: pinocchio's forward kinematics, computeJointTorqueRegressor, crba,
 computeCoriolisMatrix, computeGeneralizedGravity and aba, on the physical model and on
 copies with random physical inertias (so every regressor column is exercised). The Python
-methods of RigidBodyModel are the second reference, at random (unphysical) base θ.
+methods of RigidBodyModel are the second reference, at random (unphysical) base θ. Joint
+friction and armature: pinocchio's crba, rnea and aba take ``model.armature``; the friction
+torque is computed joint by joint from ``model.damping`` and ``model.friction`` (which
+pinocchio's dynamics leave out).
 """
 
 import functools
@@ -63,6 +66,29 @@ def _ur5_payload():
     return ur.with_payload("tool0", 2.0, [0.01, 0.02, 0.05], PAYLOAD_INERTIA)
 
 
+UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
+              "wrist_3_joint")
+
+
+def _ur5_friction():
+    """Viscous and Coulomb friction on every joint, armatures on three (the first one's is regrouped)."""
+    friction = {j: {"viscous": 0.4 + 0.3 * i, "coulomb": 1.5 - 0.2 * i} for i, j in enumerate(UR5_JOINTS)}
+    armature = {"shoulder_pan_joint": 0.8, "elbow_joint": 0.3, "wrist_3_joint": 0.02}
+    ur = robots.load_robot("ur5_like", gravity=GRAVITY, friction=friction, armature=armature)
+    return ur.with_payload("tool0", 2.0, [0.01, 0.02, 0.05], PAYLOAD_INERTIA).with_unknown(
+        ["payload", "elbow_joint", "wrist_1_joint.fc"]
+    )
+
+
+def _three_link_friction():
+    """A prismatic joint's friction and armature; the waist's Coulomb term declared at 0."""
+    friction = {"extension": {"viscous": 3.0, "coulomb": 2.0}, "waist": {"coulomb": 0.0}}
+    return robots.load_robot(
+        "three_link_spatial", gravity=GRAVITY, friction=friction, armature={"extension": 0.5, "shoulder": 0.1},
+        coulomb_velocity=0.05,
+    )
+
+
 BUILDERS = {
     "two_link_planar": lambda tmp: robots.load_robot("two_link_planar", gravity=(0.0, 9.81, 0.0)),
     "two_link_continuous": lambda tmp: RigidBodyModel.from_urdf(_continuous_urdf(tmp / "c.urdf"), gravity=GRAVITY),
@@ -77,7 +103,9 @@ BUILDERS = {
     "ur5_like_payload": lambda tmp: _ur5_payload(),
     "ur5_like_payload_unknown": lambda tmp: _ur5_payload().with_unknown(["payload"]),
     "ur5": lambda tmp: _example_robot("ur5"),
-    "panda": lambda tmp: _example_robot("panda"),
+    "panda": lambda tmp: _example_robot("panda"),  # <dynamics damping> on its joints: viscous friction
+    "ur5_like_friction": lambda tmp: _ur5_friction(),
+    "three_link_friction": lambda tmp: _three_link_friction(),
 }
 
 
@@ -124,6 +152,12 @@ def pinocchio_dynamics(pm, pd, qp, v):
     return M, C @ v, C.T @ v, g
 
 
+def joint_friction(robot, pm, v):
+    """F_v q̇ + F_c tanh(q̇ / v_c), joint by joint from pinocchio's damping and friction fields."""
+    return np.array([pm.damping[i] * v[i] + pm.friction[i] * math.tanh(v[i] / robot.coulomb_velocity)
+                     for i in range(robot.n_dof)])
+
+
 def random_inertia(rng):
     """A random physical rigid body (mass, centre of mass, inertia about it)."""
     A = rng.standard_normal((3, 3))
@@ -132,7 +166,8 @@ def random_inertia(rng):
 
 
 def random_physical(model, rng):
-    """A pinocchio copy of the robot with random inertias, payloads folded in, and its θ = K π."""
+    """A pinocchio copy of the robot with random inertias, payloads folded in, and its θ = K π
+    (the joints' friction and armature as the robot's)."""
     pm = model.pinocchio_model
     pis = []
     for j in range(1, pm.njoints):
@@ -148,7 +183,8 @@ def random_physical(model, rng):
         moved = np.array(pm.inertias[joint].toDynamicParameters()) + transform_standard_parameters(pi, R, t)
         pm.inertias[joint] = pin.Inertia.FromDynamicParameters(moved)
         pis.append(pi)
-    return pm, model.standard_to_base(np.concatenate(pis))
+    joint_terms = model.standard_parameters()[10 * len(model.body_names) :]
+    return pm, model.standard_to_base(np.concatenate(pis + [joint_terms]))
 
 
 # -- building blocks against pinocchio --------------------------------------------------------
@@ -218,9 +254,21 @@ def test_mass_and_bias_at_the_true_theta_is_the_physical_plant(robot):
         qp = robot.pinocchio_configuration(q)
         fn(q, v, theta, c, M, b)
         Mp, cv, _, g = pinocchio_dynamics(pm, pd, qp, v)
+        f = joint_friction(robot, pm, v)
         assert_close(M, Mp, what="M")
-        assert_close(b, cv + g, what="C q̇ + G")
-        assert_close(np.linalg.solve(M, tau - b), np.array(pin.aba(pm, pd, qp, v, tau)), what="q̈")
+        assert_close(b, cv + g + f, what="C q̇ + G + F")
+        assert_close(np.linalg.solve(M, tau - b), np.array(pin.aba(pm, pd, qp, v, tau - f)), what="q̈")
+
+
+def theta_friction(robot, theta, v):
+    """F_v q̇ + F_c tanh(q̇ / v_c) with the coefficients θ holds (a friction term is never regrouped)."""
+    names = robot.parameter_names
+    out = np.zeros(robot.n_dof)
+    for i, joint in enumerate(robot.joint_names):
+        fv = theta[names.index(f"{joint}_fv")] if f"{joint}_fv" in names else 0.0
+        fc = theta[names.index(f"{joint}_fc")] if f"{joint}_fc" in names else 0.0
+        out[i] = fv * v[i] + fc * math.tanh(v[i] / robot.coulomb_velocity)
+    return out
 
 
 def test_mass_and_bias_at_random_theta_matches_the_python_class(robot):
@@ -232,8 +280,8 @@ def test_mass_and_bias_at_random_theta_matches_the_python_class(robot):
         theta = robot.base_parameters() * rng.uniform(-2.0, 2.0, robot.n_params)  # unphysical in general
         fn(q, v, theta, c, M, b)
         assert_close(M, robot.mass_matrix(q, theta), rel=REL, what="M(q, θ)")
-        bias = robot.coriolis_matrix(q, v, theta) @ v + robot.gravity(q, theta)
-        assert_close(b, bias, rel=REL, what="C q̇ + G")
+        bias = robot.coriolis_matrix(q, v, theta) @ v + robot.gravity(q, theta) + theta_friction(robot, theta, v)
+        assert_close(b, bias, rel=REL, what="C q̇ + G + F")
         assert_close(b, robot.inverse_dynamics(q, v, np.zeros(robot.n_dof), theta), rel=REL, what="bias")
 
 
@@ -249,7 +297,7 @@ def test_mass_and_bias_at_random_physical_theta_matches_pinocchio(robot):
         fn(q, v, theta, c, M, b)
         Mp, cv, _, g = pinocchio_dynamics(pm, pm.createData(), robot.pinocchio_configuration(q), v)
         assert_close(M, Mp, what="M")
-        assert_close(b, cv + g, what="C q̇ + G")
+        assert_close(b, cv + g + joint_friction(robot, pm, v), what="C q̇ + G + F")
 
 
 def test_momentum_equation_matches_the_python_class_and_pinocchio(robot):
@@ -267,7 +315,7 @@ def test_momentum_equation_matches_the_python_class_and_pinocchio(robot):
         assert np.all(W[:n, -1] == 0.0) and np.all(W[n:, -1] == tau)
         M, _, ctv, g = pinocchio_dynamics(pm, pd, robot.pinocchio_configuration(q), v)
         assert_close(W[:n, :-1] @ theta, M @ v, what="Y_M θ")
-        assert_close(-W[n:, :-1] @ theta, ctv - g, what="Y_CG θ")
+        assert_close(-W[n:, :-1] @ theta, ctv - g - joint_friction(robot, pm, v), what="Y_CG θ")
 
 
 def test_regressor_matches_the_python_class_pinocchio_and_christoffel_symmetry(robot):
@@ -288,10 +336,12 @@ def test_regressor_matches_the_python_class_pinocchio_and_christoffel_symmetry(r
         pm, theta = models[k % len(models)]
         fn(q, qd, qd, a, c, Y)
         rnea = np.array(pin.rnea(pm, pm.createData(), robot.pinocchio_configuration(q), qd, a))
-        assert_close(Y @ theta, rnea, what="Y(q, q̇, q̇, a) θ")
+        assert_close(Y @ theta, rnea + joint_friction(robot, pm, qd), what="Y(q, q̇, q̇, a) θ")
         fn(q, qd, v, zero, c, Y)
         fn(q, v, qd, zero, c, Y2)
-        assert_close(Y2 @ theta, Y @ theta, what="C(q, v) q̇ + G = C(q, q̇) v + G")
+        # C(q, v) q̇ + G + F(v) = C(q, q̇) v + G + F(q̇): the friction moves with the first argument.
+        assert_close(Y2 @ theta - joint_friction(robot, pm, v), Y @ theta - joint_friction(robot, pm, qd),
+                     what="C(q, v) q̇ + G = C(q, q̇) v + G")
 
 
 PLANT_SOURCE = """\

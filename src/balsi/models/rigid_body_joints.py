@@ -34,7 +34,7 @@ __all__ = ["JointTerms", "JOINT_KINDS", "FRICTION_KEYS", "COULOMB_VELOCITY", "re
 #: Default v_c of the regularised sign (rad/s or m/s).
 COULOMB_VELOCITY = 0.01
 
-#: The joint terms in their order within a joint: armature, viscous, Coulomb.
+#: The kinds of joint term, in θ's order: armature, viscous, Coulomb.
 JOINT_KINDS = ("ia", "fv", "fc")
 #: The keys of one joint's ``friction=`` entry, and the term each sets.
 FRICTION_KEYS = {"viscous": "fv", "coulomb": "fc"}
@@ -87,8 +87,8 @@ class JointTerms:
     joint_names : tuple of str
         The robot's moving joints, in coordinate order.
     terms : tuple of (int, str)
-        (joint index, kind) of each declared term, in joint order and, within a joint, in
-        :data:`JOINT_KINDS` order.
+        (joint index, kind) of each declared term: the armatures, then the viscous, then the
+        Coulomb terms, each in joint order (as every model's friction terms).
     values : tuple of float
         The true coefficient of each term.
     prismatic : tuple of bool
@@ -170,7 +170,7 @@ class JointTerms:
             raise InvalidArgumentError(f"armature: expected a mapping of joint names to numbers, got {armature!r}")
         for name, value in dict(armature or {}).items():
             table[(_joint_index(name, joints, fixed, "armature"), "ia")] = _coefficient(value, f"armature.{name}")
-        order = sorted(table, key=lambda t: (t[0], JOINT_KINDS.index(t[1])))
+        order = sorted(table, key=lambda t: (JOINT_KINDS.index(t[1]), t[0]))
         return cls(joints, tuple(order), tuple(table[t] for t in order), tuple(map(bool, prismatic)), float(velocity))
 
     # -- names -------------------------------------------------------------------------
