@@ -263,10 +263,15 @@ def test_exported_plant_sources_compile_without_warnings_even_pedantic(model, tm
     assert validate_fmu(str(res.path)) == []
 
 
-def test_a_mass_matrix_that_loses_definiteness_on_the_way_stops_the_run(tmp_path, capfd):
+def test_a_mass_matrix_that_loses_definiteness_on_the_way_stops_the_run(tmp_path):
     """a3 = 2 gives a two-link M(q) positive definite at q2 = π/2 but not at q2 = 0, where the arm swings to."""
     [res] = export_plant(TwoLinkArm(), tmp_path, q0=[0.0, np.pi / 2], qd0=[0.0, 3.0], fmi_versions=["2.0"],
                          windows=False)
+    messages = []
+
+    def logger(component, instance, status, category, message):
+        messages.append(message.decode())
+
     with pytest.raises(Exception, match="fmi2DoStep failed"):
-        simulate_fmu(str(res.path), fmi_type="CoSimulation", start_values={"a3": 2.0}, stop_time=1.0)
-    assert "M(q) is not positive definite at t = " in capfd.readouterr().out
+        simulate_fmu(str(res.path), fmi_type="CoSimulation", start_values={"a3": 2.0}, stop_time=1.0, logger=logger)
+    assert any("M(q) is not positive definite at t = " in m for m in messages), messages
