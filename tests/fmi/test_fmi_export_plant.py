@@ -275,3 +275,32 @@ def test_a_mass_matrix_that_loses_definiteness_on_the_way_stops_the_run(tmp_path
     with pytest.raises(Exception, match="fmi2DoStep failed"):
         simulate_fmu(str(res.path), fmi_type="CoSimulation", start_values={"a3": 2.0}, stop_time=1.0, logger=logger)
     assert any("M(q) is not positive definite at t = " in m for m in messages), messages
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("v", VERSIONS)
+def test_co_simulation_under_a_varying_torque_holds_it_over_each_step_and_reports_it(exported, v):
+    """fmpy holds each communication point's torque over the step (ZOH); balsi integrates the same
+    piecewise-constant torque interval by interval. tau_applied at t_k is the torque held over [t_{k-1}, t_k]."""
+    model, q0, qd0 = _plant("ur5-payload")
+    n, h, steps = model.n_dof, 0.02, 25
+    t = h * np.arange(steps + 1)
+    push = model.mass_matrix(q0) @ np.linspace(1.0, -1.0, n)
+    taus = model.gravity(q0) + np.sin(2 * np.pi * t / 0.5)[:, None] * push
+    signal = np.zeros(steps + 1, dtype=[("time", float)] + [(f"tau{i + 1}", float) for i in range(n)])
+    signal["time"] = t
+    for i in range(n):
+        signal[f"tau{i + 1}"] = taus[:, i]
+    res = simulate_fmu(str(_path(exported, "ur5-payload", v)), fmi_type="CoSimulation", input=signal,
+                       stop_time=t[-1], output_interval=h)
+    assert np.allclose(res["time"], t)
+    x, states = np.concatenate([q0, qd0]), [np.concatenate([q0, qd0])]
+    for k in range(steps):
+        seg = balsi.simulate(model.plant(name="plant"), {"plant": x}, h, inputs=taus[k], rtol=1e-11, atol=1e-12)
+        x = np.array([seg.output(f"q{i + 1}")[-1] for i in range(n)] + [seg.output(f"qd{i + 1}")[-1] for i in range(n)])
+        states.append(x)
+    got = np.column_stack([res[f"q{i + 1}"] for i in range(n)] + [res[f"qd{i + 1}"] for i in range(n)])
+    assert np.max(np.abs(got - np.array(states))) <= 1e-7
+    assert np.ptp(got[:, :n], axis=0).max() > 0.01
+    applied = np.column_stack([res[f"tau{i + 1}_applied"] for i in range(n)])
+    assert np.array_equal(applied[1:], taus[:-1])  # the torque held over the step that ended there
