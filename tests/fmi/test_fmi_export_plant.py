@@ -197,6 +197,9 @@ def test_exported_plant_carries_friction_and_armature(label, tmp_path):
         out = balsi.simulate(block, None, 1.0, inputs=tau, t_eval=t_eval, rtol=1e-11, atol=1e-12)
     got = np.column_stack([out.output(f"q{i + 1}") for i in range(n)] + [out.output(f"qd{i + 1}") for i in range(n)])
     assert np.max(np.abs(got - ref)) <= 1e-9
+    units = {sv.name: sv.unit for sv in read_model_description(str(res.path)).modelVariables}
+    if label == "three-link":
+        assert (units["waist_fv"], units["waist_fc"], units["shoulder_ia"]) == ("N.m.s/rad", "N.m", "kg.m2")
     if frictionless is not None:  # the terms matter: without them the run differs
         plain = _balsi_reference(frictionless, q0, qd0, tau, 1.0, t_eval)
         assert np.max(np.abs(plain - ref)) > 1e-3

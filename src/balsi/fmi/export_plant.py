@@ -43,9 +43,11 @@ _UNITS = {
     "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2},
     "kg": {"kg": 1}, "kg.m": {"kg": 1, "m": 1}, "kg.m2": {"kg": 1, "m": 2},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "N.s/m": {"kg": 1, "s": -1},
 }
-#: RigidBodyModel.parameter_units spellings → FMI unit names
-_THETA_UNITS = {"kg": "kg", "kg*m": "kg.m", "kg*m^2": "kg.m2"}
+#: The spellings of a model's ``parameter_units`` → FMI unit names (the friction terms' too)
+_THETA_UNITS = {"kg": "kg", "kg*m": "kg.m", "kg*m^2": "kg.m2", "N*m*s/rad": "N.m.s/rad", "N*s/m": "N.s/m",
+                "N*m": "N.m", "N": "N"}
 
 
 def plant_name(source: Any) -> str:
