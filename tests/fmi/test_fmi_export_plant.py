@@ -307,3 +307,20 @@ def test_co_simulation_under_a_varying_torque_holds_it_over_each_step_and_report
     assert np.ptp(got[:, :n], axis=0).max() > 0.01
     applied = np.column_stack([res[f"tau{i + 1}_applied"] for i in range(n)])
     assert np.array_equal(applied[1:], taus[:-1])  # the torque held over the step that ended there
+
+
+@pytest.mark.slow
+def test_the_exported_plant_in_a_scenario_identifies_as_the_native_plant(exported, tmp_path):
+    """ur5-payload for 3 s, its plant replaced by the exported Model Exchange FMU: the same events and estimate."""
+    native = load_scenario("ur5-payload").replace({"simulation.horizon": 3.0, "identifier.period": 2.0})
+    text = native.to_toml().replace('[plant]\nurdf = "builtin:ur5_like"', '[model]\nurdf = "builtin:ur5_like"', 1)
+    path = tmp_path / "fmu-plant.toml"
+    path.write_text(text + f'\n[plant]\nfmu = "{_path(exported, "ur5-payload", "2.0")}"\ninterface = "me"\n')
+    with_fmu = load_scenario(path, trust=True)
+    assert with_fmu.plant.kind == "fmu" and with_fmu.model is not None
+    runs = [balsi.simulate(sc.build()) for sc in (native, with_fmu)]
+    updates = [[e for e in r.events if "theta_after" in e.info] for r in runs]
+    assert len(updates[0]) >= 2 and [e.kind for e in updates[0]] == [e.kind for e in updates[1]]
+    assert np.allclose([e.t for e in updates[0]], [e.t for e in updates[1]], rtol=0, atol=1e-9)
+    after = [np.asarray(u[-1].info["theta_after"]) for u in updates]
+    assert np.linalg.norm(after[1] - after[0]) <= 1e-9 * np.linalg.norm(after[0])
