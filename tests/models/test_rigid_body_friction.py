@@ -22,6 +22,7 @@ pin = pytest.importorskip("pinocchio")
 from balsi.core.errors import InvalidArgumentError
 from balsi.identify import PhysicallyConsistentSet
 from balsi.models import RigidBodyModel, robots
+
 from support.quadrature import cumulative
 
 JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
@@ -204,7 +205,7 @@ def test_the_first_joints_armature_is_grouped_with_the_link_inertia_about_its_ax
     # The base has the numerical rank of the standard regressor stacked at random states
     # (the joint terms' columns built here from their definitions), and reproduces it.
     rows, p = [], len(robot.standard_parameter_names)
-    nb = p - 17  # the bodies' and the payload's columns; 17 joint terms follow
+    nb = p - 18  # the bodies' and the payload's columns; 18 joint terms follow
     for q, v in states(robot.n_dof, 40, seed=5):
         top = robot.standard_momentum_regressor(q, v)
         bottom = robot.standard_momentum_rate_regressor(q, v)
@@ -234,21 +235,29 @@ def test_estimating_friction_of_a_joint_and_the_consistent_set():
     assert not Theta.contains(negative)
 
 
+BAD = "RigidBodyModel."
+
+
 @pytest.mark.parametrize("kwargs, match", [
-    ({"friction": {"elbow_joint": {"viscous": -1.0}}}, r"friction\.elbow_joint\.viscous: expected a finite number >= 0, got -1\.0"),
-    ({"friction": {"elbow_joint": {"coulomb": float("nan")}}}, r"friction\.elbow_joint\.coulomb: expected a finite number >= 0, got nan"),
-    ({"friction": {"elbow_joint": {"static": 1.0}}}, r"friction\.elbow_joint: expected the keys viscous and coulomb, got 'static'"),
+    ({"friction": {"elbow_joint": {"viscous": -1.0}}},
+     r"friction\.elbow_joint\.viscous: expected a finite number >= 0, got -1\.0"),
+    ({"friction": {"elbow_joint": {"coulomb": float("nan")}}},
+     r"friction\.elbow_joint\.coulomb: expected a finite number >= 0, got nan"),
+    ({"friction": {"elbow_joint": {"static": 1.0}}}, r"friction\.elbow_joint: unknown key 'static'"),
     ({"friction": {"elbow_joint": 1.0}}, r"friction\.elbow_joint: expected a table"),
-    ({"friction": {"elbow": {"viscous": 1.0}}}, r"friction: expected a joint name, got 'elbow'; the moving joints are \['shoulder_pan_joint'"),
-    ({"friction": {"ee_fixed_joint": {"viscous": 1.0}}}, r"friction: joint 'ee_fixed_joint' does not move \(it is fixed or locked\)"),
+    ({"friction": {"elbow": {"viscous": 1.0}}},
+     r"friction: unknown joint 'elbow'; expected one of shoulder_pan_joint, "),
+    ({"friction": {"tool0_fixed_joint": {"viscous": 1.0}}},
+     r"friction: joint 'tool0_fixed_joint' does not move \(it is fixed or locked\)"),
     ({"armature": {"elbow_joint": -0.1}}, r"armature\.elbow_joint: expected a finite number >= 0, got -0\.1"),
     ({"armature": {"elbow_joint": "heavy"}}, r"armature\.elbow_joint: expected a finite number >= 0, got 'heavy'"),
     ({"armature": [0.1]}, r"armature: expected a mapping of joint names"),
     ({"coulomb_velocity": 0.0}, r"coulomb_velocity: expected a finite number > 0"),
-    ({"locked_joints": ["elbow_joint"], "armature": {"elbow_joint": 0.1}}, r"joint 'elbow_joint' does not move"),
+    ({"locked_joints": ["elbow_joint"], "armature": {"elbow_joint": 0.1}},
+     r"armature: joint 'elbow_joint' does not move"),
 ])
 def test_bad_friction_and_armature_are_refused_by_name(kwargs, match):
-    with pytest.raises(InvalidArgumentError, match=match):
+    with pytest.raises(InvalidArgumentError, match="^" + BAD.replace(".", r"\.") + match):
         robots.load_robot("ur5_like", **kwargs)
 
 

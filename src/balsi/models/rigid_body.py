@@ -36,16 +36,14 @@ from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, MissingDependencyError
 from .base_parameters import BaseReduction, format_combination, reduce_columns
 from .euler_lagrange import EulerLagrangeModel
-from .rigid_body_joints import COULOMB_VELOCITY, JOINT_KINDS, JointTerms
+from .friction import COULOMB_VELOCITY, TERM_KINDS
+from .rigid_body_joints import JointTerms
 from .urdf_checks import check_urdf
 
 if TYPE_CHECKING:
     from .kernels import ModelKernel
 
-__all__ = [
-    "RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "COULOMB_VELOCITY",
-    "transform_standard_parameters",
-]
+__all__ = ["RigidBodyModel", "Payload", "STANDARD_SUFFIXES", "STANDARD_UNITS", "transform_standard_parameters"]
 
 #: Names of the ten standard parameters of a body, in pinocchio's order.
 STANDARD_SUFFIXES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -857,7 +855,7 @@ class RigidBodyModel(EulerLagrangeModel):
         )
         first = self._pi.size - self._joints.size
         for k, (i, kind) in enumerate(self._joints.terms):
-            P[nb + 3 * i + JOINT_KINDS.index(kind), first + k] = 1.0
+            P[nb + 3 * i + TERM_KINDS.index(kind), first + k] = 1.0
         return rigid_body_kernel(self._model, P[:, self._cols], self._joints.velocity)
 
     def __repr__(self) -> str:
@@ -922,7 +920,7 @@ def _joint_terms(
     defaults = {}
     for j, name in enumerate(joints, start=1):
         iv = model.joints[j].idx_v
-        for kind in JOINT_KINDS:
+        for kind in TERM_KINDS:
             defaults[(name, kind)] = float(np.asarray(fields[kind])[iv])
     fixed = [f.name for f in model.frames if f.type == pin.FrameType.FIXED_JOINT]
     return JointTerms.declare(

@@ -20,7 +20,6 @@ estimated). Undeclared terms are absent, so a robot without friction keeps its p
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -28,16 +27,12 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
+from .friction import COULOMB_VELOCITY, FRICTION_KEYS, TERM_KINDS, coulomb_sign, friction_terms
 
-__all__ = ["JointTerms", "JOINT_KINDS", "FRICTION_KEYS", "COULOMB_VELOCITY", "regularised_sign"]
+__all__ = ["JointTerms", "WHERE"]
 
-#: Default v_c of the regularised sign (rad/s or m/s).
-COULOMB_VELOCITY = 0.01
-
-#: The kinds of joint term, in θ's order: armature, viscous, Coulomb.
-JOINT_KINDS = ("ia", "fv", "fc")
-#: The keys of one joint's ``friction=`` entry, and the term each sets.
-FRICTION_KEYS = {"viscous": "fv", "coulomb": "fc"}
+#: How errors in the friction and armature keywords name their owner.
+WHERE = "RigidBodyModel"
 # Units of each term on a revolute and on a prismatic joint.
 _UNITS = {
     "ia": ("kg*m^2", "kg"),
@@ -46,36 +41,15 @@ _UNITS = {
 }
 
 
-def regularised_sign(v: Any, velocity: float) -> Any:
-    """s(v) = tanh(v / v_c), the Coulomb term's regularised sign.
-
-    Examples
-    --------
-    >>> float(regularised_sign(1.0, 0.01))
-    1.0
-    """
-    return np.tanh(np.asarray(v, dtype=float) / velocity)
-
-
-def _coefficient(value: Any, where: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"{where}: expected a finite number >= 0, got {value!r}") from None
-    if not (math.isfinite(out) and out >= 0.0):
-        raise InvalidArgumentError(f"{where}: expected a finite number >= 0, got {value!r}")
-    return out
-
-
-def _joint_index(name: Any, joints: Sequence[str], fixed: Sequence[str], where: str) -> int:
-    if name in joints:
-        return list(joints).index(name)
-    if name in fixed:
-        raise InvalidArgumentError(
-            f"{where}: joint {name!r} does not move (it is fixed or locked), so it has no friction or "
-            f"armature; the moving joints are {list(joints)}"
-        )
-    raise InvalidArgumentError(f"{where}: expected a joint name, got {name!r}; the moving joints are {list(joints)}")
+def _check_moving(table: Any, label: str, joints: Sequence[str], fixed: Sequence[str]) -> None:
+    """A joint that exists but does not move gets its own message (the shared check says unknown)."""
+    if isinstance(table, Mapping):
+        for name in table:
+            if name in fixed and name not in joints:
+                raise InvalidArgumentError(
+                    f"{label}: joint {name!r} does not move (it is fixed or locked), so it has no friction or "
+                    f"armature; the moving joints are {', '.join(joints)}"
+                )
 
 
 @dataclass(frozen=True)
@@ -88,7 +62,8 @@ class JointTerms:
         The robot's moving joints, in coordinate order.
     terms : tuple of (int, str)
         (joint index, kind) of each declared term: the armatures, then the viscous, then the
-        Coulomb terms, each in joint order (as every model's friction terms).
+        Coulomb terms, each in joint order (as every model's friction terms,
+        :mod:`balsi.models.friction`).
     values : tuple of float
         The true coefficient of each term.
     prismatic : tuple of bool
@@ -98,7 +73,7 @@ class JointTerms:
 
     Examples
     --------
-    >>> jt = JointTerms.declare(("j1", "j2"), (False, False), friction={"j2": {"viscous": 0.5}}, velocity=0.01)
+    >>> jt = JointTerms.declare(("j1", "j2"), (False, False), friction={"j2": {"viscous": 0.5}})
     >>> jt.names, jt.values
     (('j2.fv',), (0.5,))
     """
@@ -119,7 +94,7 @@ class JointTerms:
         armature: Mapping[str, Any] | None = None,
         defaults: Mapping[tuple[str, str], float] | None = None,
         fixed: Sequence[str] = (),
-        velocity: float,
+        velocity: Any = COULOMB_VELOCITY,
     ) -> JointTerms:
         """Collect the declared terms: ``defaults`` (non-zero ones) overridden by the mappings.
 
@@ -132,7 +107,8 @@ class JointTerms:
         armature : mapping, optional
             ``{joint: ia}``.
         defaults : mapping, optional
-            ``{(joint, kind): value}`` read from the robot's description; zeros are not declared.
+            ``{(joint, kind): value}`` from the robot's description (URDF, pinocchio's fields);
+            zeros declare nothing.
         fixed : sequence of str
             Joints that exist but do not move (named in the errors).
         velocity : float
@@ -142,36 +118,20 @@ class JointTerms:
         ------
         InvalidArgumentError
             For an unknown or fixed joint, an unknown friction key, or a coefficient that is
-            negative or not finite.
+            negative or not finite (:func:`balsi.models.friction.friction_terms`).
         """
         joints = tuple(joint_names)
-        if not (isinstance(velocity, (int, float)) and math.isfinite(velocity) and velocity > 0.0):
-            raise InvalidArgumentError(f"coulomb_velocity: expected a finite number > 0 (rad/s), got {velocity!r}")
-        table: dict[tuple[int, str], float] = {}
+        _check_moving(friction, f"{WHERE}.friction", joints, fixed)
+        _check_moving(armature, f"{WHERE}.armature", joints, fixed)
+        given = friction_terms(joints, friction, armature, WHERE, velocity)
+        table = {(t.joint, t.kind): t.value for t in given.terms}
         for (name, kind), value in dict(defaults or {}).items():
-            where = f"{name}.{kind}"
-            v = _coefficient(value, where)
-            if v != 0.0:
-                table[(_joint_index(name, joints, fixed, where), kind)] = v
-        if friction is not None and not isinstance(friction, Mapping):
-            raise InvalidArgumentError(f"friction: expected a mapping of joint names to tables, got {friction!r}")
-        for name, entry in dict(friction or {}).items():
-            where = f"friction.{name}"
-            i = _joint_index(name, joints, fixed, "friction")
-            if not isinstance(entry, Mapping) or not entry:
-                raise InvalidArgumentError(
-                    f"{where}: expected a table {{viscous = …, coulomb = …}}, got {entry!r}"
-                )
-            for key, value in entry.items():
-                if key not in FRICTION_KEYS:
-                    raise InvalidArgumentError(f"{where}: expected the keys viscous and coulomb, got {key!r}")
-                table[(i, FRICTION_KEYS[key])] = _coefficient(value, f"{where}.{key}")
-        if armature is not None and not isinstance(armature, Mapping):
-            raise InvalidArgumentError(f"armature: expected a mapping of joint names to numbers, got {armature!r}")
-        for name, value in dict(armature or {}).items():
-            table[(_joint_index(name, joints, fixed, "armature"), "ia")] = _coefficient(value, f"armature.{name}")
-        order = sorted(table, key=lambda t: (JOINT_KINDS.index(t[1]), t[0]))
-        return cls(joints, tuple(order), tuple(table[t] for t in order), tuple(map(bool, prismatic)), float(velocity))
+            i = joints.index(name)
+            if value != 0.0 and (i, kind) not in table:
+                table[(i, kind)] = float(value)
+        order = sorted(table, key=lambda t: (TERM_KINDS.index(t[1]), t[0]))
+        return cls(joints, tuple(order), tuple(table[t] for t in order), tuple(map(bool, prismatic)),
+                   given.coulomb_velocity)
 
     # -- names -------------------------------------------------------------------------
 
@@ -209,7 +169,7 @@ class JointTerms:
 
     def vectors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per joint (ia, fv, fc) at the true values, zero where undeclared (pinocchio's fields)."""
-        out = {k: np.zeros(len(self.joint_names)) for k in JOINT_KINDS}
+        out = {k: np.zeros(len(self.joint_names)) for k in TERM_KINDS}
         for (i, kind), value in zip(self.terms, self.values):
             out[kind][i] = value
         return out["ia"], out["fv"], out["fc"]
@@ -224,10 +184,10 @@ class JointTerms:
         regressor (q̈, q̇).
         """
         out = np.zeros((len(self.joint_names), len(self.terms)))
-        s = None if velocity is None else regularised_sign(velocity, self.velocity)
         for col, (i, kind) in enumerate(self.terms):
             if kind == "ia":
                 out[i, col] = 0.0 if acceleration is None else acceleration[i]
-            elif velocity is not None and s is not None:
-                out[i, col] = velocity[i] if kind == "fv" else s[i]
+            elif velocity is not None:
+                v = float(velocity[i])
+                out[i, col] = v if kind == "fv" else coulomb_sign(v, self.velocity)
         return out

@@ -65,8 +65,8 @@ import numba
 import numpy as np
 
 from ..core.errors import InvalidArgumentError
+from .friction import COULOMB_VELOCITY
 from .kernels import ModelKernel
-from .rigid_body_joints import COULOMB_VELOCITY
 
 __all__ = [
     "pack_constants",
