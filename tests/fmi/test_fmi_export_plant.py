@@ -175,21 +175,25 @@ def test_cli_exports_a_scenario_and_refuses_an_fmu_plant(tmp_path, capsys):
     assert "balsi fmu: error: plant: expected a model or a URDF robot" in err
 
 
-def _friction_models():
+def _friction_model(label):
     from balsi.models import robots
 
-    yield "arm", TwoLinkArm(friction={"joint2": {"viscous": 0.3, "coulomb": 0.2}}, armature={"joint2": 0.02})
-    yield "three-link", robots.load_robot("three_link_spatial", friction={"waist": {"viscous": 0.4, "coulomb": 0.2}},
-                                          armature={"shoulder": 0.05})
+    if label == "arm":
+        return TwoLinkArm(friction={"joint2": {"viscous": 0.3, "coulomb": 0.2}}, armature={"joint2": 0.02})
+    if label == "three-link":
+        return robots.load_robot("three_link_spatial", friction={"waist": {"viscous": 0.4, "coulomb": 0.2}},
+                                 armature={"shoulder": 0.05})
+    return _plant(label)[0]  # a built-in scenario's plant
 
 
-@pytest.mark.parametrize("label", ["arm", "three-link"])
+@pytest.mark.parametrize("label", ["arm", "three-link",
+                                   pytest.param("ur5-payload-friction", marks=pytest.mark.slow)])
 def test_exported_plant_carries_friction_and_armature(label, tmp_path):
-    model = dict(_friction_models())[label]
+    model = _friction_model(label)
     n = model.n_dof
     q0, qd0 = np.linspace(0.1, 0.3, n), np.zeros(n)
     [res] = export_plant(model, tmp_path, q0=q0, qd0=qd0, fmi_versions=["2.0"], windows=False)
-    tau = model.gravity(q0) + 0.5
+    tau = model.gravity(q0) + model.mass_matrix(q0) @ np.linspace(1.0, -1.0, n)
     t_eval = np.linspace(0.0, 1.0, 11)
     ref = _balsi_reference(model, q0, qd0, tau, 1.0, t_eval)
     frictionless = type(model)() if label == "arm" else None
@@ -259,7 +263,7 @@ def test_an_exported_robots_sources_rebuild_outside_balsi(exported, tmp_path):
 def test_exported_plant_sources_compile_without_warnings_even_pedantic(model, tmp_path):
     from balsi.models import robots
 
-    plant = robots.load_robot("three_link_spatial") if model == "three-link" else dict(_friction_models())["arm"]
+    plant = robots.load_robot("three_link_spatial") if model == "three-link" else _friction_model("arm")
     [res] = export_plant(plant, tmp_path, fmi_versions=["3.0"], windows=False,
                          cflags=("-Werror", "-Wpedantic", "-Wshadow", "-Wconversion"))
     assert res.compiler_output == "" and "-Wpedantic" in res.command
