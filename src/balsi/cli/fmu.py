@@ -63,7 +63,7 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         default = action.default
         if action.required or default is None or default is False or default is argparse.SUPPRESS \
-                or isinstance(action, argparse._HelpAction):
+                or isinstance(action, argparse._HelpAction) or default == []:
             return action.help or ""
         if isinstance(default, (list, tuple)):
             default = ",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in default)
