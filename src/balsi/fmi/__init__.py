@@ -4,6 +4,8 @@
   (Model Exchange: continuous, with its events; Co-Simulation: sampled, ZOH inputs);
 - :func:`build_fmus` / :func:`build_fmu` build the FMUs in ``fmus/`` (the two-link
   arm, the test models) with gcc or fmpy's CMake project;
+- :mod:`balsi.fmi.export_plant` writes a model's plant (a built-in model or any URDF robot) as
+  FMUs, its mathematics from :mod:`balsi.fmi.model_c`;
 - :func:`export_controller` writes the adaptive controller (CE controller + BaLSI
   identifier + triggers) as a self-contained co-simulation FMU;
 - :func:`cosimulate` is a plain fmpy master loop for connected co-simulation FMUs;
