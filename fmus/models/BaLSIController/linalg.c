@@ -1,6 +1,7 @@
 /*
  * Small dense linear algebra for the BaLSI update: the eigen-decomposition of a
- * symmetric matrix by cyclic Jacobi rotations (n <= 7 here, so O(n^3) sweeps are cheap
+ * symmetric matrix by cyclic Jacobi rotations (n is the number of estimated parameters, a
+ * few dozen at most, so O(n^3) sweeps are cheap
  * and the method is accurate to rounding for small eigenvalues relative to the largest).
  */
 #include "linalg.h"

@@ -1,7 +1,9 @@
 #ifndef BALSI_LINALG_H
 #define BALSI_LINALG_H
 
-#define LINALG_MAX 7
+#include "controller_layout.h"
+
+#define LINALG_MAX CTRL_N_THETA
 
 /* Eigenvalues (decreasing) and eigenvectors (columns of v) of the symmetric n x n
  * matrix a; a is overwritten. */

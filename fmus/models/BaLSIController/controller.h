@@ -1,0 +1,36 @@
+/*
+ * The parts of the controller FMU shared between its files: model.c (the law, the FMU
+ * interface), moments.c (the identifier's data), update.c (the update law) and step.c
+ * (doStep: sampling, the torque hypotheses, the events).
+ */
+#ifndef BALSI_CONTROLLER_H
+#define BALSI_CONTROLLER_H
+
+#include "model.h"
+
+/* Safety factor on the data's tolerances, as balsi.identify.Resolution's default. */
+#define RESOLUTION_SAFETY 10.0
+/* An update counts only when the data contradict the estimate by this many times their
+ * resolution (balsi.identify.update.DECISION_MARGIN). */
+#define DECISION_MARGIN 10.0
+/* Unit round-off of IEEE double precision. */
+#define UNIT_ROUNDOFF 1.1102230246251565e-16
+
+void sample(ModelInstance *m, double x[2 * ND]);
+void errors(ModelInstance *m, double e[2 * ND]);
+double lyapunov(ModelInstance *m, const double e[2 * ND]);
+double margin(ModelInstance *m, const double e[2 * ND]);
+void regressors_at(const double x[2 * ND], double ym[ND][NT], double ycg[ND][NT]);
+void ycg_integral(const double xa[2 * ND], const double xb[2 * ND], double dt, double out[ND][NT]);
+
+/* moments.c */
+void reduced_sample(ModelInstance *m, const double ym[ND][NT], double psi[ND][NQ]);
+void accumulate(ModelData *d, double dt, const double psi_a[ND][NQ], const double psi_b[ND][NQ]);
+void recentre(ModelData *d, double length);
+
+/* update.c: apply the update law at t; returns the number of directions used. */
+int update(ModelInstance *m, double t, bool *changed);
+/* the lowest threshold worth holding: V at an error of the signals' resolution */
+double threshold_floor(ModelInstance *m, const double x[2 * ND]);
+
+#endif

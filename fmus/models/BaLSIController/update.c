@@ -1,0 +1,191 @@
+/*
+ * The update at an identifier event, with balsi.identify.UpdateSolver's rules over R^p:
+ * - the window matrix [[G, Z], [Z^T, H]] = 2 (L Q - S^T S) of the moments (moments.c),
+ *   for the unknowns and the torque hypothesis in use;
+ * - its error bound from the data's resolution (data_rtol, data_atol; the integration
+ *   part of balsi.identify.Resolution.moment_error, no noise) and the round-off;
+ * - the directions used: eigenvalues of G above rank_tol times the largest and above
+ *   twice what the error can move them by (the others are deferred to later data);
+ * - the estimate is kept when its misfit along every direction used is within
+ *   DECISION_MARGIN times its resolution (or within data_tol (|G| |th| + |Z|));
+ * - else the exact law th += sum_k v_k v_k^T (Z - G th) / lambda_k, or the relaxed one
+ *   with the scale-free gain g lambda / (1 + g lambda^2), g = gamma / |G|^2.
+ * Without tau_applied (or with torque_source = -1) the torque hypothesis is chosen here:
+ * the one whose least-squares misfit H - Z^T G^+ Z over the directions used is smallest
+ * (source_of).
+ */
+#include "controller.h"
+#include "linalg.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Entry (j, l) of the window matrix 2 (L Q - S^T S), columns of Psi. */
+static double window(const ModelData *d, double L, int j, int l) {
+    double s = 0.0;
+    int i;
+    for (i = 0; i < ND; i++) s += d->S1[i][j] * d->S1[i][l];
+    return 2.0 * (L * d->S2[j][l] - s);
+}
+
+/* The integration error bound of window entry (j, l): 8 rel L |D_j| |D_l| + 2 atol (L + |S_j| + |S_l|). */
+static double integration_error(ModelInstance *m, double L, int j, int l) {
+    const ModelData *d = &m->v.data;
+    double rel = RESOLUTION_SAFETY * R(data_rtol) + UNIT_ROUNDOFF, atol = RESOLUTION_SAFETY * R(data_atol);
+    double sj = 0.0, sl = 0.0;
+    int i;
+    for (i = 0; i < ND; i++) {
+        sj += d->S1[i][j] * d->S1[i][j];
+        sl += d->S1[i][l] * d->S1[i][l];
+    }
+    return 8.0 * rel * L * sqrt(fmax(d->S2[j][j], 0.0) * fmax(d->S2[l][l], 0.0)) + 2.0 * atol * (L + sqrt(sj) + sqrt(sl));
+}
+
+typedef struct {
+    int n, used, deferred;
+    double L, norm_g;
+    double G[LINALG_MAX][LINALG_MAX], E[LINALG_MAX][LINALG_MAX]; /* G and its error bound E_G */
+    double lam[LINALG_MAX], V[LINALG_MAX][LINALG_MAX];
+    int dir[LINALG_MAX]; /* the directions used (columns of V) */
+} Decomposition;
+
+/* G, its eigen-decomposition and the directions the data resolve. */
+static void decompose(ModelInstance *m, double t, Decomposition *g) {
+    const ModelData *d = &m->v.data;
+    double A[LINALG_MAX][LINALG_MAX];
+    int n = d->n_unknown, j, l, k, rank = 0;
+    g->n = n;
+    g->L = t - d->t0;
+    for (j = 0; j < n; j++)
+        for (l = 0; l < n; l++) {
+            g->G[j][l] = A[j][l] = window(d, g->L, j, l);
+            g->E[j][l] = n * UNIT_ROUNDOFF * fabs(g->G[j][l]) + integration_error(m, g->L, j, l);
+        }
+    symmetric_eigen(n, A, g->lam, g->V);
+    g->norm_g = n > 0 ? fmax(g->lam[0], -g->lam[n - 1]) : 0.0;
+    if (n > 0 && g->lam[0] > 0.0)
+        for (k = 0; k < n; k++)
+            if (g->lam[k] > R(rank_tol) * g->lam[0]) rank++;
+    g->used = 0;
+    for (k = 0; k < rank; k++) { /* resolved: above twice |dG v_k| <= |E_G |v_k|| + round-off */
+        double e2 = 0.0;
+        for (j = 0; j < n; j++) {
+            double a = 0.0;
+            for (l = 0; l < n; l++) a += g->E[j][l] * fabs(g->V[l][k]);
+            e2 += a * a;
+        }
+        if (g->lam[k] > 2.0 * (sqrt(e2) + n * UNIT_ROUNDOFF * g->norm_g)) g->dir[g->used++] = k;
+    }
+    g->deferred = rank - g->used;
+}
+
+/* Z for torque column s, and the least-squares misfit H - Z^T G^+ Z over the directions used. */
+static double misfit_of(const ModelData *d, const Decomposition *g, int s, double Z[LINALG_MAX]) {
+    double H = window(d, g->L, NT + s, NT + s);
+    int j, k;
+    for (j = 0; j < g->n; j++) Z[j] = window(d, g->L, j, NT + s);
+    for (k = 0; k < g->used; k++) {
+        double proj = 0.0;
+        for (j = 0; j < g->n; j++) proj += g->V[j][g->dir[k]] * Z[j];
+        H -= proj * proj / g->lam[g->dir[k]];
+    }
+    return H;
+}
+
+/* The torque hypothesis the data support: forced by torque_source, else the smallest misfit
+ * (switching only on a clear difference, so near-ties keep the current one). */
+static int source_of(ModelInstance *m, const Decomposition *g) {
+    const ModelData *d = &m->v.data;
+    double Z[LINALG_MAX], best_misfit, current;
+    int s, best = d->source;
+    bool applied = true;
+    if (I(torque_source) >= 0 || g->used == 0) return d->source;
+    for (s = 0; s < ND; s++) applied = applied && mi_input_connected(m, VR_TAU_APPLIED + s);
+    current = best_misfit = fabs(misfit_of(d, g, d->source, Z));
+    for (s = 0; s < N_SOURCES; s++) {
+        double f;
+        if (s == SRC_APPLIED && !applied) continue;
+        f = fabs(misfit_of(d, g, s, Z));
+        if (f < best_misfit) {
+            best_misfit = f;
+            best = s;
+        }
+    }
+    return best_misfit < 0.25 * current ? best : d->source;
+}
+
+/* Whether the data contradict th (the unknowns) beyond their resolution along a direction used. */
+static bool contradicts(ModelInstance *m, const Decomposition *g, int s, const double Z[LINALG_MAX],
+                        const double th[LINALG_MAX], const double mis[LINALG_MAX]) {
+    const ModelData *d = &m->v.data;
+    double bound[LINALG_MAX], ratio = 0.0, nm = 0.0, nt = 0.0, nz = 0.0;
+    int j, l, k, n = g->n;
+    for (j = 0; j < n; j++) {
+        double gt = 0.0, res = integration_error(m, g->L, j, NT + s);
+        for (l = 0; l < n; l++) {
+            gt += fabs(g->G[j][l]) * fabs(th[l]);
+            res += integration_error(m, g->L, j, l) * fabs(th[l]);
+        }
+        bound[j] = n * UNIT_ROUNDOFF * (fabs(Z[j]) + gt) + res;
+        nm += mis[j] * mis[j];
+        nt += th[j] * th[j];
+        nz += Z[j] * Z[j];
+    }
+    for (k = 0; k < g->used; k++) {
+        double seen = 0.0, floor = 0.0;
+        for (j = 0; j < n; j++) {
+            seen += g->V[j][g->dir[k]] * mis[j];
+            floor += fabs(g->V[j][g->dir[k]]) * bound[j];
+        }
+        seen = fabs(seen);
+        ratio = fmax(ratio, floor > 0.0 ? seen / floor : (seen > 0.0 ? INFINITY : 0.0));
+    }
+    (void)d;
+    if (ratio <= DECISION_MARGIN) return false;
+    return !(R(data_tol) > 0.0 && sqrt(nm) <= R(data_tol) * (g->norm_g * sqrt(nt) + sqrt(nz)));
+}
+
+int update(ModelInstance *m, double t, bool *changed) {
+    ModelData *d = &m->v.data;
+    Decomposition g;
+    double Z[LINALG_MAX], th[NT], thu[LINALG_MAX], mis[LINALG_MAX];
+    int j, l, k, s;
+    decompose(m, t, &g);
+    I(last_deferred) = g.deferred;
+    *changed = false;
+    s = d->source = source_of(m, &g);
+    I(torque_source_used) = s;
+    if (I(host_delay) < 0 && s != SRC_APPLIED) I(loop_delay_steps) = s >= SRC_HELD_LATE ? 1 : 0;
+    if (g.used == 0) return 0;
+    misfit_of(d, &g, s, Z);
+    for (j = 0; j < NT; j++) th[j] = m->v.r[VR_THETA_HAT + j];
+    for (j = 0; j < g.n; j++) thu[j] = th[d->unknown[j]];
+    for (j = 0; j < g.n; j++) {
+        mis[j] = Z[j];
+        for (l = 0; l < g.n; l++) mis[j] -= g.G[j][l] * thu[l];
+    }
+    if (!contradicts(m, &g, s, Z, thu, mis)) return g.used;
+    for (k = 0; k < g.used; k++) {
+        double lam = g.lam[g.dir[k]], proj = 0.0, gain;
+        if (I(update_law) == 1) {
+            double w = R(gamma) / (g.norm_g * g.norm_g);
+            gain = w * lam / (1.0 + w * lam * lam);
+        } else {
+            gain = 1.0 / lam;
+        }
+        for (j = 0; j < g.n; j++) proj += g.V[j][g.dir[k]] * mis[j];
+        for (j = 0; j < g.n; j++) thu[j] += g.V[j][g.dir[k]] * gain * proj;
+    }
+    for (j = 0; j < g.n; j++) th[d->unknown[j]] = thu[j];
+    for (j = 0; j < NT; j++) m->v.r[VR_THETA_HAT + j] = th[j];
+    *changed = true;
+    return g.used;
+}
+
+double threshold_floor(ModelInstance *m, const double x[2 * ND]) {
+    double rel = RESOLUTION_SAFETY * R(data_rtol) + UNIT_ROUNDOFF, atol = RESOLUTION_SAFETY * R(data_atol);
+    double err[2 * ND];
+    int i;
+    for (i = 0; i < 2 * ND; i++) err[i] = rel * fabs(x[i]) + atol;
+    return lyapunov(m, err);
+}
