@@ -204,11 +204,11 @@ def test_initial_estimate_outside_theta_is_refused(tmp_path):
     theta0 = paper_theta_hat0()
     a1, a2, a3, a4 = theta0[:4]
     assert a2 * (a1 - a2) < a3**2 + a4**2  # the paper's guess is not physically consistent
-    with pytest.raises(ParameterSetError, match="outside the parameter set TwoLinkConsistentSet"):
+    with pytest.raises(ParameterSetError, match="in the parameter set TwoLinkConsistentSet, got"):
         export_controller(tmp_path, theta_hat0=theta0, parameter_set=TwoLinkConsistentSet())
-    with pytest.raises(ParameterSetError, match="outside the parameter set Box"):
+    with pytest.raises(ParameterSetError, match="in the parameter set Box, got"):
         controller_start_values(theta_hat0=theta0, parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
-    with pytest.raises(InvalidArgumentError, match="parameter_set must be"):
+    with pytest.raises(InvalidArgumentError, match="parameter_set: expected a balsi.identify.ParameterSet"):
         controller_start_values(theta_hat0=theta0, parameter_set="consistent")
     ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
     assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import add_overwrite_argument, floats, gain, names, output_folder
+from .options import add_overwrite_argument, add_scenario_arguments, names, output_folder, scenario_from_args
 
 __all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
 
@@ -88,30 +88,15 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--period", type=_period, default=5.0,
-                   help="T, the longest time between updates [s], or 'none' for no periodic update")
-    p.add_argument("--no-trigger", action="store_true", help="disable the regulation trigger (updates only every T)")
-    p.add_argument("--alpha", type=floats, default=None,
-                   help="gain α: a scalar, a diagonal 'a1,a2' or a matrix 'a11,a12,a21,a22'; default the identity")
-    p.add_argument("--beta", type=floats, default=None,
-                   help="gain β: a scalar, a diagonal 'b1,b2' or a matrix 'b11,b12,b21,b22'; default the identity")
-    p.add_argument("--theta-hat0", type=floats, default=None,
-                   help="initial estimate θ̂0 of a1,a2,a3,a4,b1,b2c,b2s (7 values, --theta-hat0=... if the first "
-                   "is negative); default the paper's guess; the parameters not in --unknown take the true values")
-    p.add_argument("--unknown", type=names, default=["a1", "a2", "a3", "a4"],
-                   help="estimated parameters, comma-separated, from a1,a2,a3,a4,b1,b2c,b2s")
-    p.add_argument("--q-des", type=floats, default=[-math.pi / 2, 0.0],
-                   help="the set-point q1_des,q2_des [rad] (start values of the reference inputs); write "
-                   "negative values as --q-des=-1.57,0")
-    p.add_argument("--position-weight", type=_positive, default=1.0,
-                   help="w_p of the trigger's V = (w_p|e1|² + w_v|e2|²)/2")
-    p.add_argument("--velocity-weight", type=_positive, default=2.5, help="w_v of the trigger's V")
-    p.add_argument("--margin", type=_positive, default=0.8, help="c of the trigger margin a(e) = c|e|²")
-    p.add_argument("--rank-tol", type=_positive, default=1e-10, help="relative eigenvalue threshold for the rank of G")
-    p.add_argument("--data-tol", type=_non_negative, default=1e-8,
-                   help="keep θ̂ when |Z − Gθ̂| ≤ data_tol (|G||θ̂| + |Z|)")
-    p.add_argument("--gravity-sign", type=int, choices=[-1, 1], default=-1,
-                   help="σ of the arm model (-1: eq. (45) as printed)")
+    """The scenario and the FMU's own options (the rest of the configuration is the scenario's)."""
+    add_scenario_arguments(p, default="paper")
+    p.add_argument("--step", type=_positive, default=1e-3, help="communication step h of the default experiment [s]")
+    p.add_argument("--host-delay", choices=["auto", "0", "1"], default="auto",
+                   help="the host's loop delay in steps: 0 for Gauss-Seidel, 1 for Jacobi hosts (libcosim, the FMU "
+                   "Container's default); auto finds it from tau_applied or the identifier's data")
+    p.add_argument("--no-hold-compensation", action="store_true",
+                   help="evaluate the law at the sampled state, not at the state predicted to the middle of the held "
+                   "step")
 
 
 def register(sub: Any) -> None:
@@ -151,10 +136,12 @@ def register(sub: Any) -> None:
     e = actions.add_parser(
         "export-controller",
         help="write the adaptive controller (CE controller + BaLSI identifier + triggers) as a co-simulation FMU",
-        description="Write DIR/BaLSIController-fmi2.fmu (and -fmi3.fmu): compiled C, self-contained, "
-        "co-simulation. Inputs q1,q2,qd1,qd2 and the reference q{i}_des,qd{i}_des,qdd{i}_des (start: the "
-        "set-point); outputs tau1,tau2, the estimates {p}_hat, V, threshold, n_updates, last_update_time, "
-        "last_rank, last_kind. The options below become the FMU's start values; the defaults are the paper's scenario.",
+        description="Write DIR/BaLSIController-fmi2.fmu (and -fmi3.fmu) for a scenario: compiled C, self-contained, "
+        "co-simulation, for any model balsi writes in C (the built-in models, any URDF robot). Inputs q{i}, qd{i} "
+        "and the reference q{i}_des, qd{i}_des, qdd{i}_des (start: the reference at t = 0), optionally "
+        "tau{i}_applied; outputs tau{i}, the estimates {p}_hat, V, threshold, n_updates, last_update_time, "
+        "last_rank, last_deferred, last_kind, torque_source_used, loop_delay_steps. The scenario's gains, trigger, "
+        "identifier settings and initial estimate become the FMU's start values; change them with --set.",
         formatter_class=_Help,
     )
     _add_build_options(e)
@@ -163,24 +150,22 @@ def register(sub: Any) -> None:
 
     lp = actions.add_parser(
         "export-loop",
-        help="write the closed loop (arm FMU + controller FMU, connections, parameters) as DIR/BaLSILoop.ssp",
-        description="Write DIR/BaLSILoop.ssp, an SSP 1.0 archive: SystemStructure.ssd with the two co-simulation "
-        "FMUs (resources/), their connections (q, qd and tau_applied from the arm to the controller, tau from the "
-        "controller to the arm), the controller's and the arm's parameter values, and a default experiment with "
-        "the communication step. Load it with balsi.fmi.load_ssp, libcosim or any SSP tool.",
+        help="write a scenario's closed loop (plant and controller FMUs, connections, parameters) as an SSP",
+        description="Write DIR/BaLSILoop.ssp, an SSP 1.0 archive: SystemStructure.ssd with the scenario's plant and "
+        "its controller as co-simulation FMUs (resources/), their connections (q, qd and, unless "
+        "--no-tau-applied, tau_applied from the plant to the controller, tau from the controller to the plant), "
+        "both FMUs' parameter values, and a default experiment with the communication step. The plant starts from "
+        "the scenario's [initial] state. Load it with balsi.fmi.load_ssp, libcosim or any SSP tool.",
         formatter_class=_Help,
     )
     lp.add_argument("--out", required=True, type=output_folder, help="output folder (created if missing)")
     add_overwrite_argument(lp, "an SSP file of the same name")
     lp.add_argument("--fmi-version", choices=["2", "3"], default="2",
                     help="FMI version of both FMUs (libcosim reads FMI 2.0 only)")
-    lp.add_argument("--step", type=_positive, default=1e-3, help="communication step h [s]")
-    lp.add_argument("--stop-time", type=_positive, default=20.0,
-                    help="end of the default experiment [s] (a multiple of --step)")
-    lp.add_argument("--q0", type=floats, default=[0.0, math.pi / 6],
-                    help="initial arm angles q1,q2 [rad] (--q0=-0.1,0.2 if the first is negative)")
-    lp.add_argument("--qd0", type=floats, default=[-0.4, -0.1],
-                    help="initial arm rates qd1,qd2 [rad/s] (--qd0=-0.4,-0.1)")
+    lp.add_argument("--stop-time", type=_positive, default=None,
+                    help="end of the default experiment [s] (a multiple of --step; default the scenario's horizon)")
+    lp.add_argument("--no-tau-applied", action="store_true",
+                    help="leave the plant's tau_applied outputs unconnected (the controller is exact without them)")
     lp.add_argument("--sources", type=Path, default=None,
                     help="the fmus/ source folder (default: $BALSI_FMU_SOURCES or the repository's fmus/)")
     lp.add_argument("--cc", default=None, help="C compiler (default $CC or gcc)")
@@ -245,52 +230,36 @@ def run_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmu_options(args: argparse.Namespace) -> dict[str, Any]:
+    return {"step": args.step, "host_delay": -1 if args.host_delay == "auto" else int(args.host_delay),
+            "hold_compensation": not args.no_hold_compensation}
+
+
 def run_export(args: argparse.Namespace) -> int:
     """Execute ``balsi fmu export-controller``.
 
     Examples
     --------
     >>> from balsi.cli import main
-    >>> main(["fmu", "export-controller", "--out", "out", "--period", "2"])  # doctest: +SKIP
+    >>> main(["fmu", "export-controller", "ur5-payload", "--out", "out"])  # doctest: +SKIP
     wrote out/BaLSIController-fmi2.fmu
     wrote out/BaLSIController-fmi3.fmu
     0
     """
     from ..core.files import check_new_files
     from ..fmi.build import fmu_filename
-    from ..fmi.export import CONTROLLER_MODEL, controller_start_values, export_controller
+    from ..fmi.export import CONTROLLER_MODEL, controller_config, export_controller
 
-    options = _controller_options(args)
-    controller_start_values(**options)  # every option checked before anything is compiled
+    case = scenario_from_args(args).build()
+    controller_config(case, **_fmu_options(args))  # every option checked before anything is compiled
     check_new_files(args.out, [fmu_filename(CONTROLLER_MODEL, v) for v in args.fmi_version], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        results = export_controller(args.out, fmi_versions=args.fmi_version, **options, **_build_kwargs(args))
+        results = export_controller(args.out, case, fmi_versions=args.fmi_version, **_fmu_options(args),
+                                    **_build_kwargs(args))
     _show_warnings(caught)
     _report(results, args.quiet)
     return 0
-
-
-def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
-    from ..cases.paper import paper_theta_hat0
-    from ..models.two_link import TwoLinkArm
-
-    model = TwoLinkArm(gravity_sign=args.gravity_sign)
-    return dict(
-        period=args.period,
-        trigger=not args.no_trigger,
-        alpha=gain(args.alpha, "alpha"),
-        beta=gain(args.beta, "beta"),
-        theta_hat0=paper_theta_hat0(model) if args.theta_hat0 is None else args.theta_hat0,
-        unknown=args.unknown,
-        q_des=args.q_des,
-        position_weight=args.position_weight,
-        velocity_weight=args.velocity_weight,
-        margin=args.margin,
-        rank_tol=args.rank_tol,
-        data_tol=args.data_tol,
-        model=model,
-    )
 
 
 def run_export_loop(args: argparse.Namespace) -> int:
@@ -299,25 +268,30 @@ def run_export_loop(args: argparse.Namespace) -> int:
     Examples
     --------
     >>> from balsi.cli import main
-    >>> main(["fmu", "export-loop", "--out", "out", "--step", "0.01"])  # doctest: +SKIP
+    >>> main(["fmu", "export-loop", "three-link", "--out", "out", "--step", "0.01"])  # doctest: +SKIP
     wrote out/BaLSILoop.ssp
     0
     """
     from ..core.files import check_new_files
-    from ..fmi.export import controller_start_values
+    from ..fmi.export import controller_config
     from ..fmi.ssp import SSP_FILENAME, check_step_fits, export_loop
 
-    if len(args.q0) != 2 or len(args.qd0) != 2:
-        raise InvalidArgumentError(f"--q0 and --qd0 take 2 values each, got {len(args.q0)} and {len(args.qd0)}")
-    options = _controller_options(args)
-    controller_start_values(**options)  # checked before anything is compiled
-    check_step_fits(args.step, 0.0, args.stop_time)
+    scenario = scenario_from_args(args)
+    case = scenario.build()
+    if scenario.model is not None or case.theta_true is None:
+        raise InvalidArgumentError(
+            f"SCENARIO: expected a plant that is the identification model (a built-in model or a URDF robot), got "
+            f"{scenario.name!r} whose plant is {'an FMU or a factory' if case.theta_true is None else 'another model'}"
+        )
+    controller_config(case, **_fmu_options(args))  # checked before anything is compiled
+    stop = case.horizon if args.stop_time is None else args.stop_time
+    check_step_fits(args.step, 0.0, stop)
     check_new_files(args.out, [SSP_FILENAME], overwrite=args.overwrite)
-    start = {"q1": args.q0[0], "q2": args.q0[1], "qd1": args.qd0[0], "qd2": args.qd0[1]}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        path = export_loop(args.out, step=args.step, stop_time=args.stop_time, fmi_version=f"{args.fmi_version}.0",
-                           plant_start=start, sources=args.sources, compiler=args.cc, **options)
+        path = export_loop(args.out, case, q0=scenario.initial.q or None, qd0=scenario.initial.qd or None, stop_time=stop,
+                           fmi_version=f"{args.fmi_version}.0", applied=not args.no_tau_applied,
+                           sources=args.sources, compiler=args.cc, **_fmu_options(args))
     _show_warnings(caught)
     if not args.quiet:
         print(f"wrote {path}")

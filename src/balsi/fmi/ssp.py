@@ -3,10 +3,10 @@
 :func:`export_loop` writes ``BaLSILoop.ssp`` in the Modelica Association's System
 Structure and Parameterization format (SSP 1.0): ``SystemStructure.ssd`` at the top,
 the two co-simulation FMUs under ``resources/``. The SSD lists both components with
-their connectors, the connections (the arm's ``q1, q2, qd1, qd2`` and
-``tau{1,2}_applied`` to the controller, the controller's ``tau1, tau2`` to the arm),
+their connectors, the connections (the plant's ``q{i}, qd{i}`` and, optionally,
+``tau{i}_applied`` to the controller, the controller's ``tau{i}`` to the plant),
 inline parameter values (``ssv:ParameterSet``: the controller's configuration and
-the arm's parameters; the arm's initial state is baked into its FMU's start values,
+the plant's parameters; the plant's initial state is baked into its FMU's start values,
 since SSP tools apply parameter values to parameters and inputs) and a default experiment whose annotations give
 the communication step (balsi's own, and the Open Simulation Platform's
 ``FixedStepAlgorithm`` that libcosim reads).
@@ -37,18 +37,13 @@ import numpy as np
 from ..core.checks import as_positive_scalar, reject_unknown
 from ..core.errors import FMUError, InvalidArgumentError
 from ..core.files import atomic_write
-from .build import build_fmu, fmu_filename
+from .build import fmu_filename
 
 __all__ = ["export_loop", "load_ssp", "SSPLoop", "system_structure", "check_step_fits", "SSP_FILENAME",
-           "LOOP_CONNECTIONS"]
+           "loop_connections"]
 
 #: File written by :func:`export_loop`.
 SSP_FILENAME = "BaLSILoop.ssp"
-#: ``(source, destination)`` connections of the exported loop, as ``"component.connector"``.
-LOOP_CONNECTIONS: tuple[tuple[str, str], ...] = (
-    *((f"arm.{n}", f"controller.{n}") for n in ("q1", "q2", "qd1", "qd2", "tau1_applied", "tau2_applied")),
-    *((f"controller.{n}", f"arm.{n}") for n in ("tau1", "tau2")),
-)
 _NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -155,35 +150,104 @@ def system_structure(components: Sequence[tuple[str, str, Any, Mapping[str, Any]
     return "\n".join(lines)
 
 
+def loop_connections(n_dof: int, applied: bool = True) -> tuple[tuple[str, str], ...]:
+    """``(source, destination)`` connections of the exported loop, as ``"component.connector"``.
+
+    The plant's ``q{i}``, ``qd{i}`` (and, with ``applied``, ``tau{i}_applied``) to the
+    controller, the controller's ``tau{i}`` to the plant.
+
+    Examples
+    --------
+    >>> loop_connections(1, applied=False)
+    (('plant.q1', 'controller.q1'), ('plant.qd1', 'controller.qd1'), ('controller.tau1', 'plant.tau1'))
+    """
+    idx = range(1, n_dof + 1)
+    names = [f"q{i}" for i in idx] + [f"qd{i}" for i in idx] + ([f"tau{i}_applied" for i in idx] if applied else [])
+    forward = tuple((f"plant.{n}", f"controller.{n}") for n in names)
+    return forward + tuple((f"controller.tau{i}", f"plant.tau{i}") for i in idx)
+
+
+def _parameter_values(md: Any) -> dict[str, Any]:
+    """The start values of an FMU's parameters, typed (Integer as int, Boolean as bool)."""
+    out: dict[str, Any] = {}
+    for v in md.modelVariables:
+        if v.causality != "parameter":
+            continue
+        if v.type in ("Integer", "Int32"):
+            out[v.name] = int(v.start)
+        elif v.type == "Boolean":
+            out[v.name] = v.start in (True, "true", "1", 1)
+        else:
+            out[v.name] = float(v.start)
+    return out
+
+
+def _write_archive(target: Path, ssd: str, members: Sequence[tuple[Path, str]]) -> None:
+    with atomic_write(target, "wb") as fh, zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        info = zipfile.ZipInfo("SystemStructure.ssd", date_time=(1980, 1, 1, 0, 0, 0))
+        info.compress_type = zipfile.ZIP_DEFLATED
+        zf.writestr(info, ssd.encode("utf-8"))
+        for path, member in members:
+            info = zipfile.ZipInfo(member, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_STORED  # an FMU is already compressed
+            zf.writestr(info, Path(path).read_bytes())
+
+
+def _initial_state(q0: Any, qd0: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    from ..core.checks import as_vector
+
+    out = []
+    for value, name in ((q0, "q0"), (qd0, "qd0")):
+        vec = np.zeros(n) if value is None else np.array(as_vector(value, name, n), dtype=float)
+        if not np.isfinite(vec).all():
+            raise InvalidArgumentError(f"{name}: expected {n} finite numbers, got {vec.tolist()}")
+        out.append(vec)
+    return out[0], out[1]
+
+
 def export_loop(
     out_dir: str | os.PathLike[str],
+    case: Any = None,
     *,
+    plant: Any = None,
+    q0: Any = None,
+    qd0: Any = None,
     step: float = 1e-3,
-    stop_time: float = 20.0,
+    stop_time: float | None = None,
     fmi_version: str = "2.0",
-    plant_start: Mapping[str, float] | None = None,
+    applied: bool = True,
     sources: str | os.PathLike[str] | None = None,
     compiler: str | None = None,
     **options: Any,
 ) -> Path:
-    """Write the closed loop (arm FMU + controller FMU) as ``out_dir/BaLSILoop.ssp``.
+    """Write the closed loop (plant FMU, controller FMU, connections, parameters) as ``BaLSILoop.ssp``.
 
     Parameters
     ----------
     out_dir : path-like
         Output folder (created if missing).
+    case : balsi.scenario.Case or Scenario, optional
+        The loop whose controller is exported (:func:`balsi.fmi.export_controller`); None:
+        the paper's two-link controller from the older keyword ``options``.
+    plant : EulerLagrangeModel, optional
+        The plant, written as an FMU by :func:`balsi.fmi.export_plant` (default: the
+        controller's model, i.e. a plant with the model's true parameters).
+    q0, qd0 : array_like, optional
+        The plant's initial state (start values baked into its FMU; SSP tools apply
+        parameter values to parameters and inputs only). Default zeros.
     step : float
         Communication step h written into the default experiment (stop_time must be a multiple).
-    stop_time : float
-        End of the default experiment.
+    stop_time : float, optional
+        End of the default experiment (default the case's horizon).
     fmi_version : {"2.0", "3.0"}
         Standard of both FMUs (libcosim reads FMI 2.0 only).
-    plant_start : mapping, optional
-        Initial arm state (default the paper's: q = (0, π/6), q̇ = (−0.4, −0.1)).
+    applied : bool
+        Also connect the plant's ``tau{i}_applied`` to the controller (not needed for
+        exactness: see ``fmus/README.md``).
     sources, compiler
         As for :func:`balsi.fmi.build_fmu`.
     **options
-        The controller's configuration, as for :func:`balsi.fmi.export_controller`.
+        As for :func:`balsi.fmi.export.controller_config` (the controller's configuration).
 
     Returns
     -------
@@ -193,59 +257,48 @@ def export_loop(
     Raises
     ------
     InvalidArgumentError
-        For a step that does not fit the horizon, or bad controller options (before anything is built).
+        For a step that does not fit the horizon, a bad initial state, or bad controller
+        options (before anything is built).
+    FMUError
+        For a loop or plant that has no FMU form.
 
     Examples
     --------
-    >>> import tempfile
-    >>> from balsi.cases import paper_theta_hat0
-    >>> export_loop(tempfile.mkdtemp(), step=1e-2, theta_hat0=paper_theta_hat0()).name  # doctest: +SKIP
+    >>> import tempfile, balsi
+    >>> export_loop(tempfile.mkdtemp(), balsi.load_scenario("paper"), step=1e-2).name  # doctest: +SKIP
     'BaLSILoop.ssp'
     """
-    from .export import CONTROLLER_MODEL, controller_start_values
+    from .export import CONTROLLER_MODEL, controller_config, export_controller, start_values
+    from .export_plant import export_plant
 
+    cfg = controller_config(case, **options)
     step = as_positive_scalar(step, "step")
-    stop_time = as_positive_scalar(stop_time, "stop_time")
+    stop_time = as_positive_scalar(cfg.horizon if stop_time is None else stop_time, "stop_time")
     check_step_fits(step, 0.0, stop_time)
-    values = controller_start_values(**options)
-    start = {"q1": 0.0, "q2": math.pi / 6, "qd1": -0.4, "qd2": -0.1} if plant_start is None else dict(plant_start)
-    unknown = set(start) - {"q1", "q2", "qd1", "qd2"}
-    if unknown:
-        raise InvalidArgumentError(f"plant_start takes q1, q2, qd1, qd2, got {sorted(unknown)}")
-    for k, x in start.items():
-        if not math.isfinite(float(x)):
-            raise InvalidArgumentError(f"plant_start[{k!r}] must be finite, got {x!r}")
+    plant = cfg.model if plant is None else plant
+    if int(getattr(plant, "n_dof", -1)) != cfg.n_dof:
+        raise InvalidArgumentError(f"plant: expected a model with {cfg.n_dof} joints, got {plant!r}")
+    start_q, start_qd = _initial_state(q0, qd0, cfg.n_dof)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
-        raise InvalidArgumentError(f"out_dir {out} exists and is not a folder")
+        raise InvalidArgumentError(f"out_dir: expected a folder, got the file {out}")
     out.mkdir(parents=True, exist_ok=True)
     from fmpy import read_model_description
 
     with tempfile.TemporaryDirectory(prefix="balsi-ssp-") as tmp:
-        ctrl = build_fmu(CONTROLLER_MODEL, tmp, fmi_version, sources=sources, start_values=values, compiler=compiler)
-        # the initial state is baked into the arm FMU's start values: q, qd are outputs, and SSP
-        # tools (libcosim) apply parameter values to parameters and inputs only
-        arm = build_fmu("TwoLinkArm", tmp, fmi_version, sources=sources, compiler=compiler,
-                        start_values={k: float(x) for k, x in start.items()})
-        arm_md = read_model_description(str(arm.path))
-        arm_values: dict[str, Any] = {v.name: (v.start if v.type != "Integer" else int(v.start))
-                                      for v in arm_md.modelVariables if v.causality == "parameter"}
-        arm_values = {k: (float(x) if not isinstance(x, int) else x) for k, x in arm_values.items()}
+        (ctrl,) = export_controller(tmp, case, fmi_versions=[fmi_version], sources=sources, compiler=compiler,
+                                    **options)
+        (plant_fmu,) = export_plant(plant, tmp, q0=start_q, qd0=start_qd, fmi_versions=[fmi_version],
+                                    cs_step=min(step, 1e-3), sources=sources, compiler=compiler)
+        plant_md = read_model_description(str(plant_fmu.path))
         components = [
             ("controller", f"resources/{fmu_filename(CONTROLLER_MODEL, fmi_version)}",
-             read_model_description(str(ctrl.path)), values),
-            ("arm", f"resources/{fmu_filename('TwoLinkArm', fmi_version)}", arm_md, arm_values),
+             read_model_description(str(ctrl.path)), start_values(cfg)),
+            ("plant", f"resources/{plant_fmu.path.name}", plant_md, _parameter_values(plant_md)),
         ]
-        ssd = system_structure(components, LOOP_CONNECTIONS, step, 0.0, stop_time)
+        ssd = system_structure(components, loop_connections(cfg.n_dof, applied), step, 0.0, stop_time)
         target = out / SSP_FILENAME
-        with atomic_write(target, "wb") as fh, zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            info = zipfile.ZipInfo("SystemStructure.ssd", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            zf.writestr(info, ssd.encode("utf-8"))
-            for path, member in ((ctrl.path, components[0][1]), (arm.path, components[1][1])):
-                info = zipfile.ZipInfo(member, date_time=(1980, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_STORED  # an FMU is already compressed
-                zf.writestr(info, Path(path).read_bytes())
+        _write_archive(target, ssd, [(ctrl.path, components[0][1]), (plant_fmu.path, components[1][1])])
     return target
 
 
