@@ -12,7 +12,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from balsi.core import FMUError, InvalidArgumentError
-from balsi.fmi import build_fmu
+import balsi
+from balsi.fmi import build_fmu, export_controller
 from balsi.fmi.build import C_FLAGS, WINDOWS_CC, fmi_include_dir, sources_root
 from balsi.fmi.spec import read_spec
 
@@ -28,11 +29,22 @@ def test_every_built_fmu_validates_and_compiled_cleanly(fmus):
         assert fmus.compiler_outputs[path.name] == "", fmus.compiler_outputs[path.name]
 
 
-@pytest.mark.parametrize("model", ["TwoLinkArm", "BaLSIController", "BouncingBall", "LinearSystem"])
+PEDANTIC = ("-Werror", "-Wpedantic", "-Wshadow", "-Wconversion")
+
+
+@pytest.mark.parametrize("model", ["TwoLinkArm", "BouncingBall", "LinearSystem"])
 def test_c_sources_compile_without_warnings_even_pedantic(model, tmp_path):
-    res = build_fmu(model, tmp_path, "3.0", cflags=("-Werror", "-Wpedantic", "-Wshadow", "-Wconversion"))
+    res = build_fmu(model, tmp_path, "3.0", cflags=PEDANTIC)
     assert res.compiler_output == ""
     assert "-Wall" in res.command and "-Wextra" in res.command
+
+
+@pytest.mark.parametrize("scenario", ["paper", "pendulum", "three-link"])
+def test_controller_sources_compile_without_warnings_even_pedantic(scenario, tmp_path):
+    """The controller's C for 2, 1 and 3 joints (a described model and a rigid body)."""
+    (res,) = export_controller(tmp_path, balsi.load_scenario(scenario), fmi_versions=["3.0"], cflags=PEDANTIC,
+                               windows=False)
+    assert res.compiler_output == ""
 
 
 def test_fmpy_simulates_every_fmu_in_both_interfaces(fmus):
@@ -289,9 +301,10 @@ def test_cli_help_documents_every_option(capsys):
 def test_shared_glue_is_one_file_per_standard():
     root = sources_root()
     assert sorted(p.name for p in (root / "common").glob("*.c")) == ["fmi2_glue.c", "fmi3_glue.c", "instance.c"]
-    for model in ("TwoLinkArm", "BouncingBall", "LinearSystem", "BaLSIController"):
-        d = read_spec(root / ("models" if model in ("TwoLinkArm", "BaLSIController") else "testing") / model).directory
+    for model in ("TwoLinkArm", "BouncingBall", "LinearSystem"):
+        d = read_spec(root / ("models" if model == "TwoLinkArm" else "testing") / model).directory
         assert not any("fmi2" in p.name or "fmi3" in p.name for p in d.iterdir())
+    assert not any("fmi2" in p.name or "fmi3" in p.name for p in (root / "models" / "BaLSIController").iterdir())
     # the shared headers are found offline in fmpy
     assert (fmi_include_dir() / "fmi2FunctionTypes.h").is_file()
     assert "-Wextra" in C_FLAGS

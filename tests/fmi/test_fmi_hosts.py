@@ -50,6 +50,9 @@ TRUE = np.array([3.34, 0.97, 1.2, 0.0])
 MAX_STEPS = 1.5
 #: The host's loop delay (communication steps) the controller must find from tau_applied.
 DELAY = {"jacobi": 1, "gs-controller-first": 0, "gs-plant-first": 0}
+#: The torque hypotheses that are exact under each schedule (torque_source_used): 0 the plant's
+#: tau_applied, 2 the FMU's own output after the event at the sample before, 4 the same a step later.
+EXACT = {"jacobi": {0, 4}, "gs-controller-first": {0, 2}, "gs-plant-first": {0, 2}}
 
 
 def host_bound(h: float) -> float:
@@ -92,7 +95,7 @@ def run_loop(fmus, v, schedule, h, stop, controller=None):
 
 def check_run(res, schedule, h, t_python):
     check_identification(estimate_history(res), h, t_python, 20.0)
-    assert np.all(res["controller.torque_source_used"][2:] == 3)  # detected the connected tau_applied
+    assert set(res["controller.torque_source_used"][-10:]) <= EXACT[schedule]  # the data chose an exact torque
     assert np.all(res["controller.loop_delay_steps"][3:] == DELAY[schedule])  # and the host's delay
     assert tracking_error(res) < 1e-6
 
@@ -142,22 +145,38 @@ def test_without_hold_compensation_the_trigger_fires_late_by_the_hold(fmus, sche
 @pytest.mark.parametrize("source, schedule, error", [
     (1, "jacobi", 0.2),  # own torque held: wrong by a step under Jacobi
     (1, "gs-plant-first", 5e-3),  # ... and at the steps after an event under Gauss-Seidel
-    (2, "gs-controller-first", 0.2),  # own torque one step late: wrong under Gauss-Seidel
+    (4, "gs-controller-first", 0.2),  # own torque one step late: wrong under Gauss-Seidel
 ])
 def test_the_fmus_own_torque_is_only_right_for_one_schedule(fmus, source, schedule, error):
-    """Why the plant must report the torque: the alternatives measured at h = 1e-2 (see fmus/README.md)."""
+    """Why the controller must find the torque the plant held: a wrong hypothesis forced by
+    torque_source, measured at h = 1e-2 (see fmus/README.md)."""
     res = run_loop(fmus, "2.0", schedule, 1e-2, 8.0, {"torque_source": source})  # past the first period
     final = np.array([res[f"controller.{p}_hat"][-1] for p in THETA[:4]])
     assert np.max(np.abs(final - TRUE)) >= error
 
 
-def test_unconnected_tau_applied_falls_back_to_the_own_torque(fmus):
-    """Without the plant's report the controller uses the torque it gave (exact for balsi's master order)."""
-    res = run(units(fmus, "3.0"), LOOP, SCHEDULES["gs-controller-first"], 1e-2, 2.5, {"arm": paper_start()})
-    assert np.all(res["controller.torque_source_used"][2:] == 1)
-    assert np.all(res["controller.loop_delay_steps"] == 0)  # no report: the delay of balsi's master assumed
-    (_, _, th), *_ = estimate_history(res)
-    assert np.max(np.abs(th[:4] - TRUE)) <= host_bound(1e-2)
+@pytest.mark.parametrize("schedule", sorted(SCHEDULES))
+def test_without_tau_applied_the_data_find_the_torque_the_plant_held(fmus, schedule, python_first_update):
+    """A plain plant (no tau_applied): the identifier keeps its own outputs under every hypothesis of
+    the host's schedule and the data pick the exact one, so the estimate is exact as with the report."""
+    h = 1e-2
+    res = run(units(fmus, "3.0"), LOOP, SCHEDULES[schedule], h, 20.0, {"arm": paper_start()})
+    # Until the first update finds a Jacobi host's delay, the hold compensation assumes none: the
+    # torque lags by a step and the trigger fires about 7 steps late (measured 7.5; see fmus/README.md).
+    check_identification(estimate_history(res), h, python_first_update, 20.0,
+                         max_steps=MAX_STEPS + 8.0 * DELAY[schedule])
+    assert res["controller.torque_source_used"][-1] in EXACT[schedule] - {0}
+    assert res["controller.loop_delay_steps"][-1] == DELAY[schedule]  # found from the data
+    assert tracking_error(res) < 1e-6
+
+
+def test_a_jacobi_host_told_its_delay_triggers_on_time_without_tau_applied(fmus, python_first_update):
+    h = 1e-2
+    res = run(units(fmus, "3.0"), LOOP, SCHEDULES["jacobi"], h, 2.5, {"arm": paper_start(),
+                                                                      "controller": {"host_delay": 1}})
+    (t_first, kind, th), *_ = estimate_history(res)
+    assert kind == 1 and abs(t_first - python_first_update) <= MAX_STEPS * h
+    assert np.max(np.abs(th[:4] - TRUE)) <= host_bound(h)
 
 
 @pytest.mark.parametrize("v", VERSIONS)
@@ -217,7 +236,7 @@ def test_hold_compensation_keeps_a_coarse_jacobi_loop_converging(fmus):
 
 def test_hold_compensation_option_is_checked():
     assert controller_start_values(theta_hat0=paper_theta_hat0())["hold_compensation"] is True
-    with pytest.raises(InvalidArgumentError, match="hold_compensation must be True or False"):
+    with pytest.raises(InvalidArgumentError, match="hold_compensation: expected True or False"):
         controller_start_values(theta_hat0=paper_theta_hat0(), hold_compensation="no")
 
 

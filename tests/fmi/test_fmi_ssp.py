@@ -9,21 +9,22 @@ import numpy as np
 import pytest
 
 import balsi
-from balsi.cases import paper_theta_hat0
 from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import cosimulate, export_loop, load_ssp
-from balsi.fmi.ssp import LOOP_CONNECTIONS, SSP_FILENAME
+from balsi.fmi.ssp import SSP_FILENAME, loop_connections
 
 from support.fmi_fixtures import comm_samples
 
 H, STOP = 1e-2, 8.0  # past the first update (trigger near 1.75 s) and the first period (6.75 s)
 THETA = ["a1", "a2", "a3", "a4", "b1", "b2c", "b2s"]
+PLANT = "resources/TwoLinkArmPlant-fmi2.fmu"
+START = {"q1": 0.0, "q2": math.pi / 6, "qd1": -0.4, "qd2": -0.1}
 
 
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory):
-    return export_loop(tmp_path_factory.mktemp("ssp"), step=H, stop_time=STOP, theta_hat0=paper_theta_hat0(),
-                       period=5.0)
+    return export_loop(tmp_path_factory.mktemp("ssp"), balsi.load_scenario("paper"), q0=[0.0, math.pi / 6],
+                       qd0=[-0.4, -0.1], step=H, stop_time=STOP)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +37,7 @@ def test_archive_layout_and_schema(archive, tmp_path):
     assert archive.name == SSP_FILENAME
     with zipfile.ZipFile(archive) as zf:
         names = zf.namelist()
-        assert names == ["SystemStructure.ssd", "resources/BaLSIController-fmi2.fmu", "resources/TwoLinkArm-fmi2.fmu"]
+        assert names == ["SystemStructure.ssd", "resources/BaLSIController-fmi2.fmu", PLANT]
         zf.extract("SystemStructure.ssd", tmp_path)
     import xmlschema
     from pyssp_standard.standard import ModelicaStandard
@@ -54,15 +55,15 @@ def test_second_reader_lists_the_same_components_and_connections(archive):
         conns = {(f"{c.start_element}.{c.start_connector}", f"{c.end_element}.{c.end_connector}")
                  for c in ssd.system.connections}
         resources = sorted(str(r) for r in ssp.resources)
-    assert set(comps) == {"controller", "arm"}
-    assert conns == set(LOOP_CONNECTIONS)
+    assert set(comps) == {"controller", "plant"}
+    assert conns == set(loop_connections(2))
     assert comps["controller"].source == "resources/BaLSIController-fmi2.fmu"
-    assert any("TwoLinkArm-fmi2.fmu" in r for r in resources)
+    assert any("TwoLinkArmPlant-fmi2.fmu" in r for r in resources)
     with load_ssp(archive) as loop:
-        assert set(loop.connections) == conns and list(loop.blocks) == ["controller", "arm"]
-        # the arm's m1 is the arm FMU's start value
-        assert loop.parameters["controller"]["T"] == 5.0 and loop.parameters["arm"]["m1"] == 1.0
-        assert loop.blocks["arm"].default_state[1] == math.pi / 6  # q2's start value in the arm FMU
+        assert set(loop.connections) == conns and list(loop.blocks) == ["controller", "plant"]
+        # the plant's a1 is its FMU's start value, the model's true base parameter
+        assert loop.parameters["controller"]["T"] == 5.0 and loop.parameters["plant"]["a1"] == 3.34
+        assert loop.blocks["plant"].default_state[1] == math.pi / 6  # q2's start value in the plant FMU
         assert (loop.step, loop.stop_time) == (H, STOP)
 
 
@@ -70,11 +71,10 @@ def test_round_trip_equals_the_fmu_to_fmu_run(archive, ssp_run, tmp_path):
     """export-loop -> load_ssp -> balsi.simulate against balsi.fmi.cosimulate of the same two FMUs."""
     with zipfile.ZipFile(archive) as zf:
         zf.extractall(tmp_path)
-    res_cs = cosimulate({"controller": tmp_path / "resources/BaLSIController-fmi2.fmu",
-                         "arm": tmp_path / "resources/TwoLinkArm-fmi2.fmu"}, STOP, H,
-                        start_values={"arm": {"q1": 0.0, "q2": math.pi / 6, "qd1": -0.4, "qd2": -0.1}})
+    res_cs = cosimulate({"controller": tmp_path / "resources/BaLSIController-fmi2.fmu", "plant": tmp_path / PLANT},
+                        STOP, H, start_values={"plant": START})
     res = ssp_run
-    names = ["controller_n_updates", "arm_q1", "arm_q2", "arm_qd1"] + [f"controller_{p}_hat" for p in THETA]
+    names = ["controller_n_updates", "plant_q1", "plant_q2", "plant_qd1"] + [f"controller_{p}_hat" for p in THETA]
     got = comm_samples(res, res_cs.time, names)
     for k, n in enumerate(names):
         ref = res_cs[n.replace("_", ".", 1)]
@@ -92,7 +92,7 @@ def test_libcosim_runs_the_archive_and_agrees(archive, ssp_run):
     log_output_level(CosimLogLevel.ERROR)
     ex = CosimExecution.from_ssp_file(str(archive))  # the step comes from the archive's OSP annotation
     idx = {s.name.decode(): s.index for s in ex.slave_infos()}
-    c, a = idx["controller"], idx["arm"]
+    c, a = idx["controller"], idx["plant"]
     cv = {v.name.decode(): v.reference for v in ex.slave_variables(c)}
     av = {v.name.decode(): v.reference for v in ex.slave_variables(a)}
     n = int(round(STOP / H))
@@ -104,7 +104,7 @@ def test_libcosim_runs_the_archive_and_agrees(archive, ssp_run):
     assert ex.simulate_until(int(round(STOP * 1e9)))
     assert ex.status().current_time == int(round(STOP * 1e9))
     q2 = obs.time_series_real_samples(a, av["q2"], 0, 2)[2]
-    assert abs(q2[0] - math.pi / 6) < 0.01  # the arm starts where the archive says
+    assert abs(q2[0] - math.pi / 6) < 0.01  # the plant starts where the archive says
     th = np.array(last.last_real_values(c, [cv[f"{p}_hat"] for p in THETA]))
     res = ssp_run
     ref = np.array([res.output(f"controller_{p}_hat")[-1] for p in THETA])
@@ -119,7 +119,7 @@ def test_bad_archives_and_steps_are_refused(archive, tmp_path):
         load_ssp(bad)
     evil = tmp_path / "evil.ssp"
     with zipfile.ZipFile(archive) as src, zipfile.ZipFile(evil, "w") as dst:
-        text = src.read("SystemStructure.ssd").decode().replace("resources/TwoLinkArm-fmi2.fmu", "../TwoLinkArm.fmu")
+        text = src.read("SystemStructure.ssd").decode().replace(PLANT, "../TwoLinkArm.fmu")
         dst.writestr("SystemStructure.ssd", text)
         dst.writestr("resources/BaLSIController-fmi2.fmu", src.read("resources/BaLSIController-fmi2.fmu"))
     with pytest.raises(FMUError, match="not a file inside the archive"):
@@ -127,9 +127,11 @@ def test_bad_archives_and_steps_are_refused(archive, tmp_path):
     with pytest.raises(InvalidArgumentError, match="does not fit the horizon"):
         load_ssp(archive, step=0.03)
     with pytest.raises(InvalidArgumentError, match="does not fit the horizon"):
-        export_loop(tmp_path, step=0.3, stop_time=1.0, theta_hat0=paper_theta_hat0())
-    with pytest.raises(InvalidArgumentError, match="theta_hat0"):
-        export_loop(tmp_path, theta_hat0=[1.0])
+        export_loop(tmp_path, balsi.load_scenario("paper"), step=0.3, stop_time=1.0)
+    with pytest.raises(InvalidArgumentError, match="q0"):
+        export_loop(tmp_path, balsi.load_scenario("paper"), q0=[1.0])
+    with pytest.raises(InvalidArgumentError, match="with a case, the options are"):
+        export_loop(tmp_path, balsi.load_scenario("paper"), period=2.0)
     assert not (tmp_path / SSP_FILENAME).exists()
 
 
@@ -137,26 +139,34 @@ def test_cli_export_loop_and_up_front_validation(tmp_path, capsys):
     from balsi.cli import main
 
     out = tmp_path / "loop"
-    assert main(["fmu", "export-loop", "--out", str(out), "--step", "0.01", "--stop-time", "2", "--period", "none",
-                 "--q0=-0.1,0.2"]) == 0
+    assert main(["fmu", "export-loop", "pendulum", "--out", str(out), "--step", "0.01", "--stop-time", "2",
+                 "--set", "identifier.period=none", "--set", "initial.q=[-0.1]", "--no-tau-applied"]) == 0
     assert f"wrote {out / SSP_FILENAME}" in capsys.readouterr().out
     with load_ssp(out / SSP_FILENAME) as loop:
         assert loop.parameters["controller"]["period_enabled"] is False and loop.step == 0.01
-        assert loop.blocks["arm"].default_state[0] == -0.1
+        assert loop.blocks["plant"].default_state[0] == -0.1
+        assert set(loop.connections) == set(loop_connections(1, applied=False))
     cases = [
-        (["--period", "0"], "the period must be positive"),
-        (["--period", "nan"], "the period must be positive"),
-        (["--margin", "-1"], "expected a positive finite number"),
+        (["--set", "identifier.period=0"], "identifier.period"),
+        (["--set", "identifier.margin=-1"], "identifier.margin"),
         (["--step", "0.3", "--stop-time", "1"], "does not fit the horizon"),
-        (["--q0", "1,2,3"], "--q0 and --qd0 take 2 values"),
-        (["--alpha", "1,2,3"], "--alpha takes 1, 2 or 4 values"),
+        (["--set", "initial.q=[1, 2, 3]"], "initial.q"),
+        (["--set", "controller.alpha=[1, 2, 3]"], "controller.alpha"),
+        (["--host-delay", "2"], "--host-delay"),
     ]
     for extra, message in cases:
         target = tmp_path / "refused"
         try:
-            code = main(["fmu", "export-loop", "--out", str(target), *extra])
+            code = main(["fmu", "export-loop", "pendulum", "--out", str(target), *extra])
         except SystemExit as exc:  # argparse refuses bad option values itself
             code = exc.code
         assert code == 2, extra
-        assert message in capsys.readouterr().err
+        assert message in capsys.readouterr().err, extra
         assert not target.exists()  # refused before anything was built
+
+
+def test_cli_export_loop_refuses_a_plant_that_is_not_the_model(tmp_path, capsys):
+    from balsi.cli import main
+
+    assert main(["fmu", "export-loop", "paper-fmu", "--out", str(tmp_path / "x")]) == 2
+    assert "SCENARIO: expected a plant that is the identification model" in capsys.readouterr().err

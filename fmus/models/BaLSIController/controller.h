@@ -8,6 +8,10 @@
 
 #include "model.h"
 
+/* Entry i of the group of variables whose first value reference is first (a VR_* macro). */
+#define RV(first, i) (m->v.r[(unsigned)(first) + (unsigned)(i)])
+#define BV(first, i) (m->v.b[(unsigned)(first) + (unsigned)(i)])
+
 /* Safety factor on the data's tolerances, as balsi.identify.Resolution's default. */
 #define RESOLUTION_SAFETY 10.0
 /* An update counts only when the data contradict the estimate by this many times their
@@ -24,8 +28,8 @@ void regressors_at(const double x[2 * ND], double ym[ND][NT], double ycg[ND][NT]
 void ycg_integral(const double xa[2 * ND], const double xb[2 * ND], double dt, double out[ND][NT]);
 
 /* moments.c */
-void reduced_sample(ModelInstance *m, const double ym[ND][NT], double psi[ND][NQ]);
-void accumulate(ModelData *d, double dt, const double psi_a[ND][NQ], const double psi_b[ND][NQ]);
+void reduced_sample(ModelInstance *m, double ym[ND][NT], double psi[ND][NQ]);
+void accumulate(ModelData *d, double dt, double psi_a[ND][NQ], double psi_b[ND][NQ]);
 void recentre(ModelData *d, double length);
 
 /* update.c: apply the update law at t; returns the number of directions used. */

@@ -47,9 +47,6 @@
 #error "balsi_model.h and controller_layout.h disagree on the model's size"
 #endif
 
-#define RV(first, i) (m->v.r[(first) + (i)])
-#define BV(first, i) (m->v.b[(first) + (i)])
-
 static void theta_hat(ModelInstance *m, double th[NT]) {
     int k;
     for (k = 0; k < NT; k++) th[k] = RV(VR_THETA_HAT, k);

@@ -8,7 +8,7 @@
 
 /* Psi at the current sample from Y_M there and the integrals so far; the known
  * parameters' part of Phi moves to the torque columns. Columns n_unknown .. NT-1 stay 0. */
-void reduced_sample(ModelInstance *m, const double ym[ND][NT], double psi[ND][NQ]) {
+void reduced_sample(ModelInstance *m, double ym[ND][NT], double psi[ND][NQ]) {
     ModelData *d = &m->v.data;
     bool known[NT];
     int i, j, s;
@@ -18,17 +18,17 @@ void reduced_sample(ModelInstance *m, const double ym[ND][NT], double psi[ND][NQ
     for (i = 0; i < ND; i++) {
         double known_part = 0.0;
         for (j = 0; j < NT; j++)
-            if (known[j]) known_part += (ym[i][j] - d->Icg[i][j]) * m->v.r[VR_THETA_HAT + j];
+            if (known[j]) known_part += (ym[i][j] - d->Icg[i][j]) * RV(VR_THETA_HAT, j);
         for (j = 0; j < d->n_unknown; j++) psi[i][j] = ym[i][d->unknown[j]] - d->Icg[i][d->unknown[j]];
         for (s = 0; s < N_SOURCES; s++) psi[i][NT + s] = d->P[s][i] - known_part;
     }
 }
 
 /* Add the trapezoidal integral over an interval of length dt of the centred moments. */
-void accumulate(ModelData *d, double dt, const double psi_a[ND][NQ], const double psi_b[ND][NQ]) {
+void accumulate(ModelData *d, double dt, double psi_a[ND][NQ], double psi_b[ND][NQ]) {
     int i, j, l, end;
     for (end = 0; end < 2; end++) {
-        const double(*psi)[NQ] = end == 0 ? psi_a : psi_b;
+        double(*psi)[NQ] = end == 0 ? psi_a : psi_b;
         double w = 0.5 * dt, dev[ND][NQ];
         for (i = 0; i < ND; i++)
             for (j = 0; j < NQ; j++) {

@@ -30,7 +30,7 @@ static Status candidates(ModelInstance *m, double t, double applied[N_SOURCES][N
     ModelData *d = &m->v.data;
     int i, s;
     for (i = 0; i < ND; i++) {
-        applied[SRC_APPLIED][i] = m->v.r[VR_TAU_APPLIED + i];
+        applied[SRC_APPLIED][i] = RV(VR_TAU_APPLIED, i);
         applied[SRC_HELD][i] = d->tau_held[i];
         applied[SRC_AFTER][i] = d->tau_after[i];
         applied[SRC_HELD_LATE][i] = d->tau_held_late[i];
@@ -46,11 +46,11 @@ static Status candidates(ModelInstance *m, double t, double applied[N_SOURCES][N
 }
 
 /* With tau_applied connected, which of its past outputs the plant held: the host's loop delay. */
-static void delay_from_applied(ModelInstance *m, const double applied[N_SOURCES][ND]) {
+static void delay_from_applied(ModelInstance *m, double applied[N_SOURCES][ND]) {
     double miss_now = 0.0, miss_late = 0.0;
     int i;
     bool connected = true;
-    for (i = 0; i < ND; i++) connected = connected && mi_input_connected(m, VR_TAU_APPLIED + i);
+    for (i = 0; i < ND; i++) connected = connected && mi_input_connected(m, VR_TAU_APPLIED + (unsigned)i);
     if (!connected || I(host_delay) >= 0) return;
     for (i = 0; i < ND; i++) {
         miss_now = fmax(miss_now, fabs(applied[SRC_APPLIED][i] - applied[SRC_AFTER][i]));
@@ -61,7 +61,7 @@ static void delay_from_applied(ModelInstance *m, const double applied[N_SOURCES]
 }
 
 /* Integrate the data over [t_prev, t] and check the events at the sample x. */
-static Status advance(ModelInstance *m, double t, double h, const double x[2 * ND], const double ym[ND][NT],
+static Status advance(ModelInstance *m, double t, double h, const double x[2 * ND], double ym[ND][NT],
                       const double e[2 * ND], double psi[ND][NQ]) {
     ModelData *d = &m->v.data;
     double dt = t - d->t_prev, guard, applied[N_SOURCES][ND], icg[ND][NT];
@@ -75,7 +75,7 @@ static Status advance(ModelInstance *m, double t, double h, const double x[2 * N
         for (j = 0; j < NT; j++) d->Icg[i][j] += icg[i][j];
     }
     reduced_sample(m, ym, psi);
-    accumulate(d, dt, (const double(*)[NQ])d->psi_prev, (const double(*)[NQ])psi);
+    accumulate(d, dt, d->psi_prev, psi);
     guard = lyapunov(m, e) - R(threshold);
     if (B(trigger_enabled)) {
         if (d->armed && guard >= 0.0) trigger = true;
@@ -91,7 +91,7 @@ Status model_do_step(ModelInstance *m, double h) {
     double t = m->v.time, x[2 * ND], ym[ND][NT], ycg[ND][NT], psi[ND][NQ], e[2 * ND], tau_now[ND];
     int i;
     mi_evaluate(m);
-    for (i = 0; i < ND; i++) tau_now[i] = m->v.r[VR_TAU + i]; /* for these inputs, before any event at t */
+    for (i = 0; i < ND; i++) tau_now[i] = RV(VR_TAU, i); /* for these inputs, before any event at t */
     if (!isfinite(R(V)))
         return mi_log(m, StatusError, "logStatusError", "doStep at t = %.17g: the inputs are not finite", t),
                StatusError;
@@ -126,7 +126,7 @@ Status model_do_step(ModelInstance *m, double h) {
     memcpy(d->tau_held, tau_now, sizeof(tau_now));
     m->v.dirty = true; /* the torque a host reads after this step, before it sets new inputs */
     mi_evaluate(m);
-    for (i = 0; i < ND; i++) d->tau_after[i] = m->v.r[VR_TAU + i];
+    for (i = 0; i < ND; i++) d->tau_after[i] = RV(VR_TAU, i);
     m->v.dirty = true;
     return StatusOK;
 }

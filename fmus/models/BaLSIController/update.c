@@ -100,7 +100,7 @@ static int source_of(ModelInstance *m, const Decomposition *g) {
     int s, best = d->source;
     bool applied = true;
     if (I(torque_source) >= 0 || g->used == 0) return d->source;
-    for (s = 0; s < ND; s++) applied = applied && mi_input_connected(m, VR_TAU_APPLIED + s);
+    for (s = 0; s < ND; s++) applied = applied && mi_input_connected(m, VR_TAU_APPLIED + (unsigned)s);
     current = best_misfit = fabs(misfit_of(d, g, d->source, Z));
     for (s = 0; s < N_SOURCES; s++) {
         double f;
@@ -158,7 +158,7 @@ int update(ModelInstance *m, double t, bool *changed) {
     if (I(host_delay) < 0 && s != SRC_APPLIED) I(loop_delay_steps) = s >= SRC_HELD_LATE ? 1 : 0;
     if (g.used == 0) return 0;
     misfit_of(d, &g, s, Z);
-    for (j = 0; j < NT; j++) th[j] = m->v.r[VR_THETA_HAT + j];
+    for (j = 0; j < NT; j++) th[j] = RV(VR_THETA_HAT, j);
     for (j = 0; j < g.n; j++) thu[j] = th[d->unknown[j]];
     for (j = 0; j < g.n; j++) {
         mis[j] = Z[j];
@@ -177,7 +177,7 @@ int update(ModelInstance *m, double t, bool *changed) {
         for (j = 0; j < g.n; j++) thu[j] += g.V[j][g.dir[k]] * gain * proj;
     }
     for (j = 0; j < g.n; j++) th[d->unknown[j]] = thu[j];
-    for (j = 0; j < NT; j++) m->v.r[VR_THETA_HAT + j] = th[j];
+    for (j = 0; j < NT; j++) RV(VR_THETA_HAT, j) = th[j];
     *changed = true;
     return g.used;
 }

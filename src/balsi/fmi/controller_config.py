@@ -220,7 +220,7 @@ def two_link_config(
     trigger: bool = True,
     hold_compensation: bool = True,
     rank_tol: float = 1e-10,
-    data_tol: float = 0.0,
+    data_tol: float = 1e-8,
     model: TwoLinkArm | None = None,
     parameter_set: Any = None,
     host_delay: int = -1,
@@ -232,6 +232,9 @@ def two_link_config(
     The scenario form (:func:`config_from_case` of ``balsi.load_scenario("paper")`` with its
     ``--set`` overrides) says the same for any model; this one stays for the two-link arm.
     ``theta_hat0`` is required (:func:`balsi.cases.paper_theta_hat0` is the paper's guess).
+    ``data_tol`` keeps this form's old default 1e-8: with no solver tolerances to take the
+    data's resolution from, it is what keeps an estimate that explains the sampled data to
+    the quadrature's O(h⁴).
 
     Raises
     ------
