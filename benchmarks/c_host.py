@@ -366,14 +366,11 @@ def paper_fmus(folder: str | os.PathLike[str]) -> tuple[Path, Path]:
     'BaLSIController-fmi2.fmu'
     """
     from balsi.cases import paper_theta_hat0
-    from balsi.fmi import build_fmu
-    from balsi.fmi.export import CONTROLLER_MODEL, controller_start_values
+    from balsi.fmi import export_controller
     from balsi.scenario.fmu_cache import builtin_fmu
 
     plant = builtin_fmu("builtin:TwoLinkArm-fmi2")
-    # what export_controller(folder, fmi_versions=["2.0"], theta_hat0=...) builds, without the Windows DLL
-    start = controller_start_values(theta_hat0=paper_theta_hat0())
-    controller = build_fmu(CONTROLLER_MODEL, folder, "2.0", start_values=start, windows=False)
+    (controller,) = export_controller(folder, fmi_versions=["2.0"], theta_hat0=paper_theta_hat0(), windows=False)
     return plant, controller.path
 
 

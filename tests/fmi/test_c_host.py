@@ -91,15 +91,15 @@ def test_paper_case_agrees_with_cosimulate_over_20_s(built):
 
 @needs_cc
 def test_explicit_connections_and_typed_start_values(built):
-    """Without the plant's tau_applied the controller falls back to its own torque (an Integer
+    """Without the plant's tau_applied the controller uses its own record of the torque (an Integer
     output says which); with the trigger off (a Boolean) nothing updates before T = 5."""
     c, py = run_both(built, 3.0, 1e-2, connections=LOOP)
     assert_same_final_values(c, py)
-    assert c["outputs"]["controller.torque_source_used"] == 1
-    start = {"arm": c_host.PAPER_START, "controller": {"trigger_enabled": np.False_, "torque_source": np.int64(2)}}
+    assert c["outputs"]["controller.torque_source_used"] in (2, 3, 4)  # own outputs, chosen by the data
+    start = {"arm": c_host.PAPER_START, "controller": {"trigger_enabled": np.False_, "torque_source": np.int64(1)}}
     c, py = run_both(built, 3.0, 1e-2, start=start, connections=LOOP)
     assert_same_final_values(c, py)
-    assert c["outputs"]["controller.n_updates"] == 0 and c["outputs"]["controller.torque_source_used"] == 2
+    assert c["outputs"]["controller.n_updates"] == 0 and c["outputs"]["controller.torque_source_used"] == 1
 
 
 @needs_cc
@@ -192,4 +192,4 @@ def test_no_compiler_raises_a_typed_error(tmp_path, monkeypatch):
 @needs_cc
 def test_the_build_is_cached(built, tmp_path):
     host = built[0]
-    assert c_host.build_host(host.parents[2]) == host  # same source, flags and compiler: no rebuild
+    assert c_host.build_host(host.parents[1]) == host  # same source, flags and compiler: no rebuild

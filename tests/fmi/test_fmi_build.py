@@ -11,8 +11,8 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from balsi.core import FMUError, InvalidArgumentError
 import balsi
+from balsi.core import FMUError, InvalidArgumentError
 from balsi.fmi import build_fmu, export_controller
 from balsi.fmi.build import C_FLAGS, WINDOWS_CC, fmi_include_dir, sources_root
 from balsi.fmi.spec import read_spec
@@ -287,8 +287,9 @@ def test_cli_help_documents_every_option(capsys):
 
     for action, options in (
         ("build", ["--out", "--fmi-version", "--sources", "--backend", "--cc", "--model"]),
-        ("export-controller", ["--period", "--alpha", "--beta", "--theta-hat0", "--unknown", "--q-des",
-                               "--position-weight", "--velocity-weight", "--margin", "--no-trigger"]),
+        ("export-controller", ["SCENARIO", "--set", "--allow-code", "--step", "--host-delay",
+                               "--no-hold-compensation", "--fmi-version"]),
+        ("export-loop", ["SCENARIO", "--set", "--step", "--stop-time", "--no-tau-applied", "--host-delay"]),
         ("check", ["--interface"]),
     ):
         with pytest.raises(SystemExit):

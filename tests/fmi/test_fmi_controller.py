@@ -168,19 +168,23 @@ def test_export_options_are_checked(tmp_path):
 
 
 def test_cli_export_controller(tmp_path, capsys):
+    """The two-link options of the older command are --set overrides of the paper scenario."""
     from balsi.cli import main
 
-    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--fmi-version", "2", "--period", "2.5",
-                 "--alpha", "2", "--beta", "1,3", "--unknown", "a1,a2,a3", "--q-des=-1.5,0.1",
-                 "--velocity-weight", "2"]) == 0
+    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--fmi-version", "2",
+                 "--set", "identifier.period=2.5", "--set", "controller.alpha=2", "--set", "controller.beta=[1, 3]",
+                 "--set", "reference.q_des=[-1.5, 0.1]", "--set", "identifier.lyapunov=[1.0, 2.0]",
+                 "--host-delay", "1"]) == 0
     path = tmp_path / "BaLSIController-fmi2.fmu"
     assert f"wrote {path}" in capsys.readouterr().out
     start = {v.name: v.start for v in read_model_description(str(path)).modelVariables}
     assert float(start["T"]) == 2.5 and float(start["alpha_11"]) == 2.0 and float(start["beta_22"]) == 3.0
     assert float(start["q1_des"]) == -1.5 and float(start["velocity_weight"]) == 2.0
-    assert start["estimate_a3"] in ("true", True) and start["estimate_a4"] in ("false", False)
-    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--alpha", "1,2,3"]) == 2
-    assert "--alpha takes 1, 2 or 4 values" in capsys.readouterr().err
+    assert start["estimate_a4"] in ("true", True) and start["estimate_b1"] in ("false", False)
+    assert int(start["host_delay"]) == 1
+    assert main(["fmu", "export-controller", "--out", str(tmp_path / "x"), "--set", "controller.alpha=[1, 2, 3]"]) == 2
+    assert "controller.alpha" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_controller_refuses_non_finite_measurements(fmus):

@@ -289,8 +289,8 @@ def run_export_loop(args: argparse.Namespace) -> int:
     check_new_files(args.out, [SSP_FILENAME], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        path = export_loop(args.out, case, q0=scenario.initial.q or None, qd0=scenario.initial.qd or None, stop_time=stop,
-                           fmi_version=f"{args.fmi_version}.0", applied=not args.no_tau_applied,
+        path = export_loop(args.out, case, q0=scenario.initial.q or None, qd0=scenario.initial.qd or None,
+                           stop_time=stop, fmi_version=f"{args.fmi_version}.0", applied=not args.no_tau_applied,
                            sources=args.sources, compiler=args.cc, **_fmu_options(args))
     _show_warnings(caught)
     if not args.quiet:
