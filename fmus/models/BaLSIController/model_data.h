@@ -28,11 +28,12 @@ enum { SRC_APPLIED = 0, SRC_HELD = 1, SRC_AFTER = 2, SRC_HELD_LATE = 3, SRC_AFTE
 
 typedef struct {
     bool started;
+    bool windowed;           /* the data window has started (at the second sample) */
     bool armed;              /* the trigger guard was < 0 since the last event */
     int n_unknown;
     int unknown[NT];         /* indices of the estimated parameters */
     int source;              /* the hypothesis in use (an SRC_* value) */
-    double t0;               /* start of the data window (first communication point) */
+    double t0;               /* start of the data window (the second communication point) */
     double t_prev, t_prev2;  /* times of the previous two samples */
     int n_samples;           /* samples taken, up to 2 (x_prev2 valid at 2) */
     double x_prev[2 * ND];   /* q, qd at the previous sample */

@@ -90,6 +90,7 @@ Status model_do_step(ModelInstance *m, double h) {
     ModelData *d = &m->v.data;
     double t = m->v.time, x[2 * ND], ym[ND][NT], ycg[ND][NT], psi[ND][NQ], e[2 * ND], tau_now[ND];
     int i;
+    memset(psi, 0, sizeof(psi));
     mi_evaluate(m);
     for (i = 0; i < ND; i++) tau_now[i] = RV(VR_TAU, i); /* for these inputs, before any event at t */
     if (!isfinite(R(V)))
@@ -104,14 +105,19 @@ Status model_do_step(ModelInstance *m, double h) {
     errors(m, e);
     if (!d->started) {
         d->started = true;
-        d->t0 = t;
         R(threshold) = fmax(lyapunov(m, e) + margin(m, e), threshold_floor(m, x));
         R(last_update_time) = t;
         d->armed = lyapunov(m, e) - R(threshold) < 0.0;
-        reduced_sample(m, ym, psi);
-        /* before the first step the host read the torque for the initial inputs */
         memcpy(d->tau_held, tau_now, sizeof(tau_now));
         memcpy(d->tau_after, tau_now, sizeof(tau_now));
+    } else if (!d->windowed) {
+        /* The data window starts at the second sample: what the plant held over the first step
+         * depends on whether the host passed the initial outputs on before stepping (some do
+         * not, the plant then holds its start value), while from here on every hypothesis of
+         * model_data.h is a record of this FMU's own outputs. */
+        d->windowed = true;
+        d->t0 = t;
+        reduced_sample(m, ym, psi);
     } else if (advance(m, t, h, x, ym, e, psi) != StatusOK) {
         return StatusError;
     }
