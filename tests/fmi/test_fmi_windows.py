@@ -123,3 +123,18 @@ def test_build_without_the_cross_compiler_skips_windows_with_a_note(tmp_path, mo
         assert not [n for n in zf.namelist() if n.startswith("binaries/win64")]
     with pytest.raises(build.FMUError, match="windows=True needs the cross compiler"):
         build.build_fmu("LinearSystem", tmp_path, "2.0", windows=True)
+
+
+@needs_cross
+def test_a_robots_controller_fmu_has_its_windows_dll(tmp_path):
+    """The controller FMU of a URDF robot (the C rigid-body engine inside) cross-compiles too."""
+    import balsi
+    from balsi.fmi import export_controller
+
+    (res,) = export_controller(tmp_path, balsi.load_scenario("three-link"), fmi_versions=["2.0"], windows=True)
+    assert res.compiler_output == "" and windows_platform_dir("2.0") in res.platforms
+    with zipfile.ZipFile(res.path) as zf:
+        pe = PEFile(zf.read("binaries/win64/BaLSIController.dll"))
+    md = read_model_description(str(res.path))
+    promised = promised_functions(fmi_include_dir() / "fmi2Functions.h", False, md.coSimulation is not None)
+    assert pe.machine == IMAGE_FILE_MACHINE_AMD64 and not promised - set(pe.exports())
