@@ -17,6 +17,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
 import balsi
 from balsi.fmi import export_controller, export_loop
@@ -54,8 +55,11 @@ def built(request, tmp_path_factory):
     q_des = np.asarray(case.q_des)
     err = tracking_error([py.output(f"q{i}")[-1] for i in range(1, n + 1)],
                          [py.output(f"qd{i}")[-1] for i in range(1, n + 1)], q_des)
+    kinds = {"trigger": 1, "period": 2}
+    events = [(kinds[e.info["kind"]], int(e.info["rank"]), int(e.info["deferred"]))
+              for e in py.events if e.block == "identifier"]
     return dict(name=name, case=case, archive=archive, ctrl3=ctrl3.path, plant3=plant3.path, theta=theta,
-                error=err, names=names, n=n, q_des=q_des, applied=applied, folder=folder)
+                error=err, names=names, n=n, q_des=q_des, applied=applied, folder=folder, events=events)
 
 
 def check(b, theta, q, qd):
@@ -91,6 +95,7 @@ def test_libcosim_runs_the_exported_loop(built):
 
 @pytest.mark.slow
 def test_the_fmu_container_runs_the_two_fmus_connected_by_name(built):
+    assert validate_fmu(str(built["ctrl3"])) == [] and validate_fmu(str(built["plant3"])) == []
     n = built["n"]
     exposed = [f"controller.{p}_hat" for p in built["names"]] + [f"plant.q{i}" for i in range(1, n + 1)] + \
         [f"plant.qd{i}" for i in range(1, n + 1)]
@@ -104,7 +109,9 @@ def test_the_fmu_container_runs_the_two_fmus_connected_by_name(built):
 
 @pytest.mark.slow
 def test_gauss_seidel_plant_first_runs_the_ssp_fmus(built, tmp_path):
-    """The lean master's Gauss–Seidel schedule (the plant steps first) on the archive's FMI 2.0 FMUs."""
+    """The lean master's Gauss–Seidel schedule (the plant steps first) on the archive's FMI 2.0 FMUs;
+    the FMU's identifier makes the Python one's decisions: the same events, each using and deferring
+    the same number of directions of G (e.g. three-link's first update: 7 used, 3 deferred)."""
     with zipfile.ZipFile(built["archive"]) as zf:
         zf.extractall(tmp_path)
         members = [m for m in zf.namelist() if m.startswith("resources/")]
@@ -114,5 +121,9 @@ def test_gauss_seidel_plant_first_runs_the_ssp_fmus(built, tmp_path):
               ("gauss-seidel", ["plant", "controller"]), H, STOP)
     n = built["n"]
     theta = np.array([res[f"controller.{p}_hat"][-1] for p in built["names"]])
+    idx = np.flatnonzero(np.diff(res["controller.n_updates"])) + 1
+    got = [(int(res["controller.last_kind"][k]), int(res["controller.last_rank"][k]),
+            int(res["controller.last_deferred"][k])) for k in idx]
+    assert got == built["events"]
     check(built, theta, [res[f"plant.q{i}"][-1] for i in range(1, n + 1)],
           [res[f"plant.qd{i}"][-1] for i in range(1, n + 1)])

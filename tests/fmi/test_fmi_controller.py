@@ -217,3 +217,31 @@ def test_initial_estimate_outside_theta_is_refused(tmp_path):
     ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
     assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("scenario", ["pendulum", "three-link"])
+def test_a_robots_controller_torque_equals_the_python_controller(tmp_path, scenario):
+    """eq. (42) in the generated FMU against the Python block of the scenario's own model, at random
+    points (one joint: a described model; three joints: the C rigid-body engine)."""
+    case = balsi.load_scenario(scenario).replace("controller.alpha", 1.5).build()
+    (res,) = export_controller(tmp_path, case, fmi_versions=["2.0"], windows=False)
+    assert validate_fmu(str(res.path)) == []
+    model, ctrl = case.model, case.controller_block
+    n, names = model.n_dof, model.parameter_names
+    theta = case.theta_hat0 * np.linspace(0.7, 1.3, len(names))
+    fmu = extract_fmu(res.path, "cs")
+    inst = FMUInstance(fmu, "controller")
+    try:
+        inst.initialize(0.0, {f"{p}_hat0": float(x) for p, x in zip(names, theta)}, None, None)
+        labels = [f"{s}{i}{t}" for s, t in (("q", ""), ("qd", ""), ("q", "_des"), ("qd", "_des"), ("qdd", "_des"))
+                  for i in range(1, n + 1)]
+        inputs, tau = inst.channel(labels), inst.channel([f"tau{i}" for i in range(1, n + 1)])
+        rng = np.random.default_rng(11)
+        for _ in range(10):
+            u = rng.uniform(-1.0, 1.0, 5 * n)
+            inputs.set(u)
+            expected = ctrl.torque(*np.split(u, 5), theta)
+            assert np.allclose(tau.get(), expected, rtol=1e-11, atol=1e-11)
+    finally:
+        inst.free()
+        fmu.cleanup()
