@@ -247,7 +247,7 @@ def two_link_config(
     --------
     >>> from balsi.cases import paper_theta_hat0
     >>> cfg = two_link_config(theta_hat0=paper_theta_hat0(), period=2.0, alpha=[1.0, 2.0])
-    >>> cfg.period, cfg.alpha[1, 1], cfg.unknown
+    >>> cfg.period, float(cfg.alpha[1, 1]), cfg.unknown
     (2.0, 2.0, ('a1', 'a2', 'a3', 'a4'))
     """
     reject_unknown(kwargs, "two_link_config")
