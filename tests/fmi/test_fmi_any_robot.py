@@ -7,8 +7,9 @@ payload's 10 parameters unknown, a consistent Θ), and the paper's arm with the 
 20 s at h = 1e-3. The independent reference is the Python path (``balsi.simulate`` of the
 scenario's case: the continuous loop, integrated by SciPy): the FMUs' final estimate must
 match it to 1e-4 relative and their final tracking error be within 10× of its own.
-Measured on this branch: relative estimate error 3e-9 (three-link), 2e-11 (ur5-payload),
-1e-11 (paper without tau_applied), under every host.
+Measured (libcosim / FMU Container / Gauss–Seidel plant first): relative estimate error
+2.9e-9 / 2.2e-9 / 2.2e-9 (three-link), 2.4e-11 (ur5-payload), 1.1e-11 (paper without
+tau_applied); final tracking error 0.35–1.3 times the Python run's.
 """
 
 from __future__ import annotations
