@@ -25,37 +25,13 @@ def _positive(text: str) -> float:
     return x
 
 
-def _non_negative(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (math.isfinite(x) and x >= 0.0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return x
-
-
-def _period(text: str) -> float | None:
-    """T in seconds, or 'none' for no periodic update (the one spelling; 0, negative, NaN refused)."""
-    if text.strip().lower() == "none":
-        return None
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a period in seconds or 'none', got {text!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise argparse.ArgumentTypeError(f"the period must be positive and finite, or 'none' (no periodic update); "
-                                         f"got {text!r}")
-    return x
-
-
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
     """Show a default only where there is one, in CLI spelling (lists comma-separated)."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         default = action.default
         if action.required or default is None or default is False or default is argparse.SUPPRESS \
-                or isinstance(action, argparse._HelpAction):
+                or isinstance(action, argparse._HelpAction) or default == [] or "(default" in (action.help or ""):
             return action.help or ""
         if isinstance(default, (list, tuple)):
             default = ",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in default)
