@@ -10,7 +10,7 @@
  *   DECISION_MARGIN times its resolution (or within data_tol (|G| |th| + |Z|));
  * - else the exact law th += sum_k v_k v_k^T (Z - G th) / lambda_k, or the relaxed one
  *   with the scale-free gain g lambda / (1 + g lambda^2), g = gamma / |G|^2.
- * Without tau_applied (or with torque_source = -1) the torque hypothesis is chosen here:
+ * Without tau_applied (and with torque_source = -1) the torque hypothesis is chosen here:
  * the one whose least-squares misfit H - Z^T G^+ Z over the directions used is smallest
  * (source_of).
  */
@@ -92,26 +92,29 @@ static double misfit_of(const ModelData *d, const Decomposition *g, int s, doubl
     return H;
 }
 
-/* The torque hypothesis the data support: forced by torque_source, else the smallest misfit
- * (switching only on a clear difference, so near-ties keep the current one). */
+/* The torque hypothesis in use: forced by torque_source; else the plant's report when the host
+ * connects tau_applied (exact by construction); else the FMU's own output the data support, the
+ * smallest misfit, in the order of preference below and switching only on a clear difference (a
+ * quarter of the misfit), so that near-ties (candidates equal but for a step or two) stay put. */
 static int source_of(ModelInstance *m, const Decomposition *g) {
+    static const int order[N_SOURCES - 1] = {SRC_AFTER, SRC_AFTER_LATE, SRC_HELD, SRC_HELD_LATE};
     const ModelData *d = &m->v.data;
-    double Z[LINALG_MAX], best_misfit, current;
-    int s, best = d->source;
+    double Z[LINALG_MAX], best_misfit;
+    int k, s, best = d->source;
     bool applied = true;
-    if (I(torque_source) >= 0 || g->used == 0) return d->source;
+    if (I(torque_source) >= 0) return I(torque_source);
     for (s = 0; s < ND; s++) applied = applied && mi_input_connected(m, VR_TAU_APPLIED + (unsigned)s);
-    current = best_misfit = fabs(misfit_of(d, g, d->source, Z));
-    for (s = 0; s < N_SOURCES; s++) {
-        double f;
-        if (s == SRC_APPLIED && !applied) continue;
-        f = fabs(misfit_of(d, g, s, Z));
-        if (f < best_misfit) {
+    if (applied) return SRC_APPLIED;
+    if (g->used == 0) return d->source;
+    best_misfit = fabs(misfit_of(d, g, d->source, Z));
+    for (k = 0; k < N_SOURCES - 1; k++) {
+        double f = fabs(misfit_of(d, g, order[k], Z));
+        if (f < 0.25 * best_misfit) {
             best_misfit = f;
-            best = s;
+            best = order[k];
         }
     }
-    return best_misfit < 0.25 * current ? best : d->source;
+    return best;
 }
 
 /* Whether the data contradict th (the unknowns) beyond their resolution along a direction used. */
