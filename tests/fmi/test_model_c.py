@@ -66,9 +66,21 @@ def close(a, b, rtol=1e-12):
     return np.max(np.abs(np.asarray(a) - np.asarray(b))) <= rtol * scale
 
 
-@pytest.mark.parametrize("model", [TwoLinkArm(), TwoLinkArm(gravity_sign=1, delta_e=0.3), Pendulum()],
-                         ids=["paper-arm", "arm-delta", "pendulum"])
-def test_described_model_c_is_its_equations(model, tmp_path):
+ARM_FRICTION = {"friction": {"joint1": {"viscous": 0.4}, "joint2": {"viscous": 0.3, "coulomb": 0.2}},
+                "armature": {"joint1": 0.01, "joint2": 0.02}}
+DESCRIBED = {
+    "paper-arm": (TwoLinkArm(), None),
+    "arm-delta": (TwoLinkArm(gravity_sign=1, delta_e=0.3), None),
+    "pendulum": (Pendulum(), None),
+    "arm-friction": (TwoLinkArm(**ARM_FRICTION), TwoLinkArm()),
+    "pendulum-friction": (Pendulum(friction={"joint1": {"viscous": 0.1, "coulomb": 0.05}}, armature={"joint1": 0.03}),
+                          Pendulum()),
+}
+
+
+@pytest.mark.parametrize("name", list(DESCRIBED))
+def test_described_model_c_is_its_equations(name, tmp_path):
+    model, rigid = DESCRIBED[name]
     lib = ModelC(model, tmp_path)
     assert (lib.n, lib.p, lib.k) == (model.n_dof, model.n_params, len(model.constants()))
     assert np.array_equal(lib.theta_true, model.base_parameters())  # exact: the literals round-trip
@@ -77,18 +89,33 @@ def test_described_model_c_is_its_equations(model, tmp_path):
     n = model.n_dof
     for _ in range(20):
         q, qd, tau = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-5, 5, n)
+        qd[0] = rng.uniform(-0.02, 0.02)  # a rate where tanh(q̇ / v_c) is far from its sign
         theta = model.base_parameters() * rng.uniform(0.5, 1.5, model.n_params)
         M, b = lib.mass_and_bias(q, qd, theta)
-        # independent of the equations' own forms: M from inverse dynamics at q̇ = 0, and
-        # the bias from python's C(q, q̇) q̇ + G(q)
+        # the Python path: M from inverse dynamics at q̇ = 0, the bias from inverse dynamics at q̈ = 0
         assert close(M, model.mass_matrix(q, theta))
-        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+        assert close(b, model.inverse_dynamics(q, qd, np.zeros(n), theta))
         W = lib.momentum_equation(q, qd, tau)
         assert close(W[:n, :-1], model.momentum_regressor(q, qd))
         assert close(W[n:, :-1], -model.momentum_rate_regressor(q, qd))
         assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
-        # the momentum form's meaning: Y_M θ = M q̇
-        assert close(W[:n, :-1] @ theta, M @ qd)
+        assert close(W[:n, :-1] @ theta, M @ qd)  # the momentum form's meaning: Y_M θ = M q̇
+        if rigid is None:
+            assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+            continue
+        # the joint terms against the same model without them, written out here in numpy
+        ia, fv, fc = (np.array([model_terms.get(f"joint{j + 1}", 0.0) for j in range(n)]) for model_terms in (
+            model.armature or {}, {k: v.get("viscous", 0.0) for k, v in (model.friction or {}).items()},
+            {k: v.get("coulomb", 0.0) for k, v in (model.friction or {}).items()}))
+        friction = fv * qd + fc * np.tanh(qd / model.coulomb_velocity)
+        M, b = lib.mass_and_bias(q, qd, model.base_parameters())
+        assert close(M, rigid.mass_matrix(q) + np.diag(ia))
+        assert close(b, rigid.coriolis_matrix(q, qd) @ qd + rigid.gravity(q) + friction)
+        W = lib.momentum_equation(q, qd, tau)
+        theta_true = model.base_parameters()
+        assert close(W[:n, :-1] @ theta_true, (rigid.mass_matrix(q) + np.diag(ia)) @ qd)
+        rate = rigid.momentum_rate_regressor(q, qd) @ rigid.base_parameters()  # Cᵀq̇ − G without the terms
+        assert close(-W[n:, :-1] @ theta_true, rate - friction)
 
 
 def test_a_python_only_model_has_no_c_form():
@@ -100,12 +127,37 @@ def _robots():
     from balsi.models import robots
 
     yield "three-link", lambda: robots.load_robot("three_link_spatial")
+    yield "three-link-friction", lambda: robots.load_robot(
+        "three_link_spatial", friction={"waist": {"viscous": 0.4, "coulomb": 0.2}, "extension": {"viscous": 1.0}},
+        armature={"waist": 0.02, "shoulder": 0.05})
     ur5_payload = lambda: robots.load_robot("ur5_like").with_payload(  # noqa: E731 - as the ur5-payload scenario
         "tool0", 2.0, [0.01, 0.0, 0.05], [4e-3, 5e-3, 2e-3]).with_unknown(["payload"])
     yield "ur5-payload", ur5_payload
     yield "ur5-erd-payload", lambda: robots.load_robot("ur5").with_payload("tool0", 1.5, [0.0, 0.02, 0.04],
                                                                             [3e-3, 2e-3, 4e-3])
     yield "panda", lambda: robots.load_robot("panda")
+    yield "branched", _branched_tree
+
+
+def _branched_tree():
+    """Two branches off the first joint (one with an unaligned axis and a prismatic joint), random placements."""
+    import pinocchio as pin
+
+    from balsi.models import RigidBodyModel
+
+    rng = np.random.default_rng(5)
+    m = pin.Model()
+    m.gravity = pin.Motion(np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+    unaligned = pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8]))
+    # depth first (pinocchio's crba assumes each subtree's joints are contiguous)
+    joints = [(0, pin.JointModelRZ()), (1, pin.JointModelRY()), (2, pin.JointModelRX()), (1, unaligned),
+              (4, pin.JointModelPX())]
+    for k, (parent, joint) in enumerate(joints):
+        place = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.3, 0.3, 3))
+        j = m.addJoint(parent, joint, place, f"j{k + 1}")
+        inertia = pin.Inertia(rng.uniform(0.5, 2), rng.uniform(-0.1, 0.1, 3), np.diag(rng.uniform(0.01, 0.05, 3)))
+        m.appendBodyToJoint(j, inertia, pin.SE3.Identity())
+    return RigidBodyModel.from_pinocchio(m)
 
 
 ROBOTS = dict(_robots())
@@ -120,6 +172,7 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
     if name.startswith(("ur5-erd", "panda")) and "panda" not in robots.available_robots():
         pytest.skip("example-robot-data is not installed")
     from balsi.models import rigid_body_kernels as rbk
+    from balsi.models.rigid_body_joints import COULOMB_VELOCITY
 
     model = ROBOTS[name]()
     lib = ModelC(model, tmp_path)
@@ -129,20 +182,25 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
     assert np.array_equal(lib.c, c) and np.array_equal(lib.theta_true, model.base_parameters())
     physical = model.physical_model()
     data = physical.createData()
+    v_c = COULOMB_VELOCITY
+    if name.endswith("friction"):  # the joint terms are there, in pinocchio's fields too
+        assert physical.armature.any() and physical.damping.any() and physical.friction.any()
     rng = np.random.default_rng(11)
     n, theta_true = model.n_dof, model.base_parameters()
     for _ in range(10):
         q, qd, tau = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
         qp = model.pinocchio_configuration(q)
-        # at the true parameters, pinocchio on the physical model (payload folded into its link)
+        # at the true parameters, pinocchio on the physical model (payload folded into its link;
+        # crba adds its armature, rnea leaves its damping and friction to us)
         M, b = lib.mass_and_bias(q, qd, theta_true)
         assert close(M, pin.crba(physical, data, qp)) and close(M, M.T, 0.0)
-        assert close(b, pin.rnea(physical, data, qp, qd, np.zeros(n)))
+        friction = physical.damping * qd + physical.friction * np.tanh(qd / v_c)
+        assert close(b, pin.rnea(physical, data, qp, qd, np.zeros(n)) + friction)
         W = lib.momentum_equation(q, qd, tau)
         C = pin.computeCoriolisMatrix(physical, data, qp, qd)
         G = pin.computeGeneralizedGravity(physical, data, qp)
         assert close(W[:n, :-1] @ theta_true, M @ qd)
-        assert close(-W[n:, :-1] @ theta_true, C.T @ qd - G)
+        assert close(-W[n:, :-1] @ theta_true, C.T @ qd - G - friction)
         assert np.array_equal(W[n:, -1], tau) and not W[:n, -1].any()
         # the Python path's regressors (pinocchio's) and the numba kernels, entry by entry
         assert close(W[:n, :-1], model.momentum_regressor(q, qd))
@@ -157,4 +215,4 @@ def test_rigid_body_engine_matches_pinocchio_and_the_numba_kernels(name, tmp_pat
         rbk.mass_and_bias(q, qd, theta, c, Mk, bk)
         assert close(M, Mk) and close(b, bk)
         assert close(M, model.mass_matrix(q, theta))
-        assert close(b, model.coriolis_matrix(q, qd, theta) @ qd + model.gravity(q, theta))
+        assert close(b, model.inverse_dynamics(q, qd, np.zeros(n), theta))  # pinocchio's regressors, friction too
