@@ -168,19 +168,23 @@ def test_export_options_are_checked(tmp_path):
 
 
 def test_cli_export_controller(tmp_path, capsys):
+    """The two-link options of the older command are --set overrides of the paper scenario."""
     from balsi.cli import main
 
-    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--fmi-version", "2", "--period", "2.5",
-                 "--alpha", "2", "--beta", "1,3", "--unknown", "a1,a2,a3", "--q-des=-1.5,0.1",
-                 "--velocity-weight", "2"]) == 0
+    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--fmi-version", "2",
+                 "--set", "identifier.period=2.5", "--set", "controller.alpha=2", "--set", "controller.beta=[1, 3]",
+                 "--set", "reference.q_des=[-1.5, 0.1]", "--set", "identifier.lyapunov=[1.0, 2.0]",
+                 "--host-delay", "1"]) == 0
     path = tmp_path / "BaLSIController-fmi2.fmu"
     assert f"wrote {path}" in capsys.readouterr().out
     start = {v.name: v.start for v in read_model_description(str(path)).modelVariables}
     assert float(start["T"]) == 2.5 and float(start["alpha_11"]) == 2.0 and float(start["beta_22"]) == 3.0
     assert float(start["q1_des"]) == -1.5 and float(start["velocity_weight"]) == 2.0
-    assert start["estimate_a3"] in ("true", True) and start["estimate_a4"] in ("false", False)
-    assert main(["fmu", "export-controller", "--out", str(tmp_path), "--alpha", "1,2,3"]) == 2
-    assert "--alpha takes 1, 2 or 4 values" in capsys.readouterr().err
+    assert start["estimate_a4"] in ("true", True) and start["estimate_b1"] in ("false", False)
+    assert int(start["host_delay"]) == 1
+    assert main(["fmu", "export-controller", "--out", str(tmp_path / "x"), "--set", "controller.alpha=[1, 2, 3]"]) == 2
+    assert "controller.alpha" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_controller_refuses_non_finite_measurements(fmus):
@@ -204,12 +208,40 @@ def test_initial_estimate_outside_theta_is_refused(tmp_path):
     theta0 = paper_theta_hat0()
     a1, a2, a3, a4 = theta0[:4]
     assert a2 * (a1 - a2) < a3**2 + a4**2  # the paper's guess is not physically consistent
-    with pytest.raises(ParameterSetError, match="outside the parameter set TwoLinkConsistentSet"):
+    with pytest.raises(ParameterSetError, match="in the parameter set TwoLinkConsistentSet, got"):
         export_controller(tmp_path, theta_hat0=theta0, parameter_set=TwoLinkConsistentSet())
-    with pytest.raises(ParameterSetError, match="outside the parameter set Box"):
+    with pytest.raises(ParameterSetError, match="in the parameter set Box, got"):
         controller_start_values(theta_hat0=theta0, parameter_set=Box(np.full(7, 3.0), np.full(7, 100.0)))
-    with pytest.raises(InvalidArgumentError, match="parameter_set must be"):
+    with pytest.raises(InvalidArgumentError, match="parameter_set: expected a balsi.identify.ParameterSet"):
         controller_start_values(theta_hat0=theta0, parameter_set="consistent")
     ok = controller_start_values(theta_hat0=TwoLinkArm().base_parameters() * 1.1, parameter_set=TwoLinkConsistentSet())
     assert ok["a1_hat0"] == pytest.approx(3.34 * 1.1)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("scenario", ["pendulum", "three-link"])
+def test_a_robots_controller_torque_equals_the_python_controller(tmp_path, scenario):
+    """eq. (42) in the generated FMU against the Python block of the scenario's own model, at random
+    points (one joint: a described model; three joints: the C rigid-body engine)."""
+    case = balsi.load_scenario(scenario).replace("controller.alpha", 1.5).build()
+    (res,) = export_controller(tmp_path, case, fmi_versions=["2.0"], windows=False)
+    assert validate_fmu(str(res.path)) == []
+    model, ctrl = case.model, case.controller_block
+    n, names = model.n_dof, model.parameter_names
+    theta = case.theta_hat0 * np.linspace(0.7, 1.3, len(names))
+    fmu = extract_fmu(res.path, "cs")
+    inst = FMUInstance(fmu, "controller")
+    try:
+        inst.initialize(0.0, {f"{p}_hat0": float(x) for p, x in zip(names, theta)}, None, None)
+        labels = [f"{s}{i}{t}" for s, t in (("q", ""), ("qd", ""), ("q", "_des"), ("qd", "_des"), ("qdd", "_des"))
+                  for i in range(1, n + 1)]
+        inputs, tau = inst.channel(labels), inst.channel([f"tau{i}" for i in range(1, n + 1)])
+        rng = np.random.default_rng(11)
+        for _ in range(10):
+            u = rng.uniform(-1.0, 1.0, 5 * n)
+            inputs.set(u)
+            expected = ctrl.torque(*np.split(u, 5), theta)
+            assert np.allclose(tau.get(), expected, rtol=1e-11, atol=1e-11)
+    finally:
+        inst.free()
+        fmu.cleanup()
