@@ -75,6 +75,7 @@ from ..core.errors import BalsiError, FMUError, InvalidArgumentError, Simulation
 from ..core.events import StateEvent, TimedEvent
 from ..core.kernels import BlockKernel
 from .cosim_driver import SampledFMU
+from .hermite import hermite
 from .instance import FMUInstance, numeric_variables, real_variables
 from .safety import ExtractedFMU, extract_fmu
 
@@ -640,6 +641,7 @@ class CoSimulationBlock(FMUBlock):
         step: float,
         priorities: tuple[int, int],
         rename: Mapping[str, str],
+        derivatives: Mapping[str, str],
     ) -> None:
         inst = res.instance
         md = res.fmu.model_description
@@ -652,19 +654,36 @@ class CoSimulationBlock(FMUBlock):
         inst.set_tolerance(tolerance)
         self._inputs, self._outputs = in_ch, out_ch
         self.step = step
-        ny = len(outputs)
+        ny, nu = len(outputs), len(inputs)
         where = res.fmu.path.name
         out_names = _signal_names(outputs, rename, where)
+        in_names = _signal_names(inputs, rename, where)
         self.signal_map = _map(inputs, outputs, [], rename, where)
+        self.held_inputs = {u: f"{u}_held" for u in in_names}
+        self.derivatives, pairs = _pairs(derivatives, out_names, where)
+        self.interpolated = {n: f"{n}_hermite" for ab in self.derivatives.items() for n in ab}
+        extra = list(self.held_inputs.values()) + list(self.interpolated.values())
+        taken = sorted(set(extra) & set(out_names + in_names))
+        if taken:
+            raise InvalidArgumentError(f"{where}: the block's signals {taken} would be named twice (an FMU variable "
+                                       "has that name); pass rename= to rename the FMU's variable")
         t_name, n_name = "comm_t0", "comm_count"
         while t_name in out_names or n_name in out_names:
             t_name, n_name = "_" + t_name, "_" + n_name
-        i_t0, i_n = ny, ny + 1
-        nxb = ny + 2
+        i_end, i_held = ny, 2 * ny
+        i_t0, i_n = 2 * ny + nu, 2 * ny + nu + 1
+        nxb = i_n + 1
         feedthrough = self.fmu_feedthrough
+        self._kernel_params = np.array([ny, nu, step, len(pairs)] + [i for ab in pairs for i in ab], dtype=float)
 
         def outfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
-            return x[:ny]
+            y = np.empty(ny + nu + 2 * len(pairs))
+            y[:ny] = x[:ny]
+            y[ny : ny + nu] = x[i_held : i_held + nu]
+            s = (t - (x[i_t0] + (x[i_n] - 1.0) * step)) / step  # in the step made last
+            for j, (a, b) in enumerate(pairs):
+                y[ny + nu + 2 * j : ny + nu + 2 * j + 2] = hermite(s, step, x[a], x[b], x[i_end + a], x[i_end + b])
+            return y
 
         def updfcn(t: float, x: np.ndarray, u: Any, params: Any) -> np.ndarray:
             return np.zeros(nxb)
@@ -677,6 +696,11 @@ class CoSimulationBlock(FMUBlock):
             x[:ny] = out_ch.get()
             return x
 
+        def held(x: np.ndarray, u: np.ndarray) -> None:
+            """After a doStep: the outputs at its end and the inputs it held."""
+            x[i_end : i_end + ny] = out_ch.get()
+            x[i_held : i_held + nu] = u[:nu]
+
         def do_step(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             x = np.array(x, dtype=float)
             in_ch.set(u)
@@ -687,6 +711,7 @@ class CoSimulationBlock(FMUBlock):
                 # the FMU could not complete [t_k, t_k + h]: the result ends at t_k
                 steps.reason, steps.t_request, steps.now = inst.termination_reason(t_k), t_k, True
                 return x
+            held(x, u)
             x[i_n] += 1.0
             return x
 
@@ -698,6 +723,7 @@ class CoSimulationBlock(FMUBlock):
             x[i_t0] = t0
             if inst.do_step(t0, step):
                 raise SimulationError(f"FMU {res.fmu.path.name} asked to terminate at its first step")
+            held(x, u)
             x[i_n] = 1.0
             return x
 
@@ -708,12 +734,13 @@ class CoSimulationBlock(FMUBlock):
             TimedEvent("step", next_point, do_step, priority=p_step, kind="communication"),
             steps.terminate_event(None),
         ]
-        states = out_names + [t_name, n_name]
+        states = (out_names + [f"end[{n}]" for n in out_names] + [f"held[{n}]" for n in in_names]
+                  + [t_name, n_name])
         super().__init__(
             updfcn,
             outfcn,
-            inputs=_signal_names(inputs, rename, where),
-            outputs=out_names,
+            inputs=in_names,
+            outputs=out_names + extra,
             states=states,
             name=name,
             events=events,
@@ -725,8 +752,8 @@ class CoSimulationBlock(FMUBlock):
         self._probe()
 
     def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel:
-        """Held outputs between communication points; the FMU itself is stepped by the
-        resets (or, on the compiled backend, by :meth:`sampled_interface`).
+        """Held outputs and inputs, and the interpolated pairs, between communication points; the
+        FMU itself is stepped by the resets (or, on the compiled backend, by :meth:`sampled_interface`).
 
         Parameters
         ----------
@@ -737,11 +764,11 @@ class CoSimulationBlock(FMUBlock):
         --------
         >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3)  # doctest: +SKIP
         >>> arm.compiled_kernel({}).output  # doctest: +SKIP
-        'balsi.hybrid.compiled.generic:held_outputs'
+        'balsi.fmi.cosim_kernels:cs_outputs'
         """
         generic = "balsi.hybrid.compiled.generic"
-        return BlockKernel(output=f"{generic}:held_outputs", derivative=f"{generic}:zero_derivative",
-                           guards=(f"{generic}:never",))
+        return BlockKernel(output="balsi.fmi.cosim_kernels:cs_outputs", derivative=f"{generic}:zero_derivative",
+                           guards=(f"{generic}:never",), params=self._kernel_params.copy())
 
     def sampled_interface(self) -> SampledFMU | None:
         """The raw FMI calls that let compiled code step this FMU at its communication
@@ -781,7 +808,8 @@ class CoSimulationBlock(FMUBlock):
             set_reals=setter, get_reals=getter, do_step=stepper,
             input_refs=np.array(list(self._inputs.vr)[: self._inputs.n], dtype=np.uint32),
             output_refs=np.array(list(self._outputs.real.vr)[:ny], dtype=np.uint32),
-            step=self.step, n_outputs=ny, i_t0=ny, i_count=ny + 1,
+            step=self.step, n_outputs=ny, i_end=ny, i_held=2 * ny, i_t0=2 * ny + self._inputs.n,
+            i_count=2 * ny + self._inputs.n + 1,
             step_failed=step_failed, io_failed=lambda status, what: inst.error(what, status),
         )
 
@@ -790,8 +818,28 @@ class CoSimulationBlock(FMUBlock):
         inst = self.instance
         inst.initialize(0.0, self._start, None, None)
         x = np.zeros(self.nstates)
-        x[: self._outputs.n] = self._outputs.get()
+        ny = self._outputs.n
+        x[:ny] = x[ny : 2 * ny] = self._outputs.get()
         self.default_state = x
+
+
+def _pairs(derivatives: Mapping[str, str], outputs: Sequence[str],
+           where: str) -> tuple[dict[str, str], list[tuple[int, int]]]:
+    """``derivatives`` checked against the block's output names, and the pairs as indices."""
+    if not isinstance(derivatives, Mapping):
+        raise InvalidArgumentError(f"derivatives: expected a mapping of output names to the names of their "
+                                   f"derivatives, got {derivatives!r}")
+    seen: list[str] = []
+    for a, b in derivatives.items():
+        for n in (a, b):
+            if n not in outputs:
+                raise InvalidArgumentError(f"derivatives: expected output signal names of {where} "
+                                           f"({', '.join(outputs)}), got {n!r}")
+            if n in seen:
+                raise InvalidArgumentError(f"derivatives: expected each output in one pair only, got {n!r} twice")
+            seen.append(n)
+    pairs = dict(derivatives)
+    return pairs, [(outputs.index(a), outputs.index(b)) for a, b in pairs.items()]
 
 
 def _map(inputs: Sequence[Any], outputs: Sequence[Any], states: Sequence[Any], rename: Mapping[str, str],
@@ -834,6 +882,7 @@ def load(
     tolerance: float | None = None,
     priorities: tuple[int, int] = (-1000, 1000),
     rename: Mapping[str, str] | None = None,
+    derivatives: Mapping[str, str] | None = None,
     workdir: str | os.PathLike[str] | None = None,
     validate: bool = True,
     logging_on: bool = False,
@@ -869,6 +918,11 @@ def load(
         connect an FMU by name to other blocks). Other names are kept, with ``.``
         replaced by ``_`` (python-control signal names cannot contain dots);
         ``block.signal_map`` gives the correspondence.
+    derivatives : mapping, optional
+        Co-simulation: ``{output: the output that is its time derivative}`` by signal name
+        (``{"q1": "qd1", "q2": "qd2"}`` for a mechanical plant). Each pair gets the signals
+        ``{output}_hermite`` and ``{derivative}_hermite``: the pair along the cubic Hermite
+        interpolant of the current step from its two ends (see :class:`CoSimulationBlock`).
     workdir : path-like, optional
         Where to unpack the FMU (default the system temporary folder).
     validate : bool
@@ -907,6 +961,9 @@ def load(
         )
     if interface == "me" and step is not None:
         raise InvalidArgumentError("step is the co-simulation communication step; it applies to interface='cs' only")
+    if interface == "me" and derivatives:
+        raise InvalidArgumentError("derivatives: expected None for interface='me' (a Model Exchange block's "
+                                   "outputs are continuous already), got a mapping")
     if tolerance is not None:
         tolerance = as_positive_scalar(tolerance, "tolerance")
     if (not isinstance(priorities, tuple) or len(priorities) != 2
@@ -940,7 +997,8 @@ def load(
             raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}")
         if interface == "me":
             return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename))
-        return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities, dict(rename))  # type: ignore[arg-type]
+        return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities,  # type: ignore[arg-type]
+                                 dict(rename), {} if derivatives is None else derivatives)
     except BalsiError:
         res.close()
         raise

@@ -67,8 +67,9 @@ class SampledFMU:
         Value references of the block's inputs and outputs, in signal order.
     step : float
         Communication step h.
-    n_outputs, i_t0, i_count : int
-        Outputs held in the first states; positions of ``comm_t0`` and ``comm_count``.
+    n_outputs, i_end, i_held, i_t0, i_count : int
+        Outputs held in the first states; positions of the outputs at the end of the step, of
+        the inputs held over it, of ``comm_t0`` and of ``comm_count``.
     step_failed : callable
         ``step_failed(t, status) -> reason``: after ``doStep`` at ``t`` returned
         ``status`` (1000: FMI 3's terminate flag), the reason when the FMU asked to
@@ -92,6 +93,8 @@ class SampledFMU:
     output_refs: np.ndarray
     step: float
     n_outputs: int
+    i_end: int
+    i_held: int
     i_t0: int
     i_count: int
     step_failed: Any
@@ -272,7 +275,7 @@ class CommunicationPoints:
 def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
     """drive_cs: integrate between communication points and run them, for one CS FMU."""
     n_in, n_out = s.input_refs.size, s.output_refs.size
-    x_out, i_t0, i_n = lf.x0, lf.x0 + s.i_t0, lf.x0 + s.i_count
+    x_out, x_end, x_held, i_t0, i_n = lf.x0, lf.x0 + s.i_end, lf.x0 + s.i_held, lf.x0 + s.i_t0, lf.x0 + s.i_count
     if s.fmi3:
         get = f"call_fmi3_reals(get_fn, comp, vr_out.ctypes.data, {n_out}, buf_out.ctypes.data, {n_out})"
         put = f"call_fmi3_reals(set_fn, comp, vr_in.ctypes.data, {n_in}, buf_in.ctypes.data, {n_in})"
@@ -285,7 +288,8 @@ def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
         step = "call_fmi2_step(step_fn, comp, t_c, h, 1)"
         terminated = "False"
     return DRIVE_CS.format(get=get, put=put, step=step, terminated=terminated, n_in=n_in, n_out=n_out,
-                           x_out=x_out, i_t0=i_t0, i_n=i_n, u0=u0, dopri5=dopri5_source())
+                           x_out=x_out, x_end=x_end, x_held=x_held, i_t0=i_t0, i_n=i_n, u0=u0,
+                           dopri5=dopri5_source())
 
 
 DRIVE_CS = """
@@ -484,6 +488,9 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         st = {step}
         if st > 1 or {terminated}:
             return 5, k, n, ne, max(st, 1000 if {terminated} else 0)
+        st = {get}  # the outputs at the step's end (held beside the published ones)
+        if st > 1:
+            return 5, k, n, ne, 100 + st
         # x-, publish, step, x+: the samples and the log of the Python path's event iteration
         rec_t[n] = t_c
         rec_x[n, :] = xm
@@ -501,6 +508,10 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         ev_t[ne] = t_c
         ev_code[ne] = 1
         ev_xb[ne, :] = X
+        for i in range({n_out}):
+            X[{x_end} + i] = buf_out[i]
+        for i in range({n_in}):
+            X[{x_held} + i] = buf_in[i]
         X[{i_n}] += 1.0
         ev_xa[ne, :] = X
         ne += 1

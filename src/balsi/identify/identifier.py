@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -58,6 +58,27 @@ def _checked(regression: Any, theta0: Any, unknown: Any, parameter_set: Any, per
         if math.isinf(period):
             period = None
     return _Arguments(names, theta0, unk, parameter_set, period)
+
+
+def _signal_map(signals: Any, measured: tuple[str, ...], inputs: list[str]) -> dict[str, str]:
+    """``signals`` checked: keys among the measured signals, values new and distinct names."""
+    if signals is None:
+        return {}
+    if not isinstance(signals, Mapping):
+        raise InvalidArgumentError(f"signals: expected a mapping of regression signal names to input names, "
+                                   f"got {type(signals).__name__}")
+    out = dict(signals)
+    for key, value in out.items():
+        if key not in measured:
+            raise InvalidArgumentError(f"signals: expected keys among the measured signals {list(measured)}, "
+                                       f"got {key!r}")
+        if not isinstance(value, str) or not value:
+            raise InvalidArgumentError(f"signals.{key}: expected a non-empty signal name, got {value!r}")
+    labels = [out.get(s, s) for s in inputs]
+    dup = sorted({n for n in labels if labels.count(n) > 1})
+    if dup:
+        raise InvalidArgumentError(f"signals: expected distinct input names, got {dup} more than once")
+    return out
 
 
 def _trigger_rule(trigger: Any, lyapunov: Any, margin: Any) -> tuple[TriggerRule, bool]:
@@ -144,6 +165,12 @@ class BaLSIIdentifier(HybridIOSystem):
         Names of the error signals (default: the regression's).
     method : {"auto", "closed-form", "cvxpy"}
         How the update is solved (see :class:`UpdateSolver`).
+    signals : mapping, optional
+        ``{regression signal: block input name}``: read a measured signal from a differently
+        named signal of the diagram (other signals keep their names). With a co-simulation
+        plant, ``{"tau1": "tau1_held", "q1": "q1_hermite", ...}`` makes the identifier integrate
+        the torque the plant held and the motion between its communication points
+        (docs/method.md, "A co-simulation plant").
     resolution : Resolution, optional
         The accuracy of the data (solver tolerances, noise) behind the threshold floor and
         the update's acceptance test. The default, :class:`Resolution` (), assumes exact
@@ -176,6 +203,7 @@ class BaLSIIdentifier(HybridIOSystem):
         trigger: bool | TriggerRule = True,
         trigger_signals: Sequence[str] | None = None,
         method: Literal["auto", "closed-form", "cvxpy"] = "auto",
+        signals: Mapping[str, str] | None = None,
         resolution: Resolution | None = None,
         name: str = "identifier",
         **kwargs: Any,
@@ -198,6 +226,7 @@ class BaLSIIdentifier(HybridIOSystem):
         if armed and not self.trigger_signals:
             raise InvalidArgumentError("the regulation trigger needs trigger_signals (the error signals it reads)")
         lay = self._layout(trigger_signals is None)
+        self.signal_map = _signal_map(signals, tuple(regression.signal_names), lay.inputs)
         updfcn, reduced_terms = self._flow(lay)
         events: list[StateEvent | TimedEvent] = []
         if armed:
@@ -213,7 +242,7 @@ class BaLSIIdentifier(HybridIOSystem):
         super().__init__(
             updfcn,
             lambda t, x, u, params: x[theta_sl],
-            inputs=lay.inputs,
+            inputs=[self.signal_map.get(s, s) for s in lay.inputs],
             outputs=estimate_names(args.names),
             states=self.moments.state_names() + lay.held_names,
             name=name,

@@ -98,7 +98,7 @@ def identifier_kernel(ident: Any) -> BlockKernel | None:
     nc = moments.size
     th0 = nc
     i_thr = nc + p
-    trig = [ident.input_labels.index(s) for s in ident.trigger_signals]
+    trig = [ident.input_labels.index(ident.signal_map.get(s, s)) for s in ident.trigger_signals]
     n_tp, n_lp = terms_p.size, lyap_p.size
     iu = list(zip(*(a.tolist() for a in np.triu_indices(q))))
     tmod, tfn = terms_ref.split(":")

@@ -35,8 +35,8 @@ from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
 from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
 
-__all__ = ["build_case", "make_model", "make_plant", "call_factory", "is_builtin_factory", "code_keys",
-           "refuse_code", "BUILTIN_FACTORY_PACKAGE"]
+__all__ = ["build_case", "make_model", "make_plant", "sampled_signals", "call_factory", "is_builtin_factory",
+           "code_keys", "refuse_code", "BUILTIN_FACTORY_PACKAGE"]
 
 #: Block names of the diagram.
 PLANT, REFERENCE, CONTROLLER, IDENTIFIER, ESTIMATE = "plant", "reference", "controller", "identifier", "estimate"
@@ -287,7 +287,10 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
             raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
         if not (trust or text.startswith(PREFIX)):
             raise refuse_code("plant.fmu", f'a built-in FMU ("{PREFIX}NAME")', text)
-        kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
+        kwargs: dict[str, Any] = {}
+        if spec.interface == "cs":  # q̇ is q's derivative: the identifier reads both between the points
+            sig = model.signals
+            kwargs = {"step": spec.step, "derivatives": dict(zip(sig["q"], sig["qd"]))}
         if spec.start_values:
             kwargs["start_values"] = dict(spec.start_values)
         try:
@@ -461,9 +464,39 @@ def _estimates(sc: Scenario, model: EulerLagrangeModel) -> tuple[tuple[str, ...]
     return unknown, theta_hat0
 
 
+def sampled_signals(plant: Any, model: EulerLagrangeModel) -> dict[str, str]:
+    """What the identifier reads from a co-simulation plant instead of the sampled outputs.
+
+    The torque the plant held over each step (``tau1_held``) and, where the block
+    interpolates them, q and q̇ along the step's cubic Hermite interpolant (``q1_hermite``,
+    ``qd1_hermite``); empty for any other plant.
+
+    Parameters
+    ----------
+    plant : block
+        The plant block.
+    model : EulerLagrangeModel
+        The identification model (its signal names).
+
+    Examples
+    --------
+    >>> from balsi.models import Pendulum
+    >>> sampled_signals(Pendulum().plant(), Pendulum())
+    {}
+    """
+    from ..fmi.blocks import CoSimulationBlock
+
+    if not isinstance(plant, CoSimulationBlock):
+        return {}
+    sig = model.signals
+    wired = {s: plant.held_inputs[s] for s in sig["tau"] if s in plant.held_inputs}
+    wired.update({s: plant.interpolated[s] for s in sig["q"] + sig["qd"] if s in plant.interpolated})
+    return wired
+
+
 def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_hat0: np.ndarray,
                unknown: tuple[str, ...], update: Any, parameter_set: ParameterSet | None, lyapunov: Any,
-               margin: Any) -> Any:
+               margin: Any, signals: dict[str, str]) -> Any:
     """The BaLSI identifier block, or the fixed estimate θ̂0 without identification."""
     ident = sc.identifier
     if not identify:
@@ -475,7 +508,8 @@ def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_ha
         return BaLSIIdentifier(
             MomentumRegression(model), theta_hat0, unknown=unknown, parameter_set=pset, update=update,
             lyapunov=lyapunov, margin=margin, period=ident.period, trigger=ident.trigger,
-            method=ident.method, resolution=_resolution(sc, model.signals),  # type: ignore[arg-type]  # validated
+            method=ident.method, signals=signals,  # type: ignore[arg-type]  # validated
+            resolution=_resolution(sc, model.signals),
             name=IDENTIFIER,
         )
     except BalsiError as exc:
@@ -565,7 +599,8 @@ def build_case(
         model, _gain(sc.controller.alpha, "controller.alpha", n), _gain(sc.controller.beta, "controller.beta", n),
         name=CONTROLLER,
     )
-    estimator = _estimator(sc, model, identify, theta_hat0, unknown, update, parameter_set, lyapunov, margin)
+    estimator = _estimator(sc, model, identify, theta_hat0, unknown, update, parameter_set, lyapunov, margin,
+                           sampled_signals(plant, model))
     hat = estimate_names(names)
     outputs = sig["q"] + sig["qd"] + sig["tau"] + sig["e_q"] + sig["e_qd"] + hat
     stem = sc.name.replace("-", "_").replace(".", "_")
