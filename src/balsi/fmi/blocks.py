@@ -45,6 +45,14 @@ time and the result holds everything up to it; its event record carries
     Extra held states ``comm_t0`` and ``comm_count`` give t_k without accumulating
     rounding.
 
+    Besides the held outputs the block outputs what it knows about the step it made
+    last, [t_k, t_k + h]: ``{input}_held``, the input the FMU held over it (the torque the
+    plant applied), and, for each pair ``derivatives={output: its derivative}`` given to
+    :func:`load`, ``{output}_hermite`` and ``{derivative}_hermite``: the pair along the cubic
+    Hermite interpolant through both ends of the step (the end read right after
+    ``doStep``; :mod:`balsi.fmi.hermite`). The identifier reads these to be exact around
+    a sampled plant (docs/method.md, "A co-simulation plant").
+
 Signals: the block's inputs are the FMU's scalar real inputs (other inputs keep their
 start values, with an :class:`FMUImportWarning`); its outputs are the scalar numeric
 outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
@@ -606,7 +614,9 @@ class CoSimulationBlock(FMUBlock):
     """An FMU for Co-Simulation as a sampled block (see the module docstring).
 
     Build it with :func:`load` (``interface="cs"``, ``step=h``). States are the held
-    outputs (named after them), then ``comm_t0`` and ``comm_count``.
+    outputs (named after them), the outputs at the end of the last step (``end[y]``), the
+    inputs held over it (``held[u]``), then ``comm_t0`` and ``comm_count``. Outputs are the
+    held outputs, ``{u}_held`` for each input and the ``_hermite`` signals of ``derivatives``.
 
     Parameters
     ----------
@@ -624,12 +634,22 @@ class CoSimulationBlock(FMUBlock):
         Priorities of the ``publish`` and ``step`` events.
     rename : mapping
         FMU variable name to signal name.
+    derivatives : mapping
+        ``{output: the output that is its time derivative}`` by signal name.
+
+    Attributes
+    ----------
+    held_inputs : dict
+        ``{input signal: the signal of its held value}``.
+    interpolated : dict
+        ``{output signal: its Hermite signal}`` for the outputs of ``derivatives``.
 
     Examples
     --------
-    >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3, name="arm")  # doctest: +SKIP
-    >>> arm.state_labels[-2:]  # doctest: +SKIP
-    ['comm_t0', 'comm_count']
+    >>> arm = load("TwoLinkArm-fmi2.fmu", "cs", step=1e-3, name="arm",
+    ...            derivatives={"q1": "qd1", "q2": "qd2"})  # doctest: +SKIP
+    >>> arm.state_labels[-2:], arm.held_inputs["tau1"], arm.interpolated["qd1"]  # doctest: +SKIP
+    (['comm_t0', 'comm_count'], 'tau1_held', 'qd1_hermite')
     """
 
     def __init__(
