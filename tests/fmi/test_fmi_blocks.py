@@ -74,7 +74,9 @@ def test_co_simulation_ball_locates_impacts_inside_the_steps(fmus, v):
     h = 0.01
     with load(fmus.path("BouncingBall", v), "cs", step=h) as ball:
         assert isinstance(ball, CoSimulationBlock)
-        assert ball.state_labels == ["h", "v", "impacts", "t_impact", "comm_t0", "comm_count"]
+        outputs = ["h", "v", "impacts", "t_impact"]  # held, then at the end of the last step
+        assert ball.state_labels == outputs + [f"end[{n}]" for n in outputs] + ["comm_t0", "comm_count"]
+        assert ball.output_labels == outputs and ball.held_inputs == {} and ball.interpolated == {}
         res = balsi.simulate(ball, None, 3.0)
     tk = np.arange(0.0, 3.0 + h / 2, h)
     Y = comm_samples(res, tk, ["h", "impacts", "t_impact"])

@@ -174,8 +174,12 @@ def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
     true, theta0, _, Theta = setup
     plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz
     # γ is relative to ‖G‖ (scale-free), at its default. The data's weight no longer grows with the
-    # batch as an absolute γ's did: the band is about 0.04 rad where γ = 1e3 absolute gave < 0.01
-    # (no relative γ from 1e4 to 1e14 does better on this 36-parameter robot; see the issue notes).
+    # batch as an absolute γ's did (as ‖G‖², i.e. L⁴): measured, γ = 1e3 absolute gives a band of
+    # 0.003 rad and |β̂ − β| = 0.03, the relative default 0.041 rad and 0.5, because the first
+    # triggers (15-40 ms windows of noisy data) are fitted as firmly as the 5 s periods. Neither the
+    # decision margin nor the deferral acts here (this identifier knows only round-off: 0 deferred,
+    # every update counts). No relative γ (1e4-1e16), information-weighted prior or noise-aware
+    # weight measured did better than 0.01 (docs/method.md, "What a relative γ trusts").
     sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate())
     res = run(sys, x0)
     late = res.t >= HORIZON - 5.0
