@@ -675,18 +675,8 @@ class CoSimulationBlock(FMUBlock):
         self._inputs, self._outputs = in_ch, out_ch
         self.step = step
         ny, nu = len(outputs), len(inputs)
-        where = res.fmu.path.name
-        out_names = _signal_names(outputs, rename, where)
-        in_names = _signal_names(inputs, rename, where)
-        self.signal_map = _map(inputs, outputs, [], rename, where)
-        self.held_inputs = {u: f"{u}_held" for u in in_names}
-        self.derivatives, pairs = _pairs(derivatives, out_names, where)
-        self.interpolated = {n: f"{n}_hermite" for ab in self.derivatives.items() for n in ab}
-        extra = list(self.held_inputs.values()) + list(self.interpolated.values())
-        taken = sorted(set(extra) & set(out_names + in_names))
-        if taken:
-            raise InvalidArgumentError(f"{where}: the block's signals {taken} would be named twice (an FMU variable "
-                                       "has that name); pass rename= to rename the FMU's variable")
+        out_names, in_names, extra, pairs = self._name_signals(inputs, outputs, rename, derivatives,
+                                                               res.fmu.path.name)
         t_name, n_name = "comm_t0", "comm_count"
         while t_name in out_names or n_name in out_names:
             t_name, n_name = "_" + t_name, "_" + n_name
@@ -770,6 +760,23 @@ class CoSimulationBlock(FMUBlock):
         )
         self._setup_common(res, start_values)
         self._probe()
+
+    def _name_signals(self, inputs: Sequence[Any], outputs: Sequence[Any], rename: Mapping[str, str],
+                      derivatives: Mapping[str, str],
+                      where: str) -> tuple[list[str], list[str], list[str], list[tuple[int, int]]]:
+        """Output and input names, the extra signals (held inputs, Hermite pairs) and the pairs' indices."""
+        out_names = _signal_names(outputs, rename, where)
+        in_names = _signal_names(inputs, rename, where)
+        self.signal_map = _map(inputs, outputs, [], rename, where)
+        self.held_inputs = {u: f"{u}_held" for u in in_names}
+        self.derivatives, pairs = _pairs(derivatives, out_names, where)
+        self.interpolated = {n: f"{n}_hermite" for ab in self.derivatives.items() for n in ab}
+        extra = list(self.held_inputs.values()) + list(self.interpolated.values())
+        taken = sorted(set(extra) & set(out_names + in_names))
+        if taken:
+            raise InvalidArgumentError(f"{where}: the block's signals {taken} would be named twice (an FMU variable "
+                                       "has that name); pass rename= to rename the FMU's variable")
+        return out_names, in_names, extra, pairs
 
     def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel:
         """Held outputs and inputs, and the interpolated pairs, between communication points; the

@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import inspect
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -484,9 +485,8 @@ def sampled_signals(plant: Any, model: EulerLagrangeModel) -> dict[str, str]:
     >>> sampled_signals(Pendulum().plant(), Pendulum())
     {}
     """
-    from ..fmi.blocks import CoSimulationBlock
-
-    if not isinstance(plant, CoSimulationBlock):
+    blocks = sys.modules.get("balsi.fmi.blocks")  # an FMU block exists only once balsi.fmi is imported
+    if blocks is None or not isinstance(plant, blocks.CoSimulationBlock):
         return {}
     sig = model.signals
     wired = {s: plant.held_inputs[s] for s in sig["tau"] if s in plant.held_inputs}
