@@ -3,20 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..core.checks import check_figure_size
 from ..core.errors import InvalidArgumentError
 from ..core.files import atomic_write, atomic_write_text, check_output_dir, staged_output
 from .options import add_overwrite_argument, add_scenario_arguments, scenario_from_args
 from .paper import DEFAULT_SCENARIO
+from .running import NOMINAL_FIGURE, check_saved_figure
 from .sweep import check_out
 
 __all__ = ["register", "run", "format_table", "gain_value"]
+
+#: The options of ``balsi compare`` by the :class:`~balsi.analysis.baselines.SlotineLiGains` field they set.
+_SLOTINE_OPTIONS = {"lam": "--sl-lambda", "kd": "--sl-kd", "gamma": "--sl-gamma"}
 
 _GAIN_HELP = "a number, a per-joint list [a, b] or a matrix [[a, b], [c, d]], as controller.alpha in a scenario"
 
@@ -118,6 +125,18 @@ def format_table(table: Any) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _slotine_option_named() -> Iterator[None]:
+    """Name the option the user typed (``--sl-kd``) in an error about a Slotine–Li gain (``kd``)."""
+    try:
+        yield
+    except InvalidArgumentError as exc:
+        option = _SLOTINE_OPTIONS.get(str(exc).split(" ")[0].rstrip(":"), "")
+        if not option:
+            raise
+        raise InvalidArgumentError(f"{option}: {exc}") from exc
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``balsi compare``.
 
@@ -138,17 +157,15 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dpi <= 0:
         raise InvalidArgumentError(f"--dpi must be positive, got {args.dpi}")
+    check_figure_size(*NOMINAL_FIGURE, args.dpi)  # before the runs, not after them
     out: Path = check_out(args.out)
     scenario = scenario_from_args(args)
-    check_output_dir(out, kind="compare", overwrite=args.overwrite)
     gains = {k: v for k, v in (("controller.alpha", args.alpha), ("controller.beta", args.beta)) if v is not None}
     if gains:
         scenario = scenario.replace(gains)
-    try:
+    with _slotine_option_named():
         slotine = SlotineLiGains(args.sl_lambda, args.sl_kd, args.sl_gamma)
-    except InvalidArgumentError as exc:  # name the option the user typed, not the dataclass field
-        option = {"lam": "--sl-lambda", "kd": "--sl-kd", "gamma": "--sl-gamma"}.get(str(exc).split(" ")[0], "")
-        raise InvalidArgumentError(f"{option}: {exc}" if option else str(exc)) from exc
+    check_output_dir(out, kind="compare", overwrite=args.overwrite)  # after every input is checked
     shown: list[Any] = []
 
     def show(label: str) -> Any:  # one progress line per controller's run, closed when the next starts
@@ -160,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
         return shown[-1]
 
     try:
-        comp = compare(scenario, slotine=slotine, progress=None if args.quiet else show)
+        with _slotine_option_named():  # the gains' sizes are checked against the model there
+            comp = compare(scenario, slotine=slotine, progress=None if args.quiet else show)
     finally:
         for line in shown:
             line.close()
@@ -178,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
              f"β = {txt(ce.beta)}; Slotine–Li with Λ = {txt(s['slotine_lambda'])}, $K_D$ = {txt(s['slotine_kd'])}, "
              f"Γ = {s['slotine_gamma']:g}")
     fig = comparison_figure(comp.traces, title)
+    check_saved_figure(fig, args.dpi)
     with staged_output(out, kind="compare", overwrite=args.overwrite) as staging:
         fig.savefig(staging / "compare.png", dpi=args.dpi)
         plt.close(fig)

@@ -23,7 +23,7 @@ def check_run_outputs(out: Any, dpi: int | None, case: Any = None, *, kind: str 
     Parameters
     ----------
     out : path-like
-        The output folder (created if missing).
+        The output folder (created later, when the results are written).
     dpi : int or None
         Resolution of the figures (None: no figures).
     case : Case, optional
@@ -42,8 +42,8 @@ def check_run_outputs(out: Any, dpi: int | None, case: Any = None, *, kind: str 
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> check_run_outputs(pathlib.Path(tempfile.mkdtemp()) / "run", 120).is_dir()
-    True
+    >>> check_run_outputs(pathlib.Path(tempfile.mkdtemp()) / "run", 120).name  # checked, not yet created
+    'run'
     """
     folder = check_output_dir(out, kind=kind, overwrite=overwrite)
     if dpi is not None:

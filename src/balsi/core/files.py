@@ -446,13 +446,16 @@ def _in_use_message(out: Path, holder: tuple[int, str]) -> str:
     )
 
 
-def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, overwrite: bool = False) -> Path:
-    """Check that ``out`` can take a run's output, before any work is done; create it.
+def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, overwrite: bool = False,
+                     create: bool = False) -> Path:
+    """Check that ``out`` can take a run's output, before any work is done.
 
     It refuses an empty path, a path whose parent is a file, a place that cannot be
     written, a folder with files that no balsi manifest lists (a foreign, non-empty
     folder), a folder holding a result of another kind than ``kind`` (unless
-    ``overwrite``) and a folder that another live run is writing.
+    ``overwrite``) and a folder that another live run is writing. A missing folder is
+    not created unless ``create``: a command that fails later leaves no empty folder
+    behind (its nearest existing parent is probed for writing instead).
 
     Parameters
     ----------
@@ -464,11 +467,13 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         The kind of result about to be written (see :func:`check_result_kind`).
     overwrite : bool
         Replace a result of another kind.
+    create : bool
+        Create the folder (what :func:`staged_output` does when it starts writing).
 
     Returns
     -------
     pathlib.Path
-        The folder, which now exists.
+        The folder (it exists if it did before, or if ``create``).
 
     Raises
     ------
@@ -479,8 +484,8 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
     --------
     >>> import tempfile, pathlib
     >>> base = pathlib.Path(tempfile.mkdtemp())
-    >>> check_output_dir(base / "new").is_dir()
-    True
+    >>> check_output_dir(base / "new").exists(), check_output_dir(base / "new", create=True).is_dir()
+    (False, True)
     >>> (base / "file").write_text("x")
     1
     >>> try:
@@ -503,8 +508,9 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
     if parent.exists() and not parent.is_dir():
         raise OutputError(f"{what} {path} cannot be created: {parent} is a file, not a folder")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".balsi-probe-", dir=path)
+        if create:
+            path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".balsi-probe-", dir=path if path.is_dir() else parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
@@ -512,6 +518,8 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         if exc.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
             reason += " (a read-only or protected place)"
         raise OutputError(f"{what} {path} cannot be written: {reason}") from exc
+    if not path.is_dir():
+        return path  # nothing there yet: no lock, no earlier result, no foreign file
     holder = _lock_holder(path)
     if holder is not None:
         raise OutputError(_in_use_message(path, holder))
@@ -620,7 +628,7 @@ def staged_output(out: str | os.PathLike[str], *, kind: str | None = None,
     >>> sorted(p.name for p in out.iterdir())
     ['.balsi-manifest.json', 'b.txt']
     """
-    out = check_output_dir(out, kind=kind, overwrite=overwrite)
+    out = check_output_dir(out, kind=kind, overwrite=overwrite, create=True)
     with _locked(out):
         for old in out.glob(STAGING_PREFIX + "*"):  # we hold the lock: these are a killed run's
             shutil.rmtree(old, ignore_errors=True)

@@ -148,7 +148,7 @@ def _vector(value: Any, key: str, *, scalar_ok: bool = False, low: str = "") -> 
 def _names(value: Any, key: str) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [value]
-    if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and v.strip() for v in value):
         raise _fail(key, "a non-empty list of names", value)
     if len(set(value)) != len(value):
         raise _fail(key, "names without repeats", value)
@@ -563,6 +563,9 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> S
         "initial": _initial, "simulation": _simulation, "noise": _noise,
     }
     parts: dict[str, Any] = {k: check(doc[k]) for k, check in sections.items() if k in doc}
+    horizon = parts.get("simulation", SimulationSpec()).horizon
+    if plant.step is not None and plant.step > horizon:  # not one communication point inside the run
+        raise _fail("plant.step", f"at most simulation.horizon = {horizon!r}", plant.step)
     return Scenario(name=name, description=description, plant=plant, model=model, **parts)
 
 
