@@ -81,6 +81,36 @@ def test_events_whose_resets_leave_the_guard_crossed_are_not_zeno():
     np.testing.assert_allclose(res.events.times, [0.5, 2.5, 4.5, 6.5], atol=1e-9)
 
 
+def _ticks(rate):  # type: ignore[no-untyped-def]
+    """A clock x' = rate(t) and a counter n; -sin(pi x) crosses upwards at x = 1, 3, 5, ... and
+    each crossing counts (the reset leaves the guard on its crossing side and it moves on)."""
+    clock = ct.nlsys(lambda t, x, u, p: [rate(t), 0.0], None, states=["x", "n"], outputs=["x", "n"], inputs=0,
+                     name="clock")
+    tick = StateEvent("tick", lambda t, x, u, p: -math.sin(math.pi * x[0]), lambda t, x, u, p: [x[0], x[1] + 1],
+                      direction=1)
+    return clock, tick
+
+
+def test_ever_faster_events_that_do_not_accumulate_are_not_zeno():
+    # x = t²: crossings at t_k = sqrt(2k - 1), every interval shorter than the one before,
+    # but they never accumulate (the sum of the intervals diverges).
+    clock, tick = _ticks(lambda t: 2.0 * t)
+    res = balsi.simulate(clock, [0.0, 0.0], 6.0, events=[tick], max_step=0.01)
+    expected = np.sqrt(2.0 * np.arange(1, 19) - 1.0)  # 2k - 1 <= 36
+    assert res.status == "complete" and res.x[1, -1] == len(expected)
+    np.testing.assert_allclose(res.events.times, expected, rtol=0, atol=1e-8)
+
+
+def test_events_accumulating_beyond_the_horizon_run_to_the_horizon():
+    # x = -log2(1 - t/2): crossings at t_k = 2 (1 - 2^-(2k-1)), intervals shrinking by 1/4
+    # towards an accumulation at t = 2, after the horizon 1.999 (x(1.999) ≈ 10.97: 5 crossings).
+    clock, tick = _ticks(lambda t: 1.0 / ((2.0 - t) * math.log(2.0)))
+    res = balsi.simulate(clock, [0.0, 0.0], 1.999, events=[tick], max_step=0.01)
+    expected = 2.0 * (1.0 - 2.0 ** -(2.0 * np.arange(1, 6) - 1.0))
+    assert res.status == "complete" and res.x[1, -1] == 5.0
+    np.testing.assert_allclose(res.events.times, expected, rtol=0, atol=1e-8)
+
+
 def test_a_nan_guard_is_an_error_naming_the_block_and_the_event():
     ev = StateEvent("level", lambda t, x, u, p: math.nan if t > 0.3 else x[0] - 10.0, direction=1)
     blk = balsi.core.HybridIOSystem(lambda t, x, u, p: np.ones(1), None, states=["x"], outputs=["x"], inputs=[],

@@ -213,6 +213,18 @@ class Watch:
         t1, t2, t3 = times
         return t3 - t2 <= time_tol(t3) or t3 - t2 < SHRINK * (t2 - t1)
 
+    def accumulation_time(self, e: BoundEvent) -> float:
+        """Where e's last three firings extrapolate to, as a geometric series of intervals
+        (Aitken's estimate of the accumulation point); +inf when they do not shrink."""
+        t1, t2, t3 = self.history[id(e)]
+        d1, d2 = t2 - t1, t3 - t2
+        if d2 <= time_tol(t3):
+            return t3  # already simultaneous: accumulated
+        if not d2 < SHRINK * d1:
+            return math.inf
+        ratio = d2 / d1
+        return t3 + d2 * ratio / (1.0 - ratio)
+
     def crossed(self, t: float, X: np.ndarray, U: np.ndarray) -> list[BoundEvent]:
         """Armed events whose guard reached its crossing side at (t, X, U); arm the others.
 
@@ -255,10 +267,18 @@ class Watch:
         its crossing side, moves on across it, means the state has passed the guard's
         surface without the event firing: the events came closer than the simultaneity
         tolerance, i.e. they accumulate (a bouncing ball at rest on the floor). The run
-        stops at the instant the guard was masked, the accumulation time.
+        stops at the instant the guard was masked, the accumulation time. A guard whose
+        firings shrink but extrapolate (:meth:`accumulation_time`) to a point beyond ``t``
+        has not accumulated: it is left to leave its crossing side and fire again.
         """
         s, t_mask, scale = self.masked[id(e)]
         if s * g > OVERRUN_RATIO * scale:
+            if self.accumulation_time(e) > t + time_tol(t):
+                # Its firings come faster but their extrapolated accumulation point lies beyond
+                # this step: a guard the reset left crossed that moves on (a counter of ever
+                # faster crossings, t_k = sqrt(k)); it is armed again when it leaves that side.
+                del self.masked[id(e)]
+                return
             self.zeno_time = t_mask
             raise ZenoError(
                 f"Zeno accumulation of {e.where} at t={t_mask:.12g}: its events accumulate there (the "
