@@ -72,6 +72,8 @@ def test_top_bar_is_one_line_and_the_sidebar_lists_the_site(site, page):
     assert "Section Navigation" not in m["sidebar_text"]
 
 
-def test_the_install_commands_are_not_cut(site):
-    m = measure(site / "getting_started.html")
+@pytest.mark.parametrize("page", ["getting_started.html", "howto/scenarios.html",
+                                  "notebooks/03_linearisation_and_tuning.html"])
+def test_no_code_block_is_cut(site, page):
+    m = measure(site / page)  # the install commands, the scenario how-to's examples, the notebooks' code
     assert m["cut"] == [], m["cut"]

@@ -17,7 +17,8 @@ import errno
 import io
 import math
 import os
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -116,14 +117,47 @@ class RunTable:
     def _repair(self) -> None:
         """Cut a torn last line (no trailing newline) off the file, in place."""
         with open(self.path, "rb+") as fh:
-            data = fh.read()
-            if data and not data.endswith(b"\n"):
-                fh.truncate(data.rfind(b"\n") + 1)
-                fh.flush()
-                os.fsync(fh.fileno())
+            end = fh.seek(0, os.SEEK_END)
+            pos, block = end, 1 << 16
+            while pos > 0:  # from the end backwards to the last newline: never the whole file
+                start = max(0, pos - block)
+                fh.seek(start)
+                chunk = fh.read(pos - start)
+                if pos == end and chunk.endswith(b"\n"):
+                    return
+                cut = chunk.rfind(b"\n")
+                if cut >= 0:
+                    pos = start + cut + 1
+                    break
+                pos = start
+            fh.truncate(pos)
+            fh.flush()
+            os.fsync(fh.fileno())
 
-    def rows(self) -> list[dict[str, str]]:
-        """The complete rows in the file (as text), in file order.
+    def _lines(self, fh: Any) -> Iterator[str]:
+        """The file's complete lines as text, one at a time; a torn last line (a run killed
+        mid-write) is left out. Binary data and text that is not UTF-8 are refused by line."""
+        number = 0
+        for raw in fh:
+            number += 1
+            if not raw.endswith(b"\n"):
+                if number == 1:  # the header is written whole (atomically): this is not one
+                    raise CorruptTableError(f"{self.path}: no complete header line; not a run table")
+                if b"\x00" in raw:
+                    raise CorruptTableError(f"{self.path}: its last line holds binary data (a NUL byte); "
+                                            "not a run table")
+                return
+            if b"\x00" in raw:
+                raise CorruptTableError(f"{self.path}: line {number} holds binary data (a NUL byte); not a run table")
+            try:
+                yield raw.decode("utf-8")
+            except UnicodeDecodeError:
+                if b"\x00" in fh.read(1 << 16):  # an image or archive, not a table with one bad line
+                    raise CorruptTableError(f"{self.path}: holds binary data (a NUL byte); not a run table") from None
+                raise CorruptTableError(f"{self.path}: line {number} is not UTF-8 text; not a run table") from None
+
+    def iter_rows(self) -> Iterator[dict[str, str]]:
+        """The complete rows in the file (as text), in file order, read one at a time.
 
         Raises
         ------
@@ -133,66 +167,56 @@ class RunTable:
             integer, a status not in ``statuses`` or a ``fixed`` column of another value.
         """
         if not self.path.exists():
-            return []
-        data = self.path.read_bytes()
-        if data and b"\n" not in data:  # the header is written whole (atomically): this is not one
-            raise CorruptTableError(f"{self.path}: no complete header line; not a run table")
-        if b"\x00" in data[data.rfind(b"\n") + 1 :]:
-            raise CorruptTableError(f"{self.path}: its last line holds binary data (a NUL byte); not a run table")
-        if data and not data.endswith(b"\n"):
-            data = data[: data.rfind(b"\n") + 1]  # ignore a torn last line (a run killed mid-write)
-        if b"\x00" in data:
-            line = data[: data.index(b"\x00")].count(b"\n") + 1
-            raise CorruptTableError(f"{self.path}: line {line} holds binary data (a NUL byte); not a run table")
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            line = data[: exc.start].count(b"\n") + 1
-            raise CorruptTableError(f"{self.path}: line {line} is not UTF-8 text; not a run table") from None
-        reader = csv.reader(io.StringIO(text))
-        try:
-            header = next(reader, None)
-            if header is None:
-                return []
-            if header != self.columns:
-                extra = [c for c in header if c not in self.columns]
-                missing = [c for c in self.columns if c not in header]
-                raise CorruptTableError(
-                    f"{self.path}: its columns differ from this study's (was it written by other settings or another "
-                    f"scenario?); columns only in the file: {extra[:5]}, only in this study: {missing[:5]}"
-                )
-            rows = []
-            for rec in reader:
-                line = reader.line_num
-                if len(rec) != len(header):
-                    raise CorruptTableError(f"{self.path}: line {line} has {len(rec)} cells, expected {len(header)}")
-                row = dict(zip(header, rec))
-                rid = row["run_id"]
-                if not rid.isdigit():
-                    raise CorruptTableError(f"{self.path}: line {line}: run_id must be a non-negative integer, "
-                                            f"got {rid!r}")
-                if self.statuses is not None and "status" in row and row["status"] not in self.statuses:
-                    raise CorruptTableError(f"{self.path}: line {line}: status must be one of {list(self.statuses)}, "
-                                            f"got {row['status']!r}")
-                for col, val in self.fixed.items():
-                    if row.get(col) != val:
-                        raise CorruptTableError(f"{self.path}: line {line}: {col} is {row.get(col)!r}, this study's is "
-                                                f"{val!r} (a row of another scenario)")
-                rows.append(row)
-        except csv.Error as exc:
-            raise CorruptTableError(f"{self.path}: line {reader.line_num}: not CSV ({exc})") from None
-        return rows
+            return
+        with open(self.path, "rb") as fh:
+            reader = csv.reader(self._lines(fh))
+            try:
+                header = next(reader, None)
+                if header is None:
+                    return
+                if header != self.columns:
+                    extra = [c for c in header if c not in self.columns]
+                    missing = [c for c in self.columns if c not in header]
+                    raise CorruptTableError(
+                        f"{self.path}: its columns differ from this study's (was it written by other settings or "
+                        f"another scenario?); columns only in the file: {extra[:5]}, only in this study: {missing[:5]}"
+                    )
+                for rec in reader:
+                    yield self._checked(dict(zip(header, rec)), len(rec), reader.line_num)
+            except csv.Error as exc:
+                raise CorruptTableError(f"{self.path}: line {reader.line_num}: not CSV ({exc})") from None
+
+    def _checked(self, row: dict[str, str], n_cells: int, line: int) -> dict[str, str]:
+        if n_cells != len(self.columns):
+            raise CorruptTableError(f"{self.path}: line {line} has {n_cells} cells, expected {len(self.columns)}")
+        rid = row["run_id"]
+        if not rid.isdigit():
+            raise CorruptTableError(f"{self.path}: line {line}: run_id must be a non-negative integer, got {rid!r}")
+        if self.statuses is not None and "status" in row and row["status"] not in self.statuses:
+            raise CorruptTableError(f"{self.path}: line {line}: status must be one of {list(self.statuses)}, "
+                                    f"got {row['status']!r}")
+        for col, val in self.fixed.items():
+            if row.get(col) != val:
+                raise CorruptTableError(f"{self.path}: line {line}: {col} is {row.get(col)!r}, this study's is "
+                                        f"{val!r} (a row of another scenario)")
+        return row
+
+    def rows(self) -> list[dict[str, str]]:
+        """The complete rows in the file, as a list (see :meth:`iter_rows`)."""
+        return list(self.iter_rows())
 
     def done(self) -> dict[int, str]:
-        """``run_id`` to ``status`` of the rows already in the file."""
-        return {int(r["run_id"]): r.get("status", "") for r in self.rows()}
+        """``run_id`` to ``status`` of the rows already in the file (streamed: only these two
+        values of each row are kept, so resuming a large sweep does not hold its table)."""
+        return {int(r["run_id"]): sys.intern(r.get("status", "")) for r in self.iter_rows()}
 
     # -- writing ------------------------------------------------------------------
 
     def open(self) -> RunTable:
         """Open for appending: create with the header, or repair a torn last line."""
         if self.path.exists() and self.path.stat().st_size > 0:
-            self.rows()  # checks the file before anything is cut off
+            for _ in self.iter_rows():  # checks the file (streamed) before anything is cut off
+                pass
             self._repair()
         else:
             with atomic_write(self.path, newline="") as fh:
