@@ -248,7 +248,7 @@ def test_build_time_errors_name_the_key():
         (sc.replace({"identifier.unknown": ["a1", "a2", "a3"]}), "identifier.theta_hat0.a4: a4 is known"),
         (sc.replace("controller.alpha", [[1.0, 3.0], [-3.0, -1.0]]), "controller.alpha must be positive definite"),
         (sc.replace("controller.beta", [1.0, 2.0, 3.0]), "controller.beta as a diagonal must have length 2, got 3"),
-        (sc.replace("plant.me", -1.0), "plant: TwoLinkArm.me must be positive"),
+        (sc.replace("plant.me", -1.0), "plant.me: must be positive, got -1.0"),
         (sc.replace("plant", {"factory": "no_such_module_xyz:make"}),
          "plant.factory: cannot import 'no_such_module_xyz'"),
         (sc.replace("plant", {"factory": "balsi.models:nothing"}),
@@ -342,11 +342,12 @@ def test_balsi_reexports_the_scenario_names():
     assert balsi.Scenario is Scenario and balsi.load_scenario is load_scenario and balsi.ScenarioError is ScenarioError
 
 _positive = st.floats(min_value=1e-300, max_value=1e300, allow_nan=False, allow_infinity=False)
+_tolerance = st.floats(min_value=1e-300, max_value=0.999)  # a relative tolerance is below 1
 _finite = st.floats(allow_nan=False, allow_infinity=False)
 
 
 @given(
-    horizon=st.floats(min_value=1e-3, max_value=1e6), rtol=_positive, period=st.one_of(st.just("none"), _positive),
+    horizon=st.floats(min_value=1e-3, max_value=1e6), rtol=_tolerance, period=st.one_of(st.just("none"), _positive),
     alpha=st.one_of(_positive, st.lists(_finite, min_size=2, max_size=2)), q=st.lists(_finite, min_size=2, max_size=2),
     a1=_finite, desc=st.text(max_size=30), seed=st.integers(min_value=0, max_value=2**62),
 )

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, reject_unknown
+from ..core.errors import WrongTypeError
 from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
 
@@ -73,7 +74,7 @@ class CertaintyEquivalenceController(HybridIOSystem):
     ) -> None:
         reject_unknown(kwargs, "CertaintyEquivalenceController")
         if not isinstance(model, EulerLagrangeModel):
-            raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
+            raise WrongTypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
         n = model.n_dof
         self.model = model
         self.alpha = as_gain_matrix(alpha, "alpha", n)

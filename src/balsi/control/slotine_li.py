@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, indices_of, reject_unknown
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, WrongTypeError
 from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
 from .certainty_equivalence import estimate_names
@@ -60,7 +60,7 @@ def inverse_dynamics_regressor(model: EulerLagrangeModel) -> Regressor:
     True
     """
     if not isinstance(model, EulerLagrangeModel):
-        raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
+        raise WrongTypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
     own = getattr(model, "inverse_dynamics_regressor", None)
     # A model's direct regressor (a described model's equation, a few pinocchio calls for a URDF
     # robot), unless a subclass changed the dynamics it states.
@@ -167,7 +167,7 @@ class SlotineLiController(HybridIOSystem):
     ) -> None:
         reject_unknown(kwargs, "SlotineLiController")
         if not isinstance(model, EulerLagrangeModel):
-            raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
+            raise WrongTypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
         n, names = model.n_dof, tuple(model.parameter_names)
         p = len(names)
         theta0 = as_vector(theta0, "theta0", p)

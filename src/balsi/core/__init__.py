@@ -19,6 +19,7 @@ from .errors import (
     SimulationError,
     SizeLimitError,
     StiffnessError,
+    WrongTypeError,
     ZenoError,
 )
 from .events import StateEvent, TimedEvent, periodic_event
@@ -36,6 +37,7 @@ __all__ = [
     "periodic_event",
     "BalsiError",
     "InvalidArgumentError",
+    "WrongTypeError",
     "ParameterSetError",
     "DataError",
     "InfeasibleUpdateError",

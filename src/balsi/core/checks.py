@@ -141,6 +141,16 @@ def check_figure_size(
     return int(round(px_w)), int(round(px_h))
 
 
+def _numbers(value: Any) -> np.ndarray:
+    """``value`` as a float array; text ("1.5") and booleans are not numbers here."""
+    if isinstance(value, (str, bytes)):
+        raise ValueError("text")
+    arr = np.asarray(value)
+    if arr.dtype == bool or arr.dtype.kind in "USO" and any(isinstance(v, (str, bytes, bool)) for v in arr.flat):
+        raise ValueError("not numbers")
+    return np.asarray(value, dtype=float)
+
+
 def as_vector(value: Any, name: str, size: int | None = None, *, finite: bool = True) -> np.ndarray:
     """Return ``value`` as a 1-D float array, or raise naming ``name``.
 
@@ -156,7 +166,7 @@ def as_vector(value: Any, name: str, size: int | None = None, *, finite: bool = 
         Require every entry to be finite (default True).
     """
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = _numbers(value)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name} must be a vector of numbers, got {value!r}") from exc
     arr = np.atleast_1d(arr)
@@ -172,7 +182,7 @@ def as_vector(value: Any, name: str, size: int | None = None, *, finite: bool = 
 def as_matrix(value: Any, name: str, shape: tuple[int, int] | None = None) -> np.ndarray:
     """Return ``value`` as a finite 2-D float array, or raise naming ``name``."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = _numbers(value)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name} must be a matrix of numbers, got {value!r}") from exc
     if arr.ndim != 2:
@@ -192,7 +202,10 @@ def as_gain_matrix(value: Any, name: str, n: int) -> np.ndarray:
     """
     if value is None:
         return np.eye(n)
-    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    try:  # numbers only: not text, not booleans (True is not a gain of 1)
+        arr = _numbers(value)
+    except (TypeError, ValueError):
+        arr = None
     if arr is None or arr.ndim > 2:
         raise InvalidArgumentError(f"{name} must be a scalar, a length-{n} diagonal or an {n}x{n} matrix")
     if arr.ndim == 0:
@@ -217,7 +230,10 @@ def as_gain_matrix(value: Any, name: str, n: int) -> np.ndarray:
 def as_positive_scalar(value: Any, name: str, *, allow_inf: bool = False) -> float:
     """Return ``value`` as a float > 0, or raise naming ``name``."""
     try:
-        val = float(value)
+        arr = _numbers(value)
+        if arr.size != 1:
+            raise ValueError("not one number")
+        val = float(arr.reshape(-1)[0])
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name} must be a positive number, got {value!r}") from exc
     if not (val > 0.0) or (np.isinf(val) and not allow_inf) or np.isnan(val):

@@ -12,6 +12,7 @@ from typing import Any
 __all__ = [
     "BalsiError",
     "InvalidArgumentError",
+    "WrongTypeError",
     "ParameterSetError",
     "DataError",
     "InfeasibleUpdateError",
@@ -52,6 +53,23 @@ class InvalidArgumentError(BalsiError, ValueError):
     ... except InvalidArgumentError as exc:
     ...     print(exc)
     TwoLinkArm.gravity_sign must be -1 or 1, got 0
+    """
+
+
+class WrongTypeError(InvalidArgumentError, TypeError):
+    """An argument is an object of the wrong kind (a number where a model is expected).
+
+    It is an :class:`InvalidArgumentError` like every bad argument, and a ``TypeError``
+    as Python's own type checks are.
+
+    Examples
+    --------
+    >>> from balsi.identify import MomentumRegression
+    >>> try:
+    ...     MomentumRegression(3)
+    ... except InvalidArgumentError as exc:
+    ...     print(exc, isinstance(exc, TypeError))
+    model must be an EulerLagrangeModel, got int True
     """
 
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from ..core.errors import FMUError, InvalidArgumentError
+from ..core.errors import FMUError, InvalidArgumentError, WrongTypeError
 
 __all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "interface_summary", "MAX_SIZE", "MAX_MEMBERS",
            "INTERFACES"]
@@ -241,6 +241,8 @@ def extract_fmu(
     """
     if interface is not None and interface not in INTERFACES:
         raise InvalidArgumentError(f"interface must be 'me' or 'cs', got {interface!r}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise WrongTypeError(f"path: expected the path of an .fmu file, got {type(path).__name__}")
     path = Path(path)
     where = str(path)
     if not path.is_file():

@@ -98,6 +98,13 @@ def _tolerance(value: Any, name: str) -> float | tuple[float, ...]:
     return float(arr) if arr.ndim == 0 else tuple(arr.tolist())
 
 
+def _relative_tolerance(value: Any) -> float | tuple[float, ...]:
+    rtol = _tolerance(value, "rtol")
+    if np.any(np.asarray(rtol) >= 1.0):  # an error of 100 % or more of the state: no accuracy at all
+        raise InvalidArgumentError(f"rtol must be below 1 (a relative tolerance, e.g. 1e-6), got {value!r}")
+    return rtol
+
+
 @dataclasses.dataclass(frozen=True)
 class SimulationOptions(Mapping[str, Any]):
     """Solver, run-guard and backend settings of :func:`balsi.simulate`.
@@ -167,7 +174,7 @@ class SimulationOptions(Mapping[str, Any]):
         if isinstance(n_inst, bool) or not isinstance(n_inst, (int, np.integer)) or n_inst < 1:
             raise InvalidArgumentError(f"max_events_per_instant must be a positive int, got {n_inst!r}")
         checked = {
-            "rtol": _tolerance(self.rtol, "rtol"),
+            "rtol": _relative_tolerance(self.rtol),
             "atol": _tolerance(self.atol, "atol"),
             "max_step": _positive(self.max_step, "max_step", allow_inf=True),
             "first_step": None if self.first_step is None else _positive(self.first_step, "first_step"),

@@ -308,6 +308,9 @@ def _resolve(
         raise InvalidArgumentError(f"system must be a python-control I/O system or a case, got {type(system).__name__}")
     if horizon is None:
         raise InvalidArgumentError("horizon is required (the length of the simulation)")
+    for name, value in (("horizon", horizon), ("t0", t0)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise InvalidArgumentError(f"{name}: expected a number of seconds, got {value!r}")
     horizon, t0 = float(horizon), float(t0)
     if not (horizon > 0.0 and math.isfinite(horizon)) or not math.isfinite(t0):
         raise InvalidArgumentError(f"horizon must be positive and finite and t0 finite, got {horizon!r}, {t0!r}")

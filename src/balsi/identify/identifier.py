@@ -12,7 +12,7 @@ import numpy as np
 from ..control.certainty_equivalence import estimate_names
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector, indices_of, reject_unknown
-from ..core.errors import InvalidArgumentError, ParameterSetError
+from ..core.errors import InvalidArgumentError, ParameterSetError, WrongTypeError
 from ..core.events import StateEvent, TimedEvent
 from .moments import RunningMoments
 from .parameter_sets import ParameterSet, WholeSpace
@@ -36,7 +36,7 @@ class _Arguments:
 def _checked(regression: Any, theta0: Any, unknown: Any, parameter_set: Any, period: Any) -> _Arguments:
     """The constructor's arguments, checked and normalised."""
     if not isinstance(regression, RegressionModel):
-        raise TypeError(f"regression must be a RegressionModel, got {type(regression).__name__}")
+        raise WrongTypeError(f"regression must be a RegressionModel, got {type(regression).__name__}")
     names = tuple(regression.parameter_names)
     p = len(names)
     theta0 = as_vector(theta0, "theta0", p)
@@ -52,6 +52,8 @@ def _checked(regression: Any, theta0: Any, unknown: Any, parameter_set: Any, per
             f"theta0 = {theta0.tolist()} lies outside the parameter set {type(parameter_set).__name__}"
         )
     if period is not None:
+        if isinstance(period, bool) or not isinstance(period, (int, float, np.integer, np.floating)):
+            raise InvalidArgumentError(f"period: expected a positive number of seconds or None, got {period!r}")
         period = float(period)
         if not period > 0.0 or math.isnan(period):
             raise InvalidArgumentError(f"period must be positive (or None), got {period!r}")

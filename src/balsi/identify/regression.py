@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..core.checks import as_vector
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, WrongTypeError
 from ..models.euler_lagrange import EulerLagrangeModel
 
 __all__ = ["RegressionModel", "MomentumRegression", "StateSpaceRegression"]
@@ -152,7 +152,7 @@ class MomentumRegression(RegressionModel):
 
     def __init__(self, model: EulerLagrangeModel) -> None:
         if not isinstance(model, EulerLagrangeModel):
-            raise TypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
+            raise WrongTypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
         self.model = model
         n = model.n_dof
         sig = model.signals

@@ -32,11 +32,14 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
-from ..core.errors import InvalidArgumentError
+from ..core.errors import InvalidArgumentError, SizeLimitError
 from ..core.kernels import BlockKernel
 from .euler_lagrange import EulerLagrangeModel
 
-__all__ = ["BandLimitedNoise", "noisy_plant"]
+__all__ = ["BandLimitedNoise", "noisy_plant", "MAX_COMPONENTS"]
+
+#: The most cosines per channel (each costs one cosine per channel and evaluation).
+MAX_COMPONENTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -87,8 +90,11 @@ class BandLimitedNoise:
         bw = float(self.bandwidth)
         if not (bw > 0.0 and math.isfinite(bw)):
             raise InvalidArgumentError(f"bandwidth must be a positive number of Hz, got {self.bandwidth!r}")
-        if not isinstance(self.components, int) or self.components < 1:
+        if not isinstance(self.components, int) or isinstance(self.components, bool) or self.components < 1:
             raise InvalidArgumentError(f"components must be a positive int, got {self.components!r}")
+        if self.components > MAX_COMPONENTS:
+            raise SizeLimitError(f"components: expected at most {MAX_COMPONENTS:,} cosines per channel, "
+                                 f"got {self.components:,}")
         if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool):
             raise InvalidArgumentError(f"seed must be an int, got {self.seed!r}")
         rng = np.random.default_rng([int(self.seed), 0x6E6F6973])  # 'nois': keep streams apart

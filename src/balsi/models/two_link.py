@@ -80,7 +80,7 @@ class TwoLinkArm(DescribedModel):
     def __post_init__(self) -> None:
         for field in ("m1", "l1", "lc1", "I1", "me", "lce", "Ie", "delta_e", "g"):
             value = getattr(self, field)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise InvalidArgumentError(f"TwoLinkArm.{field} must be a finite number, got {value!r}")
         for field in ("m1", "l1", "me"):
             if getattr(self, field) <= 0:

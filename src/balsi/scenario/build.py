@@ -192,6 +192,23 @@ def _thaw(value: Any) -> Any:
     return value
 
 
+def _builtin_model(cls: Any, spec: ModelSpec, key: str) -> EulerLagrangeModel:
+    """A built-in model from its table; an error names the key (``plant.m1``), not the class field."""
+    try:
+        model = cls(**dict(spec.parameters))
+    except InvalidArgumentError as exc:
+        field, _, rest = str(exc).partition(" ")
+        owner, dot, name = field.partition(".")
+        if dot and owner == cls.__name__ and name in spec.parameters:
+            raise ScenarioError(f"{key}.{name}: {rest}") from exc
+        raise ScenarioError(f"{key}: {exc}") from exc
+    theta = model.base_parameters()
+    if not np.all(np.isfinite(theta)):  # finite inputs whose products overflow (a mass of 1e308)
+        raise ScenarioError(f"{key}: expected physical parameters of a finite size; they give the base parameters "
+                            f"{dict(zip(model.parameter_names, theta.tolist()))}")
+    return model
+
+
 def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> Any:
     """The object a model section describes: an EulerLagrangeModel (or, from a plant
     factory, possibly a block).
@@ -213,11 +230,7 @@ def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> A
     from .registry import builtin_models
 
     if spec.kind == "model":
-        cls = builtin_models()[spec.model]  # type: ignore[index]
-        try:
-            return cls(**dict(spec.parameters))
-        except InvalidArgumentError as exc:
-            raise ScenarioError(f"{key}: {exc}") from exc
+        return _builtin_model(builtin_models()[spec.model], spec, key)  # type: ignore[index]
     if spec.kind == "factory":
         return call_factory(spec.factory, spec.parameters, f"{key}.factory", trust=trust)  # type: ignore[arg-type]
     if spec.kind == "urdf":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from functools import cache, lru_cache
 from pathlib import Path
 from typing import Any
@@ -115,9 +116,19 @@ def load_scenario(source: str | Path, *, trust: bool = False) -> Scenario:
     >>> load_scenario("paper").simulation.horizon
     20.0
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise ScenarioError(f"scenario: expected a built-in scenario's name or a path to a .toml file, "
+                            f"got {type(source).__name__}")
     text = str(source)
-    if isinstance(source, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+    as_path = isinstance(source, os.PathLike) or text.endswith(".toml") or "/" in text or "\\" in text
+    if not as_path and text not in builtin_scenarios() and Path(text).exists():
+        as_path = True  # a file in the working folder whose name does not end in .toml
+    if as_path:
         path = Path(source)
+        if path.is_dir():
+            raise ScenarioError(f"scenario: expected a .toml file, got the folder {text!r}")
+        if path.exists() and not path.is_file():
+            raise ScenarioError(f"scenario: expected a .toml file, got {text!r}, which is not a regular file")
         if not path.is_file():
             raise ScenarioError(f"scenario: no such file {text!r}")
         return Scenario.from_toml(path).trust(trust)

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError, ScenarioError
 from ..identify.update import FALLBACKS
+from ..models.noise import MAX_COMPONENTS
 from .spec import (
     BUILTIN_PREFIX,
     SECTIONS,
@@ -470,6 +471,8 @@ def _noise(raw: Any) -> NoiseSpec:
             out[k] = _number(v, f"{key}.{k}", low="positive")
         else:
             out[k] = _integer(v, f"{key}.{k}", 1 if k == "components" else 0)
+    if out.get("components", 1) > MAX_COMPONENTS:
+        raise _fail(f"{key}.components", f"at most {MAX_COMPONENTS:,} cosines per channel", out["components"])
     return NoiseSpec(**out)
 
 
