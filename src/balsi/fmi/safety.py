@@ -302,7 +302,25 @@ def _describe(path: Path, directory: Path, version: str, interface: str | None, 
             f"{where} has no binary for this platform: binaries/{platform}/{library.name} is missing; "
             f"binaries present for: {found or 'none'}{hint}"
         )
+    _check_library_format(library, f"{where}: binaries/{platform}/{library.name}")
     return ExtractedFMU(path, directory, md, version, interface, kind.modelIdentifier, library)
+
+
+#: How a shared library of each platform's kind begins (its magic number), by file extension.
+_LIBRARY_MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
+                  ".dylib": (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe")}
+
+
+def _check_library_format(library: Path, what: str) -> None:
+    """Refuse, without loading it, a binary that is not a shared library of this platform's kind."""
+    magics = _LIBRARY_MAGIC.get(library.suffix)
+    if magics is None:
+        return
+    with open(library, "rb") as fh:
+        head = fh.read(8)
+    if not head.startswith(magics):
+        raise FMUError(f"{what} is not a shared library: it does not begin as one ({head[:4]!r}); "
+                       "the FMU's binary is corrupt or of another platform")
 
 
 @contextlib.contextmanager

@@ -116,9 +116,9 @@ def load_scenario(source: str | Path, *, trust: bool = False) -> Scenario:
     >>> load_scenario("paper").simulation.horizon
     20.0
     """
-    if not isinstance(source, (str, os.PathLike)):
-        raise ScenarioError(f"scenario: expected a built-in scenario's name or a path to a .toml file, "
-                            f"got {type(source).__name__}")
+    if not isinstance(source, (str, os.PathLike)) or not str(source).strip():
+        got = repr(source) if isinstance(source, str) else type(source).__name__
+        raise ScenarioError(f"scenario: expected a built-in scenario's name or a path to a .toml file, got {got}")
     text = str(source)
     as_path = isinstance(source, os.PathLike) or text.endswith(".toml") or "/" in text or "\\" in text
     if not as_path and text not in builtin_scenarios() and Path(text).exists():
