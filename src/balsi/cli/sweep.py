@@ -80,6 +80,9 @@ def check_out(path: Any, option: str = "--out") -> Path:
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"{option} {out} exists and is not a folder")
+    if out.is_symlink() and not out.exists():
+        raise InvalidArgumentError(f"{option} {out} is a link to {os.readlink(out)!r}, which does not exist; "
+                                   "remove the link or choose another folder")
     parent = out
     while not parent.exists():
         parent = parent.parent

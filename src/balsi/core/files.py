@@ -502,6 +502,9 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         raise OutputError(f"{what} must be a path, got {out!r}") from exc
     if path.exists() and not path.is_dir():
         raise OutputError(f"{what} {path} exists and is not a folder")
+    if path.is_symlink() and not path.exists():  # found now, not when the results are written
+        raise OutputError(f"{what} {path} is a link to {os.readlink(path)!r}, which does not exist; "
+                          "remove the link or choose another folder")
     parent = path
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
