@@ -101,6 +101,17 @@ def test_ever_faster_events_that_do_not_accumulate_are_not_zeno():
     np.testing.assert_allclose(res.events.times, expected, rtol=0, atol=1e-8)
 
 
+@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=pytest.mark.slow)])
+def test_ever_faster_kernel_events_are_counted_on_both_backends(backend):
+    from support.kernel_blocks import accelerating_ticks
+
+    res = balsi.simulate(accelerating_ticks(), [0.0, 0.0, 0.0], 6.0, max_step=0.01, backend=backend)
+    expected = np.sqrt(2.0 * np.arange(1, 19) - 1.0)
+    assert res.stats["backend"] == backend
+    assert res.status == "complete" and res.x[2, -1] == len(expected)
+    np.testing.assert_allclose(res.events.times, expected, rtol=0, atol=1e-6)
+
+
 def test_events_accumulating_beyond_the_horizon_run_to_the_horizon():
     # x = -log2(1 - t/2): crossings at t_k = 2 (1 - 2^-(2k-1)), intervals shrinking by 1/4
     # towards an accumulation at t = 2, after the horizon 1.999 (x(1.999) ≈ 10.97: 5 crossings).

@@ -22,6 +22,33 @@ def ball_impact(t, x, u, p):  # type: ignore[no-untyped-def]
     return -x[0]
 
 
+@numba.njit(cache=True)
+def ticks_derivative(t, x, u, p, dx):  # type: ignore[no-untyped-def]
+    dx[0] = 2.0 * x[1]  # x = tau² with tau' = 1
+    dx[1] = 1.0
+    dx[2] = 0.0
+
+
+@numba.njit(cache=True)
+def ticks_guard(t, x, u, p):  # type: ignore[no-untyped-def]
+    return -np.sin(np.pi * x[0])
+
+
+def accelerating_ticks() -> HybridIOSystem:
+    """A counter n of the upward crossings of -sin(pi x) with x = t²: at t_k = sqrt(2k - 1), ever
+    closer but never accumulating; each reset leaves the guard on its crossing side."""
+
+    def upd(t, x, u, p):  # type: ignore[no-untyped-def]
+        return np.array([2.0 * x[1], 1.0, 0.0])
+
+    tick = StateEvent("tick", lambda t, x, u, p: -np.sin(np.pi * x[0]),
+                      lambda t, x, u, p: np.array([x[0], x[1], x[2] + 1.0]), direction=1)
+    kernel = BlockKernel(derivative="support.kernel_blocks:ticks_derivative",
+                         guards=("support.kernel_blocks:ticks_guard",))
+    return HybridIOSystem(upd, None, inputs=0, states=["x", "tau", "n"], outputs=["x", "tau", "n"], name="ticks",
+                          events=[tick], feedthrough=False, kernel=kernel)
+
+
 def bouncing_ball(restitution: float = 0.8, drag: float = 0.0, *, with_kernel: bool = True,
                   extra_events: tuple = ()) -> HybridIOSystem:
     """A ball with gravity and linear drag that bounces on the floor h = 0."""
