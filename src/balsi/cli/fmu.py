@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import add_overwrite_argument, floats, gain, names, output_folder
+from .options import add_overwrite_argument, floats, gain, names, output_folder, some_names
 
 __all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
 
@@ -143,7 +143,7 @@ def register(sub: Any) -> None:
         formatter_class=_Help,
     )
     _add_build_options(b)
-    b.add_argument("--model", type=names, default=["TwoLinkArm"],
+    b.add_argument("--model", type=some_names, default=["TwoLinkArm"],
                    help="models to build, comma-separated (from fmus/models and fmus/testing, e.g. "
                    "TwoLinkArm,BouncingBall,LinearSystem)")
     b.set_defaults(func=run_build)

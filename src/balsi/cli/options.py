@@ -11,8 +11,8 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["floats", "names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting", "Setting",
-           "output_folder", "add_overwrite_argument"]
+__all__ = ["floats", "names", "some_names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting",
+           "Setting", "output_folder", "add_overwrite_argument"]
 
 
 def floats(text: str) -> list[float]:
@@ -51,6 +51,25 @@ def names(text: str) -> list[str]:
     ['a1', 'a2', 'a3']
     """
     return [v.strip() for v in text.split(",") if v.strip()]
+
+
+def some_names(text: str) -> list[str]:
+    """argparse type: at least one name, separated by commas.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Examples
+    --------
+    >>> some_names("TwoLinkArm, BouncingBall")
+    ['TwoLinkArm', 'BouncingBall']
+    """
+    out = names(text)
+    if not out:
+        raise argparse.ArgumentTypeError(f"expected at least one name (comma-separated), got {text!r}")
+    return out
 
 
 def gain(values: list[float] | None, option: str) -> Any:

@@ -364,8 +364,9 @@ def check_new_files(out: str | os.PathLike[str], names: list[str], *, overwrite:
     """Check a folder that will receive the files ``names`` (added to whatever else it holds).
 
     Nothing is replaced unless asked: an existing file of one of those names, or a folder
-    holding a balsi result (a manifest), is refused unless ``overwrite``. The folder is
-    created.
+    holding a balsi result (a manifest), is refused unless ``overwrite``. The folder is not
+    created (the writer creates it when the files are ready, so a failure leaves none);
+    its nearest existing parent must be a folder.
 
     Parameters
     ----------
@@ -408,10 +409,11 @@ def check_new_files(out: str | os.PathLike[str], names: list[str], *, overwrite:
             raise OutputError(f"{what}: {path} already holds {', '.join(present)}; choose another folder, "
                               f"or pass --overwrite to replace {'them' if len(present) > 1 else 'it'} "
                               f"(or remove {'them' if len(present) > 1 else 'it'})")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{what} {path} cannot be created: {os.strerror(exc.errno or 0) or exc}") from exc
+    parent = path
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{what} {path} cannot be created: {parent} is a file, not a folder")
     return path
 
 

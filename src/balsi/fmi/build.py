@@ -384,7 +384,6 @@ def build_fmu(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"out_dir {out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
     target = out / (filename or fmu_filename(spec.name, fmi_version))
     import fmpy
 
@@ -429,6 +428,7 @@ def build_fmu(
             platforms.append(windows_platform_dir(fmi_version))
         if output:
             warnings.warn(f"compiler output while building {target.name}:\n{output}", FMUBuildWarning, stacklevel=2)
+        out.mkdir(parents=True, exist_ok=True)  # only now: a build that fails leaves no empty folder
         _zip_tree(tree, target)
     return BuildResult(target, spec.name, fmi_version, output, tuple(cmd), tuple(platforms), notes)
 
