@@ -216,3 +216,24 @@ def test_a_broken_file_is_refused_with_what_is_wrong(tmp_path, fault):
 def test_a_scenario_argument_of_the_wrong_kind_is_refused(source):
     with pytest.raises(ScenarioError, match="scenario: expected a built-in scenario's name or a path to a .toml file"):
         load_scenario(source)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads files whatever their mode")
+def test_an_unreadable_file_is_refused_naming_it(tmp_path):
+    path = tmp_path / "secret.toml"
+    path.write_text('name = "x"\n[plant]\nmodel = "pendulum"\n')
+    path.chmod(0)
+    try:
+        with pytest.raises(ScenarioError, match="secret.toml"):
+            load_scenario(path)
+    finally:
+        path.chmod(0o600)
+
+
+def test_a_huge_file_is_read_as_toml_not_hung_on(tmp_path):
+    # 10 000 keys of a section balsi does not know: refused by name, not after minutes
+    path = tmp_path / "huge.toml"
+    keys = "".join(f"k{i} = {i}\n" for i in range(10_000))
+    path.write_text(f'name = "x"\n[plant]\nmodel = "pendulum"\n[junk]\n{keys}')
+    with pytest.raises(ScenarioError, match="junk: unknown key"):
+        load_scenario(path)
