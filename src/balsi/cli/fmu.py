@@ -14,6 +14,7 @@ from .options import (
     add_overwrite_argument,
     add_scenario_arguments,
     names,
+    some_names,
     output_folder,
     scenario_from_args,
 )
@@ -110,7 +111,7 @@ def register(sub: Any) -> None:
         formatter_class=_Help,
     )
     _add_build_options(b)
-    b.add_argument("--model", type=names, default=["TwoLinkArm"],
+    b.add_argument("--model", type=some_names, default=["TwoLinkArm"],
                    help="models to build, comma-separated (from fmus/models and fmus/testing, e.g. "
                    "TwoLinkArm,BouncingBall,LinearSystem)")
     b.set_defaults(func=run_build)

@@ -364,8 +364,9 @@ def check_new_files(out: str | os.PathLike[str], names: list[str], *, overwrite:
     """Check a folder that will receive the files ``names`` (added to whatever else it holds).
 
     Nothing is replaced unless asked: an existing file of one of those names, or a folder
-    holding a balsi result (a manifest), is refused unless ``overwrite``. The folder is
-    created.
+    holding a balsi result (a manifest), is refused unless ``overwrite``. The folder is not
+    created (the writer creates it when the files are ready, so a failure leaves none);
+    its nearest existing parent must be a folder.
 
     Parameters
     ----------
@@ -408,10 +409,11 @@ def check_new_files(out: str | os.PathLike[str], names: list[str], *, overwrite:
             raise OutputError(f"{what}: {path} already holds {', '.join(present)}; choose another folder, "
                               f"or pass --overwrite to replace {'them' if len(present) > 1 else 'it'} "
                               f"(or remove {'them' if len(present) > 1 else 'it'})")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{what} {path} cannot be created: {os.strerror(exc.errno or 0) or exc}") from exc
+    parent = path
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{what} {path} cannot be created: {parent} is a file, not a folder")
     return path
 
 
@@ -446,13 +448,16 @@ def _in_use_message(out: Path, holder: tuple[int, str]) -> str:
     )
 
 
-def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, overwrite: bool = False) -> Path:
-    """Check that ``out`` can take a run's output, before any work is done; create it.
+def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, overwrite: bool = False,
+                     create: bool = False) -> Path:
+    """Check that ``out`` can take a run's output, before any work is done.
 
     It refuses an empty path, a path whose parent is a file, a place that cannot be
     written, a folder with files that no balsi manifest lists (a foreign, non-empty
     folder), a folder holding a result of another kind than ``kind`` (unless
-    ``overwrite``) and a folder that another live run is writing.
+    ``overwrite``) and a folder that another live run is writing. A missing folder is
+    not created unless ``create``: a command that fails later leaves no empty folder
+    behind (its nearest existing parent is probed for writing instead).
 
     Parameters
     ----------
@@ -464,11 +469,13 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         The kind of result about to be written (see :func:`check_result_kind`).
     overwrite : bool
         Replace a result of another kind.
+    create : bool
+        Create the folder (what :func:`staged_output` does when it starts writing).
 
     Returns
     -------
     pathlib.Path
-        The folder, which now exists.
+        The folder (it exists if it did before, or if ``create``).
 
     Raises
     ------
@@ -479,8 +486,8 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
     --------
     >>> import tempfile, pathlib
     >>> base = pathlib.Path(tempfile.mkdtemp())
-    >>> check_output_dir(base / "new").is_dir()
-    True
+    >>> check_output_dir(base / "new").exists(), check_output_dir(base / "new", create=True).is_dir()
+    (False, True)
     >>> (base / "file").write_text("x")
     1
     >>> try:
@@ -497,14 +504,18 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         raise OutputError(f"{what} must be a path, got {out!r}") from exc
     if path.exists() and not path.is_dir():
         raise OutputError(f"{what} {path} exists and is not a folder")
+    if path.is_symlink() and not path.exists():  # found now, not when the results are written
+        raise OutputError(f"{what} {path} is a link to {os.readlink(path)!r}, which does not exist; "
+                          "remove the link or choose another folder")
     parent = path
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if parent.exists() and not parent.is_dir():
         raise OutputError(f"{what} {path} cannot be created: {parent} is a file, not a folder")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".balsi-probe-", dir=path)
+        if create:
+            path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".balsi-probe-", dir=path if path.is_dir() else parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
@@ -512,6 +523,8 @@ def check_output_dir(out: Any, *, what: str = "--out", kind: str | None = None, 
         if exc.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
             reason += " (a read-only or protected place)"
         raise OutputError(f"{what} {path} cannot be written: {reason}") from exc
+    if not path.is_dir():
+        return path  # nothing there yet: no lock, no earlier result, no foreign file
     holder = _lock_holder(path)
     if holder is not None:
         raise OutputError(_in_use_message(path, holder))
@@ -620,7 +633,7 @@ def staged_output(out: str | os.PathLike[str], *, kind: str | None = None,
     >>> sorted(p.name for p in out.iterdir())
     ['.balsi-manifest.json', 'b.txt']
     """
-    out = check_output_dir(out, kind=kind, overwrite=overwrite)
+    out = check_output_dir(out, kind=kind, overwrite=overwrite, create=True)
     with _locked(out):
         for old in out.glob(STAGING_PREFIX + "*"):  # we hold the lock: these are a killed run's
             shutil.rmtree(old, ignore_errors=True)

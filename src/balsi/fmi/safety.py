@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from ..core.errors import FMUError, InvalidArgumentError
+from ..core.errors import FMUError, InvalidArgumentError, WrongTypeError
 
 __all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "interface_summary", "MAX_SIZE", "MAX_MEMBERS",
            "INTERFACES"]
@@ -241,6 +241,8 @@ def extract_fmu(
     """
     if interface is not None and interface not in INTERFACES:
         raise InvalidArgumentError(f"interface must be 'me' or 'cs', got {interface!r}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise WrongTypeError(f"path: expected the path of an .fmu file, got {type(path).__name__}")
     path = Path(path)
     where = str(path)
     if not path.is_file():
@@ -300,7 +302,25 @@ def _describe(path: Path, directory: Path, version: str, interface: str | None, 
             f"{where} has no binary for this platform: binaries/{platform}/{library.name} is missing; "
             f"binaries present for: {found or 'none'}{hint}"
         )
+    _check_library_format(library, f"{where}: binaries/{platform}/{library.name}")
     return ExtractedFMU(path, directory, md, version, interface, kind.modelIdentifier, library)
+
+
+#: How a shared library of each platform's kind begins (its magic number), by file extension.
+_LIBRARY_MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
+                  ".dylib": (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe")}
+
+
+def _check_library_format(library: Path, what: str) -> None:
+    """Refuse, without loading it, a binary that is not a shared library of this platform's kind."""
+    magics = _LIBRARY_MAGIC.get(library.suffix)
+    if magics is None:
+        return
+    with open(library, "rb") as fh:
+        head = fh.read(8)
+    if not head.startswith(magics):
+        raise FMUError(f"{what} is not a shared library: it does not begin as one ({head[:4]!r}); "
+                       "the FMU's binary is corrupt or of another platform")
 
 
 @contextlib.contextmanager
