@@ -14,9 +14,9 @@ from .options import (
     add_overwrite_argument,
     add_scenario_arguments,
     names,
-    some_names,
     output_folder,
     scenario_from_args,
+    some_names,
 )
 
 __all__ = ["register", "run_build", "run_export", "run_export_plant", "run_export_loop", "run_check"]

@@ -95,16 +95,16 @@ class TwoLinkArm(DescribedModel):
     equations = "balsi.models.two_link_equations"
 
     def __post_init__(self) -> None:
-        for field in ("m1", "l1", "lc1", "I1", "me", "lce", "Ie", "delta_e", "g"):
-            value = getattr(self, field)
+        for name in ("m1", "l1", "lc1", "I1", "me", "lce", "Ie", "delta_e", "g"):
+            value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be a finite number, got {value!r}")
-        for field in ("m1", "l1", "me"):
-            if getattr(self, field) <= 0:
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be positive, got {getattr(self, field)!r}")
-        for field in ("lc1", "I1", "lce", "Ie", "g"):
-            if getattr(self, field) < 0:
-                raise InvalidArgumentError(f"TwoLinkArm.{field} must be >= 0, got {getattr(self, field)!r}")
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be a finite number, got {value!r}")
+        for name in ("m1", "l1", "me"):
+            if getattr(self, name) <= 0:
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("lc1", "I1", "lce", "Ie", "g"):
+            if getattr(self, name) < 0:
+                raise InvalidArgumentError(f"TwoLinkArm.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.gravity_sign not in (-1, 1):
             raise InvalidArgumentError(f"TwoLinkArm.gravity_sign must be -1 or 1, got {self.gravity_sign!r}")
         super().__post_init__()
