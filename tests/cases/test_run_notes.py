@@ -37,12 +37,36 @@ def test_a_run_that_updates_has_no_warning(tmp_path, capsys):
     assert s["warnings"] == [] and "warning" not in capsys.readouterr().err
 
 
-def test_no_warning_when_the_initial_guess_is_already_exact():
+def test_a_guess_within_the_data_resolution_is_not_a_never_updated_warning():
     sc = load_scenario("pendulum")
     case = sc.build()
-    exact = dict(zip(case.theta_names, map(float, case.theta_true)))
-    case = sc.replace({"identifier.period": "none", "identifier.theta_hat0": exact}).build()
+    near = {n: float(v) * (1 + 1e-10) for n, v in zip(case.theta_names, case.theta_true)}
+    case = sc.replace({"identifier.period": "none", "identifier.theta_hat0": near}).build()
     assert identifier_warnings(case, []) == []
+
+
+def test_a_guess_equal_to_the_truth_is_said_with_or_without_the_identifier():
+    sc = load_scenario("pendulum")
+    truth = sc.build().theta_true  # the pendulum's J = I + m lc², mgl = m g lc, computed by the model
+    assert truth.tolist() == [0.25 + 1.0 * 0.5**2, 1.0 * 9.81 * 0.5]
+    exact = dict(zip(("J", "mgl"), map(float, truth)))
+    for guess in (exact, "model"):
+        for identify in (True, False):
+            case = sc.replace("identifier.theta_hat0", guess).build(identify=identify)
+            (text,) = identifier_warnings(case, [{"changed": True, "rank": 2}])
+            assert text.startswith("the initial guess θ̂0 equals the true θ of the unknown parameters J, mgl")
+    # One part in 1e11 off is a guess, not the truth.
+    off = {"J": exact["J"] * (1 + 1e-11), "mgl": exact["mgl"]}
+    assert identifier_warnings(sc.replace("identifier.theta_hat0", off).build(), [{"changed": True, "rank": 2}]) == []
+
+
+def test_a_run_started_at_the_truth_says_so_in_its_summary(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "pendulum", "--out", str(out), *FAST, "--set", 'identifier.theta_hat0="model"']) == 0
+    s = _summary(out)
+    assert s["theta_hat0"] == s["theta_true"]  # recorded by the run itself
+    assert any("equals the true θ" in w for w in s["warnings"])
+    assert "balsi run: warning: the initial guess θ̂0 equals the true θ" in capsys.readouterr().err
 
 
 def test_events_that_never_change_the_estimate_are_explained_by_rank():

@@ -275,7 +275,8 @@ def test_relative_paths_resolve_against_the_files_folder(tmp_path, monkeypatch):
     (folder / "models" / "make.py").write_text(
         "from balsi.models import Pendulum\n\ndef pendulum(m=1.0):\n    return Pendulum(m=m)\n"
     )
-    (folder / "base.toml").write_text('name = "base"\n[plant]\nmodel = "pendulum"\n[simulation]\nhorizon = 3.0\n')
+    (folder / "base.toml").write_text('name = "base"\n[plant]\nmodel = "pendulum"\n[identifier]\ntheta_hat0 = "model"\n'
+                                      '[simulation]\nhorizon = 3.0\n')
     (folder / "run.toml").write_text(
         'name = "mine"\nextends = "base.toml"\n'
         '[plant]\nfactory = "models/make.py:pendulum"\nm = 2.0\n'

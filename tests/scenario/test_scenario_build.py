@@ -326,6 +326,8 @@ def test_urdf_plants_call_the_urdf_loader_with_the_scenarios_settings(tmp_path, 
         gravity = [0.0, -9.81, 0.0]
         locked_joints = { wrist = 0.5 }
         payload = { link = "tool0", mass = 2.0, com = [0, 0, 0.05], inertia = [0.004, 0.004, 0.002] }
+        [identifier]
+        theta_hat0 = "model"
         [simulation]
         horizon = 1.0
     ''')

@@ -15,7 +15,8 @@ from balsi.core.errors import ScenarioError
 from balsi.scenario import Scenario, load_scenario
 from balsi.scenario.build import code_keys
 
-SHORT = '[simulation]\nhorizon = 0.5\noutput_step = 0.05\n'
+# The plant is its own identification model here: start at its values, on purpose.
+SHORT = '[identifier]\ntheta_hat0 = "model"\n[simulation]\nhorizon = 0.5\noutput_step = 0.05\n'
 
 
 def _evil_module(folder: Path, mark: Path) -> Path:

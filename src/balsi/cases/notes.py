@@ -3,7 +3,9 @@
 A scenario changed with ``--set``, or a copy of a built-in edited by hand, keeps the
 built-in's ``description``, which then describes another loop. :func:`scenario_changes`
 lists what differs, and :func:`describe_scenario` says so next to the description.
-:func:`identifier_warnings` explains a run whose identifier left θ̂ at θ̂0.
+:func:`identifier_warnings` explains a run whose identifier left θ̂ at θ̂0, and says when
+the initial guess already was the truth (:func:`guess_is_truth`): such a run shows no
+identification, whatever its figures look like.
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.spec import Scenario
     from .case import Case
 
-__all__ = ["scenario_changes", "describe_scenario", "identifier_warnings"]
+__all__ = ["scenario_changes", "describe_scenario", "identifier_warnings", "guess_is_truth", "TRUTH_RTOL"]
+
+#: A guess this close to the truth (relative, entry by entry) counts as the truth itself.
+TRUTH_RTOL = 1e-12
 
 
 def _flat(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -121,7 +126,9 @@ def identifier_warnings(case: Case, events: Sequence[Mapping[str, Any]]) -> list
     Returns
     -------
     list of str
-        One warning, or none (no identifier, an update happened, or θ̂0 is already exact).
+        One warning, or none (no identifier, an update happened, or θ̂0 is already within
+        the data's resolution of the truth). A guess equal to the truth
+        (:func:`guess_is_truth`) is always said, with or without the identifier.
 
     Examples
     --------
@@ -130,6 +137,12 @@ def identifier_warnings(case: Case, events: Sequence[Mapping[str, Any]]) -> list
     >>> identifier_warnings(case, [])
     ['the identifier never updated θ̂: no identifier event in 10 s ...']
     """
+    if guess_is_truth(case):
+        return [
+            f"the initial guess θ̂0 equals the true θ of the unknown parameters {', '.join(case.unknown)} (to "
+            f"{TRUTH_RTOL:g} relative): the identifier had nothing to find, so this run shows no identification. "
+            "Give identifier.theta_hat0 a guess of your own"
+        ]
     if not case.identify or any(ev["changed"] for ev in events):
         return []
     if case.theta_true is not None:
@@ -151,3 +164,28 @@ def identifier_warnings(case: Case, events: Sequence[Mapping[str, Any]]) -> list
         f"the identifier never updated θ̂: {len(events)} identifier event(s), none changed it ({why}); θ̂ "
         "stayed θ̂0 throughout. A longer simulation.horizon, or a richer motion, gives it the data"
     ]
+
+
+def guess_is_truth(case: Case) -> bool:
+    """Whether θ̂0 equals the true θ in every unknown parameter (to :data:`TRUTH_RTOL` relative).
+
+    False when the truth is unknown (an FMU plant that does not declare it).
+
+    Parameters
+    ----------
+    case : Case
+        The run's case.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> guess_is_truth(load_scenario("pendulum").build())
+    False
+    >>> guess_is_truth(load_scenario("pendulum").replace("identifier.theta_hat0", "model").build())
+    True
+    """
+    if case.theta_true is None or not case.unknown:
+        return False
+    idx = [list(case.theta_names).index(n) for n in case.unknown]
+    guess, truth = np.asarray(case.theta_hat0, dtype=float)[idx], np.asarray(case.theta_true, dtype=float)[idx]
+    return bool(np.all(np.abs(guess - truth) <= TRUTH_RTOL * np.abs(truth)))

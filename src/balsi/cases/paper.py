@@ -55,7 +55,8 @@ def paper_theta_hat0(model: TwoLinkArm | None = None) -> np.ndarray:
         raise InvalidArgumentError(f"model: expected a TwoLinkArm (the paper's arm), got {type(model).__name__}")
     theta = model.base_parameters().copy()
     names = list(model.parameter_names)
-    for name, value in load_scenario("paper").identifier.theta_hat0.items():  # the one home of the guess
+    guess = load_scenario("paper").identifier.theta_hat0  # the one home of the guess (a table of values)
+    for name, value in ({} if isinstance(guess, str) else guess).items():
         theta[names.index(name)] = value
     return theta
 
@@ -162,7 +163,9 @@ def paper(
         chosen = [unknown] if isinstance(unknown, str) else list(unknown)
         changes["identifier.unknown"] = chosen
         # Known parameters are exact: the paper's guesses of the others are dropped.
-        changes["identifier.theta_hat0"] = {k: v for k, v in sc.identifier.theta_hat0.items() if k in chosen}
+        guess = sc.identifier.theta_hat0
+        changes["identifier.theta_hat0"] = guess if isinstance(guess, str) else {
+            k: v for k, v in guess.items() if k in chosen}
     if changes:
         sc = sc.replace(changes)
     if theta_hat0 is not None:

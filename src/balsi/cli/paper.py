@@ -92,7 +92,9 @@ def _settings(args: argparse.Namespace, sc: Any) -> list[tuple[str, Any]]:
             out.append((key, value))
             if key == "identifier.unknown":  # known parameters are exact: drop their guesses
                 names = [value] if isinstance(value, str) else list(value)
-                out.append(("identifier.theta_hat0", {k: v for k, v in sc.identifier.theta_hat0.items() if k in names}))
+                guess = sc.identifier.theta_hat0  # a table, or "model" (kept as it is)
+                out.append(("identifier.theta_hat0", guess if isinstance(guess, str) else
+                            {k: v for k, v in guess.items() if k in names}))
     spec = args.plant
     if spec in ("scenario", "python"):
         if args.fmu_step is not None or args.fmu_interface != "me":

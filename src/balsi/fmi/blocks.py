@@ -76,7 +76,7 @@ from ..core.events import StateEvent, TimedEvent
 from ..core.kernels import BlockKernel
 from .cosim_driver import SampledFMU
 from .instance import FMUInstance, numeric_variables, real_variables
-from .safety import ExtractedFMU, extract_fmu
+from .safety import ExtractedFMU, extract_fmu, list_problems
 
 __all__ = ["load", "FMUBlock", "ModelExchangeBlock", "CoSimulationBlock", "FMUImportWarning"]
 
@@ -872,7 +872,9 @@ def load(
     workdir : path-like, optional
         Where to unpack the FMU (default the system temporary folder).
     validate : bool
-        Refuse FMUs whose model description does not validate (default True).
+        Refuse FMUs whose model description does not validate (default True). With
+        False such an FMU (many tools' exports do not conform in details) is loaded, and
+        its problems are listed in one :class:`FMUImportWarning`.
     logging_on : bool
         Ask the FMU for debug messages (to the ``balsi.fmi`` logger).
 
@@ -918,7 +920,12 @@ def load(
     rename = {} if rename is None else rename
     if not isinstance(rename, Mapping):
         raise InvalidArgumentError(f"rename must be a mapping of FMU variable names to signal names, got {rename!r}")
+    if not isinstance(validate, bool):
+        raise InvalidArgumentError(f"validate must be True or False, got {validate!r}")
     fmu = extract_fmu(path, interface, workdir=workdir, validate=validate)
+    if fmu.problems:
+        warnings.warn(f"{fmu.path.name}: the model description does not validate, loaded anyway (validate=False): "
+                      f"{list_problems(fmu.problems)}", FMUImportWarning, stacklevel=2)
     try:
         md = fmu.model_description
         if interface == "cs":
@@ -937,7 +944,9 @@ def load(
     try:
         unknown = sorted(set(rename) - set(instance.variables))
         if unknown:
-            raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}")
+            signals = sorted(v.name for v in instance.variables.values() if v.causality in ("input", "output"))
+            raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}; its inputs and "
+                                       f"outputs are {signals}")
         if interface == "me":
             return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename))
         return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities, dict(rename))  # type: ignore[arg-type]

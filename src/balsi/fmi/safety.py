@@ -30,8 +30,8 @@ from typing import Any
 
 from ..core.errors import FMUError, InvalidArgumentError
 
-__all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "interface_summary", "MAX_SIZE", "MAX_MEMBERS",
-           "INTERFACES"]
+__all__ = ["ExtractedFMU", "extract_fmu", "opened_fmu", "check_members", "interface_summary", "list_problems",
+           "MAX_SIZE", "MAX_MEMBERS", "INTERFACES"]
 
 #: Largest total uncompressed size accepted (bytes).
 MAX_SIZE = 2 * 1024**3
@@ -61,6 +61,9 @@ class ExtractedFMU:
         The identifier of the requested interface (the library's name).
     library : pathlib.Path or None
         The shared library for this platform.
+    problems : tuple of str
+        What ``fmpy.validation.validate_fmu`` found when it was unpacked with
+        ``validate=False`` (empty otherwise: a strict unpack refuses such an FMU).
 
     Examples
     --------
@@ -76,6 +79,7 @@ class ExtractedFMU:
     interface: str | None
     model_identifier: str | None
     library: Path | None
+    problems: tuple[str, ...] = ()
     _finalizer: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -216,7 +220,8 @@ def extract_fmu(
         Folder in which the private extraction folder is created (default: the
         system's temporary folder).
     validate : bool
-        Run ``fmpy.validation.validate_fmu`` and refuse on any problem (default True).
+        Run ``fmpy.validation.validate_fmu`` and refuse on any problem (default True);
+        with False the problems are recorded in :attr:`ExtractedFMU.problems` instead.
     max_size, max_members : int
         Limits on the unpacked archive.
 
@@ -272,18 +277,16 @@ def _describe(path: Path, directory: Path, version: str, interface: str | None, 
     from fmpy.validation import validate_fmu
 
     where = str(path)
-    if validate:
-        problems = validate_fmu(str(directory))
-        if problems:
-            listed = "; ".join(str(p) for p in problems[:10])
-            more = f" (and {len(problems) - 10} more)" if len(problems) > 10 else ""
-            raise FMUError(f"{where}: the model description does not validate: {listed}{more}")
+    problems = tuple(str(p) for p in validate_fmu(str(directory)))
+    if validate and problems:
+        raise FMUError(f"{where}: the model description does not validate: {list_problems(problems)}; "
+                       "validate=False (plant.validate = false in a scenario) loads it with a warning")
     try:
         md = read_model_description(str(directory), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad XML
         raise FMUError(f"{where}: cannot read the model description: {exc}") from exc
     if interface is None:
-        return ExtractedFMU(path, directory, md, version, None, None, None)
+        return ExtractedFMU(path, directory, md, version, None, None, None, problems)
     kind = md.modelExchange if interface == "me" else md.coSimulation
     if kind is None:
         has = [INTERFACES[k] for k, v in (("me", md.modelExchange), ("cs", md.coSimulation)) if v is not None]
@@ -300,7 +303,19 @@ def _describe(path: Path, directory: Path, version: str, interface: str | None, 
             f"{where} has no binary for this platform: binaries/{platform}/{library.name} is missing; "
             f"binaries present for: {found or 'none'}{hint}"
         )
-    return ExtractedFMU(path, directory, md, version, interface, kind.modelIdentifier, library)
+    return ExtractedFMU(path, directory, md, version, interface, kind.modelIdentifier, library, problems)
+
+
+def list_problems(problems: tuple[str, ...] | list[str], limit: int = 10) -> str:
+    """The first ``limit`` validation problems on one line, and how many more there are.
+
+    Examples
+    --------
+    >>> list_problems(["a", "b", "c"], limit=2)
+    'a; b (and 1 more)'
+    """
+    listed = "; ".join(str(p) for p in problems[:limit])
+    return listed + (f" (and {len(problems) - limit} more)" if len(problems) > limit else "")
 
 
 @contextlib.contextmanager

@@ -33,6 +33,8 @@ from ..identify.resolution import Resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
+from .guesses import initial_estimate
+from .signals import plant_rename, rename_block_signals
 from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
 
 __all__ = ["build_case", "make_model", "make_plant", "call_factory", "is_builtin_factory", "code_keys",
@@ -290,19 +292,39 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
         if spec.start_values:
             kwargs["start_values"] = dict(spec.start_values)
+        if spec.signals:
+            kwargs["rename"] = _fmu_rename(spec, path, model)
         try:
-            return load(path, spec.interface, name=PLANT, **kwargs)
+            return load(path, spec.interface, name=PLANT, validate=spec.validate, **kwargs)
         except BalsiError as exc:
             raise ScenarioError(f"plant.fmu: {exc}") from exc
     obj = make_model(spec, "plant", trust=trust) if plant_object is None else plant_object
     if isinstance(obj, EulerLagrangeModel):
+        if spec.signals:
+            raise ScenarioError(f"plant.signals: applies to an FMU or a factory's block, not to a plant.{spec.kind} "
+                                "model (its signals are balsi's already)")
         return obj.plant(name=PLANT)
     if isinstance(obj, ct.InputOutputSystem):
-        return obj
+        return rename_block_signals(obj, spec.signals, model.signals) if spec.signals else obj
     raise ScenarioError(
         f"plant.factory: expected the factory to return an EulerLagrangeModel or a python-control "
         f"block, got {type(obj).__name__}"
     )
+
+
+def _fmu_rename(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> dict[str, str]:
+    """``plant.signals`` checked against the FMU's declared variables (its binary is not loaded)."""
+    from ..fmi.safety import extract_fmu
+
+    try:
+        with extract_fmu(path, None, validate=False) as probe:
+            variables = list(probe.model_description.modelVariables)
+    except BalsiError as exc:
+        raise ScenarioError(f"plant.fmu: {exc}") from exc
+    inputs = [v.name for v in variables if v.causality == "input"]
+    outputs = [v.name for v in variables if v.causality == "output"]
+    others = [v.name for v in variables if v.causality not in ("input", "output")]
+    return plant_rename(spec.signals, model.signals, inputs, outputs, path.name, others)
 
 
 def _vector(values: tuple[float, ...], key: str, n: int, default: float = 0.0) -> np.ndarray:
@@ -430,7 +452,9 @@ def _plant(sc: Scenario, plant: Any, model: EulerLagrangeModel, plant_object: An
     missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
     missing += [s for s in sig["tau"] if s not in plant.input_labels]
     if missing:
-        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing}")
+        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing} (its inputs are "
+                            f"{list(plant.input_labels)}, its outputs {list(plant.output_labels)}); map them with "
+                            "plant.signals = {{ tau1 = \"INPUT\", q1 = \"OUTPUT\", ... }}")
     theta_true = None
     if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
         theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
@@ -449,16 +473,7 @@ def _estimates(sc: Scenario, model: EulerLagrangeModel) -> tuple[tuple[str, ...]
         if p not in names:
             raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
     unknown = tuple(p for p in names if p in unknown)  # in θ's order
-    theta_hat0 = np.asarray(model.base_parameters(), dtype=float).copy()
-    for p, value in ident.theta_hat0.items():
-        if p not in names:
-            raise ScenarioError(f"identifier.theta_hat0.{p}: unknown parameter; expected one of {', '.join(names)}")
-        if p not in unknown:
-            raise ScenarioError(
-                f"identifier.theta_hat0.{p}: {p} is known (not in identifier.unknown); it takes the model's value"
-            )
-        theta_hat0[names.index(p)] = value
-    return unknown, theta_hat0
+    return unknown, initial_estimate(ident.theta_hat0, model, unknown)
 
 
 def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_hat0: np.ndarray,
@@ -488,7 +503,11 @@ def _start_and_grid(sc: Scenario, system: Any, plant: Any,
     n, sig = model.n_dof, model.signals
     x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
     if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
-        plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+        try:
+            plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+        except InvalidArgumentError as exc:  # e.g. an output the FMU calculates, not a state it starts from
+            raise ScenarioError(f"initial: the plant cannot start there: {exc} (plant.signals should map the "
+                                "angles and rates to outputs the FMU starts from, such as its states)") from exc
     plant_x0 = {plant.name: x_plant} if plant.nstates == 2 * n else {}
     x0 = initial_state(system, plant_x0)
     sim = sc.simulation

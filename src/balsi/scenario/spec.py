@@ -167,6 +167,14 @@ class PlantSpec(ModelSpec):
         The true θ of an FMU plant, which balsi cannot compute: ``"model"`` (the FMU's
         parameters are the identification model's) or ``{name: value}`` for every
         parameter. None: unknown.
+    signals : FrozenDict
+        ``{balsi signal: plant variable}`` for an FMU or a factory's block whose inputs and
+        outputs have other names (``{"tau1": "M_A", "q1": "phiA", "qd1": "wA"}``); a balsi
+        signal not listed must exist under its own name. FMU inputs not mapped keep their
+        start values.
+    validate : bool
+        Refuse an FMU whose model description does not conform to the standard (True), or
+        load it with the problems listed in one warning (False).
 
     Examples
     --------
@@ -179,6 +187,8 @@ class PlantSpec(ModelSpec):
     step: float | None = None
     start_values: FrozenDict = field(default_factory=FrozenDict)
     theta_true: str | FrozenDict | None = None
+    signals: FrozenDict = field(default_factory=FrozenDict)
+    validate: bool = True
 
 
 @dataclass(frozen=True)
@@ -245,9 +255,12 @@ class IdentifierSpec:
     unknown : tuple of str, optional
         Estimated parameters (None: all); the others are known and take the
         identification model's value.
-    theta_hat0 : FrozenDict
-        Initial estimate of unknown parameters by name; an unknown parameter not listed
-        starts at the identification model's value.
+    theta_hat0 : FrozenDict or str
+        Initial estimate of every unknown parameter by name (leaving one out is an
+        error), or ``"model"`` to start at the identification model's values. On a
+        rigid-body model a body's guess may be given in physical form,
+        ``{body: {mass, com, inertia}}`` (inertia about the centre of mass, as a payload
+        is given), for every base parameter that combines only that body's parameters.
     parameter_set : {"whole", "two_link_consistent", "consistent", "box"}
         Θ: the whole space, the two-link arm's physically consistent set, the physically
         consistent set of a URDF robot (pseudo-inertia LMIs), or a box.
@@ -281,7 +294,7 @@ class IdentifierSpec:
     """
 
     unknown: tuple[str, ...] | None = None
-    theta_hat0: FrozenDict = field(default_factory=FrozenDict)
+    theta_hat0: FrozenDict | str = field(default_factory=FrozenDict)
     parameter_set: str = "whole"
     set_margin: float | None = None
     bounds: FrozenDict = field(default_factory=FrozenDict)

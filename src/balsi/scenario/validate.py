@@ -33,7 +33,7 @@ from .spec import (
     SimulationSpec,
 )
 
-__all__ = ["scenario_from_doc", "doc_from_scenario", "get_key", "replace_keys", "NO_PERIOD", "show"]
+__all__ = ["scenario_from_doc", "doc_from_scenario", "get_key", "replace_keys", "NO_PERIOD", "MODEL_GUESS", "show"]
 
 #: The TOML spelling of "no periodic update" (None in Python).
 NO_PERIOD = "none"
@@ -46,6 +46,11 @@ _FACTORY = re.compile(
     r"^(?P<module>[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*|.+\.py):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$"
 )
 _SOURCE_KINDS = ("model", "factory", "urdf")
+_SIGNAL = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+#: The TOML spelling of "start at the identification model's values" (``identifier.theta_hat0``).
+MODEL_GUESS = "model"
+#: The keys of a body's guess in physical form, as a payload is given.
+_BODY_GUESS_KEYS = ("mass", "com", "inertia")
 _REFERENCE_KEYS = {
     "constant": ("q_des",),
     "sinusoid": ("amplitude", "frequency", "phase", "offset"),
@@ -269,7 +274,9 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
             raise _fail(f"{key}.factory", '"package.module:function" (or "path/to/file.py:function")', text)
         if match.group("module").endswith(".py"):
             text = _path(match.group("module"), f"{key}.factory", base_dir) + ":" + match.group("attr")
-        params = {k: v for k, v in table.items() if k != "factory"}
+        params = {k: v for k, v in table.items() if k != "factory" and not (plant and k == "signals")}
+        if plant and "signals" in table:
+            return PlantSpec(factory=text, parameters=_freeze(params), signals=_signals(table["signals"], key))
         return cls(factory=text, parameters=_freeze(params))
     if kind == "urdf":
         _reject_unknown(table, key, ["urdf", "gravity", "locked_joints", "payload", "estimate"])
@@ -287,7 +294,7 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
         text = _string(table["urdf"], f"{key}.urdf")
         urdf = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.urdf", base_dir)
         return cls(urdf=urdf, gravity=gravity, locked_joints=locked, payload=payload, estimate=estimate)
-    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true"])
+    _reject_unknown(table, key, ["fmu", "interface", "step", "start_values", "theta_true", "signals", "validate"])
     text = _string(table["fmu"], f"{key}.fmu")
     fmu = text if text.startswith(BUILTIN_PREFIX) else _path(text, f"{key}.fmu", base_dir)
     interface = _string(table.get("interface", "me"), f"{key}.interface", ("me", "cs"))
@@ -307,7 +314,27 @@ def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelS
             if isinstance(value, Mapping) else None
         if truth is None:
             raise _fail(f"{key}.theta_true", '"model" or a table of every parameter\'s true value', value)
-    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start), theta_true=truth)
+    signals = _signals(table.get("signals", {}), key)
+    validate = _boolean(table.get("validate", True), f"{key}.validate")
+    return PlantSpec(fmu=fmu, interface=interface, step=step, start_values=FrozenDict(start), theta_true=truth,
+                     signals=signals, validate=validate)
+
+
+def _signals(raw: Any, key: str) -> FrozenDict:
+    """``{balsi signal: plant variable}``: names on both sides, no plant variable twice."""
+    key = f"{key}.signals"
+    table = _table(raw, key)
+    seen: dict[str, str] = {}
+    for name, target in table.items():
+        if not _SIGNAL.match(name):
+            raise _fail(f"{key}.{name}", "a balsi signal name (tau1, q1, qd1, ...) as the key", name)
+        if not isinstance(target, str) or not target:
+            raise _fail(f"{key}.{name}", "the name of a plant variable (a non-empty string)", target)
+        if target in seen:
+            raise ScenarioError(f"{key}.{name}: {show(target)} is already the plant variable of {key}.{seen[target]}; "
+                                "each plant variable carries one balsi signal")
+        seen[target] = name
+    return FrozenDict(table)
 
 
 def _payload(raw: Any, key: str) -> FrozenDict:
@@ -322,19 +349,49 @@ def _payload(raw: Any, key: str) -> FrozenDict:
     if len(com) != 3:
         raise _fail(f"{key}.com", "3 numbers", table["com"])
     out["com"] = com
-    inertia = table["inertia"]
-    if isinstance(inertia, list) and inertia and all(isinstance(r, list) for r in inertia):
-        rows = tuple(_vector(r, f"{key}.inertia[{i}]") for i, r in enumerate(inertia))
-        if len(rows) != 3 or any(len(r) != 3 for r in rows):
-            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
-        out["inertia"] = rows
-    else:
-        diag = _vector(inertia, f"{key}.inertia")
-        if len(diag) != 3:
-            raise _fail(f"{key}.inertia", "3 diagonal values or a 3x3 matrix", inertia)
-        out["inertia"] = diag
+    out["inertia"] = _inertia(table["inertia"], f"{key}.inertia")
     if "name" in table:
         out["name"] = _string(table["name"], f"{key}.name")
+    return FrozenDict(out)
+
+
+def _inertia(inertia: Any, key: str) -> tuple[Any, ...]:
+    """3 diagonal values or a 3x3 matrix (rows)."""
+    if isinstance(inertia, list) and inertia and all(isinstance(r, list) for r in inertia):
+        rows = tuple(_vector(r, f"{key}[{i}]") for i, r in enumerate(inertia))
+        if len(rows) != 3 or any(len(r) != 3 for r in rows):
+            raise _fail(key, "3 diagonal values or a 3x3 matrix", inertia)
+        return rows
+    diag = _vector(inertia, key)
+    if len(diag) != 3:
+        raise _fail(key, "3 diagonal values or a 3x3 matrix", inertia)
+    return diag
+
+
+def _guess(value: Any, key: str) -> FrozenDict | str:
+    """``identifier.theta_hat0``: ``"model"``, or numbers by parameter and bodies in physical form."""
+    if isinstance(value, str):
+        if value != MODEL_GUESS:
+            raise _fail(key, f'a table of initial estimates or "{MODEL_GUESS}" (start at the model\'s values)', value)
+        return value
+    if not isinstance(value, Mapping):
+        raise _fail(key, f'a table of initial estimates or "{MODEL_GUESS}" (start at the model\'s values)', value)
+    out: dict[str, Any] = {}
+    for name, v in value.items():
+        if not isinstance(v, Mapping):
+            out[name] = _number(v, f"{key}.{name}")
+            continue
+        where = f"{key}.{name}"
+        _reject_unknown(v, where, list(_BODY_GUESS_KEYS))
+        for req in _BODY_GUESS_KEYS:
+            if req not in v:
+                raise ScenarioError(f"{where}.{req}: missing required key (a body's guess is its mass, centre of "
+                                    "mass and inertia about the centre of mass)")
+        com = _vector(v["com"], f"{where}.com")
+        if len(com) != 3:
+            raise _fail(f"{where}.com", "3 numbers", v["com"])
+        out[name] = FrozenDict({"mass": _number(v["mass"], f"{where}.mass", low="positive"), "com": com,
+                                "inertia": _inertia(v["inertia"], f"{where}.inertia")})
     return FrozenDict(out)
 
 
@@ -370,7 +427,7 @@ def _identifier(raw: Any) -> IdentifierSpec:
     _reject_unknown(table, key, allowed)
     checks: dict[str, Callable[[Any, str], Any]] = {
         "unknown": _names,
-        "theta_hat0": _number_table,
+        "theta_hat0": _guess,
         "parameter_set": lambda v, k: _string(v, k, _PARAMETER_SETS),
         "set_margin": lambda v, k: _number(v, k, low="non-negative"),
         "bounds": _bounds,
@@ -588,6 +645,10 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
             out["start_values"] = _doc_value(spec.start_values)
         if spec.theta_true is not None:
             out["theta_true"] = _doc_value(spec.theta_true)
+        if spec.signals:
+            out["signals"] = dict(spec.signals)
+        if not spec.validate:
+            out["validate"] = False
         return out
     if kind == "urdf":
         out = {"urdf": spec.urdf}
@@ -612,6 +673,8 @@ def _source_doc(spec: ModelSpec) -> dict[str, Any]:
                 out[f.name] = float(out[f.name])
         return out
     out.update(_doc_value(spec.parameters))
+    if isinstance(spec, PlantSpec) and spec.signals:
+        out["signals"] = dict(spec.signals)
     return out
 
 
