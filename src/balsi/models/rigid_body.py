@@ -589,7 +589,8 @@ class RigidBodyModel(EulerLagrangeModel):
         return out
 
     def _std_torque(self, model: Any, data: Any, qp: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a))
+        # reshaped: pinocchio returns a one-joint robot's 1 x p regressor as a vector
+        Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a)).reshape(self.n_dof, -1)
         if not self._payload_maps:
             return Y
         extra = [Y[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps]
