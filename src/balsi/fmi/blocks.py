@@ -45,9 +45,9 @@ time and the result holds everything up to it; its event record carries
     Extra held states ``comm_t0`` and ``comm_count`` give t_k without accumulating
     rounding.
 
-Signals: the block's inputs are the FMU's scalar real inputs (other inputs keep their
-start values, with an :class:`FMUImportWarning`); its outputs are the scalar numeric
-outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
+Signals: the block's inputs are the FMU's scalar real inputs, or those ``inputs=`` names
+(other inputs keep their start values; non-real ones with an :class:`FMUImportWarning`);
+its outputs are the scalar numeric outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
 FMU's variable names with ``.`` replaced by ``_`` (python-control forbids dots), or
 as given by ``rename``; ``block.signal_map`` maps them back.
 
@@ -421,6 +421,8 @@ class ModelExchangeBlock(FMUBlock):
         Tolerance passed at initialisation.
     rename : mapping
         FMU variable name to signal name.
+    driven : sequence of str, optional
+        The FMU inputs that become block inputs (default: every scalar real input).
 
     Examples
     --------
@@ -436,10 +438,11 @@ class ModelExchangeBlock(FMUBlock):
         start_values: Mapping[str, Any] | None,
         tolerance: float | None,
         rename: Mapping[str, str],
+        driven: Sequence[str] | None = None,
     ) -> None:
         inst = res.instance
         md = res.fmu.model_description
-        inputs, other_in = real_variables(md, "input")
+        inputs, other_in = _block_inputs(md, driven)
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
         state_vars = [d.variable.derivative for d in md.derivatives]
@@ -623,6 +626,8 @@ class CoSimulationBlock(FMUBlock):
         Priorities of the ``publish`` and ``step`` events.
     rename : mapping
         FMU variable name to signal name.
+    driven : sequence of str, optional
+        The FMU inputs that become block inputs (default: every scalar real input).
 
     Examples
     --------
@@ -640,10 +645,11 @@ class CoSimulationBlock(FMUBlock):
         step: float,
         priorities: tuple[int, int],
         rename: Mapping[str, str],
+        driven: Sequence[str] | None = None,
     ) -> None:
         inst = res.instance
         md = res.fmu.model_description
-        inputs, other_in = real_variables(md, "input")
+        inputs, other_in = _block_inputs(md, driven)
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
         self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
@@ -803,6 +809,15 @@ def _map(inputs: Sequence[Any], outputs: Sequence[Any], states: Sequence[Any], r
     return out
 
 
+def _block_inputs(md: Any, driven: Sequence[str] | None) -> tuple[list[Any], list[Any]]:
+    """(the inputs the block drives, the non-real ones it cannot): scalar real inputs, or those of
+    ``driven``; the other real inputs keep their start values, as asked."""
+    inputs, other = real_variables(md, "input")
+    if driven is None:
+        return inputs, other
+    return [v for v in inputs if v.name in driven], other
+
+
 def _indicator_names(md: Any, nz: int) -> list[str]:
     names = []
     for k in range(nz):
@@ -824,6 +839,18 @@ def _warn_unused(fmu: ExtractedFMU, other_in: list[Any], other_out: list[Any]) -
         )
 
 
+def _check_driven(inputs: Sequence[str] | None, md: Any, where: str) -> list[str] | None:
+    if inputs is None:
+        return None
+    real = [v.name for v in real_variables(md, "input")[0]]
+    if isinstance(inputs, str) or not all(isinstance(n, str) for n in inputs):
+        raise InvalidArgumentError(f"inputs must be a list of FMU input names, got {inputs!r}")
+    wrong = [n for n in inputs if n not in real]
+    if wrong:
+        raise InvalidArgumentError(f"inputs: {where} has no scalar real inputs {wrong}; its inputs are {real}")
+    return list(inputs)
+
+
 def load(
     path: str | os.PathLike[str],
     interface: str = "me",
@@ -834,6 +861,7 @@ def load(
     tolerance: float | None = None,
     priorities: tuple[int, int] = (-1000, 1000),
     rename: Mapping[str, str] | None = None,
+    inputs: Sequence[str] | None = None,
     workdir: str | os.PathLike[str] | None = None,
     validate: bool = True,
     logging_on: bool = False,
@@ -869,6 +897,10 @@ def load(
         connect an FMU by name to other blocks). Other names are kept, with ``.``
         replaced by ``_`` (python-control signal names cannot contain dots);
         ``block.signal_map`` gives the correspondence.
+    inputs : sequence of str, optional
+        FMU input variables that become block inputs (default: every scalar real input).
+        The others keep their start values (``start_values`` or the FMU's own): an input
+        of a block left unconnected in a diagram would be driven with 0 instead.
     workdir : path-like, optional
         Where to unpack the FMU (default the system temporary folder).
     validate : bool
@@ -947,9 +979,11 @@ def load(
             signals = sorted(v.name for v in instance.variables.values() if v.causality in ("input", "output"))
             raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}; its inputs and "
                                        f"outputs are {signals}")
+        driven = _check_driven(inputs, md, fmu.path.name)
         if interface == "me":
-            return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename))
-        return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities, dict(rename))  # type: ignore[arg-type]
+            return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename), driven)
+        return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities,  # type: ignore[arg-type]
+                                 dict(rename), driven)
     except BalsiError:
         res.close()
         raise

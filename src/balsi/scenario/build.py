@@ -292,8 +292,7 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
         kwargs: dict[str, Any] = {"step": spec.step} if spec.interface == "cs" else {}
         if spec.start_values:
             kwargs["start_values"] = dict(spec.start_values)
-        if spec.signals:
-            kwargs["rename"] = _fmu_rename(spec, path, model)
+        kwargs["rename"], kwargs["inputs"] = _fmu_wiring(spec, path, model)
         try:
             return load(path, spec.interface, name=PLANT, validate=spec.validate, **kwargs)
         except BalsiError as exc:
@@ -312,8 +311,11 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
     )
 
 
-def _fmu_rename(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> dict[str, str]:
-    """``plant.signals`` checked against the FMU's declared variables (its binary is not loaded)."""
+def _fmu_wiring(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> tuple[dict[str, str], list[str]]:
+    """``plant.signals`` checked against the FMU's declared variables (its binary is not loaded),
+    as ``load``'s ``rename``, and the inputs the diagram drives: the torques only, so that the
+    FMU's other inputs keep their start values (an unconnected block input would be 0)."""
+    from ..fmi.instance import is_real
     from ..fmi.safety import extract_fmu
 
     try:
@@ -322,9 +324,15 @@ def _fmu_rename(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> dict[
     except BalsiError as exc:
         raise ScenarioError(f"plant.fmu: {exc}") from exc
     inputs = [v.name for v in variables if v.causality == "input"]
-    outputs = [v.name for v in variables if v.causality == "output"]
-    others = [v.name for v in variables if v.causality not in ("input", "output")]
-    return plant_rename(spec.signals, model.signals, inputs, outputs, path.name, others)
+    rename: dict[str, str] = {}
+    if spec.signals:
+        outputs = [v.name for v in variables if v.causality == "output"]
+        others = [v.name for v in variables if v.causality not in ("input", "output")]
+        rename = plant_rename(spec.signals, model.signals, inputs, outputs, path.name, others)
+    torques = set(model.signals["tau"])
+    driven = [v.name for v in variables
+              if v.causality == "input" and is_real(v) and rename.get(v.name, v.name) in torques]
+    return rename, driven
 
 
 def _vector(values: tuple[float, ...], key: str, n: int, default: float = 0.0) -> np.ndarray:

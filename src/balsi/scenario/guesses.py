@@ -67,7 +67,9 @@ def _body_guesses(bodies: Mapping[str, Any], model: EulerLagrangeModel, names: S
     robot: Any = model  # a RigidBodyModel, known by what it has (importing it needs the optional pinocchio)
     K = np.asarray(robot.base_matrix())
     std = list(robot.standard_parameter_names)
-    owner = [s.rpartition(".")[0] for s in std]
+    prefix = [s.rpartition(".")[0] for s in std]
+    # A body has ten standard parameters; the others (a joint's friction, armature) belong to none.
+    owner = [b if prefix.count(b) == 10 else "" for b in prefix]
     pi = np.zeros(len(std))
     covered = np.zeros(len(std), dtype=bool)
     for body, guess in bodies.items():
