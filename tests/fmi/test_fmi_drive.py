@@ -110,8 +110,9 @@ def _identified(case, res) -> dict[str, float]:
 
 
 def _assert_tracks(res) -> None:
+    """The error's last quarter is small beside its first (before the first update, at t = 2 s)."""
     e, t = np.abs(res.output("e_q1")), res.t
-    first, last = e[t < 2.0].max(), e[t >= 6.0].max()
+    first, last = e[t < 2.0].max(), e[t >= 0.75 * t[-1]].max()
     assert last < 0.01 and last < 0.05 * first, (first, last)
 
 
@@ -126,11 +127,17 @@ def test_a_scenario_wired_by_signals_identifies_the_drive_fmu(drive, tmp_path):
     _assert_tracks(res)
 
 
+@pytest.fixture(scope="module")
+def cs_run(drive, tmp_path_factory):
+    """The co-simulation loop (FMI 3.0, h = 1e-3), simulated once for the tests below."""
+    sc = drive_scenario(drive["3.0"], tmp_path_factory.mktemp("cs"), interface='"cs"', step="1e-3")
+    case = sc.replace({"simulation.horizon": 6.0, "simulation.output_step": 0.05}).build()
+    return case, balsi.simulate(case)
+
+
 @pytest.mark.slow
-def test_the_co_simulation_drive_tracks_and_identifies_to_the_hold_error(drive, tmp_path):
-    sc = drive_scenario(drive["3.0"], tmp_path, interface='"cs"', step="1e-3")
-    case = sc.build()
-    res = balsi.simulate(case)
+def test_the_co_simulation_drive_tracks_and_identifies_to_the_hold_error(cs_run):
+    case, res = cs_run
     got = _identified(case, res)
     # The FMU holds the torque over each step h = 1e-3; balsi's identifier integrates the continuous
     # one: the estimates are off by O(h) (measured: 1.9e-3 and 2.6e-3 relative).
@@ -141,10 +148,8 @@ def test_the_co_simulation_drive_tracks_and_identifies_to_the_hold_error(drive, 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="the identifier integrates the continuous torque, the co-simulation FMU "
                    "applies the held one (issue 20 item 3, branch csexact)")
-def test_the_co_simulation_drive_identifies_to_1e_4(drive, tmp_path):
-    sc = drive_scenario(drive["3.0"], tmp_path, interface='"cs"', step="1e-3")
-    case = sc.build()
-    got = _identified(case, balsi.simulate(case))
+def test_the_co_simulation_drive_identifies_to_1e_4(cs_run):
+    got = _identified(*cs_run)
     assert got["shaft_Izz"] == pytest.approx(J, rel=1e-4) and got["drive_fv"] == pytest.approx(D, rel=1e-4)
 
 
