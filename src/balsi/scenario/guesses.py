@@ -84,8 +84,8 @@ def _body_guesses(bodies: Mapping[str, Any], model: EulerLagrangeModel, names: S
     for i, name in enumerate(names):
         involved = np.flatnonzero(K[i])
         hit = covered[involved]
-        if not hit.any():
-            continue
+        if name not in unknown or not hit.any():
+            continue  # a known parameter takes the model's value whatever the guesses
         if not hit.all():
             guessed = sorted({owner[j] for j in involved[hit]})
             missing = sorted({owner[j] or std[j] for j in involved[~hit]})
@@ -93,8 +93,7 @@ def _body_guesses(bodies: Mapping[str, Any], model: EulerLagrangeModel, names: S
                 f"{KEY}.{guessed[0]}: base parameter {name} combines {', '.join(guessed)} with {', '.join(missing)}; "
                 f"guess those bodies too, or give {name} by value"
             )
-        if name in unknown:
-            out[name] = float(K[i, involved] @ pi[involved])
+        out[name] = float(K[i, involved] @ pi[involved])
     for body in bodies:
         own = {j for j, b in enumerate(owner) if b == body}
         if not any(name in out and own & set(np.flatnonzero(K[i])) for i, name in enumerate(names)):
