@@ -1,4 +1,4 @@
-"""``balsi fmu``: build the plant FMUs, export the adaptive controller, check an FMU."""
+"""``balsi fmu``: build the plant FMUs, export the adaptive controller, check and describe an FMU."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
+from .fmu_describe import register_describe
 from .options import add_overwrite_argument, floats, gain, names, output_folder
 
 __all__ = ["register", "run_build", "run_export", "run_export_loop", "run_check"]
@@ -202,6 +203,7 @@ def register(sub: Any) -> None:
     c.add_argument("--load", action="store_true",
                    help="also load the FMU and instantiate it (runs its shared library's code)")
     c.set_defaults(func=run_check)
+    register_describe(actions)
 
 
 def _report(results: list[Any], quiet: bool) -> None:

@@ -12,7 +12,8 @@ from ..core.errors import BalsiError
 __all__ = ["main", "build_parser"]
 
 #: Modules of ``balsi.cli`` that each register one sub-command with ``register(subparsers)``.
-COMMAND_MODULES = ("run", "scenarios", "paper", "tune", "compare", "sweep", "linearise", "fmu", "animate", "report")
+COMMAND_MODULES = ("run", "scenarios", "paper", "tune", "compare", "sweep", "linearise", "fmu", "robot", "animate",
+                   "report")
 
 
 def build_parser() -> argparse.ArgumentParser:
