@@ -57,12 +57,14 @@ def _floats(text: str | None, default: list[float]) -> list[float]:
     return [float(v) for v in text.split()] if text else default
 
 
+def _attributes(el: ET.Element, keys: tuple[str, ...]) -> dict[str, float]:
+    return {k: float(text) for k in keys if (text := el.get(k)) is not None}
+
+
 def _joint(el: ET.Element) -> dict[str, Any]:
     limit, dynamics, axis = el.find("limit"), el.find("dynamics"), el.find("axis")
-    lim = None if limit is None else {k: float(limit.get(k)) for k in ("lower", "upper", "effort", "velocity")
-                                      if limit.get(k) is not None}
-    dyn = None if dynamics is None else {k: float(dynamics.get(k)) for k in ("damping", "friction")
-                                         if dynamics.get(k) is not None}
+    lim = None if limit is None else _attributes(limit, ("lower", "upper", "effort", "velocity"))
+    dyn = None if dynamics is None else _attributes(dynamics, ("damping", "friction"))
     parent, child = el.find("parent"), el.find("child")
     return {"name": el.get("name"), "type": el.get("type"),
             "parent": None if parent is None else parent.get("link"),
