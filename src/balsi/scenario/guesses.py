@@ -21,12 +21,13 @@ import numpy as np
 
 from ..core.errors import ScenarioError
 from ..models.euler_lagrange import EulerLagrangeModel
-from .validate import MODEL_GUESS
 
-__all__ = ["initial_estimate", "body_standard_parameters", "KEY"]
+__all__ = ["initial_estimate", "body_standard_parameters", "KEY", "MODEL_GUESS"]
 
 #: The scenario key of the guess.
 KEY = "identifier.theta_hat0"
+#: The TOML spelling of "start at the identification model's values".
+MODEL_GUESS = "model"
 
 
 def body_standard_parameters(guess: Mapping[str, Any]) -> np.ndarray:

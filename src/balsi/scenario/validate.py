@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.errors import InvalidArgumentError, ScenarioError
 from ..identify.update import FALLBACKS
+from .guesses import MODEL_GUESS
 from .spec import (
     BUILTIN_PREFIX,
     SECTIONS,
@@ -47,8 +48,6 @@ _FACTORY = re.compile(
 )
 _SOURCE_KINDS = ("model", "factory", "urdf")
 _SIGNAL = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-#: The TOML spelling of "start at the identification model's values" (``identifier.theta_hat0``).
-MODEL_GUESS = "model"
 #: The keys of a body's guess in physical form, as a payload is given.
 _BODY_GUESS_KEYS = ("mass", "com", "inertia")
 _REFERENCE_KEYS = {
