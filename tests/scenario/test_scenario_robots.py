@@ -62,3 +62,76 @@ def test_robot_scenario_errors_name_the_key():
         load_scenario("pendulum").replace("identifier.parameter_set", "consistent").build()
     with pytest.raises(ScenarioError, match=r"^identifier\.set_margin: applies to"):
         load_scenario("pendulum").replace("identifier.set_margin", 0.1)
+
+
+# -- ur5-payload-friction ---------------------------------------------------------------------
+
+UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
+              "wrist_3_joint")
+# The friction the scenario file declares, restated: [N*m*s/rad], [N*m].
+UR5_FRICTION = {"shoulder_pan_joint": (2.0, 3.0), "shoulder_lift_joint": (2.0, 3.0), "elbow_joint": (1.5, 2.0),
+                "wrist_1_joint": (0.5, 0.8), "wrist_2_joint": (0.5, 0.8), "wrist_3_joint": (0.3, 0.5)}
+
+
+def _friction_truth():
+    return {f"{j}_fv": v for j, (v, _) in UR5_FRICTION.items()} | {f"{j}_fc": c for j, (_, c) in UR5_FRICTION.items()}
+
+
+def test_ur5_payload_friction_estimates_the_payload_and_every_joints_friction_from_a_wrong_guess():
+    case = load_scenario("ur5-payload-friction").build()
+    payload = tuple(f"payload_{s}" for s in ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"))
+    friction = tuple(f"{j}_fv" for j in UR5_JOINTS) + tuple(f"{j}_fc" for j in UR5_JOINTS)
+    assert case.unknown == payload + friction
+    assert isinstance(case.estimator_block.parameter_set, PhysicallyConsistentSet)
+    truth = dict(zip(case.theta_names, case.theta_true))
+    guess = dict(zip(case.theta_names, case.theta_hat0))
+    for name, value in _friction_truth().items():
+        assert truth[name] == value
+        assert guess[name] == pytest.approx(0.5 * value)  # half the truth
+    assert (truth["payload_m"], guess["payload_m"]) == (2.0, 0.25)
+    # The links are known: every other parameter starts at the truth.
+    assert all(guess[n] == truth[n] for n in case.theta_names if n not in case.unknown)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_ur5_payload_friction_identifies_friction_and_payload_on_both_backends(backend):
+    """The trigger's short batch resolves 13 of the 22 directions, the first period 21, the second
+    (4.06 s) all: payload and friction to 1e-8 of the values the scenario declares."""
+    case = (load_scenario("ur5-payload-friction").replace("simulation.horizon", 4.5)
+            .replace("simulation.backend", backend).build())
+    res = balsi.simulate(case)
+    assert [ev.kind for ev in res.events] == ["trigger", "period", "period"]
+    assert res.events[-1].info["rank"] == len(case.unknown) == 22
+    estimate = dict(zip(case.unknown, _estimates(res, case)))
+    for name, value in _friction_truth().items():
+        assert estimate[name] == pytest.approx(value, rel=1e-8), name
+    payload = [estimate[f"payload_{s}"] for s in ("m", "mx", "my", "mz")]
+    np.testing.assert_allclose(payload, [2.0, 0.02, 0.0, 0.1], rtol=0, atol=1e-8)
+    truth = np.array([case.theta_true[case.theta_names.index(n)] for n in case.unknown])
+    assert np.linalg.norm(_estimates(res, case) - truth) < 1e-8 * np.linalg.norm(truth)
+    assert case.estimator_block.parameter_set.contains(res.events[-1].info["theta_after"])
+
+
+@pytest.mark.slow
+def test_ur5_payload_friction_with_noise_and_the_relaxed_update_stays_bounded():
+    """The documented noisy variant (0.1 mrad, 1 mrad/s RMS, relaxed update). Measured in 6 s: the
+    estimate error falls from 3.1 to 2.6 and stays in the consistent set, but only 3 to 8 of the 22
+    directions clear the noise floor, and the regulation error is still about 1 rad: bounded, not small."""
+    sc = load_scenario("ur5-payload-friction")
+    for key, value in (("noise.angle", 1e-4), ("noise.rate", 1e-3), ("identifier.update", "relaxed"),
+                       ("simulation.horizon", 4.5)):
+        sc = sc.replace(key, value)
+    case = sc.build()
+    res = balsi.simulate(case)
+    truth = np.array([case.theta_true[case.theta_names.index(n)] for n in case.unknown])
+    start = np.linalg.norm(np.asarray(case.theta_hat0)[[case.theta_names.index(n) for n in case.unknown]] - truth)
+    assert res.events, "the identifier never updated"
+    for ev in res.events:
+        theta = np.asarray(ev.info["theta_after"])
+        assert np.all(np.isfinite(theta))
+        assert case.estimator_block.parameter_set.contains(theta, tol=1e-7)
+    error = np.linalg.norm(_estimates(res, case) - truth)
+    assert error < start
+    e_q = [n for n in res.output_labels if n.startswith("e_q") and not n.startswith("e_qd")]
+    assert max(np.abs(res.output(n)).max() for n in e_q) < 2.0
