@@ -110,7 +110,8 @@ def test_run_paper_fmu(tmp_path, monkeypatch):
 
 def test_every_builtin_is_covered_by_a_run_test():
     # paper, paper-fmu and pendulum here; the robots in test_scenario_robots.py.
-    assert set(builtin_scenarios()) == {"paper", "paper-fmu", "pendulum", "three-link", "ur5-payload"}
+    assert set(builtin_scenarios()) == {"paper", "paper-fmu", "pendulum", "three-link", "ur5-payload",
+                                         "ur5-payload-friction"}
 
 
 FACTORY = '''

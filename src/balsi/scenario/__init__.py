@@ -2,7 +2,7 @@
 
 >>> from balsi.scenario import load_scenario, builtin_scenarios
 >>> sorted(builtin_scenarios())
-['paper', 'paper-fmu', 'pendulum', 'three-link', 'ur5-payload']
+['paper', 'paper-fmu', 'pendulum', 'three-link', 'ur5-payload', 'ur5-payload-friction']
 >>> sc = load_scenario("pendulum").replace("identifier.period", 3.0)
 >>> sc.get("identifier.period"), sc.build().theta_names
 (3.0, ('J', 'mgl'))
