@@ -8,6 +8,7 @@ scenario key.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import inspect
@@ -316,27 +317,35 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
     )
 
 
-def _fmu_wiring(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> tuple[dict[str, str], list[str]]:
-    """``plant.signals`` checked against the FMU's declared variables (its binary is not loaded),
-    as ``load``'s ``rename``, and the inputs the diagram drives: the torques only, so that the
-    FMU's other inputs keep their start values (an unconnected block input would be 0)."""
+@functools.lru_cache(maxsize=32)
+def _declared(path: str, mtime_ns: int, size: int) -> tuple[tuple[str, str, bool], ...]:
+    """(name, causality, scalar real?) of an FMU's variables, from its model description (its binary is
+    not loaded). Cached by file and version: a sweep builds the same plant many times."""
     from ..fmi.instance import is_real
     from ..fmi.safety import extract_fmu
 
+    with extract_fmu(path, None, validate=False) as probe:
+        return tuple((v.name, v.causality, is_real(v)) for v in probe.model_description.modelVariables)
+
+
+def _fmu_wiring(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> tuple[dict[str, str], list[str]]:
+    """``plant.signals`` checked against the FMU's declared variables, as ``load``'s ``rename``, and
+    the inputs the diagram drives: the torques only, so that the FMU's other inputs keep their
+    start values (an unconnected block input would be 0)."""
     try:
-        with extract_fmu(path, None, validate=False) as probe:
-            variables = list(probe.model_description.modelVariables)
+        stat = path.stat()
+        variables = _declared(str(path), stat.st_mtime_ns, stat.st_size)
     except BalsiError as exc:
         raise ScenarioError(f"plant.fmu: {exc}") from exc
-    inputs = [v.name for v in variables if v.causality == "input"]
+    inputs = [name for name, causality, _ in variables if causality == "input"]
     rename: dict[str, str] = {}
     if spec.signals:
-        outputs = [v.name for v in variables if v.causality == "output"]
-        others = [v.name for v in variables if v.causality not in ("input", "output")]
+        outputs = [name for name, causality, _ in variables if causality == "output"]
+        others = [name for name, causality, _ in variables if causality not in ("input", "output")]
         rename = plant_rename(spec.signals, model.signals, inputs, outputs, path.name, others)
     torques = set(model.signals["tau"])
-    driven = [v.name for v in variables
-              if v.causality == "input" and is_real(v) and rename.get(v.name, v.name) in torques]
+    driven = [name for name, causality, real in variables
+              if causality == "input" and real and rename.get(name, name) in torques]
     return rename, driven
 
 
