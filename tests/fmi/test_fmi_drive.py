@@ -228,3 +228,17 @@ def test_a_needed_signal_left_unmapped_says_how_to_map_it(drive, tmp_path):
                        r"'tau1'\] \(its inputs are \[\], its outputs \['phiA', 'wA', 'phiB', 'wB'\]\); "
                        r"map them with plant.signals"):
         sc.build()
+
+
+def test_load_names_what_a_bad_rename_or_inputs_list_lacks(drive):
+    with pytest.raises(balsi.InvalidArgumentError, match=r"^rename: Drive-fmi2.fmu has no variables \['M_C'\]; its "
+                       r"inputs and outputs are \['M_A', 'M_B', 'phiA', 'phiB', 'wA', 'wB'\]$"):
+        load(drive["2.0"], "me", rename={"M_C": "tau1"})
+    with pytest.raises(balsi.InvalidArgumentError, match=r"^inputs: Drive-fmi2.fmu has no scalar real inputs \['J'\]; "
+                       r"its inputs are \['M_A', 'M_B'\]$"):
+        load(drive["2.0"], "me", inputs=["M_A", "J"])
+    with pytest.raises(balsi.InvalidArgumentError, match="^inputs must be a list of FMU input names"):
+        load(drive["2.0"], "me", inputs="M_A")  # type: ignore[arg-type]
+    # Two FMU variables onto one balsi name: the signal would be ambiguous.
+    with pytest.raises(balsi.InvalidArgumentError, match=r"signal names \['q1'\] are not unique after renaming"):
+        load(drive["2.0"], "me", rename={"phiA": "q1", "phiB": "q1"})
