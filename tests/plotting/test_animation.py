@@ -221,7 +221,7 @@ def test_moving_reference_ghost_follows_the_reference() -> None:
 
     text = balsi.load_scenario("pendulum").replace("simulation.horizon", 2.0).to_toml()
     sinusoid = '[reference]\nkind = "sinusoid"\namplitude = [0.4]\nfrequency = [2.0]\noffset = [1.0]\n\n'
-    text = re.sub(r"\[reference\]\n(?:[^\[].*\n|\n)*", sinusoid, text)
+    text = re.sub(r"\[reference\]\n(?:[^\[\n].*\n|\n)*", sinusoid, text)  # up to the next section only
     case = Scenario.from_toml_text(text).build()
     res = balsi.simulate(case)
     anim = animate(res, case)
