@@ -53,9 +53,9 @@ time and the result holds everything up to it; its event record carries
     ``doStep``; :mod:`balsi.fmi.hermite`). The identifier reads these to be exact around
     a sampled plant (docs/method.md, "A co-simulation plant").
 
-Signals: the block's inputs are the FMU's scalar real inputs (other inputs keep their
-start values, with an :class:`FMUImportWarning`); its outputs are the scalar numeric
-outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
+Signals: the block's inputs are the FMU's scalar real inputs, or those ``inputs=`` names
+(other inputs keep their start values; non-real ones with an :class:`FMUImportWarning`);
+its outputs are the scalar numeric outputs (Integer, Boolean, Enumeration as floats). Signal and state names are the
 FMU's variable names with ``.`` replaced by ``_`` (python-control forbids dots), or
 as given by ``rename``; ``block.signal_map`` maps them back.
 
@@ -85,7 +85,7 @@ from ..core.kernels import BlockKernel
 from .cosim_driver import SampledFMU
 from .hermite import hermite
 from .instance import FMUInstance, numeric_variables, real_variables
-from .safety import ExtractedFMU, extract_fmu
+from .safety import ExtractedFMU, extract_fmu, list_problems
 
 __all__ = ["load", "FMUBlock", "ModelExchangeBlock", "CoSimulationBlock", "FMUImportWarning"]
 
@@ -430,6 +430,8 @@ class ModelExchangeBlock(FMUBlock):
         Tolerance passed at initialisation.
     rename : mapping
         FMU variable name to signal name.
+    driven : sequence of str, optional
+        The FMU inputs that become block inputs (default: every scalar real input).
 
     Examples
     --------
@@ -445,10 +447,11 @@ class ModelExchangeBlock(FMUBlock):
         start_values: Mapping[str, Any] | None,
         tolerance: float | None,
         rename: Mapping[str, str],
+        driven: Sequence[str] | None = None,
     ) -> None:
         inst = res.instance
         md = res.fmu.model_description
-        inputs, other_in = real_variables(md, "input")
+        inputs, other_in = _block_inputs(md, driven)
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
         state_vars = [d.variable.derivative for d in md.derivatives]
@@ -637,6 +640,9 @@ class CoSimulationBlock(FMUBlock):
     derivatives : mapping
         ``{output: the output that is its time derivative}`` by signal name.
 
+    driven : sequence of str, optional
+        The FMU inputs that become block inputs (default: every scalar real input).
+
     Attributes
     ----------
     held_inputs : dict
@@ -662,10 +668,11 @@ class CoSimulationBlock(FMUBlock):
         priorities: tuple[int, int],
         rename: Mapping[str, str],
         derivatives: Mapping[str, str],
+        driven: Sequence[str] | None = None,
     ) -> None:
         inst = res.instance
         md = res.fmu.model_description
-        inputs, other_in = real_variables(md, "input")
+        inputs, other_in = _block_inputs(md, driven)
         outputs, other_out = numeric_variables(md, "output")
         _warn_unused(res.fmu, other_in, other_out)
         self.fmu_feedthrough = _feedthrough(outputs, md, inputs)
@@ -878,6 +885,15 @@ def _map(inputs: Sequence[Any], outputs: Sequence[Any], states: Sequence[Any], r
     return out
 
 
+def _block_inputs(md: Any, driven: Sequence[str] | None) -> tuple[list[Any], list[Any]]:
+    """(the inputs the block drives, the non-real ones it cannot): scalar real inputs, or those of
+    ``driven``; the other real inputs keep their start values, as asked."""
+    inputs, other = real_variables(md, "input")
+    if driven is None:
+        return inputs, other
+    return [v for v in inputs if v.name in driven], other
+
+
 def _indicator_names(md: Any, nz: int) -> list[str]:
     names = []
     for k in range(nz):
@@ -899,6 +915,18 @@ def _warn_unused(fmu: ExtractedFMU, other_in: list[Any], other_out: list[Any]) -
         )
 
 
+def _check_driven(inputs: Sequence[str] | None, md: Any, where: str) -> list[str] | None:
+    if inputs is None:
+        return None
+    real = [v.name for v in real_variables(md, "input")[0]]
+    if isinstance(inputs, str) or not all(isinstance(n, str) for n in inputs):
+        raise InvalidArgumentError(f"inputs must be a list of FMU input names, got {inputs!r}")
+    wrong = [n for n in inputs if n not in real]
+    if wrong:
+        raise InvalidArgumentError(f"inputs: {where} has no scalar real inputs {wrong}; its inputs are {real}")
+    return list(inputs)
+
+
 def load(
     path: str | os.PathLike[str],
     interface: str = "me",
@@ -910,6 +938,7 @@ def load(
     priorities: tuple[int, int] = (-1000, 1000),
     rename: Mapping[str, str] | None = None,
     derivatives: Mapping[str, str] | None = None,
+    inputs: Sequence[str] | None = None,
     workdir: str | os.PathLike[str] | None = None,
     validate: bool = True,
     logging_on: bool = False,
@@ -950,10 +979,16 @@ def load(
         (``{"q1": "qd1", "q2": "qd2"}`` for a mechanical plant). Each pair gets the signals
         ``{output}_hermite`` and ``{derivative}_hermite``: the pair along the cubic Hermite
         interpolant of the current step from its two ends (see :class:`CoSimulationBlock`).
+    inputs : sequence of str, optional
+        FMU input variables that become block inputs (default: every scalar real input).
+        The others keep their start values (``start_values`` or the FMU's own): an input
+        of a block left unconnected in a diagram would be driven with 0 instead.
     workdir : path-like, optional
         Where to unpack the FMU (default the system temporary folder).
     validate : bool
-        Refuse FMUs whose model description does not validate (default True).
+        Refuse FMUs whose model description does not validate (default True). With
+        False such an FMU (many tools' exports do not conform in details) is loaded, and
+        its problems are listed in one :class:`FMUImportWarning`.
     logging_on : bool
         Ask the FMU for debug messages (to the ``balsi.fmi`` logger).
 
@@ -1002,7 +1037,12 @@ def load(
     rename = {} if rename is None else rename
     if not isinstance(rename, Mapping):
         raise InvalidArgumentError(f"rename must be a mapping of FMU variable names to signal names, got {rename!r}")
+    if not isinstance(validate, bool):
+        raise InvalidArgumentError(f"validate must be True or False, got {validate!r}")
     fmu = extract_fmu(path, interface, workdir=workdir, validate=validate)
+    if fmu.problems:
+        warnings.warn(f"{fmu.path.name}: the model description does not validate, loaded anyway (validate=False): "
+                      f"{list_problems(fmu.problems)}", FMUImportWarning, stacklevel=2)
     try:
         md = fmu.model_description
         if interface == "cs":
@@ -1021,11 +1061,14 @@ def load(
     try:
         unknown = sorted(set(rename) - set(instance.variables))
         if unknown:
-            raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}")
+            signals = sorted(v.name for v in instance.variables.values() if v.causality in ("input", "output"))
+            raise InvalidArgumentError(f"rename: {fmu.path.name} has no variables {unknown}; its inputs and "
+                                       f"outputs are {signals}")
+        driven = _check_driven(inputs, md, fmu.path.name)
         if interface == "me":
-            return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename))
+            return ModelExchangeBlock(res, block_name, start_values, tolerance, dict(rename), driven)
         return CoSimulationBlock(res, block_name, start_values, tolerance, step, priorities,  # type: ignore[arg-type]
-                                 dict(rename), {} if derivatives is None else derivatives)
+                                 dict(rename), {} if derivatives is None else derivatives, driven)
     except BalsiError:
         res.close()
         raise

@@ -672,7 +672,8 @@ class RigidBodyModel(EulerLagrangeModel):
 
     def _std_torque(self, model: Any, data: Any, qp: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """The inertial columns (bodies, then payloads) of the joint-torque regressor."""
-        Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a))
+        # reshaped: pinocchio returns a one-joint robot's 1 x p regressor as a vector
+        Y = np.array(self._pin.computeJointTorqueRegressor(model, data, qp, v, a)).reshape(self.n_dof, -1)
         if not self._payload_maps:
             return Y
         extra = [Y[:, 10 * b : 10 * b + 10] @ T for b, T in self._payload_maps]

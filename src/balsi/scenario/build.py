@@ -8,6 +8,7 @@ scenario key.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import inspect
@@ -34,6 +35,8 @@ from ..identify.resolution import Resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
+from .guesses import initial_estimate
+from .signals import plant_rename, rename_block_signals
 from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
 
 __all__ = ["build_case", "make_model", "make_plant", "sampled_signals", "call_factory", "is_builtin_factory",
@@ -312,19 +315,55 @@ def make_plant(spec: PlantSpec, model: EulerLagrangeModel, plant_object: Any = N
             kwargs = {"step": spec.step, "derivatives": dict(zip(sig["q"], sig["qd"]))}
         if spec.start_values:
             kwargs["start_values"] = dict(spec.start_values)
+        kwargs["rename"], kwargs["inputs"] = _fmu_wiring(spec, path, model)
         try:
-            return load(path, spec.interface, name=PLANT, **kwargs)
+            return load(path, spec.interface, name=PLANT, validate=spec.validate, **kwargs)
         except BalsiError as exc:
             raise ScenarioError(f"plant.fmu: {exc}") from exc
     obj = make_model(spec, "plant", trust=trust) if plant_object is None else plant_object
     if isinstance(obj, EulerLagrangeModel):
+        if spec.signals:
+            raise ScenarioError(f"plant.signals: applies to an FMU or a factory's block, not to a plant.{spec.kind} "
+                                "model (its signals are balsi's already)")
         return obj.plant(name=PLANT)
     if isinstance(obj, ct.InputOutputSystem):
-        return obj
+        return rename_block_signals(obj, spec.signals, model.signals) if spec.signals else obj
     raise ScenarioError(
         f"plant.factory: expected the factory to return an EulerLagrangeModel or a python-control "
         f"block, got {type(obj).__name__}"
     )
+
+
+@functools.lru_cache(maxsize=32)
+def _declared(path: str, mtime_ns: int, size: int) -> tuple[tuple[str, str, bool], ...]:
+    """(name, causality, scalar real?) of an FMU's variables, from its model description (its binary is
+    not loaded). Cached by file and version: a sweep builds the same plant many times."""
+    from ..fmi.instance import is_real
+    from ..fmi.safety import extract_fmu
+
+    with extract_fmu(path, None, validate=False) as probe:
+        return tuple((v.name, v.causality, is_real(v)) for v in probe.model_description.modelVariables)
+
+
+def _fmu_wiring(spec: PlantSpec, path: Path, model: EulerLagrangeModel) -> tuple[dict[str, str], list[str]]:
+    """``plant.signals`` checked against the FMU's declared variables, as ``load``'s ``rename``, and
+    the inputs the diagram drives: the torques only, so that the FMU's other inputs keep their
+    start values (an unconnected block input would be 0)."""
+    try:
+        stat = path.stat()
+        variables = _declared(str(path), stat.st_mtime_ns, stat.st_size)
+    except BalsiError as exc:
+        raise ScenarioError(f"plant.fmu: {exc}") from exc
+    inputs = [name for name, causality, _ in variables if causality == "input"]
+    rename: dict[str, str] = {}
+    if spec.signals:
+        outputs = [name for name, causality, _ in variables if causality == "output"]
+        others = [name for name, causality, _ in variables if causality not in ("input", "output")]
+        rename = plant_rename(spec.signals, model.signals, inputs, outputs, path.name, others)
+    torques = set(model.signals["tau"])
+    driven = [name for name, causality, real in variables
+              if causality == "input" and real and rename.get(name, name) in torques]
+    return rename, driven
 
 
 def _vector(values: tuple[float, ...], key: str, n: int, default: float = 0.0) -> np.ndarray:
@@ -452,7 +491,9 @@ def _plant(sc: Scenario, plant: Any, model: EulerLagrangeModel, plant_object: An
     missing = [s for s in sig["q"] + sig["qd"] if s not in plant.output_labels]
     missing += [s for s in sig["tau"] if s not in plant.input_labels]
     if missing:
-        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing}")
+        raise ScenarioError(f"plant: the plant block lacks the model's signals {missing} (its inputs are "
+                            f"{list(plant.input_labels)}, its outputs {list(plant.output_labels)}); map them with "
+                            "plant.signals = {{ tau1 = \"INPUT\", q1 = \"OUTPUT\", ... }}")
     theta_true = None
     if isinstance(plant_object, EulerLagrangeModel) and tuple(plant_object.parameter_names) == names:
         theta_true = np.asarray(plant_object.base_parameters(), dtype=float)
@@ -471,16 +512,7 @@ def _estimates(sc: Scenario, model: EulerLagrangeModel) -> tuple[tuple[str, ...]
         if p not in names:
             raise ScenarioError(f"identifier.unknown: unknown name {p!r}; expected one of {', '.join(names)}")
     unknown = tuple(p for p in names if p in unknown)  # in θ's order
-    theta_hat0 = np.asarray(model.base_parameters(), dtype=float).copy()
-    for p, value in ident.theta_hat0.items():
-        if p not in names:
-            raise ScenarioError(f"identifier.theta_hat0.{p}: unknown parameter; expected one of {', '.join(names)}")
-        if p not in unknown:
-            raise ScenarioError(
-                f"identifier.theta_hat0.{p}: {p} is known (not in identifier.unknown); it takes the model's value"
-            )
-        theta_hat0[names.index(p)] = value
-    return unknown, theta_hat0
+    return unknown, initial_estimate(ident.theta_hat0, model, unknown)
 
 
 def sampled_signals(plant: Any, model: EulerLagrangeModel) -> dict[str, str]:
@@ -540,7 +572,11 @@ def _start_and_grid(sc: Scenario, system: Any, plant: Any,
     n, sig = model.n_dof, model.signals
     x_plant = np.concatenate([_vector(sc.initial.q, "initial.q", n), _vector(sc.initial.qd, "initial.qd", n)])
     if hasattr(plant, "set_initial_state"):  # FMU blocks take q(0), q̇(0) as start values
-        plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+        try:
+            plant.set_initial_state(dict(zip(sig["q"] + sig["qd"], x_plant.tolist())))
+        except InvalidArgumentError as exc:  # e.g. an output the FMU calculates, not a state it starts from
+            raise ScenarioError(f"initial: the plant cannot start there: {exc} (plant.signals should map the "
+                                "angles and rates to outputs the FMU starts from, such as its states)") from exc
     plant_x0 = {plant.name: x_plant} if plant.nstates == 2 * n else {}
     x0 = initial_state(system, plant_x0)
     sim = sc.simulation
