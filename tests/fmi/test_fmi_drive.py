@@ -136,21 +136,13 @@ def cs_run(drive, tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_the_co_simulation_drive_tracks_and_identifies_to_the_hold_error(cs_run):
+def test_the_co_simulation_drive_tracks_and_identifies_to_1e_4(cs_run):
+    # The identifier reads the torque the FMU held over each step and the Hermite interpolant of
+    # its sampled (q, q̇), so the hold does not enter the estimate (it did: 1.9e-3 and 2.6e-3).
     case, res = cs_run
     got = _identified(case, res)
-    # The FMU holds the torque over each step h = 1e-3; balsi's identifier integrates the continuous
-    # one: the estimates are off by O(h) (measured: 1.9e-3 and 2.6e-3 relative).
-    assert got["shaft_Izz"] == pytest.approx(J, rel=1e-2) and got["drive_fv"] == pytest.approx(D, rel=1e-2)
-    _assert_tracks(res)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the identifier integrates the continuous torque, the co-simulation FMU "
-                   "applies the held one (issue 20 item 3, branch csexact)")
-def test_the_co_simulation_drive_identifies_to_1e_4(cs_run):
-    got = _identified(*cs_run)
     assert got["shaft_Izz"] == pytest.approx(J, rel=1e-4) and got["drive_fv"] == pytest.approx(D, rel=1e-4)
+    _assert_tracks(res)
 
 
 @pytest.mark.parametrize("signals, message", [
