@@ -96,8 +96,9 @@ def test_sweeps_and_tuning_take_the_fast_path_unless_the_scenario_says(monkeypat
         seen.append(res.stats["backend"])
         return res
 
-    monkeypatch.setattr(simulator, "simulate", spy)
     base = load_scenario("pendulum").replace("simulation.horizon", 2.0)
+    real(base.build(), backend="compiled")  # auto runs a shape compiled once it is compiled on this machine
+    monkeypatch.setattr(simulator, "simulate", spy)
     spec = RunSpec(0, (("controller.alpha", 2.0),))
     assert ScenarioTask.of(base)(spec)["status"] == "ok"
     assert ScenarioTask.of(base.replace("simulation.backend", "python"))(spec)["status"] == "ok"

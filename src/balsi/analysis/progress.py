@@ -88,6 +88,7 @@ class Progress:
         self.desc = desc
         self._clock, self._interval = clock, float(interval)
         self._start, self._start_done = clock(), self.done
+        self._first: tuple[float, int] | None = None  # (time, count) at the first finished runs
         self._last_draw = -float("inf")
         self._tqdm: Any = None
         if self.enabled and self.terminal and use_tqdm is not False:
@@ -102,10 +103,15 @@ class Progress:
         if self.enabled and self._tqdm is None:
             self._draw(force=True)
 
-    def update(self, n: int = 1, failed: int = 0) -> None:
-        """Count ``n`` finished runs, ``failed`` of them failures."""
+    def update(self, n: int = 1, failed: int = 0, paced: bool = True) -> None:
+        """Count ``n`` finished runs, ``failed`` of them failures (``paced=False``: runs that did not run
+        at the batch's pace, such as one simulated before the workers started; the rate leaves them out)."""
         self.done += n
         self.failed += failed
+        if not paced:
+            self._start_done += n
+        elif self._first is None:
+            self._first = (self._clock(), self.done)
         if not self.enabled:
             return
         if self._tqdm is not None:
@@ -120,8 +126,7 @@ class Progress:
         if not force and now - self._last_draw < (0.2 if self.terminal else self._interval):  # limit redraws
             return
         self._last_draw = now
-        elapsed = now - self._start
-        rate = (self.done - self._start_done) / elapsed if elapsed > 0 else 0.0
+        rate = self.rate(now)
         eta = _duration((self.total - self.done) / rate if rate > 0 else float("nan"))
         if not self.terminal:
             self.stream.write(f"{self.desc}: {self.done}/{self.total} done, {rate:.2f} run/s, ETA {eta}, "
@@ -135,6 +140,27 @@ class Progress:
                 f"  {rate:5.2f} run/s  ETA {eta}  failed {self.failed}")
         self.stream.write(line)
         self.stream.flush()
+
+    def rate(self, now: float | None = None) -> float:
+        """Runs per second: counted from the first finished runs once later ones finished (what came
+        before them, starting the workers and compiling, is not the pace of the runs), else from the start."""
+        now = self._clock() if now is None else now
+        if self._first is not None and self.done > self._first[1] and now > self._first[0]:
+            return (self.done - self._first[1]) / (now - self._first[0])
+        elapsed = now - self._start
+        return (self.done - self._start_done) / elapsed if elapsed > 0 else 0.0
+
+    def note(self, text: str) -> None:
+        """Write one line of news (what the batch is doing) above the bar; nothing when disabled."""
+        if not self.enabled:
+            return
+        if self._tqdm is not None:
+            self._tqdm.write(f"{self.desc}: {text}", file=self.stream)
+            return
+        self.stream.write(("\r\033[K" if self.terminal else "") + f"{self.desc}: {text}\n")
+        self.stream.flush()
+        if self.terminal:
+            self._draw(force=True)
 
     def close(self) -> None:
         """Finish the bar (a newline after the fallback bar)."""

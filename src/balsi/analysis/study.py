@@ -106,6 +106,9 @@ class ScenarioTask:
         Whether the base scenario may run code that is not balsi's
         (:attr:`Scenario.trusted <balsi.scenario.Scenario.trusted>`, which its TOML text
         does not carry).
+    backend : str or None
+        The simulation backend of every run (None: the scenario's ``simulation.backend``,
+        else :data:`STUDY_BACKEND`).
 
     Examples
     --------
@@ -119,6 +122,7 @@ class ScenarioTask:
     digest: str
     keys: tuple[str, ...] = ()
     trust: bool = False
+    backend: str | None = None
 
     @classmethod
     def of(cls, scenario: Any, keys: Sequence[str] = ()) -> ScenarioTask:
@@ -175,7 +179,7 @@ class ScenarioTask:
             sc = self.scenario_of(spec)
             row["run_digest"] = sc.digest
             case = sc.build()
-            res = simulate(case, backend=sc.simulation.backend or STUDY_BACKEND)
+            res = simulate(case, backend=self.backend or sc.simulation.backend or STUDY_BACKEND)
             row.update(response_metrics(case, res).as_dict())
             final = estimates(case, res, case.theta_names)[:, -1]
             row.update({f"theta_{p}": float(v) for p, v in zip(case.theta_names, final)})

@@ -63,6 +63,7 @@ from ..core.files import (
     read_manifest_kind,
     write_manifest,
 )
+from .ahead import plan_backend
 from .design import RunSpec, SweepDesign
 from .executors import using_executor
 from .jsonio import dumps
@@ -184,12 +185,25 @@ def evaluate(
         raise InvalidArgumentError("specs: run_id values must be distinct")
     if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
         raise InvalidArgumentError(f"chunk must be a positive int, got {chunk!r}")
-    groups = [specs[k : k + chunk] for k in range(0, len(specs), chunk)]
     rows: list[dict[str, Any]] = []
     with using_executor(executor, workers=workers) as ex, _closing(Progress(len(specs), desc=desc,
                                                                              enabled=progress)) as bar:
+        plan = plan_backend(task, specs, ex.workers, bar.note)  # compile a new shape here, once, if it pays
+        for row in plan.rows:
+            _record(row, rows if collect else None, bar, on_row, paced=False)
+        todo = [s for s in specs if s.run_id not in plan.done]
+        groups = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
         _evaluate_groups(ex, task, groups, rows if collect else None, bar, on_row)
     return sorted(rows, key=lambda r: r["run_id"])
+
+
+def _record(row: dict[str, Any], rows: list[dict[str, Any]] | None, bar: Progress,
+            on_row: Callable[[dict[str, Any]], None] | None, paced: bool = True) -> None:
+    if rows is not None:
+        rows.append(row)
+    if on_row is not None:
+        on_row(row)
+    bar.update(1, failed=int(row.get("status") != "ok"), paced=paced)
 
 
 @contextlib.contextmanager

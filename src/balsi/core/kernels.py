@@ -41,6 +41,7 @@ from .errors import InvalidArgumentError, MissingDependencyError
 __all__ = [
     "BlockKernel",
     "kernel_module",
+    "stamped_module",
     "kernel_cache_dir",
     "require_numba",
     "numba_available",
@@ -198,11 +199,7 @@ def kernel_module(source: str, stem: str) -> str:
     >>> sys.modules[name].VALUE
     3
     """
-    if not stem.isidentifier():
-        raise InvalidArgumentError(f"stem must be an identifier, got {stem!r}")
-    source = dependency_stamp(source) + source
-    digest = hashlib.sha256(source.encode()).hexdigest()[:20]
-    name = f"{GENERATED_PREFIX}{stem}_{digest}"
+    name, source = stamped_module(source, stem)
     if name in sys.modules:
         return name
     folder = kernel_cache_dir()
@@ -223,6 +220,34 @@ def kernel_module(source: str, stem: str) -> str:
         del sys.modules[name]
         raise
     return name
+
+
+def stamped_module(source: str, stem: str) -> tuple[str, str]:
+    """The name :func:`kernel_module` gives ``source``, and the stamped text it writes, without
+    writing or importing anything (so a caller can ask whether that module is compiled yet).
+
+    Parameters
+    ----------
+    source : str
+        Python source of the module.
+    stem : str
+        A readable part of the name (letters, digits and underscores).
+
+    Returns
+    -------
+    tuple of str
+        The module's name and its stamped source.
+
+    Examples
+    --------
+    >>> stamped_module("VALUE = 3\\n", "doc_example")[0] == kernel_module("VALUE = 3\\n", "doc_example")
+    True
+    """
+    if not stem.isidentifier():
+        raise InvalidArgumentError(f"stem must be an identifier, got {stem!r}")
+    source = dependency_stamp(source) + source
+    digest = hashlib.sha256(source.encode()).hexdigest()[:20]
+    return f"{GENERATED_PREFIX}{stem}_{digest}", source
 
 
 _IMPORTED = re.compile(r"^\s*from\s+([A-Za-z_][\w.]*)\s+import\b", re.MULTILINE)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -13,7 +14,38 @@ from .options import SimulationOptions
 from .routing import FlatDiagram
 from .scipy_integrator import ScipyIntegrator
 
-__all__ = ["choose_integrator", "compiled_integrator"]
+__all__ = ["choose_integrator", "compiled_integrator", "Readiness", "readiness"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Readiness:
+    """Whether a diagram can run compiled, and whether its shape is compiled on this machine.
+
+    Parameters
+    ----------
+    compilable : bool
+        Every block has a kernel (and the options allow the compiled backend).
+    compiled : bool
+        The diagram's fused module is compiled here (numba loads it from its disk cache).
+    reason : str
+        Why not, when it is not compilable.
+    module : str
+        The fused module's name ("" when not compilable).
+    estimate : float
+        Expected CPU seconds of compiling it (0 when compiled or not compilable).
+    basis : str
+        Where the estimate comes from.
+    cache : str
+        The folder the compiled code is cached in.
+    """
+
+    compilable: bool
+    compiled: bool
+    reason: str
+    module: str = ""
+    estimate: float = 0.0
+    basis: str = ""
+    cache: str = ""
 
 
 def choose_integrator(
@@ -22,8 +54,10 @@ def choose_integrator(
     """The integrator of a run: (integrator, backend used, the reason).
 
     ``backend="python"`` takes scipy; ``"compiled"`` CVODE on the fused diagram (an
-    :class:`~balsi.core.InvalidArgumentError` saying why when it cannot); ``"auto"``
-    CVODE where it can, else scipy.
+    :class:`~balsi.core.InvalidArgumentError` saying why when it cannot), compiling it first
+    if its shape is new; ``"auto"`` CVODE where it can and the shape is compiled on this
+    machine already, else scipy: one run never repays a compilation (a study compiles a new
+    shape ahead of its runs when they repay it, see :mod:`balsi.analysis.sweep`).
 
     Examples
     --------
@@ -34,6 +68,12 @@ def choose_integrator(
     """
     if options.backend == "python":
         return ScipyIntegrator(options), "python", "backend='python' asked for"
+    if options.backend == "auto":
+        ready = readiness(options, diagram, params, events, inputs)
+        if ready.compilable and not ready.compiled:
+            return ScipyIntegrator(options), "python", (
+                f"the compiled code of this diagram shape is not on this machine yet (compiling it takes "
+                f"~{ready.estimate:.0f} s of CPU, more than one run saves)")
     compiled, reason = compiled_integrator(options, diagram, params, events, inputs)
     if compiled is None:
         if options.backend == "compiled":
@@ -42,18 +82,55 @@ def choose_integrator(
     return compiled, "compiled", reason
 
 
+def _not_compilable(options: SimulationOptions, inputs: Any) -> str | None:
+    from ..core.kernels import numba_available
+
+    if not numba_available():
+        return "numba is not installed"
+    if callable(inputs):
+        return "the external inputs are a function of time (only constant inputs are compiled)"
+    if np.ndim(options.rtol) != 0:
+        return "rtol is a vector"
+    return None
+
+
+def readiness(
+    options: SimulationOptions, diagram: FlatDiagram, params: Mapping[str, Any], events: Sequence[Any], inputs: Any,
+) -> Readiness:
+    """Whether the diagram can run compiled and whether its shape is compiled here, compiling nothing.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> lag = ct.nlsys(lambda t, x, u, p: -x, None, states=1, outputs=1, inputs=0, name="lag")
+    >>> readiness(SimulationOptions(), FlatDiagram(lag), {}, (), None).compilable
+    False
+    """
+    why = _not_compilable(options, inputs)
+    if why is not None:
+        return Readiness(False, False, why)
+    from ..core.kernels import kernel_cache_dir
+    from .compiled.fuse import NotCompilable, plan_fuse
+    from .compiled.ledger import compile_estimate, is_compiled
+
+    try:
+        plan = plan_fuse(diagram, params, events)
+    except NotCompilable as exc:
+        return Readiness(False, False, str(exc))
+    cache = str(kernel_cache_dir())
+    if is_compiled(plan.name):
+        return Readiness(True, True, "", plan.name, cache=cache)
+    estimate, basis = compile_estimate(diagram.nx)
+    return Readiness(True, False, "", plan.name, estimate, basis, cache)
+
+
 def compiled_integrator(
     options: SimulationOptions, diagram: FlatDiagram, params: Mapping[str, Any], events: Sequence[Any], inputs: Any,
 ) -> tuple[Integrator | None, str]:
     """CVODE on the fused diagram, or (None, why not)."""
-    from ..core.kernels import numba_available
-
-    if not numba_available():
-        return None, "numba is not installed"
-    if callable(inputs):
-        return None, "the external inputs are a function of time (only constant inputs are compiled)"
-    if np.ndim(options.rtol) != 0:
-        return None, "rtol is a vector"
+    why = _not_compilable(options, inputs)
+    if why is not None:
+        return None, why
     from .compiled.cvode_integrator import CvodeIntegrator, runs_points
     from .compiled.fuse import NotCompilable, fuse
 

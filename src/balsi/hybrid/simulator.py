@@ -14,14 +14,15 @@ from scipy.integrate import OdeSolver
 from ..core.checks import as_vector, reject_unknown
 from ..core.errors import InvalidArgumentError
 from ..core.events import StateEvent, TimedEvent
-from .backends import choose_integrator
+from .backends import Readiness, choose_integrator, readiness
 from .guards import PROGRESS_INTERVAL, RunGuards
 from .loop import EventLoop
 from .options import BACKENDS, SimulationOptions
 from .results import HybridResponse
 from .routing import FlatDiagram, initial_state
 
-__all__ = ["simulate", "SimulationCase", "SimulationOptions", "OPTION_NAMES", "BACKENDS", "PROGRESS_INTERVAL"]
+__all__ = ["simulate", "readiness_of", "SimulationCase", "SimulationOptions", "OPTION_NAMES", "BACKENDS",
+           "PROGRESS_INTERVAL"]
 
 #: Every option a case's ``solver`` may set; each is also a keyword of :func:`simulate`.
 OPTION_NAMES: tuple[str, ...] = SimulationOptions.names()
@@ -280,6 +281,23 @@ def simulate(
     )
     loop.stats.update(backend=backend_used, backend_reason=reason)
     return loop.run(cfg.t0, cfg.X, cfg.t_end, cfg.params)
+
+
+def readiness_of(case: Any) -> Readiness:
+    """Whether a case can run on the compiled backend, and whether its diagram shape is compiled
+    on this machine already (nothing is compiled here).
+
+    Parameters
+    ----------
+    case : SimulationCase
+        The case (its system, initial state, horizon, events, parameters and solver).
+
+    Returns
+    -------
+    Readiness
+    """
+    cfg = _resolve(case, None, None, 0.0, None, (), None, None, None, {}, None)
+    return readiness(cfg.options, cfg.diagram, cfg.params or {}, cfg.events, cfg.inputs)
 
 
 def _resolve(

@@ -10,6 +10,7 @@ samples (to check the wall-clock budget and report progress).
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Protocol
 
 import numpy as np
@@ -20,6 +21,7 @@ from ..integrator import Crossing, Integrator, RunState, non_finite_report
 from ..options import SimulationOptions
 from ..routing import Leaf
 from .fuse import FusedDiagram
+from .ledger import is_compiled, record_compile
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
 __all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR",
@@ -104,6 +106,8 @@ class CvodeIntegrator(Integrator):
         self.held_checked = False
         self.accelerator: Accelerator | None = None
         self.t_bound = 0.0
+        self.compile_cost = list(fused.import_cost)  # CPU and wall seconds: the import, then the first drive
+        self.first_drive = not is_compiled(fused.name)
 
     def attach(self, run: RunState) -> None:
         super().attach(run)
@@ -160,13 +164,15 @@ class CvodeIntegrator(Integrator):
 
         The first time, the held states' derivatives are checked to be zero: CVODE does
         not integrate them, so a block that declares a state held and moves it would give
-        other results here than on the Python path.
+        other results here than on the Python path. The check evaluates the blocks' Python
+        derivatives (the statement the kernels follow): compiling the fused derivative as a
+        function of its own only for this call cost seconds for every new diagram shape.
         """
         fused = self.fused
         if not self.held_checked:
             self.held_checked = True
-            dX = np.zeros(X.size)
-            fused.module.derivative(t, np.ascontiguousarray(X, dtype=float), fused.user_data, dX)
+            run = self.run
+            dX = np.array(run.diagram.derivative(t, np.asarray(X, dtype=float), run.ufun(t)), dtype=float)
             dX[fused.continuous] = 0.0
             moving = np.flatnonzero(dX)
             if moving.size:
@@ -187,9 +193,12 @@ class CvodeIntegrator(Integrator):
         self.uncounted = False
 
     def finish(self) -> dict[str, Any]:
-        """The run's step and right-hand-side counts (CVODE's), and free CVODE."""
+        """The run's step and right-hand-side counts (CVODE's), and free CVODE; the first run of a
+        shape notes that it is compiled (see :mod:`balsi.hybrid.compiled.ledger`)."""
         self.count()
         self.cvode.close()
+        if not is_compiled(self.fused.name):
+            record_compile(self.fused.name, self.run.diagram.nx, *self.compile_cost)
         return dict(self.totals)
 
     def restart(self, t: float, X: np.ndarray, t_bound: float) -> None:
@@ -211,11 +220,17 @@ class CvodeIntegrator(Integrator):
         guards = run.guards
         lib = library()
         while True:
+            if self.first_drive:  # its first call compiles it (or loads it from numba's cache)
+                cpu, wall = time.process_time(), time.perf_counter()
             flag, run.k_eval, n = fused.module.drive(
                 lib.addresses["CVode"], lib.addresses["CVodeGetDky"], cv.mem.value, cv.y, cv.yi, cv.tret,
                 self.t_bound, self.t_eval, run.k_eval, self.at_root, self.one_step, fused.user_data,
                 *self.buffers(), guards.max_state,
             )
+            if self.first_drive:
+                self.first_drive = False
+                self.compile_cost[0] += time.process_time() - cpu
+                self.compile_cost[1] += time.perf_counter() - wall
             self.store(n, U)
             t_now = float(cv.tret[0])
             if flag < 0:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -35,10 +36,10 @@ import numpy as np
 
 from ...core.blocks import HybridIOSystem
 from ...core.events import StateEvent
-from ...core.kernels import BlockKernel, kernel_module, kernel_of
+from ...core.kernels import BlockKernel, kernel_module, kernel_of, stamped_module
 from ..routing import FlatDiagram, Leaf
 
-__all__ = ["FusedDiagram", "fuse", "NotCompilable"]
+__all__ = ["FusedDiagram", "FusePlan", "fuse", "plan_fuse", "NotCompilable"]
 
 
 class NotCompilable(Exception):
@@ -59,6 +60,8 @@ class FusedDiagram:
     x_slices: tuple[slice, slice, slice]  # full-state copies in the user data (see the module doc)
     sampled: Any = None        # SampledFMU of the one co-simulation block stepped by drive_cs
     sampled_leaf: Any = None   # its Leaf
+    name: str = ""             # the module's name
+    import_cost: tuple[float, float] = (0.0, 0.0)  # CPU and wall seconds its import took here (0 if loaded before)
 
     def load_state(self, X: np.ndarray, y: np.ndarray) -> None:
         """Set the full state in the user data and its continuous part in CVODE's vector y."""
@@ -121,8 +124,22 @@ def _kernels(diagram: FlatDiagram, params: Mapping[str, Any]) -> list[BlockKerne
     return kernels
 
 
-def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequence[Any]) -> FusedDiagram:
-    """Generate (or load from the cache) the fused module of a diagram.
+@dataclasses.dataclass
+class FusePlan:
+    """A diagram's fused module before it is imported (importing compiles its CVODE callbacks)."""
+
+    name: str                  # the module's name (it names the shape: see kernel_module)
+    source: str
+    stem: str
+    nx: int
+    kernels: list[BlockKernel]
+    layout: Any
+    sampled: Any
+    sampled_leaf: Any
+
+
+def plan_fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequence[Any]) -> FusePlan:
+    """The fused module of a diagram, generated but not imported (nothing is compiled).
 
     Raises :class:`NotCompilable` when a block has no kernel, the diagram has a
     feedthrough loop or diagram-level events (their callbacks see the whole state in
@@ -137,8 +154,26 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
     if sampled is not None and sampled_leaf is not None:
         cs_src = sampled.driver_source(sampled_leaf, lay.u_sl[lay.index[id(sampled_leaf)]][0])
     src = code.module_source() + cs_src
-    name = kernel_module(src, f"diagram_{diagram.nx}x{len(diagram.leaves)}")
+    stem = f"diagram_{diagram.nx}x{len(diagram.leaves)}"
+    name, _ = stamped_module(src, stem)
+    return FusePlan(name, src, stem, diagram.nx, kernels, lay, sampled, sampled_leaf)
+
+
+def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequence[Any],
+         plan: FusePlan | None = None) -> FusedDiagram:
+    """Generate (or load from the cache) the fused module of a diagram.
+
+    ``plan`` is :func:`plan_fuse`'s result for the same arguments, if the caller has it.
+    Raises :class:`NotCompilable` as :func:`plan_fuse` does.
+    """
+    if plan is None:
+        plan = plan_fuse(diagram, params, diagram_events)
+    kernels, lay, sampled, sampled_leaf = plan.kernels, plan.layout, plan.sampled, plan.sampled_leaf
+    fresh = plan.name not in sys.modules
+    cpu, wall = time.process_time(), time.perf_counter()
+    name = kernel_module(plan.source, plan.stem)
     module = sys.modules[name]
+    cost = (time.process_time() - cpu, time.perf_counter() - wall) if fresh else (0.0, 0.0)
     ud = np.zeros(lay.n_ud)
     for k, kern in enumerate(kernels):
         a, b = lay.p_sl[k]
@@ -149,7 +184,7 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
         mask_slice=slice(lay.m0, lay.m0 + lay.n_guards), n_guards=lay.n_guards, ny=diagram.ny,
         continuous=np.array(lay.continuous, dtype=np.intp),
         x_slices=(slice(lay.xt0, lay.xt0 + nx), slice(lay.xs0, lay.xs0 + nx), slice(lay.xi0, lay.xi0 + nx)),
-        sampled=sampled, sampled_leaf=sampled_leaf,
+        sampled=sampled, sampled_leaf=sampled_leaf, name=name, import_cost=cost,
     )
 
 
@@ -199,11 +234,13 @@ class _Code:
     def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel], lay: _Layout) -> None:
         self.diagram, self.kernels, self.lay = diagram, kernels, lay
         self.imports: dict[str, str] = {}
+        self.inline = True  # whether the bodies being written inline the kernels or call them
 
     def alias(self, ref: str) -> str:
+        """The name of a kernel in the module: ``_kN`` inlined, ``_cN`` its called copy."""
         if ref not in self.imports:
-            self.imports[ref] = f"_k{len(self.imports)}"
-        return self.imports[ref]
+            self.imports[ref] = f"{len(self.imports)}"
+        return ("_k" if self.inline else "_c") + self.imports[ref]
 
     @staticmethod
     def xs(lf: Leaf) -> str:
@@ -255,15 +292,18 @@ class _Code:
             der.append(f"{self.alias(ref)}(t, {self.xs(lf)}, {self.us(k)}, {self.ps(k)}, dX[{lf.x0}:{lf.x1}])")
         return der
 
+    def evaluate_call(self) -> str:
+        return "_evaluate(t, X, ud)" if self.inline else "_evaluate_c(t, X, ud)"
+
     def outputs(self) -> list[str]:
         lay = self.lay
-        out = ["_evaluate(t, X, ud)", f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"]
+        out = [self.evaluate_call(), f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"]
         for r, expr in enumerate(_row_exprs(self.diagram.out_map)):
             out.append(f"Y[{r}] = {expr}")
         return out
 
     def guards(self) -> list[str]:
-        grd = ["_evaluate(t, X, ud)"]
+        grd = [self.evaluate_call()]
         j = 0
         for k, lf in enumerate(self.diagram.leaves):
             for ref in self.kernels[k].guards:
@@ -275,17 +315,20 @@ class _Code:
     def module_source(self) -> str:
         """The generated module: imports, the fused functions, the CVODE callbacks and drive."""
         lay, diagram = self.lay, self.diagram
-        bodies = {
-            "evaluate": self.evaluate(), "derivative": self.derivative(), "outputs": self.outputs(),
-            "guards": self.guards(), "guards_v": self.guards()[1:], "outputs_v": self.outputs()[1:],
+        bodies = {"evaluate": self.evaluate(), "derivative": self.derivative(), "guards_v": self.guards()[1:],
+                  "outputs_v": self.outputs()[1:]}
+        self.inline = False  # the functions off the right-hand side's path call the kernels (module docstring)
+        bodies.update({
+            "evaluate_c": self.evaluate(), "outputs": self.outputs(), "guards": self.guards(),
             "expand": _copy_lines(lay.cont_runs, "X", "Y", True),
             "contract": _copy_lines(lay.cont_runs, "D", "dX", False) or ["D[0] = 0.0"],
             "hold": _copy_lines(lay.held_runs, "Z", "X", True),
-        }
+        })
         head = list(_HEAD)
-        for ref, name in self.imports.items():
+        for ref, k in self.imports.items():
             mod, fn = ref.split(":")
-            head.append(f"from {mod} import {fn} as {name}")
+            head.append(f"from {mod} import {fn} as _k{k}")
+            head.append(f"_c{k} = called({ref!r})")
         return "\n".join(head) + _MODULE.format(
             nx=diagram.nx, n_ud=lay.n_ud, ng=max(lay.n_guards, 1), ny=len(diagram.output_labels),
             nc=max(len(lay.continuous), 1), xt=lay.xt0, xs=lay.xs0, xi=lay.xi0,
@@ -305,6 +348,7 @@ _HEAD = (
     "    as_pointer, call_counter, call_cvode, call_getdky, call_reinit, call_setstop, nvector_data,",
     ")",
     "from balsi.core.scratch_kernels import stack_vector",
+    "from balsi.hybrid.compiled.library import called",
 )
 
 #: The generated module after its imports (str.format fields: sizes, offsets, bodies).
@@ -336,6 +380,11 @@ def _hold(X, Z):
 @njit(cache=True, inline="always")
 def _evaluate(t, X, ud):
 {evaluate}
+
+
+@njit(cache=True)  # compiled once, then linked into outputs and guards (module docstring)
+def _evaluate_c(t, X, ud):
+{evaluate_c}
 
 
 @njit(cache=True, inline="always")
@@ -415,7 +464,8 @@ def _sample(getdky, mem, t, yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n):
     call_getdky(getdky, mem, t, 0, yi)
     _expand(Yi, Xi)
     rec_t[n] = t
-    rec_x[n, :] = Xi
+    for i in range(NX):  # a loop: a slice assignment brings in numba's shape-error formatting (seconds to compile)
+        rec_x[n, i] = Xi[i]
     outputs(t, Xi, ud, rec_y[n])
     return n + 1
 
@@ -463,7 +513,8 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
             at_root = True
         elif one_step:
             rec_t[n] = tret[0]
-            rec_x[n, :] = X
+            for i in range(NX):
+                rec_x[n, i] = X[i]
             outputs(tret[0], X, ud, rec_y[n])
             n += 1
 '''

@@ -1,0 +1,119 @@
+"""Which fused diagram shapes are compiled on this machine, and what compiling one cost.
+
+numba compiles a fused module (:mod:`balsi.hybrid.compiled.fuse`) once per diagram shape and
+caches the machine code on disk beside the module's source, in
+:func:`~balsi.core.kernels.kernel_cache_dir`. After the first run of a shape on the compiled
+backend, a small record ``<module>.compiled.json`` next to the source notes that the shape is
+compiled and how long its compilation took (CPU and wall-clock seconds, and the number of
+states). The backend choice reads it: ``backend="auto"`` runs a shape compiled only when it
+is compiled already (one run never repays a compilation), and a study compiles a new shape
+ahead of its runs only when its expected work repays the estimated compile time. The estimate
+of a shape never compiled here is the cost per state of the shapes compiled on this machine,
+or :data:`DEFAULT_COMPILE_SECONDS_PER_STATE` before any.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+from typing import Any
+
+from ...core.errors import OutputError
+from ...core.files import atomic_write_text
+from ...core.kernels import kernel_cache_dir
+
+__all__ = ["is_compiled", "record_compile", "compile_estimate", "record_of", "DEFAULT_COMPILE_SECONDS_PER_STATE",
+           "RECORD_SUFFIX"]
+
+#: Suffix of the record written beside a compiled module's source.
+RECORD_SUFFIX = ".compiled.json"
+#: Compile time per state [CPU s] assumed before any shape was compiled on this machine (measured
+#: cold with ``benchmarks/bench_cold.py``: about 0.35 s per state for the pendulum's 19 states,
+#: 0.3 s for the paper's 45, 0.25 s for three-link's).
+DEFAULT_COMPILE_SECONDS_PER_STATE = 0.4
+
+
+def _record_path(module: str) -> Path:
+    return kernel_cache_dir() / f"{module}{RECORD_SUFFIX}"
+
+
+def record_of(module: str) -> dict[str, Any] | None:
+    """The compile record of a fused module, or None (never compiled here, or unreadable).
+
+    Parameters
+    ----------
+    module : str
+        The fused module's name.
+
+    Examples
+    --------
+    >>> record_of("balsi_kernel_diagram_never_made") is None
+    True
+    """
+    try:
+        record = json.loads(_record_path(module).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
+def is_compiled(module: str) -> bool:
+    """Whether the fused module is compiled on this machine: its record and numba's cache index
+    of its functions are both there (a cleared numba cache makes the shape new again).
+
+    Examples
+    --------
+    >>> is_compiled("balsi_kernel_diagram_never_made")
+    False
+    """
+    if record_of(module) is None:
+        return False
+    cache = kernel_cache_dir() / "__pycache__"
+    return any(cache.glob(f"{module}.*.nbi"))
+
+
+def record_compile(module: str, nx: int, cpu: float, wall: float) -> None:
+    """Note that ``module`` (a diagram of ``nx`` states) is compiled, and what it cost.
+
+    Parameters
+    ----------
+    module : str
+        The fused module's name.
+    nx : int
+        Its diagram's number of states.
+    cpu, wall : float
+        Seconds of CPU and wall-clock time the compilation took.
+    """
+    text = json.dumps({"module": module, "nx": int(nx), "cpu": round(float(cpu), 3), "wall": round(float(wall), 3)})
+    try:
+        kernel_cache_dir().mkdir(parents=True, exist_ok=True)
+        atomic_write_text(_record_path(module), text + "\n")
+    except (OSError, OutputError):  # a read-only cache: the shape is then estimated again next time, nothing worse
+        pass
+
+
+def compile_estimate(nx: int) -> tuple[float, str]:
+    """The expected CPU seconds of compiling a new shape of ``nx`` states, and where it comes from.
+
+    The median cost per state of the shapes compiled on this machine times ``nx``; before any,
+    :data:`DEFAULT_COMPILE_SECONDS_PER_STATE` times ``nx``.
+
+    Examples
+    --------
+    >>> seconds, basis = compile_estimate(10)
+    >>> seconds > 0
+    True
+    """
+    per_state = []
+    folder = kernel_cache_dir()
+    for path in sorted(folder.glob(f"*{RECORD_SUFFIX}"))[:200] if folder.is_dir() else []:
+        record = record_of(path.name[: -len(RECORD_SUFFIX)])
+        try:
+            if record is not None and record["nx"] > 0 and record["cpu"] > 0:
+                per_state.append(float(record["cpu"]) / int(record["nx"]))
+        except (KeyError, TypeError, ValueError):
+            continue
+    if not per_state:
+        return DEFAULT_COMPILE_SECONDS_PER_STATE * nx, "no shape compiled on this machine yet: a default per state"
+    return statistics.median(per_state) * nx, f"the shapes compiled on this machine ({len(per_state)})"

@@ -1,0 +1,100 @@
+"""A new diagram shape: auto stays on the Python path, a study compiles it once in the parent."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+import balsi
+from balsi.analysis import ahead
+from balsi.analysis.executors import LocalExecutor
+from balsi.analysis.study import RunSpec, ScenarioTask
+from balsi.analysis.sweep import evaluate
+from balsi.hybrid.compiled import ledger
+from balsi.hybrid.simulator import readiness_of
+from balsi.scenario import load_scenario
+
+from support.cache_probe import CacheProbeTask
+
+
+def _pendulum(horizon: float = 0.5):  # type: ignore[no-untyped-def]
+    return load_scenario("pendulum").replace({"simulation.horizon": horizon})
+
+
+def test_auto_runs_a_new_shape_on_the_python_path_and_says_why(tmp_path, monkeypatch):
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    case = _pendulum().build()
+    ready = readiness_of(case)
+    assert ready.compilable and not ready.compiled and ready.estimate > 0
+    assert ready.cache == str(tmp_path / "kernels")
+    res = balsi.simulate(case, backend="auto")
+    assert res.stats["backend"] == "python"
+    assert "not on this machine yet" in res.stats["backend_reason"]
+    assert not ledger.is_compiled(ready.module)  # nothing was compiled for it
+    assert not list((tmp_path / "kernels").glob(f"{ready.module}*"))
+
+
+def test_auto_runs_a_compiled_shape_compiled_and_its_record_says_what_it_cost():
+    case = _pendulum().build()
+    balsi.simulate(case, backend="compiled")
+    ready = readiness_of(case)
+    assert ready.compiled
+    record = ledger.record_of(ready.module)
+    assert record is not None and record["nx"] == 19 and record["cpu"] >= 0.0
+    res = balsi.simulate(case, backend="auto")
+    assert res.stats["backend"] == "compiled"
+    assert "every block has a compiled kernel" in res.stats["backend_reason"]
+
+
+def test_the_compile_estimate_follows_this_machines_records(tmp_path, monkeypatch):
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    seconds, basis = ledger.compile_estimate(10)
+    assert seconds == pytest.approx(10 * ledger.DEFAULT_COMPILE_SECONDS_PER_STATE) and "default" in basis
+    ledger.record_compile("balsi_kernel_diagram_a", 20, 4.0, 5.0)   # 0.2 s a state
+    ledger.record_compile("balsi_kernel_diagram_b", 10, 6.0, 7.0)   # 0.6 s a state
+    ledger.record_compile("balsi_kernel_diagram_c", 10, 3.0, 3.0)   # 0.3 s a state
+    seconds, basis = ledger.compile_estimate(10)
+    assert seconds == pytest.approx(3.0) and "(3)" in basis   # the median per state, times 10
+    assert not ledger.is_compiled("balsi_kernel_diagram_a")   # a record without numba's cache is not compiled
+
+
+def test_a_small_study_of_a_new_shape_stays_on_the_python_path_and_says_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(ledger, "DEFAULT_COMPILE_SECONDS_PER_STATE", 1e6)  # compiling never pays
+    sc = _pendulum()
+    specs = [RunSpec(k, (("controller.alpha", 1.0 + 0.1 * k),)) for k in range(3)]
+    rows = evaluate(ScenarioTask.of(sc, ["controller.alpha"]), specs, executor="serial", progress=True)
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    err = capsys.readouterr().err
+    assert "running on the Python path: this loop shape is not compiled on this machine yet" in err
+    assert "compiling the loop" not in err
+    assert not readiness_of(sc.build()).compiled
+
+
+def test_a_study_that_repays_the_compilation_compiles_once_in_the_parent(tmp_path, monkeypatch):
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    said: list[str] = []
+    monkeypatch.setattr(ledger, "DEFAULT_COMPILE_SECONDS_PER_STATE", 0.0)  # compiling always pays
+    compiled: list[int] = []
+    monkeypatch.setattr(ahead, "_compile", lambda task, spec, say, estimate, cache: compiled.append(spec.run_id))
+    specs = [RunSpec(k, ()) for k in range(3)]
+    plan = ahead.plan_backend(ScenarioTask.of(_pendulum()), specs, 2, said.append)
+    assert plan.done == {0} and plan.rows[0]["status"] == "ok"   # the measured first run counts
+    assert compiled == [1] and said[0].startswith("compiling pays: 2 runs")
+
+
+@pytest.mark.slow
+def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    tests_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([tests_dir, os.environ.get("PYTHONPATH", "")]))
+    sc = _pendulum(1.0).replace("simulation.backend", "compiled")
+    task = CacheProbeTask.of(sc, ["controller.alpha"])
+    specs = [RunSpec(k, (("controller.alpha", 1.0 + 0.1 * k),)) for k in range(4)]
+    with LocalExecutor(2) as ex:
+        rows = evaluate(task, specs, executor=ex, progress=True)
+    assert [r["status"] for r in rows] == ["ok"] * 4
+    assert "compiling the loop for this shape once (~" in capfd.readouterr().err
+    assert len({r["pid"] for r in rows}) >= 1 and os.getpid() not in {r["pid"] for r in rows}
+    assert all(r["misses"] == 0 and r["hits"] >= 1 for r in rows)  # every worker loaded it from the disk cache
