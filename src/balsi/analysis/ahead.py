@@ -60,7 +60,11 @@ def _compile(task: ScenarioTask, spec: RunSpec, say: Callable[[str], None], esti
 
     say(f"compiling the loop for this shape once (~{estimate:.0f} s, cached in {cache})")
     t0 = time.perf_counter()
-    simulate(task.scenario_of(spec).build(), backend="compiled")  # compiles every function the runs call
+    try:
+        simulate(task.scenario_of(spec).build(), backend="compiled")  # compiles every function the runs call
+    except Exception as exc:  # noqa: BLE001 - each run then reports its own failure, as data
+        say(f"compiling stopped with {type(exc).__name__}: {exc}")
+        return
     say(f"compiled in {time.perf_counter() - t0:.1f} s; the runs load it from the cache")
 
 
