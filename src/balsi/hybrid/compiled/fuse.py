@@ -9,6 +9,12 @@ values, the external input, guard masks) lives in one float64 array, the *user d
 the source depends only on the diagram's shape, so its compiled form is cached on disk
 (by numba) and shared by every run of a sweep.
 
+Only CVODE's right-hand side (``_derivative`` and its ``_evaluate``) inlines the kernels: it is
+the one function whose speed matters, and inlining lets LLVM share work between blocks. The
+outputs, the guards and the drivers call the kernels' :func:`~balsi.hybrid.compiled.library.called`
+copies through ``_evaluate_c``, compiled once per machine and not per shape, so a new shape types
+the blocks' code once instead of once per entry point.
+
 User-data layout (offsets are literals in the source)::
 
     [ params of every block | V = leaf outputs + external inputs | block input buffers |
