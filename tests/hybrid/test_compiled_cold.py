@@ -97,4 +97,5 @@ def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch,
     assert [r["status"] for r in rows] == ["ok"] * 4
     assert "compiling the loop for this shape once (~" in capfd.readouterr().err
     assert len({r["pid"] for r in rows}) >= 1 and os.getpid() not in {r["pid"] for r in rows}
-    assert all(r["misses"] == 0 and r["hits"] >= 1 for r in rows), [(r["pid"], r["hits"], r["misses"]) for r in rows]  # every worker loaded it from the disk cache
+    counts = [(r["pid"], r["hits"], r["misses"]) for r in rows]
+    assert all(hits >= 1 and misses == 0 for _, hits, misses in counts), counts  # every worker loaded it from the cache

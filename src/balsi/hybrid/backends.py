@@ -37,6 +37,8 @@ class Readiness:
         Where the estimate comes from.
     cache : str
         The folder the compiled code is cached in.
+    plan : FusePlan or None
+        The generated (not imported) module, for :func:`compiled_integrator`.
     """
 
     compilable: bool
@@ -46,6 +48,7 @@ class Readiness:
     estimate: float = 0.0
     basis: str = ""
     cache: str = ""
+    plan: Any = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def choose_integrator(
@@ -68,13 +71,15 @@ def choose_integrator(
     """
     if options.backend == "python":
         return ScipyIntegrator(options), "python", "backend='python' asked for"
+    plan = None
     if options.backend == "auto":
         ready = readiness(options, diagram, params, events, inputs)
         if ready.compilable and not ready.compiled:
             return ScipyIntegrator(options), "python", (
                 f"the compiled code of this diagram shape is not on this machine yet (compiling it takes "
                 f"~{ready.estimate:.0f} s of CPU, more than one run saves)")
-    compiled, reason = compiled_integrator(options, diagram, params, events, inputs)
+        plan = ready.plan
+    compiled, reason = compiled_integrator(options, diagram, params, events, inputs, plan)
     if compiled is None:
         if options.backend == "compiled":
             raise InvalidArgumentError(f"backend='compiled' cannot run this diagram: {reason}")
@@ -119,15 +124,16 @@ def readiness(
         return Readiness(False, False, str(exc))
     cache = str(kernel_cache_dir())
     if is_compiled(plan.name):
-        return Readiness(True, True, "", plan.name, cache=cache)
+        return Readiness(True, True, "", plan.name, cache=cache, plan=plan)
     estimate, basis = compile_estimate(diagram.nx)
-    return Readiness(True, False, "", plan.name, estimate, basis, cache)
+    return Readiness(True, False, "", plan.name, estimate, basis, cache, plan)
 
 
 def compiled_integrator(
     options: SimulationOptions, diagram: FlatDiagram, params: Mapping[str, Any], events: Sequence[Any], inputs: Any,
+    plan: Any = None,
 ) -> tuple[Integrator | None, str]:
-    """CVODE on the fused diagram, or (None, why not)."""
+    """CVODE on the fused diagram, or (None, why not); ``plan``: :func:`readiness`'s, if the caller has it."""
     why = _not_compilable(options, inputs)
     if why is not None:
         return None, why
@@ -135,7 +141,7 @@ def compiled_integrator(
     from .compiled.fuse import NotCompilable, fuse
 
     try:
-        fused = fuse(diagram, params, events)
+        fused = fuse(diagram, params, events, plan)
     except NotCompilable as exc:
         return None, str(exc)
     integrator = CvodeIntegrator(fused, options)

@@ -34,6 +34,9 @@ RECORD_SUFFIX = ".compiled.json"
 DEFAULT_COMPILE_SECONDS_PER_STATE = 0.4
 
 
+_KNOWN: set[tuple[str, str]] = set()  # (cache folder, module) found compiled in this process
+
+
 def _record_path(module: str) -> Path:
     return kernel_cache_dir() / f"{module}{RECORD_SUFFIX}"
 
@@ -67,10 +70,16 @@ def is_compiled(module: str) -> bool:
     >>> is_compiled("balsi_kernel_diagram_never_made")
     False
     """
+    key = (str(kernel_cache_dir()), module)
+    if key in _KNOWN:
+        return True
     if record_of(module) is None:
         return False
     cache = kernel_cache_dir() / "__pycache__"
-    return any(cache.glob(f"{module}.*.nbi"))
+    if any(cache.glob(f"{module}.*.nbi")):
+        _KNOWN.add(key)  # compiled stays compiled for this process: no more file system calls per run
+        return True
+    return False
 
 
 def record_compile(module: str, nx: int, cpu: float, wall: float) -> None:
