@@ -95,7 +95,8 @@ def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch,
     with LocalExecutor(2) as ex:
         rows = evaluate(task, specs, executor=ex, progress=True)
     assert [r["status"] for r in rows] == ["ok"] * 4
-    assert "compiling the loop for this shape once (~" in capfd.readouterr().err
+    err = capfd.readouterr().err
+    assert "compiling the loop for this shape once (~" in err and "compiling stopped" not in err, err
     assert len({r["pid"] for r in rows}) >= 1 and os.getpid() not in {r["pid"] for r in rows}
     counts = [(r["pid"], r["hits"], r["misses"]) for r in rows]
     assert all(hits >= 1 and misses == 0 for _, hits, misses in counts), counts  # every worker loaded it from the cache

@@ -174,6 +174,11 @@ class Executor(ABC):
         """Start the workers and import ``modules`` in each (excluded from timings)."""
         return None  # optional hook: executors without workers to start need not override it
 
+    def start(self, modules: Sequence[str] = ()) -> None:
+        """Begin starting the workers and importing ``modules`` in each, without waiting for them
+        (so they start while this process prepares the study)."""
+        return None  # optional hook: executors without workers to start need not override it
+
     def close(self) -> None:
         """Release the workers."""
         return None  # optional hook: executors holding no resources need not override it
@@ -262,6 +267,11 @@ class LocalExecutor(Executor):
         pool = self._get_pool()
         futures = [pool.submit(_warm, tuple(modules), 0.2) for _ in range(self.workers)]
         cf.wait(futures)
+
+    def start(self, modules: Sequence[str] = ()) -> None:
+        pool = self._get_pool()
+        for _ in range(self.workers):
+            pool.submit(_warm, tuple(modules), 0.0)
 
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
         todo = iter(enumerate(items))

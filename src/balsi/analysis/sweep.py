@@ -94,6 +94,8 @@ INFRA_RETRIES = 2
 LOST = "lost"
 
 Task = Callable[[RunSpec], dict[str, Any]]
+#: What a worker imports to run a scenario task (started ahead, see :meth:`Executor.start`).
+_WORKER_MODULES = ("balsi.analysis.study", "balsi.hybrid.simulator", "balsi.scenario")
 
 
 def _failed_row(task: Task, spec: RunSpec, exc: BaseException) -> dict[str, Any]:
@@ -188,6 +190,8 @@ def evaluate(
     rows: list[dict[str, Any]] = []
     with using_executor(executor, workers=workers) as ex, _closing(Progress(len(specs), desc=desc,
                                                                              enabled=progress)) as bar:
+        if isinstance(task, ScenarioTask):
+            ex.start(_WORKER_MODULES)  # the workers start while the backend is planned
         plan = plan_backend(task, specs, ex.workers, bar.note)  # compile a new shape here, once, if it pays
         for row in plan.rows:
             _record(row, rows if collect else None, bar, on_row, paced=False)
