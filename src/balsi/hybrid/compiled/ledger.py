@@ -37,6 +37,17 @@ DEFAULT_COMPILE_SECONDS_PER_STATE = 0.4
 _KNOWN: set[tuple[str, str]] = set()  # (cache folder, module) found compiled in this process
 
 
+def _numba_cache(source: Path) -> Path:
+    """The folder numba caches the functions of the module file ``source`` in: under
+    ``NUMBA_CACHE_DIR`` when that is set, else the ``__pycache__`` beside it."""
+    from numba.core import caching, config
+
+    folder = getattr(config, "CACHE_DIR", "")  # set by numba from NUMBA_CACHE_DIR
+    if folder:
+        return Path(folder) / caching.UserProvidedCacheLocator.get_suitable_cache_subpath(str(source))
+    return source.parent / "__pycache__"
+
+
 def _record_path(module: str) -> Path:
     return kernel_cache_dir() / f"{module}{RECORD_SUFFIX}"
 
@@ -75,8 +86,7 @@ def is_compiled(module: str) -> bool:
         return True
     if record_of(module) is None:
         return False
-    cache = kernel_cache_dir() / "__pycache__"
-    if any(cache.glob(f"{module}.*.nbi")):
+    if any(_numba_cache(kernel_cache_dir() / f"{module}.py").glob(f"{module}.*.nbi")):
         _KNOWN.add(key)  # compiled stays compiled for this process: no more file system calls per run
         return True
     return False
