@@ -100,3 +100,22 @@ def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch,
     assert len({r["pid"] for r in rows}) >= 1 and os.getpid() not in {r["pid"] for r in rows}
     counts = [(r["pid"], r["hits"], r["misses"]) for r in rows]
     assert all(hits >= 1 and misses == 0 for _, hits, misses in counts), counts  # every worker loaded it from the cache
+
+
+@pytest.mark.parametrize("numba_dir", [False, True])
+def test_a_module_is_compiled_once_numba_cached_it_wherever_numba_caches(tmp_path, monkeypatch, numba_dir):
+    import sys
+
+    from numba.core import config
+
+    from balsi.core.kernels import kernel_module
+
+    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path / "balsi"))
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba") if numba_dir else "")
+    source = f"from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x + {int(numba_dir) + 7}\n"
+    name = kernel_module(source, "diagram_probe")
+    ledger.record_compile(name, 1, 0.1, 0.1)
+    assert not ledger.is_compiled(name)   # recorded, but numba has cached nothing yet
+    assert sys.modules[name].f(1) == 8 + int(numba_dir)
+    assert ledger.is_compiled(name)       # numba's own cache index is now where is_compiled looks
+    assert (tmp_path / "numba").exists() == numba_dir
