@@ -5,8 +5,10 @@ compilation (seconds to a minute of CPU, then cached on disk for every later pro
 a study's workers start, :func:`plan_backend` decides where its runs go:
 
 - the scenario asks for the Python path: nothing to do;
-- the shape is compiled on this machine already, or cannot run compiled: the runs' own
-  ``auto`` choice stands (compiled, resp. Python);
+- the shape cannot run compiled: the runs stay on the Python path;
+- ``auto`` and the shape is compiled on this machine already: the first run is simulated here on
+  the Python path (its cost t); the runs go compiled unless they are so few and short that loading
+  the compiled code in each worker (:data:`LOAD_SECONDS`) costs more than they save;
 - ``backend = "compiled"`` and the shape is new: it is compiled here, once, so the workers load
   it from the disk cache instead of each compiling it at the same moment;
 - ``auto`` (the study default) and the shape is new: the first run is simulated here on the
@@ -29,11 +31,13 @@ from typing import Any
 from .design import RunSpec
 from .study import STUDY_BACKEND, ScenarioTask
 
-__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "Plan"]
+__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "LOAD_SECONDS", "Plan"]
 
 #: How many times faster than the Python path a compiled run is assumed to be when deciding
 #: whether compiling pays (measured warm: 8–12× on the paper case, about 5× on the pendulum).
 EXPECTED_SPEEDUP = 5.0
+#: CPU seconds a worker spends loading a compiled shape from the disk cache (measured: about a second).
+LOAD_SECONDS = 1.0
 
 
 @dataclasses.dataclass
@@ -48,11 +52,14 @@ class Plan:
         Their ``run_id``.
     note : str
         The decision, as said on the progress stream ("" when there was nothing to decide).
+    task : callable or None
+        The task the runs take instead of the study's (one that stays on the Python path), if any.
     """
 
     rows: list[dict[str, Any]] = dataclasses.field(default_factory=list)
     done: set[int] = dataclasses.field(default_factory=set)
     note: str = ""
+    task: Any = None
 
 
 def _compile(task: ScenarioTask, spec: RunSpec, say: Callable[[str], None], estimate: float, cache: str) -> None:
@@ -98,7 +105,7 @@ def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callabl
         ready = readiness_of(task.scenario_of(specs[0]).build())
     except Exception:  # noqa: BLE001 - the run itself reports what is wrong with its case
         return Plan()
-    if not ready.compilable or ready.compiled:
+    if not ready.compilable or (backend == "compiled" and ready.compiled):
         return Plan()
     if backend == "compiled":
         _compile(task, specs[0], say, ready.estimate, ready.cache)
@@ -109,6 +116,13 @@ def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callabl
     remaining = len(specs) - 1
     saved = remaining * cost * (1.0 - 1.0 / EXPECTED_SPEEDUP) / max(workers, 1)
     plan = Plan([row], {specs[0].run_id})
+    if ready.compiled:
+        if not saved > LOAD_SECONDS:  # loading the compiled code in each worker would cost more than it saves
+            plan.task = dataclasses.replace(task, backend="python")
+            plan.note = (f"running on the Python path: the {remaining} runs left of ~{cost:.2f} s save less "
+                         f"(~{saved:.1f} s on {workers} workers) than loading the compiled loop costs each worker")
+            say(plan.note)
+        return plan
     if remaining and saved > ready.estimate:
         plan.note = (f"compiling pays: {remaining} runs of ~{cost:.2f} s on {workers} workers save ~{saved:.0f} s, "
                      f"compiling takes ~{ready.estimate:.0f} s ({ready.basis})")
