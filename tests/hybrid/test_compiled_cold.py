@@ -120,19 +120,3 @@ def test_a_module_is_compiled_once_numba_cached_it_wherever_numba_caches(tmp_pat
     assert ledger.is_compiled(name)       # numba's own cache index is now where is_compiled looks
     assert (tmp_path / "numba").exists() == numba_dir
 
-
-@pytest.mark.parametrize("load", [0.0, 1e6])
-def test_a_study_on_a_compiled_shape_goes_compiled_unless_loading_costs_more_than_it_saves(monkeypatch, load):
-    import balsi.hybrid.simulator as simulator
-    from balsi.hybrid.backends import Readiness
-
-    monkeypatch.setattr(simulator, "readiness_of", lambda case: Readiness(True, True, "", "m"))
-    monkeypatch.setattr(ahead, "LOAD_SECONDS", load)
-    said: list[str] = []
-    plan = ahead.plan_backend(ScenarioTask.of(_pendulum()), [RunSpec(k, ()) for k in range(3)], 2, said.append)
-    assert plan.done == {0} and plan.rows[0]["status"] == "ok"
-    if load:
-        assert plan.task is not None and plan.task.backend == "python"
-        assert said[0].startswith("running on the Python path: the 2 runs left")
-    else:
-        assert plan.task is None and said == []   # the runs' own auto takes the compiled shape

@@ -5,15 +5,14 @@ compilation (seconds to a minute of CPU, then cached on disk for every later pro
 a study's workers start, :func:`plan_backend` decides where its runs go:
 
 - the scenario asks for the Python path: nothing to do;
-- the shape cannot run compiled: the runs stay on the Python path;
-- ``auto`` and the shape is compiled on this machine already: the first run is simulated here on
-  the Python path (its cost t); the runs go compiled unless they are so few and short that loading
-  the compiled code in each worker (:data:`LOAD_SECONDS`) costs more than they save;
+- the shape is compiled on this machine already, or cannot run compiled: the runs' own
+  ``auto`` choice stands (compiled, resp. Python);
 - ``backend = "compiled"`` and the shape is new: it is compiled here, once, so the workers load
   it from the disk cache instead of each compiling it at the same moment;
 - ``auto`` (the study default) and the shape is new: the first run is simulated here on the
   Python path, which gives its cost t; the shape is compiled here only if the runs still to do
-  repay the expected compile time C (:func:`~balsi.hybrid.compiled.ledger.compile_estimate`):
+  repay the expected compile time C (:func:`~balsi.hybrid.compiled.ledger.compile_estimate`, in
+  CPU seconds, times the first run's wall/CPU ratio on a loaded machine):
   ``remaining × t × (1 − 1/EXPECTED_SPEEDUP) / workers > C``. Otherwise the runs stay on the
   Python path (the shape stays new).
 
@@ -31,13 +30,11 @@ from typing import Any
 from .design import RunSpec
 from .study import STUDY_BACKEND, ScenarioTask
 
-__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "LOAD_SECONDS", "Plan"]
+__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "Plan"]
 
 #: How many times faster than the Python path a compiled run is assumed to be when deciding
 #: whether compiling pays (measured warm: 8–12× on the paper case, about 5× on the pendulum).
 EXPECTED_SPEEDUP = 5.0
-#: CPU seconds a worker spends loading a compiled shape from the disk cache (measured: about a second).
-LOAD_SECONDS = 1.0
 
 
 @dataclasses.dataclass
@@ -105,32 +102,29 @@ def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callabl
         ready = readiness_of(task.scenario_of(specs[0]).build())
     except Exception:  # noqa: BLE001 - the run itself reports what is wrong with its case
         return Plan()
-    if not ready.compilable or (backend == "compiled" and ready.compiled):
+    if not ready.compilable or ready.compiled:
         return Plan()
     if backend == "compiled":
         _compile(task, specs[0], say, ready.estimate, ready.cache)
         return Plan(note="compiled ahead")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row = dataclasses.replace(task, backend="python")(specs[0])
-    cost = time.perf_counter() - t0
+    cost, cpu = time.perf_counter() - t0, time.process_time() - c0
     remaining = len(specs) - 1
     saved = remaining * cost * (1.0 - 1.0 / EXPECTED_SPEEDUP) / max(workers, 1)
+    # The estimate is of CPU seconds, the saving of wall-clock ones: on a loaded machine the compile's
+    # wall time grows as the run's did, by the run's wall/CPU ratio.
+    load = max(1.0, cost / cpu) if cpu > 0 else 1.0
+    expected = ready.estimate * load
     plan = Plan([row], {specs[0].run_id})
-    if ready.compiled:
-        if not saved > LOAD_SECONDS:  # loading the compiled code in each worker would cost more than it saves
-            plan.task = dataclasses.replace(task, backend="python")
-            plan.note = (f"running on the Python path: the {remaining} runs left of ~{cost:.2f} s save less "
-                         f"(~{saved:.1f} s on {workers} workers) than loading the compiled loop costs each worker")
-            say(plan.note)
-        return plan
-    if remaining and saved > ready.estimate:
+    if remaining and saved > expected:
         plan.note = (f"compiling pays: {remaining} runs of ~{cost:.2f} s on {workers} workers save ~{saved:.0f} s, "
-                     f"compiling takes ~{ready.estimate:.0f} s ({ready.basis})")
+                     f"compiling takes ~{expected:.0f} s ({ready.basis})")
         say(plan.note)
-        _compile(task, specs[min(1, remaining)], say, ready.estimate, ready.cache)
+        _compile(task, specs[min(1, remaining)], say, expected, ready.cache)
     else:
         plan.note = (f"running on the Python path: this loop shape is not compiled on this machine yet, and "
-                     f"compiling it (~{ready.estimate:.0f} s) would cost more than the {remaining} runs left of "
+                     f"compiling it (~{expected:.0f} s) would cost more than the {remaining} runs left of "
                      f"~{cost:.2f} s save (~{saved:.1f} s on {workers} workers)")
         say(plan.note)
     return plan

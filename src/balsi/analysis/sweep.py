@@ -196,7 +196,6 @@ def evaluate(
         for row in plan.rows:
             _record(row, rows if collect else None, bar, on_row, paced=False)
         todo = [s for s in specs if s.run_id not in plan.done]
-        task = plan.task or task
         groups = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
         _evaluate_groups(ex, task, groups, rows if collect else None, bar, on_row)
     return sorted(rows, key=lambda r: r["run_id"])

@@ -28,10 +28,11 @@ __all__ = ["is_compiled", "record_compile", "compile_estimate", "record_of", "DE
 
 #: Suffix of the record written beside a compiled module's source.
 RECORD_SUFFIX = ".compiled.json"
-#: Compile time per state [CPU s] assumed before any shape was compiled on this machine (measured
-#: cold with ``benchmarks/bench_cold.py``: about 0.35 s per state for the pendulum's 19 states,
-#: 0.3 s for the paper's 45, 0.25 s for three-link's).
-DEFAULT_COMPILE_SECONDS_PER_STATE = 0.4
+#: Compile time per state [CPU s] assumed before any shape was compiled on this machine: on the
+#: high side, so that a first study does not compile where it does not pay (measured cold with
+#: ``benchmarks/bench_cold.py``: about 0.4 s per state for the pendulum's 19 states, 45 s for
+#: three-link, whose rigid-body kernels cost the most).
+DEFAULT_COMPILE_SECONDS_PER_STATE = 1.0
 
 
 _KNOWN: set[tuple[str, str]] = set()  # (cache folder, module) found compiled in this process
