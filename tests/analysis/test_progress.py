@@ -108,3 +108,23 @@ def test_balsi_compare_reports_each_controllers_run(tmp_path, capsys):
         assert f"balsi compare: {label}: t = 1 of 1 s (100%)" in err
     assert main(["compare", "pendulum", "--out", str(tmp_path / "d"), "--set", "simulation.horizon=1", "--quiet"]) == 0
     assert "t = " not in capsys.readouterr().err
+
+
+def test_the_eta_counts_from_the_first_finished_runs_not_from_the_start():
+    import io
+
+    from balsi.analysis.progress import Progress
+
+    now = [0.0]
+    buf = io.StringIO()
+    bar = Progress(10, desc="sweep", stream=buf, clock=lambda: now[0], interval=0.0)
+    now[0] = 5.0
+    bar.update(1, paced=False)   # a run simulated before the workers started: not the pace
+    now[0] = 100.0               # the workers started and a shape compiled meanwhile
+    bar.update(1)
+    now[0] = 102.0
+    bar.update(2)                # two more runs in 2 s: one a second
+    assert bar.rate() == 1.0
+    assert buf.getvalue().splitlines()[-1] == "sweep: 4/10 done, 1.00 run/s, ETA 0m06s, failed 0"
+    bar.note("compiling the loop for this shape once (~8 s, cached in /x)")
+    assert buf.getvalue().splitlines()[-1] == "sweep: compiling the loop for this shape once (~8 s, cached in /x)"
