@@ -77,7 +77,7 @@ SET_CASES = [
     ("identifier.theta_hat0.zz=1", "identifier.theta_hat0.zz: unknown parameter; expected one of a1"),
     ("identifier.theta_hat0.a1=nan", "identifier.theta_hat0.a1: expected a number (finite), got nan"),
     ("identifier.theta_hat0.a1=abc", 'identifier.theta_hat0.a1: expected a number, got "abc"'),
-    ("identifier.theta_hat0=3", "identifier.theta_hat0: expected a table, got 3"),
+    ("identifier.theta_hat0=3", "identifier.theta_hat0: expected a table of initial estimates or \"model\""),
     ("identifier.lyapunov=[1]", "identifier.lyapunov"),
     ("identifier.lyapunov=[-1,1]", "identifier.lyapunov"),
     ("identifier.method=magic", 'identifier.method: expected one of "auto", "closed-form", "cvxpy", got "magic"'),
@@ -352,7 +352,7 @@ CASES += [
     (["fmu", "build", "--out", "o", "--sources", "adir"], "FMU sources not found in adir"),
     (["fmu", "build", "--out", "o", "--backend", "xx"], "argument --backend: invalid choice: 'xx'"),
     (["fmu", "build", "--out", "o", "--cc", "/nonexistent/gcc"], "C compiler '/nonexistent/gcc' not found"),
-    (["fmu", "build", "--out", "o", "--model", "Nosuch"], "model must be one of ['BaLSIController'"),
+    (["fmu", "build", "--out", "o", "--model", "Nosuch"], "model must be one of ['BouncingBall'"),
     (["fmu", "build", "--out", "o", "--model", ""], "argument --model: expected at least one name"),
     (["fmu", "build", "--out", "o", "--model", ","], "argument --model: expected at least one name"),
     (["fmu", "build", "--out", "notes.txt/x"], "--out notes.txt/x cannot be created: notes.txt is a file"),
@@ -364,6 +364,9 @@ CASES += [
     (["fmu", "check", "adir"], "FMU adir is not a file"),
     (["fmu", "check", "dangling.toml"], "FMU file dangling.toml does not exist"),
     (["fmu", "check", "/dev/null"], "FMU /dev/null is not a file"),
+    # robot describe
+    (["robot"], "the following arguments are required: ACTION"),
+    (["robot", "describe", "/nonexistent.urdf"], "path: no URDF file at '/nonexistent.urdf'"),
     # the top level
     ([], "the following arguments are required: COMMAND"),
     (["nosuch"], "argument COMMAND: invalid choice: 'nosuch'"),
@@ -389,8 +392,9 @@ def test_bad_input_is_one_line_naming_it_and_writes_nothing(tmp_path, monkeypatc
         status = exc.code
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
-    command = argv[0] if argv and argv[0] in ("run", "scenarios", "paper", "tune", "compare", "sweep", "linearise",
-                                              "fmu", "animate", "report") else None
+    from balsi.cli.main import COMMAND_MODULES
+
+    command = argv[0] if argv and argv[0] in COMMAND_MODULES else None
     assert status == 2, err
     assert "Traceback" not in err
     prefix = "balsi: error: " if command is None else f"balsi {command}"
