@@ -266,3 +266,16 @@ def test_unknown_names_a_joint_without_terms():
     assert ur.with_unknown(["elbow_joint"]).unknown_parameters == ("elbow_joint_fv",)
     with pytest.raises(InvalidArgumentError, match=r"nor a joint with friction or armature.*\['elbow_joint'\]"):
         ur.with_unknown(["wrist_1_joint"])
+
+
+def test_slotine_li_takes_a_robot_with_friction_and_its_regressor_cancels_the_friction():
+    from balsi.control import SlotineLiController, inverse_dynamics_regressor
+
+    arm = robots.load_robot("two_link_planar", friction={"joint2": {"viscous": 0.5, "coulomb": 0.3}},
+                            armature={"joint2": 0.1})
+    SlotineLiController(arm, arm.base_parameters())  # its linearity check includes F(q̇)
+    Y = inverse_dynamics_regressor(arm)
+    q, qd, a = np.array([0.3, -0.4]), np.array([0.2, -0.05]), np.array([1.0, 2.0])
+    # At v = q̇: M a + C q̇ + G + F(q̇), the torque the plant needs (its forward dynamics inverted).
+    tau = Y(q, qd, qd, a) @ arm.base_parameters()
+    np.testing.assert_allclose(arm.forward_dynamics(q, qd, tau), a, atol=1e-12)

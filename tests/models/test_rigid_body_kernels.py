@@ -226,6 +226,8 @@ def test_standard_momentum_regressors_match_pinocchio(robot):
     Ym, Ycg = np.empty((n, 10 * n)), np.empty((n, 10 * n))
     rng = np.random.default_rng(3)
     randomised = [random_physical(robot, rng)[0] for _ in range(4)]
+    for pm in randomised:  # the bodies' columns only: no armature
+        pm.armature = np.zeros(n)
     for k, (q, v, _) in enumerate(states(robot, N_STATES, seed=4)):
         qp = robot.pinocchio_configuration(q)
         rk.standard_momentum_regressors(q, v, c, Ym, Ycg)

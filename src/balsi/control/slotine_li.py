@@ -97,7 +97,7 @@ def inverse_dynamics_regressor(model: EulerLagrangeModel) -> Regressor:
 
 
 def _check_linear(model: EulerLagrangeModel, regressor: Regressor) -> None:
-    """Raise unless Y θ reproduces M a + C v + G at a few seeded random points."""
+    """Raise unless Y θ reproduces M a + C v + G (+ F(q̇)) at a few seeded random points."""
     rng = np.random.default_rng(7)
     n, p = model.n_dof, model.n_params
     for _ in range(3):
@@ -106,8 +106,10 @@ def _check_linear(model: EulerLagrangeModel, regressor: Regressor) -> None:
         Y = np.asarray(regressor(q, qd, v, a), dtype=float)
         if Y.shape != (n, p):
             raise InvalidArgumentError(f"regressor must return shape ({n}, {p}), got {Y.shape}")
-        direct = (model._mass_matrix(q, theta) @ a + model._coriolis_matrix(q, qd, theta) @ v
-                  + model._gravity(q, theta))
+        # M a + C v + (the bias minus C q̇): G, and the joint friction F(q̇) of a model that has it.
+        mass, bias = model._mass_and_bias(q, qd, theta)
+        coriolis = model._coriolis_matrix(q, qd, theta)
+        direct = mass @ a + coriolis @ v + (bias - coriolis @ qd)
         if not np.allclose(Y @ theta, direct, rtol=1e-9, atol=1e-9 * (1.0 + np.abs(direct).max())):
             raise InvalidArgumentError(
                 f"{type(model).__name__}: M a + C v + G is not Y θ for the regressor (the model is not "
