@@ -56,7 +56,7 @@ def _check_moving(table: Any, label: str, joints: Sequence[str], fixed: Sequence
 class JointTerms:
     """The declared joint terms of a robot and their true values.
 
-    Attributes
+    Parameters
     ----------
     joint_names : tuple of str
         The robot's moving joints, in coordinate order.
