@@ -39,7 +39,8 @@ REPLACE_CASES = [
      'identifier.unknown: expected a non-empty list of names, got ["a1", ""]'),
     ("paper", "identifier.unknown", ["a1", 2], "identifier.unknown: expected a non-empty list of names"),
     ("paper", "identifier.unknown", ["c1"], "identifier.unknown: unknown name 'c1'"),
-    ("paper", "identifier.theta_hat0", [1.0, 2.0], "identifier.theta_hat0: expected a table of initial estimates or \"model\" (start at the model's values), "
+    ("paper", "identifier.theta_hat0", [1.0, 2.0],
+     "identifier.theta_hat0: expected a table of initial estimates or \"model\" (start at the model's values), "
      "got [1.0, 2.0]"),
     ("paper", "identifier.theta_hat0.a1", math.inf, "identifier.theta_hat0.a1: expected a number (finite), got inf"),
     ("paper", "identifier.theta_hat0.a1", True, "identifier.theta_hat0.a1: expected a number, got true"),
