@@ -89,10 +89,11 @@ def test_the_wheel_carries_the_fmu_sources(installed):
         (("paper", "--out", "paper"), ["paper/summary.json", "paper/fig2_estimates.png"]),
         (("run", "paper-fmu", "--out", "paper-fmu"), ["paper-fmu/summary.json"]),
         (("fmu", "build", "--out", "fmus"), ["fmus/TwoLinkArm-fmi2.fmu", "fmus/TwoLinkArm-fmi3.fmu"]),
-        (("fmu", "export-controller", "--out", "controller"), ["controller/BaLSIController-fmi2.fmu"]),
+        (("fmu", "export-controller", "three-link", "--out", "controller"), ["controller/BaLSIController-fmi2.fmu"]),
+        (("fmu", "export-plant", "three-link", "--out", "plant"), ["plant/ThreeLinkPlant-fmi3.fmu"]),
         (("run", "three-link", "--out", "three-link"), ["three-link/summary.json"]),
     ],
-    ids=["paper", "run-paper-fmu", "fmu-build", "export-controller", "run-three-link"],
+    ids=["paper", "run-paper-fmu", "fmu-build", "export-controller", "export-plant", "run-three-link"],
 )
 def test_newcomer_commands_run_outside_a_clone(installed, tmp_path, args, expected):
     _balsi(installed, tmp_path, *args)
