@@ -352,6 +352,7 @@ CASES += [
     (["fmu", "build", "--out", "o", "--sources", "adir"], "FMU sources not found in adir"),
     (["fmu", "build", "--out", "o", "--backend", "xx"], "argument --backend: invalid choice: 'xx'"),
     (["fmu", "build", "--out", "o", "--cc", "/nonexistent/gcc"], "C compiler '/nonexistent/gcc' not found"),
+    (["fmu", "build", "--out", "o", "--cc", ""], "argument --cc: expected a program name or path, got an empty one"),
     (["fmu", "build", "--out", "o", "--model", "Nosuch"], "model must be one of ['BouncingBall'"),
     (["fmu", "build", "--out", "o", "--model", ""], "argument --model: expected at least one name"),
     (["fmu", "build", "--out", "o", "--model", ","], "argument --model: expected at least one name"),

@@ -16,6 +16,7 @@ from .options import (
     add_scenario_arguments,
     names,
     output_folder,
+    program,
     scenario_from_args,
     some_names,
 )
@@ -67,7 +68,7 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
                    help="the fmus/ source folder (default: $BALSI_FMU_SOURCES or the repository's fmus/)")
     p.add_argument("--backend", choices=["gcc", "fmpy"], default="gcc",
                    help="compile with the C compiler directly, or with fmpy.build's CMake project")
-    p.add_argument("--cc", default=None, help="C compiler of the gcc back end (default $CC or gcc)")
+    p.add_argument("--cc", type=program, default=None, help="C compiler of the gcc back end (default $CC or gcc)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
 
 
@@ -154,7 +155,7 @@ def register(sub: Any) -> None:
                     help="leave the plant's tau_applied outputs unconnected (the controller is exact without them)")
     lp.add_argument("--sources", type=Path, default=None,
                     help="the fmus/ source folder (default: $BALSI_FMU_SOURCES or the repository's fmus/)")
-    lp.add_argument("--cc", default=None, help="C compiler (default $CC or gcc)")
+    lp.add_argument("--cc", type=program, default=None, help="C compiler (default $CC or gcc)")
     lp.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_controller_options(lp)
     lp.set_defaults(func=run_export_loop)

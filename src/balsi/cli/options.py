@@ -12,7 +12,7 @@ import numpy as np
 from ..core.errors import InvalidArgumentError
 
 __all__ = ["floats", "names", "some_names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting",
-           "Setting", "output_folder", "add_overwrite_argument"]
+           "Setting", "output_folder", "add_overwrite_argument", "program"]
 
 
 def floats(text: str) -> list[float]:
@@ -96,6 +96,25 @@ def gain(values: list[float] | None, option: str) -> Any:
     if len(values) == 4:
         return np.array(values).reshape(2, 2)
     raise InvalidArgumentError(f"--{option} takes 1, 2 or 4 values, got {len(values)}")
+
+
+def program(text: str) -> str:
+    """argparse type of a program option (``--cc``): a non-empty name or path.
+
+    An empty value would silently mean the default compiler.
+
+    Examples
+    --------
+    >>> program("x86_64-w64-mingw32-gcc")
+    'x86_64-w64-mingw32-gcc'
+    >>> program("")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a program name or path, got an empty one
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a program name or path, got an empty one")
+    return text
 
 
 def output_folder(text: str) -> Path:
