@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 import pytest
 
@@ -87,6 +88,10 @@ def test_a_study_that_repays_the_compilation_compiles_once_in_the_parent(tmp_pat
 @pytest.mark.slow
 def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch, capfd):
     monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
+    # An earlier test in this process may hold the shape's module, imported from another cache
+    # folder; the parent would then "find" it compiled while the workers look in tmp_path.
+    for name in [n for n in sys.modules if n.startswith("balsi_kernel")]:
+        monkeypatch.delitem(sys.modules, name)
     tests_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([tests_dir, os.environ.get("PYTHONPATH", "")]))
     sc = _pendulum(1.0).replace("simulation.backend", "compiled")

@@ -16,10 +16,8 @@ order, only those the model was given. A term that cannot be told apart from the
 parameters (the first joint's armature of a planar arm only ever appears with the inertia
 about that joint) is regrouped onto them by the numerical base-parameter reduction
 (:func:`balsi.models.base_parameters.reduce_columns`): it then has no entry of its own and the
-parameter it joins keeps its name (``a1`` stands for ``a1 + joint1_ia``).
+parameter it joins keeps its name (``a1`` stands for ``a1 + joint1_ia``). For instance:
 
-Examples
---------
 >>> terms = friction_terms(("joint1", "joint2"), {"joint2": {"viscous": 0.3}}, {"joint1": 0.01}, "arm")
 >>> terms.names
 ('joint1_ia', 'joint2_fv')
