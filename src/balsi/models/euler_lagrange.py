@@ -11,6 +11,7 @@ which is what the identifier uses: d/dt(M q̇) = τ + Cᵀq̇ − G needs no acc
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -19,7 +20,9 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
+from ..core.errors import InvalidArgumentError
 from ..core.kernels import BlockKernel
+from .friction import COULOMB_VELOCITY
 
 if TYPE_CHECKING:  # the kernels module imports numba: only the compiled backend loads it
     from .kernels import ModelKernel
@@ -229,6 +232,74 @@ class EulerLagrangeModel(ABC):
         top = np.hstack((self._momentum_regressor(q, qd), np.zeros((n, 1))))
         bottom = np.hstack((-np.asarray(self._momentum_rate_regressor(q, qd)), np.reshape(tau, (n, 1))))
         return np.vstack((top, bottom))
+
+    # -- joint friction and armature ------------------------------------------------------
+
+    def with_friction(
+        self, friction: Any = None, armature: Any = None, coulomb_velocity: Any = COULOMB_VELOCITY,
+    ) -> EulerLagrangeModel:
+        """A copy of the model with joint friction and armature (:mod:`balsi.models.friction`).
+
+        The terms' parameters ``{joint}_ia``, ``{joint}_fv``, ``{joint}_fc`` follow the model's
+        own in θ (armatures, viscous, Coulomb, each in joint order; one that only appears with
+        the model's own parameters is regrouped onto them: :meth:`describe_base` of the copy).
+        Every method of the copy adds the terms around the model's own: M (+ I_a), the bias
+        (+ F_v q̇ + F_c s(q̇)), the momentum regressors, forward and inverse dynamics, the
+        controller's computed torque. A model with compiled kernels runs on the Python path
+        then (they lack the terms). A model that takes the settings itself (the built-in
+        models, a ``DescribedModel``) gets them through its own fields.
+
+        Parameters
+        ----------
+        friction : mapping, optional
+            ``{joint: {"viscous": f_v, "coulomb": f_c}}``, keyed by :attr:`joint_names`.
+        armature : mapping, optional
+            ``{joint: i_a}``.
+        coulomb_velocity : float
+            v_c > 0 of s(v) = tanh(v / v_c).
+
+        Returns
+        -------
+        EulerLagrangeModel
+            The new model (this one when no term is given to a model without terms).
+
+        Raises
+        ------
+        InvalidArgumentError
+            For a bad setting (naming it), or a model whose friction is set another way
+            (a :class:`~balsi.models.RigidBodyModel`: ``from_urdf``'s keywords).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class Pendulum(EulerLagrangeModel):
+        ...     n_dof, parameter_names = 1, ("J", "mgl")
+        ...     def base_parameters(self): return np.array([0.5, 2.0])
+        ...     def _mass_matrix(self, q, th): return np.array([[th[0]]])
+        ...     def _coriolis_matrix(self, q, qd, th): return np.zeros((1, 1))
+        ...     def _gravity(self, q, th): return np.array([th[1] * np.sin(q[0])])
+        ...     def _momentum_regressor(self, q, qd): return np.array([[qd[0], 0.0]])
+        ...     def _momentum_rate_regressor(self, q, qd): return np.array([[0.0, -np.sin(q[0])]])
+        >>> p = Pendulum().with_friction({"joint1": {"coulomb": 0.3}}, {"joint1": 0.1})
+        >>> p.parameter_names, p.base_parameters().tolist()
+        (('J', 'mgl', 'joint1_fc'), [0.6, 2.0, 0.3])
+        """
+        from .friction_added import add_friction
+
+        plain = getattr(self, "_plain", None)
+        if plain is not None:  # a copy with terms already: start again from the model without them
+            return plain.with_friction(friction, armature, coulomb_velocity)
+        owner = next((c for c in type(self).__mro__ if "friction" in vars(c)), None)
+        if owner is not None:  # the model has settings of its own (a DescribedModel's fields)
+            fields = getattr(self, "__dataclass_fields__", {})
+            if all(k in fields for k in ("friction", "armature", "coulomb_velocity")):
+                return dataclasses.replace(  # type: ignore[type-var]
+                    self, friction=friction, armature=armature, coulomb_velocity=coulomb_velocity)
+            raise InvalidArgumentError(
+                f"{type(self).__name__}.with_friction: expected a model without friction settings of its own; "
+                f"{owner.__name__} has them (give them when the model is made)"
+            )
+        return add_friction(self, friction, armature, coulomb_velocity)
 
     # -- compiled kernels --------------------------------------------------------------
 
