@@ -130,7 +130,7 @@ def _import_factory(module_name: str, key: str) -> Any:
         raise ScenarioError(f"{key}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
 
 
-def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> Any:
+def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False, terms: Any = None) -> Any:
     """Import ``"package.module:function"`` (or ``"/path/file.py:function"``) and call it.
 
     Without ``trust`` only a public callable of :data:`BUILTIN_FACTORY_PACKAGE` (one listed
@@ -147,6 +147,9 @@ def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> An
         The scenario key, for error messages.
     trust : bool
         Allow a factory from any module or file (it runs that code).
+    terms : mapping, optional
+        ``friction``, ``armature``, ``coulomb_velocity``: passed as keywords when the function
+        takes them, else added to the model it returns with ``with_friction``.
 
     Raises
     ------
@@ -173,15 +176,29 @@ def call_factory(text: str, kwargs: Any, key: str, *, trust: bool = False) -> An
     if not callable(func):
         raise ScenarioError(f"{key}: {module_name!r} has no callable {attr!r}")
     kwargs = {k: _thaw(v) for k, v in dict(kwargs).items()}
+    terms = dict(terms or {})
     section = key.rpartition(".")[0]
     try:
-        inspect.signature(func).bind(**kwargs)
+        signature = inspect.signature(func)
+        try:  # a factory that takes the friction keywords gets them; another's model gets with_friction
+            signature.bind(**kwargs, **terms)
+            kwargs, terms = {**kwargs, **terms}, {}
+        except TypeError:
+            signature.bind(**kwargs)
     except TypeError as exc:
         raise ScenarioError(f"{section}: the arguments do not fit {text}: {exc}") from exc
     except ValueError:  # no signature (a builtin): let the call decide
-        pass
+        kwargs, terms = {**kwargs, **terms}, {}
     try:
-        return func(**kwargs)
+        made = func(**kwargs)
+        if not terms:
+            return made
+        if not isinstance(made, EulerLagrangeModel):
+            raise ScenarioError(f"{section}: {', '.join(terms)}: expected a factory that takes them or returns an "
+                                f"EulerLagrangeModel, got {text} returning {type(made).__name__}")
+        return made.with_friction(**terms)
+    except ScenarioError:
+        raise
     except BalsiError as exc:
         raise ScenarioError(f"{section}: {text} refused its arguments: {exc}") from exc
     except (Exception, SystemExit) as exc:  # noqa: BLE001 - the factory's own failure, reported as such
@@ -236,8 +253,8 @@ def make_model(spec: ModelSpec, key: str = "model", *, trust: bool = False) -> A
     if spec.kind == "model":
         return _builtin_model(builtin_models()[spec.model], spec, key)  # type: ignore[index]
     if spec.kind == "factory":
-        arguments = {**dict(spec.parameters), **spec.friction_arguments}
-        return call_factory(spec.factory, FrozenDict(arguments), f"{key}.factory", trust=trust)  # type: ignore[arg-type]
+        return call_factory(spec.factory, spec.parameters, f"{key}.factory", trust=trust,  # type: ignore[arg-type]
+                            terms=spec.friction_arguments)
     if spec.kind == "urdf":
         try:
             from ..models import RigidBodyModel
