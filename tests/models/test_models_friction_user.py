@@ -218,3 +218,17 @@ def test_a_rigid_body_model_is_told_to_use_its_own_keywords():
     robot = robots.load_robot("two_link_planar")
     with pytest.raises(InvalidArgumentError, match=r"with_friction: expected a model without friction settings"):
         robot.with_friction({"joint1": {"viscous": 0.1}})
+
+
+def test_slotine_li_uses_the_regressor_with_the_terms():
+    from balsi.control import SlotineLiController, inverse_dynamics_regressor
+
+    plain = PlainArm().with_friction(FRICTION, ARMATURE, coulomb_velocity=VC)
+    described = TwoLinkArm(delta_e=0.3, friction=FRICTION, armature=ARMATURE, coulomb_velocity=VC)
+    Y = inverse_dynamics_regressor(plain)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        q, qd, v, a = (rng.normal(size=2) for _ in range(4))
+        np.testing.assert_allclose(Y(q, qd, v, a), described.inverse_dynamics_regressor(q, qd, v, a),
+                                   rtol=1e-12, atol=1e-12)
+    SlotineLiController(plain, plain.base_parameters())  # its linearity check passes with the friction

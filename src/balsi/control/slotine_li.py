@@ -63,8 +63,9 @@ def inverse_dynamics_regressor(model: EulerLagrangeModel) -> Regressor:
         raise WrongTypeError(f"model must be an EulerLagrangeModel, got {type(model).__name__}")
     own = getattr(model, "inverse_dynamics_regressor", None)
     # A model's direct regressor (a described model's equation, a few pinocchio calls for a URDF
-    # robot), unless a subclass changed the dynamics it states.
-    if callable(own) and model.active_model_kernel() is not None:
+    # robot, a plain model's with friction), unless a subclass changed the dynamics it states.
+    states = model.active_model_kernel() is not None or model._states_dynamics("inverse_dynamics_regressor")
+    if callable(own) and states:
         return own
     p = model.n_params
     units = np.eye(p)

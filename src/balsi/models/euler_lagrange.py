@@ -337,13 +337,18 @@ class EulerLagrangeModel(ABC):
         (True, None)
         """
         kernel = self.model_kernel()
-        if kernel is None:
-            return None
-        mro = type(self).__mro__
-        owner = next(i for i, cls in enumerate(mro) if "model_kernel" in vars(cls))
-        if any(name in vars(cls) for cls in mro[:owner] for name in _MIRRORED):
+        if kernel is None or not self._states_dynamics("model_kernel"):
             return None
         return kernel
+
+    def _states_dynamics(self, attr: str) -> bool:
+        """Whether the method ``attr`` describes this model: no class below the one that
+        defines it overrides one of the Python kernels a ModelKernel mirrors."""
+        mro = type(self).__mro__
+        owner = next((i for i, cls in enumerate(mro) if attr in vars(cls)), None)
+        if owner is None:
+            return False
+        return not any(name in vars(cls) for cls in mro[:owner] for name in _MIRRORED)
 
     def _plant_kernel(self, theta: np.ndarray) -> BlockKernel | None:
         """The plant block's :class:`~balsi.core.kernels.BlockKernel` at θ = ``theta``, or None."""
