@@ -45,7 +45,14 @@ _MIXED: dict[type, type] = {}
 
 
 def joint_names_of(model: Any) -> tuple[str, ...]:
-    """The model's joint names: its ``joint_names``, or ``joint1`` .. ``jointN``."""
+    """The model's joint names: its ``joint_names``, or ``joint1`` .. ``jointN``.
+
+    Examples
+    --------
+    >>> from balsi.models import TwoLinkArm
+    >>> joint_names_of(TwoLinkArm())
+    ('joint1', 'joint2')
+    """
     return tuple(model.joint_names) or tuple(f"joint{i + 1}" for i in range(model.n_dof))
 
 
@@ -242,6 +249,22 @@ def add_friction(model: Any, friction: Any = None, armature: Any = None,
     -------
     EulerLagrangeModel
         The model itself when no term is given, else a copy with the terms.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from balsi.models import EulerLagrangeModel
+    >>> class Slider(EulerLagrangeModel):
+    ...     n_dof, parameter_names, joint_names = 1, ("m",), ("rail",)
+    ...     def base_parameters(self): return np.array([2.0])
+    ...     def _mass_matrix(self, q, th): return np.array([[th[0]]])
+    ...     def _coriolis_matrix(self, q, qd, th): return np.zeros((1, 1))
+    ...     def _gravity(self, q, th): return np.zeros(1)
+    ...     def _momentum_regressor(self, q, qd): return np.array([[qd[0]]])
+    ...     def _momentum_rate_regressor(self, q, qd): return np.zeros((1, 1))
+    >>> s = add_friction(Slider(), {"rail": {"coulomb": 0.1}})
+    >>> s.parameter_names, s.momentum_rate_regressor([0.0], [1.0]).tolist()
+    (('m', 'rail_fc'), [[0.0, -1.0]])
     """
     where = type(model).__name__
     terms = friction_terms(joint_names_of(model), friction, armature, where, coulomb_velocity)
