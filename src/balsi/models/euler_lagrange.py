@@ -80,7 +80,8 @@ class EulerLagrangeModel(ABC):
     receive validated float arrays; the public methods validate, fill in the true θ
     when none is given and call them. Override ``_bias(q, qd, theta)`` (C q̇ + G) or
     ``_forward_dynamics`` only for speed. ``_potential_energy`` is optional, and so is
-    :meth:`model_kernel` (compiled kernels for the compiled simulation backend).
+    :meth:`model_kernel` (compiled kernels for the compiled simulation backend). Joint
+    friction and armature come from :meth:`with_friction` (a copy with the terms).
 
     Examples
     --------
