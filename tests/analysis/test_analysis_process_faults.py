@@ -139,6 +139,7 @@ def test_cli_sweep_fails_when_runs_stay_lost(tmp_path, capsys):
     """))
     path = tmp_path / "crash.toml"
     path.write_text(f'name = "crash"\n[plant]\nfactory = "{tmp_path / "crashing_plant.py"}:make"\nm = 1.0\n'
+                    '[identifier]\ntheta_hat0 = { J = 0.3, mgl = 5.0 }\n'
                     '[simulation]\nhorizon = 0.5\noutput_step = 0.05\nbackend = "python"\n')
     argv = ["sweep", str(path), "--n", "1", "--vary", "plant.m=values(1.0, 2.0)", "--out", str(tmp_path / "s"),
             "--workers", "2", "--no-figures", "--quiet", "--allow-code", "--no-progress"]

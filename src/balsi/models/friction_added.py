@@ -8,10 +8,8 @@ plant, the controller and the identifier call then reads the model's own methods
 ``n_rigid`` entries and adds the terms (the friction torque from the one formula,
 :func:`balsi.models.friction_equations.joint_friction`). The model's own compiled kernels do
 not know the terms, so such a model runs on the Python path: its ``active_model_kernel()`` is
-None and its ``model_kernel()`` refuses.
+None and its ``model_kernel()`` refuses. For instance:
 
-Examples
---------
 >>> import numpy as np
 >>> from balsi.models import EulerLagrangeModel
 >>> class Wheel(EulerLagrangeModel):
