@@ -132,6 +132,19 @@ def test_robot_describe_json_gives_the_urdfs_joints_and_the_models_names(capsys)
                                                                          ("drive_fv", "drive.fv")]
 
 
+def test_robot_describe_takes_a_builtin_name_as_a_scenario_does(capsys):
+    """``builtin:NAME`` (the form of a scenario's ``urdf`` key) names the same file as its path."""
+    assert main(["robot", "describe", "builtin:three_link_spatial", "--json"]) == 0
+    by_name = json.loads(capsys.readouterr().out)
+    assert main(["robot", "describe", str(robot_path("three_link_spatial")), "--json"]) == 0
+    assert by_name == json.loads(capsys.readouterr().out)
+    joints = [j.get("name") for j in ET.parse(robot_path("three_link_spatial")).getroot().iter("joint")]
+    assert [j["name"] for j in by_name["joints"]] == joints
+    with pytest.raises(SystemExit):
+        main(["robot", "describe", "builtin:nosuch"])
+    assert "argument urdf: no robot 'nosuch'; expected one of" in capsys.readouterr().err
+
+
 def test_robot_describe_prints_the_ur5s_joints_frames_and_36_base_parameters(capsys):
     path = robot_path("ur5_like")
     assert main(["robot", "describe", str(path)]) == 0

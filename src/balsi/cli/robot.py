@@ -45,7 +45,8 @@ def register(sub: Any) -> None:
         "then the joint terms: {joint}.fv viscous, .fc Coulomb friction, .ia armature) and its base parameters, "
         "the identifiable combinations a scenario names in identifier.unknown and identifier.theta_hat0.",
     )
-    d.add_argument("urdf", type=Path, help="the .urdf file")
+    d.add_argument("urdf", type=_urdf, help="the .urdf file, or builtin:NAME for a robot balsi ships or finds "
+                   "(two_link_planar, three_link_spatial, ur5_like, ur5, panda), as in a scenario")
     d.add_argument("--gravity", type=floats, default=None, metavar="GX,GY,GZ",
                    help="gravity in the base frame [m/s^2] (default: the loader's 0,0,-9.81); which parameters "
                    "are identifiable depends on it (write --gravity=0,-9.81,0 when the first is negative)")
@@ -182,6 +183,20 @@ def format_robot(d: dict[str, Any]) -> str:
     lines.append(f"base parameters ({len(base)}; the names identifier.unknown and identifier.theta_hat0 take):")
     lines += _table([[b["name"], f"[{b['unit'] or '?'}]", "= " + b["combines"]] for b in base])
     return "\n".join(lines)
+
+
+def _urdf(text: str) -> Path:
+    """argparse type of URDF: a path, or ``builtin:NAME`` as a scenario's ``urdf`` key takes it."""
+    from ..scenario.spec import BUILTIN_PREFIX
+
+    if not text.startswith(BUILTIN_PREFIX):
+        return Path(text)
+    from ..models.robots import robot_path
+
+    try:
+        return robot_path(text[len(BUILTIN_PREFIX):])
+    except InvalidArgumentError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("name: ")) from exc
 
 
 def run_describe(args: argparse.Namespace) -> int:
