@@ -86,8 +86,6 @@ def test_a_signalled_sweep_leaves_no_child_and_closes_its_pipes(tmp_path, sig):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="quarantined: intermittent since session 7's merges (2 of 3 clean CI runs, "
-                   "1 of 4 alone): after the SIGKILL something keeps the sweep's pipes open past 60 s; issue 23")
 def test_workers_end_when_their_parent_is_killed(tmp_path):
     out = tmp_path / "sweep"
     proc = _started([*SLOW_SWEEP, "--out", str(out)], out / "runs.csv")
@@ -97,6 +95,27 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     deadline = time.monotonic() + 30
     while _alive(workers) and time.monotonic() < deadline:
         time.sleep(0.1)
+    assert _alive(workers) == []
+
+
+@pytest.mark.slow
+def test_workers_still_starting_end_when_their_parent_is_killed(tmp_path):
+    # Killed while its workers are still starting (before they import balsi): each finds itself
+    # re-parented when its guard runs. The sweep's stdout and stderr close once every worker and the
+    # resource tracker have exited.
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "balsi", *SLOW_SWEEP, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    parent, deadline = psutil.Process(proc.pid), time.monotonic() + 240
+    workers: list[psutil.Process] = []
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        workers = [c for c in parent.children() if "spawn_main" in " ".join(c.cmdline())]
+        time.sleep(0.01)
+    assert len(workers) == 2, "the sweep did not start its workers in time"
+    proc.kill()
+    t0 = time.monotonic()
+    proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 45
     assert _alive(workers) == []
 
 

@@ -9,9 +9,9 @@ so one bad run does not stop a study.
 
 Local worker processes end with their parent: while a pool runs, SIGTERM and SIGHUP
 raise :class:`Terminated` in the parent (Ctrl-C raises KeyboardInterrupt), which
-terminates the workers before it propagates; each worker also watches its parent and
-exits when the parent is gone (killed with SIGKILL), and ignores Ctrl-C, which its parent
-handles.
+terminates the workers before it propagates; each worker also ends when its parent is gone
+(killed with SIGKILL), from before it imports balsi, and ignores Ctrl-C, which its parent
+handles (:mod:`balsi.analysis.worker_guard`).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from ..core.errors import InvalidArgumentError, SizeLimitError
+from . import worker_guard
 
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor", "Terminated",
            "PARENT_POLL", "using_executor", "check_workers", "MAX_WORKERS_PER_CORE"]
@@ -92,33 +93,6 @@ class Terminated(SystemExit):
     def __init__(self, signum: int) -> None:
         super().__init__(128 + int(signum))
         self.signum = int(signum)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover - another user's process of that pid
-        return True
-    return True
-
-
-def _watch_parent(owner: int, interval: float) -> None:
-    """Worker initializer: leave Ctrl-C to the owner of the pool, and exit when it is gone.
-
-    The worker's parent is the owner (spawn, fork) or a forkserver; the worker exits when
-    it is re-parented or when the owner process no longer exists.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent and _alive(owner):
-            time.sleep(interval)
-        os._exit(1)  # orphaned: nobody will read this worker's results
-
-    threading.Thread(target=watch, name="balsi-parent-watch", daemon=True).start()
 
 
 @contextlib.contextmanager
@@ -247,8 +221,13 @@ class LocalExecutor(Executor):
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._check_main()
+            # The workers start in this thread (in submit); the kernel's parent-death signal follows
+            # the starting thread, so it is asked for only when that is the main one (worker_guard).
+            init, args = worker_guard.initializer(
+                os.getpid(), direct=self._ctx.get_start_method() != "forkserver", interval=PARENT_POLL,
+                kernel=threading.current_thread() is threading.main_thread())
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
-                                                initializer=_watch_parent, initargs=(os.getpid(), PARENT_POLL))
+                                                initializer=init, initargs=args)
         return self._pool
 
     def _check_main(self) -> None:
