@@ -24,6 +24,7 @@ from typing import Any
 
 from ..core.errors import DataError, InvalidArgumentError
 from ..core.files import atomic_write, write_error
+from .spill_sort import sorted_last_wins
 
 __all__ = ["RunTable", "CorruptTableError", "format_value"]
 
@@ -257,13 +258,18 @@ class RunTable:
             self._fd = None
 
     def finalise(self) -> None:
-        """Rewrite the file sorted by ``run_id`` (last row wins for a repeated id), atomically."""
+        """Rewrite the file sorted by ``run_id`` (last row wins for a repeated id), atomically.
+
+        The rows are streamed through an external merge sort
+        (:func:`~balsi.analysis.spill_sort.sorted_last_wins`, temporary files next to the
+        table), so a table of any length is sorted in bounded memory.
+        """
         self.close()
-        rows = {int(r["run_id"]): r for r in self.rows()}
+        lines = ((int(r["run_id"]), _line([r[c] for c in self.columns])) for r in self.iter_rows())
         with atomic_write(self.path, newline="", encoding="utf-8") as fh:
             fh.write(_line(self.columns))
-            for k in sorted(rows):
-                fh.write(_line([rows[k][c] for c in self.columns]))
+            for line in sorted_last_wins(lines, self.path.parent):
+                fh.write(line)
 
     def __enter__(self) -> RunTable:
         return self
