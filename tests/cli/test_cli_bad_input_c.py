@@ -374,6 +374,10 @@ CASES += [
 ]
 
 
+#: Commands whose first argument is an action with its own parser.
+ACTION_COMMANDS = ("fmu", "robot")
+
+
 def _tree(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*")}
 
@@ -396,9 +400,11 @@ def test_bad_input_is_one_line_naming_it_and_writes_nothing(tmp_path, monkeypatc
     from balsi.cli.main import COMMAND_MODULES
 
     command = argv[0] if argv and argv[0] in COMMAND_MODULES else None
+    if command in ACTION_COMMANDS and len(argv) > 1 and not argv[1].startswith("-") and argv[1] != "nosuch":
+        command = f"{command} {argv[1]}"  # its action, as argparse names it too: "balsi fmu build: error: ..."
     assert status == 2, err
     assert "Traceback" not in err
-    prefix = "balsi: error: " if command is None else f"balsi {command}"
+    prefix = "balsi: error: " if command is None else f"balsi {command}: "
     # (an unknown option is reported by the top-level parser, as "balsi: error: unrecognized arguments")
     assert lines and (lines[-1].startswith(prefix) or lines[-1].startswith("balsi: error: unrecognized")), err
     assert shown in lines[-1], lines[-1]

@@ -110,7 +110,8 @@ def test_fmu_describe_lists_the_problems_of_a_nonconforming_fmu(drive, tmp_path,
 def test_fmu_describe_of_a_bad_file_is_one_error_line(tmp_path, capsys):
     (tmp_path / "x.fmu").write_text("not a zip")
     assert main(["fmu", "describe", str(tmp_path / "x.fmu")]) == 2
-    assert capsys.readouterr().err == f"balsi fmu: error: {tmp_path / 'x.fmu'} is not an FMU: not a zip archive\n"
+    err = capsys.readouterr().err
+    assert err == f"balsi fmu describe: error: {tmp_path / 'x.fmu'} is not an FMU: not a zip archive\n"
     assert main(["fmu", "describe", str(tmp_path / "missing.fmu")]) == 2
     assert "does not exist" in capsys.readouterr().err
 
@@ -163,6 +164,6 @@ def test_robot_describe_prints_the_ur5s_joints_frames_and_36_base_parameters(cap
 
 def test_robot_describe_errors_are_one_line(tmp_path, capsys):
     assert main(["robot", "describe", str(tmp_path / "none.urdf")]) == 2
-    assert "balsi robot: error: path: no URDF file at" in capsys.readouterr().err
+    assert "balsi robot describe: error: path: no URDF file at" in capsys.readouterr().err
     assert main(["robot", "describe", str(DRIVE_URDF), "--gravity", "0,0"]) == 2
-    assert capsys.readouterr().err == "balsi robot: error: --gravity: expected 3 numbers gx,gy,gz, got 2\n"
+    assert capsys.readouterr().err == "balsi robot describe: error: --gravity: expected 3 numbers gx,gy,gz, got 2\n"

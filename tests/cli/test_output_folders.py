@@ -156,7 +156,7 @@ def test_fmu_and_linearise_outputs_are_not_replaced_unasked(tmp_path, capsys):
     out.mkdir()
     (out / "BaLSILoop.ssp").write_text("my loop")
     assert main(["fmu", "export-loop", "--out", str(out), "--quiet"]) == 2
-    assert (f"balsi fmu: error: --out: {out} already holds BaLSILoop.ssp; choose another folder, or pass "
+    assert (f"balsi fmu export-loop: error: --out: {out} already holds BaLSILoop.ssp; choose another folder, or pass "
             "--overwrite to replace it") in capsys.readouterr().err
     (out / "TwoLinkArm-fmi2.fmu").write_text("mine")
     assert main(["fmu", "build", "--out", str(out), "--fmi-version", "2", "--quiet"]) == 2

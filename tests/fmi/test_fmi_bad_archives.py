@@ -104,7 +104,7 @@ def test_fmu_check_refuses_a_broken_archive_in_one_line(tmp_path, capsys, fault)
     path = _archive(tmp_path, fault)
     assert main(["fmu", "check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("balsi fmu: error: ") and FAULTS[fault] in err and len(err.splitlines()) == 1, err
+    assert err.startswith("balsi fmu check: error: ") and FAULTS[fault] in err and len(err.splitlines()) == 1, err
 
 
 @pytest.mark.parametrize("fault", ["not a zip", "FMI 1.0", "no binaries", "binary that is not a library"])

@@ -172,7 +172,7 @@ def test_cli_exports_a_scenario_and_refuses_an_fmu_plant(tmp_path, capsys):
     assert "already holds PendulumPlant-fmi2.fmu" in capsys.readouterr().err  # no silent overwrite
     assert main(["fmu", "export-plant", "paper-fmu", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
-    assert "balsi fmu: error: plant: expected a model or a URDF robot" in err
+    assert "balsi fmu export-plant: error: plant: expected a model or a URDF robot" in err
 
 
 def _friction_model(label):

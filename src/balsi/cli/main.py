@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from ..core.errors import BalsiError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "command_name"]
 
 #: Modules of ``balsi.cli`` that each register one sub-command with ``register(subparsers)``.
 COMMAND_MODULES = ("run", "scenarios", "paper", "tune", "compare", "sweep", "linearise", "fmu", "robot", "animate",
@@ -57,14 +57,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     import matplotlib
 
     matplotlib.use("Agg")  # the commands write figure files; none needs a display
+    name = command_name(args)
     try:
         return int(args.func(args) or 0)
     except BalsiError as exc:
-        print(f"balsi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"balsi {name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"balsi {args.command}: interrupted", file=sys.stderr)
+        print(f"balsi {name}: interrupted", file=sys.stderr)
         return 130
+
+
+def command_name(args: argparse.Namespace) -> str:
+    """The command as typed, with its action for a command that has actions (``fmu build``), as
+    argparse names it in its own errors.
+
+    Examples
+    --------
+    >>> command_name(argparse.Namespace(command="fmu", fmu_command="build"))
+    'fmu build'
+    >>> command_name(argparse.Namespace(command="run"))
+    'run'
+    """
+    action = getattr(args, f"{args.command}_command", None)  # the dest of a command's actions
+    return args.command if action is None else f"{args.command} {action}"
 
 
 if __name__ == "__main__":  # pragma: no cover
