@@ -9,28 +9,12 @@ no traceback, and nothing written to the working folder.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import pytest
 
-from balsi.cli.main import main
+from support.cli_matrix import check_case
 
 POSITIVE = "expected a positive number"
 GAIN = "expected a positive number, a per-joint list or a matrix (a list of rows)"
-
-
-def make_inputs(folder: Path) -> None:
-    """The files a confused user points commands at."""
-    (folder / "notes.txt").write_text("not a scenario\n")
-    (folder / "bad.toml").write_text("this is = = not toml\n")
-    (folder / "empty.toml").write_text("")
-    (folder / "noplant.toml").write_text('name = "x"\n')
-    (folder / "binary.toml").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00")
-    (folder / "adir").mkdir()
-    (folder / "adir.toml").mkdir()
-    os.symlink(folder / "nowhere.toml", folder / "dangling.toml")
-    (folder / "fake.fmu").write_bytes(b"PK\x03\x04 not really a zip")
 
 
 # -- --set KEY=VALUE: the scenario keys, with every kind of wrong value ---------------------
@@ -374,14 +358,6 @@ CASES += [
 ]
 
 
-#: Commands whose first argument is an action with its own parser.
-ACTION_COMMANDS = ("fmu", "robot")
-
-
-def _tree(folder: Path) -> set[str]:
-    return {str(p.relative_to(folder)) for p in folder.rglob("*")}
-
-
 def _ids() -> list[str]:
     return [" ".join(argv)[:90] or "(nothing)" for argv, _ in CASES]
 
@@ -389,28 +365,7 @@ def _ids() -> list[str]:
 @pytest.mark.parametrize(("argv", "shown"), CASES, ids=_ids())
 def test_bad_input_is_one_line_naming_it_and_writes_nothing(tmp_path, monkeypatch, capsys, argv, shown):
     monkeypatch.chdir(tmp_path)
-    make_inputs(tmp_path)
-    before = _tree(tmp_path)
-    try:
-        status = main(argv)
-    except SystemExit as exc:  # argparse's own errors (a malformed option)
-        status = exc.code
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    from balsi.cli.main import COMMAND_MODULES
-
-    command = argv[0] if argv and argv[0] in COMMAND_MODULES else None
-    if command in ACTION_COMMANDS and len(argv) > 1 and not argv[1].startswith("-") and argv[1] != "nosuch":
-        command = f"{command} {argv[1]}"  # its action, as argparse names it too: "balsi fmu build: error: ..."
-    assert status == 2, err
-    assert "Traceback" not in err
-    prefix = "balsi: error: " if command is None else f"balsi {command}: "
-    # (an unknown option is reported by the top-level parser, as "balsi: error: unrecognized arguments")
-    assert lines and (lines[-1].startswith(prefix) or lines[-1].startswith("balsi: error: unrecognized")), err
-    assert shown in lines[-1], lines[-1]
-    if "usage:" not in err:  # argparse prints its usage before the error line; balsi's own errors are one line
-        assert len(lines) == 1, err
-    assert _tree(tmp_path) == before  # nothing written, no empty folder
+    check_case(argv, shown, tmp_path, lambda: capsys.readouterr().err)
 
 
 def test_the_matrix_covers_every_command():

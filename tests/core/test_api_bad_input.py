@@ -273,6 +273,12 @@ CASES = [
      InvalidArgumentError, "path: '/proc/version' is not a valid URDF"),
     ("RigidBodyModel.from_urdf(3)", lambda: RigidBodyModel.from_urdf(3), InvalidArgumentError,
      "path: expected a path to a URDF file, got int"),
+    ("TwoLinkArm(friction={'joint1': {}})", lambda: TwoLinkArm(friction={"joint1": {}}), InvalidArgumentError,
+     "TwoLinkArm.friction.joint1: expected a table with keys viscous, coulomb, got an empty table"),
+    ("Pendulum(armature=[0.1])", lambda: Pendulum(armature=[0.1]), InvalidArgumentError,
+     "Pendulum.armature: expected a mapping of joint names (joint1), got list"),
+    ("Pendulum(coulomb_velocity='a')", lambda: Pendulum(coulomb_velocity="a"), InvalidArgumentError,
+     "Pendulum.coulomb_velocity: expected a finite number > 0, got 'a'"),
 ]
 
 

@@ -14,6 +14,7 @@ from .fmu_describe import register_describe
 from .options import (
     add_overwrite_argument,
     add_scenario_arguments,
+    input_file,
     names,
     output_folder,
     program,
@@ -168,7 +169,7 @@ def register(sub: Any) -> None:
         "also loaded as a block (its shared library runs: only for FMUs you trust). Exit status 2 on a problem.",
         formatter_class=_Help,
     )
-    c.add_argument("path", type=Path, help="the .fmu file")
+    c.add_argument("path", type=input_file, help="the .fmu file")
     c.add_argument("--interface", choices=["me", "cs"], default=None,
                    help="interface to check (default: every interface the FMU has)")
     c.add_argument("--load", action="store_true",
@@ -208,9 +209,12 @@ def _scenario_plant(sc: Any) -> tuple[Any, Any, Any]:
     n = getattr(model, "n_dof", None)
     if n is None:
         raise ScenarioError(f"plant.factory: expected an EulerLagrangeModel to export, got {type(model).__name__}")
-    q0 = list(sc.initial.q) or [0.0] * n
-    qd0 = list(sc.initial.qd) or [0.0] * n
-    return model, q0, qd0
+    start = []
+    for key, values in (("initial.q", list(sc.initial.q)), ("initial.qd", list(sc.initial.qd))):
+        if values and len(values) != n:  # named by its key (the exporter would name its q0 argument)
+            raise ScenarioError(f"{key}: expected {n} value{'s' if n > 1 else ''} (one per joint), got {len(values)}")
+        start.append(values or [0.0] * n)
+    return model, start[0], start[1]
 
 
 def run_export_plant(args: argparse.Namespace) -> int:
@@ -303,6 +307,9 @@ def run_export(args: argparse.Namespace) -> int:
     from ..fmi.export import CONTROLLER_MODEL, controller_config, export_controller
 
     case = scenario_from_args(args).build()
+    if args.step > case.horizon:  # a communication step longer than the experiment the FMU declares
+        raise InvalidArgumentError(f"--step: expected at most simulation.horizon = {case.horizon:g} s, got "
+                                   f"{args.step:g}")
     controller_config(case, **_fmu_options(args))  # every option checked before anything is compiled
     check_new_files(args.out, [fmu_filename(CONTROLLER_MODEL, v) for v in args.fmi_version], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
@@ -330,13 +337,17 @@ def run_export_loop(args: argparse.Namespace) -> int:
 
     scenario = scenario_from_args(args)
     case = scenario.build()
-    if scenario.model is not None or case.theta_true is None:
+    if scenario.model is not None or case.theta_true is None or scenario.plant.kind == "fmu":
+        what = {"fmu": "an FMU", "factory": "made by a factory"}.get(scenario.plant.kind, "not its [model]")
         raise InvalidArgumentError(
             f"SCENARIO: expected a plant that is the identification model (a built-in model or a URDF robot), got "
-            f"{scenario.name!r} whose plant is {'an FMU or a factory' if case.theta_true is None else 'another model'}"
+            f"{scenario.name!r} whose plant is {what}"
         )
     controller_config(case, **_fmu_options(args))  # checked before anything is compiled
     stop = case.horizon if args.stop_time is None else args.stop_time
+    if args.step > stop:
+        raise InvalidArgumentError(f"--step: expected at most the stop time {stop:g} s (--stop-time, default "
+                                   f"simulation.horizon), got {args.step:g}")
     check_step_fits(args.step, 0.0, stop)
     check_new_files(args.out, [SSP_FILENAME], overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
+
+from .options import input_file
 
 __all__ = ["register_describe", "run_describe"]
 
@@ -30,7 +31,7 @@ def register_describe(actions: Any) -> None:
         "Nothing native runs. A model description that does not conform is described anyway, its problems listed. "
         "Use it to write a scenario's [plant] signals and start_values (docs/howto/modelica-plant.md).",
     )
-    d.add_argument("path", type=Path, help="the .fmu file")
+    d.add_argument("path", type=input_file, help="the .fmu file")
     d.add_argument("--json", action="store_true", help="print the description as JSON (for scripts)")
     d.set_defaults(func=run_describe)
 

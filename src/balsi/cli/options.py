@@ -12,7 +12,7 @@ import numpy as np
 from ..core.errors import InvalidArgumentError
 
 __all__ = ["floats", "names", "some_names", "gain", "add_scenario_arguments", "scenario_from_args", "parse_setting",
-           "Setting", "output_folder", "add_overwrite_argument", "program"]
+           "Setting", "output_folder", "input_file", "add_overwrite_argument", "program"]
 
 
 def floats(text: str) -> list[float]:
@@ -54,7 +54,7 @@ def names(text: str) -> list[str]:
 
 
 def some_names(text: str) -> list[str]:
-    """argparse type: at least one name, separated by commas.
+    """argparse type: at least one name, separated by commas, none twice.
 
     Parameters
     ----------
@@ -69,6 +69,10 @@ def some_names(text: str) -> list[str]:
     out = names(text)
     if not out:
         raise argparse.ArgumentTypeError(f"expected at least one name (comma-separated), got {text!r}")
+    repeated = sorted({v for v in out if out.count(v) > 1})
+    if repeated:
+        raise argparse.ArgumentTypeError(f"expected names without repeats, got {text!r} ({', '.join(repeated)} "
+                                         "more than once)")
     return out
 
 
@@ -136,6 +140,29 @@ def output_folder(text: str) -> Path:
     """
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a folder, got an empty path (use . for the working folder)")
+    return Path(text)
+
+
+def input_file(text: str) -> Path:
+    """argparse type of a file to read (an FMU, a URDF): a non-empty path (an empty one would mean
+    the working folder).
+
+    Parameters
+    ----------
+    text : str
+        The argument's value.
+
+    Examples
+    --------
+    >>> input_file("arm.fmu")
+    PosixPath('arm.fmu')
+    >>> input_file("")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a file, got an empty path
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a file, got an empty path")
     return Path(text)
 
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidArgumentError
-from .options import floats
+from .options import floats, input_file
 
 __all__ = ["register", "run_describe", "describe_robot", "format_robot"]
 
@@ -117,8 +118,15 @@ def describe_robot(path: str | Path, gravity: list[float] | None = None) -> dict
 
     kwargs: dict[str, Any] = {}
     if gravity is not None:
+        try:
+            gravity = [float(g) for g in gravity]
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"--gravity: expected 3 numbers gx,gy,gz, got {gravity!r}") from None
         if len(gravity) != 3:
             raise InvalidArgumentError(f"--gravity: expected 3 numbers gx,gy,gz, got {len(gravity)}")
+        if not all(math.isfinite(g) for g in gravity):
+            raise InvalidArgumentError(f"--gravity: expected 3 finite numbers gx,gy,gz, got "
+                                       f"{','.join(repr(float(g)) for g in gravity)}")
         kwargs["gravity"] = tuple(gravity)
     model = RigidBodyModel.from_urdf(path, **kwargs)  # the file's checks first, then pinocchio's reading
     root = ET.parse(path).getroot()
@@ -190,7 +198,7 @@ def _urdf(text: str) -> Path:
     from ..scenario.spec import BUILTIN_PREFIX
 
     if not text.startswith(BUILTIN_PREFIX):
-        return Path(text)
+        return input_file(text)
     from ..models.robots import robot_path
 
     try:

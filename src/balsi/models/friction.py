@@ -245,9 +245,10 @@ def friction_terms(
     values: dict[str, dict[int, float]] = {kind: {} for kind in TERM_KINDS}
     for joint, entry in fric.items():
         label = f"{where}.friction.{joint}"
-        if not isinstance(entry, Mapping):
-            raise InvalidArgumentError(f"{label}: expected a table with keys viscous, coulomb, "
-                                       f"got {type(entry).__name__}")
+        if not isinstance(entry, Mapping) or not entry:
+            got = "an empty table (leave the joint out for no friction)" if isinstance(entry, Mapping) else \
+                type(entry).__name__
+            raise InvalidArgumentError(f"{label}: expected a table with keys viscous, coulomb, got {got}")
         for key, value in entry.items():
             if key not in FRICTION_KEYS:
                 raise InvalidArgumentError(f"{label}: unknown key {key!r}; expected viscous or coulomb")

@@ -270,6 +270,9 @@ def _friction_keys(table: dict[str, Any], key: str, joints: tuple[str, ...] | No
             where = f"{key}.friction.{joint}"
             terms = _table(entry, where)
             _reject_unknown(terms, where, list(FRICTION_KEYS))
+            if not terms:
+                raise ScenarioError(f"{where}: expected viscous and/or coulomb, got an empty table (leave the "
+                                    "joint out for no friction)")
             friction[joint] = FrozenDict({k: _number(v, f"{where}.{k}", low="non-negative") for k, v in terms.items()})
         out["friction"] = FrozenDict(friction)
     if "armature" in table:
@@ -395,16 +398,53 @@ def _payload(raw: Any, key: str) -> FrozenDict:
 
 
 def _inertia(inertia: Any, key: str) -> tuple[Any, ...]:
-    """3 diagonal values or a 3x3 matrix (rows)."""
+    """3 diagonal values or a 3x3 matrix (rows), of a rigid body about its centre of mass."""
     if isinstance(inertia, list) and inertia and all(isinstance(r, list) for r in inertia):
         rows = tuple(_vector(r, f"{key}[{i}]") for i, r in enumerate(inertia))
         if len(rows) != 3 or any(len(r) != 3 for r in rows):
             raise _fail(key, "3 diagonal values or a 3x3 matrix", inertia)
+        _physical_inertia(np.array(rows, dtype=float), key, inertia)
         return rows
     diag = _vector(inertia, key)
     if len(diag) != 3:
         raise _fail(key, "3 diagonal values or a 3x3 matrix", inertia)
+    _physical_inertia(np.diag(np.array(diag, dtype=float)), key, inertia)
     return diag
+
+
+def _physical_inertia(matrix: np.ndarray, key: str, given: Any) -> None:
+    """A rigid body's inertia: symmetric, principal moments ≥ 0, each at most the sum of the other
+    two (else no mass distribution has it, and the identifier's consistent set refuses it later,
+    naming only the whole θ)."""
+    scale = float(np.max(np.abs(matrix))) or 1.0
+    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-12 * scale):
+        raise _fail(key, "a symmetric 3x3 matrix", given)
+    moments = np.linalg.eigvalsh(matrix)
+    tol = 1e-12 * scale
+    if moments[0] < -tol or moments[2] > moments[0] + moments[1] + tol:
+        raise _fail(key, "the inertia of a rigid body about its centre of mass (principal moments "
+                         f"{', '.join(f'{m:g}' for m in moments)} must be >= 0, each at most the sum of the other two)",
+                    given)
+
+
+def _body_guess(value: Mapping[str, Any], where: str) -> FrozenDict:
+    """A body's guess in physical form; the values given are checked before the keys left out,
+    so that a wrong value is said first."""
+    _reject_unknown(value, where, list(_BODY_GUESS_KEYS))
+    checked: dict[str, Any] = {}
+    if "mass" in value:
+        checked["mass"] = _number(value["mass"], f"{where}.mass", low="positive")
+    if "com" in value:
+        checked["com"] = _vector(value["com"], f"{where}.com")
+        if len(checked["com"]) != 3:
+            raise _fail(f"{where}.com", "3 numbers", value["com"])
+    if "inertia" in value:
+        checked["inertia"] = _inertia(value["inertia"], f"{where}.inertia")
+    for req in _BODY_GUESS_KEYS:
+        if req not in value:
+            raise ScenarioError(f"{where}.{req}: missing required key (a body's guess is its mass, centre of "
+                                "mass and inertia about the centre of mass)")
+    return FrozenDict({k: checked[k] for k in _BODY_GUESS_KEYS})
 
 
 def _guess(value: Any, key: str) -> FrozenDict | str:
@@ -421,16 +461,7 @@ def _guess(value: Any, key: str) -> FrozenDict | str:
             out[name] = _number(v, f"{key}.{name}")
             continue
         where = f"{key}.{name}"
-        _reject_unknown(v, where, list(_BODY_GUESS_KEYS))
-        for req in _BODY_GUESS_KEYS:
-            if req not in v:
-                raise ScenarioError(f"{where}.{req}: missing required key (a body's guess is its mass, centre of "
-                                    "mass and inertia about the centre of mass)")
-        com = _vector(v["com"], f"{where}.com")
-        if len(com) != 3:
-            raise _fail(f"{where}.com", "3 numbers", v["com"])
-        out[name] = FrozenDict({"mass": _number(v["mass"], f"{where}.mass", low="positive"), "com": com,
-                                "inertia": _inertia(v["inertia"], f"{where}.inertia")})
+        out[name] = _body_guess(v, where)
     return FrozenDict(out)
 
 
