@@ -63,13 +63,18 @@ def _orphan(tmp_path: Path, kernel: bool, before: bool) -> tuple[psutil.Process 
 
 
 def _ended_within(proc: psutil.Process | None, seconds: float) -> bool:
-    if proc is None:
-        return True
-    try:
-        proc.wait(seconds)
-        return True
-    except psutil.TimeoutExpired:
-        return False
+    """Whether the process is gone (or a zombie: its new parent may be slow to reap it) within ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while proc is not None:
+        try:
+            if proc.status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def test_a_zombie_is_not_alive():
