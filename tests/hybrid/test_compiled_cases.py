@@ -65,18 +65,20 @@ def test_noisy_pendulum():
 
 @pytest.mark.skipif(importlib.util.find_spec("pinocchio") is None, reason="needs pinocchio (balsi[robots])")
 def test_urdf_robot():
-    """The three-joint URDF arm. Its first update is rank-deficient (rank 10 of 12) and so
-    sensitive to the integration error: there each path is held to a tight reference run
-    (rtol 1e-12) instead of the other, and the compiled one must be at least as close."""
+    """The three-joint URDF arm. Its first update is rank-deficient (rank 10 of 12) and
+    ill-conditioned, so sensitive to the integration error: there each path is held to a
+    tight reference run (rtol 1e-12) instead of the other. Both must be close to it (the
+    Python path's first estimate was 2.5e-6 off before its moments were integrated at a
+    thousandth of the tolerance and its events stepped to) and within their own bound."""
     case = load_scenario("three-link").replace("simulation.horizon", 6.0).build()
     comp, ref = both(case)
     tight = balsi.simulate(case, rtol=1e-12, atol=1e-14)
     assert [e.name for e in comp.events] == [e.name for e in ref.events] == [e.name for e in tight.events]
     np.testing.assert_allclose([e.t for e in comp.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
     for c, r, t in zip(comp.events, ref.events, tight.events):
-        err_c = np.linalg.norm(c.info["theta_after"] - t.info["theta_after"])
-        err_r = np.linalg.norm(r.info["theta_after"] - t.info["theta_after"])
-        assert err_c <= max(err_r, 1e-9)
+        for run in (c, r):
+            err = np.linalg.norm(run.info["theta_after"] - t.info["theta_after"])
+            assert err <= 1e-8 and err <= run.info["sensitivity"]
     last = comp.events[-1]
     assert last.info["rank"] == case.theta_true.size
     np.testing.assert_allclose(last.info["theta_after"], case.theta_true, rtol=0, atol=1e-7)

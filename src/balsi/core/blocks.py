@@ -33,6 +33,11 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         Events in terms of this block's own state and input vectors.
     held_states : sequence of str, optional
         Names of states that change only at events (their derivative is zero).
+    precise_states : sequence of str, optional
+        Names of states the block needs integrated more tightly than the solver tolerance,
+        because it amplifies their errors (the identifier's moments, whose combinations an
+        ill-conditioned batch magnifies): the simulator integrates them at a fixed fraction
+        of ``rtol`` and ``atol`` (:mod:`balsi.hybrid.tolerances`).
     feedthrough : bool, optional
         Whether the outputs depend directly on the inputs. None lets the simulator
         find out by probing the output function.
@@ -64,6 +69,7 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         *,
         events: Sequence[StateEvent | TimedEvent] = (),
         held_states: Sequence[str] = (),
+        precise_states: Sequence[str] = (),
         feedthrough: bool | None = None,
         initializer: Initializer | None = None,
         default_state: Any = None,
@@ -80,11 +86,14 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         names = [ev.name for ev in events]
         if len(set(names)) != len(names):
             raise InvalidArgumentError(f"{self.name}: event names must be unique, got {names}")
-        unknown = [s for s in held_states if s not in self.state_index]
-        if unknown:
-            raise InvalidArgumentError(f"{self.name}: held_states {unknown} are not states of the block")
+        declared: dict[str, Sequence[str]] = {"held_states": held_states, "precise_states": precise_states}
+        for key, listed in declared.items():
+            unknown = [s for s in listed if s not in self.state_index]
+            if unknown:
+                raise InvalidArgumentError(f"{self.name}: {key} {unknown} are not states of the block")
         self.events = events
         self.held_states = tuple(held_states)
+        self.precise_states = tuple(precise_states)
         self.feedthrough = feedthrough
         self.initializer = initializer
         if kernel is not None and not (isinstance(kernel, BlockKernel) or callable(kernel)):
@@ -136,3 +145,8 @@ class HybridIOSystem(ct.NonlinearIOSystem):
     def held_state_indices(self) -> tuple[int, ...]:
         """Indices of the held states in this block's state vector."""
         return tuple(self.state_index[s] for s in self.held_states)
+
+    @property
+    def precise_state_indices(self) -> tuple[int, ...]:
+        """Indices of the precise states in this block's state vector."""
+        return tuple(self.state_index[s] for s in self.precise_states)

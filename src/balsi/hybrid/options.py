@@ -120,7 +120,8 @@ class SimulationOptions(Mapping[str, Any]):
         "DOP853", "RK45", "RK23", "Radau", "BDF" or "LSODA" (the compiled backend runs
         CVODE: Adams for the explicit methods, BDF for the others).
     rtol, atol : float (atol: or one per state)
-        Solver tolerances.
+        Solver tolerances (the blocks' precise states get a fraction of them,
+        :mod:`balsi.hybrid.tolerances`).
     max_step : float
         Largest step (``math.inf``: unbounded).
     first_step : float or None

@@ -1,7 +1,10 @@
 """The Python path's integrator: a scipy ODE solver on the flattened diagram.
 
 Crossings are found by evaluating every armed guard at the end of each accepted step and
-located on the solver's dense output (:func:`~balsi.hybrid.timing.locate_crossing`).
+located on the solver's dense output (:func:`~balsi.hybrid.timing.locate_crossing`). With
+an explicit method the crossing is then located again on states that end error-controlled
+steps (:mod:`balsi.hybrid.event_step`), so the state an event's reset sees is as accurate
+as a step end, not only as the interpolant.
 """
 
 from __future__ import annotations
@@ -13,9 +16,11 @@ from scipy.integrate import OdeSolver
 
 from ..core.errors import InvalidArgumentError, SimulationError
 from .bound import BoundEvent
-from .integrator import Crossing, Integrator, non_finite_report
+from .event_step import EventStep, refine_crossing
+from .integrator import Crossing, Integrator, RunState, non_finite_report
 from .options import SimulationOptions
 from .timing import locate_crossing, location_tol, time_tol
+from .tolerances import state_tolerances
 
 __all__ = ["ScipyIntegrator"]
 
@@ -41,6 +46,12 @@ class ScipyIntegrator(Integrator):
         self.totals = {"n_steps": 0, "n_rhs": 0}
         self.solver: OdeSolver | None = None
         self.t_bound = 0.0
+        self.tolerances: dict[str, Any] = {"rtol": options.rtol, "atol": options.atol, "max_step": options.max_step}
+
+    def attach(self, run: RunState) -> None:
+        super().attach(run)
+        rtol, atol = state_tolerances(run.diagram, self.options)  # the blocks' precise states tighter
+        self.tolerances.update(rtol=rtol, atol=atol)
 
     def restart(self, t: float, X: np.ndarray, t_bound: float) -> None:
         diagram, ufun = self.run.diagram, self.run.ufun
@@ -51,8 +62,7 @@ class ScipyIntegrator(Integrator):
         opts = self.options
         h0 = None if opts.first_step is None else min(opts.first_step, t_bound - t)
         try:
-            self.solver = self.solver_cls(fun, t, X, t_bound, rtol=opts.rtol, atol=opts.atol,
-                                          max_step=opts.max_step, first_step=h0)
+            self.solver = self.solver_cls(fun, t, X, t_bound, first_step=h0, **self.tolerances)
         except ValueError as exc:
             raise InvalidArgumentError(f"solver settings rejected: {exc}") from exc
         self.t_bound = t_bound
@@ -136,8 +146,50 @@ class ScipyIntegrator(Integrator):
         # The instant is the latest crossing of the batch, so every guard in it is on its
         # crossing side in x-.
         t_e = max(tc for tc, _ in batch)
+        events = [e for _, e in batch]
+        t_e, X_e = self._refine(events, ta, tb, t_e, sol) if self.options.explicit else (t_e, sol(t_e))
         self.run.record_grid(sol, t_e, inclusive=False)
-        return Crossing(t_e, sol(t_e), [e for _, e in batch])
+        return Crossing(t_e, X_e, events)
+
+    def _refine(self, events: list[BoundEvent], ta: float, tb: float, t_e: float, sol: Any) -> tuple[float, np.ndarray]:
+        """The crossing of a batch and its state, located on the ends of fresh steps from ta.
+
+        The batch fires when its last guard crosses: the level is the smallest of the
+        oriented guards. Where the fresh steps fail (a non-finite state), the dense
+        output's crossing and state stand.
+        """
+        assert self.solver is not None
+        diagram, ufun, signs = self.run.diagram, self.run.ufun, self.run.watch.signs
+
+        y_old = self.solver.y_old  # type: ignore[attr-defined]  # every Runge-Kutta solver has it
+        f_old = np.array(diagram.derivative(ta, y_old, ufun(ta)), dtype=float)
+        calls = [1]
+
+        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
+            # Every fresh step starts at (ta, y_old): its first derivative is computed once.
+            if tt == ta and np.array_equal(xx, y_old):
+                return f_old.copy()
+            calls[0] += 1
+            return diagram.derivative(tt, xx, ufun(tt))
+
+        def level_of(tt: float, xx: np.ndarray) -> float:
+            uu = ufun(tt)
+            diagram.evaluate(tt, xx, uu)
+            return min(signs[id(e)] * e.guard(tt, xx, uu) for e in events)
+
+        steps = EventStep(self.solver_cls, fun, ta, y_old, self.tolerances)
+        # The level's rate near t_e on the dense output, for the Newton steps.
+        # A central difference over a small fraction of the step: its truncation error is
+        # second order, and a slope right to 1e-6 lets one Newton step settle the crossing.
+        dt = 1e-4 * min(t_e - ta, tb - t_e)
+        slope = (level_of(t_e + dt, sol(t_e + dt)) - level_of(t_e - dt, sol(t_e - dt))) / (2 * dt) if dt > 0.0 else 0.0
+        try:
+            t_new = refine_crossing(lambda tt: level_of(tt, steps.state(tt)), t_e, ta, tb, slope, location_tol(tb))
+        finally:
+            self.totals["n_rhs"] += calls[0]
+        if t_new is None:
+            return t_e, sol(t_e)
+        return t_new, steps.state(t_new).copy()
 
     def _locate(self, hits: list[BoundEvent], ta: float, tb: float, sol: Any) -> list[tuple[float, BoundEvent]]:
         """Locate each crossing in (ta, tb]; return [(time, event)].

@@ -117,6 +117,8 @@ def simulate(
                 crossings: locate each on the dense output (bracket shrunk to ~4 eps |t|,
                     right end taken, so s_k*g_k >= 0 there); t_e = earliest;
                     events within 1e-12 |t_e| of t_e are simultaneous
+                explicit methods: t_e and x- located again on the ends of fresh steps from
+                    ta (every guard of the batch >= 0 there; see balsi.hybrid.event_step)
             if nothing happened before t_end: stop                  # status "complete"
             record (t_e, x-)
             pending = simultaneous events (+ timed events due at t_e), sorted by
@@ -194,7 +196,8 @@ def simulate(
     method : str or OdeSolver subclass
         "DOP853" (default), "RK45", "RK23", "Radau", "BDF" or "LSODA".
     rtol, atol : float
-        Solver tolerances (default 1e-9, 1e-11).
+        Solver tolerances (default 1e-9, 1e-11); the blocks' precise states, such as the
+        identifier's moments, are integrated at a fraction of them (:mod:`balsi.hybrid.tolerances`).
     max_step : float
         Largest step (default unbounded).
     first_step : float, optional

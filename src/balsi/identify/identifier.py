@@ -250,6 +250,8 @@ class BaLSIIdentifier(HybridIOSystem):
             name=name,
             events=events,
             held_states=lay.held_names,
+            # G and Z combine the moments; an ill-conditioned batch amplifies their errors.
+            precise_states=self.moments.state_names(),
             feedthrough=False,
             initializer=self._initializer(lay, reduced_terms),
             default_state=x0,
