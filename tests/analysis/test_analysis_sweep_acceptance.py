@@ -19,10 +19,10 @@ def test_200_underestimated_runs_identify_theta(tmp_path):
     paper = load_scenario("paper")
     case = paper.build()
     truth = dict(zip(case.theta_names, case.theta_true))
-    # The backend is pinned: with "auto" it depends on whether this machine has compiled the shape
-    # yet, and one draw (run 88) ends 1.5e-6 from θ on the Python path (DOP853, rtol 1e-9) against
-    # 1.9e-10 compiled: its first full-rank batch is ill-conditioned (tolerance x conditioning).
-    base = paper.replace({"simulation.horizon": 8.0, "simulation.backend": "compiled",
+    # The backend is the default one: whether this machine has compiled the shape yet must not
+    # matter. Run 88's first full-rank batch is ill-conditioned (cond 1e6); both backends end
+    # within 1e-9 of θ on it (tests/hybrid/test_event_accuracy.py).
+    base = paper.replace({"simulation.horizon": 8.0,
                           "identifier.theta_hat0": {p: float(truth[p]) for p in UNKNOWN}})
     design = SweepDesign.for_scenario(base, 200, {"identifier.theta_hat0": "scale(uniform(0.3, 1.0))"}, seed=2024)
     with LocalExecutor(2) as ex:
