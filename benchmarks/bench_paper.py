@@ -4,7 +4,8 @@
 
 1. balsi.simulate on the paper case over a hand-fused numpy right-hand side (plant,
    controller and moment filter in one function; the same events, update law, solver,
-   tolerances and output grid, with scipy's solve_ivp and terminal events).
+   per-state tolerances and output grid, with scipy's solve_ivp and terminal events, which
+   reads the state at a trigger from the dense output where balsi steps to it).
 2. python-control's input_output_response over balsi, on the same diagram with θ̂ held
    fixed and no events (the identifier's moments are still integrated).
 3. Cost against the horizon (20 s against 200 s) and the peak memory beyond the stored output.
@@ -26,6 +27,9 @@ from scipy.integrate import solve_ivp
 
 import balsi
 from balsi.cases import paper
+from balsi.hybrid import SimulationOptions
+from balsi.hybrid.routing import FlatDiagram
+from balsi.hybrid.tolerances import state_tolerances
 from balsi.identify import BaLSIIdentifier
 
 
@@ -60,6 +64,8 @@ def hand_fused(case):
     iu = np.triu_indices(5)
     pw, vw = 1.0, 2.5
     off = 4  # plant states first
+    # The tolerances balsi's Python path integrates each state to (the moments tighter).
+    rtol, atol = state_tolerances(FlatDiagram(case.system), SimulationOptions.from_dict(dict(case.solver)))
 
     def rhs(t, x):
         q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
@@ -116,7 +122,7 @@ def hand_fused(case):
 
             trig.terminal, trig.direction = True, 1
             grid = np.unique(np.r_[t_eval[(t_eval > t) & (t_eval < t_end)], t_end])
-            sol = solve_ivp(rhs, (t, t_end), x, method="DOP853", rtol=1e-9, atol=1e-11, t_eval=grid, events=trig)
+            sol = solve_ivp(rhs, (t, t_end), x, method="DOP853", rtol=rtol, atol=atol, t_eval=grid, events=trig)
             ts.append(sol.t)
             ys.append(sol.y)
             if sol.status == 1:
@@ -166,9 +172,11 @@ def main() -> None:
     )
     x0 = balsi.initial_state(frozen_sys, {frozen.blocks["plant"].name: case.x0[:4]})
     T = case.t_eval
+    # python-control integrates the same state vector, at the tolerances balsi gives each state.
+    rtol, atol = state_tolerances(FlatDiagram(frozen_sys), SimulationOptions())
     t_pc, _ = best_time(
         lambda: ct.input_output_response(
-            frozen_sys, T, 0, x0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-11}
+            frozen_sys, T, 0, x0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": rtol, "atol": atol}
         ),
         max(1, rep // 2),
     )
