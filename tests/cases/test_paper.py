@@ -54,12 +54,16 @@ def test_first_update_is_a_regulation_trigger_before_T_and_recovers_theta(runs):
 
 
 def test_events_and_estimates_are_those_measured_before_the_scenario_layer(runs):
-    """Pinned from `balsi paper` on main before the paper became a scenario (to 1e-12)."""
+    """Pinned (to 1e-12) from `balsi paper` on main before the paper became a scenario, then
+    re-pinned once when the Python path started integrating the moments at a thousandth of the
+    tolerance and stepping to its triggers: the first trigger moved from 1.7454252928593 to
+    1.7454252927134 s, towards the 1.7454252927137 s of a run at rtol 1e-13 before that change,
+    and θ̂ from 2.6e-10 to 4e-13 away from θ."""
     updates = runs[1].events.filter(block="identifier")
-    times = [1.7454252928593041, 6.745425292859304, 11.745425292859304, 16.745425292859302]
+    times = [1.7454252927133986, 6.745425292713398, 11.7454252927134, 16.7454252927134]
     np.testing.assert_allclose([ev.t for ev in updates], times, rtol=1e-12)
     np.testing.assert_allclose(updates[0].info["theta_after"][:4],
-                               [3.3400000002623145, 0.9700000002187414, 1.200000000225843, -9.259007449635703e-11],
+                               [3.3400000000001864, 0.9700000000001061, 1.200000000000444, 2.3647750424515834e-14],
                                rtol=1e-12, atol=1e-12)
     fixed = runs[3]
     e = np.array([fixed.output(n)[-1] for n in ("e_q1", "e_q2", "e_qd1", "e_qd2")])
