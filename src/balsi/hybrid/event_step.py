@@ -7,8 +7,10 @@ identifier's moment matrix at a regulation trigger is then less accurate than at
 end, which an ill-conditioned first batch amplifies (on one paper draw the estimate ended
 15 times further from θ at the default tolerances). So the crossing is located once more,
 on states that are each the end of a fresh, error-controlled step from the located step's
-start: :class:`EventStep` gives those states and :func:`refine_crossing` brackets the
-crossing on them, starting from the dense output's estimate.
+start: :class:`EventStep` gives those states and :func:`refine_crossing` settles the
+crossing on them, starting from the dense output's estimate. Each call costs a step, so
+the search is bounded: a guard at round-off level (a trigger on numerical noise) has no
+crossing to settle, and ends on the earliest try past it.
 """
 
 from __future__ import annotations
