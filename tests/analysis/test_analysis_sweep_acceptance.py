@@ -21,7 +21,7 @@ def test_200_underestimated_runs_identify_theta(tmp_path):
     truth = dict(zip(case.theta_names, case.theta_true))
     # The backend is the default one: whether this machine has compiled the shape yet must not
     # matter. Run 88's first full-rank batch is ill-conditioned (cond 1e6); both backends end
-    # within 1e-9 of θ on it (tests/hybrid/test_event_accuracy.py).
+    # within 3e-9 of θ on it (tests/hybrid/test_event_accuracy.py).
     base = paper.replace({"simulation.horizon": 8.0,
                           "identifier.theta_hat0": {p: float(truth[p]) for p in UNKNOWN}})
     design = SweepDesign.for_scenario(base, 200, {"identifier.theta_hat0": "scale(uniform(0.3, 1.0))"}, seed=2024)

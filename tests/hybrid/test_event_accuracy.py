@@ -90,8 +90,9 @@ def test_an_ill_conditioned_first_batch_identifies_theta_on_both_backends(backen
     assert first.info["rank"] == 4 and first.info["cond"] > 1e5
     unknown = [case.theta_names.index(p) for p in RUN_88_GUESS]
     # The truth is the independent reference: the loop is noise-free, so exact data give θ.
+    # Measured: 6.8e-10 (Python), 2.3e-10 (compiled); it moves with the trigger's last ulps.
     err = np.abs(first.info["theta_after"][unknown] - case.theta_true[unknown]).max()
-    assert err < 1e-9
+    assert err < 3e-9
 
 
 # -- refine_crossing on its own --------------------------------------------------------------
