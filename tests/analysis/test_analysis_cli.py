@@ -137,7 +137,7 @@ def test_sweep_runs_resumes_and_reports(scenario, tmp_path, capsys):
     assert "4 runs executed" in out and "identifier.period=none" in out
     _png_ok(tmp_path / "sweep_summary.png")
     table = pd.read_csv(tmp_path / "runs.csv")
-    assert list(table.columns[:7]) == ["run_id", "status", "error", "scenario_digest", "run_digest",
+    assert list(table.columns[:8]) == ["run_id", "status", "error", "scenario_digest", "run_digest", "backend",
                                        "controller.alpha", "identifier.period"]
     assert (table["status"] == "ok").all() and table["scenario_digest"].nunique() == 1
     assert table["run_digest"].nunique() == 4

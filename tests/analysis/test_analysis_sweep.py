@@ -20,7 +20,6 @@ from balsi.analysis import (
     run_sweep,
     summarise,
 )
-from balsi.analysis.study import STUDY_BACKEND
 from balsi.analysis.sweep import LOCK_NAME
 from balsi.core import InvalidArgumentError
 from balsi.core.errors import ScenarioError
@@ -162,7 +161,7 @@ def test_rows_carry_overrides_and_digests():
 
     spec = design.runs()[3]
     case = FAST.replace(spec.as_dict()).build()
-    m = response_metrics(case, balsi.simulate(case, backend=STUDY_BACKEND))  # the sweep's backend
+    m = response_metrics(case, balsi.simulate(case, backend=rows[3]["backend"]))  # the backend that ran it
     assert rows[3]["iae"] == m.iae and rows[3]["n_updates"] == m.n_updates
 
 

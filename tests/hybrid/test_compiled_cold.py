@@ -1,4 +1,5 @@
-"""A new diagram shape: auto stays on the Python path, a study compiles it once in the parent."""
+"""A new diagram shape: auto stays on the Python path, a compiled study compiles it once in the parent
+(the study's planning itself is tested in tests/analysis/test_analysis_ahead.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,8 @@ import sys
 import pytest
 
 import balsi
-from balsi.analysis import ahead
 from balsi.analysis.executors import LocalExecutor
-from balsi.analysis.study import RunSpec, ScenarioTask
+from balsi.analysis.study import RunSpec
 from balsi.analysis.sweep import evaluate
 from balsi.hybrid.compiled import ledger
 from balsi.hybrid.simulator import readiness_of
@@ -58,31 +58,6 @@ def test_the_compile_estimate_follows_this_machines_records(tmp_path, monkeypatc
     seconds, basis = ledger.compile_estimate(10)
     assert seconds == pytest.approx(3.0) and "(3)" in basis   # the median per state, times 10
     assert not ledger.is_compiled("balsi_kernel_diagram_a")   # a record without numba's cache is not compiled
-
-
-def test_a_small_study_of_a_new_shape_stays_on_the_python_path_and_says_so(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(ledger, "DEFAULT_COMPILE_SECONDS_PER_STATE", 1e6)  # compiling never pays
-    sc = _pendulum()
-    specs = [RunSpec(k, (("controller.alpha", 1.0 + 0.1 * k),)) for k in range(3)]
-    rows = evaluate(ScenarioTask.of(sc, ["controller.alpha"]), specs, executor="serial", progress=True)
-    assert [r["status"] for r in rows] == ["ok"] * 3
-    err = capsys.readouterr().err
-    assert "running on the Python path: this loop shape is not compiled on this machine yet" in err
-    assert "compiling the loop" not in err
-    assert not readiness_of(sc.build()).compiled
-
-
-def test_a_study_that_repays_the_compilation_compiles_once_in_the_parent(tmp_path, monkeypatch):
-    monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
-    said: list[str] = []
-    monkeypatch.setattr(ledger, "DEFAULT_COMPILE_SECONDS_PER_STATE", 0.0)  # compiling always pays
-    compiled: list[int] = []
-    monkeypatch.setattr(ahead, "_compile", lambda task, spec, say, estimate, cache: compiled.append(spec.run_id))
-    specs = [RunSpec(k, ()) for k in range(3)]
-    plan = ahead.plan_backend(ScenarioTask.of(_pendulum()), specs, 2, said.append)
-    assert plan.done == {0} and plan.rows[0]["status"] == "ok"   # the measured first run counts
-    assert compiled == [1] and said[0].startswith("compiling pays: 2 runs")
 
 
 @pytest.mark.slow

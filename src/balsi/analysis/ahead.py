@@ -1,79 +1,194 @@
-"""Compile a study's diagram shape once, in the parent, when the study repays it.
+"""Plan a study's runs before they spread out: which backend, and in this process or on workers.
 
-A study's runs share one diagram shape. On the compiled backend each new shape costs one numba
-compilation (seconds to a minute of CPU, then cached on disk for every later process). Before
-a study's workers start, :func:`plan_backend` decides where its runs go:
+A study's runs share one diagram shape. On the compiled backend a process pays a fixed price
+before its first run of a shape: numba and the kernel modules are imported and the cached
+module is loaded (:data:`MODULE_LOAD_SECONDS`), and a shape new to this machine is compiled
+first (seconds to minutes of CPU, then cached on disk for every later process). A worker
+process pays its own start too (:data:`WORKER_START_SECONDS`). For a handful of short runs
+these prices exceed the runs themselves, so :func:`plan_backend` measures before it decides:
 
-- the scenario asks for the Python path: nothing to do;
-- the shape is compiled on this machine already, or cannot run compiled: the runs' own
-  ``auto`` choice stands (compiled, resp. Python);
-- ``backend = "compiled"`` and the shape is new: it is compiled here, once, so the workers load
-  it from the disk cache instead of each compiling it at the same moment;
-- ``auto`` (the study default) and the shape is new: the first run is simulated here on the
-  Python path, which gives its cost t; the shape is compiled here only if the runs still to do
-  repay the expected compile time C (:func:`~balsi.hybrid.compiled.ledger.compile_estimate`, in
-  CPU seconds, times the first run's wall/CPU ratio on a loaded machine):
-  ``remaining × t × (1 − 1/EXPECTED_SPEEDUP) / workers > C``. Otherwise the runs stay on the
-  Python path (the shape stays new).
+1. The parent simulates the first run itself, on the Python path (``backend = "auto"``, the
+   study default, or ``"python"``), which gives the cost ``t`` of a run; with
+   ``backend = "compiled"`` the first run compiles a new shape here, once, never in each
+   worker, and a second run gives ``t``.
+2. ``auto`` chooses by the expected work of the ``r`` runs left:
 
-Every decision is said on the progress stream, the compilation with its expected time and the
-folder it is cached in.
+   - when even a compiled shape would not repay loading it,
+     ``r × t × (1 − 1/EXPECTED_SPEEDUP) ≤ MODULE_LOAD_SECONDS``, the runs stay on the Python
+     path (nothing about the compiled backend is even looked up);
+   - a shape compiled on this machine already runs compiled;
+   - a new shape is compiled only if the runs left repay the expected compile time ``C``
+     (:func:`~balsi.hybrid.compiled.ledger.compile_estimate`):
+     ``r × t × (1 − 1/EXPECTED_SPEEDUP) / workers > C``. It is compiled in a background process
+     (:class:`~balsi.analysis.background.BackgroundCompile`) while the runs go on on the Python
+     path; the runs that start after the module is on disk run compiled;
+   - else (or when the shape cannot run compiled) the runs stay on the Python path.
+
+3. When the number of workers was left to balsi (``workers=None``), the runs left go on in
+   this process unless workers finish them sooner:
+   ``r × t > WORKER_START + r × t / workers`` (plus the module load where the runs are compiled).
+
+All prices are CPU seconds, scaled by the first run's wall/CPU ratio on a loaded machine. Every
+decision is said on the progress stream, a compilation with its expected time and the folder it
+is cached in.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from .background import BackgroundCompile
 from .design import RunSpec
 from .study import STUDY_BACKEND, ScenarioTask
 
-__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "Plan"]
+__all__ = ["plan_backend", "EXPECTED_SPEEDUP", "MODULE_LOAD_SECONDS", "WORKER_START_SECONDS", "Plan"]
 
 #: How many times faster than the Python path a compiled run is assumed to be when deciding
 #: whether compiling pays (measured warm: 8–12× on the paper case, about 5× on the pendulum).
 EXPECTED_SPEEDUP = 5.0
+#: CPU seconds a process spends before its first run of a shape that is compiled on this machine:
+#: importing numba and the kernel modules and loading the cached module (measured 0.7–0.9 s for the
+#: pendulum and three-link with ``benchmarks/bench_warm.py``).
+MODULE_LOAD_SECONDS = 1.0
+#: CPU seconds of starting one worker process: a fresh interpreter importing balsi, SciPy and
+#: python-control (measured 2.2–3 s with ``benchmarks/bench_warm.py``).
+WORKER_START_SECONDS = 2.5
+
+Say = Callable[[str], None]
 
 
 @dataclasses.dataclass
 class Plan:
-    """What :func:`plan_backend` did: the rows it computed itself, and why.
+    """What :func:`plan_backend` decided, and the rows it computed itself.
 
     Parameters
     ----------
     rows : list of dict
-        Rows of runs simulated here (the measured first run), to be recorded with the others.
+        Rows of runs simulated here (the measured ones), to be recorded with the others.
     done : set of int
         Their ``run_id``.
     note : str
-        The decision, as said on the progress stream ("" when there was nothing to decide).
+        The backend decision, as said on the progress stream ("" when there was nothing to decide).
     task : callable or None
-        The task the runs take instead of the study's (one that stays on the Python path), if any.
+        The task the remaining runs take instead of the study's (one pinned to the Python path), if any.
+    in_process : bool
+        The remaining runs go on in this process (starting workers does not pay).
+    pace : float
+        Expected wall-clock seconds of one remaining run in one process (NaN: not measured).
+    compiler : BackgroundCompile or None
+        The compilation running in the background; once it is done the runs take ``after``.
+    after : callable or None
+        The task of the runs that start after ``compiler`` is done.
     """
 
     rows: list[dict[str, Any]] = dataclasses.field(default_factory=list)
     done: set[int] = dataclasses.field(default_factory=set)
     note: str = ""
     task: Any = None
+    in_process: bool = False
+    pace: float = math.nan
+    compiler: BackgroundCompile | None = None
+    after: Any = None
+
+    def add(self, row: dict[str, Any], spec: RunSpec) -> None:
+        """Keep a row simulated here."""
+        self.rows.append(row)
+        self.done.add(spec.run_id)
+
+    def task_now(self, study_task: Any, say: Say) -> Any:
+        """The task of the next run to start: the compiled one once the background compile is done."""
+        if self.compiler is not None and self.compiler.finished:
+            say(self.compiler.outcome())
+            if self.compiler.poll():
+                self.task = self.after
+            self.compiler.stop()
+            self.compiler = None
+        return study_task if self.task is None else self.task
+
+    def finish(self, say: Say) -> None:
+        """Stop a background compile that the runs outlasted (the shape then stays new)."""
+        if self.compiler is None:
+            return
+        if self.compiler.finished:
+            say(self.compiler.outcome().split(";")[0])
+        else:
+            say("the runs finished before the background compile; it was stopped (the shape stays new here)")
+        self.compiler.stop()
+        self.compiler = None
 
 
-def _compile(task: ScenarioTask, spec: RunSpec, say: Callable[[str], None], estimate: float, cache: str) -> None:
-    from ..hybrid.simulator import simulate
+def _measure(task: Any, spec: RunSpec) -> tuple[dict[str, Any], float, float]:
+    """Run ``spec`` here: its row, its wall-clock seconds, and the machine's wall/CPU ratio (≥ 1)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    row = task(spec)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return row, wall, max(1.0, wall / cpu) if cpu > 0 else 1.0
 
-    say(f"compiling the loop for this shape once (~{estimate:.0f} s, cached in {cache})")
-    t0 = time.perf_counter()
+
+def _readiness(task: ScenarioTask, spec: RunSpec) -> Any:
+    from ..hybrid.simulator import readiness_of
+
     try:
-        simulate(task.scenario_of(spec).build(), backend="compiled")  # compiles every function the runs call
-    except Exception as exc:  # noqa: BLE001 - each run then reports its own failure, as data
-        say(f"compiling stopped with {type(exc).__name__}: {exc}")
+        return readiness_of(task.scenario_of(spec).build())
+    except Exception:  # noqa: BLE001 - the run itself reports what is wrong with its case
+        return None
+
+
+def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say: Say, plan: Plan,
+                 cost: float, load: float) -> bool:
+    """``auto``'s choice for the runs left after the measured first one; True if they run compiled."""
+    python = dataclasses.replace(task, backend="python")
+    plan.task = python
+    left = len(specs) - len(plan.done)
+    gain = left * cost * (1.0 - 1.0 / EXPECTED_SPEEDUP)
+    if gain <= MODULE_LOAD_SECONDS * load:
+        plan.note = (f"running on the Python path: the {left} runs left of ~{cost:.2f} s would save less than "
+                     f"loading the compiled code costs (~{MODULE_LOAD_SECONDS * load:.1f} s)")
+        return False
+    ready = _readiness(task, specs[0])
+    if ready is None or not ready.compilable:
+        plan.task = None  # each run says why it cannot run compiled
+        return False
+    if ready.compiled:
+        plan.task = None  # auto: compiled, the shape is on disk
+        plan.note = f"running compiled: this loop shape is compiled on this machine ({ready.module})"
+        return True
+    from ..hybrid.backends import compile_notice
+
+    saved = gain / max(workers, 1)
+    expected = ready.estimate * load
+    if saved > expected:
+        plan.note = (f"compiling pays: {left} runs of ~{cost:.2f} s on {workers} workers save ~{saved:.0f} s, "
+                     f"compiling takes ~{expected:.0f} s ({ready.basis}); "
+                     + compile_notice(ready, expected) + " in a background process, the runs go on on the "
+                     "Python path meanwhile")
+        plan.compiler = BackgroundCompile(task, specs[min(1, left)], ready.module)
+        plan.after = task
+    else:
+        plan.note = (f"running on the Python path: this loop shape is not compiled on this machine yet, and "
+                     f"compiling it (~{expected:.0f} s) would cost more than the {left} runs left of "
+                     f"~{cost:.2f} s save (~{saved:.1f} s on {workers} workers)")
+    return False
+
+
+def _place(plan: Plan, left: int, workers: int, load_here: bool, load_there: bool, load: float) -> None:
+    """Run the ``left`` runs here when workers would not finish them sooner (rule 3); ``load_here``,
+    ``load_there``: whether this process, resp. each worker, still has to load compiled code."""
+    if left <= 0 or workers <= 1:
+        plan.in_process = left > 0
         return
-    say(f"compiled in {time.perf_counter() - t0:.1f} s; the runs load it from the cache")
+    module = MODULE_LOAD_SECONDS * load
+    here = left * plan.pace + (module if load_here else 0.0)
+    there = WORKER_START_SECONDS * load + (module if load_there else 0.0) + left * plan.pace / workers
+    plan.in_process = here <= there
 
 
-def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callable[[str], None]) -> Plan:
-    """Decide (and prepare) the backend of a study's runs before its workers start (module docstring).
+def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Say, flexible: bool = False) -> Plan:
+    """Decide (and prepare) the backend and the place of a study's runs (module docstring).
 
     Parameters
     ----------
@@ -82,9 +197,11 @@ def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callabl
     specs : sequence of RunSpec
         The runs still to do.
     workers : int
-        How many run at the same time.
+        How many run at the same time on the study's executor.
     say : callable
         Writes one line on the progress stream.
+    flexible : bool
+        The number of workers was left to balsi: the runs may go on in this process instead.
 
     Returns
     -------
@@ -92,39 +209,27 @@ def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Callabl
     """
     if not isinstance(task, ScenarioTask) or not specs:
         return Plan()
-    from ..hybrid.simulator import readiness_of
+    from ..hybrid.backends import compile_notices
 
-    scenario = task.scenario
-    backend = scenario.simulation.backend or STUDY_BACKEND
-    if backend == "python":
-        return Plan()
-    try:
-        ready = readiness_of(task.scenario_of(specs[0]).build())
-    except Exception:  # noqa: BLE001 - the run itself reports what is wrong with its case
-        return Plan()
-    if not ready.compilable or ready.compiled:
-        return Plan()
-    if backend == "compiled":
-        _compile(task, specs[0], say, ready.estimate, ready.cache)
-        return Plan(note="compiled ahead")
-    t0, c0 = time.perf_counter(), time.process_time()
-    row = dataclasses.replace(task, backend="python")(specs[0])
-    cost, cpu = time.perf_counter() - t0, time.process_time() - c0
-    remaining = len(specs) - 1
-    saved = remaining * cost * (1.0 - 1.0 / EXPECTED_SPEEDUP) / max(workers, 1)
-    # The estimate is of CPU seconds, the saving of wall-clock ones: on a loaded machine the compile's
-    # wall time grows as the run's did, by the run's wall/CPU ratio.
-    load = max(1.0, cost / cpu) if cpu > 0 else 1.0
-    expected = ready.estimate * load
-    plan = Plan([row], {specs[0].run_id})
-    if remaining and saved > expected:
-        plan.note = (f"compiling pays: {remaining} runs of ~{cost:.2f} s on {workers} workers save ~{saved:.0f} s, "
-                     f"compiling takes ~{expected:.0f} s ({ready.basis})")
-        say(plan.note)
-        _compile(task, specs[min(1, remaining)], say, expected, ready.cache)
+    backend = task.backend or task.scenario.simulation.backend or STUDY_BACKEND
+    plan = Plan()
+    compiled = backend == "compiled"
+    if compiled:
+        with compile_notices(say):  # a new shape is compiled here by the first run, once
+            row, cost, load = _measure(task, specs[0])
+        plan.add(row, specs[0])
+        if len(specs) > 1:  # the first run paid the load (and any compile): the second one is the pace
+            row, cost, load = _measure(task, specs[1])
+            plan.add(row, specs[1])
     else:
-        plan.note = (f"running on the Python path: this loop shape is not compiled on this machine yet, and "
-                     f"compiling it (~{expected:.0f} s) would cost more than the {remaining} runs left of "
-                     f"~{cost:.2f} s save (~{saved:.1f} s on {workers} workers)")
-        say(plan.note)
+        row, cost, load = _measure(dataclasses.replace(task, backend="python"), specs[0])
+        plan.add(row, specs[0])
+        if backend == "auto":
+            compiled = _choose_auto(task, specs, workers, say, plan, cost, load)
+            if plan.note:
+                say(plan.note)
+    chose = compiled and backend == "auto"  # the runs left go compiled, and this process has not loaded it
+    plan.pace = cost / EXPECTED_SPEEDUP if chose else cost
+    if flexible:
+        _place(plan, len(specs) - len(plan.done), workers, chose, compiled, load)
     return plan

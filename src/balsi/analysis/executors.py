@@ -26,7 +26,7 @@ import sys
 import threading
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
@@ -154,6 +154,10 @@ class Executor(ABC):
     ----------
     workers : int
         How many runs execute at the same time.
+    flexible : bool
+        The number of workers was left to balsi (``workers=None``): a study whose runs would not
+        repay starting worker processes may run them in the calling process instead
+        (:mod:`balsi.analysis.ahead`).
 
     Examples
     --------
@@ -165,9 +169,10 @@ class Executor(ABC):
     """
 
     workers: int = 1
+    flexible: bool = False
 
     @abstractmethod
-    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Outcome]:
         """Apply ``fn`` to every item; yield ``(index, result, exception)`` in completion order."""
 
     def warm_up(self, modules: Sequence[str] = ()) -> None:
@@ -201,7 +206,7 @@ class SerialExecutor(Executor):
 
     workers = 1
 
-    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Outcome]:
         for i, item in enumerate(items):
             try:
                 yield i, fn(item), None
@@ -215,7 +220,8 @@ class LocalExecutor(Executor):
     Parameters
     ----------
     workers : int, optional
-        Number of processes (default ``os.cpu_count()``).
+        Number of processes (default ``os.cpu_count()``, and :attr:`~Executor.flexible`: a study
+        too short to repay starting them runs in the calling process).
     start_method : {"spawn", "forkserver", "fork"}
         How workers start. "spawn" (default) is safe in programs that hold threads
         (a Dask client, a GUI); workers then import balsi once each.
@@ -232,6 +238,7 @@ class LocalExecutor(Executor):
 
     def __init__(self, workers: int | None = None, *, start_method: str = "spawn",
                  in_flight: int | None = None) -> None:
+        self.flexible = workers is None
         workers = check_workers((os.cpu_count() or 1) if workers is None else workers)
         if start_method not in multiprocessing.get_all_start_methods():
             raise InvalidArgumentError(
@@ -273,7 +280,7 @@ class LocalExecutor(Executor):
         for _ in range(self.workers):
             pool.submit(_warm, tuple(modules), 0.0)
 
-    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Outcome]:
         todo = iter(enumerate(items))
         running: dict[cf.Future, int] = {}
 
@@ -389,7 +396,7 @@ class DaskExecutor(Executor):
         self.client.wait_for_workers(1)
         self.client.run(_warm, tuple(modules), 0.0)
 
-    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Outcome]:
         client = self.client
         todo = iter(enumerate(items))
         running: dict[Any, int] = {}

@@ -89,6 +89,7 @@ class Progress:
         self._clock, self._interval = clock, float(interval)
         self._start, self._start_done = clock(), self.done
         self._first: tuple[float, int] | None = None  # (time, count) at the first finished runs
+        self._prior = 0.0  # runs per second expected before the batch's own pace is measured
         self._last_draw = -float("inf")
         self._tqdm: Any = None
         if self.enabled and self.terminal and use_tqdm is not False:
@@ -141,12 +142,35 @@ class Progress:
         self.stream.write(line)
         self.stream.flush()
 
+    def expect(self, seconds_per_run: float) -> None:
+        """Take ``seconds_per_run`` (a run measured before the batch spread out, divided by the runs at a
+        time) as the pace until the batch's own pace is measured, and redraw: the ETA is known from the
+        first run on.
+
+        Examples
+        --------
+        >>> import io
+        >>> buf = io.StringIO()
+        >>> bar = Progress(5, stream=buf)
+        >>> bar.update(1, paced=False)
+        >>> bar.expect(2.0)
+        >>> print(buf.getvalue().splitlines()[-1])
+        runs: 1/5 done, 0.50 run/s, ETA 0m08s, failed 0
+        """
+        if seconds_per_run > 0 and seconds_per_run != float("inf"):
+            self._prior = 1.0 / seconds_per_run
+        if self.enabled and self._tqdm is None:
+            self._draw(force=True)
+
     def rate(self, now: float | None = None) -> float:
         """Runs per second: counted from the first finished runs once later ones finished (what came
-        before them, starting the workers and compiling, is not the pace of the runs), else from the start."""
+        before them, starting the workers and compiling, is not the pace of the runs), else the pace
+        :meth:`expect` was given, else from the start."""
         now = self._clock() if now is None else now
         if self._first is not None and self.done > self._first[1] and now > self._first[0]:
             return (self.done - self._first[1]) / (now - self._first[0])
+        if self._prior > 0:
+            return self._prior
         elapsed = now - self._start
         return (self.done - self._start_done) / elapsed if elapsed > 0 else 0.0
 

@@ -10,7 +10,9 @@ from it. A task never raises for a failing run: the failure becomes a row with
 
 A row has the columns of :func:`row_columns`: ``run_id``, ``status``, ``error``,
 ``scenario_digest`` (of the base scenario), ``run_digest`` (of the scenario the run
-simulated: base plus overrides), one column per varied key (named by the key), the
+simulated: base plus overrides), ``backend`` (the one that ran it, ``python`` or
+``compiled``: with ``auto`` a study chooses by its expected work, see
+:mod:`balsi.analysis.ahead`), one column per varied key (named by the key), the
 :class:`~balsi.analysis.metrics.ResponseMetrics` and the final estimate
 ``theta_{p}`` of every parameter.
 """
@@ -73,11 +75,11 @@ def row_columns(keys: Sequence[str], theta_names: Sequence[str]) -> list[str]:
 
     Examples
     --------
-    >>> row_columns(["identifier.period"], ["m"])[:6]
-    ['run_id', 'status', 'error', 'scenario_digest', 'run_digest', 'identifier.period']
+    >>> row_columns(["identifier.period"], ["m"])[:7]
+    ['run_id', 'status', 'error', 'scenario_digest', 'run_digest', 'backend', 'identifier.period']
     """
-    return (["run_id", "status", "error", "scenario_digest", "run_digest"] + list(keys) + list(METRIC_COLUMNS)
-            + [f"theta_{p}" for p in theta_names])
+    return (["run_id", "status", "error", "scenario_digest", "run_digest", "backend"] + list(keys)
+            + list(METRIC_COLUMNS) + [f"theta_{p}" for p in theta_names])
 
 
 @functools.lru_cache(maxsize=8)
@@ -180,6 +182,7 @@ class ScenarioTask:
             row["run_digest"] = sc.digest
             case = sc.build()
             res = simulate(case, backend=self.backend or sc.simulation.backend or STUDY_BACKEND)
+            row["backend"] = res.stats["backend"]
             row.update(response_metrics(case, res).as_dict())
             final = estimates(case, res, case.theta_names)[:, -1]
             row.update({f"theta_{p}": float(v) for p, v in zip(case.theta_names, final)})

@@ -65,7 +65,7 @@ from ..core.files import (
 )
 from .ahead import plan_backend
 from .design import RunSpec, SweepDesign
-from .executors import using_executor
+from .executors import SerialExecutor, using_executor
 from .jsonio import dumps
 from .progress import Progress
 from .study import STATUSES, ScenarioTask, row_columns
@@ -84,7 +84,8 @@ LOCK_NAME = ".balsi-sweep-lock"
 KIND = "sweep"
 #: Files of a sweep folder (with the figures its summary lists).
 _SWEEP_FILES = (TABLE_NAME, MANIFEST_NAME, SUMMARY_NAME, SCENARIO_NAME, ".lock")
-_FORMAT = 2
+#: The format of a sweep folder (3: rows say which backend ran them).
+_FORMAT = 3
 #: The most runs one sweep may plan: every run's spec (about 0.3 kB) and, while the table is sorted at the end,
 #: every row (about 5 kB as text cells) are held in memory; 200 000 rows take about 0.9 GiB.
 MAX_SWEEP_RUNS = 200_000
@@ -190,14 +191,22 @@ def evaluate(
     rows: list[dict[str, Any]] = []
     with using_executor(executor, workers=workers) as ex, _closing(Progress(len(specs), desc=desc,
                                                                              enabled=progress)) as bar:
-        if isinstance(task, ScenarioTask):
-            ex.start(_WORKER_MODULES)  # the workers start while the backend is planned
-        plan = plan_backend(task, specs, ex.workers, bar.note)  # compile a new shape here, once, if it pays
-        for row in plan.rows:
-            _record(row, rows if collect else None, bar, on_row, paced=False)
-        todo = [s for s in specs if s.run_id not in plan.done]
-        groups = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
-        _evaluate_groups(ex, task, groups, rows if collect else None, bar, on_row)
+        flexible = bool(getattr(ex, "flexible", False))
+        if isinstance(task, ScenarioTask) and not flexible:
+            ex.start(_WORKER_MODULES)  # they will be used: they start while the backend is planned
+        plan = plan_backend(task, specs, ex.workers, bar.note, flexible)  # measure, choose, compile a new shape once
+        try:
+            for row in plan.rows:
+                _record(row, rows if collect else None, bar, on_row, paced=False)
+            runner = SerialExecutor() if plan.in_process else ex
+            if plan.pace == plan.pace:  # measured: an ETA from the first run on
+                bar.expect(plan.pace / runner.workers)
+            todo = [s for s in specs if s.run_id not in plan.done]
+            groups = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
+            _evaluate_groups(runner, functools.partial(plan.task_now, task, bar.note), groups,
+                             rows if collect else None, bar, on_row)
+        finally:
+            plan.finish(bar.note)
     return sorted(rows, key=lambda r: r["run_id"])
 
 
@@ -218,9 +227,16 @@ def _closing(bar: Progress) -> Iterator[Progress]:
         bar.close()
 
 
-def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: list[dict[str, Any]] | None,
-                     bar: Progress, on_row: Callable[[dict[str, Any]], None] | None) -> None:
-    """Run the groups on ``ex``; groups the executor lost are run again (:data:`INFRA_RETRIES`)."""
+def _run_item(item: tuple[Task, Sequence[RunSpec]]) -> list[dict[str, Any]]:
+    """Run one group with the task it was given when it was submitted."""
+    return _run_chunk(*item)
+
+
+def _evaluate_groups(ex: Any, task_now: Callable[[], Task], groups: list[list[RunSpec]],
+                     rows: list[dict[str, Any]] | None, bar: Progress,
+                     on_row: Callable[[dict[str, Any]], None] | None) -> None:
+    """Run the groups on ``ex``, each with the task ``task_now()`` gives when it is submitted (a background
+    compile switches the backend mid-study); groups the executor lost are run again (:data:`INFRA_RETRIES`)."""
 
     def record(chunk_rows: list[dict[str, Any]]) -> None:
         for row in chunk_rows:
@@ -230,21 +246,27 @@ def _evaluate_groups(ex: Any, task: Task, groups: list[list[RunSpec]], rows: lis
                 on_row(row)
         bar.update(len(chunk_rows), failed=sum(int(r.get("status") != "ok") for r in chunk_rows))
 
+    def items(batch: list[list[RunSpec]], made: list[tuple[Task, list[RunSpec]]]) -> Iterator[Any]:
+        for group in batch:  # pulled as slots free up, so the task is chosen at submission
+            made.append((task_now(), group))
+            yield made[-1]
+
     for attempt in range(INFRA_RETRIES + 1):
         lost: list[tuple[list[RunSpec], BaseException]] = []
         # A crashed worker breaks the whole pool and takes every task in flight with it, so the
         # retries run the lost groups one at a time: a group that keeps crashing its worker is then
         # the only one it takes along, and the innocent ones finish.
         for batch in [groups] if attempt == 0 else [[g] for g in groups]:
-            for i, chunk_rows, exc in ex.map_unordered(functools.partial(_run_chunk, task), batch):
+            made: list[tuple[Task, list[RunSpec]]] = []
+            for i, chunk_rows, exc in ex.map_unordered(_run_item, items(batch, made)):
                 if exc is not None:  # the executor lost the task (a crashed worker, ...): not the runs' fault
-                    lost.append((batch[i], exc))
+                    lost.append((made[i][1], exc))
                 else:
                     record(chunk_rows)
         if not lost:
             break
         if attempt == INFRA_RETRIES:
-            record([_lost_row(task, s, exc, attempt + 1) for group, exc in lost for s in group])
+            record([_lost_row(task_now(), s, exc, attempt + 1) for group, exc in lost for s in group])
         groups = [group for group, _ in lost]
 
 
@@ -315,7 +337,7 @@ def load_table(path: str | Path) -> Any:
         path = path / TABLE_NAME
     if not path.exists():
         raise InvalidArgumentError(f"no sweep table at {path}")
-    text_columns = {c: str for c in ("status", "error", "scenario_digest", "run_digest")}
+    text_columns = {c: str for c in ("status", "error", "scenario_digest", "run_digest", "backend")}
     return pd.read_csv(path, keep_default_na=False, na_values=["nan", ""], dtype=text_columns)
 
 

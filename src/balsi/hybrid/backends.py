@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -14,7 +17,12 @@ from .options import SimulationOptions
 from .routing import FlatDiagram
 from .scipy_integrator import ScipyIntegrator
 
-__all__ = ["choose_integrator", "compiled_integrator", "Readiness", "readiness"]
+__all__ = ["choose_integrator", "compiled_integrator", "Readiness", "readiness", "compile_notice",
+           "compile_notices"]
+
+#: Where the notice of a compilation goes in this context (None: standard error); see :func:`compile_notices`.
+_NOTICE: contextvars.ContextVar[Callable[[str], None] | None] = contextvars.ContextVar("balsi_compile_notice",
+                                                                                      default=None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +59,62 @@ class Readiness:
     plan: Any = dataclasses.field(default=None, repr=False, compare=False)
 
 
+def compile_notice(ready: Readiness, seconds: float | None = None) -> str:
+    """The line that says a new shape is being compiled: how long it should take and where it is cached.
+
+    Parameters
+    ----------
+    ready : Readiness
+        The shape's readiness (its estimate and cache folder).
+    seconds : float, optional
+        The expected seconds, when the caller knows better than ``ready.estimate`` (a loaded machine).
+
+    Examples
+    --------
+    >>> compile_notice(Readiness(True, False, "", "m", 12.3, "default", "/tmp/kernels"))
+    'compiling the loop for this shape once (~12 s, cached in /tmp/kernels)'
+    """
+    expected = ready.estimate if seconds is None else seconds
+    return f"compiling the loop for this shape once (~{expected:.0f} s, cached in {ready.cache})"
+
+
+@contextlib.contextmanager
+def compile_notices(say: Callable[[str], None] | None) -> Iterator[None]:
+    """Send the notice of a compilation (:func:`compile_notice`) to ``say`` while the block runs.
+
+    Outside such a block the notice goes to standard error. A command that reports progress its
+    own way passes its writer; ``say=lambda text: None`` silences it (``--quiet``).
+
+    Parameters
+    ----------
+    say : callable or None
+        Writes one line (None: standard error).
+
+    Examples
+    --------
+    >>> said = []
+    >>> with compile_notices(said.append):
+    ...     _announce(Readiness(True, False, "", "m", 3.0, "default", "/c"))
+    >>> said
+    ['compiling the loop for this shape once (~3 s, cached in /c)']
+    """
+    token = _NOTICE.set(say)
+    try:
+        yield
+    finally:
+        _NOTICE.reset(token)
+
+
+def _announce(ready: Readiness) -> None:
+    say = _NOTICE.get()
+    text = compile_notice(ready)
+    if say is not None:
+        say(text)
+        return
+    sys.stderr.write(f"balsi: {text}\n")
+    sys.stderr.flush()
+
+
 def choose_integrator(
     options: SimulationOptions, diagram: FlatDiagram, params: Mapping[str, Any], events: Sequence[Any], inputs: Any,
 ) -> tuple[Integrator, str, str]:
@@ -58,9 +122,9 @@ def choose_integrator(
 
     ``backend="python"`` takes scipy; ``"compiled"`` CVODE on the fused diagram (an
     :class:`~balsi.core.InvalidArgumentError` saying why when it cannot), compiling it first
-    if its shape is new; ``"auto"`` CVODE where it can and the shape is compiled on this
-    machine already, else scipy: one run never repays a compilation (a study compiles a new
-    shape ahead of its runs when they repay it, see :mod:`balsi.analysis.sweep`).
+    if its shape is new (and saying so, see :func:`compile_notices`); ``"auto"`` CVODE where it
+    can and the shape is compiled on this machine already, else scipy: one run never repays a
+    compilation (a study compiles a new shape when its runs repay it, see :mod:`balsi.analysis.ahead`).
 
     Examples
     --------
@@ -71,14 +135,14 @@ def choose_integrator(
     """
     if options.backend == "python":
         return ScipyIntegrator(options), "python", "backend='python' asked for"
-    plan = None
-    if options.backend == "auto":
-        ready = readiness(options, diagram, params, events, inputs)
-        if ready.compilable and not ready.compiled:
+    ready = readiness(options, diagram, params, events, inputs)
+    if ready.compilable and not ready.compiled:
+        if options.backend == "auto":
             return ScipyIntegrator(options), "python", (
                 f"the compiled code of this diagram shape is not on this machine yet (compiling it takes "
                 f"~{ready.estimate:.0f} s of CPU, more than one run saves)")
-        plan = ready.plan
+        _announce(ready)
+    plan = ready.plan
     compiled, reason = compiled_integrator(options, diagram, params, events, inputs, plan)
     if compiled is None:
         if options.backend == "compiled":
