@@ -3,6 +3,7 @@ and the partial result of a run that a guard stopped."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +80,8 @@ def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, Simulat
 
     While it runs, standard error shows the simulated time unless ``quiet``: a line redrawn in
     place on a terminal, a plain line every few seconds elsewhere
-    (:class:`~balsi.analysis.progress.SimulationProgress`).
+    (:class:`~balsi.analysis.progress.SimulationProgress`); before a compiled run of a new loop
+    shape, one line that says it compiles (``LABEL: compiling the loop for this shape once …``).
 
     Parameters
     ----------
@@ -88,7 +90,7 @@ def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, Simulat
     label : str
         Names the run on the progress line.
     quiet : bool
-        No progress line.
+        No progress line, no compile notice.
 
     Returns
     -------
@@ -109,11 +111,19 @@ def simulate_reporting(case: Any, label: str, quiet: bool) -> tuple[Any, Simulat
     True
     """
     from ..analysis.progress import SimulationProgress
+    from ..hybrid.backends import compile_notices
     from ..hybrid.simulator import simulate
 
     show = None if quiet else SimulationProgress(label)
+
+    def say(text: str) -> None:
+        if not quiet:
+            sys.stderr.write(f"{label}: {text}\n")
+            sys.stderr.flush()
+
     try:
-        return simulate(case, progress=show), None
+        with compile_notices(say):
+            return simulate(case, progress=show), None
     except SimulationError as exc:
         if exc.partial is None:
             raise
