@@ -128,3 +128,21 @@ def test_the_eta_counts_from_the_first_finished_runs_not_from_the_start():
     assert buf.getvalue().splitlines()[-1] == "sweep: 4/10 done, 1.00 run/s, ETA 0m06s, failed 0"
     bar.note("compiling the loop for this shape once (~8 s, cached in /x)")
     assert buf.getvalue().splitlines()[-1] == "sweep: compiling the loop for this shape once (~8 s, cached in /x)"
+
+
+def test_the_eta_is_known_from_a_run_measured_before_the_batch_and_counts_the_workers_start():
+    clock, buf = Clock(), io.StringIO()
+    bar = Progress(10, desc="sweep", stream=buf, interval=10.0, clock=clock)
+    clock.now = 1.0
+    bar.update(1, paced=False)   # the first run, simulated before the workers started
+    bar.expect(0.5, startup=3.0)   # 9 runs left at 0.5 s, after 3 s of starting workers
+    assert buf.getvalue().splitlines()[-1] == "sweep: 1/10 done, 2.00 run/s, ETA 0m07s, failed 0"
+    clock.now = 3.0
+    bar._draw(force=True)
+    assert "ETA 0m05s" in buf.getvalue().splitlines()[-1]   # 2 s of the start-up are over
+    clock.now = 5.0
+    bar.update(1)   # the workers' first run: from now on their own pace counts, not the start-up
+    clock.now = 6.0
+    bar.update(2)   # 2 runs in the 1 s since the workers' first: 2 run/s, 6 left
+    bar._draw(force=True)
+    assert buf.getvalue().splitlines()[-1] == "sweep: 4/10 done, 2.00 run/s, ETA 0m03s, failed 0"

@@ -79,6 +79,9 @@ class Plan:
         The remaining runs go on in this process (starting workers does not pay).
     pace : float
         Expected wall-clock seconds of one remaining run in one process (NaN: not measured).
+    startup : float
+        Expected wall-clock seconds before workers (when the runs go to workers) finish their first runs:
+        their start, and loading compiled code where the runs are compiled.
     compiler : BackgroundCompile or None
         The compilation running in the background; once it is done the runs take ``after``.
     after : callable or None
@@ -91,6 +94,7 @@ class Plan:
     task: Any = None
     in_process: bool = False
     pace: float = math.nan
+    startup: float = 0.0
     compiler: BackgroundCompile | None = None
     after: Any = None
 
@@ -183,8 +187,9 @@ def _place(plan: Plan, left: int, workers: int, load_here: bool, load_there: boo
         return
     module = MODULE_LOAD_SECONDS * load
     here = left * plan.pace + (module if load_here else 0.0)
-    there = WORKER_START_SECONDS * load + (module if load_there else 0.0) + left * plan.pace / workers
-    plan.in_process = here <= there
+    startup = WORKER_START_SECONDS * load + (module if load_there else 0.0)
+    plan.in_process = here <= startup + left * plan.pace / workers
+    plan.startup = 0.0 if plan.in_process else startup
 
 
 def plan_backend(task: Any, specs: Sequence[RunSpec], workers: int, say: Say, flexible: bool = False) -> Plan:

@@ -90,6 +90,7 @@ class Progress:
         self._start, self._start_done = clock(), self.done
         self._first: tuple[float, int] | None = None  # (time, count) at the first finished runs
         self._prior = 0.0  # runs per second expected before the batch's own pace is measured
+        self._ready_at = -float("inf")  # when the expected start-up (of workers) should be over
         self._last_draw = -float("inf")
         self._tqdm: Any = None
         if self.enabled and self.terminal and use_tqdm is not False:
@@ -128,7 +129,7 @@ class Progress:
             return
         self._last_draw = now
         rate = self.rate(now)
-        eta = _duration((self.total - self.done) / rate if rate > 0 else float("nan"))
+        eta = _duration((self.total - self.done) / rate + self._waiting(now) if rate > 0 else float("nan"))
         if not self.terminal:
             self.stream.write(f"{self.desc}: {self.done}/{self.total} done, {rate:.2f} run/s, ETA {eta}, "
                               f"failed {self.failed}\n")
@@ -142,10 +143,10 @@ class Progress:
         self.stream.write(line)
         self.stream.flush()
 
-    def expect(self, seconds_per_run: float) -> None:
+    def expect(self, seconds_per_run: float, startup: float = 0.0) -> None:
         """Take ``seconds_per_run`` (a run measured before the batch spread out, divided by the runs at a
-        time) as the pace until the batch's own pace is measured, and redraw: the ETA is known from the
-        first run on.
+        time) as the pace until the batch's own pace is measured, and ``startup`` seconds (starting the
+        workers) as still to come before it, and redraw: the ETA is known from the first run on.
 
         Examples
         --------
@@ -159,8 +160,13 @@ class Progress:
         """
         if seconds_per_run > 0 and seconds_per_run != float("inf"):
             self._prior = 1.0 / seconds_per_run
+            self._ready_at = self._clock() + max(0.0, float(startup))
         if self.enabled and self._tqdm is None:
             self._draw(force=True)
+
+    def _waiting(self, now: float) -> float:
+        """Seconds of the expected start-up still to come (none once the batch's own runs finish)."""
+        return max(0.0, self._ready_at - now) if self._first is None else 0.0
 
     def rate(self, now: float | None = None) -> float:
         """Runs per second: counted from the first finished runs once later ones finished (what came

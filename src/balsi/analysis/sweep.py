@@ -200,7 +200,7 @@ def evaluate(
                 _record(row, rows if collect else None, bar, on_row, paced=False)
             runner = SerialExecutor() if plan.in_process else ex
             if plan.pace == plan.pace:  # measured: an ETA from the first run on
-                bar.expect(plan.pace / runner.workers)
+                bar.expect(plan.pace / runner.workers, plan.startup)
             todo = [s for s in specs if s.run_id not in plan.done]
             groups = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
             _evaluate_groups(runner, functools.partial(plan.task_now, task, bar.note), groups,
