@@ -110,7 +110,7 @@ def test_a_study_that_repays_compiling_runs_on_python_until_the_background_compi
     rows = evaluate(ScenarioTask.of(FAST, KEYS), _specs(6), executor="serial", progress=True)
     # run 0 measured here; runs 1 and 2 start while it compiles, the rest after it is done
     assert _backends(rows) == ["python", "python", "python", "compiled", "compiled", "compiled"]
-    assert _FakeCompile.made == [(1, compiled_shape)]   # one compile, of the study's shape
+    assert _FakeCompile.made == [(0, compiled_shape)]   # one compile, of the shape of the run it measured
     err = capsys.readouterr().err
     assert err.count("compiling the loop for this shape once (~0 s, cached in /cache/kernels) in a background") == 1
     assert err.count("compiled in the background (fake)") == 1
@@ -162,3 +162,5 @@ def test_the_background_compile_compiles_the_shape_in_another_process(tmp_path, 
     assert ledger.is_compiled(ready.module) and ledger.record_of(ready.module) is not None
     assert ready.module not in sys.modules   # this process compiled and loaded nothing
     assert readiness_of(FAST.build()).compiled
+    row = CacheProbeTask.of(FAST, KEYS)(_specs(3)[2])   # a later run (auto) loads what it left on disk
+    assert row["backend"] == "compiled" and row["hits"] >= 1 and row["misses"] == 0, row

@@ -170,7 +170,7 @@ def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say
                      f"compiling takes ~{expected:.0f} s ({ready.basis}); "
                      + compile_notice(ready, expected) + " in a background process, the runs go on on the "
                      "Python path meanwhile")
-        plan.compiler = BackgroundCompile(task, specs[min(1, left)], ready.module)
+        plan.compiler = BackgroundCompile(task, specs[0], ready.module)  # the shape readiness looked at
         plan.after = task
     else:
         plan.note = (f"running on the Python path: this loop shape is not compiled on this machine yet, and "
