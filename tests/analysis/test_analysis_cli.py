@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import warnings
 
 import matplotlib.image as mpimg
@@ -135,6 +136,8 @@ def test_sweep_runs_resumes_and_reports(scenario, tmp_path, capsys):
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "4 runs executed" in out and "identifier.period=none" in out
+    said = re.search(r"^backends: (.*)$", out, re.M)   # which backend ran how many, as the table says
+    assert said and sum(int(part.split()[0]) for part in said.group(1).split(", ")) == 4, out
     _png_ok(tmp_path / "sweep_summary.png")
     table = pd.read_csv(tmp_path / "runs.csv")
     assert list(table.columns[:8]) == ["run_id", "status", "error", "scenario_digest", "run_digest", "backend",

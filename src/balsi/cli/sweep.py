@@ -113,6 +113,19 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
                    "elsewhere (default: on, unless --quiet)")
 
 
+def _backend_counts(table: Any) -> str:
+    """How many rows of the table each backend ran (``backend`` column), e.g. "7 compiled, 1 python".
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> _backend_counts(pd.DataFrame({"backend": ["python", "compiled", "compiled", float("nan")]}))
+    '2 compiled, 1 python, 1 none (failed)'
+    """
+    counts = table["backend"].fillna("none (failed)").replace("", "none (failed)").value_counts()
+    return ", ".join(f"{int(n)} {name}" for name, n in counts.items())
+
+
 def executor_from_args(args: argparse.Namespace) -> Any:
     """The executor specification for :func:`balsi.analysis.resolve_executor`.
 
@@ -321,6 +334,7 @@ def run(args: argparse.Namespace) -> int:
         rate = res.n_executed / res.elapsed if res.elapsed > 0 else math.nan
         print(f"sweep of {scenario.name}: {res.n_executed} runs executed ({rate:.2f} runs/s), {res.n_skipped} "
               f"already finished; table {res.out / TABLE_NAME}")
+        print(f"backends: {_backend_counts(res.table)}")
         print_summary(res.summary)
         if res.figures:
             print(f"figures: {', '.join(res.figures)}")
