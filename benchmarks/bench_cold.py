@@ -61,29 +61,40 @@ def compile_times(scenarios: list[str]) -> None:
               f"the run alone {run_cpu:.2f} s CPU")
 
 
-def _sweep(name: str, n: int, cache: str, sets: list[str]) -> float:
+def _sweep(name: str, n: int, cache: str, sets: list[str], cpu: list[float] | None = None) -> float:
+    """Wall-clock seconds of one sweep; appends its CPU seconds (with its workers') to ``cpu``."""
+    import resource
+
     with tempfile.TemporaryDirectory(prefix="balsi-cold-out-") as out:
         cmd = [sys.executable, "-m", "balsi", "sweep", name, "--n", str(n), "--out", out, "--quiet"]
         for s in sets:
             cmd += ["--set", s]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, env=_env(cache), capture_output=True, text=True, check=True)
-        return time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if cpu is not None:
+            cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+        return wall
 
 
 def sweeps(scenarios: list[str], n: int) -> None:
     print(f"2. balsi sweep SCENARIO --n {n} in fresh processes (wall-clock seconds, interleaved)")
     for name in scenarios:
+        cpu: list[float] = []  # the CPU seconds of the four measured sweeps, in order
         with tempfile.TemporaryDirectory(prefix="balsi-cold-") as a, \
                 tempfile.TemporaryDirectory(prefix="balsi-cold-") as b:
-            cold_default = _sweep(name, n, a, [])
-            cold_python = _sweep(name, n, b, ["simulation.backend=python"])
+            cold_default = _sweep(name, n, a, [], cpu)
+            cold_python = _sweep(name, n, b, ["simulation.backend=python"], cpu)
             _sweep(name, n, a, ["simulation.backend=compiled"])  # compiles the shape (if not done) in a
-            warm_default = _sweep(name, n, a, [])
-            warm_python = _sweep(name, n, a, ["simulation.backend=python"])
+            warm_default = _sweep(name, n, a, [], cpu)
+            warm_python = _sweep(name, n, a, ["simulation.backend=python"], cpu)
         print(f"   {name:12s} cold: default {cold_default:6.1f} s, Python {cold_python:6.1f} s, "
               f"ratio {cold_default / cold_python:.2f} (goal <= 1.25); warm: default {warm_default:6.1f} s, "
               f"Python {warm_python:6.1f} s, ratio {warm_default / warm_python:.2f} (goal < 1)")
+        print(f"   {'':12s} CPU seconds (the sweep and its workers): cold {cpu[0]:.1f} / {cpu[1]:.1f} = "
+              f"{cpu[0] / cpu[1]:.2f}, warm {cpu[2]:.1f} / {cpu[3]:.1f} = {cpu[2] / cpu[3]:.2f}")
 
 
 def main() -> None:
