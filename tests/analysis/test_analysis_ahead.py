@@ -136,9 +136,10 @@ def test_runs_that_repay_workers_go_to_workers_and_asked_for_workers_are_used(mo
         rows = evaluate(CacheProbeTask.of(FAST, KEYS), _specs(4), executor=ex, progress=False)
     assert not ex.flexible
     assert rows[0]["pid"] == os.getpid() and os.getpid() not in {r["pid"] for r in rows[1:]}  # the measured one here
-    with LocalExecutor() as ex:
-        rows = evaluate(CacheProbeTask.of(FAST, KEYS), _specs(4), executor=ex, progress=False)
-    assert os.getpid() not in {r["pid"] for r in rows[1:]}
+    if (os.cpu_count() or 1) > 1:   # default workers, when starting them costs nothing: they take the runs
+        with LocalExecutor() as ex:
+            rows = evaluate(CacheProbeTask.of(FAST, KEYS), _specs(4), executor=ex, progress=False)
+        assert os.getpid() not in {r["pid"] for r in rows[1:]}
 
 
 def test_the_progress_shows_an_eta_from_the_first_run(capsys, compiled_shape):

@@ -77,8 +77,9 @@ def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch,
     assert [r["status"] for r in rows] == ["ok"] * 4
     err = capfd.readouterr().err
     assert "compiling the loop for this shape once (~" in err and "compiling stopped" not in err, err
-    assert len({r["pid"] for r in rows}) >= 1 and os.getpid() not in {r["pid"] for r in rows}
-    counts = [(r["pid"], r["hits"], r["misses"]) for r in rows]
+    # the parent runs the first two (the first compiles, the second measures a run), the workers the rest
+    assert [r["pid"] for r in rows[:2]] == [os.getpid()] * 2 and os.getpid() not in {r["pid"] for r in rows[2:]}
+    counts = [(r["pid"], r["hits"], r["misses"]) for r in rows[2:]]
     assert all(hits >= 1 and misses == 0 for _, hits, misses in counts), counts  # every worker loaded it from the cache
 
 

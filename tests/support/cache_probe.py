@@ -16,7 +16,7 @@ class CacheProbeTask(ScenarioTask):
 
     def __call__(self, spec: Any) -> dict[str, Any]:
         row = super().__call__(spec)
-        mods = [m for n, m in sys.modules.items() if n.startswith("balsi_kernel_diagram")]
+        mods = [m for n, m in sys.modules.items() if n.startswith("balsi_kernel_diagram") and hasattr(m, "drive")]
         stats = [m.drive.stats for m in mods]
         row["pid"] = os.getpid()
         row["hits"] = sum(sum(s.cache_hits.values()) for s in stats)
