@@ -68,6 +68,8 @@ def test_a_study_too_small_to_repay_compiling_a_new_shape_stays_on_the_python_pa
     monkeypatch.setattr(ahead, "MODULE_LOAD_SECONDS", 0.0)
     monkeypatch.setattr(ledger, "DEFAULT_COMPILE_SECONDS_PER_STATE", 1e6)  # compiling never pays
     monkeypatch.setattr(ahead, "BackgroundCompile", lambda *a: pytest.fail("compiled"))
+    # no shape of its size is compiled in the empty cache: that is clear without generating its code
+    monkeypatch.setattr(ahead, "_readiness", lambda *a: pytest.fail("generated the fused code"))
     rows = evaluate(ScenarioTask.of(FAST, KEYS), _specs(3), executor="serial", progress=True)
     assert _backends(rows) == ["python"] * 3
     err = capsys.readouterr().err

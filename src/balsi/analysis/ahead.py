@@ -19,7 +19,9 @@ these prices exceed the runs themselves, so :func:`plan_backend` measures before
    - a shape compiled on this machine already runs compiled;
    - a new shape is compiled only if the runs left repay the expected compile time ``C``
      (:func:`~balsi.hybrid.compiled.ledger.compile_estimate`):
-     ``r × t × (1 − 1/EXPECTED_SPEEDUP) / workers > C``. It is compiled in a background process
+     ``r × t × (1 − 1/EXPECTED_SPEEDUP) / workers > C`` (when no shape of its number of states is
+     compiled here and ``C`` is too large, this is known before numba is imported or the fused code
+     generated, which costs about half a second). It is compiled in a background process
      (:class:`~balsi.analysis.background.BackgroundCompile`) while the runs go on on the Python
      path; the runs that start after the module is on disk run compiled;
    - else (or when the shape cannot run compiled) the runs stay on the Python path.
@@ -133,6 +135,27 @@ def _measure(task: Any, spec: RunSpec) -> tuple[dict[str, Any], float, float]:
     return row, wall, max(1.0, wall / cpu) if cpu > 0 else 1.0
 
 
+def _new_and_not_worth_it(task: ScenarioTask, spec: RunSpec, saved: float, load: float) -> str:
+    """Why a shape is new here and compiling it cannot pay, found without importing numba or
+    generating the fused code: no shape of its number of states is compiled on this machine, and the
+    estimate for that many states exceeds ``saved`` (else "": ask :func:`_readiness`)."""
+    from ..core.kernels import kernel_cache_dir
+    from ..hybrid.compiled import ledger
+    from ..hybrid.routing import FlatDiagram
+
+    try:
+        nx = FlatDiagram(task.scenario_of(spec).build().system).nx
+    except Exception:  # noqa: BLE001 - the run itself reports what is wrong with its case
+        return ""
+    folder = kernel_cache_dir()
+    for path in folder.glob(f"*{ledger.RECORD_SUFFIX}") if folder.is_dir() else ():
+        record = ledger.record_of(path.name[: -len(ledger.RECORD_SUFFIX)])
+        if record is not None and record.get("nx") == nx:
+            return ""  # a shape of this size is compiled here: it may be this one
+    estimate, _ = ledger.compile_estimate(nx)
+    return f"{estimate * load:.0f}" if estimate * load >= saved else ""
+
+
 def _readiness(task: ScenarioTask, spec: RunSpec) -> Any:
     from ..hybrid.simulator import readiness_of
 
@@ -153,6 +176,11 @@ def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say
         plan.note = (f"running on the Python path: the {left} runs left of ~{cost:.2f} s would save less than "
                      f"loading the compiled code costs (~{MODULE_LOAD_SECONDS * load:.1f} s)")
         return False
+    saved = gain / max(workers, 1)
+    expected_new = _new_and_not_worth_it(task, specs[0], saved, load)
+    if expected_new:
+        plan.note = _stay_new(expected_new, left, cost, saved, workers)
+        return False
     ready = _readiness(task, specs[0])
     if ready is None or not ready.compilable:
         plan.task = None  # each run says why it cannot run compiled
@@ -163,7 +191,6 @@ def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say
         return True
     from ..hybrid.backends import compile_notice
 
-    saved = gain / max(workers, 1)
     expected = ready.estimate * load
     if saved > expected:
         plan.note = (f"compiling pays: {left} runs of ~{cost:.2f} s on {workers} workers save ~{saved:.0f} s, "
@@ -173,10 +200,14 @@ def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say
         plan.compiler = BackgroundCompile(task, specs[0], ready.module)  # the shape readiness looked at
         plan.after = task
     else:
-        plan.note = (f"running on the Python path: this loop shape is not compiled on this machine yet, and "
-                     f"compiling it (~{expected:.0f} s) would cost more than the {left} runs left of "
-                     f"~{cost:.2f} s save (~{saved:.1f} s on {workers} workers)")
+        plan.note = _stay_new(f"{expected:.0f}", left, cost, saved, workers)
     return False
+
+
+def _stay_new(expected: str, left: int, cost: float, saved: float, workers: int) -> str:
+    return (f"running on the Python path: this loop shape is not compiled on this machine yet, and compiling it "
+            f"(~{expected} s) would cost more than the {left} runs left of ~{cost:.2f} s save "
+            f"(~{saved:.1f} s on {workers} workers)")
 
 
 def _place(plan: Plan, left: int, workers: int, load_here: bool, load_there: bool, load: float) -> None:
