@@ -161,10 +161,9 @@ def test_without_tau_applied_the_data_find_the_torque_the_plant_held(fmus, sched
     the host's schedule and the data pick the exact one, so the estimate is exact as with the report."""
     h = 1e-2
     res = run(units(fmus, "3.0"), LOOP, SCHEDULES[schedule], h, 20.0, {"arm": paper_start()})
-    # Until the first update finds a Jacobi host's delay, the hold compensation assumes none: the
-    # torque lags by a step and the trigger fires about 7 steps late (measured 7.5; see fmus/README.md).
-    check_identification(estimate_history(res), h, python_first_update, 20.0,
-                         max_steps=MAX_STEPS + 8.0 * DELAY[schedule])
+    # The samples show a Jacobi host's delay within a few steps (test_fmi_host_delay.py), so the
+    # hold compensation leads by it and the trigger is on time under every schedule.
+    check_identification(estimate_history(res), h, python_first_update, 20.0)
     assert res["controller.torque_source_used"][-1] in EXACT[schedule] - {0}
     assert res["controller.loop_delay_steps"][-1] == DELAY[schedule]  # found from the data
     assert tracking_error(res) < 1e-6

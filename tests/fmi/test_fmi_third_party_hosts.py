@@ -33,7 +33,7 @@ from test_fmi_any_robot import (
 
 from balsi.fmi.ssp import loop_connections
 
-THREE_LINK = pytest.mark.parametrize("built", ["three-link"], indirect=True)
+ROBOTS = pytest.mark.parametrize("built", ["three-link", "ur5-payload"], indirect=True)
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
 
@@ -51,7 +51,7 @@ def _ecospy():
 
 
 @pytest.mark.slow
-@THREE_LINK
+@ROBOTS
 def test_fmu_manipulation_toolbox_container_runs_controller_and_plant(built, tmp_path):
     pytest.importorskip("fmu_manipulation_toolbox")
     from fmpy import simulate_fmu
@@ -80,7 +80,7 @@ def test_fmu_manipulation_toolbox_container_runs_controller_and_plant(built, tmp
 
 
 @pytest.mark.slow
-@THREE_LINK
+@ROBOTS
 def test_ecos_runs_the_exported_ssp(built):
     ecospy = _ecospy()
     EcosLib, EcosSimulation = ecospy.EcosLib, ecospy.EcosSimulation

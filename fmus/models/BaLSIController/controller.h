@@ -34,6 +34,8 @@ void recentre(ModelData *d, double length);
 
 /* update.c: apply the update law at t; returns the number of directions used. */
 int update(ModelInstance *m, double t, bool *changed);
+/* the host's loop delay (0 or 1 step) the window's data decide so far, -1 while they do not */
+int delay_from_data(ModelInstance *m, double t);
 /* the lowest threshold worth holding: V at an error of the signals' resolution */
 double threshold_floor(ModelInstance *m, const double x[2 * ND]);
 

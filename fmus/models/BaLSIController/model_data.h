@@ -30,6 +30,8 @@ typedef struct {
     bool started;
     bool windowed;           /* the data window has started (at the second sample) */
     bool armed;              /* the trigger guard was < 0 since the last event */
+    bool delay_found;        /* the data have decided the host's loop delay (host_delay = -1) */
+    int delay_vote, delay_votes; /* the delay the last samples' data favour, and for how many samples */
     int n_unknown;
     int unknown[NT];         /* indices of the estimated parameters */
     int source;              /* the hypothesis in use (an SRC_* value) */

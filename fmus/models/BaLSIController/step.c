@@ -8,6 +8,10 @@
 #include <math.h>
 #include <string.h>
 
+/* Consecutive samples whose data must favour the same loop delay before it counts as found:
+ * a misfit near its noise can swing for a sample or two (seen at h = 1e-4). */
+#define DELAY_SAMPLES 5
+
 /* Apply one identifier event at t (kind 1: trigger, 2: period) at the sample x with error e. */
 static void identifier_event(ModelInstance *m, double t, int kind, const double x[2 * ND], const double e[2 * ND]) {
     ModelData *d = &m->v.data;
@@ -60,6 +64,32 @@ static void delay_from_applied(ModelInstance *m, double applied[N_SOURCES][ND]) 
     else if (miss_now < miss_late) I(loop_delay_steps) = 0;
 }
 
+/* Without tau_applied and not told (host_delay = -1), the host's loop delay from the samples:
+ * from the second sample of the window on, until the data decide (delay_from_data), which
+ * of the FMU's own torque records, held at once or one step later, explains the motion. The
+ * hold compensation uses it from the next output on, so a Jacobi host's first trigger is not
+ * late by the lag of an uncompensated step. */
+static void delay_from_samples(ModelInstance *m, double t) {
+    ModelData *d = &m->v.data;
+    int i, found;
+    if (d->delay_found || I(host_delay) >= 0 || I(torque_source) >= 0) return;
+    for (i = 0; i < ND; i++)
+        if (mi_input_connected(m, VR_TAU_APPLIED + (unsigned)i)) return;
+    found = delay_from_data(m, t);
+    if (found < 0 || found != d->delay_vote) {
+        d->delay_vote = found;
+        d->delay_votes = found < 0 ? 0 : 1;
+        return;
+    }
+    if (++d->delay_votes < DELAY_SAMPLES) return;
+    d->delay_found = true;
+    I(loop_delay_steps) = found;
+    d->source = found == 1 ? SRC_AFTER_LATE : SRC_AFTER;
+    I(torque_source_used) = d->source;
+    mi_log(m, StatusOK, "logEvents", "t = %.17g: the samples show a host loop delay of %d step%s", t, found,
+           found == 1 ? "" : "s");
+}
+
 /* Integrate the data over [t_prev, t] and check the events at the sample x. */
 static Status advance(ModelInstance *m, double t, double h, const double x[2 * ND], double ym[ND][NT],
                       const double e[2 * ND], double psi[ND][NQ]) {
@@ -76,6 +106,7 @@ static Status advance(ModelInstance *m, double t, double h, const double x[2 * N
     }
     reduced_sample(m, ym, psi);
     accumulate(d, dt, d->psi_prev, psi);
+    delay_from_samples(m, t);
     guard = lyapunov(m, e) - R(threshold);
     if (B(trigger_enabled)) {
         if (d->armed && guard >= 0.0) trigger = true;

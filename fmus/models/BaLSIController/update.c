@@ -117,6 +117,31 @@ static int source_of(ModelInstance *m, const Decomposition *g) {
     return best;
 }
 
+/* How many times better one loop delay's torque records must explain the window's data than
+ * the other's before the data name the host's delay. The wrong record is off by O(h) torques,
+ * the right one by the quadrature's O(h^4): in the paper's loop the ratio passes 1e2 at the
+ * fourth sample at h = 1e-2 and within 0.2 s at h = 1e-4, while the two misfits stay within a
+ * few times of each other as long as the directions of G they differ along are unresolved
+ * (a single sample near round-off reached 1e2 at h = 1e-4: step.c asks for DELAY_SAMPLES in
+ * a row). */
+#define DELAY_EVIDENCE 1e2
+
+int delay_from_data(ModelInstance *m, double t) {
+    const ModelData *d = &m->v.data;
+    Decomposition g;
+    double Z[LINALG_MAX], f0, f1, noise;
+    decompose(m, t, &g);
+    if (g.used == 0) return -1;
+    f0 = fmin(fabs(misfit_of(d, &g, SRC_HELD, Z)), fabs(misfit_of(d, &g, SRC_AFTER, Z)));
+    f1 = fmin(fabs(misfit_of(d, &g, SRC_HELD_LATE, Z)), fabs(misfit_of(d, &g, SRC_AFTER_LATE, Z)));
+    /* the round-off of the misfits; the data's own error (data_rtol) is common to both records,
+     * so it does not enter: the ratio decides */
+    noise = NQ * UNIT_ROUNDOFF * fabs(window(d, g.L, NT + SRC_HELD, NT + SRC_HELD));
+    if (f1 > DELAY_EVIDENCE * f0 && f1 > DELAY_EVIDENCE * noise) return 0;
+    if (f0 > DELAY_EVIDENCE * f1 && f0 > DELAY_EVIDENCE * noise) return 1;
+    return -1;
+}
+
 /* Whether the data contradict th (the unknowns) beyond their resolution along a direction used. */
 static bool contradicts(ModelInstance *m, const Decomposition *g, int s, const double Z[LINALG_MAX],
                         const double th[LINALG_MAX], const double mis[LINALG_MAX]) {
