@@ -6,11 +6,15 @@
 - ecos (``ecospy``, a C++ co-simulation engine): it reads the SSP that ``balsi fmu export-loop``
   writes (its FMI 2.0 FMUs and connections) and steps it to the horizon.
 
-The loop is ``three-link`` (3 joints, 12 unknown base parameters), 20 s at h = 1e-3, the case of
-``test_fmi_any_robot.py``, whose fixture and checks are reused: the final estimate must match
-the Python path's (the continuous loop integrated by SciPy) to 1e-4 relative and the final
-tracking error be within 10× of its own. Measured (container / ecos): relative estimate error
-1.8e-9 / 2.1e-9, final tracking error 2.3 / 1.1 times the Python run's.
+The loops are ``three-link`` (3 joints, 12 unknown base parameters) and ``ur5-payload`` (6
+joints, the payload's 10 parameters), 20 s at h = 1e-3, the cases of ``test_fmi_any_robot.py``,
+whose fixture and checks are reused: the final estimate must match ``balsi run``'s (the Python
+path: the continuous loop integrated by SciPy, rerun here, 1.4 s for ur5-payload, so no stored
+golden is needed) to 1e-4 relative and the final tracking error be within 10× of its own.
+Measured (container / ecos): relative estimate error 1.8e-9 / 2.1e-9 (three-link), 2.4e-11 /
+2.4e-11 (ur5-payload); final tracking error 2.3 / 1.1 (three-link), 0.63 / 0.33 (ur5-payload)
+times the Python run's. ur5-payload adds about 40 s to the module on a loaded machine, most
+of it exporting and compiling its FMUs.
 
 ecos is driven through ecospy's Python API on its native library (the same engine as its
 ``ecos simulate`` CLI): ecospy 0.7.2's wheel installs the ``ecos`` executable without its
