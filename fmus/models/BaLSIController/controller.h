@@ -1,7 +1,7 @@
 /*
  * The parts of the controller FMU shared between its files: model.c (the law, the FMU
- * interface), moments.c (the identifier's data), update.c (the update law) and step.c
- * (doStep: sampling, the torque hypotheses, the events).
+ * interface), moments.c (the identifier's data), update.c (the update law), step.c
+ * (doStep: sampling, the torque hypotheses, the events) and reference.c (the reference).
  */
 #ifndef BALSI_CONTROLLER_H
 #define BALSI_CONTROLLER_H
@@ -26,6 +26,13 @@ double lyapunov(ModelInstance *m, const double e[2 * ND]);
 double margin(ModelInstance *m, const double e[2 * ND]);
 void regressors_at(const double x[2 * ND], double ym[ND][NT], double ycg[ND][NT]);
 void ycg_integral(const double xa[2 * ND], const double xb[2 * ND], double dt, double out[ND][NT]);
+
+/* reference.c: the reference at t (q_des, qd_des, qdd_des) from the inputs or the generator */
+double sample_time(ModelInstance *m);
+bool reference_generated(ModelInstance *m);
+void reference_at(ModelInstance *m, double t, double ref[3 * ND]);
+void reference_outputs(ModelInstance *m);
+const char *reference_check(ModelInstance *m); /* NULL, or what is wrong with the generator's parameters */
 
 /* moments.c */
 void reduced_sample(ModelInstance *m, double ym[ND][NT], double psi[ND][NQ]);

@@ -12,7 +12,8 @@
  *   K1 = I + beta alpha, K2 = alpha + beta, e1 = q - q_des, e2 = qd - qd_des,
  * as balsi.control.CertaintyEquivalenceController, evaluated (hold_compensation, the
  * default) at (q, qd) and the reference predicted to the middle of the step over which
- * the plant will hold it, (loop_delay_steps + 1/2) h after the sample (see law_point).
+ * the plant will hold it, (loop_delay_steps + 1/2) h after the sample (see law_point). The
+ * reference is the inputs or the FMU's own generator (reference.c).
  * V is always that of the sampled error.
  *
  * Identifier (balsi.identify.BaLSIIdentifier with the momentum regression
@@ -97,10 +98,12 @@ void sample(ModelInstance *m, double x[2 * ND]) {
 }
 
 void errors(ModelInstance *m, double e[2 * ND]) {
+    double ref[3 * ND];
     int i;
+    reference_at(m, sample_time(m), ref);
     for (i = 0; i < ND; i++) {
-        e[i] = RV(VR_Q, i) - RV(VR_Q_DES, i);
-        e[ND + i] = RV(VR_QD, i) - RV(VR_QD_DES, i);
+        e[i] = RV(VR_Q, i) - ref[i];
+        e[ND + i] = RV(VR_QD, i) - ref[ND + i];
     }
 }
 
@@ -147,6 +150,7 @@ Status model_check(ModelInstance *m) {
         n_est += BV(VR_ESTIMATE, k) ? 1 : 0;
     }
     if (n_est == 0) return fail(m, "at least one estimate_* parameter must be true");
+    if (reference_check(m) != NULL) return fail(m, reference_check(m));
     return StatusOK;
 }
 
@@ -185,14 +189,10 @@ void model_initialize(ModelInstance *m) {
  */
 static void law_point(ModelInstance *m, double x[2 * ND], double ref[3 * ND]) {
     ModelData *d = &m->v.data;
-    double base[2 * ND], dt = 0.0, lead;
+    double base[2 * ND], dt = 0.0, lead, t_sample = sample_time(m);
     int i;
     sample(m, x);
-    for (i = 0; i < ND; i++) {
-        ref[i] = RV(VR_Q_DES, i);
-        ref[ND + i] = RV(VR_QD_DES, i);
-        ref[2 * ND + i] = RV(VR_QDD_DES, i);
-    }
+    reference_at(m, t_sample, ref);
     if (!B(hold_compensation) || d->n_samples < 1) return;
     if (memcmp(x, d->x_prev, sizeof(base)) != 0) {
         memcpy(base, d->x_prev, sizeof(base));
@@ -210,6 +210,7 @@ static void law_point(ModelInstance *m, double x[2 * ND], double ref[3 * ND]) {
         ref[i] += lead * ref[ND + i] + 0.5 * lead * lead * ref[2 * ND + i];
         ref[ND + i] += lead * ref[2 * ND + i];
     }
+    if (reference_generated(m)) reference_at(m, t_sample + lead, ref); /* its own: exact at the point */
 }
 
 void model_evaluate(ModelInstance *m) {
@@ -233,6 +234,7 @@ void model_evaluate(ModelInstance *m) {
     }
     errors(m, e); /* the trigger's V: of the sample itself */
     R(V) = lyapunov(m, e);
+    reference_outputs(m);
 }
 
 void model_event_update(ModelInstance *m) { m->v.nextEventTimeDefined = false; }

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..control.certainty_equivalence import CertaintyEquivalenceController
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
+from ..control.references import ConstantReference
 from ..core.checks import as_gain_matrix, as_positive_scalar, as_vector, indices_of, reject_unknown
 from ..core.errors import FMUError, InvalidArgumentError, ParameterSetError
 from ..identify.identifier import BaLSIIdentifier
@@ -26,6 +27,7 @@ from ..identify.regression import MomentumRegression
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from ..models.two_link import TwoLinkArm
+from .controller_reference import ReferenceGenerator, generator_of
 
 __all__ = ["ControllerConfig", "config_from_case", "two_link_config", "DEFAULT_STEP", "HOST_DELAYS"]
 
@@ -67,6 +69,8 @@ class ControllerConfig:
         The host's loop delay (-1: found) and the applied-torque hypothesis (-1: found).
     reference : tuple of ndarray
         q_des, q̇_des, q̈_des at the start (start values of the reference inputs).
+    generator : ReferenceGenerator
+        The FMU's own reference generator and whether the law reads it or the inputs.
     horizon, step : float
         The default experiment.
     """
@@ -90,6 +94,7 @@ class ControllerConfig:
     host_delay: int = -1
     torque_source: int = -1
     reference: tuple[np.ndarray, np.ndarray, np.ndarray] = field(default=(np.zeros(0),) * 3)
+    generator: ReferenceGenerator = field(default_factory=ReferenceGenerator)
     horizon: float = 20.0
     step: float = DEFAULT_STEP
 
@@ -264,6 +269,7 @@ def two_link_config(
         margin=as_positive_scalar(margin, "margin"), rank_tol=as_positive_scalar(rank_tol, "rank_tol"),
         data_tol=_data_tol(data_tol),
         reference=(as_vector(q_des, "q_des", 2), np.zeros(2), np.zeros(2)),
+        generator=generator_of(ConstantReference(as_vector(q_des, "q_des", 2)), 2),
         **_fmu_options(hold_compensation, host_delay, torque_source, DEFAULT_STEP),
     )
 
@@ -291,7 +297,8 @@ def _law_of(ident: BaLSIIdentifier) -> tuple[float, float, float | None]:
 
 
 def config_from_case(case: Any, *, step: float = DEFAULT_STEP, hold_compensation: bool = True,
-                     host_delay: int = -1, torque_source: int = -1) -> ControllerConfig:
+                     host_delay: int = -1, torque_source: int = -1,
+                     reference_source: int | None = None) -> ControllerConfig:
     """The controller FMU's configuration of a built closed loop.
 
     Parameters
@@ -308,6 +315,10 @@ def config_from_case(case: Any, *, step: float = DEFAULT_STEP, hold_compensation
         The host's loop delay in steps; -1 finds it from ``tau_applied`` or the data.
     torque_source : {-1, 0, 1, 2, 3, 4}
         Force one applied-torque hypothesis (see ``fmus/README.md``); -1 the data's choice.
+    reference_source : {0, 1} or None
+        Where the law reads the reference: 0 the inputs, 1 the FMU's own generator of the
+        case's reference (:func:`balsi.fmi.controller_reference.generator_of`); None: the
+        generator for a moving reference, the inputs for a set-point.
 
     Raises
     ------
@@ -343,5 +354,6 @@ def config_from_case(case: Any, *, step: float = DEFAULT_STEP, hold_compensation
         velocity_weight=w_v, margin=c, rank_tol=rank_tol, data_tol=data_tol, gamma=gamma,
         data_rtol=_non_negative(ident.resolution.rtol, "rtol"), data_atol=_non_negative(ident.resolution.atol, "atol"),
         reference=(np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)),
+        generator=generator_of(case.reference_block, int(model.n_dof), reference_source),
         horizon=float(case.horizon), **_fmu_options(hold_compensation, host_delay, torque_source, step),
     )

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from .controller_config import ControllerConfig
+from .controller_reference import REFERENCE_KINDS
 
-__all__ = ["controller_toml", "layout_header", "TORQUE_SOURCES", "matrix_names"]
+__all__ = ["controller_toml", "layout_header", "TORQUE_SOURCES", "matrix_names", "reference_parameters"]
 
 #: Values of the ``torque_source`` parameter (-1: chosen from the data at each update).
 TORQUE_SOURCES = ("applied", "held", "after", "held-late", "after-late")
@@ -31,6 +32,58 @@ _UNITS = {
     "N": ("N", {"kg": 1, "m": 1, "s": -2}),
     "s": ("s", {"s": 1}),
 }
+
+
+#: The generator's per-joint parameter groups: (name pattern, ReferenceGenerator field, what, unit kind).
+_REFERENCE_GROUPS = (
+    ("ref_amplitude{}", "amplitude", "sinusoid amplitude of joint {}", "joint"),
+    ("ref_frequency{}", "frequency", "sinusoid frequency of joint {}", "rad/s"),
+    ("ref_phase{}", "phase", "sinusoid phase of joint {}", "rad"),
+    ("ref_offset{}", "offset", "sinusoid offset (set-point) of joint {}", "joint"),
+    ("ref_q_start{}", "q_start", "minimum-jerk move: start of joint {}", "joint"),
+    ("ref_q_end{}", "q_end", "minimum-jerk move: end of joint {}", "joint"),
+)
+
+
+def reference_parameters(cfg: ControllerConfig) -> dict[str, Any]:
+    """The generator's parameters and their start values (``reference_source``, ``ref_*``).
+
+    Examples
+    --------
+    >>> from balsi.fmi.controller_config import two_link_config
+    >>> from balsi.cases import paper_theta_hat0
+    >>> sv = reference_parameters(two_link_config(theta_hat0=paper_theta_hat0()))
+    >>> sv["reference_source"], sv["reference_kind"], sv["ref_offset1"]
+    (0, 0, -1.5707963267948966)
+    """
+    g, n = cfg.generator, cfg.n_dof
+    per = g.per_joint(n)
+    out: dict[str, Any] = {"reference_source": int(g.source), "reference_kind": REFERENCE_KINDS[g.kind]}
+    for pattern, key, _, _ in _REFERENCE_GROUPS:
+        out.update({pattern.format(i + 1): float(per[key][i]) for i in range(n)})
+    out.update(ref_duration=float(g.duration), ref_t_start=float(g.t_start))
+    return out
+
+
+def _reference_parameters(cfg: ControllerConfig) -> list[str]:
+    values = reference_parameters(cfg)
+    units: dict[str, list[str | None]] = {"joint": cfg.joint_units, "rad/s": ["rad/s"] * cfg.n_dof,
+                                          "rad": ["rad"] * cfg.n_dof}
+    out = [
+        _param("reference_source", values["reference_source"], "where the law and V read the reference: 0 the "
+               "inputs q_des, qd_des, qdd_des, 1 the FMU's generator (reference_kind and the ref_* parameters)",
+               type_="Integer"),
+        _param("reference_kind", values["reference_kind"], "the generator: -1 none (the inputs only), 0 the "
+               "set-point ref_offset, 1 the sinusoid ref_offset + ref_amplitude sin(ref_frequency t + ref_phase), "
+               "2 the minimum-jerk move from ref_q_start to ref_q_end", type_="Integer"),
+    ]
+    for pattern, _, what, unit in _REFERENCE_GROUPS:
+        for i in range(cfg.n_dof):
+            out.append(_param(pattern.format(i + 1), values[pattern.format(i + 1)], what.format(i + 1),
+                              unit=units[unit][i]))
+    out.append(_param("ref_duration", values["ref_duration"], "minimum-jerk move: its length (> 0)", unit="s"))
+    out.append(_param("ref_t_start", values["ref_t_start"], "minimum-jerk move: its start time", unit="s"))
+    return out
 
 
 def matrix_names(prefix: str, n: int) -> list[str]:
@@ -131,6 +184,13 @@ def _outputs(cfg: ControllerConfig) -> list[str]:
         ("loop_delay_steps", "communication steps between a sample and the step the plant holds its torque over "
                              "(0 Gauss-Seidel, 1 Jacobi), told by host_delay or found from the data"),
     )
+    groups = (("q{}_ref", "joint {} position", cfg.joint_units), ("qd{}_ref", "joint {} rate", cfg.rate_units),
+              ("qdd{}_ref", "joint {} acceleration", cfg.acceleration_units))
+    ref_dep = "{ " + ", ".join(f'{k} = "dependent"' for k in ref + [f"qdd{i}_des" for i in range(1, n + 1)]) + " }"
+    for pattern, what, units in groups:
+        out += [_output(pattern.format(i + 1), f"reference {what.format(i + 1)} at the latest sample, as the law and "
+                        "V use it (the inputs or the generator)", unit=units[i], variability="continuous",
+                        depends=ref_dep) for i in range(n)]
     out.append(_output("last_update_time", "time tau_i of the last identifier event", unit="s"))
     out += [_output(name, text, type_="Integer") for name, text in counters]
     return out
@@ -168,7 +228,7 @@ def _parameters(cfg: ControllerConfig) -> list[str]:
         _param("torque_source", cfg.torque_source, "the applied-torque hypothesis: -1 the one the data support "
                "(default), 0 the inputs tau_applied, 1 .. 4 own outputs (see torque_source_used)", type_="Integer"),
     ]
-    return out
+    return out + _reference_parameters(cfg)
 
 
 def controller_toml(cfg: ControllerConfig, sources: Sequence[str]) -> str:
@@ -190,7 +250,7 @@ def controller_toml(cfg: ControllerConfig, sources: Sequence[str]) -> str:
     (True, True)
     """
     units = {u for u in cfg.joint_units + cfg.rate_units + cfg.acceleration_units + cfg.force_units if u}
-    units |= {u for u in map(_unit, cfg.parameter_units.values()) if u is not None} | {"s", "1/s"}
+    units |= {u for u in map(_unit, cfg.parameter_units.values()) if u is not None} | {"s", "1/s", "rad", "rad/s"}
     table = {v[0]: v[1] for v in _UNITS.values()} | {
         "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2}, "m/s": {"m": 1, "s": -1},
         "m/s2": {"m": 1, "s": -2}, "1/s": {"s": -1}}
@@ -228,7 +288,8 @@ def layout_header(cfg: ControllerConfig) -> str:
         "VR_THETA_HAT": f"{cfg.parameter_names[0]}_hat", "VR_THETA_HAT0": f"{cfg.parameter_names[0]}_hat0",
         "VR_ESTIMATE": f"estimate_{cfg.parameter_names[0]}",
         "VR_ALPHA": matrix_names("alpha", cfg.n_dof)[0], "VR_BETA": matrix_names("beta", cfg.n_dof)[0],
-    }
+        "VR_Q_REF": "q1_ref", "VR_QD_REF": "qd1_ref", "VR_QDD_REF": "qdd1_ref",
+    } | {f"VR_{pattern.split('{')[0].upper()}": pattern.format(1) for pattern, *_ in _REFERENCE_GROUPS}
     from .spec import VariableSpec
 
     def c_name(name: str) -> str:

@@ -22,7 +22,7 @@ from typing import Any
 from ..core.errors import FMUError, InvalidArgumentError
 from .build import BuildResult, build_fmu, sources_root
 from .controller_config import ControllerConfig, config_from_case, two_link_config
-from .controller_spec import controller_toml, layout_header, matrix_names
+from .controller_spec import controller_toml, layout_header, matrix_names, reference_parameters
 from .model_c import model_sources
 
 __all__ = ["export_controller", "controller_start_values", "start_values", "controller_config", "stage_controller",
@@ -31,7 +31,7 @@ __all__ = ["export_controller", "controller_start_values", "start_values", "cont
 #: Name of the controller model (its C sources in ``fmus/models``, the FMU's model identifier).
 CONTROLLER_MODEL = "BaLSIController"
 #: The controller's own C files (the rest of its sources is generated per export).
-_OWN_SOURCES = ("model.c", "moments.c", "update.c", "step.c", "linalg.c")
+_OWN_SOURCES = ("model.c", "moments.c", "update.c", "step.c", "linalg.c", "reference.c")
 
 
 def start_values(cfg: ControllerConfig) -> dict[str, Any]:
@@ -62,6 +62,7 @@ def start_values(cfg: ControllerConfig) -> dict[str, Any]:
         out["gamma"] = cfg.gamma
     for pattern, values in zip(("q{}_des", "qd{}_des", "qdd{}_des"), cfg.reference):
         out.update({pattern.format(i + 1): float(x) for i, x in enumerate(values)})
+    out.update(reference_parameters(cfg))
     return out
 
 
@@ -103,10 +104,11 @@ def controller_config(case: Any = None, **options: Any) -> ControllerConfig:
     """
     if case is None:
         return two_link_config(**options)
-    extra = set(options) - {"step", "hold_compensation", "host_delay", "torque_source"}
+    extra = set(options) - {"step", "hold_compensation", "host_delay", "torque_source", "reference_source"}
     if extra:
         raise InvalidArgumentError(f"export_controller: with a case, the options are step, hold_compensation, "
-                                   f"host_delay and torque_source (the rest is the scenario's); got {sorted(extra)}")
+                                   f"host_delay, torque_source and reference_source (the rest is the scenario's); "
+                                   f"got {sorted(extra)}")
     return config_from_case(case, **options)
 
 
