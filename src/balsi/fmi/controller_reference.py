@@ -11,6 +11,7 @@ no C form: such an export reads the inputs only.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,4 +120,4 @@ def generator_of(reference: Any, n: int, source: int | None = None) -> Reference
         raise InvalidArgumentError(f"reference_source: the FMU cannot generate a {type(reference).__name__} "
                                    "(only the constant, sinusoid and minimum-jerk references); expected 0 (the "
                                    "inputs), got 1")
-    return ReferenceGenerator(**{**gen.__dict__, "source": int(source)})
+    return dataclasses.replace(gen, source=int(source))
