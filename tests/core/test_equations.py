@@ -221,9 +221,9 @@ def test_equation_rejects_bad_shapes(shape):
         equation(y=shape)
 
 
-def test_equation_rejects_a_1d_input_shape_and_c_rejects_bad_prefixes_and_tangents():
-    with pytest.raises(InvalidArgumentError, match="only 2-D inputs"):
-        equation(inputs={"A": (3,)})
+def test_equation_rejects_a_bad_input_shape_and_c_rejects_bad_prefixes_and_tangents():
+    with pytest.raises(InvalidArgumentError, match="equation input A: expected a shape"):
+        equation(inputs={"A": ("N + ",)})
     with pytest.raises(InvalidArgumentError, match="prefix must be a C identifier"):
         c_source(parse_all([smooth]), "1x")
     with pytest.raises(InvalidArgumentError, match="tangents: 'nope'"):

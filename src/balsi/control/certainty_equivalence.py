@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -10,11 +9,29 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, reject_unknown
+from ..core.equations import interpreted
 from ..core.errors import WrongTypeError
 from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
+from .law_equations import ce_command, ce_gains
 
-__all__ = ["CertaintyEquivalenceController", "estimate_names"]
+__all__ = ["CertaintyEquivalenceController", "estimate_names", "gain_matrix"]
+
+_LAW = interpreted([ce_command])
+
+
+def gain_matrix(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """K = [I + βα, α + β] (n × 2n) for n × n gains, by :func:`~balsi.control.law_equations.ce_gains`.
+
+    Examples
+    --------
+    >>> gain_matrix(np.eye(2), 2.0 * np.eye(2)).tolist()
+    [[3.0, 0.0, 3.0, 0.0], [0.0, 3.0, 0.0, 3.0]]
+    """
+    n = int(alpha.shape[0])
+    K = [0.0] * (2 * n * n)
+    interpreted([ce_gains], {"N": n})["ce_gains"](alpha.ravel().tolist(), beta.ravel().tolist(), K)
+    return np.array(K).reshape(n, 2 * n)
 
 
 def estimate_names(parameter_names: tuple[str, ...]) -> list[str]:
@@ -42,7 +59,8 @@ class CertaintyEquivalenceController(HybridIOSystem):
 
         τ = M(q, θ̂) (q̈_des − (I + βα) e1 − (α + β) e2) + C(q, q̇, θ̂) q̇ + G(q, θ̂),
 
-    which is what this block computes; it needs no inverse of M(q, θ̂), so it stays
+    which is what this block computes (stated once in :mod:`balsi.control.law_equations`,
+    which the compiled path and the controller FMU's C run too); it needs no inverse of M(q, θ̂), so it stays
     defined when a poor estimate makes M(q, θ̂) singular. With θ̂ = θ the errors obey
     ė1 = −α e1 + z, ż = −e1 − β z.
 
@@ -79,17 +97,20 @@ class CertaintyEquivalenceController(HybridIOSystem):
         self.model = model
         self.alpha = as_gain_matrix(alpha, "alpha", n)
         self.beta = as_gain_matrix(beta, "beta", n)
-        self.position_gain = np.eye(n) + self.beta @ self.alpha
-        self.velocity_gain = self.alpha + self.beta
-        self._gains = np.hstack((self.position_gain, self.velocity_gain))
-        gain_rows = self._gains.tolist()
+        self._gains = gain_matrix(self.alpha, self.beta)
+        self.position_gain = self._gains[:, :n].copy()
+        self.velocity_gain = self._gains[:, n:].copy()
+        gains = self._gains.ravel().tolist()
         torque = model._computed_torque
+        command = _LAW["ce_command"]
 
-        # Plain Python floats: for a few joints they are several times faster than numpy.
+        # The law's own part (e, v) as stated in law_equations, on plain Python floats; the
+        # model's part M v + C q̇ + G is its _computed_torque (what law_equations.ce_output
+        # composes from mass_and_bias on the compiled path and in C).
         def outfcn(t: float, x: Any, u: np.ndarray, params: Any) -> np.ndarray:
             s = u.tolist()
-            e = list(map(operator.sub, s[: 2 * n], s[2 * n : 4 * n]))  # [e1, e2]
-            v = [d - sum(map(operator.mul, row, e)) for d, row in zip(s[4 * n : 5 * n], gain_rows)]
+            e, v = [0.0] * (2 * n), [0.0] * n
+            command(s[:n], s[n : 2 * n], s[2 * n : 3 * n], s[3 * n : 4 * n], s[4 * n : 5 * n], gains, e, v)
             return np.array([*torque(s[:n], s[n : 2 * n], v, s[5 * n :]), *e])
 
         sig = model.signals

@@ -4,9 +4,11 @@ The error vector is e = [e1, e2] with e1 = q − q_des and e2 = q̇ − q̇_des,
 of joints. Any callable
 ``V(theta_hat, e) -> float`` and ``a(e) -> float`` can replace these objects.
 
-Each of these objects also names its compiled twin: ``kernel()`` returns
-``("module:function", p)`` for a numba function ``V(theta, e, p)`` or ``a(e, p)`` of
-:mod:`balsi.control.kernels` (a user callable has none and runs in Python).
+The formulas are those of :mod:`balsi.control.law_equations`, which this module runs
+interpreted; each object also names its compiled twin: ``kernel()`` returns
+``("module:function", p)`` for the same function under numba, ``V(theta, e, p)`` or
+``a(e, p)`` (:func:`balsi.control.kernels.level_module`; a user callable has none and runs
+in Python). The controller FMU compiles their C.
 """
 
 from __future__ import annotations
@@ -17,14 +19,19 @@ from typing import Any
 import numpy as np
 
 from ..core.checks import as_gain_matrix, as_positive_scalar
+from ..core.equations import interpreted
 from ..core.errors import InvalidArgumentError
+from .law_equations import LEVEL_FUNCTIONS
 
 __all__ = ["TrackingLyapunov", "BacksteppingLyapunov", "QuadraticMargin"]
 
+_LEVELS = interpreted(LEVEL_FUNCTIONS)
 
-def _halves(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = e.shape[0] // 2
-    return e[:n], e[n:]
+
+def _compiled(function: str) -> str:
+    from .kernels import level_module  # imports numba: only when the compiled path asks
+
+    return f"{level_module()}:{function}"
 
 
 @dataclass(frozen=True)
@@ -51,20 +58,19 @@ class TrackingLyapunov:
         as_positive_scalar(self.velocity_weight, "velocity_weight")
 
     def kernel(self) -> tuple[str, np.ndarray]:
-        """The compiled V(theta, e, p): ``("balsi.control.kernels:tracking_lyapunov", [w_p, w_v])``.
+        """The compiled V(theta, e, p): ``("<module>:tracking_lyapunov", [w_p, w_v])``.
 
         Examples
         --------
-        >>> TrackingLyapunov().kernel()
-        ('balsi.control.kernels:tracking_lyapunov', array([1. , 2.5]))
+        >>> name, p = TrackingLyapunov().kernel()
+        >>> name.endswith(":tracking_lyapunov"), p.tolist()
+        (True, [1.0, 2.5])
         """
-        return "balsi.control.kernels:tracking_lyapunov", np.array(
-            [self.position_weight, self.velocity_weight], dtype=float
-        )
+        return _compiled("tracking_lyapunov"), np.array([self.position_weight, self.velocity_weight], dtype=float)
 
     def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
-        e1, e2 = _halves(e)
-        return 0.5 * (self.position_weight * float(e1 @ e1) + self.velocity_weight * float(e2 @ e2))
+        w = [float(self.position_weight), float(self.velocity_weight)]
+        return float(_LEVELS["tracking_lyapunov"](None, np.asarray(e, dtype=float).tolist(), w))
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,7 @@ class BacksteppingLyapunov:
     alpha: Any = 1.0
     n_dof: int | None = None
     _alpha: Any = field(init=False, repr=False, compare=False)
+    _p: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         arr = np.asarray(self.alpha, dtype=float) if not isinstance(self.alpha, str) else None
@@ -108,6 +115,7 @@ class BacksteppingLyapunov:
             object.__setattr__(self, "_alpha", float(as_gain_matrix(self.alpha, "alpha", 1)[0, 0]))
         else:
             object.__setattr__(self, "_alpha", as_gain_matrix(self.alpha, "alpha", n))
+        object.__setattr__(self, "_p", self._data().tolist())
 
     def kernel(self) -> tuple[str, np.ndarray]:
         """The compiled V(theta, e, p): ``p = [0, α]`` for a scalar α, else ``[n_dof, α (row-major)]``.
@@ -117,18 +125,18 @@ class BacksteppingLyapunov:
         >>> BacksteppingLyapunov(alpha=[1.0, 2.0]).kernel()[1].tolist()
         [2.0, 1.0, 0.0, 0.0, 2.0]
         """
+        return _compiled("backstepping_lyapunov"), self._data()
+
+    def _data(self) -> np.ndarray:
         if self.n_dof is None:
-            data = np.array([0.0, self._alpha])
-        else:
-            data = np.concatenate(([float(self.n_dof)], np.asarray(self._alpha, dtype=float).ravel()))
-        return "balsi.control.kernels:backstepping_lyapunov", data
+            return np.array([0.0, self._alpha])
+        return np.concatenate(([float(self.n_dof)], np.asarray(self._alpha, dtype=float).ravel()))
 
     def __call__(self, theta_hat: Any, e: np.ndarray) -> float:
+        e = np.asarray(e, dtype=float)
         if self.n_dof is not None and e.shape[0] != 2 * self.n_dof:
             raise InvalidArgumentError(f"e must have length {2 * self.n_dof} (2 n_dof), got {e.shape[0]}")
-        e1, e2 = _halves(e)
-        z = e2 + (self._alpha * e1 if self.n_dof is None else self._alpha @ e1)
-        return 0.5 * (float(e1 @ e1) + float(z @ z))
+        return float(_LEVELS["backstepping_lyapunov"](None, e.tolist(), self._p))
 
 
 @dataclass(frozen=True)
@@ -156,10 +164,11 @@ class QuadraticMargin:
 
         Examples
         --------
-        >>> QuadraticMargin(0.5).kernel()
-        ('balsi.control.kernels:quadratic_margin', array([0.5]))
+        >>> name, p = QuadraticMargin(0.5).kernel()
+        >>> name.endswith(":quadratic_margin"), p.tolist()
+        (True, [0.5])
         """
-        return "balsi.control.kernels:quadratic_margin", np.array([float(self.gain)])
+        return _compiled("quadratic_margin"), np.array([float(self.gain)])
 
     def __call__(self, e: np.ndarray) -> float:
-        return self.gain * float(e @ e)
+        return float(_LEVELS["quadratic_margin"](np.asarray(e, dtype=float).tolist(), [float(self.gain)]))

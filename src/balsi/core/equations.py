@@ -8,8 +8,18 @@ compiles and that translates line for line to C (:mod:`balsi.core.equations_c`):
   (``@equation(y=(2,))``), and so are 2-D inputs (``inputs={"A": (3, 3)}``);
 - module-level int and float constants (``N = 3``) are read as literals;
 - the body assigns local scalars, writes and reads array entries, calls ``math.*``,
-  ``abs``, ``min``, ``max``, ``float`` and the other functions of the same equations,
-  loops ``for i in range(...)``, branches ``if``/``elif``/``else`` and may return a float.
+  ``abs``, ``min``, ``max``, ``float``, ``int``, ``len`` (of a 1-D array argument) and the
+  other functions of the same equations, loops ``for i in range(...)``, branches
+  ``if``/``elif``/``else``, divides integers with ``//`` (non-negative operands) and may
+  return a float.
+
+A function can be generic in its sizes: a shape may name dimensions (``y=("N",)``,
+``K=("N", "2 * N")``) that the caller gives as ``constants`` when it parses, compiles or
+translates it (``N`` then reads as a literal, and so does ``len`` of an argument whose shape
+is known), or loop to ``len(x)`` and so follow the arrays it is given. It may also call
+*external* functions (``externals``): functions of another statement, a model's
+``mass_and_bias`` say, that each backend binds to its own form of them (the Python callable,
+the numba kernel imported by name, the C function of the same prefix).
 
 The Python path calls the functions interpreted (no numba import, no compilation), either
 as they are (give them lists from ``.tolist()`` and zero-filled outputs) or in their flat
@@ -46,7 +56,7 @@ from typing import Any, TypeVar
 from .errors import InvalidArgumentError
 
 __all__ = ["ScalarFunction", "equation", "parse", "parse_all", "numba_source", "compiled", "flat_form",
-           "MATH_FUNCTIONS"]
+           "interpreted", "MATH_FUNCTIONS"]
 
 #: ``math`` functions of the subset and their C names (C99 <math.h>).
 MATH_FUNCTIONS = {
@@ -56,11 +66,11 @@ MATH_FUNCTIONS = {
     "copysign": "copysign",
 }
 #: Built-ins of the subset.
-BUILTINS = ("abs", "min", "max", "float", "range")
+BUILTINS = ("abs", "min", "max", "float", "int", "len", "range")
 
 #: The attribute :func:`equation` sets: ``(outputs, inputs)``, each ``{argument: shape}``.
 _MARK = "__balsi_equation__"
-_BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
+_BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.FloorDiv, ast.Pow)
 _COMPARE = (ast.Lt, ast.LtE, ast.Gt, ast.GtE, ast.Eq, ast.NotEq)
 
 
@@ -75,7 +85,10 @@ class ScalarFunction:
     tree : ast.FunctionDef
         Its syntax tree.
     shapes : dict
-        ``{argument: shape}`` of the outputs and 2-D inputs.
+        ``{argument: shape}`` of the outputs and of the inputs declared with one, where
+        every dimension is known (given as a constant where it is named).
+    ranks : dict
+        ``{argument: number of indices}`` of every array declared with a shape.
     outputs : tuple of str
         The arguments declared outputs, in order.
     inputs : tuple of str
@@ -99,6 +112,7 @@ class ScalarFunction:
     locals: tuple[str, ...]
     returns: bool
     calls: tuple[str, ...]
+    ranks: dict[str, int] = dataclasses.field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -119,12 +133,39 @@ def _fail(fn: str, node: ast.AST | None, what: str) -> InvalidArgumentError:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def _dims(shape: Any, label: str) -> tuple[int, ...]:
-    dims = (shape,) if isinstance(shape, int) else tuple(shape) if isinstance(shape, (tuple, list)) else None
-    if dims is None or not 1 <= len(dims) <= 2 or any(isinstance(d, bool) or not isinstance(d, int) or d < 1
-                                                       for d in dims):
-        raise InvalidArgumentError(f"{label}: expected a shape (n,) or (r, c) of positive ints, got {shape!r}")
+def _dims(shape: Any, label: str) -> tuple[int | str, ...]:
+    dims = (shape,) if isinstance(shape, (int, str)) else tuple(shape) if isinstance(shape, (tuple, list)) else None
+    if dims is None or not 1 <= len(dims) <= 2 or any(not _dimension(d) for d in dims):
+        raise InvalidArgumentError(f"{label}: expected a shape (n,) or (r, c) of positive ints or dimension "
+                                   f"expressions such as 'N' or '2 * N', got {shape!r}")
     return dims
+
+
+def _dimension(d: Any) -> bool:
+    if isinstance(d, str):
+        try:
+            tree = ast.parse(d, mode="eval").body
+        except SyntaxError:
+            return False
+        nodes = list(ast.walk(tree))
+        return any(isinstance(n, ast.Name) for n in nodes) and all(
+            isinstance(n, (ast.Name, ast.Load, ast.BinOp, ast.Add, ast.Sub, ast.Mult, ast.FloorDiv))
+            or (isinstance(n, ast.Constant) and type(n.value) is int) for n in nodes)
+    return not isinstance(d, bool) and isinstance(d, int) and d >= 1
+
+
+def _resolve(d: int | str, values: dict[str, Any]) -> int | str:
+    """A dimension's value from the constants, or the expression itself while one is missing."""
+    if isinstance(d, int):
+        return d
+    names = {n.id for n in ast.walk(ast.parse(d, mode="eval")) if isinstance(n, ast.Name)}
+    if not all(type(values.get(n)) is int for n in names):
+        return d
+    value = eval(compile(ast.parse(d, mode="eval"), "<dimension>", "eval"), {"__builtins__": {}},
+                 {n: values[n] for n in names})  # checked by _dimension: names, ints and + - * //
+    if not isinstance(value, int) or value < 1:
+        raise InvalidArgumentError(f"dimension {d!r}: expected a positive int with {values}, got {value!r}")
+    return value
 
 
 def equation(inputs: dict[str, Any] | None = None, **outputs: Any) -> Callable[[F], F]:
@@ -133,9 +174,11 @@ def equation(inputs: dict[str, Any] | None = None, **outputs: Any) -> Callable[[
     Parameters
     ----------
     inputs : dict, optional
-        ``{argument: (rows, cols)}`` of 2-D input arrays (1-D inputs need nothing).
+        ``{argument: shape}`` of input arrays: 2-D ones need it; a 1-D one only where C
+        must know its length (``len`` of it, with the dimension given as a constant).
     **outputs
-        ``argument=shape`` of each output, ``(n,)`` or ``(rows, cols)``.
+        ``argument=shape`` of each output, ``(n,)`` or ``(rows, cols)``; a dimension may
+        be the name (or an expression ``+ - * //`` of names) of a constant.
 
     Examples
     --------
@@ -147,9 +190,6 @@ def equation(inputs: dict[str, Any] | None = None, **outputs: Any) -> Callable[[
     """
     outs = {k: _dims(v, f"equation output {k}") for k, v in outputs.items()}
     ins = {k: _dims(v, f"equation input {k}") for k, v in (inputs or {}).items()}
-    for k, d in ins.items():
-        if len(d) != 2:
-            raise InvalidArgumentError(f"equation input {k}: only 2-D inputs need a shape, got {d}")
 
     def mark(fn: F) -> F:
         setattr(fn, _MARK, (outs, ins))
@@ -322,8 +362,13 @@ class _Checker(ast.NodeVisitor):
         if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
             if f.attr not in MATH_FUNCTIONS:
                 raise self.fail(e, f"math.{f.attr} is outside the subset (allowed: {', '.join(MATH_FUNCTIONS)})")
-        elif isinstance(f, ast.Name) and f.id in ("abs", "float") and len(e.args) == 1:
+        elif isinstance(f, ast.Name) and f.id in ("abs", "float", "int") and len(e.args) == 1:
             pass
+        elif isinstance(f, ast.Name) and f.id == "len":
+            a = e.args[0] if len(e.args) == 1 else None
+            if not (isinstance(a, ast.Name) and a.id in self.arrays):
+                raise self.fail(e, "len takes one array argument")
+            return
         elif isinstance(f, ast.Name) and f.id in ("min", "max") and len(e.args) == 2:
             pass
         elif isinstance(f, ast.Name) and f.id in self.known:
@@ -348,15 +393,18 @@ def _int_constant(e: ast.expr) -> int | None:
 
 
 def is_int_expr(e: ast.expr, ints: set[str] | frozenset[str]) -> bool:
-    """Whether ``e`` is integer arithmetic (constants and integer locals with + - *)."""
+    """Whether ``e`` is integer arithmetic (constants, integer locals, ``len`` and ``int``
+    with + - * //)."""
     if isinstance(e, ast.Constant):
         return type(e.value) is int
     if isinstance(e, ast.Name):
         return e.id in ints
     if isinstance(e, ast.UnaryOp):
         return is_int_expr(e.operand, ints)
-    if isinstance(e, ast.BinOp) and isinstance(e.op, (ast.Add, ast.Sub, ast.Mult)):
+    if isinstance(e, ast.BinOp) and isinstance(e.op, (ast.Add, ast.Sub, ast.Mult, ast.FloorDiv)):
         return is_int_expr(e.left, ints) and is_int_expr(e.right, ints)
+    if isinstance(e, ast.Call) and isinstance(e.func, ast.Name) and e.func.id in ("len", "int"):
+        return True
     return False
 
 
@@ -370,27 +418,40 @@ def _infer_ints(ck: _Checker) -> frozenset[str]:
 
 
 class _Constants(ast.NodeTransformer):
-    def __init__(self, values: dict[str, int | float]) -> None:
-        self.values = values
+    def __init__(self, values: dict[str, int | float], lengths: dict[str, int]) -> None:
+        self.values, self.lengths = values, lengths
 
     def visit_Name(self, node: ast.Name) -> ast.expr:
         if isinstance(node.ctx, ast.Load) and node.id in self.values:
             return ast.copy_location(ast.Constant(self.values[node.id]), node)
         return node
 
+    def visit_Call(self, node: ast.Call) -> ast.expr:
+        f, args = node.func, node.args
+        if (isinstance(f, ast.Name) and f.id == "len" and len(args) == 1 and isinstance(args[0], ast.Name)
+                and args[0].id in self.lengths):
+            return ast.copy_location(ast.Constant(self.lengths[args[0].id]), node)
+        return self.generic_visit(node)  # type: ignore[return-value]
 
-def _inline_constants(tree: ast.FunctionDef, namespace: dict[str, Any]) -> ast.FunctionDef:
-    """Module-level numbers become literals (numba and C then need no globals)."""
+
+def _constant_values(tree: ast.FunctionDef, namespace: dict[str, Any],
+                     constants: dict[str, int | float] | None) -> dict[str, Any]:
     bound = {a.arg for a in tree.args.args}
     bound |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
-    values = {k: v for k, v in namespace.items()
-              if k not in bound and type(v) in (int, float) and not k.startswith("__")}
+    merged = {**namespace, **(constants or {})}
+    return {k: v for k, v in merged.items() if k not in bound and type(v) in (int, float) and not k.startswith("__")}
+
+
+def _inline_constants(tree: ast.FunctionDef, values: dict[str, Any], lengths: dict[str, int]) -> ast.FunctionDef:
+    """Module-level numbers and the given constants become literals (numba and C then
+    need no globals), and so does ``len`` of an argument whose shape is known."""
     new = copy.copy(tree)
-    new.body = [_Constants(values).visit(s) for s in tree.body]
+    new.body = [_Constants(values, lengths).visit(s) for s in tree.body]
     return ast.fix_missing_locations(new)
 
 
-def parse(function: Callable[..., Any], known: Sequence[str] = ()) -> ScalarFunction:
+def parse(function: Callable[..., Any], known: Sequence[str] = (),
+          constants: dict[str, int | float] | None = None) -> ScalarFunction:
     """Parse and check one function of the subset.
 
     Parameters
@@ -398,7 +459,10 @@ def parse(function: Callable[..., Any], known: Sequence[str] = ()) -> ScalarFunc
     function : callable
         A module-level Python function.
     known : sequence of str
-        Names of the other functions of the same equations, which it may call.
+        Names of the other functions of the same equations (and of the externals), which
+        it may call.
+    constants : dict, optional
+        Values of the dimensions and constants it names, over the module's own.
 
     Returns
     -------
@@ -417,26 +481,30 @@ def parse(function: Callable[..., Any], known: Sequence[str] = ()) -> ScalarFunc
             f"equations {name}: expected a Python function with source, got {function!r}"
         ) from exc
     tree = ast.parse(source).body[0]
-    if isinstance(tree, ast.FunctionDef):
-        tree = _inline_constants(tree, getattr(function, "__globals__", {}))
     if not isinstance(tree, ast.FunctionDef) or len(tree.decorator_list) > 1:
         raise _fail(name, tree, "expected a plain 'def' (decorated with @equation at most)")
+    values = _constant_values(tree, getattr(function, "__globals__", {}), constants)
+    outs, ins = getattr(function, _MARK, ({}, {}))
+    declared = {k: tuple(_resolve(d, values) for d in v) for k, v in {**ins, **outs}.items()}
+    shapes = {k: tuple(d for d in v if isinstance(d, int)) for k, v in declared.items()}
+    shapes = {k: v for k, v in shapes.items() if len(v) == len(declared[k])}
+    ranks = {k: len(v) for k, v in declared.items()}
+    lengths = {k: v[0] for k, v in shapes.items() if len(v) == 1}
+    tree = _inline_constants(tree, values, lengths)
     args = tree.args
     if args.vararg or args.kwarg or args.kwonlyargs or args.defaults or args.posonlyargs:
         raise _fail(name, tree, "arguments must be plain positional (no defaults, *args or keywords)")
-    outs, ins = getattr(function, _MARK, ({}, {}))
     arrays = {a.arg for a in args.args}
     for k in list(outs) + list(ins):
         if k not in arrays:
             raise _fail(name, tree, f"@equation names {k!r}, which is not an argument")
-    shapes = {**ins, **outs}
     outputs = [a.arg for a in args.args if a.arg in outs]
     ck = _Checker(name, arrays, set(known) - {name})
     ck.body(tree.body)
     for node in ast.walk(tree):
         if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name):
             ndim = len(node.slice.elts) if isinstance(node.slice, ast.Tuple) else 1
-            want = len(shapes.get(node.value.id, (0,)))
+            want = ranks.get(node.value.id, 1)
             if ndim != want:
                 raise _fail(name, node, f"{node.value.id} is indexed with {ndim} indices; declare 2-D arrays' "
                                         "shapes with @equation")
@@ -445,13 +513,18 @@ def parse(function: Callable[..., Any], known: Sequence[str] = ()) -> ScalarFunc
             raise _fail(name, node, f"{node.value.id} is written but not declared an output with @equation")
     inputs = tuple(a.arg for a in args.args if a.arg not in outputs)
     return ScalarFunction(
-        function=function, tree=tree, shapes=shapes, outputs=tuple(outputs), inputs=inputs,
+        function=function, tree=tree, shapes=shapes, ranks=ranks, outputs=tuple(outputs), inputs=inputs,
         ints=_infer_ints(ck), locals=tuple(ck.locals), returns=bool(ck.returns), calls=tuple(dict.fromkeys(ck.calls)),
     )
 
 
-def parse_all(functions: Sequence[Callable[..., Any]]) -> tuple[ScalarFunction, ...]:
+def parse_all(functions: Sequence[Callable[..., Any]], constants: dict[str, int | float] | None = None,
+              externals: Sequence[str] = ()) -> tuple[ScalarFunction, ...]:
     """Parse functions that may call each other; returned callees first.
+
+    ``constants`` as for :func:`parse`; ``externals`` names functions they may call that
+    are not among them (each backend binds them: see :func:`numba_source`,
+    :func:`interpreted`, and the C prefix of :func:`~balsi.core.equations_c.c_source`).
 
     Examples
     --------
@@ -463,7 +536,10 @@ def parse_all(functions: Sequence[Callable[..., Any]]) -> tuple[ScalarFunction, 
     ['half', 'twice_half']
     """
     names = [getattr(f, "__name__", "") for f in functions]
-    parsed = {n: parse(f, names) for n, f in zip(names, functions, strict=True)}
+    clash = sorted(set(names) & set(externals))
+    if clash:
+        raise InvalidArgumentError(f"externals: {clash} are also among the functions")
+    parsed = {n: parse(f, [*names, *externals], constants) for n, f in zip(names, functions, strict=True)}
     ordered: list[ScalarFunction] = []
     visiting: set[str] = set()
 
@@ -474,7 +550,8 @@ def parse_all(functions: Sequence[Callable[..., Any]]) -> tuple[ScalarFunction, 
             raise InvalidArgumentError(f"equations {n}: functions call each other in a circle")
         visiting.add(n)
         for callee in parsed[n].calls:
-            visit(callee)
+            if callee not in externals:
+                visit(callee)
         ordered.append(parsed[n])
 
     for n in names:
@@ -491,10 +568,13 @@ def _strip(tree: ast.FunctionDef) -> str:
     return ast.unparse(ast.fix_missing_locations(clean))
 
 
-def numba_source(functions: Sequence[ScalarFunction], stem: str = "equations") -> str:
+def numba_source(functions: Sequence[ScalarFunction], stem: str = "equations",
+                 externals: dict[str, str] | None = None) -> str:
     """A module with every function under ``numba.njit`` and, per function with outputs,
     ``<name>_kernel``: the same with its outputs zeroed first (callers of compiled kernels
-    pass scratch, the equations expect zeros).
+    pass scratch, the equations expect zeros). ``externals`` maps the name of each
+    external function the equations call to the ``"module:function"`` numba function it
+    is (imported under that name).
 
     Examples
     --------
@@ -505,25 +585,35 @@ def numba_source(functions: Sequence[ScalarFunction], stem: str = "equations") -
     def half_kernel(x, y):
     """
     out = [f'"""Generated by balsi.core.equations from {stem}: do not edit."""', "import math", "", "import numba", ""]
+    for name, ref in sorted((externals or {}).items()):
+        module, _, fn = ref.partition(":")
+        if not module or not fn.isidentifier():
+            raise InvalidArgumentError(f"externals[{name!r}]: expected 'module:function', got {ref!r}")
+        out.append(f"from {module} import {fn} as {name}")
     for f in functions:
         out += ["", '@numba.njit(cache=True, inline="always")', _strip(f.tree), ""]
         if f.outputs:
             args = ", ".join(f.arguments)
             out += ["", '@numba.njit(cache=True, inline="always")', f"def {f.name}_kernel({args}):"]
-            out += [f"    {o}[{', '.join([':'] * len(f.shapes[o]))}] = 0.0" for o in f.outputs]
+            out += [f"    {o}[{', '.join([':'] * f.ranks[o])}] = 0.0" for o in f.outputs]
             out += [f"    {f.name}({args})", ""]
     return "\n".join(out)
 
 
-def compiled(functions: Sequence[Callable[..., Any]], stem: str) -> Any:
+def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: dict[str, int | float] | None = None,
+             externals: dict[str, str] | None = None) -> Any:
     """The numba-compiled module of ``functions`` (imports numba; compiles on first call).
 
     Parameters
     ----------
     functions : sequence of callable
-        The equations (all the functions they call included).
+        The equations (all the functions they call included, but the externals).
     stem : str
         A readable part of the generated module's name.
+    constants : dict, optional
+        Dimensions and constants, as for :func:`parse` (literals of the generated source).
+    externals : dict, optional
+        ``{name: "module:function"}`` of the numba functions the externals are.
 
     Returns
     -------
@@ -535,7 +625,49 @@ def compiled(functions: Sequence[Callable[..., Any]], stem: str) -> Any:
     from .kernels import kernel_module, require_numba
 
     require_numba()
-    return sys.modules[kernel_module(numba_source(parse_all(functions), stem), stem)]
+    parsed = parse_all(functions, constants, tuple(externals or ()))
+    return sys.modules[kernel_module(numba_source(parsed, stem, externals), stem)]
+
+
+def interpreted(functions: Sequence[Callable[..., Any]], constants: dict[str, int | float] | None = None,
+                externals: dict[str, Callable[..., Any]] | None = None) -> dict[str, Callable[..., Any]]:
+    """The functions as plain Python with the constants inlined and the externals bound.
+
+    What the Python path calls when the equations name dimensions or externals: the
+    same checked syntax trees, executed by the interpreter (no numba).
+
+    Parameters
+    ----------
+    functions : sequence of callable
+        The equations (all the functions they call included, but the externals).
+    constants : dict, optional
+        As for :func:`parse`.
+    externals : dict, optional
+        ``{name: callable}``: the Python form of each external function.
+
+    Returns
+    -------
+    dict
+        ``{name: callable}``, same arguments as the originals.
+
+    Examples
+    --------
+    >>> @equation(y=("N",))
+    ... def scaled(x, y):
+    ...     for i in range(N):
+    ...         y[i] = twice(x[i])
+    >>> y = [0.0, 0.0]
+    >>> interpreted([scaled], {"N": 2}, {"twice": lambda v: 2.0 * v})["scaled"]([1.0, 3.0], y)
+    >>> y
+    [2.0, 6.0]
+    """
+    bound = dict(externals or {})
+    parsed = parse_all(functions, constants, tuple(bound))
+    namespace: dict[str, Any] = {"math": math, **bound}
+    for f in parsed:
+        module = ast.fix_missing_locations(ast.Module(body=[ast.parse(_strip(f.tree)).body[0]], type_ignores=[]))
+        exec(compile(module, f"<equations {f.name}>", "exec"), namespace)  # our own checked syntax tree
+    return {f.name: namespace[f.name] for f in parsed}
 
 
 class _Flatten(ast.NodeTransformer):
@@ -580,9 +712,9 @@ def flat_form(function: Callable[..., Any], known: Sequence[str] = ()) -> Callab
     tree = copy.deepcopy(f.tree)
     try:
         body = [_Flatten(f.outputs).visit(s) for s in tree.body]
-    except LookupError:
+        names = [_flat_name(o, idx) for o in f.outputs for idx in _indices(f.shapes[o])]
+    except LookupError:  # also a KeyError: an output whose dimensions were not given
         return None
-    names = [_flat_name(o, idx) for o in f.outputs for idx in _indices(f.shapes[o])]
     zeros = ast.parse("\n".join(f"{n} = 0.0" for n in names)).body
     ret = ast.parse("return (" + ", ".join(names) + ",)").body
     tree.body = zeros + body + ret

@@ -43,7 +43,14 @@ class _Writer:
         idx = [self.expr(p) for p in parts]
         if len(idx) == 1:
             return f"{name}[{idx[0]}]"
-        return f"{name}[({idx[0]}) * {self.f.shapes[name][1]} + ({idx[1]})]"
+        return f"{name}[({idx[0]}) * {self.dimension(e, name, 1)} + ({idx[1]})]"
+
+    def dimension(self, node: ast.AST, name: str, axis: int) -> int:
+        shape = self.f.shapes.get(name)
+        if shape is None:
+            raise self.fail(node, f"C needs the size of {name} (axis {axis}): declare its shape with @equation "
+                                  "and give the dimensions it names as constants")
+        return shape[axis]
 
     def expr(self, e: ast.expr) -> str:
         if isinstance(e, ast.Constant):
@@ -69,8 +76,13 @@ class _Writer:
             if k == 2:
                 return f"({left} * {left})"
             return f"pow({left}, {right})"
-        if isinstance(e.op, ast.Div) and is_int_expr(e.left, self.f.ints) and is_int_expr(e.right, self.f.ints):
+        ints = is_int_expr(e.left, self.f.ints) and is_int_expr(e.right, self.f.ints)
+        if isinstance(e.op, ast.Div) and ints:
             return f"((double)({left}) / ({right}))"  # Python's / of ints is a float
+        if isinstance(e.op, ast.FloorDiv):
+            if not ints:
+                raise self.fail(e, "// is for integers (non-negative: C truncates)")
+            return f"({left} / {right})"
         return f"({left} {_OPS[type(e.op)]} {right})"
 
     def condition(self, e: ast.expr) -> str:
@@ -90,6 +102,11 @@ class _Writer:
         assert isinstance(f, ast.Name)
         if f.id == "float":
             return f"((double)({self.expr(e.args[0])}))"
+        if f.id == "int":
+            return f"((int)({self.expr(e.args[0])}))"
+        if f.id == "len":
+            assert isinstance(e.args[0], ast.Name)  # parse() admits only an array argument
+            return str(self.dimension(e, e.args[0].id, 0))
         if f.id in ("abs", "min", "max"):
             name = {"abs": "fabs", "min": "fmin", "max": "fmax"}[f.id]
             return f"{name}({', '.join(self.expr(a) for a in e.args)})"
