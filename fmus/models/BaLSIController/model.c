@@ -10,7 +10,8 @@
  * Output (any time, from the current inputs and estimate):
  *   tau = M(q, th) (qdd_des - K1 e1 - K2 e2) + C(q, qd, th) qd + G(q, th),
  *   K1 = I + beta alpha, K2 = alpha + beta, e1 = q - q_des, e2 = qd - qd_des,
- * as balsi.control.CertaintyEquivalenceController, evaluated (hold_compensation, the
+ * the C of balsi.control.law_equations (balsi_control_equations.h, generated per export
+ * from the functions the Python and compiled paths run), evaluated (hold_compensation, the
  * default) at (q, qd) and the reference predicted to the middle of the step over which
  * the plant will hold it, (loop_delay_steps + 1/2) h after the sample (see law_point).
  * V is always that of the sampled error.
@@ -37,14 +38,15 @@
  * An event at t_k changes the estimate from the output of doStep(t_k, h) on.
  */
 #include "balsi_model.h"
+#include "balsi_control_equations.h"
 #include "controller.h"
 #include "model.h"
 
 #include <math.h>
 #include <string.h>
 
-#if BALSI_N_DOF != CTRL_N_DOF || BALSI_N_THETA != CTRL_N_THETA
-#error "balsi_model.h and controller_layout.h disagree on the model's size"
+#if BALSI_N_DOF != CTRL_N_DOF || BALSI_N_THETA != CTRL_N_THETA || BALSI_CONTROL_N_DOF != CTRL_N_DOF
+#error "balsi_model.h, balsi_control_equations.h and controller_layout.h disagree on the model's size"
 #endif
 
 static void theta_hat(ModelInstance *m, double th[NT]) {
@@ -57,16 +59,6 @@ static void set_theta_hat(ModelInstance *m, const double th[NT]) {
     for (k = 0; k < NT; k++) RV(VR_THETA_HAT, k) = th[k];
 }
 
-/* K1 = I + beta alpha and K2 = alpha + beta (n x n, row-major). */
-static void gains(ModelInstance *m, double K1[ND][ND], double K2[ND][ND]) {
-    int i, j, l;
-    for (i = 0; i < ND; i++)
-        for (j = 0; j < ND; j++) {
-            K1[i][j] = i == j ? 1.0 : 0.0;
-            for (l = 0; l < ND; l++) K1[i][j] += RV(VR_BETA, i * ND + l) * RV(VR_ALPHA, l * ND + j);
-            K2[i][j] = RV(VR_ALPHA, i * ND + j) + RV(VR_BETA, i * ND + j);
-        }
-}
 
 /* Whether the symmetric part of the n x n matrix at value reference vr is positive definite. */
 static bool positive_definite(ModelInstance *m, unsigned vr) {
@@ -104,21 +96,15 @@ void errors(ModelInstance *m, double e[2 * ND]) {
     }
 }
 
+/* The trigger's V and margin (balsi.control.law_equations; V reads no estimate). */
 double lyapunov(ModelInstance *m, const double e[2 * ND]) {
-    double sp = 0.0, sv = 0.0;
-    int i;
-    for (i = 0; i < ND; i++) {
-        sp += e[i] * e[i];
-        sv += e[ND + i] * e[ND + i];
-    }
-    return 0.5 * (R(position_weight) * sp + R(velocity_weight) * sv);
+    const double w[2] = {R(position_weight), R(velocity_weight)};
+    return balsi_tracking_lyapunov(e, e, w);
 }
 
 double margin(ModelInstance *m, const double e[2 * ND]) {
-    double s = 0.0;
-    int i;
-    for (i = 0; i < 2 * ND; i++) s += e[i] * e[i];
-    return R(margin_gain) * s;
+    const double c[1] = {R(margin_gain)};
+    return balsi_quadratic_margin(e, c);
 }
 
 static Status fail(ModelInstance *m, const char *message) {
@@ -212,25 +198,17 @@ static void law_point(ModelInstance *m, double x[2 * ND], double ref[3 * ND]) {
     }
 }
 
+/* The law (balsi.control.law_equations.ce_output) at the law point, V at the sample. */
 void model_evaluate(ModelInstance *m) {
-    double th[NT], M[ND * ND], bias[ND], K1[ND][ND], K2[ND][ND], e[2 * ND], x[2 * ND], ref[3 * ND], v[ND];
-    int i, j;
+    double th[NT], M[ND * ND], bias[ND], K[2 * ND * ND], e[2 * ND], x[2 * ND], ref[3 * ND], v[ND], tau[ND];
+    int i;
     theta_hat(m, th);
     law_point(m, x, ref);
-    memset(M, 0, sizeof(M));
+    memset(M, 0, sizeof(M)); /* the model's functions take zero-filled outputs */
     memset(bias, 0, sizeof(bias));
-    balsi_mass_and_bias(x, x + ND, th, BALSI_CONSTANTS, M, bias);
-    gains(m, K1, K2);
-    for (i = 0; i < 2 * ND; i++) e[i] = x[i] - ref[i];
-    for (i = 0; i < ND; i++) {
-        v[i] = ref[2 * ND + i];
-        for (j = 0; j < ND; j++) v[i] -= K1[i][j] * e[j] + K2[i][j] * e[ND + j];
-    }
-    for (i = 0; i < ND; i++) {
-        double t = bias[i];
-        for (j = 0; j < ND; j++) t += M[i * ND + j] * v[j];
-        RV(VR_TAU, i) = t;
-    }
+    balsi_ce_gains(&RV(VR_ALPHA, 0), &RV(VR_BETA, 0), K);
+    balsi_ce_output(x, x + ND, ref, ref + ND, ref + 2 * ND, th, BALSI_CONSTANTS, K, tau, e, v, M, bias);
+    for (i = 0; i < ND; i++) RV(VR_TAU, i) = tau[i];
     errors(m, e); /* the trigger's V: of the sample itself */
     R(V) = lyapunov(m, e);
 }

@@ -2,9 +2,14 @@
  * The identifier's data: Psi = [Phi_u, P_1 .. P_K] at a sample, and its running moments
  * (balsi.identify.RunningMoments), integrated by the trapezoidal rule over the samples.
  */
+#include "balsi_model.h"
+#include "balsi_control_equations.h"
 #include "controller.h"
 
 #include <string.h>
+
+/* balsi_control_equations.h was written for NQ moment columns (an enum: no #if) */
+typedef char balsi_moment_columns_check[(BALSI_CONTROL_NQ == NQ) ? 1 : -1];
 
 /* Psi at the current sample from Y_M there and the integrals so far; the known
  * parameters' part of Phi moves to the torque columns. Columns n_unknown .. NT-1 stay 0. */
@@ -24,22 +29,22 @@ void reduced_sample(ModelInstance *m, double ym[ND][NT], double psi[ND][NQ]) {
     }
 }
 
-/* Add the trapezoidal integral over an interval of length dt of the centred moments. */
+/* Add the trapezoidal integral over an interval of length dt of the centred moments; the
+ * Gram matrix of the deviation is balsi.identify.moment_equations.moment_gram. */
 void accumulate(ModelData *d, double dt, double psi_a[ND][NQ], double psi_b[ND][NQ]) {
-    int i, j, l, end;
+    int i, j, l, k, end;
     for (end = 0; end < 2; end++) {
         double(*psi)[NQ] = end == 0 ? psi_a : psi_b;
-        double w = 0.5 * dt, dev[ND][NQ];
+        double w = 0.5 * dt, dev[ND][NQ], gram[NQ * (NQ + 1) / 2];
         for (i = 0; i < ND; i++)
             for (j = 0; j < NQ; j++) {
                 dev[i][j] = psi[i][j] - d->c[i][j];
                 d->S1[i][j] += w * dev[i][j];
             }
-        for (j = 0; j < NQ; j++)
-            for (l = j; l < NQ; l++) {
-                double s = 0.0;
-                for (i = 0; i < ND; i++) s += dev[i][j] * dev[i][l];
-                d->S2[j][l] += w * s;
+        balsi_moment_gram(&dev[0][0], gram);
+        for (j = 0, k = 0; j < NQ; j++)
+            for (l = j; l < NQ; l++, k++) {
+                d->S2[j][l] += w * gram[k];
                 if (l != j) d->S2[l][j] = d->S2[j][l];
             }
     }

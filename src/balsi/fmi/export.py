@@ -21,6 +21,7 @@ from typing import Any
 
 from ..core.errors import FMUError, InvalidArgumentError
 from .build import BuildResult, build_fmu, sources_root
+from .controller_c import controller_equations
 from .controller_config import ControllerConfig, config_from_case, two_link_config
 from .controller_spec import controller_toml, layout_header, matrix_names
 from .model_c import model_sources
@@ -131,6 +132,7 @@ def stage_controller(cfg: ControllerConfig, folder: str | os.PathLike[str],
     for path in own:
         shutil.copyfile(path, dest / path.name)
     generated = dict(model_sources(cfg.model))
+    generated.update(controller_equations(cfg.n_dof, len(cfg.parameter_names)))
     generated["controller_layout.h"] = layout_header(cfg)
     clash = sorted(set(generated) & {p.name for p in own})
     if clash:
