@@ -163,8 +163,8 @@ def _resolve(d: int | str, values: dict[str, Any]) -> int | str:
         return d
     value = eval(compile(ast.parse(d, mode="eval"), "<dimension>", "eval"), {"__builtins__": {}},
                  {n: values[n] for n in names})  # checked by _dimension: names, ints and + - * //
-    if not isinstance(value, int) or value < 1:
-        raise InvalidArgumentError(f"dimension {d!r}: expected a positive int with {values}, got {value!r}")
+    if not isinstance(value, int) or value < 0:  # 0: an empty input (no known parameters, say)
+        raise InvalidArgumentError(f"dimension {d!r}: expected an int >= 0 with {values}, got {value!r}")
     return value
 
 

@@ -37,7 +37,7 @@ P: int
 PU: int
 
 
-@equation(inputs={"A": ("2 * M", "P + 1")}, W=("2 * M * (PU + 1)",))
+@equation(inputs={"A": ("2 * M", "P + 1"), "unknown": ("PU",), "known": ("P - PU",)}, W=("2 * M * (PU + 1)",))
 def reduced_terms(A, theta, unknown, known, W):
     """W = [A_u | A_P − A_k θ_k] (2m × q): the unknowns' columns (indices ``unknown``), and
     the right-hand side with the known parameters (indices ``known``) moved to it."""

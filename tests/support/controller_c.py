@@ -1,0 +1,99 @@
+"""The controller FMU's generated C (law, V, margin, moments) compiled with a model's C, called by ctypes.
+
+The files are the ones a controller export writes (``balsi.fmi.model_c.model_sources`` and
+``balsi.fmi.controller_c.controller_equations``) plus a few ``ext_*`` wrappers; the
+identifier's moment flow is translated for the identifier's own sizes.
+"""
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from balsi.core.equations import parse_all
+from balsi.core.equations_c import c_source
+from balsi.fmi.controller_c import controller_equations
+from balsi.fmi.model_c import model_sources
+from balsi.identify.moment_equations import MOMENT_FUNCTIONS
+
+_ARRAY = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wconversion", "-fPIC", "-shared"]
+
+_LAW = """\
+#include "balsi_model.h"
+#include "balsi_control_equations.h"
+#define N BALSI_N_DOF
+
+/* y = [tau, e]: the FMU's model_evaluate without the sampling around it */
+void ext_law(const double *q, const double *qd, const double *q_des, const double *qd_des, const double *qdd_des,
+             const double *theta, const double *alpha, const double *beta, double *y) {
+    double K[2 * N * N], M[N * N] = {0.0}, b[N] = {0.0}, v[N], tau[N], e[2 * N];
+    int i;
+    balsi_ce_gains(alpha, beta, K);
+    balsi_ce_output(q, qd, q_des, qd_des, qdd_des, theta, BALSI_CONSTANTS, K, tau, e, v, M, b);
+    for (i = 0; i < N; i++) y[i] = tau[i];
+    for (i = 0; i < 2 * N; i++) y[N + i] = e[i];
+}
+
+double ext_tracking(const double *e, const double *w) { return balsi_tracking_lyapunov(e, e, w); }
+double ext_backstepping(const double *e, const double *p) { return balsi_backstepping_lyapunov(e, e, p); }
+double ext_margin(const double *e, const double *c) { return balsi_quadratic_margin(e, c); }
+"""
+
+_FLOW = """\
+#include "balsi_model.h"
+#include "moment_flow.h"
+
+/* the moments' derivative for the signals s = [q, qd, tau]: W from the model's C, then the flow */
+void ext_flow(const double *s, const double *theta, const double *unknown, const double *known, const double *J,
+              double *W, double *gram) {
+    double A[2 * BALSI_N_DOF * (BALSI_N_THETA + 1)] = {0.0};
+    balsi_momentum_equation(s, s + BALSI_N_DOF, s + 2 * BALSI_N_DOF, BALSI_CONSTANTS, A);
+    flow_moment_flow(A, theta, unknown, known, J, W, gram);
+}
+"""
+
+
+class ControllerC:
+    """``law(q, qd, q_des, qd_des, qdd_des, theta, alpha, beta)`` → [τ, e], the levels, and
+    ``flow(signals, theta, unknown, known, J)`` → (W, gram) for ``n_unknown`` unknowns."""
+
+    def __init__(self, model, tmp_path, n_unknown=None):
+        if shutil.which("gcc") is None:
+            pytest.skip("gcc is not installed")
+        n, p = model.n_dof, model.n_params
+        self.n, self.p, self.pu = n, p, p if n_unknown is None else n_unknown
+        files = {**model_sources(model), **controller_equations(n, p), "law.c": _LAW, "flow.c": _FLOW}
+        dims = {"M": n, "P": p, "PU": self.pu}
+        files["moment_flow.h"] = c_source(parse_all(MOMENT_FUNCTIONS, dims), "flow_")
+        for name, text in files.items():
+            (tmp_path / name).write_text(text)
+        lib = tmp_path / "libcontroller.so"
+        c_files = [str(tmp_path / f) for f in sorted(files) if f.endswith(".c")]
+        subprocess.run(["gcc", *_FLAGS, *c_files, "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
+        self.lib = ctypes.CDLL(str(lib))
+        self.lib.ext_law.argtypes = [_ARRAY] * 9
+        self.lib.ext_flow.argtypes = [_ARRAY] * 7
+        for name in ("ext_tracking", "ext_backstepping", "ext_margin"):
+            getattr(self.lib, name).argtypes = [_ARRAY] * 2
+            getattr(self.lib, name).restype = ctypes.c_double
+
+    @staticmethod
+    def _f(x):
+        return np.ascontiguousarray(x, dtype=np.float64)
+
+    def law(self, q, qd, q_des, qd_des, qdd_des, theta, alpha, beta):
+        y = np.zeros(3 * self.n)
+        self.lib.ext_law(*(self._f(a) for a in (q, qd, q_des, qd_des, qdd_des, theta, alpha, beta)), y)
+        return y
+
+    def level(self, which, e, p):
+        return getattr(self.lib, f"ext_{which}")(self._f(e), self._f(p))
+
+    def flow(self, signals, theta, unknown, known, J):
+        q = self.pu + 1
+        W, gram = np.zeros(2 * self.n * q), np.zeros(q * (q + 1) // 2)
+        self.lib.ext_flow(*(self._f(a) for a in (signals, theta, unknown, known, J)), W, gram)
+        return W, gram
