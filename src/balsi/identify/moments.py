@@ -20,7 +20,9 @@ State layout (continuous, integrated by the ODE solver; q = p + 1)::
     Q  (q(q+1)/2)     ∫(Ψ − C)ᵀ(Ψ − C), upper triangle
 
 so the derivative of [S, J] is the array [[Ψ_alg + J], [Ψ_int]] raveled and that of Q
-is (Ψ_alg + J)ᵀ(Ψ_alg + J) (the identifier evaluates this on its hot path).
+is (Ψ_alg + J)ᵀ(Ψ_alg + J) (the identifier evaluates this on its hot path). That
+derivative is stated once in :mod:`balsi.identify.moment_equations`, which the compiled
+identifier and the controller FMU run; the Python path's numpy form is checked against it.
 """
 
 from __future__ import annotations
