@@ -11,8 +11,8 @@ with ``p`` from the ``kernel()`` method of :class:`~balsi.control.TrackingLyapun
 The certainty-equivalence law and the trigger's levels are not written here: they are the
 functions of :mod:`balsi.control.law_equations` under numba (:func:`level_module`,
 :func:`certainty_equivalence_output`, which binds the law's external ``mass_and_bias`` to
-the model's kernel). The Slotine–Li controller composes its model's ``regressor``, so
-:func:`slotine_li_kernels` writes a module that imports it by name.
+the model's kernel); so is the Slotine–Li law, whose module (:func:`slotine_li_kernels`)
+calls its model's ``regressor`` between the law's functions.
 Importing this module imports numba; the blocks import it only when their compiled
 kernel is asked for.
 """
@@ -26,7 +26,7 @@ from ..core.equations import compiled
 from ..core.errors import InvalidArgumentError
 from ..core.kernels import kernel_module
 from ..models.kernels import ModelKernel
-from .law_equations import LAW_FUNCTIONS, LEVEL_FUNCTIONS
+from .law_equations import LAW_FUNCTIONS, LEVEL_FUNCTIONS, SLOTINE_LI_FUNCTIONS
 
 __all__ = [
     "constant_output",
@@ -244,6 +244,7 @@ _SLOTINE_LI_SOURCE = '''\
 import numba
 
 from balsi.core.scratch_kernels import stack_matrix, stack_vector
+from {law} import slotine_li_adaptation, slotine_li_signals, slotine_li_torque
 from {module} import {function} as regressor
 
 N, P, PU, NC = {n}, {p}, {pu}, {nc}
@@ -258,46 +259,19 @@ O_C = O_TH + P
 
 
 @numba.njit(cache=True, inline="always")
-def signals(u, p, Y, s, e, v, a):
-    # Fills Y (N x P), s, e = [e1, e2], v, a (the callers' stack arrays):
-    # e = [q - q_des, qd - qd_des]; s = e2 + Lambda e1; Y at v = qd_des - Lambda e1, a = qdd_des - Lambda e2.
-    for i in range(N):
-        e[i] = u[i] - u[2 * N + i]
-        e[N + i] = u[N + i] - u[3 * N + i]
-    for i in range(N):
-        l1 = 0.0
-        l2 = 0.0
-        for j in range(N):
-            l1 += p[i * N + j] * e[j]
-            l2 += p[i * N + j] * e[N + j]
-        v[i] = u[3 * N + i] - l1
-        a[i] = u[4 * N + i] - l2
-        s[i] = e[N + i] + l1
+def signals(u, p, Y, s, e):
+    # e, s and Y at the reference v, a (balsi.control.law_equations.slotine_li_signals)
+    v, a = stack_vector({n}), stack_vector({n})
+    slotine_li_signals(u[0:N], u[N:2 * N], u[2 * N:3 * N], u[3 * N:4 * N], u[4 * N:5 * N], p[0:O_KD], e, s, v, a)
     regressor(u[:N], u[N:2 * N], v, a, p[O_C:O_C + NC], Y)
 
 
 @numba.njit(cache=True, inline="always")
 def output(t, x, u, p, y):
     # y = [tau, e, theta_hat (all P, the known ones at theta0)]
-    Y, s, e = stack_matrix({n}, {p}), stack_vector({n}), stack_vector({n2})
-    signals(u, p, Y, s, e, stack_vector({n}), stack_vector({n}))
-    for i in range(N):
-        acc = 0.0
-        for j in range(PU):
-            acc += Y[i, int(p[O_UNK + j])] * x[j]
-        damp = 0.0
-        for j in range(N):
-            damp += p[O_KD + i * N + j] * s[j]
-        tau = acc - damp
-        if PK > 0:
-            known = 0.0
-            for j in range(PK):
-                k = int(p[O_KNOWN + j])
-                known += Y[i, k] * p[O_TH + k]
-            tau = tau + known
-        y[i] = tau
-    for i in range(2 * N):
-        y[N + i] = e[i]
+    Y, s = stack_matrix({n}, {p}), stack_vector({n})
+    signals(u, p, Y, s, y[N:3 * N])
+    slotine_li_torque(Y, s, x, p[O_UNK:O_KNOWN], p[O_KNOWN:O_TH], p[O_TH:O_C], p[O_KD:O_GAM], y[0:N])
     for k in range(P):
         y[3 * N + k] = p[O_TH + k]
     for j in range(PU):
@@ -306,21 +280,10 @@ def output(t, x, u, p, y):
 
 @numba.njit(cache=True, inline="always")
 def derivative(t, x, u, p, dx):
-    # d theta_u / dt = -Gamma Y_u^T s
+    # d theta_u / dt = -Gamma Y_u^T s (balsi.control.law_equations.slotine_li_adaptation)
     Y, s = stack_matrix({n}, {p}), stack_vector({n})
-    signals(u, p, Y, s, stack_vector({n2}), stack_vector({n}), stack_vector({n}))
-    w = stack_vector({pu})
-    for j in range(PU):
-        k = int(p[O_UNK + j])
-        acc = 0.0
-        for i in range(N):
-            acc += Y[i, k] * s[i]
-        w[j] = acc
-    for i in range(PU):
-        acc = 0.0
-        for j in range(PU):
-            acc += p[O_GAM + i * PU + j] * w[j]
-        dx[i] = -acc
+    signals(u, p, Y, s, stack_vector({n2}))
+    slotine_li_adaptation(Y, s, p[O_UNK:O_KNOWN], p[O_GAM:O_UNK], stack_vector({pu}), dx)
 '''
 
 
@@ -358,8 +321,10 @@ def slotine_li_kernels(kernel: ModelKernel, n_dof: int, n_params: int, n_unknown
     if isinstance(n_unknown, bool) or not isinstance(n_unknown, int) or not 1 <= n_unknown <= n_params:
         raise InvalidArgumentError(f"n_unknown must be an int in 1..{n_params}, got {n_unknown!r}")
     module, _, function = kernel.regressor.partition(":")
+    dims = {"N": n_dof, "P": n_params, "PU": n_unknown}
+    law = compiled(SLOTINE_LI_FUNCTIONS, f"slotine_li_law_{n_dof}x{n_params}", constants=dims).__name__
     source = _SLOTINE_LI_SOURCE.format(
-        module=module, function=function, n=n_dof, n2=2 * n_dof, p=n_params, pu=n_unknown,
+        law=law, module=module, function=function, n=n_dof, n2=2 * n_dof, p=n_params, pu=n_unknown,
         nc=kernel.constants.size,
     )
     name = kernel_module(source, "slotine_li")

@@ -1,4 +1,4 @@
-"""The certainty-equivalence law and the trigger's V and a, stated once.
+"""The certainty-equivalence law, the Slotine–Li law and the trigger's V and a, stated once.
 
 Plain Python in balsi's scalar subset (:mod:`balsi.core.equations`), generic in the number
 of joints n: the Python path runs these functions interpreted, the compiled path under
@@ -28,8 +28,9 @@ from collections.abc import Callable
 
 from ..core.equations import equation
 
-__all__ = ["EXTERNALS", "LAW_FUNCTIONS", "LEVEL_FUNCTIONS", "ce_gains", "ce_command", "ce_output",
-           "tracking_lyapunov", "backstepping_lyapunov", "quadratic_margin"]
+__all__ = ["EXTERNALS", "LAW_FUNCTIONS", "LEVEL_FUNCTIONS", "SLOTINE_LI_FUNCTIONS", "ce_gains", "ce_command",
+           "ce_output", "slotine_li_signals", "slotine_li_torque", "slotine_li_adaptation", "tracking_lyapunov",
+           "backstepping_lyapunov", "quadratic_margin"]
 
 #: The functions the law calls that the model provides (each backend binds its own form).
 EXTERNALS = ("mass_and_bias",)
@@ -120,7 +121,65 @@ def quadratic_margin(e, p):
     return p[0] * s
 
 
+@equation(inputs={"q": ("N",)}, e=("2 * N",), s=("N",), v=("N",), a=("N",))
+def slotine_li_signals(q, qd, q_des, qd_des, qdd_des, lam, e, s, v, a):
+    """Slotine–Li: e = [e1, e2], s = e2 + Λ e1 and the reference v = q̇_des − Λ e1, a = q̈_des − Λ e2."""
+    n = len(q)
+    for i in range(n):
+        e[i] = q[i] - q_des[i]
+        e[n + i] = qd[i] - qd_des[i]
+    for i in range(n):
+        l1 = 0.0
+        l2 = 0.0
+        for j in range(n):
+            l1 += lam[i * n + j] * e[j]
+            l2 += lam[i * n + j] * e[n + j]
+        v[i] = qd_des[i] - l1
+        a[i] = qdd_des[i] - l2
+        s[i] = e[n + i] + l1
+
+
+@equation(inputs={"Y": ("N", "P")}, tau=("N",))
+def slotine_li_torque(Y, s, theta_u, unknown, known, theta0, kd, tau):
+    """Slotine–Li: τ = Y_u θ̂_u + Y_k θ_k − K_D s (``unknown``, ``known``: column indices as floats)."""
+    n = len(s)
+    for i in range(n):
+        acc = 0.0
+        for j in range(len(unknown)):
+            acc += Y[i, int(unknown[j])] * theta_u[j]
+        damp = 0.0
+        for j in range(n):
+            damp += kd[i * n + j] * s[j]
+        t = acc - damp
+        if len(known) > 0:
+            part = 0.0
+            for j in range(len(known)):
+                k = int(known[j])
+                part += Y[i, k] * theta0[k]
+            t = t + part
+        tau[i] = t
+
+
+@equation(inputs={"Y": ("N", "P")}, w=("PU",), dx=("PU",))
+def slotine_li_adaptation(Y, s, unknown, gamma, w, dx):
+    """Slotine–Li: dθ̂_u/dt = −Γ Y_uᵀ s (w: scratch, Y_uᵀ s)."""
+    pu = len(unknown)
+    for j in range(pu):
+        k = int(unknown[j])
+        acc = 0.0
+        for i in range(len(s)):
+            acc += Y[i, k] * s[i]
+        w[j] = acc
+    for i in range(pu):
+        acc = 0.0
+        for j in range(pu):
+            acc += gamma[i * pu + j] * w[j]
+        dx[i] = -acc
+
+
 #: The law's functions (with the external ``mass_and_bias``).
 LAW_FUNCTIONS = (ce_gains, ce_command, ce_output)
+#: The Slotine–Li controller's functions (the model's regressor is called between them).
+SLOTINE_LI_FUNCTIONS = (slotine_li_signals, slotine_li_torque, slotine_li_adaptation)
 #: The trigger's level and margin.
 LEVEL_FUNCTIONS = (tracking_lyapunov, backstepping_lyapunov, quadratic_margin)

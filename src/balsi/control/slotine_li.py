@@ -6,7 +6,9 @@ s = q̇ − q̇_r = ė + Λ e and q̈_r = q̈_des − Λ ė, the controller is
     τ = Y(q, q̇, q̇_r, q̈_r) θ̂ − K_D s,        dθ̂_u/dt = −Γ Y_uᵀ s,
 
 where M(q) a + C(q, q̇) v + G(q) = Y(q, q̇, v, a) θ and Y_u holds the columns of the
-unknown parameters (the known ones are used at their true values). Because
+unknown parameters (the known ones are used at their true values). The law is stated once
+in :mod:`balsi.control.law_equations`: this block runs it interpreted, the compiled path
+under numba. Because
 Ṁ − 2C is skew-symmetric (Ṁ = C + Cᵀ in :class:`~balsi.models.EulerLagrangeModel`),
 V = ½ sᵀ M s + ½ θ̃ᵀ Γ⁻¹ θ̃ gives V̇ = −sᵀ K_D s: s → 0 and e → 0, but θ̂ converges to
 θ only under persistent excitation.
@@ -27,12 +29,16 @@ import numpy as np
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_gain_matrix, as_vector, indices_of, reject_unknown
+from ..core.equations import interpreted
 from ..core.errors import InvalidArgumentError, WrongTypeError
 from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
 from .certainty_equivalence import estimate_names
+from .law_equations import SLOTINE_LI_FUNCTIONS
 
 __all__ = ["SlotineLiController", "inverse_dynamics_regressor"]
+
+_LAW = interpreted(SLOTINE_LI_FUNCTIONS)
 
 Regressor = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -192,32 +198,33 @@ class SlotineLiController(HybridIOSystem):
         self.theta0 = theta0
         self.parameter_names = names
         self.unknown = tuple(names[i] for i in unk)
-        lam_m, kd_m, gam_m = self.lam, self.kd, self.gamma
-        th_known = theta0[known]
         theta_full0 = theta0.copy()
         self._theta_full0 = theta_full0
+        # The law as stated in law_equations (interpreted), around the regressor Y.
+        law = _LAW
+        lam_l, kd_l, gam_l = self.lam.ravel().tolist(), self.kd.ravel().tolist(), self.gamma.ravel().tolist()
+        unk_l, known_l, th0_l = unk.astype(float).tolist(), known.astype(float).tolist(), theta0.tolist()
 
-        def signals(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            q, qd = u[:n], u[n : 2 * n]
-            e1 = q - u[2 * n : 3 * n]
-            e2 = qd - u[3 * n : 4 * n]
-            v = u[3 * n : 4 * n] - lam_m @ e1
-            a = u[4 * n : 5 * n] - lam_m @ e2
-            s = e2 + lam_m @ e1
-            return Y(q, qd, v, a), s, np.concatenate([e1, e2])
+        def signals(u: np.ndarray) -> tuple[np.ndarray, list[float], list[float]]:
+            w = u.tolist()
+            e, s, v, a = [0.0] * (2 * n), [0.0] * n, [0.0] * n, [0.0] * n
+            law["slotine_li_signals"](w[:n], w[n : 2 * n], w[2 * n : 3 * n], w[3 * n : 4 * n], w[4 * n : 5 * n],
+                                      lam_l, e, s, v, a)
+            return np.asarray(Y(u[:n], u[n : 2 * n], np.array(v), np.array(a)), dtype=float), s, e
 
         def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
-            reg, s, e = signals(x, u)
-            tau = reg[:, unk] @ x - kd_m @ s
-            if known.size:
-                tau = tau + reg[:, known] @ th_known
+            reg, s, e = signals(u)
+            tau = [0.0] * n
+            law["slotine_li_torque"](reg, s, x.tolist(), unk_l, known_l, th0_l, kd_l, tau)
             theta = theta_full0.copy()
             theta[unk] = x
             return np.concatenate([tau, e, theta])
 
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
-            reg, s, _ = signals(x, u)
-            return -gam_m @ (reg[:, unk].T @ s)
+            reg, s, _ = signals(u)
+            w, dx = [0.0] * len(unk_l), [0.0] * len(unk_l)
+            law["slotine_li_adaptation"](reg, s, unk_l, gam_l, w, dx)
+            return np.array(dx)
 
         sig = model.signals
         super().__init__(

@@ -50,7 +50,7 @@ import dataclasses
 import inspect
 import math
 import textwrap
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from .errors import InvalidArgumentError
@@ -435,7 +435,7 @@ class _Constants(ast.NodeTransformer):
 
 
 def _constant_values(tree: ast.FunctionDef, namespace: dict[str, Any],
-                     constants: dict[str, int | float] | None) -> dict[str, Any]:
+                     constants: Mapping[str, int | float] | None) -> dict[str, Any]:
     bound = {a.arg for a in tree.args.args}
     bound |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
     merged = {**namespace, **(constants or {})}
@@ -451,7 +451,7 @@ def _inline_constants(tree: ast.FunctionDef, values: dict[str, Any], lengths: di
 
 
 def parse(function: Callable[..., Any], known: Sequence[str] = (),
-          constants: dict[str, int | float] | None = None) -> ScalarFunction:
+          constants: Mapping[str, int | float] | None = None) -> ScalarFunction:
     """Parse and check one function of the subset.
 
     Parameters
@@ -518,7 +518,7 @@ def parse(function: Callable[..., Any], known: Sequence[str] = (),
     )
 
 
-def parse_all(functions: Sequence[Callable[..., Any]], constants: dict[str, int | float] | None = None,
+def parse_all(functions: Sequence[Callable[..., Any]], constants: Mapping[str, int | float] | None = None,
               externals: Sequence[str] = ()) -> tuple[ScalarFunction, ...]:
     """Parse functions that may call each other; returned callees first.
 
@@ -600,7 +600,7 @@ def numba_source(functions: Sequence[ScalarFunction], stem: str = "equations",
     return "\n".join(out)
 
 
-def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: dict[str, int | float] | None = None,
+def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapping[str, int | float] | None = None,
              externals: dict[str, str] | None = None) -> Any:
     """The numba-compiled module of ``functions`` (imports numba; compiles on first call).
 
@@ -629,7 +629,7 @@ def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: dict
     return sys.modules[kernel_module(numba_source(parsed, stem, externals), stem)]
 
 
-def interpreted(functions: Sequence[Callable[..., Any]], constants: dict[str, int | float] | None = None,
+def interpreted(functions: Sequence[Callable[..., Any]], constants: Mapping[str, int | float] | None = None,
                 externals: dict[str, Callable[..., Any]] | None = None) -> dict[str, Callable[..., Any]]:
     """The functions as plain Python with the constants inlined and the externals bound.
 
