@@ -9,8 +9,10 @@ import pytest
 import balsi
 from balsi.core.blocks import HybridIOSystem
 from balsi.core.events import StateEvent
+from balsi.hybrid import SimulationOptions
 from balsi.hybrid.event_step import refine_crossing
-from balsi.hybrid.tolerances import PRECISE_FACTOR
+from balsi.hybrid.routing import FlatDiagram
+from balsi.hybrid.tolerances import MIN_RTOL, PRECISE_FACTOR, state_tolerances
 from balsi.scenario import load_scenario
 
 # y' = c^7 with the clock c' = 1: DOP853 (order 8) integrates it exactly at its step ends, its
@@ -66,6 +68,16 @@ def test_an_implicit_method_integrates_precise_states_at_the_given_tolerance():
     res = balsi.simulate(oscillator_with_integral(("y",)), [1.0, 0.0, 0.0], t, rtol=1e-8, atol=1e-10,
                          method="Radau", t_eval=[t])
     assert res.x[2, -1] == pytest.approx(t / 2 + math.sin(2 * t) / 4, rel=1e-6)
+
+
+def test_state_tolerances_tighten_only_the_precise_states_of_an_explicit_method():
+    diagram = FlatDiagram(oscillator_with_integral(("y",)))
+    rtol, atol = state_tolerances(diagram, SimulationOptions(rtol=1e-13, atol=(1e-8, 2e-8, 4e-8)))
+    np.testing.assert_allclose(rtol, [1e-13, 1e-13, MIN_RTOL])  # scipy's floor, not 1e-16
+    np.testing.assert_allclose(atol, [1e-8, 2e-8, 4e-8 * PRECISE_FACTOR])
+    assert state_tolerances(diagram, SimulationOptions(method="BDF", rtol=1e-9, atol=1e-11)) == (1e-9, 1e-11)
+    plain = FlatDiagram(oscillator_with_integral())
+    assert state_tolerances(plain, SimulationOptions(rtol=1e-9, atol=1e-11)) == (1e-9, 1e-11)
 
 
 def test_precise_states_must_be_states_of_the_block():
