@@ -288,8 +288,9 @@ def test_cli_help_documents_every_option(capsys):
     for action, options in (
         ("build", ["--out", "--fmi-version", "--sources", "--backend", "--cc", "--model"]),
         ("export-controller", ["SCENARIO", "--set", "--allow-code", "--step", "--host-delay",
-                               "--no-hold-compensation", "--fmi-version"]),
-        ("export-loop", ["SCENARIO", "--set", "--step", "--stop-time", "--no-tau-applied", "--host-delay"]),
+                               "--no-hold-compensation", "--fmi-version", "--reference"]),
+        ("export-loop", ["SCENARIO", "--set", "--step", "--stop-time", "--no-tau-applied", "--host-delay",
+                         "--reference"]),
         ("check", ["--interface"]),
     ):
         with pytest.raises(SystemExit):
