@@ -34,9 +34,9 @@ __all__ = ["EXTERNALS", "LAW_FUNCTIONS", "LEVEL_FUNCTIONS", "SLOTINE_LI_FUNCTION
 
 #: The functions the law calls that the model provides (each backend binds its own form).
 EXTERNALS = ("mass_and_bias",)
-#: The joints: a dimension the caller gives where a function names it (``constants={"N": n}``).
+# The joints: a dimension the caller gives where a function names it (constants={"N": n}).
 N: int
-#: The model's ``mass_and_bias(q, qd, theta, c, M, b)``: the external (declared, never defined here).
+# The model's mass_and_bias(q, qd, theta, c, M, b): the external (declared, never defined here).
 mass_and_bias: Callable[..., None]
 
 

@@ -31,7 +31,7 @@ from ..core.equations import equation
 
 __all__ = ["MOMENT_FUNCTIONS", "reduced_terms", "moment_gram", "moment_flow"]
 
-#: Equations (rows of Φ and P), parameters, unknowns: dimensions the callers give.
+# Equations (rows of Φ and P), parameters, unknowns: dimensions the callers give.
 M: int
 P: int
 PU: int
