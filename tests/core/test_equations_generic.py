@@ -18,6 +18,7 @@ from balsi.core.equations import compiled, equation, interpreted, parse, parse_a
 from balsi.core.equations_c import c_source
 
 K: int  # a dimension the tests give
+PICK: tuple[int, ...]  # indices the tests give
 
 
 @equation(inputs={"A": ("K", "2 * K"), "x": ("2 * K",)}, y=("K",))
@@ -36,6 +37,44 @@ def gather_and_scale(x, index, y):
     for i in range(len(index)):
         k = int(index[i])
         y[i] = scale(x[k], (k + 1) // 2)  # noqa: F821 - an external
+
+
+@equation(y=("K",))
+def picked(x, y):
+    """y_i = x[PICK[i]] with PICK a tuple constant: literals in numba and C."""
+    for i in range(len(PICK)):  # noqa: F821 - given as a constant
+        y[i] = x[PICK[i]]  # noqa: F821
+
+
+def test_tuple_constants_are_literal_indices_in_python_numba_and_c(tmp_path):
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    x = np.arange(10.0) ** 2
+    dims = {"K": 3, "PICK": (7, 0, 4)}
+    f = parse(picked, constants=dims)
+    assert "(7, 0, 4)[i]" in ast.unparse(f.tree) and "range(3)" in ast.unparse(f.tree)
+    y = [0.0] * 3
+    interpreted([picked], dims)["picked"](x.tolist(), y)
+    yn = np.zeros(3)
+    compiled([picked], "tuple_test", constants=dims).picked(x, yn)
+    source = c_source(parse_all([picked], dims), "tc_")
+    assert "((const int[]){7, 0, 4})[i]" in source
+    (tmp_path / "t.c").write_text(source + "void run(const double *x, double *y) { tc_picked(x, y); }\n")
+    lib = tmp_path / "libt.so"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wpedantic", "-fPIC", "-shared",
+                    str(tmp_path / "t.c"), "-o", str(lib)], check=True, capture_output=True, text=True)
+    run = ctypes.CDLL(str(lib)).run
+    run.argtypes = [np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")] * 2
+    yc = np.zeros(3)
+    run(x, yc)
+    for out in (y, yn, yc):
+        np.testing.assert_array_equal(out, [49.0, 0.0, 16.0])
+    # an empty tuple: its loops run no times in every backend
+    empty = {"K": 1, "PICK": ()}
+    y = [5.0]
+    interpreted([picked], empty)["picked"](x.tolist(), y)
+    compiled([picked], "tuple_test_empty", constants=empty).picked(x, yn)
+    assert y == [5.0] and "range(0)" in ast.unparse(parse(picked, constants=empty).tree)
 
 
 def _external_scale_c():
@@ -105,6 +144,8 @@ def test_bad_dimensions_and_externals_are_refused():
         parse_all([matvec], {"K": 2}, ("matvec",))
     with pytest.raises(InvalidArgumentError, match="len takes one array argument"):
         parse(_len_of_a_number)
+    with pytest.raises(InvalidArgumentError, match=r"picked \(line 4\): len takes one array argument"):
+        parse(picked, constants={"K": 2, "PICK": (1, -1)})  # a negative index: no tuple constant, PICK unknown
 
 
 @equation(y=("K - 5",))

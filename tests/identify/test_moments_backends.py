@@ -43,13 +43,13 @@ def test_moment_flow_agrees_in_python_numba_and_c(name, model, unknown, tmp_path
     kernel = identifier_kernel(ident)
     derivative = resolve(kernel.derivative)
     names = model.parameter_names
-    unk = np.array([names.index(u) for u in unknown], dtype=float)
-    known = np.array([i for i in range(len(names)) if names[i] not in unknown], dtype=float)
+    unk = tuple(names.index(u) for u in unknown)
+    known = tuple(i for i in range(len(names)) if names[i] not in unknown)
     n, p, pu = model.n_dof, model.n_params, len(unknown)
     q = pu + 1
     nc = ident.moments.size
-    c = ControllerC(model, tmp_path, n_unknown=pu)
-    flow = interpreted(MOMENT_FUNCTIONS, {"M": n, "P": p, "PU": pu})["moment_flow"]
+    c = ControllerC(model, tmp_path, unknown=unk)
+    flow = interpreted(MOMENT_FUNCTIONS, {"M": n, "P": p, "PU": pu, "UNKNOWN": unk, "KNOWN": known})["moment_flow"]
     rng = np.random.default_rng(24)
     for _ in range(N_POINTS):
         x = rng.normal(0.0, 1.0, ident.nstates)
@@ -60,9 +60,9 @@ def test_moment_flow_agrees_in_python_numba_and_c(name, model, unknown, tmp_path
         derivative(0.3, x, u, kernel.params, dx)
         close(dx, python, RTOL)
         theta, J = x[nc : nc + p], x[n * q : 2 * n * q]
-        W, gram = c.flow(u[: 3 * n], theta, unk, known, J)
+        W, gram = c.flow(u[: 3 * n], theta, J)
         close(np.concatenate((W, gram)), python[:nc], RTOL)
         A = model._momentum_equation(u[:n], u[n : 2 * n], u[2 * n : 3 * n])
         W, gram = [0.0] * (2 * n * q), [0.0] * (q * (q + 1) // 2)
-        flow(A, theta.tolist(), unk.tolist(), known.tolist(), J.tolist(), W, gram)
+        flow(A, theta.tolist(), J.tolist(), W, gram)
         close(np.concatenate((W, gram)), python[:nc], RTOL)

@@ -47,26 +47,27 @@ _FLOW = """\
 #include "moment_flow.h"
 
 /* the moments' derivative for the signals s = [q, qd, tau]: W from the model's C, then the flow */
-void ext_flow(const double *s, const double *theta, const double *unknown, const double *known, const double *J,
-              double *W, double *gram) {
+void ext_flow(const double *s, const double *theta, const double *J, double *W, double *gram) {
     double A[2 * BALSI_N_DOF * (BALSI_N_THETA + 1)] = {0.0};
     balsi_momentum_equation(s, s + BALSI_N_DOF, s + 2 * BALSI_N_DOF, BALSI_CONSTANTS, A);
-    flow_moment_flow(A, theta, unknown, known, J, W, gram);
+    flow_moment_flow(A, theta, J, W, gram);
 }
 """
 
 
 class ControllerC:
     """``law(q, qd, q_des, qd_des, qdd_des, theta, alpha, beta)`` → [τ, e], the levels, and
-    ``flow(signals, theta, unknown, known, J)`` → (W, gram) for ``n_unknown`` unknowns."""
+    ``flow(signals, theta, J)`` → (W, gram) for the parameters ``unknown`` (indices; default all)."""
 
-    def __init__(self, model, tmp_path, n_unknown=None):
+    def __init__(self, model, tmp_path, unknown=None):
         if shutil.which("gcc") is None:
             pytest.skip("gcc is not installed")
         n, p = model.n_dof, model.n_params
-        self.n, self.p, self.pu = n, p, p if n_unknown is None else n_unknown
+        unknown = tuple(range(p)) if unknown is None else tuple(int(k) for k in unknown)
+        self.n, self.p, self.pu = n, p, len(unknown)
         files = {**model_sources(model), **controller_equations(n, p), "law.c": _LAW, "flow.c": _FLOW}
-        dims = {"M": n, "P": p, "PU": self.pu}
+        dims = {"M": n, "P": p, "PU": self.pu, "UNKNOWN": unknown,
+                "KNOWN": tuple(k for k in range(p) if k not in unknown)}
         files["moment_flow.h"] = c_source(parse_all(MOMENT_FUNCTIONS, dims), "flow_")
         for name, text in files.items():
             (tmp_path / name).write_text(text)
@@ -75,7 +76,7 @@ class ControllerC:
         subprocess.run(["gcc", *_FLAGS, *c_files, "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
         self.lib = ctypes.CDLL(str(lib))
         self.lib.ext_law.argtypes = [_ARRAY] * 9
-        self.lib.ext_flow.argtypes = [_ARRAY] * 7
+        self.lib.ext_flow.argtypes = [_ARRAY] * 5
         for name in ("ext_tracking", "ext_backstepping", "ext_margin"):
             getattr(self.lib, name).argtypes = [_ARRAY] * 2
             getattr(self.lib, name).restype = ctypes.c_double
@@ -92,8 +93,8 @@ class ControllerC:
     def level(self, which, e, p):
         return getattr(self.lib, f"ext_{which}")(self._f(e), self._f(p))
 
-    def flow(self, signals, theta, unknown, known, J):
+    def flow(self, signals, theta, J):
         q = self.pu + 1
         W, gram = np.zeros(2 * self.n * q), np.zeros(q * (q + 1) // 2)
-        self.lib.ext_flow(*(self._f(a) for a in (signals, theta, unknown, known, J)), W, gram)
+        self.lib.ext_flow(*(self._f(a) for a in (signals, theta, J)), W, gram)
         return W, gram

@@ -6,7 +6,8 @@ compiles and that translates line for line to C (:mod:`balsi.core.equations_c`):
 - arguments are float arrays, 1-D (``x[i]``) or 2-D (``A[i, j]``); the outputs, which the
   caller passes filled with zeros, are declared with their shapes by :func:`equation`
   (``@equation(y=(2,))``), and so are 2-D inputs (``inputs={"A": (3, 3)}``);
-- module-level int and float constants (``N = 3``) are read as literals;
+- module-level int and float constants (``N = 3``) are read as literals, and so are tuples
+  of non-negative ints given as constants (indices, read with ``T[i]``);
 - the body assigns local scalars, writes and reads array entries, calls ``math.*``,
   ``abs``, ``min``, ``max``, ``float``, ``int``, ``len`` (of a 1-D array argument) and the
   other functions of the same equations, loops ``for i in range(...)``, branches
@@ -344,8 +345,11 @@ class _Checker(ast.NodeVisitor):
             raise self.fail(e, f"{type(e).__name__} expressions are outside the subset")
 
     def subscript(self, e: ast.Subscript) -> None:
-        if not isinstance(e.value, ast.Name) or e.value.id not in self.arrays:
-            raise self.fail(e, "only the array arguments can be indexed")
+        if isinstance(e.value, ast.Tuple) and isinstance(e.ctx, ast.Load) and all(
+                isinstance(x, ast.Constant) and type(x.value) is int for x in e.value.elts):
+            pass  # a tuple of ints given as a constant (indices), read only
+        elif not isinstance(e.value, ast.Name) or e.value.id not in self.arrays:
+            raise self.fail(e, "only the array arguments (and constant tuples of ints, read) can be indexed")
         index = e.slice.elts if isinstance(e.slice, ast.Tuple) else [e.slice]
         for i in index:
             if isinstance(i, ast.Slice):
@@ -405,7 +409,7 @@ def is_int_expr(e: ast.expr, ints: set[str] | frozenset[str]) -> bool:
         return is_int_expr(e.left, ints) and is_int_expr(e.right, ints)
     if isinstance(e, ast.Call) and isinstance(e.func, ast.Name) and e.func.id in ("len", "int"):
         return True
-    return False
+    return isinstance(e, ast.Subscript) and isinstance(e.value, ast.Tuple)  # a constant tuple of ints
 
 
 def _infer_ints(ck: _Checker) -> frozenset[str]:
@@ -418,28 +422,41 @@ def _infer_ints(ck: _Checker) -> frozenset[str]:
 
 
 class _Constants(ast.NodeTransformer):
-    def __init__(self, values: dict[str, int | float], lengths: dict[str, int]) -> None:
+    def __init__(self, values: dict[str, Any], lengths: dict[str, int]) -> None:
         self.values, self.lengths = values, lengths
 
     def visit_Name(self, node: ast.Name) -> ast.expr:
         if isinstance(node.ctx, ast.Load) and node.id in self.values:
-            return ast.copy_location(ast.Constant(self.values[node.id]), node)
+            value = self.values[node.id]
+            if isinstance(value, tuple):  # an empty one still types (its loops run 0 times)
+                items: list[ast.expr] = [ast.Constant(x) for x in value or (0,)]
+                return ast.copy_location(ast.Tuple(elts=items, ctx=ast.Load()), node)
+            return ast.copy_location(ast.Constant(value), node)
         return node
 
     def visit_Call(self, node: ast.Call) -> ast.expr:
         f, args = node.func, node.args
-        if (isinstance(f, ast.Name) and f.id == "len" and len(args) == 1 and isinstance(args[0], ast.Name)
-                and args[0].id in self.lengths):
-            return ast.copy_location(ast.Constant(self.lengths[args[0].id]), node)
+        if isinstance(f, ast.Name) and f.id == "len" and len(args) == 1 and isinstance(args[0], ast.Name):
+            name = args[0].id
+            if name in self.lengths:
+                return ast.copy_location(ast.Constant(self.lengths[name]), node)
+            value = self.values.get(name)
+            if isinstance(value, tuple):
+                return ast.copy_location(ast.Constant(len(value)), node)
         return self.generic_visit(node)  # type: ignore[return-value]
 
 
 def _constant_values(tree: ast.FunctionDef, namespace: dict[str, Any],
-                     constants: Mapping[str, int | float] | None) -> dict[str, Any]:
+                     constants: Mapping[str, Any] | None) -> dict[str, Any]:
     bound = {a.arg for a in tree.args.args}
     bound |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
     merged = {**namespace, **(constants or {})}
-    return {k: v for k, v in merged.items() if k not in bound and type(v) in (int, float) and not k.startswith("__")}
+    return {k: v for k, v in merged.items() if k not in bound and not k.startswith("__") and _is_constant(v)}
+
+
+def _is_constant(v: Any) -> bool:
+    """An int, a float or a tuple of ints (indices known when the code is written out)."""
+    return type(v) in (int, float) or (type(v) is tuple and all(type(x) is int and x >= 0 for x in v))
 
 
 def _inline_constants(tree: ast.FunctionDef, values: dict[str, Any], lengths: dict[str, int]) -> ast.FunctionDef:
@@ -451,7 +468,7 @@ def _inline_constants(tree: ast.FunctionDef, values: dict[str, Any], lengths: di
 
 
 def parse(function: Callable[..., Any], known: Sequence[str] = (),
-          constants: Mapping[str, int | float] | None = None) -> ScalarFunction:
+          constants: Mapping[str, Any] | None = None) -> ScalarFunction:
     """Parse and check one function of the subset.
 
     Parameters
@@ -461,8 +478,9 @@ def parse(function: Callable[..., Any], known: Sequence[str] = (),
     known : sequence of str
         Names of the other functions of the same equations (and of the externals), which
         it may call.
-    constants : dict, optional
-        Values of the dimensions and constants it names, over the module's own.
+    constants : mapping, optional
+        Values of the dimensions and constants it names (ints, floats, tuples of ints), over
+        the module's own.
 
     Returns
     -------
@@ -518,7 +536,7 @@ def parse(function: Callable[..., Any], known: Sequence[str] = (),
     )
 
 
-def parse_all(functions: Sequence[Callable[..., Any]], constants: Mapping[str, int | float] | None = None,
+def parse_all(functions: Sequence[Callable[..., Any]], constants: Mapping[str, Any] | None = None,
               externals: Sequence[str] = ()) -> tuple[ScalarFunction, ...]:
     """Parse functions that may call each other; returned callees first.
 
@@ -600,7 +618,7 @@ def numba_source(functions: Sequence[ScalarFunction], stem: str = "equations",
     return "\n".join(out)
 
 
-def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapping[str, int | float] | None = None,
+def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapping[str, Any] | None = None,
              externals: dict[str, str] | None = None) -> Any:
     """The numba-compiled module of ``functions`` (imports numba; compiles on first call).
 
@@ -629,7 +647,7 @@ def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapp
     return sys.modules[kernel_module(numba_source(parsed, stem, externals), stem)]
 
 
-def interpreted(functions: Sequence[Callable[..., Any]], constants: Mapping[str, int | float] | None = None,
+def interpreted(functions: Sequence[Callable[..., Any]], constants: Mapping[str, Any] | None = None,
                 externals: dict[str, Callable[..., Any]] | None = None) -> dict[str, Callable[..., Any]]:
     """The functions as plain Python with the constants inlined and the externals bound.
 

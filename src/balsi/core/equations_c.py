@@ -34,6 +34,9 @@ class _Writer:
 
     # -- expressions -----------------------------------------------------------------
     def index(self, e: ast.Subscript) -> str:
+        if isinstance(e.value, ast.Tuple):  # a constant tuple of ints: a C99 compound literal
+            items = ", ".join(str(x.value) for x in e.value.elts if isinstance(x, ast.Constant))
+            return f"((const int[]){{{items}}})[{self.expr(e.slice)}]"
         assert isinstance(e.value, ast.Name)
         name = e.value.id
         parts = e.slice.elts if isinstance(e.slice, ast.Tuple) else [e.slice]

@@ -3,10 +3,10 @@
 The identifier's kernel computes what its Python ``updfcn`` and trigger guard compute:
 the moments' derivative is :func:`balsi.identify.moment_equations.moment_flow` under numba
 (the reduced terms [[Φ, P]] about their centre), the guard the trigger rule's level
-V(θ̂, e) − the held threshold. Its module is generated per shape: the sizes and the names
-of the regression's and the Lyapunov function's kernels are literals of the source; the
-values (the regression's constants, the Lyapunov weights, which parameters are unknown)
-are in the parameter vector.
+V(θ̂, e) − the held threshold. Its module is generated per shape: the sizes, which
+parameters are unknown and the names of the regression's and the Lyapunov function's
+kernels are literals of the source; the values (the regression's constants, the Lyapunov
+weights) are in the parameter vector.
 """
 
 from __future__ import annotations
@@ -103,8 +103,8 @@ def identifier_kernel(ident: Any) -> BlockKernel | None:
     i_thr = nc + p
     trig = [ident.input_labels.index(ident.signal_map.get(s, s)) for s in ident.trigger_signals]
     n_tp, n_lp = terms_p.size, lyap_p.size
-    flow = compiled(MOMENT_FUNCTIONS, f"moments_{m}x{p}", constants={"M": m, "P": p, "PU": pu}).__name__
-    i_unk = n_tp + n_lp  # the unknowns' and the known parameters' indices follow in p (as floats)
+    dims = {"M": m, "P": p, "PU": pu, "UNKNOWN": tuple(unk), "KNOWN": tuple(known)}  # literals: ~40% faster
+    flow = compiled(MOMENT_FUNCTIONS, f"moments_{m}x{p}", constants=dims).__name__
     tmod, tfn = terms_ref.split(":")
     lmod, lfn = lyap_ref.split(":")
     trig_lines = "; ".join(f"e[{j}] = u[{i}]" for j, i in enumerate(trig))
@@ -121,8 +121,7 @@ def derivative(t, x, u, p, dx):
     A = stack_matrix({2 * m}, {p + 1})  # on the stack: np.empty costs more than this arithmetic
     _terms(t, u[:{ns}], p[:{n_tp}], A)
     # [S, J] and Q of balsi.identify.moment_equations.moment_flow, written into dx
-    moment_flow(A, x[{th0}:{th0 + p}], p[{i_unk}:{i_unk + pu}], p[{i_unk + pu}:{i_unk + p}], x[{m * q}:{2 * m * q}],
-                dx[:{2 * m * q}], dx[{2 * m * q}:{nc}])
+    moment_flow(A, x[{th0}:{th0 + p}], x[{m * q}:{2 * m * q}], dx[:{2 * m * q}], dx[{2 * m * q}:{nc}])
     for i in range({nc}, {ident.nstates}):
         dx[i] = 0.0
 
@@ -143,5 +142,5 @@ def output(t, x, u, p, y):
     guards = (f"{name}:trigger",) if any(ev.name == "trigger" for ev in ident.events) else ()
     return BlockKernel(
         output=f"{name}:output", derivative=f"{name}:derivative", guards=guards,
-        params=np.concatenate([terms_p, lyap_p, np.asarray(unk + known, dtype=float)]),
+        params=np.concatenate([terms_p, lyap_p]),
     )

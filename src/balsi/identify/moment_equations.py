@@ -14,8 +14,10 @@ derivative of the moment states [S, J, Q] is
 
     S' = Ψ_alg + J,     J' = Ψ_int,     Q' = (Ψ_alg + J)ᵀ(Ψ_alg + J)  (upper triangle).
 
-Dimensions the callers give: ``M`` (equations m), ``P`` (parameters p), ``PU`` (unknowns);
-q = PU + 1 columns of the reduced terms; matrices flat, row-major, but A.
+Constants the callers give: the dimensions ``M`` (equations m), ``P`` (parameters p),
+``PU`` (unknowns) and the column indices ``UNKNOWN`` and ``KNOWN`` (tuples of ints: the
+generated code reads them as literals); q = PU + 1 columns of the reduced terms; matrices
+flat, row-major, but A.
 
 Examples
 --------
@@ -26,28 +28,30 @@ Examples
 [10.0, 14.0, 20.0]
 """
 
-# ruff: noqa: F821 - M, P and PU are declared below, not defined: the callers give them
+# ruff: noqa: F821 - M, P, PU, UNKNOWN and KNOWN are declared below, not defined: the callers give them
 from ..core.equations import equation
 
 __all__ = ["MOMENT_FUNCTIONS", "reduced_terms", "moment_gram", "moment_flow"]
 
-# Equations (rows of Φ and P), parameters, unknowns: dimensions the callers give.
+# Equations (rows of Φ and P), parameters, unknowns, and which: constants the callers give.
 M: int
 P: int
 PU: int
+UNKNOWN: tuple[int, ...]
+KNOWN: tuple[int, ...]
 
 
-@equation(inputs={"A": ("2 * M", "P + 1"), "unknown": ("PU",), "known": ("P - PU",)}, W=("2 * M * (PU + 1)",))
-def reduced_terms(A, theta, unknown, known, W):
-    """W = [A_u | A_P − A_k θ_k] (2m × q): the unknowns' columns (indices ``unknown``), and
-    the right-hand side with the known parameters (indices ``known``) moved to it."""
-    q = len(unknown) + 1
+@equation(inputs={"A": ("2 * M", "P + 1")}, W=("2 * M * (PU + 1)",))
+def reduced_terms(A, theta, W):
+    """W = [A_u | A_P − A_k θ_k] (2m × q): the unknowns' columns (indices ``UNKNOWN``), and
+    the right-hand side with the known parameters (indices ``KNOWN``) moved to it."""
+    q = len(UNKNOWN) + 1
     for r in range(2 * M):
-        for j in range(len(unknown)):
-            W[r * q + j] = A[r, int(unknown[j])]
+        for j in range(len(UNKNOWN)):
+            W[r * q + j] = A[r, UNKNOWN[j]]
         rhs = A[r, P]
-        for k in range(len(known)):
-            c = int(known[k])
+        for k in range(len(KNOWN)):
+            c = KNOWN[k]
             rhs = rhs - A[r, c] * theta[c]
         W[r * q + q - 1] = rhs
 
@@ -65,11 +69,11 @@ def moment_gram(dev, gram):
 
 
 @equation(inputs={"A": ("2 * M", "P + 1")}, W=("2 * M * (PU + 1)",), gram=("(PU + 1) * (PU + 2) // 2",))
-def moment_flow(A, theta, unknown, known, J, W, gram):
+def moment_flow(A, theta, J, W, gram):
     """The moment states' derivative: W = [[Ψ_alg + J], [Ψ_int]] (the [S, J] part, 2m × q) and
     ``gram`` = Q' (the upper triangle of (Ψ_alg + J)ᵀ(Ψ_alg + J))."""
     q = PU + 1
-    reduced_terms(A, theta, unknown, known, W)
+    reduced_terms(A, theta, W)
     for i in range(M):
         for j in range(q):
             W[i * q + j] += J[i * q + j]
