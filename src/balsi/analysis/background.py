@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 from .design import RunSpec
-from .executors import PARENT_POLL, _watch_parent
+from .executors import PARENT_POLL, watch_parent
 
 __all__ = ["BackgroundCompile"]
 
@@ -28,7 +28,7 @@ def _compile_shape(task: Any, spec: RunSpec, owner: int, conn: Any) -> None:
     """The background process: one compiled run of ``spec`` (compiling its shape); sends the run's error."""
     from ..hybrid.backends import compile_notices
 
-    _watch_parent(owner, PARENT_POLL)
+    watch_parent(owner, PARENT_POLL)
     with compile_notices(lambda text: None):  # the study said it already
         row = dataclasses.replace(task, backend="compiled")(spec)
     conn.send(str(row.get("error", "")) if row.get("status") != "ok" else "")

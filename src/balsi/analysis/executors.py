@@ -33,7 +33,7 @@ from typing import Any
 from ..core.errors import InvalidArgumentError, SizeLimitError
 
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "resolve_executor", "Terminated",
-           "PARENT_POLL", "using_executor", "check_workers", "MAX_WORKERS_PER_CORE"]
+           "PARENT_POLL", "using_executor", "check_workers", "MAX_WORKERS_PER_CORE", "watch_parent"]
 
 Outcome = tuple[int, Any, BaseException | None]
 
@@ -104,11 +104,19 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _watch_parent(owner: int, interval: float) -> None:
+def watch_parent(owner: int, interval: float) -> None:
     """Worker initializer: leave Ctrl-C to the owner of the pool, and exit when it is gone.
 
     The worker's parent is the owner (spawn, fork) or a forkserver; the worker exits when
-    it is re-parented or when the owner process no longer exists.
+    it is re-parented or when the owner process no longer exists. A helper process of a study
+    (:mod:`balsi.analysis.background`) calls it too.
+
+    Parameters
+    ----------
+    owner : int
+        The pid of the process the worker serves.
+    interval : float
+        Seconds between two checks.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = os.getppid()
@@ -255,7 +263,7 @@ class LocalExecutor(Executor):
         if self._pool is None:
             self._check_main()
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
-                                                initializer=_watch_parent, initargs=(os.getpid(), PARENT_POLL))
+                                                initializer=watch_parent, initargs=(os.getpid(), PARENT_POLL))
         return self._pool
 
     def _check_main(self) -> None:
