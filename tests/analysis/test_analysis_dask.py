@@ -40,8 +40,10 @@ def test_sweep_on_local_cluster(cluster, tmp_path):
 
 def test_cli_sweep_with_dask_equals_local_workers(cluster, tmp_path):
     """balsi sweep pendulum --vary identifier.period=… --vary controller.alpha=…: --dask and --workers 2 agree."""
+    # the backend is pinned: auto chooses by the measured cost of the first run, which may fall either
+    # side of its threshold in two sweeps, and the paths agree to the solver tolerance, not byte for byte
     args = ["sweep", "pendulum", "--n", "2", "--set", "simulation.horizon=3", "--set", "simulation.output_step=0.05",
-            "--vary", f"identifier.period={VARY['identifier.period']}",
+            "--set", "simulation.backend=python", "--vary", f"identifier.period={VARY['identifier.period']}",
             "--vary", f"controller.alpha={VARY['controller.alpha']}", "--no-figures", "--quiet", "--no-progress"]
     assert main([*args, "--out", str(tmp_path / "w"), "--workers", "2"]) == 0
     assert main([*args, "--out", str(tmp_path / "d"), "--dask", cluster.scheduler_address]) == 0
