@@ -167,3 +167,18 @@ def test_the_background_compile_compiles_the_shape_in_another_process(tmp_path, 
     assert readiness_of(FAST.build()).compiled
     row = CacheProbeTask.of(FAST, KEYS)(_specs(3)[2])   # a later run (auto) loads what it left on disk
     assert row["backend"] == "compiled" and row["hits"] >= 1 and row["misses"] == 0, row
+
+
+def test_a_background_compile_that_cannot_start_leaves_the_runs_on_the_python_path(monkeypatch, capsys,
+                                                                                   compiled_shape):
+    def cannot(*args):  # type: ignore[no-untyped-def]
+        raise OSError("no processes left")
+
+    new = Readiness(True, False, "", compiled_shape, 0.0, "test", "/cache/kernels")
+    monkeypatch.setattr(ahead, "_readiness", lambda task, spec: new)
+    monkeypatch.setattr(ahead, "MODULE_LOAD_SECONDS", 0.0)
+    monkeypatch.setattr(ahead, "BackgroundCompile", cannot)
+    rows = evaluate(ScenarioTask.of(FAST, KEYS), _specs(3), executor="serial", progress=True)
+    assert _backends(rows) == ["python"] * 3
+    assert "it could not start (OSError: no processes left), so the runs stay on the Python path" in \
+        capsys.readouterr().err

@@ -197,8 +197,12 @@ def _choose_auto(task: ScenarioTask, specs: Sequence[RunSpec], workers: int, say
                      f"compiling takes ~{expected:.0f} s ({ready.basis}); "
                      + compile_notice(ready, expected) + " in a background process, the runs go on on the "
                      "Python path meanwhile")
-        plan.compiler = BackgroundCompile(task, specs[0], ready.module)  # the shape readiness looked at
-        plan.after = task
+        try:
+            plan.compiler = BackgroundCompile(task, specs[0], ready.module)  # the shape readiness looked at
+        except Exception as exc:  # noqa: BLE001 - e.g. a main script read from stdin cannot be spawned
+            plan.note += f"; it could not start ({type(exc).__name__}: {exc}), so the runs stay on the Python path"
+        else:
+            plan.after = task
     else:
         plan.note = _stay_new(f"{expected:.0f}", left, cost, saved, workers)
     return False
