@@ -53,12 +53,12 @@ __all__ = ["plan_backend", "EXPECTED_SPEEDUP", "MODULE_LOAD_SECONDS", "WORKER_ST
 #: whether compiling pays (measured warm: 8–12× on the paper case, about 5× on the pendulum).
 EXPECTED_SPEEDUP = 5.0
 #: CPU seconds a process spends before its first run of a shape that is compiled on this machine:
-#: importing numba and the kernel modules and loading the cached module (measured 0.7–0.9 s for the
+#: importing numba and the kernel modules and loading the cached module (measured 0.8–1.2 s for the
 #: pendulum and three-link with ``benchmarks/bench_warm.py``).
 MODULE_LOAD_SECONDS = 1.0
 #: CPU seconds of starting one worker process: a fresh interpreter importing balsi, SciPy and
-#: python-control (measured 2.2–3 s with ``benchmarks/bench_warm.py``).
-WORKER_START_SECONDS = 2.5
+#: python-control (measured 2.9–3.4 s with ``benchmarks/bench_warm.py``).
+WORKER_START_SECONDS = 3.0
 
 Say = Callable[[str], None]
 
