@@ -12,11 +12,13 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
+import threading
 import time
 from typing import Any
 
 from .design import RunSpec
-from .executors import PARENT_POLL, _watch_parent
+from . import worker_guard
+from .executors import PARENT_POLL
 
 __all__ = ["BackgroundCompile"]
 
@@ -24,11 +26,11 @@ __all__ = ["BackgroundCompile"]
 _STOP_GRACE = 5.0
 
 
-def _compile_shape(task: Any, spec: RunSpec, owner: int, conn: Any) -> None:
+def _compile_shape(task: Any, spec: RunSpec, owner: int, kernel: bool, conn: Any) -> None:
     """The background process: one compiled run of ``spec`` (compiling its shape); sends the run's error."""
     from ..hybrid.backends import compile_notices
 
-    _watch_parent(owner, PARENT_POLL)
+    worker_guard.guard(owner, direct=True, interval=PARENT_POLL, kernel=kernel)
     with compile_notices(lambda text: None):  # the study said it already
         row = dataclasses.replace(task, backend="compiled")(spec)
     conn.send(str(row.get("error", "")) if row.get("status") != "ok" else "")
@@ -52,7 +54,8 @@ class BackgroundCompile:
         ctx = multiprocessing.get_context("spawn")
         self.module = module
         self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_compile_shape, args=(task, spec, os.getpid(), send), daemon=True,
+        # The kernel's parent-death signal follows the starting thread: asked for only from the main one.
+        self._proc = ctx.Process(target=_compile_shape, args=(task, spec, os.getpid(), threading.current_thread() is threading.main_thread(), send), daemon=True,
                                  name="balsi-background-compile")
         self._t0 = time.perf_counter()
         self._proc.start()
