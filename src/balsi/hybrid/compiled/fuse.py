@@ -102,13 +102,41 @@ def _copy_lines(runs: list[tuple[int, int, int]], dst: str, src: str, to_full: b
     return lines
 
 
-def _row_exprs(matrix: np.ndarray) -> list[str]:
-    """Each row of a routing matrix as a sum over V (one pass over its nonzeros)."""
-    terms: list[list[str]] = [[] for _ in range(matrix.shape[0])]
+def _copies(pairs: Sequence[tuple[int, int]], dst: str, src: str) -> list[str]:
+    """Statements ``dst[d] = src[s]`` for each pair (d, s), a loop for each run of pairs that
+    step both indices by one. numba takes about 10 ms to compile each straight-line statement
+    and about as long for a whole loop, and LLVM unrolls a loop of constant length again, so
+    the loops cost nothing at run time. The pairs' targets must not be among their sources."""
+    lines: list[str] = []
+    k = 0
+    while k < len(pairs):
+        d0, s0 = pairs[k]
+        n = 1
+        while k + n < len(pairs) and pairs[k + n] == (d0 + n, s0 + n):
+            n += 1
+        if n == 1:
+            lines.append(f"{dst}[{d0}] = {src}[{s0}]")
+        else:
+            lines.append(f"for i in range({n}):\n        {dst}[{d0} + i] = {src}[{s0} + i]")
+        k += n
+    return lines
+
+
+def _routed(matrix: np.ndarray, rows0: int, dst: str) -> list[str]:
+    """``dst[rows0 + r]`` = row r of a routing matrix applied to V, for every row: the rows that
+    pick one entry of V as it is are copies (:func:`_copies`), the others sums over V (one pass
+    over the nonzeros)."""
+    terms: list[list[tuple[int, float]]] = [[] for _ in range(matrix.shape[0])]
     rows, cols = np.nonzero(matrix)
     for r, c, w in zip(rows.tolist(), cols.tolist(), matrix[rows, cols].tolist()):
-        terms[r].append(f"V[{c}]" if w == 1.0 else f"{w!r} * V[{c}]")
-    return [" + ".join(t) if t else "0.0" for t in terms]
+        terms[r].append((c, w))
+    picks = [(rows0 + r, t[0][0]) for r, t in enumerate(terms) if len(t) == 1 and t[0][1] == 1.0]
+    sums = []
+    for r, t in enumerate(terms):
+        if not (len(t) == 1 and t[0][1] == 1.0):
+            expr = " + ".join(f"V[{c}]" if w == 1.0 else f"{w!r} * V[{c}]" for c, w in t) if t else "0.0"
+            sums.append(f"{dst}[{rows0 + r}] = {expr}")
+    return _copies(picks, dst, "V") + sums
 
 
 def _kernels(diagram: FlatDiagram, params: Mapping[str, Any]) -> list[BlockKernel]:
@@ -264,8 +292,8 @@ class _Code:
         a, _ = self.lay.u_sl[self.lay.index[id(lf)]]
         if lf.W is None:
             assert lf.idx is not None
-            return [f"ud[{a + i}] = V[{int(j)}]" for i, j in enumerate(lf.idx)]
-        return [f"ud[{a + i}] = {expr}" for i, expr in enumerate(_row_exprs(lf.W))]
+            return _copies([(a + i, int(j)) for i, j in enumerate(lf.idx)], "ud", "V")
+        return _routed(lf.W, a, "ud")
 
     def output(self, lf: Leaf, u: str) -> list[str]:
         k = self.lay.index[id(lf)]
@@ -273,7 +301,7 @@ class _Code:
         if lf.y1 == lf.y0:
             return []
         if kern.output is None:
-            return [f"V[{lf.y0 + i}] = X[{lf.x0 + i}]" for i in range(lf.y1 - lf.y0)]
+            return _copies([(lf.y0 + i, lf.x0 + i) for i in range(lf.y1 - lf.y0)], "V", "X")
         return [f"{self.alias(kern.output)}(t, {self.xs(lf)}, {u}, {self.ps(k)}, V[{lf.y0}:{lf.y1}])"]
 
     def evaluate(self) -> list[str]:
@@ -303,10 +331,7 @@ class _Code:
 
     def outputs(self) -> list[str]:
         lay = self.lay
-        out = [self.evaluate_call(), f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"]
-        for r, expr in enumerate(_row_exprs(self.diagram.out_map)):
-            out.append(f"Y[{r}] = {expr}")
-        return out
+        return [self.evaluate_call(), f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"] + _routed(self.diagram.out_map, 0, "Y")
 
     def guards(self) -> list[str]:
         grd = [self.evaluate_call()]
@@ -493,7 +518,7 @@ def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step
     Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
     X = ud[XT:XT + NX]
     Xi = ud[XI:XI + NX]
-    n = 0
+    n = np.int64(0)  # not the literal 0: numba would compile _sample a second time for it
     cap = rec_t.size
     while True:
         t = tret[0]
