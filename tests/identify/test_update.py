@@ -118,15 +118,88 @@ def test_relaxed_results_lie_in_the_parameter_set(d, set_name):
     assert theta_set.contains(res.theta, tol=1e-6)
 
 
-def test_relaxed_update_matches_its_optimality_condition():
+def _relaxed_reference(G, Z, theta_hat, E, gamma):
+    """The relaxed law from its definition (docs/method.md), by a dense solve of its normal equations.
+
+    Along each eigenvector v_k of G: trust t_k = γ (λ_k w / r_k)², w = max(|θ̂|, |Z|/‖G‖),
+    r_k = |v_k|ᵀ E|[−θ̂; 1]| (E an entrywise bound of [[G, Z], [Zᵀ, H]]) plus its round-off;
+    minimiser of |ϑ − θ̂|² + Σ t_k (v_kᵀϑ − v_kᵀZ/λ_k)²: (I + V T Vᵀ) ϑ = θ̂ + V T Λ⁻¹ VᵀZ.
+    """
+    lam, V = np.linalg.eigh(G)
+    p = Z.size
+    w = max(np.linalg.norm(theta_hat), np.linalg.norm(Z) / np.linalg.svd(G, compute_uv=False)[0])
+    u = np.finfo(float).eps / 2.0
+    rnd = p * u * (np.abs(Z) + np.abs(G) @ np.abs(theta_hat))
+    r = np.abs(V).T @ (E[:p] @ np.abs(np.append(-theta_hat, 1.0)) + rnd)
+    t = np.minimum(gamma * (lam * w / r) ** 2, 1e6)
+    A = np.eye(p) + V @ np.diag(t) @ V.T
+    return np.linalg.solve(A, theta_hat + V @ (t * (V.T @ Z) / lam)), t
+
+
+@pytest.mark.parametrize("theta_set", [WholeSpace(), Box([-50.0] * 4, [50.0] * 4)], ids=["closed-form", "cvxpy"])
+def test_relaxed_update_matches_its_definition(theta_set):
     rng = np.random.default_rng(1)
     A = rng.normal(size=(6, 4))
-    G, Z, th0, gamma = A.T @ A, rng.normal(size=4), rng.normal(size=4), 2.5
-    res = UpdateSolver(RelaxedUpdate(gamma), WholeSpace(), 4, range(4)).solve(G, Z, th0)
-    # γ is relative to ‖G‖₂ (from an SVD here): g = γ/‖G‖²,
-    # ∇(|ϑ − θ̂|² + g|Z − Gϑ|²) = 0  ⇔  (I + gG²) ϑ = θ̂ + g G Z
-    g = gamma / np.linalg.svd(G, compute_uv=False)[0] ** 2
-    np.testing.assert_allclose((np.eye(4) + g * G @ G) @ res.theta, th0 + g * G @ Z, atol=1e-10)
+    G, th0 = A.T @ A, rng.normal(size=4)
+    Z = G @ (th0 + rng.normal(size=4))
+    E = np.full((5, 5), 0.2)  # a resolution that leaves the weak directions only partly trusted
+    expected, t = _relaxed_reference(G, Z, th0, E, 2.5)
+    assert t.min() < 1.0 < t.max()  # both regimes are exercised
+    res = UpdateSolver(RelaxedUpdate(2.5), theta_set, 4, range(4)).solve(G, Z, th0, E)
+    np.testing.assert_allclose(res.theta, expected, atol=1e-6)
+    assert res.changed and res.deferred == int(np.count_nonzero(t < 1.0))
+
+
+@pytest.mark.parametrize("theta_set", [WholeSpace(), Box([-5.0, -5.0], [5.0, 0.0])], ids=["closed-form", "box"])
+def test_relaxed_update_is_free_of_the_units_of_the_data_and_of_theta(theta_set):
+    G, Z, _, _ = _ill_conditioned()
+    start = np.array([-0.5, -0.2])
+    E = np.full((3, 3), 1e-6)
+    law = RelaxedUpdate()
+    base = UpdateSolver(law, theta_set, 2, [0, 1]).solve(G, Z, start, E)
+    assert base.changed
+    for k in (1e-4, 1e5):  # other units of the data (or a window k times as long, noise scaled alike)
+        scaled = UpdateSolver(law, theta_set, 2, [0, 1]).solve(k * G, k * Z, start, k * E)
+        np.testing.assert_allclose(scaled.theta, base.theta, rtol=1e-6, atol=1e-8)
+    # θ in units c times smaller: θ → cθ, G → G/c², Z → Z/c, the error of [[G, Z], [Zᵀ, H]] alike.
+    c = 10.0
+    units = np.array([[c ** -2, c ** -2, 1 / c], [c ** -2, c ** -2, 1 / c], [1 / c, 1 / c, 1.0]])
+    box = theta_set if theta_set.is_whole_space else Box([-5.0 * c, -5.0 * c], [5.0 * c, 0.0])
+    scaled = UpdateSolver(law, box, 2, [0, 1]).solve(G / c ** 2, Z / c, c * start, units * E)
+    np.testing.assert_allclose(scaled.theta, c * base.theta, rtol=1e-6, atol=1e-7)
+
+
+def test_relaxed_trust_grows_with_the_information_in_the_batch():
+    # The same θ̂, θ and data error; a batch with 4, 16, 64 times the information along each
+    # direction (G and Z scaled, the error not) is fitted ever closer: the fraction of the misfit
+    # removed along v_k is t_k/(1 + t_k), t_k ∝ λ_k².
+    a = 0.3
+    V = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    G, theta = V @ np.diag([1.0, 1e-2]) @ V.T, np.array([1.5, -0.7])
+    start = theta + 0.3 * V[:, 0] + 0.3 * V[:, 1]
+    E = np.full((3, 3), 1e-2)
+    left = []
+    for c in (1.0, 4.0, 16.0, 64.0):
+        res = UpdateSolver(RelaxedUpdate(), WholeSpace(), 2, [0, 1]).solve(c * G, c * G @ theta, start, E)
+        left.append(np.abs(V.T @ (res.theta - theta)))
+    left = np.array(left)
+    assert np.all(np.diff(left, axis=0) < 0.0)  # both directions, every step
+    assert left[-1, 1] < 0.05 * left[0, 1]
+
+
+def test_the_relaxed_law_on_exact_data_fits_all_but_1e_minus_6():
+    # Round-off as the only error: every direction has the largest trust MAX_TRUST, so the law
+    # leaves 1/(1 + 1e6) of the misfit (over a box with Clarabel and in closed form).
+    from balsi.identify.update import MAX_TRUST
+
+    assert MAX_TRUST == 1e6
+    a = 0.3
+    V = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    G = V @ np.diag([1.0, 1e-2]) @ V.T
+    theta = np.array([1.5, -0.7])
+    for theta_set in (WholeSpace(), Box([-5.0, -5.0], [5.0, 5.0])):
+        res = UpdateSolver(RelaxedUpdate(), theta_set, 2, [0, 1]).solve(G, G @ theta, np.zeros(2))
+        np.testing.assert_allclose(res.theta, theta / (1.0 + 1e-6), atol=1e-7)
 
 
 def test_constrained_exact_update_projects_onto_the_feasible_affine_set():
@@ -256,9 +329,17 @@ def test_a_direction_below_the_data_error_is_deferred_not_fitted():
     start = theta + 0.5 * V[:, 0] + 0.5 * V[:, 1]
     res = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1]).solve(G, Z + 1e-7, start, error)
     assert res.rank == 1 and res.deferred == 1 and res.changed
-    # θ̂ moved only along the strong direction, to within its resolution of the exact answer.
+    # Along the weak direction θ̂ is not fitted but pulled by the relaxed law's trust in it,
+    # t = γ (λ w / r)² with γ = 1 (docs/method.md): here about a fifth of the way.
+    Zs = Z + 1e-7
+    w = max(np.linalg.norm(start), np.linalg.norm(Zs) / np.linalg.svd(G, compute_uv=False)[0])
+    roundoff = 2 * np.finfo(float).eps / 2 * (np.abs(Zs) + np.abs(G) @ np.abs(start))
+    r = np.abs(V[:, 1]) @ (error[:2] @ np.abs(np.append(-start, 1.0)) + roundoff)
+    t = (1e-6 * w / r) ** 2
+    fitted = (V[:, 1] @ (Zs - G @ start)) / 1e-6  # the exact law's step along the weak direction
     step = res.theta - start
-    assert abs(step @ V[:, 1]) < 1e-12
+    assert 0.1 < t / (1 + t) < 0.3
+    assert step @ V[:, 1] == pytest.approx(t / (1 + t) * fitted, rel=1e-6)
     assert abs((res.theta - theta) @ V[:, 0]) <= res.sensitivity
 
 
@@ -288,30 +369,6 @@ def test_without_an_error_only_round_off_is_resolved_away():
     assert res.changed and res.rank == 2
 
 
-@pytest.mark.parametrize("theta_set", [WholeSpace(), Box([-5.0, -5.0], [5.0, 0.0])], ids=["closed-form", "box"])
-def test_relaxed_gamma_is_scale_free(theta_set):
-    G, Z, _, _ = _ill_conditioned()
-    start = np.array([0.0, 0.0])
-    law = RelaxedUpdate(gamma=1e3)
-    base = UpdateSolver(law, theta_set, 2, [0, 1]).solve(G, Z, start)
-    for c in (1e-4, 1e5):
-        scaled = UpdateSolver(law, theta_set, 2, [0, 1]).solve(c * G, c * Z, start)
-        np.testing.assert_allclose(scaled.theta, base.theta, rtol=1e-6, atol=1e-8)
-    assert base.changed
-
-
-def test_the_default_relative_gamma_fits_directions_down_to_1e_minus_4_of_the_norm():
-    # g λ² = γ (λ/‖G‖)²: with the default γ = 1e8 a direction with λ = 1e-2 ‖G‖ is fitted to
-    # 1e-4 relative (gain 1/(1 + 1/(g λ²))), checked over a box with Clarabel and in closed form.
-    a = 0.3
-    V = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-    G = V @ np.diag([1.0, 1e-2]) @ V.T
-    theta = np.array([1.5, -0.7])
-    for theta_set in (WholeSpace(), Box([-5.0, -5.0], [5.0, 5.0])):
-        res = UpdateSolver(RelaxedUpdate(), theta_set, 2, [0, 1]).solve(G, G @ theta, np.zeros(2))
-        np.testing.assert_allclose(res.theta, theta, atol=1e-4 * np.linalg.norm(theta))
-
-
 @pytest.mark.parametrize("kwargs, match", [
     (dict(fallback="maybe"), "fallback: expected one of"),
     (dict(data_tol=-1.0), "data_tol: expected a number in"),
@@ -331,17 +388,17 @@ def test_bad_error_bounds_are_refused():
 
 def test_a_contradiction_within_the_decision_margin_is_not_a_change():
     # The misfit (in units of its resolution) grows linearly with an offset along the weak
-    # direction: at 5 resolutions θ̂ is kept, at 20 it moves (the margin is 10).
+    # direction: at 1.5 resolutions θ̂ is kept, at 4 it moves (the margin is 2).
     from balsi.identify.update import DECISION_MARGIN
 
     G, Z, theta, V = _ill_conditioned()
     error = np.full((3, 3), 1e-10)
     solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
     unit = solver.solve(G, Z, theta + 1e-4 * V[:, 1], error).misfit / 1e-4  # misfit per unit offset
-    assert DECISION_MARGIN == 10.0
-    inside = solver.solve(G, Z, theta + 5.0 / unit * V[:, 1], error)
-    outside = solver.solve(G, Z, theta + 20.0 / unit * V[:, 1], error)
+    assert DECISION_MARGIN == 2.0
+    inside = solver.solve(G, Z, theta + 1.5 / unit * V[:, 1], error)
+    outside = solver.solve(G, Z, theta + 4.0 / unit * V[:, 1], error)
     # (the resolution itself depends a little on θ̂, hence the 1 % tolerance)
-    assert inside.misfit == pytest.approx(5.0, rel=1e-2) and not inside.changed
-    assert outside.misfit == pytest.approx(20.0, rel=1e-2) and outside.changed
+    assert inside.misfit == pytest.approx(1.5, rel=1e-2) and not inside.changed
+    assert outside.misfit == pytest.approx(4.0, rel=1e-2) and outside.changed
     np.testing.assert_allclose(outside.theta, theta, atol=1e-9)

@@ -29,6 +29,7 @@ from balsi.identify import (
     MomentumRegression,
     PhysicallyConsistentSet,
     RelaxedUpdate,
+    Resolution,
 )
 from balsi.models import robots
 
@@ -173,21 +174,24 @@ def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
 
     true, theta0, _, Theta = setup
     plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz
-    # γ is relative to ‖G‖ (scale-free), at its default. The data's weight no longer grows with the
-    # batch as an absolute γ's did (as ‖G‖², i.e. L⁴): measured, γ = 1e3 absolute gives a band of
-    # 0.003 rad and |β̂ − β| = 0.03, the relative default 0.041 rad and 0.5, because the first
-    # triggers (15-40 ms windows of noisy data) are fitted as firmly as the 5 s periods. Neither the
-    # decision margin nor the deferral acts here (this identifier knows only round-off: 0 deferred,
-    # every update counts). No relative γ (1e4-1e16), information-weighted prior or noise-aware
-    # weight measured did better than 0.01 (docs/method.md, "What a relative γ trusts").
-    sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate())
+    # The relaxed law trusts each direction of a batch by its signal-to-noise ratio, so the
+    # identifier is told the noise, as a scenario's [noise] table does (docs/method.md, "The
+    # relaxed law's trust"). Measured over noise seeds 1, 2, 3: band 0.022, 0.007, 0.011 rad and
+    # |β̂ − β| 0.037, 0.096, 0.11; the relative γ of before gave 0.041 rad and 0.53 on seed 1, an
+    # absolute γ = 1e3 0.0046, 0.0032, 0.0060 rad and 0.11, 0.07, 0.12. What is left of the band on
+    # seed 1 is steady: later periods contradict θ̂ by less than twice their resolution.
+    sig = true.signals
+    noise = {s: 1e-4 for s in sig["q"] + sig["e_q"]} | {s: 1e-3 for s in sig["qd"] + sig["e_qd"]}
+    resolution = Resolution(rtol=1e-9, atol=1e-11, noise=noise, noise_time=1.0 / (2.0 * 2.0))
+    sys, est, x0 = closed_loop(true, theta0, plant=plant, parameter_set=Theta, update=RelaxedUpdate(),
+                               resolution=resolution)
     res = run(sys, x0)
     late = res.t >= HORIZON - 5.0
     band = max(np.abs(res.output(n)[late]).max() for n in true.signals["e_q"])
     theta_err = np.linalg.norm(res.events[-1].info["theta_after"] - true.base_parameters())
     print(f"noisy run: |e_q| band over the last 5 s = {band:.3g} rad, |β̂ − β| = {theta_err:.3g}, "
           f"{len(res.events)} updates")
-    assert band < 5e-2
+    assert band < 3e-2 and theta_err < 0.1
     for ev in res.events.filter(block=est.name):
         assert Theta.contains(ev.info["theta_after"], tol=1e-7)
 

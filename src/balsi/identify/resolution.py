@@ -192,16 +192,36 @@ class MomentError:
         self.noise, self.cross, self.bias = noise, cross, bias
         self.matrix = integration if noise is None else integration + self._noise_terms(np.eye(big.shape[0]))
 
+    def _rms(self, w: np.ndarray) -> np.ndarray:
+        """RMS over signals and rows of the noise's shift of Ψw, for each column of w."""
+        assert self.noise is not None
+        a = self.noise @ w
+        return np.sqrt((a * a).sum(axis=(0, 1)))
+
+    def _dev(self, w: np.ndarray) -> np.ndarray:
+        """The standard deviation of Ψw over the window, √(wᵀBw / 2L²), for each column of w."""
+        L2 = self.length * self.length
+        return np.sqrt(np.maximum(np.einsum("ir,ij,jr->r", w, self.big, w), 0.0) / (2.0 * L2))
+
     def _noise_terms(self, w: np.ndarray) -> np.ndarray:
         """2L²(dev ⊗ c_w + c ⊗ dev_w + b ⊗ b_w) for the columns of w (q × r): Ψ's columns against Ψw."""
-        assert self.noise is not None
         L2 = self.length * self.length
-        rms = lambda a: np.sqrt((a * a).sum(axis=(0, 1)))  # noqa: E731  (over signals and rows)
-        n_cols, n_w = rms(self.noise), rms(self.noise @ w)
+        n_cols, n_w = self._rms(np.eye(self.big.shape[0])), self._rms(w)
         dev = np.sqrt(np.maximum(np.diag(self.big), 0.0) / (2.0 * L2))
-        dev_w = np.sqrt(np.maximum(np.einsum("ir,ij,jr->r", w, self.big, w), 0.0) / (2.0 * L2))
-        cross = np.outer(dev, n_w) + np.outer(n_cols, dev_w)
+        cross = np.outer(dev, n_w) + np.outer(n_cols, self._dev(w))
         return 2.0 * L2 * (self.cross * cross + self.bias * np.outer(n_cols, n_w))
+
+    def _noise_pairs(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The noise's bound on |δ(u_kᵀ B w)| for each column u_k of u (q × r) and one w (q).
+
+        Cauchy–Schwarz on the combinations themselves: |Cov(Ψu, n w)| ≤ dev(Ψu) rms(n w). Where
+        Ψu nearly vanishes (a weak direction of G, or the residual at the true ϑ) this is far
+        below the entrywise sum Σ_ij |u_i| |w_j| of the bounds of B's entries.
+        """
+        L2 = self.length * self.length
+        w = w[:, None]
+        n_u, n_w, dev_u, dev_w = self._rms(u), self._rms(w)[0], self._dev(u), self._dev(w)[0]
+        return 2.0 * L2 * (self.cross * (dev_u * n_w + n_u * dev_w) + self.bias * n_u * n_w)
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
         """Bound on |δ(Z − G ϑ)| entrywise, for the unknowns ϑ (length q − 1)."""
@@ -211,3 +231,24 @@ class MomentError:
         if self.noise is not None:
             out = out + self._noise_terms(w[:, None])[:p, 0]
         return out
+
+    def residual_along(self, vec: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Bound on |v_kᵀ δ(Z − G ϑ)| for each column v_k of ``vec`` (p × r).
+
+        The integration part is entrywise (|v_k|ᵀ E |w|: a worst case over which states the
+        solver errs in); the noise part is taken along v_k (:meth:`_noise_pairs`).
+        """
+        p = self.big.shape[0] - 1
+        w = np.append(-np.asarray(theta, dtype=float), 1.0)
+        out = np.abs(vec).T @ (self.integration[:p] @ np.abs(w))
+        if self.noise is not None:
+            out = out + self._noise_pairs(np.vstack([vec, np.zeros((1, vec.shape[1]))]), w)
+        return out
+
+    def eigen_noise(self, vec: np.ndarray) -> np.ndarray:
+        """Bound on the noise's part of |δG v_k| for each column v_k of ``vec`` (p × r), 0 without noise."""
+        if self.noise is None:
+            return np.zeros(vec.shape[1])
+        p = self.big.shape[0] - 1
+        terms = self._noise_terms(np.vstack([vec, np.zeros((1, vec.shape[1]))]))[:p]
+        return np.sqrt((terms * terms).sum(axis=0))

@@ -31,7 +31,8 @@ from .parameter_sets import ParameterSet
 from .resolution import UNIT_ROUNDOFF, MomentError
 
 __all__ = [
-    "ExactUpdate", "RelaxedUpdate", "UpdateResult", "UpdateSolver", "numerical_rank", "FALLBACKS", "DECISION_MARGIN",
+    "ExactUpdate", "RelaxedUpdate", "UpdateResult", "UpdateSolver", "numerical_rank", "relaxed_trust", "FALLBACKS",
+    "DECISION_MARGIN", "MAX_TRUST",
 ]
 
 _CLARABEL_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
@@ -95,7 +96,7 @@ class RelaxedUpdate:
     10.0
     """
 
-    gamma: float = 1e8
+    gamma: float = 1.0
     rank_tol: float = 1e-10
 
     def __post_init__(self) -> None:
@@ -104,10 +105,15 @@ class RelaxedUpdate:
 
 
 UpdateLaw = ExactUpdate | RelaxedUpdate
-#: An update counts only when the data contradict θ̂ by this many times their resolution: the
-#: resolution is an estimate good to a factor of a few, and a contradiction within that
-#: factor (e.g. what two backends' integration errors tell apart) is not a measurable change.
-DECISION_MARGIN = 10.0
+#: An update counts only when the data contradict θ̂ by this many times their resolution. The
+#: resolution is an upper estimate (measured on noisy ur5 batches, the real error along a
+#: direction is 0.01–0.3 of it; the integration part is a worst case far above the real error),
+#: so a contradiction within twice it is not a measurable change; a larger margin held back
+#: refinements that the data supported (docs/method.md, "The numerical floor").
+DECISION_MARGIN = 2.0
+#: The largest trust the relaxed law gives a direction (it then fits all but 1e-6 of the misfit):
+#: beyond it the two terms of its objective are too far apart for the conic solver.
+MAX_TRUST = 1e6
 #: What the exact update does when it has no solution in Θ (see :class:`ExactUpdate`).
 FALLBACKS = ("relaxed", "error")
 
@@ -211,8 +217,7 @@ def numerical_rank(G: np.ndarray, rank_tol: float) -> tuple[int, np.ndarray, np.
 class _Problem:
     """One law's cvxpy problem over Θ, built once (DPP) and re-solved with new data."""
 
-    def __init__(self, exact: bool, parameter_set: ParameterSet, n_params: int, unknown: np.ndarray,
-                 gamma: float = 0.0) -> None:
+    def __init__(self, exact: bool, parameter_set: ParameterSet, n_params: int, unknown: np.ndarray) -> None:
         p, pu = n_params, unknown.size
         select = np.zeros((p, pu))
         select[unknown, np.arange(pu)] = 1.0
@@ -220,25 +225,28 @@ class _Problem:
         self.theta_hat = cp.Parameter(pu)
         self.fixed = cp.Parameter(p)
         cons = parameter_set.constraints(select @ self.var + self.fixed)
-        self.mat = cp.Parameter((pu, pu))
-        self.vec = cp.Parameter(pu)
-        # The relaxed law's two terms weigh 1 and up to γ; the solver sees them scaled by
-        # 1/(1 + γ) (the same minimiser), which keeps a large γ within its tolerances.
-        self.scale = math.sqrt(1.0 + gamma)
-        objective = cp.sum_squares((self.var - self.theta_hat) / self.scale)
+        self.mat = cp.Parameter((pu, pu)) if exact else None
+        self.vec = cp.Parameter(pu) if exact else None
+        # Unscaled: at the optimum the objective is O(|θ̂⁺ − θ̂|²) whatever the trust, so the
+        # solver's gap tolerance bounds the position's error (scaling it by 1/trust did not).
+        # The relaxed law's trust-weighted misfit; for the exact law that of its deferred directions.
+        self.soft_mat = cp.Parameter((pu, pu))
+        self.soft_vec = cp.Parameter(pu)
+        objective = cp.sum_squares(self.var - self.theta_hat) + cp.sum_squares(self.soft_mat @ self.var - self.soft_vec)
         if exact:
             cons = cons + [self.mat @ self.var == self.vec]
-        else:
-            objective = objective + cp.sum_squares(self.mat @ self.var - self.vec)
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         self.parameter_set, self.unknown = parameter_set, unknown
 
-    def solve(self, mat: np.ndarray, vec: np.ndarray, theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray | None:
+    def solve(self, mat: np.ndarray | None, vec: np.ndarray | None, soft_mat: np.ndarray, soft_vec: np.ndarray,
+              theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray | None:
         """The minimiser for the unknowns, or None when the problem is infeasible."""
         fixed = theta_full.copy()
         fixed[self.unknown] = 0.0
         self.fixed.value, self.theta_hat.value = fixed, theta_u
-        self.mat.value, self.vec.value = mat, vec
+        if self.mat is not None and self.vec is not None:
+            self.mat.value, self.vec.value = mat, vec
+        self.soft_mat.value, self.soft_vec.value = soft_mat, soft_vec
         try:
             with warnings.catch_warnings():
                 # An "inaccurate" solution is checked against Θ below instead of warned about.
@@ -278,21 +286,20 @@ class _Errors:
         norm_g = max(lam[0], -lam[-1]) if lam.size and np.array_equal(G, G.T) else float(np.linalg.norm(G, 2))
         E_G = pu * UNIT_ROUNDOFF * np.abs(G)
         if error is not None:
-            E_G = E_G + error.matrix[:pu, :pu]
+            E_G = E_G + error.integration[:pu, :pu]
         return cls(float(norm_g), G, Z, E_G, error)
 
     def eigen(self, vec: np.ndarray) -> np.ndarray:
-        """|δG v_k| ≤ |E_G |v_k|| + round-off of the eigensolver, for each column v_k."""
+        """|δG v_k| ≤ |E_G |v_k|| + the noise's part along v_k + round-off of the eigensolver."""
         a = self.E_G @ np.abs(vec)
-        return np.sqrt((a * a).sum(axis=0)) + vec.shape[0] * UNIT_ROUNDOFF * self.norm_g
+        out = np.sqrt((a * a).sum(axis=0)) + vec.shape[0] * UNIT_ROUNDOFF * self.norm_g
+        return out if self.source is None else out + self.source.eigen_noise(vec)
 
     def along(self, vec: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """|v_kᵀ δ(Z − G θ)| ≤ |v_k|ᵀ |δ(Z − G θ)|, for each column v_k."""
+        """|v_kᵀ δ(Z − G θ)|: round-off and integration entrywise, noise along v_k, for each column v_k."""
         pu = self.Z.size
-        bound = pu * UNIT_ROUNDOFF * (np.abs(self.Z) + np.abs(self.G) @ np.abs(theta))
-        if self.source is not None:
-            bound = bound + self.source.residual(theta)
-        return np.abs(vec).T @ bound
+        bound = np.abs(vec).T @ (pu * UNIT_ROUNDOFF * (np.abs(self.Z) + np.abs(self.G) @ np.abs(theta)))
+        return bound if self.source is None else bound + self.source.residual_along(vec, theta)
 
 
 def _moment_error(error: Any, pu: int) -> MomentError | None:
@@ -304,21 +311,41 @@ def _moment_error(error: Any, pu: int) -> MomentError | None:
     return MomentError(E, np.zeros_like(E), 0.0, None, 0.0, 0.0)
 
 
-def _relaxed_gain(gamma: float, norm_g: float, lam: np.ndarray) -> np.ndarray:
-    """The relaxed law's gain g λ / (1 + g λ²) per direction, g = γ / ‖G‖² (scale-free)."""
-    g = gamma / (norm_g * norm_g)
-    return g * lam / (1.0 + g * lam * lam)
+def relaxed_trust(lam: np.ndarray, resolution: np.ndarray, width: float, gamma: float) -> np.ndarray:
+    """The relaxed law's trust t_k = γ (λ_k w / r_k)², at most :data:`MAX_TRUST`, per direction.
+
+    Along an eigenvector v_k of G the batch measures v_kᵀθ as v_kᵀZ / λ_k, to within
+    r_k / λ_k (r_k the resolution of v_kᵀ(Z − G θ̂)); θ̂ is taken to be known to within
+    w / √γ (w the size of θ, :func:`_prior_width`). The law moves θ̂ along v_k by the
+    fraction t_k / (1 + t_k) of the misfit, the minimum-variance weighting of the two
+    (docs/method.md, "The relaxed law's trust"): the trust grows with the information in
+    the batch (λ_k against its error), and it is free of θ's and G's units.
+
+    Examples
+    --------
+    >>> relaxed_trust(np.array([4.0, 1e-3]), np.array([1e-2, 1e-2]), 1.0, 1.0).tolist()
+    [160000.0, 0.01]
+    """
+    lam, res = np.asarray(lam, dtype=float), np.asarray(resolution, dtype=float)
+    snr = np.divide(lam * width, res, out=np.full(lam.shape, math.inf), where=res > 0.0)
+    return np.minimum(gamma * snr * snr, MAX_TRUST)
+
+
+def _prior_width(theta_u: np.ndarray, Z: np.ndarray, norm_g: float) -> float:
+    """The size of θ the trust compares with: |θ̂|, or |Z| / ‖G‖ (≤ |θ| of the data) if larger."""
+    return max(float(np.linalg.norm(theta_u)), float(np.linalg.norm(Z)) / norm_g if norm_g > 0.0 else 0.0)
 
 
 def _sensitivity(errors: _Errors, vr: np.ndarray, lr: np.ndarray, er: np.ndarray, Z: np.ndarray,
                  theta_u: np.ndarray, gain: np.ndarray, exact: bool) -> float:
     """First order: the law moves θ̂ by gain_k · v_kᵀ(Z − G θ̂) along v_k, so an error δ(Z − G θ̂)
     moves its answer by gain_k |v_kᵀ δ(Z − G θ̂)|, with λ_k itself off by ≤ e_k; the exact law's
-    answer also fits v_kᵀ(Z − G θ) = 0, so what θ̂ leaves of it counts too."""
+    answer also fits v_kᵀ(Z − G θ) = 0, so what θ̂ leaves of it counts too. A relaxed direction
+    with λ_k ≤ 2 e_k (which the exact law defers) is counted as λ_k/2: its trust is small."""
     b_k = errors.along(vr, theta_u)
     if exact:
         b_k = b_k + np.abs(vr.T @ Z - lr * (vr.T @ theta_u))  # the residual in G's eigenbasis
-    b_k = b_k * gain * lr / (lr - er)
+    b_k = b_k * gain * lr / np.maximum(lr - er, 0.5 * lr)
     return float(np.sqrt(b_k.dot(b_k)))
 
 
@@ -378,34 +405,39 @@ class UpdateSolver:
 
     def _problem(self, exact: bool) -> _Problem:
         if exact not in self._problems:  # the relaxed fallback's problem is built when first needed
-            gamma = 0.0 if exact else (self.law.gamma if isinstance(self.law, RelaxedUpdate) else RelaxedUpdate.gamma)
-            self._problems[exact] = _Problem(exact, self.parameter_set, self.n_params, self.unknown, gamma)
+            self._problems[exact] = _Problem(exact, self.parameter_set, self.n_params, self.unknown)
         return self._problems[exact]
 
     # -- the two laws on the resolved directions ----------------------------------------
 
-    def _exact(self, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray, misfit: np.ndarray,
-               theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray | None:
+    @staticmethod
+    def _soft(trust: np.ndarray, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
+              pu: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows √t_k (v_kᵀϑ − v_kᵀZ/λ_k): each direction's misfit in θ's units, weighted by its trust."""
+        root = np.sqrt(trust)
+        mat, rhs = np.zeros((pu, pu)), np.zeros(pu)
+        mat[:lr.size] = root[:, None] * vr.T
+        rhs[:lr.size] = root * (vr.T @ Z) / lr
+        return mat, rhs
+
+    def _exact(self, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray, misfit: np.ndarray, theta_u: np.ndarray,
+               theta_full: np.ndarray, soft: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray | None:
+        """The exact law on the resolved directions, and the relaxed one on the deferred ``soft``
+        = (trust, v, λ)."""
+        trust, vd, ld = soft
         if self.closed_form:
-            return theta_u + vr @ ((vr.T @ misfit) / lr)
+            return theta_u + vr @ ((vr.T @ misfit) / lr) + vd @ (trust / (1.0 + trust) * (vd.T @ misfit) / ld)
         pu, rank = theta_u.size, lr.size
         mat, rhs = np.zeros((pu, pu)), np.zeros(pu)
         mat[:rank] = vr.T
         rhs[:rank] = (vr.T @ Z) / lr
-        return self._problem(True).solve(mat, rhs, theta_u, theta_full)
+        return self._problem(True).solve(mat, rhs, *self._soft(trust, vd, ld, Z, pu), theta_u, theta_full)
 
-    def _relaxed(self, gamma: float, norm_g: float, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
+    def _relaxed(self, trust: np.ndarray, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
                  misfit: np.ndarray, theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray:
-        g = gamma / (norm_g * norm_g)  # scale-free: γ relative to ‖G‖²
         if self.closed_form:
-            return theta_u + vr @ (_relaxed_gain(gamma, norm_g, lr) * (vr.T @ misfit))
-        problem = self._problem(False)
-        pu, rank = theta_u.size, lr.size
-        root = math.sqrt(g) / problem.scale
-        mat, rhs = np.zeros((pu, pu)), np.zeros(pu)
-        mat[:rank] = root * (lr[:, None] * vr.T)
-        rhs[:rank] = root * (vr.T @ Z)
-        value = problem.solve(mat, rhs, theta_u, theta_full)
+            return theta_u + vr @ (trust / (1.0 + trust) * (vr.T @ misfit) / lr)
+        value = self._problem(False).solve(None, None, *self._soft(trust, vr, lr, Z, theta_u.size), theta_u, theta_full)
         if value is None:
             raise InfeasibleUpdateError("the relaxed update found the parameter set empty")
         return value
@@ -449,10 +481,11 @@ class UpdateSolver:
         errors = _Errors.of(G, lam, Z, err)
         # A direction is resolved when its eigenvalue exceeds twice what the error can move it by.
         e_k = errors.eigen(vec[:, :n_rank])
-        used = np.flatnonzero(lam[:n_rank] > 2.0 * e_k)
-        deferred = n_rank - used.size
+        resolved = np.flatnonzero(lam[:n_rank] > 2.0 * e_k)
+        # The exact law defers the others; the relaxed one weighs every direction by its trust.
+        used = resolved if isinstance(law, ExactUpdate) else np.arange(n_rank)
         if used.size == 0:
-            return UpdateResult(theta_full.copy(), 0, False, deferred=deferred)
+            return UpdateResult(theta_full.copy(), 0, False, deferred=n_rank)
         vr, lr, er = vec[:, used], lam[used], e_k[used]
         misfit = Z - G @ theta_u
         seen, floor = np.abs(vr.T @ misfit), errors.along(vr, theta_u)
@@ -462,32 +495,48 @@ class UpdateSolver:
         if isinstance(law, ExactUpdate) and law.data_tol > 0.0:
             keep = keep or math.sqrt(misfit.dot(misfit)) <= law.data_tol * (
                 errors.norm_g * math.sqrt(theta_u.dot(theta_u)) + math.sqrt(Z.dot(Z)))
-        fallback = None
-        if keep:
+        width = _prior_width(theta_u, Z, errors.norm_g)
+        fallback, gain = None, 1.0 / lr
+        deferred = n_rank - resolved.size
+        if isinstance(law, RelaxedUpdate):
+            trust = relaxed_trust(lr, floor, width, law.gamma)
+            gain, deferred = trust / (1.0 + trust) / lr, int(np.count_nonzero(trust < 1.0))
+            new_u = theta_u if keep else self._relaxed(trust, vr, lr, Z, misfit, theta_u, theta_full)
+        elif keep:
             new_u = theta_u
-        elif isinstance(law, ExactUpdate):
-            solved = self._exact(vr, lr, Z, misfit, theta_u, theta_full)
-            if solved is None:
-                if law.fallback == "error":
-                    raise InfeasibleUpdateError(
-                        "the exact update has no solution in the parameter set (G θ = Z and θ ∈ Θ are "
-                        "inconsistent: noisy data, or a Θ that excludes the true θ); set the scenario key "
-                        'identifier.update = "relaxed" (RelaxedUpdate in Python), or identifier.fallback = "relaxed"'
-                    )
-                fallback = "relaxed"
-                solved = self._relaxed(RelaxedUpdate.gamma, errors.norm_g, vr, lr, Z, misfit, theta_u, theta_full)
-            new_u = solved
         else:
-            new_u = self._relaxed(law.gamma, errors.norm_g, vr, lr, Z, misfit, theta_u, theta_full)
-        gamma = law.gamma if isinstance(law, RelaxedUpdate) else (RelaxedUpdate.gamma if fallback else None)
-        gain = 1.0 / lr if gamma is None else _relaxed_gain(gamma, errors.norm_g, lr)
-        sensitivity = _sensitivity(errors, vr, lr, er, Z, new_u, gain, exact=gamma is None)
+            # The deferred directions are not fitted exactly (their λ may be an artefact of the
+            # error), but pulled by the relaxed law's trust in them, as far as the data resolve them.
+            idx = np.setdiff1d(np.arange(n_rank), resolved)
+            soft = (relaxed_trust(lam[idx], errors.along(vec[:, idx], theta_u), width, RelaxedUpdate.gamma),
+                    vec[:, idx], lam[idx])
+            solved = self._exact(vr, lr, Z, misfit, theta_u, theta_full, soft)
+            if solved is None:
+                solved, gain = self._fallback(law, errors, vec[:, :n_rank], lam[:n_rank], Z, misfit, theta_u,
+                                              theta_full, width)
+                fallback, vr, lr, er = "relaxed", vec[:, :n_rank], lam[:n_rank], e_k
+            new_u = solved
+        sensitivity = _sensitivity(errors, vr, lr, er, Z, new_u, gain, exact=isinstance(law, ExactUpdate)
+                                   and fallback is None)
         new = theta_full.copy()
         new[self.unknown] = new_u
         return UpdateResult(
             new, used.size, not keep, cond=float(lr.max() / lr.min()), lambda_min=float(lr.min()),
             sensitivity=sensitivity, deferred=deferred, misfit=ratio, fallback=fallback,
         )
+
+    def _fallback(self, law: ExactUpdate, errors: _Errors, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
+                  misfit: np.ndarray, theta_u: np.ndarray, theta_full: np.ndarray,
+                  width: float) -> tuple[np.ndarray, np.ndarray]:
+        """The relaxed law with its default γ on every direction, where G ϑ = Z has no solution in Θ."""
+        if law.fallback == "error":
+            raise InfeasibleUpdateError(
+                "the exact update has no solution in the parameter set (G θ = Z and θ ∈ Θ are "
+                "inconsistent: noisy data, or a Θ that excludes the true θ); set the scenario key "
+                'identifier.update = "relaxed" (RelaxedUpdate in Python), or identifier.fallback = "relaxed"'
+            )
+        trust = relaxed_trust(lr, errors.along(vr, theta_u), width, RelaxedUpdate.gamma)
+        return self._relaxed(trust, vr, lr, Z, misfit, theta_u, theta_full), trust / (1.0 + trust) / lr
 
     def _checked(self, G: Any, Z: Any, theta: Any, error: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                         MomentError | None]:
