@@ -176,7 +176,7 @@ def test_noisy_measurements_with_the_relaxed_update_report_an_error_band(setup):
     plant = noisy_plant(true, 1e-4, 1e-3, seed=1)  # 0.1 mrad and 1 mrad/s RMS, up to 2 Hz
     # The relaxed law trusts each direction of a batch by its signal-to-noise ratio, so the
     # identifier is told the noise, as a scenario's [noise] table does (docs/method.md, "The
-    # relaxed law's trust"). Measured over noise seeds 1, 2, 3: band 0.022, 0.007, 0.011 rad and
+    # relaxed law's trust"). Measured over noise seeds 1, 2, 3: band 0.014-0.022, 0.007, 0.011 rad and
     # |β̂ − β| 0.037, 0.096, 0.11; the relative γ of before gave 0.041 rad and 0.53 on seed 1, an
     # absolute γ = 1e3 0.0046, 0.0032, 0.0060 rad and 0.11, 0.07, 0.12. What is left of the band on
     # seed 1 is steady: later periods contradict θ̂ by less than twice their resolution.

@@ -2,11 +2,14 @@
 
 - Exact: θ̂⁺ = argmin{|ϑ − θ̂|² : ϑ ∈ Θ, G ϑ = Z}. The equality is imposed on the
   directions of G the data resolve (eigenvalues above ``rank_tol`` times the largest and
-  above the data's error), so θ̂ moves only within them. For Θ = Rᵖ this is
-  θ̂ + G⁺(Z − G θ̂) on those directions.
-- Relaxed: θ̂⁺ = argmin{|ϑ − θ̂|² + γ |Z − G ϑ|² / ‖G‖² : ϑ ∈ Θ}, for noisy data, with
-  γ relative to ‖G‖ (scale-free); for Θ = Rᵖ it is θ̂ + g (I + g G²)⁻¹ G (Z − G θ̂),
-  g = γ / ‖G‖².
+  above the data's error); for Θ = Rᵖ this is θ̂ + G⁺(Z − G θ̂) on those directions. The
+  directions it defers are pulled by the relaxed law's trust in them.
+- Relaxed: θ̂⁺ = argmin{|ϑ − θ̂|² + Σ_k t_k (v_kᵀϑ − v_kᵀZ/λ_k)² : ϑ ∈ Θ} over the
+  eigenpairs (λ_k, v_k) of G, for noisy data. The trust t_k = γ (λ_k |θ| / r_k)² compares
+  what the batch says about v_kᵀθ (to within r_k/λ_k, r_k the resolution of its misfit) with
+  the size of θ (:func:`relaxed_trust`): it grows with the information in the batch and is
+  free of θ's and the data's units. For Θ = Rᵖ θ̂ moves along v_k by t_k/(1 + t_k) of the
+  exact law's step.
 
 Both keep θ̂ when the data do not contradict it beyond their resolution, and report the
 conditioning of the directions they used and a bound on the estimate's sensitivity to the
@@ -53,8 +56,9 @@ class ExactUpdate:
     fallback : {"relaxed", "error"}
         What an event does when G ϑ = Z has no solution in Θ (noisy data, or a Θ that
         excludes the true θ): apply the relaxed law :class:`RelaxedUpdate` with its default
-        γ for that event (recorded as ``fallback = "relaxed"`` in the event log), or stop
-        with :class:`~balsi.InfeasibleUpdateError`.
+        γ, on every direction above ``rank_tol``, for that event (recorded as
+        ``fallback = "relaxed"`` in the event log), or stop with
+        :class:`~balsi.InfeasibleUpdateError`.
 
     Examples
     --------
@@ -76,24 +80,28 @@ class ExactUpdate:
 
 @dataclass(frozen=True)
 class RelaxedUpdate:
-    """The relaxed update law (23), for noisy data, with a scale-free weight.
+    """The relaxed update law (23), for noisy data, weighted by the data's signal-to-noise ratio.
 
-    θ̂⁺ = argmin{|ϑ − θ̂|² + γ |Z − G ϑ|² / ‖G‖² : ϑ ∈ Θ}: γ is relative to ‖G‖₂, so
-    scaling G and Z by the same factor gives the same update. A direction whose
-    eigenvalue λ of G has γ (λ/‖G‖)² ≫ 1 is fitted to the data, one with γ (λ/‖G‖)² ≪ 1
-    barely moves.
+    θ̂⁺ = argmin{|ϑ − θ̂|² + Σ_k t_k (v_kᵀϑ − v_kᵀZ/λ_k)² : ϑ ∈ Θ}, the trust
+    t_k = γ (λ_k w / r_k)² of each eigen-direction of G from its resolution r_k and the size
+    w of θ (:func:`relaxed_trust`; docs/method.md, "The relaxed law's trust"). A direction
+    the batch resolves well (t_k ≫ 1) is fitted to the data, one it barely resolves stays
+    near θ̂. The identifier must know the noise (:class:`~balsi.identify.Resolution`; a
+    scenario's ``[noise]`` table): with round-off as the only error every direction gets
+    the largest trust :data:`MAX_TRUST` and the law is the exact one up to 1e-6.
 
     Parameters
     ----------
     gamma : float
-        Relative weight γ > 0 of the data misfit.
+        γ > 0: θ̂ is taken to be known to within |θ| / √γ. The default 1 trusts a batch
+        along v_k where it measures v_kᵀθ to better than |θ|.
     rank_tol : float
         Eigenvalues of G below ``rank_tol`` times the largest are left out (not fitted).
 
     Examples
     --------
-    >>> RelaxedUpdate(gamma=10.0).gamma
-    10.0
+    >>> RelaxedUpdate().gamma, RelaxedUpdate(gamma=10.0).gamma
+    (1.0, 10.0)
     """
 
     gamma: float = 1.0
@@ -142,8 +150,10 @@ class UpdateResult:
         |b|, b_k = (|v_kᵀ(Z − G θ̂⁺)| + |v_k|ᵀ(E_Z + E_G |θ̂⁺|)) / (λ_k − e_k), with E_G, E_Z the
         entrywise error bounds of G and Z and e_k ≥ |δG v_k|.
     deferred : int
-        Directions above ``rank_tol`` left for later data because the data's error is as
-        large as their eigenvalue.
+        Directions above ``rank_tol`` left mostly to later data: for the exact law those
+        whose eigenvalue the data's error could have made (not fitted exactly, only pulled by
+        the relaxed trust), for the relaxed law those with trust t_k < 1 (moved less than
+        half of the way).
     misfit : float
         The largest |v_kᵀ(Z − G θ̂)| before the update over the directions used, in units
         of its resolution |v_k|ᵀ|δ(Z − G θ̂)|: above :data:`DECISION_MARGIN` θ̂ moves.
@@ -323,7 +333,7 @@ def relaxed_trust(lam: np.ndarray, resolution: np.ndarray, width: float, gamma: 
 
     Examples
     --------
-    >>> relaxed_trust(np.array([4.0, 1e-3]), np.array([1e-2, 1e-2]), 1.0, 1.0).tolist()
+    >>> relaxed_trust(np.array([4.0, 1e-3]), np.array([1e-2, 1e-2]), 1.0, 1.0).round(6).tolist()
     [160000.0, 0.01]
     """
     lam, res = np.asarray(lam, dtype=float), np.asarray(resolution, dtype=float)

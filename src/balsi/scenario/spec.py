@@ -302,7 +302,7 @@ class IdentifierSpec:
     update : {"exact", "relaxed"}
         Update law: exact least squares, or the relaxed law with ``gamma``.
     gamma : float
-        γ of the relaxed law, relative to ‖G‖ (scale-free).
+        γ of the relaxed law: θ̂ is taken to be known to within |θ| / √γ (its trust, scale-free).
     fallback : {"relaxed", "error"}
         What the exact law does at an event where it has no solution in Θ (noisy data):
         use the relaxed law for that event (recorded in the event log) or stop.
