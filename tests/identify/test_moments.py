@@ -242,3 +242,46 @@ def test_the_residual_bound_sees_noise_that_moves_phi_and_p_together():
     loose = err.matrix[:2, 2] + err.matrix[:2, :2] @ np.abs(theta)
     assert np.all(err.residual(theta) < 1e-2 * loose)
     assert np.all(err.residual(theta + 0.1) > err.residual(theta))
+
+
+def test_noise_bounds_along_a_direction_hold_against_brute_force_and_beat_the_entrywise_sum():
+    # Ψ = [φ1, φ2, p] with p = φ θ exactly, over 5 s; band-limited noise (≤ 2 Hz, RMS σ) moves
+    # Ψ by n(t)·s. The window matrix 2(L∫DᵀD − SᵀS) by the trapezoid rule, with and without
+    # the noise: the real error of v_kᵀ(Z − Gθ) against MomentError.residual_along, per draw.
+    from balsi.identify import Resolution
+
+    L, sigma, bw = 5.0, 1e-3, 2.0
+    t = np.linspace(0.0, L, 5001)
+    theta = np.array([0.8, -1.5])
+    phi = np.stack([np.sin(1.3 * t), np.cos(0.7 * t) + 0.2 * t])
+    psi = np.vstack([phi, theta @ phi]).T  # (time, q)
+    s = np.array([0.5, 0.0, 1.0])
+
+    def window(p):
+        d = p - p[0]
+        S = np.trapezoid(d, t, axis=0)[None, :]
+        Q = np.trapezoid(d[:, :, None] * d[:, None, :], t, axis=0)
+        return 2.0 * (L * Q - S.T @ S), S, Q
+
+    B0 = window(psi)[0]
+    lam, V = np.linalg.eigh(B0[:2, :2])
+    w = np.append(-theta, 1.0)
+    rng = np.random.default_rng(7)
+    res = Resolution(noise={"x": sigma}, noise_time=1.0 / (2.0 * bw))
+    inside, ratios = 0, []
+    for _ in range(40):
+        omega = rng.uniform(0.1, 2.0 * np.pi * bw, 16)
+        n = np.cos(np.outer(t, omega) + rng.uniform(0, 2 * np.pi, 16)).sum(axis=1)
+        n *= sigma / np.sqrt(np.mean(n * n))
+        B, S, Q = window(psi + n[:, None] * s)
+        shifts = np.zeros((1, 2, 3))
+        shifts[0, 0] = sigma * s
+        err = res.moment_error(B, S, Q, L, shifts)
+        real = np.abs(V.T @ ((B - B0)[:2] @ w))
+        bound = err.residual_along(V, theta)
+        entrywise = np.abs(V).T @ err.residual(theta)
+        assert np.all(bound <= entrywise * (1 + 1e-12))
+        inside += int(np.all(real <= bound))
+        ratios.append(real / bound)
+    assert inside >= 36  # a two-standard-deviation estimate: it holds in at least 90 % of draws
+    assert np.median(ratios) > 1e-3  # and is not vacuous
