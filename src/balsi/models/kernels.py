@@ -21,6 +21,7 @@ their compiled kernel is asked for.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 from typing import Any
 
@@ -182,14 +183,24 @@ def equations_kernel(equations: str, constants: Any = ()) -> ModelKernel:
         module = importlib.import_module(equations)
     except ImportError as exc:
         raise InvalidArgumentError(f"equations: module {equations!r} cannot be imported: {exc}") from exc
-    stem = equations.rpartition(".")[2]
-    name = compiled(module.FUNCTIONS, stem).__name__
+    name = _compiled_name(equations, tuple(module.FUNCTIONS))
     return ModelKernel(
         mass_and_bias=f"{name}:mass_and_bias_kernel",
         momentum_equation=f"{name}:momentum_equation_kernel",
         regressor=f"{name}:regressor_kernel",
         constants=constants,
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_name(equations: str, functions: tuple[Any, ...]) -> str:
+    """The generated module of an equations module's functions, made once per process.
+
+    Parsing and code generation cost tens of milliseconds, which a sweep paid three times a
+    run (plant, controller, identifier); the functions themselves are the key, so a module
+    reloaded with new equations gets a new module.
+    """
+    return str(compiled(functions, equations.rpartition(".")[2]).__name__)
 
 
 _FRICTION_SOURCE = '''\
