@@ -12,8 +12,12 @@
 4. A sweep of ``--sweep-runs`` paper runs (initial guesses scaled by factors drawn from
    U[0.3, 1]), Python path against the compiled one, serially and interleaved run by run
    (goal ≥ 5×).
-5. The first-call compile time, in fresh processes: an empty cache (numba compiles) and
+5. The ur5-payload case (six joints, an unknown payload, the consistent parameter set):
+   ``balsi.simulate`` on the compiled backend against the Python path, warm (goal ≥ 10×).
+6. The first-call compile time, in fresh processes: an empty cache (numba compiles) and
    then the same cache (numba loads), reported apart from everything else.
+
+The last lines list every goal with its measured value.
 
 Ratios are of CPU times measured back to back in this process: the best of --repeat runs
 (of 12 × --repeat short loops for 2), the two sides of each ratio interleaved so that a
@@ -60,6 +64,38 @@ def best_cpu(fn, repeat):  # type: ignore[no-untyped-def]
         out = fn()
         best = min(best, time.process_time() - t0)
     return best, out
+
+
+def interleaved(fns, repeat):  # type: ignore[no-untyped-def]
+    """Best CPU time of each of ``fns`` over ``repeat`` rounds, one call of each a round, and
+    their last results: a change of the machine's load hits every side alike."""
+    best, out = [math.inf] * len(fns), [None] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            t, out[i] = best_cpu(fn, 1)
+            best[i] = min(best[i], t)
+    return best, out
+
+
+# One line per goal of the benchmark: (what, measured, goal, met), printed at the end.
+GOALS: list[tuple[str, str, str, bool]] = []
+
+
+def goal(what: str, ratio: float, target: float, faster: bool = True) -> None:
+    met = ratio >= target if faster else ratio <= target
+    GOALS.append((what, f"{ratio:.1f}x", (">= " if faster else "<= ") + f"{target:g}x", met))
+
+
+def agreement(r_c, r_py):  # type: ignore[no-untyped-def]
+    """Largest difference of the event times [s] and of θ̂ after the events (relative to the
+    norm of the first), between two runs with the same event sequence."""
+    if [e.name for e in r_c.events] != [e.name for e in r_py.events]:
+        return math.inf, math.inf
+    d_event = max((abs(a.t - b.t) for a, b in zip(r_c.events, r_py.events)), default=0.0)
+    th = lambda r: np.array([e.info["theta_after"] for e in r.events])  # noqa: E731
+    if not r_py.events:
+        return d_event, 0.0
+    return d_event, float(np.max(np.abs(th(r_c) - th(r_py))) / np.linalg.norm(th(r_py)[0]))
 
 
 # -- 2. a pure compiled loop: the paper's right-hand side by hand ------------------------------
@@ -166,6 +202,7 @@ def per_call(repeat: int) -> None:
     print("2. right-hand side per call, in a compiled loop (the fused kernels against one hand-written function)")
     print(f"   fused {t_fused / n * 1e6:.2f} us, by hand {t_hand / n * 1e6:.2f} us: ratio {t_fused / t_hand:.2f} "
           f"(goal <= 2); they agree to {agree:.1e}")
+    goal("fused right-hand side against one hand-written numba function", t_fused / t_hand, 2, faster=False)
 
 
 def paper(repeat: int) -> None:
@@ -173,12 +210,10 @@ def paper(repeat: int) -> None:
     case = balsi.cases.paper()
     balsi.simulate(case, backend="compiled")  # compile or load once, outside the timing
     fused_run = bench_paper.hand_fused(case)
-    t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), repeat)
-    t_c, r_c = best_cpu(lambda: balsi.simulate(case, backend="compiled"), repeat)
-    t_np, _ = best_cpu(fused_run, repeat)
-    d_event = max(abs(a.t - b.t) for a, b in zip(r_c.events, r_py.events))
-    th = lambda r: np.array([e.info["theta_after"] for e in r.events])  # noqa: E731
-    d_theta = float(np.max(np.abs(th(r_c) - th(r_py))) / np.linalg.norm(th(r_py)[0]))
+    (t_py, t_c, t_np), (r_py, r_c, _) = interleaved(
+        [lambda: balsi.simulate(case, backend="python"), lambda: balsi.simulate(case, backend="compiled"),
+         fused_run], repeat)
+    d_event, d_theta = agreement(r_c, r_py)
     print("1. paper case, 20 s (best CPU time of", repeat, "runs)")
     print(f"   Python path {t_py * 1e3:8.1f} ms  ({r_py.stats['n_rhs']} right-hand sides)")
     print(f"   compiled    {t_c * 1e3:8.1f} ms  ({r_c.stats['n_rhs']} right-hand sides, {r_c.stats['n_steps']} steps)")
@@ -186,6 +221,23 @@ def paper(repeat: int) -> None:
     print(f"   compiled / Python: {t_py / t_c:.1f}x faster (goal >= 10); compiled / hand-fused numpy: "
           f"{t_np / t_c:.1f}x faster")
     print(f"   paths agree: event times {d_event:.1e} s, estimates {d_theta:.1e} relative")
+    goal("paper, compiled against Python", t_py / t_c, 10)
+
+
+def ur5(repeat: int) -> None:
+    case = load_scenario("ur5-payload").build()
+    balsi.simulate(case, backend="compiled")  # compile or load once, outside the timing
+    (t_py, t_c), (r_py, r_c) = interleaved(
+        [lambda: balsi.simulate(case, backend="python"), lambda: balsi.simulate(case, backend="compiled")], repeat)
+    d_event, d_theta = agreement(r_c, r_py)
+    print(f"5. ur5-payload case, {case.horizon:g} s, six joints (best CPU time of", repeat, "runs)")
+    print(f"   Python path {t_py * 1e3:8.1f} ms  ({r_py.stats['n_rhs']} right-hand sides, "
+          f"{t_py / r_py.stats['n_rhs'] * 1e6:.0f} us a right-hand side, all in)")
+    print(f"   compiled    {t_c * 1e3:8.1f} ms  ({r_c.stats['n_rhs']} right-hand sides, {r_c.stats['n_steps']} steps, "
+          f"{t_c / r_c.stats['n_rhs'] * 1e6:.0f} us a right-hand side, all in)")
+    print(f"   compiled / Python: {t_py / t_c:.1f}x faster (goal >= 10); {len(r_c.events)} events; paths agree: "
+          f"event times {d_event:.1e} s, estimates {d_theta:.1e} relative")
+    goal("ur5-payload, compiled against Python", t_py / t_c, 10)
 
 
 def cs_fmu(horizon: float, repeat: int) -> None:
@@ -210,6 +262,7 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     print(f"   Python path {t_py:8.3f} s   compiled {t_c:8.3f} s   C host (plant + controller FMU) {t_host:8.4f} s")
     print(f"   compiled / Python: {t_py / t_c:.1f}x faster; compiled / C host: {t_c / t_host:.1f}x slower "
           f"(goal <= 3); same event sequence on both paths: {same}")
+    goal("co-simulation paper case, compiled against the C host", t_c / t_host, 3, faster=False)
     points = horizon / step
     print(f"   per communication point: compiled {t_c / points * 1e6:.1f} us "
           f"({r_c.stats['n_steps'] / points:.1f} integrator steps), C host {t_host / points * 1e6:.1f} us")
@@ -246,6 +299,7 @@ def sweep(n_runs: int) -> None:
     diff = float(np.nanmax(np.abs(finals["python"] - finals["compiled"])))
     print(f"4. sweep of {n_runs} paper runs: compiled {times['python'] / times['compiled']:.1f}x faster (goal >= 5); "
           f"final estimates agree to {diff:.1e}")
+    goal(f"sweep of {n_runs} paper runs, compiled against Python", times["python"] / times["compiled"], 5)
 
 
 def compile_time() -> None:
@@ -256,7 +310,7 @@ def compile_time() -> None:
         env = {**os.environ, "BALSI_CACHE_DIR": cache}
         first, second = (float(subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                                               text=True, check=True).stdout.split()[-1]) for _ in range(2))
-    print("5. first compiled paper run in a fresh process (includes the run itself)")
+    print("6. first compiled paper run in a fresh process (includes the run itself)")
     print(f"   empty cache (numba compiles the fused diagram): {first:6.2f} s")
     print(f"   second process, same cache (numba loads it):    {second:6.2f} s")
 
@@ -274,7 +328,11 @@ def main() -> None:
     per_call(12 * args.repeat)
     cs_fmu(args.cs_horizon, args.repeat)
     sweep(args.sweep_runs)
+    ur5(args.repeat)
     compile_time()
+    print("Goals (measured in this run):")
+    for what, value, target, met in GOALS:
+        print(f"   {'met    ' if met else 'NOT MET'} {what}: {value} (goal {target})")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@ frame's origin). The kernels:
   gravity, and Y_CG = ∂T/∂q regressor − Y_G (as RigidBodyModel computes it). Body k's
   velocity V_k has ∂V_k/∂q_i = ᵏX_i (V_i × S_i) for each joint i supporting it, so the
   kinetic-energy gradient's block is (V_i × S_i)ᵀ ⁱX_k* B(V_k), B(V) the regressor of the
-  momentum I V: Y_M's projection of B(V_k) with another axis;
+  momentum I V: Y_M's projection of B(V_k) with another axis. Here (and in
+  :func:`regressor`) the axes go to body k's frame instead, where s · I(π) V has a closed
+  form in π (ten coefficients, no 6 x 10 regressor formed);
 - :func:`momentum_equation`, :func:`mass_and_bias` and :func:`regressor`: the model
   kernels of the compiled-kernel contract, in base parameters θ, joint friction and armature
   (:mod:`balsi.models.rigid_body_joints`) included.
@@ -659,11 +661,38 @@ def joint_torque_regressor(q: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
 
 
 @numba.njit(cache=True)
+def _axis_coefficients(s: Any, V: Any) -> Any:
+    """The ten coefficients of s · I(π) V in π = [m, m·c, Ī] (s a motion, V a motion, both
+    in the body's frame): m s_lin·v + (m·c)·(s_lin × ω + v × s_ang) + s_ang·Ī ω.
+
+    The sparse structure of I(π) V makes this a third of the work of forming its 6 x 10
+    regressor and projecting each column on s.
+    """
+    sl0, sl1, sl2, sa0, sa1, sa2 = s
+    v0, v1, v2, w0, w1, w2 = V
+    return (
+        sl0 * v0 + sl1 * v1 + sl2 * v2,
+        sl1 * w2 - sl2 * w1 + v1 * sa2 - v2 * sa1,
+        sl2 * w0 - sl0 * w2 + v2 * sa0 - v0 * sa2,
+        sl0 * w1 - sl1 * w0 + v0 * sa1 - v1 * sa0,
+        sa0 * w0,
+        sa0 * w1 + sa1 * w0,
+        sa1 * w1,
+        sa0 * w2 + sa2 * w0,
+        sa1 * w2 + sa2 * w1,
+        sa2 * w2,
+    )
+
+
+@numba.njit(cache=True)
 def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: bool) -> None:
     """Y_M and Y_CG in body parameters (``sparse`` False), or W's regressor blocks via S.
 
-    Body k: F1 = B(V_k) (its momentum regressor: Y_M projects it on S_i, the kinetic-energy
-    gradient on V_i × S_i) and F2 = B(0, Ag_k) (its weight, Ag_k = −g), both in the base frame.
+    Each joint i's axis S_i and kinetic-energy axis V_i × S_i go to the base frame once, and
+    for every body k it supports into k's frame, where the blocks are closed forms
+    (:func:`_axis_coefficients`): Y_M[i, k] = S_i · I V_k, the kinetic-energy gradient
+    (V_i × S_i) · I V_k (∂V_k/∂q_i = ᵏX_i (V_i × S_i)), and the weight's S_i · I Ag_k,
+    Ag_k = [−g, 0] in k's axes (the base's acceleration −g, pinocchio's convention).
     """
     n = int(c[0])
     nnz = int(c[2])
@@ -671,48 +700,40 @@ def _momentum_pass(q: Any, qd: Any, c: Any, Ym: Any, Ycg: Any, W: Any, sparse: b
     idx = ptr + 10 * n + 1
     val = idx + nnz
     J = np.empty((n, _WIDTH))
-    F = np.empty((12, 10))
     _forward(q, qd, qd, c, J, False, False)
     for i in range(n):  # the kinetic-energy axes V_i × S_i in the base frame
         St = _motion_cross(_get6(J, i, _V), _subspace(c, i))
         _put(J, i, _AUX, _motion_to_parent(_get9(J, i, _R0), _get3(J, i, _P0), St))
     start = stop = 0
-    w = (-c[3], -c[4], -c[5])  # the base's acceleration −g (pinocchio's convention)
+    w = (-c[3], -c[4], -c[5])
     for k in range(n):
-        _momentum_regressor_body(_get6(J, k, _V), F, 0)
+        if sparse and c[ptr + 10 * k] == c[ptr + 10 * k + 10]:
+            continue  # none of body k's parameters is in the base set
         R0 = _get9(J, k, _R0)
         p0 = _get3(J, k, _P0)
-        for col in range(10):
-            _put_column(F, 0, col, _force_to_parent(R0, p0, _column(F, 0, col)))
-        # B(0, Ag_k) in the base frame, Ag_k = [−g, 0] in body k's axes: the m column is
-        # [−g, p0 × −g], the m·c columns [0, (R0 e_j) × −g]; the inertia columns vanish.
-        a = _cross(p0, w)
-        _put_column(F, 6, 0, (w[0], w[1], w[2], a[0], a[1], a[2]))
-        for j in range(3):
-            a = _cross((R0[j], R0[3 + j], R0[6 + j]), w)
-            _put_column(F, 6, 1 + j, (0.0, 0.0, 0.0, a[0], a[1], a[2]))
+        V = _get6(J, k, _V)
+        ag = _rot_t(R0, w)
+        gravity = (ag[0], ag[1], ag[2], 0.0, 0.0, 0.0)
         i = k
         while i >= 0:
-            S0 = _get6(J, i, _S0)
-            St0 = _get6(J, i, _AUX)  # ∂V_k/∂q_i = ᵏX_i (V_i × S_i)
+            s = _motion_to_child(R0, p0, _get6(J, i, _S0))
+            ym = _axis_coefficients(s, V)
+            yk = _axis_coefficients(_motion_to_child(R0, p0, _get6(J, i, _AUX)), V)
+            yg = _axis_coefficients(s, gravity)  # only its first four are not zero
             for col in range(10):
                 row = 10 * k + col
                 if sparse:
                     start, stop = int(c[ptr + row]), int(c[ptr + row + 1])
                     if start == stop:
                         continue
-                f1 = _column(F, 0, col)
-                ym = _dot6(S0, f1)
-                yc = _dot6(St0, f1)
-                if col < 4:
-                    yc -= _dot6(S0, _column(F, 6, col))
+                yc = yk[col] - yg[col] if col < 4 else yk[col]
                 if sparse:
                     for e in range(start, stop):
                         j = int(c[idx + e])
-                        W[i, j] += ym * c[val + e]
+                        W[i, j] += ym[col] * c[val + e]
                         W[n + i, j] -= yc * c[val + e]
                 else:
-                    Ym[i, row] = ym
+                    Ym[i, row] = ym[col]
                     Ycg[i, row] = yc
             i = _parent(c, i)
 
@@ -820,7 +841,6 @@ def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
     idx = ptr + 10 * n + 1
     val = idx + nnz
     J = np.empty((n, _WIDTH))
-    F = np.empty((18, 10))
     _placements(q, c, J)
     base_acc = (-c[3], -c[4], -c[5], 0.0, 0.0, 0.0)
     for i in range(n):  # V(q̇) in _V, V(v) in _AUX, the polarised acceleration in _A
@@ -847,26 +867,26 @@ def regressor(q: Any, qd: Any, v: Any, a: Any, c: Any, Y: Any) -> None:
         for j in range(Y.shape[1]):
             Y[i, j] = 0.0
     for k in range(n):
+        if c[ptr + 10 * k] == c[ptr + 10 * k + 10]:
+            continue  # none of body k's parameters is in the base set
         V1 = _get6(J, k, _V)
         V2 = _get6(J, k, _AUX)
-        _momentum_regressor_body(_get6(J, k, _A), F, 0)
-        _momentum_regressor_body(V2, F, 6)
-        _momentum_regressor_body(V1, F, 12)
+        A = _get6(J, k, _A)
         R0 = _get9(J, k, _R0)
         p0 = _get3(J, k, _P0)
-        for col in range(10):  # H(A) + ½ (V1 ×* H(V2) + V2 ×* H(V1)), to the base frame
-            quad = _add6(_force_cross(V1, _column(F, 6, col)), _force_cross(V2, _column(F, 12, col)))
-            f = _add6(_column(F, 0, col), _scale6(0.5, quad))
-            _put_column(F, 0, col, _force_to_parent(R0, p0, f))
         i = k
         while i >= 0:
-            S0 = _get6(J, i, _S0)
+            # s · (I A + ½ (V1 ×* I V2 + V2 ×* I V1)) in k's frame, with s · (V ×* f) = −(V × s) · f
+            s = _motion_to_child(R0, p0, _get6(J, i, _S0))
+            ya = _axis_coefficients(s, A)
+            y1 = _axis_coefficients(_motion_cross(V1, s), V2)
+            y2 = _axis_coefficients(_motion_cross(V2, s), V1)
             for col in range(10):
                 row = 10 * k + col
                 start, stop = int(c[ptr + row]), int(c[ptr + row + 1])
                 if start == stop:
                     continue
-                y = _dot6(S0, _column(F, 0, col))
+                y = ya[col] - 0.5 * (y1[col] + y2[col])
                 for e in range(start, stop):
                     Y[i, int(c[idx + e])] += y * c[val + e]
             i = _parent(c, i)
