@@ -224,19 +224,55 @@ def paper(repeat: int) -> None:
     goal("paper, compiled against Python", t_py / t_c, 10)
 
 
+class SegmentClock:
+    """CPU time spent integrating between events (``EventLoop.segment``, both paths), the rest
+    of a run being its events (the identifier's update problems) and its set-up."""
+
+    def __init__(self) -> None:
+        from balsi.hybrid.loop import EventLoop
+
+        self.seconds = 0.0
+        inner = EventLoop.segment
+
+        def timed(loop, *args):  # type: ignore[no-untyped-def]
+            t0 = time.process_time()
+            try:
+                return inner(loop, *args)
+            finally:
+                self.seconds += time.process_time() - t0
+
+        self.patch = (EventLoop, inner, timed)
+
+    def run(self, fn):  # type: ignore[no-untyped-def]
+        """``fn()`` and the CPU seconds it spent in segments."""
+        cls, inner, timed = self.patch
+        self.seconds = 0.0
+        cls.segment = timed
+        try:
+            out = fn()
+        finally:
+            cls.segment = inner
+        return out, self.seconds
+
+
 def ur5(repeat: int) -> None:
     case = load_scenario("ur5-payload").build()
     balsi.simulate(case, backend="compiled")  # compile or load once, outside the timing
     (t_py, t_c), (r_py, r_c) = interleaved(
         [lambda: balsi.simulate(case, backend="python"), lambda: balsi.simulate(case, backend="compiled")], repeat)
     d_event, d_theta = agreement(r_c, r_py)
+    clock = SegmentClock()  # apart from the timing above: the split, from one more run of each
+    s_py = min(clock.run(lambda: balsi.simulate(case, backend="python"))[1] for _ in range(2))
+    s_c = min(clock.run(lambda: balsi.simulate(case, backend="compiled"))[1] for _ in range(2))
     print(f"5. ur5-payload case, {case.horizon:g} s, six joints (best CPU time of", repeat, "runs)")
-    print(f"   Python path {t_py * 1e3:8.1f} ms  ({r_py.stats['n_rhs']} right-hand sides, "
-          f"{t_py / r_py.stats['n_rhs'] * 1e6:.0f} us a right-hand side, all in)")
-    print(f"   compiled    {t_c * 1e3:8.1f} ms  ({r_c.stats['n_rhs']} right-hand sides, {r_c.stats['n_steps']} steps, "
-          f"{t_c / r_c.stats['n_rhs'] * 1e6:.0f} us a right-hand side, all in)")
-    print(f"   compiled / Python: {t_py / t_c:.1f}x faster (goal >= 10); {len(r_c.events)} events; paths agree: "
-          f"event times {d_event:.1e} s, estimates {d_theta:.1e} relative")
+    print(f"   Python path {t_py * 1e3:8.1f} ms  ({r_py.stats['n_rhs']} right-hand sides; integrating between "
+          f"events {s_py * 1e3:.1f} ms)")
+    print(f"   compiled    {t_c * 1e3:8.1f} ms  ({r_c.stats['n_rhs']} right-hand sides, {r_c.stats['n_steps']} steps; "
+          f"integrating between events {s_c * 1e3:.1f} ms)")
+    print(f"   compiled / Python: {t_py / t_c:.1f}x faster (goal >= 10); between events alone {s_py / s_c:.1f}x; "
+          f"the rest of a run (events, their update problems, set-up) Python {(t_py - s_py) * 1e3:.1f} ms, "
+          f"compiled {(t_c - s_c) * 1e3:.1f} ms")
+    print(f"   {len(r_c.events)} events; paths agree: event times {d_event:.1e} s, estimates {d_theta:.1e} relative")
     goal("ur5-payload, compiled against Python", t_py / t_c, 10)
 
 
