@@ -16,8 +16,8 @@ import threading
 import time
 from typing import Any
 
-from .design import RunSpec
 from . import worker_guard
+from .design import RunSpec
 from .executors import PARENT_POLL
 
 __all__ = ["BackgroundCompile"]
@@ -55,7 +55,8 @@ class BackgroundCompile:
         self.module = module
         self._recv, send = ctx.Pipe(duplex=False)
         # The kernel's parent-death signal follows the starting thread: asked for only from the main one.
-        self._proc = ctx.Process(target=_compile_shape, args=(task, spec, os.getpid(), threading.current_thread() is threading.main_thread(), send), daemon=True,
+        kernel = threading.current_thread() is threading.main_thread()
+        self._proc = ctx.Process(target=_compile_shape, args=(task, spec, os.getpid(), kernel, send), daemon=True,
                                  name="balsi-background-compile")
         self._t0 = time.perf_counter()
         self._proc.start()
