@@ -12,11 +12,8 @@
 #define RV(first, i) (m->v.r[(unsigned)(first) + (unsigned)(i)])
 #define BV(first, i) (m->v.b[(unsigned)(first) + (unsigned)(i)])
 
-/* Safety factor on the data's tolerances, as balsi.identify.Resolution's default. */
-#define RESOLUTION_SAFETY 10.0
-/* An update counts only when the data contradict the estimate by this many times their
- * resolution (balsi.identify.update.DECISION_MARGIN). */
-#define DECISION_MARGIN 10.0
+/* RESOLUTION_SAFETY, DECISION_MARGIN, MAX_TRUST and DEFAULT_GAMMA come with the sizes in
+ * controller_layout.h, written by the export from balsi.identify. */
 /* Unit round-off of IEEE double precision. */
 #define UNIT_ROUNDOFF 1.1102230246251565e-16
 

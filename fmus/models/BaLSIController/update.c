@@ -7,9 +7,12 @@
  * - the directions used: eigenvalues of G above rank_tol times the largest and above
  *   twice what the error can move them by (the others are deferred to later data);
  * - the estimate is kept when its misfit along every direction used is within
- *   DECISION_MARGIN times its resolution (or within data_tol (|G| |th| + |Z|));
- * - else the exact law th += sum_k v_k v_k^T (Z - G th) / lambda_k, or the relaxed one
- *   with the scale-free gain g lambda / (1 + g lambda^2), g = gamma / |G|^2.
+ *   DECISION_MARGIN times its resolution r_k (or, exact law, within data_tol (|G| |th| + |Z|));
+ * - else th += sum_k f_k v_k v_k^T (Z - G th) / lambda_k: the exact law has f_k = 1 on the
+ *   resolved directions, and both laws weigh the others (the relaxed law: every direction
+ *   of the rank) by their trust t_k = gamma (lambda_k w / r_k)^2, f_k = t_k / (1 + t_k)
+ *   (the exact law's deferred directions with the relaxed law's default gamma).
+ *   Unlike UpdateSolver, no parameter set bounds the result.
  * Without tau_applied (and with torque_source = -1) the torque hypothesis is chosen here:
  * the one whose least-squares misfit H - Z^T G^+ Z over the directions used is smallest
  * (source_of).
@@ -142,72 +145,96 @@ int delay_from_data(ModelInstance *m, double t) {
     return -1;
 }
 
-/* Whether the data contradict th (the unknowns) beyond their resolution along a direction used. */
-static bool contradicts(ModelInstance *m, const Decomposition *g, int s, const double Z[LINALG_MAX],
-                        const double th[LINALG_MAX], const double mis[LINALG_MAX]) {
-    const ModelData *d = &m->v.data;
-    double bound[LINALG_MAX], ratio = 0.0, nm = 0.0, nt = 0.0, nz = 0.0;
+/* The resolution r_k of v_k^T (Z - G th) for the first count columns v_k of V: the data's
+ * error bound on Z - G th (integration and round-off) projected with |v_k|. */
+static void resolutions(ModelInstance *m, const Decomposition *g, int s, const double Z[LINALG_MAX],
+                        const double th[LINALG_MAX], int count, double res[LINALG_MAX]) {
+    double bound[LINALG_MAX];
     int j, l, k, n = g->n;
     for (j = 0; j < n; j++) {
-        double gt = 0.0, res = integration_error(m, g->L, j, NT + s);
+        double gt = 0.0, e = integration_error(m, g->L, j, NT + s);
         for (l = 0; l < n; l++) {
             gt += fabs(g->G[j][l]) * fabs(th[l]);
-            res += integration_error(m, g->L, j, l) * fabs(th[l]);
+            e += integration_error(m, g->L, j, l) * fabs(th[l]);
         }
-        bound[j] = n * UNIT_ROUNDOFF * (fabs(Z[j]) + gt) + res;
-        nm += mis[j] * mis[j];
-        nt += th[j] * th[j];
-        nz += Z[j] * Z[j];
+        bound[j] = n * UNIT_ROUNDOFF * (fabs(Z[j]) + gt) + e;
     }
-    for (k = 0; k < g->used; k++) {
-        double seen = 0.0, floor = 0.0;
-        for (j = 0; j < n; j++) {
-            seen += g->V[j][g->dir[k]] * mis[j];
-            floor += fabs(g->V[j][g->dir[k]]) * bound[j];
-        }
-        seen = fabs(seen);
-        ratio = fmax(ratio, floor > 0.0 ? seen / floor : (seen > 0.0 ? INFINITY : 0.0));
+    for (k = 0; k < count; k++) {
+        res[k] = 0.0;
+        for (j = 0; j < n; j++) res[k] += fabs(g->V[j][k]) * bound[j];
     }
-    (void)d;
-    if (ratio <= DECISION_MARGIN) return false;
-    return !(R(data_tol) > 0.0 && sqrt(nm) <= R(data_tol) * (g->norm_g * sqrt(nt) + sqrt(nz)));
+}
+
+static double projection(const Decomposition *g, int k, const double x[LINALG_MAX]) {
+    double p = 0.0;
+    int j;
+    for (j = 0; j < g->n; j++) p += g->V[j][k] * x[j];
+    return p;
+}
+
+/* The relaxed law's trust in direction k: gamma (lambda_k w / r_k)^2, at most MAX_TRUST
+ * (balsi.identify.update.relaxed_trust); w is the size of theta (|th|, or |Z| / |G| if larger). */
+static double trust(double gamma, double lam, double width, double res) {
+    double snr = res > 0.0 ? lam * width / res : INFINITY;
+    return fmin(gamma * snr * snr, MAX_TRUST);
 }
 
 int update(ModelInstance *m, double t, bool *changed) {
     ModelData *d = &m->v.data;
     Decomposition g;
-    double Z[LINALG_MAX], th[NT], thu[LINALG_MAX], mis[LINALG_MAX];
-    int j, l, k, s;
+    double Z[LINALG_MAX], th[NT], thu[LINALG_MAX], mis[LINALG_MAX], res[LINALG_MAX], step[LINALG_MAX];
+    double ratio = 0.0, nm = 0.0, nt = 0.0, nz = 0.0, width;
+    int resolved[LINALG_MAX] = {0};
+    int j, l, k, s, count, rank, relaxed = I(update_law) == 1;
+    bool keep;
     decompose(m, t, &g);
+    rank = g.used + g.deferred;
     I(last_deferred) = g.deferred;
     *changed = false;
     s = d->source = source_of(m, &g);
     I(torque_source_used) = s;
     if (I(host_delay) < 0 && s != SRC_APPLIED) I(loop_delay_steps) = s >= SRC_HELD_LATE ? 1 : 0;
-    if (g.used == 0) return 0;
+    /* the exact law decides on the resolved directions, the relaxed one on every direction in
+     * the rank (each weighed by its trust); the exact law pulls the deferred ones by their trust */
+    count = relaxed ? rank : g.used;
+    if (count == 0) return 0;
     misfit_of(d, &g, s, Z);
     for (j = 0; j < NT; j++) th[j] = RV(VR_THETA_HAT, j);
     for (j = 0; j < g.n; j++) thu[j] = th[d->unknown[j]];
     for (j = 0; j < g.n; j++) {
         mis[j] = Z[j];
         for (l = 0; l < g.n; l++) mis[j] -= g.G[j][l] * thu[l];
+        nm += mis[j] * mis[j];
+        nt += thu[j] * thu[j];
+        nz += Z[j] * Z[j];
     }
-    if (!contradicts(m, &g, s, Z, thu, mis)) return g.used;
-    for (k = 0; k < g.used; k++) {
-        double lam = g.lam[g.dir[k]], proj = 0.0, gain;
-        if (I(update_law) == 1) {
-            double w = R(gamma) / (g.norm_g * g.norm_g);
-            gain = w * lam / (1.0 + w * lam * lam);
+    for (k = 0; k < g.used; k++) resolved[g.dir[k]] = 1;
+    resolutions(m, &g, s, Z, thu, rank, res); /* the rank's directions come first in V */
+    for (k = 0; k < rank; k++) {
+        double seen = fabs(projection(&g, k, mis));
+        if (!relaxed && !resolved[k]) continue;
+        ratio = fmax(ratio, res[k] > 0.0 ? seen / res[k] : (seen > 0.0 ? INFINITY : 0.0));
+    }
+    keep = ratio <= DECISION_MARGIN;
+    if (!relaxed && R(data_tol) > 0.0) keep = keep || sqrt(nm) <= R(data_tol) * (g.norm_g * sqrt(nt) + sqrt(nz));
+    if (keep) return count;
+    width = fmax(sqrt(nt), g.norm_g > 0.0 ? sqrt(nz) / g.norm_g : 0.0);
+    for (k = 0; k < rank; k++) {
+        double lam = g.lam[k], f;
+        if (!relaxed && resolved[k]) {
+            f = 1.0; /* the exact fit along a resolved direction */
         } else {
-            gain = 1.0 / lam;
+            double tk = trust(relaxed ? R(gamma) : DEFAULT_GAMMA, lam, width, res[k]);
+            f = tk / (1.0 + tk);
         }
-        for (j = 0; j < g.n; j++) proj += g.V[j][g.dir[k]] * mis[j];
-        for (j = 0; j < g.n; j++) thu[j] += g.V[j][g.dir[k]] * gain * proj;
+        step[k] = f * projection(&g, k, mis) / lam;
     }
+    for (k = 0; k < rank; k++)
+        for (j = 0; j < g.n; j++) thu[j] += g.V[j][k] * step[k];
     for (j = 0; j < g.n; j++) th[d->unknown[j]] = thu[j];
     for (j = 0; j < NT; j++) RV(VR_THETA_HAT, j) = th[j];
     *changed = true;
-    return g.used;
+    return count;
 }
 
 double threshold_floor(ModelInstance *m, const double x[2 * ND]) {

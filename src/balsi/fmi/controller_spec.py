@@ -220,7 +220,8 @@ def _parameters(cfg: ControllerConfig) -> list[str]:
         _param("data_atol", cfg.data_atol, "absolute accuracy of the sampled signals"),
         _param("update_law", 0 if cfg.gamma is None else 1, "0 the exact update (21), 1 the relaxed one (23)",
                type_="Integer"),
-        _param("gamma", 1e8 if cfg.gamma is None else cfg.gamma, "relative weight of the relaxed update's misfit"),
+        _param("gamma", _default_gamma() if cfg.gamma is None else cfg.gamma,
+               "the relaxed update's trust in the data, relative to the size of theta (RelaxedUpdate.gamma)"),
         _param("hold_compensation", cfg.hold_compensation, "evaluate the law at the state predicted to the middle "
                "of the step the plant holds it over", type_="Boolean"),
         _param("host_delay", cfg.host_delay, "the host's loop delay in steps: 0 (Gauss-Seidel), 1 (Jacobi), "
@@ -299,4 +300,21 @@ def layout_header(cfg: ControllerConfig) -> str:
              "#ifndef BALSI_CONTROLLER_LAYOUT_H", "#define BALSI_CONTROLLER_LAYOUT_H", "",
              f"#define CTRL_N_DOF {cfg.n_dof}", f"#define CTRL_N_THETA {len(cfg.parameter_names)}", ""]
     lines += [f"#define {macro} {c_name(name)}" for macro, name in first.items()]
-    return "\n".join(lines + ["", "#endif", ""])
+    return "\n".join(lines + ["", *_identifier_constants(), "", "#endif", ""])
+
+
+def _default_gamma() -> float:
+    from ..identify.update import RelaxedUpdate
+
+    return float(RelaxedUpdate.gamma)
+
+
+def _identifier_constants() -> list[str]:
+    """The update rule's constants, written from their Python home so that the C follows it."""
+    from ..identify.resolution import Resolution
+    from ..identify.update import DECISION_MARGIN, MAX_TRUST, RelaxedUpdate
+
+    values = {"RESOLUTION_SAFETY": Resolution.safety, "DECISION_MARGIN": DECISION_MARGIN,
+              "MAX_TRUST": MAX_TRUST, "DEFAULT_GAMMA": RelaxedUpdate.gamma}
+    return ["/* balsi.identify's update rule: Resolution.safety, DECISION_MARGIN, MAX_TRUST, RelaxedUpdate.gamma */",
+            *(f"#define {name} {float(value)!r}" for name, value in values.items())]
