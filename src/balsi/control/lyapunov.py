@@ -7,7 +7,7 @@ of joints. Any callable
 The formulas are those of :mod:`balsi.control.law_equations`, which this module runs
 interpreted; each object also names its compiled twin: ``kernel()`` returns
 ``("module:function", p)`` for the same function under numba, ``V(theta, e, p)`` or
-``a(e, p)`` (:func:`balsi.control.kernels.level_module`; a user callable has none and runs
+``a(e, p)`` (:func:`balsi.control.levels.level_module`; a user callable has none and runs
 in Python). The controller FMU compiles their C.
 """
 
@@ -29,9 +29,9 @@ _LEVELS = interpreted(LEVEL_FUNCTIONS)
 
 
 def _compiled(function: str) -> str:
-    from .kernels import level_module  # imports numba: only when the compiled path asks
+    from .levels import level_module
 
-    return f"{level_module()}:{function}"
+    return f"{level_module(load=False)}:{function}"  # numba is imported by whoever resolves it
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ from __future__ import annotations
 import ast
 import copy
 import dataclasses
+import importlib
 import inspect
 import math
 import textwrap
@@ -56,8 +57,8 @@ from typing import Any, TypeVar
 
 from .errors import InvalidArgumentError
 
-__all__ = ["ScalarFunction", "equation", "parse", "parse_all", "numba_source", "compiled", "flat_form",
-           "interpreted", "MATH_FUNCTIONS"]
+__all__ = ["ScalarFunction", "equation", "parse", "parse_all", "numba_source", "compiled", "compiled_name",
+           "flat_form", "interpreted", "MATH_FUNCTIONS"]
 
 #: ``math`` functions of the subset and their C names (C99 <math.h>).
 MATH_FUNCTIONS = {
@@ -640,11 +641,25 @@ def compiled(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapp
     """
     import sys
 
-    from .kernels import kernel_module, require_numba
+    from .kernels import require_numba
 
     require_numba()
+    name = compiled_name(functions, stem, constants, externals)
+    importlib.import_module(name)
+    return sys.modules[name]
+
+
+def compiled_name(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapping[str, Any] | None = None,
+                  externals: dict[str, str] | None = None) -> str:
+    """The name of :func:`compiled`'s module, written but not imported (no numba, no compilation).
+
+    A ``"name:function"`` reference to it resolves in any process
+    (:func:`balsi.core.kernels.resolve`); the arguments are those of :func:`compiled`.
+    """
+    from .kernels import kernel_module
+
     parsed = parse_all(functions, constants, tuple(externals or ()))
-    return sys.modules[kernel_module(numba_source(parsed, stem, externals), stem)]
+    return kernel_module(numba_source(parsed, stem, externals), stem, load=False)
 
 
 def interpreted(functions: Sequence[Callable[..., Any]], constants: Mapping[str, Any] | None = None,

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib
+import importlib.abc
 import importlib.util
 import os
 import re
@@ -171,15 +172,17 @@ def kernel_cache_dir() -> Path:
     return root / "kernels"
 
 
-def kernel_module(source: str, stem: str) -> str:
-    """Write ``source`` as an importable module (named by its hash) and import it.
+def kernel_module(source: str, stem: str, load: bool = True) -> str:
+    """Write ``source`` as an importable module (named by its hash) and, by default, import it.
 
     The same source gives the same module in every process, so numba's on-disk cache
     (``cache=True``) of its functions is reused. numba keys that cache on the module's own
     file only, so the source is first stamped with :func:`dependency_stamp`: when a kernel
     it imports changes (a new balsi, say), the module gets a new name and is compiled
     afresh instead of running stale machine code. Returns the module name, for
-    ``"name:function"`` references in a :class:`BlockKernel`.
+    ``"name:function"`` references in a :class:`BlockKernel`; a written module is found by
+    that name in any process (:func:`resolve`, ``import``), so a caller can name a kernel
+    without importing numba and leave the import to whoever runs it.
 
     Parameters
     ----------
@@ -187,6 +190,8 @@ def kernel_module(source: str, stem: str) -> str:
         Python source of the module.
     stem : str
         A readable part of the name (letters, digits and underscores).
+    load : bool, optional
+        Import the module now (default), or only write it.
 
     Returns
     -------
@@ -202,24 +207,29 @@ def kernel_module(source: str, stem: str) -> str:
     name, source = stamped_module(source, stem)
     if name in sys.modules:
         return name
-    folder = kernel_cache_dir()
-    path = folder / f"{name}.py"
+    path = kernel_cache_dir() / f"{name}.py"
     if not path.is_file() or path.read_text() != source:
-        folder.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(source)
         os.replace(tmp, path)  # atomic: a concurrent process sees the old file or the new one
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:  # pragma: no cover - a .py file always has a loader
-        raise InvalidArgumentError(f"cannot import generated kernel module {path}")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
+    if load:
+        importlib.import_module(name)
     return name
+
+
+class _GeneratedModules(importlib.abc.MetaPathFinder):
+    """Finds balsi's generated kernel modules by name in :func:`kernel_cache_dir`."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if not fullname.startswith(GENERATED_PREFIX) or "." in fullname:
+            return None
+        file = kernel_cache_dir() / f"{fullname}.py"
+        return importlib.util.spec_from_file_location(fullname, file) if file.is_file() else None
+
+
+if not any(isinstance(finder, _GeneratedModules) for finder in sys.meta_path):
+    sys.meta_path.append(_GeneratedModules())
 
 
 def stamped_module(source: str, stem: str) -> tuple[str, str]:
