@@ -21,6 +21,7 @@ from balsi.models import Pendulum, TwoLinkArm
 from balsi.scenario import load_scenario
 from balsi.scenario.build import make_model
 
+from support.fmi_masters import fmi2_callbacks
 from support.model_cases import UserPendulum
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
@@ -279,8 +280,12 @@ def test_a_mass_matrix_that_loses_definiteness_on_the_way_stops_the_run(tmp_path
     def logger(component, instance, status, category, message):
         messages.append(message.decode())
 
-    with pytest.raises(Exception, match="fmi2DoStep failed"):
-        simulate_fmu(str(res.path), fmi_type="CoSimulation", start_values={"a3": 2.0}, stop_time=1.0, logger=logger)
+    try:
+        with pytest.raises(Exception, match="fmi2DoStep failed"):
+            simulate_fmu(str(res.path), fmi_type="CoSimulation", start_values={"a3": 2.0}, stop_time=1.0,
+                         logger=logger)
+    finally:
+        fmi2_callbacks()  # fmpy's proxy would call the freed logger next (support.fmi_masters)
     assert any("M(q) is not positive definite at t = " in m for m in messages), messages
 
 

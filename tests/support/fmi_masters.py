@@ -40,6 +40,37 @@ _INT = ("Integer", "Int32")
 _WARNING = 1  # fmi2Warning == fmi3Warning; anything above is an error
 
 
+_FMI2_LOGGING: Any = None
+
+
+def fmi2_callbacks() -> Any:
+    """FMI 2 callbacks whose logger lives as long as the process, registered with fmpy's proxy.
+
+    fmpy's logging proxy (which formats the variadic message) calls one global logger: the last
+    one registered. ``fmpy.simulate_fmu(logger=...)`` registers a logger that is freed when the
+    call returns, so the next message of any FMU using fmpy's default callbacks would call freed
+    memory (an intermittent segfault). Registering this one before each instantiation avoids it.
+    """
+    global _FMI2_LOGGING
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        printLogMessage,
+    )
+    from fmpy.logging import addLoggerProxy
+
+    if _FMI2_LOGGING is None:
+        _FMI2_LOGGING = (fmi2CallbackLoggerTYPE(printLogMessage), fmi2CallbackAllocateMemoryTYPE(calloc),
+                         fmi2CallbackFreeMemoryTYPE(free))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = _FMI2_LOGGING
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks
+
+
 class FMIStepError(RuntimeError):
     """An FMI call of a unit returned an error status or asked to terminate."""
 
@@ -171,7 +202,10 @@ class MasterResult:
 def _initialize(units: Mapping[str, Unit], stop: float, start: Mapping[str, Mapping[str, Any]],
                 t0: float = 0.0) -> None:
     for name, u in units.items():
-        u.fmu.instantiate()
+        if u.v3:
+            u.fmu.instantiate()
+        else:
+            u.fmu.instantiate(callbacks=fmi2_callbacks())  # fmpy keeps it on the FMU object
         u.bind()
         if u.v3:
             for n, x in start.get(name, {}).items():
