@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -103,6 +103,8 @@ def test_closed_form_and_cvxpy_agree_on_the_whole_space(d, law_name):
 
 
 @given(data(p=4, rank=4), st.sampled_from(["box", "polytope", "arm"]))
+# Large trusts far from Θ, on which Clarabel alone declared the (feasible) box infeasible.
+@example((np.eye(4), np.full(4, -9.0), np.zeros(4)), "box")
 @pytest.mark.slow
 def test_relaxed_results_lie_in_the_parameter_set(d, set_name):
     G, theta, _ = d

@@ -14,8 +14,8 @@ Sizes: functions that loop to ``len`` of an argument follow the arrays they are 
 ``N`` (the joints) is a dimension the caller gives where it is named. Gains and matrices
 are flat, row-major: ``K = [K1, K2]`` is n × 2n.
 
-Examples
---------
+For example:
+
 >>> from balsi.core.equations import interpreted
 >>> K = [0.0] * 4
 >>> interpreted([ce_gains], {"N": 1})["ce_gains"]([2.0], [3.0], K)

@@ -30,8 +30,8 @@ holding the same source under ``numba.njit`` (:func:`compiled`), and the FMU's C
 from the same syntax tree. :func:`parse` rejects anything outside the subset, so what
 runs in Python is what the other two backends compute.
 
-Examples
---------
+For example:
+
 >>> import math
 >>> @equation(y=(2,))
 ... def rotate(x, angle, y):

@@ -8,8 +8,8 @@ reference count. Their sizes must be integer literals in the source (generated k
 write the numbers out), and the arrays are valid only until the function that made them
 returns: never return them or keep them.
 
-Examples
---------
+For example:
+
 >>> import numba
 >>> @numba.njit
 ... def trace_of_outer(v):

@@ -19,8 +19,8 @@ Constants the callers give: the dimensions ``M`` (equations m), ``P`` (parameter
 generated code reads them as literals); q = PU + 1 columns of the reduced terms; matrices
 flat, row-major, but A.
 
-Examples
---------
+For example:
+
 >>> from balsi.core.equations import interpreted
 >>> gram = [0.0] * 3
 >>> interpreted([moment_gram], {"M": 2, "PU": 1})["moment_gram"]([1.0, 2.0, 3.0, 4.0], gram)

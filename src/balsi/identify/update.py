@@ -242,7 +242,11 @@ class _Problem:
         # The relaxed law's trust-weighted misfit; for the exact law that of its deferred directions.
         self.soft_mat = cp.Parameter((pu, pu))
         self.soft_vec = cp.Parameter(pu)
-        objective = cp.sum_squares(self.var - self.theta_hat) + cp.sum_squares(self.soft_mat @ self.var - self.soft_vec)
+        # ``weight`` stays 1 but for the retry below.
+        self.weight = cp.Parameter(nonneg=True, value=1.0)
+        objective = self.weight * (
+            cp.sum_squares(self.var - self.theta_hat) + cp.sum_squares(self.soft_mat @ self.var - self.soft_vec)
+        )
         if exact:
             cons = cons + [self.mat @ self.var == self.vec]
         self.problem = cp.Problem(cp.Minimize(objective), cons)
@@ -257,14 +261,13 @@ class _Problem:
         if self.mat is not None and self.vec is not None:
             self.mat.value, self.vec.value = mat, vec
         self.soft_mat.value, self.soft_vec.value = soft_mat, soft_vec
-        try:
-            with warnings.catch_warnings():
-                # An "inaccurate" solution is checked against Θ below instead of warned about.
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self.problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
-        except cp.SolverError as exc:
-            raise SimulationError(f"the update's optimisation failed: {exc}") from exc
-        status = self.problem.status
+        status = self._solve(1.0)
+        trust = float(np.max(soft_mat * soft_mat, initial=0.0))
+        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) and trust > 1.0:
+            # Clarabel can declare a feasible problem infeasible when large trusts make the
+            # objective's Hessian span many decades; the same problem scaled to O(1) is then
+            # solved (its minimiser is the same; only the gap tolerance's meaning changes).
+            status = self._solve(1.0 / (1.0 + trust))
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             return None
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.var.value is None:
@@ -276,6 +279,17 @@ class _Problem:
             if not self.parameter_set.contains(full, tol=1e-6):
                 raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
         return value
+
+    def _solve(self, weight: float) -> str:
+        self.weight.value = weight
+        try:
+            with warnings.catch_warnings():
+                # An "inaccurate" solution is checked against Θ below instead of warned about.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                self.problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+        except cp.SolverError as exc:
+            raise SimulationError(f"the update's optimisation failed: {exc}") from exc
+        return str(self.problem.status)
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ joint rate, f = [f_v, f_c] (viscous and Coulomb coefficients) and c = [v_c]:
 
     s(v) = tanh(v / v_c),        τ_f = f_v v + f_c s(v).
 
-Examples
---------
+For example:
+
 >>> y = [0.0, 0.0]
 >>> joint_friction([0.5], [0.2, 1.0], [0.01], y)
 >>> round(y[0], 12), round(y[1], 12)

@@ -4,8 +4,8 @@ Plain Python in balsi's scalar subset (:mod:`balsi.core.equations`), which
 :class:`~balsi.models.Pendulum`'s methods call and the compiled backend runs under numba.
 The pendulum has no constants outside θ (``c`` is empty); p = [m, lc, I, g].
 
-Examples
---------
+For example:
+
 >>> import numpy as np
 >>> W = np.zeros((2, 3))
 >>> momentum_equation([np.pi / 2], [2.0], [0.5], [], W)

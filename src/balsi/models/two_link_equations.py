@@ -9,8 +9,8 @@ k = a3 cos q2 + a4 sin q2 and g2 = b2c cos q12 + b2s sin q12:
     M = [[a1 + 2k, a2 + k], [a2 + k, a2]],
     C q̇ + G = [−h q̇2 (2 q̇1 + q̇2) + σ (b1 cos q1 + g2),  h q̇1² + σ g2].
 
-Examples
---------
+For example:
+
 >>> import numpy as np
 >>> M, b = np.zeros((2, 2)), np.zeros(2)
 >>> mass_and_bias([0.0, 0.0], [0.0, 0.0], [3.34, 0.97, 1.2, 0.0, 24.525, 11.772, 0.0], [-1.0], M, b)
