@@ -9,7 +9,8 @@ scenario's case: the continuous loop, integrated by SciPy): the FMUs' final esti
 match it to 1e-4 relative and their final tracking error be within 10× of its own.
 Measured (libcosim / FMU Container / Gauss–Seidel plant first): relative estimate error
 2.9e-9 / 2.2e-9 / 2.2e-9 (three-link), 2.4e-11 (ur5-payload), 1.1e-11 (paper without
-tau_applied); final tracking error 0.35–1.3 times the Python run's.
+tau_applied); final tracking error 0.35–1.3 times the Python run's when it was 1e-10 to 1e-8, and 1e-11 to
+1e-10 rad once the Python run reaches 1e-12 (the floor :data:`ERROR_FLOOR` explains).
 """
 
 from __future__ import annotations
@@ -63,10 +64,16 @@ def built(request, tmp_path_factory):
                 error=err, names=names, n=n, q_des=q_des, applied=applied, folder=folder, events=events)
 
 
+#: Below this the final tracking error is the offset left by the estimate's last digits (the
+#: gravity term of θ̂ − θ over the gains: 1e-11 to 1e-10 rad here, where the Python run,
+#: at 1e-12); a ratio between two such offsets says nothing.
+ERROR_FLOOR = 1e-9
+
+
 def check(b, theta, q, qd):
     rel = np.max(np.abs(theta - b["theta"])) / np.max(np.abs(b["theta"]))
     assert rel <= 1e-4, (b["name"], rel)
-    assert tracking_error(q, qd, b["q_des"]) <= 10.0 * b["error"] + 1e-12, b["name"]
+    assert tracking_error(q, qd, b["q_des"]) <= 10.0 * max(b["error"], ERROR_FLOOR), b["name"]
 
 
 @pytest.mark.slow

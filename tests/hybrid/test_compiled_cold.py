@@ -74,7 +74,7 @@ def test_sweep_workers_load_the_shape_the_parent_compiled(tmp_path, monkeypatch,
     specs = [RunSpec(k, (("controller.alpha", 1.0 + 0.1 * k),)) for k in range(4)]
     with LocalExecutor(2) as ex:
         rows = evaluate(task, specs, executor=ex, progress=True)
-    assert [r["status"] for r in rows] == ["ok"] * 4
+    assert [r["status"] for r in rows] == ["ok"] * 4, [r.get("error") for r in rows]
     err = capfd.readouterr().err
     assert "compiling the loop for this shape once (~" in err and "compiling stopped" not in err, err
     # the parent runs the first two (the first compiles, the second measures a run), the workers the rest
@@ -101,3 +101,18 @@ def test_a_module_is_compiled_once_numba_cached_it_wherever_numba_caches(tmp_pat
     assert ledger.is_compiled(name)       # numba's own cache index is now where is_compiled looks
     assert (tmp_path / "numba").exists() == numba_dir
 
+
+
+def test_a_process_moving_to_another_cache_folder_writes_the_equations_module_there(tmp_path, monkeypatch):
+    import importlib
+
+    from balsi.models.kernels import equations_kernel
+
+    modules = []
+    for folder in ("first", "second"):
+        monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path / folder))
+        for name in [n for n in sys.modules if n.startswith("balsi_kernel")]:
+            monkeypatch.delitem(sys.modules, name)
+        name = equations_kernel("balsi.models.pendulum_equations").regressor.partition(":")[0]
+        modules.append(importlib.import_module(name).__file__)
+    assert [os.path.dirname(os.path.dirname(m)) for m in modules] == [str(tmp_path / "first"), str(tmp_path / "second")]

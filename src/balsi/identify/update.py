@@ -242,11 +242,11 @@ class _Problem:
         # The relaxed law's trust-weighted misfit; for the exact law that of its deferred directions.
         self.soft_mat = cp.Parameter((pu, pu))
         self.soft_vec = cp.Parameter(pu)
-        # ``weight`` stays 1 but for the retry below.
-        self.weight = cp.Parameter(nonneg=True, value=1.0)
-        objective = self.weight * (
-            cp.sum_squares(self.var - self.theta_hat) + cp.sum_squares(self.soft_mat @ self.var - self.soft_vec)
-        )
+        # √weight, given to every term's parameters (a product of two parameters is not DPP):
+        # 1 but for the retry in :meth:`solve`.
+        self.root_weight = cp.Parameter(nonneg=True)
+        objective = (cp.sum_squares(self.root_weight * self.var - self.theta_hat)
+                     + cp.sum_squares(self.soft_mat @ self.var - self.soft_vec))
         if exact:
             cons = cons + [self.mat @ self.var == self.vec]
         self.problem = cp.Problem(cp.Minimize(objective), cons)
@@ -257,17 +257,17 @@ class _Problem:
         """The minimiser for the unknowns, or None when the problem is infeasible."""
         fixed = theta_full.copy()
         fixed[self.unknown] = 0.0
-        self.fixed.value, self.theta_hat.value = fixed, theta_u
+        self.fixed.value = fixed
         if self.mat is not None and self.vec is not None:
             self.mat.value, self.vec.value = mat, vec
-        self.soft_mat.value, self.soft_vec.value = soft_mat, soft_vec
-        status = self._solve(1.0)
+        terms = (theta_u, soft_mat, soft_vec)
+        status = self._solve(1.0, *terms)
         trust = float(np.max(soft_mat * soft_mat, initial=0.0))
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) and trust > 1.0:
             # Clarabel can declare a feasible problem infeasible when large trusts make the
             # objective's Hessian span many decades; the same problem scaled to O(1) is then
             # solved (its minimiser is the same; only the gap tolerance's meaning changes).
-            status = self._solve(1.0 / (1.0 + trust))
+            status = self._solve(1.0 / np.sqrt(1.0 + trust), *terms)
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             return None
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.var.value is None:
@@ -280,8 +280,10 @@ class _Problem:
                 raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
         return value
 
-    def _solve(self, weight: float) -> str:
-        self.weight.value = weight
+    def _solve(self, root_weight: float, theta_u: np.ndarray, soft_mat: np.ndarray, soft_vec: np.ndarray) -> str:
+        self.root_weight.value = root_weight
+        self.theta_hat.value = root_weight * theta_u
+        self.soft_mat.value, self.soft_vec.value = root_weight * soft_mat, root_weight * soft_vec
         try:
             with warnings.catch_warnings():
                 # An "inaccurate" solution is checked against Θ below instead of warned about.
