@@ -310,7 +310,8 @@ def test_slotine_li_kernel_builder_errors():
 
 
 def test_two_link_regressor_matches_symbolic_derivation():
-    from test_models_symbolic import PARAMETER_SETS, _stack, symbolic_arm
+    from support.symbolic_arm import PARAMETER_SETS, symbolic_arm
+    from support.symbolic_arm import stack as _stack
 
     sym = symbolic_arm()
     rng = np.random.default_rng(15)

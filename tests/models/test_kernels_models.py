@@ -14,7 +14,6 @@ import numba
 import numpy as np
 import pytest
 import sympy as sp
-from test_models_symbolic import PARAMETER_SETS, _stack, symbolic_arm
 
 from balsi.core import InvalidArgumentError
 from balsi.core.kernels import dependency_stamp, kernel_module, resolve
@@ -22,6 +21,8 @@ from balsi.models import EulerLagrangeModel, Pendulum, TwoLinkArm, noisy_plant
 from balsi.models.kernels import ModelKernel, noisy_output, plant_derivative, solve_small
 
 from support.model_cases import N_POINTS, UserPendulum, close, random_arms, random_states
+from support.symbolic_arm import PARAMETER_SETS, symbolic_arm
+from support.symbolic_arm import stack as _stack
 
 
 def evaluate_model_kernel(kernel, n_dof, n_params, q, qd, tau, theta):

@@ -13,11 +13,11 @@ from ..core.equations import interpreted
 from ..core.errors import WrongTypeError
 from ..core.kernels import BlockKernel
 from ..models.euler_lagrange import EulerLagrangeModel
-from .law_equations import ce_command, ce_gains
+from .law_equations import ce_command, ce_gains, tracking_errors
 
 __all__ = ["CertaintyEquivalenceController", "estimate_names", "gain_matrix"]
 
-_LAW = interpreted([ce_command])
+_LAW = interpreted([tracking_errors, ce_command])
 
 
 def gain_matrix(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:

@@ -28,9 +28,9 @@ from collections.abc import Callable
 
 from ..core.equations import equation
 
-__all__ = ["EXTERNALS", "LAW_FUNCTIONS", "LEVEL_FUNCTIONS", "SLOTINE_LI_FUNCTIONS", "ce_gains", "ce_command",
-           "ce_output", "slotine_li_signals", "slotine_li_torque", "slotine_li_adaptation", "tracking_lyapunov",
-           "backstepping_lyapunov", "quadratic_margin"]
+__all__ = ["EXTERNALS", "LAW_FUNCTIONS", "LEVEL_FUNCTIONS", "SLOTINE_LI_FUNCTIONS", "tracking_errors", "ce_gains",
+           "ce_command", "ce_output", "slotine_li_signals", "slotine_li_torque", "slotine_li_adaptation",
+           "tracking_lyapunov", "backstepping_lyapunov", "quadratic_margin"]
 
 #: The functions the law calls that the model provides (each backend binds its own form).
 EXTERNALS = ("mass_and_bias",)
@@ -52,13 +52,20 @@ def ce_gains(alpha, beta, K):
             K[2 * N * i + N + j] = alpha[i * N + j] + beta[i * N + j]
 
 
-@equation(inputs={"q": ("N",)}, e=("2 * N",), v=("N",))
-def ce_command(q, qd, q_des, qd_des, qdd_des, K, e, v):
-    """The errors e = [e1, e2] and the commanded acceleration v = q̈_des − K1 e1 − K2 e2."""
+@equation(inputs={"q": ("N",)}, e=("2 * N",))
+def tracking_errors(q, qd, q_des, qd_des, e):
+    """The tracking errors e = [e1, e2] = [q − q_des, q̇ − q̇_des], which every law starts from."""
     n = len(q)
     for i in range(n):
         e[i] = q[i] - q_des[i]
         e[n + i] = qd[i] - qd_des[i]
+
+
+@equation(inputs={"q": ("N",)}, e=("2 * N",), v=("N",))
+def ce_command(q, qd, q_des, qd_des, qdd_des, K, e, v):
+    """The errors e = [e1, e2] and the commanded acceleration v = q̈_des − K1 e1 − K2 e2."""
+    n = len(q)
+    tracking_errors(q, qd, q_des, qd_des, e)
     for i in range(n):
         acc = 0.0
         for j in range(2 * n):
@@ -125,9 +132,7 @@ def quadratic_margin(e, p):
 def slotine_li_signals(q, qd, q_des, qd_des, qdd_des, lam, e, s, v, a):
     """Slotine–Li: e = [e1, e2], s = e2 + Λ e1 and the reference v = q̇_des − Λ e1, a = q̈_des − Λ e2."""
     n = len(q)
-    for i in range(n):
-        e[i] = q[i] - q_des[i]
-        e[n + i] = qd[i] - qd_des[i]
+    tracking_errors(q, qd, q_des, qd_des, e)
     for i in range(n):
         l1 = 0.0
         l2 = 0.0
@@ -178,8 +183,8 @@ def slotine_li_adaptation(Y, s, unknown, gamma, w, dx):
 
 
 #: The law's functions (with the external ``mass_and_bias``).
-LAW_FUNCTIONS = (ce_gains, ce_command, ce_output)
+LAW_FUNCTIONS = (ce_gains, tracking_errors, ce_command, ce_output)
 #: The Slotine–Li controller's functions (the model's regressor is called between them).
-SLOTINE_LI_FUNCTIONS = (slotine_li_signals, slotine_li_torque, slotine_li_adaptation)
+SLOTINE_LI_FUNCTIONS = (tracking_errors, slotine_li_signals, slotine_li_torque, slotine_li_adaptation)
 #: The trigger's level and margin.
 LEVEL_FUNCTIONS = (tracking_lyapunov, backstepping_lyapunov, quadratic_margin)

@@ -30,7 +30,8 @@ __all__ = ["PRECISE_FACTOR", "MIN_RTOL", "precise_indices", "state_tolerances"]
 
 #: The fraction of rtol and atol that precise states are integrated to on the Python path.
 PRECISE_FACTOR = 1e-3
-#: scipy's floor of a relative tolerance (it warns and raises smaller ones to this).
+#: The smallest relative tolerance an integrator is given: SciPy's floor (it warns and raises
+#: smaller ones to this), and CVODE refuses tolerances near round-off.
 MIN_RTOL = 100.0 * EPS
 
 

@@ -20,12 +20,12 @@ from ..bound import BoundEvent
 from ..integrator import Crossing, Integrator, RunState, non_finite_report
 from ..options import SimulationOptions
 from ..routing import Leaf
+from ..tolerances import MIN_RTOL
 from .fuse import FusedDiagram
 from .ledger import is_compiled, record_compile
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
-__all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR",
-           "MIN_RTOL"]
+__all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR"]
 
 #: Samples recorded between two returns to Python (wall-clock and progress checks).
 CHUNK = 512
@@ -38,8 +38,6 @@ CS_CHUNK = 4096
 #: DOP853's on the tests' problems (a damped spring with events, the paper's loop); at a
 #: thousandth it is as accurate, for a compiled right-hand side that costs about 1 µs a call.
 TOLERANCE_FACTOR = 1e-3
-#: The smallest relative tolerance CVODE is given (it refuses tolerances near round-off).
-MIN_RTOL = 100 * float(np.finfo(float).eps)
 
 
 class Accelerator(Protocol):
