@@ -156,7 +156,9 @@ class UpdateResult:
         half of the way).
     misfit : float
         The largest |v_kᵀ(Z − G θ̂)| before the update over the directions used, in units
-        of its resolution |v_k|ᵀ|δ(Z − G θ̂)|: above :data:`DECISION_MARGIN` θ̂ moves.
+        of its resolution r_k, a bound on |v_kᵀ δ(Z − G θ̂)|: the round-off and the
+        integration error taken entrywise, |v_k|ᵀ E |[−θ̂; 1]|, plus the noise's part along
+        v_k (:meth:`balsi.identify.MomentError.residual_along`). Above :data:`DECISION_MARGIN` θ̂ moves.
     fallback : str or None
         "relaxed" when the exact law had no solution in Θ and the relaxed one was used.
 
@@ -477,7 +479,7 @@ class UpdateSolver:
         ``rank_tol`` · λ_max and 2 |δG v_k| (the data's error; a smaller eigenvalue could
         be an artefact of it, so its direction is deferred to later data). θ̂ is kept when
         the misfit along each of those directions, |v_kᵀ(Z − G θ̂)|, is within its
-        resolution |v_k|ᵀ |δ(Z − G θ̂)| times :data:`DECISION_MARGIN` (or, for the exact
+        resolution r_k (see ``UpdateResult.misfit``) times :data:`DECISION_MARGIN` (or, for the exact
         law, within ``data_tol`` (|G| |θ̂| + |Z|)); the event then does not count as a change.
         With ``error`` None the resolution is the round-off of the arithmetic alone.
 
