@@ -296,7 +296,10 @@ DRIVE_CS = """
 from balsi.fmi.cosim_driver import call_fmi2_reals, call_fmi2_step, call_fmi3_reals, call_fmi3_step
 
 
-@njit(cache=True, inline="always")
+# _dp_f and _dp_fg are compiled once and called: inlined, each of their callers (the stages,
+# the first step) carried its own copy of the diagram's derivative, which
+# doubled a new shape's compile (paper with a co-simulation arm: 90 -> 42 s, same speed warm).
+@njit(cache=True)
 def _dp_f(t, Y, ud, F):
     X = stack_vector(NX)
     _hold(ud[XS:XS + NX], X)
@@ -314,7 +317,7 @@ def _dp_g(t, Y, ud, G):
     guards(t, X, ud, G)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dp_fg(t, Y, ud, F, G):
     X = stack_vector(NX)
     _hold(ud[XS:XS + NX], X)
