@@ -11,6 +11,7 @@ import balsi
 from balsi.cli.main import main
 from balsi.core.errors import ScenarioError
 from balsi.identify.consistent_set import PhysicallyConsistentSet
+from balsi.models.friction import COULOMB_VELOCITY
 from balsi.scenario import load_scenario
 
 
@@ -79,6 +80,19 @@ def _friction_truth():
     return {f"{j}_fv": v for j, (v, _) in UR5_FRICTION.items()} | {f"{j}_fc": c for j, (_, c) in UR5_FRICTION.items()}
 
 
+def _known_loop(wrist_3_coulomb=0.0, horizon=4.5, noise=(0.0, 0.0)):
+    """ur5-payload-friction without identification, the controller's θ̂ the truth but for the
+    wrist 3 Coulomb coefficient, off by ``wrist_3_coulomb`` [N*m]."""
+    guess = {"payload": {"mass": 2.0, "com": [0.01, 0.0, 0.05], "inertia": [4e-3, 5e-3, 2e-3]}, **_friction_truth()}
+    guess["wrist_3_joint_fc"] += wrist_3_coulomb
+    sc = load_scenario("ur5-payload-friction")
+    for key, value in (("identifier.theta_hat0", guess), ("simulation.horizon", horizon), ("noise.angle", noise[0]),
+                       ("noise.rate", noise[1])):
+        sc = sc.replace(key, value)
+    case = sc.build(identify=False)
+    return case, balsi.simulate(case)
+
+
 def test_ur5_payload_friction_estimates_the_payload_and_every_joints_friction_from_a_wrong_guess():
     case = load_scenario("ur5-payload-friction").build()
     payload = tuple(f"payload_{s}" for s in ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"))
@@ -120,13 +134,51 @@ def test_ur5_payload_friction_identifies_friction_and_payload(backend):
 
 
 @pytest.mark.slow
+def test_a_misestimated_wrist_coulomb_coefficient_holds_or_cycles_the_wrist_as_its_linearisation_says():
+    """Why the noisy loop's wrist ends far from its set-point: the one-joint linearisation at rest.
+
+    Near q̇ = 0 the Coulomb term fc·tanh(q̇/v_c) is a viscous one of fc/v_c (50 N*m*s/rad on wrist 3)
+    and the law cancels f̂c/v_c of it, while its own stiffness and damping on that joint are
+    k = M₆₆(1 + αβ) and d = M₆₆(α + β) with M₆₆ = 2.4e-3 kg m². An estimate Δ = f̂c − fc below
+    the truth leaves the damping Δ/v_c + d: the wrist creeps at ė = −k e / (|Δ|/v_c + d) (a time
+    constant of 420 s for 10 %); one above it by more than v_c·d (1e-4 N*m) makes the rest point
+    unstable, and the wrist swings out to about Δ/k (4.2 rad for 10 %). The controller's θ̂ is the
+    truth but for that coefficient, without noise or identification; the exact coefficient
+    regulates the same joint within 4.5 s."""
+    case, res = _known_loop(0.0)
+    assert abs(res.output("e_q6")[-1]) < 1e-3
+    m66 = case.model.mass_matrix(case.q_des, case.theta_true)[5, 5]
+    alpha, beta = float(case.scenario.controller.alpha), float(case.scenario.controller.beta)
+    k, d = m66 * (1.0 + alpha * beta), m66 * (alpha + beta)
+    delta = 0.1 * UR5_FRICTION["wrist_3_joint"][1]
+    case, res = _known_loop(-delta)
+    t, e6 = res.time, res.output("e_q6")
+    late = t >= 1.0
+    slope = np.polyfit(t[late], e6[late], 1)[0]
+    assert slope == pytest.approx(-k * e6[late].mean() / (delta / COULOMB_VELOCITY + d), rel=0.05)
+    case, res = _known_loop(+delta)
+    assert 0.8 * delta / k < np.abs(res.output("e_q6")).max() < 1.5 * delta / k
+
+
+@pytest.mark.slow
 def test_ur5_payload_friction_with_noise_and_the_relaxed_update_stays_bounded():
-    """The documented noisy variant (0.1 mrad, 1 mrad/s RMS, relaxed update). Measured in 4.5 s with
-    the relaxed law's signal-to-noise trust: the estimate error falls from 3.4 to 0.99 (2.6 with the
-    relative γ of before), all 22 directions are trusted by 4.4 s, and θ̂ stays in the consistent
-    set; but the regulation error settles near 3 rad (1.4 before): bounded, not small. That is a
-    regression of the loop, not of the estimate, and the test says so rather than hiding it: γ = 10
-    ends at 1.1 rad, γ = 100 runs away (141 rad)."""
+    """The documented noisy variant (0.1 mrad, 1 mrad/s RMS, relaxed update), 4.5 s.
+
+    The estimate error falls from 3.4 to 0.99 inside the consistent set; the shoulder and elbow
+    joints end within 0.1 rad of the set-point (measured 0.004, 0.010, 0.060 rad; below 0.03 on
+    noise seeds 1 and 2). The wrists do not: wrist 3 ends 2.96 rad off (its largest error 3.0 rad;
+    5.5 and 3.2 rad on seeds 1 and 2), wrist 1 0.33 rad. The cause is the loop, not the noise in
+    the controller (with θ̂ = θ the same noise leaves every joint within 0.017 rad, checked here)
+    nor the update rule (γ = 0.1, the exact law with its fallback, T = 0.5 s and 1 s all end
+    with wrist 3 between 0.2 and 2.4 rad off): wrist 3's inertia is 2.4e-3 kg m², so the law's
+    own stiffness and damping there are 0.012 N*m/rad and 0.0095 N*m*s/rad, against friction of
+    0.3 N*m*s/rad and 0.5 N*m. At the second trigger (0.35 s) f̂v exceeds fv by 0.14 (the
+    consistent set's projection moves directions the batch does not resolve yet), the net
+    damping is negative and the wrist spins up to 11.6 rad/s before the next trigger corrects it;
+    f̂c then exceeds fc by 0.048 N*m until the 2.43 s period, which swings the wrist out, and
+    below fc it creeps back at the rate of the linearisation (the test above). Regulating that
+    joint needs its Coulomb coefficient to 1e-4 N*m, which noisy data do not give in seconds
+    (docs/method.md, "Joint friction and rotor inertia")."""
     sc = load_scenario("ur5-payload-friction")
     for key, value in (("noise.angle", 1e-4), ("noise.rate", 1e-3), ("identifier.update", "relaxed"),
                        ("simulation.horizon", 4.5)):
@@ -141,6 +193,9 @@ def test_ur5_payload_friction_with_noise_and_the_relaxed_update_stays_bounded():
         assert np.all(np.isfinite(theta))
         assert case.estimator_block.parameter_set.contains(theta, tol=1e-7)
     error = np.linalg.norm(_estimates(res, case) - truth)
-    assert error < 0.5 * start
-    e_q = [n for n in res.output_labels if n.startswith("e_q") and not n.startswith("e_qd")]
-    assert max(np.abs(res.output(n)).max() for n in e_q) < math.pi  # no joint runs away
+    assert error < 0.35 * start
+    final = np.abs([res.output(f"e_q{i}")[-1] for i in range(1, 7)])
+    assert final[:3].max() < 0.1  # shoulder pan, shoulder lift, elbow
+    assert max(np.abs(res.output(f"e_q{i}")).max() for i in range(1, 7)) < math.pi  # no joint turns over
+    _, known = _known_loop(noise=(1e-4, 1e-3))
+    assert max(abs(known.output(f"e_q{i}")[-1]) for i in range(1, 7)) < 0.03
