@@ -170,7 +170,9 @@ def test_ur5_payload_friction_with_noise_and_the_relaxed_update_stays_bounded():
     5.5 and 3.2 rad on seeds 1 and 2), wrist 1 0.33 rad. The cause is the loop, not the noise in
     the controller (with θ̂ = θ the same noise leaves every joint within 0.017 rad, checked here)
     nor the update rule (γ = 0.1, the exact law with its fallback, T = 0.5 s and 1 s all end
-    with wrist 3 between 0.2 and 2.4 rad off): wrist 3's inertia is 2.4e-3 kg m², so the law's
+    with wrist 3 between 0.2 and 2.4 rad off; the relative-γ rule of before kept wrist 3 within
+    0.76 rad by identifying less, 3.0 from the truth, with the elbow and wrist 1 held 0.41 and
+    0.79 rad off by friction left near or below half the truth): wrist 3's inertia is 2.4e-3 kg m², so the law's
     own stiffness and damping there are 0.012 N*m/rad and 0.0095 N*m*s/rad, against friction of
     0.3 N*m*s/rad and 0.5 N*m. At the second trigger (0.35 s) f̂v exceeds fv by 0.14 (the
     consistent set's projection moves directions the batch does not resolve yet), the net
