@@ -90,6 +90,9 @@ def _known_loop(wrist_3_coulomb=0.0, horizon=4.5, noise=(0.0, 0.0)):
                        ("noise.rate", noise[1])):
         sc = sc.replace(key, value)
     case = sc.build(identify=False)
+    expected = np.array(case.theta_true)
+    expected[case.theta_names.index("wrist_3_joint_fc")] += wrist_3_coulomb
+    np.testing.assert_allclose(case.theta_hat0, expected, rtol=1e-12, atol=1e-12)  # the payload restated right
     return case, balsi.simulate(case)
 
 
