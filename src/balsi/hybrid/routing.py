@@ -18,6 +18,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+import scipy.sparse as sp
 
 from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector
@@ -82,6 +83,70 @@ def _widen(A: np.ndarray, n: int, extra: np.ndarray | None = None) -> np.ndarray
     return W
 
 
+#: Above this many multiply-adds a product of two maps is formed sparse: the maps are gathers
+#: and gains, and a dense product of that size starts BLAS threads (at six joints, ~15 ms a
+#: product on a loaded machine, against microseconds for the sparse one).
+_DENSE_WORK = 50_000
+
+
+def _mul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A @ B`` of two maps, dense for small ones, sparse otherwise (equal: it skips only zeros)."""
+    if A.shape[0] * A.shape[1] * B.shape[1] <= _DENSE_WORK:
+        return A @ B
+    return np.asarray(sp.csr_array(A) @ B)
+
+
+def _inverse_times(C: np.ndarray, Q_all: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
+    """(1 − C Q_all)⁻¹ rhs, solved on the coupled part only.
+
+    B = C Q_all is non-zero only in the columns of the inputs that a nested diagram passes
+    straight to its outputs (a leaf's own feedthrough runs through its functions, not these
+    maps). With S those columns, 1 − B = 1 − B_S E_Sᵀ and (1 − B)⁻¹ = 1 + B_S (1 − B_SS)⁻¹ E_Sᵀ:
+    one |S| × |S| solve, and none for a diagram of leaves (at six joints a dense inverse of all
+    112 inputs took ~100 ms under threaded BLAS).
+    """
+    B = _mul(C, Q_all)
+    coupled = np.flatnonzero(np.any(B != 0.0, axis=0))
+    if coupled.size == 0:
+        return rhs
+    B_S = B[:, coupled]
+    try:
+        X = np.linalg.solve(np.eye(coupled.size) - B_S[coupled], rhs[coupled])
+    except np.linalg.LinAlgError as exc:
+        raise AlgebraicLoopError(f"{name}: a static loop of gains has no solution") from exc
+    return rhs + _mul(B_S, X)
+
+
+def _children(sys: ct.InterconnectedSystem) -> list[tuple[str, ct.InputOutputSystem]]:
+    """The blocks of an interconnection, with the names it knows them by."""
+    # python-control renames duplicated blocks in syslist_index only (the same object
+    # may sit in syslist twice): take the names from there.
+    names = {k: name for name, k in sys.syslist_index.items()}
+    return [(names.get(k, sub.name or f"sys{k}"), sub) for k, sub in enumerate(sys.syslist)]
+
+
+def _new_leaf(sys: ct.InputOutputSystem, path: str, leaves: list[Leaf]) -> Leaf:
+    if not isinstance(sys, ct.InputOutputSystem) or sys.ninputs is None or sys.noutputs is None:
+        raise InvalidArgumentError(f"cannot simulate {sys!r}: not a python-control I/O system with known sizes")
+    if sys.isdtime(strict=True):
+        raise InvalidArgumentError(f"{sys.name}: discrete-time blocks are not supported; use events instead")
+    leaf = Leaf(sys, path)
+    leaves.append(leaf)
+    return leaf
+
+
+def _leaves(sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf], name: str | None = None) -> None:
+    """Append the leaf blocks of ``sys`` to ``leaves`` in :func:`_leaves_and_maps`'s order, without the maps."""
+    if not isinstance(sys, ct.InterconnectedSystem):
+        _new_leaf(sys, prefix + (name or sys.name or "sys"), leaves)
+        return
+    for sub_name, sub in _children(sys):
+        if isinstance(sub, ct.InterconnectedSystem):
+            _leaves(sub, prefix + sub_name + ".", leaves)
+        else:
+            _leaves(sub, prefix, leaves, sub_name)
+
+
 def _leaves_and_maps(
     sys: ct.InputOutputSystem, prefix: str, leaves: list[Leaf], name: str | None = None
 ) -> tuple[list, np.ndarray, np.ndarray]:
@@ -91,59 +156,44 @@ def _leaves_and_maps(
     where Y is the (global, growing) vector of all leaf outputs. Columns of L and P are
     padded later to the final size of Y.
     """
-    if isinstance(sys, ct.InterconnectedSystem):
-        subs = []
-        # python-control renames duplicated blocks in syslist_index only (the same object
-        # may sit in syslist twice): take the names from there.
-        names = {k: name for name, k in sys.syslist_index.items()}
-        for k, sub in enumerate(sys.syslist):
-            name = names.get(k, sub.name or f"sys{k}")
-            if isinstance(sub, ct.InterconnectedSystem):
-                subs.append(_leaves_and_maps(sub, prefix + name + ".", leaves))
-            else:
-                subs.append(_leaves_and_maps(sub, prefix, leaves, name))
-        ny = sum(lf.sys.noutputs for lf in leaves)
-        P_all = np.vstack([_widen(s[1], ny) for s in subs]) if subs else np.zeros((0, ny))
-        nin = [s[2].shape[1] for s in subs]
-        n_sub_in = sum(nin)
-        Q_all = np.zeros((P_all.shape[0], n_sub_in))
-        r = c = 0
-        for s, k in zip(subs, nin):
-            Q_all[r : r + s[2].shape[0], c : c + k] = s[2]
-            r, c = r + s[2].shape[0], c + k
-        C, Imap = sys.connect_map, sys.input_map
-        # u_subs = C (P_all Y + Q_all u_subs) + Imap u_sys
-        A = np.eye(n_sub_in) - C @ Q_all
-        try:
-            Ainv = np.linalg.inv(A) if n_sub_in else A
-        except np.linalg.LinAlgError as exc:
-            raise AlgebraicLoopError(f"{sys.name}: a static loop of gains has no solution") from exc
-        Uy, Uu = Ainv @ C @ P_all, Ainv @ Imap
-        out_leaves = []
-        c = 0
-        for s, k in zip(subs, nin):
-            Ly, Lu = Uy[c : c + k], Uu[c : c + k]
-            for leaf, L, M in s[0]:
-                out_leaves.append((leaf, _widen(L, ny) + M @ Ly, M @ Lu))
-            c += k
-        Ysub_y = P_all + Q_all @ Uy
-        Ysub_u = Q_all @ Uu
-        n_sub_out = P_all.shape[0]
-        Om_y, Om_u = sys.output_map[:, :n_sub_out], sys.output_map[:, n_sub_out:]
-        P = Om_y @ Ysub_y + Om_u @ Uy
-        Q = Om_y @ Ysub_u + Om_u @ Uu
-        return out_leaves, P, Q
-    if not isinstance(sys, ct.InputOutputSystem) or sys.ninputs is None or sys.noutputs is None:
-        raise InvalidArgumentError(f"cannot simulate {sys!r}: not a python-control I/O system with known sizes")
-    if sys.isdtime(strict=True):
-        raise InvalidArgumentError(f"{sys.name}: discrete-time blocks are not supported; use events instead")
-    offset = sum(lf.sys.noutputs for lf in leaves)
-    leaf = Leaf(sys, prefix + (name or sys.name or "sys"))
-    leaves.append(leaf)
-    P = np.zeros((sys.noutputs, offset + sys.noutputs))
-    P[:, offset:] = np.eye(sys.noutputs)
-    feed = np.zeros((sys.noutputs, sys.ninputs))
-    return [(leaf, np.zeros((sys.ninputs, offset + sys.noutputs)), np.eye(sys.ninputs))], P, feed
+    if not isinstance(sys, ct.InterconnectedSystem):
+        offset = sum(lf.sys.noutputs for lf in leaves)
+        leaf = _new_leaf(sys, prefix + (name or sys.name or "sys"), leaves)
+        P = np.zeros((sys.noutputs, offset + sys.noutputs))
+        P[:, offset:] = np.eye(sys.noutputs)
+        feed = np.zeros((sys.noutputs, sys.ninputs))
+        return [(leaf, np.zeros((sys.ninputs, offset + sys.noutputs)), np.eye(sys.ninputs))], P, feed
+    subs = []
+    for sub_name, sub in _children(sys):
+        if isinstance(sub, ct.InterconnectedSystem):
+            subs.append(_leaves_and_maps(sub, prefix + sub_name + ".", leaves))
+        else:
+            subs.append(_leaves_and_maps(sub, prefix, leaves, sub_name))
+    ny = sum(lf.sys.noutputs for lf in leaves)
+    P_all = np.vstack([_widen(s[1], ny) for s in subs]) if subs else np.zeros((0, ny))
+    nin = [s[2].shape[1] for s in subs]
+    n_sub_in = sum(nin)
+    Q_all = np.zeros((P_all.shape[0], n_sub_in))
+    r = c = 0
+    for s, k in zip(subs, nin):
+        Q_all[r : r + s[2].shape[0], c : c + k] = s[2]
+        r, c = r + s[2].shape[0], c + k
+    C, Imap = sys.connect_map, sys.input_map
+    # u_subs = C (P_all Y + Q_all u_subs) + Imap u_sys
+    U = _inverse_times(C, Q_all, np.hstack([_mul(C, P_all), Imap]), sys.name)
+    Uy, Uu = U[:, :ny], U[:, ny:]
+    out_leaves = []
+    c = 0
+    for s, k in zip(subs, nin):
+        Ly, Lu = Uy[c : c + k], Uu[c : c + k]
+        for leaf, L, M in s[0]:
+            out_leaves.append((leaf, _widen(L, ny) + _mul(M, Ly), _mul(M, Lu)))
+        c += k
+    n_sub_out = P_all.shape[0]
+    Om_y, Om_u = sys.output_map[:, :n_sub_out], sys.output_map[:, n_sub_out:]
+    P = _mul(Om_y, P_all + _mul(Q_all, Uy)) + _mul(Om_u, Uy)
+    Q = _mul(Om_y, _mul(Q_all, Uu)) + _mul(Om_u, Uu)
+    return out_leaves, P, Q
 
 
 def _probe_feedthrough(leaf: Leaf, t0: float) -> bool:
@@ -432,7 +482,7 @@ def initial_state(system: ct.InputOutputSystem, overrides: Mapping[str, Any] | N
     array([0., 1., 0., 0.])
     """
     leaves: list[Leaf] = []
-    _leaves_and_maps(system, "", leaves)
+    _leaves(system, "", leaves)
     parts = []
     overrides = dict(overrides or {})
     for lf in leaves:
