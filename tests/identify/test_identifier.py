@@ -165,6 +165,21 @@ def test_initial_estimate_outside_the_set_is_rejected_at_simulation_start():
         balsi.simulate(loop, {"plant": [0, 0, 0, 0], "identifier": x_ident}, 1.0)
 
 
+def test_the_initial_estimate_is_checked_at_construction_and_again_only_when_the_run_starts_elsewhere(monkeypatch):
+    arm = TwoLinkArm()
+    theta_set = TwoLinkConsistentSet()
+    asked = []
+    monkeypatch.setattr(theta_set, "contains", lambda theta, tol=1e-9: asked.append(np.array(theta)) or True)
+    loop, ident = adaptive_loop(arm, ConstantReference([0.0, 0.0]), arm.base_parameters(), parameter_set=theta_set)
+    assert len(asked) == 1 and np.array_equal(asked[0], arm.base_parameters())  # the constructor's check
+    balsi.simulate(loop, {"plant": [0, 0, 0, 0]}, 0.1)
+    assert len(asked) == 1  # θ̂(t0) = θ̂0: the same question, not asked again
+    x_ident = ident.default_state.copy()
+    x_ident[ident._theta_slice] = 1.1 * arm.base_parameters()
+    balsi.simulate(loop, {"plant": [0, 0, 0, 0], "identifier": x_ident}, 0.1)
+    assert len(asked) == 2 and np.array_equal(asked[1], 1.1 * arm.base_parameters())
+
+
 def test_non_finite_measurements_are_reported():
     arm = TwoLinkArm()
     ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters(), trigger=False, period=0.5)

@@ -120,6 +120,12 @@ def test_relaxed_results_lie_in_the_parameter_set(d, set_name):
     assert theta_set.contains(res.theta, tol=1e-6)
 
 
+def _conic(theta_set):
+    """The method that solves the conic problem over a constrained set at every event ("auto" would
+    take the closed form wherever it lies inside the set, as it does in these tests)."""
+    return "auto" if theta_set.is_whole_space else "cvxpy"
+
+
 def _relaxed_reference(G, Z, theta_hat, E, gamma):
     """The relaxed law from its definition (docs/method.md), by a dense solve of its normal equations.
 
@@ -147,7 +153,7 @@ def test_relaxed_update_matches_its_definition(theta_set):
     E = np.full((5, 5), 0.2)  # a resolution that leaves the weak directions only partly trusted
     expected, t = _relaxed_reference(G, Z, th0, E, 2.5)
     assert t.min() < 1.0 < t.max()  # both regimes are exercised
-    res = UpdateSolver(RelaxedUpdate(2.5), theta_set, 4, range(4)).solve(G, Z, th0, E)
+    res = UpdateSolver(RelaxedUpdate(2.5), theta_set, 4, range(4), method=_conic(theta_set)).solve(G, Z, th0, E)
     np.testing.assert_allclose(res.theta, expected, atol=1e-6)
     assert res.changed and res.deferred == int(np.count_nonzero(t < 1.0))
 
@@ -157,17 +163,17 @@ def test_relaxed_update_is_free_of_the_units_of_the_data_and_of_theta(theta_set)
     G, Z, _, _ = _ill_conditioned()
     start = np.array([-0.5, -0.2])
     E = np.full((3, 3), 1e-6)
-    law = RelaxedUpdate()
-    base = UpdateSolver(law, theta_set, 2, [0, 1]).solve(G, Z, start, E)
+    law, method = RelaxedUpdate(), _conic(theta_set)
+    base = UpdateSolver(law, theta_set, 2, [0, 1], method=method).solve(G, Z, start, E)
     assert base.changed
     for k in (1e-4, 1e5):  # other units of the data (or a window k times as long, noise scaled alike)
-        scaled = UpdateSolver(law, theta_set, 2, [0, 1]).solve(k * G, k * Z, start, k * E)
+        scaled = UpdateSolver(law, theta_set, 2, [0, 1], method=method).solve(k * G, k * Z, start, k * E)
         np.testing.assert_allclose(scaled.theta, base.theta, rtol=1e-6, atol=1e-8)
     # θ in units c times smaller: θ → cθ, G → G/c², Z → Z/c, the error of [[G, Z], [Zᵀ, H]] alike.
     c = 10.0
     units = np.array([[c ** -2, c ** -2, 1 / c], [c ** -2, c ** -2, 1 / c], [1 / c, 1 / c, 1.0]])
     box = theta_set if theta_set.is_whole_space else Box([-5.0 * c, -5.0 * c], [5.0 * c, 0.0])
-    scaled = UpdateSolver(law, box, 2, [0, 1]).solve(G / c ** 2, Z / c, c * start, units * E)
+    scaled = UpdateSolver(law, box, 2, [0, 1], method=method).solve(G / c ** 2, Z / c, c * start, units * E)
     np.testing.assert_allclose(scaled.theta, c * base.theta, rtol=1e-6, atol=1e-7)
 
 
@@ -200,7 +206,8 @@ def test_the_relaxed_law_on_exact_data_fits_all_but_1e_minus_6():
     G = V @ np.diag([1.0, 1e-2]) @ V.T
     theta = np.array([1.5, -0.7])
     for theta_set in (WholeSpace(), Box([-5.0, -5.0], [5.0, 5.0])):
-        res = UpdateSolver(RelaxedUpdate(), theta_set, 2, [0, 1]).solve(G, G @ theta, np.zeros(2))
+        res = UpdateSolver(RelaxedUpdate(), theta_set, 2, [0, 1], method=_conic(theta_set)).solve(
+            G, G @ theta, np.zeros(2))
         np.testing.assert_allclose(res.theta, theta / (1.0 + 1e-6), atol=1e-7)
 
 

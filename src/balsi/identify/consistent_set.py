@@ -30,6 +30,7 @@ import numpy as np
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
 from .parameter_sets import ParameterSet
+from .resolution import UNIT_ROUNDOFF
 
 __all__ = ["PhysicallyConsistentSet", "pseudo_inertia"]
 
@@ -55,10 +56,17 @@ def pseudo_inertia(pi: Any) -> np.ndarray:
     >>> pseudo_inertia([2, 2, 0, 0, 0, 0, 2, 0, 0, 2]).diagonal().tolist()
     [2.0, 0.0, 0.0, 2.0]
     """
-    p = as_vector(pi, "pi", 10)
-    inertia = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
-    top = 0.5 * np.trace(inertia) * np.eye(3) - inertia
-    return np.block([[top, p[1:4, None]], [p[None, 1:4], p[:1, None]]])
+    return _pseudo_inertias(as_vector(pi, "pi", 10)[None, :])[0]
+
+
+def _pseudo_inertias(P: np.ndarray) -> np.ndarray:
+    """J of each row of ``P`` (shape (n, 10)), shape (n, 4, 4)."""
+    inertia = P[:, [[4, 5, 7], [5, 6, 8], [7, 8, 9]]]
+    J = np.empty((P.shape[0], 4, 4))
+    J[:, :3, :3] = 0.5 * np.trace(inertia, axis1=1, axis2=2)[:, None, None] * np.eye(3) - inertia
+    J[:, :3, 3] = J[:, 3, :3] = P[:, 1:4]
+    J[:, 3, 3] = P[:, 0]
+    return J
 
 
 def _pseudo_inertia_expr(pi: cp.Expression) -> cp.Expression:
@@ -132,8 +140,12 @@ class PhysicallyConsistentSet(ParameterSet):
         self.lower, self.upper = lo, hi
         n_body = 10 * len(model.body_names)  # then the joint terms (friction, armature)
         self._joint_terms = np.arange(n_body, self._n_std)
-        nominal = model.standard_parameters()[:n_body].reshape(-1, 10)[:, 0]
-        self.body_margins = np.where(nominal > 0.0, margin, 0.0)
+        self._nominal = model.standard_parameters()
+        self.body_margins = np.where(self._nominal[:n_body].reshape(-1, 10)[:, 0] > 0.0, margin, 0.0)
+        # The certificate of membership (:meth:`certainly_contains`): the π closest to the model's
+        # with K π = β, found by the pseudo-inverse.
+        self._K_pinv = np.linalg.pinv(self.K)
+        self._K_nominal = self.K @ self._nominal
         # Membership: the largest t ≤ ε with J_k ⪰ t·1 for some π with K π = β.
         self._beta = cp.Parameter(self.dimension)
         self._slack = cp.Variable()
@@ -164,6 +176,8 @@ class PhysicallyConsistentSet(ParameterSet):
         return cons
 
     def _feasible_somewhere(self) -> bool:
+        if self._physical(self._nominal, self.body_margins):  # the model's own parameters are a point of Θ
+            return True
         pi = cp.Variable(self._n_std)
         prob = cp.Problem(cp.Minimize(0), self._body_constraints(pi))
         prob.solve(solver=cp.CLARABEL)
@@ -173,10 +187,45 @@ class PhysicallyConsistentSet(ParameterSet):
         pi = cp.Variable(self._n_std)
         return [self.K @ pi == theta] + self._body_constraints(pi)
 
+    def _physical(self, pi: np.ndarray, floors: np.ndarray) -> bool:
+        """Whether π satisfies the constraints on π, J_k(π_k) ⪰ floors_k · 1 for every body."""
+        n_body = floors.size * 10
+        if np.any(np.linalg.eigvalsh(_pseudo_inertias(pi[:n_body].reshape(-1, 10)))[:, 0] < floors):
+            return False
+        return bool(np.all(pi[self._joint_terms] >= 0.0) and np.all(pi >= self.lower) and np.all(pi <= self.upper))
+
+    def certainly_contains(self, theta: Any, tol: float = 1e-9) -> bool:
+        """Whether one candidate π, the closest to the model's with K π = β, proves β ∈ Θ.
+
+        A sufficient test without an optimisation (microseconds where :meth:`contains`'s
+        SDP takes milliseconds): π = π₀ + K⁺(β − K π₀), π₀ the model's standard parameters,
+        must map onto β to round-off and satisfy the constraints on π with the bodies' J_k(π_k)
+        ⪰ (ε − tol)·1. False means "not shown": another π may still do.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+        >>> Theta = PhysicallyConsistentSet(arm)
+        >>> Theta.certainly_contains(arm.base_parameters()), Theta.certainly_contains(-arm.base_parameters())
+        (True, False)
+        """
+        th = np.asarray(theta, dtype=float).reshape(-1)
+        if th.shape != (self.dimension,) or not np.all(np.isfinite(th)):
+            return False
+        pi = self._nominal + self._K_pinv @ (th - self._K_nominal)
+        # K π = β to the round-off of the products (the SDP holds it to its feasibility tolerance).
+        slack = self._n_std * UNIT_ROUNDOFF * (np.abs(self.K) @ np.abs(pi) + np.abs(th))
+        if np.any(np.abs(self.K @ pi - th) > 4.0 * slack):
+            return False
+        return self._physical(pi, np.where(self.body_margins > 0.0, self.body_margins - tol, 0.0))
+
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         th = np.asarray(theta, dtype=float).reshape(-1)
         if th.shape != (self.dimension,) or not np.all(np.isfinite(th)):
             return False
+        if self.certainly_contains(th, tol):
+            return True
         self._beta.value = th
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")

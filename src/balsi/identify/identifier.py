@@ -395,13 +395,14 @@ class BaLSIIdentifier(HybridIOSystem):
 
     def _initializer(self, lay: _Layout, reduced_terms: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
         moments, parameter_set = self.moments, self.parameter_set
+        checked = self.theta0.tobytes()  # the constructor found θ̂0 in Θ: not asked again at every run
 
         def initializer(t0: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             x = np.array(x, dtype=float)
             theta = x[lay.theta]
             if not np.all(np.isfinite(theta)):
                 raise InvalidArgumentError(f"{self.name}: the initial estimate is not finite: {theta.tolist()}")
-            if not parameter_set.contains(theta):
+            if theta.tobytes() != checked and not parameter_set.contains(theta):
                 raise ParameterSetError(
                     f"{self.name}: the initial estimate {theta.tolist()} lies outside the parameter set"
                 )

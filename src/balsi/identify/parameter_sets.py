@@ -50,6 +50,22 @@ class ParameterSet(ABC):
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         """Whether ``theta`` lies in Θ (up to ``tol``)."""
 
+    def certainly_contains(self, theta: Any, tol: float = 1e-9) -> bool:
+        """Whether a test without an optimisation shows that ``theta`` lies in Θ (up to ``tol``).
+
+        True must imply :meth:`contains`; False may mean "not shown". The update laws ask it
+        first: when their minimiser over Rᵖ lies in Θ it is their minimiser over Θ, and no
+        conic problem is solved. The default is :meth:`contains`, right for sets whose test is
+        a formula; a set whose :meth:`contains` solves an optimisation overrides it with a
+        cheap sufficient test (:class:`~balsi.identify.PhysicallyConsistentSet` does).
+
+        Examples
+        --------
+        >>> Box([0.0], [1.0]).certainly_contains([0.5]), Box([0.0], [1.0]).certainly_contains([2.0])
+        (True, False)
+        """
+        return self.contains(theta, tol)
+
     def check_dimension(self, p: int) -> None:
         """Raise :class:`ParameterSetError` unless Θ lives in Rᵖ."""
         if self.dimension is not None and self.dimension != p:

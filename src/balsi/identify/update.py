@@ -14,7 +14,8 @@
 Both keep θ̂ when the data do not contradict it beyond their resolution, and report the
 conditioning of the directions they used and a bound on the estimate's sensitivity to the
 data's error (docs/method.md, "The numerical floor"). With constraints, the cvxpy problem
-is built once (parametrised, DPP) and re-solved with new (G, Z, θ̂) at every event.
+is built once (parametrised, DPP) and re-solved with new (G, Z, θ̂) at the events whose
+unconstrained minimiser lies outside Θ (inside, that minimiser is the answer).
 """
 
 from __future__ import annotations
@@ -393,7 +394,9 @@ class UpdateSolver:
     unknown : sequence of int
         Indices of the estimated entries.
     method : {"auto", "closed-form", "cvxpy"}
-        "auto" uses the closed form when Θ is the whole space.
+        "auto" uses the closed form when Θ is the whole space, and also at an event whose
+        minimiser over Rᵖ lies in Θ (:meth:`ParameterSet.certainly_contains`; it is then the
+        minimiser over Θ); "cvxpy" solves the conic problem at every event.
 
     Examples
     --------
@@ -425,6 +428,7 @@ class UpdateSolver:
         self.n_params = n_params
         self.unknown = np.asarray(unknown, dtype=int)
         self.closed_form = method == "closed-form" or (method == "auto" and parameter_set.is_whole_space)
+        self.interior_first = method == "auto"
         self._problems: dict[bool, _Problem] = {}
         if not self.closed_form:
             self._problem(isinstance(law, ExactUpdate))
@@ -451,8 +455,9 @@ class UpdateSolver:
         """The exact law on the resolved directions, and the relaxed one on the deferred ``soft``
         = (trust, v, λ)."""
         trust, vd, ld = soft
-        if self.closed_form:
-            return theta_u + vr @ ((vr.T @ misfit) / lr) + vd @ (trust / (1.0 + trust) * (vd.T @ misfit) / ld)
+        free = theta_u + vr @ ((vr.T @ misfit) / lr) + vd @ (trust / (1.0 + trust) * (vd.T @ misfit) / ld)
+        if self.closed_form or self._in_set(free, theta_full):
+            return free
         pu, rank = theta_u.size, lr.size
         mat, rhs = np.zeros((pu, pu)), np.zeros(pu)
         mat[:rank] = vr.T
@@ -461,12 +466,23 @@ class UpdateSolver:
 
     def _relaxed(self, trust: np.ndarray, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
                  misfit: np.ndarray, theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray:
-        if self.closed_form:
-            return theta_u + vr @ (trust / (1.0 + trust) * (vr.T @ misfit) / lr)
+        free = theta_u + vr @ (trust / (1.0 + trust) * (vr.T @ misfit) / lr)
+        if self.closed_form or self._in_set(free, theta_full):
+            return free
         value = self._problem(False).solve(None, None, *self._soft(trust, vr, lr, Z, theta_u.size), theta_u, theta_full)
         if value is None:
             raise InfeasibleUpdateError("the relaxed update found the parameter set empty")
         return value
+
+    def _in_set(self, free_u: np.ndarray, theta_full: np.ndarray) -> bool:
+        """Whether the law's minimiser over Rᵖ lies in Θ: then it is the minimiser over Θ (the
+        objective is convex), and the conic problem, whose answer it is to the solver's accuracy,
+        is not solved. Only with ``method="auto"``; "cvxpy" always solves."""
+        if not self.interior_first:
+            return False
+        full = theta_full.copy()
+        full[self.unknown] = free_u
+        return self.parameter_set.certainly_contains(full, tol=0.0)
 
     # -- public ---------------------------------------------------------------------
 
