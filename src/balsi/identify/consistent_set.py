@@ -21,7 +21,7 @@ an auxiliary variable, and are still built once and re-solved at each event.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from typing import Any
 
 import cvxpy as cp
@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
-from .parameter_sets import ParameterSet
+from .parameter_sets import ParameterSet, set_key
 from .resolution import UNIT_ROUNDOFF
 
 __all__ = ["PhysicallyConsistentSet", "pseudo_inertia"]
@@ -187,6 +187,11 @@ class PhysicallyConsistentSet(ParameterSet):
         pi = cp.Variable(self._n_std)
         return [self.K @ pi == theta] + self._body_constraints(pi)
 
+    def cache_key(self) -> Hashable | None:
+        # The constraints: K, the bodies' margins (their number), the bounds (and the joint terms
+        # after the bodies, which K's width fixes).
+        return set_key(self, PhysicallyConsistentSet, self.K, self.body_margins, self.lower, self.upper)
+
     def _physical(self, pi: np.ndarray, floors: np.ndarray) -> bool:
         """Whether π satisfies the constraints on π, J_k(π_k) ⪰ floors_k · 1 for every body."""
         n_body = floors.size * 10
@@ -230,7 +235,8 @@ class PhysicallyConsistentSet(ParameterSet):
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             try:
-                self._membership.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+                # No warm start: the answer of a new solver, whatever was asked before (see update.py).
+                self._membership.solve(solver=cp.CLARABEL, warm_start=False, **_CLARABEL_OPTS)
             except cp.SolverError:
                 return False
         if self._membership.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self._slack.value is None:

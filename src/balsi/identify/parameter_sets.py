@@ -9,8 +9,9 @@ the update problems are built once and re-solved with new data.
 
 from __future__ import annotations
 
+import hashlib
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from typing import Any
 
 import cvxpy as cp
@@ -66,6 +67,20 @@ class ParameterSet(ABC):
         """
         return self.contains(theta, tol)
 
+    def cache_key(self) -> Hashable | None:
+        """A value equal for two sets with the same :meth:`constraints`, or None (the default).
+
+        Sets with equal keys share their compiled update problems (the runs of a sweep build
+        new, equal sets: each would otherwise compile the same cvxpy problem again). A
+        subclass that changes the constraints must return None or its own key.
+
+        Examples
+        --------
+        >>> Box([0.0], [1.0]).cache_key() == Box([0.0], [1.0]).cache_key() != Box([0.0], [2.0]).cache_key()
+        True
+        """
+        return None
+
     def check_dimension(self, p: int) -> None:
         """Raise :class:`ParameterSetError` unless Θ lives in Rᵖ."""
         if self.dimension is not None and self.dimension != p:
@@ -81,6 +96,19 @@ class ParameterSet(ABC):
             raise ParameterSetError(f"{type(self).__name__} is empty (cvxpy status: {prob.status})")
 
 
+def set_key(owner: ParameterSet, cls: type, *parts: Any) -> tuple[str, str] | None:
+    """(class name, digest of ``parts``) if ``owner`` is a ``cls`` itself (a subclass may constrain
+    otherwise), else None."""
+    if type(owner) is not cls:
+        return None
+    digest = hashlib.blake2b(digest_size=16)
+    for part in parts:
+        a = np.ascontiguousarray(part, dtype=float)
+        digest.update(repr(a.shape).encode())
+        digest.update(a.tobytes())
+    return cls.__name__, digest.hexdigest()
+
+
 class WholeSpace(ParameterSet):
     """Θ = Rᵖ: the update laws then have closed forms.
 
@@ -94,6 +122,9 @@ class WholeSpace(ParameterSet):
 
     def constraints(self, theta: cp.Expression) -> list[cp.Constraint]:
         return []
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, WholeSpace)
 
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         return bool(np.all(np.isfinite(np.asarray(theta, dtype=float))))
@@ -155,6 +186,9 @@ class Box(ParameterSet):
         th = np.asarray(theta, dtype=float)
         return bool(np.all(th >= self.lower - tol) and np.all(th <= self.upper + tol))
 
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, Box, self.lower, self.upper)
+
 
 class Polytope(ParameterSet):
     """Θ = {θ : A θ ≤ b}.
@@ -189,6 +223,9 @@ class Polytope(ParameterSet):
 
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         return bool(np.all(self.A @ np.asarray(theta, dtype=float) <= self.b + tol))
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, Polytope, self.A, self.b)
 
 
 class TwoLinkConsistentSet(ParameterSet):
@@ -241,3 +278,6 @@ class TwoLinkConsistentSet(ParameterSet):
         return bool(
             a2 >= eps - tol and a1 - a2 >= eps - tol and a2 * (a1 - a2) >= a3 * a3 + a4 * a4 + eps - tol
         )
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, TwoLinkConsistentSet, self.margin, self.indices)

@@ -21,8 +21,10 @@ unconstrained minimiser lies outside Θ (inside, that minimiser is the answer).
 from __future__ import annotations
 
 import math
+import threading
 import warnings
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -226,7 +228,8 @@ def numerical_rank(G: np.ndarray, rank_tol: float) -> tuple[int, np.ndarray, np.
 
 
 class _Problem:
-    """One law's cvxpy problem over Θ, built once (DPP) and re-solved with new data."""
+    """One law's cvxpy problem over Θ, built once (DPP), compiled at its first solve and re-solved
+    with new data."""
 
     def __init__(self, exact: bool, parameter_set: ParameterSet, n_params: int, unknown: np.ndarray) -> None:
         p, pu = n_params, unknown.size
@@ -252,34 +255,36 @@ class _Problem:
             cons = cons + [self.mat @ self.var == self.vec]
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         self.parameter_set, self.unknown = parameter_set, unknown
+        self.lock = threading.Lock()
 
     def solve(self, mat: np.ndarray | None, vec: np.ndarray | None, soft_mat: np.ndarray, soft_vec: np.ndarray,
               theta_u: np.ndarray, theta_full: np.ndarray) -> np.ndarray | None:
         """The minimiser for the unknowns, or None when the problem is infeasible."""
-        fixed = theta_full.copy()
-        fixed[self.unknown] = 0.0
-        self.fixed.value = fixed
-        if self.mat is not None and self.vec is not None:
-            self.mat.value, self.vec.value = mat, vec
-        terms = (theta_u, soft_mat, soft_vec)
-        status = self._solve(1.0, *terms)
-        trust = float(np.max(soft_mat * soft_mat, initial=0.0))
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) and trust > 1.0:
-            # Clarabel can declare a feasible problem infeasible when large trusts make the
-            # objective's Hessian span many decades; the same problem scaled to O(1) is then
-            # solved (its minimiser is the same; only the gap tolerance's meaning changes).
-            status = self._solve(1.0 / np.sqrt(1.0 + trust), *terms)
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            return None
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.var.value is None:
-            raise SimulationError(f"the update's optimisation did not converge (status {status})")
-        value = np.asarray(self.var.value, dtype=float)
-        if status == cp.OPTIMAL_INACCURATE:
-            full = theta_full.copy()
-            full[self.unknown] = value
-            if not self.parameter_set.contains(full, tol=1e-6):
-                raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
-        return value
+        with self.lock:  # the problem may be shared (:func:`_shared_problem`): one solve at a time
+            fixed = theta_full.copy()
+            fixed[self.unknown] = 0.0
+            self.fixed.value = fixed
+            if self.mat is not None and self.vec is not None:
+                self.mat.value, self.vec.value = mat, vec
+            terms = (theta_u, soft_mat, soft_vec)
+            status = self._solve(1.0, *terms)
+            trust = float(np.max(soft_mat * soft_mat, initial=0.0))
+            if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) and trust > 1.0:
+                # Clarabel can declare a feasible problem infeasible when large trusts make the
+                # objective's Hessian span many decades; the same problem scaled to O(1) is then
+                # solved (its minimiser is the same; only the gap tolerance's meaning changes).
+                status = self._solve(1.0 / np.sqrt(1.0 + trust), *terms)
+            if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+                return None
+            if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.var.value is None:
+                raise SimulationError(f"the update's optimisation did not converge (status {status})")
+            value = np.asarray(self.var.value, dtype=float)
+            if status == cp.OPTIMAL_INACCURATE:
+                full = theta_full.copy()
+                full[self.unknown] = value
+                if not self.parameter_set.contains(full, tol=1e-6):
+                    raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
+            return value
 
     def _solve(self, root_weight: float, theta_u: np.ndarray, soft_mat: np.ndarray, soft_vec: np.ndarray) -> str:
         self.root_weight.value = root_weight
@@ -289,10 +294,37 @@ class _Problem:
             with warnings.catch_warnings():
                 # An "inaccurate" solution is checked against Θ below instead of warned about.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self.problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+                # No warm start: a Clarabel solver updated with new data keeps the first data's
+                # scaling, so its answer (to the solver's accuracy) would depend on earlier events
+                # and runs; a new solver per event makes each update a function of its data alone.
+                self.problem.solve(solver=cp.CLARABEL, warm_start=False, **_CLARABEL_OPTS)
         except cp.SolverError as exc:
             raise SimulationError(f"the update's optimisation failed: {exc}") from exc
         return str(self.problem.status)
+
+
+#: How many compiled update problems are kept for sets of equal constraints (most recent first).
+_SHARED_PROBLEMS = 8
+_shared: OrderedDict[Hashable, _Problem] = OrderedDict()
+_shared_lock = threading.Lock()
+
+
+def _shared_problem(exact: bool, parameter_set: ParameterSet, n_params: int, unknown: np.ndarray) -> _Problem:
+    """The update problem of (law, Θ, unknowns), shared by the solvers of sets with equal constraints
+    (:meth:`ParameterSet.cache_key`): each run of a sweep builds its case anew, and compiling the
+    problem costs ~0.2 s on a six-joint robot, against ~7 ms for a solve."""
+    key = parameter_set.cache_key()
+    if key is None:
+        return _Problem(exact, parameter_set, n_params, unknown)
+    full = (key, exact, n_params, unknown.tobytes())
+    with _shared_lock:
+        problem = _shared.get(full)
+        if problem is None:
+            problem = _shared[full] = _Problem(exact, parameter_set, n_params, unknown)
+            while len(_shared) > _SHARED_PROBLEMS:
+                _shared.popitem(last=False)
+        _shared.move_to_end(full)
+        return problem
 
 
 @dataclass(frozen=True)
@@ -435,7 +467,7 @@ class UpdateSolver:
 
     def _problem(self, exact: bool) -> _Problem:
         if exact not in self._problems:  # the relaxed fallback's problem is built when first needed
-            self._problems[exact] = _Problem(exact, self.parameter_set, self.n_params, self.unknown)
+            self._problems[exact] = _shared_problem(exact, self.parameter_set, self.n_params, self.unknown)
         return self._problems[exact]
 
     # -- the two laws on the resolved directions ----------------------------------------
