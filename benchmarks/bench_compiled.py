@@ -1,6 +1,7 @@
 """Benchmark of the compiled backend against the Python path; prints ratios measured in one run.
 
     python benchmarks/bench_compiled.py [--repeat 7] [--sweep-runs 200] [--cs-horizon 20] [--quick]
+                                        [--legs paper,per-call,cs,sweep,ur5,compile]
 
 1. The paper case: ``balsi.simulate`` on the compiled backend against the Python path and
    against the hand-fused numpy loop of ``bench_paper.py`` (goal: compiled ≥ 10× Python).
@@ -351,21 +352,30 @@ def compile_time() -> None:
     print(f"   second process, same cache (numba loads it):    {second:6.2f} s")
 
 
+#: The legs, in the order they run.
+LEGS = ("paper", "per-call", "cs", "sweep", "ur5", "compile")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--sweep-runs", type=int, default=200)
     parser.add_argument("--cs-horizon", type=float, default=20.0)
     parser.add_argument("--quick", action="store_true", help="short sweep and co-simulation horizon")
+    parser.add_argument("--legs", default=",".join(LEGS), help="the legs to run, comma-separated (default all)")
     args = parser.parse_args()
     if args.quick:
         args.sweep_runs, args.cs_horizon, args.repeat = 20, 2.0, 3
-    paper(args.repeat)
-    per_call(12 * args.repeat)
-    cs_fmu(args.cs_horizon, args.repeat)
-    sweep(args.sweep_runs)
-    ur5(args.repeat)
-    compile_time()
+    legs = args.legs.split(",")
+    unknown = sorted(set(legs) - set(LEGS))
+    if unknown:
+        parser.error(f"--legs: expected names among {', '.join(LEGS)}, got {', '.join(unknown)}")
+    runs = {"paper": lambda: paper(args.repeat), "per-call": lambda: per_call(12 * args.repeat),
+            "cs": lambda: cs_fmu(args.cs_horizon, args.repeat), "sweep": lambda: sweep(args.sweep_runs),
+            "ur5": lambda: ur5(args.repeat), "compile": compile_time}
+    for leg in LEGS:
+        if leg in legs:
+            runs[leg]()
     print("Goals (measured in this run):")
     for what, value, target, met in GOALS:
         print(f"   {'met    ' if met else 'NOT MET'} {what}: {value} (goal {target})")
