@@ -48,6 +48,7 @@ from __future__ import annotations
 import ast
 import copy
 import dataclasses
+import functools
 import importlib
 import inspect
 import math
@@ -654,8 +655,34 @@ def compiled_name(functions: Sequence[Callable[..., Any]], stem: str, constants:
     """The name of :func:`compiled`'s module, written but not imported (no numba, no compilation).
 
     A ``"name:function"`` reference to it resolves in any process
-    (:func:`balsi.core.kernels.resolve`); the arguments are those of :func:`compiled`.
+    (:func:`balsi.core.kernels.resolve`); the arguments are those of :func:`compiled`. Made
+    once per process for the same functions, arguments and kernel cache folder: parsing and
+    generating a module cost ~10 ms, which every new block paid (three times in each run of a
+    sweep); new function objects (a reloaded module) or another folder make it anew.
     """
+    from .kernels import kernel_cache_dir
+
+    key = (tuple(functions), stem, _frozen(constants), _frozen(externals), str(kernel_cache_dir()))
+    try:
+        hash(key)
+    except TypeError:  # constants that cannot be hashed (lists): made every time
+        return _generated_name(functions, stem, constants, externals)
+    return _cached_name(*key)
+
+
+def _frozen(mapping: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...] | None:
+    return None if mapping is None else tuple(sorted(mapping.items()))
+
+
+@functools.lru_cache(maxsize=128)
+def _cached_name(functions: tuple[Callable[..., Any], ...], stem: str, constants: tuple[tuple[str, Any], ...] | None,
+                 externals: tuple[tuple[str, str], ...] | None, cache_dir: str) -> str:
+    return _generated_name(functions, stem, None if constants is None else dict(constants),
+                           None if externals is None else dict(externals))
+
+
+def _generated_name(functions: Sequence[Callable[..., Any]], stem: str, constants: Mapping[str, Any] | None,
+                    externals: dict[str, str] | None) -> str:
     from .kernels import kernel_module
 
     parsed = parse_all(functions, constants, tuple(externals or ()))
