@@ -4,7 +4,7 @@ from .consistent_set import PhysicallyConsistentSet
 from .fixed import FixedEstimate
 from .identifier import BaLSIIdentifier
 from .moments import RunningMoments
-from .parameter_sets import Box, ParameterSet, Polytope, TwoLinkConsistentSet, WholeSpace
+from .parameter_sets import Box, ParameterSet, Polytope, Split, TwoLinkConsistentSet, WholeSpace
 from .regression import MomentumRegression, RegressionModel, StateSpaceRegression
 from .resolution import MomentError, Resolution
 from .trigger import RegulationTrigger, TriggerRule
@@ -18,6 +18,7 @@ __all__ = [
     "StateSpaceRegression",
     "RunningMoments",
     "ParameterSet",
+    "Split",
     "WholeSpace",
     "Box",
     "Polytope",

@@ -21,7 +21,7 @@ an auxiliary variable, and are still built once and re-solved at each event.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Hashable, Mapping
+from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
 import cvxpy as cp
@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
-from .parameter_sets import ParameterSet, set_key
+from .parameter_sets import ParameterSet, Split, set_key
 from .resolution import UNIT_ROUNDOFF
 
 __all__ = ["PhysicallyConsistentSet", "pseudo_inertia"]
@@ -155,25 +155,82 @@ class PhysicallyConsistentSet(ParameterSet):
         if not self._feasible_somewhere():
             raise ParameterSetError("PhysicallyConsistentSet is empty: the bounds exclude every physical body")
 
-    def _body_constraints(self, pi: cp.Variable, floor: cp.Expression | None = None) -> list[cp.Constraint]:
-        """J_k(π_k) ⪰ ε·1 (or ⪰ floor·1 when given) for the bodies with a margin, ⪰ 0 for the others."""
+    def _body_constraints(self, pi: cp.Variable, floor: cp.Expression | None = None,
+                          columns: np.ndarray | None = None) -> list[cp.Constraint]:
+        """J_k(π_k) ⪰ ε·1 (or ⪰ floor·1 when given) for the bodies with a margin, ⪰ 0 for the others.
+
+        ``columns``: the standard parameters ``pi`` holds (whole bodies and joint terms; default all).
+        """
+        cols = np.arange(self._n_std) if columns is None else columns
+        at = np.full(self._n_std, -1)
+        at[cols] = np.arange(cols.size)  # where each standard parameter sits in pi
         cons: list[cp.Constraint] = []
         for k, eps in enumerate(self.body_margins):
+            if at[10 * k] < 0:
+                continue
+            first = int(at[10 * k])
             S = cp.Variable((4, 4), symmetric=True)
-            cons.append(S == _pseudo_inertia_expr(pi[10 * k : 10 * k + 10]))
+            cons.append(S == _pseudo_inertia_expr(pi[first : first + 10]))
             if eps == 0.0:
                 cons.append(S >> 0)
             else:
                 cons.append(S - (float(eps) if floor is None else floor) * np.eye(4) >> 0)
-        if self._joint_terms.size:  # no negative friction or rotor inertia
-            cons.append(pi[self._joint_terms] >= 0.0)
-        lo = np.flatnonzero(np.isfinite(self.lower))
-        hi = np.flatnonzero(np.isfinite(self.upper))
+        joint = at[self._joint_terms]
+        joint = joint[joint >= 0]
+        if joint.size:  # no negative friction or rotor inertia
+            cons.append(pi[joint] >= 0.0)
+        lower, upper = self.lower[cols], self.upper[cols]
+        lo = np.flatnonzero(np.isfinite(lower))
+        hi = np.flatnonzero(np.isfinite(upper))
         if lo.size:
-            cons.append(pi[lo] >= self.lower[lo])
+            cons.append(pi[lo] >= lower[lo])
         if hi.size:
-            cons.append(pi[hi] <= self.upper[hi])
+            cons.append(pi[hi] <= upper[hi])
         return cons
+
+    def split(self, varying: Sequence[int]) -> Split | None:
+        """Θ apart along the varying base parameters, when the bodies they involve involve nothing else.
+
+        The rows of K for ``varying`` reach some standard parameters; with the whole bodies (and
+        joint terms) among them, call them B. When no other row of K reaches B, β ∈ Θ exactly
+        when K_VB π_B = β_V for a physical π_B, and the other rows have a physical solution on
+        the other columns: the second does not depend on β_V, and the update's problem keeps
+        only B's bodies (on the ur5 payload: one pseudo-inertia, not seven).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+        >>> PhysicallyConsistentSet(arm).split(range(arm.base_matrix().shape[0])) is None  # nothing to split off
+        True
+        """
+        rows = np.unique(np.asarray(list(varying), dtype=int))
+        n_body = 10 * self.body_margins.size
+        reached = np.flatnonzero(np.any(self.K[rows] != 0.0, axis=0))
+        bodies = np.unique(reached[reached < n_body] // 10)
+        block = np.union1d((10 * bodies[:, None] + np.arange(10)).ravel(), reached[reached >= n_body])
+        others = np.setdiff1d(np.arange(self.K.shape[0]), rows)
+        if block.size == self._n_std or np.any(self.K[np.ix_(others, block)] != 0.0):
+            return None
+        inside = self._nominal.copy()  # a point of the varying part's set, to test the rest with
+        floors = np.where(self.body_margins > 0.0, self.body_margins, 0.0)
+        mine = np.zeros(self.body_margins.size, dtype=bool)
+        mine[bodies] = True
+        if not self._physical(self._nominal, np.where(mine, floors, -np.inf)):
+            return None
+        K_vb = self.K[np.ix_(rows, block)]
+        beta_inside = self.K[rows] @ inside
+
+        def constraints(theta: cp.Expression) -> list[cp.Constraint]:
+            pi = cp.Variable(block.size)
+            return [K_vb @ pi == theta[rows]] + self._body_constraints(pi, columns=block)
+
+        def rest_contains(theta: np.ndarray) -> bool:
+            probe = np.array(theta, dtype=float)
+            probe[rows] = beta_inside
+            return self.contains(probe)
+
+        return Split(constraints, rest_contains)
 
     def _feasible_somewhere(self) -> bool:
         if self._physical(self._nominal, self.body_margins):  # the model's own parameters are a point of Θ

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import hashlib
 from abc import ABC, abstractmethod
-from collections.abc import Hashable, Sequence
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
@@ -20,7 +21,30 @@ import numpy as np
 from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
 
-__all__ = ["ParameterSet", "WholeSpace", "Box", "Polytope", "TwoLinkConsistentSet"]
+__all__ = ["ParameterSet", "Split", "WholeSpace", "Box", "Polytope", "TwoLinkConsistentSet"]
+
+
+@dataclass(frozen=True)
+class Split:
+    """Θ apart along some entries V of θ: θ ∈ Θ exactly when ``constraints`` (which involve only
+    θ_V) hold and ``rest_contains(θ)`` (which does not depend on θ_V) is true.
+
+    Parameters
+    ----------
+    constraints : callable
+        ``constraints(theta)``: cvxpy constraints on the full vector expression ``theta``.
+    rest_contains : callable
+        ``rest_contains(theta)``: whether the other entries of the full vector ``theta`` admit a point of Θ.
+
+    Examples
+    --------
+    >>> box = Split(lambda th: [th[0] >= 0.0], lambda th: bool(th[1] >= 0.0))  # Θ = {θ ≥ 0} in R², V = {0}
+    >>> box.rest_contains(np.array([-5.0, 1.0]))
+    True
+    """
+
+    constraints: Callable[[cp.Expression], list[cp.Constraint]]
+    rest_contains: Callable[[np.ndarray], bool]
 
 
 class ParameterSet(ABC):
@@ -66,6 +90,19 @@ class ParameterSet(ABC):
         (True, False)
         """
         return self.contains(theta, tol)
+
+    def split(self, varying: Sequence[int]) -> Split | None:
+        """Θ apart along the entries ``varying`` (:class:`Split`), or None (the default: no split).
+
+        The update problems vary only the estimated entries; a set whose constraints on them
+        do not involve the others says so here, and the problem keeps the smaller part.
+
+        Examples
+        --------
+        >>> Box([0.0, 0.0], [1.0, 1.0]).split([0]) is None
+        True
+        """
+        return None
 
     def cache_key(self) -> Hashable | None:
         """A value equal for two sets with the same :meth:`constraints`, or None (the default).

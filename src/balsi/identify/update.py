@@ -238,7 +238,12 @@ class _Problem:
         self.var = cp.Variable(pu)
         self.theta_hat = cp.Parameter(pu)
         self.fixed = cp.Parameter(p)
-        cons = parameter_set.constraints(select @ self.var + self.fixed)
+        # Where Θ splits along the unknowns, the problem keeps their part; the rest, fixed over a
+        # run, is tested apart (at most once per fixed part).
+        split = parameter_set.split(unknown.tolist())
+        self.rest_contains = None if split is None else split.rest_contains
+        self._rest: tuple[bytes, bool] | None = None
+        cons = (parameter_set.constraints if split is None else split.constraints)(select @ self.var + self.fixed)
         self.mat = cp.Parameter((pu, pu)) if exact else None
         self.vec = cp.Parameter(pu) if exact else None
         # Unscaled: at the optimum the objective is O(|θ̂⁺ − θ̂|²) whatever the trust, so the
@@ -263,6 +268,8 @@ class _Problem:
         with self.lock:  # the problem may be shared (:func:`_shared_problem`): one solve at a time
             fixed = theta_full.copy()
             fixed[self.unknown] = 0.0
+            if not self._rest_inside(fixed):
+                return None  # as the whole problem would find it: no point of Θ has these known entries
             self.fixed.value = fixed
             if self.mat is not None and self.vec is not None:
                 self.mat.value, self.vec.value = mat, vec
@@ -285,6 +292,14 @@ class _Problem:
                 if not self.parameter_set.contains(full, tol=1e-6):
                     raise SimulationError("the update's optimisation returned an inaccurate point outside Θ")
             return value
+
+    def _rest_inside(self, fixed: np.ndarray) -> bool:
+        if self.rest_contains is None:
+            return True
+        key = fixed.tobytes()
+        if self._rest is None or self._rest[0] != key:
+            self._rest = (key, bool(self.rest_contains(fixed)))
+        return self._rest[1]
 
     def _solve(self, root_weight: float, theta_u: np.ndarray, soft_mat: np.ndarray, soft_vec: np.ndarray) -> str:
         self.root_weight.value = root_weight
