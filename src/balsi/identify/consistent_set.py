@@ -21,7 +21,7 @@ an auxiliary variable, and are still built once and re-solved at each event.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
 import cvxpy as cp
@@ -29,7 +29,8 @@ import numpy as np
 
 from ..core.checks import as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
-from .parameter_sets import ParameterSet
+from .parameter_sets import ParameterSet, Split, set_key
+from .resolution import UNIT_ROUNDOFF
 
 __all__ = ["PhysicallyConsistentSet", "pseudo_inertia"]
 
@@ -55,10 +56,17 @@ def pseudo_inertia(pi: Any) -> np.ndarray:
     >>> pseudo_inertia([2, 2, 0, 0, 0, 0, 2, 0, 0, 2]).diagonal().tolist()
     [2.0, 0.0, 0.0, 2.0]
     """
-    p = as_vector(pi, "pi", 10)
-    inertia = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
-    top = 0.5 * np.trace(inertia) * np.eye(3) - inertia
-    return np.block([[top, p[1:4, None]], [p[None, 1:4], p[:1, None]]])
+    return _pseudo_inertias(as_vector(pi, "pi", 10)[None, :])[0]
+
+
+def _pseudo_inertias(P: np.ndarray) -> np.ndarray:
+    """J of each row of ``P`` (shape (n, 10)), shape (n, 4, 4)."""
+    inertia = P[:, [[4, 5, 7], [5, 6, 8], [7, 8, 9]]]
+    J = np.empty((P.shape[0], 4, 4))
+    J[:, :3, :3] = 0.5 * np.trace(inertia, axis1=1, axis2=2)[:, None, None] * np.eye(3) - inertia
+    J[:, :3, 3] = J[:, 3, :3] = P[:, 1:4]
+    J[:, 3, 3] = P[:, 0]
+    return J
 
 
 def _pseudo_inertia_expr(pi: cp.Expression) -> cp.Expression:
@@ -132,8 +140,12 @@ class PhysicallyConsistentSet(ParameterSet):
         self.lower, self.upper = lo, hi
         n_body = 10 * len(model.body_names)  # then the joint terms (friction, armature)
         self._joint_terms = np.arange(n_body, self._n_std)
-        nominal = model.standard_parameters()[:n_body].reshape(-1, 10)[:, 0]
-        self.body_margins = np.where(nominal > 0.0, margin, 0.0)
+        self._nominal = model.standard_parameters()
+        self.body_margins = np.where(self._nominal[:n_body].reshape(-1, 10)[:, 0] > 0.0, margin, 0.0)
+        # The certificate of membership (:meth:`certainly_contains`): the π closest to the model's
+        # with K π = β, found by the pseudo-inverse.
+        self._K_pinv = np.linalg.pinv(self.K)
+        self._K_nominal = self.K @ self._nominal
         # Membership: the largest t ≤ ε with J_k ⪰ t·1 for some π with K π = β.
         self._beta = cp.Parameter(self.dimension)
         self._slack = cp.Variable()
@@ -143,27 +155,86 @@ class PhysicallyConsistentSet(ParameterSet):
         if not self._feasible_somewhere():
             raise ParameterSetError("PhysicallyConsistentSet is empty: the bounds exclude every physical body")
 
-    def _body_constraints(self, pi: cp.Variable, floor: cp.Expression | None = None) -> list[cp.Constraint]:
-        """J_k(π_k) ⪰ ε·1 (or ⪰ floor·1 when given) for the bodies with a margin, ⪰ 0 for the others."""
+    def _body_constraints(self, pi: cp.Variable, floor: cp.Expression | None = None,
+                          columns: np.ndarray | None = None) -> list[cp.Constraint]:
+        """J_k(π_k) ⪰ ε·1 (or ⪰ floor·1 when given) for the bodies with a margin, ⪰ 0 for the others.
+
+        ``columns``: the standard parameters ``pi`` holds (whole bodies and joint terms; default all).
+        """
+        cols = np.arange(self._n_std) if columns is None else columns
+        at = np.full(self._n_std, -1)
+        at[cols] = np.arange(cols.size)  # where each standard parameter sits in pi
         cons: list[cp.Constraint] = []
         for k, eps in enumerate(self.body_margins):
+            if at[10 * k] < 0:
+                continue
+            first = int(at[10 * k])
             S = cp.Variable((4, 4), symmetric=True)
-            cons.append(S == _pseudo_inertia_expr(pi[10 * k : 10 * k + 10]))
+            cons.append(S == _pseudo_inertia_expr(pi[first : first + 10]))
             if eps == 0.0:
                 cons.append(S >> 0)
             else:
                 cons.append(S - (float(eps) if floor is None else floor) * np.eye(4) >> 0)
-        if self._joint_terms.size:  # no negative friction or rotor inertia
-            cons.append(pi[self._joint_terms] >= 0.0)
-        lo = np.flatnonzero(np.isfinite(self.lower))
-        hi = np.flatnonzero(np.isfinite(self.upper))
+        joint = at[self._joint_terms]
+        joint = joint[joint >= 0]
+        if joint.size:  # no negative friction or rotor inertia
+            cons.append(pi[joint] >= 0.0)
+        lower, upper = self.lower[cols], self.upper[cols]
+        lo = np.flatnonzero(np.isfinite(lower))
+        hi = np.flatnonzero(np.isfinite(upper))
         if lo.size:
-            cons.append(pi[lo] >= self.lower[lo])
+            cons.append(pi[lo] >= lower[lo])
         if hi.size:
-            cons.append(pi[hi] <= self.upper[hi])
+            cons.append(pi[hi] <= upper[hi])
         return cons
 
+    def split(self, varying: Sequence[int]) -> Split | None:
+        """Θ apart along the varying base parameters, when the bodies they involve involve nothing else.
+
+        The rows of K for ``varying`` reach some standard parameters; with the whole bodies (and
+        joint terms) among them, call them B. When no other row of K reaches B, β ∈ Θ exactly
+        when K_VB π_B = β_V for a physical π_B, and the other rows have a physical solution on
+        the other columns: the second does not depend on β_V, and the update's problem keeps
+        only B's bodies (on the ur5 payload: one pseudo-inertia, not seven).
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+        >>> PhysicallyConsistentSet(arm).split(range(arm.base_matrix().shape[0])) is None  # nothing to split off
+        True
+        """
+        rows = np.unique(np.asarray(list(varying), dtype=int))
+        n_body = 10 * self.body_margins.size
+        reached = np.flatnonzero(np.any(self.K[rows] != 0.0, axis=0))
+        bodies = np.unique(reached[reached < n_body] // 10)
+        block = np.union1d((10 * bodies[:, None] + np.arange(10)).ravel(), reached[reached >= n_body])
+        others = np.setdiff1d(np.arange(self.K.shape[0]), rows)
+        if block.size == self._n_std or np.any(self.K[np.ix_(others, block)] != 0.0):
+            return None
+        inside = self._nominal.copy()  # a point of the varying part's set, to test the rest with
+        floors = np.where(self.body_margins > 0.0, self.body_margins, 0.0)
+        mine = np.zeros(self.body_margins.size, dtype=bool)
+        mine[bodies] = True
+        if not self._physical(self._nominal, np.where(mine, floors, -np.inf)):
+            return None
+        K_vb = self.K[np.ix_(rows, block)]
+        beta_inside = self.K[rows] @ inside
+
+        def constraints(theta: cp.Expression) -> list[cp.Constraint]:
+            pi = cp.Variable(block.size)
+            return [K_vb @ pi == theta[rows]] + self._body_constraints(pi, columns=block)
+
+        def rest_contains(theta: np.ndarray) -> bool:
+            probe = np.array(theta, dtype=float)
+            probe[rows] = beta_inside
+            return self.contains(probe)
+
+        return Split(constraints, rest_contains)
+
     def _feasible_somewhere(self) -> bool:
+        if self._physical(self._nominal, self.body_margins):  # the model's own parameters are a point of Θ
+            return True
         pi = cp.Variable(self._n_std)
         prob = cp.Problem(cp.Minimize(0), self._body_constraints(pi))
         prob.solve(solver=cp.CLARABEL)
@@ -173,15 +244,56 @@ class PhysicallyConsistentSet(ParameterSet):
         pi = cp.Variable(self._n_std)
         return [self.K @ pi == theta] + self._body_constraints(pi)
 
+    def cache_key(self) -> Hashable | None:
+        # The constraints: K, the bodies' margins (their number), the bounds (and the joint terms
+        # after the bodies, which K's width fixes).
+        return set_key(self, PhysicallyConsistentSet, self.K, self.body_margins, self.lower, self.upper)
+
+    def _physical(self, pi: np.ndarray, floors: np.ndarray) -> bool:
+        """Whether π satisfies the constraints on π, J_k(π_k) ⪰ floors_k · 1 for every body."""
+        n_body = floors.size * 10
+        if np.any(np.linalg.eigvalsh(_pseudo_inertias(pi[:n_body].reshape(-1, 10)))[:, 0] < floors):
+            return False
+        return bool(np.all(pi[self._joint_terms] >= 0.0) and np.all(pi >= self.lower) and np.all(pi <= self.upper))
+
+    def certainly_contains(self, theta: Any, tol: float = 1e-9) -> bool:
+        """Whether one candidate π, the closest to the model's with K π = β, proves β ∈ Θ.
+
+        A sufficient test without an optimisation (microseconds where :meth:`contains`'s
+        SDP takes milliseconds): π = π₀ + K⁺(β − K π₀), π₀ the model's standard parameters,
+        must map onto β to round-off and satisfy the constraints on π with the bodies' J_k(π_k)
+        ⪰ (ε − tol)·1. False means "not shown": another π may still do.
+
+        Examples
+        --------
+        >>> from balsi.models import robots
+        >>> arm = robots.load_robot("two_link_planar", gravity=(0, 9.81, 0))
+        >>> Theta = PhysicallyConsistentSet(arm)
+        >>> Theta.certainly_contains(arm.base_parameters()), Theta.certainly_contains(-arm.base_parameters())
+        (True, False)
+        """
+        th = np.asarray(theta, dtype=float).reshape(-1)
+        if th.shape != (self.dimension,) or not np.all(np.isfinite(th)):
+            return False
+        pi = self._nominal + self._K_pinv @ (th - self._K_nominal)
+        # K π = β to the round-off of the products (the SDP holds it to its feasibility tolerance).
+        slack = self._n_std * UNIT_ROUNDOFF * (np.abs(self.K) @ np.abs(pi) + np.abs(th))
+        if np.any(np.abs(self.K @ pi - th) > 4.0 * slack):
+            return False
+        return self._physical(pi, np.where(self.body_margins > 0.0, self.body_margins - tol, 0.0))
+
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         th = np.asarray(theta, dtype=float).reshape(-1)
         if th.shape != (self.dimension,) or not np.all(np.isfinite(th)):
             return False
+        if self.certainly_contains(th, tol):
+            return True
         self._beta.value = th
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             try:
-                self._membership.solve(solver=cp.CLARABEL, **_CLARABEL_OPTS)
+                # No warm start: the answer of a new solver, whatever was asked before (see update.py).
+                self._membership.solve(solver=cp.CLARABEL, warm_start=False, **_CLARABEL_OPTS)
             except cp.SolverError:
                 return False
         if self._membership.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self._slack.value is None:

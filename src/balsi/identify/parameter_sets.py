@@ -9,8 +9,10 @@ the update problems are built once and re-solved with new data.
 
 from __future__ import annotations
 
+import hashlib
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
@@ -19,7 +21,30 @@ import numpy as np
 from ..core.checks import as_matrix, as_vector
 from ..core.errors import InvalidArgumentError, ParameterSetError
 
-__all__ = ["ParameterSet", "WholeSpace", "Box", "Polytope", "TwoLinkConsistentSet"]
+__all__ = ["ParameterSet", "Split", "WholeSpace", "Box", "Polytope", "TwoLinkConsistentSet"]
+
+
+@dataclass(frozen=True)
+class Split:
+    """Θ apart along some entries V of θ: θ ∈ Θ exactly when ``constraints`` (which involve only
+    θ_V) hold and ``rest_contains(θ)`` (which does not depend on θ_V) is true.
+
+    Parameters
+    ----------
+    constraints : callable
+        ``constraints(theta)``: cvxpy constraints on the full vector expression ``theta``.
+    rest_contains : callable
+        ``rest_contains(theta)``: whether the other entries of the full vector ``theta`` admit a point of Θ.
+
+    Examples
+    --------
+    >>> box = Split(lambda th: [th[0] >= 0.0], lambda th: bool(th[1] >= 0.0))  # Θ = {θ ≥ 0} in R², V = {0}
+    >>> box.rest_contains(np.array([-5.0, 1.0]))
+    True
+    """
+
+    constraints: Callable[[cp.Expression], list[cp.Constraint]]
+    rest_contains: Callable[[np.ndarray], bool]
 
 
 class ParameterSet(ABC):
@@ -50,6 +75,49 @@ class ParameterSet(ABC):
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         """Whether ``theta`` lies in Θ (up to ``tol``)."""
 
+    def certainly_contains(self, theta: Any, tol: float = 1e-9) -> bool:
+        """Whether a test without an optimisation shows that ``theta`` lies in Θ (up to ``tol``).
+
+        True must imply :meth:`contains`; False may mean "not shown". The update laws ask it
+        first: when their minimiser over Rᵖ lies in Θ it is their minimiser over Θ, and no
+        conic problem is solved. The default is :meth:`contains`, right for sets whose test is
+        a formula; a set whose :meth:`contains` solves an optimisation overrides it with a
+        cheap sufficient test (:class:`~balsi.identify.PhysicallyConsistentSet` does).
+
+        Examples
+        --------
+        >>> Box([0.0], [1.0]).certainly_contains([0.5]), Box([0.0], [1.0]).certainly_contains([2.0])
+        (True, False)
+        """
+        return self.contains(theta, tol)
+
+    def split(self, varying: Sequence[int]) -> Split | None:
+        """Θ apart along the entries ``varying`` (:class:`Split`), or None (the default: no split).
+
+        The update problems vary only the estimated entries; a set whose constraints on them
+        do not involve the others says so here, and the problem keeps the smaller part.
+
+        Examples
+        --------
+        >>> Box([0.0, 0.0], [1.0, 1.0]).split([0]) is None
+        True
+        """
+        return None
+
+    def cache_key(self) -> Hashable | None:
+        """A value equal for two sets with the same :meth:`constraints`, or None (the default).
+
+        Sets with equal keys share their compiled update problems (the runs of a sweep build
+        new, equal sets: each would otherwise compile the same cvxpy problem again). A
+        subclass that changes the constraints must return None or its own key.
+
+        Examples
+        --------
+        >>> Box([0.0], [1.0]).cache_key() == Box([0.0], [1.0]).cache_key() != Box([0.0], [2.0]).cache_key()
+        True
+        """
+        return None
+
     def check_dimension(self, p: int) -> None:
         """Raise :class:`ParameterSetError` unless Θ lives in Rᵖ."""
         if self.dimension is not None and self.dimension != p:
@@ -65,6 +133,19 @@ class ParameterSet(ABC):
             raise ParameterSetError(f"{type(self).__name__} is empty (cvxpy status: {prob.status})")
 
 
+def set_key(owner: ParameterSet, cls: type, *parts: Any) -> tuple[str, str] | None:
+    """(class name, digest of ``parts``) if ``owner`` is a ``cls`` itself (a subclass may constrain
+    otherwise), else None."""
+    if type(owner) is not cls:
+        return None
+    digest = hashlib.blake2b(digest_size=16)
+    for part in parts:
+        a = np.ascontiguousarray(part, dtype=float)
+        digest.update(repr(a.shape).encode())
+        digest.update(a.tobytes())
+    return cls.__name__, digest.hexdigest()
+
+
 class WholeSpace(ParameterSet):
     """Θ = Rᵖ: the update laws then have closed forms.
 
@@ -78,6 +159,9 @@ class WholeSpace(ParameterSet):
 
     def constraints(self, theta: cp.Expression) -> list[cp.Constraint]:
         return []
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, WholeSpace)
 
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         return bool(np.all(np.isfinite(np.asarray(theta, dtype=float))))
@@ -139,6 +223,9 @@ class Box(ParameterSet):
         th = np.asarray(theta, dtype=float)
         return bool(np.all(th >= self.lower - tol) and np.all(th <= self.upper + tol))
 
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, Box, self.lower, self.upper)
+
 
 class Polytope(ParameterSet):
     """Θ = {θ : A θ ≤ b}.
@@ -173,6 +260,9 @@ class Polytope(ParameterSet):
 
     def contains(self, theta: Any, tol: float = 1e-9) -> bool:
         return bool(np.all(self.A @ np.asarray(theta, dtype=float) <= self.b + tol))
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, Polytope, self.A, self.b)
 
 
 class TwoLinkConsistentSet(ParameterSet):
@@ -225,3 +315,6 @@ class TwoLinkConsistentSet(ParameterSet):
         return bool(
             a2 >= eps - tol and a1 - a2 >= eps - tol and a2 * (a1 - a2) >= a3 * a3 + a4 * a4 + eps - tol
         )
+
+    def cache_key(self) -> Hashable | None:
+        return set_key(self, TwoLinkConsistentSet, self.margin, self.indices)
