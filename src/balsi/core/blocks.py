@@ -23,7 +23,8 @@ class HybridIOSystem(ct.NonlinearIOSystem):
 
     It behaves exactly like a ``NonlinearIOSystem`` inside ``control.interconnect``
     and ``control.input_output_response``. The extra attributes are read by
-    :func:`balsi.simulate` (and by the analysis tools):
+    :func:`balsi.simulate` (and by the analysis tools); before each run the simulator
+    also tells every block the run's solver tolerances (:meth:`set_run_tolerances`).
 
     Parameters
     ----------
@@ -140,6 +141,28 @@ class HybridIOSystem(ct.NonlinearIOSystem):
         if self._kernel is None or isinstance(self._kernel, BlockKernel):
             return self._kernel
         return self._kernel(params)
+
+    def set_run_tolerances(self, rtol: float | tuple[float, ...], atol: float | tuple[float, ...]) -> None:
+        """Hear the solver tolerances of the run about to start (the default ignores them).
+
+        :func:`balsi.simulate` calls this on every block of the diagram once per run, after
+        it has resolved its options and before the initializers, so a block whose own
+        numerics depend on how accurately its inputs and states are integrated (the BaLSI
+        identifier's threshold floor and acceptance test) can follow each run's tolerances.
+        A block must not keep anything from one run that the next one's call does not set.
+
+        Parameters
+        ----------
+        rtol, atol : float or tuple of float
+            The run's ``rtol`` and ``atol`` (:class:`balsi.hybrid.SimulationOptions`), as
+            given: a number, or one per state of the whole diagram in its state order.
+
+        Examples
+        --------
+        >>> blk = HybridIOSystem(lambda t, x, u, p: -x, None, inputs=0, states=1, outputs=1)
+        >>> blk.set_run_tolerances(1e-9, 1e-11) is None
+        True
+        """
 
     @property
     def held_state_indices(self) -> tuple[int, ...]:

@@ -22,8 +22,10 @@ from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
 from ..control.references import ConstantReference
 from ..core.checks import as_gain_matrix, as_positive_scalar, as_vector, indices_of, reject_unknown
 from ..core.errors import FMUError, InvalidArgumentError, ParameterSetError
+from ..hybrid.options import SimulationOptions
 from ..identify.identifier import BaLSIIdentifier
 from ..identify.regression import MomentumRegression
+from ..identify.resolution import Resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from ..models.two_link import TwoLinkArm
@@ -195,13 +197,6 @@ def _data_tol(value: Any) -> float:
     return x
 
 
-def _non_negative(value: Any, name: str) -> float:
-    x = float(value)
-    if not (math.isfinite(x) and x >= 0.0):
-        raise InvalidArgumentError(f"{name}: expected a finite number >= 0, got {value!r}")
-    return x
-
-
 def _fmu_options(hold_compensation: Any, host_delay: Any, torque_source: Any, step: Any) -> dict[str, Any]:
     return {
         "hold_compensation": _flag(hold_compensation, "hold_compensation"),
@@ -296,10 +291,30 @@ def _law_of(ident: BaLSIIdentifier) -> tuple[float, float, float | None]:
     raise FMUError(f"identifier.update: expected the exact or relaxed law, got {type(law).__name__}")
 
 
+def _data_resolution(ident: BaLSIIdentifier, case: Any) -> Resolution:
+    """The identifier's given resolution, else that of a run of the case at its own tolerances."""
+    solver = getattr(case, "solver", None)
+    solver = solver if isinstance(solver, Mapping) else {}
+    defaults = SimulationOptions()
+    rtol, atol = (solver.get(k) if solver.get(k) is not None else defaults[k] for k in ("rtol", "atol"))
+    try:
+        return ident.resolution_at(rtol, atol)
+    except InvalidArgumentError as exc:
+        raise InvalidArgumentError(f"case.solver: {exc}") from exc
+
+
 def config_from_case(case: Any, *, step: float = DEFAULT_STEP, hold_compensation: bool = True,
                      host_delay: int = -1, torque_source: int = -1,
                      reference_source: int | None = None) -> ControllerConfig:
     """The controller FMU's configuration of a built closed loop.
+
+    The data's resolution (``data_rtol``, ``data_atol``) is the identifier's ``resolution=``
+    when it was given one (a scenario's identifier always is: its solver tolerances). An
+    identifier built without one takes its resolution from the run it is in; the export is
+    no run, so it uses the tolerances a run of the case would: the case's ``solver``
+    (``balsi.simulate(case)``), or :class:`~balsi.hybrid.SimulationOptions`' defaults when
+    the case has none. Whether and at which tolerances the identifier ran before does not
+    change the export.
 
     Parameters
     ----------
@@ -347,12 +362,13 @@ def config_from_case(case: Any, *, step: float = DEFAULT_STEP, hold_compensation
     armed, w_p, w_v, c = _trigger_of(ident)
     rank_tol, data_tol, gamma = _law_of(ident)
     theta0, est = _initial_estimate(ident.theta0, ident.unknown, model, ident.parameter_set)
+    data = _data_resolution(ident, case)
     q, qd, qdd = case.reference_block.evaluate(0.0)
     return ControllerConfig(
         model=model, alpha=np.array(ctrl.alpha, dtype=float), beta=np.array(ctrl.beta, dtype=float),
         theta_hat0=theta0, unknown=est, period=ident.period, trigger=armed, position_weight=w_p,
         velocity_weight=w_v, margin=c, rank_tol=rank_tol, data_tol=data_tol, gamma=gamma,
-        data_rtol=_non_negative(ident.resolution.rtol, "rtol"), data_atol=_non_negative(ident.resolution.atol, "atol"),
+        data_rtol=data.rtol, data_atol=data.atol,
         reference=(np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)),
         generator=generator_of(case.reference_block, int(model.n_dof), reference_source),
         horizon=float(case.horizon), **_fmu_options(hold_compensation, host_delay, torque_source, step),

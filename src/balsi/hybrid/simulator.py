@@ -11,6 +11,7 @@ import control as ct
 import numpy as np
 from scipy.integrate import OdeSolver
 
+from ..core.blocks import HybridIOSystem
 from ..core.checks import as_vector, reject_unknown
 from ..core.errors import InvalidArgumentError
 from ..core.events import StateEvent, TimedEvent
@@ -101,6 +102,7 @@ def simulate(
 
     Semantics (as in Drake's witness functions and FMI's event mode)::
 
+        tell every block the run's rtol and atol (set_run_tolerances)
         x = x0;  apply every block initializer at t0 (diagram order)
         record (t0, x)
         while t < t_end:
@@ -198,6 +200,9 @@ def simulate(
     rtol, atol : float
         Solver tolerances (default 1e-9, 1e-11); the blocks' precise states, such as the
         identifier's moments, are integrated at a fraction of them (:mod:`balsi.hybrid.tolerances`).
+        Every block hears them before the run starts
+        (:meth:`~balsi.core.HybridIOSystem.set_run_tolerances`): a BaLSI identifier built
+        without ``resolution=`` takes its threshold floor and acceptance test from them.
     max_step : float
         Largest step (default unbounded).
     first_step : float, optional
@@ -275,6 +280,7 @@ def simulate(
         "wall_time": wall_time, "backend": backend,
     }
     cfg = _resolve(system, x0, horizon, t0, t_eval, events, inputs, params, options, given, progress)
+    _tell_tolerances(cfg.diagram, cfg.options)
     integrator, backend_used, reason = choose_integrator(
         cfg.options, cfg.diagram, cfg.params or {}, cfg.events, cfg.inputs,
     )
@@ -350,6 +356,13 @@ def _resolve(
         if not isinstance(ev, (StateEvent, TimedEvent)):
             raise InvalidArgumentError(f"events must be StateEvent or TimedEvent, got {type(ev).__name__}")
     return _Config(diagram, X, t0, t_end, t_eval, tuple(events), inputs, params, opts, guards)
+
+
+def _tell_tolerances(diagram: FlatDiagram, options: SimulationOptions) -> None:
+    """Give every hybrid block this run's tolerances (:meth:`HybridIOSystem.set_run_tolerances`)."""
+    for leaf in diagram.leaves:
+        if isinstance(leaf.sys, HybridIOSystem):
+            leaf.sys.set_run_tolerances(options.rtol, options.atol)
 
 
 def _as_options(value: Any, where: str) -> SimulationOptions:

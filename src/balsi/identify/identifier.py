@@ -17,7 +17,7 @@ from ..core.events import StateEvent, TimedEvent
 from .moments import RunningMoments
 from .parameter_sets import ParameterSet, WholeSpace
 from .regression import RegressionModel
-from .resolution import MomentError, Resolution
+from .resolution import MomentError, Resolution, run_resolution
 from .trigger import RegulationTrigger, TriggerRule
 from .update import ExactUpdate, RelaxedUpdate, UpdateSolver
 
@@ -94,6 +94,21 @@ def _trigger_rule(trigger: Any, lyapunov: Any, margin: Any) -> tuple[TriggerRule
     return RegulationTrigger(lyapunov, margin), bool(trigger)
 
 
+class _ResolutionSlot:
+    """The resolution given, and the one in force for the current run.
+
+    One object shared by the block and its copies: python-control copies blocks into a
+    diagram, while the events' resets keep the block they were made by, so what the
+    simulator tells the copy must reach them.
+    """
+
+    __slots__ = ("given", "current")
+
+    def __init__(self, given: Resolution | None) -> None:
+        self.given = given
+        self.current = given
+
+
 @dataclass(frozen=True)
 class _Layout:
     """Indices into the identifier's inputs and states, and per-signal noise levels."""
@@ -142,6 +157,9 @@ class BaLSIIdentifier(HybridIOSystem):
     Inputs: the regression's measured signals, then the trigger's error signals (for
     :class:`MomentumRegression`: ``q, qd, tau`` and ``e_q, e_qd``). Outputs: ``{p}_hat``.
 
+    The attribute :attr:`resolution` says which :class:`Resolution` applies: the one given,
+    else the one of the run the block is in (or last ran in; None before its first run).
+
     Parameters
     ----------
     regression : RegressionModel
@@ -175,9 +193,14 @@ class BaLSIIdentifier(HybridIOSystem):
         (docs/method.md, "A co-simulation plant").
     resolution : Resolution, optional
         The accuracy of the data (solver tolerances, noise) behind the threshold floor and
-        the update's acceptance test. The default, :class:`Resolution` (), assumes exact
-        integration: only round-off is resolved away; scenarios pass their solver
-        tolerances and noise.
+        the update's acceptance test. By default each run of :func:`balsi.simulate` sets it
+        from that run's ``rtol`` and ``atol`` (:func:`~balsi.identify.run_resolution`,
+        the rule a scenario applies to its ``[simulation]`` section; no noise), so the
+        trigger does not fire on integration error once the loop has converged. Given, it
+        is used as it is in every run: :class:`Resolution` () means exact integration (only
+        round-off is resolved away, the paper's semantics), and one with noise but no
+        tolerances assumes the integration exact. Scenarios pass their solver tolerances
+        and noise.
     name : str
         Block name.
 
@@ -221,9 +244,10 @@ class BaLSIIdentifier(HybridIOSystem):
         self.rule, armed = _trigger_rule(trigger, lyapunov, margin)
         self.lyapunov = getattr(self.rule, "lyapunov", None)
         self.margin = getattr(self.rule, "margin", None)
-        self.resolution = Resolution() if resolution is None else resolution
-        if not isinstance(self.resolution, Resolution):
-            raise InvalidArgumentError(f"resolution: expected a Resolution, got {type(resolution).__name__}")
+        if resolution is not None and not isinstance(resolution, Resolution):
+            raise InvalidArgumentError(f"resolution: expected a Resolution or None (the run's tolerances), "
+                                       f"got {type(resolution).__name__}")
+        self._resolution = _ResolutionSlot(resolution)
         self.trigger_signals = tuple(regression.trigger_signals if trigger_signals is None else trigger_signals)
         if armed and not self.trigger_signals:
             raise InvalidArgumentError("the regulation trigger needs trigger_signals (the error signals it reads)")
@@ -257,6 +281,46 @@ class BaLSIIdentifier(HybridIOSystem):
             default_state=x0,
         )
 
+    # -- the data's resolution ---------------------------------------------------------
+
+    @property
+    def resolution(self) -> Resolution | None:
+        """The :class:`Resolution` that applies: the one given at construction, else the one
+        of the run this block is in, or last ran in (None before the first run)."""
+        return self._resolution.current
+
+    def resolution_at(self, rtol: Any, atol: Any) -> Resolution:
+        """The resolution a run at tolerances ``rtol``, ``atol`` uses: the one given, else
+        :func:`~balsi.identify.run_resolution` of them.
+
+        Examples
+        --------
+        >>> from balsi.models import TwoLinkArm
+        >>> from balsi.identify import MomentumRegression
+        >>> arm = TwoLinkArm()
+        >>> ident = BaLSIIdentifier(MomentumRegression(arm), arm.base_parameters())
+        >>> ident.resolution is None, ident.resolution_at(1e-6, 1e-8).rtol
+        (True, 1e-06)
+        """
+        given = self._resolution.given
+        return given if given is not None else run_resolution(rtol, atol)
+
+    def set_run_tolerances(self, rtol: float | tuple[float, ...], atol: float | tuple[float, ...]) -> None:
+        """Take the run's tolerances as the data's resolution, unless one was given.
+
+        Called by :func:`balsi.simulate` before each run (see
+        :meth:`~balsi.core.HybridIOSystem.set_run_tolerances`); a per-state tolerance is
+        taken at its largest entry (:func:`~balsi.identify.run_resolution`).
+        """
+        self._resolution.current = self.resolution_at(rtol, atol)
+
+    def _in_force(self) -> Resolution:
+        current = self._resolution.current
+        if current is None:  # only balsi.simulate runs the initializer and the resets, and it sets one
+            raise InvalidArgumentError(f"{self.name}: resolution: expected the run's tolerances "
+                                       "(set_run_tolerances) before the block runs, got none")
+        return current
+
     # -- the steps of the construction ---------------------------------------------------
 
     def _layout(self, default_signals: bool) -> _Layout:
@@ -276,13 +340,15 @@ class BaLSIIdentifier(HybridIOSystem):
         usable = len(scales) == len(self.trigger_signals) and all(s in sig for s in scales)
         scale_idx = [sig.index(s) for s in scales] if usable else []
         trig_idx = np.array([inputs.index(s) for s in self.trigger_signals], dtype=int)
+        noise = self._resolution.given or Resolution()
         return _Layout(
             inputs=inputs, ns=len(sig), m=reg.n_equations, p=p, unknown=unk,
             known=np.array([i for i in range(p) if i not in unk], dtype=int),
             nc=nc, theta=self._theta_slice, i_thr=nc + p, i_tau=nc + p + 1, i_t0=nc + p + 2, nx=nc + p + 3,
             held_names=[f"theta[{n}]" for n in names] + ["threshold", "tau_last", "t_start"],
             trig=trig_idx, scale=np.array(scale_idx, dtype=int) if scale_idx else trig_idx,
-            noise_signals=self.resolution.noise_of(sig), noise_trigger=self.resolution.noise_of(self.trigger_signals),
+            # the run's own resolution has no noise: only a given one can name noisy signals
+            noise_signals=noise.noise_of(sig), noise_trigger=noise.noise_of(self.trigger_signals),
         )
 
     def _flow(self, lay: _Layout) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray]]:
@@ -329,7 +395,7 @@ class BaLSIIdentifier(HybridIOSystem):
     def _threshold(self, lay: _Layout, theta: np.ndarray, u: np.ndarray) -> tuple[float, float]:
         """The threshold to hold from estimate ``theta`` at inputs ``u``, and its floor."""
         e = u[lay.trig]
-        floor = self.rule.floor(theta, self.resolution.signal_error(u[lay.scale], lay.noise_trigger))
+        floor = self.rule.floor(theta, self._in_force().signal_error(u[lay.scale], lay.noise_trigger))
         return float(self.rule.threshold(theta, e, floor)), floor
 
     def _data_error(self, lay: _Layout, t: float, x: np.ndarray, u: np.ndarray, big: np.ndarray,
@@ -346,7 +412,7 @@ class BaLSIIdentifier(HybridIOSystem):
                 moved = np.array(u, dtype=float)
                 moved[k] += lay.noise_signals[k]
                 shifts[j] = reduced_terms(t, x, moved) - base
-        return self.resolution.moment_error(big, sums, gram, length, shifts)
+        return self._in_force().moment_error(big, sums, gram, length, shifts)
 
     def _reset(self, kind: str, lay: _Layout, reduced_terms: Callable[..., np.ndarray]) -> Callable[..., Any]:
         moments, solver, rule = self.moments, self.solver, self.rule

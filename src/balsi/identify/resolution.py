@@ -13,6 +13,10 @@ ODE solver integrates the moments and the plant to a tolerance, and a sensor add
 
 With ``rtol = atol = 0`` and no noise both reduce to the floating-point round-off of the
 arithmetic, which is the exact-arithmetic semantics of the paper up to the last bits.
+
+:func:`run_resolution` is the one rule from a run's solver tolerances (and a scenario's noise)
+to a :class:`Resolution`: a scenario's identifier gets it from ``[simulation]`` and ``[noise]``,
+an identifier built without ``resolution=`` from the tolerances of each run it is in.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import numpy as np
 from ..core.checks import as_positive_scalar
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["Resolution", "MomentError", "UNIT_ROUNDOFF"]
+__all__ = ["Resolution", "MomentError", "UNIT_ROUNDOFF", "run_resolution"]
 
 #: Unit round-off of IEEE double precision (half the spacing of floats at 1).
 UNIT_ROUNDOFF = float(np.finfo(float).eps) / 2.0
@@ -157,6 +161,59 @@ class Resolution:
         tau = L if self.noise_time is None else min(self.noise_time, L)
         per_signal = shifts[:, :m, :] + math.sqrt(L * tau) * shifts[:, m:, :]  # (K, m, q)
         return MomentError(integration, big, L, per_signal, self.noise_sigmas * math.sqrt(tau / L), 1.0)
+
+
+def _loosest(value: Any, name: str) -> float:
+    """A tolerance, or the largest entry of a per-state one."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.array([np.nan])
+    if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise InvalidArgumentError(f"{name}: expected a finite non-negative number or one per state, got {value!r}")
+    return float(arr.max())
+
+
+def run_resolution(rtol: Any, atol: Any, *, noise: Mapping[str, float] | None = None,
+                   noise_time: float | None = None) -> Resolution:
+    """The resolution of the data of a run at solver tolerances ``rtol``, ``atol``.
+
+    The identifier's signals and moments are integrated to these tolerances, so they are
+    the data's accuracy; measurement noise, when there is any, adds to it. A per-state
+    tolerance (one entry per state of the diagram) is taken at its largest entry: the
+    identifier reads signals from other blocks' states and integrates its moments at a
+    fraction of the tolerances (:mod:`balsi.hybrid.tolerances`), and which entries lie
+    behind a signal is not known here; the loosest one bounds the error of every state, so
+    the floor it gives is never below what the run resolves (a tighter entry only makes
+    the floor a little higher than it could be).
+
+    Parameters
+    ----------
+    rtol, atol : float or sequence of float
+        The run's solver tolerances (:class:`balsi.hybrid.SimulationOptions`).
+    noise : mapping of str to float, optional
+        RMS noise of measured signals by name (none by default).
+    noise_time : float, optional
+        The noise's correlation time (see :class:`Resolution`).
+
+    Returns
+    -------
+    Resolution
+
+    Raises
+    ------
+    InvalidArgumentError
+        A tolerance that is not a finite non-negative number (or sequence of them).
+
+    Examples
+    --------
+    >>> run_resolution(1e-9, [1e-11, 1e-8]).atol
+    1e-08
+    >>> run_resolution(1e-6, 1e-8, noise={"q1": 1e-4}).noise
+    {'q1': 0.0001}
+    """
+    return Resolution(rtol=_loosest(rtol, "rtol"), atol=_loosest(atol, "atol"),
+                      noise=dict(noise or {}), noise_time=noise_time)
 
 
 class MomentError:

@@ -31,7 +31,7 @@ from ..identify.fixed import FixedEstimate
 from ..identify.identifier import BaLSIIdentifier
 from ..identify.parameter_sets import Box, ParameterSet, TwoLinkConsistentSet, WholeSpace
 from ..identify.regression import MomentumRegression
-from ..identify.resolution import Resolution
+from ..identify.resolution import Resolution, run_resolution
 from ..identify.update import ExactUpdate, RelaxedUpdate
 from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
@@ -605,8 +605,8 @@ def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
     """What the identifier's data resolve: the solver's tolerances and the measurement noise."""
     noise = sc.noise
     levels = {s: noise.angle for s in sig["q"] + sig["e_q"]} | {s: noise.rate for s in sig["qd"] + sig["e_qd"]}
-    return Resolution(
-        rtol=sc.simulation.rtol, atol=sc.simulation.atol, noise=levels if noise.active else {},
+    return run_resolution(
+        sc.simulation.rtol, sc.simulation.atol, noise=levels if noise.active else {},
         noise_time=1.0 / (2.0 * noise.bandwidth) if noise.active else None,
     )
 
