@@ -77,10 +77,20 @@ def setup():
     return true, theta0, factors, PhysicallyConsistentSet(true)
 
 
+#: These tests check the exact law on the ill-conditioned 36-parameter batches, so the
+#: identifier assumes exact data (round-off only), as it did by default before it took each
+#: run's tolerances. With the run's tolerances (rtol 1e-9) as the data's resolution, the
+#: entrywise integration part of the bound, far above the real error, defers directions
+#: the data resolve: measured first trigger rank 8 with 9 directions deferred (against
+#: 17, none), and a steady |e| of 7.4e-4 at 20 s and at 40 s (7.1e-6 here): see
+#: docs/method.md, "The numerical floor".
+EXACT_DATA = Resolution()
+
+
 @pytest.fixture(scope="module")
 def identified(setup):
     true, theta0, _, Theta = setup
-    sys, est, x0 = closed_loop(true, theta0, parameter_set=Theta)
+    sys, est, x0 = closed_loop(true, theta0, parameter_set=Theta, resolution=EXACT_DATA)
     return sys, est, run(sys, x0)
 
 
@@ -88,7 +98,7 @@ def identified(setup):
 def reference(setup):
     """The same loop at 100 times tighter tolerances: what the default run must reproduce."""
     true, theta0, _, Theta = setup
-    sys, _, x0 = closed_loop(true, theta0, parameter_set=Theta)
+    sys, _, x0 = closed_loop(true, theta0, parameter_set=Theta, resolution=EXACT_DATA)
     return run(sys, x0, rtol=1e-11)
 
 
@@ -165,7 +175,13 @@ def test_without_the_identifier_a_steady_state_error_remains(setup):
 
 def test_unknown_payload_on_a_known_robot(setup):
     """θ = [payload's base parameters, the robot's]; only the payload is estimated, and the
-    trigger uses the backstepping V on six joints."""
+    trigger uses the backstepping V on six joints.
+
+    The identifier takes its resolution from the run (rtol 1e-9): the first trigger's 39 ms
+    batch resolves 9 of the 10 directions and defers the last (its estimate is 2.6e-3 off),
+    and the first period fits all 10. Assuming exact data instead, the first trigger fitted
+    all 10 from that batch (1.3e-9 off): a direction its integration error could have moved.
+    """
     true, *_ = setup
     split = true.with_unknown(["payload"])
     names = split.parameter_names
@@ -186,10 +202,11 @@ def test_unknown_payload_on_a_known_robot(setup):
         update=ExactUpdate(data_tol=1e-13),
     )
     res = run(sys, x0, 12.0)
-    first = res.events[0]
-    assert first.kind == "trigger" and first.info["rank"] == n_u == 10
-    np.testing.assert_allclose(first.info["theta_after"], split.base_parameters(), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(res.events[-1].info["theta_after"], split.base_parameters(), rtol=1e-9, atol=1e-10)
+    first, period = res.events[0], res.events[1]
+    assert first.kind == "trigger" and first.info["rank"] + first.info["deferred"] == n_u == 10
+    assert period.kind == "period" and (period.info["rank"], period.info["deferred"]) == (n_u, 0)
+    for ev in res.events[1:]:
+        np.testing.assert_allclose(ev.info["theta_after"], split.base_parameters(), rtol=1e-9, atol=1e-10)
     known = [names.index(n) for n in names if n not in unknown]
     for ev in res.events:  # the robot's parameters never move
         np.testing.assert_array_equal(ev.info["theta_after"][known], theta0[known])
