@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 import balsi
+from balsi.cases import paper_theta_hat0
 from balsi.control import CertaintyEquivalenceController, ConstantReference, QuadraticMargin
 from balsi.identify import BaLSIIdentifier, MomentumRegression, Resolution, run_resolution
-from balsi.models import Pendulum
+from balsi.models import Pendulum, TwoLinkArm
 
 HORIZON = 40.0
 MARGIN = 0.05  # a small trigger margin: the regulation trigger keeps firing as e decays
@@ -106,6 +107,39 @@ def test_direct_loop_fires_as_its_scenario_and_less_than_exact_integration() -> 
     assert len(unresolved) == 11 and min(unresolved) > 21.0
     for before, ev in zip(ours, ours[1:]):  # the threshold an event meets was set, with its floor, by the one before
         assert ev.info["threshold"] >= before.info["floor"]
+
+
+def test_changed_decisions_do_not_fall_on_integration_error() -> None:
+    """The paper's loop of docs/getting_started.md at rtol 1e-6, over 200 s."""
+    arm = TwoLinkArm()
+
+    def run(**identifier: object) -> list:
+        blocks = [arm.plant(name="arm"), ConstantReference([-math.pi / 2, 0.0]),
+                  CertaintyEquivalenceController(arm, alpha=1.0, beta=1.0),
+                  BaLSIIdentifier(MomentumRegression(arm), paper_theta_hat0(), unknown=["a1", "a2", "a3", "a4"],
+                                  period=5.0, **identifier)]  # type: ignore[arg-type]
+        loop = ct.interconnect(blocks, inputs=[], outputs=["q1", "q2"])
+        res = balsi.simulate(loop, {"arm": [0.0, math.pi / 6, -0.4, -0.1]}, 200.0, t_eval=[0.0, 200.0],
+                             rtol=1e-6, atol=1e-8)
+        return _identifier_events(res)
+
+    ours, exact = run(), run(resolution=Resolution())
+    sc = balsi.load_scenario("paper").replace("simulation.horizon", 200.0)
+    case = sc.replace("simulation.rtol", 1e-6).replace("simulation.atol", 1e-8).build()
+    theirs = _identifier_events(balsi.simulate(case, t_eval=[0.0, 200.0]))
+    assert [(e.kind, e.info["changed"]) for e in ours] == [(e.kind, e.info["changed"]) for e in theirs]
+    np.testing.assert_allclose([e.t for e in ours], [e.t for e in theirs], rtol=1e-12)
+    true = arm.base_parameters()
+    # Measured: 40 events, of which the first trigger alone changes θ̂ (to 4e-10 of θ); assuming
+    # exact integration 38 "change" it, the 37 later ones by 4.5e-10 down to 1e-13, with θ̂
+    # within 1e-9 of θ throughout: moves of the size of the integration error.
+    assert len(ours) == len(exact) == 40 and [e.info["changed"] for e in ours].count(True) == 1
+    assert ours[0].info["changed"] and np.linalg.norm(ours[-1].info["theta_after"] - true) < 1e-9
+    later = [e for e in exact[1:] if e.info["changed"]]
+    assert len(later) == 37
+    for ev in later:
+        assert np.linalg.norm(ev.info["theta_after"] - ev.info["theta_before"]) < 1e-9
+        assert np.linalg.norm(ev.info["theta_after"] - true) < 1e-9
 
 
 def test_each_run_uses_its_own_tolerances() -> None:
