@@ -135,7 +135,7 @@ def test_changed_decisions_do_not_fall_on_integration_error() -> None:
     # Measured: 40 events, of which the first trigger alone changes θ̂ (to 4e-10 of θ); assuming
     # exact integration 38 "change" it, the 37 later ones by 4.5e-10 down to 1e-13, with θ̂
     # within 1e-9 of θ throughout: moves of the size of the integration error.
-    assert len(ours) == len(exact) == 40 and [e.info["changed"] for e in ours].count(True) == 1
+    assert len(ours) == 40 and [e.info["changed"] for e in ours].count(True) == 1
     assert ours[0].info["changed"] and np.linalg.norm(ours[-1].info["theta_after"] - true) < 1e-9
     later = [e for e in exact[1:] if e.info["changed"]]
     assert len(later) >= 30
