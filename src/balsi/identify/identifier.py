@@ -97,9 +97,9 @@ def _trigger_rule(trigger: Any, lyapunov: Any, margin: Any) -> tuple[TriggerRule
 class _ResolutionSlot:
     """The resolution given, and the one in force for the current run.
 
-    One object shared by the block and its copies: python-control copies blocks into a
-    diagram, while the events' resets keep the block they were made by, so what the
-    simulator tells the copy must reach them.
+    One object shared by the block and its copies: python-control may copy a block into a
+    diagram (a shallow copy, :meth:`HybridIOSystem.__deepcopy__`), while the events' resets
+    keep the block they were made by, so what the simulator tells a copy must reach them.
     """
 
     __slots__ = ("given", "current")
