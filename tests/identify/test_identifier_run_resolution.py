@@ -8,6 +8,7 @@ V(δ) computed here from the tracking V's formula and :meth:`Resolution.signal_e
 
 from __future__ import annotations
 
+import copy
 import math
 
 import control as ct
@@ -25,13 +26,14 @@ MARGIN = 0.05  # a small trigger margin: the regulation trigger keeps firing as 
 W_P, W_V = 1.0, 2.5  # TrackingLyapunov's default weights: V = (w_p e_q² + w_v e_qd²) / 2
 
 
-def _pendulum_loop(**identifier: object) -> tuple[ct.InterconnectedSystem, BaLSIIdentifier]:
-    """The `pendulum` scenario's loop with margin 0.05, assembled from the blocks."""
+def _pendulum_loop(copied: bool = False, **identifier: object) -> tuple[ct.InterconnectedSystem, BaLSIIdentifier]:
+    """The `pendulum` scenario's loop with margin 0.05, assembled from the blocks (with a
+    copy of the identifier in the diagram if ``copied``)."""
     pend = Pendulum()
     ident = BaLSIIdentifier(MomentumRegression(pend), [0.3, 3.0], period=2.0, margin=QuadraticMargin(MARGIN),
                             **identifier)  # type: ignore[arg-type]
     blocks = [pend.plant(name="plant"), ConstantReference([math.pi / 2]),
-              CertaintyEquivalenceController(pend, alpha=1.0, beta=1.0), ident]
+              CertaintyEquivalenceController(pend, alpha=1.0, beta=1.0), copy.deepcopy(ident) if copied else ident]
     return ct.interconnect(blocks, inputs=[], outputs=["q1", "J_hat", "mgl_hat"]), ident
 
 
@@ -144,8 +146,10 @@ def test_changed_decisions_do_not_fall_on_integration_error() -> None:
         assert np.linalg.norm(ev.info["theta_after"] - true) < 1e-9
 
 
-def test_each_run_uses_its_own_tolerances() -> None:
-    loop, ident = _pendulum_loop()
+@pytest.mark.parametrize("copied", [False, True])
+def test_each_run_uses_its_own_tolerances(copied: bool) -> None:
+    # a copy in the diagram (python-control copies duplicated blocks) runs the original's resets
+    loop, ident = _pendulum_loop(copied)
     floors = {}
     for rtol, atol in ((1e-6, 1e-8), (1e-10, 1e-12)):
         res = _run(loop, rtol=rtol, atol=atol)
