@@ -177,7 +177,11 @@ def test_the_initial_estimate_is_checked_at_construction_and_again_only_when_the
     x_ident = ident.default_state.copy()
     x_ident[ident._theta_slice] = 1.1 * arm.base_parameters()
     balsi.simulate(loop, {"plant": [0, 0, 0, 0], "identifier": x_ident}, 0.1)
-    assert len(asked) == 2 and np.array_equal(asked[1], 1.1 * arm.base_parameters())
+    # The start's check of the new θ̂(t0), once; what follows are the updates' results (the wrong
+    # estimate moves the arm off its rest at the set-point, and the trigger fires from its floor,
+    # which the run's tolerances set: 76 triggers in the first 16 ms, 3 of them changing θ̂).
+    assert len(asked) >= 2 and np.array_equal(asked[1], 1.1 * arm.base_parameters())
+    assert not any(np.array_equal(a, 1.1 * arm.base_parameters()) for a in asked[2:])
 
 
 def test_non_finite_measurements_are_reported():
