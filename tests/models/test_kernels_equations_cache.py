@@ -6,22 +6,23 @@ import importlib
 
 import pytest
 
+from balsi.core import equations
 from balsi.models import kernels
 
 
 @pytest.fixture
 def counted(monkeypatch):  # type: ignore[no-untyped-def]
     calls: list[tuple] = []
-    real = kernels.compiled
+    real = equations.parse_all
 
-    def counting(functions, stem):  # type: ignore[no-untyped-def]
+    def counting(functions, *args, **kwargs):  # type: ignore[no-untyped-def]
         calls.append(tuple(functions))
-        return real(functions, stem)
+        return real(functions, *args, **kwargs)
 
-    monkeypatch.setattr(kernels, "compiled", counting)
-    kernels._compiled_name.cache_clear()
+    monkeypatch.setattr(equations, "parse_all", counting)
+    equations._cached_name.cache_clear()
     yield calls
-    kernels._compiled_name.cache_clear()
+    equations._cached_name.cache_clear()
 
 
 def test_equations_kernel_generates_once(counted):  # type: ignore[no-untyped-def]

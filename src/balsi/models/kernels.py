@@ -21,16 +21,15 @@ their compiled kernel is asked for.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import importlib
 from typing import Any
 
 import numba
 import numpy as np
 
-from ..core.equations import compiled
+from ..core.equations import compiled, compiled_name
 from ..core.errors import InvalidArgumentError
-from ..core.kernels import check_function_name, kernel_cache_dir, kernel_module
+from ..core.kernels import check_function_name, kernel_module
 
 __all__ = [
     "ModelKernel",
@@ -183,25 +182,14 @@ def equations_kernel(equations: str, constants: Any = ()) -> ModelKernel:
         module = importlib.import_module(equations)
     except ImportError as exc:
         raise InvalidArgumentError(f"equations: module {equations!r} cannot be imported: {exc}") from exc
-    name = _compiled_name(equations, tuple(module.FUNCTIONS), str(kernel_cache_dir()))
+    # The name only, made once per process (compiled_name): the module is imported where it is resolved.
+    name = compiled_name(tuple(module.FUNCTIONS), equations.rpartition(".")[2])
     return ModelKernel(
         mass_and_bias=f"{name}:mass_and_bias_kernel",
         momentum_equation=f"{name}:momentum_equation_kernel",
         regressor=f"{name}:regressor_kernel",
         constants=constants,
     )
-
-
-@functools.lru_cache(maxsize=64)
-def _compiled_name(equations: str, functions: tuple[Any, ...], cache_dir: str) -> str:
-    """The generated module of an equations module's functions, made once per process and cache folder.
-
-    Parsing and code generation cost tens of milliseconds, which a sweep paid three times a
-    run (plant, controller, identifier); the functions themselves are the key, so a module
-    reloaded with new equations gets a new module, and so is the kernel cache folder, where
-    the module is found by name (a process that moves to another folder writes it there too).
-    """
-    return str(compiled(functions, equations.rpartition(".")[2]).__name__)
 
 
 _FRICTION_SOURCE = '''\
