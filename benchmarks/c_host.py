@@ -438,7 +438,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _paper_cs_case(step: float, stop: float) -> Any:
     """The paper-fmu scenario with the built-in arm FMU in Co-Simulation at communication step ``step``."""
-    from balsi.scenario.registry import load_scenario
+    from balsi.scenario import load_scenario
 
     scenario = load_scenario("paper-fmu").replace(
         {"plant.interface": "cs", "plant.step": step, "simulation.horizon": stop})

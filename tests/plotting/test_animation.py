@@ -217,7 +217,7 @@ def test_pendulum_hangs_down_at_zero() -> None:
 
 
 def test_moving_reference_ghost_follows_the_reference() -> None:
-    from balsi.scenario.spec import Scenario
+    from balsi.scenario import Scenario
 
     text = balsi.load_scenario("pendulum").replace("simulation.horizon", 2.0).to_toml()
     sinusoid = '[reference]\nkind = "sinusoid"\namplitude = [0.4]\nfrequency = [2.0]\noffset = [1.0]\n\n'

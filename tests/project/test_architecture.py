@@ -47,24 +47,9 @@ LAYERS = (
 TOP = len(LAYERS)
 MAX_BODY_LINES = 100
 
-# The one known offender, allowed by name until it is fixed: Scenario's methods (from_toml,
-# replace, build) import the modules that construct a Scenario (validate, registry, build).
-# Breaking it means putting the Scenario facade above those modules. An entry that no longer
+# Circles allowed by name while a branch removes them: none is left. An entry that no longer
 # occurs makes test_allow_list_is_not_stale fail, so none can outlive its reason.
-ALLOWED_CIRCLES = frozenset(
-    {
-        frozenset(
-            {
-                "balsi.scenario.build",
-                "balsi.scenario.case",
-                "balsi.scenario.fmu_cache",
-                "balsi.scenario.registry",
-                "balsi.scenario.spec",
-                "balsi.scenario.validate",
-            }
-        ),
-    }
-)
+ALLOWED_CIRCLES: frozenset[frozenset[str]] = frozenset()
 
 
 @dataclass(frozen=True)

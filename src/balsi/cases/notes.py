@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..scenario.spec import Scenario
+    from ..scenario.scenario import Scenario
     from .case import Case
 
 __all__ = ["scenario_changes", "describe_scenario", "identifier_warnings", "guess_is_truth", "TRUTH_RTOL"]
@@ -37,7 +37,8 @@ def _flat(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _origin(sc: Scenario) -> Scenario | None:
     """The built-in whose name or description the scenario carries, if any."""
-    from ..scenario.registry import builtin_scenarios, load_scenario
+    from ..scenario.registry import builtin_scenarios
+    from ..scenario.scenario import load_scenario
 
     builtins = builtin_scenarios()
     if sc.name in builtins:

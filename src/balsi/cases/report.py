@@ -16,6 +16,7 @@ import numpy as np
 from ..core.version import __version__
 from ..hybrid.results import HybridResponse
 from ..scenario.case import Case
+from ..scenario.validate import scenario_digest, toml_from_scenario
 
 __all__ = [
     "lyapunov_trace",
@@ -206,8 +207,8 @@ def provenance(case: Case, options: Mapping[str, Any]) -> dict[str, Any]:
     sc = case.scenario
     return {
         "scenario_name": sc.name,
-        "scenario_digest": sc.digest,
-        "scenario_toml": sc.to_toml(),
+        "scenario_digest": scenario_digest(sc),
+        "scenario_toml": toml_from_scenario(sc),
         "options": dict(options),
         "balsi_version": __version__,
     }

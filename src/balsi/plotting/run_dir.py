@@ -62,7 +62,7 @@ def load_run(directory: str | Path, *, build: bool = True) -> RunRecord:
     """
     import pandas as pd
 
-    from ..scenario.spec import Scenario
+    from ..scenario.scenario import Scenario
 
     d = Path(directory)
     missing = [n for n in ("summary.json", "trajectory.csv") if not (d / n).is_file()]

@@ -10,7 +10,8 @@
 
 from .build import build_case
 from .case import Case
-from .registry import builtin_models, builtin_scenarios, builtin_text, load_scenario
+from .registry import builtin_models, builtin_scenarios, builtin_text
+from .scenario import Scenario, load_scenario
 from .spec import (
     ControllerSpec,
     FrozenDict,
@@ -20,13 +21,14 @@ from .spec import (
     NoiseSpec,
     PlantSpec,
     ReferenceSpec,
-    Scenario,
+    ScenarioSpec,
     SimulationSpec,
 )
 from .validate import NO_PERIOD
 
 __all__ = [
     "Scenario",
+    "ScenarioSpec",
     "Case",
     "load_scenario",
     "builtin_scenarios",

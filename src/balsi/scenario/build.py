@@ -1,4 +1,5 @@
-"""From a :class:`Scenario` to a runnable :class:`Case`: plant, reference, controller, identifier.
+"""From a scenario's values (:class:`~balsi.scenario.ScenarioSpec`) to a runnable
+:class:`Case`: plant, reference, controller, identifier.
 
 The diagram is ``[plant, reference, controller, estimator]`` connected by signal name
 (the model's standard names, :func:`balsi.models.signal_names`). Errors that depend on
@@ -37,7 +38,7 @@ from ..models.euler_lagrange import EulerLagrangeModel
 from .case import Case
 from .guesses import initial_estimate
 from .signals import plant_rename, rename_block_signals
-from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, Scenario
+from .spec import BUILTIN_PREFIX, FrozenDict, ModelSpec, PlantSpec, ScenarioSpec
 
 __all__ = ["build_case", "make_model", "make_plant", "sampled_signals", "call_factory", "is_builtin_factory",
            "code_keys", "refuse_code", "BUILTIN_FACTORY_PACKAGE"]
@@ -74,7 +75,7 @@ def is_builtin_factory(text: str) -> bool:
     return module == BUILTIN_FACTORY_PACKAGE or module.startswith(BUILTIN_FACTORY_PACKAGE + ".")
 
 
-def code_keys(sc: Scenario) -> list[str]:
+def code_keys(sc: ScenarioSpec) -> list[str]:
     """The keys of a scenario that would run code not shipped with balsi (refused unless allowed).
 
     These are a ``factory`` outside :data:`BUILTIN_FACTORY_PACKAGE` (importing a module runs
@@ -83,7 +84,7 @@ def code_keys(sc: Scenario) -> list[str]:
 
     Parameters
     ----------
-    sc : Scenario
+    sc : ScenarioSpec
         The scenario.
 
     Examples
@@ -394,7 +395,7 @@ def _vector(values: tuple[float, ...], key: str, n: int, default: float = 0.0) -
     return np.array(values, dtype=float)
 
 
-def _reference(sc: Scenario, n: int) -> Reference:
+def _reference(sc: ScenarioSpec, n: int) -> Reference:
     ref = sc.reference
     if ref.kind == "constant":
         return ConstantReference(_vector(ref.q_des, "reference.q_des", n), name=REFERENCE)
@@ -416,7 +417,7 @@ def _gain(value: Any, key: str, n: int) -> np.ndarray:
         raise ScenarioError(str(exc)) from exc
 
 
-def _parameter_set(sc: Scenario, model: EulerLagrangeModel) -> ParameterSet:
+def _parameter_set(sc: ScenarioSpec, model: EulerLagrangeModel) -> ParameterSet:
     ident = sc.identifier
     names = tuple(model.parameter_names)
     margin: dict[str, Any] = {} if ident.set_margin is None else {"margin": ident.set_margin}
@@ -461,7 +462,7 @@ def _declared_truth(truth: Any, model: EulerLagrangeModel) -> np.ndarray:
     return np.array([truth[n] for n in names], dtype=float)
 
 
-def _noisy(sc: Scenario, plant_object: Any) -> Any:
+def _noisy(sc: ScenarioSpec, plant_object: Any) -> Any:
     noise = sc.noise
     if not isinstance(plant_object, EulerLagrangeModel):
         raise ScenarioError(
@@ -475,7 +476,7 @@ def _noisy(sc: Scenario, plant_object: Any) -> Any:
                        components=noise.components, seed=noise.seed, name=PLANT)
 
 
-def _models(sc: Scenario, model: EulerLagrangeModel | None, trust: bool) -> tuple[Any, EulerLagrangeModel]:
+def _models(sc: ScenarioSpec, model: EulerLagrangeModel | None, trust: bool) -> tuple[Any, EulerLagrangeModel]:
     """The plant's model object (None for an FMU) and the identification model."""
     plant_object = None
     if sc.plant.kind != "fmu":
@@ -493,7 +494,7 @@ def _models(sc: Scenario, model: EulerLagrangeModel | None, trust: bool) -> tupl
     return plant_object, model
 
 
-def _plant(sc: Scenario, plant: Any, model: EulerLagrangeModel, plant_object: Any,
+def _plant(sc: ScenarioSpec, plant: Any, model: EulerLagrangeModel, plant_object: Any,
            trust: bool) -> tuple[Any, np.ndarray | None]:
     """The plant block (checked against the model's signals) and the true θ, if known."""
     sig = model.signals
@@ -519,7 +520,7 @@ def _plant(sc: Scenario, plant: Any, model: EulerLagrangeModel, plant_object: An
     return plant, theta_true
 
 
-def _estimates(sc: Scenario, model: EulerLagrangeModel) -> tuple[tuple[str, ...], np.ndarray]:
+def _estimates(sc: ScenarioSpec, model: EulerLagrangeModel) -> tuple[tuple[str, ...], np.ndarray]:
     """The unknown parameters (in θ's order) and θ̂0."""
     ident = sc.identifier
     names = tuple(model.parameter_names)
@@ -561,7 +562,7 @@ def sampled_signals(plant: Any, model: EulerLagrangeModel) -> dict[str, str]:
     return wired
 
 
-def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_hat0: np.ndarray,
+def _estimator(sc: ScenarioSpec, model: EulerLagrangeModel, identify: bool, theta_hat0: np.ndarray,
                unknown: tuple[str, ...], update: Any, parameter_set: ParameterSet | None, lyapunov: Any,
                margin: Any, signals: dict[str, str]) -> Any:
     """The BaLSI identifier block, or the fixed estimate θ̂0 without identification."""
@@ -583,7 +584,7 @@ def _estimator(sc: Scenario, model: EulerLagrangeModel, identify: bool, theta_ha
         raise ScenarioError(f"identifier: {exc}") from exc
 
 
-def _start_and_grid(sc: Scenario, system: Any, plant: Any,
+def _start_and_grid(sc: ScenarioSpec, system: Any, plant: Any,
                     model: EulerLagrangeModel) -> tuple[Any, Any, SimulationOptions]:
     """The initial state of the whole diagram, the output grid and the solver options."""
     n, sig = model.n_dof, model.signals
@@ -601,7 +602,7 @@ def _start_and_grid(sc: Scenario, system: Any, plant: Any,
     return x0, np.linspace(0.0, sim.horizon, n_out + 1), sim.options()
 
 
-def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
+def _resolution(sc: ScenarioSpec, sig: dict[str, list[str]]) -> Resolution:
     """What the identifier's data resolve: the solver's tolerances and the measurement noise."""
     noise = sc.noise
     levels = {s: noise.angle for s in sig["q"] + sig["e_q"]} | {s: noise.rate for s in sig["qd"] + sig["e_qd"]}
@@ -612,7 +613,7 @@ def _resolution(sc: Scenario, sig: dict[str, list[str]]) -> Resolution:
 
 
 def build_case(
-    sc: Scenario,
+    sc: ScenarioSpec,
     identify: bool = True,
     *,
     plant: Any = None,
@@ -627,7 +628,7 @@ def build_case(
 
     Parameters
     ----------
-    sc : Scenario
+    sc : ScenarioSpec
         The scenario.
     identify : bool
         With the BaLSI identifier (True) or with θ̂ = θ̂0 throughout (False).

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import control as ct
 import numpy as np
@@ -13,9 +13,7 @@ import numpy as np
 from ..core.events import StateEvent, TimedEvent
 from ..hybrid.options import SimulationOptions
 from ..models.euler_lagrange import EulerLagrangeModel
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .spec import Scenario
+from .spec import ScenarioSpec
 
 __all__ = ["Case"]
 
@@ -38,8 +36,9 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
     ----------
     name : str
         The scenario's name.
-    scenario : Scenario
-        The scenario it was built from.
+    scenario : ScenarioSpec
+        The scenario it was built from: the :class:`~balsi.scenario.Scenario` whose
+        :meth:`~balsi.scenario.Scenario.build` made it.
     identify : bool
         With the BaLSI identifier (True) or with θ̂ = θ̂0 throughout (False).
     system : control.InterconnectedSystem
@@ -89,7 +88,7 @@ unknown, signals, q_des, lyapunov, margin, period, events, params
     """
 
     name: str
-    scenario: Scenario
+    scenario: ScenarioSpec
     identify: bool
     system: ct.InterconnectedSystem
     x0: np.ndarray

@@ -1,5 +1,9 @@
 """The typed, frozen description of a closed loop: one dataclass per TOML section.
 
+This module is data only: it imports none of the modules that read, write or build a
+scenario (they import it). The operations live on :class:`~balsi.scenario.Scenario`,
+the subclass of :class:`ScenarioSpec` defined above them.
+
 Every generic default of a scenario is a field default here (the built-in scenarios'
 own values are in their TOML files). "No periodic update" is ``None`` in Python and the
 string ``"none"`` in TOML; every other optional setting that is ``None`` is simply
@@ -11,15 +15,13 @@ from __future__ import annotations
 import copy
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Self
 
 from ..control.lyapunov import QuadraticMargin, TrackingLyapunov
+from ..core.errors import InvalidArgumentError
 from ..hybrid.options import SimulationOptions
 from ..identify.update import ExactUpdate, RelaxedUpdate
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .build import Case
+from .registry import builtin_models
 
 __all__ = [
     "FrozenDict",
@@ -34,8 +36,9 @@ __all__ = [
     "InitialSpec",
     "SimulationSpec",
     "NoiseSpec",
-    "Scenario",
+    "ScenarioSpec",
     "SECTIONS",
+    "BUILTIN_PREFIX",
 ]
 
 #: A controller gain: a scalar (times the identity), a per-joint diagonal or a matrix.
@@ -466,8 +469,6 @@ def _complete(spec: ModelSpec) -> ModelSpec:
     """``spec`` with every physical parameter of its built-in model (defaults filled in)."""
     import dataclasses
 
-    from .registry import builtin_models
-
     cls = builtin_models().get(str(spec.model))
     if cls is None:
         return spec  # an unknown name: validation (or the build) reports it
@@ -492,14 +493,14 @@ SECTIONS: dict[str, type] = {
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """Everything a run needs: plant, identification model, reference, controller,
+class ScenarioSpec:
+    """The values of a scenario: plant, identification model, reference, controller,
     identifier, initial state, horizon, solver, output grid and noise.
 
-    Build one from TOML (:meth:`from_toml`, :func:`balsi.scenario.load_scenario`),
-    change it with :meth:`replace` by dotted key, and turn it into a runnable
-    :class:`~balsi.scenario.Case` with :meth:`build`. Two scenarios are equal when
-    their values are.
+    This is the data alone, which the modules that read, write and build a scenario
+    take. Users handle :class:`~balsi.scenario.Scenario`, which is this with its
+    operations (TOML, dotted keys, build); every function of balsi that makes a
+    scenario returns one. Two scenarios are equal when their class and values are.
 
     Parameters
     ----------
@@ -516,14 +517,9 @@ class Scenario:
 
     Examples
     --------
-    >>> from balsi.scenario import load_scenario
-    >>> sc = load_scenario("pendulum")
-    >>> sc.replace("identifier.period", 3.0).get("identifier.period")
-    3.0
-    >>> sc.replace("identifier.period", "none").identifier.period is None
-    True
-    >>> Scenario.from_toml_text(sc.to_toml()) == sc
-    True
+    >>> spec = ScenarioSpec(name="p", plant=PlantSpec(model="pendulum", parameters=FrozenDict(m=2)))
+    >>> spec.plant.parameters["m"], sorted(spec.plant.parameters)
+    (2.0, ['I', 'g', 'lc', 'm'])
     """
 
     name: str
@@ -545,143 +541,15 @@ class Scenario:
             if spec is not None and spec.kind == "model":
                 object.__setattr__(self, name, _complete(spec))
 
-    # -- TOML ------------------------------------------------------------------------
-
-    @classmethod
-    def from_toml(cls, path: str | Path) -> Scenario:
-        """Read a scenario file; relative paths in it resolve against its folder.
-
-        Parameters
-        ----------
-        path : path-like
-            The ``.toml`` file.
-
-        Examples
-        --------
-        >>> from balsi.scenario.registry import builtin_path
-        >>> Scenario.from_toml(builtin_path("paper")).name
-        'paper'
-        """
-        from .toml_io import read_toml_file
-        from .validate import scenario_from_doc
-
-        path = Path(path)
-        return scenario_from_doc(read_toml_file(path), base_dir=path.resolve().parent)
-
-    @classmethod
-    def from_toml_text(cls, text: str, base_dir: str | Path | None = None) -> Scenario:
-        """Parse scenario TOML text.
-
-        Parameters
-        ----------
-        text : str
-            The TOML document.
-        base_dir : path-like, optional
-            Folder that relative paths resolve against (default: the working folder).
-
-        Examples
-        --------
-        >>> Scenario.from_toml_text('name = "p"\\n[plant]\\nmodel = "pendulum"\\n').plant.model
-        'pendulum'
-        """
-        from .toml_io import read_toml_text
-        from .validate import scenario_from_doc
-
-        return scenario_from_doc(read_toml_text(text), base_dir=None if base_dir is None else Path(base_dir))
-
-    def to_doc(self) -> dict[str, Any]:
-        """The scenario as a TOML-ready dict (every value explicit, ``"none"`` for no period).
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> load_scenario("paper").to_doc()["identifier"]["period"]
-        5.0
-        """
-        from .validate import doc_from_scenario
-
-        return doc_from_scenario(self)
-
-    def to_toml(self) -> str:
-        """The canonical TOML text: every setting written out, floats exactly.
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> print(load_scenario("pendulum").to_toml().splitlines()[0])
-        name = "pendulum"
-        """
-        from .toml_io import dumps_toml
-
-        return dumps_toml(self.to_doc())
-
-    @property
-    def digest(self) -> str:
-        """SHA-256 (hex) of :meth:`to_toml`: equal scenarios have equal digests.
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> len(load_scenario("paper").digest)
-        64
-        """
-        import hashlib
-
-        return hashlib.sha256(self.to_toml().encode("utf-8")).hexdigest()
-
-    # -- dotted keys -----------------------------------------------------------------
-
-    def get(self, key: str) -> Any:
-        """The value at a dotted key (``"identifier.period"``, ``"plant.m1"``), as in Python.
-
-        Parameters
-        ----------
-        key : str
-            Section and key, or a top-level key (``"name"``).
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> load_scenario("paper").get("plant.me")
-        2.0
-        """
-        from .validate import get_key
-
-        return get_key(self, key)
-
-    def replace(self, key: str | Mapping[str, Any], value: Any = None) -> Scenario:
-        """A new scenario with values changed by dotted key, validated like TOML values.
-
-        Parameters
-        ----------
-        key : str or mapping
-            A dotted key, or ``{dotted key: value}`` applied together.
-        value : Any
-            The new value (TOML types: numbers, strings, booleans, lists, tables);
-            ``"none"`` is the only "no periodic update".
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> sc = load_scenario("paper").replace({"controller.alpha": 2.0, "simulation.horizon": 5})
-        >>> sc.controller.alpha, sc.simulation.horizon
-        (2.0, 5.0)
-        """
-        from .validate import replace_keys
-
-        changes = dict(key) if isinstance(key, Mapping) else {key: value}
-        return replace_keys(self, changes).trust(self.trusted)
-
-    # -- trust -----------------------------------------------------------------------
-
     @property
     def trusted(self) -> bool:
-        """Whether :meth:`build` may run code that is not balsi's (a factory from another
-        module or file, an FMU that is not a built-in). Kept by :meth:`replace`; never
-        written to TOML, so a recorded scenario is not trusted when read back."""
+        """Whether building it may run code that is not balsi's (a factory from another
+        module or file, an FMU that is not a built-in). Kept by
+        :meth:`Scenario.replace <balsi.scenario.Scenario.replace>`; never written to TOML,
+        so a recorded scenario is not trusted when read back."""
         return bool(self.__dict__.get("_trusted", False))
 
-    def trust(self, allow: bool = True) -> Scenario:
+    def trust(self, allow: bool = True) -> Self:
         """The same scenario, allowed (or not) to run its factories' and FMUs' code.
 
         Parameters
@@ -697,35 +565,9 @@ class Scenario:
         (True, False, True)
         """
         if not isinstance(allow, bool):
-            from ..core.errors import InvalidArgumentError
-
             raise InvalidArgumentError(f"trust: expected True or False, got {allow!r}")
         if allow == self.trusted:
             return self
         out = copy.copy(self)
         object.__setattr__(out, "_trusted", bool(allow))
         return out
-
-    # -- running ---------------------------------------------------------------------
-
-    def build(self, identify: bool = True, *, trust: bool | None = None) -> Case:
-        """The closed loop as a runnable :class:`~balsi.scenario.Case`.
-
-        Parameters
-        ----------
-        identify : bool
-            With the BaLSI identifier (True) or with θ̂ fixed at θ̂0 throughout (False).
-        trust : bool, optional
-            Allow code that is not balsi's (see :func:`balsi.scenario.build.code_keys`);
-            default: :attr:`trusted`.
-
-        Examples
-        --------
-        >>> from balsi.scenario import load_scenario
-        >>> case = load_scenario("pendulum").build()
-        >>> case.theta_names, case.x0.shape[0] > 2
-        (('J', 'mgl'), True)
-        """
-        from .build import build_case
-
-        return build_case(self, identify=identify, trust=self.trusted if trust is None else trust)

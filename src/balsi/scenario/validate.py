@@ -1,4 +1,9 @@
-"""From a TOML document to a :class:`Scenario` and back, and dotted-key access.
+"""From a TOML document to a scenario's values (:class:`~balsi.scenario.ScenarioSpec`) and
+back, its TOML text and digest, and dotted-key access.
+
+The functions take any :class:`~balsi.scenario.ScenarioSpec` and make scenarios of the
+class they are given (:class:`~balsi.scenario.Scenario` when it calls them), so this module
+needs only the data, never the class that calls it.
 
 Every error is a :class:`~balsi.core.errors.ScenarioError` whose message starts with
 the dotted key path, then says what was expected and what was found:
@@ -8,11 +13,12 @@ the dotted key path, then says what was expected and what was found:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, overload
 
 import numpy as np
 
@@ -21,6 +27,7 @@ from ..identify.update import FALLBACKS
 from ..models.friction import FRICTION_KEYS
 from ..models.noise import MAX_COMPONENTS
 from .guesses import MODEL_GUESS
+from .registry import builtin_models, builtin_path
 from .spec import (
     BUILTIN_PREFIX,
     FRICTION_FIELDS,
@@ -33,12 +40,26 @@ from .spec import (
     NoiseSpec,
     PlantSpec,
     ReferenceSpec,
-    Scenario,
+    ScenarioSpec,
     SimulationSpec,
     physical_fields,
 )
+from .toml_io import dumps_toml, format_value, read_toml_file
 
-__all__ = ["scenario_from_doc", "doc_from_scenario", "get_key", "replace_keys", "NO_PERIOD", "MODEL_GUESS", "show"]
+__all__ = [
+    "scenario_from_doc",
+    "doc_from_scenario",
+    "toml_from_scenario",
+    "scenario_digest",
+    "get_key",
+    "replace_keys",
+    "NO_PERIOD",
+    "MODEL_GUESS",
+    "show",
+]
+
+#: The class of scenario a function makes: the one it was given.
+S = TypeVar("S", bound=ScenarioSpec)
 
 #: The TOML spelling of "no periodic update" (None in Python).
 NO_PERIOD = "none"
@@ -74,8 +95,6 @@ def show(value: Any) -> str:
     >>> show("x"), show(-1), show(float("nan")), show(["a", True])
     ('"x"', '-1', 'nan', '["a", true]')
     """
-    from .toml_io import format_value
-
     if isinstance(value, (str, bool, list, tuple, Mapping)):
         try:
             return format_value(value)  # as the user wrote it in TOML
@@ -229,8 +248,6 @@ def _reject_unknown(table: Mapping[str, Any], key: str, allowed: tuple[str, ...]
 
 def _model_parameters(name: str, table: dict[str, Any], key: str) -> FrozenDict:
     """The physical parameters of built-in model ``name``, checked against its fields."""
-    from .registry import builtin_models
-
     cls = builtin_models()[name]
     fields = {f.name: f for f in physical_fields(cls)}
     _reject_unknown(table, key, ["model", *fields, *FRICTION_FIELDS])
@@ -286,8 +303,6 @@ def _friction_keys(table: dict[str, Any], key: str, joints: tuple[str, ...] | No
 
 
 def _source(raw: Any, key: str, base_dir: Path | None, *, plant: bool) -> ModelSpec:
-    from .registry import builtin_models
-
     table = _table(raw, key)
     if "fmu" in table:
         friction: dict[str, Any] = {}
@@ -609,9 +624,6 @@ def _extend(doc: dict[str, Any], base_dir: Path | None, depth: int) -> dict[str,
     model table naming its kind (``model``, ``factory``, ``urdf``, ``fmu``) and a
     reference naming another ``kind`` replace the base's table whole.
     """
-    from .registry import builtin_path
-    from .toml_io import read_toml_file
-
     if depth > 8:
         raise ScenarioError("extends: more than 8 levels of extends (a cycle?)")
     source = _string(doc["extends"], "extends")
@@ -641,8 +653,16 @@ def _extend(doc: dict[str, Any], base_dir: Path | None, depth: int) -> dict[str,
     return merged
 
 
-def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
-    """Validate a TOML document (a dict) into a :class:`Scenario`.
+@overload
+def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> ScenarioSpec: ...
+
+
+@overload
+def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None, cls: type[S]) -> S: ...
+
+
+def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None, cls: type[Any] = ScenarioSpec) -> Any:
+    """Validate a TOML document (a dict) into a scenario.
 
     Parameters
     ----------
@@ -650,6 +670,9 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> S
         The parsed TOML.
     base_dir : Path, optional
         Folder relative paths resolve against (default: the working folder).
+    cls : type
+        The class of the result: :class:`~balsi.scenario.ScenarioSpec` or a
+        subclass (:class:`~balsi.scenario.Scenario` reads its TOML through here).
 
     Raises
     ------
@@ -695,7 +718,7 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None) -> S
     horizon = parts.get("simulation", SimulationSpec()).horizon
     if plant.step is not None and plant.step > horizon:  # not one communication point inside the run
         raise _fail("plant.step", f"at most simulation.horizon = {horizon!r}", plant.step)
-    return Scenario(name=name, description=description, plant=plant, model=model, **parts)
+    return cls(name=name, description=description, plant=plant, model=model, **parts)
 
 
 # -- back to a document -----------------------------------------------------------------
@@ -747,8 +770,6 @@ def _source_kind_doc(spec: ModelSpec) -> dict[str, Any]:
     out = {kind: getattr(spec, kind)}
     if kind == "model":
         # Every physical parameter written out: the file says the whole plant.
-        from .registry import builtin_models
-
         cls = builtin_models()[spec.model]  # type: ignore[index]
         for f in physical_fields(cls):
             out[f.name] = spec.parameters.get(f.name, f.default)
@@ -761,12 +782,12 @@ def _source_kind_doc(spec: ModelSpec) -> dict[str, Any]:
     return out
 
 
-def doc_from_scenario(sc: Scenario) -> dict[str, Any]:
+def doc_from_scenario(sc: ScenarioSpec) -> dict[str, Any]:
     """The TOML document of a scenario, every setting explicit (inverse of :func:`scenario_from_doc`).
 
     Parameters
     ----------
-    sc : Scenario
+    sc : ScenarioSpec
         The scenario.
 
     Examples
@@ -810,6 +831,40 @@ def doc_from_scenario(sc: Scenario) -> dict[str, Any]:
     return doc
 
 
+def toml_from_scenario(sc: ScenarioSpec) -> str:
+    """The canonical TOML text of a scenario: every setting written out, floats exactly.
+
+    Parameters
+    ----------
+    sc : ScenarioSpec
+        The scenario.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> print(toml_from_scenario(load_scenario("pendulum")).splitlines()[0])
+    name = "pendulum"
+    """
+    return dumps_toml(doc_from_scenario(sc))
+
+
+def scenario_digest(sc: ScenarioSpec) -> str:
+    """SHA-256 (hex) of :func:`toml_from_scenario`: equal scenarios have equal digests.
+
+    Parameters
+    ----------
+    sc : ScenarioSpec
+        The scenario.
+
+    Examples
+    --------
+    >>> from balsi.scenario import load_scenario
+    >>> len(scenario_digest(load_scenario("paper")))
+    64
+    """
+    return hashlib.sha256(toml_from_scenario(sc).encode("utf-8")).hexdigest()
+
+
 # -- dotted keys -------------------------------------------------------------------------
 
 
@@ -824,12 +879,12 @@ def _split(key: Any) -> list[str]:
     return parts
 
 
-def get_key(sc: Scenario, key: str) -> Any:
+def get_key(sc: ScenarioSpec, key: str) -> Any:
     """The value at a dotted key, as in Python (None for "no periodic update").
 
     Parameters
     ----------
-    sc : Scenario
+    sc : ScenarioSpec
         The scenario.
     key : str
         ``section.key`` (physical parameters of a model are keys of its section;
@@ -858,12 +913,15 @@ def get_key(sc: Scenario, key: str) -> Any:
     return obj
 
 
-def replace_keys(sc: Scenario, changes: Mapping[str, Any]) -> Scenario:
-    """A new scenario with ``{dotted key: value}`` applied, validated like TOML.
+def replace_keys(sc: S, changes: Mapping[str, Any]) -> S:
+    """A new scenario of ``sc``'s class with ``{dotted key: value}`` applied, validated like TOML.
+
+    The result is not trusted (see :attr:`~balsi.scenario.ScenarioSpec.trusted`)
+    whatever ``sc`` is: the caller passes the trust on.
 
     Parameters
     ----------
-    sc : Scenario
+    sc : ScenarioSpec
         The scenario to start from.
     changes : mapping
         Dotted keys and their TOML-typed values (numpy values are accepted).
@@ -891,4 +949,4 @@ def replace_keys(sc: Scenario, changes: Mapping[str, Any]) -> Scenario:
                 raise ScenarioError(f"{'.'.join(parts[: i + 1])}: is a value, not a table; cannot set {key}")
             node = child
         node[parts[-1]] = _plain(value)
-    return scenario_from_doc(doc, base_dir=None)
+    return scenario_from_doc(doc, None, type(sc))
