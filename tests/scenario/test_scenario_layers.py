@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+from balsi.core.errors import InvalidArgumentError
 from balsi.scenario import IdentifierSpec, PlantSpec, Scenario, ScenarioSpec, build_case, load_scenario
 from balsi.scenario.registry import builtin_path
 from balsi.scenario.validate import doc_from_scenario, replace_keys, scenario_digest, scenario_from_doc
@@ -64,6 +65,9 @@ def test_the_lower_functions_keep_the_class_they_are_given():
     assert Scenario(**{f.name: getattr(data, f.name) for f in dataclasses.fields(data)}) == full
     # The data's own check runs for both (a built-in model's parameters are filled in).
     assert dict(data.plant.parameters) == {"m": 2.0, "lc": 0.5, "I": 0.25, "g": 9.81}
+    for bad in (dict, "Scenario", None):
+        with pytest.raises(InvalidArgumentError, match=r"^cls: expected ScenarioSpec or a subclass of it, got "):
+            scenario_from_doc(doc, None, bad)  # type: ignore[arg-type]
 
 
 def test_the_build_takes_the_data():

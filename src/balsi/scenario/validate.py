@@ -678,6 +678,8 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None, cls:
     ------
     ScenarioError
         Naming the key path of the first invalid value.
+    InvalidArgumentError
+        If ``cls`` is not :class:`~balsi.scenario.ScenarioSpec` or a subclass.
 
     Examples
     --------
@@ -690,6 +692,8 @@ def scenario_from_doc(doc: Mapping[str, Any], base_dir: Path | None = None, cls:
     ...     print(exc)
     identifier.period: expected a positive number or "none", got -1
     """
+    if not (isinstance(cls, type) and issubclass(cls, ScenarioSpec)):
+        raise InvalidArgumentError(f"cls: expected ScenarioSpec or a subclass of it, got {cls!r}")
     doc = _table(doc, "scenario")
     if "extends" in doc:
         doc = _extend(doc, base_dir, depth=0)
