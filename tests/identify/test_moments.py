@@ -285,3 +285,124 @@ def test_noise_bounds_along_a_direction_hold_against_brute_force_and_beat_the_en
         ratios.append(real / bound)
     assert inside >= 36  # a two-standard-deviation estimate: it holds in at least 90 % of draws
     assert np.median(ratios) > 1e-3  # and is not vacuous
+
+
+WEAK_THETA = np.array([0.7, -1.2, 0.4])
+
+
+def _weak_psi(t):
+    """Ψ = [φ1, φ2, φ3, p](t): φ3 = φ1 + φ2 up to 1e-4 (G has a weak direction), p = φθ; shape (…, 4)."""
+    t = np.asarray(t, dtype=float)
+    phi = np.stack([np.sin(1.1 * t) + 0.3, np.cos(0.6 * t),
+                    np.sin(1.1 * t) + np.cos(0.6 * t) + 0.3 + 1e-4 * np.sin(2.3 * t)], axis=-1)
+    return np.concatenate([phi, (phi @ WEAK_THETA)[..., None]], axis=-1)
+
+
+def _weak_window():
+    """The weak window over 6 s on a grid: t, θ and Ψ of shape (N, 1, 4)."""
+    t = np.linspace(0.0, 6.0, 6001)
+    return t, WEAK_THETA, _weak_psi(t)[:, None, :]
+
+
+def test_the_signals_error_along_weak_directions_holds_against_brute_force_and_beats_the_entrywise_sum():
+    # Every admissible error |δD| ≤ ρ|D| of the deviations (random ones and the one aligned
+    # against each direction and the residual): the real error of v_kᵀ(Z − Gθ) stays within
+    # MomentError.residual_along, which along the weak direction is far below |v_k|ᵀ E |w|.
+    from balsi.identify import Resolution
+
+    t, theta, D = _weak_window()
+    big, S, Q = _window(D, t)
+    res = Resolution(rtol=1e-6, safety=1.0)
+    err = res.moment_error(big, S, Q, t[-1] - t[0])
+    lam, V = np.linalg.eigh(big[:3, :3])
+    assert lam[0] < 1e-6 * lam[-1]  # the weak direction
+    w = np.append(-theta, 1.0)
+    bound = err.residual_along(V, theta)
+    rng = np.random.default_rng(11)
+    rel = res.relative
+    worst = np.zeros(3)
+    patterns = [np.sign(rng.normal(size=(1, 1, 4))) * np.cos(rng.uniform(0, 4, size=(1, 1, 4)) * t[:, None, None])
+                for _ in range(30)]
+    for k in range(3):  # δD_i = ρ|D_i| sign(w_i) sign(Ψv_k): aligned against ∫(Ψv_k)(δΨw)
+        dv = (D[:, 0, :3] @ V[:, k])[:, None, None]
+        patterns.append(np.sign(w)[None, None, :] * np.sign(dv))
+    for s in patterns:
+        moved, _, _ = _window(D + rel * np.abs(D) * s, t)
+        worst = np.maximum(worst, np.abs(V.T @ ((moved - big)[:3] @ w)))
+    assert np.all(worst <= bound)
+    assert worst[0] > 0.1 * bound[0]  # not vacuous along the weak direction
+    entrywise = np.abs(V).T @ (err.entrywise_integration[:3] @ np.abs(w))
+    assert bound[0] < 1e-2 * entrywise[0]
+
+
+@pytest.mark.parametrize("method", ["RK23", "RK45", "DOP853"])
+def test_the_integrals_error_along_weak_directions_covers_real_solvers_at_the_moments_tolerance(method):
+    # The moments of the weak window integrated by SciPy's solvers at rtol 1e-4 … 1e-9 (exact
+    # signals) against DOP853 at rtol 1e-13: the real error of v_kᵀ(Z − Gϑ) along each
+    # eigenvector of G, at the true θ and at a ϑ off it along the weak direction, lies within
+    # MomentError.residual_along, whose quadrature part is taken relative to each combination's
+    # own integrand. (Measured: 1e-10 to 1e-3 of the bound, 1e-13 to 1e-6 of the entrywise sum.)
+    from balsi.identify import Resolution
+
+    theta, iu = WEAK_THETA, np.triu_indices(4)
+
+    def rhs(time, y):
+        d = _weak_psi(time) - _weak_psi(0.0)
+        return np.concatenate([d, np.outer(d, d)[iu]])
+
+    def window(name, rtol, atol):
+        y = solve_ivp(rhs, (0.0, 6.0), np.zeros(4 + iu[0].size), method=name, rtol=rtol, atol=atol).y[:, -1]
+        S, Q = y[:4][None, :], np.zeros((4, 4))
+        Q[iu] = y[4:]
+        Q = Q + np.triu(Q, 1).T
+        return 2.0 * (6.0 * Q - S.T @ S), S, Q
+
+    ref = window("DOP853", 1e-13, 1e-16)[0]
+    V = np.linalg.eigh(ref[:3, :3])[1]
+    for rtol in (1e-4, 1e-6, 1e-9):
+        big, S, Q = window(method, rtol, rtol * 1e-2)
+        err = Resolution(rtol=rtol, atol=rtol * 1e-2).moment_error(big, S, Q, 6.0)
+        for th in (theta, theta + 0.3 * V[:, 0]):
+            real = np.abs(V.T @ ((big - ref)[:3] @ np.append(-th, 1.0)))
+            assert np.all(real <= err.residual_along(V, th)), (rtol, th)
+
+
+
+def test_the_numpy_integration_error_is_the_stated_equation():
+    # IntegrationError (the Python path) against combination_error interpreted (what the
+    # controller FMU's C is translated from), on random windows and combinations.
+    from balsi.core.equations import interpreted
+    from balsi.identify.resolution import IntegrationError
+    from balsi.identify.resolution_equations import RESOLUTION_FUNCTIONS
+
+    rng = np.random.default_rng(2)
+    for m, k in ((1, 3), (2, 5), (6, 11)):
+        f = interpreted(RESOLUTION_FUNCTIONS, {"M": m, "K": k})["combination_error"]
+        D = rng.normal(size=(200, m, k))
+        S, Q = D.sum(axis=0) * 0.01, np.einsum("tia,tib->ab", D, D) * 0.01
+        err = IntegrationError(3e-8, 2e-10, Q, S, 2.0)
+        a, b = rng.normal(size=(k, 4)), rng.normal(size=(k, 3))
+        stated = [[f(Q, S, a[:, i].tolist(), b[:, j].tolist(), [3e-8, 2e-10, 2.0]) for j in range(3)] for i in range(4)]
+        np.testing.assert_allclose(err.couplings(a, b), stated, rtol=1e-12)
+
+
+def test_the_controller_fmus_c_computes_the_python_paths_integration_error(tmp_path):
+    # The C the controller FMU compiles (translated from the same statement) against the numpy
+    # IntegrationError, on windows of the two-link controller's size (7 parameters, 5 torque columns).
+    from balsi.fmi.controller_c import N_TORQUE_SOURCES
+    from balsi.identify.resolution import IntegrationError
+    from balsi.models import TwoLinkArm
+
+    from support.controller_c import ControllerC
+
+    arm = TwoLinkArm()
+    c = ControllerC(arm, tmp_path)
+    k = arm.n_params + N_TORQUE_SOURCES
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        D = rng.normal(size=(50, 2, k)) * rng.uniform(0.1, 10.0, k)
+        S, Q = D.sum(axis=0) * 0.02, np.einsum("tia,tib->ab", D, D) * 0.02
+        rho, alpha, L = 10.0 ** rng.uniform(-12, -6), 10.0 ** rng.uniform(-14, -8), rng.uniform(0.01, 5.0)
+        a, b = rng.normal(size=k), rng.normal(size=k)
+        expected = IntegrationError(rho, alpha, Q, S, L).couplings(a[:, None], b[:, None])[0, 0]
+        assert c.combination_error(Q, S, a, b, [rho, alpha, L]) == pytest.approx(expected, rel=1e-12)

@@ -80,9 +80,10 @@ def setup():
 #: These tests check the exact law on the ill-conditioned 36-parameter batches, so the
 #: identifier assumes exact data (round-off only), as it did by default before it took each
 #: run's tolerances. With the run's tolerances (rtol 1e-9) as the data's resolution, the
-#: entrywise integration part of the bound, far above the real error, defers directions
-#: the data resolve: measured first trigger rank 8 with 9 directions deferred (against
-#: 17, none), and a steady |e| of 7.4e-4 at 20 s and at 40 s (7.1e-6 here): see
+#: entrywise bound on G's eigenvalues defers directions the data resolve (measured: first
+#: trigger rank 8 with 9 directions deferred, against 17 and none), and the deferred ones are
+#: pulled by their trust rather than fitted, so the fits below do not hold exactly; the loop
+#: itself does better (|e| 4.1e-7 at 20 s, |β̂ − β| 3e-5, against 7.1e-6 and 0.24 here): see
 #: docs/method.md, "The numerical floor".
 EXACT_DATA = Resolution()
 

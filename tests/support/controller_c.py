@@ -1,4 +1,4 @@
-"""The controller FMU's generated C (law, V, margin, moments) compiled with a model's C, called by ctypes.
+"""The controller FMU's generated C (law, V, margin, moments, their error) compiled with a model's C, called by ctypes.
 
 The files are the ones a controller export writes (``balsi.fmi.model_c.model_sources`` and
 ``balsi.fmi.controller_c.controller_equations``) plus a few ``ext_*`` wrappers; the
@@ -40,6 +40,9 @@ void ext_law(const double *q, const double *qd, const double *q_des, const doubl
 double ext_tracking(const double *e, const double *w) { return balsi_tracking_lyapunov(e, e, w); }
 double ext_backstepping(const double *e, const double *p) { return balsi_backstepping_lyapunov(e, e, p); }
 double ext_margin(const double *e, const double *c) { return balsi_quadratic_margin(e, c); }
+double ext_combination_error(const double *Q, const double *S, const double *a, const double *b, const double *tol) {
+    return balsi_combination_error(Q, S, a, b, tol);
+}
 """
 
 _FLOW = """\
@@ -80,6 +83,8 @@ class ControllerC:
         for name in ("ext_tracking", "ext_backstepping", "ext_margin"):
             getattr(self.lib, name).argtypes = [_ARRAY] * 2
             getattr(self.lib, name).restype = ctypes.c_double
+        self.lib.ext_combination_error.argtypes = [_ARRAY] * 5
+        self.lib.ext_combination_error.restype = ctypes.c_double
 
     @staticmethod
     def _f(x):
@@ -98,3 +103,7 @@ class ControllerC:
         W, gram = np.zeros(2 * self.n * q), np.zeros(q * (q + 1) // 2)
         self.lib.ext_flow(*(self._f(a) for a in (signals, theta, J)), W, gram)
         return W, gram
+
+    def combination_error(self, Q, S, a, b, tol):
+        """The moments' integration error along a, b (columns: the parameters, then the torque sources)."""
+        return self.lib.ext_combination_error(*(self._f(x) for x in (Q, S, a, b, tol)))

@@ -3,7 +3,8 @@
  * - the window matrix [[G, Z], [Z^T, H]] = 2 (L Q - S^T S) of the moments (moments.c),
  *   for the unknowns and the torque hypothesis in use;
  * - its error bound from the data's resolution (data_rtol, data_atol; the integration
- *   part of balsi.identify.Resolution.moment_error, no noise) and the round-off;
+ *   part of balsi.identify.Resolution.moment_error, no noise: entrywise for G's eigenvalues,
+ *   along the directions and the residual for the misfits) and the round-off;
  * - the directions used: eigenvalues of G above rank_tol times the largest and above
  *   twice what the error can move them by (the others are deferred to later data);
  * - the estimate is kept when its misfit along every direction used is within
@@ -17,6 +18,8 @@
  * the one whose least-squares misfit H - Z^T G^+ Z over the directions used is smallest
  * (source_of).
  */
+#include "balsi_model.h"
+#include "balsi_control_equations.h"
 #include "controller.h"
 #include "linalg.h"
 
@@ -31,17 +34,24 @@ static double window(const ModelData *d, double L, int j, int l) {
     return 2.0 * (L * d->S2[j][l] - s);
 }
 
-/* The integration error bound of window entry (j, l): 8 rel L |D_j| |D_l| + 2 atol (L + |S_j| + |S_l|). */
-static double integration_error(ModelInstance *m, double L, int j, int l) {
+/* The data's integration error along combinations a, b of Psi's columns (NQ entries each), at
+ * the data's resolution: balsi_combination_error, translated from
+ * balsi.identify.resolution_equations (the Python path's IntegrationError). */
+static double combination_error(ModelInstance *m, double L, const double a[NQ], const double b[NQ]) {
     const ModelData *d = &m->v.data;
-    double rel = RESOLUTION_SAFETY * R(data_rtol) + UNIT_ROUNDOFF, atol = RESOLUTION_SAFETY * R(data_atol);
-    double sj = 0.0, sl = 0.0;
-    int i;
-    for (i = 0; i < ND; i++) {
-        sj += d->S1[i][j] * d->S1[i][j];
-        sl += d->S1[i][l] * d->S1[i][l];
-    }
-    return 8.0 * rel * L * sqrt(fmax(d->S2[j][j], 0.0) * fmax(d->S2[l][l], 0.0)) + 2.0 * atol * (L + sqrt(sj) + sqrt(sl));
+    double tol[3];
+    tol[0] = RESOLUTION_SAFETY * R(data_rtol) + UNIT_ROUNDOFF;
+    tol[1] = RESOLUTION_SAFETY * R(data_atol);
+    tol[2] = L;
+    return balsi_combination_error(&d->S2[0][0], &d->S1[0][0], a, b, tol);
+}
+
+/* The integration error bound of window entry (j, l): the combinations e_j, e_l. */
+static double integration_error(ModelInstance *m, double L, int j, int l) {
+    double a[NQ] = {0.0}, b[NQ] = {0.0};
+    a[j] = 1.0;
+    b[l] = 1.0;
+    return combination_error(m, L, a, b);
 }
 
 typedef struct {
@@ -145,23 +155,27 @@ int delay_from_data(ModelInstance *m, double t) {
     return -1;
 }
 
-/* The resolution r_k of v_k^T (Z - G th) for the first count columns v_k of V: the data's
- * error bound on Z - G th (integration and round-off) projected with |v_k|. */
+/* The resolution r_k of v_k^T (Z - G th) for the first count columns v_k of V: the round-off of
+ * Z - G th projected with |v_k|, and the data's integration error along v_k and the residual's
+ * combination w = [-th; e_(NT+s)] themselves (combination_error). */
 static void resolutions(ModelInstance *m, const Decomposition *g, int s, const double Z[LINALG_MAX],
                         const double th[LINALG_MAX], int count, double res[LINALG_MAX]) {
-    double bound[LINALG_MAX];
+    double bound[LINALG_MAX], w[NQ] = {0.0}, v[NQ] = {0.0};
     int j, l, k, n = g->n;
     for (j = 0; j < n; j++) {
-        double gt = 0.0, e = integration_error(m, g->L, j, NT + s);
-        for (l = 0; l < n; l++) {
-            gt += fabs(g->G[j][l]) * fabs(th[l]);
-            e += integration_error(m, g->L, j, l) * fabs(th[l]);
-        }
-        bound[j] = n * UNIT_ROUNDOFF * (fabs(Z[j]) + gt) + e;
+        double gt = 0.0;
+        for (l = 0; l < n; l++) gt += fabs(g->G[j][l]) * fabs(th[l]);
+        bound[j] = n * UNIT_ROUNDOFF * (fabs(Z[j]) + gt);
+        w[j] = -th[j];
     }
+    w[NT + s] = 1.0;
     for (k = 0; k < count; k++) {
         res[k] = 0.0;
-        for (j = 0; j < n; j++) res[k] += fabs(g->V[j][k]) * bound[j];
+        for (j = 0; j < n; j++) {
+            res[k] += fabs(g->V[j][k]) * bound[j];
+            v[j] = g->V[j][k];
+        }
+        res[k] += combination_error(m, g->L, v, w);
     }
 }
 

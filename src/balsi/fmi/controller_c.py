@@ -3,8 +3,9 @@
 :func:`controller_equations` writes ``balsi_control_equations.h`` into a controller
 export, beside the model's ``balsi_model.h`` (:mod:`balsi.fmi.model_c`): the
 certainty-equivalence law, its gains, the trigger's V and margin
-(:mod:`balsi.control.law_equations`) and the Gram matrix of the moments
-(:mod:`balsi.identify.moment_equations`), translated by
+(:mod:`balsi.control.law_equations`), the Gram matrix of the moments
+(:mod:`balsi.identify.moment_equations`) and their integration error
+(:mod:`balsi.identify.resolution_equations`), translated by
 :func:`balsi.core.equations_c.c_source` with the prefix ``balsi_``, so the law's external
 ``mass_and_bias`` is the model's ``balsi_mass_and_bias``. What stays hand-written C in
 ``fmus/models/BaLSIController`` is the FMU around them: sampling, the hold compensation,
@@ -18,6 +19,7 @@ from ..core.equations import parse_all
 from ..core.equations_c import c_source
 from ..core.errors import InvalidArgumentError
 from ..identify.moment_equations import moment_gram
+from ..identify.resolution_equations import RESOLUTION_FUNCTIONS
 
 __all__ = ["CONTROL_EQUATIONS_HEADER", "N_TORQUE_SOURCES", "controller_equations"]
 
@@ -54,7 +56,8 @@ def controller_equations(n_dof: int, n_params: int) -> dict[str, str]:
             raise InvalidArgumentError(f"{label}: expected a positive int, got {value!r}")
     law = parse_all(LAW_FUNCTIONS + LEVEL_FUNCTIONS, {"N": n_dof}, EXTERNALS)
     gram = parse_all([moment_gram], {"M": n_dof, "PU": n_params + N_TORQUE_SOURCES - 1})
-    source = c_source(law + gram, "balsi_", guard="BALSI_CONTROL_EQUATIONS_H")
+    resolution = parse_all(RESOLUTION_FUNCTIONS, {"M": n_dof, "K": n_params + N_TORQUE_SOURCES})
+    source = c_source(law + gram + resolution, "balsi_", guard="BALSI_CONTROL_EQUATIONS_H")
     sizes = (f"/* the sizes these functions were written out for (checked against controller_layout.h) */\n"
              f"#define BALSI_CONTROL_N_DOF {n_dof}\n#define BALSI_CONTROL_NQ {n_params + N_TORQUE_SOURCES}\n\n")
     end = source.rindex("#endif")

@@ -6,7 +6,7 @@ from .identifier import BaLSIIdentifier
 from .moments import RunningMoments
 from .parameter_sets import Box, ParameterSet, Polytope, Split, TwoLinkConsistentSet, WholeSpace
 from .regression import MomentumRegression, RegressionModel, StateSpaceRegression
-from .resolution import MomentError, Resolution, run_resolution
+from .resolution import IntegrationError, MomentError, Resolution, run_resolution
 from .trigger import RegulationTrigger, TriggerRule
 from .update import ExactUpdate, RelaxedUpdate, UpdateResult, UpdateSolver, numerical_rank
 
@@ -31,6 +31,7 @@ __all__ = [
     "numerical_rank",
     "Resolution",
     "MomentError",
+    "IntegrationError",
     "run_resolution",
     "TriggerRule",
     "RegulationTrigger",

@@ -31,7 +31,7 @@ import numpy as np
 from ..core.checks import as_positive_scalar
 from ..core.errors import InvalidArgumentError
 
-__all__ = ["Resolution", "MomentError", "UNIT_ROUNDOFF", "run_resolution"]
+__all__ = ["Resolution", "MomentError", "IntegrationError", "UNIT_ROUNDOFF", "run_resolution"]
 
 #: Unit round-off of IEEE double precision (half the spacing of floats at 1).
 UNIT_ROUNDOFF = float(np.finfo(float).eps) / 2.0
@@ -141,19 +141,11 @@ class Resolution:
         MomentError
         """
         L = float(length)
-        rel = self.relative
-        # Integration: the deviations D = Ψ − C are off by up to rel·|D| (and each state by
-        # atol). Then |δ∫D_iᵀD_j| ≤ 2 rel ∫|D_i||D_j| ≤ 2 rel √(Q_ii Q_jj), and |δS_j| ≤
-        # rel ∫|D_j| ≤ rel √(L Q_jj) with |S_j| ≤ √(L Q_jj) (Cauchy–Schwarz), so both terms
-        # of 2(L·Q − SᵀS) are off by 2 rel L √(Q_ii Q_jj): the size of the terms, not of
-        # the (smaller) difference.
-        q_diag = np.sqrt(np.maximum(np.diag(gram), 0.0))
-        s_norm = np.sqrt((sums * sums).sum(axis=0))
-        atol = self.safety * self.atol
-        integration = 8.0 * rel * L * np.outer(q_diag, q_diag) + 2.0 * atol * (L + np.add.outer(s_norm, s_norm))
+        sums = np.asarray(sums, dtype=float)
+        m = sums.shape[0]
+        integration = IntegrationError(self.relative, self.safety * self.atol, np.asarray(gram, dtype=float), sums, L)
         if shifts is None or not np.any(shifts) or not L > 0.0:
             return MomentError(integration, big, L, None, 0.0, 0.0)
-        m = shifts.shape[1] // 2
         # Noise n in Ψ shifts the window's covariance 2L²·Cov(Ψ) by 2L²(2 Cov(Ψ, n) + Cov(n)).
         # The integrated noise is a random walk of size √(L·τ) (τ the correlation time);
         # Cov(Ψ, n) of the data and independent noise averages out as √(τ/L), and is taken
@@ -216,17 +208,93 @@ def run_resolution(rtol: Any, atol: Any, *, noise: Mapping[str, float] | None = 
                       noise=dict(noise or {}), noise_time=noise_time)
 
 
-class MomentError:
-    """Error bounds of a window matrix [[G, Z], [Zᵀ, H]] (from :meth:`Resolution.moment_error`).
+class IntegrationError:
+    """The integration error of a window matrix, along combinations of Ψ's columns.
 
-    :attr:`matrix` bounds each entry; :meth:`residual` bounds the error of Z − G ϑ directly,
-    which is much smaller than ``|δZ| + |δG| |ϑ|`` near the true ϑ: noise that moves Φ and P
-    together leaves P − Φϑ (and so Z − Gϑ) nearly unchanged.
+    The numpy form of :func:`balsi.identify.resolution_equations.combination_error`, which
+    states the bound (and which the controller FMU's C runs); docs/method.md, "The error of
+    the moments", derives it. The signals (the plant and the integrated parts of Ψ) and the
+    integrals S = ∫D and Q = ∫DᵀD are solved to the same tolerances: each is off by at most
+    ``relative`` times its size plus ``absolute``. For the integrals, whose error is the
+    solver's error functional applied to their integrand (linear, and proportional to the
+    integrand's derivatives, which for combinations of the same signals share one bandwidth),
+    that size is the combination's own. Cauchy–Schwarz on the combinations themselves then
+    bounds the error of aᵀBb by products of the *size of the error* of one combination and
+    the *size* of the other: along a weak direction of G (Ψa nearly zero) and at the residual
+    (Ψ[−ϑ; 1] nearly zero at the true ϑ) far below the entrywise sum |a|ᵀE|b|.
 
     Parameters
     ----------
-    integration : ndarray, shape (q, q)
-        Entrywise bound of the integration error.
+    relative, absolute : float
+        ρ and α.
+    gram : ndarray, shape (K, K)
+        Q = ∫DᵀD.
+    sums : ndarray, shape (m, K)
+        S = ∫D.
+    length : float
+        The window length L.
+
+    Examples
+    --------
+    Two signals 1e-4 apart: the difference of the two is known far better than entrywise.
+
+    >>> Q = np.array([[1.0, 1.0], [1.0, 1.0 + 1e-8]])
+    >>> err = IntegrationError(1e-6, 0.0, Q, np.zeros((1, 2)), 1.0)
+    >>> weak = np.array([1.0, -1.0]) / np.sqrt(2.0)
+    >>> along, entrywise = err.pairs(weak[:, None], weak)[0], np.abs(weak) @ err.entrywise() @ np.abs(weak)
+    >>> f"{along:.1e} against {entrywise:.1e}"
+    '4.1e-10 against 1.2e-05'
+    """
+
+    def __init__(self, relative: float, absolute: float, gram: np.ndarray, sums: np.ndarray, length: float) -> None:
+        self.relative, self.absolute = float(relative), float(absolute)
+        self.gram, self.sums, self.length = gram, sums, float(length)
+        self._q = np.sqrt(np.maximum(np.diag(gram), 0.0))
+        self._s = np.sqrt((sums * sums).sum(axis=0))
+        self._m = sums.shape[0]
+
+    def _parts(self, a: np.ndarray) -> tuple[np.ndarray, ...]:
+        """ε (the size of the error of Da), |a|₁, √(aᵀQa), |Sa| and Σ|a_i||S_i| per column of a."""
+        abs_a = np.abs(a)
+        total = abs_a.sum(axis=0)
+        size = self.relative * (self._q @ abs_a) + self.absolute * math.sqrt(self._m * self.length) * total
+        norm = np.sqrt(np.maximum(np.einsum("ir,ij,jr->r", a, self.gram, a), 0.0))
+        sa = self.sums @ a
+        return size, total, norm, np.sqrt((sa * sa).sum(axis=0)), self._s @ abs_a
+
+    def couplings(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Bounds on |a_jᵀ δB b_k| for the columns a_j of a (K × r) and b_k of b (K × s): (r, s)."""
+        L, root, rho, alpha = self.length, math.sqrt(self.length), self.relative, self.absolute
+        ea, ta, na, sa, ca = self._parts(a)
+        eb, tb, nb, sb, cb = self._parts(b)
+        signals = L * (np.outer(ea, nb) + np.outer(na, eb) + 2.0 * np.outer(ea, eb)) + root * (
+            np.outer(ea, sb) + np.outer(sa, eb))
+        integrals = rho * (L * np.outer(na, nb) + root * (np.outer(na, sb) + np.outer(sa, nb)))
+        absolute = alpha * (L * np.outer(ta, tb) + math.sqrt(self._m) * (np.outer(ca, tb) + np.outer(ta, cb)))
+        return 2.0 * (signals + integrals + absolute)
+
+    def pairs(self, a: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Bounds on |a_jᵀ δB w| for the columns a_j of a (K × r) and one w (K): shape (r,)."""
+        return self.couplings(a, np.asarray(w, dtype=float)[:, None])[:, 0]
+
+    def entrywise(self) -> np.ndarray:
+        """Bounds on |δB_ij|, entry by entry."""
+        eye = np.eye(self.gram.shape[0])
+        return self.couplings(eye, eye)
+
+
+class MomentError:
+    """Error bounds of a window matrix [[G, Z], [Zᵀ, H]] (from :meth:`Resolution.moment_error`).
+
+    :attr:`matrix` bounds each entry; :meth:`residual` and :meth:`residual_along` bound the
+    error of Z − G ϑ directly, which is much smaller than the entrywise sums near the true ϑ
+    and along weak directions: errors (of the integration or the noise) that move Φ and P
+    together leave P − Φϑ nearly unchanged.
+
+    Parameters
+    ----------
+    integration : IntegrationError or ndarray of shape (q, q)
+        The integration error, along combinations, or as an entrywise bound.
     big : ndarray, shape (q, q)
         The window matrix.
     length : float
@@ -243,11 +311,16 @@ class MomentError:
     ((2, 2), True)
     """
 
-    def __init__(self, integration: np.ndarray, big: np.ndarray, length: float, noise: np.ndarray | None,
-                 cross: float, bias: float) -> None:
+    def __init__(self, integration: IntegrationError | np.ndarray, big: np.ndarray, length: float,
+                 noise: np.ndarray | None, cross: float, bias: float) -> None:
         self.integration, self.big, self.length = integration, big, float(length)
         self.noise, self.cross, self.bias = noise, cross, bias
-        self.matrix = integration if noise is None else integration + self._noise_terms(np.eye(big.shape[0]))
+        self._along = integration if isinstance(integration, IntegrationError) else None
+        #: The integration's part of :attr:`matrix`: every error taken entry by entry.
+        self.entrywise_integration: np.ndarray = (
+            integration.entrywise() if isinstance(integration, IntegrationError) else integration)
+        self.matrix = self.entrywise_integration if noise is None else (
+            self.entrywise_integration + self._noise_terms(np.eye(big.shape[0])))
 
     def _rms(self, w: np.ndarray) -> np.ndarray:
         """RMS over signals and rows of the noise's shift of Ψw, for each column of w."""
@@ -280,11 +353,17 @@ class MomentError:
         n_u, n_w, dev_u, dev_w = self._rms(u), self._rms(w)[0], self._dev(u), self._dev(w)[0]
         return 2.0 * L2 * (self.cross * (dev_u * n_w + n_u * dev_w) + self.bias * n_u * n_w)
 
+    def _integration_pairs(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The integration's bound on |u_kᵀ δB w| for the columns u_k of u (q × r) and one w (q)."""
+        if self._along is not None:
+            return self._along.pairs(u, w)
+        return np.abs(u).T @ (self.entrywise_integration @ np.abs(w))
+
     def residual(self, theta: np.ndarray) -> np.ndarray:
         """Bound on |δ(Z − G ϑ)| entrywise, for the unknowns ϑ (length q − 1)."""
         p = self.big.shape[0] - 1
         w = np.append(-np.asarray(theta, dtype=float), 1.0)
-        out = self.integration[:p] @ np.abs(w)
+        out = self._integration_pairs(np.eye(p + 1)[:, :p], w)
         if self.noise is not None:
             out = out + self._noise_terms(w[:, None])[:p, 0]
         return out
@@ -292,14 +371,15 @@ class MomentError:
     def residual_along(self, vec: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Bound on |v_kᵀ δ(Z − G ϑ)| for each column v_k of ``vec`` (p × r).
 
-        The integration part is entrywise (|v_k|ᵀ E |w|: a worst case over which states the
-        solver errs in); the noise part is taken along v_k (:meth:`_noise_pairs`).
+        The integration error and the noise are taken along v_k and w = [−ϑ; 1] themselves
+        (:class:`IntegrationError`, :meth:`_noise_pairs`); an entrywise ``integration`` bound
+        as |v_k|ᵀ E |w|.
         """
-        p = self.big.shape[0] - 1
         w = np.append(-np.asarray(theta, dtype=float), 1.0)
-        out = np.abs(vec).T @ (self.integration[:p] @ np.abs(w))
+        padded = np.vstack([vec, np.zeros((1, vec.shape[1]))])
+        out = self._integration_pairs(padded, w)
         if self.noise is not None:
-            out = out + self._noise_pairs(np.vstack([vec, np.zeros((1, vec.shape[1]))]), w)
+            out = out + self._noise_pairs(padded, w)
         return out
 
     def eigen_noise(self, vec: np.ndarray) -> np.ndarray:

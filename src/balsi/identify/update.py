@@ -346,7 +346,8 @@ def _shared_problem(exact: bool, parameter_set: ParameterSet, n_params: int, unk
 
 @dataclass(frozen=True)
 class _Errors:
-    """Error bounds of G, Z and Z − G ϑ, with the round-off of the arithmetic included."""
+    """Error bounds of G, Z and Z − G ϑ: the round-off of the arithmetic and the data's own
+    (:class:`MomentError`)."""
 
     norm_g: float
     G: np.ndarray
@@ -362,17 +363,22 @@ class _Errors:
         norm_g = max(lam[0], -lam[-1]) if lam.size and np.array_equal(G, G.T) else float(np.linalg.norm(G, 2))
         E_G = pu * UNIT_ROUNDOFF * np.abs(G)
         if error is not None:
-            E_G = E_G + error.integration[:pu, :pu]
+            E_G = E_G + error.entrywise_integration[:pu, :pu]
         return cls(float(norm_g), G, Z, E_G, error)
 
     def eigen(self, vec: np.ndarray) -> np.ndarray:
-        """|δG v_k| ≤ |E_G |v_k|| + the noise's part along v_k + round-off of the eigensolver."""
+        """|δG v_k| ≤ |E_G |v_k|| + the noise's part along v_k + round-off of the eigensolver.
+
+        The integration part is entrywise, unlike the residual's (:meth:`along`): taken along the
+        combinations, weak directions of an early batch pass the test and are fitted from it,
+        to an accuracy that later batches, judged by their residual's resolution, cannot see.
+        """
         a = self.E_G @ np.abs(vec)
         out = np.sqrt((a * a).sum(axis=0)) + vec.shape[0] * UNIT_ROUNDOFF * self.norm_g
         return out if self.source is None else out + self.source.eigen_noise(vec)
 
     def along(self, vec: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """|v_kᵀ δ(Z − G θ)|: round-off and integration entrywise, noise along v_k, for each column v_k."""
+        """|v_kᵀ δ(Z − G θ)|: round-off entrywise, the data's error along v_k, for each column v_k."""
         pu = self.Z.size
         bound = np.abs(vec).T @ (pu * UNIT_ROUNDOFF * (np.abs(self.Z) + np.abs(self.G) @ np.abs(theta)))
         return bound if self.source is None else bound + self.source.residual_along(vec, theta)
