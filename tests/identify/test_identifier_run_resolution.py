@@ -96,12 +96,12 @@ def test_direct_loop_fires_as_its_scenario_and_less_than_exact_integration() -> 
     exact = _run(exact_loop)
     triggers = [e for e in ours if e.kind == "trigger"]
     exact_triggers = [e for e in _identifier_events(exact) if e.kind == "trigger"]
-    # Measured: 9 triggers (28 events) with the run's tolerances, 21 (39) assuming exact
-    # integration; both runs agree up to the 9th trigger (t = 14.9 s).
+    # Measured: 10 triggers (29 events) with the run's tolerances, 26 (44) assuming exact
+    # integration; both runs agree up to the 10th trigger (t = 14.99 s).
     # (the exact run's extra events come from round-off and integration error, so only their
     # number's order is asserted)
-    assert len(triggers) == 9 and len(exact_triggers) >= 2 * len(triggers)
-    np.testing.assert_allclose([e.t for e in exact_triggers[:9]], [e.t for e in triggers], rtol=1e-9)
+    assert len(triggers) == 10 and len(exact_triggers) >= 2 * len(triggers)
+    np.testing.assert_allclose([e.t for e in exact_triggers[:10]], [e.t for e in triggers], rtol=1e-9)
     # From t = 21 s on, the exact run's triggers rise from thresholds below what a run at
     # rtol 1e-9 resolves (V(δ) computed here): a rise of V smaller than that is integration
     # error, not the loop's motion. The run's own floor keeps every threshold above it.

@@ -316,13 +316,18 @@ def test_acceptance_is_relative_to_the_data_error_on_an_ill_conditioned_G(c):
     G, Z, theta, V = _ill_conditioned(c)
     error = np.full((3, 3), 1e-10 * c)  # entrywise error of [[G, Z], [Zᵀ, H]]
     solver = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1])
-    # An offset along the weak direction that the data cannot see (1e-6·1e-4 < error): kept,
-    # and the reported sensitivity covers the distance to the exact answer θ.
+    # An offset along the weak direction that the data cannot see (1e-6·1e-4 < error): not a
+    # change, but the exact law still takes the batch's fit (here the exact answer θ), and the
+    # reported sensitivity covers the distance to it.
     near = theta + 1e-4 * V[:, 1]
     kept = solver.solve(G, Z, near, error)
     assert not kept.changed and kept.rank == 2 and kept.deferred == 0
-    np.testing.assert_array_equal(kept.theta, near)
-    assert np.linalg.norm(kept.theta - theta) <= kept.sensitivity
+    np.testing.assert_allclose(kept.theta, theta, atol=1e-9)
+    assert np.linalg.norm(near - theta) <= kept.sensitivity
+    # The relaxed law keeps θ̂ where the data do not contradict it.
+    relaxed = UpdateSolver(RelaxedUpdate(), WholeSpace(), 2, [0, 1]).solve(G, Z, near, error)
+    assert not relaxed.changed
+    np.testing.assert_array_equal(relaxed.theta, near)
     assert kept.cond == pytest.approx(1e6, rel=1e-6) and kept.lambda_min == pytest.approx(1e-6 * c, rel=1e-6)
     # An offset the data do see (1e-6·1 ≫ error): moved to the exact answer, within the bound.
     far = theta + 1.0 * V[:, 1]

@@ -25,7 +25,7 @@ static void identifier_event(ModelInstance *m, double t, int kind, const double 
     recentre(d, t - d->t0);
     d->armed = lyapunov(m, e) - R(threshold) < 0.0;
     mi_log(m, StatusOK, "logEvents", "%s update at t = %.17g, %d directions used, %d deferred, %s, torque source %d",
-           kind == 1 ? "trigger" : "period", t, rank, (int)I(last_deferred), changed ? "changed" : "kept",
+           kind == 1 ? "trigger" : "period", t, rank, (int)I(last_deferred), changed ? "changed" : "no measurable change",
            (int)I(torque_source_used));
 }
 

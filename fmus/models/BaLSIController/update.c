@@ -7,9 +7,10 @@
  *   along the directions and the residual for the misfits) and the round-off;
  * - the directions used: eigenvalues of G above rank_tol times the largest and above
  *   twice what the error can move them by (the others are deferred to later data);
- * - the estimate is kept when its misfit along every direction used is within
- *   DECISION_MARGIN times its resolution r_k (or, exact law, within data_tol (|G| |th| + |Z|));
- * - else th += sum_k f_k v_k v_k^T (Z - G th) / lambda_k: the exact law has f_k = 1 on the
+ * - the event is no change when its misfit along every direction used is within
+ *   DECISION_MARGIN times its resolution r_k: the relaxed law then keeps the estimate (and
+ *   the exact law within data_tol (|G| |th| + |Z|)), the exact law still takes its fit;
+ * - the fit: th += sum_k f_k v_k v_k^T (Z - G th) / lambda_k: the exact law has f_k = 1 on the
  *   resolved directions, and both laws weigh the others (the relaxed law: every direction
  *   of the rank) by their trust t_k = gamma (lambda_k w / r_k)^2, f_k = t_k / (1 + t_k)
  *   (the exact law's deferred directions with the relaxed law's default gamma).
@@ -229,9 +230,11 @@ int update(ModelInstance *m, double t, bool *changed) {
         if (!relaxed && !resolved[k]) continue;
         ratio = fmax(ratio, res[k] > 0.0 ? seen / res[k] : (seen > 0.0 ? INFINITY : 0.0));
     }
+    /* within the resolution the event is no change: the relaxed law keeps th, the exact law
+     * still takes its batch's fit (as UpdateSolver.solve); within data_tol it keeps th */
     keep = ratio <= DECISION_MARGIN;
-    if (!relaxed && R(data_tol) > 0.0) keep = keep || sqrt(nm) <= R(data_tol) * (g.norm_g * sqrt(nt) + sqrt(nz));
-    if (keep) return count;
+    if (relaxed && keep) return count;
+    if (!relaxed && R(data_tol) > 0.0 && sqrt(nm) <= R(data_tol) * (g.norm_g * sqrt(nt) + sqrt(nz))) return count;
     width = fmax(sqrt(nt), g.norm_g > 0.0 ? sqrt(nz) / g.norm_g : 0.0);
     for (k = 0; k < rank; k++) {
         double lam = g.lam[k], f;
@@ -247,7 +250,7 @@ int update(ModelInstance *m, double t, bool *changed) {
         for (j = 0; j < g.n; j++) thu[j] += g.V[j][k] * step[k];
     for (j = 0; j < g.n; j++) th[d->unknown[j]] = thu[j];
     for (j = 0; j < NT; j++) RV(VR_THETA_HAT, j) = th[j];
-    *changed = true;
+    *changed = !keep;
     return count;
 }
 

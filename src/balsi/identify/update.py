@@ -11,9 +11,11 @@
   free of θ's and the data's units. For Θ = Rᵖ θ̂ moves along v_k by t_k/(1 + t_k) of the
   exact law's step.
 
-Both keep θ̂ when the data do not contradict it beyond their resolution, and report the
-conditioning of the directions they used and a bound on the estimate's sensitivity to the
-data's error (docs/method.md, "The numerical floor"). With constraints, the cvxpy problem
+An event counts as a change only when the data contradict θ̂ beyond their resolution; below
+it the relaxed law keeps θ̂, and the exact law still takes the fit of its (growing) batch, the
+most informed answer its data give, without counting it. Both report the conditioning of the
+directions they used and a bound on the estimate's sensitivity to the data's error
+(docs/method.md, "The numerical floor"). With constraints, the cvxpy problem
 is built once (parametrised, DPP) and re-solved with new (G, Z, θ̂) at the events whose
 unconstrained minimiser lies outside Θ (inside, that minimiser is the answer).
 """
@@ -53,7 +55,7 @@ class ExactUpdate:
     rank_tol : float
         Eigenvalues of G below ``rank_tol`` times the largest count as zero.
     data_tol : float
-        An extra relative acceptance: θ̂ is also kept when
+        An extra relative acceptance: θ̂ is kept as it is when
         |Z − G θ̂| ≤ data_tol · (|G| |θ̂| + |Z|). The default 0 leaves the decision to the
         data's own resolution (see :meth:`UpdateSolver.solve`).
     fallback : {"relaxed", "error"}
@@ -116,7 +118,7 @@ class RelaxedUpdate:
 
 
 UpdateLaw = ExactUpdate | RelaxedUpdate
-#: An update counts only when the data contradict θ̂ by this many times their resolution. The
+#: An update counts as a change only when the data contradict θ̂ by this many times their resolution. The
 #: resolution is an upper estimate (measured on noisy ur5 batches, the real error along a
 #: direction is 0.01–0.3 of it; the integration part is a worst case far above the real error),
 #: so a contradiction within twice it is not a measurable change; a larger margin held back
@@ -141,8 +143,9 @@ class UpdateResult:
         Number of directions of G the update used (eigenvalues above both the relative
         ``rank_tol`` and the data's error).
     changed : bool
-        Whether θ̂ moved: the data contradicted it by more than :data:`DECISION_MARGIN`
-        times their resolution.
+        Whether θ̂ changed measurably: the data contradicted it by more than
+        :data:`DECISION_MARGIN` times their resolution. Below that the exact law still
+        applies its fit (a move the data cannot tell from θ̂), the relaxed one keeps θ̂.
     cond : float
         λ_max / λ_min of G over the directions used (inf when none).
     lambda_min : float
@@ -546,11 +549,14 @@ class UpdateSolver:
 
         The directions used are the eigenvectors of G whose eigenvalue exceeds both
         ``rank_tol`` · λ_max and 2 |δG v_k| (the data's error; a smaller eigenvalue could
-        be an artefact of it, so its direction is deferred to later data). θ̂ is kept when
-        the misfit along each of those directions, |v_kᵀ(Z − G θ̂)|, is within its
-        resolution r_k (see ``UpdateResult.misfit``) times :data:`DECISION_MARGIN` (or, for the exact
-        law, within ``data_tol`` (|G| |θ̂| + |Z|)); the event then does not count as a change.
-        With ``error`` None the resolution is the round-off of the arithmetic alone.
+        be an artefact of it, so its direction is deferred to later data). When the misfit
+        along each of those directions, |v_kᵀ(Z − G θ̂)|, is within its resolution r_k (see
+        ``UpdateResult.misfit``) times :data:`DECISION_MARGIN`, the event does not count as a
+        change: the relaxed law keeps θ̂, the exact law still takes its fit where that lies in
+        Θ (the batch holds all the data so far, and a fit it cannot tell from θ̂ is not worse;
+        keeping θ̂ froze estimates whose error lay below the resolution, a worst case, but above
+        what later batches really resolve). Within ``data_tol`` (|G| |θ̂| + |Z|) the exact law
+        keeps θ̂. With ``error`` None the resolution is the round-off of the arithmetic alone.
 
         Parameters
         ----------
@@ -589,9 +595,9 @@ class UpdateSolver:
         ratio = float(np.max(np.where(floor > 0.0, seen / np.where(floor > 0.0, floor, 1.0),
                                       np.where(seen > 0.0, np.inf, 0.0))))
         keep = ratio <= DECISION_MARGIN
-        if isinstance(law, ExactUpdate) and law.data_tol > 0.0:
-            keep = keep or math.sqrt(misfit.dot(misfit)) <= law.data_tol * (
-                errors.norm_g * math.sqrt(theta_u.dot(theta_u)) + math.sqrt(Z.dot(Z)))
+        accepted = isinstance(law, ExactUpdate) and law.data_tol > 0.0 and math.sqrt(misfit.dot(misfit)) <= (
+            law.data_tol * (errors.norm_g * math.sqrt(theta_u.dot(theta_u)) + math.sqrt(Z.dot(Z))))
+        keep = keep or accepted
         width = _prior_width(theta_u, Z, errors.norm_g)
         fallback, gain = None, 1.0 / lr
         deferred = n_rank - resolved.size
@@ -599,7 +605,7 @@ class UpdateSolver:
             trust = relaxed_trust(lr, floor, width, law.gamma)
             gain, deferred = trust / (1.0 + trust) / lr, int(np.count_nonzero(trust < 1.0))
             new_u = theta_u if keep else self._relaxed(trust, vr, lr, Z, misfit, theta_u, theta_full)
-        elif keep:
+        elif accepted:
             new_u = theta_u
         else:
             # The deferred directions are not fitted exactly (their λ may be an artefact of the
@@ -608,7 +614,9 @@ class UpdateSolver:
             soft = (relaxed_trust(lam[idx], errors.along(vec[:, idx], theta_u), width, RelaxedUpdate.gamma),
                     vec[:, idx], lam[idx])
             solved = self._exact(vr, lr, Z, misfit, theta_u, theta_full, soft)
-            if solved is None:
+            if solved is None and keep:  # an unmeasurable change that leaves Θ: no fallback for it
+                solved = theta_u
+            elif solved is None:
                 solved, gain = self._fallback(law, errors, vec[:, :n_rank], lam[:n_rank], Z, misfit, theta_u,
                                               theta_full, width)
                 fallback, vr, lr, er = "relaxed", vec[:, :n_rank], lam[:n_rank], e_k
