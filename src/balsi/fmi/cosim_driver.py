@@ -329,6 +329,20 @@ def _dp_fg(t, Y, ud, F, G):
 {dopri5}
 
 @njit(cache=True, inline="always")
+def _put(A, r, v):
+    \"\"\"v into row r of A: a loop, where a slice assignment copies v to a temporary on the
+    heap first (its arrays might overlap), an allocation and a free for every row.\"\"\"
+    for i in range(NX):
+        A[r, i] = v[i]
+
+
+@njit(cache=True, inline="always")
+def _bare(a):
+    \"\"\"The float array a as a view without an owner (its data outlives the call).\"\"\"
+    return carray(as_pointer(a.ctypes.data), a.shape, np.float64)
+
+
+@njit(cache=True, inline="always")
 def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     \"\"\"Start DOPRI5 on a communication interval from (t, X): its f, and the step to try first
     (the last proposal, warm from the interval before; SciPy's first step at the first).\"\"\"
@@ -393,7 +407,8 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     DOPRI5 integrates each communication interval (the state is continuous there and the
     FMU's outputs held), from the last proposed step. times = [segment start, live]: live 1
     resumes the interval DOPRI5 is in (after a full buffer), 2 a root found there whose
-    earlier points are still to record. dp = [rtol, max_step, next step, last step's start,
+    earlier points are still to record, 3 an interval begun at the point before (its first
+    stage evaluated there) whose bounds are still to check. dp = [rtol, max_step, next step, last step's start,
     its size, the time of yb (the outputs at a step's end on a point)]; w the rows y, f,
     y_old, y_new, scratch, scale, interpolated, atol; K the
     last step's stages; gw the guards at the step's ends and scratch. Returns (flag, k, n,
@@ -405,6 +420,21 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     flag; the state is then the published one and xm the one before), TOO_SMALL the step
     fell below 10 ulps of t. counts accumulate the steps and right-hand sides.
     \"\"\"
+    # the arrays again without their owner: a view of an array from Python counts references to
+    # it atomically, and every slice and call of a point takes one (a sixth of a point's time)
+    ud = _bare(ud)
+    w = _bare(w)
+    K = _bare(K)
+    gw = _bare(gw)
+    dp = _bare(dp)
+    tret = _bare(tret)
+    yb = _bare(yb)
+    rec_x = _bare(rec_x)
+    rec_y = _bare(rec_y)
+    rec_t = _bare(rec_t)
+    ev_xb = _bare(ev_xb)
+    ev_xa = _bare(ev_xa)
+    xm = _bare(xm)
     X = ud[XT:XT + NX]
     Xi = ud[XI:XI + NX]
     Ga = np.empty(NG)
@@ -414,14 +444,15 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     ne = 0
     while True:
         t_c = X[{i_t0}] + X[{i_n}] * h
-        if times[1] == 0.0:
+        if times[1] == 0.0 or times[1] == 3.0:
             t = times[0]
             tret[0] = t
             if t_c >= t_limit - 1e-12 * max(1.0, abs(t_limit)):
                 return 1, k, n, ne, 0
             if ne + 2 > ev_t.size:
                 return 0, k, n, ne, 0
-            _begin(t, t_c, X, ud, w, K, dp, gw, counts)
+            if times[1] == 0.0:
+                _begin(t, t_c, X, ud, w, K, dp, gw, counts)
             times[1] = 1.0
         at_root = times[1] == 2.0
         # the grid points passed (a point at t_c is the instant's x-; one at a root, the root's)
@@ -432,7 +463,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             _dp_dense(t_eval[k], dp[3], dp[4], w[2], K, w[6])
             _expand(w[6], Xi)
             rec_t[n] = t_eval[k]
-            rec_x[n, :] = Xi
+            _put(rec_x, n, Xi)
             outputs(t_eval[k], Xi, ud, rec_y[n])
             n += 1
             k += 1
@@ -449,7 +480,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
                 return flag, k, n, ne, 0
             elif one_step and tret[0] < t_c:
                 rec_t[n] = tret[0]
-                rec_x[n, :] = X
+                _put(rec_x, n, X)
                 outputs(tret[0], X, ud, rec_y[n])
                 n += 1
             continue
@@ -496,7 +527,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             return 5, k, n, ne, 100 + st
         # x-, publish, step, x+: the samples and the log of the Python path's event iteration
         rec_t[n] = t_c
-        rec_x[n, :] = xm
+        _put(rec_x, n, xm)
         if dp[5] == t_c:
             for i in range(NY):
                 rec_y[n, i] = yb[i]
@@ -505,25 +536,32 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         n += 1
         ev_t[ne] = t_c
         ev_code[ne] = 0
-        ev_xb[ne, :] = xm
-        ev_xa[ne, :] = X
+        _put(ev_xb, ne, xm)
+        _put(ev_xa, ne, X)
         ne += 1
         ev_t[ne] = t_c
         ev_code[ne] = 1
-        ev_xb[ne, :] = X
+        _put(ev_xb, ne, X)
         for i in range({n_out}):
             X[{x_end} + i] = buf_out[i]
         for i in range({n_in}):
             X[{x_held} + i] = buf_in[i]
         X[{i_n}] += 1.0
-        ev_xa[ne, :] = X
+        _put(ev_xa, ne, X)
         ne += 1
         rec_t[n] = t_c
-        rec_x[n, :] = X
-        outputs(t_c, X, ud, rec_y[n])
-        n += 1
+        _put(rec_x, n, X)
         _hold(X, ud[XS:XS + NX])  # the published outputs and the counter are held states
         _hold(X, Xi)
         times[0] = t_c
         tret[0] = t_c
+        # the next interval's first stage evaluates the diagram at x+: x+'s outputs come from it
+        warm = dp[2] != 0.0  # (else SciPy's first step evaluates it elsewhere too)
+        _begin(t_c, X[{i_t0}] + X[{i_n}] * h, X, ud, w, K, dp, gw, counts)
+        if warm:
+            _outputs_v(t_c, X, ud, rec_y[n])
+        else:
+            outputs(t_c, X, ud, rec_y[n])
+        n += 1
+        times[1] = 3.0
 """

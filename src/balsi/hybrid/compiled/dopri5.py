@@ -73,6 +73,13 @@ def _combination(coefficients: tuple[float, ...], row: str) -> str:
     return "(" + " + ".join(terms) + ")" if terms else "0.0"
 
 
+def _stage(row: tuple[float, ...]) -> str:
+    """``(((K[0, i] * a0) + K[1, i] * a1) + ...)``: every stage before, zeros included, as
+    SciPy's ``K[:s].T @ a[:s]`` sums them (a zero times an infinite stage is NaN there too)."""
+    terms = " + ".join(f"K[{j}, i] * {a!r}" for j, a in enumerate(row))
+    return f"({terms})"
+
+
 def dopri5_source(safety: float = SAFETY) -> str:
     """The numba source of the DOPRI5 functions (see the module docstring for what it needs).
 
@@ -94,9 +101,12 @@ def dopri5_source(safety: float = SAFETY) -> str:
     """
     if not 0.0 < safety <= 1.0:
         raise InvalidArgumentError(f"safety: expected a factor in (0, 1], got {safety!r}")
+    stages = "\n".join(
+        f"        {'if' if k == 1 else 'elif'} s == {k}:\n            for i in range(NC):\n"
+        f"                ytmp[i] = y[i] + {_stage(row)} * h" for k, row in enumerate((*A[1:], B), start=1))
     dense = "\n".join(f"        q{k} = {_combination(tuple(row[k] for row in P), 'i')}" for k in range(4))
     return _SOURCE.format(
-        a=repr([[*row, *(0.0,) * (6 - len(row))] for row in (*A, B)]), c=repr([*C, 1.0]),
+        stages=stages, c=repr([*C, 1.0]),
         error=_combination(E, "i"), dense=dense,
         safety=repr(float(safety)), min_factor=repr(MIN_FACTOR), max_factor=repr(MAX_FACTOR),
         exponent=repr(ERROR_EXPONENT), too_small=TOO_SMALL, eps=repr(float(np.finfo(float).eps)),
@@ -104,7 +114,6 @@ def dopri5_source(safety: float = SAFETY) -> str:
 
 
 _SOURCE = '''
-_DP_A = np.array({a})
 _DP_C = np.array({c})
 
 @njit(cache=True, inline="always")
@@ -157,17 +166,15 @@ def _dp_stages(t, y, f, h, K, ynew, ytmp, ud, G):
     """One Dormand-Prince step of size h: the stages in K (K[6] = f(t + h, ynew), FSAL), G the
     guards at (t + h, ynew).
 
-    The stages are a loop, so the right-hand side is inlined once (stage 6 is the new
-    state, with the weights B as its row of the stage matrix).
+    The stages are a loop, so the right-hand side is called from one place (stage 6 is
+    the new state, with the weights B as its row of the stage matrix); each stage's
+    combination is written out with its coefficients, in SciPy's order, so that it
+    vectorises over the states (a loop over the stage matrix's row did not).
     """
     for i in range(NC):
         K[0, i] = f[i]
     for s in range(1, 7):
-        for i in range(NC):
-            acc = 0.0
-            for j in range(s):
-                acc += K[j, i] * _DP_A[s, j]
-            ytmp[i] = y[i] + acc * h
+{stages}
         if s == 6:
             for i in range(NC):
                 ynew[i] = ytmp[i]
