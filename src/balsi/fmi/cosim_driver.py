@@ -38,8 +38,11 @@ from ..hybrid.integrator import non_finite_report
 from ..hybrid.results import EventRecord
 from ..hybrid.routing import Leaf
 
-__all__ = ["SampledFMU", "CommunicationPoints", "drive_cs_source", "call_fmi2_reals", "call_fmi3_reals",
-           "call_fmi2_step", "call_fmi3_step"]
+__all__ = ["SampledFMU", "CommunicationPoints", "drive_cs_source", "fresh_rows", "HUGE_PAGE", "call_fmi2_reals",
+           "call_fmi3_reals", "call_fmi2_step", "call_fmi3_step"]
+
+#: The huge-page size of x86-64 Linux [bytes].
+HUGE_PAGE = 2 << 20
 
 #: fmi2SetReal / fmi2GetReal(c, vr*, n, values*)
 call_fmi2_reals = c_caller("call_fmi2_reals", "ptr", "ptr", "i64", "ptr")
@@ -49,6 +52,28 @@ call_fmi3_reals = c_caller("call_fmi3_reals", "ptr", "ptr", "i64", "ptr", "i64")
 call_fmi2_step = c_caller("call_fmi2_step", "ptr", "f64", "f64", "i32")
 #: fmi3DoStep(instance, t, h, noSet..., eventHandlingNeeded*, terminate*, earlyReturn*, lastSuccessfulTime*)
 call_fmi3_step = c_caller("call_fmi3_step", "ptr", "f64", "f64", "bool", "ptr", "ptr", "ptr", "ptr")
+
+
+def fresh_rows(rows: int, cols: int) -> np.ndarray:
+    """An empty float (rows, cols) array that starts on a huge-page boundary.
+
+    The event buffers are written once and kept by the log, so every chunk writes fresh
+    memory. numpy asks for huge pages for an allocation of 4 MiB or more, but only its
+    aligned 2 MiB pieces can be huge; the rest faults in 4 KiB at a time (a thousand faults
+    for a chunk of 4096 events of 61 states, a quarter of a paper run's time). Allocated
+    in whole huge pages, one more than it needs, and aligned, a buffer of up to 2 MiB is one
+    fault.
+
+    Examples
+    --------
+    >>> a = fresh_rows(4096, 61)
+    >>> a.shape, a.ctypes.data % HUGE_PAGE, a.flags.c_contiguous
+    ((4096, 61), 0, True)
+    """
+    size = rows * cols * 8
+    raw = np.empty((-(-size // HUGE_PAGE) + 1) * HUGE_PAGE, dtype=np.uint8)  # whole pages: at least 4 MiB
+    start = -raw.ctypes.data % HUGE_PAGE
+    return raw[start : start + size].view(np.float64).reshape(rows, cols)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,8 +160,7 @@ class CommunicationPoints:
         nx = run.diagram.nx
         self.ev_t = np.empty(CS_CHUNK)
         self.ev_code = np.empty(CS_CHUNK, dtype=np.int64)
-        self.ev_xb = np.empty((CS_CHUNK, nx))
-        self.ev_xa = np.empty((CS_CHUNK, nx))
+        self.ev_xb, self.ev_xa = fresh_rows(CS_CHUNK, nx), fresh_rows(CS_CHUNK, nx)
         self.counts = np.zeros(2, dtype=np.int64)
         self.times = np.zeros(2)  # [segment start, live] (see drive_cs)
         self.buf_in = np.zeros(max(s.input_refs.size, 1))
@@ -168,7 +192,7 @@ class CommunicationPoints:
         if 4 * m < CS_CHUNK:
             return self.ev_xb[:m].copy(), self.ev_xa[:m].copy()
         given = self.ev_xb[:m], self.ev_xa[:m]
-        self.ev_xb, self.ev_xa = np.empty_like(self.ev_xb), np.empty_like(self.ev_xa)
+        self.ev_xb, self.ev_xa = fresh_rows(*self.ev_xb.shape), fresh_rows(*self.ev_xa.shape)
         return given
 
     def fast_forward(self, t: float, X: np.ndarray, t_end: float) -> tuple[float, np.ndarray, Any]:
