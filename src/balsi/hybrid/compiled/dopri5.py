@@ -27,6 +27,7 @@ accepted step (used to check the steps against SciPy's).
 
 from __future__ import annotations
 
+import functools
 import sys
 from typing import Any
 
@@ -80,6 +81,7 @@ def _stage(row: tuple[float, ...]) -> str:
     return f"({terms})"
 
 
+@functools.lru_cache(maxsize=8)  # a pure function of safety, asked for by every run's plan
 def dopri5_source(safety: float = SAFETY) -> str:
     """The numba source of the DOPRI5 functions (see the module docstring for what it needs).
 

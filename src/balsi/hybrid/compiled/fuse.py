@@ -189,8 +189,27 @@ def plan_fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: S
         cs_src = sampled.driver_source(sampled_leaf, lay.u_sl[lay.index[id(sampled_leaf)]][0])
     src = code.module_source() + cs_src
     stem = f"diagram_{diagram.nx}x{len(diagram.leaves)}"
-    name, _ = stamped_module(src, stem)
-    return FusePlan(name, src, stem, diagram.nx, kernels, lay, sampled, sampled_leaf)
+    return FusePlan(_module_name(src, stem), src, stem, diagram.nx, kernels, lay, sampled, sampled_leaf)
+
+
+#: The fused modules' names by source and stem, in this process (see _module_name).
+_NAMES: dict[tuple[str, str], str] = {}
+
+
+def _module_name(source: str, stem: str) -> str:
+    """The name :func:`~balsi.core.kernels.kernel_module` gives the fused source, once per process.
+
+    The name stamps the digests of the kernel modules the source imports; this process runs
+    the ones it imported, so a stamp made once stays true for it, and making it again cost
+    every run a scan of the source and a stat of every kernel file (about a millisecond).
+    """
+    key = (source, stem)
+    name = _NAMES.get(key)
+    if name is None:
+        if len(_NAMES) >= 256:  # a long study of many shapes: keep the memory bounded
+            _NAMES.clear()
+        name = _NAMES[key] = stamped_module(source, stem)[0]
+    return name
 
 
 def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequence[Any],
@@ -205,7 +224,8 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
     kernels, lay, sampled, sampled_leaf = plan.kernels, plan.layout, plan.sampled, plan.sampled_leaf
     fresh = plan.name not in sys.modules
     cpu, wall = time.process_time(), time.perf_counter()
-    name = kernel_module(plan.source, plan.stem)
+    # imported already (the name is the source's digest): nothing to write, stamp or import again
+    name = kernel_module(plan.source, plan.stem) if fresh else plan.name
     module = sys.modules[name]
     cost = (time.process_time() - cpu, time.perf_counter() - wall) if fresh else (0.0, 0.0)
     ud = np.zeros(lay.n_ud)
