@@ -283,9 +283,10 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     scenario = load_scenario("paper-fmu").replace(
         {"plant.interface": "cs", "plant.step": step, "simulation.horizon": horizon})
     case = scenario.build()
-    balsi.simulate(scenario.replace("simulation.horizon", 0.01).build(), backend="compiled")  # compile or load
+    short = scenario.replace("simulation.horizon", 10 * step).build()  # ten points: a run's fixed cost
+    balsi.simulate(short, backend="compiled")  # compile or load
     host = c_host.build_host()
-    t_c, t_host = math.inf, math.inf
+    t_c, t_host, t_fixed = math.inf, math.inf, math.inf
     with tempfile.TemporaryDirectory(prefix="balsi-bench-") as tmp:
         plant, controller = c_host.paper_fmus(tmp)
         for _ in range(repeat):  # interleaved, so a change of the machine's load hits both alike
@@ -293,6 +294,7 @@ def cs_fmu(horizon: float, repeat: int) -> None:
             t_c = min(t_c, t)
             run = c_host.run_c_host(plant, controller, step, horizon, {"arm": c_host.PAPER_START}, host=host)
             t_host = min(t_host, run["loop_cpu_seconds"])
+            t_fixed = min(t_fixed, best_cpu(lambda: balsi.simulate(short, backend="compiled"), 1)[0])
     t_py, r_py = best_cpu(lambda: balsi.simulate(case, backend="python"), 1)
     same = [e.name for e in r_c.events] == [e.name for e in r_py.events]
     print(f"3. paper case with a co-simulation plant FMU, h = {step:g}, {horizon:g} s")
@@ -302,7 +304,9 @@ def cs_fmu(horizon: float, repeat: int) -> None:
     goal("co-simulation paper case, compiled against the C host", t_c / t_host, 3, faster=False)
     points = horizon / step
     print(f"   per communication point: compiled {t_c / points * 1e6:.1f} us "
-          f"({r_c.stats['n_steps'] / points:.1f} integrator steps), C host {t_host / points * 1e6:.1f} us")
+          f"({r_c.stats['n_steps'] / points:.1f} integrator steps), C host {t_host / points * 1e6:.1f} us; "
+          f"a compiled run's fixed cost (set-up, a run of ten points) {t_fixed * 1e3:.1f} ms, the points "
+          f"beyond it {(t_c - t_fixed) / (points - 10) * 1e6:.1f} us each")
 
 
 def sweep(n_runs: int) -> None:
