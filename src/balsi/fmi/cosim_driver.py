@@ -62,7 +62,7 @@ def fresh_rows(rows: int, cols: int) -> np.ndarray:
     aligned 2 MiB pieces can be huge; the rest faults in 4 KiB at a time (a thousand faults
     for a chunk of 4096 events of 61 states, a quarter of a paper run's time). Allocated
     in whole huge pages, one more than it needs, and aligned, a buffer of up to 2 MiB is one
-    fault.
+    fault. A buffer under 1 MiB is an ordinary array.
 
     Examples
     --------
@@ -71,6 +71,8 @@ def fresh_rows(rows: int, cols: int) -> np.ndarray:
     ((4096, 61), 0, True)
     """
     size = rows * cols * 8
+    if size < HUGE_PAGE // 2:  # a huge page would be mostly empty: more memory to zero than to write
+        return np.empty((rows, cols))
     raw = np.empty((-(-size // HUGE_PAGE) + 1) * HUGE_PAGE, dtype=np.uint8)  # whole pages: at least 4 MiB
     start = -raw.ctypes.data % HUGE_PAGE
     return raw[start : start + size].view(np.float64).reshape(rows, cols)
@@ -362,7 +364,9 @@ def _put(A, r, v):
 
 @njit(cache=True, inline="always")
 def _bare(a):
-    \"\"\"The float array a as a view without an owner (its data outlives the call).\"\"\"
+    \"\"\"The C-contiguous float array a as a view without an owner (its data outlives the call).\"\"\"
+    if not a.flags.c_contiguous:
+        raise ValueError("drive_cs: its arrays must be C-contiguous")
     return carray(as_pointer(a.ctypes.data), a.shape, np.float64)
 
 
