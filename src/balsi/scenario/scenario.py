@@ -39,16 +39,8 @@ class Scenario(ScenarioSpec):
 
     Parameters
     ----------
-    name : str
-        Short name (used for file names and reports).
-    plant : PlantSpec
-        The simulated plant.
-    description : str
-        One line.
-    model : ModelSpec, optional
-        The identification model (None: the plant's own; required for an FMU plant).
-    reference, controller, identifier, initial, simulation, noise
-        The other sections.
+    name, plant, description, model, reference, controller, identifier, initial, simulation, noise
+        As :class:`~balsi.scenario.ScenarioSpec`'s.
 
     Examples
     --------
