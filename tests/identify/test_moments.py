@@ -382,7 +382,8 @@ def test_the_numpy_integration_error_is_the_stated_equation():
         S, Q = D.sum(axis=0) * 0.01, np.einsum("tia,tib->ab", D, D) * 0.01
         err = IntegrationError(3e-8, 2e-10, Q, S, 2.0)
         a, b = rng.normal(size=(k, 4)), rng.normal(size=(k, 3))
-        stated = [[f(Q, S, a[:, i].tolist(), b[:, j].tolist(), [3e-8, 2e-10, 2.0]) for j in range(3)] for i in range(4)]
+        tol = [3e-8, 2e-10, 2.0, float(m)]
+        stated = [[f(Q, S, a[:, i].tolist(), b[:, j].tolist(), tol, [0.0] * 10) for j in range(3)] for i in range(4)]
         np.testing.assert_allclose(err.couplings(a, b), stated, rtol=1e-12)
 
 
@@ -405,4 +406,4 @@ def test_the_controller_fmus_c_computes_the_python_paths_integration_error(tmp_p
         rho, alpha, L = 10.0 ** rng.uniform(-12, -6), 10.0 ** rng.uniform(-14, -8), rng.uniform(0.01, 5.0)
         a, b = rng.normal(size=k), rng.normal(size=k)
         expected = IntegrationError(rho, alpha, Q, S, L).couplings(a[:, None], b[:, None])[0, 0]
-        assert c.combination_error(Q, S, a, b, [rho, alpha, L]) == pytest.approx(expected, rel=1e-12)
+        assert c.combination_error(Q, S, a, b, [rho, alpha, L, 2.0]) == pytest.approx(expected, rel=1e-12)

@@ -41,7 +41,8 @@ double ext_tracking(const double *e, const double *w) { return balsi_tracking_ly
 double ext_backstepping(const double *e, const double *p) { return balsi_backstepping_lyapunov(e, e, p); }
 double ext_margin(const double *e, const double *c) { return balsi_quadratic_margin(e, c); }
 double ext_combination_error(const double *Q, const double *S, const double *a, const double *b, const double *tol) {
-    return balsi_combination_error(Q, S, a, b, tol);
+    double parts[10] = {0.0};
+    return balsi_combination_error(Q, S, a, b, tol, parts);
 }
 """
 

@@ -40,11 +40,12 @@ static double window(const ModelData *d, double L, int j, int l) {
  * balsi.identify.resolution_equations (the Python path's IntegrationError). */
 static double combination_error(ModelInstance *m, double L, const double a[NQ], const double b[NQ]) {
     const ModelData *d = &m->v.data;
-    double tol[3];
+    double tol[4], parts[10] = {0.0};
     tol[0] = RESOLUTION_SAFETY * R(data_rtol) + UNIT_ROUNDOFF;
     tol[1] = RESOLUTION_SAFETY * R(data_atol);
     tol[2] = L;
-    return balsi_combination_error(&d->S2[0][0], &d->S1[0][0], a, b, tol);
+    tol[3] = ND;
+    return balsi_combination_error(&d->S2[0][0], &d->S1[0][0], a, b, tol, parts);
 }
 
 /* The integration error bound of window entry (j, l): the combinations e_j, e_l. */

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..core.checks import as_positive_scalar
 from ..core.errors import InvalidArgumentError
+from .resolution_equations import combination_bound
 
 __all__ = ["Resolution", "MomentError", "IntegrationError", "UNIT_ROUNDOFF", "run_resolution"]
 
@@ -211,17 +212,18 @@ def run_resolution(rtol: Any, atol: Any, *, noise: Mapping[str, float] | None = 
 class IntegrationError:
     """The integration error of a window matrix, along combinations of Ψ's columns.
 
-    The numpy form of :func:`balsi.identify.resolution_equations.combination_error`, which
-    states the bound (and which the controller FMU's C runs); docs/method.md, "The error of
-    the moments", derives it. The signals (the plant and the integrated parts of Ψ) and the
-    integrals S = ∫D and Q = ∫DᵀD are solved to the same tolerances: each is off by at most
-    ``relative`` times its size plus ``absolute``. For the integrals, whose error is the
-    solver's error functional applied to their integrand (linear, and proportional to the
-    integrand's derivatives, which for combinations of the same signals share one bandwidth),
-    that size is the combination's own. Cauchy–Schwarz on the combinations themselves then
-    bounds the error of aᵀBb by products of the *size of the error* of one combination and
-    the *size* of the other: along a weak direction of G (Ψa nearly zero) and at the residual
-    (Ψ[−ϑ; 1] nearly zero at the true ϑ) far below the entrywise sum |a|ᵀE|b|.
+    The bound is stated once, in :mod:`balsi.identify.resolution_equations` (whose C the
+    controller FMU runs); this class computes the combinations' sizes with numpy and applies
+    that statement's :func:`~balsi.identify.resolution_equations.combination_bound` to them.
+    docs/method.md, "The error of the moments", derives it. The signals (the plant and the
+    integrated parts of Ψ) and the integrals S = ∫D and Q = ∫DᵀD are solved to the same
+    tolerances: each is off by at most ``relative`` times its size plus ``absolute``. For the
+    integrals, whose error is the solver's error functional applied to their integrand (linear,
+    and proportional to the integrand's derivatives, which for combinations of the same signals
+    share one bandwidth), that size is the combination's own. Cauchy–Schwarz on the combinations
+    themselves then bounds the error of aᵀBb by products of the *size of the error* of one
+    combination and the *size* of the other: along a weak direction of G (Ψa nearly zero) and at
+    the residual (Ψ[−ϑ; 1] nearly zero at the true ϑ) far below the entrywise sum |a|ᵀE|b|.
 
     Parameters
     ----------
@@ -253,25 +255,22 @@ class IntegrationError:
         self._s = np.sqrt((sums * sums).sum(axis=0))
         self._m = sums.shape[0]
 
-    def _parts(self, a: np.ndarray) -> tuple[np.ndarray, ...]:
-        """ε (the size of the error of Da), |a|₁, √(aᵀQa), |Sa| and Σ|a_i||S_i| per column of a."""
+    def _parts(self, a: np.ndarray) -> list[np.ndarray]:
+        """The sizes :func:`~balsi.identify.resolution_equations.combination_bound` takes, per column
+        of a: |a|ᵀ√diag(Q), |a|₁, √(aᵀQa), |Sa| and Σ|a_i||S_i|."""
         abs_a = np.abs(a)
-        total = abs_a.sum(axis=0)
-        size = self.relative * (self._q @ abs_a) + self.absolute * math.sqrt(self._m * self.length) * total
-        norm = np.sqrt(np.maximum(np.einsum("ir,ij,jr->r", a, self.gram, a), 0.0))
         sa = self.sums @ a
-        return size, total, norm, np.sqrt((sa * sa).sum(axis=0)), self._s @ abs_a
+        norm = np.sqrt(np.maximum(np.einsum("ir,ij,jr->r", a, self.gram, a), 0.0))
+        return [self._q @ abs_a, abs_a.sum(axis=0), norm, np.sqrt((sa * sa).sum(axis=0)), self._s @ abs_a]
 
     def couplings(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Bounds on |a_jᵀ δB b_k| for the columns a_j of a (K × r) and b_k of b (K × s): (r, s)."""
-        L, root, rho, alpha = self.length, math.sqrt(self.length), self.relative, self.absolute
-        ea, ta, na, sa, ca = self._parts(a)
-        eb, tb, nb, sb, cb = self._parts(b)
-        signals = L * (np.outer(ea, nb) + np.outer(na, eb) + 2.0 * np.outer(ea, eb)) + root * (
-            np.outer(ea, sb) + np.outer(sa, eb))
-        integrals = rho * (L * np.outer(na, nb) + root * (np.outer(na, sb) + np.outer(sa, nb)))
-        absolute = alpha * (L * np.outer(ta, tb) + math.sqrt(self._m) * (np.outer(ca, tb) + np.outer(ta, cb)))
-        return 2.0 * (signals + integrals + absolute)
+        """Bounds on |a_jᵀ δB b_k| for the columns a_j of a (K × r) and b_k of b (K × s): (r, s).
+
+        The stated formula itself, on the sizes of every a_j (as a column) against every b_k
+        (as a row): its arithmetic broadcasts to all pairs at once.
+        """
+        parts = [x[:, None] for x in self._parts(a)] + [x[None, :] for x in self._parts(b)]
+        return np.asarray(combination_bound(parts, [self.relative, self.absolute, self.length, float(self._m)]))
 
     def pairs(self, a: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Bounds on |a_jᵀ δB w| for the columns a_j of a (K × r) and one w (K): shape (r,)."""

@@ -17,14 +17,15 @@ deviations D = Ψ − C. With ρ the relative and α the absolute error of the i
               + 2α[L |a|₁|b|₁ + √m(|b|₁ Σ|a_i| |S_i| + |a|₁ Σ|b_j| |S_j|)]        their atol
 
 Constants the callers give: the dimensions ``M`` (rows m) and ``K`` (columns); ``tol`` is
-[ρ, α, L].
+[ρ, α, L, m]. :func:`combination_bound` is the formula alone, from the combinations' sizes.
 
 For example:
 
 >>> import numpy as np
 >>> from balsi.core.equations import interpreted
 >>> f = interpreted(RESOLUTION_FUNCTIONS, {"M": 1, "K": 2})["combination_error"]
->>> round(f(np.eye(2), np.zeros((1, 2)), [1.0, 0.0], [0.0, 1.0], [1e-6, 0.0, 1.0]), 15)  # 2L(2ρ + 2ρ² + ρ)
+>>> tol = [1e-6, 0.0, 1.0, 1.0]  # ρ, α, L, m
+>>> round(f(np.eye(2), np.zeros((1, 2)), [1.0, 0.0], [0.0, 1.0], tol, [0.0] * 10), 15)  # 2L(2ρ + 2ρ² + ρ)
 6.000004e-06
 """
 
@@ -34,7 +35,7 @@ import math
 from ..core.equations import equation
 
 __all__ = ["RESOLUTION_FUNCTIONS", "weighted_size", "total_size", "quadratic_norm", "sum_norm", "column_sums",
-           "combination_error"]
+           "combination_bound", "combination_error"]
 
 # Rows (equations) and columns of the window's deviations: dimensions the callers give.
 M: int
@@ -95,27 +96,48 @@ def column_sums(S, a):
     return out
 
 
-@equation(inputs={"Q": ("K", "K"), "S": ("M", "K"), "a": ("K",), "b": ("K",), "tol": (3,)})
-def combination_error(Q, S, a, b, tol):
-    """The bound on |aᵀ δB b| above, for tol = [ρ, α, L]."""
+@equation(inputs={"parts": (10,), "tol": (4,)})
+def combination_bound(parts, tol):
+    """The bound on |aᵀ δB b| above from the sizes of a (``parts[0:5]``) and of b (``parts[5:10]``),
+    each [|·|ᵀ√diag(Q), |·|₁, √(·ᵀQ·), |S·|, Σ|·_i| |S_i|], for tol = [ρ, α, L, m].
+
+    Plain arithmetic without dimensions: the Python path calls it as it is, with arrays of sizes
+    that broadcast to every pair of combinations at once.
+    """
     rho = tol[0]
     alpha = tol[1]
     length = tol[2]
+    rows = tol[3]
     root = math.sqrt(length)
-    spread = alpha * math.sqrt(M * length)
-    ta = total_size(a)
-    tb = total_size(b)
-    na = quadratic_norm(Q, a)
-    nb = quadratic_norm(Q, b)
-    sa = sum_norm(S, a)
-    sb = sum_norm(S, b)
-    ea = rho * weighted_size(Q, a) + spread * ta
-    eb = rho * weighted_size(Q, b) + spread * tb
+    spread = alpha * math.sqrt(rows * length)
+    ea = rho * parts[0] + spread * parts[1]
+    eb = rho * parts[5] + spread * parts[6]
+    na = parts[2]
+    nb = parts[7]
+    sa = parts[3]
+    sb = parts[8]
     signals = length * (ea * nb + na * eb + 2.0 * ea * eb) + root * (ea * sb + sa * eb)
     integrals = rho * (length * na * nb + root * (na * sb + sa * nb))
-    absolute = alpha * (length * ta * tb + math.sqrt(M) * (tb * column_sums(S, a) + ta * column_sums(S, b)))
+    absolute = alpha * (length * parts[1] * parts[6] + math.sqrt(rows) * (parts[6] * parts[4] + parts[1] * parts[9]))
     return 2.0 * (signals + integrals + absolute)
 
 
+@equation(inputs={"Q": ("K", "K"), "S": ("M", "K"), "a": ("K",), "b": ("K",), "tol": (4,)}, parts=(10,))
+def combination_error(Q, S, a, b, tol, parts):
+    """The bound on |aᵀ δB b| above, for tol = [ρ, α, L, m]; ``parts`` receives the two combinations' sizes."""
+    parts[0] = weighted_size(Q, a)
+    parts[1] = total_size(a)
+    parts[2] = quadratic_norm(Q, a)
+    parts[3] = sum_norm(S, a)
+    parts[4] = column_sums(S, a)
+    parts[5] = weighted_size(Q, b)
+    parts[6] = total_size(b)
+    parts[7] = quadratic_norm(Q, b)
+    parts[8] = sum_norm(S, b)
+    parts[9] = column_sums(S, b)
+    return combination_bound(parts, tol)
+
+
 #: Every function, callees first.
-RESOLUTION_FUNCTIONS = (weighted_size, total_size, quadratic_norm, sum_norm, column_sums, combination_error)
+RESOLUTION_FUNCTIONS = (weighted_size, total_size, quadratic_norm, sum_norm, column_sums, combination_bound,
+                        combination_error)
