@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from balsi.core import equations
 from balsi.core.equations import compiled_name, equation
 from balsi.core.kernels import kernel_cache_dir
+
+from support.parse_counter import counted_parses
 
 
 @equation(y=("N",))
@@ -26,17 +27,7 @@ def shifted(x, y):  # type: ignore[no-untyped-def]
 @pytest.fixture
 def parses(monkeypatch, tmp_path):  # type: ignore[no-untyped-def]
     monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path / "first"))  # the modules land in a scratch folder
-    calls: list[tuple] = []
-    real = equations.parse_all
-
-    def counting(functions, *args, **kwargs):  # type: ignore[no-untyped-def]
-        calls.append(tuple(functions))
-        return real(functions, *args, **kwargs)
-
-    monkeypatch.setattr(equations, "parse_all", counting)
-    equations._cached_name.cache_clear()
-    yield calls
-    equations._cached_name.cache_clear()
+    yield from counted_parses(monkeypatch)
 
 
 def _file(name: str) -> Path:

@@ -6,23 +6,14 @@ import importlib
 
 import pytest
 
-from balsi.core import equations
 from balsi.models import kernels
+
+from support.parse_counter import counted_parses
 
 
 @pytest.fixture
 def counted(monkeypatch):  # type: ignore[no-untyped-def]
-    calls: list[tuple] = []
-    real = equations.parse_all
-
-    def counting(functions, *args, **kwargs):  # type: ignore[no-untyped-def]
-        calls.append(tuple(functions))
-        return real(functions, *args, **kwargs)
-
-    monkeypatch.setattr(equations, "parse_all", counting)
-    equations._cached_name.cache_clear()
-    yield calls
-    equations._cached_name.cache_clear()
+    yield from counted_parses(monkeypatch)
 
 
 def test_equations_kernel_generates_once(counted):  # type: ignore[no-untyped-def]
