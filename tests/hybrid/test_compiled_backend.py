@@ -164,7 +164,6 @@ def test_held_states_are_kept_out_of_cvode_and_still_reset():
 
 def test_a_held_state_that_moves_is_refused_by_name():
     lag = _lag(held=True)  # x is declared held but its derivative is (u - x) / 0.5
-    with pytest.raises(InvalidArgumentError, match=r"block 'lag': held state 'x' has derivative 2 at t=0"):
-        balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], backend="compiled")
-    ref = balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], backend="python")
-    assert ref.x[0, -1] > 0.5  # the Python path integrates whatever the block declares
+    for backend in ("compiled", "python"):  # neither integrates held states, so neither would move it
+        with pytest.raises(InvalidArgumentError, match=r"block 'lag': held state 'x' has derivative 2 at t=0"):
+            balsi.simulate(lag, [0.0, 0.0], 1.0, inputs=[1.0], backend=backend)

@@ -42,7 +42,7 @@ def test_auto_runs_a_compiled_shape_compiled_and_its_record_says_what_it_cost():
     ready = readiness_of(case)
     assert ready.compiled
     record = ledger.record_of(ready.module)
-    assert record is not None and record["nx"] == 19 and record["cpu"] >= 0.0
+    assert record is not None and record["nx"] == case.x0.size and record["cpu"] >= 0.0
     res = balsi.simulate(case, backend="auto")
     assert res.stats["backend"] == "compiled"
     assert "every block has a compiled kernel" in res.stats["backend_reason"]

@@ -4,7 +4,8 @@ Crossings are found by evaluating every armed guard at the end of each accepted 
 located on the solver's dense output (:func:`~balsi.hybrid.timing.locate_crossing`). With
 an explicit method the crossing is then located again on states that end error-controlled
 steps (:mod:`balsi.hybrid.event_step`), so the state an event's reset sees is as accurate
-as a step end, not only as the interpolant.
+as a step end, not only as the interpolant. The solver integrates the continuous states
+only (:mod:`balsi.hybrid.held`); the held ones are carried beside it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from scipy.integrate import OdeSolver
 from ..core.errors import InvalidArgumentError, SimulationError
 from .bound import BoundEvent
 from .event_step import EventStep, refine_crossing
+from .held import ContinuousPart, check_held, held_indices
 from .integrator import Crossing, Integrator, RunState, non_finite_report
 from .options import SimulationOptions
 from .timing import locate_crossing, location_tol, time_tol
@@ -45,35 +47,49 @@ class ScipyIntegrator(Integrator):
         self.name = f"scipy {self.solver_cls.__name__}"
         self.totals = {"n_steps": 0, "n_rhs": 0}
         self.solver: OdeSolver | None = None
+        self.part = ContinuousPart(0, np.zeros(0, dtype=int))
+        self.held = np.zeros(0, dtype=int)
+        self.held_checked = False
         self.t_bound = 0.0
         self.tolerances: dict[str, Any] = {"rtol": options.rtol, "atol": options.atol, "max_step": options.max_step}
 
     def attach(self, run: RunState) -> None:
         super().attach(run)
         rtol, atol = state_tolerances(run.diagram, self.options)  # the blocks' precise states tighter
-        self.tolerances.update(rtol=rtol, atol=atol)
+        self.held = held_indices(run.diagram)
+        self.part = ContinuousPart(run.diagram.nx, self.held)
+        self.held_checked = False
+        self.tolerances.update(rtol=self.part.part(rtol), atol=self.part.part(atol))
+
+    def _derivative(self, tt: float, X: np.ndarray) -> np.ndarray:
+        return np.asarray(self.run.diagram.derivative(tt, X, self.run.ufun(tt)), dtype=float)
 
     def restart(self, t: float, X: np.ndarray, t_bound: float) -> None:
-        diagram, ufun = self.run.diagram, self.run.ufun
-
-        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
-            return diagram.derivative(tt, xx, ufun(tt))
-
+        y0 = self.part.start(X)
+        if not self.held_checked:  # once a run: a held state that moves would be frozen here
+            self.held_checked = True
+            check_held(self.run.diagram, self.held, t, self._derivative(t, self.part.base))
         opts = self.options
         h0 = None if opts.first_step is None else min(opts.first_step, t_bound - t)
         try:
-            self.solver = self.solver_cls(fun, t, X, t_bound, first_step=h0, **self.tolerances)
+            self.solver = self.solver_cls(self.part.fun(self._derivative), t, y0, t_bound, first_step=h0,
+                                          **self.tolerances)
         except ValueError as exc:
             raise InvalidArgumentError(f"solver settings rejected: {exc}") from exc
         self.t_bound = t_bound
 
     def state(self) -> np.ndarray:
         assert self.solver is not None
-        return np.array(self.solver.y, dtype=float)
+        return self.part.full(self.solver.y)
 
     def interpolate(self, times: np.ndarray) -> np.ndarray:
+        return self._dense()(times)
+
+    def _dense(self) -> Any:
+        """The last step's dense output of the full state."""
         assert self.solver is not None
-        return self.solver.dense_output()(times)
+        sol, full = self.solver.dense_output(), self.part.full
+        return lambda tt: full(sol(tt))
 
     def finish(self) -> dict[str, Any]:
         return dict(self.totals)
@@ -88,10 +104,10 @@ class ScipyIntegrator(Integrator):
                 if solver.status == "failed":
                     self._fail(solver, message)
                 self.totals["n_steps"] += 1
-                ta, tb, Xb = solver.t_old, solver.t, solver.y
+                ta, tb, Xb = solver.t_old, solver.t, self.part.full(solver.y)
                 if Xb.size and not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
                     # Diverged within this step: record up to the first exceedance, then stop.
-                    sol = solver.dense_output()
+                    sol = self._dense()
                     t_d, X_d = guards.first_exceedance(ta, tb, sol)
                     run.record_grid(sol, t_d, inclusive=False)
                     run.record(t_d, X_d)
@@ -107,7 +123,7 @@ class ScipyIntegrator(Integrator):
                 if run.t_eval is None:
                     run.record(tb, Xb)
                 elif run.k_eval < run.t_eval.size and run.t_eval[run.k_eval] <= tb:
-                    run.record_grid(solver.dense_output(), tb, inclusive=True)
+                    run.record_grid(self._dense(), tb, inclusive=True)
         finally:
             self.totals["n_rhs"] += solver.nfev
             solver.nfev = 0  # counted once, though a failure may come back here
@@ -126,7 +142,7 @@ class ScipyIntegrator(Integrator):
         The failed trial point is not exposed by scipy, so probe the last state at the last
         time and just after it (within the last attempted step).
         """
-        t, X = solver.t, solver.y
+        t, X = solver.t, self.part.full(solver.y)
         h = float(getattr(solver, "h_abs", 0.0) or 0.0)
         for tt in (t, t + h, t + 1e-9 * max(1.0, abs(t)), t + 1e-6 * max(1.0, abs(t))):
             text = non_finite_report(self.run.diagram, self.run.ufun, tt, X)
@@ -136,8 +152,7 @@ class ScipyIntegrator(Integrator):
 
     def _first(self, hits: list[BoundEvent], ta: float, tb: float) -> Crossing | None:
         """The earliest crossings of this step (within the simultaneity tolerance), or None."""
-        assert self.solver is not None
-        sol = self.solver.dense_output()
+        sol = self._dense()
         found = self._locate(hits, ta, tb, sol)
         if not found:
             return None
@@ -159,18 +174,19 @@ class ScipyIntegrator(Integrator):
         output's crossing and state stand.
         """
         assert self.solver is not None
-        diagram, ufun, signs = self.run.diagram, self.run.ufun, self.run.watch.signs
+        diagram, ufun, signs, part = self.run.diagram, self.run.ufun, self.run.watch.signs, self.part
 
         y_old = self.solver.y_old  # type: ignore[attr-defined]  # every Runge-Kutta solver has it
-        f_old = np.array(diagram.derivative(ta, y_old, ufun(ta)), dtype=float)
+        derivative = part.fun(self._derivative)
+        f_old = derivative(ta, y_old)
         calls = [1]
 
-        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
+        def fun(tt: float, yy: np.ndarray) -> np.ndarray:
             # Every fresh step starts at (ta, y_old): its first derivative is computed once.
-            if tt == ta and np.array_equal(xx, y_old):
+            if tt == ta and np.array_equal(yy, y_old):
                 return f_old.copy()
             calls[0] += 1
-            return diagram.derivative(tt, xx, ufun(tt))
+            return derivative(tt, yy)
 
         def level_of(tt: float, xx: np.ndarray) -> float:
             uu = ufun(tt)
@@ -184,12 +200,13 @@ class ScipyIntegrator(Integrator):
         dt = 1e-4 * min(t_e - ta, tb - t_e)
         slope = (level_of(t_e + dt, sol(t_e + dt)) - level_of(t_e - dt, sol(t_e - dt))) / (2 * dt) if dt > 0.0 else 0.0
         try:
-            t_new = refine_crossing(lambda tt: level_of(tt, steps.state(tt)), t_e, ta, tb, slope, location_tol(tb))
+            t_new = refine_crossing(lambda tt: level_of(tt, part.full(steps.state(tt))), t_e, ta, tb, slope,
+                                    location_tol(tb))
         finally:
             self.totals["n_rhs"] += calls[0]
         if t_new is None:
             return t_e, sol(t_e)
-        return t_new, steps.state(t_new).copy()
+        return t_new, part.full(steps.state(t_new))
 
     def _locate(self, hits: list[BoundEvent], ta: float, tb: float, sol: Any) -> list[tuple[float, BoundEvent]]:
         """Locate each crossing in (ta, tb]; return [(time, event)].

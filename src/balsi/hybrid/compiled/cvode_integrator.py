@@ -15,8 +15,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ...core.errors import InvalidArgumentError, SimulationError, StiffnessError
+from ...core.errors import SimulationError, StiffnessError
 from ..bound import BoundEvent
+from ..held import check_held
 from ..integrator import Crossing, Integrator, RunState, non_finite_report
 from ..options import SimulationOptions
 from ..routing import Leaf
@@ -171,16 +172,7 @@ class CvodeIntegrator(Integrator):
             self.held_checked = True
             run = self.run
             dX = np.array(run.diagram.derivative(t, np.asarray(X, dtype=float), run.ufun(t)), dtype=float)
-            dX[fused.continuous] = 0.0
-            moving = np.flatnonzero(dX)
-            if moving.size:
-                i = int(moving[0])
-                lf = next(lf for lf in self.run.diagram.leaves if lf.x0 <= i < lf.x1)
-                raise InvalidArgumentError(
-                    f"block {lf.path!r}: held state {lf.sys.state_labels[i - lf.x0]!r} has derivative "
-                    f"{dX[i]:.6g} at t={t:.12g}; a held state changes only at events (its derivative "
-                    "must be zero), so drop it from held_states"
-                )
+            check_held(run.diagram, np.setdiff1d(np.arange(dX.size), fused.continuous), t, dX)
         fused.load_state(X, self.cvode.y_array)
 
     def count(self) -> None:
