@@ -416,3 +416,17 @@ def test_a_contradiction_within_the_decision_margin_is_not_a_change():
     assert inside.misfit == pytest.approx(1.5, rel=1e-2) and not inside.changed
     assert outside.misfit == pytest.approx(4.0, rel=1e-2) and outside.changed
     np.testing.assert_allclose(outside.theta, theta, atol=1e-9)
+
+
+@pytest.mark.parametrize("scale, resolved", [(1e-3, True), (1e-9, False)])
+def test_the_excitation_is_the_best_eigenvalue_over_twice_its_error(scale, resolved):
+    # G = diag(λ1, λ2) with an entrywise error c on every entry: E_G = c + 2u|G| (the round-off of
+    # its entries), |δG e_1| ≤ |E_G e_1| + 2u‖G‖ (the eigensolver's), and the excitation is λ1 over twice that.
+    lam, c = np.array([scale, 0.1 * scale]), 1e-8
+    G, u = np.diag(lam), np.finfo(float).eps / 2
+    error = np.full((3, 3), c)
+    res = UpdateSolver(ExactUpdate(), WholeSpace(), 2, [0, 1]).solve(G, np.zeros(2), np.zeros(2), error)
+    e_1 = math.hypot(c + 2 * u * lam[0], c) + 2 * u * lam[0]
+    assert res.excitation == pytest.approx(lam[0] / (2 * e_1), rel=1e-12)
+    assert (res.excitation > 1.0) == resolved and (res.rank > 0) == resolved
+    assert res.record()["excitation"] == res.excitation

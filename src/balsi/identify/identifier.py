@@ -150,7 +150,7 @@ class BaLSIIdentifier(HybridIOSystem):
     h(θ̂⁺) = ∫∫|p − qθ̂⁺|² (zero for noise-free data and the true θ), the threshold
     floor, and the update's conditioning (:meth:`UpdateResult.record`: ``cond``,
     ``lambda_min``, ``sensitivity``, ``deferred``, ``misfit``,
-    ``fallback``). At the start of a
+    ``fallback``, ``excitation``). At the start of a
     simulation the initializer zeroes the moments, centres them at Φ(t0) and P(t0), sets
     t0 = τ_0 and the first threshold from the error at t0, and checks θ̂(t0) ∈ Θ.
 

@@ -167,10 +167,15 @@ class UpdateResult:
         v_k (:meth:`balsi.identify.MomentError.residual_along`). Above :data:`DECISION_MARGIN` θ̂ moves.
     fallback : str or None
         "relaxed" when the exact law had no solution in Θ and the relaxed one was used.
+    excitation : float
+        How well the batch resolves its best direction: the largest λ_k / 2e_k over G's
+        rank (0 for G = 0). A direction is resolved above 1; below it the update had
+        nothing to fit (the value is then a ratio to a worst-case bound, not a measurement:
+        how much richer the data must become at most).
 
     Parameters
     ----------
-    theta, rank, changed, cond, lambda_min, sensitivity, deferred, misfit, fallback
+    theta, rank, changed, cond, lambda_min, sensitivity, deferred, misfit, fallback, excitation
         As the attributes.
 
     Examples
@@ -188,6 +193,7 @@ class UpdateResult:
     deferred: int = 0
     misfit: float = 0.0
     fallback: str | None = None
+    excitation: float = 0.0
 
     def record(self) -> dict[str, Any]:
         """The conditioning fields as plain numbers, for an event log.
@@ -195,12 +201,12 @@ class UpdateResult:
         Examples
         --------
         >>> sorted(UpdateResult(np.zeros(1), 0, False).record())[:3]
-        ['cond', 'deferred', 'fallback']
+        ['cond', 'deferred', 'excitation']
         """
         return {
             "cond": float(self.cond), "lambda_min": float(self.lambda_min), "sensitivity": float(self.sensitivity),
             "deferred": int(self.deferred), "misfit": float(self.misfit),
-            "fallback": self.fallback,
+            "fallback": self.fallback, "excitation": float(self.excitation),
         }
 
 
@@ -385,6 +391,13 @@ class _Errors:
         pu = self.Z.size
         bound = np.abs(vec).T @ (pu * UNIT_ROUNDOFF * (np.abs(self.Z) + np.abs(self.G) @ np.abs(theta)))
         return bound if self.source is None else bound + self.source.residual_along(vec, theta)
+
+
+def _excitation(lam: np.ndarray, e_k: np.ndarray) -> float:
+    """max λ_k / 2e_k over the rank (λ_k > 0 there; an exact λ_k is resolved: inf), 0 without a rank."""
+    if lam.size == 0:
+        return 0.0
+    return float(np.max(np.where(e_k > 0.0, lam / (2.0 * np.where(e_k > 0.0, e_k, 1.0)), math.inf)))
 
 
 def _moment_error(error: Any, pu: int) -> MomentError | None:
@@ -585,10 +598,11 @@ class UpdateSolver:
         # A direction is resolved when its eigenvalue exceeds twice what the error can move it by.
         e_k = errors.eigen(vec[:, :n_rank])
         resolved = np.flatnonzero(lam[:n_rank] > 2.0 * e_k)
+        excitation = _excitation(lam[:n_rank], e_k)
         # The exact law defers the others; the relaxed one weighs every direction by its trust.
         used = resolved if isinstance(law, ExactUpdate) else np.arange(n_rank)
         if used.size == 0:
-            return UpdateResult(theta_full.copy(), 0, False, deferred=n_rank)
+            return UpdateResult(theta_full.copy(), 0, False, deferred=n_rank, excitation=excitation)
         vr, lr, er = vec[:, used], lam[used], e_k[used]
         misfit = Z - G @ theta_u
         seen, floor = np.abs(vr.T @ misfit), errors.along(vr, theta_u)
@@ -627,7 +641,7 @@ class UpdateSolver:
         new[self.unknown] = new_u
         return UpdateResult(
             new, used.size, not keep, cond=float(lr.max() / lr.min()), lambda_min=float(lr.min()),
-            sensitivity=sensitivity, deferred=deferred, misfit=ratio, fallback=fallback,
+            sensitivity=sensitivity, deferred=deferred, misfit=ratio, fallback=fallback, excitation=excitation,
         )
 
     def _fallback(self, law: ExactUpdate, errors: _Errors, vr: np.ndarray, lr: np.ndarray, Z: np.ndarray,
