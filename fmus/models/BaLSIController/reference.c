@@ -8,6 +8,8 @@
  *   2 the minimum-jerk move ref_q_start -> ref_q_end over [ref_t_start, ref_t_start + ref_duration].
  * The generator's clock is the FMU's: a sample taken at doStep(t_k) is at t_k.
  */
+#include "balsi_model.h"
+#include "balsi_control_equations.h"
 #include "controller.h"
 
 #include <math.h>
@@ -25,27 +27,17 @@ double sample_time(ModelInstance *m) {
     return m->v.time;
 }
 
+/* The generator's formulas are balsi_set_point, balsi_sinusoid and balsi_minimum_jerk of
+ * balsi_control_equations.h (balsi.control.reference_equations, what the Python and compiled
+ * paths run); here only which one the parameters choose and where its arguments live. */
 static void generate(ModelInstance *m, double t, double ref[3 * ND]) {
-    int i;
-    if (I(reference_kind) == 2) {
-        double T = R(ref_duration), s = fmin(fmax((t - R(ref_t_start)) / T, 0.0), 1.0);
-        double pos = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s), vel = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T;
-        double acc = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T);
-        for (i = 0; i < ND; i++) {
-            double q0 = RV(VR_REF_Q_START, i), dq = RV(VR_REF_Q_END, i) - q0;
-            ref[i] = q0 + dq * pos;
-            ref[ND + i] = dq * vel;
-            ref[2 * ND + i] = dq * acc;
-        }
-        return;
-    }
-    for (i = 0; i < ND; i++) {
-        double a = I(reference_kind) == 1 ? RV(VR_REF_AMPLITUDE, i) : 0.0, w = RV(VR_REF_FREQUENCY, i);
-        double arg = w * t + RV(VR_REF_PHASE, i), sn = sin(arg);
-        ref[i] = RV(VR_REF_OFFSET, i) + a * sn;
-        ref[ND + i] = a * w * cos(arg);
-        ref[2 * ND + i] = -a * w * w * sn;
-    }
+    if (I(reference_kind) == 2)
+        balsi_minimum_jerk(&t, &RV(VR_REF_Q_START, 0), &RV(VR_REF_Q_END, 0), &R(ref_duration), &R(ref_t_start), ref);
+    else if (I(reference_kind) == 1)
+        balsi_sinusoid(&t, &RV(VR_REF_AMPLITUDE, 0), &RV(VR_REF_FREQUENCY, 0), &RV(VR_REF_PHASE, 0),
+                       &RV(VR_REF_OFFSET, 0), ref);
+    else
+        balsi_set_point(&RV(VR_REF_OFFSET, 0), ref);
 }
 
 bool reference_generated(ModelInstance *m) { return I(reference_source) == 1; }

@@ -12,7 +12,9 @@ The certainty-equivalence law and the trigger's levels are not written here: the
 functions of :mod:`balsi.control.law_equations` under numba (:func:`balsi.control.levels.level_module`,
 :func:`certainty_equivalence_output`, which binds the law's external ``mass_and_bias`` to
 the model's kernel); so is the Slotine–Li law, whose module (:func:`slotine_li_kernels`)
-calls its model's ``regressor`` between the law's functions.
+calls its model's ``regressor`` between the law's functions. The references' kernels are
+likewise the functions of :mod:`balsi.control.reference_equations` under numba
+(:func:`balsi.control.references.reference_kernels`).
 Importing this module imports numba; the blocks import it only when their compiled
 kernel is asked for.
 """
@@ -30,19 +32,20 @@ from .law_equations import LAW_FUNCTIONS, SLOTINE_LI_FUNCTIONS
 
 __all__ = [
     "constant_output",
-    "sinusoidal_output",
-    "minimum_jerk_output",
     "certainty_equivalence_output",
     "slotine_li_kernels",
 ]
 
 
-# -- references: no state, no input, y = [q_des, qd_des, qdd_des] ---------------------
+# -- a constant output: the fixed θ̂ of balsi.identify.FixedEstimate --------------------
 
 
 @numba.njit(cache=True, inline="always")
 def constant_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np.ndarray) -> None:
-    """A constant output ``y = p``: a constant reference (``p = [q_des, 0, 0]``) or a fixed θ̂.
+    """A constant output ``y = p`` (the fixed θ̂ of :class:`~balsi.identify.FixedEstimate`).
+
+    The references' kernels are generated from their statement
+    (:func:`balsi.control.references.reference_kernels`).
 
     Parameters
     ----------
@@ -64,75 +67,6 @@ def constant_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np
     """
     for i in range(y.shape[0]):
         y[i] = p[i]
-
-
-@numba.njit(cache=True, inline="always")
-def sinusoidal_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np.ndarray) -> None:
-    """q_des = offset + A sin(ω t + φ) and its two derivatives.
-
-    Parameters
-    ----------
-    t : float
-        Time.
-    x, u : ndarray
-        Empty state and input.
-    p : ndarray, shape (4n,)
-        [A, ω, φ, offset], each per joint.
-    y : ndarray, shape (3n,)
-        Receives [q_des, qd_des, qdd_des].
-
-    Examples
-    --------
-    >>> y = np.empty(3)
-    >>> sinusoidal_output(0.0, np.zeros(0), np.zeros(0), np.array([0.5, 2.0, 0.0, 1.0]), y)
-    >>> y.tolist()
-    [1.0, 1.0, -0.0]
-    """
-    n = y.shape[0] // 3
-    for i in range(n):
-        amp, w, phase, offset = p[i], p[n + i], p[2 * n + i], p[3 * n + i]
-        arg = w * t + phase
-        s, c = np.sin(arg), np.cos(arg)
-        y[i] = offset + amp * s
-        y[n + i] = amp * w * c
-        y[2 * n + i] = -amp * w * w * s
-
-
-@numba.njit(cache=True, inline="always")
-def minimum_jerk_output(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np.ndarray) -> None:
-    """The quintic rest-to-rest move of :class:`~balsi.control.MinimumJerkReference`.
-
-    Parameters
-    ----------
-    t : float
-        Time.
-    x, u : ndarray
-        Empty state and input.
-    p : ndarray, shape (2n + 2,)
-        [q_start, q_end, duration, t_start].
-    y : ndarray, shape (3n,)
-        Receives [q_des, qd_des, qdd_des].
-
-    Examples
-    --------
-    >>> y = np.empty(3)
-    >>> minimum_jerk_output(1.0, np.zeros(0), np.zeros(0), np.array([0.0, 1.0, 2.0, 0.0]), y)
-    >>> y.tolist()
-    [0.5, 0.9375, 0.0]
-    """
-    n = y.shape[0] // 3
-    duration, t_start = p[2 * n], p[2 * n + 1]
-    s = min(max((t - t_start) / duration, 0.0), 1.0)
-    # Float exponents: the same libm pow as Python's float ** int.
-    pos = s**3.0 * (10.0 - 15.0 * s + 6.0 * s * s)
-    vel = 30.0 * s * s * (1.0 - s) ** 2.0 / duration
-    acc = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / duration**2.0
-    for i in range(n):
-        d = p[n + i] - p[i]
-        y[i] = p[i] + d * pos
-        y[n + i] = d * vel
-        y[2 * n + i] = d * acc
-
 
 
 # -- the certainty-equivalence controller (control/law_equations.py, compiled) -----------

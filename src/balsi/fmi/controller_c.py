@@ -3,18 +3,21 @@
 :func:`controller_equations` writes ``balsi_control_equations.h`` into a controller
 export, beside the model's ``balsi_model.h`` (:mod:`balsi.fmi.model_c`): the
 certainty-equivalence law, its gains, the trigger's V and margin
-(:mod:`balsi.control.law_equations`), the Gram matrix of the moments
+(:mod:`balsi.control.law_equations`), the reference generators
+(:mod:`balsi.control.reference_equations`), the Gram matrix of the moments
 (:mod:`balsi.identify.moment_equations`) and their integration error
 (:mod:`balsi.identify.resolution_equations`), translated by
 :func:`balsi.core.equations_c.c_source` with the prefix ``balsi_``, so the law's external
 ``mass_and_bias`` is the model's ``balsi_mass_and_bias``. What stays hand-written C in
 ``fmus/models/BaLSIController`` is the FMU around them: sampling, the hold compensation,
-the Hermite quadrature, the torque hypotheses, the events and the update.
+the Hermite quadrature, the torque hypotheses, the events, the update and which generator
+the parameters choose.
 """
 
 from __future__ import annotations
 
 from ..control.law_equations import EXTERNALS, LAW_FUNCTIONS, LEVEL_FUNCTIONS
+from ..control.reference_equations import REFERENCE_FUNCTIONS
 from ..core.equations import parse_all
 from ..core.equations_c import c_source
 from ..core.errors import InvalidArgumentError
@@ -50,11 +53,13 @@ def controller_equations(n_dof: int, n_params: int) -> dict[str, str]:
     >>> src = controller_equations(2, 7)[CONTROL_EQUATIONS_HEADER]
     >>> "static inline void balsi_ce_output(" in src, "balsi_mass_and_bias(q, qd, theta, c, M, b);" in src
     (True, True)
+    >>> "static inline void balsi_sinusoid(" in src
+    True
     """
     for value, label in ((n_dof, "n_dof"), (n_params, "n_params")):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InvalidArgumentError(f"{label}: expected a positive int, got {value!r}")
-    law = parse_all(LAW_FUNCTIONS + LEVEL_FUNCTIONS, {"N": n_dof}, EXTERNALS)
+    law = parse_all(LAW_FUNCTIONS + LEVEL_FUNCTIONS + REFERENCE_FUNCTIONS, {"N": n_dof}, EXTERNALS)
     gram = parse_all([moment_gram], {"M": n_dof, "PU": n_params + N_TORQUE_SOURCES - 1})
     resolution = parse_all(RESOLUTION_FUNCTIONS, {"M": n_dof, "K": n_params + N_TORQUE_SOURCES})
     source = c_source(law + gram + resolution, "balsi_", guard="BALSI_CONTROL_EQUATIONS_H")
