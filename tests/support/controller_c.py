@@ -1,4 +1,4 @@
-"""The controller FMU's generated C (law, V, margin, moments, their error) compiled with a model's C, called by ctypes.
+"""The controller FMU's generated C (law, V, margin, references, moments, their error), called by ctypes.
 
 The files are the ones a controller export writes (``balsi.fmi.model_c.model_sources`` and
 ``balsi.fmi.controller_c.controller_equations``) plus a few ``ext_*`` wrappers; the
@@ -40,6 +40,18 @@ void ext_law(const double *q, const double *qd, const double *q_des, const doubl
 double ext_tracking(const double *e, const double *w) { return balsi_tracking_lyapunov(e, e, w); }
 double ext_backstepping(const double *e, const double *p) { return balsi_backstepping_lyapunov(e, e, p); }
 double ext_margin(const double *e, const double *c) { return balsi_quadratic_margin(e, c); }
+/* the reference generators as reference.c calls them: 0 set-point (a = q_des), 1 sinusoid (a, b, c, d =
+ * amplitude, frequency, phase, offset), 2 minimum-jerk move (a, b = the ends, c = [duration], d = [t_start]) */
+void ext_reference(int kind, double t, const double *a, const double *b, const double *c, const double *d,
+                   double *y) {
+    if (kind == 0)
+        balsi_set_point(a, y);
+    else if (kind == 1)
+        balsi_sinusoid(&t, a, b, c, d, y);
+    else
+        balsi_minimum_jerk(&t, a, b, c, d, y);
+}
+
 double ext_combination_error(const double *Q, const double *S, const double *a, const double *b, const double *tol) {
     double parts[10] = {0.0};
     return balsi_combination_error(Q, S, a, b, tol, parts);
@@ -84,6 +96,7 @@ class ControllerC:
         for name in ("ext_tracking", "ext_backstepping", "ext_margin"):
             getattr(self.lib, name).argtypes = [_ARRAY] * 2
             getattr(self.lib, name).restype = ctypes.c_double
+        self.lib.ext_reference.argtypes = [ctypes.c_int, ctypes.c_double] + [_ARRAY] * 5
         self.lib.ext_combination_error.argtypes = [_ARRAY] * 5
         self.lib.ext_combination_error.restype = ctypes.c_double
 
@@ -98,6 +111,18 @@ class ControllerC:
 
     def level(self, which, e, p):
         return getattr(self.lib, f"ext_{which}")(self._f(e), self._f(p))
+
+    def reference(self, kind, t, *arrays):
+        """y = [r, ṙ, r̈] of generator ``kind`` ("constant", "sinusoid", "minimum_jerk") at t.
+
+        Its arguments as the statement's, after t: ``(q_des,)``, ``(amplitude, frequency, phase,
+        offset)`` or ``(q_start, q_end, [duration], [t_start])``; y starts as NaN, so an entry
+        the C leaves unwritten shows."""
+        code = {"constant": 0, "sinusoid": 1, "minimum_jerk": 2}[kind]
+        args = [self._f(a) for a in arrays] + [self._f([0.0])] * (4 - len(arrays))
+        y = np.full(3 * self.n, np.nan)
+        self.lib.ext_reference(code, float(t), *args, y)
+        return y
 
     def flow(self, signals, theta, J):
         q = self.pu + 1

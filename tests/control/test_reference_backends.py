@@ -1,0 +1,61 @@
+"""The reference generators: Python, numba and C from one statement.
+
+``balsi.control.reference_equations`` runs three ways: interpreted (the blocks' Python
+output), under numba (their compiled kernels, called directly) and as the C a controller FMU
+compiles (``balsi_control_equations.h``, called as ``reference.c`` calls it). They must agree
+to 1e-12 on random parameters and times, before, during and after a minimum-jerk move, for
+one to six joints. The statement itself is checked against closed forms in
+``test_reference_equations.py``; the FMU's generator against the blocks in
+``tests/fmi/test_fmi_controller_reference.py``.
+"""
+
+import numpy as np
+import pytest
+
+from balsi.control import ConstantReference, MinimumJerkReference, SinusoidalReference
+from balsi.core.kernels import resolve
+from balsi.models import Pendulum, TwoLinkArm, robots
+
+from support.controller_c import ControllerC
+from support.model_cases import close
+
+RTOL = 1e-12
+N_BLOCKS = 20
+N_TIMES = 50
+EMPTY = np.zeros(0)
+# the C is written out per number of joints: one model of each size
+MODELS = {1: Pendulum, 2: TwoLinkArm, 3: lambda: robots.load_robot("three_link_spatial"),
+          6: lambda: robots.load_robot("ur5")}
+
+
+def _random_block(rng, n):
+    kind = ("constant", "sinusoid", "minimum_jerk")[int(rng.integers(3))]
+    if kind == "constant":
+        q = rng.uniform(-3.0, 3.0, n)
+        return kind, ConstantReference(q), (q,)
+    if kind == "sinusoid":
+        args = (rng.uniform(-2.0, 2.0, n), rng.uniform(-6.0, 6.0, n), rng.uniform(-4.0, 4.0, n), rng.normal(size=n))
+        return kind, SinusoidalReference(*args), args
+    q0, q1 = rng.uniform(-3.0, 3.0, (2, n))
+    T, t0 = float(rng.uniform(0.1, 4.0)), float(rng.uniform(-1.0, 3.0))
+    return kind, MinimumJerkReference(q0, q1, T, t0), (q0, q1, [T], [t0])
+
+
+@pytest.mark.parametrize("n", sorted(MODELS))
+def test_python_numba_and_c_references_agree(n, tmp_path):
+    c = ControllerC(MODELS[n](), tmp_path)
+    rng = np.random.default_rng(50 + n)
+    seen = set()
+    for _ in range(N_BLOCKS):
+        kind, block, args = _random_block(rng, n)
+        seen.add(kind)
+        kernel = block.compiled_kernel({})
+        compiled = resolve(kernel.output)
+        for t in rng.uniform(-2.0, 8.0, N_TIMES):
+            python = block.outfcn(t, None, None, {})
+            assert python.shape == (3 * n,)
+            y = np.full(3 * n, np.nan)  # the kernel must write every entry
+            compiled(t, EMPTY, EMPTY, kernel.params, y)
+            close(y, python, RTOL)
+            close(c.reference(kind, t, *args), python, RTOL)
+    assert seen == {"constant", "sinusoid", "minimum_jerk"}
