@@ -59,3 +59,21 @@ def test_python_numba_and_c_references_agree(n, tmp_path):
             close(y, python, RTOL)
             close(c.reference(kind, t, *args), python, RTOL)
     assert seen == {"constant", "sinusoid", "minimum_jerk"}
+
+
+@pytest.mark.slow
+def test_a_loop_with_a_moving_reference_runs_compiled_and_matches_python():
+    """The generated kernel inside a fused loop (CVODE) against the Python path (SciPy)."""
+    import balsi
+    from balsi.scenario import load_scenario
+
+    ref = {"kind": "minimum_jerk", "q_start": [-1.57, 0.0], "q_end": [-1.0, 0.5], "duration": 1.5, "t_start": 0.5}
+    scenario = load_scenario("paper").replace("reference", ref).replace("simulation.horizon", 3.0)
+    runs = {b: balsi.simulate(scenario.replace("simulation.backend", b).build()) for b in ("python", "compiled")}
+    py, cp = runs["python"], runs["compiled"]
+    assert cp.stats["backend"] == "compiled", cp.stats["backend_reason"]
+    assert [e.name for e in cp.events] == [e.name for e in py.events]
+    np.testing.assert_allclose([e.t for e in cp.events], [e.t for e in py.events], atol=1e-8)
+    np.testing.assert_allclose(cp.time, py.time)
+    # DOP853 and CVODE at the scenario's rtol 1e-9 agree to ~1e-9 on these O(1) states
+    np.testing.assert_allclose(cp.states, py.states, rtol=0, atol=1e-6)
