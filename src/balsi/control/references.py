@@ -1,7 +1,7 @@
 """Reference generators: blocks that output q_des, q̇_des and q̈_des.
 
 The built-in generators' mathematics is stated once, in :mod:`balsi.control.reference_equations`:
-these blocks run it interpreted (scalar Python on lists: for up to about fifteen joints
+these blocks run it interpreted (scalar Python on lists: for up to about a dozen joints
 cheaper than numpy's per-call overhead), their compiled kernels are the same functions under
 numba, and the controller FMU compiles their C. :class:`TrajectoryReference` (the user's
 callables) and subclasses with their own ``_evaluate`` run in Python only.
@@ -249,12 +249,12 @@ class SinusoidalReference(Reference):
         # a scalar (length 1) is broadcast to every joint
         vals = [as_vector(np.full(n, a[0]) if a.size == 1 else a, nm, n) for a, nm in zip(given, names)]
         self.amplitude, self.frequency, self.phase, self.offset = vals
-        self._lists = tuple(v.tolist() for v in vals)
         super().__init__(n, name)
 
     def _evaluate(self, t: float) -> np.ndarray:
         y = [0.0] * (3 * self.n_dof)
-        _EQUATIONS["sinusoid"]([t], *self._lists, y)
+        _EQUATIONS["sinusoid"]([t], self.amplitude.tolist(), self.frequency.tolist(), self.phase.tolist(),
+                               self.offset.tolist(), y)
         return np.array(y)
 
     def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
@@ -307,12 +307,12 @@ class MinimumJerkReference(Reference):
             self.t_start = math.nan
         if not math.isfinite(self.t_start):
             raise InvalidArgumentError(f"t_start: expected a finite number, got {t_start!r}")
-        self._lists = (self.q_start.tolist(), self.q_end.tolist(), [self.duration], [self.t_start])
         super().__init__(self.q_start.size, name)
 
     def _evaluate(self, t: float) -> np.ndarray:
         y = [0.0] * (3 * self.n_dof)
-        _EQUATIONS["minimum_jerk"]([t], *self._lists, y)
+        _EQUATIONS["minimum_jerk"]([t], self.q_start.tolist(), self.q_end.tolist(), [self.duration],
+                                   [self.t_start], y)
         return np.array(y)
 
     def compiled_kernel(self, params: Mapping[str, Any]) -> BlockKernel | None:
