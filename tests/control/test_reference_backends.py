@@ -9,6 +9,9 @@ one to six joints. The statement itself is checked against closed forms in
 ``tests/fmi/test_fmi_controller_reference.py``.
 """
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -59,6 +62,18 @@ def test_python_numba_and_c_references_agree(n, tmp_path):
             close(y, python, RTOL)
             close(c.reference(kind, t, *args), python, RTOL)
     assert seen == {"constant", "sinusoid", "minimum_jerk"}
+
+
+def test_naming_the_kernels_imports_no_numba():
+    """A block names its generated kernel module (written to the cache) and leaves numba to the compiled backend."""
+    code = (
+        "import sys\n"
+        "from balsi.control import ConstantReference, MinimumJerkReference, SinusoidalReference\n"
+        "for r in (ConstantReference([0.1]), SinusoidalReference(0.1, 1.0), MinimumJerkReference([0.0], [1.0], 2.0)):\n"
+        "    assert r.compiled_kernel({}).output.startswith('balsi_kernel_reference_kernels_')\n"
+        "assert 'numba' not in sys.modules, 'numba imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.slow
