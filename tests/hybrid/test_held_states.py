@@ -21,13 +21,15 @@ def _decay(n_held: int) -> HybridIOSystem:
 
 def test_held_states_do_not_loosen_the_step_control_of_the_others():
     # A solver's error norm averages over its components: 40 held states (whose error is zero)
-    # integrated with x would let its steps grow by √41 in error.
+    # would let the steps of x grow as if its tolerance were √41 times looser. The steps must be
+    # those of x alone (to round-off in the step-size control, which the start's step guess,
+    # made from the whole state, also moves).
     alone = balsi.simulate(_decay(0), [1.0], 3.0, rtol=1e-6, atol=1e-9)
     held = balsi.simulate(_decay(40), [1.0] + [1.0] * 40, 3.0, rtol=1e-6, atol=1e-9)
-    np.testing.assert_array_equal(held.t, alone.t)
-    np.testing.assert_array_equal(held.x[0], alone.x[0])
     assert held.stats["n_steps"] == alone.stats["n_steps"]
-    np.testing.assert_allclose(held.x[0], np.exp(-held.t), rtol=1e-5)
+    np.testing.assert_allclose(held.t, alone.t, rtol=1e-5)
+    for res in (alone, held):
+        np.testing.assert_allclose(res.x[0], np.exp(-res.t), rtol=1e-6)
 
 
 def test_held_states_keep_their_values_and_take_their_resets():

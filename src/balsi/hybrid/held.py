@@ -1,19 +1,15 @@
-"""The states an integrator integrates: every state but the blocks' held ones.
+"""The blocks' held states: where they are, and the check that they do not move.
 
 A block's held states (:attr:`HybridIOSystem.held_states
 <balsi.core.blocks.HybridIOSystem.held_states>`: values that change only at events, such as
 the identifier's estimate and threshold or a co-simulation FMU's outputs) have a zero
-derivative. Both backends leave them out of the integrated vector: besides the vector work,
-a solver's error norm averages over its components, so every held state (whose error is
-always zero) would loosen the step control of the others. They are checked to have a zero
-derivative once per run, as a block that declares a state held and moves it would
-otherwise be frozen without a word.
+derivative. CVODE leaves them out of its vector; the Python path keeps them in SciPy's but
+takes them out of its error norm (:mod:`balsi.hybrid.scipy_integrator`). Both check once a
+run that they do not move: a block that declared a moving state held would otherwise be
+frozen on one path and integrated with no error control on the other.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
@@ -21,7 +17,7 @@ from ..core.blocks import HybridIOSystem
 from ..core.errors import InvalidArgumentError
 from .routing import FlatDiagram
 
-__all__ = ["held_indices", "check_held", "ContinuousPart"]
+__all__ = ["held_indices", "check_held"]
 
 
 def held_indices(diagram: FlatDiagram) -> np.ndarray:
@@ -56,56 +52,3 @@ def check_held(diagram: FlatDiagram, held: np.ndarray, t: float, dX: np.ndarray)
             f"{dX[i]:.6g} at t={t:.12g}; a held state changes only at events (its derivative "
             "must be zero), so drop it from held_states"
         )
-
-
-class ContinuousPart:
-    """The part of the diagram's state a solver integrates, and the way back to the full state.
-
-    Parameters
-    ----------
-    n_states : int
-        Size of the full state.
-    held : ndarray of int
-        Indices of the held states.
-
-    Examples
-    --------
-    >>> part = ContinuousPart(3, np.array([1]))
-    >>> part.start(np.array([1.0, 5.0, 2.0])).tolist()
-    [1.0, 2.0]
-    >>> part.full(np.array([3.0, 4.0])).tolist()
-    [3.0, 5.0, 4.0]
-    """
-
-    def __init__(self, n_states: int, held: np.ndarray) -> None:
-        self.keep = np.setdiff1d(np.arange(n_states), held)
-        self.base = np.zeros(n_states)
-
-    def start(self, X: np.ndarray) -> np.ndarray:
-        """Take the held values from the full state X; return its integrated part."""
-        self.base = np.array(X, dtype=float)
-        return self.base[self.keep]
-
-    def full(self, y: np.ndarray) -> np.ndarray:
-        """The full state (or states, one per column) of integrated part(s) ``y``."""
-        y = np.asarray(y, dtype=float)
-        if y.ndim == 1:
-            out = self.base.copy()
-        else:
-            out = np.repeat(self.base[:, None], y.shape[1], axis=1)
-        out[self.keep] = y
-        return out
-
-    def part(self, values: Any) -> Any:
-        """Per-state values (tolerances) for the integrated part; a scalar as it is."""
-        arr = np.asarray(values)
-        return values if arr.ndim == 0 else arr[self.keep]
-
-    def fun(self, derivative: Callable[[float, np.ndarray], np.ndarray]) -> Callable[[float, np.ndarray], np.ndarray]:
-        """The integrated part's right-hand side from the full one."""
-        keep, full = self.keep, self.full
-
-        def fun(t: float, y: np.ndarray) -> np.ndarray:
-            return np.asarray(derivative(t, full(y)), dtype=float)[keep]
-
-        return fun

@@ -4,12 +4,18 @@ Crossings are found by evaluating every armed guard at the end of each accepted 
 located on the solver's dense output (:func:`~balsi.hybrid.timing.locate_crossing`). With
 an explicit method the crossing is then located again on states that end error-controlled
 steps (:mod:`balsi.hybrid.event_step`), so the state an event's reset sees is as accurate
-as a step end, not only as the interpolant. The solver integrates the continuous states
-only (:mod:`balsi.hybrid.held`); the held ones are carried beside it.
+as a step end, not only as the interpolant.
+
+The solver's error norm is a root mean square over its components, and the blocks' held
+states (:mod:`balsi.hybrid.held`) always contribute zero error to it: n_h of them among n states
+would loosen the step control of the others by √(n / (n − n_h)). The tolerances are scaled by
+√((n − n_h) / n) instead, which gives the norm of the continuous states alone (what CVODE,
+which integrates only those, controls) at no cost per step.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -18,11 +24,11 @@ from scipy.integrate import OdeSolver
 from ..core.errors import InvalidArgumentError, SimulationError
 from .bound import BoundEvent
 from .event_step import EventStep, refine_crossing
-from .held import ContinuousPart, check_held, held_indices
+from .held import check_held, held_indices
 from .integrator import Crossing, Integrator, RunState, non_finite_report
 from .options import SimulationOptions
 from .timing import locate_crossing, location_tol, time_tol
-from .tolerances import state_tolerances
+from .tolerances import MIN_RTOL, state_tolerances
 
 __all__ = ["ScipyIntegrator"]
 
@@ -47,7 +53,6 @@ class ScipyIntegrator(Integrator):
         self.name = f"scipy {self.solver_cls.__name__}"
         self.totals = {"n_steps": 0, "n_rhs": 0}
         self.solver: OdeSolver | None = None
-        self.part = ContinuousPart(0, np.zeros(0, dtype=int))
         self.held = np.zeros(0, dtype=int)
         self.held_checked = False
         self.t_bound = 0.0
@@ -57,39 +62,35 @@ class ScipyIntegrator(Integrator):
         super().attach(run)
         rtol, atol = state_tolerances(run.diagram, self.options)  # the blocks' precise states tighter
         self.held = held_indices(run.diagram)
-        self.part = ContinuousPart(run.diagram.nx, self.held)
         self.held_checked = False
-        self.tolerances.update(rtol=self.part.part(rtol), atol=self.part.part(atol))
-
-    def _derivative(self, tt: float, X: np.ndarray) -> np.ndarray:
-        return np.asarray(self.run.diagram.derivative(tt, X, self.run.ufun(tt)), dtype=float)
+        n = run.diagram.nx
+        undiluted = math.sqrt((n - self.held.size) / n) if n > self.held.size else 1.0
+        self.tolerances.update(rtol=_scaled(rtol, undiluted, MIN_RTOL), atol=_scaled(atol, undiluted))
 
     def restart(self, t: float, X: np.ndarray, t_bound: float) -> None:
-        y0 = self.part.start(X)
-        if not self.held_checked:  # once a run: a held state that moves would be frozen here
+        diagram, ufun = self.run.diagram, self.run.ufun
+        if not self.held_checked:  # once a run: the tolerances' scaling holds for states that do not move
             self.held_checked = True
-            check_held(self.run.diagram, self.held, t, self._derivative(t, self.part.base))
+            check_held(diagram, self.held, t, np.asarray(diagram.derivative(t, X, ufun(t)), dtype=float))
+
+        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
+            return diagram.derivative(tt, xx, ufun(tt))
+
         opts = self.options
         h0 = None if opts.first_step is None else min(opts.first_step, t_bound - t)
         try:
-            self.solver = self.solver_cls(self.part.fun(self._derivative), t, y0, t_bound, first_step=h0,
-                                          **self.tolerances)
+            self.solver = self.solver_cls(fun, t, X, t_bound, first_step=h0, **self.tolerances)
         except ValueError as exc:
             raise InvalidArgumentError(f"solver settings rejected: {exc}") from exc
         self.t_bound = t_bound
 
     def state(self) -> np.ndarray:
         assert self.solver is not None
-        return self.part.full(self.solver.y)
+        return np.array(self.solver.y, dtype=float)
 
     def interpolate(self, times: np.ndarray) -> np.ndarray:
-        return self._dense()(times)
-
-    def _dense(self) -> Any:
-        """The last step's dense output of the full state."""
         assert self.solver is not None
-        sol, full = self.solver.dense_output(), self.part.full
-        return lambda tt: full(sol(tt))
+        return self.solver.dense_output()(times)
 
     def finish(self) -> dict[str, Any]:
         return dict(self.totals)
@@ -104,10 +105,10 @@ class ScipyIntegrator(Integrator):
                 if solver.status == "failed":
                     self._fail(solver, message)
                 self.totals["n_steps"] += 1
-                ta, tb, Xb = solver.t_old, solver.t, self.part.full(solver.y)
+                ta, tb, Xb = solver.t_old, solver.t, solver.y
                 if Xb.size and not np.max(np.abs(Xb)) <= guards.max_state and np.all(np.isfinite(Xb)):
                     # Diverged within this step: record up to the first exceedance, then stop.
-                    sol = self._dense()
+                    sol = solver.dense_output()
                     t_d, X_d = guards.first_exceedance(ta, tb, sol)
                     run.record_grid(sol, t_d, inclusive=False)
                     run.record(t_d, X_d)
@@ -123,7 +124,7 @@ class ScipyIntegrator(Integrator):
                 if run.t_eval is None:
                     run.record(tb, Xb)
                 elif run.k_eval < run.t_eval.size and run.t_eval[run.k_eval] <= tb:
-                    run.record_grid(self._dense(), tb, inclusive=True)
+                    run.record_grid(solver.dense_output(), tb, inclusive=True)
         finally:
             self.totals["n_rhs"] += solver.nfev
             solver.nfev = 0  # counted once, though a failure may come back here
@@ -142,7 +143,7 @@ class ScipyIntegrator(Integrator):
         The failed trial point is not exposed by scipy, so probe the last state at the last
         time and just after it (within the last attempted step).
         """
-        t, X = solver.t, self.part.full(solver.y)
+        t, X = solver.t, solver.y
         h = float(getattr(solver, "h_abs", 0.0) or 0.0)
         for tt in (t, t + h, t + 1e-9 * max(1.0, abs(t)), t + 1e-6 * max(1.0, abs(t))):
             text = non_finite_report(self.run.diagram, self.run.ufun, tt, X)
@@ -152,7 +153,8 @@ class ScipyIntegrator(Integrator):
 
     def _first(self, hits: list[BoundEvent], ta: float, tb: float) -> Crossing | None:
         """The earliest crossings of this step (within the simultaneity tolerance), or None."""
-        sol = self._dense()
+        assert self.solver is not None
+        sol = self.solver.dense_output()
         found = self._locate(hits, ta, tb, sol)
         if not found:
             return None
@@ -174,19 +176,18 @@ class ScipyIntegrator(Integrator):
         output's crossing and state stand.
         """
         assert self.solver is not None
-        diagram, ufun, signs, part = self.run.diagram, self.run.ufun, self.run.watch.signs, self.part
+        diagram, ufun, signs = self.run.diagram, self.run.ufun, self.run.watch.signs
 
         y_old = self.solver.y_old  # type: ignore[attr-defined]  # every Runge-Kutta solver has it
-        derivative = part.fun(self._derivative)
-        f_old = derivative(ta, y_old)
+        f_old = np.array(diagram.derivative(ta, y_old, ufun(ta)), dtype=float)
         calls = [1]
 
-        def fun(tt: float, yy: np.ndarray) -> np.ndarray:
+        def fun(tt: float, xx: np.ndarray) -> np.ndarray:
             # Every fresh step starts at (ta, y_old): its first derivative is computed once.
-            if tt == ta and np.array_equal(yy, y_old):
+            if tt == ta and np.array_equal(xx, y_old):
                 return f_old.copy()
             calls[0] += 1
-            return derivative(tt, yy)
+            return diagram.derivative(tt, xx, ufun(tt))
 
         def level_of(tt: float, xx: np.ndarray) -> float:
             uu = ufun(tt)
@@ -200,13 +201,12 @@ class ScipyIntegrator(Integrator):
         dt = 1e-4 * min(t_e - ta, tb - t_e)
         slope = (level_of(t_e + dt, sol(t_e + dt)) - level_of(t_e - dt, sol(t_e - dt))) / (2 * dt) if dt > 0.0 else 0.0
         try:
-            t_new = refine_crossing(lambda tt: level_of(tt, part.full(steps.state(tt))), t_e, ta, tb, slope,
-                                    location_tol(tb))
+            t_new = refine_crossing(lambda tt: level_of(tt, steps.state(tt)), t_e, ta, tb, slope, location_tol(tb))
         finally:
             self.totals["n_rhs"] += calls[0]
         if t_new is None:
             return t_e, sol(t_e)
-        return t_new, part.full(steps.state(t_new))
+        return t_new, steps.state(t_new).copy()
 
     def _locate(self, hits: list[BoundEvent], ta: float, tb: float, sol: Any) -> list[tuple[float, BoundEvent]]:
         """Locate each crossing in (ta, tb]; return [(time, event)].
@@ -234,3 +234,10 @@ class ScipyIntegrator(Integrator):
             else:
                 found.append((tc, e))
         return found
+
+
+def _scaled(tolerance: Any, factor: float, floor: float = 0.0) -> Any:
+    """A scalar or per-state tolerance times ``factor``, at least ``floor`` (a scalar stays a float:
+    implicit methods take one)."""
+    arr = np.maximum(np.asarray(tolerance, dtype=float) * factor, floor)
+    return float(arr) if arr.ndim == 0 else arr
