@@ -131,7 +131,7 @@ def compile_times(scenarios: list[str], profile: bool) -> None:
             print(f"   {name:12s} compile {cpu:6.1f} s CPU {wall:6.1f} s wall (goal < 5 s CPU); "
                   f"the run alone {run_cpu:.2f} s CPU")
             _drop_fused(cache)
-            cpu, wall, _, _ = _first_run(name, cache, False)
+            cpu, wall, _, _ = _first_run(name, cache, profile)
             print(f"   {'':12s} a new diagram of compiled blocks: {cpu:6.1f} s CPU {wall:6.1f} s wall")
 
 

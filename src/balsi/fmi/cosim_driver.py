@@ -492,7 +492,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             _expand(w[6], Xi)
             rec_t[n] = t_eval[k]
             _put(rec_x, n, Xi)
-            outputs(t_eval[k], Xi, ud, rec_y[n])
+            outputs_at(t_eval[k], Xi, ud, rec_y[n])
             n += 1
             k += 1
         if at_root:
@@ -509,7 +509,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             elif one_step and tret[0] < t_c:
                 rec_t[n] = tret[0]
                 _put(rec_x, n, X)
-                outputs(tret[0], X, ud, rec_y[n])
+                outputs_at(tret[0], X, ud, rec_y[n])
                 n += 1
             continue
         # at the communication point t_c: publish, then step, as the Python event iteration
@@ -560,7 +560,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             for i in range(NY):
                 rec_y[n, i] = yb[i]
         else:
-            outputs(t_c, xm, ud, rec_y[n])
+            outputs_at(t_c, xm, ud, rec_y[n])
         n += 1
         ev_t[ne] = t_c
         ev_code[ne] = 0
@@ -589,7 +589,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         if warm:
             _outputs_v(t_c, X, ud, rec_y[n])
         else:
-            outputs(t_c, X, ud, rec_y[n])
+            outputs_at(t_c, X, ud, rec_y[n])
         n += 1
         times[1] = 3.0
 """

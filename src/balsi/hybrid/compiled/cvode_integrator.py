@@ -23,6 +23,7 @@ from ..routing import Leaf
 from ..tolerances import MIN_RTOL
 from .fuse import FusedDiagram
 from .ledger import is_compiled, record_compile
+from .segment_drive import drive
 from .sundials import CV_ROOT_RETURN, FLAG_NAMES, Cvode, library
 
 __all__ = ["CvodeIntegrator", "runs_points", "CompiledStepping", "Accelerator", "CHUNK", "CS_CHUNK", "TOLERANCE_FACTOR"]
@@ -151,11 +152,14 @@ class CvodeIntegrator(Integrator):
 
     def sample_outputs(self, times: np.ndarray, xs: np.ndarray, us: np.ndarray, y: np.ndarray) -> None:
         """The outputs of event samples, by the compiled outputs (the inputs are constant)."""
-        outputs, ud = self.fused.module.outputs, self.fused.user_data
+        outputs, ud = self.fused.module.cv_outputs.ctypes, self.fused.user_data
         if self.run.diagram.nu:
             ud[self.fused.v_slice][self.fused.ny :] = us[0]
+        row = np.empty(y.shape[1])
         for i, t in enumerate(times.tolist()):
-            outputs(t, np.ascontiguousarray(xs[:, i]), ud, y[i])
+            x = np.ascontiguousarray(xs[:, i])
+            outputs(t, x.ctypes.data, ud.ctypes.data, row.ctypes.data)
+            y[i] = row
 
     def load(self, t: float, X: np.ndarray) -> None:
         """Start from the full state X at t (the external inputs are already in the user data).
@@ -218,12 +222,12 @@ class CvodeIntegrator(Integrator):
         guards = run.guards
         lib = library()
         while True:
-            if self.first_drive:  # its first call compiles it (or loads it from numba's cache)
+            if self.first_drive:  # its first call in a process compiles it (or loads it from numba's cache)
                 cpu, wall = time.process_time(), time.perf_counter()
-            flag, run.k_eval, n = fused.module.drive(
-                lib.addresses["CVode"], lib.addresses["CVodeGetDky"], cv.mem.value, cv.y, cv.yi, cv.tret,
-                self.t_bound, self.t_eval, run.k_eval, self.at_root, self.one_step, fused.user_data,
-                *self.buffers(), guards.max_state,
+            flag, run.k_eval, n = drive(
+                lib.addresses["CVode"], lib.addresses["CVodeGetDky"], fused.module.cv_outputs.address, cv.mem.value,
+                cv.y, cv.yi, cv.tret, self.t_bound, self.t_eval, run.k_eval, self.at_root, self.one_step,
+                fused.user_data, fused.layout, fused.continuous, *self.buffers(), guards.max_state,
             )
             if self.first_drive:
                 self.first_drive = False

@@ -3,17 +3,20 @@
 The flat evaluation order of :class:`~balsi.hybrid.routing.FlatDiagram` is written
 out as straight-line numba code: every block's output kernel in dependency order, the
 gathers between them, the state derivatives and the event guards. The CVODE callbacks
-and the segment driver are generated in the same module, so they call the fused code
-without Python. Everything that varies between runs of the same diagram (parameter
+are generated in the same module (and a co-simulation block's driver, when there is one),
+so they call the fused code without Python. Everything that varies between runs of the same diagram (parameter
 values, the external input, guard masks) lives in one float64 array, the *user data*;
 the source depends only on the diagram's shape, so its compiled form is cached on disk
 (by numba) and shared by every run of a sweep.
 
-Only CVODE's right-hand side (``_derivative`` and its ``_evaluate``) inlines the kernels: it is
-the one function whose speed matters, and inlining lets LLVM share work between blocks. The
-outputs, the guards and the drivers call the kernels' :func:`~balsi.hybrid.compiled.library.called`
-copies through ``_evaluate_c``, compiled once per machine and not per shape, so a new shape types
-the blocks' code once instead of once per entry point.
+No function here inlines a kernel at numba's level, which types and lowers the kernel again
+in every caller and for every shape: they call the kernels'
+:func:`~balsi.hybrid.compiled.library.called` copies, compiled once per machine, and LLVM
+inlines those into each callback (so the right-hand side shares work between blocks as one
+function would). What a new shape compiles is glue (the gathers and copies) and the three
+C callbacks ``cv_rhs``, ``cv_root`` and ``cv_outputs``. CVODE's segment loop is not here:
+:func:`balsi.hybrid.compiled.segment_drive.drive`, compiled once for every shape, calls
+``cv_outputs`` by its address.
 
 User-data layout (offsets are literals in the source)::
 
@@ -64,6 +67,7 @@ class FusedDiagram:
     ny: int
     continuous: np.ndarray     # indices of the states CVODE integrates (the others are held)
     x_slices: tuple[slice, slice, slice]  # full-state copies in the user data (see the module doc)
+    layout: np.ndarray         # the sizes and offsets segment_drive.drive reads (its LAYOUT_FIELDS)
     sampled: Any = None        # SampledFMU of the one co-simulation block stepped by drive_cs
     sampled_leaf: Any = None   # its Leaf
     name: str = ""             # the module's name
@@ -238,6 +242,7 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
         mask_slice=slice(lay.m0, lay.m0 + lay.n_guards), n_guards=lay.n_guards, ny=diagram.ny,
         continuous=np.array(lay.continuous, dtype=np.intp),
         x_slices=(slice(lay.xt0, lay.xt0 + nx), slice(lay.xs0, lay.xs0 + nx), slice(lay.xi0, lay.xi0 + nx)),
+        layout=np.array([nx, lay.xt0, lay.xi0], dtype=np.int64),
         sampled=sampled, sampled_leaf=sampled_leaf, name=name, import_cost=cost,
     )
 
@@ -288,13 +293,12 @@ class _Code:
     def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel], lay: _Layout) -> None:
         self.diagram, self.kernels, self.lay = diagram, kernels, lay
         self.imports: dict[str, str] = {}
-        self.inline = True  # whether the bodies being written inline the kernels or call them
 
     def alias(self, ref: str) -> str:
-        """The name of a kernel in the module: ``_kN`` inlined, ``_cN`` its called copy."""
+        """The name of a kernel's called copy in the module: ``_cN``."""
         if ref not in self.imports:
             self.imports[ref] = f"{len(self.imports)}"
-        return ("_k" if self.inline else "_c") + self.imports[ref]
+        return "_c" + self.imports[ref]
 
     @staticmethod
     def xs(lf: Leaf) -> str:
@@ -346,15 +350,12 @@ class _Code:
             der.append(f"{self.alias(ref)}(t, {self.xs(lf)}, {self.us(k)}, {self.ps(k)}, dX[{lf.x0}:{lf.x1}])")
         return der
 
-    def evaluate_call(self) -> str:
-        return "_evaluate(t, X, ud)" if self.inline else "_evaluate_c(t, X, ud)"
-
     def outputs(self) -> list[str]:
         lay = self.lay
-        return [self.evaluate_call(), f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"] + _routed(self.diagram.out_map, 0, "Y")
+        return ["_evaluate(t, X, ud)", f"V = ud[{lay.v0}:{lay.v0 + lay.nv}]"] + _routed(self.diagram.out_map, 0, "Y")
 
     def guards(self) -> list[str]:
-        grd = [self.evaluate_call()]
+        grd = ["_evaluate(t, X, ud)"]
         j = 0
         for k, lf in enumerate(self.diagram.leaves):
             for ref in self.kernels[k].guards:
@@ -364,21 +365,17 @@ class _Code:
         return grd
 
     def module_source(self) -> str:
-        """The generated module: imports, the fused functions, the CVODE callbacks and drive."""
+        """The generated module: imports, the fused functions and the CVODE callbacks."""
         lay, diagram = self.lay, self.diagram
-        bodies = {"evaluate": self.evaluate(), "derivative": self.derivative(), "guards_v": self.guards()[1:],
-                  "outputs_v": self.outputs()[1:]}
-        self.inline = False  # the functions off the right-hand side's path call the kernels (module docstring)
-        bodies.update({
-            "evaluate_c": self.evaluate(), "outputs": self.outputs(), "guards": self.guards(),
+        bodies = {
+            "evaluate": self.evaluate(), "derivative": self.derivative(), "guards_v": self.guards()[1:],
+            "outputs_v": self.outputs()[1:], "outputs": self.outputs(), "guards": self.guards(),
             "expand": _copy_lines(lay.cont_runs, "X", "Y", True),
             "contract": _copy_lines(lay.cont_runs, "D", "dX", False) or ["D[0] = 0.0"],
             "hold": _copy_lines(lay.held_runs, "Z", "X", True),
-        })
+        }
         head = list(_HEAD)
         for ref, k in self.imports.items():
-            mod, fn = ref.split(":")
-            head.append(f"from {mod} import {fn} as _k{k}")
             head.append(f"_c{k} = called({ref!r})")
         return "\n".join(head) + _MODULE.format(
             nx=diagram.nx, n_ud=lay.n_ud, ng=max(lay.n_guards, 1), ny=len(diagram.output_labels),
@@ -395,9 +392,7 @@ _HEAD = (
     '"""Generated by balsi.hybrid.compiled.fuse: the fused kernels of one diagram shape."""',
     "import numpy as np",
     "from numba import carray, cfunc, njit, types",
-    "from balsi.hybrid.compiled.pointers import (",
-    "    as_pointer, call_counter, call_cvode, call_getdky, call_reinit, call_setstop, nvector_data,",
-    ")",
+    "from balsi.hybrid.compiled.pointers import as_pointer, bare, nvector_data",
     "from balsi.core.scratch_kernels import stack_vector",
     "from balsi.hybrid.compiled.library import called",
 )
@@ -428,14 +423,9 @@ def _hold(X, Z):
 {hold}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always")  # glue: the kernels it calls are compiled once (module docstring)
 def _evaluate(t, X, ud):
 {evaluate}
-
-
-@njit(cache=True)  # compiled once, then linked into outputs and guards (module docstring)
-def _evaluate_c(t, X, ud):
-{evaluate_c}
 
 
 @njit(cache=True, inline="always")
@@ -448,6 +438,7 @@ def _derivative(t, X, ud, dX):
 
 @njit(cache=True, inline="always")
 def derivative(t, X_in, ud, dX_out):
+    ud = bare(ud)  # as cv_rhs sees it: a view without an owner, whose slices count no references
     X = stack_vector(NX)
     for i in range(NX):
         X[i] = X_in[i]
@@ -457,7 +448,7 @@ def derivative(t, X_in, ud, dX_out):
         dX_out[i] = dX[i]
 
 
-@njit(cache=True)  # called once per sample: one compiled copy, not one per caller
+@njit(cache=True, inline="always")
 def outputs(t, X, ud, Y):
 {outputs}
 
@@ -479,9 +470,14 @@ def _guards_v(t, X, ud, G):
 {guards_v}
 
 
-@njit(cache=True)  # guards as one compiled function, for the drivers' calls at instants
+@njit(cache=True)  # one compiled copy for the co-simulation driver's calls at instants
 def guards_at(t, X, ud, G):
     guards(t, X, ud, G)
+
+
+@njit(cache=True)  # the same, for its samples (compiled only when a co-simulation driver calls it)
+def outputs_at(t, X, ud, Y):
+    outputs(t, X, ud, Y)
 
 
 @cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
@@ -509,65 +505,11 @@ def cv_root(t, y, gout, user):
     return 0
 
 
-@njit(cache=True)
-def _sample(getdky, mem, t, yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n):
-    """Record sample n at t from CVODE's interpolant (into yi, whose data is Yi); return n + 1."""
-    call_getdky(getdky, mem, t, 0, yi)
-    _expand(Yi, Xi)
-    rec_t[n] = t
-    for i in range(NX):  # a loop: a slice assignment brings in numba's shape-error formatting (seconds to compile)
-        rec_x[n, i] = Xi[i]
-    outputs(t, Xi, ud, rec_y[n])
-    return n + 1
-
-
-@njit(cache=True)
-def drive(cvode, getdky, mem, yv, yi, tret, t_stop, t_eval, k, at_root, one_step, ud, rec_t, rec_x, rec_y,
-          max_state):
-    """Integrate until a root, t_stop, a full record buffer, divergence or a failure.
-
-    CVODE takes one step at a time (its stop time is t_stop); the t_eval points inside a
-    step come from CVODE's own interpolant, and without t_eval every step is recorded.
-    cvode and getdky are the addresses of CVode and CVodeGetDky (see pointers.c_caller).
-    Returns (flag, k, n): flag 0 buffer full (call again: the state is kept), 1 t_stop
-    reached, 2 root at tret (the points before it recorded), 4 root with points before it
-    still to record (call again with at_root), 3 diverged, < 0 CVODE's failure flag; k
-    the next t_eval index; n the samples written.
-    """
-    Y = carray(nvector_data(as_pointer(yv)), (NC,), np.float64)
-    Yi = carray(nvector_data(as_pointer(yi)), (NC,), np.float64)
-    X = ud[XT:XT + NX]
-    Xi = ud[XI:XI + NX]
-    n = np.int64(0)  # not the literal 0: numba would compile _sample a second time for it
-    cap = rec_t.size
-    while True:
-        t = tret[0]
-        while k < t_eval.size and (t_eval[k] < t or (t_eval[k] == t and not at_root)):
-            if n >= cap:
-                return 4 if at_root else 0, k, n
-            n = _sample(getdky, mem, t_eval[k], yi, Yi, Xi, ud, rec_t, rec_x, rec_y, n)
-            k += 1
-        if at_root:
-            return 2, k, n
-        if t >= t_stop:
-            return 1, k, n
-        if n >= cap:
-            return 0, k, n
-        flag = call_cvode(cvode, mem, t_stop, yv, tret.ctypes.data, 2)
-        if flag < 0:
-            return flag, k, n
-        _expand(Y, X)
-        for i in range(NX):
-            if not abs(X[i]) <= max_state:
-                return 3, k, n
-        if flag == 2:
-            at_root = True
-        elif one_step:
-            rec_t[n] = tret[0]
-            for i in range(NX):
-                rec_x[n, i] = X[i]
-            outputs(tret[0], X, ud, rec_y[n])
-            n += 1
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cv_outputs(t, x, user, y):
+    """The diagram's outputs Y at (t, X), for the segment driver and Python (by address)."""
+    outputs(t, carray(x, (NX,), np.float64), carray(user, (NUD,), np.float64), carray(y, (NY,), np.float64))
+    return 0
 '''
 
 

@@ -18,7 +18,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["nvector_data", "as_pointer", "check_layout", "DATA_OFFSET"]
+__all__ = ["nvector_data", "as_pointer", "bare", "check_layout", "DATA_OFFSET"]
 
 #: Byte offset of ``data`` in SUNDIALS' ``_N_VectorContent_Serial``
 #: (an int64 length and an int flag padded to 8 bytes before it).
@@ -54,6 +54,19 @@ def as_pointer(typingctx, address):
 def nvector_data(vector):
     """The data pointer of a serial N_Vector (a ``voidptr``)."""
     return _load_pointer(_load_pointer(vector, 0), DATA_OFFSET)  # type: ignore[call-arg]
+
+
+@numba.njit(cache=True, inline="always")
+def bare(a):
+    """The C-contiguous float64 array ``a`` as a view without an owner (its data must outlive it).
+
+    A view of an array from Python counts references to it atomically: every slice of it
+    and every call it is passed to takes one. A compiled callback sees its arrays as such
+    views already (carrays of CVODE's pointers).
+    """
+    if not a.flags.c_contiguous:
+        raise ValueError("bare: the array must be C-contiguous")
+    return numba.carray(as_pointer(a.ctypes.data), a.shape, np.float64)  # type: ignore[call-arg]
 
 
 @numba.njit(cache=True)
