@@ -3,6 +3,9 @@
     python benchmarks/bench_cold.py [--scenarios paper pendulum three-link] [--sweep-n 8] [--no-sweeps]
                                     [--profile]
 
+A scenario may carry overrides, ``NAME:KEY=VALUE,KEY=VALUE`` (the co-simulation paper case:
+``paper-fmu:plant.interface=cs,plant.step=0.001``).
+
 1. For each scenario, in a fresh process with an empty cache (``BALSI_CACHE_DIR`` and
    ``NUMBA_CACHE_DIR`` in a new temporary folder, so numba compiles everything, library kernels
    included): the CPU and wall-clock seconds of the first compiled simulation (the compilation),
@@ -45,7 +48,12 @@ if sys.argv[2] == "profile":
     bench_cold.install_profiler()
 from balsi.scenario import load_scenario
 from balsi.hybrid.simulator import simulate
-case = load_scenario(sys.argv[1]).build()
+name, _, sets = sys.argv[1].partition(":")
+scenario = load_scenario(name)
+for item in filter(None, sets.split(",")):
+    key, _, value = item.partition("=")
+    scenario = scenario.replace(key, json.loads(value) if value[:1].isdigit() else value)
+case = scenario.build()
 c0, w0 = time.process_time(), time.perf_counter()
 simulate(case, backend="compiled")
 c1, w1 = time.process_time(), time.perf_counter()

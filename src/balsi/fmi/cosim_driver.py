@@ -3,9 +3,12 @@
 A co-simulation block's communication points are instants of two timed events
 (``publish`` the FMU's outputs, then ``step`` it with the diagram's inputs). On the
 Python path each is an event iteration and a solver restart. The compiled backend
-instead runs them inside a driver generated into the fused module (:func:`drive_cs_source`),
-calling the FMU's own C functions, so a communication point costs one ``doStep`` and the
-blocks' work. :class:`CommunicationPoints` hands an instant back to the event loop whenever
+instead runs them inside a compiled driver (:func:`driver_module`), calling the FMU's own C
+functions, so a communication point costs one ``doStep`` and the blocks' work. The driver
+is the same for every diagram: it reads the shape's sizes and offsets from an array and
+calls the diagram through C callbacks that the fused module defines
+(:func:`drive_cs_source`), by their addresses; so numba compiles it once per machine and a
+new shape compiles only its callbacks. :class:`CommunicationPoints` hands an instant back to the event loop whenever
 something else happens there (another block's event, a guard that the published outputs
 make cross, a failing step), so the semantics stay the Python path's; the event log and
 the x⁻/x⁺ samples of every communication point are the same.
@@ -25,12 +28,15 @@ the accelerator that runs it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from typing import Any
+import sys
+from typing import Any, ClassVar
 
 import numpy as np
 
 from ..core.errors import SimulationError
+from ..core.kernels import kernel_module
 from ..hybrid.compiled.cvode_integrator import CS_CHUNK, CvodeIntegrator
 from ..hybrid.compiled.dopri5 import TOO_SMALL, dopri5_source
 from ..hybrid.compiled.pointers import c_caller
@@ -38,12 +44,21 @@ from ..hybrid.integrator import non_finite_report
 from ..hybrid.results import EventRecord
 from ..hybrid.routing import Leaf
 
-__all__ = ["SampledFMU", "CommunicationPoints", "drive_cs_source", "fresh_rows", "HUGE_PAGE", "call_fmi2_reals",
-           "call_fmi3_reals", "call_fmi2_step", "call_fmi3_step"]
+__all__ = ["SampledFMU", "CommunicationPoints", "drive_cs_source", "driver_module", "fresh_rows", "HUGE_PAGE",
+           "CALLBACKS", "LAYOUT_FIELDS",
+           "call_callback", "call_callback2", "call_fmi2_reals", "call_fmi3_reals", "call_fmi2_step", "call_fmi3_step"]
 
 #: The huge-page size of x86-64 Linux [bytes].
 HUGE_PAGE = 2 << 20
 
+#: The co-simulation driver's C callbacks (cfuncs of the fused module), whose addresses it reads
+#: from the user data: the derivative, it and the guards, the guards (of the continuous state;
+#: of the full state), the outputs (the CVODE driver's), and the outputs from the block outputs
+#: evaluated already.
+CALLBACKS = ("cs_f", "cs_fg", "cs_g", "cs_guards", "cv_outputs", "cs_outputs_v")
+#: A callback f(t, x*, ud*, out*) and one with two outputs, by address.
+call_callback = c_caller("call_callback", "f64", "ptr", "ptr", "ptr")
+call_callback2 = c_caller("call_callback2", "f64", "ptr", "ptr", "ptr", "ptr")
 #: fmi2SetReal / fmi2GetReal(c, vr*, n, values*)
 call_fmi2_reals = c_caller("call_fmi2_reals", "ptr", "ptr", "i64", "ptr")
 #: fmi3SetFloat64 / fmi3GetFloat64(instance, vr*, n, values*, n_values)
@@ -126,6 +141,7 @@ class SampledFMU:
     i_count: int
     step_failed: Any
     io_failed: Any
+    callbacks: ClassVar[tuple[str, ...]] = CALLBACKS
 
     def driver_source(self, leaf: Leaf, u0: int) -> str:
         """The numba source of ``drive_cs`` for this FMU (see :func:`drive_cs_source`)."""
@@ -170,6 +186,10 @@ class CommunicationPoints:
         self.flags = np.zeros(8, dtype=np.uint8)
         self.last = np.zeros(1)
         self.xm = np.zeros(nx)
+        self.driver = driver_module()
+        fused = self.fused
+        self.layout = np.array(fused.module.CS_LAYOUT, dtype=np.int64)
+        self.held = np.setdiff1d(np.arange(nx), fused.continuous).astype(np.intp)
         self._dopri5_work(segments)
 
     def _dopri5_work(self, segments: CvodeIntegrator) -> None:
@@ -223,12 +243,13 @@ class CommunicationPoints:
         block = self.leaf.path
         names = ("publish", "step")
         while True:
-            flag, run.k_eval, n, ne, status = self.fused.module.drive_cs(
+            flag, run.k_eval, n, ne, status = self.driver.drive_cs(
                 t_limit, seg.t_eval, run.k_eval, seg.one_step, ud,
                 *seg.buffers(CS_CHUNK), self.ev_t, self.ev_code, self.ev_xb, self.ev_xa, run.guards.max_state,
                 seg.directions, self.counts, self.times, s.set_reals, s.get_reals, s.do_step, s.component,
                 s.input_refs, s.output_refs, self.buf_in, self.buf_out, self.flags, self.last, s.step, self.xm,
-                self.tret, self.dp, self.w, self.K, self.gw, self.roots, self.yb,
+                self.tret, self.dp, self.w, self.K, self.gw, self.roots, self.yb, self.layout, self.fused.continuous,
+                self.held,
             )
             seg.totals["n_steps"] += int(self.counts[0])
             seg.totals["n_rhs"] += int(self.counts[1])
@@ -298,67 +319,191 @@ class CommunicationPoints:
         run.status, run.stop_reason = "terminated", f"terminal event at t={t:.12g}"
 
 
+#: What the ``layout`` array of drive_cs holds, in order: the number of states; where the full
+#: state at the driver's time, the one the callbacks see and the interpolated one start in the
+#: user data; the FMU's inputs and outputs (how many, where its outputs, their values at the
+#: step's end and its held inputs are in the state); where comm_t0 and comm_count are; where its
+#: input buffer is in the user data; and 1 for FMI 3.0 (else 2.0).
+LAYOUT_FIELDS = ("nx", "xt", "xs", "xi", "n_in", "n_out", "x_out", "x_end", "x_held", "i_t0", "i_n", "u0", "fmi3")
+
+
 def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
-    """drive_cs: integrate between communication points and run them, for one CS FMU."""
-    n_in, n_out = s.input_refs.size, s.output_refs.size
-    x_out, x_end, x_held, i_t0, i_n = lf.x0, lf.x0 + s.i_end, lf.x0 + s.i_held, lf.x0 + s.i_t0, lf.x0 + s.i_count
-    if s.fmi3:
-        get = f"call_fmi3_reals(get_fn, comp, vr_out.ctypes.data, {n_out}, buf_out.ctypes.data, {n_out})"
-        put = f"call_fmi3_reals(set_fn, comp, vr_in.ctypes.data, {n_in}, buf_in.ctypes.data, {n_in})"
-        step = ("call_fmi3_step(step_fn, comp, t_c, h, True, flags.ctypes.data, flags.ctypes.data + 1, "
-                "flags.ctypes.data + 2, last.ctypes.data)")
-        terminated = "flags[1] != 0"
-    else:
-        get = f"call_fmi2_reals(get_fn, comp, vr_out.ctypes.data, {n_out}, buf_out.ctypes.data)"
-        put = f"call_fmi2_reals(set_fn, comp, vr_in.ctypes.data, {n_in}, buf_in.ctypes.data)"
-        step = "call_fmi2_step(step_fn, comp, t_c, h, 1)"
-        terminated = "False"
-    return DRIVE_CS.format(get=get, put=put, step=step, terminated=terminated, n_in=n_in, n_out=n_out,
-                           x_out=x_out, x_end=x_end, x_held=x_held, i_t0=i_t0, i_n=i_n, u0=u0,
-                           dopri5=dopri5_source())
+    """What of the co-simulation driver depends on the diagram's shape, as source for its fused module.
+
+    That is the C callbacks of :data:`CALLBACKS` (the diagram's evaluations, which the driver
+    calls by their addresses) and ``CS_LAYOUT``, the values of :data:`LAYOUT_FIELDS`. The
+    driver itself (:func:`driver_module`) is compiled once for every shape.
+    """
+    values = {"nx": "NX", "xt": "XT", "xs": "XS", "xi": "XI", "n_in": s.input_refs.size, "n_out": s.output_refs.size,
+              "x_out": lf.x0, "x_end": lf.x0 + s.i_end, "x_held": lf.x0 + s.i_held, "i_t0": lf.x0 + s.i_t0,
+              "i_n": lf.x0 + s.i_count, "u0": u0, "fmi3": int(s.fmi3)}
+    layout = ", ".join(str(values[name]) for name in LAYOUT_FIELDS)
+    return CALLBACK_SOURCE.format(layout=layout)
 
 
-DRIVE_CS = """
-from balsi.fmi.cosim_driver import call_fmi2_reals, call_fmi2_step, call_fmi3_reals, call_fmi3_step
+@functools.cache
+def driver_module() -> Any:
+    """The module of drive_cs, the same for every diagram shape: numba compiles it once per machine."""
+    source = DRIVER_SOURCE.format(dopri5=dopri5_source(), n_callbacks=len(CALLBACKS))
+    return sys.modules[kernel_module(source, "cosim_drive")]
 
 
-# _dp_f and _dp_fg are compiled once and called: inlined, each of their callers (the stages,
-# the first step) carried its own copy of the diagram's derivative, which
-# doubled a new shape's compile (paper with a co-simulation arm: 90 -> 42 s, same speed warm).
-@njit(cache=True)
-def _dp_f(t, Y, ud, F):
+CALLBACK_SOURCE = """
+
+# The co-simulation driver's callbacks (balsi.fmi.cosim_driver.CALLBACKS), which it calls by address.
+CS_LAYOUT = ({layout})  # balsi.fmi.cosim_driver.LAYOUT_FIELDS
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cs_f(t, y, user, f):
+    ud = carray(user, (NUD,), np.float64)
     X = stack_vector(NX)
     _hold(ud[XS:XS + NX], X)
-    _expand(Y, X)
+    _expand(carray(y, (NC,), np.float64), X)
     dX = stack_vector(NX)
     _derivative(t, X, ud, dX)
-    _contract(dX, F)
+    _contract(dX, carray(f, (NC,), np.float64))
+    return 0
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cs_fg(t, y, user, f, g):
+    ud = carray(user, (NUD,), np.float64)
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
+    _expand(carray(y, (NC,), np.float64), X)
+    dX = stack_vector(NX)
+    _derivative(t, X, ud, dX)
+    _guards_v(t, X, ud, carray(g, (NG,), np.float64))  # from the block outputs _derivative evaluated
+    _contract(dX, carray(f, (NC,), np.float64))
+    return 0
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cs_g(t, y, user, g):
+    ud = carray(user, (NUD,), np.float64)
+    X = stack_vector(NX)
+    _hold(ud[XS:XS + NX], X)
+    _expand(carray(y, (NC,), np.float64), X)
+    guards(t, X, ud, carray(g, (NG,), np.float64))
+    return 0
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cs_guards(t, x, user, g):
+    guards(t, carray(x, (NX,), np.float64), carray(user, (NUD,), np.float64), carray(g, (NG,), np.float64))
+    return 0
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def cs_outputs_v(t, x, user, y):
+    _outputs_v(t, carray(x, (NX,), np.float64), carray(user, (NUD,), np.float64), carray(y, (NY,), np.float64))
+    return 0
+"""
+
+
+DRIVER_SOURCE = """\"\"\"Generated by balsi.fmi.cosim_driver: the co-simulation driver, for every diagram shape.\"\"\"
+import numpy as np
+from numba import carray, njit
+
+from balsi.fmi.cosim_driver import (
+    call_callback, call_callback2, call_fmi2_reals, call_fmi2_step, call_fmi3_reals, call_fmi3_step,
+)
+from balsi.hybrid.compiled.pointers import as_pointer
+from balsi.core.scratch_kernels import stack_vector
+
+N_CALLBACKS = {n_callbacks}
+
+
+# The diagram's evaluations are the fused module's C callbacks, called by the addresses that the
+# last N_CALLBACKS entries of the user data hold (in CALLBACKS order). So this code depends on no
+# shape and compiles once; linked in as numba functions, the diagram was also optimised again in
+# each of its callers (the driver, the stages, the root search).
+@njit(cache=True, inline="always")
+def _callback(ud, k):
+    return int(ud[ud.size - N_CALLBACKS + k])
+
+
+@njit(cache=True, inline="always")
+def _dp_f(t, Y, ud, F):
+    call_callback(_callback(ud, 0), t, Y.ctypes.data, ud.ctypes.data, F.ctypes.data)
 
 
 @njit(cache=True, inline="always")
 def _dp_g(t, Y, ud, G):
-    X = stack_vector(NX)
-    _hold(ud[XS:XS + NX], X)
-    _expand(Y, X)
-    guards(t, X, ud, G)
+    call_callback(_callback(ud, 2), t, Y.ctypes.data, ud.ctypes.data, G.ctypes.data)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dp_fg(t, Y, ud, F, G):
-    X = stack_vector(NX)
-    _hold(ud[XS:XS + NX], X)
-    _expand(Y, X)
-    dX = stack_vector(NX)
-    _derivative(t, X, ud, dX)
-    _guards_v(t, X, ud, G)  # from the block outputs _derivative evaluated
-    _contract(dX, F)
+    call_callback2(_callback(ud, 1), t, Y.ctypes.data, ud.ctypes.data, F.ctypes.data, G.ctypes.data)
+
+
+@njit(cache=True, inline="always")
+def _cs_guards(t, X, ud, G):
+    call_callback(_callback(ud, 3), t, X.ctypes.data, ud.ctypes.data, G.ctypes.data)
+
+
+@njit(cache=True, inline="always")
+def _cs_outputs(t, X, ud, Y):
+    call_callback(_callback(ud, 4), t, X.ctypes.data, ud.ctypes.data, Y.ctypes.data)
+
+
+@njit(cache=True, inline="always")
+def _cs_outputs_v(t, X, ud, Y):
+    call_callback(_callback(ud, 5), t, X.ctypes.data, ud.ctypes.data, Y.ctypes.data)
 {dopri5}
+
+@njit(cache=True, inline="always")
+def _expand(Y, X, continuous):
+    \"\"\"The continuous states Y into the full state X.\"\"\"
+    for j in range(continuous.size):
+        X[continuous[j]] = Y[j]
+
+
+@njit(cache=True, inline="always")
+def _contract(X, Y, continuous):
+    \"\"\"The continuous components of X into Y (a zero into its dummy entry when there are none).\"\"\"
+    if continuous.size == 0:
+        Y[0] = 0.0
+    for j in range(continuous.size):
+        Y[j] = X[continuous[j]]
+
+
+@njit(cache=True, inline="always")
+def _hold(X, Z, held):
+    \"\"\"The held states of X into Z.\"\"\"
+    for j in range(held.size):
+        Z[held[j]] = X[held[j]]
+
+
+@njit(cache=True, inline="always")
+def _get_outputs(fmi3, get_fn, comp, vr_out, n_out, buf_out):
+    if fmi3:
+        return call_fmi3_reals(get_fn, comp, vr_out.ctypes.data, n_out, buf_out.ctypes.data, n_out)
+    return call_fmi2_reals(get_fn, comp, vr_out.ctypes.data, n_out, buf_out.ctypes.data)
+
+
+@njit(cache=True, inline="always")
+def _set_inputs(fmi3, set_fn, comp, vr_in, n_in, buf_in):
+    if fmi3:
+        return call_fmi3_reals(set_fn, comp, vr_in.ctypes.data, n_in, buf_in.ctypes.data, n_in)
+    return call_fmi2_reals(set_fn, comp, vr_in.ctypes.data, n_in, buf_in.ctypes.data)
+
+
+@njit(cache=True, inline="always")
+def _do_step(fmi3, step_fn, comp, t_c, h, flags, last):
+    if fmi3:
+        return call_fmi3_step(step_fn, comp, t_c, h, True, flags.ctypes.data, flags.ctypes.data + 1,
+                              flags.ctypes.data + 2, last.ctypes.data)
+    return call_fmi2_step(step_fn, comp, t_c, h, 1)
+
 
 @njit(cache=True, inline="always")
 def _put(A, r, v):
     \"\"\"v into row r of A: a loop, where a slice assignment copies v to a temporary on the
     heap first (its arrays might overlap), an allocation and a free for every row.\"\"\"
-    for i in range(NX):
+    for i in range(v.size):
         A[r, i] = v[i]
 
 
@@ -371,10 +516,10 @@ def _bare(a):
 
 
 @njit(cache=True, inline="always")
-def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
+def _begin(t, t_c, X, ud, w, K, dp, gw, counts, continuous):
     \"\"\"Start DOPRI5 on a communication interval from (t, X): its f, and the step to try first
     (the last proposal, warm from the interval before; SciPy's first step at the first).\"\"\"
-    _contract(X, w[0])
+    _contract(X, w[0], continuous)
     _dp_fg_once(t, w[0], ud, w[1], gw[0])
     counts[1] += 1
     if dp[2] == 0.0:
@@ -383,12 +528,12 @@ def _begin(t, t_c, X, ud, w, K, dp, gw, counts):
     dp[3] = t
     dp[4] = 0.0
     dp[5] = -np.inf  # yb is not the outputs here
-    for i in range(NC):
+    for i in range(w.shape[1]):
         w[2, i] = w[0, i]
 
 
 @njit(cache=True, inline="always")  # once a step: no call
-def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb):
+def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb, continuous):
     \"\"\"One accepted DOPRI5 step from (t, w[0]) towards t_c, stopping at the first crossing.
 
     Returns 0 (tret the step's end, X the state there), 1 a crossing (tret its instant, X
@@ -403,25 +548,25 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, 
     dp[2] = out[1]
     dp[3] = t
     dp[4] = out[2]
-    for i in range(NC):
+    for i in range(w.shape[1]):
         w[2, i] = w[0, i]
         w[0, i] = w[3, i]
         w[1, i] = K[6, i]
     tret[0] = out[0]
-    _expand(w[0], X)
-    for i in range(NX):
+    _expand(w[0], X, continuous)
+    for i in range(X.size):
         if not abs(X[i]) <= max_state:
             return 3
     t_e = _dp_crossing(t, out[2], w[2], K, gw[0], gw[1], dirs, roots, gw[2], ud, w[4], gw[3])
     if t_e < np.inf:
         tret[0] = t_e
         _dp_dense(t_e, t, out[2], w[2], K, w[0])
-        _expand(w[0], X)
+        _expand(w[0], X, continuous)
         return 1
-    for j in range(NG):
+    for j in range(gw.shape[1]):
         gw[0, j] = gw[1, j]
     if tret[0] == t_c:  # the point's x- outputs, from the last stage's evaluation there
-        _outputs_v(t_c, X, ud, yb)
+        _cs_outputs_v(t_c, X, ud, yb)
         dp[5] = t_c
     return 0
 
@@ -429,7 +574,7 @@ def _advance(t, t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, 
 @njit(cache=True)
 def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_code, ev_xb, ev_xa, max_state, dirs,
              counts, times, set_fn, get_fn, step_fn, comp, vr_in, vr_out, buf_in, buf_out, flags, last, h, xm,
-             tret, dp, w, K, gw, roots, yb):
+             tret, dp, w, K, gw, roots, yb, layout, continuous, held):
     \"\"\"Integrate and run the co-simulation block's communication points below t_limit.
 
     DOPRI5 integrates each communication interval (the state is continuous there and the
@@ -446,7 +591,9 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     in X), 5 an FMI call failed (status: 100 + s getting the outputs, 200 + s setting the
     inputs) or doStep failed or asked to terminate (status s, or 1000 for FMI 3's terminate
     flag; the state is then the published one and xm the one before), TOO_SMALL the step
-    fell below 10 ulps of t. counts accumulate the steps and right-hand sides.
+    fell below 10 ulps of t. counts accumulate the steps and right-hand sides. layout holds
+    the shape's sizes and offsets (LAYOUT_FIELDS), continuous and held the state's indices
+    that DOPRI5 integrates and that it holds.
     \"\"\"
     # the arrays again without their owner: a view of an array from Python counts references to
     # it atomically, and every slice and call of a point takes one (a sixth of a point's time)
@@ -463,15 +610,19 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     ev_xb = _bare(ev_xb)
     ev_xa = _bare(ev_xa)
     xm = _bare(xm)
-    X = ud[XT:XT + NX]
-    Xi = ud[XI:XI + NX]
-    Ga = np.empty(NG)
-    Xa = np.empty(NX)
+    nx, xt, xs, xi = layout[0], layout[1], layout[2], layout[3]
+    n_in, n_out, x_out, x_end, x_held = layout[4], layout[5], layout[6], layout[7], layout[8]
+    i_t0, i_n, u0, fmi3 = layout[9], layout[10], layout[11], layout[12] != 0
+    X = ud[xt:xt + nx]
+    Xi = ud[xi:xi + nx]
+    Xs = ud[xs:xs + nx]
+    Ga = np.empty(gw.shape[1])
+    Xa = np.empty(nx)
     cap = rec_t.size
     n = 0
     ne = 0
     while True:
-        t_c = X[{i_t0}] + X[{i_n}] * h
+        t_c = X[i_t0] + X[i_n] * h
         if times[1] == 0.0 or times[1] == 3.0:
             t = times[0]
             tret[0] = t
@@ -480,7 +631,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             if ne + 2 > ev_t.size:
                 return 0, k, n, ne, 0
             if times[1] == 0.0:
-                _begin(t, t_c, X, ud, w, K, dp, gw, counts)
+                _begin(t, t_c, X, ud, w, K, dp, gw, counts, continuous)
             times[1] = 1.0
         at_root = times[1] == 2.0
         # the grid points passed (a point at t_c is the instant's x-; one at a root, the root's)
@@ -489,10 +640,10 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             if n >= cap:
                 return 0, k, n, ne, 0
             _dp_dense(t_eval[k], dp[3], dp[4], w[2], K, w[6])
-            _expand(w[6], Xi)
+            _expand(w[6], Xi, continuous)
             rec_t[n] = t_eval[k]
             _put(rec_x, n, Xi)
-            outputs_at(t_eval[k], Xi, ud, rec_y[n])
+            _cs_outputs(t_eval[k], Xi, ud, rec_y[n])
             n += 1
             k += 1
         if at_root:
@@ -501,7 +652,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         if tret[0] < t_c:
             if n >= cap:
                 return 0, k, n, ne, 0
-            flag = _advance(tret[0], t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb)
+            flag = _advance(tret[0], t_c, X, ud, w, K, dp, gw, dirs, roots, counts, tret, max_state, yb, continuous)
             if flag == 1:
                 times[1] = 2.0
             elif flag != 0:
@@ -509,7 +660,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
             elif one_step and tret[0] < t_c:
                 rec_t[n] = tret[0]
                 _put(rec_x, n, X)
-                outputs_at(tret[0], X, ud, rec_y[n])
+                _cs_outputs(tret[0], X, ud, rec_y[n])
                 n += 1
             continue
         # at the communication point t_c: publish, then step, as the Python event iteration
@@ -518,15 +669,15 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         times[1] = 0.0
         while k < t_eval.size and t_eval[k] <= t_c:
             k += 1
-        st = {get}
+        st = _get_outputs(fmi3, get_fn, comp, vr_out, n_out, buf_out)
         if st > 1:
             return 5, k, n, ne, 100 + st
         Gb = gw[0]  # the guards at (t_c, X): the interval's last step ended here
-        for i in range(NX):
+        for i in range(nx):
             Xa[i] = X[i]
-        for i in range({n_out}):
-            Xa[{x_out} + i] = buf_out[i]
-        guards_at(t_c, Xa, ud, Ga)
+        for i in range(n_out):
+            Xa[x_out + i] = buf_out[i]
+        _cs_guards(t_c, Xa, ud, Ga)
         for j in range(dirs.size):  # the real guards (NG is at least one)
             d = dirs[j]
             s = 0.0
@@ -538,29 +689,30 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
                 s = -1.0 if Gb[j] > 0.0 else 1.0
             if s != 0.0 and s * Ga[j] >= 0.0:
                 return 4, k, n, ne, 0
-        for i in range(NX):
+        for i in range(nx):
             xm[i] = X[i]
             X[i] = Xa[i]
-        # the diagram was evaluated at Xa (the new X) by guards_at: the FMU's inputs are in place
-        for i in range({n_in}):
-            buf_in[i] = ud[{u0} + i]
-        st = {put}
+        # the diagram was evaluated at Xa (the new X) by _cs_guards: the FMU's inputs are in place
+        for i in range(n_in):
+            buf_in[i] = ud[u0 + i]
+        st = _set_inputs(fmi3, set_fn, comp, vr_in, n_in, buf_in)
         if st > 1:
             return 5, k, n, ne, 200 + st
-        st = {step}
-        if st > 1 or {terminated}:
-            return 5, k, n, ne, max(st, 1000 if {terminated} else 0)
-        st = {get}  # the outputs at the step's end (held beside the published ones)
+        st = _do_step(fmi3, step_fn, comp, t_c, h, flags, last)
+        terminated = fmi3 and flags[1] != 0
+        if st > 1 or terminated:
+            return 5, k, n, ne, max(st, 1000 if terminated else 0)
+        st = _get_outputs(fmi3, get_fn, comp, vr_out, n_out, buf_out)  # the outputs at the step's end
         if st > 1:
             return 5, k, n, ne, 100 + st
         # x-, publish, step, x+: the samples and the log of the Python path's event iteration
         rec_t[n] = t_c
         _put(rec_x, n, xm)
         if dp[5] == t_c:
-            for i in range(NY):
+            for i in range(rec_y.shape[1]):
                 rec_y[n, i] = yb[i]
         else:
-            outputs_at(t_c, xm, ud, rec_y[n])
+            _cs_outputs(t_c, xm, ud, rec_y[n])
         n += 1
         ev_t[ne] = t_c
         ev_code[ne] = 0
@@ -570,26 +722,26 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         ev_t[ne] = t_c
         ev_code[ne] = 1
         _put(ev_xb, ne, X)
-        for i in range({n_out}):
-            X[{x_end} + i] = buf_out[i]
-        for i in range({n_in}):
-            X[{x_held} + i] = buf_in[i]
-        X[{i_n}] += 1.0
+        for i in range(n_out):
+            X[x_end + i] = buf_out[i]
+        for i in range(n_in):
+            X[x_held + i] = buf_in[i]
+        X[i_n] += 1.0
         _put(ev_xa, ne, X)
         ne += 1
         rec_t[n] = t_c
         _put(rec_x, n, X)
-        _hold(X, ud[XS:XS + NX])  # the published outputs and the counter are held states
-        _hold(X, Xi)
+        _hold(X, Xs, held)  # the published outputs and the counter are held states
+        _hold(X, Xi, held)
         times[0] = t_c
         tret[0] = t_c
         # the next interval's first stage evaluates the diagram at x+: x+'s outputs come from it
         warm = dp[2] != 0.0  # (else SciPy's first step evaluates it elsewhere too)
-        _begin(t_c, X[{i_t0}] + X[{i_n}] * h, X, ud, w, K, dp, gw, counts)
+        _begin(t_c, X[i_t0] + X[i_n] * h, X, ud, w, K, dp, gw, counts, continuous)
         if warm:
-            _outputs_v(t_c, X, ud, rec_y[n])
+            _cs_outputs_v(t_c, X, ud, rec_y[n])
         else:
-            outputs_at(t_c, X, ud, rec_y[n])
+            _cs_outputs(t_c, X, ud, rec_y[n])
         n += 1
         times[1] = 3.0
 """

@@ -55,6 +55,10 @@ class CompiledStepping(Protocol):
     communication points between the event loop's segments.
     """
 
+    #: The names of the driver's C callbacks (cfuncs of its source): the fused module writes their
+    #: addresses into the user data at ``CB + i``, where the driver reads them.
+    callbacks: tuple[str, ...]
+
     def driver_source(self, leaf: Leaf, u0: int) -> str:
         """The numba source of the driver (u0: the block's input buffer in the user data)."""
         ...

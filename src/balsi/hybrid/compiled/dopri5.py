@@ -13,14 +13,15 @@ direction respected; crossings within the simultaneity tolerance are one instant
 
 The source (:func:`dopri5_source`) is pasted into a generated module that defines
 
-* ``NC``, ``NG``: the number of states and guards (integer literals);
 * ``_dp_f(t, Y, ud, F)``: the right-hand side of Y into F;
 * ``_dp_g(t, Y, ud, G)``: the guards at (t, Y) into G;
 * ``_dp_fg(t, Y, ud, F, G)``: both (a host may share their work: the end of a step is
   where the guards are checked and where the next step's first stage is evaluated);
 
-so the steps call the right-hand side directly. Nothing is allocated per step: the
-stages live in arrays the caller allocates once. :func:`standalone_module` builds such a
+so the steps call the right-hand side directly. The sizes are those of the arrays passed,
+so the functions do not depend on a diagram's shape (the co-simulation driver compiles
+them once for every shape). Nothing is allocated per step: the stages live in arrays the
+caller allocates once. :func:`standalone_module` builds such a
 module around a right-hand side given as source, with a driver ``run`` that records every
 accepted step (used to check the steps against SciPy's).
 """
@@ -104,7 +105,7 @@ def dopri5_source(safety: float = SAFETY) -> str:
     if not 0.0 < safety <= 1.0:
         raise InvalidArgumentError(f"safety: expected a factor in (0, 1], got {safety!r}")
     stages = "\n".join(
-        f"        {'if' if k == 1 else 'elif'} s == {k}:\n            for i in range(NC):\n"
+        f"        {'if' if k == 1 else 'elif'} s == {k}:\n            for i in range(nc):\n"
         f"                ytmp[i] = y[i] + {_stage(row)} * h" for k, row in enumerate((*A[1:], B), start=1))
     dense = "\n".join(f"        q{k} = {_combination(tuple(row[k] for row in P), 'i')}" for k in range(4))
     return _SOURCE.format(
@@ -122,10 +123,10 @@ _DP_C = np.array({c})
 def _dp_rms(v, scale):
     """SciPy's norm of v / scale: the root mean square."""
     s = 0.0
-    for i in range(NC):
+    for i in range(v.size):
         r = v[i] / scale[i]
         s += r * r
-    return np.sqrt(s) / np.sqrt(NC)
+    return np.sqrt(s) / np.sqrt(v.size)
 
 
 @njit(cache=True)
@@ -134,16 +135,17 @@ def _dp_first_step(t0, y0, f0, t_bound, max_step, rtol, atol, ud, sc, y1, f1):
     interval = abs(t_bound - t0)
     if interval == 0.0:
         return 0.0
-    for i in range(NC):
+    nc = y0.size
+    for i in range(nc):
         sc[i] = atol[i] + abs(y0[i]) * rtol
     d0 = _dp_rms(y0, sc)
     d1 = _dp_rms(f0, sc)
     h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
     h0 = min(h0, interval)
-    for i in range(NC):
+    for i in range(nc):
         y1[i] = y0[i] + h0 * f0[i]
     _dp_f_once(t0 + h0, y1, ud, f1)
-    for i in range(NC):
+    for i in range(nc):
         f1[i] = f1[i] - f0[i]
     d2 = _dp_rms(f1, sc) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
@@ -173,12 +175,13 @@ def _dp_stages(t, y, f, h, K, ynew, ytmp, ud, G):
     combination is written out with its coefficients, in SciPy's order, so that it
     vectorises over the states (a loop over the stage matrix's row did not).
     """
-    for i in range(NC):
+    nc = y.size
+    for i in range(nc):
         K[0, i] = f[i]
     for s in range(1, 7):
 {stages}
         if s == 6:
-            for i in range(NC):
+            for i in range(nc):
                 ynew[i] = ytmp[i]
             _dp_fg(t + h, ynew, ud, K[6], G)
         else:
@@ -210,9 +213,9 @@ def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, u
         h_abs = abs(h)
         _dp_stages(t, y, f, h, K, ynew, ytmp, ud, G)
         n_rhs += 6
-        for i in range(NC):
+        for i in range(y.size):
             sc[i] = atol[i] + max(abs(y[i]), abs(ynew[i])) * rtol
-        for i in range(NC):
+        for i in range(y.size):
             ytmp[i] = {error} * h
         err = _dp_rms(ytmp, sc)
         if err < 1:
@@ -233,7 +236,7 @@ def _dp_step(t, y, f, h_abs, t_bound, max_step, rtol, atol, K, ynew, ytmp, sc, u
 def _dp_dense(t, t_old, h, y_old, K, out):
     """RK45's dense output of the step from (t_old, y_old) of size h at t, into out."""
     if h == 0.0:
-        for i in range(NC):
+        for i in range(out.size):
             out[i] = y_old[i]
         return
     x = (t - t_old) / h
@@ -241,7 +244,7 @@ def _dp_dense(t, t_old, h, y_old, K, out):
     p2 = p1 * x
     p3 = p2 * x
     p4 = p3 * x
-    for i in range(NC):
+    for i in range(out.size):
 {dense}
         out[i] = y_old[i] + h * (q0 * p1 + q1 * p2 + q2 * p3 + q3 * p4)
 

@@ -21,7 +21,13 @@ C callbacks ``cv_rhs``, ``cv_root`` and ``cv_outputs``. CVODE's segment loop is 
 User-data layout (offsets are literals in the source)::
 
     [ params of every block | V = leaf outputs + external inputs | block input buffers |
-      zeros | guard masks | X at CVODE's time | X seen by the callbacks | X interpolated ]
+      zeros | guard masks | X at CVODE's time | X seen by the callbacks | X interpolated |
+      callback addresses ]
+
+The callback addresses are those of a co-simulation block's driver callbacks (its
+``callbacks``, by name), written as floats (exact: an address is below 2⁵³) when the
+module is loaded, so that code compiled before they were known (the driver, compiled once
+for every shape) can call them. They come last, so it finds them from the end.
 
 A guard mask that is not zero replaces the guard's value (used to keep a guard that a
 reset left at zero from firing at the start of the next segment).
@@ -185,9 +191,9 @@ def plan_fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: S
     """
     _check_fusable(diagram, diagram_events)
     kernels = _kernels(diagram, params)
-    lay = _Layout(diagram, kernels)
-    code = _Code(diagram, kernels, lay)
     sampled, sampled_leaf = _sampled_block(diagram)
+    lay = _Layout(diagram, kernels, tuple(sampled.callbacks) if sampled is not None else ())
+    code = _Code(diagram, kernels, lay)
     cs_src = ""
     if sampled is not None and sampled_leaf is not None:
         cs_src = sampled.driver_source(sampled_leaf, lay.u_sl[lay.index[id(sampled_leaf)]][0])
@@ -236,6 +242,11 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
     for k, kern in enumerate(kernels):
         a, b = lay.p_sl[k]
         ud[a:b] = kern.params
+    for j, callback in enumerate(lay.callbacks):
+        address = getattr(module, callback).address
+        if not 0 < address < 2**53:  # pragma: no cover - user-space addresses are 47-bit
+            raise NotCompilable(f"the address of {callback} does not fit a float exactly")
+        ud[lay.cb0 + j] = float(address)
     nx = diagram.nx
     return FusedDiagram(
         module=module, user_data=ud, v_slice=slice(lay.v0, lay.v0 + lay.nv),
@@ -259,7 +270,7 @@ def _check_fusable(diagram: FlatDiagram, diagram_events: Sequence[Any]) -> None:
 class _Layout:
     """The user-data layout of a fused diagram (see the module docstring) and its held states."""
 
-    def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel]) -> None:
+    def __init__(self, diagram: FlatDiagram, kernels: list[BlockKernel], callbacks: tuple[str, ...]) -> None:
         offset = 0
         self.p_sl: dict[int, tuple[int, int]] = {}
         for k, kern in enumerate(kernels):
@@ -279,7 +290,8 @@ class _Layout:
         offset += max(self.n_guards, 1)
         nx = diagram.nx
         self.xt0, self.xs0, self.xi0 = offset, offset + nx, offset + 2 * nx
-        self.n_ud = offset + 3 * nx
+        self.callbacks, self.cb0 = callbacks, offset + 3 * nx
+        self.n_ud = self.cb0 + len(callbacks)
         held = {lf.x0 + i for lf in diagram.leaves for i in getattr(lf.sys, "held_state_indices", ())}
         self.continuous = [i for i in range(nx) if i not in held]
         self.cont_runs = _runs(self.continuous)
@@ -468,16 +480,6 @@ def guards(t, X, ud, G):
 def _guards_v(t, X, ud, G):
     """The guards at (t, X) from the block outputs already evaluated there (by _derivative)."""
 {guards_v}
-
-
-@njit(cache=True)  # one compiled copy for the co-simulation driver's calls at instants
-def guards_at(t, X, ud, G):
-    guards(t, X, ud, G)
-
-
-@njit(cache=True)  # the same, for its samples (compiled only when a co-simulation driver calls it)
-def outputs_at(t, X, ud, Y):
-    outputs(t, X, ud, Y)
 
 
 @cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
