@@ -124,7 +124,7 @@ def test_a_second_process_loads_the_compiled_code_from_the_disk_cache(tmp_path):
         "import balsi, json; from support.kernel_blocks import bouncing_ball\n"
         "balsi.simulate(bouncing_ball(0.8), [1.0, 0.0], 1.0, backend='compiled')\n"
         "import sys; mod = [m for n, m in sys.modules.items() if n.startswith('balsi_kernel_diagram')][0]\n"
-        "print(json.dumps([sum(mod.drive.stats.cache_hits.values()), sum(mod.drive.stats.cache_misses.values())]))\n"
+        "print(json.dumps([f.cache_hits for f in (mod.cv_rhs, mod.cv_root, mod.cv_outputs)]))\n"
     )
     tests_dir = Path(__file__).resolve().parents[1]
     env = {"BALSI_CACHE_DIR": str(tmp_path), "PYTHONPATH": f"{tests_dir}:{Path(balsi.__file__).parents[1]}",
@@ -132,8 +132,8 @@ def test_a_second_process_loads_the_compiled_code_from_the_disk_cache(tmp_path):
     runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
             for _ in range(2)]
     first, second = (eval(r.stdout.strip().splitlines()[-1]) for r in runs)  # noqa: S307 - our own JSON list
-    assert first == [0, 1]   # compiled in the first process
-    assert second == [1, 0]  # loaded from the cache in the second
+    assert first == [0, 0, 0]   # the shape's callbacks compiled in the first process
+    assert second == [1, 1, 1]  # loaded from the cache in the second
 
 
 def _lag(held: bool):  # type: ignore[no-untyped-def]

@@ -12,13 +12,14 @@ from balsi.analysis.study import ScenarioTask
 
 @dataclasses.dataclass(frozen=True)
 class CacheProbeTask(ScenarioTask):
-    """A ScenarioTask whose rows add the worker's pid and numba's cache hits and misses of ``drive``."""
+    """A ScenarioTask whose rows add the worker's pid and how many of the fused modules' CVODE
+    callbacks numba loaded from its disk cache (hits) and compiled there (misses)."""
 
     def __call__(self, spec: Any) -> dict[str, Any]:
         row = super().__call__(spec)
-        mods = [m for n, m in sys.modules.items() if n.startswith("balsi_kernel_diagram") and hasattr(m, "drive")]
-        stats = [m.drive.stats for m in mods]
+        mods = [m for n, m in sys.modules.items() if n.startswith("balsi_kernel_diagram") and hasattr(m, "cv_rhs")]
+        callbacks = [f for m in mods for f in (m.cv_rhs, m.cv_root, m.cv_outputs)]
         row["pid"] = os.getpid()
-        row["hits"] = sum(sum(s.cache_hits.values()) for s in stats)
-        row["misses"] = sum(sum(s.cache_misses.values()) for s in stats)
+        row["hits"] = sum(f.cache_hits for f in callbacks)
+        row["misses"] = sum(f.cache_hits == 0 for f in callbacks)
         return row

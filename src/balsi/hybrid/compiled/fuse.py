@@ -3,11 +3,11 @@
 The flat evaluation order of :class:`~balsi.hybrid.routing.FlatDiagram` is written
 out as straight-line numba code: every block's output kernel in dependency order, the
 gathers between them, the state derivatives and the event guards. The CVODE callbacks
-are generated in the same module (and a co-simulation block's driver, when there is one),
-so they call the fused code without Python. Everything that varies between runs of the same diagram (parameter
-values, the external input, guard masks) lives in one float64 array, the *user data*;
-the source depends only on the diagram's shape, so its compiled form is cached on disk
-(by numba) and shared by every run of a sweep.
+(and a co-simulation block's driver callbacks, when there is one) are generated in the same
+module, so they call the fused code without Python. Everything that varies between runs of
+the same diagram (parameter values, the external input, guard masks) lives in one float64
+array, the *user data*; the source depends only on the diagram's shape, so its compiled form
+is cached on disk (by numba) and shared by every run of a sweep.
 
 No function here inlines a kernel at numba's level, which types and lowers the kernel again
 in every caller and for every shape: they call the kernels'
@@ -53,6 +53,7 @@ from ...core.blocks import HybridIOSystem
 from ...core.events import StateEvent
 from ...core.kernels import BlockKernel, kernel_module, kernel_of, stamped_module
 from ..routing import FlatDiagram, Leaf
+from .segment_drive import LAYOUT_FIELDS
 
 __all__ = ["FusedDiagram", "FusePlan", "fuse", "plan_fuse", "NotCompilable"]
 
@@ -73,7 +74,7 @@ class FusedDiagram:
     ny: int
     continuous: np.ndarray     # indices of the states CVODE integrates (the others are held)
     x_slices: tuple[slice, slice, slice]  # full-state copies in the user data (see the module doc)
-    layout: np.ndarray         # the sizes and offsets segment_drive.drive reads (its LAYOUT_FIELDS)
+    layout: np.ndarray         # the sizes and offsets segment_drive.drive reads (LAYOUT_FIELDS)
     sampled: Any = None        # SampledFMU of the one co-simulation block stepped by drive_cs
     sampled_leaf: Any = None   # its Leaf
     name: str = ""             # the module's name
@@ -253,7 +254,7 @@ def fuse(diagram: FlatDiagram, params: Mapping[str, Any], diagram_events: Sequen
         mask_slice=slice(lay.m0, lay.m0 + lay.n_guards), n_guards=lay.n_guards, ny=diagram.ny,
         continuous=np.array(lay.continuous, dtype=np.intp),
         x_slices=(slice(lay.xt0, lay.xt0 + nx), slice(lay.xs0, lay.xs0 + nx), slice(lay.xi0, lay.xi0 + nx)),
-        layout=np.array([nx, lay.xt0, lay.xi0], dtype=np.int64),
+        layout=np.array([{"nx": nx, "xt": lay.xt0, "xi": lay.xi0}[f] for f in LAYOUT_FIELDS], dtype=np.int64),
         sampled=sampled, sampled_leaf=sampled_leaf, name=name, import_cost=cost,
     )
 

@@ -29,9 +29,11 @@ __all__ = ["is_compiled", "record_compile", "compile_estimate", "record_of", "DE
 #: Suffix of the record written beside a compiled module's source.
 RECORD_SUFFIX = ".compiled.json"
 #: Compile time per state [CPU s] assumed before any shape was compiled on this machine: on the
-#: high side, so that a first study does not compile where it does not pay (measured cold with
-#: ``benchmarks/bench_cold.py``: about 0.4 s per state for the pendulum's 19 states, 45 s for
-#: three-link, whose rigid-body kernels cost the most).
+#: high side, so that a first study does not compile where it does not pay. On an empty cache a
+#: first shape also compiles the library kernels it uses (measured with
+#: ``benchmarks/bench_cold.py``: about 0.35 s per state for the pendulum's 19 states, 0.18 for the
+#: paper's 49, 0.1 for three-link's 190, whose rigid-body kernels are most of it); a later shape
+#: of compiled blocks costs a few seconds, whatever its number of states.
 DEFAULT_COMPILE_SECONDS_PER_STATE = 1.0
 
 
