@@ -12,8 +12,8 @@ is cached on disk (by numba) and shared by every run of a sweep.
 No function here inlines a kernel at numba's level, which types and lowers the kernel again
 in every caller and for every shape: they call the kernels'
 :func:`~balsi.hybrid.compiled.library.called` copies, compiled once per machine, and LLVM
-inlines those into each callback (so the right-hand side shares work between blocks as one
-function would). What a new shape compiles is glue (the gathers and copies) and the three
+inlines those into each callback (so the right-hand side is one function to LLVM, as fast as
+when numba inlined the kernels). What a new shape compiles is glue (the gathers and copies) and the three
 C callbacks ``cv_rhs``, ``cv_root`` and ``cv_outputs``. CVODE's segment loop is not here:
 :func:`balsi.hybrid.compiled.segment_drive.drive`, compiled once for every shape, calls
 ``cv_outputs`` by its address.
