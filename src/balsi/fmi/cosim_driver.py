@@ -344,7 +344,8 @@ def drive_cs_source(s: SampledFMU, lf: Leaf, u0: int) -> str:
 @functools.cache
 def driver_module() -> Any:
     """The module of drive_cs, the same for every diagram shape: numba compiles it once per machine."""
-    source = DRIVER_SOURCE.format(dopri5=dopri5_source(), n_callbacks=len(CALLBACKS))
+    unpack = "\n".join(f"    {name} = layout[{i}]" for i, name in enumerate(LAYOUT_FIELDS))
+    source = DRIVER_SOURCE.format(dopri5=dopri5_source(), n_callbacks=len(CALLBACKS), unpack_layout=unpack)
     return sys.modules[kernel_module(source, "cosim_drive")]
 
 
@@ -610,9 +611,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
     ev_xb = _bare(ev_xb)
     ev_xa = _bare(ev_xa)
     xm = _bare(xm)
-    nx, xt, xs, xi = layout[0], layout[1], layout[2], layout[3]
-    n_in, n_out, x_out, x_end, x_held = layout[4], layout[5], layout[6], layout[7], layout[8]
-    i_t0, i_n, u0, fmi3 = layout[9], layout[10], layout[11], layout[12] != 0
+{unpack_layout}
     X = ud[xt:xt + nx]
     Xi = ud[xi:xi + nx]
     Xs = ud[xs:xs + nx]
@@ -699,7 +698,7 @@ def drive_cs(t_limit, t_eval, k, one_step, ud, rec_t, rec_x, rec_y, ev_t, ev_cod
         if st > 1:
             return 5, k, n, ne, 200 + st
         st = _do_step(fmi3, step_fn, comp, t_c, h, flags, last)
-        terminated = fmi3 and flags[1] != 0
+        terminated = fmi3 != 0 and flags[1] != 0
         if st > 1 or terminated:
             return 5, k, n, ne, max(st, 1000 if terminated else 0)
         st = _get_outputs(fmi3, get_fn, comp, vr_out, n_out, buf_out)  # the outputs at the step's end
