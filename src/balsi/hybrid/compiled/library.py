@@ -37,8 +37,11 @@ def _dispatcher_class() -> Any:
             # add_overload sees every overload, compiled here or loaded from numba's cache
             # (whose entry may have been written by the kernel's own dispatcher, without the mark)
             def add_overload(self, cres: Any) -> None:
-                shared = cres.library._get_module_for_linking()  # the bitcode callers link in
-                shared.get_function(cres.fndesc.llvm_func_name).add_function_attribute("alwaysinline")
+                try:  # numba internals (checked on 0.68): without them the copy is only slower, not wrong
+                    shared = cres.library._get_module_for_linking()  # the bitcode callers link in
+                    shared.get_function(cres.fndesc.llvm_func_name).add_function_attribute("alwaysinline")
+                except (AttributeError, NameError, KeyError):
+                    pass
                 super().add_overload(cres)
 
         _DISPATCHER.append(Inlined)
