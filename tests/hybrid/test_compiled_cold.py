@@ -52,11 +52,19 @@ def test_the_compile_estimate_follows_this_machines_records(tmp_path, monkeypatc
     monkeypatch.setenv("BALSI_CACHE_DIR", str(tmp_path))
     seconds, basis = ledger.compile_estimate(10)
     assert seconds == pytest.approx(10 * ledger.DEFAULT_COMPILE_SECONDS_PER_STATE) and "default" in basis
-    ledger.record_compile("balsi_kernel_diagram_a", 20, 4.0, 5.0)   # 0.2 s a state
     ledger.record_compile("balsi_kernel_diagram_b", 10, 6.0, 7.0)   # 0.6 s a state
     ledger.record_compile("balsi_kernel_diagram_c", 10, 3.0, 3.0)   # 0.3 s a state
     seconds, basis = ledger.compile_estimate(10)
-    assert seconds == pytest.approx(3.0) and "(3)" in basis   # the median per state, times 10
+    assert seconds == pytest.approx(4.5) and "(2)" in basis   # one size: the median per state, times 10
+    # Two sizes: the least-squares line through the mean cost of each, 4.5 s at 10 states and
+    # 5.5 s at 110 (a fixed 4.4 s and 0.01 s a state), not 0.45 s a state times 1000.
+    ledger.record_compile("balsi_kernel_diagram_a", 110, 5.5, 6.0)
+    seconds, basis = ledger.compile_estimate(1000)
+    assert seconds == pytest.approx(4.4 + 0.01 * 1000) and "(3)" in basis
+    # costs that fall with size are not extrapolated below the mean: the line is flat (b ≥ 0)
+    ledger.record_compile("balsi_kernel_diagram_d", 110, 1.5, 2.0)
+    seconds, _ = ledger.compile_estimate(1000)
+    assert seconds == pytest.approx((6.0 + 3.0 + 5.5 + 1.5) / 4)
     assert not ledger.is_compiled("balsi_kernel_diagram_a")   # a record without numba's cache is not compiled
 
 

@@ -8,8 +8,10 @@ compiled and how long its compilation took (CPU and wall-clock seconds, and the 
 states). The backend choice reads it: ``backend="auto"`` runs a shape compiled only when it
 is compiled already (one run never repays a compilation), and a study compiles a new shape
 ahead of its runs only when its expected work repays the estimated compile time. The estimate
-of a shape never compiled here is the cost per state of the shapes compiled on this machine,
-or :data:`DEFAULT_COMPILE_SECONDS_PER_STATE` before any.
+of a shape never compiled here follows the shapes compiled on this machine: a fixed cost plus
+a cost per state, fitted to them (a new shape compiles its glue and the kernels of blocks new to
+the machine, a few seconds, growing slowly with its size), or the median cost per state where
+they do not span two sizes; :data:`DEFAULT_COMPILE_SECONDS_PER_STATE` per state before any.
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ import json
 import statistics
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from scipy.optimize import nnls
 
 from ...core.errors import OutputError
 from ...core.files import atomic_write_text
@@ -118,7 +123,8 @@ def record_compile(module: str, nx: int, cpu: float, wall: float) -> None:
 def compile_estimate(nx: int) -> tuple[float, str]:
     """The expected CPU seconds of compiling a new shape of ``nx`` states, and where it comes from.
 
-    The median cost per state of the shapes compiled on this machine times ``nx``; before any,
+    With records of shapes of at least two sizes, the line a + b·nx (a, b ≥ 0) fitted to them by
+    least squares; with one size, their median cost per state times ``nx``; before any,
     :data:`DEFAULT_COMPILE_SECONDS_PER_STATE` times ``nx``.
 
     Examples
@@ -127,15 +133,20 @@ def compile_estimate(nx: int) -> tuple[float, str]:
     >>> seconds > 0
     True
     """
-    per_state = []
+    sizes, costs = [], []
     folder = kernel_cache_dir()
     for path in sorted(folder.glob(f"*{RECORD_SUFFIX}"))[:200] if folder.is_dir() else []:
         record = record_of(path.name[: -len(RECORD_SUFFIX)])
         try:
             if record is not None and record["nx"] > 0 and record["cpu"] > 0:
-                per_state.append(float(record["cpu"]) / int(record["nx"]))
+                sizes.append(int(record["nx"]))
+                costs.append(float(record["cpu"]))
         except (KeyError, TypeError, ValueError):
             continue
-    if not per_state:
+    if not sizes:
         return DEFAULT_COMPILE_SECONDS_PER_STATE * nx, "no shape compiled on this machine yet: a default per state"
-    return statistics.median(per_state) * nx, f"the shapes compiled on this machine ({len(per_state)})"
+    basis = f"the shapes compiled on this machine ({len(sizes)})"
+    if len(set(sizes)) < 2:
+        return statistics.median(c / n for c, n in zip(costs, sizes)) * nx, basis
+    (fixed, per_state), _ = nnls(np.column_stack([np.ones(len(sizes)), sizes]).astype(float), np.array(costs))
+    return float(fixed + per_state * nx), basis
