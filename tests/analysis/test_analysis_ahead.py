@@ -40,6 +40,18 @@ def compiled_shape() -> str:
     return str(ready.module)
 
 
+def _cache_state(module: str) -> str:
+    """What the planner sees of ``module`` in this process's cache (for a failure's message: this
+    test once failed in a parallel run whose cache was cold for new module names, and passed alone)."""
+    from balsi.core.kernels import kernel_cache_dir
+
+    folder = kernel_cache_dir()
+    sizes = sorted({(ledger.record_of(p.name[: -len(ledger.RECORD_SUFFIX)]) or {}).get("nx")
+                    for p in folder.glob(f"*{ledger.RECORD_SUFFIX}")}, key=str) if folder.is_dir() else []
+    return (f"cache {folder}: record {ledger.record_of(module)}, compiled {ledger.is_compiled(module)}, "
+            f"module imported from {getattr(sys.modules.get(module), '__file__', None)}, record sizes {sizes}")
+
+
 def _backends(rows: list[dict]) -> list[str]:
     assert [r["status"] for r in rows] == ["ok"] * len(rows), [r["error"] for r in rows]
     return [r["backend"] for r in rows]
@@ -58,7 +70,7 @@ def test_runs_too_short_to_repay_loading_compiled_code_stay_on_the_python_path(m
 def test_a_compiled_shape_runs_compiled_after_the_measured_first_run(monkeypatch, capsys, compiled_shape):
     monkeypatch.setattr(ahead, "MODULE_LOAD_SECONDS", 0.0)
     rows = evaluate(ScenarioTask.of(FAST, KEYS), _specs(4), executor="serial", progress=True)
-    assert _backends(rows) == ["python", "compiled", "compiled", "compiled"]
+    assert _backends(rows) == ["python", "compiled", "compiled", "compiled"], _cache_state(compiled_shape)
     assert f"running compiled: this loop shape is compiled on this machine ({compiled_shape})" in \
         capsys.readouterr().err
 
@@ -111,7 +123,8 @@ def test_a_study_that_repays_compiling_runs_on_python_until_the_background_compi
     _FakeCompile.made.clear()
     rows = evaluate(ScenarioTask.of(FAST, KEYS), _specs(6), executor="serial", progress=True)
     # run 0 measured here; runs 1 and 2 start while it compiles, the rest after it is done
-    assert _backends(rows) == ["python", "python", "python", "compiled", "compiled", "compiled"]
+    assert _backends(rows) == ["python", "python", "python", "compiled", "compiled", "compiled"], \
+        _cache_state(compiled_shape)
     assert _FakeCompile.made == [(0, compiled_shape)]   # one compile, of the shape of the run it measured
     err = capsys.readouterr().err
     assert err.count("compiling the loop for this shape once (~0 s, cached in /cache/kernels) in a background") == 1
