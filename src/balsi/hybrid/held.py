@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.blocks import HybridIOSystem
 from ..core.errors import InvalidArgumentError
 from .routing import FlatDiagram
+from .tolerances import declared_indices
 
 __all__ = ["held_indices", "check_held"]
 
@@ -25,14 +25,13 @@ def held_indices(diagram: FlatDiagram) -> np.ndarray:
 
     Examples
     --------
+    >>> from balsi.core import HybridIOSystem
     >>> blk = HybridIOSystem(lambda t, x, u, p: [1.0, 0.0], None, inputs=0, states=["x", "k"], outputs=0,
     ...                      held_states=["k"], name="b")
     >>> held_indices(FlatDiagram(blk)).tolist()
     [1]
     """
-    idx = [lf.x0 + i for lf in diagram.leaves if isinstance(lf.sys, HybridIOSystem)
-           for i in lf.sys.held_state_indices]
-    return np.array(sorted(idx), dtype=int)
+    return declared_indices(diagram, "held_state_indices")
 
 
 def check_held(diagram: FlatDiagram, held: np.ndarray, t: float, dX: np.ndarray) -> None:

@@ -26,7 +26,7 @@ from .options import SimulationOptions
 from .routing import FlatDiagram
 from .timing import EPS
 
-__all__ = ["PRECISE_FACTOR", "MIN_RTOL", "precise_indices", "state_tolerances"]
+__all__ = ["PRECISE_FACTOR", "MIN_RTOL", "precise_indices", "declared_indices", "state_tolerances"]
 
 #: The fraction of rtol and atol that precise states are integrated to on the Python path.
 PRECISE_FACTOR = 1e-3
@@ -46,8 +46,14 @@ def precise_indices(diagram: FlatDiagram) -> np.ndarray:
     >>> precise_indices(FlatDiagram(blk)).tolist()
     [1]
     """
+    return declared_indices(diagram, "precise_state_indices")
+
+
+def declared_indices(diagram: FlatDiagram, attribute: str) -> np.ndarray:
+    """Indices in the diagram's state vector of the states every block declares in ``attribute``
+    (``"precise_state_indices"``, ``"held_state_indices"``), sorted."""
     idx = [lf.x0 + i for lf in diagram.leaves if isinstance(lf.sys, HybridIOSystem)
-           for i in lf.sys.precise_state_indices]
+           for i in getattr(lf.sys, attribute)]
     return np.array(sorted(idx), dtype=int)
 
 
